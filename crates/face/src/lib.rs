@@ -1,0 +1,25 @@
+//! # relight-face: face geometry from a photo
+//!
+//! The second stage of relight (photo → **face geometry** → radiance environment map → relit photo).
+//! For each face: a bounding box, a 468-point mesh with depth (MediaPipe's face mesh topology),
+//! and, rasterized at full resolution, per-pixel normals in the camera frame (x right, y up,
+//! z toward the viewer), depth, a soft mask and region labels. The paper's §6 manual route
+//! (user feature points fitted with a generic mesh) produces the same [`Face`] type.
+#![forbid(unsafe_code)]
+#![warn(missing_docs)]
+
+pub mod types;
+
+// Geometry without models: the canonical mesh, regions, rasterization, the manual route, files.
+pub mod canonical;
+pub mod landmarks_file;
+pub mod manual;
+pub mod raster;
+
+// Detection and the face mesh (tract-onnx).
+#[cfg(feature = "models")]
+pub mod detect;
+#[cfg(feature = "models")]
+pub mod mesh;
+
+pub use types::{Face, FaceMaps, Region, Window};

@@ -1,0 +1,1 @@
+//! HDR environment maps (Radiance .hdr, OpenEXR .exr) read into linear lat-long buffers.

@@ -1,0 +1,1 @@
+//! Lighting files and HDR environments resolved to coefficients (being written).
