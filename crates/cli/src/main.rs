@@ -3,6 +3,7 @@
 //! 1 for errors, 2 for usage errors (clap), 3 when no face was found.
 
 mod cmd;
+mod common;
 mod exit;
 
 use clap::{Parser, Subcommand};

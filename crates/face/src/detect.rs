@@ -1,1 +1,351 @@
-//! (being written)
+//! BlazeFace face detection (MediaPipe's short-range and full-range detectors), run with
+//! tract-onnx. This finds where faces are, the start of the face-geometry stage that gives the
+//! paper its per-pixel normals (§3, the n(v) of eq. 1–2 and 16); no equation of the paper itself.
+//!
+//! Processing follows MediaPipe's graphs exactly (see `docs/notes/face-detect.md`): the whole photo
+//! letterboxed into a square (padding value −1), SSD anchors, box/keypoint decoding relative to
+//! the anchors, sigmoid scores, and weighted non-maximum suppression at IoU 0.3. The short-range
+//! model sees faces that fill a good part of the photo; the full-range one small and distant
+//! faces; [`Detector::detect`] runs both and merges them. A face that fills the frame edge to edge
+//! (a tight crop) is too big for either, so when nothing is found the photo is padded with its own
+//! replicated edge and searched again.
+
+use image::RgbImage;
+use tract_onnx::prelude::*;
+
+use crate::error::FaceError;
+use crate::sample::{sample_square, Border, Square};
+
+static SHORT_RANGE_ONNX: &[u8] =
+    include_bytes!("../../../models/mediapipe/face_detection_short_range.onnx");
+static FULL_RANGE_ONNX: &[u8] =
+    include_bytes!("../../../models/mediapipe/face_detection_full_range.onnx");
+
+/// IoU above which two detections are the same face (MediaPipe's `min_suppression_threshold`).
+pub const NMS_IOU: f32 = 0.3;
+
+/// A runnable tract model (optimized once, run many times).
+pub(crate) type Plan = Arc<TypedRunnableModel>;
+
+/// Loads an embedded ONNX model with a fixed NHWC input shape and optimizes it for tract.
+pub(crate) fn load_plan(name: &'static str, bytes: &[u8], shape: [usize; 4]) -> Result<Plan, FaceError> {
+    let err = |e: TractError| FaceError::model(name, e);
+    tract_onnx::onnx()
+        .model_for_read(&mut std::io::Cursor::new(bytes))
+        .map_err(err)?
+        .with_input_fact(0, f32::fact(shape).into())
+        .map_err(err)?
+        .into_optimized()
+        .map_err(err)?
+        .into_runnable()
+        .map_err(err)
+}
+
+/// Runs a plan on one NHWC f32 tensor and returns every output as a flat vector with its shape.
+pub(crate) fn run_plan(
+    name: &'static str,
+    plan: &Plan,
+    shape: [usize; 4],
+    data: Vec<f32>,
+) -> Result<Vec<(Vec<usize>, Vec<f32>)>, FaceError> {
+    let err = |e: TractError| FaceError::model(name, e);
+    let input = Tensor::from_shape(&shape, &data).map_err(err)?;
+    let outputs = plan.run(tvec!(input.into())).map_err(err)?;
+    outputs
+        .iter()
+        .map(|t| {
+            let view = t.to_array_view::<f32>().map_err(err)?;
+            Ok((t.shape().to_vec(), view.iter().copied().collect()))
+        })
+        .collect()
+}
+
+/// One detected face, in image pixels of the photo given to [`Detector::detect`].
+#[derive(Clone, Debug, PartialEq)]
+pub struct Detection {
+    /// [x, y, w, h]: the face box (forehead to chin, ear to ear roughly).
+    pub bbox: [f32; 4],
+    /// Detector confidence in [0, 1].
+    pub score: f32,
+    /// Six keypoints [x, y]: 0 the subject's right eye (image left), 1 left eye, 2 nose tip,
+    /// 3 mouth centre, 4 right ear tragion, 5 left ear tragion.
+    pub keypoints: [[f32; 2]; 6],
+}
+
+/// Geometry and thresholds of one BlazeFace variant.
+struct Variant {
+    name: &'static str,
+    size: usize,
+    score_threshold: f32,
+    anchors: Vec<[f32; 2]>,
+}
+
+/// SSD anchor centres (fixed anchor size: all anchors are 1×1, only the centre matters),
+/// MediaPipe's `SsdAnchorsCalculator`: layers of equal stride are grouped, and per grouped layer
+/// the order is row, column, anchor.
+fn anchors(size: usize, strides: &[usize], per_layer: usize) -> Vec<[f32; 2]> {
+    let mut out = Vec::new();
+    let mut l = 0;
+    while l < strides.len() {
+        let stride = strides[l];
+        let mut count = 0;
+        while l < strides.len() && strides[l] == stride {
+            count += per_layer;
+            l += 1;
+        }
+        let fm = size.div_ceil(stride);
+        for y in 0..fm {
+            for x in 0..fm {
+                let c = [(x as f32 + 0.5) / fm as f32, (y as f32 + 0.5) / fm as f32];
+                out.extend(std::iter::repeat_n(c, count));
+            }
+        }
+    }
+    out
+}
+
+impl Variant {
+    fn short_range() -> Self {
+        // 4 layers, strides 8, 16, 16, 16, two anchors each (aspect 1 and the interpolated one).
+        let anchors = anchors(128, &[8, 16, 16, 16], 2);
+        Variant { name: "face_detection_short_range", size: 128, score_threshold: 0.5, anchors }
+    }
+    fn full_range() -> Self {
+        // One layer of stride 4, one anchor per cell.
+        let anchors = anchors(192, &[4], 1);
+        Variant { name: "face_detection_full_range", size: 192, score_threshold: 0.6, anchors }
+    }
+}
+
+fn sigmoid(x: f32) -> f32 {
+    1.0 / (1.0 + (-x.clamp(-100.0, 100.0)).exp())
+}
+
+/// Intersection over union of two [x, y, w, h] boxes.
+pub fn iou(a: &[f32; 4], b: &[f32; 4]) -> f32 {
+    let ix = (a[0] + a[2]).min(b[0] + b[2]) - a[0].max(b[0]);
+    let iy = (a[1] + a[3]).min(b[1] + b[3]) - a[1].max(b[1]);
+    if ix <= 0.0 || iy <= 0.0 {
+        return 0.0;
+    }
+    let inter = ix * iy;
+    let union = a[2] * a[3] + b[2] * b[3] - inter;
+    if union > 0.0 {
+        inter / union
+    } else {
+        0.0
+    }
+}
+
+/// MediaPipe's weighted non-maximum suppression: the best remaining detection and all that
+/// overlap it by more than `threshold` form a cluster; its box and keypoints are the
+/// score-weighted mean of the cluster, its score the best one's.
+pub fn weighted_nms(mut dets: Vec<Detection>, threshold: f32) -> Vec<Detection> {
+    dets.sort_by(|a, b| b.score.total_cmp(&a.score));
+    let mut out = Vec::new();
+    while !dets.is_empty() {
+        let top = dets[0].clone();
+        let (cluster, rest): (Vec<_>, Vec<_>) =
+            dets.into_iter().partition(|d| iou(&d.bbox, &top.bbox) > threshold);
+        dets = rest;
+        let total: f32 = cluster.iter().map(|d| d.score).sum();
+        let mut merged = Detection { bbox: [0.0; 4], score: top.score, keypoints: [[0.0; 2]; 6] };
+        // Average corners (not x, y, w, h) as MediaPipe does (xmin, ymin, xmax, ymax).
+        let mut corners = [0.0f32; 4];
+        for d in &cluster {
+            let wgt = d.score / total;
+            corners[0] += wgt * d.bbox[0];
+            corners[1] += wgt * d.bbox[1];
+            corners[2] += wgt * (d.bbox[0] + d.bbox[2]);
+            corners[3] += wgt * (d.bbox[1] + d.bbox[3]);
+            for (m, k) in merged.keypoints.iter_mut().zip(&d.keypoints) {
+                m[0] += wgt * k[0];
+                m[1] += wgt * k[1];
+            }
+        }
+        merged.bbox = [corners[0], corners[1], corners[2] - corners[0], corners[3] - corners[1]];
+        out.push(merged);
+    }
+    out
+}
+
+/// Decodes raw model outputs into detections in the unit square of the model input.
+fn decode(v: &Variant, regressors: &[f32], logits: &[f32]) -> Vec<Detection> {
+    let s = v.size as f32;
+    let mut dets = Vec::new();
+    for (i, a) in v.anchors.iter().enumerate() {
+        let score = sigmoid(logits[i]);
+        if score < v.score_threshold {
+            continue;
+        }
+        let r = &regressors[i * 16..i * 16 + 16];
+        let (cx, cy) = (r[0] / s + a[0], r[1] / s + a[1]);
+        let (w, h) = (r[2] / s, r[3] / s);
+        let mut keypoints = [[0.0; 2]; 6];
+        for (k, kp) in keypoints.iter_mut().enumerate() {
+            *kp = [r[4 + 2 * k] / s + a[0], r[5 + 2 * k] / s + a[1]];
+        }
+        dets.push(Detection { bbox: [cx - w / 2.0, cy - h / 2.0, w, h], score, keypoints });
+    }
+    weighted_nms(dets, NMS_IOU)
+}
+
+/// Maps a detection from the unit square of `square` (axis-aligned) to image pixels.
+fn to_image(d: &Detection, square: &Square) -> Detection {
+    let p = |u: f32, v: f32| square.to_image(u, v);
+    let a = p(d.bbox[0], d.bbox[1]);
+    let mut keypoints = [[0.0; 2]; 6];
+    for (o, k) in keypoints.iter_mut().zip(&d.keypoints) {
+        *o = p(k[0], k[1]);
+    }
+    let s = square.side;
+    Detection { bbox: [a[0], a[1], d.bbox[2] * s, d.bbox[3] * s], score: d.score, keypoints }
+}
+
+/// Both BlazeFace detectors, loaded once.
+pub struct Detector {
+    short: (Variant, Plan),
+    full: (Variant, Plan),
+}
+
+impl std::fmt::Debug for Detector {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str("Detector { short_range, full_range }")
+    }
+}
+
+/// Which detector(s) to run.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Range {
+    /// Faces that fill a good part of the photo (within about 2 m of the camera).
+    Short,
+    /// Small and distant faces (up to about 5 m).
+    Full,
+    /// Both, merged: every face, large and small.
+    Both,
+}
+
+impl Detector {
+    /// Loads and optimizes both embedded detectors.
+    pub fn new() -> Result<Self, FaceError> {
+        let short = Variant::short_range();
+        let sp = load_plan(short.name, SHORT_RANGE_ONNX, [1, 128, 128, 3])?;
+        let full = Variant::full_range();
+        let fp = load_plan(full.name, FULL_RANGE_ONNX, [1, 192, 192, 3])?;
+        Ok(Detector { short: (short, sp), full: (full, fp) })
+    }
+
+    /// Runs one detector on one square of the photo; detections in image pixels.
+    pub fn detect_in(
+        &self,
+        img: &RgbImage,
+        square: &Square,
+        border: Border,
+        range: Range,
+    ) -> Result<Vec<Detection>, FaceError> {
+        let mut all = Vec::new();
+        let variants: &[&(Variant, Plan)] = match range {
+            Range::Short => &[&self.short],
+            Range::Full => &[&self.full],
+            Range::Both => &[&self.short, &self.full],
+        };
+        for (v, plan) in variants.iter().map(|p| (&p.0, &p.1)) {
+            let n = v.size;
+            let input = sample_square(img, square, n, border, 1.0 / 127.5, -1.0);
+            let outs = run_plan(v.name, plan, [1, n, n, 3], input)?;
+            let count = v.anchors.len();
+            let find = |last: usize| {
+                outs.iter()
+                    .find(|(s, d)| s.last() == Some(&last) && d.len() == count * last)
+                    .map(|(_, d)| d.as_slice())
+                    .ok_or_else(|| FaceError::model(v.name, "unexpected output shapes"))
+            };
+            let (reg, cls) = (find(16)?, find(1)?);
+            all.extend(decode(v, reg, cls).iter().map(|d| to_image(d, square)));
+        }
+        Ok(all)
+    }
+
+    /// Finds every face in the photo, largest first.
+    ///
+    /// The photo is letterboxed into a square (padding −1, MediaPipe's `BORDER_ZERO`) and both
+    /// detectors run; their detections are merged by [`merge`]. If none is found, the search is repeated on the photo padded with its own
+    /// replicated edge to twice and then three times its size, which brings a face that fills a
+    /// tight crop down to the size the detectors were trained on.
+    pub fn detect(&self, img: &RgbImage) -> Result<Vec<Detection>, FaceError> {
+        let (w, h) = (img.width() as f32, img.height() as f32);
+        if img.width() == 0 || img.height() == 0 {
+            return Err(FaceError::BadImage {
+                width: img.width(),
+                height: img.height(),
+                reason: "no pixels",
+            });
+        }
+        let base = Square { cx: w / 2.0, cy: h / 2.0, side: w.max(h), rotation: 0.0 };
+        let letterbox = Border::Constant(0.0);
+        let short = self.detect_in(img, &base, letterbox, Range::Short)?;
+        let full = self.detect_in(img, &base, letterbox, Range::Full)?;
+        let mut dets = merge(short, full);
+        for pad in [2.0, 3.0] {
+            if !dets.is_empty() {
+                break;
+            }
+            let sq = Square { side: base.side * pad, ..base };
+            dets = merge(self.detect_in(img, &sq, Border::Replicate, Range::Short)?, Vec::new());
+        }
+        Ok(dets)
+    }
+}
+
+/// Merges the detections of the two models: every short-range one is kept (it is the detector
+/// MediaPipe's face mesh itself uses, so its box gives the reference crop), and a full-range one
+/// only where it overlaps none of them by more than [`NMS_IOU`]. Sorted largest first.
+pub fn merge(primary: Vec<Detection>, secondary: Vec<Detection>) -> Vec<Detection> {
+    let mut kept = primary;
+    let mut secondary = secondary;
+    secondary.sort_by(|a, b| b.score.total_cmp(&a.score));
+    for d in secondary {
+        if kept.iter().all(|k| iou(&k.bbox, &d.bbox) <= NMS_IOU) {
+            kept.push(d);
+        }
+    }
+    kept.sort_by(|a, b| (b.bbox[2] * b.bbox[3]).total_cmp(&(a.bbox[2] * a.bbox[3])));
+    kept
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn anchor_counts_and_order() {
+        let s = Variant::short_range();
+        assert_eq!(s.anchors.len(), 896);
+        assert_eq!(s.anchors[0], [0.5 / 16.0, 0.5 / 16.0]);
+        assert_eq!(s.anchors[1], s.anchors[0]);
+        assert_eq!(s.anchors[2], [1.5 / 16.0, 0.5 / 16.0]);
+        assert_eq!(s.anchors[512], [0.5 / 8.0, 0.5 / 8.0]);
+        assert_eq!(s.anchors[517], s.anchors[512]);
+        assert_eq!(s.anchors[518], [1.5 / 8.0, 0.5 / 8.0]);
+        let f = Variant::full_range();
+        assert_eq!(f.anchors.len(), 2304);
+        assert_eq!(f.anchors[48], [0.5 / 48.0, 1.5 / 48.0]);
+    }
+
+    #[test]
+    fn weighted_nms_averages_cluster() {
+        let d = |x: f32, s: f32| Detection { bbox: [x, 0.0, 10.0, 10.0], score: s, keypoints: [[x, 0.0]; 6] };
+        let out = weighted_nms(vec![d(0.0, 0.9), d(1.0, 0.3), d(50.0, 0.6)], 0.3);
+        assert_eq!(out.len(), 2);
+        assert_eq!(out[0].score, 0.9);
+        assert!((out[0].bbox[0] - 0.25).abs() < 1e-5);
+        assert!((out[0].keypoints[3][0] - 0.25).abs() < 1e-5);
+        assert_eq!(out[1].bbox[0], 50.0);
+    }
+
+    #[test]
+    fn iou_basic() {
+        assert_eq!(iou(&[0.0, 0.0, 2.0, 2.0], &[2.0, 0.0, 2.0, 2.0]), 0.0);
+        assert!((iou(&[0.0, 0.0, 2.0, 2.0], &[1.0, 0.0, 2.0, 2.0]) - 1.0 / 3.0).abs() < 1e-6);
+    }
+}

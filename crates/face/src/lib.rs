@@ -16,10 +16,23 @@ pub mod landmarks_file;
 pub mod manual;
 pub mod raster;
 
+// Errors of detection and the mesh, and the model-input resampler (no tract needed).
+pub mod error;
+pub mod sample;
+pub use error::FaceError;
+pub use sample::Square;
+
 // Detection and the face mesh (tract-onnx).
 #[cfg(feature = "models")]
 pub mod detect;
 #[cfg(feature = "models")]
+pub mod finder;
+#[cfg(feature = "models")]
 pub mod mesh;
+
+#[cfg(feature = "models")]
+pub use detect::Detection;
+#[cfg(feature = "models")]
+pub use finder::FaceFinder;
 
 pub use types::{Face, FaceMaps, Region, Window};

@@ -1,1 +1,37 @@
-//! placeholder
+//! # relight-relit: the relit photo by the ratio image (Wen, Liu & Huang eq. 8 and 13)
+//!
+//! For a diffuse surface the albedo cancels in the ratio of two radiance environment maps, so a
+//! pixel with normal `n` under the old map `E` is relit under the new map `E′` by
+//!
+//! `I′ = I · E′(n) / E(n)` per channel, in linear intensity (eq. 13);
+//!
+//! rotating the environment (eq. 8) is the same with `E′` = `E` rotated (the rotation of the
+//! coefficients lives in `relight-sh`). The face's soft mask `m` blends the result,
+//! `I′ = I · (1 + m · (E′/E − 1))`, so the face's edge is invisible and pixels with `m = 0`
+//! are left bit-for-bit unchanged.
+//!
+//! * [`Ratio`] evaluates `E′(n)/E(n)` with the guard against tiny `E` ([`RatioOptions`]);
+//! * [`relight`] relights a window of a photo in place;
+//! * [`ratio_image`] gives the per-pixel ratio of a window (the LDR repair of §5.1 consumes it),
+//!   and [`apply_ratio`] applies such a ratio image.
+//!
+//! ```
+//! use relight_relit::{relight, RatioOptions};
+//! use relight_sh::ShRgb;
+//! let mut old = ShRgb::ZERO;
+//! old.0[0] = [1.0; 3];
+//! let new = old.scale(2.0);
+//! // A 2×1 photo; the window is its right pixel.
+//! let mut image = vec![[0.25f32; 3], [0.25; 3]];
+//! relight(&mut image, 2, (1, 0, 1, 1), &[[0.0, 0.0, 1.0]], &[1.0], &old, &new,
+//!         &RatioOptions::default()).unwrap();
+//! assert_eq!(image, vec![[0.25; 3], [0.5; 3]]);
+//! ```
+//!
+//! This crate does no file, network or terminal IO.
+#![forbid(unsafe_code)]
+#![warn(missing_docs)]
+
+mod ratio;
+
+pub use ratio::{apply_ratio, ratio_image, relight, Ratio, RatioOptions, RelitError, Window};

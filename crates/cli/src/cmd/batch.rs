@@ -1,10 +1,611 @@
-//! `relight batch` (not yet implemented).
+//! `relight batch`: relight many photos — folders, globs and manifest files — in parallel, with
+//! bounded memory, a progress bar, a JSON-lines report, resumption (`--skip-existing`), sharding
+//! for clusters (`--shard I/N`) and lighting augmentation for training data (`--augment N`).
+//!
+//! Each photo goes through the same library calls as the single-photo commands (estimate, eq. 16;
+//! relight by the ratio image, eq. 8/13). Glue only: the work is in the `relight` crate.
+
+use std::collections::BTreeMap;
+use std::fs::OpenOptions;
+use std::io::Write as _;
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+use std::sync::{Arc, Mutex};
+use std::time::Instant;
+
+use anyhow::{bail, Context as _};
+use rand::{Rng as _, SeedableRng as _};
+use rayon::prelude::*;
+use relight::{
+    target, AnalyzeOptions, FaceAnalysis, Intensity, Keep, LoadedPhoto, RelightJob,
+    RelightOptions, Relighter, Rotation, ShRgb,
+};
+use serde::Serialize;
+
+use crate::common::{BackArg, RepairArg};
 
 /// Flags of `relight batch`.
 #[derive(clap::Args)]
-pub struct Args {}
+#[command(after_help = "Examples:
+  relight batch photos/ --light studio.json -o relit/
+  relight batch 'shoot/**/*.jpg' --yaw 30 -o turned/ --skip-existing
+  relight batch @inputs.txt --from reference.jpg -o matched/ --jobs 2
+  relight batch photos/ --augment 8 --seed 7 --env-dir hdr/ -o train/ --shard 3/16
+
+Inputs are files, folders (searched recursively for photos), glob patterns, or @FILE / --manifest FILE
+(one path per line, relative to the manifest's folder; '#' starts a comment). Outputs mirror the inputs'
+relative paths under OUTDIR and keep each photo's format. A JSON-lines report (default OUTDIR/report.jsonl)
+gets one line per photo as it finishes: input, output, faces, coefficients, repair share, time, error.
+
+--augment N writes N relit variants per photo (NAME-aug00.EXT, ...), each lit by a lighting drawn from this
+distribution, reproducible from --seed, the photo's relative path and the variant number:
+  * with --env-dir DIR, half of the variants use a random .hdr/.exr from DIR, turned by a yaw drawn
+    uniformly in [0, 360) degrees;
+  * the others (all without --env-dir) use a key light from azimuth U(-80, 80) and elevation U(-15, 60)
+    degrees, a disc of radius U(5, 40) degrees with colour temperature U(2700, 7500) K, a fill light from
+    the other side at U(0, 0.5) of the key, and ambient U(0.05, 0.35) of the key;
+  * every variant keeps the face's mean brightness (intensity auto), times a gain exp(U(-0.35, 0.35)).")]
+pub struct Args {
+    /// Photos: files, folders, glob patterns or @MANIFEST.
+    #[arg(required = true, value_name = "INPUT")]
+    pub inputs: Vec<String>,
+    /// A manifest file: one input path per line.
+    #[arg(long, value_name = "FILE")]
+    pub manifest: Option<PathBuf>,
+    /// Light every photo with this lighting file or HDR environment.
+    #[arg(long, value_name = "FILE", group = "mode")]
+    pub light: Option<PathBuf>,
+    /// Copy the lighting of this face photo onto every photo (eq. 13).
+    #[arg(long, value_name = "REF", group = "mode")]
+    pub from: Option<PathBuf>,
+    /// Turn the estimated environment of every photo by this many degrees (eq. 8).
+    #[arg(long, value_name = "DEG", group = "mode", allow_hyphen_values = true)]
+    pub yaw: Option<f32>,
+    /// Write N relit variants per photo with random lighting (see below).
+    #[arg(long, value_name = "N", group = "mode")]
+    pub augment: Option<u32>,
+    /// Seed of --augment.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// HDR environments (.hdr, .exr) that --augment draws from.
+    #[arg(long, value_name = "DIR")]
+    pub env_dir: Option<PathBuf>,
+    /// The output folder.
+    #[arg(short = 'o', long = "output", value_name = "OUTDIR")]
+    pub output: PathBuf,
+    /// The JSON-lines report (default OUTDIR/report.jsonl); appended to.
+    #[arg(long, value_name = "FILE")]
+    pub report: Option<PathBuf>,
+    /// Skip photos whose outputs all exist already (resume an interrupted run).
+    #[arg(long)]
+    pub skip_existing: bool,
+    /// Overwrite existing outputs. Inputs are never overwritten.
+    #[arg(long, conflicts_with = "skip_existing")]
+    pub force: bool,
+    /// Process only shard I of N (0-based): a photo belongs to shard hash(relative path) mod N,
+    /// so N machines given the same inputs split them without talking to each other.
+    #[arg(long, value_name = "I/N")]
+    pub shard: Option<Shard>,
+    /// Photos processed at once (default: the number of cores). Memory grows with this.
+    #[arg(long, value_name = "N")]
+    pub jobs: Option<usize>,
+    /// What the environment does behind the face (§6).
+    #[arg(long, value_enum, default_value_t = BackArg::Auto, value_name = "MODE")]
+    pub back: BackArg,
+    /// The §5.1 repair.
+    #[arg(long, value_enum, default_value_t = RepairArg::Auto, value_name = "MODE")]
+    pub repair: RepairArg,
+    /// No progress bar.
+    #[arg(long, short = 'q')]
+    pub quiet: bool,
+}
+
+/// `--shard I/N`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Shard {
+    index: u64,
+    count: u64,
+}
+
+impl std::str::FromStr for Shard {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Shard, String> {
+        let (i, n) = s.split_once('/').ok_or_else(|| format!("`{s}`: expected I/N, e.g. 0/4"))?;
+        let index: u64 = i.trim().parse().map_err(|_| format!("`{i}` is not a shard number"))?;
+        let count: u64 = n.trim().parse().map_err(|_| format!("`{n}` is not a shard count"))?;
+        if count == 0 || index >= count {
+            return Err(format!("`{s}`: need 0 <= I < N"));
+        }
+        Ok(Shard { index, count })
+    }
+}
+
+impl Shard {
+    fn contains(&self, rel: &Path) -> bool {
+        fnv1a(rel.to_string_lossy().as_bytes()) % self.count == self.index
+    }
+}
+
+/// FNV-1a 64: a stable hash (same on every machine and Rust version), for shards and seeds.
+fn fnv1a(bytes: &[u8]) -> u64 {
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    for b in bytes {
+        h ^= u64::from(*b);
+        h = h.wrapping_mul(0x0000_0100_0000_01b3);
+    }
+    h
+}
+
+/// File extensions that batch picks up in folders.
+const PHOTO_EXTENSIONS: &[&str] = &[
+    "jpg", "jpeg", "png", "webp", "tif", "tiff", "pnm", "pgm", "ppm", "pbm", "gif",
+];
+
+/// One photo to process: where it is and its path relative to its input root (mirrored under OUTDIR).
+#[derive(Clone, Debug, PartialEq, Eq, PartialOrd, Ord)]
+struct Item {
+    rel: PathBuf,
+    path: PathBuf,
+}
+
+fn is_photo(p: &Path) -> bool {
+    p.extension()
+        .and_then(|e| e.to_str())
+        .map(|e| PHOTO_EXTENSIONS.contains(&e.to_ascii_lowercase().as_str()))
+        .unwrap_or(false)
+}
+
+fn has_glob_chars(s: &str) -> bool {
+    s.contains(['*', '?', '['])
+}
+
+/// Expands the inputs into a sorted, de-duplicated list of photos.
+fn collect(inputs: &[String], manifest: Option<&Path>) -> anyhow::Result<Vec<Item>> {
+    let mut items: BTreeMap<PathBuf, Item> = BTreeMap::new();
+    let mut add = |path: PathBuf, rel: PathBuf| {
+        let key = std::fs::canonicalize(&path).unwrap_or_else(|_| path.clone());
+        items.entry(key).or_insert(Item { rel, path });
+    };
+    let mut manifests: Vec<PathBuf> = manifest.map(Path::to_path_buf).into_iter().collect();
+    for input in inputs {
+        if let Some(m) = input.strip_prefix('@') {
+            manifests.push(PathBuf::from(m));
+        } else if has_glob_chars(input) {
+            let mut n = 0;
+            for entry in glob::glob(input).with_context(|| format!("bad glob pattern `{input}`"))? {
+                let path = entry.with_context(|| format!("reading a match of `{input}`"))?;
+                if path.is_file() {
+                    add(path.clone(), relative_name(&path));
+                    n += 1;
+                }
+            }
+            if n == 0 {
+                bail!("`{input}` matches no file");
+            }
+        } else {
+            let path = PathBuf::from(input);
+            if path.is_dir() {
+                for entry in walkdir::WalkDir::new(&path).follow_links(true).sort_by_file_name() {
+                    let entry = entry.with_context(|| format!("reading folder {}", path.display()))?;
+                    if entry.file_type().is_file() && is_photo(entry.path()) {
+                        let rel = entry.path().strip_prefix(&path).unwrap_or(entry.path());
+                        add(entry.path().to_path_buf(), rel.to_path_buf());
+                    }
+                }
+            } else if path.is_file() {
+                add(path.clone(), relative_name(&path));
+            } else {
+                bail!("{}: no such file or folder", path.display());
+            }
+        }
+    }
+    for m in manifests {
+        let text = std::fs::read_to_string(&m).with_context(|| format!("reading manifest {}", m.display()))?;
+        let base = m.parent().unwrap_or(Path::new("."));
+        for (lineno, line) in text.lines().enumerate() {
+            let line = line.split('#').next().unwrap_or("").trim();
+            if line.is_empty() {
+                continue;
+            }
+            let p = PathBuf::from(line);
+            let path = if p.is_absolute() { p.clone() } else { base.join(&p) };
+            if !path.is_file() {
+                bail!("{} line {}: {}: no such file", m.display(), lineno + 1, path.display());
+            }
+            add(path, if p.is_absolute() { relative_name(&p) } else { p });
+        }
+    }
+    let mut v: Vec<Item> = items.into_values().collect();
+    v.sort();
+    // Two inputs with the same relative name (a/x.jpg given as a file and b/x.jpg) would write
+    // the same output: refuse rather than overwrite one with the other.
+    for w in v.windows(2) {
+        if w[0].rel == w[1].rel {
+            bail!(
+                "{} and {} would both be written as {}: give their folders instead",
+                w[0].path.display(),
+                w[1].path.display(),
+                w[0].rel.display()
+            );
+        }
+    }
+    Ok(v)
+}
+
+/// The name under OUTDIR of a photo given directly: its file name (absolute or `..` paths are
+/// never mirrored outside OUTDIR).
+fn relative_name(p: &Path) -> PathBuf {
+    let safe = p.components().all(|c| matches!(c, std::path::Component::Normal(_) | std::path::Component::CurDir));
+    if safe {
+        p.to_path_buf()
+    } else {
+        PathBuf::from(p.file_name().unwrap_or(p.as_os_str()))
+    }
+}
+
+/// What to do to every photo, resolved once.
+enum Mode {
+    Light(ShRgb),
+    From(ShRgb),
+    Yaw(f32),
+    Augment { n: u32, seed: u64, envs: Vec<PathBuf> },
+}
+
+/// One line of the JSON-lines report.
+#[derive(Serialize)]
+struct ReportLine {
+    input: String,
+    outputs: Vec<String>,
+    faces: usize,
+    sh: Vec<[[f32; 3]; 9]>,
+    repair_share: Vec<f32>,
+    time_ms: f64,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    skipped: Option<bool>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    error: Option<String>,
+}
 
 /// Runs `relight batch`.
-pub fn run(_args: Args) -> anyhow::Result<()> {
-    anyhow::bail!("`relight batch` is not implemented yet")
+pub fn run(args: Args) -> anyhow::Result<()> {
+    let mut items = collect(&args.inputs, args.manifest.as_deref())?;
+    if let Some(shard) = args.shard {
+        items.retain(|it| shard.contains(&it.rel));
+    }
+    if items.is_empty() {
+        bail!("no photos to process");
+    }
+    std::fs::create_dir_all(&args.output)
+        .with_context(|| format!("creating output folder {}", args.output.display()))?;
+
+    let relighter = Relighter::new();
+    let mode = resolve_mode(&args, &relighter)?;
+    let n_variants = match &mode {
+        Mode::Augment { n, .. } => *n as usize,
+        _ => 1,
+    };
+    if n_variants == 0 {
+        bail!("--augment needs N >= 1");
+    }
+
+    let report_path = args.report.clone().unwrap_or_else(|| args.output.join("report.jsonl"));
+    let report = OpenOptions::new()
+        .create(true)
+        .append(true)
+        .open(&report_path)
+        .with_context(|| format!("opening report {}", report_path.display()))?;
+    let report = Mutex::new(std::io::BufWriter::new(report));
+
+    let cancel = Arc::new(AtomicBool::new(false));
+    {
+        let cancel = cancel.clone();
+        // Ctrl-C stops starting new photos; those in flight finish and are written whole
+        // (each output is written to a temporary file and renamed).
+        let _ = ctrlc::set_handler(move || {
+            if cancel.swap(true, Ordering::SeqCst) {
+                eprintln!("relight: still finishing the photos in flight");
+            } else {
+                eprintln!("relight: interrupted: finishing the photos in flight, starting no new ones");
+            }
+        });
+    }
+
+    let bar = if args.quiet {
+        indicatif::ProgressBar::hidden()
+    } else {
+        let b = indicatif::ProgressBar::new(items.len() as u64);
+        b.set_style(
+            indicatif::ProgressStyle::with_template(
+                "{bar:40} {pos}/{len} photos  {per_sec}  ETA {eta}  {msg}",
+            )
+            .expect("valid template"),
+        );
+        b
+    };
+
+    let jobs = args.jobs.unwrap_or_else(|| std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1));
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(jobs.max(1))
+        .build()
+        .context("starting worker threads")?;
+    let failed = AtomicUsize::new(0);
+    let skipped = AtomicUsize::new(0);
+    let done = AtomicUsize::new(0);
+    let analyze = AnalyzeOptions { back: args.back.into(), ..AnalyzeOptions::default() };
+    let relight_opts = RelightOptions { repair: args.repair.into(), ..RelightOptions::default() };
+
+    pool.install(|| {
+        items.par_iter().with_max_len(1).for_each(|item| {
+            if cancel.load(Ordering::SeqCst) {
+                return;
+            }
+            let outputs: Vec<PathBuf> = (0..n_variants)
+                .map(|k| output_path(&args.output, &item.rel, matches!(mode, Mode::Augment { .. }).then_some(k)))
+                .collect();
+            let start = Instant::now();
+            let line = if args.skip_existing && outputs.iter().all(|o| o.exists()) {
+                skipped.fetch_add(1, Ordering::Relaxed);
+                ReportLine {
+                    input: item.path.display().to_string(),
+                    outputs: outputs.iter().map(|o| o.display().to_string()).collect(),
+                    faces: 0,
+                    sh: vec![],
+                    repair_share: vec![],
+                    time_ms: 0.0,
+                    skipped: Some(true),
+                    error: None,
+                }
+            } else {
+                match process(&relighter, item, &outputs, &mode, &analyze, &relight_opts, args.force) {
+                    Ok((faces, sh, repair_share)) => ReportLine {
+                        input: item.path.display().to_string(),
+                        outputs: outputs.iter().map(|o| o.display().to_string()).collect(),
+                        faces,
+                        sh,
+                        repair_share,
+                        time_ms: start.elapsed().as_secs_f64() * 1e3,
+                        skipped: None,
+                        error: None,
+                    },
+                    Err(e) => {
+                        failed.fetch_add(1, Ordering::Relaxed);
+                        let msg = e.chain().map(|c| c.to_string()).collect::<Vec<_>>().join(": ");
+                        bar.println(format!("relight: {}: {msg}", item.path.display()));
+                        ReportLine {
+                            input: item.path.display().to_string(),
+                            outputs: vec![],
+                            faces: 0,
+                            sh: vec![],
+                            repair_share: vec![],
+                            time_ms: start.elapsed().as_secs_f64() * 1e3,
+                            skipped: None,
+                            error: Some(msg),
+                        }
+                    }
+                }
+            };
+            if let Ok(json) = serde_json::to_string(&line) {
+                let mut r = report.lock().unwrap_or_else(|p| p.into_inner());
+                // One write and a flush per line: an interrupted run leaves whole lines only.
+                let _ = writeln!(r, "{json}").and_then(|_| r.flush());
+            }
+            done.fetch_add(1, Ordering::Relaxed);
+            bar.inc(1);
+        });
+    });
+    bar.finish_and_clear();
+
+    let (done, failed, skipped) = (done.into_inner(), failed.into_inner(), skipped.into_inner());
+    let interrupted = cancel.load(Ordering::SeqCst);
+    eprintln!(
+        "relight: {} of {} photos processed ({} failed, {} skipped){}; report in {}",
+        done - skipped - failed,
+        items.len(),
+        failed,
+        skipped,
+        if interrupted { ", interrupted" } else { "" },
+        report_path.display()
+    );
+    if interrupted {
+        std::process::exit(130);
+    }
+    if failed > 0 {
+        bail!("{failed} of {} photos failed (see the report)", items.len());
+    }
+    Ok(())
+}
+
+/// OUTDIR/rel, with `-augKK` before the extension for augmentation variants.
+fn output_path(outdir: &Path, rel: &Path, variant: Option<usize>) -> PathBuf {
+    let out = outdir.join(rel);
+    match variant {
+        None => out,
+        Some(k) => {
+            let stem = out.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
+            let name = match out.extension() {
+                Some(e) => format!("{stem}-aug{k:02}.{}", e.to_string_lossy()),
+                None => format!("{stem}-aug{k:02}"),
+            };
+            out.with_file_name(name)
+        }
+    }
+}
+
+fn resolve_mode(args: &Args, relighter: &Relighter) -> anyhow::Result<Mode> {
+    if let Some(light) = &args.light {
+        let sh = relight::lighting::load_lighting(light)
+            .with_context(|| format!("reading lighting {}", light.display()))?;
+        return Ok(Mode::Light(sh));
+    }
+    if let Some(reference) = &args.from {
+        let photo = LoadedPhoto::load(reference, None)?;
+        let faces = relighter.analyze(&photo, &AnalyzeOptions { back: args.back.into(), ..Default::default() })?;
+        let first = faces
+            .first()
+            .ok_or_else(|| crate::exit::NoFace(reference.display().to_string()))?;
+        if faces.len() > 1 {
+            eprintln!(
+                "relight: {} has {} faces; copying the light of face 0 (the largest)",
+                reference.display(),
+                faces.len()
+            );
+        }
+        return Ok(Mode::From(first.estimate.sh));
+    }
+    if let Some(yaw) = args.yaw {
+        if !yaw.is_finite() {
+            bail!("--yaw must be a finite number of degrees");
+        }
+        return Ok(Mode::Yaw(yaw));
+    }
+    if let Some(n) = args.augment {
+        let mut envs = Vec::new();
+        if let Some(dir) = &args.env_dir {
+            for e in std::fs::read_dir(dir).with_context(|| format!("reading {}", dir.display()))? {
+                let p = e?.path();
+                let ext = p.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase);
+                if matches!(ext.as_deref(), Some("hdr") | Some("exr")) {
+                    envs.push(p);
+                }
+            }
+            envs.sort();
+            if envs.is_empty() {
+                bail!("{} holds no .hdr or .exr environment", dir.display());
+            }
+        }
+        return Ok(Mode::Augment { n, seed: args.seed, envs });
+    }
+    bail!("say what to do: --light FILE, --from REF, --yaw DEG or --augment N")
+}
+
+type Outcome = (usize, Vec<[[f32; 3]; 9]>, Vec<f32>);
+
+fn process(
+    relighter: &Relighter,
+    item: &Item,
+    outputs: &[PathBuf],
+    mode: &Mode,
+    analyze: &AnalyzeOptions,
+    opts: &RelightOptions,
+    force: bool,
+) -> anyhow::Result<Outcome> {
+    let photo = LoadedPhoto::load(&item.path, None)?;
+    let faces = relighter.analyze(&photo, analyze)?;
+    if faces.is_empty() {
+        return Err(crate::exit::NoFace(item.path.display().to_string()).into());
+    }
+    let sh: Vec<[[f32; 3]; 9]> = faces.iter().map(|f| f.estimate.sh.0).collect();
+    let mut repair_share = vec![0.0f32; faces.len()];
+    for (k, out) in outputs.iter().enumerate() {
+        let targets: Vec<ShRgb> = faces
+            .iter()
+            .map(|f| target_for(f, mode, &item.rel, k))
+            .collect::<anyhow::Result<_>>()?;
+        let jobs: Vec<RelightJob> = faces
+            .iter()
+            .zip(&targets)
+            .map(|(analysis, t)| RelightJob { analysis, target: *t })
+            .collect();
+        let relit = relight::relight(&photo, &jobs, opts)?;
+        for (share, f) in repair_share.iter_mut().zip(&relit.faces) {
+            if f.repaired {
+                *share = share.max(f.outlier_share);
+            }
+        }
+        if let Some(dir) = out.parent() {
+            std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+        }
+        relight::save_like(&photo, &relit, out, force)?;
+    }
+    Ok((faces.len(), sh, repair_share))
+}
+
+fn target_for(face: &FaceAnalysis, mode: &Mode, rel: &Path, variant: usize) -> anyhow::Result<ShRgb> {
+    Ok(match mode {
+        Mode::Light(sh) => target::applied(face, sh, Intensity::Auto),
+        Mode::From(sh) => target::transferred(face, sh, Keep::default()),
+        Mode::Yaw(yaw) => target::rotated(&face.estimate, Rotation::new(*yaw, 0.0, 0.0)?),
+        Mode::Augment { seed, envs, .. } => {
+            let key = fnv1a(rel.to_string_lossy().as_bytes()) ^ seed.wrapping_mul(0x9e37_79b9_7f4a_7c15);
+            let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(key.wrapping_add(variant as u64));
+            let gain = rng.random_range(-0.35f32..0.35).exp();
+            let light = if !envs.is_empty() && rng.random_bool(0.5) {
+                let env = &envs[rng.random_range(0..envs.len())];
+                let yaw = rng.random_range(0.0f32..360.0);
+                let sh = relight::lighting::load_lighting(env)
+                    .with_context(|| format!("reading environment {}", env.display()))?;
+                relight_sh::rotate::rotate(
+                    &sh,
+                    &relight_sh::rotate::Rotation::from_yaw_pitch_roll(f64::from(yaw), 0.0, 0.0)
+                        .map_err(|e| anyhow::anyhow!("{e}"))?,
+                )
+            } else {
+                random_lights(&mut rng)?
+            };
+            target::applied(face, &light, Intensity::Auto).scale(gain)
+        }
+    })
+}
+
+/// A key light, a fill light and ambient, drawn from the distribution in `--help`.
+fn random_lights(rng: &mut rand_chacha::ChaCha8Rng) -> anyhow::Result<ShRgb> {
+    use relight_sh::lights::{blackbody_rgb, sum_lights, Light};
+    let dir = |az: f32, el: f32| {
+        let (az, el) = (az.to_radians(), el.to_radians());
+        [el.cos() * az.sin(), el.sin(), el.cos() * az.cos()]
+    };
+    let az = rng.random_range(-80.0f32..80.0);
+    let el = rng.random_range(-15.0f32..60.0);
+    let radius = rng.random_range(5.0f32..40.0);
+    let color = blackbody_rgb(rng.random_range(2700.0f32..7500.0));
+    let fill = rng.random_range(0.0f32..0.5);
+    let ambient = rng.random_range(0.05f32..0.35);
+    let lights = [
+        Light::Disc { direction: dir(az, el), radius_deg: radius, color, intensity: 1.0 },
+        Light::Directional { direction: dir(-az * 0.8, el * 0.5), color: [1.0; 3], intensity: fill },
+        Light::Ambient { color: [1.0; 3], intensity: ambient },
+    ];
+    sum_lights(&lights).map_err(|e| anyhow::anyhow!("{e}"))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn shards_partition_the_inputs() {
+        let names: Vec<PathBuf> = (0..500).map(|i| PathBuf::from(format!("dir/photo{i}.jpg"))).collect();
+        let n = 7;
+        let mut counts = vec![0usize; n];
+        for name in &names {
+            let owners: Vec<u64> =
+                (0..n as u64).filter(|&i| Shard { index: i, count: n as u64 }.contains(name)).collect();
+            assert_eq!(owners.len(), 1, "{} must be in exactly one shard", name.display());
+            counts[owners[0] as usize] += 1;
+        }
+        // Roughly balanced: every shard gets at least half its fair share.
+        assert!(counts.iter().all(|&c| c > 500 / n / 2), "{counts:?}");
+    }
+
+    #[test]
+    fn shard_flag_is_validated() {
+        assert!("3/4".parse::<Shard>().is_ok());
+        assert!("4/4".parse::<Shard>().is_err());
+        assert!("0/0".parse::<Shard>().is_err());
+        assert!("x".parse::<Shard>().is_err());
+    }
+
+    #[test]
+    fn augment_outputs_are_named_per_variant() {
+        let p = output_path(Path::new("out"), Path::new("a/b.jpg"), Some(3));
+        assert_eq!(p, PathBuf::from("out/a/b-aug03.jpg"));
+        assert_eq!(output_path(Path::new("out"), Path::new("a/b.jpg"), None), PathBuf::from("out/a/b.jpg"));
+    }
+
+    #[test]
+    fn paths_outside_are_not_mirrored() {
+        assert_eq!(relative_name(Path::new("/abs/x.png")), PathBuf::from("x.png"));
+        assert_eq!(relative_name(Path::new("../x.png")), PathBuf::from("x.png"));
+        assert_eq!(relative_name(Path::new("a/x.png")), PathBuf::from("a/x.png"));
+    }
 }

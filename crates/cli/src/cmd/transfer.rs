@@ -1,10 +1,72 @@
-//! `relight transfer` (not yet implemented).
+//! `relight transfer PHOTO --from REF -o OUT`: relight every face of PHOTO with the light of a
+//! face in another photo (the paper's eq. 13: I′ = I · E_ref(n) / E(n)).
+//!
+//! The paper's caveat: E_ref carries the reference person's average skin albedo, so the transfer
+//! is faithful only when the two people have similar skin colours; otherwise the photo takes on
+//! the reference's skin tone and brightness. `--keep-colour` and `--keep-brightness` remove that:
+//! they rescale E_ref so the face keeps its own mean colour and/or brightness, moving only the
+//! light's shape (direction, softness, shadows).
+
+use std::path::PathBuf;
+
+use relight::{target, AnalyzeOptions, FaceSelect, Keep, LandmarkInput, RelightJob, Relighter};
+
+use crate::common::{self, InputArgs, OutputArgs};
 
 /// Flags of `relight transfer`.
 #[derive(clap::Args)]
-pub struct Args {}
+#[command(after_help = "Examples:
+  relight transfer portrait.jpg --from reference.jpg -o lit.jpg
+  relight transfer portrait.jpg --from reference.jpg --keep-colour --keep-brightness -o lit.jpg
+  relight transfer a.pgm --from b.pgm --linear --landmarks a.json --ref-landmarks a.json -o out.pgm")]
+pub struct Args {
+    /// The photo to relight.
+    pub photo: PathBuf,
+    /// The reference photo whose lighting is copied.
+    #[arg(long, value_name = "REF")]
+    pub from: PathBuf,
+    /// Geometry of the reference from a landmark file instead of the detector.
+    #[arg(long, value_name = "FILE")]
+    pub ref_landmarks: Option<PathBuf>,
+    /// Use face N of the reference (default: its first face).
+    #[arg(long, value_name = "N", default_value_t = 0)]
+    pub ref_face: usize,
+    /// Keep the photo's own mean skin colour (for people whose skin differs from the reference's).
+    #[arg(long, alias = "keep-color")]
+    pub keep_colour: bool,
+    /// Keep the photo's own mean face brightness.
+    #[arg(long)]
+    pub keep_brightness: bool,
+    #[command(flatten)]
+    pub input: InputArgs,
+    #[command(flatten)]
+    pub output: OutputArgs,
+}
 
 /// Runs `relight transfer`.
-pub fn run(_args: Args) -> anyhow::Result<()> {
-    anyhow::bail!("`relight transfer` is not implemented yet")
+pub fn run(args: Args) -> anyhow::Result<()> {
+    args.output.precheck(&[args.photo.as_path(), args.from.as_path()])?;
+    let relighter = Relighter::new();
+    let (photo, faces) = common::load_and_analyze(&relighter, &args.photo, &args.input)?;
+    common::say_faces(&faces, faces.first().map_or(0, |f| f.faces_found));
+    // The reference is decoded the same way as the photo (same --gamma / --linear).
+    let reference = relight::LoadedPhoto::load(&args.from, args.input.transfer()?)?;
+    let ref_opts = AnalyzeOptions {
+        landmarks: match &args.ref_landmarks {
+            Some(p) => Some(LandmarkInput::read(p)?),
+            None => None,
+        },
+        face: FaceSelect::Index(args.ref_face),
+        back: args.input.back.into(),
+        ..AnalyzeOptions::default()
+    };
+    let ref_faces = common::analyze(&relighter, &reference, &ref_opts)?;
+    let light = ref_faces[0].estimate.sh;
+    let keep = Keep { colour: args.keep_colour, brightness: args.keep_brightness };
+    let jobs: Vec<RelightJob<'_>> = faces
+        .iter()
+        .map(|f| RelightJob { analysis: f, target: target::transferred(f, &light, keep) })
+        .collect();
+    common::relight_and_write(&photo, &jobs, &args.output)?;
+    Ok(())
 }

@@ -1,0 +1,203 @@
+//! Flags every relighting command shares (`--landmarks`, `--face`, `--gamma`/`--linear`, `--back`,
+//! `-o`, `--force`, `--sphere`, `--repair`) and the steps they share: load the photo, analyze its
+//! faces (eq. 16), relight (eq. 8/13), write the outputs. Glue only; the work is in `relight`.
+
+use std::path::{Path, PathBuf};
+
+use anyhow::Context as _;
+use relight::{
+    AnalyzeOptions, BackMode, FaceAnalysis, FaceSelect, LandmarkInput, LoadedPhoto, RelightJob,
+    RelightOptions, Relighter, RepairMode, ShRgb, Transfer,
+};
+
+/// How the face's geometry is found, and how pixels become linear.
+#[derive(clap::Args, Debug, Clone)]
+pub struct InputArgs {
+    /// Face geometry from a file instead of the detector: a 468-point landmark file written by
+    /// `relight geometry`, or a feature-point JSON (image position + mesh landmark index).
+    #[arg(long, value_name = "FILE")]
+    pub landmarks: Option<PathBuf>,
+    /// Use only face N (0 = the first, largest-first as found). Default: every face.
+    #[arg(long, value_name = "N")]
+    pub face: Option<usize>,
+    /// Decode pixels with a pure power law of this exponent instead of sRGB.
+    #[arg(long, value_name = "G", conflicts_with = "linear")]
+    pub gamma: Option<f32>,
+    /// The pixels are already linear (scientific data such as the Yale B crops). Without
+    /// --gamma or --linear, 8-bit photos are decoded as sRGB and 16-bit and float ones as linear.
+    #[arg(long)]
+    pub linear: bool,
+    /// What the environment does behind the face (§6): auto (the paper's rule: dark when the
+    /// light is mostly frontal, symmetric when mostly from the sides), symmetric, dark, none.
+    #[arg(long, value_enum, default_value_t = BackArg::Auto, value_name = "MODE")]
+    pub back: BackArg,
+}
+
+/// Where the relit photo goes.
+#[derive(clap::Args, Debug, Clone)]
+pub struct OutputArgs {
+    /// The relit photo; `-` writes it to stdout (in the input's format). Keeps the input's
+    /// format, bit depth, EXIF and ICC profile; pixels outside the face are unchanged.
+    #[arg(short = 'o', long = "output", value_name = "OUT")]
+    pub output: PathBuf,
+    /// Overwrite OUT (and --sphere FILE) if they exist. An input is never overwritten.
+    #[arg(long)]
+    pub force: bool,
+    /// Also write the lighting before and after as lit spheres side by side (PNG), one row per face.
+    #[arg(long, value_name = "FILE")]
+    pub sphere: Option<PathBuf>,
+    /// The §5.1 repair of pixels the ratio cannot relight (near black or saturated): auto turns it
+    /// on when such pixels cover a meaningful part of the face.
+    #[arg(long, value_enum, default_value_t = RepairArg::Auto, value_name = "MODE")]
+    pub repair: RepairArg,
+}
+
+/// `--back`.
+#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+pub enum BackArg {
+    /// Symmetric when the light comes mostly from the sides, dark when mostly from the front.
+    Auto,
+    /// E(x, y, −z) = E(x, y, z).
+    Symmetric,
+    /// No light from behind the face.
+    Dark,
+    /// The plain 9-term fit; the back is whatever it extrapolates.
+    None,
+}
+
+impl From<BackArg> for BackMode {
+    fn from(b: BackArg) -> BackMode {
+        match b {
+            BackArg::Auto => BackMode::Auto,
+            BackArg::Symmetric => BackMode::Symmetric,
+            BackArg::Dark => BackMode::Dark,
+            BackArg::None => BackMode::None,
+        }
+    }
+}
+
+/// `--repair`.
+#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+pub enum RepairArg {
+    /// On when outliers cover a meaningful part of the face.
+    Auto,
+    /// Always repair outliers.
+    On,
+    /// Never repair.
+    Off,
+}
+
+impl From<RepairArg> for RepairMode {
+    fn from(r: RepairArg) -> RepairMode {
+        match r {
+            RepairArg::Auto => RepairMode::Auto,
+            RepairArg::On => RepairMode::On,
+            RepairArg::Off => RepairMode::Off,
+        }
+    }
+}
+
+impl InputArgs {
+    /// The radiometric transfer these flags ask for; `None` = the photo's default (sRGB for
+    /// 8-bit photos, linear for 16-bit and float ones).
+    pub fn transfer(&self) -> anyhow::Result<Option<Transfer>> {
+        if self.linear {
+            return Ok(Some(Transfer::Linear));
+        }
+        match self.gamma {
+            Some(g) => Ok(Some(Transfer::gamma(g).context("--gamma")?)),
+            None => Ok(None),
+        }
+    }
+
+    /// Analysis options from these flags.
+    pub fn analyze_options(&self) -> anyhow::Result<AnalyzeOptions> {
+        let landmarks = match &self.landmarks {
+            Some(p) => Some(LandmarkInput::read(p)?),
+            None => None,
+        };
+        Ok(AnalyzeOptions {
+            landmarks,
+            face: match self.face {
+                Some(i) => FaceSelect::Index(i),
+                None => FaceSelect::All,
+            },
+            back: self.back.into(),
+            ..AnalyzeOptions::default()
+        })
+    }
+}
+
+impl OutputArgs {
+    /// Checks, before any work, that the outputs can be written: not an input, not existing
+    /// without --force. (The final write checks again, atomically.)
+    pub fn precheck(&self, inputs: &[&Path]) -> anyhow::Result<()> {
+        let mut outs = vec![self.output.as_path()];
+        if let Some(s) = &self.sphere {
+            outs.push(s.as_path());
+        }
+        for out in outs {
+            relight::check_output(out, inputs, self.force)?;
+        }
+        Ok(())
+    }
+
+    /// Relight options from these flags.
+    pub fn relight_options(&self) -> RelightOptions {
+        RelightOptions { repair: self.repair.into(), ..RelightOptions::default() }
+    }
+}
+
+/// Loads the photo and analyzes its faces; a photo without a face is the NoFace error (exit 3).
+pub fn load_and_analyze(
+    relighter: &Relighter,
+    path: &Path,
+    input: &InputArgs,
+) -> anyhow::Result<(LoadedPhoto, Vec<FaceAnalysis>)> {
+    let photo = LoadedPhoto::load(path, input.transfer()?)?;
+    let opts = input.analyze_options()?;
+    let faces = analyze(relighter, &photo, &opts)?;
+    Ok((photo, faces))
+}
+
+/// Analyzes a loaded photo, mapping "no face" to [`crate::exit::NoFace`].
+pub fn analyze(
+    relighter: &Relighter,
+    photo: &LoadedPhoto,
+    opts: &AnalyzeOptions,
+) -> anyhow::Result<Vec<FaceAnalysis>> {
+    match relighter.analyze(photo, opts) {
+        Ok(f) => Ok(f),
+        Err(relight::Error::NoFace(name)) => Err(crate::exit::NoFace(name).into()),
+        Err(e) => Err(e.into()),
+    }
+}
+
+/// Tells the user which faces a command worked on when there were several.
+pub fn say_faces(faces: &[FaceAnalysis], total_found: usize) {
+    if total_found > 1 {
+        let which: Vec<String> = faces.iter().map(|f| f.index.to_string()).collect();
+        eprintln!(
+            "relight: {total_found} faces found; relighting face(s) {} (pick one with --face N)",
+            which.join(", ")
+        );
+    }
+}
+
+/// Relights every analyzed face to its target and writes the photo (and the spheres).
+pub fn relight_and_write(
+    photo: &LoadedPhoto,
+    jobs: &[RelightJob<'_>],
+    out: &OutputArgs,
+) -> anyhow::Result<relight::Relit> {
+    let relit = relight::relight(photo, jobs, &out.relight_options())?;
+    if let Some(sphere) = &out.sphere {
+        let pairs: Vec<(ShRgb, ShRgb)> =
+            jobs.iter().map(|j| (j.analysis.estimate.sh, j.target)).collect();
+        let img = relight::sphere_sheet(&pairs, 256);
+        relight::save_png(&img, sphere, &[photo.path()], out.force)
+            .with_context(|| format!("writing {}", sphere.display()))?;
+    }
+    relight::save_like(photo, &relit, &out.output, out.force)?;
+    Ok(relit)
+}

@@ -1,0 +1,398 @@
+//! The studio's API: uploads in, coefficients and textures out.
+//!
+//! | route | body → answer |
+//! | --- | --- |
+//! | `POST /api/photo?back=auto` | photo bytes → faces, their estimated coefficients (eq. 16) and the preview size |
+//! | `GET /api/initial` | the photo given on the command line (as above) or `null` |
+//! | `GET /api/photo/{id}/preview` | the photo at preview size, 8-bit sRGB RGBA |
+//! | `GET /api/photo/{id}/face/{n}/maps` | normals and mask over the face's preview window, f32 RGBA |
+//! | `POST /api/photo/{id}/face/{n}/brush` | `{sh, strokes}` → `{sh}` (regularized least squares) |
+//! | `POST /api/photo/{id}/face/{n}/reference?keep=none` | another face photo → `{sh}` (eq. 13) |
+//! | `POST /api/photo/{id}/face/{n}/hdr?yaw=0&intensity=auto` | .hdr / .exr → `{sh}` |
+//! | `POST /api/photo/{id}/face/{n}/export` | `{sh}` → the relit photo at full resolution (eq. 8 / 13) |
+//!
+//! Heavy work runs on the blocking pool so concurrent requests don't stall the server. Ids are
+//! random and only ever map keys; nothing from a client becomes a path.
+
+use std::collections::HashMap;
+use std::sync::Arc;
+
+use axum::body::Bytes;
+use axum::extract::rejection::BytesRejection;
+use axum::extract::{Path, Query, State};
+use axum::http::header;
+use axum::response::{IntoResponse, Response};
+use axum::routing::{get, post};
+use axum::{Json, Router};
+use relight_sh::{ShRgb, SH_COUNT};
+use serde::Deserialize;
+use serde_json::{json, Value};
+
+use super::brush::{self, Stroke};
+use super::engine::{AnalyzeOptions, Back, StudioError};
+use super::preview::{self, FacePreview};
+use super::store::Entry;
+use super::App;
+
+impl IntoResponse for StudioError {
+    fn into_response(self) -> Response {
+        let status = self.status();
+        (status, Json(json!({ "error": self.to_string() }))).into_response()
+    }
+}
+
+type ApiResult<T> = Result<T, StudioError>;
+
+/// The API routes (the security layer is added by [`App::router`]).
+pub fn routes() -> Router<App> {
+    Router::new()
+        .route("/api/initial", get(initial))
+        .route("/api/photo", post(upload_photo))
+        .route("/api/photo/{id}/preview", get(preview_rgba))
+        .route("/api/photo/{id}/face/{n}/maps", get(face_maps))
+        .route("/api/photo/{id}/face/{n}/brush", post(brush_solve))
+        .route("/api/photo/{id}/face/{n}/reference", post(reference))
+        .route("/api/photo/{id}/face/{n}/hdr", post(hdr))
+        .route("/api/photo/{id}/face/{n}/export", post(export))
+}
+
+fn body(b: Result<Bytes, BytesRejection>, limit: usize) -> ApiResult<Bytes> {
+    match b {
+        Ok(b) if b.is_empty() => Err(StudioError::BadInput("the upload is empty".into())),
+        Ok(b) => Ok(b),
+        Err(BytesRejection::FailedToBufferBody(_)) => Err(StudioError::TooLarge(format!(
+            "the upload is larger than the limit of {} MiB",
+            limit / (1024 * 1024)
+        ))),
+        Err(e) => Err(StudioError::BadInput(format!("cannot read the upload: {e}"))),
+    }
+}
+
+fn options(app: &App, q: &HashMap<String, String>) -> ApiResult<AnalyzeOptions> {
+    let back = match q.get("back") {
+        None => Back::Auto,
+        Some(s) => Back::parse(s).ok_or_else(|| {
+            StudioError::BadInput(format!("back must be auto, symmetric or dark, not {s:?}"))
+        })?,
+    };
+    Ok(AnalyzeOptions { max_pixels: app.limits.max_pixels, max_side: app.limits.max_side, back })
+}
+
+/// Runs CPU work off the async threads; a panic inside becomes a 500, not a dead server.
+async fn blocking<T: Send + 'static>(
+    f: impl FnOnce() -> ApiResult<T> + Send + 'static,
+) -> ApiResult<T> {
+    tokio::task::spawn_blocking(f)
+        .await
+        .map_err(|e| StudioError::Internal(format!("a worker failed: {e}")))?
+}
+
+fn new_id() -> ApiResult<String> {
+    let mut b = [0u8; 16];
+    getrandom::fill(&mut b).map_err(|e| StudioError::Internal(format!("no randomness: {e}")))?;
+    Ok(b.iter().map(|x| format!("{x:02x}")).collect())
+}
+
+/// Analyses `bytes` (one library call), builds the preview and keeps both; returns the id.
+pub async fn analyze_and_store(app: &App, bytes: Vec<u8>) -> ApiResult<String> {
+    let opts = AnalyzeOptions {
+        max_pixels: app.limits.max_pixels,
+        max_side: app.limits.max_side,
+        back: Back::Auto,
+    };
+    store_analysis(app, bytes.into(), opts).await
+}
+
+async fn store_analysis(app: &App, bytes: Bytes, opts: AnalyzeOptions) -> ApiResult<String> {
+    let engine = app.engine.clone();
+    let side = app.limits.preview_side;
+    let entry = blocking(move || {
+        let analysis = engine.analyze(&bytes, &opts)?;
+        if analysis.faces.is_empty() {
+            return Err(StudioError::NoFace);
+        }
+        let preview = preview::build(&analysis, side);
+        Ok(Entry { analysis, preview })
+    })
+    .await?;
+    let id = new_id()?;
+    app.store.insert(id.clone(), entry);
+    Ok(id)
+}
+
+fn sh_json(sh: &ShRgb) -> Value {
+    json!(sh.0)
+}
+
+fn photo_json(id: &str, e: &Entry) -> Value {
+    let a = &e.analysis;
+    let faces: Vec<Value> = a
+        .faces
+        .iter()
+        .zip(&e.preview.faces)
+        .map(|(f, p)| {
+            json!({
+                "bbox": f.bbox,
+                "sh": sh_json(&f.sh),
+                "pixels": f.pixels,
+                "residual": f.residual,
+                "back": f.back,
+                "light_direction": f.light_direction,
+                "window": p.window,
+            })
+        })
+        .collect();
+    json!({
+        "id": id,
+        "width": a.width,
+        "height": a.height,
+        "preview": { "width": e.preview.width, "height": e.preview.height, "factor": e.preview.factor },
+        "faces": faces,
+    })
+}
+
+fn entry(app: &App, id: &str) -> ApiResult<Arc<Entry>> {
+    app.store
+        .get(id)
+        .ok_or_else(|| StudioError::NotFound("this photo is no longer open: open it again".into()))
+}
+
+fn face_of(e: &Entry, n: usize) -> ApiResult<&FacePreview> {
+    e.preview
+        .faces
+        .get(n)
+        .ok_or_else(|| StudioError::NotFound(format!("the photo has no face {n}")))
+}
+
+async fn initial(State(app): State<App>) -> ApiResult<Json<Value>> {
+    Ok(Json(match app.store.initial() {
+        Some(id) => photo_json(&id, &entry(&app, &id)?),
+        None => Value::Null,
+    }))
+}
+
+async fn upload_photo(
+    State(app): State<App>,
+    Query(q): Query<HashMap<String, String>>,
+    b: Result<Bytes, BytesRejection>,
+) -> ApiResult<Json<Value>> {
+    let opts = options(&app, &q)?;
+    let bytes = body(b, app.limits.max_upload_bytes)?;
+    let id = store_analysis(&app, bytes, opts).await?;
+    Ok(Json(photo_json(&id, &entry(&app, &id)?)))
+}
+
+fn binary(bytes: Vec<u8>, w: u32, h: u32) -> Response {
+    (
+        [
+            (header::CONTENT_TYPE, "application/octet-stream".to_string()),
+            (header::HeaderName::from_static("x-width"), w.to_string()),
+            (header::HeaderName::from_static("x-height"), h.to_string()),
+        ],
+        bytes,
+    )
+        .into_response()
+}
+
+async fn preview_rgba(State(app): State<App>, Path(id): Path<String>) -> ApiResult<Response> {
+    let e = entry(&app, &id)?;
+    Ok(binary(e.preview.rgba.clone(), e.preview.width, e.preview.height))
+}
+
+async fn face_maps(
+    State(app): State<App>,
+    Path((id, n)): Path<(String, usize)>,
+) -> ApiResult<Response> {
+    let e = entry(&app, &id)?;
+    let f = face_of(&e, n)?;
+    let mut out = Vec::with_capacity(f.texels.len() * 16);
+    for t in &f.texels {
+        for v in t {
+            out.extend_from_slice(&v.to_le_bytes());
+        }
+    }
+    Ok(binary(out, f.window[2], f.window[3]))
+}
+
+/// Coefficients from JSON: 9 rows of 3 finite numbers.
+fn parse_sh(v: &Value) -> ApiResult<ShRgb> {
+    let rows: Vec<[f32; 3]> = serde_json::from_value(v.clone())
+        .map_err(|_| StudioError::BadInput("sh must be 9 rows of [r, g, b]".into()))?;
+    if rows.len() != SH_COUNT {
+        return Err(StudioError::BadInput("sh must be 9 rows of [r, g, b]".into()));
+    }
+    let mut sh = ShRgb::ZERO;
+    for (o, r) in sh.0.iter_mut().zip(rows) {
+        *o = r;
+    }
+    if !sh.is_finite() || sh.0.iter().flatten().any(|v| v.abs() > 1e6) {
+        return Err(StudioError::BadInput("sh has non-finite or huge values".into()));
+    }
+    Ok(sh)
+}
+
+fn json_body(b: Result<Bytes, BytesRejection>, limit: usize) -> ApiResult<Value> {
+    let b = body(b, limit)?;
+    serde_json::from_slice(&b).map_err(|e| StudioError::BadInput(format!("bad JSON: {e}")))
+}
+
+async fn brush_solve(
+    State(app): State<App>,
+    Path((id, n)): Path<(String, usize)>,
+    b: Result<Bytes, BytesRejection>,
+) -> ApiResult<Json<Value>> {
+    #[derive(Deserialize)]
+    struct Req {
+        sh: Value,
+        strokes: Vec<Stroke>,
+    }
+    let v = json_body(b, app.limits.max_upload_bytes)?;
+    let req: Req = serde_json::from_value(v)
+        .map_err(|e| StudioError::BadInput(format!("bad brush request: {e}")))?;
+    let points: usize = req.strokes.iter().map(|s| s.points.len()).sum();
+    if points > app.limits.max_brush_points || req.strokes.len() > app.limits.max_brush_points {
+        return Err(StudioError::TooLarge(format!(
+            "too many brush points ({points} > {})",
+            app.limits.max_brush_points
+        )));
+    }
+    let current = parse_sh(&req.sh)?;
+    let e = entry(&app, &id)?;
+    face_of(&e, n)?;
+    let sh = blocking(move || {
+        let f = &e.preview.faces[n];
+        brush::solve(f, &current, &req.strokes).map_err(|e| StudioError::BadInput(e.to_string()))
+    })
+    .await?;
+    Ok(Json(json!({ "sh": sh_json(&sh) })))
+}
+
+/// Mean of E over the face's pixels, per channel.
+fn face_mean(f: &FacePreview, sh: &ShRgb) -> [f64; 3] {
+    let mut s = [0.0f64; 3];
+    let mut n = 0usize;
+    for t in &f.texels {
+        if t[3] >= 0.5 {
+            let e = sh.eval([t[0], t[1], t[2]]);
+            for c in 0..3 {
+                s[c] += e[c] as f64;
+            }
+            n += 1;
+        }
+    }
+    s.map(|v| v / n.max(1) as f64)
+}
+
+/// Scales `new` so the face keeps the mean brightness (one factor) or the mean colour
+/// (a factor per channel) it has under `own`; the paper's caveat for eq. 13 is that the
+/// reference's albedo comes along with its light.
+fn keep_mean(f: &FacePreview, own: &ShRgb, new: &ShRgb, per_channel: bool) -> ApiResult<ShRgb> {
+    let a = face_mean(f, own);
+    let b = face_mean(f, new);
+    let k: [f32; 3] = if per_channel {
+        std::array::from_fn(|c| (a[c] / b[c]) as f32)
+    } else {
+        let (sa, sb) = (a.iter().sum::<f64>(), b.iter().sum::<f64>());
+        [(sa / sb) as f32; 3]
+    };
+    if k.iter().any(|v| !v.is_finite() || *v <= 0.0) {
+        return Err(StudioError::BadInput(
+            "this lighting leaves the face dark: it cannot be scaled to the photo's brightness".into(),
+        ));
+    }
+    Ok(new.scale_rgb(k))
+}
+
+async fn reference(
+    State(app): State<App>,
+    Path((id, n)): Path<(String, usize)>,
+    Query(q): Query<HashMap<String, String>>,
+    b: Result<Bytes, BytesRejection>,
+) -> ApiResult<Json<Value>> {
+    let keep = q.get("keep").map(String::as_str).unwrap_or("none").to_string();
+    if !matches!(keep.as_str(), "none" | "brightness" | "colour") {
+        return Err(StudioError::BadInput("keep must be none, brightness or colour".into()));
+    }
+    let opts = options(&app, &q)?;
+    let bytes = body(b, app.limits.max_upload_bytes)?;
+    let e = entry(&app, &id)?;
+    face_of(&e, n)?;
+    let engine = app.engine.clone();
+    let sh = blocking(move || {
+        let r = engine.analyze(&bytes, &opts)?;
+        let first = r.faces.first().ok_or(StudioError::NoFace)?;
+        let f = &e.preview.faces[n];
+        let own = &e.analysis.faces[n].sh;
+        match keep.as_str() {
+            "brightness" => keep_mean(f, own, &first.sh, false),
+            "colour" => keep_mean(f, own, &first.sh, true),
+            _ => Ok(first.sh),
+        }
+    })
+    .await?;
+    Ok(Json(json!({ "sh": sh_json(&sh) })))
+}
+
+async fn hdr(
+    State(app): State<App>,
+    Path((id, n)): Path<(String, usize)>,
+    Query(q): Query<HashMap<String, String>>,
+    b: Result<Bytes, BytesRejection>,
+) -> ApiResult<Json<Value>> {
+    let yaw: f32 = match q.get("yaw") {
+        None => 0.0,
+        Some(s) => s
+            .parse()
+            .ok()
+            .filter(|v: &f32| v.is_finite())
+            .ok_or_else(|| StudioError::BadInput("yaw must be a number of degrees".into()))?,
+    };
+    // `auto` keeps the face's mean brightness, as `relight apply --intensity auto` does; a
+    // number multiplies the HDR's own scale.
+    let intensity = q.get("intensity").map(String::as_str).unwrap_or("auto").to_string();
+    let scale: Option<f32> = match intensity.as_str() {
+        "auto" => None,
+        s => Some(
+            s.parse()
+                .ok()
+                .filter(|v: &f32| v.is_finite() && *v > 0.0)
+                .ok_or_else(|| StudioError::BadInput("intensity must be auto or a positive number".into()))?,
+        ),
+    };
+    let opts = options(&app, &q)?;
+    let bytes = body(b, app.limits.max_upload_bytes)?;
+    let e = entry(&app, &id)?;
+    face_of(&e, n)?;
+    let engine = app.engine.clone();
+    let sh = blocking(move || {
+        let env = engine.hdr(&bytes, yaw, &opts)?;
+        match scale {
+            Some(k) => Ok(env.scale(k)),
+            None => keep_mean(&e.preview.faces[n], &e.analysis.faces[n].sh, &env, false),
+        }
+    })
+    .await?;
+    Ok(Json(json!({ "sh": sh_json(&sh) })))
+}
+
+async fn export(
+    State(app): State<App>,
+    Path((id, n)): Path<(String, usize)>,
+    b: Result<Bytes, BytesRejection>,
+) -> ApiResult<Response> {
+    let v = json_body(b, app.limits.max_upload_bytes)?;
+    let sh = parse_sh(v.get("sh").unwrap_or(&Value::Null))?;
+    let e = entry(&app, &id)?;
+    face_of(&e, n)?;
+    let engine = app.engine.clone();
+    let out = blocking(move || engine.export(&e.analysis, n, &sh)).await?;
+    let disposition = format!("attachment; filename=\"relit.{}\"", out.ext);
+    Ok((
+        [
+            (header::CONTENT_TYPE, out.mime.to_string()),
+            (header::CONTENT_DISPOSITION, disposition),
+        ],
+        out.bytes,
+    )
+        .into_response())
+}

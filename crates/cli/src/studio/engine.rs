@@ -1,0 +1,154 @@
+//! What the studio asks of the library: analyse a photo (decode, find every face, rasterize
+//! its maps, estimate its radiance environment map by eq. 16 — one call), relight it at full
+//! resolution with new coefficients (eq. 8 / 13, the code of `relight apply`) and project an HDR
+//! environment onto the 9 coefficients.
+//!
+//! The server talks to an [`Engine`] so that its security and API tests run on a small
+//! stand-in (in `tests.rs`) without models; the program uses [`library_engine`].
+
+use std::any::Any;
+use std::sync::Arc;
+
+use axum::http::StatusCode;
+use relight_face::FaceMaps;
+use relight_sh::ShRgb;
+
+/// Options of one analysis.
+#[derive(Clone, Copy, Debug)]
+pub struct AnalyzeOptions {
+    /// Largest photo in pixels; larger ones are refused before decoding allocates.
+    pub max_pixels: u64,
+    /// Largest side in pixels.
+    pub max_side: u32,
+    /// The back-hemisphere assumption of §6.
+    pub back: Back,
+}
+
+/// The paper's §6 assumption about the light behind the face.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Back {
+    /// The paper's rule: mostly side light → symmetric, mostly frontal → dark.
+    Auto,
+    /// E(x, y, −z) = E(x, y, z).
+    Symmetric,
+    /// No light from behind.
+    Dark,
+}
+
+impl Back {
+    /// Parses `auto`, `symmetric` or `dark`.
+    pub fn parse(s: &str) -> Option<Back> {
+        match s {
+            "auto" => Some(Back::Auto),
+            "symmetric" => Some(Back::Symmetric),
+            "dark" => Some(Back::Dark),
+            _ => None,
+        }
+    }
+}
+
+/// One face of an analysed photo.
+#[derive(Clone, Debug)]
+pub struct FaceResult {
+    /// [x, y, w, h] in full-resolution pixels.
+    pub bbox: [f32; 4],
+    /// Normals (camera frame), soft mask and regions over a window of the full-resolution photo.
+    pub maps: FaceMaps,
+    /// The estimated radiance environment map (eq. 16).
+    pub sh: ShRgb,
+    /// Pixels used by the estimate.
+    pub pixels: usize,
+    /// Residual of the fit (RMS, linear intensity).
+    pub residual: f32,
+    /// The back-hemisphere choice that was applied (`symmetric` / `dark`).
+    pub back: String,
+    /// Dominant light direction (camera frame).
+    pub light_direction: [f32; 3],
+}
+
+/// A decoded, analysed photo.
+pub struct Analysis {
+    /// Full-resolution width.
+    pub width: u32,
+    /// Full-resolution height.
+    pub height: u32,
+    /// The photo in linear intensity, row-major (1.0 = the photo's white).
+    pub linear: Vec<[f32; 3]>,
+    /// Every face found, largest first.
+    pub faces: Vec<FaceResult>,
+    /// What the engine needs again for the export (the decoded photo with its format and
+    /// metadata); opaque to the server.
+    pub keep: Arc<dyn Any + Send + Sync>,
+}
+
+/// A relit photo, encoded like its input.
+pub struct Exported {
+    /// The file's bytes.
+    pub bytes: Vec<u8>,
+    /// Its media type (`image/png`, `image/jpeg`, ...).
+    pub mime: &'static str,
+    /// Its usual file extension, without the dot.
+    pub ext: &'static str,
+}
+
+/// An error a client sees as one line, with the HTTP status that fits it.
+#[derive(Debug)]
+pub enum StudioError {
+    /// The upload is not something we can read (400).
+    BadInput(String),
+    /// No face in the photo (422).
+    NoFace,
+    /// Too large: bytes or pixels (413).
+    TooLarge(String),
+    /// Unknown photo id or face index (404).
+    NotFound(String),
+    /// Our fault (500).
+    Internal(String),
+}
+
+impl std::fmt::Display for StudioError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            StudioError::BadInput(m) => write!(f, "{m}"),
+            StudioError::NoFace => write!(f, "no face found in this photo"),
+            StudioError::TooLarge(m) => write!(f, "{m}"),
+            StudioError::NotFound(m) => write!(f, "{m}"),
+            StudioError::Internal(m) => write!(f, "internal error: {m}"),
+        }
+    }
+}
+
+impl std::error::Error for StudioError {}
+
+impl StudioError {
+    /// The HTTP status of this error.
+    pub fn status(&self) -> StatusCode {
+        match self {
+            StudioError::BadInput(_) => StatusCode::BAD_REQUEST,
+            StudioError::NoFace => StatusCode::UNPROCESSABLE_ENTITY,
+            StudioError::TooLarge(_) => StatusCode::PAYLOAD_TOO_LARGE,
+            StudioError::NotFound(_) => StatusCode::NOT_FOUND,
+            StudioError::Internal(_) => StatusCode::INTERNAL_SERVER_ERROR,
+        }
+    }
+}
+
+/// The library, as the studio uses it. Implementations must be safe to call from many
+/// threads at once (requests run concurrently on the blocking pool).
+pub trait Engine: Send + Sync + 'static {
+    /// Decodes and analyses a photo: every face, its maps and its estimated coefficients.
+    fn analyze(&self, bytes: &[u8], opts: &AnalyzeOptions) -> Result<Analysis, StudioError>;
+    /// Relights face `face` of `analysis` at full resolution with `sh` and encodes the result
+    /// like the input photo.
+    fn export(&self, analysis: &Analysis, face: usize, sh: &ShRgb)
+        -> Result<Exported, StudioError>;
+    /// The radiance-environment coefficients of an HDR environment map (.hdr / .exr), rotated
+    /// by `yaw_deg` about the vertical axis, at the HDR's own scale.
+    fn hdr(&self, bytes: &[u8], yaw_deg: f32, opts: &AnalyzeOptions)
+        -> Result<ShRgb, StudioError>;
+}
+
+/// The engine backed by the relight library.
+pub fn library_engine() -> Arc<dyn Engine> {
+    Arc::new(super::library::LibraryEngine::new())
+}

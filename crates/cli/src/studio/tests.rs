@@ -1,0 +1,328 @@
+//! The studio's security rules and API, tested through axum's tower service (no network): the
+//! token on every request, the Host check against DNS rebinding, upload limits, no client path
+//! reaching the filesystem, concurrent uploads. The library is replaced by a small stand-in
+//! engine (a synthetic sphere "face") so these tests need no models; the real pipeline is
+//! tested by the browser tests and `tests/studio_*.rs`.
+
+use std::net::SocketAddr;
+use std::sync::Arc;
+
+use axum::body::Body;
+use axum::http::{Request, StatusCode};
+use relight_face::{FaceMaps, Window};
+use relight_sh::ShRgb;
+use serde_json::Value;
+use tower::ServiceExt;
+
+use super::engine::{AnalyzeOptions, Analysis, Engine, Exported, FaceResult, StudioError};
+use super::security::{host_allowed, Token};
+use super::{App, Limits};
+
+const TOKEN: &str = "0123456789abcdef0123456789abcdef0123456789abcdef0123456789abcdef";
+
+/// Stand-in: a "photo" is the bytes `FAKE <w> <h>`; it has one sphere-shaped face in the middle.
+struct StandIn;
+
+fn parse_fake(bytes: &[u8]) -> Option<(u32, u32)> {
+    let s = std::str::from_utf8(bytes).ok()?;
+    let mut it = s.strip_prefix("FAKE ")?.split_whitespace();
+    Some((it.next()?.parse().ok()?, it.next()?.parse().ok()?))
+}
+
+impl Engine for StandIn {
+    fn analyze(&self, bytes: &[u8], o: &AnalyzeOptions) -> Result<Analysis, StudioError> {
+        let (w, h) = parse_fake(bytes)
+            .ok_or_else(|| StudioError::BadInput("cannot decode the photo: unknown format".into()))?;
+        if u64::from(w) * u64::from(h) > o.max_pixels || w.max(h) > o.max_side {
+            return Err(StudioError::TooLarge("the photo has too many pixels".into()));
+        }
+        let side = w.min(h) / 2;
+        let window = Window { x0: (w - side) / 2, y0: (h - side) / 2, width: side, height: side };
+        let mut maps = FaceMaps { window, ..FaceMaps::default() };
+        for y in 0..side {
+            for x in 0..side {
+                let u = (x as f32 + 0.5) / side as f32 * 2.0 - 1.0;
+                let v = 1.0 - (y as f32 + 0.5) / side as f32 * 2.0;
+                let r2 = u * u + v * v;
+                let inside = r2 < 0.9;
+                maps.normals.push(if inside { [u, v, (1.0 - r2).sqrt()] } else { [0.0; 3] });
+                maps.mask.push(if inside { 1.0 } else { 0.0 });
+                maps.region.push(inside as u8);
+                maps.depth.push(0.0);
+            }
+        }
+        let mut sh = ShRgb::ZERO;
+        sh.0[0] = [0.5 / relight_sh::basis::C00; 3];
+        Ok(Analysis {
+            width: w,
+            height: h,
+            linear: vec![[0.25; 3]; (w * h) as usize],
+            faces: vec![FaceResult {
+                bbox: [window.x0 as f32, window.y0 as f32, side as f32, side as f32],
+                maps,
+                sh,
+                pixels: 1,
+                residual: 0.0,
+                back: "symmetric".into(),
+                light_direction: [0.0, 0.0, 1.0],
+            }],
+            keep: Arc::new(()),
+        })
+    }
+    fn export(&self, a: &Analysis, _face: usize, sh: &ShRgb) -> Result<Exported, StudioError> {
+        Ok(Exported {
+            bytes: format!("RELIT {} {} {}", a.width, a.height, sh.0[0][0]).into_bytes(),
+            mime: "image/png",
+            ext: "png",
+        })
+    }
+    fn hdr(&self, bytes: &[u8], yaw: f32, _o: &AnalyzeOptions) -> Result<ShRgb, StudioError> {
+        if !bytes.starts_with(b"#?RADIANCE") {
+            return Err(StudioError::BadInput("not an HDR file".into()));
+        }
+        let mut sh = ShRgb::ZERO;
+        sh.0[0] = [2.0; 3];
+        sh.0[3] = [yaw.to_radians().sin(); 3];
+        Ok(sh)
+    }
+}
+
+fn addr() -> SocketAddr {
+    "127.0.0.1:40123".parse().unwrap()
+}
+
+fn app_with(limits: Limits) -> App {
+    App::new(Arc::new(StandIn), Token::fixed(TOKEN), addr(), limits)
+}
+
+fn app() -> App {
+    app_with(Limits { max_upload_bytes: 4096, max_pixels: 1_000_000, ..Limits::default() })
+}
+
+fn req(method: &str, uri: &str, body: impl Into<Body>) -> axum::http::request::Builder {
+    let _ = body;
+    Request::builder().method(method).uri(uri).header("host", "127.0.0.1:40123")
+}
+
+async fn send(app: &App, r: Request<Body>) -> (StatusCode, Vec<u8>) {
+    let res = app.router().oneshot(r).await.unwrap();
+    let status = res.status();
+    let body = axum::body::to_bytes(res.into_body(), usize::MAX).await.unwrap();
+    (status, body.to_vec())
+}
+
+fn authed(method: &str, uri: &str) -> axum::http::request::Builder {
+    req(method, uri, ()).header("x-relight-token", TOKEN)
+}
+
+async fn upload(app: &App, body: &str) -> (StatusCode, Value) {
+    let r = authed("POST", "/api/photo").body(Body::from(body.to_string())).unwrap();
+    let (s, b) = send(app, r).await;
+    (s, serde_json::from_slice(&b).unwrap_or(Value::Null))
+}
+
+#[tokio::test]
+async fn every_request_needs_the_token() {
+    let app = app();
+    for uri in ["/", "/assets/app.js", "/api/initial", "/api/photo/x/preview", "/nope"] {
+        let (s, _) = send(&app, req("GET", uri, ()).body(Body::empty()).unwrap()).await;
+        assert_eq!(s, StatusCode::UNAUTHORIZED, "{uri} without a token");
+        let wrong = format!("{uri}?token={}", &TOKEN[..63]);
+        let (s, _) = send(&app, req("GET", &wrong, ()).body(Body::empty()).unwrap()).await;
+        assert_eq!(s, StatusCode::UNAUTHORIZED, "{uri} with a wrong token");
+    }
+    let r = req("POST", "/api/photo", ()).body(Body::from("FAKE 8 8")).unwrap();
+    assert_eq!(send(&app, r).await.0, StatusCode::UNAUTHORIZED);
+    let (s, page) =
+        send(&app, req("GET", &format!("/?token={TOKEN}"), ()).body(Body::empty()).unwrap()).await;
+    assert_eq!(s, StatusCode::OK);
+    let page = String::from_utf8(page).unwrap();
+    assert!(page.contains(TOKEN) && !page.contains("{{TOKEN}}"));
+    let (s, _) = send(&app, authed("GET", "/api/initial").body(Body::empty()).unwrap()).await;
+    assert_eq!(s, StatusCode::OK);
+}
+
+#[tokio::test]
+async fn foreign_hosts_are_refused_even_with_the_token() {
+    let app = app();
+    for host in ["evil.example:40123", "127.0.0.1.evil.example:40123", "127.0.0.1:40124", "127.0.0.1", ""] {
+        let r = Request::builder()
+            .uri("/api/initial")
+            .header("host", host)
+            .header("x-relight-token", TOKEN)
+            .body(Body::empty())
+            .unwrap();
+        assert_eq!(send(&app, r).await.0, StatusCode::FORBIDDEN, "Host {host:?}");
+    }
+    let r = Request::builder()
+        .uri("/api/initial")
+        .header("x-relight-token", TOKEN)
+        .body(Body::empty())
+        .unwrap();
+    assert_eq!(send(&app, r).await.0, StatusCode::FORBIDDEN, "no Host");
+    for host in ["localhost:40123", "LOCALHOST:40123", "127.0.0.1:40123", "[::1]:40123"] {
+        let r = Request::builder()
+            .uri("/api/initial")
+            .header("host", host)
+            .header("x-relight-token", TOKEN)
+            .body(Body::empty())
+            .unwrap();
+        assert_eq!(send(&app, r).await.0, StatusCode::OK, "Host {host:?}");
+    }
+}
+
+#[test]
+fn host_rules_for_listen_addresses() {
+    let any: SocketAddr = "0.0.0.0:9000".parse().unwrap();
+    assert!(host_allowed("192.168.1.20:9000", any));
+    assert!(host_allowed("localhost:9000", any));
+    assert!(!host_allowed("myhost.lan:9000", any), "names can be rebound");
+    assert!(!host_allowed("192.168.1.20:9001", any));
+    let one: SocketAddr = "192.168.1.20:9000".parse().unwrap();
+    assert!(host_allowed("192.168.1.20:9000", one));
+    assert!(!host_allowed("192.168.1.21:9000", one));
+    assert!(!host_allowed("localhost:9000", one), "not bound to loopback");
+    assert!(!host_allowed("[::1:9000", one));
+}
+
+#[test]
+fn tokens_are_random_and_compared_whole() {
+    let a = Token::random().unwrap();
+    let b = Token::random().unwrap();
+    assert_ne!(a, b);
+    assert_eq!(a.as_str().len(), 64);
+    assert!(a.matches(a.as_str()));
+    assert!(!a.matches(b.as_str()));
+    assert!(!a.matches(&a.as_str()[..32]));
+    assert!(!a.matches(""));
+}
+
+#[tokio::test]
+async fn uploads_over_the_limit_get_a_clear_413() {
+    let app = app();
+    let big = format!("FAKE 8 8 {}", "x".repeat(5000));
+    let (s, v) = upload(&app, &big).await;
+    assert_eq!(s, StatusCode::PAYLOAD_TOO_LARGE);
+    assert!(v["error"].as_str().unwrap().contains("larger than the limit"), "{v}");
+}
+
+#[tokio::test]
+async fn photos_over_the_pixel_limit_are_refused() {
+    let app = app();
+    let (s, v) = upload(&app, "FAKE 2000 1000").await;
+    assert_eq!(s, StatusCode::PAYLOAD_TOO_LARGE, "{v}");
+}
+
+#[tokio::test]
+async fn a_broken_upload_gets_one_clear_line() {
+    let app = app();
+    let (s, v) = upload(&app, "\u{89}PNG garbage").await;
+    assert_eq!(s, StatusCode::BAD_REQUEST);
+    let msg = v["error"].as_str().unwrap();
+    assert!(msg.contains("cannot decode") && !msg.contains('\n'), "{msg}");
+    let (s, v) = upload(&app, "").await;
+    assert_eq!(s, StatusCode::BAD_REQUEST);
+    assert!(v["error"].as_str().unwrap().contains("empty"));
+}
+
+#[tokio::test]
+async fn upload_serves_faces_and_textures() {
+    let app = app();
+    let (s, v) = upload(&app, "FAKE 40 30").await;
+    assert_eq!(s, StatusCode::OK, "{v}");
+    let id = v["id"].as_str().unwrap();
+    assert_eq!(v["faces"].as_array().unwrap().len(), 1);
+    assert_eq!(v["faces"][0]["sh"].as_array().unwrap().len(), 9);
+    let (s, rgba) = send(&app, authed("GET", &format!("/api/photo/{id}/preview")).body(Body::empty()).unwrap()).await;
+    assert_eq!(s, StatusCode::OK);
+    assert_eq!(rgba.len(), 40 * 30 * 4);
+    // 0.25 linear is sRGB 137.
+    assert_eq!(&rgba[..4], &[137, 137, 137, 255]);
+    let (s, maps) = send(&app, authed("GET", &format!("/api/photo/{id}/face/0/maps")).body(Body::empty()).unwrap()).await;
+    assert_eq!(s, StatusCode::OK);
+    assert_eq!(maps.len(), 15 * 15 * 16);
+    let (s, _) = send(&app, authed("GET", &format!("/api/photo/{id}/face/1/maps")).body(Body::empty()).unwrap()).await;
+    assert_eq!(s, StatusCode::NOT_FOUND);
+}
+
+#[tokio::test]
+async fn client_paths_never_reach_the_filesystem() {
+    let app = app();
+    for uri in [
+        "/assets/..%2F..%2FCargo.toml",
+        "/assets/../../Cargo.toml",
+        "/assets/%2Fetc%2Fpasswd",
+        "/api/photo/..%2F..%2Fetc%2Fpasswd/preview",
+        "/api/photo/%2Fetc%2Fpasswd/face/0/maps",
+    ] {
+        let (s, b) = send(&app, authed("GET", uri).body(Body::empty()).unwrap()).await;
+        assert!(s == StatusCode::NOT_FOUND, "{uri}: {s}");
+        assert!(!String::from_utf8_lossy(&b).contains("[package]") && !String::from_utf8_lossy(&b).contains("root:"));
+    }
+}
+
+#[tokio::test]
+async fn concurrent_uploads_are_safe() {
+    let app = app_with(Limits { max_photos: 64, ..Limits::default() });
+    let mut tasks = Vec::new();
+    for i in 0..24u32 {
+        let app = app.clone();
+        tasks.push(tokio::spawn(async move { upload(&app, &format!("FAKE {} {}", 20 + i, 20)).await }));
+    }
+    let mut ids = std::collections::HashSet::new();
+    for t in tasks {
+        let (s, v) = t.await.unwrap();
+        assert_eq!(s, StatusCode::OK);
+        ids.insert(v["id"].as_str().unwrap().to_string());
+    }
+    assert_eq!(ids.len(), 24);
+}
+
+#[tokio::test]
+async fn brush_export_and_hdr_round_trip() {
+    let app = app();
+    let (_, v) = upload(&app, "FAKE 64 64").await;
+    let id = v["id"].as_str().unwrap().to_string();
+    let sh = v["faces"][0]["sh"].clone();
+    // A stroke over the left of the 32 × 32 face (window at 16, 16).
+    let brush = serde_json::json!({
+        "sh": sh,
+        "strokes": [{ "points": [[22.0, 20.0], [22.0, 44.0]], "radius": 4.0, "factor": [1.5, 1.5, 1.5] }]
+    });
+    let r = authed("POST", &format!("/api/photo/{id}/face/0/brush")).body(Body::from(brush.to_string())).unwrap();
+    let (s, b) = send(&app, r).await;
+    assert_eq!(s, StatusCode::OK, "{}", String::from_utf8_lossy(&b));
+    let out: Value = serde_json::from_slice(&b).unwrap();
+    assert!(out["sh"][3][0].as_f64().unwrap() < -0.01, "light moved to the left: {out}");
+
+    let bad = serde_json::json!({ "sh": [[1, 2]], "strokes": [] });
+    let r = authed("POST", &format!("/api/photo/{id}/face/0/brush")).body(Body::from(bad.to_string())).unwrap();
+    assert_eq!(send(&app, r).await.0, StatusCode::BAD_REQUEST);
+
+    let r = authed("POST", &format!("/api/photo/{id}/face/0/export"))
+        .body(Body::from(serde_json::json!({ "sh": sh }).to_string()))
+        .unwrap();
+    let (s, b) = send(&app, r).await;
+    assert_eq!(s, StatusCode::OK);
+    assert!(b.starts_with(b"RELIT 64 64"));
+
+    let r = authed("POST", &format!("/api/photo/{id}/face/0/hdr?yaw=30&intensity=2"))
+        .body(Body::from("#?RADIANCE fake"))
+        .unwrap();
+    let (s, b) = send(&app, r).await;
+    assert_eq!(s, StatusCode::OK);
+    let out: Value = serde_json::from_slice(&b).unwrap();
+    assert!((out["sh"][0][0].as_f64().unwrap() - 4.0).abs() < 1e-5);
+    // auto keeps the face's mean brightness (0.5 under the stand-in's estimate).
+    let r = authed("POST", &format!("/api/photo/{id}/face/0/hdr?yaw=0"))
+        .body(Body::from("#?RADIANCE fake"))
+        .unwrap();
+    let (_, b) = send(&app, r).await;
+    let out: Value = serde_json::from_slice(&b).unwrap();
+    let c0 = out["sh"][0][0].as_f64().unwrap() * relight_sh::basis::C00 as f64;
+    assert!((c0 - 0.5).abs() < 1e-4, "{c0}");
+    let r = authed("POST", &format!("/api/photo/{id}/face/0/hdr?yaw=abc"))
+        .body(Body::from("#?RADIANCE fake"))
+        .unwrap();
+    assert_eq!(send(&app, r).await.0, StatusCode::BAD_REQUEST);
+}

@@ -1,0 +1,252 @@
+//! The real `relight` binary run in a temporary folder: every bad input gets one clear line on
+//! stderr, a non-zero exit (3 for "no face", 2 for usage, 1 otherwise) and no output file; a
+//! normal run relights only inside the face. Needs ../shared (astronaut.png); fails loudly,
+//! naming the path, when it is missing.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn shared() -> PathBuf {
+    let p = std::env::var_os("RELIGHT_SHARED")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../../../shared")));
+    assert!(p.is_dir(), "the shared data folder is missing: {} (set RELIGHT_SHARED)", p.display());
+    p
+}
+
+fn astronaut() -> PathBuf {
+    let p = shared().join("data/faces/astronaut.png");
+    assert!(p.is_file(), "missing test photo {}", p.display());
+    p
+}
+
+fn relight(dir: &Path, args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_relight"))
+        .args(args)
+        .current_dir(dir)
+        .env("RUST_BACKTRACE", "0")
+        .output()
+        .expect("the relight binary runs")
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+/// One line, starting `relight: `, containing `needle`; exit code `code`.
+#[track_caller]
+fn assert_fails(o: &Output, code: i32, needle: &str) {
+    let e = stderr(o);
+    assert_eq!(o.status.code(), Some(code), "exit code; stderr: {e}");
+    let lines: Vec<&str> = e.lines().collect();
+    assert_eq!(lines.len(), 1, "one line on stderr, got: {e:?}");
+    assert!(lines[0].starts_with("relight: "), "message starts with `relight: `: {e:?}");
+    assert!(e.contains(needle), "stderr {e:?} should mention {needle:?}");
+    assert!(!e.contains("panicked"), "no panic: {e}");
+}
+
+fn files_in(dir: &Path) -> Vec<String> {
+    let mut v: Vec<String> = std::fs::read_dir(dir)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    v.sort();
+    v
+}
+
+fn copy_astronaut(dir: &Path) -> PathBuf {
+    let p = dir.join("astronaut.png");
+    std::fs::copy(astronaut(), &p).unwrap();
+    p
+}
+
+fn blank_png(dir: &Path, name: &str, w: u32, h: u32) {
+    let img = image::RgbImage::from_pixel(w, h, image::Rgb([128, 128, 128]));
+    img.save(dir.join(name)).unwrap();
+}
+
+#[test]
+fn no_face_exits_3_and_writes_nothing() {
+    let t = tempfile::tempdir().unwrap();
+    blank_png(t.path(), "blank.png", 200, 160);
+    for args in [
+        vec!["estimate", "blank.png"],
+        vec!["rotate", "blank.png", "--yaw", "20", "-o", "out.png"],
+        vec!["edit", "blank.png", "--ambient", "0.2", "-o", "out.png"],
+    ] {
+        let o = relight(t.path(), &args);
+        assert_fails(&o, 3, "no face found in blank.png");
+        assert_eq!(files_in(t.path()), vec!["blank.png"], "{args:?} left a file");
+        assert!(o.stdout.is_empty(), "{args:?} printed to stdout");
+    }
+}
+
+#[test]
+fn unreadable_and_missing_photos_fail_cleanly() {
+    let t = tempfile::tempdir().unwrap();
+    std::fs::write(t.path().join("broken.jpg"), b"\xff\xd8\xff\xe0 this is not a jpeg").unwrap();
+    let o = relight(t.path(), &["rotate", "broken.jpg", "--yaw", "10", "-o", "out.jpg"]);
+    assert_fails(&o, 1, "broken.jpg");
+    let o = relight(t.path(), &["estimate", "missing.png"]);
+    assert_fails(&o, 1, "missing.png");
+    assert_eq!(files_in(t.path()), vec!["broken.jpg"]);
+}
+
+#[test]
+fn wrong_lighting_json_fails_cleanly() {
+    let t = tempfile::tempdir().unwrap();
+    copy_astronaut(t.path());
+    std::fs::write(t.path().join("light.json"), br#"{"version": 1, "sh": [[1, 2]]}"#).unwrap();
+    let o = relight(t.path(), &["apply", "astronaut.png", "light.json", "-o", "out.png"]);
+    assert_fails(&o, 1, "light.json");
+    std::fs::write(t.path().join("nojson.json"), b"{ not json").unwrap();
+    let o = relight(t.path(), &["apply", "astronaut.png", "nojson.json", "-o", "out.png"]);
+    assert_fails(&o, 1, "nojson.json");
+    assert_eq!(files_in(t.path()), vec!["astronaut.png", "light.json", "nojson.json"]);
+}
+
+#[test]
+fn wrong_landmark_file_fails_cleanly() {
+    let t = tempfile::tempdir().unwrap();
+    copy_astronaut(t.path());
+    std::fs::write(t.path().join("lm.json"), br#"{"faces": [{"landmarks": [[1, 2]]}]}"#).unwrap();
+    let o = relight(t.path(), &["rotate", "astronaut.png", "--yaw", "10", "--landmarks", "lm.json", "-o", "o.png"]);
+    assert_fails(&o, 1, "lm.json");
+    assert_eq!(files_in(t.path()), vec!["astronaut.png", "lm.json"]);
+}
+
+#[test]
+fn transfer_between_different_sizes_needs_landmarks_that_fit() {
+    // Reference geometry written for a 512×512 photo does not fit a 64×48 reference.
+    let t = tempfile::tempdir().unwrap();
+    copy_astronaut(t.path());
+    blank_png(t.path(), "small.png", 64, 48);
+    let o = relight(t.path(), &["estimate", "astronaut.png", "--json", "est.json"]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    // The geometry command's file is the landmark format; make one from the estimate's face via
+    // `relight geometry` when available, else skip this part loudly.
+    let o = relight(t.path(), &["geometry", "astronaut.png", "-o", "geo"]);
+    assert_eq!(o.status.code(), Some(0), "relight geometry: {}", stderr(&o));
+    let lm = t.path().join("geo/landmarks.json");
+    assert!(lm.is_file(), "relight geometry wrote no landmarks.json");
+    let o = relight(
+        t.path(),
+        &["transfer", "astronaut.png", "--from", "small.png", "--ref-landmarks", "geo/landmarks.json", "-o", "out.png"],
+    );
+    assert_ne!(o.status.code(), Some(0));
+    assert_fails(&o, 1, "landmarks");
+    assert!(!t.path().join("out.png").exists());
+}
+
+#[test]
+fn never_overwrites_without_force_and_never_an_input() {
+    let t = tempfile::tempdir().unwrap();
+    copy_astronaut(t.path());
+    std::fs::write(t.path().join("out.png"), b"keep me").unwrap();
+    let o = relight(t.path(), &["rotate", "astronaut.png", "--yaw", "10", "-o", "out.png"]);
+    assert_fails(&o, 1, "out.png");
+    assert_eq!(std::fs::read(t.path().join("out.png")).unwrap(), b"keep me");
+    let before = std::fs::read(t.path().join("astronaut.png")).unwrap();
+    let o = relight(t.path(), &["rotate", "astronaut.png", "--yaw", "10", "-o", "astronaut.png", "--force"]);
+    assert_fails(&o, 1, "input");
+    assert_eq!(std::fs::read(t.path().join("astronaut.png")).unwrap(), before);
+    assert_eq!(files_in(t.path()), vec!["astronaut.png", "out.png"]);
+    let o = relight(t.path(), &["rotate", "astronaut.png", "--yaw", "10", "-o", "out.png", "--force"]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    assert!(image::open(t.path().join("out.png")).is_ok());
+}
+
+#[test]
+fn usage_errors_exit_2() {
+    let t = tempfile::tempdir().unwrap();
+    let o = relight(t.path(), &["rotate", "x.png", "-o", "y.png"]); // --yaw missing
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    let o = relight(t.path(), &["apply", "x.png", "l.json", "-o", "y.png", "--intensity", "loud"]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(files_in(t.path()).is_empty());
+}
+
+#[test]
+fn estimate_json_has_the_documented_fields() {
+    let t = tempfile::tempdir().unwrap();
+    copy_astronaut(t.path());
+    let o = relight(t.path(), &["estimate", "astronaut.png"]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).expect("stdout is JSON");
+    let faces = v["faces"].as_array().expect("faces array");
+    assert_eq!(faces.len(), 1, "astronaut has one face");
+    let f = &faces[0];
+    assert_eq!(f["bbox"].as_array().unwrap().len(), 4);
+    let sh = f["sh"].as_array().unwrap();
+    assert_eq!(sh.len(), 9);
+    assert!(sh.iter().all(|c| c.as_array().unwrap().len() == 3));
+    assert!(f["pixels"].as_u64().unwrap() > 1000);
+    assert!(f["residual"].as_f64().unwrap() > 0.0);
+    assert_eq!(f["light_direction"].as_array().unwrap().len(), 3);
+    let back = f["back"].as_str().unwrap();
+    assert!(back == "dark" || back == "symmetric", "back {back}");
+    // --json FILE writes the same, and refuses to overwrite.
+    let o = relight(t.path(), &["estimate", "astronaut.png", "--json", "e.json"]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let w: serde_json::Value = serde_json::from_slice(&std::fs::read(t.path().join("e.json")).unwrap()).unwrap();
+    assert_eq!(w["faces"], v["faces"]);
+    let o = relight(t.path(), &["estimate", "astronaut.png", "--json", "e.json"]);
+    assert_fails(&o, 1, "e.json");
+}
+
+/// Relights astronaut with `args` into `out` and checks that pixels changed inside the face and
+/// nowhere else (outside the face's bounding box, enlarged by the mask's feather).
+fn check_relit_only_inside_face(args: &[&str], out: &str) {
+    let t = tempfile::tempdir().unwrap();
+    copy_astronaut(t.path());
+    let o = relight(t.path(), &["estimate", "astronaut.png"]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let b: Vec<f64> = v["faces"][0]["bbox"].as_array().unwrap().iter().map(|x| x.as_f64().unwrap()).collect();
+    let mut full = vec!["astronaut.png"];
+    full.extend_from_slice(args);
+    full.extend_from_slice(&["-o", out]);
+    let o = relight(t.path(), &full);
+    assert_eq!(o.status.code(), Some(0), "{full:?}: {}", stderr(&o));
+    let a = image::open(t.path().join("astronaut.png")).unwrap().to_rgb8();
+    let r = image::open(t.path().join(out)).unwrap().to_rgb8();
+    assert_eq!(a.dimensions(), r.dimensions());
+    // The feathered mask may reach a little beyond the landmarks' box.
+    let m = 0.15 * b[2].max(b[3]);
+    let (x0, y0, x1, y1) = (b[0] - m, b[1] - m, b[0] + b[2] + m, b[1] + b[3] + m);
+    let (mut inside_changed, mut outside_changed) = (0usize, 0usize);
+    for (x, y, p) in a.enumerate_pixels() {
+        let q = r.get_pixel(x, y);
+        if p != q {
+            let (fx, fy) = (x as f64, y as f64);
+            if fx >= x0 && fx <= x1 && fy >= y0 && fy <= y1 {
+                inside_changed += 1;
+            } else {
+                outside_changed += 1;
+            }
+        }
+    }
+    assert_eq!(outside_changed, 0, "{full:?}: pixels changed outside the face");
+    assert!(inside_changed > 2000, "{full:?}: only {inside_changed} face pixels changed");
+}
+
+#[test]
+fn rotate_changes_only_the_face() {
+    check_relit_only_inside_face(&["rotate", "--yaw", "40", "--sphere", "s.png"], "rot.png");
+}
+
+#[test]
+fn edit_changes_only_the_face() {
+    check_relit_only_inside_face(&["edit", "--add-light", "-1,0.2,0.5:warm:0.8", "--ambient", "0.1"], "edit.png");
+}
+
+#[test]
+fn output_to_stdout_is_the_photo() {
+    let t = tempfile::tempdir().unwrap();
+    copy_astronaut(t.path());
+    let o = relight(t.path(), &["rotate", "astronaut.png", "--yaw", "-20", "-o", "-"]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let img = image::load_from_memory(&o.stdout).expect("stdout holds an image");
+    assert_eq!((img.width(), img.height()), (512, 512));
+    assert_eq!(files_in(t.path()), vec!["astronaut.png"]);
+}

@@ -1,0 +1,66 @@
+#version 300 es
+// The paper's ratio image, per pixel (Wen, Liu & Huang eq. 8 and 13):
+//   I'(p) = I(p) * E'(n(p)) / E(n(p))
+// in linear light, blended through the soft face mask, then back to sRGB. E is the photo's
+// estimated radiance environment map (eq. 16), E' the one being edited; both are 9 x RGB
+// spherical-harmonic coefficients in the project's order and constants. The sRGB curve, the
+// guard on E and the clamps mirror crates/relit and crates/photo, so this preview matches
+// `relight apply` with the same lighting within 2/255.
+precision highp float;
+precision highp int;
+
+uniform highp sampler2D uPhoto;   // RGBA8, top row first, sRGB-encoded
+uniform highp sampler2D uMaps;    // RGBA32F over the face window: normal xyz, mask
+uniform ivec4 uWindow;            // face window in preview pixels: x0, y0, w, h
+uniform int uHeight;              // preview height
+uniform vec3 uOld[9];             // E: the photo's estimate
+uniform vec3 uNew[9];             // E': the edited lighting
+uniform float uSplit;             // columns left of this show the original (before/after)
+uniform float uGuard;             // E is clamped below by this (crates/relit)
+
+out vec4 outColor;
+
+const float C00 = 0.2820948;
+const float C1 = 0.4886025;
+const float C2 = 1.0925484;
+const float C20 = 0.31539157;
+const float C22 = 0.5462742;
+
+vec3 evalSh(vec3 c[9], vec3 n) {
+  return c[0] * C00
+       + c[1] * (C1 * n.y) + c[2] * (C1 * n.z) + c[3] * (C1 * n.x)
+       + c[4] * (C2 * n.x * n.y) + c[5] * (C2 * n.y * n.z)
+       + c[6] * (C20 * (3.0 * n.z * n.z - 1.0))
+       + c[7] * (C2 * n.x * n.z) + c[8] * (C22 * (n.x * n.x - n.y * n.y));
+}
+
+vec3 toLinear(vec3 c) {
+  vec3 lo = c / 12.92;
+  vec3 hi = pow((c + 0.055) / 1.055, vec3(2.4));
+  return mix(hi, lo, vec3(lessThanEqual(c, vec3(0.04045))));
+}
+
+vec3 toSrgb(vec3 l) {
+  l = clamp(l, 0.0, 1.0);
+  vec3 lo = l * 12.92;
+  vec3 hi = 1.055 * pow(l, vec3(1.0 / 2.4)) - 0.055;
+  return mix(hi, lo, vec3(lessThanEqual(l, vec3(0.0031308))));
+}
+
+void main() {
+  ivec2 p = ivec2(int(gl_FragCoord.x), uHeight - 1 - int(gl_FragCoord.y));
+  vec3 src = texelFetch(uPhoto, p, 0).rgb;
+  vec3 outc = src;
+  ivec2 q = p - uWindow.xy;
+  if (gl_FragCoord.x >= uSplit && q.x >= 0 && q.y >= 0 && q.x < uWindow.z && q.y < uWindow.w) {
+    vec4 m = texelFetch(uMaps, q, 0);
+    if (m.a > 0.0) {
+      vec3 I = toLinear(src);
+      vec3 E = max(evalSh(uOld, m.xyz), vec3(uGuard));
+      vec3 E2 = max(evalSh(uNew, m.xyz), vec3(0.0));
+      vec3 relit = I * (E2 / E);
+      outc = toSrgb(mix(I, relit, m.a));
+    }
+  }
+  outColor = vec4(outc, 1.0);
+}

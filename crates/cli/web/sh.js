@@ -1,0 +1,128 @@
+// relight studio: the lighting language in the browser (mirrors crates/sh).
+//
+// Real spherical harmonics l <= 2 with the Ramamoorthi & Hanrahan (2001) constants, in the
+// project order (0,0), (1,-1), (1,0), (1,1), (2,-2), (2,-1), (2,0), (2,1), (2,2); camera frame
+// x right, y up, z toward the viewer. Coefficients (9 rows of [r, g, b]) are those of a radiance
+// environment map (Wen, Liu & Huang eq. 16): E(n) = sum_i c_i Y_i(n), 1.0 = photo white.
+'use strict';
+
+const SH = (() => {
+  const C00 = 0.2820948, C1 = 0.4886025, C2 = 1.0925484, C20 = 0.31539157, C22 = 0.5462742;
+  // Lambert kernel per band (eq. 14-15): a distant light's radiance map is A_l * Y_lm(d).
+  const A = [Math.PI, (2 * Math.PI) / 3, Math.PI / 4];
+  const BAND = [0, 1, 1, 1, 2, 2, 2, 2, 2];
+
+  function basis(n) {
+    const [x, y, z] = n;
+    return [C00, C1 * y, C1 * z, C1 * x, C2 * x * y, C2 * y * z, C20 * (3 * z * z - 1), C2 * x * z,
+      C22 * (x * x - y * y)];
+  }
+
+  function zero() { return Array.from({ length: 9 }, () => [0, 0, 0]); }
+  function clone(sh) { return sh.map((r) => r.slice()); }
+
+  function evalSh(sh, n) {
+    const b = basis(n);
+    const out = [0, 0, 0];
+    for (let i = 0; i < 9; i++) for (let c = 0; c < 3; c++) out[c] += b[i] * sh[i][c];
+    return out;
+  }
+
+  function add(a, b) { return a.map((r, i) => r.map((v, c) => v + b[i][c])); }
+  function scaleRgb(sh, k) { return sh.map((r) => r.map((v, c) => v * k[c])); }
+
+  function normalize(v) {
+    const l = Math.hypot(v[0], v[1], v[2]) || 1;
+    return [v[0] / l, v[1] / l, v[2] / l];
+  }
+
+  // A distant light from direction d: E(n) ~ intensity * colour * max(n.d, 0) (eq. 14-16).
+  function light(d, color, intensity) {
+    const b = basis(normalize(d));
+    return b.map((bi, i) => color.map((c) => A[BAND[i]] * bi * c * intensity));
+  }
+
+  // A uniform environment that adds `level` to E everywhere.
+  function ambient(level) {
+    const s = zero();
+    s[0] = [level / C00, level / C00, level / C00];
+    return s;
+  }
+
+  // Warmth k in [-1, 1]: red up and blue down (or the reverse), green kept, as `relight edit --warmth`.
+  function warmthFactors(k) { return [1 + 0.25 * k, 1, 1 - 0.25 * k]; }
+
+  // 3x3 rotation matrices (row-major), camera frame.
+  function rotY(deg) {
+    const t = (deg * Math.PI) / 180, c = Math.cos(t), s = Math.sin(t);
+    return [[c, 0, s], [0, 1, 0], [-s, 0, c]];
+  }
+  function rotX(deg) {
+    const t = (deg * Math.PI) / 180, c = Math.cos(t), s = Math.sin(t);
+    return [[1, 0, 0], [0, c, -s], [0, s, c]];
+  }
+  function matMul(a, b) {
+    return a.map((row) => [0, 1, 2].map((j) => row[0] * b[0][j] + row[1] * b[1][j] + row[2] * b[2][j]));
+  }
+  function matVec(m, v) { return m.map((r) => r[0] * v[0] + r[1] * v[1] + r[2] * v[2]); }
+  function transpose(m) { return [0, 1, 2].map((i) => [m[0][i], m[1][i], m[2][i]]); }
+
+  // Rotation of band-limited functions: f'(n) = f(R^T n), so a light at d moves to R d. Each band
+  // is closed under rotation, so sampling it at a few spread directions and solving a small least
+  // squares problem gives the rotated coefficients exactly (up to rounding).
+  const SAMPLES = (() => {
+    const out = [], N = 24, g = Math.PI * (3 - Math.sqrt(5));
+    for (let k = 0; k < N; k++) {
+      const y = 1 - (2 * (k + 0.5)) / N, r = Math.sqrt(1 - y * y);
+      out.push([Math.cos(g * k) * r, y, Math.sin(g * k) * r]);
+    }
+    return out;
+  })();
+  const BANDS = [[0], [1, 2, 3], [4, 5, 6, 7, 8]];
+  function solve(a, b) {
+    const n = b.length;
+    a = a.map((r) => r.slice()); b = b.slice();
+    for (let c = 0; c < n; c++) {
+      let p = c;
+      for (let r = c + 1; r < n; r++) if (Math.abs(a[r][c]) > Math.abs(a[p][c])) p = r;
+      [a[c], a[p]] = [a[p], a[c]]; [b[c], b[p]] = [b[p], b[c]];
+      for (let r = c + 1; r < n; r++) {
+        const f = a[r][c] / a[c][c];
+        for (let k = c; k < n; k++) a[r][k] -= f * a[c][k];
+        b[r] -= f * b[c];
+      }
+    }
+    const x = new Array(n).fill(0);
+    for (let r = n - 1; r >= 0; r--) {
+      let s = b[r];
+      for (let k = r + 1; k < n; k++) s -= a[r][k] * x[k];
+      x[r] = s / a[r][r];
+    }
+    return x;
+  }
+  function rotate(sh, R) {
+    const Rt = transpose(R);
+    const out = zero();
+    out[0] = sh[0].slice();
+    for (const idx of BANDS.slice(1)) {
+      const M = SAMPLES.map((d) => { const b = basis(d); return idx.map((i) => b[i]); });
+      const MR = SAMPLES.map((d) => { const b = basis(matVec(Rt, d)); return idx.map((i) => b[i]); });
+      const MtM = idx.map((_, i) => idx.map((_, j) => M.reduce((s, row) => s + row[i] * row[j], 0)));
+      for (let c = 0; c < 3; c++) {
+        const vals = MR.map((row) => row.reduce((s, v, j) => s + v * sh[idx[j]][c], 0));
+        const rhs = idx.map((_, i) => M.reduce((s, row, k) => s + row[i] * vals[k], 0));
+        const x = solve(MtM, rhs);
+        idx.forEach((i, j) => { out[i][c] = x[j]; });
+      }
+    }
+    return out;
+  }
+
+  // The environment rotation the sphere drag controls: yaw about y, then pitch about x.
+  function envRotation(yaw, pitch) { return matMul(rotX(pitch), rotY(yaw)); }
+
+  return {
+    C00, basis, zero, clone, evalSh, add, scaleRgb, normalize, light, ambient, warmthFactors,
+    rotY, rotX, matMul, matVec, rotate, envRotation,
+  };
+})();

@@ -1,0 +1,483 @@
+//! Robust least-squares estimation of the radiance environment map (the paper's eq. 16).
+//!
+//! `I(p) ≈ Σ_i c_i Y_i(n_p)` per channel over skin pixels, with the average albedo folded into the
+//! coefficients (eq. 17–18: an albedo without low-frequency variation only adds orders ≥ 3).
+//!
+//! How (and why):
+//! 1. Pixels are left out when their prior weight is 0, any channel is below
+//!    [`EstimateOptions::dark_threshold`] or above [`EstimateOptions::saturation_threshold`] (the
+//!    ratio of eq. 8/13 is meaningless there, and clipping bends the fit), or the normal is not a
+//!    finite, roughly unit vector.
+//! 2. Iteratively reweighted least squares with Tukey's biweight on the per-pixel residual
+//!    (RMS over the three channels) and a scale from the median absolute residual, so that
+//!    highlights, cast shadows, beard and glasses get weight 0 instead of bending the fit. One weight
+//!    per pixel is shared by the channels, so the 9×9 normal matrix is accumulated once for all three.
+//! 3. Speed: the robust iterations run on a deterministic subsample (every k-th usable pixel, at most
+//!    [`EstimateOptions::subsample`] pixels); one final pass over all usable pixels then reweighs
+//!    every pixel with the subsample's fit and scale and solves once more. That final pass is the
+//!    only full-size work.
+//! 4. The normal equations are solved with a small ridge on the non-constant terms (relative to
+//!    their mean diagonal) so that normals which do not span the sphere give a finite, sensible map.
+//! 5. The back of the environment (§6) per [`BackMode`], see the `back` module.
+
+use rayon::prelude::*;
+use relight_sh::{ShRgb, SH_COUNT};
+
+use crate::back::{constrain_dark, DARK_NEGATIVE_WEIGHT, Z_EVEN};
+use crate::direction::{direction_from_l1, dominant_direction};
+use crate::error::EstimateError;
+use crate::normal_eq::{Block, NormalEq, BLOCK};
+
+const ALL: [usize; 9] = [0, 1, 2, 3, 4, 5, 6, 7, 8];
+const L1: [usize; 4] = [0, 1, 2, 3];
+/// Median of the per-pixel residual (RMS of 3 Gaussian channels of σ) is ≈ 0.888 σ.
+const MEDIAN_TO_SIGMA: f32 = 1.0 / 0.888;
+/// Usable pixels per parallel task of the final pass.
+const TASK: usize = 8192;
+
+/// What the map does behind the face, where the photo has no normals (§6).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum BackMode {
+    /// The paper's rule: light mostly from the front → [`BackMode::Dark`], mostly from the sides →
+    /// [`BackMode::Symmetric`]. "Mostly from the front" means the direction of the 4-term fit is
+    /// within [`EstimateOptions::auto_front_angle_deg`] of +z.
+    Auto,
+    /// `E(x, y, −z) = E(x, y, z)`: only the six z-even terms are fitted.
+    Symmetric,
+    /// No light from behind: the 9-term fit, then constrained to ≈ 0 behind the face and ≥ 0.
+    Dark,
+    /// The plain 9-term fit; the back is whatever the fit extrapolates.
+    None,
+}
+
+impl BackMode {
+    /// The lower-case name used on the command line and in JSON ("auto", "symmetric", "dark", "none").
+    pub fn name(self) -> &'static str {
+        match self {
+            BackMode::Auto => "auto",
+            BackMode::Symmetric => "symmetric",
+            BackMode::Dark => "dark",
+            BackMode::None => "none",
+        }
+    }
+
+    /// Parses [`BackMode::name`]; `None` for anything else.
+    pub fn from_name(s: &str) -> Option<BackMode> {
+        match s {
+            "auto" => Some(BackMode::Auto),
+            "symmetric" => Some(BackMode::Symmetric),
+            "dark" => Some(BackMode::Dark),
+            "none" => Some(BackMode::None),
+            _ => None,
+        }
+    }
+}
+
+/// Options of [`estimate`]. `Default` gives the values documented on each field.
+#[derive(Clone, Debug, PartialEq)]
+pub struct EstimateOptions {
+    /// The back-of-the-environment assumption (default [`BackMode::Auto`]).
+    pub back: BackMode,
+    /// Iteratively reweighted least squares with Tukey's biweight (default true).
+    pub robust: bool,
+    /// A pixel with any linear channel below this is left out (default 0.01, about sRGB 25/255).
+    pub dark_threshold: f32,
+    /// A pixel with any linear channel above this is left out (default 0.98, about sRGB 252/255).
+    pub saturation_threshold: f32,
+    /// Robust iterations on the subsample before the final full pass (default 8).
+    pub max_iterations: usize,
+    /// Ridge on the non-constant terms, relative to the mean diagonal of the normal matrix
+    /// (default 1e-6).
+    pub regularization: f32,
+    /// Tukey's constant in units of the robust scale σ (default 4.685, 95% efficiency).
+    pub tukey_c: f32,
+    /// Most pixels used by the robust iterations (default 16384); the final pass uses all.
+    pub subsample: usize,
+    /// Fewer usable pixels than this is an error (default 50).
+    pub min_pixels: usize,
+    /// [`BackMode::Auto`]: a 4-term light direction within this angle of +z (degrees) counts as
+    /// "from the front" (default 45).
+    pub auto_front_angle_deg: f32,
+    /// [`BackMode::Dark`]: weight μ of the darkness behind the face against the fit (default 1).
+    pub dark_strength: f32,
+}
+
+impl Default for EstimateOptions {
+    fn default() -> Self {
+        EstimateOptions {
+            back: BackMode::Auto,
+            robust: true,
+            dark_threshold: 0.01,
+            saturation_threshold: 0.98,
+            max_iterations: 8,
+            regularization: 1e-6,
+            tukey_c: 4.685,
+            subsample: 16384,
+            min_pixels: 50,
+            auto_front_angle_deg: 45.0,
+            dark_strength: 1.0,
+        }
+    }
+}
+
+/// The result of [`estimate`].
+#[derive(Clone, Debug, PartialEq)]
+pub struct Estimate {
+    /// The radiance environment map, with the back assumption applied.
+    pub sh: ShRgb,
+    /// Robust RMS residual of the fit (linear units, over pixels and channels, weighted by
+    /// [`Estimate::weights`]), before the back assumption changes the unobserved part.
+    pub residual: f32,
+    /// Pixels with a positive final weight.
+    pub pixels: usize,
+    /// Final weight of every input pixel: prior × robust weight, 0 for excluded pixels.
+    pub weights: Vec<f32>,
+    /// The back assumption applied (never [`BackMode::Auto`]).
+    pub back: BackMode,
+    /// The dominant light direction (unit, camera frame) from a separate 4-term (l ≤ 1) fit with
+    /// the final weights: the better estimate on face normals.
+    pub light_direction: [f32; 3],
+    /// The direction of the l = 1 band of [`Estimate::sh`] ([`dominant_direction`]), for comparison.
+    pub map_direction: [f32; 3],
+    /// The robust scale σ of the residuals (linear units) used for the final weights.
+    pub scale: f32,
+}
+
+#[inline]
+fn usable(rgb: [f32; 3], n: [f32; 3], w: f32, lo: f32, hi: f32) -> Option<[f32; 3]> {
+    if !(w > 0.0 && w.is_finite()) {
+        return None;
+    }
+    for c in rgb {
+        if !(c >= lo && c <= hi) {
+            return None;
+        }
+    }
+    let l2 = n[0] * n[0] + n[1] * n[1] + n[2] * n[2];
+    if !(0.25..=2.25).contains(&l2) {
+        return None;
+    }
+    let inv = 1.0 / l2.sqrt();
+    Some([n[0] * inv, n[1] * inv, n[2] * inv])
+}
+
+#[inline]
+fn tukey(r: f32, cut: f32) -> f32 {
+    let u = r / cut;
+    if u < 1.0 {
+        let t = 1.0 - u * u;
+        t * t
+    } else {
+        0.0
+    }
+}
+
+/// Current model during the robust iterations.
+struct Model {
+    c: [[f32; 3]; SH_COUNT],
+    /// Tukey cut-off, `c · σ`.
+    cut: f32,
+    sigma: f32,
+}
+
+/// Solves for the coefficients under `mode`, returning them, the mode applied and the 4-term fit.
+fn solve_mode(
+    ne: &NormalEq,
+    mode: BackMode,
+    opts: &EstimateOptions,
+) -> Result<([[f64; 3]; SH_COUNT], BackMode, [[f64; 3]; SH_COUNT]), EstimateError> {
+    let lam = f64::from(opts.regularization);
+    let four = ne.solve(&L1, lam).ok_or(EstimateError::Singular)?;
+    let applied = match mode {
+        BackMode::Auto => {
+            let d = direction_from_l1([four[1], four[2], four[3]]);
+            let cos_lim = opts.auto_front_angle_deg.to_radians().cos();
+            if d[2] >= cos_lim {
+                BackMode::Dark
+            } else {
+                BackMode::Symmetric
+            }
+        }
+        m => m,
+    };
+    let idx: &[usize] = if applied == BackMode::Symmetric {
+        &Z_EVEN
+    } else {
+        &ALL
+    };
+    let c = ne.solve(idx, lam).ok_or(EstimateError::Singular)?;
+    Ok((c, applied, four))
+}
+
+fn to_f32(c: &[[f64; 3]; SH_COUNT]) -> [[f32; 3]; SH_COUNT] {
+    c.map(|v| v.map(|x| x as f32))
+}
+
+/// Median of `v` (reordered in place).
+fn median(v: &mut [f32]) -> f32 {
+    if v.is_empty() {
+        return 0.0;
+    }
+    let mid = v.len() / 2;
+    let (_, m, _) = v.select_nth_unstable_by(mid, |a, b| a.total_cmp(b));
+    *m
+}
+
+/// IRLS on the subsample `sub` (indices of usable pixels): returns the fit and robust scale.
+fn robust_iterations(
+    rgb: &[[f32; 3]],
+    normals: &[[f32; 3]],
+    weights: &[f32],
+    sub: &[u32],
+    opts: &EstimateOptions,
+    required: usize,
+) -> Result<Model, EstimateError> {
+    let (lo, hi) = (opts.dark_threshold, opts.saturation_threshold);
+    let mut blocks: Vec<(Block, [f32; BLOCK])> = sub
+        .chunks(BLOCK)
+        .map(|idx| {
+            let mut b = Block::new();
+            let mut p = [0.0; BLOCK];
+            for &i in idx {
+                let i = i as usize;
+                let nn = usable(rgb[i], normals[i], weights[i], lo, hi).unwrap_or([0.0, 0.0, 1.0]);
+                p[b.len] = weights[i];
+                b.push(nn, rgb[i]);
+            }
+            (b, p)
+        })
+        .collect();
+    let mut mean = 0.0f64;
+    for (b, _) in &blocks {
+        for l in 0..b.len {
+            mean += f64::from(b.rgb[0][l] + b.rgb[1][l] + b.rgb[2][l]);
+        }
+    }
+    let mean = (mean / (3.0 * sub.len().max(1) as f64)) as f32;
+    // Start from the prior weights alone.
+    let mut ne = NormalEq::zero();
+    for (b, p) in blocks.iter_mut() {
+        b.w = *p;
+        ne.accumulate(b);
+    }
+    ne.finish();
+    let (mut c, _, _) = solve_mode(&ne, opts.back, opts)?;
+    let mut res = vec![0.0f32; sub.len()];
+    let mut sigma = 0.0f32;
+    for _ in 0..opts.max_iterations.max(1) {
+        let cf = to_f32(&c);
+        let mut r = [0.0f32; BLOCK];
+        for (k, (b, _)) in blocks.iter().enumerate() {
+            b.residuals(&cf, &mut r);
+            let s = k * BLOCK;
+            res[s..s + b.len].copy_from_slice(&r[..b.len]);
+        }
+        let mut tmp = res.clone();
+        // A floor on σ keeps noise-free data (residuals at rounding level) from being cut.
+        sigma = (median(&mut tmp) * MEDIAN_TO_SIGMA).max(1e-4 * mean).max(1e-7);
+        let cut = opts.tukey_c * sigma;
+        let mut ne = NormalEq::zero();
+        for (k, (b, p)) in blocks.iter_mut().enumerate() {
+            let s = k * BLOCK;
+            for l in 0..b.len {
+                b.w[l] = p[l] * tukey(res[s + l], cut);
+            }
+            ne.accumulate(b);
+        }
+        ne.finish();
+        if ne.count < required {
+            break;
+        }
+        let (nc, _, _) = solve_mode(&ne, opts.back, opts)?;
+        let change = nc
+            .iter()
+            .zip(c.iter())
+            .flat_map(|(a, b)| (0..3).map(move |ch| (a[ch] - b[ch]).abs()))
+            .fold(0.0f64, f64::max);
+        c = nc;
+        if change < 1e-5 * f64::from(mean.max(1e-6)) {
+            break;
+        }
+    }
+    Ok(Model {
+        c: to_f32(&c),
+        cut: opts.tukey_c * sigma,
+        sigma,
+    })
+}
+
+/// Estimates the radiance environment map of a face (eq. 16) from its pixels.
+///
+/// * `rgb`: linear RGB of each face pixel (1.0 = the photo's white);
+/// * `normals`: the camera-frame unit normal under each pixel (x right, y up, z toward the viewer);
+/// * `weights`: a prior weight per pixel in [0, 1] (a skin mask, a soft face mask); 0 leaves it out.
+///
+/// All three slices have one entry per pixel, in any order (typically a window of the photo).
+///
+/// # Errors
+/// [`EstimateError::LengthMismatch`] for slices of different lengths,
+/// [`EstimateError::InvalidOption`] for out-of-range options, [`EstimateError::TooFewPixels`] when
+/// fewer than [`EstimateOptions::min_pixels`] pixels are usable, [`EstimateError::Singular`] when
+/// the system cannot be solved even with regularization. Never returns non-finite coefficients.
+pub fn estimate(
+    rgb: &[[f32; 3]],
+    normals: &[[f32; 3]],
+    weights: &[f32],
+    opts: &EstimateOptions,
+) -> Result<Estimate, EstimateError> {
+    if rgb.len() != normals.len() || rgb.len() != weights.len() {
+        return Err(EstimateError::LengthMismatch {
+            rgb: rgb.len(),
+            normals: normals.len(),
+            weights: weights.len(),
+        });
+    }
+    if !(opts.dark_threshold.is_finite()
+        && opts.saturation_threshold.is_finite()
+        && opts.dark_threshold < opts.saturation_threshold)
+    {
+        return Err(EstimateError::InvalidOption(
+            "dark_threshold must be finite and below saturation_threshold",
+        ));
+    }
+    if !(opts.regularization >= 0.0 && opts.regularization.is_finite()) {
+        return Err(EstimateError::InvalidOption(
+            "regularization must be finite and >= 0",
+        ));
+    }
+    if !(opts.tukey_c > 0.0 && opts.tukey_c.is_finite()) {
+        return Err(EstimateError::InvalidOption("tukey_c must be finite and > 0"));
+    }
+    if !(opts.dark_strength >= 0.0 && opts.dark_strength.is_finite()) {
+        return Err(EstimateError::InvalidOption(
+            "dark_strength must be finite and >= 0",
+        ));
+    }
+    let (lo, hi) = (opts.dark_threshold, opts.saturation_threshold);
+    let required = opts.min_pixels.max(SH_COUNT + 1);
+    let n = rgb.len();
+    if n > u32::MAX as usize {
+        return Err(EstimateError::InvalidOption("more than 2^32 pixels"));
+    }
+
+    let is_usable = |i: usize| usable(rgb[i], normals[i], weights[i], lo, hi).is_some();
+    let count_all = || (0..n).into_par_iter().with_min_len(16384).filter(|&i| is_usable(i)).count();
+
+    // 2. Robust iterations on a deterministic subsample: every k-th pixel that is usable.
+    let mut model: Option<Model> = None;
+    if opts.robust {
+        let target = opts.subsample.max(required);
+        let pick = |k: usize| -> Vec<u32> {
+            (0..n).step_by(k.max(1)).filter(|&i| is_usable(i)).map(|i| i as u32).collect()
+        };
+        let mut k = (n / target).max(1);
+        let mut sub = pick(k);
+        if sub.len() < target / 2 && k > 1 {
+            // Few usable pixels in the input (a small mask): sample more densely.
+            k = (k * sub.len() / target).max(1);
+            sub = pick(k);
+        }
+        if sub.len() < required {
+            let usable = if k == 1 { sub.len() } else { count_all() };
+            if usable < required {
+                return Err(EstimateError::TooFewPixels { usable, required });
+            }
+            sub = pick(1);
+        }
+        model = Some(robust_iterations(rgb, normals, weights, &sub, opts, required)?);
+    }
+
+    // 3. The final pass over every usable pixel, in parallel over contiguous ranges of the input.
+    let mut out_w = vec![0.0f32; n];
+    let (mut ne, usable_count) = out_w
+        .par_chunks_mut(TASK)
+        .enumerate()
+        .map(|(t, wout)| {
+            let base = t * TASK;
+            let mut ne = NormalEq::zero();
+            let mut blk = Block::new();
+            let mut prior = [0.0f32; BLOCK];
+            let mut pos = [0usize; BLOCK];
+            let mut r = [0.0f32; BLOCK];
+            let mut usable_count = 0usize;
+            let mut flush = |blk: &mut Block, prior: &[f32; BLOCK], pos: &[usize; BLOCK], wout: &mut [f32]| {
+                match &model {
+                    Some(m) => {
+                        blk.residuals(&m.c, &mut r);
+                        for l in 0..blk.len {
+                            blk.w[l] = prior[l] * tukey(r[l], m.cut);
+                        }
+                    }
+                    None => blk.w = *prior,
+                }
+                for l in 0..blk.len {
+                    wout[pos[l]] = blk.w[l];
+                }
+                ne.accumulate(blk);
+                blk.clear();
+            };
+            for (j, i) in (base..base + wout.len()).enumerate() {
+                if let Some(nn) = usable(rgb[i], normals[i], weights[i], lo, hi) {
+                    prior[blk.len] = weights[i];
+                    pos[blk.len] = j;
+                    blk.push(nn, rgb[i]);
+                    usable_count += 1;
+                    if blk.len == BLOCK {
+                        flush(&mut blk, &prior, &pos, wout);
+                        prior = [0.0; BLOCK];
+                    }
+                }
+            }
+            if blk.len > 0 {
+                flush(&mut blk, &prior, &pos, wout);
+            }
+            (ne, usable_count)
+        })
+        .reduce(|| (NormalEq::zero(), 0), |(a, ca), (b, cb)| (a.add(&b), ca + cb));
+    if usable_count < required {
+        return Err(EstimateError::TooFewPixels {
+            usable: usable_count,
+            required,
+        });
+    }
+    ne.finish();
+    if ne.count < required {
+        return Err(EstimateError::TooFewPixels {
+            usable: ne.count,
+            required,
+        });
+    }
+    let (c, applied, four) = solve_mode(&ne, opts.back, opts)?;
+    let residual = ne.mean_sq_residual(&c).sqrt() as f32;
+    let c = if applied == BackMode::Dark {
+        let mut gram = ne.ata;
+        for row in gram.iter_mut() {
+            for v in row.iter_mut() {
+                *v /= ne.wsum;
+            }
+        }
+        constrain_dark(
+            &c,
+            &gram,
+            f64::from(opts.dark_strength),
+            DARK_NEGATIVE_WEIGHT,
+            f64::from(opts.regularization),
+        )
+    } else {
+        c
+    };
+    let sh = ShRgb(to_f32(&c));
+    if !sh.is_finite() {
+        return Err(EstimateError::Singular);
+    }
+    Ok(Estimate {
+        sh,
+        residual,
+        pixels: ne.count,
+        weights: out_w,
+        back: applied,
+        light_direction: direction_from_l1([four[1], four[2], four[3]]),
+        map_direction: dominant_direction(&sh),
+        scale: model.map(|m| m.sigma).unwrap_or(0.0),
+    })
+}

@@ -1,0 +1,91 @@
+//! Finding every face of a photo and its 468-point mesh: detection, mesh on the detector's ROI,
+//! one refinement pass on the ROI the mesh itself gives. This produces the geometry whose
+//! rasterized normals n(v) enter the paper's eq. 16 (§3, §4); no equation of the paper itself.
+//!
+//! Detection runs on a reduced copy of the photo (the detector input is resampled straight from
+//! the photo), the mesh crop is sampled from the full-resolution photo, so a 12-megapixel photo
+//! costs about what a small one does.
+
+use image::RgbImage;
+
+use crate::detect::{iou, Detection, Detector};
+use crate::error::FaceError;
+use crate::mesh::{landmark_bbox, roi_from_detection, roi_from_landmarks, MeshModel, MeshResult};
+use crate::mesh::{LANDMARKS, PRESENCE_THRESHOLD};
+use crate::sample::Square;
+use crate::Face;
+
+/// Two meshes whose landmark boxes overlap more than this are the same face (two detections,
+/// e.g. one of each detector, that converged after refinement).
+const SAME_FACE_IOU: f32 = 0.5;
+
+/// The detectors and the face mesh, loaded once; use one `FaceFinder` for many photos.
+#[derive(Debug)]
+pub struct FaceFinder {
+    detector: Detector,
+    mesh: MeshModel,
+}
+
+impl FaceFinder {
+    /// Loads and optimizes the three embedded models (no files, no configuration).
+    pub fn new() -> Result<Self, FaceError> {
+        Ok(FaceFinder { detector: Detector::new()?, mesh: MeshModel::new()? })
+    }
+
+    /// The BlazeFace detections of the photo, largest first (see [`Detector::detect`]).
+    pub fn detect(&self, img: &RgbImage) -> Result<Vec<Detection>, FaceError> {
+        self.detector.detect(img)
+    }
+
+    /// Runs the face mesh once on a given ROI, without refinement.
+    pub fn mesh_in(&self, img: &RgbImage, roi: &Square) -> Result<MeshResult, FaceError> {
+        self.mesh.run(img, roi)
+    }
+
+    /// Every face in the photo with its mesh, largest first. An empty vector means no face.
+    ///
+    /// `Face::bbox` is the axis-aligned box of the 468 landmarks, `Face::score` the mesh's
+    /// face-presence probability after refinement.
+    pub fn find_faces(&self, img: &RgbImage) -> Result<Vec<Face>, FaceError> {
+        let mut faces: Vec<Face> = Vec::new();
+        for det in self.detector.detect(img)? {
+            let first = self.mesh.run(img, &roi_from_detection(&det))?;
+            if first.presence < PRESENCE_THRESHOLD {
+                continue;
+            }
+            let refined = self.mesh.run(img, &roi_from_landmarks(&first.landmarks))?;
+            // Refinement can only lose a face at the edge of the photo; then keep the first pass.
+            let best = if refined.presence >= PRESENCE_THRESHOLD { refined } else { first };
+            let face = to_face(best);
+            if faces.iter().all(|f| iou(&f.bbox, &face.bbox) <= SAME_FACE_IOU) {
+                faces.push(face);
+            }
+        }
+        faces.sort_by(|a, b| (b.bbox[2] * b.bbox[3]).total_cmp(&(a.bbox[2] * a.bbox[3])));
+        Ok(faces)
+    }
+
+    /// Re-fits the mesh on the ROI that `prev` gives (refinement, or tracking from one video
+    /// frame or a photo in the same pose to the next). Fails with [`FaceError::NoFaceInRoi`]
+    /// when the model sees no face there.
+    pub fn mesh_from_landmarks(&self, img: &RgbImage, prev: &Face) -> Result<Face, FaceError> {
+        if prev.landmarks.len() != LANDMARKS {
+            return Err(FaceError::BadFace(format!(
+                "{} landmarks, expected {LANDMARKS}",
+                prev.landmarks.len()
+            )));
+        }
+        if prev.landmarks.iter().flatten().any(|v| !v.is_finite()) {
+            return Err(FaceError::BadFace("a landmark is not a finite number".into()));
+        }
+        let r = self.mesh.run(img, &roi_from_landmarks(&prev.landmarks))?;
+        if r.presence < PRESENCE_THRESHOLD {
+            return Err(FaceError::NoFaceInRoi(r.presence));
+        }
+        Ok(to_face(r))
+    }
+}
+
+fn to_face(r: MeshResult) -> Face {
+    Face { bbox: landmark_bbox(&r.landmarks), score: r.presence, landmarks: r.landmarks }
+}

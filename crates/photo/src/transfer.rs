@@ -1,0 +1,476 @@
+//! Radiometry (paper §6): "a mapping from the image pixels to a radiometrically linear space"
+//! before any arithmetic, and back on output.
+//!
+//! The ratio image of eq. 8 and 13, I′ = I · E′(n)/E(n), and the least-squares fit of eq. 16 hold
+//! for linear intensity only; on sRGB-encoded values the ratio would brighten shadows and the fit
+//! would see a bent lighting. So every photo goes through [`Photo::to_linear`] into a
+//! [`LinearImage`] (row-major `[f32; 3]`, 1.0 = the photo's white), and the result back through
+//! [`Photo::image_from_linear`] into the photo's own layout (bit depth, grey, alpha).
+//!
+//! Which transfer: [`Transfer::default_for`] picks sRGB for 8-bit photos (what cameras and phones
+//! write), and linear for 16-bit and float photos (issue 7: "16-bit and HDR inputs stay linear":
+//! 16-bit PNG/TIFF out of raw converters and scientific cameras, such as Yale B, are usually linear
+//! data, and float files are linear by definition). The CLI overrides with `--gamma G` or
+//! `--linear`.
+//!
+//! Speed: decoding is a lookup table for 8-bit (256 entries) and 16-bit (65 536 entries) samples;
+//! encoding to 8 bits is a binary search in the 255 decision thresholds of the curve (exact: the
+//! same code as rounding the encoded value, without a `powf` per sample). Both run rows in
+//! parallel with rayon for images above [`PARALLEL_PIXELS`].
+
+use image::{DynamicImage, ImageBuffer, LumaA, Rgb, Rgb32FImage, RgbImage, Rgba};
+use rayon::prelude::*;
+use std::sync::OnceLock;
+
+use crate::{BitDepth, Layout, Photo, PhotoError};
+
+/// Images with more pixels than this are converted on the rayon pool; smaller ones on the calling
+/// thread, where the pool's start-up costs more than it saves.
+pub const PARALLEL_PIXELS: usize = 1 << 16;
+
+/// Pixels per parallel work item (a few rows of a large photo).
+const CHUNK: usize = 1 << 14;
+
+/// A transfer function between stored sample values v ∈ [0, 1] and linear intensity.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Transfer {
+    /// The exact sRGB curve of IEC 61966-2-1: linear = v / 12.92 for v ≤ 0.04045, else
+    /// ((v + 0.055) / 1.055)^2.4.
+    Srgb,
+    /// A pure power law: linear = v^γ (γ = 2.2 for old "gamma 2.2" files). γ must be positive and
+    /// finite; build it with [`Transfer::gamma`] to have that checked.
+    Gamma(f32),
+    /// The samples already are linear intensity.
+    Linear,
+}
+
+impl Transfer {
+    /// The default for a photo: sRGB for 8-bit samples, linear for 16-bit and float samples.
+    pub fn default_for(photo: &Photo) -> Transfer {
+        match photo.bit_depth() {
+            BitDepth::U8 => Transfer::Srgb,
+            BitDepth::U16 | BitDepth::F32 => Transfer::Linear,
+        }
+    }
+
+    /// A power-law transfer, refusing γ that is not finite and within [0.1, 10].
+    pub fn gamma(g: f32) -> Result<Transfer, PhotoError> {
+        if g.is_finite() && (0.1..=10.0).contains(&g) {
+            Ok(Transfer::Gamma(g))
+        } else {
+            Err(PhotoError::Parameter(format!(
+                "gamma {g} is not between 0.1 and 10"
+            )))
+        }
+    }
+
+    /// Stored value (0..1) → linear intensity.
+    #[inline]
+    pub fn to_linear(self, v: f32) -> f32 {
+        match self {
+            Transfer::Srgb => {
+                if v <= 0.04045 {
+                    v / 12.92
+                } else {
+                    ((v + 0.055) / 1.055).powf(2.4)
+                }
+            }
+            // max(0) keeps powf away from NaN for negative float samples.
+            Transfer::Gamma(g) => v.max(0.0).powf(g),
+            Transfer::Linear => v,
+        }
+    }
+
+    /// Linear intensity → stored value (not clamped; float outputs keep values above 1).
+    #[inline]
+    pub fn from_linear(self, l: f32) -> f32 {
+        match self {
+            Transfer::Srgb => {
+                if l <= 0.003_130_8 {
+                    l * 12.92
+                } else {
+                    1.055 * l.powf(1.0 / 2.4) - 0.055
+                }
+            }
+            Transfer::Gamma(g) => l.max(0.0).powf(1.0 / g),
+            Transfer::Linear => l,
+        }
+    }
+
+    /// Linear value of every 8-bit code.
+    fn lut8(self) -> [f32; 256] {
+        std::array::from_fn(|i| self.to_linear(i as f32 / 255.0))
+    }
+
+    /// Linear value of every 16-bit code; the sRGB table is built once per process.
+    fn lut16(self) -> std::borrow::Cow<'static, [f32]> {
+        static SRGB: OnceLock<Vec<f32>> = OnceLock::new();
+        let build = |t: Transfer| -> Vec<f32> {
+            (0..=u16::MAX)
+                .map(|i| t.to_linear(f32::from(i) / 65535.0))
+                .collect()
+        };
+        match self {
+            Transfer::Srgb => std::borrow::Cow::Borrowed(SRGB.get_or_init(|| build(Transfer::Srgb))),
+            t => std::borrow::Cow::Owned(build(t)),
+        }
+    }
+
+    /// The 255 linear values where the 8-bit encoding steps from code k to k + 1: the linear value
+    /// of the stored value (k + 0.5) / 255. Encoding is then "how many thresholds are ≤ l", which is
+    /// the same as rounding `from_linear(l) · 255` because the curve is monotonic.
+    fn thresholds8(self) -> [f32; 255] {
+        std::array::from_fn(|k| self.to_linear((k as f32 + 0.5) / 255.0))
+    }
+}
+
+/// A linear RGB image: row-major, `data[y * width + x]`, 1.0 = the photo's white. Greyscale photos
+/// have the grey value in all three channels; alpha is not here (it stays in the [`Photo`] and is
+/// re-attached by [`Photo::image_from_linear`]).
+#[derive(Clone, Debug, PartialEq)]
+pub struct LinearImage {
+    /// Width in pixels.
+    pub width: u32,
+    /// Height in pixels.
+    pub height: u32,
+    /// `width × height` pixels, row-major.
+    pub data: Vec<[f32; 3]>,
+}
+
+impl LinearImage {
+    /// A black image.
+    pub fn new(width: u32, height: u32) -> LinearImage {
+        LinearImage {
+            width,
+            height,
+            data: vec![[0.0; 3]; width as usize * height as usize],
+        }
+    }
+
+    /// The pixel at (x, y). Panics outside the image, like slice indexing.
+    #[inline]
+    pub fn get(&self, x: u32, y: u32) -> [f32; 3] {
+        self.data[y as usize * self.width as usize + x as usize]
+    }
+
+    /// The linear values as an `image` float buffer (for saving as EXR/TIFF float, or resizing).
+    pub fn to_rgb32f(&self) -> Rgb32FImage {
+        let flat: Vec<f32> = self.data.iter().flatten().copied().collect();
+        ImageBuffer::from_raw(self.width, self.height, flat)
+            .expect("data has width × height pixels")
+    }
+}
+
+/// Applies `f` to each (input chunk, output chunk) pair, on the rayon pool for large images.
+fn map_chunks<I: Sync, O: Send>(
+    input: &[I],
+    in_per_px: usize,
+    out: &mut [O],
+    out_per_px: usize,
+    f: impl Fn(&[I], &mut [O]) + Sync + Send,
+) {
+    let px = out.len() / out_per_px;
+    if px > PARALLEL_PIXELS {
+        input
+            .par_chunks(CHUNK * in_per_px)
+            .zip(out.par_chunks_mut(CHUNK * out_per_px))
+            .for_each(|(i, o)| f(i, o));
+    } else {
+        f(input, out);
+    }
+}
+
+/// Decodes interleaved samples with `ch` channels (colour first, alpha last, ignored) through `lut`.
+fn linear_from_samples<T: Copy + Into<usize> + Sync>(
+    samples: &[T],
+    ch: usize,
+    grey: bool,
+    lut: &[f32],
+    out: &mut [[f32; 3]],
+) {
+    map_chunks(samples, ch, out, 1, |s, o| {
+        for (px, dst) in s.chunks_exact(ch).zip(o.iter_mut()) {
+            *dst = if grey {
+                let v = lut[px[0].into()];
+                [v, v, v]
+            } else {
+                [lut[px[0].into()], lut[px[1].into()], lut[px[2].into()]]
+            };
+        }
+    });
+}
+
+/// Encodes a linear value to 8 bits through the thresholds (see [`Transfer::thresholds8`]).
+#[inline]
+fn encode8(th: &[f32; 255], l: f32) -> u8 {
+    // NaN counts as black: partition_point of a NaN comparison is 0.
+    th.partition_point(|&t| t <= l) as u8
+}
+
+#[inline]
+fn encode16(t: Transfer, l: f32) -> u16 {
+    let v = t.from_linear(l).clamp(0.0, 1.0);
+    // NaN → 0 through the saturating float-to-int cast.
+    (v * 65535.0).round() as u16
+}
+
+impl Photo {
+    /// The photo as linear RGB through `transfer` (see [`Transfer::default_for`]).
+    pub fn to_linear(&self, transfer: Transfer) -> LinearImage {
+        let (w, h) = (self.width(), self.height());
+        let mut out = vec![[0.0f32; 3]; w as usize * h as usize];
+        let layout = self.layout();
+        let grey = layout.grey;
+        let ch = usize::from(self.image.color().channel_count());
+        match layout.depth {
+            BitDepth::U8 => {
+                let lut = transfer.lut8();
+                linear_from_samples(self.image.as_bytes(), ch, grey, &lut, &mut out);
+            }
+            BitDepth::U16 => {
+                let lut = transfer.lut16();
+                let samples: &[u16] = match &self.image {
+                    DynamicImage::ImageLuma16(b) => b.as_raw(),
+                    DynamicImage::ImageLumaA16(b) => b.as_raw(),
+                    DynamicImage::ImageRgb16(b) => b.as_raw(),
+                    DynamicImage::ImageRgba16(b) => b.as_raw(),
+                    _ => unreachable!("layout says 16-bit"),
+                };
+                linear_from_samples(samples, ch, grey, &lut, &mut out);
+            }
+            BitDepth::F32 => {
+                let samples: &[f32] = match &self.image {
+                    DynamicImage::ImageRgb32F(b) => b.as_raw(),
+                    DynamicImage::ImageRgba32F(b) => b.as_raw(),
+                    _ => unreachable!("layout says float"),
+                };
+                map_chunks(samples, ch, &mut out, 1, |s, o| {
+                    for (px, dst) in s.chunks_exact(ch).zip(o.iter_mut()) {
+                        *dst = std::array::from_fn(|c| {
+                            let v = transfer.to_linear(px[c]);
+                            // Non-finite samples (NaN/inf in an EXR) would poison every sum downstream.
+                            if v.is_finite() {
+                                v
+                            } else {
+                                0.0
+                            }
+                        });
+                    }
+                });
+            }
+        }
+        LinearImage {
+            width: w,
+            height: h,
+            data: out,
+        }
+    }
+
+    /// The alpha channel as 0..1 values, row-major, if the photo has one.
+    pub fn alpha(&self) -> Option<Vec<f32>> {
+        if !self.has_alpha() {
+            return None;
+        }
+        let a: Vec<f32> = match &self.image {
+            DynamicImage::ImageLumaA8(b) => b.pixels().map(|p| f32::from(p[1]) / 255.0).collect(),
+            DynamicImage::ImageRgba8(b) => b.pixels().map(|p| f32::from(p[3]) / 255.0).collect(),
+            DynamicImage::ImageLumaA16(b) => {
+                b.pixels().map(|p| f32::from(p[1]) / 65535.0).collect()
+            }
+            DynamicImage::ImageRgba16(b) => {
+                b.pixels().map(|p| f32::from(p[3]) / 65535.0).collect()
+            }
+            DynamicImage::ImageRgba32F(b) => b.pixels().map(|p| p[3]).collect(),
+            other => other.to_rgba32f().pixels().map(|p| p[3]).collect(),
+        };
+        Some(a)
+    }
+
+    /// Encodes `linear` back into the photo's own layout: same bit depth, greyscale stays
+    /// greyscale (the channels are averaged, which is exact when they are equal), the photo's
+    /// alpha re-attached unchanged. Values are clamped to [0, 1] for integer outputs, then rounded;
+    /// float outputs keep values above 1 (negative and NaN become 0).
+    pub fn image_from_linear(
+        &self,
+        linear: &LinearImage,
+        transfer: Transfer,
+    ) -> Result<DynamicImage, PhotoError> {
+        if (linear.width, linear.height) != (self.width(), self.height())
+            || linear.data.len() != linear.width as usize * linear.height as usize
+        {
+            return Err(PhotoError::SizeMismatch {
+                name: self.name(),
+                width: self.width(),
+                height: self.height(),
+                got_width: linear.width,
+                got_height: linear.height,
+            });
+        }
+        Ok(encode_linear(
+            linear,
+            self.layout(),
+            transfer,
+            Some(&self.image),
+        ))
+    }
+
+    /// The upright photo as 8-bit RGB (for the face detector and previews). A copy of the buffer
+    /// for RGB8 photos; other layouts are converted by `image` (16 → 8 bits by rounding, grey
+    /// replicated, alpha dropped). No transfer is applied: the detector wants display values.
+    pub fn to_rgb8(&self) -> RgbImage {
+        match &self.image {
+            DynamicImage::ImageRgb8(b) => b.clone(),
+            DynamicImage::ImageLuma8(b) => {
+                let (w, h) = b.dimensions();
+                let mut out = vec![0u8; b.as_raw().len() * 3];
+                map_chunks(b.as_raw(), 1, &mut out, 3, |s, o| {
+                    for (v, d) in s.iter().zip(o.chunks_exact_mut(3)) {
+                        d.fill(*v);
+                    }
+                });
+                RgbImage::from_raw(w, h, out).expect("3 samples a pixel")
+            }
+            DynamicImage::ImageRgba8(b) => {
+                let (w, h) = b.dimensions();
+                let mut out = vec![0u8; w as usize * h as usize * 3];
+                map_chunks(b.as_raw(), 4, &mut out, 3, |s, o| {
+                    for (p, d) in s.chunks_exact(4).zip(o.chunks_exact_mut(3)) {
+                        d.copy_from_slice(&p[..3]);
+                    }
+                });
+                RgbImage::from_raw(w, h, out).expect("3 samples a pixel")
+            }
+            other => other.to_rgb8(),
+        }
+    }
+}
+
+/// Encodes a linear image into `layout` through `transfer`; `alpha_from` (same size) supplies the
+/// alpha channel when the layout has one (opaque otherwise). See [`Photo::image_from_linear`].
+pub fn encode_linear(
+    linear: &LinearImage,
+    layout: Layout,
+    transfer: Transfer,
+    alpha_from: Option<&DynamicImage>,
+) -> DynamicImage {
+    let (w, h) = (linear.width, linear.height);
+    let n = w as usize * h as usize;
+    let data = &linear.data[..n];
+    // Grey outputs take the channel mean: exact for the replicated grey of `to_linear`, and the
+    // luminance-neutral choice when an edit coloured a grey photo.
+    let grey_of = |p: &[f32; 3]| (p[0] + p[1] + p[2]) * (1.0 / 3.0);
+    let alpha_same_size = alpha_from.filter(|a| a.width() == w && a.height() == h);
+    match layout.depth {
+        BitDepth::U8 => {
+            let th = transfer.thresholds8();
+            let ch = if layout.grey { 1 } else { 3 };
+            let mut out = vec![0u8; n * ch];
+            map_chunks(data, 1, &mut out, ch, |s, o| {
+                if layout.grey {
+                    for (p, d) in s.iter().zip(o.iter_mut()) {
+                        *d = encode8(&th, grey_of(p));
+                    }
+                } else {
+                    for (p, d) in s.iter().zip(o.chunks_exact_mut(3)) {
+                        d[0] = encode8(&th, p[0]);
+                        d[1] = encode8(&th, p[1]);
+                        d[2] = encode8(&th, p[2]);
+                    }
+                }
+            });
+            match (layout.grey, layout.alpha) {
+                (true, false) => DynamicImage::ImageLuma8(ImageBuffer::from_raw(w, h, out).unwrap()),
+                (false, false) => DynamicImage::ImageRgb8(ImageBuffer::from_raw(w, h, out).unwrap()),
+                (true, true) => {
+                    let a = alpha_same_size.map(|a| a.to_luma_alpha8());
+                    let mut b = ImageBuffer::<LumaA<u8>, _>::new(w, h);
+                    for (i, p) in b.pixels_mut().enumerate() {
+                        let al = a.as_ref().map_or(255, |a| a.as_raw()[i * 2 + 1]);
+                        *p = LumaA([out[i], al]);
+                    }
+                    DynamicImage::ImageLumaA8(b)
+                }
+                (false, true) => {
+                    let a = alpha_same_size.map(|a| a.to_rgba8());
+                    let mut b = ImageBuffer::<Rgba<u8>, _>::new(w, h);
+                    for (i, p) in b.pixels_mut().enumerate() {
+                        let al = a.as_ref().map_or(255, |a| a.as_raw()[i * 4 + 3]);
+                        *p = Rgba([out[i * 3], out[i * 3 + 1], out[i * 3 + 2], al]);
+                    }
+                    DynamicImage::ImageRgba8(b)
+                }
+            }
+        }
+        BitDepth::U16 => {
+            let ch = if layout.grey { 1 } else { 3 };
+            let mut out = vec![0u16; n * ch];
+            map_chunks(data, 1, &mut out, ch, |s, o| {
+                if layout.grey {
+                    for (p, d) in s.iter().zip(o.iter_mut()) {
+                        *d = encode16(transfer, grey_of(p));
+                    }
+                } else {
+                    for (p, d) in s.iter().zip(o.chunks_exact_mut(3)) {
+                        for c in 0..3 {
+                            d[c] = encode16(transfer, p[c]);
+                        }
+                    }
+                }
+            });
+            match (layout.grey, layout.alpha) {
+                (true, false) => {
+                    DynamicImage::ImageLuma16(ImageBuffer::from_raw(w, h, out).unwrap())
+                }
+                (false, false) => {
+                    DynamicImage::ImageRgb16(ImageBuffer::from_raw(w, h, out).unwrap())
+                }
+                (true, true) => {
+                    let a = alpha_same_size.map(|a| a.to_luma_alpha16());
+                    let mut b = ImageBuffer::<LumaA<u16>, _>::new(w, h);
+                    for (i, p) in b.pixels_mut().enumerate() {
+                        let al = a.as_ref().map_or(u16::MAX, |a| a.as_raw()[i * 2 + 1]);
+                        *p = LumaA([out[i], al]);
+                    }
+                    DynamicImage::ImageLumaA16(b)
+                }
+                (false, true) => {
+                    let a = alpha_same_size.map(|a| a.to_rgba16());
+                    let mut b = ImageBuffer::<Rgba<u16>, _>::new(w, h);
+                    for (i, p) in b.pixels_mut().enumerate() {
+                        let al = a.as_ref().map_or(u16::MAX, |a| a.as_raw()[i * 4 + 3]);
+                        *p = Rgba([out[i * 3], out[i * 3 + 1], out[i * 3 + 2], al]);
+                    }
+                    DynamicImage::ImageRgba16(b)
+                }
+            }
+        }
+        BitDepth::F32 => {
+            // `image` has no float greyscale: grey float photos do not occur (decoders give RGB).
+            let f = |l: f32| {
+                let v = transfer.from_linear(l);
+                if v.is_finite() {
+                    v.max(0.0)
+                } else {
+                    0.0
+                }
+            };
+            if layout.alpha {
+                let a = alpha_same_size.map(|a| a.to_rgba32f());
+                let mut b = ImageBuffer::<Rgba<f32>, _>::new(w, h);
+                for (i, p) in b.pixels_mut().enumerate() {
+                    let q = data[i];
+                    let al = a.as_ref().map_or(1.0, |a| a.as_raw()[i * 4 + 3]);
+                    *p = Rgba([f(q[0]), f(q[1]), f(q[2]), al]);
+                }
+                DynamicImage::ImageRgba32F(b)
+            } else {
+                let mut b = ImageBuffer::<Rgb<f32>, _>::new(w, h);
+                for (i, p) in b.pixels_mut().enumerate() {
+                    let q = data[i];
+                    *p = Rgb([f(q[0]), f(q[1]), f(q[2])]);
+                }
+                DynamicImage::ImageRgb32F(b)
+            }
+        }
+    }
+}

@@ -1,0 +1,166 @@
+//! Radiometry (paper §6): the sRGB curve, linear ⇄ stored round trips in every layout.
+
+mod common;
+
+use image::{DynamicImage, ImageBuffer, LumaA, Rgb, Rgba};
+use relight_photo::{decode, encode_to_vec, BitDepth, ImageFormat, LinearImage, Limits, Photo,
+    SaveOptions, Transfer};
+
+fn photo_of(img: DynamicImage) -> Photo {
+    // Through PNG bytes, as a user's file would come in.
+    let bytes = encode_to_vec(&img, ImageFormat::Png, &SaveOptions::default()).unwrap();
+    decode(&bytes, &Limits::default()).unwrap()
+}
+
+#[test]
+fn srgb_curve_matches_the_standard() {
+    // IEC 61966-2-1 reference points.
+    let t = Transfer::Srgb;
+    assert_eq!(t.to_linear(0.0), 0.0);
+    assert!((t.to_linear(1.0) - 1.0).abs() < 1e-6);
+    assert!((t.to_linear(0.04045) - 0.04045 / 12.92).abs() < 1e-9);
+    assert!((t.to_linear(0.5) - 0.214_041_14).abs() < 1e-6);
+    assert!((t.from_linear(0.214_041_14) - 0.5).abs() < 1e-6);
+    assert!((t.from_linear(0.18) - 0.461_356_1).abs() < 1e-5);
+    // Continuous at the joint of the two pieces.
+    let below = t.to_linear(0.04045);
+    let above = t.to_linear(0.040_450_1);
+    assert!((above - below).abs() < 1e-6);
+}
+
+#[test]
+fn every_8bit_value_survives_srgb_and_gamma_round_trips() {
+    let grey = image::GrayImage::from_fn(256, 1, |x, _| image::Luma([x as u8]));
+    let rgb = image::RgbImage::from_fn(256, 1, |x, _| Rgb([x as u8, 255 - x as u8, (x * 7) as u8]));
+    for t in [Transfer::Srgb, Transfer::Gamma(2.2), Transfer::Gamma(1.8), Transfer::Linear] {
+        for img in [DynamicImage::ImageLuma8(grey.clone()), DynamicImage::ImageRgb8(rgb.clone())] {
+            let p = photo_of(img.clone());
+            let back = p.image_from_linear(&p.to_linear(t), t).unwrap();
+            assert_eq!(back, img, "{t:?}");
+        }
+    }
+}
+
+#[test]
+fn to_linear_values_are_the_curve() {
+    let p = photo_of(DynamicImage::ImageRgb8(image::RgbImage::from_fn(256, 1, |x, _| {
+        Rgb([x as u8, 0, 255])
+    })));
+    let lin = p.to_linear(Transfer::Srgb);
+    for x in 0..256u32 {
+        let v = lin.get(x, 0);
+        assert_eq!(v[0], Transfer::Srgb.to_linear(x as f32 / 255.0));
+        assert_eq!(v[1], 0.0);
+        assert!((v[2] - 1.0).abs() < 1e-6);
+    }
+}
+
+#[test]
+fn default_transfer_by_bit_depth() {
+    let p8 = photo_of(DynamicImage::new_rgb8(2, 2));
+    let p16 = photo_of(DynamicImage::new_rgb16(2, 2));
+    assert_eq!(Transfer::default_for(&p8), Transfer::Srgb);
+    assert_eq!(Transfer::default_for(&p16), Transfer::Linear);
+    assert!(Transfer::gamma(0.0).is_err());
+    assert!(Transfer::gamma(f32::NAN).is_err());
+    assert_eq!(Transfer::gamma(2.2).unwrap(), Transfer::Gamma(2.2));
+}
+
+#[test]
+fn sixteen_bit_stays_sixteen_bit_and_exact() {
+    let img = ImageBuffer::<Rgb<u16>, _>::from_fn(256, 256, |x, y| {
+        Rgb([(x * 256 + y) as u16, (y * 256 + x) as u16, 65535 - (x * 256 + y) as u16])
+    });
+    let img = DynamicImage::ImageRgb16(img);
+    let p = photo_of(img.clone());
+    assert_eq!(p.bit_depth(), BitDepth::U16);
+    let t = Transfer::default_for(&p);
+    let back = p.image_from_linear(&p.to_linear(t), t).unwrap();
+    assert_eq!(back, img);
+    // And through a PNG file: still 16-bit, same samples.
+    let bytes = encode_to_vec(&back, ImageFormat::Png, &SaveOptions::default()).unwrap();
+    assert_eq!(decode(&bytes, &Limits::default()).unwrap().image, img);
+}
+
+#[test]
+fn grey_with_alpha_stays_grey_with_alpha() {
+    let img = DynamicImage::ImageLumaA8(ImageBuffer::<LumaA<u8>, _>::from_fn(300, 300, |x, y| {
+        LumaA([(x % 256) as u8, (y % 256) as u8])
+    }));
+    let p = photo_of(img.clone());
+    assert!(p.is_grey() && p.has_alpha());
+    let mut lin = p.to_linear(Transfer::Srgb);
+    assert!(lin.data.iter().all(|v| v[0] == v[1] && v[1] == v[2]));
+    let back = p.image_from_linear(&lin, Transfer::Srgb).unwrap();
+    assert_eq!(back, img);
+    // An edit changes the grey, never the alpha.
+    for v in &mut lin.data {
+        *v = [0.0; 3];
+    }
+    let black = p.image_from_linear(&lin, Transfer::Srgb).unwrap();
+    let DynamicImage::ImageLumaA8(b) = black else { panic!("layout changed") };
+    for (q, o) in b.pixels().zip(img.to_luma_alpha8().pixels()) {
+        assert_eq!(q[0], 0);
+        assert_eq!(q[1], o[1]);
+    }
+}
+
+#[test]
+fn rgba_alpha_is_kept_and_exported() {
+    let img = DynamicImage::ImageRgba16(ImageBuffer::<Rgba<u16>, _>::from_fn(20, 10, |x, y| {
+        Rgba([x as u16 * 3000, y as u16 * 6000, 100, (x * y) as u16 * 300])
+    }));
+    let p = photo_of(img.clone());
+    let alpha = p.alpha().unwrap();
+    assert_eq!(alpha.len(), 200);
+    assert_eq!(alpha[21], (1.0 * 1.0 * 300.0) / 65535.0);
+    let t = Transfer::Linear;
+    assert_eq!(p.image_from_linear(&p.to_linear(t), t).unwrap(), img);
+}
+
+#[test]
+fn encoding_clamps_and_rounds() {
+    let p = photo_of(DynamicImage::new_rgb8(4, 1));
+    let lin = LinearImage {
+        width: 4,
+        height: 1,
+        data: vec![[-1.0, 2.0, f32::NAN], [0.5, 0.5, 0.5], [1.0, 0.0, f32::INFINITY], [1e-9; 3]],
+    };
+    let out = p.image_from_linear(&lin, Transfer::Linear).unwrap().to_rgb8();
+    assert_eq!(out.as_raw(), &[0, 255, 0, 128, 128, 128, 255, 0, 255, 0, 0, 0]);
+}
+
+#[test]
+fn size_mismatch_is_an_error() {
+    let p = photo_of(DynamicImage::new_rgb8(4, 4));
+    let err = p.image_from_linear(&LinearImage::new(4, 3), Transfer::Srgb).unwrap_err();
+    assert!(err.to_string().contains("4×3"), "{err}");
+}
+
+#[test]
+fn large_images_convert_in_parallel_like_small_ones() {
+    // Above PARALLEL_PIXELS the rayon path runs; its result must equal the per-pixel curve.
+    let img = common::gradient(1000, 300);
+    let p = photo_of(DynamicImage::ImageRgb8(img.clone()));
+    let lin = p.to_linear(Transfer::Srgb);
+    for (i, px) in img.pixels().enumerate() {
+        for c in 0..3 {
+            assert_eq!(lin.data[i][c], Transfer::Srgb.to_linear(px[c] as f32 / 255.0));
+        }
+    }
+    assert_eq!(p.image_from_linear(&lin, Transfer::Srgb).unwrap().to_rgb8(), img);
+    assert_eq!(p.to_rgb8(), img);
+}
+
+#[test]
+fn to_rgb8_of_grey_and_rgba() {
+    let g = image::GrayImage::from_fn(400, 300, |x, y| image::Luma([(x ^ y) as u8]));
+    let p = photo_of(DynamicImage::ImageLuma8(g.clone()));
+    let rgb = p.to_rgb8();
+    for (a, b) in rgb.pixels().zip(g.pixels()) {
+        assert_eq!(a.0, [b[0]; 3]);
+    }
+    let rgba = ImageBuffer::<Rgba<u8>, _>::from_fn(400, 300, |x, y| Rgba([x as u8, y as u8, 3, 9]));
+    let p = photo_of(DynamicImage::ImageRgba8(rgba.clone()));
+    assert_eq!(p.to_rgb8(), DynamicImage::ImageRgba8(rgba).to_rgb8());
+}

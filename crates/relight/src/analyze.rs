@@ -1,0 +1,246 @@
+//! Finding each face's geometry and estimating its radiance environment map: the first half of
+//! the paper's pipeline (§4, eq. 16, with the §6 back-hemisphere assumption). The geometry comes
+//! from the face models, or from a landmark file (the paper's manual route: user feature points
+//! fitted with a generic face mesh, or a 468-point file written by `relight geometry`).
+
+use std::path::{Path, PathBuf};
+use std::sync::OnceLock;
+
+use relight_envmap::{BackMode, Estimate, EstimateOptions};
+use relight_face::{Face, FaceFinder, FaceMaps, Region};
+
+use crate::{Error, LoadedPhoto, Result};
+
+/// Loads the face models once and analyzes photos. Cheap to create: the models are loaded on the
+/// first photo that needs detection (a landmark file needs none). Shareable across threads.
+#[derive(Debug, Default)]
+pub struct Relighter {
+    finder: OnceLock<FaceFinder>,
+}
+
+/// Which faces to analyze.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum FaceSelect {
+    /// Every face found (largest first).
+    #[default]
+    All,
+    /// Only face `i` (0 = the largest).
+    Index(usize),
+}
+
+/// A landmark file's bytes and where they came from (for messages).
+#[derive(Clone, Debug)]
+pub struct LandmarkInput {
+    /// The file name, for messages.
+    pub path: PathBuf,
+    /// Its contents.
+    pub bytes: Vec<u8>,
+}
+
+impl LandmarkInput {
+    /// Reads a landmark file (a 468-point file or feature points; see `relight_face::landmarks_file`).
+    pub fn read(path: &Path) -> Result<LandmarkInput> {
+        // Landmark files are small; refuse anything that is clearly not one before reading it.
+        const MAX: u64 = 64 << 20;
+        let meta = std::fs::metadata(path).map_err(|e| Error::Landmarks {
+            path: path.to_path_buf(),
+            message: e.to_string(),
+        })?;
+        if meta.len() > MAX {
+            return Err(Error::Landmarks {
+                path: path.to_path_buf(),
+                message: format!("{} bytes is too large for a landmark file", meta.len()),
+            });
+        }
+        let bytes = std::fs::read(path).map_err(|e| Error::Landmarks {
+            path: path.to_path_buf(),
+            message: e.to_string(),
+        })?;
+        Ok(LandmarkInput { path: path.to_path_buf(), bytes })
+    }
+}
+
+/// How to analyze a photo.
+#[derive(Clone, Debug, Default)]
+pub struct AnalyzeOptions {
+    /// Geometry from a landmark file instead of the detector.
+    pub landmarks: Option<LandmarkInput>,
+    /// Which faces.
+    pub face: FaceSelect,
+    /// The §6 assumption behind the face.
+    pub back: BackMode,
+}
+
+/// One face's geometry: the mesh and its rasterized maps (normals, mask, regions).
+#[derive(Clone, Debug)]
+pub struct Geometry {
+    /// The 468-point mesh in image pixels.
+    pub face: Face,
+    /// Normals, depth, soft mask and regions over the face's window.
+    pub maps: FaceMaps,
+}
+
+/// One analyzed face.
+#[derive(Clone, Debug)]
+pub struct FaceAnalysis {
+    /// Its number among the faces found (0 = the largest), as `--face N` counts.
+    pub index: usize,
+    /// How many faces the photo has (found or given).
+    pub faces_found: usize,
+    /// The mesh.
+    pub face: Face,
+    /// The rasterized geometry.
+    pub maps: FaceMaps,
+    /// The radiance environment map (eq. 16) with its residual, pixels, weights and back mode.
+    pub estimate: Estimate,
+}
+
+impl FaceAnalysis {
+    /// Mean of `sh` evaluated over this face's estimation pixels (skin inside the mask), weighted
+    /// by the mask: the face's brightness and colour under that map.
+    pub fn mean_under(&self, sh: &relight_sh::ShRgb) -> [f32; 3] {
+        mean_under(&self.maps, sh)
+    }
+}
+
+pub(crate) fn mean_under(maps: &FaceMaps, sh: &relight_sh::ShRgb) -> [f32; 3] {
+    let (mut acc, mut wsum) = ([0.0f64; 3], 0.0f64);
+    for i in 0..maps.normals.len() {
+        let m = maps.mask[i];
+        if m <= 0.0 || maps.region[i] != Region::Skin as u8 {
+            continue;
+        }
+        let v = sh.eval(maps.normals[i]);
+        for ch in 0..3 {
+            acc[ch] += f64::from(m) * f64::from(v[ch].max(0.0));
+        }
+        wsum += f64::from(m);
+    }
+    if wsum == 0.0 {
+        return [0.0; 3];
+    }
+    [(acc[0] / wsum) as f32, (acc[1] / wsum) as f32, (acc[2] / wsum) as f32]
+}
+
+impl Relighter {
+    /// A relighter; the face models load on first use.
+    pub fn new() -> Relighter {
+        Relighter::default()
+    }
+
+    /// A relighter with the models loaded now (to time loading, or fail early).
+    pub fn with_models() -> Result<Relighter> {
+        let r = Relighter::new();
+        r.finder()?;
+        Ok(r)
+    }
+
+    fn finder(&self) -> Result<&FaceFinder> {
+        if let Some(f) = self.finder.get() {
+            return Ok(f);
+        }
+        let f = FaceFinder::new()?;
+        // Another thread may have won the race; either model set is the same.
+        let _ = self.finder.set(f);
+        Ok(self.finder.get().expect("set above"))
+    }
+
+    /// The faces of a photo: detected, or read from the landmark file. Empty = no face.
+    pub fn faces(&self, photo: &LoadedPhoto, landmarks: Option<&LandmarkInput>) -> Result<Vec<Face>> {
+        let (w, h) = (photo.photo.width(), photo.photo.height());
+        match landmarks {
+            Some(l) => crate::io::faces_from_landmarks(l, w, h),
+            None => Ok(self.finder()?.find_faces(&photo.photo.to_rgb8())?),
+        }
+    }
+
+    /// How many faces the photo has, and the selected ones with their rasterized maps, in the
+    /// photo's numbering.
+    /// `Err(NoFace)` when there is none, `Err(NoSuchFace)` when `select` asks for a missing one.
+    pub fn geometry(
+        &self,
+        photo: &LoadedPhoto,
+        landmarks: Option<&LandmarkInput>,
+        select: FaceSelect,
+    ) -> Result<(usize, Vec<(usize, Geometry)>)> {
+        let faces = self.faces(photo, landmarks)?;
+        if faces.is_empty() {
+            return Err(Error::NoFace(photo.name()));
+        }
+        let count = faces.len();
+        let chosen: Vec<(usize, Face)> = match select {
+            FaceSelect::All => faces.into_iter().enumerate().collect(),
+            FaceSelect::Index(i) if i < count => {
+                vec![(i, faces.into_iter().nth(i).expect("checked"))]
+            }
+            FaceSelect::Index(index) => {
+                return Err(Error::NoSuchFace { name: photo.name(), index, count })
+            }
+        };
+        let (w, h) = (photo.photo.width(), photo.photo.height());
+        let geo = chosen
+            .into_iter()
+            .map(|(i, face)| {
+                let maps = crate::io::rasterize(&face, w, h);
+                (i, Geometry { face, maps })
+            })
+            .collect();
+        Ok((count, geo))
+    }
+
+    /// Finds (or reads) the selected faces and estimates each one's radiance environment map.
+    pub fn analyze(&self, photo: &LoadedPhoto, opts: &AnalyzeOptions) -> Result<Vec<FaceAnalysis>> {
+        let (found, geo) = self.geometry(photo, opts.landmarks.as_ref(), opts.face)?;
+        let eopts = EstimateOptions { back: opts.back, ..EstimateOptions::default() };
+        geo.into_iter()
+            .map(|(index, g)| {
+                let mut a = estimate_face(photo, &g, &eopts)?;
+                a.index = index;
+                a.faces_found = found;
+                Ok(a)
+            })
+            .collect()
+    }
+}
+
+/// Estimates the radiance environment map of one face whose geometry is known (found once and
+/// reused, e.g. for photos taken in the same pose). Uses skin pixels inside the mask, weighted by
+/// the mask, as the prior weights of the robust fit (eq. 16).
+pub fn estimate_face(
+    photo: &LoadedPhoto,
+    geometry: &Geometry,
+    opts: &EstimateOptions,
+) -> Result<FaceAnalysis> {
+    let maps = &geometry.maps;
+    let (rgb, normals, prior) = face_samples(&photo.linear, maps);
+    let estimate = relight_envmap::estimate(&rgb, &normals, &prior, opts)?;
+    Ok(FaceAnalysis {
+        index: 0,
+        faces_found: 1,
+        face: geometry.face.clone(),
+        maps: maps.clone(),
+        estimate,
+    })
+}
+
+/// The window's pixels, normals and prior weights (mask on skin, 0 elsewhere), one per window
+/// pixel so the estimate's per-pixel weights line up with the maps.
+pub(crate) fn face_samples(
+    linear: &relight_photo::LinearImage,
+    maps: &FaceMaps,
+) -> (Vec<[f32; 3]>, Vec<[f32; 3]>, Vec<f32>) {
+    let win = maps.window;
+    let n = win.width as usize * win.height as usize;
+    let mut rgb = Vec::with_capacity(n);
+    let mut prior = Vec::with_capacity(n);
+    for row in 0..win.height {
+        let y = win.y0 + row;
+        let start = y as usize * linear.width as usize + win.x0 as usize;
+        rgb.extend_from_slice(&linear.data[start..start + win.width as usize]);
+    }
+    for i in 0..n {
+        let skin = maps.region[i] == Region::Skin as u8;
+        prior.push(if skin { maps.mask[i].clamp(0.0, 1.0) } else { 0.0 });
+    }
+    (rgb, maps.normals.clone(), prior)
+}

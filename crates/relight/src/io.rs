@@ -1,0 +1,163 @@
+//! Photos in and out of the library API, through `relight-photo` (the project's one IO place for
+//! images): the photo with its linear pixels (the paper's §6 "mapping from the image pixels to a
+//! radiometrically linear space"), and the relit photo saved like its input. Also the adapters
+//! to the geometry stage (landmark files, rasterization).
+
+use std::io::Write as _;
+use std::path::{Path, PathBuf};
+
+use relight_face::{Face, FaceMaps};
+use relight_photo::{BitDepth, LinearImage, Limits, Photo, SaveOptions, Transfer};
+
+use crate::{Error, LandmarkInput, Relit, Result};
+
+/// A decoded photo and its linear pixels.
+#[derive(Clone, Debug)]
+pub struct LoadedPhoto {
+    /// The photo as decoded (upright, its own layout, ICC and EXIF).
+    pub photo: Photo,
+    /// How its values were turned into linear intensity (and will be turned back).
+    pub transfer: Transfer,
+    /// Linear RGB, 1.0 = the photo's white.
+    pub linear: LinearImage,
+}
+
+impl LoadedPhoto {
+    /// Loads a file with the default [`Limits`]; `transfer` `None` = sRGB for 8-bit photos,
+    /// linear for 16-bit and float ones.
+    pub fn load(path: &Path, transfer: Option<Transfer>) -> Result<LoadedPhoto> {
+        let photo = relight_photo::load(path, &Limits::default())?;
+        Ok(LoadedPhoto::from_photo(photo, transfer))
+    }
+
+    /// Decodes bytes (an upload) with `limits`.
+    pub fn decode(bytes: &[u8], limits: &Limits, transfer: Option<Transfer>) -> Result<LoadedPhoto> {
+        let photo = relight_photo::decode(bytes, limits)?;
+        Ok(LoadedPhoto::from_photo(photo, transfer))
+    }
+
+    /// Converts an already decoded photo.
+    pub fn from_photo(photo: Photo, transfer: Option<Transfer>) -> LoadedPhoto {
+        let transfer = transfer.unwrap_or_else(|| Transfer::default_for(&photo));
+        let linear = photo.to_linear(transfer);
+        LoadedPhoto { photo, transfer, linear }
+    }
+
+    /// The photo's name for messages (its path, or "input bytes").
+    pub fn name(&self) -> String {
+        self.photo.name()
+    }
+
+    /// The file it came from, if any.
+    pub fn path(&self) -> Option<&Path> {
+        self.photo.path.as_deref()
+    }
+
+    /// The relit pixels encoded back into this photo's layout (bit depth, grey, alpha).
+    pub fn encode(&self, relit: &LinearImage) -> Result<relight_photo::DynamicImage> {
+        Ok(self.photo.image_from_linear(relit, self.transfer)?)
+    }
+}
+
+fn same_file(a: &Path, b: &Path) -> bool {
+    match (std::fs::canonicalize(a), std::fs::canonicalize(b)) {
+        (Ok(x), Ok(y)) => x == y,
+        _ => a == b,
+    }
+}
+
+/// Refuses an output path that is one of `inputs` (always) or exists (unless `force`).
+/// `-` (stdout) is always fine.
+pub fn check_output(out: &Path, inputs: &[&Path], force: bool) -> Result<()> {
+    if out == Path::new("-") {
+        return Ok(());
+    }
+    if inputs.iter().any(|i| same_file(i, out)) {
+        return Err(relight_photo::PhotoError::WouldOverwriteInput { path: out.to_path_buf() }.into());
+    }
+    if !force && out.symlink_metadata().is_ok() {
+        return Err(relight_photo::PhotoError::Exists { path: out.to_path_buf() }.into());
+    }
+    Ok(())
+}
+
+/// Saves the relit photo like its input: same layout, ICC and EXIF; the format from `out`'s
+/// extension, else the input's (`-` = stdout in the input's format). Atomic, never over the
+/// input, over an existing file only with `force`.
+pub fn save_like(photo: &LoadedPhoto, relit: &Relit, out: &Path, force: bool) -> Result<()> {
+    let img = photo.encode(&relit.image)?;
+    let opts = SaveOptions { force, ..SaveOptions::like(&photo.photo) };
+    relight_photo::save(&img, out, &opts)?;
+    Ok(())
+}
+
+/// Saves an 8-bit RGB image (a sphere sheet) as PNG, atomically.
+pub fn save_png(img: &image::RgbImage, out: &Path, inputs: &[Option<&Path>], force: bool) -> Result<()> {
+    let opts = SaveOptions {
+        force,
+        inputs: inputs.iter().flatten().map(|p| p.to_path_buf()).collect(),
+        format: relight_photo::OutputFormat::Exactly(relight_photo::ImageFormat::Png),
+        ..SaveOptions::default()
+    };
+    relight_photo::save(&relight_photo::DynamicImage::ImageRgb8(img.clone()), out, &opts)?;
+    Ok(())
+}
+
+/// Writes text (a JSON report) atomically: a temporary file in the same folder, renamed into
+/// place, so no partial file is ever left; `-` is stdout.
+pub fn save_text(text: &str, out: &Path, inputs: &[&Path], force: bool) -> Result<()> {
+    if out == Path::new("-") {
+        let mut o = std::io::stdout().lock();
+        return o
+            .write_all(text.as_bytes())
+            .and_then(|()| o.flush())
+            .map_err(|source| io_error(out, source));
+    }
+    check_output(out, inputs, force)?;
+    let dir = match out.parent() {
+        Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
+        _ => PathBuf::from("."),
+    };
+    let mut tmp = tempfile::Builder::new()
+        .prefix(".relight-")
+        .suffix(".tmp")
+        .tempfile_in(&dir)
+        .map_err(|e| io_error(&dir, e))?;
+    tmp.write_all(text.as_bytes()).map_err(|e| io_error(out, e))?;
+    let done = if force { tmp.persist(out).map(drop) } else { tmp.persist_noclobber(out).map(drop) };
+    done.map_err(|e| {
+        if e.error.kind() == std::io::ErrorKind::AlreadyExists {
+            Error::from(relight_photo::PhotoError::Exists { path: out.to_path_buf() })
+        } else {
+            io_error(out, e.error)
+        }
+    })
+}
+
+fn io_error(path: &Path, source: std::io::Error) -> Error {
+    relight_photo::PhotoError::Io { path: path.to_path_buf(), source }.into()
+}
+
+/// How the photo's values were quantized, for the repair's noise model (§5.1).
+pub(crate) fn quantization(photo: &LoadedPhoto) -> relight_repair::Quantization {
+    use relight_repair::Quantization as Q;
+    match (photo.photo.bit_depth(), photo.transfer) {
+        (BitDepth::U8, Transfer::Linear) => Q::Linear8,
+        (BitDepth::U8, _) => Q::Srgb8,
+        (BitDepth::U16, _) => Q::Srgb16,
+        (BitDepth::F32, _) => Q::Float,
+    }
+}
+
+/// The faces a landmark file gives for a `width`×`height` photo.
+pub(crate) fn faces_from_landmarks(l: &LandmarkInput, width: u32, height: u32) -> Result<Vec<Face>> {
+    let bad = |message: String| Error::Landmarks { path: l.path.clone(), message };
+    let faces = relight_face::landmarks_file::parse_landmarks(&l.bytes, width, height)
+        .map_err(|e| bad(e.to_string()))?;
+    Ok(faces)
+}
+
+/// The face's maps at full resolution.
+pub(crate) fn rasterize(face: &Face, width: u32, height: u32) -> FaceMaps {
+    relight_face::raster::rasterize(face, width, height, &relight_face::raster::RasterOptions::default())
+}

@@ -1,0 +1,374 @@
+//! The ratio image `E′(n)/E(n)` of two radiance environment maps and its application to a photo
+//! (eq. 8 and 13), blended through the soft face mask.
+//!
+//! Speed: relighting is a single streaming pass over the window. Both maps are turned into
+//! monomial coefficients (`1, x, y, z, xy, yz, xz, z², x² − y²`, the basis constants folded in) so
+//! a pixel costs 54 multiply-adds and three divisions; pixels go through in groups of [`LANES`] in
+//! structure-of-arrays form so the compiler vectorizes them, and rows are split across threads.
+
+use rayon::prelude::*;
+use relight_sh::basis::{C00, C1, C2, C20, C22};
+use relight_sh::{ShRgb, SH_COUNT};
+use thiserror::Error;
+
+/// A window of the photo: `(x0, y0, width, height)` in pixels.
+pub type Window = (usize, usize, usize, usize);
+
+/// Pixels per vectorized group.
+const LANES: usize = 16;
+
+/// Why relighting could not be done. Every message is one line.
+#[derive(Debug, Error, Clone, PartialEq)]
+pub enum RelitError {
+    /// The window does not lie inside the image.
+    #[error("relight: window {window:?} does not fit in a {width}×{height} image")]
+    WindowOutOfBounds {
+        /// The window.
+        window: Window,
+        /// Image width.
+        width: usize,
+        /// Image height (from the buffer length).
+        height: usize,
+    },
+    /// A buffer does not have the size its dimensions say.
+    #[error("relight: {what} has {got} entries, expected {expected}")]
+    LengthMismatch {
+        /// Which buffer.
+        what: &'static str,
+        /// Its length.
+        got: usize,
+        /// The length expected.
+        expected: usize,
+    },
+    /// A map has non-finite coefficients, or an option is out of range.
+    #[error("relight: {0}")]
+    Invalid(&'static str),
+}
+
+/// Options of the ratio.
+#[derive(Clone, Debug, PartialEq)]
+pub struct RatioOptions {
+    /// The guard against tiny `E`: per channel, `E` is replaced by `max(E, guard · Ē)` where `Ē` is
+    /// the old map's mean over the front hemisphere (z > 0), the directions a face shows. Default
+    /// 0.02: where the old map is below 2% of the face's mean, the model has no information (a
+    /// shadow, or a map that went through zero), and dividing by it would amplify noise without bound.
+    pub guard: f32,
+    /// Upper limit of the ratio (default infinity: no limit). Where the guard is active a ratio can
+    /// be large; the LDR repair (§5.1) is the place that deals with those pixels.
+    pub max_ratio: f32,
+}
+
+impl Default for RatioOptions {
+    fn default() -> Self {
+        RatioOptions {
+            guard: 0.02,
+            max_ratio: f32::INFINITY,
+        }
+    }
+}
+
+/// A map as coefficients of `1, x, y, z, xy, yz, xz, z², x² − y²` per channel.
+fn monomials(sh: &ShRgb) -> [[f32; 3]; SH_COUNT] {
+    let c = &sh.0;
+    let mut k = [[0.0f32; 3]; SH_COUNT];
+    for ch in 0..3 {
+        k[0][ch] = C00 * c[0][ch] - C20 * c[6][ch];
+        k[1][ch] = C1 * c[3][ch];
+        k[2][ch] = C1 * c[1][ch];
+        k[3][ch] = C1 * c[2][ch];
+        k[4][ch] = C2 * c[4][ch];
+        k[5][ch] = C2 * c[5][ch];
+        k[6][ch] = C2 * c[7][ch];
+        k[7][ch] = 3.0 * C20 * c[6][ch];
+        k[8][ch] = C22 * c[8][ch];
+    }
+    k
+}
+
+/// The ratio `E′(n)/E(n)` of two maps, ready to evaluate.
+#[derive(Clone, Debug)]
+pub struct Ratio {
+    old: [[f32; 3]; SH_COUNT],
+    new: [[f32; 3]; SH_COUNT],
+    floor: [f32; 3],
+    max_ratio: f32,
+}
+
+impl Ratio {
+    /// Prepares the ratio of `new` over `old`.
+    ///
+    /// # Errors
+    /// [`RelitError::Invalid`] for non-finite coefficients or options out of range.
+    pub fn new(old: &ShRgb, new: &ShRgb, opts: &RatioOptions) -> Result<Ratio, RelitError> {
+        if !old.is_finite() || !new.is_finite() {
+            return Err(RelitError::Invalid("a lighting map has non-finite coefficients"));
+        }
+        if !(opts.guard > 0.0 && opts.guard.is_finite()) {
+            return Err(RelitError::Invalid("guard must be finite and > 0"));
+        }
+        if !(opts.max_ratio > 0.0) {
+            return Err(RelitError::Invalid("max_ratio must be > 0"));
+        }
+        // Mean over the front hemisphere: Y00 → C00, Y10 = C1·z → C1/2, Y20 averages to 0 there
+        // (mean z² = 1/3), and every other term is odd in x or y.
+        let mut floor = [0.0f32; 3];
+        for (ch, f) in floor.iter_mut().enumerate() {
+            let mean = C00 * old.0[0][ch] + 0.5 * C1 * old.0[2][ch];
+            *f = (opts.guard * mean).max(1e-6);
+        }
+        Ok(Ratio {
+            old: monomials(old),
+            new: monomials(new),
+            floor,
+            max_ratio: opts.max_ratio,
+        })
+    }
+
+    /// The ratio at one unit normal; 1 for a non-finite normal.
+    #[inline]
+    pub fn at(&self, n: [f32; 3]) -> [f32; 3] {
+        let mut out = [[0.0f32; 3]; 1];
+        let mut x = [n[0]];
+        let mut y = [n[1]];
+        let mut z = [n[2]];
+        self.group::<1>(&mut x, &mut y, &mut z, &mut out);
+        out[0]
+    }
+
+    /// Ratios of a group of `L` normals (structure of arrays), written to `out`.
+    #[inline(always)]
+    fn group<const L: usize>(
+        &self,
+        x: &mut [f32; L],
+        y: &mut [f32; L],
+        z: &mut [f32; L],
+        out: &mut [[f32; 3]; L],
+    ) {
+        for l in 0..L {
+            // A NaN normal would make a NaN ratio; treat it as "no change".
+            let ok = x[l].is_finite() && y[l].is_finite() && z[l].is_finite();
+            if !ok {
+                x[l] = 0.0;
+                y[l] = 0.0;
+                z[l] = 1.0;
+            }
+        }
+        let mut m = [[0.0f32; L]; SH_COUNT];
+        for l in 0..L {
+            let (a, b, c) = (x[l], y[l], z[l]);
+            m[0][l] = 1.0;
+            m[1][l] = a;
+            m[2][l] = b;
+            m[3][l] = c;
+            m[4][l] = a * b;
+            m[5][l] = b * c;
+            m[6][l] = a * c;
+            m[7][l] = c * c;
+            m[8][l] = a * a - b * b;
+        }
+        for ch in 0..3 {
+            let mut e = [0.0f32; L];
+            let mut e2 = [0.0f32; L];
+            for i in 0..SH_COUNT {
+                let (ko, kn) = (self.old[i][ch], self.new[i][ch]);
+                for l in 0..L {
+                    e[l] += ko * m[i][l];
+                    e2[l] += kn * m[i][l];
+                }
+            }
+            let floor = self.floor[ch];
+            for l in 0..L {
+                let r = e2[l].max(0.0) / e[l].max(floor);
+                out[l][ch] = r.min(self.max_ratio);
+            }
+        }
+    }
+}
+
+fn check(
+    len: usize,
+    image_width: usize,
+    window: Window,
+    normals: usize,
+    mask: usize,
+) -> Result<(), RelitError> {
+    let (x0, y0, w, h) = window;
+    let height = len.checked_div(image_width).unwrap_or(0);
+    if image_width == 0 || len % image_width != 0 {
+        return Err(RelitError::LengthMismatch {
+            what: "image",
+            got: len,
+            expected: image_width.max(1) * height.max(1),
+        });
+    }
+    let fits = x0.checked_add(w).is_some_and(|e| e <= image_width)
+        && y0.checked_add(h).is_some_and(|e| e <= height);
+    if !fits {
+        return Err(RelitError::WindowOutOfBounds {
+            window,
+            width: image_width,
+            height,
+        });
+    }
+    for (what, got) in [("normals", normals), ("mask", mask)] {
+        if got != w * h {
+            return Err(RelitError::LengthMismatch {
+                what,
+                got,
+                expected: w * h,
+            });
+        }
+    }
+    Ok(())
+}
+
+/// Relights one row of the window in place.
+fn relight_row(ratio: &Ratio, row: &mut [[f32; 3]], normals: &[[f32; 3]], mask: &[f32]) {
+    let mut r = [[0.0f32; 3]; LANES];
+    let mut start = 0;
+    while start < row.len() {
+        let len = LANES.min(row.len() - start);
+        let nn = &normals[start..start + len];
+        let mm = &mask[start..start + len];
+        // Skip groups entirely outside the face (most of a photo).
+        if mm.iter().all(|&m| !(m > 0.0)) {
+            start += len;
+            continue;
+        }
+        let mut x = [0.0f32; LANES];
+        let mut y = [0.0f32; LANES];
+        let mut z = [1.0f32; LANES];
+        for (l, n) in nn.iter().enumerate() {
+            x[l] = n[0];
+            y[l] = n[1];
+            z[l] = n[2];
+        }
+        ratio.group::<LANES>(&mut x, &mut y, &mut z, &mut r);
+        for ((px, rr), &m) in row[start..start + len].iter_mut().zip(r.iter()).zip(mm) {
+            // Pixels with m ≤ 0 (or NaN) stay bit-for-bit as they were; the mask is a blend weight,
+            // so values above 1 are treated as 1.
+            if m > 0.0 {
+                let m = m.min(1.0);
+                for ch in 0..3 {
+                    px[ch] *= 1.0 + m * (rr[ch] - 1.0);
+                }
+            }
+        }
+        start += len;
+    }
+}
+
+/// Relights the window of `image` in place: `I′ = I · (1 + m · (E′(n)/E(n) − 1))` (eq. 8, 13).
+///
+/// * `image`: the whole photo, linear RGB, row-major, `image_width` pixels a row;
+/// * `window`: `(x0, y0, w, h)`, the region `normals` and `mask` cover;
+/// * `normals`: camera-frame unit normals of the window, row-major, `w · h` of them;
+/// * `mask`: the soft face mask of the window in [0, 1]; pixels with 0 do not change;
+/// * `old`, `new`: the radiance environment maps before and after.
+///
+/// # Errors
+/// [`RelitError`] for a window outside the image, buffers of the wrong size, or non-finite maps;
+/// nothing is changed then.
+#[allow(clippy::too_many_arguments)]
+pub fn relight(
+    image: &mut [[f32; 3]],
+    image_width: usize,
+    window: Window,
+    normals: &[[f32; 3]],
+    mask: &[f32],
+    old: &ShRgb,
+    new: &ShRgb,
+    opts: &RatioOptions,
+) -> Result<(), RelitError> {
+    check(image.len(), image_width, window, normals.len(), mask.len())?;
+    let ratio = Ratio::new(old, new, opts)?;
+    let (x0, y0, w, h) = window;
+    if w == 0 || h == 0 {
+        return Ok(());
+    }
+    image
+        .par_chunks_mut(image_width)
+        .skip(y0)
+        .take(h)
+        .zip(normals.par_chunks(w).zip(mask.par_chunks(w)))
+        .for_each(|(row, (nr, mr))| relight_row(&ratio, &mut row[x0..x0 + w], nr, mr));
+    Ok(())
+}
+
+/// The ratio image `E′(n)/E(n)` of a window (`w · h` entries, row-major), without the mask: the
+/// LDR repair (§5.1) needs the ratio where the mask is partial too. Non-finite normals give 1.
+///
+/// # Errors
+/// [`RelitError`] for buffers of the wrong size or non-finite maps.
+pub fn ratio_image(
+    window_size: (usize, usize),
+    normals: &[[f32; 3]],
+    old: &ShRgb,
+    new: &ShRgb,
+    opts: &RatioOptions,
+) -> Result<Vec<[f32; 3]>, RelitError> {
+    let (w, h) = window_size;
+    let expected = w.checked_mul(h).ok_or(RelitError::Invalid("window too large"))?;
+    if normals.len() != expected {
+        return Err(RelitError::LengthMismatch {
+            what: "normals",
+            got: normals.len(),
+            expected,
+        });
+    }
+    let ratio = Ratio::new(old, new, opts)?;
+    let mut out = vec![[1.0f32; 3]; expected];
+    out.par_chunks_mut(4096)
+        .zip(normals.par_chunks(4096))
+        .for_each(|(o, n)| {
+            let mut r = [[0.0f32; 3]; LANES];
+            for (oc, nc) in o.chunks_mut(LANES).zip(n.chunks(LANES)) {
+                let mut x = [0.0f32; LANES];
+                let mut y = [0.0f32; LANES];
+                let mut z = [1.0f32; LANES];
+                for (l, v) in nc.iter().enumerate() {
+                    x[l] = v[0];
+                    y[l] = v[1];
+                    z[l] = v[2];
+                }
+                ratio.group::<LANES>(&mut x, &mut y, &mut z, &mut r);
+                oc.copy_from_slice(&r[..oc.len()]);
+            }
+        });
+    Ok(out)
+}
+
+/// Applies a ratio image (from [`ratio_image`], possibly repaired) to the window of `image`
+/// through the soft mask: `I′ = I · (1 + m · (r − 1))`; pixels with `m ≤ 0` do not change.
+///
+/// # Errors
+/// [`RelitError`] for a window outside the image or buffers of the wrong size.
+pub fn apply_ratio(
+    image: &mut [[f32; 3]],
+    image_width: usize,
+    window: Window,
+    ratio: &[[f32; 3]],
+    mask: &[f32],
+) -> Result<(), RelitError> {
+    check(image.len(), image_width, window, ratio.len(), mask.len())?;
+    let (x0, y0, w, h) = window;
+    if w == 0 || h == 0 {
+        return Ok(());
+    }
+    image
+        .par_chunks_mut(image_width)
+        .skip(y0)
+        .take(h)
+        .zip(ratio.par_chunks(w).zip(mask.par_chunks(w)))
+        .for_each(|(row, (rr, mr))| {
+            for ((px, r), &m) in row[x0..x0 + w].iter_mut().zip(rr).zip(mr) {
+                if m > 0.0 && r.iter().all(|v| v.is_finite()) {
+                    let m = m.min(1.0);
+                    for ch in 0..3 {
+                        px[ch] *= 1.0 + m * (r[ch] - 1.0);
+                    }
+                }
+            }
+        });
+    Ok(())
+}

@@ -1,0 +1,567 @@
+//! Outlier detection for the paper's §5.1: the skin pixels that the ratio image of eq. 13 cannot
+//! relight, found with robust statistics. Three causes, each marking the channels it affects:
+//!
+//! * **not Lambertian** — the estimation gave the pixel a robust weight of (almost) 0, or its
+//!   relative residual against the fitted radiance map of eq. 16, `I / E(n) − 1`, is beyond
+//!   `k` robust standard deviations (1.4826 · MAD over the skin): all channels. The residual is
+//!   relative because skin texture is multiplicative (eq. 17–18: `ρ(n) E(n)`), so an absolute
+//!   residual would call every dark freckle on a bright cheek an outlier and none in the shade;
+//! * **too dark for its ratio** — a channel whose 8-bit quantization error, multiplied by the
+//!   ratio `E′/E` it will be relit with, is a large part of the relit pixel's brightness: that
+//!   channel (this is the paper's Fig. 2, a blue channel almost empty on one side);
+//! * **saturated** — a clipped channel: that channel.
+//!
+//! Isolated specks are dropped (a single clipped glint is not worth a synthesis) and the rest is
+//! dilated a little, channel by channel, so the borderline pixels around a region go with it.
+
+use rayon::prelude::*;
+
+use crate::input::{Quantization, RepairInput};
+use crate::RepairError;
+
+/// Cause bit: the pixel does not fit the Lambertian model (robust weight ≈ 0 or residual > k·σ).
+pub const CAUSE_NON_LAMBERTIAN: u8 = 1;
+/// Cause bit: a channel too dark for the ratio it is multiplied by.
+pub const CAUSE_DARK: u8 = 2;
+/// Cause bit: a saturated channel.
+pub const CAUSE_SATURATED: u8 = 4;
+/// Cause bit: marked only because it is next to an outlier (dilation).
+pub const CAUSE_DILATED: u8 = 8;
+
+/// Thresholds of the outlier detection. `Default` gives the values documented on each field.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct OutlierOptions {
+    /// Residuals beyond `k_mad` robust standard deviations are not Lambertian (default 4;
+    /// `f32::INFINITY` turns the residual test off).
+    pub k_mad: f32,
+    /// Robust weights below this are outliers (default 0.05).
+    pub min_weight: f32,
+    /// A channel is too dark when `half_step(v) · ratio / brightness(relit) >` this (default
+    /// 0.03, i.e. the relit pixel could be off by 3 % of its brightness from quantization alone).
+    pub max_relative_error: f32,
+    /// Brightness below which the relative error is measured against this floor instead
+    /// (linear, default 0.002 ≈ sRGB code 8): keeps black relit pixels from dividing by zero.
+    pub brightness_floor: f32,
+    /// Linear level at and above which a channel is saturated; `None` = the top code value of
+    /// the input's [`Quantization`].
+    pub saturation_level: Option<f32>,
+    /// Components of raw outliers smaller than this many pixels are dropped (default 4).
+    pub min_speck: usize,
+    /// Dilation radius in pixels (square neighbourhood, default 2).
+    pub dilate: usize,
+    /// Pixels whose face mask is below this are not part of the face (default 0.5).
+    pub min_mask: f32,
+}
+
+impl Default for OutlierOptions {
+    fn default() -> Self {
+        OutlierOptions {
+            k_mad: 4.0,
+            min_weight: 0.05,
+            max_relative_error: 0.03,
+            brightness_floor: 0.002,
+            saturation_level: None,
+            min_speck: 4,
+            dilate: 2,
+            min_mask: 0.5,
+        }
+    }
+}
+
+impl OutlierOptions {
+    fn validate(&self) -> Result<(), RepairError> {
+        if self.k_mad.is_nan() || self.k_mad <= 0.0 {
+            return Err(RepairError::BadOption("k_mad must be positive"));
+        }
+        if !(self.max_relative_error > 0.0) {
+            return Err(RepairError::BadOption("max_relative_error must be positive"));
+        }
+        if !(self.brightness_floor > 0.0 && self.brightness_floor.is_finite()) {
+            return Err(RepairError::BadOption(
+                "brightness_floor must be positive and finite",
+            ));
+        }
+        if !self.min_weight.is_finite() || !self.min_mask.is_finite() {
+            return Err(RepairError::BadOption(
+                "min_weight and min_mask must be finite",
+            ));
+        }
+        if self.dilate > 64 {
+            return Err(RepairError::BadOption("dilate is at most 64 pixels"));
+        }
+        if let Some(s) = self.saturation_level {
+            if s.is_nan() {
+                return Err(RepairError::BadOption("saturation_level is NaN"));
+            }
+        }
+        Ok(())
+    }
+}
+
+/// How many pixels each cause marked (before dilation; a pixel may count under several causes).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct CauseCounts {
+    /// Not Lambertian: robust weight ≈ 0 or residual beyond k·σ.
+    pub non_lambertian: usize,
+    /// A channel too dark for its ratio.
+    pub dark: usize,
+    /// A saturated channel.
+    pub saturated: usize,
+    /// Raw outlier pixels dropped as specks.
+    pub specks_dropped: usize,
+    /// Pixels added by the dilation.
+    pub dilated: usize,
+}
+
+/// The outliers of one window.
+#[derive(Clone, Debug, PartialEq)]
+pub struct OutlierMask {
+    /// Window width.
+    pub width: usize,
+    /// Window height.
+    pub height: usize,
+    /// Per pixel, the channels that cannot be trusted: bit 0 red, bit 1 green, bit 2 blue
+    /// (0 = an inlier).
+    pub channels: Vec<u8>,
+    /// Per pixel, the `CAUSE_*` bits that marked it (0 = an inlier).
+    pub causes: Vec<u8>,
+    /// Counts by cause.
+    pub counts: CauseCounts,
+    /// Number of outlier pixels (after specks and dilation).
+    pub outliers: usize,
+    /// Number of skin pixels in the face (the denominator of [`OutlierMask::share`]).
+    pub skin_pixels: usize,
+    /// The "too dark" test the mask was made with: `(max_relative_error, brightness_floor)`.
+    /// The synthesis uses it to keep some trust in channels that were only a little too dark.
+    pub dark_test: (f32, f32),
+}
+
+impl OutlierMask {
+    /// A mask with no outliers.
+    pub fn empty(width: usize, height: usize) -> Self {
+        OutlierMask {
+            width,
+            height,
+            channels: vec![0; width * height],
+            causes: vec![0; width * height],
+            counts: CauseCounts::default(),
+            outliers: 0,
+            skin_pixels: 0,
+            dark_test: (OutlierOptions::default().max_relative_error, OutlierOptions::default().brightness_floor),
+        }
+    }
+
+    /// Outlier pixels as a share of the face's skin pixels (0 when there is no skin).
+    pub fn share(&self) -> f32 {
+        if self.skin_pixels == 0 {
+            0.0
+        } else {
+            self.outliers as f32 / self.skin_pixels as f32
+        }
+    }
+
+    /// True when no pixel is an outlier.
+    pub fn is_empty(&self) -> bool {
+        self.outliers == 0
+    }
+
+    /// True when pixel `i` is an outlier.
+    #[inline]
+    pub fn is_outlier(&self, i: usize) -> bool {
+        self.channels[i] != 0
+    }
+
+    /// The mask as 8-bit grey (255 = outlier, 0 = inlier), e.g. for `--save-outliers`.
+    pub fn to_gray8(&self) -> Vec<u8> {
+        self.channels
+            .iter()
+            .map(|&c| if c != 0 { 255 } else { 0 })
+            .collect()
+    }
+
+    /// The mask as 8-bit RGB showing the causes: red = saturated, blue = too dark,
+    /// green = not Lambertian, grey = dilation only, black = inlier.
+    pub fn to_rgb8(&self) -> Vec<[u8; 3]> {
+        self.causes
+            .iter()
+            .map(|&c| {
+                if c & (CAUSE_SATURATED | CAUSE_DARK | CAUSE_NON_LAMBERTIAN) != 0 {
+                    [
+                        if c & CAUSE_SATURATED != 0 { 255 } else { 0 },
+                        if c & CAUSE_NON_LAMBERTIAN != 0 { 255 } else { 0 },
+                        if c & CAUSE_DARK != 0 { 255 } else { 0 },
+                    ]
+                } else if c & CAUSE_DILATED != 0 {
+                    [110, 110, 110]
+                } else {
+                    [0, 0, 0]
+                }
+            })
+            .collect()
+    }
+}
+
+/// Half quantization steps by value, so the hot loop does a table look-up instead of powf:
+/// sampled at 4096 points uniform in √v (dense in the dark toe, where it matters), each the
+/// exact half width of the code bin holding that sample.
+pub(crate) struct NoiseTable {
+    lut: Vec<f32>,
+}
+
+const LUT_SIZE: usize = 4096;
+
+impl NoiseTable {
+    pub(crate) fn new(q: Quantization) -> Self {
+        let levels: usize = match q {
+            Quantization::Srgb8 | Quantization::Linear8 => 255,
+            Quantization::Srgb16 => 65535,
+            Quantization::Float => 0,
+        };
+        let to_lin = |e: f32| match q {
+            Quantization::Linear8 => e,
+            _ => crate::input::srgb_decode(e),
+        };
+        if levels == 0 {
+            return NoiseTable { lut: Vec::new() };
+        }
+        let mut edges = Vec::with_capacity(levels + 1);
+        let mut half = Vec::with_capacity(levels + 1);
+        for code in 0..=levels {
+            let lo = to_lin(((code as f32 - 0.5) / levels as f32).max(0.0));
+            let hi = to_lin(((code as f32 + 0.5) / levels as f32).min(1.0));
+            edges.push(hi);
+            half.push(0.5 * (hi - lo));
+        }
+        let lut = (0..LUT_SIZE)
+            .map(|i| {
+                let t = (i as f32 + 0.5) / (LUT_SIZE - 1) as f32;
+                let v = (t * t).min(1.0);
+                let k = edges.partition_point(|&e| e < v);
+                half[k.min(half.len() - 1)]
+            })
+            .collect();
+        NoiseTable { lut }
+    }
+
+    #[inline]
+    pub(crate) fn half_step(&self, v: f32) -> f32 {
+        if self.lut.is_empty() {
+            return 0.0;
+        }
+        let i = (v.clamp(0.0, 1.0).sqrt() * (LUT_SIZE - 1) as f32) as usize;
+        self.lut[i.min(LUT_SIZE - 1)]
+    }
+}
+
+/// Shading below which the relative residual is not measured (nothing is lit there).
+const MIN_SHADING: f32 = 1e-4;
+
+/// `I / E(n) − 1` in channel `c` (shading above [`MIN_SHADING`]).
+#[inline]
+fn relative_residual(input: &RepairInput<'_>, i: usize, c: usize) -> f32 {
+    input.original[i][c] / input.shading[i][c] - 1.0
+}
+
+/// Median of a scratch vector (reordered in place); 0 for an empty one.
+fn median(v: &mut [f32]) -> f32 {
+    if v.is_empty() {
+        return 0.0;
+    }
+    let mid = v.len() / 2;
+    let (_, m, _) = v.select_nth_unstable_by(mid, |a, b| a.total_cmp(b));
+    *m
+}
+
+/// Finds the outliers of one window (the paper's §5.1 "we first identify these pixels as
+/// outliers that do not satisfy Lambertian model using robust statistics").
+pub fn detect_outliers(
+    input: &RepairInput<'_>,
+    opts: &OutlierOptions,
+) -> Result<OutlierMask, RepairError> {
+    input.validate()?;
+    opts.validate()?;
+    let (w, h) = (input.width, input.height);
+    let n = w * h;
+    let skin: Vec<bool> = (0..n).map(|i| input.is_skin(i, opts.min_mask)).collect();
+    let skin_pixels = skin.iter().filter(|&&s| s).count();
+    let mut mask = OutlierMask::empty(w, h);
+    mask.skin_pixels = skin_pixels;
+    mask.dark_test = (opts.max_relative_error, opts.brightness_floor);
+    if skin_pixels == 0 {
+        return Ok(mask);
+    }
+
+    // Robust centre and scale of the Lambertian residual I − E(n), over the skin the
+    // estimation trusted.
+    let trusted = |i: usize| {
+        skin[i]
+            && input
+                .robust_weights
+                .is_none_or(|wt| wt[i] >= opts.min_weight)
+    };
+    let residual_test = opts.k_mad.is_finite();
+    // The median and MAD of a regular subsample of at least 2^16 skin pixels: as robust as
+    // of all of them, at a fraction of the cost on a megapixel face. The stride is odd so it
+    // does not alias with the rows.
+    let stride = ((skin_pixels >> 16).max(1)) | 1;
+    let (centre, scale) = if residual_test {
+        let mut centre = [0.0f32; 3];
+        let mut mad = [0.0f32; 3];
+        let mut scratch: Vec<f32> = Vec::with_capacity(skin_pixels);
+        for c in 0..3 {
+            scratch.clear();
+            scratch.extend(
+                (0..n)
+                    .step_by(stride)
+                    .filter(|&i| trusted(i) && input.shading[i][c] > MIN_SHADING)
+                    .map(|i| relative_residual(input, i, c)),
+            );
+            centre[c] = median(&mut scratch);
+            for v in scratch.iter_mut() {
+                *v = (*v - centre[c]).abs();
+            }
+            mad[c] = 1.4826 * median(&mut scratch);
+        }
+        (centre, mad)
+    } else {
+        ([0.0; 3], [f32::INFINITY; 3])
+    };
+
+    let table = NoiseTable::new(input.quantization);
+    let sat = opts
+        .saturation_level
+        .unwrap_or_else(|| input.quantization.saturation_level());
+
+    // Raw classification, row-parallel: (channel bits, cause bits) per pixel.
+    let mut raw_ch = vec![0u8; n];
+    let mut raw_cause = vec![0u8; n];
+    raw_ch
+        .par_chunks_mut(w)
+        .zip(raw_cause.par_chunks_mut(w))
+        .enumerate()
+        .for_each(|(y, (ch_row, cause_row))| {
+            for x in 0..w {
+                let i = y * w + x;
+                if !skin[i] {
+                    continue;
+                }
+                let o = input.original[i];
+                let r = input.ratio[i];
+                let rl = input.relit[i];
+                let bright = ((rl[0] + rl[1] + rl[2]) / 3.0).max(opts.brightness_floor);
+                let mut ch = 0u8;
+                let mut cause = 0u8;
+                for c in 0..3 {
+                    if o[c] >= sat {
+                        ch |= 1 << c;
+                        cause |= CAUSE_SATURATED;
+                    }
+                    let err = table.half_step(o[c].max(0.0)) * r[c].abs();
+                    if err > opts.max_relative_error * bright {
+                        ch |= 1 << c;
+                        cause |= CAUSE_DARK;
+                    }
+                }
+                let weight_out = input.robust_weights.is_some_and(|wt| wt[i] < opts.min_weight);
+                let resid_out = residual_test
+                    && (0..3).any(|c| {
+                        input.shading[i][c] > MIN_SHADING
+                            && (relative_residual(input, i, c) - centre[c]).abs()
+                                > opts.k_mad * scale[c]
+                    });
+                if weight_out || resid_out {
+                    ch = 0b111;
+                    cause |= CAUSE_NON_LAMBERTIAN;
+                }
+                ch_row[x] = ch;
+                cause_row[x] = cause;
+            }
+        });
+    for &c in &raw_cause {
+        mask.counts.non_lambertian += (c & CAUSE_NON_LAMBERTIAN != 0) as usize;
+        mask.counts.dark += (c & CAUSE_DARK != 0) as usize;
+        mask.counts.saturated += (c & CAUSE_SATURATED != 0) as usize;
+    }
+
+    mask.counts.specks_dropped = drop_specks(w, h, &mut raw_ch, &mut raw_cause, opts.min_speck);
+
+    // Dilate each channel's bits over the skin so borderline pixels go with their region.
+    let dil = dilate_bits(w, h, &raw_ch, opts.dilate);
+    for i in 0..n {
+        if !skin[i] {
+            continue;
+        }
+        let d = dil[i];
+        if d == 0 {
+            continue;
+        }
+        mask.channels[i] = d;
+        if raw_ch[i] != 0 {
+            mask.causes[i] = raw_cause[i];
+        } else {
+            mask.causes[i] = CAUSE_DILATED;
+            mask.counts.dilated += 1;
+        }
+        mask.outliers += 1;
+    }
+    Ok(mask)
+}
+
+/// Removes 8-connected components of `ch != 0` with fewer than `min` pixels; returns how many
+/// pixels were removed.
+fn drop_specks(w: usize, h: usize, ch: &mut [u8], cause: &mut [u8], min: usize) -> usize {
+    if min <= 1 {
+        return 0;
+    }
+    let n = w * h;
+    let mut seen = vec![false; n];
+    let mut stack = Vec::new();
+    let mut comp = Vec::new();
+    let mut dropped = 0;
+    for start in 0..n {
+        if ch[start] == 0 || seen[start] {
+            continue;
+        }
+        comp.clear();
+        stack.push(start);
+        seen[start] = true;
+        while let Some(i) = stack.pop() {
+            comp.push(i);
+            let (x, y) = ((i % w) as isize, (i / w) as isize);
+            for dy in -1..=1isize {
+                for dx in -1..=1isize {
+                    let (nx, ny) = (x + dx, y + dy);
+                    if nx < 0 || ny < 0 || nx >= w as isize || ny >= h as isize {
+                        continue;
+                    }
+                    let j = ny as usize * w + nx as usize;
+                    if ch[j] != 0 && !seen[j] {
+                        seen[j] = true;
+                        stack.push(j);
+                    }
+                }
+            }
+        }
+        if comp.len() < min {
+            for &i in &comp {
+                ch[i] = 0;
+                cause[i] = 0;
+            }
+            dropped += comp.len();
+        }
+    }
+    dropped
+}
+
+/// Square dilation of bit masks with radius `r` (separable OR filter).
+pub(crate) fn dilate_bits(w: usize, h: usize, src: &[u8], r: usize) -> Vec<u8> {
+    if r == 0 {
+        return src.to_vec();
+    }
+    let mut tmp = vec![0u8; w * h];
+    tmp.par_chunks_mut(w).enumerate().for_each(|(y, row)| {
+        let s = &src[y * w..(y + 1) * w];
+        if s.iter().all(|&v| v == 0) {
+            return;
+        }
+        for (x, &v) in s.iter().enumerate() {
+            if v != 0 {
+                for o in row[x.saturating_sub(r)..(x + r + 1).min(w)].iter_mut() {
+                    *o |= v;
+                }
+            }
+        }
+    });
+    let mut out = vec![0u8; w * h];
+    out.par_chunks_mut(w).enumerate().for_each(|(y, row)| {
+        for yy in y.saturating_sub(r)..(y + r + 1).min(h) {
+            let s = &tmp[yy * w..(yy + 1) * w];
+            for (o, &v) in row.iter_mut().zip(s) {
+                *o |= v;
+            }
+        }
+    });
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::input::RepairInput;
+
+    fn flat(n: usize, v: [f32; 3]) -> Vec<[f32; 3]> {
+        vec![v; n]
+    }
+
+    #[test]
+    fn noise_table_matches_direct_half_step() {
+        let t = NoiseTable::new(Quantization::Srgb8);
+        for code in [0u32, 1, 3, 10, 50, 128, 254, 255] {
+            let v = crate::input::srgb_decode(code as f32 / 255.0);
+            let direct = Quantization::Srgb8.half_step(v);
+            let tab = t.half_step(v);
+            assert!(
+                (direct - tab).abs() <= 1e-3 * direct.max(1e-6) + 1e-9,
+                "code {code}: {direct} vs {tab}"
+            );
+        }
+    }
+
+    #[test]
+    fn causes_are_told_apart() {
+        let (w, h) = (40, 20);
+        let n = w * h;
+        let mut original = flat(n, [0.4, 0.3, 0.2]);
+        let shading = flat(n, [0.4, 0.3, 0.2]);
+        let mut ratio = flat(n, [1.0; 3]);
+        // A dark blue block relit with a large blue ratio on the left, a clipped red block on
+        // the right, one clipped speck in the middle.
+        for y in 5..15 {
+            for x in 2..10 {
+                original[y * w + x][2] = crate::input::srgb_decode(2.0 / 255.0);
+                ratio[y * w + x][2] = 50.0;
+            }
+            for x in 28..36 {
+                original[y * w + x][0] = 1.0;
+            }
+        }
+        original[2 * w + 20][0] = 1.0;
+        let relit: Vec<[f32; 3]> = original
+            .iter()
+            .zip(&ratio)
+            .map(|(o, r)| [o[0] * r[0], o[1] * r[1], o[2] * r[2]])
+            .collect();
+        let mask = vec![1.0; n];
+        let region = vec![crate::SKIN; n];
+        let input = RepairInput::new(w, h, &original, &relit, &ratio, &shading, &mask, &region);
+        let opts = OutlierOptions {
+            k_mad: f32::INFINITY,
+            ..Default::default()
+        };
+        let m = detect_outliers(&input, &opts).unwrap();
+        assert_eq!(m.counts.dark, 80);
+        assert_eq!(m.counts.saturated, 81);
+        assert_eq!(m.counts.specks_dropped, 1);
+        // Dilation by 2 around two 8×10 blocks: 12 × 14 each.
+        assert_eq!(m.outliers, 2 * 12 * 14);
+        assert_eq!(m.channels[10 * w + 5], 0b100);
+        assert_eq!(m.channels[10 * w + 30], 0b001);
+        assert_eq!(m.channels[2 * w + 20], 0);
+        assert_eq!(m.causes[10 * w + 1], CAUSE_DILATED);
+        assert_eq!(m.skin_pixels, n);
+    }
+
+    #[test]
+    fn no_amplification_no_dark_outliers() {
+        // A dark channel relit with ratio 1 carries no more noise than the photo had.
+        let (w, h) = (16, 16);
+        let n = w * h;
+        let original = flat(n, [0.3, 0.2, crate::input::srgb_decode(3.0 / 255.0)]);
+        let ratio = flat(n, [1.0; 3]);
+        let mask = vec![1.0; n];
+        let region = vec![crate::SKIN; n];
+        let input = RepairInput::new(w, h, &original, &original, &ratio, &original, &mask, &region);
+        let m = detect_outliers(&input, &OutlierOptions::default()).unwrap();
+        assert!(m.is_empty(), "{:?}", m.counts);
+    }
+}

@@ -1,0 +1,946 @@
+//! Constrained texture synthesis for the paper's §5.1: the relit values of the outlier pixels are
+//! synthesized from the inlier skin by a patch-based Image Analogy (Hertzmann et al. 2001, the
+//! paper's [11]) "with the constraint that a candidate patch should match the original patch up
+//! to a relighting scale factor".
+//!
+//! ## How
+//! * **Analogy.** A = the photo at inlier skin, A′ = its relit values; B = the photo at the
+//!   outliers, B′ = what we want. With the Lambertian model of eq. 10–13, `A = ρ E(n)` and
+//!   `A′ = ρ E′(n)`, so the synthesis works on `α = I / E(n)` (the photo with the fitted shading
+//!   of eq. 16 divided out) and the result is relit with the target's own `E′ = ratio · E`:
+//!   `B′(q) = α̂(q) · E′(q)`. This is the same as taking the source's relit value `A′(p)` and
+//!   moving it to the target's lighting, but it lets patches from any part of the face be
+//!   compared whatever the light was there.
+//! * **Scale constraint.** A target patch `t` matches a source patch `a` up to a per-patch
+//!   scale per channel, solved in closed form for every candidate: `s_c = Σ w t a / Σ w a²`,
+//!   distance `Σ w (t − s a)²`. A channel that has too little trustworthy data in the target
+//!   patch (a crushed blue channel) takes the joint scale of the channels that have it, so the
+//!   good channels decide the match and the crushed one inherits the source's colour.
+//! * **What the target patch knows.** Trustworthy channels of outlier pixels, and every channel
+//!   of the inlier skin in the margin around the region, with weight 1; the current estimate of
+//!   the untrusted channels with a smaller weight (the EM scheme of Wexler et al. 2007).
+//! * **Search.** PatchMatch (Barnes et al. 2009): random initialisation, propagation and random
+//!   search, only at the outlier pixels, coarse to fine over a pyramid; candidate centres are the
+//!   skin pixels whose whole patch is inlier skin. Rows of targets are cut into fixed bands that
+//!   run in parallel, each with its own seeded random stream and, across band edges, the
+//!   previous iteration's field, so the result is the same for a given seed on any number of
+//!   threads.
+//! * **Voting and seams.** Each pixel averages the scaled values that all patches covering it
+//!   propose (weighted by patch distance); at the finest level the result is feathered into the
+//!   plain ratio-image result over the dilated rim of the region, so the boundary is seamless.
+
+use rayon::prelude::*;
+
+use crate::input::RepairInput;
+use crate::outliers::{
+    NoiseTable, OutlierMask, CAUSE_DILATED, CAUSE_NON_LAMBERTIAN, CAUSE_SATURATED,
+};
+use crate::rng::Rng;
+use crate::RepairError;
+
+/// How a candidate patch is scaled to the target patch.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum ScaleMode {
+    /// One scale factor per channel (channels without enough trustworthy data share the joint
+    /// scale of the others).
+    #[default]
+    PerChannel,
+    /// One scale factor for all channels (keeps the source's colour exactly).
+    Luminance,
+}
+
+/// Parameters of the synthesis. `Default` gives the values documented on each field.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct RepairOptions {
+    /// Seed of the random initialisation and search (default 0x5EED).
+    pub seed: u64,
+    /// Patch side in pixels, odd, 3..=15 (default 5).
+    pub patch_size: usize,
+    /// Pyramid levels; 0 = automatic (halve until the window's long side would drop below 64
+    /// pixels, at most 5 halvings).
+    pub levels: usize,
+    /// Search-and-vote rounds per level (default 2).
+    pub em_iterations: usize,
+    /// PatchMatch iterations per round (default 3).
+    pub pm_iterations: usize,
+    /// How candidate patches are scaled (default per channel).
+    pub scale: ScaleMode,
+    /// The range a scale factor is clamped to (default [1/3, 3]).
+    pub scale_range: [f32; 2],
+    /// Weight of the current estimate of untrusted channels in the patch distance (default 0.5).
+    pub estimate_weight: f32,
+    /// Width in pixels of the feathered rim where the synthesis is blended into the plain
+    /// result (dilated pixels only; default 3).
+    pub feather: usize,
+    /// Pixels whose face mask is below this are not part of the face (default 0.5; use the
+    /// detection's value).
+    pub min_mask: f32,
+}
+
+impl Default for RepairOptions {
+    fn default() -> Self {
+        RepairOptions {
+            seed: 0x5EED,
+            patch_size: 5,
+            levels: 0,
+            em_iterations: 2,
+            pm_iterations: 3,
+            scale: ScaleMode::PerChannel,
+            scale_range: [1.0 / 3.0, 3.0],
+            estimate_weight: 0.5,
+            feather: 3,
+            min_mask: 0.5,
+        }
+    }
+}
+
+impl RepairOptions {
+    fn validate(&self) -> Result<(), RepairError> {
+        if self.patch_size % 2 == 0 || !(3..=15).contains(&self.patch_size) {
+            return Err(RepairError::BadOption("patch_size must be odd, 3 to 15"));
+        }
+        if self.levels > 8 {
+            return Err(RepairError::BadOption("levels is at most 8"));
+        }
+        if self.em_iterations == 0 || self.em_iterations > 16 {
+            return Err(RepairError::BadOption("em_iterations must be 1 to 16"));
+        }
+        if self.pm_iterations == 0 || self.pm_iterations > 32 {
+            return Err(RepairError::BadOption("pm_iterations must be 1 to 32"));
+        }
+        let [lo, hi] = self.scale_range;
+        if !(lo > 0.0 && hi >= lo && hi.is_finite()) {
+            return Err(RepairError::BadOption(
+                "scale_range must be 0 < low <= high, finite",
+            ));
+        }
+        if !(self.estimate_weight >= 0.0 && self.estimate_weight <= 1.0) {
+            return Err(RepairError::BadOption("estimate_weight must be in [0, 1]"));
+        }
+        if self.feather > 64 {
+            return Err(RepairError::BadOption("feather is at most 64 pixels"));
+        }
+        if !self.min_mask.is_finite() {
+            return Err(RepairError::BadOption("min_mask must be finite"));
+        }
+        Ok(())
+    }
+}
+
+/// One repaired pixel of the window.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct RepairedPixel {
+    /// Row-major index in the window.
+    pub index: usize,
+    /// Its new relit value (linear RGB).
+    pub value: [f32; 3],
+}
+
+/// The result of [`repair`]: the changed pixels only, so a window without outliers costs
+/// nothing and the caller's relit buffer need not be copied.
+#[derive(Clone, Debug, PartialEq, Default)]
+pub struct Repaired {
+    /// The repaired pixels, in row-major order.
+    pub pixels: Vec<RepairedPixel>,
+    /// Repaired pixels as a share of the face's skin pixels.
+    pub share_repaired: f32,
+    /// Why nothing was synthesized although there were outliers (e.g. no inlier skin patch to
+    /// learn from); `None` otherwise.
+    pub skipped: Option<&'static str>,
+}
+
+impl Repaired {
+    /// Writes the repaired pixels into `relit` (the window's relit buffer).
+    pub fn apply(&self, relit: &mut [[f32; 3]]) {
+        for p in &self.pixels {
+            relit[p.index] = p.value;
+        }
+    }
+
+    /// A copy of `relit` with the repaired pixels written in.
+    pub fn to_image(&self, relit: &[[f32; 3]]) -> Vec<[f32; 3]> {
+        let mut out = relit.to_vec();
+        self.apply(&mut out);
+        out
+    }
+}
+
+/// Smallest shading treated as light: below it `I / E` says nothing about the albedo.
+const MIN_SHADING: f32 = 1e-4;
+/// Albedo-like values are clamped to this (a noisy crushed channel divided by a tiny shading).
+const MAX_ALPHA: f32 = 16.0;
+/// Targets per band of parallel PatchMatch work (fixed, so results do not depend on threads).
+const BAND: usize = 512;
+const NONE: u32 = u32::MAX;
+
+/// One pyramid level.
+struct Level {
+    w: usize,
+    h: usize,
+    /// `I / E(n)` per channel (0 outside the skin).
+    alpha: Vec<[f32; 3]>,
+    /// Trust in each channel of `alpha` in [0, 1] (0 outside the skin).
+    conf: Vec<[f32; 3]>,
+    /// Inlier skin: usable as example.
+    src: Vec<bool>,
+    /// Outlier skin: to synthesize.
+    target: Vec<bool>,
+}
+
+impl Level {
+    fn down(&self) -> Level {
+        let (w, h) = (self.w.div_ceil(2), self.h.div_ceil(2));
+        let mut alpha = vec![[0.0f32; 3]; w * h];
+        let mut conf = vec![[0.0f32; 3]; w * h];
+        let mut src = vec![false; w * h];
+        let mut target = vec![false; w * h];
+        alpha
+            .par_chunks_mut(w)
+            .zip(conf.par_chunks_mut(w))
+            .zip(src.par_chunks_mut(w).zip(target.par_chunks_mut(w)))
+            .enumerate()
+            .for_each(|(y, ((arow, crow), (srow, trow)))| {
+                for x in 0..w {
+                    let mut acc = [0.0f32; 3];
+                    let mut wsum = [0.0f32; 3];
+                    let mut all_src = true;
+                    let mut any_t = false;
+                    for (cy, cx) in [(0, 0), (0, 1), (1, 0), (1, 1)] {
+                        let (fx, fy) = (2 * x + cx, 2 * y + cy);
+                        if fx >= self.w || fy >= self.h {
+                            continue;
+                        }
+                        let i = fy * self.w + fx;
+                        all_src &= self.src[i];
+                        any_t |= self.target[i];
+                        for c in 0..3 {
+                            acc[c] += self.conf[i][c] * self.alpha[i][c];
+                            wsum[c] += self.conf[i][c];
+                        }
+                    }
+                    for c in 0..3 {
+                        arow[x][c] = if wsum[c] > 0.0 { acc[c] / wsum[c] } else { 0.0 };
+                        crow[x][c] = wsum[c] / 4.0;
+                    }
+                    srow[x] = all_src && !any_t;
+                    trow[x] = any_t;
+                }
+            });
+        Level {
+            w,
+            h,
+            alpha,
+            conf,
+            src,
+            target,
+        }
+    }
+}
+
+/// A nearest-neighbour field entry: source centre, scale per channel, normalized distance.
+#[derive(Clone, Copy, Debug)]
+struct Match {
+    p: u32,
+    s: [f32; 3],
+    d: f32,
+}
+
+const NO_MATCH: Match = Match {
+    p: NONE,
+    s: [1.0; 3],
+    d: f32::INFINITY,
+};
+
+/// What a target patch is matched against, per pixel: value, weight, trust.
+#[derive(Clone, Copy, Default)]
+struct Guide {
+    /// Weight × value (4 lanes, the last 0, so the distance loop runs on SIMD registers).
+    wg: [f32; 4],
+    /// Weight.
+    w: [f32; 4],
+}
+
+/// The parts of a target patch's distance that do not depend on the candidate:
+/// `Σ w g²`, the trust `Σ c` per channel and the total weight.
+#[derive(Clone, Copy, Default)]
+struct TargetStats {
+    tt: [f32; 3],
+    nc: [f32; 3],
+    nw: f32,
+}
+
+/// Everything the patch distance of one level reads.
+struct Search<'a> {
+    w: usize,
+    h: usize,
+    r: usize,
+    alpha: &'a [[f32; 4]],
+    guide: &'a [Guide],
+    stats: &'a [TargetStats],
+    valid: &'a [bool],
+    centres: &'a [u32],
+    opts: &'a RepairOptions,
+}
+
+impl Search<'_> {
+    /// Distance of the target patch at `q` to the source patch at `p`, with the best scales.
+    #[inline]
+    fn eval(&self, q: usize, k: usize, p: usize) -> Match {
+        let (w, h, r) = (self.w, self.h, self.r as isize);
+        let (qx, qy) = ((q % w) as isize, (q / w) as isize);
+        let (px, py) = ((p % w) as isize, (p / w) as isize);
+        let x0 = (-r).max(-qx);
+        let x1 = r.min(w as isize - 1 - qx);
+        let mut xs = [0.0f32; 4];
+        let mut aa = [0.0f32; 4];
+        for dy in -r..=r {
+            let ty = qy + dy;
+            if ty < 0 || ty >= h as isize {
+                continue;
+            }
+            let trow = ty as usize * w;
+            let srow = (py + dy) as usize * w;
+            let qs = (trow as isize + qx + x0) as usize;
+            let ps = (srow as isize + px + x0) as usize;
+            let len = (x1 - x0 + 1) as usize;
+            let gs = &self.guide[qs..qs + len];
+            let as_ = &self.alpha[ps..ps + len];
+            for (g, a) in gs.iter().zip(as_) {
+                for c in 0..4 {
+                    xs[c] += g.wg[c] * a[c];
+                    aa[c] += g.w[c] * a[c] * a[c];
+                }
+            }
+        }
+        let TargetStats { tt, nc, nw } = self.stats[k];
+        let [lo, hi] = self.opts.scale_range;
+        let area = ((2 * r + 1) * (2 * r + 1)) as f32;
+        let enough = 0.3 * area;
+        let mut s = [1.0f32; 3];
+        match self.opts.scale {
+            ScaleMode::Luminance => {
+                let (x, a) = (xs.iter().sum::<f32>(), aa.iter().sum::<f32>());
+                let k = if a > 1e-12 { (x / a).clamp(lo, hi) } else { 1.0 };
+                s = [k; 3];
+            }
+            ScaleMode::PerChannel => {
+                // Joint scale of the channels with enough trustworthy data; if none has,
+                // of all channels (then the estimate anchors it).
+                let (mut jx, mut ja) = (0.0f32, 0.0f32);
+                for c in 0..3 {
+                    if nc[c] >= enough {
+                        jx += xs[c];
+                        ja += aa[c];
+                    }
+                }
+                if ja <= 1e-12 {
+                    jx = xs.iter().sum();
+                    ja = aa.iter().sum();
+                }
+                let joint = if ja > 1e-12 {
+                    (jx / ja).clamp(lo, hi)
+                } else {
+                    1.0
+                };
+                for c in 0..3 {
+                    s[c] = if nc[c] >= enough && aa[c] > 1e-12 {
+                        (xs[c] / aa[c]).clamp(lo, hi)
+                    } else {
+                        joint
+                    };
+                }
+            }
+        }
+        let mut d = 0.0f32;
+        for c in 0..3 {
+            d += tt[c] - 2.0 * s[c] * xs[c] + s[c] * s[c] * aa[c];
+        }
+        Match {
+            p: p as u32,
+            s,
+            d: d.max(0.0) / nw.max(1e-6),
+        }
+    }
+
+    #[inline]
+    fn try_candidate(&self, q: usize, k: usize, best: &mut Match, cx: isize, cy: isize) {
+        if cx < 0 || cy < 0 || cx >= self.w as isize || cy >= self.h as isize {
+            return;
+        }
+        let p = cy as usize * self.w + cx as usize;
+        if best.p == p as u32 || !self.valid[p] {
+            return;
+        }
+        let m = self.eval(q, k, p);
+        if m.d < best.d {
+            *best = m;
+        }
+    }
+
+    fn random_match(&self, q: usize, k: usize, rng: &mut Rng) -> Match {
+        let p = self.centres[rng.below(self.centres.len())] as usize;
+        self.eval(q, k, p)
+    }
+}
+
+/// Valid source centres: skin inliers whose whole patch is inlier skin (integral image test).
+fn valid_centres(l: &Level, r: usize) -> (Vec<bool>, Vec<u32>) {
+    let (w, h) = (l.w, l.h);
+    let mut integral = vec![0u32; (w + 1) * (h + 1)];
+    for y in 0..h {
+        let mut row = 0u32;
+        for x in 0..w {
+            row += l.src[y * w + x] as u32;
+            integral[(y + 1) * (w + 1) + x + 1] = integral[y * (w + 1) + x + 1] + row;
+        }
+    }
+    let full = ((2 * r + 1) * (2 * r + 1)) as u32;
+    let mut valid = vec![false; w * h];
+    let mut centres = Vec::new();
+    if w > 2 * r && h > 2 * r {
+        for y in r..h - r {
+            for x in r..w - r {
+                let i = y * w + x;
+                if !l.src[i] {
+                    continue;
+                }
+                let (x0, y0, x1, y1) = (x - r, y - r, x + r + 1, y + r + 1);
+                let s = integral[y1 * (w + 1) + x1] + integral[y0 * (w + 1) + x0]
+                    - integral[y0 * (w + 1) + x1]
+                    - integral[y1 * (w + 1) + x0];
+                if s == full {
+                    valid[i] = true;
+                    centres.push(i as u32);
+                }
+            }
+        }
+    }
+    (valid, centres)
+}
+
+/// Push-pull fill of the untrusted channels from the trusted ones around them (the coarsest
+/// level's initial estimate).
+fn push_pull(l: &Level) -> Vec<[f32; 3]> {
+    let mut vals = vec![(l.w, l.h, l.alpha.clone(), l.conf.clone())];
+    // The weights are the trust; pixels outside the skin carry none.
+    loop {
+        let (w, h, v, c) = vals.last().unwrap();
+        if *w <= 1 && *h <= 1 {
+            break;
+        }
+        let (nw, nh) = (w.div_ceil(2), h.div_ceil(2));
+        let mut nv = vec![[0.0f32; 3]; nw * nh];
+        let mut ncf = vec![[0.0f32; 3]; nw * nh];
+        for y in 0..nh {
+            for x in 0..nw {
+                let mut acc = [0.0f32; 3];
+                let mut ws = [0.0f32; 3];
+                for (dy, dx) in [(0, 0), (0, 1), (1, 0), (1, 1)] {
+                    let (fx, fy) = (2 * x + dx, 2 * y + dy);
+                    if fx >= *w || fy >= *h {
+                        continue;
+                    }
+                    let i = fy * w + fx;
+                    for ch in 0..3 {
+                        acc[ch] += c[i][ch] * v[i][ch];
+                        ws[ch] += c[i][ch];
+                    }
+                }
+                for ch in 0..3 {
+                    nv[y * nw + x][ch] = if ws[ch] > 0.0 { acc[ch] / ws[ch] } else { 0.0 };
+                    ncf[y * nw + x][ch] = ws[ch].min(1.0);
+                }
+            }
+        }
+        vals.push((nw, nh, nv, ncf));
+    }
+    // Push: blend each level with its filled parent where it is not fully trusted.
+    let mut filled = vals.last().unwrap().2.clone();
+    for k in (0..vals.len() - 1).rev() {
+        let (w, h, v, c) = &vals[k];
+        let pw = vals[k + 1].0;
+        let mut out = vec![[0.0f32; 3]; w * h];
+        for y in 0..*h {
+            for x in 0..*w {
+                let i = y * w + x;
+                let parent = filled[(y / 2) * pw + x / 2];
+                for ch in 0..3 {
+                    let t = c[i][ch].min(1.0);
+                    out[i][ch] = t * v[i][ch] + (1.0 - t) * parent[ch];
+                }
+            }
+        }
+        filled = out;
+    }
+    filled
+}
+
+/// Synthesizes the relit values of the outliers (the paper's §5.1 constrained texture
+/// synthesis). Returns the changed pixels only; with no outliers it returns at once.
+pub fn repair(
+    input: &RepairInput<'_>,
+    outliers: &OutlierMask,
+    opts: &RepairOptions,
+) -> Result<Repaired, RepairError> {
+    input.validate()?;
+    opts.validate()?;
+    if outliers.width != input.width || outliers.height != input.height {
+        return Err(RepairError::SizeMismatch {
+            what: "outlier mask",
+            expected: input.len(),
+            got: outliers.width * outliers.height,
+        });
+    }
+    if outliers.channels.len() != input.len() || outliers.causes.len() != input.len() {
+        return Err(RepairError::SizeMismatch {
+            what: "outlier mask",
+            expected: input.len(),
+            got: outliers.channels.len(),
+        });
+    }
+    if outliers.is_empty() {
+        return Ok(Repaired::default());
+    }
+    let (w, h) = (input.width, input.height);
+    let n = w * h;
+    let r = opts.patch_size / 2;
+
+    // Level 0: the photo with the fitted shading divided out.
+    let noise = NoiseTable::new(input.quantization);
+    let (limit, floor) = outliers.dark_test;
+    let mut alpha = vec![[0.0f32; 3]; n];
+    let mut conf = vec![[0.0f32; 3]; n];
+    let mut src = vec![false; n];
+    let mut target = vec![false; n];
+    alpha
+        .par_chunks_mut(w)
+        .zip(conf.par_chunks_mut(w))
+        .zip(src.par_chunks_mut(w).zip(target.par_chunks_mut(w)))
+        .enumerate()
+        .for_each(|(y, ((arow, crow), (srow, trow)))| {
+            for x in 0..w {
+                let i = y * w + x;
+                if !input.is_skin(i, opts.min_mask) {
+                    continue;
+                }
+                let bad = outliers.channels[i];
+                let cause = outliers.causes[i];
+                // A channel that is only too dark still says something: trust it by how far
+                // its quantization error is over the limit, (limit / error)²; clipped and
+                // non-Lambertian channels say nothing.
+                let soft = cause & (CAUSE_SATURATED | CAUSE_NON_LAMBERTIAN) == 0;
+                let rl = input.relit[i];
+                let bright = ((rl[0] + rl[1] + rl[2]) / 3.0).max(floor);
+                let mut lit = true;
+                for c in 0..3 {
+                    let e = input.shading[i][c];
+                    let o = input.original[i][c];
+                    let ok = e.is_finite() && o.is_finite() && e > MIN_SHADING;
+                    lit &= ok;
+                    arow[x][c] = if ok { (o / e).clamp(0.0, MAX_ALPHA) } else { 0.0 };
+                    crow[x][c] = if !ok {
+                        0.0
+                    } else if bad & (1 << c) == 0 {
+                        1.0
+                    } else if soft {
+                        let err = noise.half_step(o.max(0.0)) * input.ratio[i][c].abs();
+                        if err > 0.0 {
+                            ((limit * bright / err).powi(2)).min(1.0)
+                        } else {
+                            1.0
+                        }
+                    } else {
+                        0.0
+                    };
+                }
+                trow[x] = bad != 0;
+                srow[x] = bad == 0 && lit;
+            }
+        });
+    let base = Level {
+        w,
+        h,
+        alpha,
+        conf,
+        src,
+        target,
+    };
+    let levels = if opts.levels > 0 {
+        opts.levels
+    } else {
+        let mut l = 1;
+        while l < 6 && (w.max(h) >> l) >= 64 {
+            l += 1;
+        }
+        l
+    };
+    let mut pyr = vec![base];
+    while pyr.len() < levels {
+        let next = pyr.last().unwrap().down();
+        if next.w <= 2 * r + 1 || next.h <= 2 * r + 1 {
+            break;
+        }
+        pyr.push(next);
+    }
+
+    // Coarse to fine. `est` holds the current estimate of α at the targets of the level,
+    // `nnf` the current match of each target.
+    let mut prev: Option<(Vec<u32>, Vec<[f32; 3]>, Vec<Match>, usize)> = None;
+    let mut found_any = false;
+    for (lvl_idx, l) in pyr.iter().enumerate().rev() {
+        let targets: Vec<u32> = (0..l.w * l.h)
+            .filter(|&i| l.target[i])
+            .map(|i| i as u32)
+            .collect();
+        let mut tindex = vec![NONE; l.w * l.h];
+        for (k, &q) in targets.iter().enumerate() {
+            tindex[q as usize] = k as u32;
+        }
+        let (valid, centres) = valid_centres(l, r);
+        let coarsest = prev.is_none();
+
+        // Initial estimate: push-pull at the coarsest level, the parent's estimate otherwise.
+        let mut est: Vec<[f32; 3]> = match &prev {
+            None => {
+                let f = push_pull(l);
+                targets.iter().map(|&q| f[q as usize]).collect()
+            }
+            Some((ptindex, pest, _, pw)) => targets
+                .iter()
+                .map(|&q| {
+                    let (x, y) = (q as usize % l.w, q as usize / l.w);
+                    let pk = ptindex[(y / 2) * pw + x / 2];
+                    if pk == NONE {
+                        l.alpha[q as usize]
+                    } else {
+                        pest[pk as usize]
+                    }
+                })
+                .collect(),
+        };
+        if centres.is_empty() {
+            // No example patch fits at this level: carry the estimate down unchanged.
+            prev = Some((tindex, est, vec![NO_MATCH; targets.len()], l.w));
+            continue;
+        }
+        found_any |= lvl_idx == 0;
+
+        let mut guide = vec![Guide::default(); l.w * l.h];
+        let alpha4: Vec<[f32; 4]> = l.alpha.par_iter().map(|a| [a[0], a[1], a[2], 0.0]).collect();
+        let mut nnf: Vec<Match> = vec![NO_MATCH; targets.len()];
+        // The finest level starts from a field already good at half resolution: one round.
+        let rounds = if lvl_idx == 0 && !coarsest { 1 } else { opts.em_iterations };
+        for em in 0..rounds {
+            // The guide: trusted data with weight 1, the estimate of the rest with λ.
+            guide.par_chunks_mut(l.w).enumerate().for_each(|(y, row)| {
+                for (x, g) in row.iter_mut().enumerate() {
+                    let i = y * l.w + x;
+                    let k = tindex[i];
+                    let cf = l.conf[i];
+                    for c in 0..3 {
+                        let (val, wt) = if k != NONE {
+                            let e = est[k as usize][c];
+                            (
+                                cf[c] * l.alpha[i][c] + (1.0 - cf[c]) * e,
+                                cf[c] + (1.0 - cf[c]) * opts.estimate_weight,
+                            )
+                        } else {
+                            (l.alpha[i][c], cf[c])
+                        };
+                        g.wg[c] = wt * val;
+                        g.w[c] = wt;
+                    }
+                }
+            });
+            // The candidate-free parts of each target patch's distance.
+            let ri = r as isize;
+            let stats: Vec<TargetStats> = targets
+                .par_iter()
+                .map(|&q| {
+                    let q = q as usize;
+                    let (qx, qy) = ((q % l.w) as isize, (q / l.w) as isize);
+                    let mut st = TargetStats::default();
+                    for dy in -ri..=ri {
+                        for dx in -ri..=ri {
+                            let (x, y) = (qx + dx, qy + dy);
+                            if x < 0 || y < 0 || x >= l.w as isize || y >= l.h as isize {
+                                continue;
+                            }
+                            let i = y as usize * l.w + x as usize;
+                            let g = guide[i];
+                            for c in 0..3 {
+                                if g.w[c] > 0.0 {
+                                    st.tt[c] += g.wg[c] * g.wg[c] / g.w[c];
+                                }
+                                st.nc[c] += l.conf[i][c];
+                                st.nw += g.w[c];
+                            }
+                        }
+                    }
+                    st
+                })
+                .collect();
+            let search = Search {
+                w: l.w,
+                h: l.h,
+                r,
+                alpha: &alpha4,
+                guide: &guide,
+                stats: &stats,
+                valid: &valid,
+                centres: &centres,
+                opts,
+            };
+            // Initialise (first round) or re-score (the guide changed) the field.
+            let prev_ref = &prev;
+            nnf.par_chunks_mut(BAND)
+                .enumerate()
+                .for_each(|(b, chunk)| {
+                    let mut rng = Rng::new(opts.seed, &[lvl_idx as u64, em as u64, 1000, b as u64]);
+                    for (j, m) in chunk.iter_mut().enumerate() {
+                        let k = b * BAND + j;
+                        let q = targets[k] as usize;
+                        if em > 0 && m.p != NONE {
+                            *m = search.eval(q, k, m.p as usize);
+                            continue;
+                        }
+                        let mut best = search.random_match(q, k, &mut rng);
+                        if let Some((ptindex, _, pnnf, pw)) = prev_ref {
+                            let (x, y) = (q % l.w, q / l.w);
+                            let pk = ptindex[(y / 2) * pw + x / 2];
+                            if pk != NONE && pnnf[pk as usize].p != NONE {
+                                let pp = pnnf[pk as usize].p as usize;
+                                let (ppx, ppy) = ((pp % pw) as isize, (pp / pw) as isize);
+                                search.try_candidate(
+                                    q,
+                                    k,
+                                    &mut best,
+                                    2 * ppx + (x % 2) as isize,
+                                    2 * ppy + (y % 2) as isize,
+                                );
+                                search.try_candidate(q, k, &mut best, 2 * ppx, 2 * ppy);
+                            }
+                        }
+                        *m = best;
+                    }
+                });
+            let radius0 = if coarsest {
+                l.w.max(l.h) as isize
+            } else {
+                (2 * opts.patch_size) as isize
+            };
+            for it in 0..opts.pm_iterations {
+                let snapshot = nnf.clone();
+                let forward = it % 2 == 0;
+                nnf.par_chunks_mut(BAND)
+                    .enumerate()
+                    .for_each(|(b, chunk)| {
+                        let start = b * BAND;
+                        let mut rng =
+                            Rng::new(opts.seed, &[lvl_idx as u64, em as u64, it as u64, b as u64]);
+                        let len = chunk.len();
+                        for jj in 0..len {
+                            let j = if forward { jj } else { len - 1 - jj };
+                            let kq = start + j;
+                            let q = targets[kq] as usize;
+                            let (qx, qy) = ((q % l.w) as isize, (q / l.w) as isize);
+                            let mut best = chunk[j];
+                            // Propagation from the neighbour already visited in this pass.
+                            let step: isize = if forward { -1 } else { 1 };
+                            for (nx, ny) in [(qx + step, qy), (qx, qy + step)] {
+                                if nx < 0 || ny < 0 || nx >= l.w as isize || ny >= l.h as isize {
+                                    continue;
+                                }
+                                let k = tindex[ny as usize * l.w + nx as usize];
+                                if k == NONE {
+                                    continue;
+                                }
+                                let k = k as usize;
+                                let nm = if k >= start && k < start + len {
+                                    chunk[k - start]
+                                } else {
+                                    snapshot[k]
+                                };
+                                if nm.p == NONE {
+                                    continue;
+                                }
+                                let (npx, npy) =
+                                    ((nm.p as usize % l.w) as isize, (nm.p as usize / l.w) as isize);
+                                search.try_candidate(q, kq, &mut best, npx - step * (nx - qx).signum().abs(), npy - step * (ny - qy).signum().abs());
+                            }
+                            // Random search around the current best, halving the radius.
+                            if best.p != NONE {
+                                let (bx, by) =
+                                    ((best.p as usize % l.w) as isize, (best.p as usize / l.w) as isize);
+                                let mut rad = radius0;
+                                while rad >= 1 {
+                                    let cx = bx + rng.offset(rad as i64) as isize;
+                                    let cy = by + rng.offset(rad as i64) as isize;
+                                    search.try_candidate(q, kq, &mut best, cx, cy);
+                                    rad /= 2;
+                                }
+                            } else {
+                                best = search.random_match(q, kq, &mut rng);
+                            }
+                            chunk[j] = best;
+                        }
+                    });
+            }
+
+            // Vote: every patch covering a target proposes its scaled source values, weighted
+            // by how well it matched.
+            let mut ds: Vec<f32> = nnf.iter().map(|m| m.d).filter(|d| d.is_finite()).collect();
+            let sigma = if ds.is_empty() {
+                1.0
+            } else {
+                let mid = ds.len() / 2;
+                *ds.select_nth_unstable_by(mid, |a, b| a.total_cmp(b)).1
+            }
+            .max(1e-8);
+            let rr = r as isize;
+            est.par_iter_mut().enumerate().for_each(|(k, e)| {
+                let q = targets[k] as usize;
+                let (qx, qy) = ((q % l.w) as isize, (q / l.w) as isize);
+                let mut acc = [0.0f32; 3];
+                let mut wsum = 0.0f32;
+                for dy in -rr..=rr {
+                    for dx in -rr..=rr {
+                        let (cx, cy) = (qx - dx, qy - dy);
+                        if cx < 0 || cy < 0 || cx >= l.w as isize || cy >= l.h as isize {
+                            continue;
+                        }
+                        let kc = tindex[cy as usize * l.w + cx as usize];
+                        if kc == NONE {
+                            continue;
+                        }
+                        let m = nnf[kc as usize];
+                        if m.p == NONE {
+                            continue;
+                        }
+                        let (px, py) = ((m.p as usize % l.w) as isize, (m.p as usize / l.w) as isize);
+                        let a = l.alpha[(py + dy) as usize * l.w + (px + dx) as usize];
+                        let wt = (-m.d / sigma).exp();
+                        for c in 0..3 {
+                            acc[c] += wt * m.s[c] * a[c];
+                        }
+                        wsum += wt;
+                    }
+                }
+                if wsum > 0.0 {
+                    for c in 0..3 {
+                        e[c] = acc[c] / wsum;
+                    }
+                }
+            });
+        }
+        prev = Some((tindex, est, nnf, l.w));
+    }
+
+    let skin_pixels = (0..n).filter(|&i| input.is_skin(i, opts.min_mask)).count();
+    if !found_any {
+        return Ok(Repaired {
+            pixels: Vec::new(),
+            share_repaired: 0.0,
+            skipped: Some("no inlier skin patch to learn from"),
+        });
+    }
+    let (tindex, est, _, _) = prev.expect("at least one level");
+    let weight = feather_weights(w, h, &pyr[0].target, opts.feather);
+    let mut pixels = Vec::new();
+    for i in 0..n {
+        let k = tindex[i];
+        if k == NONE {
+            continue;
+        }
+        let bad = outliers.channels[i];
+        let full = outliers.causes[i] & !CAUSE_DILATED != 0;
+        let t = if full { 1.0 } else { weight[i] };
+        let mut v = input.relit[i];
+        for c in 0..3 {
+            if bad & (1 << c) == 0 {
+                continue;
+            }
+            let e2 = match input.new_shading {
+                Some(e) => e[i][c],
+                None => input.ratio[i][c] * input.shading[i][c],
+            };
+            let synth = est[k as usize][c].max(0.0) * e2;
+            if synth.is_finite() {
+                v[c] = (1.0 - t) * v[c] + t * synth;
+            }
+        }
+        pixels.push(RepairedPixel { index: i, value: v });
+    }
+    let share_repaired = if skin_pixels == 0 {
+        0.0
+    } else {
+        pixels.len() as f32 / skin_pixels as f32
+    };
+    Ok(Repaired {
+        pixels,
+        share_repaired,
+        skipped: None,
+    })
+}
+
+/// Blend weight in [0, 1] inside the target region: distance to the nearest non-target pixel
+/// (chamfer 3-4, in pixels) over `feather`.
+fn feather_weights(w: usize, h: usize, target: &[bool], feather: usize) -> Vec<f32> {
+    let big = u32::MAX / 4;
+    let mut d: Vec<u32> = target.iter().map(|&t| if t { big } else { 0 }).collect();
+    for y in 0..h {
+        for x in 0..w {
+            let i = y * w + x;
+            if d[i] == 0 {
+                continue;
+            }
+            let mut v = d[i];
+            if x > 0 {
+                v = v.min(d[i - 1] + 3);
+            }
+            if y > 0 {
+                v = v.min(d[i - w] + 3);
+                if x > 0 {
+                    v = v.min(d[i - w - 1] + 4);
+                }
+                if x + 1 < w {
+                    v = v.min(d[i - w + 1] + 4);
+                }
+            }
+            // The window's edge counts as outside: nothing there to blend with.
+            if x == 0 || y == 0 {
+                v = v.min(3);
+            }
+            d[i] = v;
+        }
+    }
+    for y in (0..h).rev() {
+        for x in (0..w).rev() {
+            let i = y * w + x;
+            if d[i] == 0 {
+                continue;
+            }
+            let mut v = d[i];
+            if x + 1 < w {
+                v = v.min(d[i + 1] + 3);
+            }
+            if y + 1 < h {
+                v = v.min(d[i + w] + 3);
+                if x + 1 < w {
+                    v = v.min(d[i + w + 1] + 4);
+                }
+                if x > 0 {
+                    v = v.min(d[i + w - 1] + 4);
+                }
+            }
+            if x + 1 == w || y + 1 == h {
+                v = v.min(3);
+            }
+            d[i] = v;
+        }
+    }
+    let f = feather.max(1) as f32;
+    d.iter()
+        .map(|&v| ((v as f32 / 3.0) / f).min(1.0))
+        .collect()
+}
