@@ -10,10 +10,16 @@ mod common;
 fn bench(c: &mut Criterion) {
     // 565² pixels of which ~200k are inside the face's ellipse.
     let face = common::face(565, 0.25);
-    let irr = common::ambient([0.12, 0.12, 0.13])
-        .add(&common::directional(common::unit([0.45, 0.4, 0.8]), [0.46, 0.45, 0.42]));
+    let irr = common::ambient([0.12, 0.12, 0.13]).add(&common::directional(
+        common::unit([0.45, 0.4, 0.8]),
+        [0.46, 0.45, 0.42],
+    ));
     let img = common::render_sh(&face, &irr);
-    let prior: Vec<f32> = face.mask.iter().map(|&m| if m > 0.5 { 1.0 } else { 0.0 }).collect();
+    let prior: Vec<f32> = face
+        .mask
+        .iter()
+        .map(|&m| if m > 0.5 { 1.0 } else { 0.0 })
+        .collect();
     // Only the face's pixels are passed, as the pipeline does with a skin mask.
     let keep: Vec<usize> = (0..img.len()).filter(|&i| prior[i] > 0.0).collect();
     let rgb: Vec<[f32; 3]> = keep.iter().map(|&i| img[i]).collect();

@@ -145,6 +145,12 @@ pub fn dark_back(sh: &ShRgb, strength: f32) -> ShRgb {
         }
     }
     let c = sh.0.map(|v| v.map(f64::from));
-    let out = constrain_dark(&c, &gram, f64::from(strength.max(0.0)), DARK_NEGATIVE_WEIGHT, 1e-6);
+    let out = constrain_dark(
+        &c,
+        &gram,
+        f64::from(strength.max(0.0)),
+        DARK_NEGATIVE_WEIGHT,
+        1e-6,
+    );
     ShRgb(out.map(|v| v.map(|x| x as f32)))
 }

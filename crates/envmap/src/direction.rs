@@ -13,7 +13,7 @@ pub fn direction_from_l1(l1: [[f64; 3]; 3]) -> [f32; 3] {
     let lum = |c: [f64; 3]| c[0] * LUMA[0] + c[1] * LUMA[1] + c[2] * LUMA[2];
     let (y, z, x) = (lum(l1[0]), lum(l1[1]), lum(l1[2]));
     let len = (x * x + y * y + z * z).sqrt();
-    if !(len > 1e-12) {
+    if len.is_nan() || len <= 1e-12 {
         return [0.0, 0.0, 1.0];
     }
     [(x / len) as f32, (y / len) as f32, (z / len) as f32]

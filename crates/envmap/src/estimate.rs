@@ -26,7 +26,10 @@ use relight_sh::{ShRgb, SH_COUNT};
 use crate::back::{constrain_dark, DARK_NEGATIVE_WEIGHT, Z_EVEN};
 use crate::direction::{direction_from_l1, dominant_direction};
 use crate::error::EstimateError;
-use crate::normal_eq::{Block, NormalEq, BLOCK};
+use crate::normal_eq::{sh_to_monomials, Block, NormalEq, BLOCK};
+
+/// 9×3 coefficients in f64.
+type Coeffs = [[f64; 3]; SH_COUNT];
 
 const ALL: [usize; 9] = [0, 1, 2, 3, 4, 5, 6, 7, 8];
 const L1: [usize; 4] = [0, 1, 2, 3];
@@ -84,14 +87,14 @@ pub struct EstimateOptions {
     pub dark_threshold: f32,
     /// A pixel with any linear channel above this is left out (default 0.98, about sRGB 252/255).
     pub saturation_threshold: f32,
-    /// Robust iterations on the subsample before the final full pass (default 8).
+    /// Robust iterations on the subsample before the final full pass (default 6).
     pub max_iterations: usize,
     /// Ridge on the non-constant terms, relative to the mean diagonal of the normal matrix
     /// (default 1e-6).
     pub regularization: f32,
     /// Tukey's constant in units of the robust scale σ (default 4.685, 95% efficiency).
     pub tukey_c: f32,
-    /// Most pixels used by the robust iterations (default 16384); the final pass uses all.
+    /// Most pixels used by the robust iterations (default 8192); the final pass uses all.
     pub subsample: usize,
     /// Fewer usable pixels than this is an error (default 50).
     pub min_pixels: usize,
@@ -109,10 +112,10 @@ impl Default for EstimateOptions {
             robust: true,
             dark_threshold: 0.01,
             saturation_threshold: 0.98,
-            max_iterations: 8,
+            max_iterations: 6,
             regularization: 1e-6,
             tukey_c: 4.685,
-            subsample: 16384,
+            subsample: 8192,
             min_pixels: 50,
             auto_front_angle_deg: 45.0,
             dark_strength: 1.0,
@@ -174,7 +177,8 @@ fn tukey(r: f32, cut: f32) -> f32 {
 
 /// Current model during the robust iterations.
 struct Model {
-    c: [[f32; 3]; SH_COUNT],
+    /// The fit as monomial coefficients (for residuals).
+    q: [[f32; 3]; SH_COUNT],
     /// Tukey cut-off, `c · σ`.
     cut: f32,
     sigma: f32,
@@ -185,7 +189,7 @@ fn solve_mode(
     ne: &NormalEq,
     mode: BackMode,
     opts: &EstimateOptions,
-) -> Result<([[f64; 3]; SH_COUNT], BackMode, [[f64; 3]; SH_COUNT]), EstimateError> {
+) -> Result<(Coeffs, BackMode, Coeffs), EstimateError> {
     let lam = f64::from(opts.regularization);
     let four = ne.solve(&L1, lam).ok_or(EstimateError::Singular)?;
     let applied = match mode {
@@ -263,27 +267,36 @@ fn robust_iterations(
     ne.finish();
     let (mut c, _, _) = solve_mode(&ne, opts.back, opts)?;
     let mut res = vec![0.0f32; sub.len()];
+    let mut tmp = res.clone();
     let mut sigma = 0.0f32;
     for _ in 0..opts.max_iterations.max(1) {
-        let cf = to_f32(&c);
-        let mut r = [0.0f32; BLOCK];
-        for (k, (b, _)) in blocks.iter().enumerate() {
-            b.residuals(&cf, &mut r);
-            let s = k * BLOCK;
-            res[s..s + b.len].copy_from_slice(&r[..b.len]);
-        }
-        let mut tmp = res.clone();
+        let cf = sh_to_monomials(&to_f32(&c));
+        res.par_chunks_mut(BLOCK)
+            .zip(blocks.par_iter())
+            .with_min_len(16)
+            .for_each(|(out, (b, _))| {
+                let mut r = [0.0f32; BLOCK];
+                b.residuals(&cf, &mut r);
+                out.copy_from_slice(&r[..b.len]);
+            });
+        tmp.copy_from_slice(&res);
         // A floor on σ keeps noise-free data (residuals at rounding level) from being cut.
-        sigma = (median(&mut tmp) * MEDIAN_TO_SIGMA).max(1e-4 * mean).max(1e-7);
+        sigma = (median(&mut tmp) * MEDIAN_TO_SIGMA)
+            .max(1e-4 * mean)
+            .max(1e-7);
         let cut = opts.tukey_c * sigma;
-        let mut ne = NormalEq::zero();
-        for (k, (b, p)) in blocks.iter_mut().enumerate() {
-            let s = k * BLOCK;
-            for l in 0..b.len {
-                b.w[l] = p[l] * tukey(res[s + l], cut);
-            }
-            ne.accumulate(b);
-        }
+        let mut ne = blocks
+            .par_iter_mut()
+            .zip(res.par_chunks(BLOCK))
+            .with_min_len(16)
+            .fold(NormalEq::zero, |mut ne, ((b, p), r)| {
+                for l in 0..b.len {
+                    b.w[l] = p[l] * tukey(r[l], cut);
+                }
+                ne.accumulate(b);
+                ne
+            })
+            .reduce(NormalEq::zero, |a, b| a.add(&b));
         ne.finish();
         if ne.count < required {
             break;
@@ -300,7 +313,7 @@ fn robust_iterations(
         }
     }
     Ok(Model {
-        c: to_f32(&c),
+        q: sh_to_monomials(&to_f32(&c)),
         cut: opts.tukey_c * sigma,
         sigma,
     })
@@ -346,7 +359,9 @@ pub fn estimate(
         ));
     }
     if !(opts.tukey_c > 0.0 && opts.tukey_c.is_finite()) {
-        return Err(EstimateError::InvalidOption("tukey_c must be finite and > 0"));
+        return Err(EstimateError::InvalidOption(
+            "tukey_c must be finite and > 0",
+        ));
     }
     if !(opts.dark_strength >= 0.0 && opts.dark_strength.is_finite()) {
         return Err(EstimateError::InvalidOption(
@@ -361,14 +376,24 @@ pub fn estimate(
     }
 
     let is_usable = |i: usize| usable(rgb[i], normals[i], weights[i], lo, hi).is_some();
-    let count_all = || (0..n).into_par_iter().with_min_len(16384).filter(|&i| is_usable(i)).count();
+    let count_all = || {
+        (0..n)
+            .into_par_iter()
+            .with_min_len(16384)
+            .filter(|&i| is_usable(i))
+            .count()
+    };
 
     // 2. Robust iterations on a deterministic subsample: every k-th pixel that is usable.
     let mut model: Option<Model> = None;
     if opts.robust {
         let target = opts.subsample.max(required);
         let pick = |k: usize| -> Vec<u32> {
-            (0..n).step_by(k.max(1)).filter(|&i| is_usable(i)).map(|i| i as u32).collect()
+            (0..n)
+                .step_by(k.max(1))
+                .filter(|&i| is_usable(i))
+                .map(|i| i as u32)
+                .collect()
         };
         let mut k = (n / target).max(1);
         let mut sub = pick(k);
@@ -384,7 +409,9 @@ pub fn estimate(
             }
             sub = pick(1);
         }
-        model = Some(robust_iterations(rgb, normals, weights, &sub, opts, required)?);
+        model = Some(robust_iterations(
+            rgb, normals, weights, &sub, opts, required,
+        )?);
     }
 
     // 3. The final pass over every usable pixel, in parallel over contiguous ranges of the input.
@@ -400,22 +427,23 @@ pub fn estimate(
             let mut pos = [0usize; BLOCK];
             let mut r = [0.0f32; BLOCK];
             let mut usable_count = 0usize;
-            let mut flush = |blk: &mut Block, prior: &[f32; BLOCK], pos: &[usize; BLOCK], wout: &mut [f32]| {
-                match &model {
-                    Some(m) => {
-                        blk.residuals(&m.c, &mut r);
-                        for l in 0..blk.len {
-                            blk.w[l] = prior[l] * tukey(r[l], m.cut);
+            let mut flush =
+                |blk: &mut Block, prior: &[f32; BLOCK], pos: &[usize; BLOCK], wout: &mut [f32]| {
+                    match &model {
+                        Some(m) => {
+                            blk.residuals(&m.q, &mut r);
+                            for l in 0..blk.len {
+                                blk.w[l] = prior[l] * tukey(r[l], m.cut);
+                            }
                         }
+                        None => blk.w = *prior,
                     }
-                    None => blk.w = *prior,
-                }
-                for l in 0..blk.len {
-                    wout[pos[l]] = blk.w[l];
-                }
-                ne.accumulate(blk);
-                blk.clear();
-            };
+                    for l in 0..blk.len {
+                        wout[pos[l]] = blk.w[l];
+                    }
+                    ne.accumulate(blk);
+                    blk.clear();
+                };
             for (j, i) in (base..base + wout.len()).enumerate() {
                 if let Some(nn) = usable(rgb[i], normals[i], weights[i], lo, hi) {
                     prior[blk.len] = weights[i];
@@ -433,7 +461,10 @@ pub fn estimate(
             }
             (ne, usable_count)
         })
-        .reduce(|| (NormalEq::zero(), 0), |(a, ca), (b, cb)| (a.add(&b), ca + cb));
+        .reduce(
+            || (NormalEq::zero(), 0),
+            |(a, ca), (b, cb)| (a.add(&b), ca + cb),
+        );
     if usable_count < required {
         return Err(EstimateError::TooFewPixels {
             usable: usable_count,

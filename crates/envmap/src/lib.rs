@@ -13,7 +13,7 @@
 //!   (l ≤ 1) fit on the same robust weights; [`dominant_direction`] reads it off any map.
 //!
 //! ```
-//! use relight_envmap::{estimate, EstimateOptions};
+//! use relight_envmap::{estimate, BackMode, EstimateOptions};
 //! use relight_sh::ShRgb;
 //! // A hemisphere of normals lit by a known map.
 //! let mut truth = ShRgb::ZERO;
@@ -30,13 +30,17 @@
 //! }
 //! let rgb: Vec<[f32; 3]> = normals.iter().map(|&n| truth.eval(n)).collect();
 //! let prior = vec![1.0; rgb.len()];
-//! let est = estimate(&rgb, &normals, &prior, &EstimateOptions::default()).unwrap();
+//! let opts = EstimateOptions { back: BackMode::None, ..EstimateOptions::default() };
+//! let est = estimate(&rgb, &normals, &prior, &opts).unwrap();
 //! assert!((est.sh.0[0][0] - 1.2).abs() < 0.01);
+//! assert!((est.sh.0[2][1] - 0.4).abs() < 0.01);
 //! ```
 //!
 //! This crate does no file, network or terminal IO.
 #![forbid(unsafe_code)]
 #![warn(missing_docs)]
+// Index loops over fixed-size arrays mirror the equations (and are what the compiler vectorizes).
+#![allow(clippy::needless_range_loop)]
 
 mod back;
 mod direction;

@@ -2,18 +2,172 @@
 //! weight per pixel shared by the three colour channels, and their regularized solution.
 //!
 //! Accumulation is the hot loop of the estimation (it runs over every face pixel). Pixels are
-//! gathered into blocks of [`BLOCK`] in structure-of-arrays form so that each of the 45 + 27 dot
-//! products is a straight loop over lanes the compiler vectorizes; a block's sums are kept in
-//! `f32` (64 terms) and added into `f64` totals, so precision does not depend on the face size.
+//! gathered into blocks of [`BLOCK`] in structure-of-arrays form; per pixel only 25 weighted
+//! moments of the normal, 27 weighted colour moments and 3 squared colours are summed (see
+//! [`MOMENTS`]), each a straight loop over lanes the compiler vectorizes; a block's sums are kept
+//! in `f32` (64 terms) and added into `f64` totals, so precision does not depend on the face size.
 
-use relight_sh::{basis, SH_COUNT};
+use relight_sh::SH_COUNT;
 
 /// Pixels per block of the accumulation.
 pub(crate) const BLOCK: usize = 64;
 
+/// Weighted moments kept per pixel: the monomials `x^a y^b z^c` with `c ≤ 1`, `a + b + c ≤ 4`.
+///
+/// Why moments: every entry of AᵀWA is `Σ w Y_i Y_j`, a polynomial of degree ≤ 4 in the normal;
+/// on the unit sphere (`z² = 1 − x² − y²`) those polynomials span only 25 monomials, so 25 sums
+/// per pixel replace the 45 of the matrix, and the 9 monomials of degree ≤ 2 (the first 9 here)
+/// serve the right-hand side. The exact 9×9 system is assembled from them once per solve.
+pub(crate) const MOMENTS: usize = 25;
+const EXPONENTS: [(u8, u8, u8); MOMENTS] = [
+    (0, 0, 0),
+    (1, 0, 0),
+    (0, 1, 0),
+    (0, 0, 1),
+    (2, 0, 0),
+    (1, 1, 0),
+    (0, 2, 0),
+    (1, 0, 1),
+    (0, 1, 1),
+    (3, 0, 0),
+    (2, 1, 0),
+    (1, 2, 0),
+    (0, 3, 0),
+    (2, 0, 1),
+    (1, 1, 1),
+    (0, 2, 1),
+    (4, 0, 0),
+    (3, 1, 0),
+    (2, 2, 0),
+    (1, 3, 0),
+    (0, 4, 0),
+    (3, 0, 1),
+    (2, 1, 1),
+    (1, 2, 1),
+    (0, 3, 1),
+];
+/// Monomials of the right-hand side (degree ≤ 2): the first 9 of [`EXPONENTS`].
+const RHS_MONO: usize = 9;
+
+/// A polynomial in (x, y, z), exponents up to 4 each.
+type Poly = [[[f64; 5]; 5]; 5];
+
+fn basis_poly(i: usize) -> Poly {
+    use relight_sh::basis::{C00, C1, C2, C20, C22};
+    let mut p = [[[0.0; 5]; 5]; 5];
+    let f = f64::from;
+    match i {
+        0 => p[0][0][0] = f(C00),
+        1 => p[0][1][0] = f(C1),
+        2 => p[0][0][1] = f(C1),
+        3 => p[1][0][0] = f(C1),
+        4 => p[1][1][0] = f(C2),
+        5 => p[0][1][1] = f(C2),
+        6 => {
+            p[0][0][2] = 3.0 * f(C20);
+            p[0][0][0] = -f(C20);
+        }
+        7 => p[1][0][1] = f(C2),
+        _ => {
+            p[2][0][0] = f(C22);
+            p[0][2][0] = -f(C22);
+        }
+    }
+    p
+}
+
+fn mul(a: &Poly, b: &Poly) -> Poly {
+    let mut out = [[[0.0; 5]; 5]; 5];
+    for (i, ai) in a.iter().enumerate() {
+        for (j, aij) in ai.iter().enumerate() {
+            for (k, &v) in aij.iter().enumerate() {
+                if v == 0.0 {
+                    continue;
+                }
+                for (l, bl) in b.iter().enumerate() {
+                    for (m, blm) in bl.iter().enumerate() {
+                        for (n, &w) in blm.iter().enumerate() {
+                            if w != 0.0 && i + l < 5 && j + m < 5 && k + n < 5 {
+                                out[i + l][j + m][k + n] += v * w;
+                            }
+                        }
+                    }
+                }
+            }
+        }
+    }
+    out
+}
+
+/// Rewrites a polynomial on the unit sphere with z-exponents ≤ 1 (`z² = 1 − x² − y²`) and returns
+/// its coefficients on [`EXPONENTS`].
+fn reduce(mut p: Poly) -> [f64; MOMENTS] {
+    for k in (2..5).rev() {
+        for i in 0..5 {
+            for j in 0..5 {
+                let v = p[i][j][k];
+                if v == 0.0 {
+                    continue;
+                }
+                p[i][j][k] = 0.0;
+                p[i][j][k - 2] += v;
+                if i + 2 < 5 {
+                    p[i + 2][j][k - 2] -= v;
+                }
+                if j + 2 < 5 {
+                    p[i][j + 2][k - 2] -= v;
+                }
+            }
+        }
+    }
+    let mut out = [0.0; MOMENTS];
+    for (o, &(a, b, c)) in out.iter_mut().zip(EXPONENTS.iter()) {
+        *o = p[a as usize][b as usize][c as usize];
+    }
+    out
+}
+
+/// `gram[i][j]`: the moments combination giving `Σ w Y_i Y_j`; `rhs[i]`: the monomial coefficients
+/// of `Y_i` (on the first 9 monomials).
+struct Tables {
+    gram: [[[f64; MOMENTS]; SH_COUNT]; SH_COUNT],
+    rhs: [[f64; RHS_MONO]; SH_COUNT],
+}
+
+fn tables() -> &'static Tables {
+    static T: std::sync::OnceLock<Tables> = std::sync::OnceLock::new();
+    T.get_or_init(|| {
+        let polys: Vec<Poly> = (0..SH_COUNT).map(basis_poly).collect();
+        let mut gram = [[[0.0; MOMENTS]; SH_COUNT]; SH_COUNT];
+        let mut rhs = [[0.0; RHS_MONO]; SH_COUNT];
+        for i in 0..SH_COUNT {
+            for j in 0..SH_COUNT {
+                gram[i][j] = reduce(mul(&polys[i], &polys[j]));
+            }
+            let r = reduce(polys[i]);
+            rhs[i].copy_from_slice(&r[..RHS_MONO]);
+        }
+        Tables { gram, rhs }
+    })
+}
+
+/// SH coefficients as coefficients of the first 9 monomials, for evaluating residuals.
+pub(crate) fn sh_to_monomials(c: &[[f32; 3]; SH_COUNT]) -> [[f32; 3]; RHS_MONO] {
+    let t = tables();
+    let mut q = [[0.0f32; 3]; RHS_MONO];
+    for (i, ci) in c.iter().enumerate() {
+        for k in 0..RHS_MONO {
+            for ch in 0..3 {
+                q[k][ch] += (t.rhs[i][k] as f32) * ci[ch];
+            }
+        }
+    }
+    q
+}
+
 /// One block of pixels in structure-of-arrays form. Unused lanes have weight 0.
 pub(crate) struct Block {
-    pub b: [[f32; BLOCK]; SH_COUNT],
+    pub n: [[f32; BLOCK]; 3],
     pub rgb: [[f32; BLOCK]; 3],
     pub w: [f32; BLOCK],
     pub len: usize,
@@ -22,7 +176,7 @@ pub(crate) struct Block {
 impl Block {
     pub fn new() -> Self {
         Block {
-            b: [[0.0; BLOCK]; SH_COUNT],
+            n: [[0.0; BLOCK]; 3],
             rgb: [[0.0; BLOCK]; 3],
             w: [0.0; BLOCK],
             len: 0,
@@ -33,46 +187,45 @@ impl Block {
     #[inline]
     pub fn push(&mut self, n: [f32; 3], rgb: [f32; 3]) {
         let k = self.len;
-        let bb = basis(n);
-        for i in 0..SH_COUNT {
-            self.b[i][k] = bb[i];
-        }
         for c in 0..3 {
+            self.n[c][k] = n[c];
             self.rgb[c][k] = rgb[c];
         }
         self.len += 1;
     }
 
-    /// Clears the block for reuse (weights and basis of unused lanes must be zero).
+    /// Clears the block for reuse (weights of unused lanes must be zero).
     pub fn clear(&mut self) {
         self.w = [0.0; BLOCK];
-        for row in self.b.iter_mut() {
-            *row = [0.0; BLOCK];
-        }
-        for row in self.rgb.iter_mut() {
-            *row = [0.0; BLOCK];
-        }
         self.len = 0;
     }
 
-    /// Per-lane residual RMS over the channels, `sqrt(mean_c (I_c − E_c(n))²)`, for coefficients `c`.
-    pub fn residuals(&self, c: &[[f32; 3]; SH_COUNT], out: &mut [f32; BLOCK]) {
-        let mut e = [[0.0f32; BLOCK]; 3];
-        for (i, ci) in c.iter().enumerate() {
-            for ch in 0..3 {
-                let k = ci[ch];
-                let bi = &self.b[i];
-                let ec = &mut e[ch];
-                for l in 0..BLOCK {
-                    ec[l] += k * bi[l];
-                }
-            }
-        }
+    /// Per-lane residual RMS over the channels, `sqrt(mean_c (I_c − E_c(n))²)`, for monomial
+    /// coefficients `q` ([`sh_to_monomials`]).
+    pub fn residuals(&self, q: &[[f32; 3]; RHS_MONO], out: &mut [f32; BLOCK]) {
+        let [x, y, z] = &self.n;
         for l in 0..BLOCK {
-            let d0 = self.rgb[0][l] - e[0][l];
-            let d1 = self.rgb[1][l] - e[1][l];
-            let d2 = self.rgb[2][l] - e[2][l];
-            out[l] = ((d0 * d0 + d1 * d1 + d2 * d2) * (1.0 / 3.0)).sqrt();
+            let m = [
+                1.0,
+                x[l],
+                y[l],
+                z[l],
+                x[l] * x[l],
+                x[l] * y[l],
+                y[l] * y[l],
+                x[l] * z[l],
+                y[l] * z[l],
+            ];
+            let mut s = 0.0f32;
+            for ch in 0..3 {
+                let mut e = 0.0f32;
+                for k in 0..RHS_MONO {
+                    e += q[k][ch] * m[k];
+                }
+                let d = self.rgb[ch][l] - e;
+                s += d * d;
+            }
+            out[l] = (s * (1.0 / 3.0)).sqrt();
         }
     }
 }
@@ -90,12 +243,16 @@ fn dot(a: &[f32; BLOCK], b: &[f32; BLOCK]) -> f32 {
     acc.iter().sum()
 }
 
-/// Accumulated normal equations.
+/// Accumulated normal equations, as weighted moments (see [`MOMENTS`]).
 #[derive(Clone, Debug)]
 pub(crate) struct NormalEq {
-    /// AᵀWA, upper triangle filled by accumulation, mirrored by [`NormalEq::finish`].
+    /// Σ w · monomial_k.
+    pub mom: [f64; MOMENTS],
+    /// Σ w I_c · monomial_k for the first 9 monomials.
+    pub rhs: [[f64; 3]; RHS_MONO],
+    /// AᵀWA, assembled by [`NormalEq::finish`].
     pub ata: [[f64; SH_COUNT]; SH_COUNT],
-    /// AᵀW b per channel.
+    /// AᵀW b per channel, assembled by [`NormalEq::finish`].
     pub atb: [[f64; 3]; SH_COUNT],
     /// bᵀW b per channel (for the residual of the solution without another pass).
     pub btb: [f64; 3],
@@ -108,6 +265,8 @@ pub(crate) struct NormalEq {
 impl NormalEq {
     pub fn zero() -> Self {
         NormalEq {
+            mom: [0.0; MOMENTS],
+            rhs: [[0.0; 3]; RHS_MONO],
             ata: [[0.0; SH_COUNT]; SH_COUNT],
             atb: [[0.0; 3]; SH_COUNT],
             btb: [0.0; 3],
@@ -117,12 +276,12 @@ impl NormalEq {
     }
 
     pub fn add(mut self, o: &NormalEq) -> Self {
-        for i in 0..SH_COUNT {
-            for j in 0..SH_COUNT {
-                self.ata[i][j] += o.ata[i][j];
-            }
+        for k in 0..MOMENTS {
+            self.mom[k] += o.mom[k];
+        }
+        for k in 0..RHS_MONO {
             for c in 0..3 {
-                self.atb[i][c] += o.atb[i][c];
+                self.rhs[k][c] += o.rhs[k][c];
             }
         }
         for c in 0..3 {
@@ -135,42 +294,74 @@ impl NormalEq {
 
     /// Adds a block whose weights `blk.w` are set.
     pub fn accumulate(&mut self, blk: &Block) {
-        let mut wb = [[0.0f32; BLOCK]; SH_COUNT];
-        for i in 0..SH_COUNT {
-            for l in 0..BLOCK {
-                wb[i][l] = blk.w[l] * blk.b[i][l];
-            }
+        let [x, y, z] = &blk.n;
+        let w = &blk.w;
+        // Weighted monomials, built up by multiplying lower ones (w·x, w·x·x, ...).
+        let mut m = [[0.0f32; BLOCK]; MOMENTS];
+        for l in 0..BLOCK {
+            let (a, b, c, wl) = (x[l], y[l], z[l], w[l]);
+            let (wa, wb, wc) = (wl * a, wl * b, wl * c);
+            let (waa, wab, wbb, wac, wbc) = (wa * a, wa * b, wb * b, wa * c, wb * c);
+            m[0][l] = wl;
+            m[1][l] = wa;
+            m[2][l] = wb;
+            m[3][l] = wc;
+            m[4][l] = waa;
+            m[5][l] = wab;
+            m[6][l] = wbb;
+            m[7][l] = wac;
+            m[8][l] = wbc;
+            m[9][l] = waa * a;
+            m[10][l] = waa * b;
+            m[11][l] = wab * b;
+            m[12][l] = wbb * b;
+            m[13][l] = waa * c;
+            m[14][l] = wab * c;
+            m[15][l] = wbb * c;
+            m[16][l] = waa * a * a;
+            m[17][l] = waa * a * b;
+            m[18][l] = waa * b * b;
+            m[19][l] = wab * b * b;
+            m[20][l] = wbb * b * b;
+            m[21][l] = waa * a * c;
+            m[22][l] = waa * b * c;
+            m[23][l] = wab * b * c;
+            m[24][l] = wbb * b * c;
         }
-        for i in 0..SH_COUNT {
-            for j in i..SH_COUNT {
-                self.ata[i][j] += f64::from(dot(&wb[i], &blk.b[j]));
-            }
+        let mut ones = [0.0f32; BLOCK];
+        for (o, &v) in ones.iter_mut().zip(w.iter()) {
+            *o = if v > 0.0 { 1.0 } else { 0.0 };
+        }
+        for k in 0..MOMENTS {
+            // m[k] already carries the weight: sum it (dot with the 0/1 "any weight" lanes is the
+            // same as a plain sum, since unused lanes have m = 0).
+            self.mom[k] += f64::from(dot(&m[k], &ones));
+        }
+        for k in 0..RHS_MONO {
             for c in 0..3 {
-                self.atb[i][c] += f64::from(dot(&wb[i], &blk.rgb[c]));
+                self.rhs[k][c] += f64::from(dot(&m[k], &blk.rgb[c]));
             }
         }
-        let mut wc = [0.0f32; BLOCK];
         for c in 0..3 {
+            let mut wc = [0.0f32; BLOCK];
             for l in 0..BLOCK {
-                wc[l] = blk.w[l] * blk.rgb[c][l];
+                wc[l] = w[l] * blk.rgb[c][l];
             }
             self.btb[c] += f64::from(dot(&wc, &blk.rgb[c]));
         }
-        let mut ws = 0.0f32;
-        for l in 0..BLOCK {
-            ws += blk.w[l];
-            if blk.w[l] > 0.0 {
-                self.count += 1;
-            }
-        }
-        self.wsum += f64::from(ws);
+        self.wsum += f64::from(w.iter().sum::<f32>());
+        self.count += w.iter().filter(|&&v| v > 0.0).count();
     }
 
-    /// Mirrors the upper triangle into the lower one.
+    /// Assembles AᵀWA and AᵀW b from the moments.
     pub fn finish(&mut self) {
+        let t = tables();
         for i in 0..SH_COUNT {
-            for j in 0..i {
-                self.ata[i][j] = self.ata[j][i];
+            for j in 0..SH_COUNT {
+                self.ata[i][j] = (0..MOMENTS).map(|k| t.gram[i][j][k] * self.mom[k]).sum();
+            }
+            for c in 0..3 {
+                self.atb[i][c] = (0..RHS_MONO).map(|k| t.rhs[i][k] * self.rhs[k][c]).sum();
             }
         }
     }

@@ -20,7 +20,10 @@ fn key_light() -> ShRgb {
 }
 
 fn skin(face: &Face) -> Vec<f32> {
-    face.mask.iter().map(|&m| if m > 0.5 { 1.0 } else { 0.0 }).collect()
+    face.mask
+        .iter()
+        .map(|&m| if m > 0.5 { 1.0 } else { 0.0 })
+        .collect()
 }
 
 #[test]
@@ -36,7 +39,12 @@ fn recovers_coefficients_with_textured_albedo() {
         };
         let est = estimate(&img, &face.normals, &skin(&face), &o).unwrap();
         let err = coeff_error(&est.sh, &truth);
-        eprintln!("robust={robust}: coefficient error {:.3}% ({} pixels, residual {:.4})", err * 100.0, est.pixels, est.residual);
+        eprintln!(
+            "robust={robust}: coefficient error {:.3}% ({} pixels, residual {:.4})",
+            err * 100.0,
+            est.pixels,
+            est.residual
+        );
         assert!(err < 0.02, "robust={robust}: error {err}");
         assert_eq!(est.back, BackMode::None);
     }
@@ -46,7 +54,13 @@ fn recovers_coefficients_with_textured_albedo() {
 fn constant_albedo_is_recovered_almost_exactly() {
     let face = face(160, 0.0);
     let irr = key_light();
-    let est = estimate(&render_sh(&face, &irr), &face.normals, &skin(&face), &opts(BackMode::None)).unwrap();
+    let est = estimate(
+        &render_sh(&face, &irr),
+        &face.normals,
+        &skin(&face),
+        &opts(BackMode::None),
+    )
+    .unwrap();
     let err = coeff_error(&est.sh, &radiance(&irr, BASE_ALBEDO));
     assert!(err < 1e-3, "error {err}");
     assert!(est.residual < 1e-4, "residual {}", est.residual);
@@ -64,7 +78,13 @@ fn symmetric_fits_the_z_even_terms_and_auto_chooses_it_for_side_light() {
         assert!(truth.0[z].iter().all(|v| v.abs() < 1e-6));
     }
     let img = render_sh(&face, &irr);
-    let est = estimate(&img, &face.normals, &skin(&face), &opts(BackMode::Symmetric)).unwrap();
+    let est = estimate(
+        &img,
+        &face.normals,
+        &skin(&face),
+        &opts(BackMode::Symmetric),
+    )
+    .unwrap();
     let err = coeff_error(&est.sh, &truth);
     eprintln!("symmetric: coefficient error {:.3}%", err * 100.0);
     assert!(err < 0.02, "error {err}");
@@ -83,7 +103,11 @@ fn dark_back_keeps_the_front_and_darkens_the_back() {
     let img = render_sh(&face, &irr);
     let plain = estimate(&img, &face.normals, &skin(&face), &opts(BackMode::None)).unwrap();
     let auto = estimate(&img, &face.normals, &skin(&face), &opts(BackMode::Auto)).unwrap();
-    assert_eq!(auto.back, BackMode::Dark, "a frontal light must select dark");
+    assert_eq!(
+        auto.back,
+        BackMode::Dark,
+        "a frontal light must select dark"
+    );
     let dark = estimate(&img, &face.normals, &skin(&face), &opts(BackMode::Dark)).unwrap();
     assert_eq!(dark.sh, auto.sh);
     // The front: on the face's normals the dark map still matches the data.
@@ -99,7 +123,10 @@ fn dark_back_keeps_the_front_and_darkens_the_back() {
         }
     }
     let front = (se / k as f64).sqrt() / (sum / k as f64);
-    eprintln!("dark: RMS change of the map on the face's normals {:.2}% of its mean", front * 100.0);
+    eprintln!(
+        "dark: RMS change of the map on the face's normals {:.2}% of its mean",
+        front * 100.0
+    );
     assert!(front < 0.03, "front change {front}");
     // Straight behind: about 0, and nowhere clearly negative.
     let front = dark.sh.eval([0.0, 0.0, 1.0]);
@@ -107,7 +134,10 @@ fn dark_back_keeps_the_front_and_darkens_the_back() {
     let plain_back = plain.sh.eval([0.0, 0.0, -1.0]);
     eprintln!("E(+z) {front:?}, dark E(−z) {back:?}, plain E(−z) {plain_back:?}");
     for ch in 0..3 {
-        assert!(back[ch].abs() < 0.05 * front[ch], "E(-z) {back:?} vs E(+z) {front:?}");
+        assert!(
+            back[ch].abs() < 0.05 * front[ch],
+            "E(-z) {back:?} vs E(+z) {front:?}"
+        );
     }
     let mut min = f32::INFINITY;
     for i in 0..2000 {
@@ -149,13 +179,34 @@ fn robust_fit_ignores_highlights_and_cast_shadows() {
         }
     }
     let prior = skin(&face);
-    let share = outlier.iter().zip(&prior).filter(|(o, p)| **o && **p > 0.0).count() as f32
+    let share = outlier
+        .iter()
+        .zip(&prior)
+        .filter(|(o, p)| **o && **p > 0.0)
+        .count() as f32
         / prior.iter().filter(|p| **p > 0.0).count() as f32;
-    let plain = estimate(&img, &face.normals, &prior, &EstimateOptions { robust: false, ..opts(BackMode::None) }).unwrap();
+    let plain = estimate(
+        &img,
+        &face.normals,
+        &prior,
+        &EstimateOptions {
+            robust: false,
+            ..opts(BackMode::None)
+        },
+    )
+    .unwrap();
     let robust = estimate(&img, &face.normals, &prior, &opts(BackMode::None)).unwrap();
-    let (ep, er) = (coeff_error(&plain.sh, &truth), coeff_error(&robust.sh, &truth));
+    let (ep, er) = (
+        coeff_error(&plain.sh, &truth),
+        coeff_error(&robust.sh, &truth),
+    );
     let mean_w = |sel: bool| {
-        let (s, k) = outlier.iter().zip(&robust.weights).zip(&prior).filter(|((o, _), p)| **o == sel && **p > 0.0).fold((0.0, 0), |(s, k), ((_, w), _)| (s + w, k + 1));
+        let (s, k) = outlier
+            .iter()
+            .zip(&robust.weights)
+            .zip(&prior)
+            .filter(|((o, _), p)| **o == sel && **p > 0.0)
+            .fold((0.0, 0), |(s, k), ((_, w), _)| (s + w, k + 1));
         s / k as f32
     };
     eprintln!(
@@ -163,7 +214,10 @@ fn robust_fit_ignores_highlights_and_cast_shadows() {
         share * 100.0, ep * 100.0, er * 100.0, mean_w(true), mean_w(false)
     );
     assert!(er < 0.02, "robust error {er}");
-    assert!(ep > 3.0 * er, "the outliers should bend the plain fit: plain {ep}, robust {er}");
+    assert!(
+        ep > 3.0 * er,
+        "the outliers should bend the plain fit: plain {ep}, robust {er}"
+    );
     assert!(mean_w(true) < 0.1);
     assert!(mean_w(false) > 0.8);
     assert!(robust.residual < plain.residual);
@@ -194,7 +248,12 @@ fn degenerate_normals_give_finite_maps() {
     let normals = vec![[0.0f32, 0.0, 1.0]; 1000];
     let rgb = vec![[0.5f32, 0.4, 0.3]; 1000];
     let w = vec![1.0f32; 1000];
-    for back in [BackMode::Auto, BackMode::None, BackMode::Dark, BackMode::Symmetric] {
+    for back in [
+        BackMode::Auto,
+        BackMode::None,
+        BackMode::Dark,
+        BackMode::Symmetric,
+    ] {
         let est = estimate(&rgb, &normals, &w, &opts(back)).unwrap();
         assert!(est.sh.is_finite());
         let e = est.sh.eval([0.0, 0.0, 1.0]);
@@ -207,8 +266,20 @@ fn degenerate_normals_give_finite_maps() {
     }
     // A narrow cone (5°) of normals: still finite and fits the data.
     let face = face(64, 0.0);
-    let cone: Vec<[f32; 3]> = face.normals.iter().map(|n| unit([n[0] * 0.08, n[1] * 0.08, n[2]])).collect();
-    let img = render_sh(&Face { n: 64, normals: cone.clone(), albedo: face.albedo.clone(), mask: face.mask.clone() }, &key_light());
+    let cone: Vec<[f32; 3]> = face
+        .normals
+        .iter()
+        .map(|n| unit([n[0] * 0.08, n[1] * 0.08, n[2]]))
+        .collect();
+    let img = render_sh(
+        &Face {
+            n: 64,
+            normals: cone.clone(),
+            albedo: face.albedo.clone(),
+            mask: face.mask.clone(),
+        },
+        &key_light(),
+    );
     let est = estimate(&img, &cone, &skin(&face), &opts(BackMode::None)).unwrap();
     assert!(est.sh.is_finite());
     assert!(est.residual < 0.01, "residual {}", est.residual);
@@ -221,7 +292,10 @@ fn bad_inputs_are_errors() {
     let w = vec![1.0f32; 40];
     assert!(matches!(
         estimate(&c, &n, &w, &EstimateOptions::default()),
-        Err(EstimateError::TooFewPixels { usable: 40, required: 50 })
+        Err(EstimateError::TooFewPixels {
+            usable: 40,
+            required: 50
+        })
     ));
     assert!(matches!(
         estimate(&c, &n[..39], &w, &EstimateOptions::default()),
@@ -239,9 +313,20 @@ fn bad_inputs_are_errors() {
         estimate(&img, &face.normals, &zero, &EstimateOptions::default()),
         Err(EstimateError::TooFewPixels { usable: 0, .. })
     ));
-    let bad = EstimateOptions { dark_threshold: 0.9, saturation_threshold: 0.5, ..EstimateOptions::default() };
-    assert!(matches!(estimate(&img, &face.normals, &face.mask, &bad), Err(EstimateError::InvalidOption(_))));
-    let msg = EstimateError::TooFewPixels { usable: 3, required: 50 }.to_string();
+    let bad = EstimateOptions {
+        dark_threshold: 0.9,
+        saturation_threshold: 0.5,
+        ..EstimateOptions::default()
+    };
+    assert!(matches!(
+        estimate(&img, &face.normals, &face.mask, &bad),
+        Err(EstimateError::InvalidOption(_))
+    ));
+    let msg = EstimateError::TooFewPixels {
+        usable: 3,
+        required: 50,
+    }
+    .to_string();
     assert!(!msg.contains('\n'));
 }
 
@@ -258,7 +343,16 @@ fn light_direction_of_a_point_light() {
     let prior = skin(&face);
     let mut e4 = Vec::new();
     let mut e9 = Vec::new();
-    for (az, el) in [(0.0f32, 0.0f32), (20.0, 0.0), (-35.0, 10.0), (50.0, -15.0), (-60.0, 20.0), (10.0, 40.0), (70.0, 0.0), (-25.0, -30.0)] {
+    for (az, el) in [
+        (0.0f32, 0.0f32),
+        (20.0, 0.0),
+        (-35.0, 10.0),
+        (50.0, -15.0),
+        (-60.0, 20.0),
+        (10.0, 40.0),
+        (70.0, 0.0),
+        (-25.0, -30.0),
+    ] {
         let (a, e) = (az.to_radians(), el.to_radians());
         let d = [a.sin() * e.cos(), e.sin(), a.cos() * e.cos()];
         let img: Vec<[f32; 3]> = face
@@ -293,10 +387,23 @@ fn probe() {
             let irr = key_light();
             let img = render_sh(&face, &irr);
             let truth = radiance(&irr, BASE_ALBEDO);
-            let o = EstimateOptions { robust: false, regularization: reg, ..opts(BackMode::None) };
+            let o = EstimateOptions {
+                robust: false,
+                regularization: reg,
+                ..opts(BackMode::None)
+            };
             let est = estimate(&img, &face.normals, &skin(&face), &o).unwrap();
-            eprintln!("tex {tex} reg {reg}: err {:.4}% resid {:.5} px {}", coeff_error(&est.sh, &truth) * 100.0, est.residual, est.pixels);
-            eprintln!("  est {:?}\n  tru {:?}", est.sh.0.map(|c| c[1]), truth.0.map(|c| c[1]));
+            eprintln!(
+                "tex {tex} reg {reg}: err {:.4}% resid {:.5} px {}",
+                coeff_error(&est.sh, &truth) * 100.0,
+                est.residual,
+                est.pixels
+            );
+            eprintln!(
+                "  est {:?}\n  tru {:?}",
+                est.sh.0.map(|c| c[1]),
+                truth.0.map(|c| c[1])
+            );
         }
     }
 }

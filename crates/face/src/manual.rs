@@ -7,8 +7,11 @@
 //! 1. **Pose**: a weighted orthographic (scaled-orthographic) Procrustes fit of rotation, scale
 //!    and translation, p = s·(R·X)ₓᵧ + t, solved by Levenberg–Marquardt on the 2D reprojection
 //!    error from several starting yaws and pitches (with few, nearly coplanar points a single
-//!    start can land in the mirrored "Necker" pose). A very weak prior toward small rotations
-//!    breaks exact ties; it moves an exact fit by far less than a degree.
+//!    start can land in the mirrored "Necker" pose). A prior toward a level head (about 20°
+//!    against the usual face-to-canonical mismatch) keeps a few inner points from explaining a
+//!    face's own proportions by pitching the head; the price is that a truly pitched head comes
+//!    out pitched a little less (a fraction of its pitch, measured in the tests), which the warp
+//!    then partly takes up. Yaw and roll are free.
 //! 2. **Warp**: a 2D thin-plate spline through the pose's residuals, so the projected mesh passes
 //!    exactly through every given point and bends smoothly in between. Depth comes from the pose.
 //!
@@ -320,8 +323,17 @@ fn angle(r: &[[f64; 3]; 3]) -> f64 {
     ((r[0][0] + r[1][1] + r[2][2] - 1.0) / 2.0).clamp(-1.0, 1.0).acos()
 }
 
-/// Weak prior toward small rotations, in units of the normalized residual per radian.
+/// Very weak prior toward small rotations, in units of the normalized residual (residual /
+/// spread of the points) per radian: it only breaks exact ties.
 const ROTATION_PRIOR: f64 = 0.01;
+
+/// Prior toward a level head: on the vertical component of the face's forward axis R·ẑ (the
+/// sine of the pitch), same units. A real face differs from the canonical one by about 15% of
+/// the points' spread; against that, a pitch of ~20° costs as much as the mismatch. Without it,
+/// a few inner points (eyes, nose, mouth) cannot tell a pitched head from a face of other
+/// proportions: on astronaut.png the pitch came out 30° for a frontal face (see
+/// docs/notes/face-geometry.md). Yaw needs no such help: the eye corners' depths pin it.
+const PITCH_PRIOR: f64 = 0.4;
 
 fn fit_pose(model: &[[f64; 3]], obs: &[[f64; 2]], w: &[f64]) -> Result<Pose, ManualError> {
     let sigma = spread(obs);
@@ -387,7 +399,8 @@ fn cost(pose: &Pose, model: &[[f64; 3]], obs: &[[f64; 2]], w: &[f64], sigma: f64
         let y = -pose.scale * q[1] + pose.translation[1];
         c += w[i] * ((x - obs[i][0]).powi(2) + (y - obs[i][1]).powi(2));
     }
-    c / (sigma * sigma) + (ROTATION_PRIOR * angle(&pose.rotation)).powi(2)
+    // R·ẑ's y component is the third column's second entry.
+    c / (sigma * sigma) + (ROTATION_PRIOR * angle(&pose.rotation)).powi(2) + (PITCH_PRIOR * pose.rotation[1][2]).powi(2)
 }
 
 /// Levenberg–Marquardt over (rotation increment ω, log scale, translation).
@@ -418,6 +431,16 @@ fn refine(mut pose: Pose, model: &[[f64; 3]], obs: &[[f64; 2]], w: &[f64], sigma
         for k in 0..3 {
             jtj[k][k] += l2;
             jtr[k] += l2 * rv[k];
+        }
+        // Pitch prior: r = λ·f_y with f = R·ẑ; d(ω × f)_y/dω = (−f_z, 0, f_x).
+        let f = [pose.rotation[0][2], pose.rotation[1][2], pose.rotation[2][2]];
+        let jp = [-f[2] * PITCH_PRIOR, 0.0, f[0] * PITCH_PRIOR];
+        let rp = PITCH_PRIOR * f[1];
+        for a in 0..3 {
+            jtr[a] += jp[a] * rp;
+            for b in 0..3 {
+                jtj[a][b] += jp[a] * jp[b];
+            }
         }
         let mut improved = false;
         for _ in 0..10 {
@@ -582,20 +605,30 @@ mod tests {
 
     #[test]
     fn exact_points_give_back_the_pose() {
-        for (yaw, pitch, roll) in [(0.0, 0.0, 0.0), (0.35, -0.15, 0.1), (-0.5, 0.2, -0.3), (0.2, 0.3, 0.6)] {
+        // Without pitch the level-head prior is silent and the fit is exact; with pitch it
+        // pulls toward level by a fraction of the pitch (the price of the prior).
+        for (yaw, pitch, roll) in [(0.0, 0.0, 0.0), (0.35, 0.0, 0.0), (0.0, 0.0, -0.3), (-0.5, 0.0, 0.0), (0.35, -0.15, 0.1), (0.2, 0.3, 0.6)] {
             let truth = Pose::from_angles(yaw, pitch, roll, 14.0, [300.0, 260.0]);
             let fit = fit_feature_points(&points_of(&truth, &EIGHT), 640, 520).unwrap();
             let e = rotation_error_deg(&fit.pose.rotation, &truth.rotation);
-            assert!(e < 0.05, "pose ({yaw}, {pitch}, {roll}): rotation off by {e}°");
-            assert!((fit.pose.scale / 14.0 - 1.0).abs() < 1e-3, "scale {}", fit.pose.scale);
-            // Exact points leave nothing to warp: every landmark is where the pose puts it.
-            let lm = truth.landmarks();
-            let worst = lm
-                .iter()
-                .zip(&fit.face.landmarks)
-                .map(|(a, b)| (a[0] - b[0]).hypot(a[1] - b[1]).max((a[2] - b[2]).abs()))
-                .fold(0.0f32, f32::max);
-            assert!(worst < 0.05, "landmarks off by {worst} px");
+            eprintln!("pose ({yaw}, {pitch}, {roll}): rotation error {e:.3}°");
+            // The prior acts on the forward axis' vertical component (0 for these level poses).
+            let tilt = truth.rotation[1][2].abs().asin().to_degrees();
+            if tilt < 1e-9 {
+                assert!(e < 0.05, "pose ({yaw}, {pitch}, {roll}): rotation off by {e}°");
+                assert!((fit.pose.scale / 14.0 - 1.0).abs() < 1e-3, "scale {}", fit.pose.scale);
+                // Exact points leave nothing to warp: every landmark is where the pose puts it.
+                let lm = truth.landmarks();
+                let worst = lm
+                    .iter()
+                    .zip(&fit.face.landmarks)
+                    .map(|(a, b)| (a[0] - b[0]).hypot(a[1] - b[1]).max((a[2] - b[2]).abs()))
+                    .fold(0.0f32, f32::max);
+                assert!(worst < 0.05, "landmarks off by {worst} px");
+            } else {
+                let bound = 0.3 * tilt;
+                assert!(e < bound, "pose ({yaw}, {pitch}, {roll}): rotation off by {e}° (bound {bound}°)");
+            }
         }
     }
 
@@ -623,9 +656,10 @@ mod tests {
 
     #[test]
     fn four_points_are_enough() {
-        let truth = Pose::from_angles(0.1, 0.05, -0.05, 10.0, [200.0, 200.0]);
+        let truth = Pose::from_angles(0.1, 0.0, 0.0, 10.0, [200.0, 200.0]);
         let fit = fit_feature_points(&points_of(&truth, &[33, 263, 1, 152]), 400, 400).unwrap();
-        assert!(rotation_error_deg(&fit.pose.rotation, &truth.rotation) < 1.0);
+        let e = rotation_error_deg(&fit.pose.rotation, &truth.rotation);
+        assert!(e < 0.05, "rotation off by {e}°");
     }
 
     #[test]

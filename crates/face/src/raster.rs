@@ -246,7 +246,10 @@ pub fn rasterize(face: &Face, image_width: u32, image_height: u32, opts: &Raster
         .for_each(|(b, (((nrm, dep), msk), reg))| {
             let row0 = b * BAND;
             let rows = nrm.len() / w;
+            // Visibility first (depth and triangle per pixel), shading once per pixel after:
+            // the inner loop stays two stores long, whatever the overdraw.
             let mut zbuf = vec![f32::INFINITY; rows * w];
+            let mut tri = vec![u32::MAX; rows * w];
             for &ti in &bins[b] {
                 let t = &tris[ti as usize];
                 let ra = ((t.ymin - 0.5).ceil().max(row0 as f32) as usize).max(row0);
@@ -254,24 +257,49 @@ pub fn rasterize(face: &Face, image_width: u32, image_height: u32, opts: &Raster
                 if rb < ra as f32 {
                     continue;
                 }
+                let zp = t.attr[0];
                 for row in ra..=rb as usize {
                     let yc = row as f32 + 0.5;
                     let Some((c0, c1)) = span(t, yc, w) else { continue };
                     let base = (row - row0) * w;
-                    let at = |p: &[f32; 3], x: f32| p[0] * x + p[1] * yc + p[2];
-                    for col in c0..=c1 {
-                        let xc = col as f32 + 0.5;
-                        let z = at(&t.attr[0], xc);
-                        let i = base + col;
-                        if z < zbuf[i] {
-                            zbuf[i] = z;
-                            let (nx, ny, nz) = (at(&t.attr[1], xc), at(&t.attr[2], xc), at(&t.attr[3], xc));
-                            let l = (nx * nx + ny * ny + nz * nz).sqrt();
-                            nrm[i] = if l > 0.0 { [nx / l, ny / l, nz / l] } else { [0.0; 3] };
-                            dep[i] = z;
-                            reg[i] = t.region;
+                    let k = zp[1] * yc + zp[2];
+                    let mut xc = c0 as f32 + 0.5;
+                    for (zb, id) in zbuf[base + c0..=base + c1].iter_mut().zip(&mut tri[base + c0..=base + c1]) {
+                        let z = zp[0] * xc + k;
+                        if z < *zb {
+                            *zb = z;
+                            *id = ti;
                         }
+                        xc += 1.0;
                     }
+                }
+            }
+            for r in 0..rows {
+                let yc = (row0 + r) as f32 + 0.5;
+                let o = r * w;
+                for (c, (((n, d), g), (&z, &id))) in nrm[o..o + w]
+                    .iter_mut()
+                    .zip(&mut dep[o..o + w])
+                    .zip(&mut reg[o..o + w])
+                    .zip(zbuf[o..o + w].iter().zip(&tri[o..o + w]))
+                    .enumerate()
+                {
+                    if id == u32::MAX {
+                        continue;
+                    }
+                    let t = &tris[id as usize];
+                    let xc = c as f32 + 0.5;
+                    let at = |p: &[f32; 3]| p[0] * xc + p[1] * yc + p[2];
+                    *n = [at(&t.attr[1]), at(&t.attr[2]), at(&t.attr[3])];
+                    *d = z;
+                    *g = t.region;
+                }
+                // Renormalize the interpolated normals in a loop of its own: branch-free, so
+                // it vectorizes (pixels off the mesh stay [0, 0, 0]).
+                for n in &mut nrm[o..o + w] {
+                    let l2 = n[0] * n[0] + n[1] * n[1] + n[2] * n[2];
+                    let inv = if l2 > 0.0 { 1.0 / l2.sqrt() } else { 0.0 };
+                    *n = [n[0] * inv, n[1] * inv, n[2] * inv];
                 }
             }
             band_mask(msk, &zbuf, w, row0, &oval, feather);
@@ -285,6 +313,7 @@ fn band_mask(mask: &mut [f32], zbuf: &[f32], w: usize, row0: usize, oval: &[[f32
     let rows = mask.len() / w;
     // Distances matter up to the feather (ramp) or half a pixel (coverage).
     let reach = feather.max(0.5) + 1.0;
+    // Squared distances to the oval, within reach of it.
     let mut dist = vec![f32::INFINITY; mask.len()];
     let m = oval.len();
     for s in 0..m {
@@ -297,6 +326,7 @@ fn band_mask(mask: &mut [f32], zbuf: &[f32], w: usize, row0: usize, oval: &[[f32
         }
         let d = [b[0] - a[0], b[1] - a[1]];
         let len2 = d[0] * d[0] + d[1] * d[1];
+        let inv_len2 = if len2 > 0.0 { 1.0 / len2 } else { 0.0 };
         for row in ra..=rb as usize {
             let yc = row as f32 + 0.5;
             let Some((lo, hi)) = capsule_row(a, b, reach, yc) else { continue };
@@ -306,19 +336,31 @@ fn band_mask(mask: &mut [f32], zbuf: &[f32], w: usize, row0: usize, oval: &[[f32
                 continue;
             }
             let base = (row - row0) * w;
-            for col in c0..=c1 as usize {
-                let p = [col as f32 + 0.5 - a[0], yc - a[1]];
-                let t = if len2 > 0.0 { ((p[0] * d[0] + p[1] * d[1]) / len2).clamp(0.0, 1.0) } else { 0.0 };
-                let e = (p[0] - t * d[0]).hypot(p[1] - t * d[1]);
-                let slot = &mut dist[base + col];
-                if e < *slot {
-                    *slot = e;
+            let mut px = c0 as f32 + 0.5 - a[0];
+            let py = yc - a[1];
+            for (slot, &z) in dist[base + c0..=base + c1 as usize].iter_mut().zip(&zbuf[base + c0..=base + c1 as usize]) {
+                // With a feather, pixels off the mesh are 0 whatever their distance.
+                if feather > 0.0 && !z.is_finite() {
+                    px += 1.0;
+                    continue;
                 }
+                let t = ((px * d[0] + py * d[1]) * inv_len2).clamp(0.0, 1.0);
+                let (ex, ey) = (px - t * d[0], py - t * d[1]);
+                let e2 = ex * ex + ey * ey;
+                if e2 < *slot {
+                    *slot = e2;
+                }
+                px += 1.0;
             }
         }
     }
-    for ((m, &z), &d) in mask.iter_mut().zip(zbuf).zip(&dist) {
+    for ((m, &z), &d2) in mask.iter_mut().zip(zbuf).zip(&dist) {
         let covered = z.is_finite();
+        if feather > 0.0 && !covered {
+            *m = 0.0;
+            continue;
+        }
+        let d = d2.sqrt();
         // Signed distance to the edge: positive inside the mesh.
         let sd = if covered { d } else { -d };
         let coverage = (sd + 0.5).clamp(0.0, 1.0);

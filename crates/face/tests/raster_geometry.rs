@@ -9,15 +9,16 @@ use relight_face::{Face, FaceMaps, Region};
 
 const R: f64 = 12.0; // sphere radius, canonical centimetres
 
-/// The canonical mesh's (x, y) layout lifted onto a sphere of radius R about the origin, posed
-/// by `pose` (rotation about the sphere's centre, so the posed mesh stays on a sphere centred
-/// at the pose's translation).
+/// The canonical mesh's UV layout (flat and without folds, unlike the frontal view of the
+/// mesh, whose nose sides overlap) scaled to a face's size and lifted onto a sphere of radius R
+/// about the origin, posed by `pose` (a rotation about the sphere's centre, so the posed mesh
+/// stays on a sphere centred at the pose's translation, depth 0).
 fn sphere_face(pose: &Pose) -> Face {
     let lm: Vec<[f32; 3]> = canonical()
-        .vertices
+        .uv
         .iter()
-        .map(|v| {
-            let (x, y) = (v[0] as f64, v[1] as f64);
+        .map(|uv| {
+            let (x, y) = ((uv[0] as f64 - 0.5) * 16.0, (0.5 - uv[1] as f64) * 20.0);
             let z = (R * R - x * x - y * y).sqrt();
             let p = pose.project([x as f32, y as f32, z as f32]);
             [p[0] as f32, p[1] as f32, p[2] as f32]
@@ -74,10 +75,31 @@ fn sphere_normals_match_the_analytic_ones() {
         let errs = sphere_errors(&pose, &maps);
         assert!(errs.len() > 40_000, "{} interior pixels", errs.len());
         let (med, p99) = (percentile(errs.clone(), 0.5), percentile(errs, 0.99));
-        // The mesh is a polyhedron inscribed in the sphere: interpolated vertex normals are
-        // exact at the vertices and off by a fraction of a triangle's angular size between.
-        assert!(med < 0.5 && p99 < 2.0, "pose ({yaw}, {pitch}, {roll}): median {med:.3}°, 99% {p99:.3}°");
+        // Area-weighted vertex normals of this irregular mesh are off by 0.55° (median) and
+        // 2.6° (worst) on a sphere (`vertex_normals_on_a_sphere`); a pixel's normal is a blend
+        // of three of them, so it cannot do much better, and must not do worse.
+        assert!(med < 1.0 && p99 < 3.0, "pose ({yaw}, {pitch}, {roll}): median {med:.3}°, 99% {p99:.3}°");
     }
+}
+
+#[test]
+fn vertex_normals_on_a_sphere() {
+    let pose = Pose::from_angles(0.3, 0.2, -0.4, 20.0, [300.0, 300.0]);
+    let face = sphere_face(&pose);
+    let vn = relight_face::raster::vertex_normals(&face.landmarks);
+    let oval = &canonical().contours.face_oval;
+    let mut errs = Vec::new();
+    for (i, p) in face.landmarks.iter().enumerate() {
+        if oval.contains(&(i as u16)) {
+            continue; // boundary vertices see only one side of their neighbourhood
+        }
+        // Camera-frame radial direction from the sphere's centre (pose translation, depth 0).
+        let r = 20.0 * R as f32;
+        let truth = [(p[0] - 300.0) / r, -(p[1] - 300.0) / r, -p[2] / r];
+        errs.push(angle_deg(vn[i], truth));
+    }
+    let (med, worst) = (percentile(errs.clone(), 0.5), percentile(errs, 1.0));
+    assert!(med < 0.7 && worst < 3.0, "vertex normals: median {med:.3}°, worst {worst:.3}°");
 }
 
 fn oval_area(lm: &[[f32; 3]]) -> f64 {
@@ -96,9 +118,11 @@ fn oval_area(lm: &[[f32; 3]]) -> f64 {
 #[test]
 fn hard_mask_area_is_the_projected_area() {
     for (yaw, pitch, roll, s) in [(0.0, 0.0, 0.0, 20.0), (0.3, 0.1, 0.2, 7.3), (-0.2, -0.3, 1.0, 31.0)] {
-        let pose = Pose::from_angles(yaw, pitch, roll, s, [320.0, 300.0]);
+        let pose = Pose::from_angles(yaw, pitch, roll, s, [500.0, 500.0]);
         let face = sphere_face(&pose);
-        let maps = rasterize(&face, 640, 600, &RasterOptions { feather: 0.0 });
+        let maps = rasterize(&face, 1000, 1000, &RasterOptions { feather: 0.0 });
+        assert!(maps.window.x0 > 0 && maps.window.y0 > 0 && maps.window.x0 + maps.window.width < 1000);
+        assert!(maps.window.y0 + maps.window.height < 1000);
         let area: f64 = maps.mask.iter().map(|&m| m as f64).sum();
         let truth = oval_area(&face.landmarks);
         // Box-filtered coverage is exact for straight edges; the oval's 36 corners cost a
@@ -211,7 +235,10 @@ fn integer_shifts_move_the_window_only() {
     let opts = RasterOptions::default();
     let (ma, mb) = (rasterize(&a, 500, 500, &opts), rasterize(&b, 500, 500, &opts));
     assert_eq!((mb.window.x0, mb.window.y0), (ma.window.x0 + 3, ma.window.y0 + 5));
-    assert_eq!(ma.region, mb.region);
+    // f32 coordinates relative to the window are not bit-identical after the shift, so a
+    // pixel centre lying on a triangle edge may go to the neighbouring triangle: rare.
+    let differ = ma.region.iter().zip(&mb.region).filter(|(p, q)| p != q).count();
+    assert!(differ * 2000 < ma.region.len(), "{differ} of {} labels differ", ma.region.len());
     let worst = ma.mask.iter().zip(&mb.mask).map(|(p, q)| (p - q).abs()).fold(0.0, f32::max);
     assert!(worst < 1e-4, "{worst}");
 }
@@ -243,7 +270,7 @@ fn regions_are_labelled() {
     assert_eq!(r(mid(&lm, 52, 105)), Region::Brows as u8);
     assert_eq!(r(mid(&lm, 282, 334)), Region::Brows as u8);
     // Cheeks, forehead, chin and the nose's back are skin.
-    for v in [50, 280, 151, 152, 6, 5] {
+    for v in [50, 280, 151, 199, 6, 5] {
         assert_eq!(r((lm[v][0], lm[v][1])), Region::Skin as u8, "vertex {v}");
     }
     let count = |m: &FaceMaps, reg: Region| m.region.iter().filter(|&&x| x == reg as u8).count();

@@ -65,7 +65,7 @@ impl Layout {
 /// `image` holds the pixels with the EXIF orientation already applied; `orientation` says which
 /// one it was. `exif` is the blob as found in the file (its Orientation tag still says
 /// `orientation`; [`crate::save`] resets it to 1 when it writes the blob back).
-#[derive(Clone, Debug)]
+#[derive(Clone)]
 pub struct Photo {
     /// The pixels, upright, in the sample type of the file (8-bit, 16-bit or float).
     pub image: DynamicImage,
@@ -82,6 +82,25 @@ pub struct Photo {
     /// Metadata that could not be read (a corrupt ICC or EXIF chunk). The pixels were fine, so the
     /// photo loads; callers may print these.
     pub warnings: Vec<String>,
+}
+
+/// Without the pixels: a failing `assert!` on a 12 MP photo should print one line, not 36 MB.
+impl std::fmt::Debug for Photo {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Photo")
+            .field("size", &(self.width(), self.height()))
+            .field("color", &self.image.color())
+            .field("format", &self.format)
+            .field("orientation", &self.orientation)
+            .field(
+                "icc_profile_bytes",
+                &self.icc_profile.as_ref().map(Vec::len),
+            )
+            .field("exif_bytes", &self.exif.as_ref().map(Vec::len))
+            .field("path", &self.path)
+            .field("warnings", &self.warnings)
+            .finish()
+    }
 }
 
 impl Photo {
@@ -179,11 +198,18 @@ fn decode_named(
         None => {
             return Err(PhotoError::Unsupported {
                 name: name.to_string(),
-                message: "not a recognised image format (JPEG, PNG, WebP, TIFF, PNM, GIF, HDR, EXR)"
-                    .to_string(),
+                message:
+                    "not a recognised image format (JPEG, PNG, WebP, TIFF, PNM, GIF, HDR, EXR)"
+                        .to_string(),
             })
         }
     };
+    if format == ImageFormat::Jpeg {
+        jpeg_is_complete(bytes).map_err(|message| PhotoError::Decode {
+            name: name.to_string(),
+            message,
+        })?;
+    }
     reader.set_format(format);
     // Only the allocation limit goes in now: the PNG decoder checks dimensions while it reads the
     // header and would answer with a vaguer message than ours.
@@ -225,4 +251,41 @@ fn decode_named(
         path: None,
         warnings,
     })
+}
+
+/// Refuses a JPEG whose entropy-coded data does not end in an EOI marker: the decoder (zune-jpeg,
+/// lenient) would fill the missing part of a truncated file with grey and call it a success, and a
+/// relit photo with its lower half missing is a partial output.
+///
+/// The marker segments are walked up to the first SOS, so the EOI of an EXIF thumbnail (inside
+/// APP1) does not count; after SOS an `FF D9` pair can only be the EOI, because the encoder stuffs
+/// every `FF` data byte as `FF 00`.
+fn jpeg_is_complete(bytes: &[u8]) -> Result<(), String> {
+    let mut i = 2;
+    loop {
+        // Fill bytes (extra FFs) may precede a marker.
+        while i + 1 < bytes.len() && bytes[i] == 0xFF && bytes[i + 1] == 0xFF {
+            i += 1;
+        }
+        if i + 4 > bytes.len() {
+            return Err("truncated JPEG (no image data)".to_string());
+        }
+        if bytes[i] != 0xFF {
+            return Err(format!("malformed JPEG: no marker at byte {i}"));
+        }
+        let marker = bytes[i + 1];
+        let len = usize::from(u16::from_be_bytes([bytes[i + 2], bytes[i + 3]]));
+        if marker == 0xDA {
+            let scan = &bytes[i + 2..];
+            return if scan.windows(2).any(|w| w == [0xFF, 0xD9]) {
+                Ok(())
+            } else {
+                Err("truncated JPEG (no end-of-image marker)".to_string())
+            };
+        }
+        if len < 2 {
+            return Err(format!("malformed JPEG: segment length {len} at byte {i}"));
+        }
+        i += 2 + len;
+    }
 }

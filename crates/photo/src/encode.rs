@@ -10,7 +10,7 @@
 //! | PNG | 8, 16 (float → 16) | yes | yes (`iCCP`) | yes (`eXIf`) |
 //! | JPEG | 8 (16/float → 8), grey or RGB | dropped | yes (APP2) | yes (APP1) |
 //! | WebP (lossless only in `image` 0.25) | 8 | yes | yes | yes |
-//! | TIFF | 8, 16, float | yes | yes | no (the encoder has no EXIF support) |
+//! | TIFF | 8, 16, float | yes | written, but `image` 0.25.10 reads none back (untested elsewhere) | no (the encoder has no EXIF support) |
 //! | PNM (PGM/PPM/PAM) | 8, 16 (float → 16) | PAM | no | no |
 //! | GIF | 8, palette | 1-bit | no | no |
 //! | OpenEXR, Radiance HDR | float | EXR only | no | no |

@@ -46,7 +46,7 @@
 //!
 //! ## Limits
 //!
-//! [`Limits::default`] accepts any camera photo (up to 40 000 px a side, 150 MP, a 1 GiB
+//! [`Limits::default`] accepts any camera photo (up to 40 000 px a side, 160 MP, a 1 GiB
 //! decoded buffer) and refuses, with a [`PhotoError::Limits`] naming the declared size, a file that
 //! declares more: a 60 000 × 60 000 PNG is refused after reading its 33-byte header.
 //!

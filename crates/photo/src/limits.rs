@@ -10,8 +10,8 @@
 /// | field | default | why |
 /// | --- | --- | --- |
 /// | `max_width`, `max_height` | 40 000 | wider than any camera sensor (the widest stills are ≈ 14 000 px); panoramas up to 40 000 px |
-/// | `max_pixels` | 150 000 000 | 150 MP: medium-format backs are 100–150 MP; a 12 MP phone photo is 8 % of it |
-/// | `max_alloc_bytes` | 1 GiB | the decoded buffer: 150 MP RGB8 is 450 MB, 100 MP RGB16 600 MB |
+/// | `max_pixels` | 160 000 000 | 160 MP: the largest medium-format back (14 204 × 10 652 = 151 MP) fits; a 12 MP phone photo is 7.5 % of it |
+/// | `max_alloc_bytes` | 1 GiB | the decoded buffer: 151 MP RGB8 is 454 MB, RGB16 908 MB |
 ///
 /// `max_alloc_bytes` bounds the decoder's buffer for the image as stored. Applying an EXIF rotation
 /// makes one more buffer of the same size, and [`crate::Photo::to_linear`] makes 12 bytes a pixel on
@@ -34,7 +34,7 @@ impl Default for Limits {
         Limits {
             max_width: 40_000,
             max_height: 40_000,
-            max_pixels: 150_000_000,
+            max_pixels: 160_000_000,
             max_alloc_bytes: 1 << 30,
         }
     }

@@ -14,8 +14,9 @@
 //! `--linear`.
 //!
 //! Speed: decoding is a lookup table for 8-bit (256 entries) and 16-bit (65 536 entries) samples;
-//! encoding to 8 bits is a binary search in the 255 decision thresholds of the curve (exact: the
-//! same code as rounding the encoded value, without a `powf` per sample). Both run rows in
+//! encoding to 8 bits counts the curve's 255 decision thresholds below the value, starting from a
+//! table indexed by the float's bits (exact: the same code as rounding the encoded value, without
+//! a `powf` per sample). Both run rows in
 //! parallel with rayon for images above [`PARALLEL_PIXELS`].
 
 use image::{DynamicImage, ImageBuffer, LumaA, Rgb, Rgb32FImage, RgbImage, Rgba};
@@ -111,7 +112,9 @@ impl Transfer {
                 .collect()
         };
         match self {
-            Transfer::Srgb => std::borrow::Cow::Borrowed(SRGB.get_or_init(|| build(Transfer::Srgb))),
+            Transfer::Srgb => {
+                std::borrow::Cow::Borrowed(SRGB.get_or_init(|| build(Transfer::Srgb)))
+            }
             t => std::borrow::Cow::Owned(build(t)),
         }
     }
@@ -200,11 +203,54 @@ fn linear_from_samples<T: Copy + Into<usize> + Sync>(
     });
 }
 
-/// Encodes a linear value to 8 bits through the thresholds (see [`Transfer::thresholds8`]).
-#[inline]
-fn encode8(th: &[f32; 255], l: f32) -> u8 {
-    // NaN counts as black: partition_point of a NaN comparison is 0.
-    th.partition_point(|&t| t <= l) as u8
+/// Linear → 8-bit code, exactly `round(from_linear(l) · 255)` (clamped), without a `powf`.
+///
+/// The code is the number of decision thresholds ≤ l ([`Transfer::thresholds8`]). A table indexed
+/// by the float's exponent and top 7 mantissa bits gives the count at the start of l's bin
+/// (bins 1/128 of an octave wide, from 2^-32 to 1); the few thresholds inside the bin are then
+/// stepped over. Values below 2^-32 take a binary search.
+struct Encoder8 {
+    th: [f32; 255],
+    lut: Vec<u8>,
+}
+
+/// Bits of the smallest value the bin table covers (2^-32), shifted to bin resolution.
+const BIN_SHIFT: u32 = 16;
+const BIN_MIN: u32 = (127 - 32) << (23 - BIN_SHIFT);
+/// Bins up to 1.0 (exclusive): 32 octaves × 128.
+const BINS: u32 = 32 << (23 - BIN_SHIFT);
+
+impl Encoder8 {
+    fn new(t: Transfer) -> Encoder8 {
+        let th = t.thresholds8();
+        let lut = (0..BINS)
+            .map(|b| {
+                let start = f32::from_bits((BIN_MIN + b) << BIN_SHIFT);
+                th.partition_point(|&x| x <= start) as u8
+            })
+            .collect();
+        Encoder8 { th, lut }
+    }
+
+    #[inline]
+    fn encode(&self, l: f32) -> u8 {
+        // `!(l > 0)` also catches NaN: black.
+        if !(l > 0.0) {
+            return 0;
+        }
+        if l >= self.th[254] {
+            return 255;
+        }
+        let bin = (l.to_bits() >> BIN_SHIFT).wrapping_sub(BIN_MIN);
+        let mut k = match self.lut.get(bin as usize) {
+            Some(&k) => usize::from(k),
+            None => return self.th.partition_point(|&x| x <= l) as u8,
+        };
+        while k < 255 && self.th[k] <= l {
+            k += 1;
+        }
+        k as u8
+    }
 }
 
 #[inline]
@@ -217,15 +263,27 @@ fn encode16(t: Transfer, l: f32) -> u16 {
 impl Photo {
     /// The photo as linear RGB through `transfer` (see [`Transfer::default_for`]).
     pub fn to_linear(&self, transfer: Transfer) -> LinearImage {
+        let mut out = LinearImage::new(0, 0);
+        self.to_linear_into(transfer, &mut out);
+        out
+    }
+
+    /// [`Photo::to_linear`] into an existing image, reusing its allocation (resized to the
+    /// photo's size). For repeated conversions (the studio re-renders on every slider move) this
+    /// saves the page faults of a fresh 12-bytes-a-pixel buffer, most of the cost on a 12 MP photo.
+    pub fn to_linear_into(&self, transfer: Transfer, linear: &mut LinearImage) {
         let (w, h) = (self.width(), self.height());
-        let mut out = vec![[0.0f32; 3]; w as usize * h as usize];
+        linear.width = w;
+        linear.height = h;
+        linear.data.resize(w as usize * h as usize, [0.0; 3]);
+        let out = &mut linear.data[..];
         let layout = self.layout();
         let grey = layout.grey;
         let ch = usize::from(self.image.color().channel_count());
         match layout.depth {
             BitDepth::U8 => {
                 let lut = transfer.lut8();
-                linear_from_samples(self.image.as_bytes(), ch, grey, &lut, &mut out);
+                linear_from_samples(self.image.as_bytes(), ch, grey, &lut, out);
             }
             BitDepth::U16 => {
                 let lut = transfer.lut16();
@@ -236,7 +294,7 @@ impl Photo {
                     DynamicImage::ImageRgba16(b) => b.as_raw(),
                     _ => unreachable!("layout says 16-bit"),
                 };
-                linear_from_samples(samples, ch, grey, &lut, &mut out);
+                linear_from_samples(samples, ch, grey, &lut, out);
             }
             BitDepth::F32 => {
                 let samples: &[f32] = match &self.image {
@@ -244,7 +302,7 @@ impl Photo {
                     DynamicImage::ImageRgba32F(b) => b.as_raw(),
                     _ => unreachable!("layout says float"),
                 };
-                map_chunks(samples, ch, &mut out, 1, |s, o| {
+                map_chunks(samples, ch, out, 1, |s, o| {
                     for (px, dst) in s.chunks_exact(ch).zip(o.iter_mut()) {
                         *dst = std::array::from_fn(|c| {
                             let v = transfer.to_linear(px[c]);
@@ -259,11 +317,6 @@ impl Photo {
                 });
             }
         }
-        LinearImage {
-            width: w,
-            height: h,
-            data: out,
-        }
     }
 
     /// The alpha channel as 0..1 values, row-major, if the photo has one.
@@ -277,9 +330,7 @@ impl Photo {
             DynamicImage::ImageLumaA16(b) => {
                 b.pixels().map(|p| f32::from(p[1]) / 65535.0).collect()
             }
-            DynamicImage::ImageRgba16(b) => {
-                b.pixels().map(|p| f32::from(p[3]) / 65535.0).collect()
-            }
+            DynamicImage::ImageRgba16(b) => b.pixels().map(|p| f32::from(p[3]) / 65535.0).collect(),
             DynamicImage::ImageRgba32F(b) => b.pixels().map(|p| p[3]).collect(),
             other => other.to_rgba32f().pixels().map(|p| p[3]).collect(),
         };
@@ -312,6 +363,15 @@ impl Photo {
             transfer,
             Some(&self.image),
         ))
+    }
+
+    /// The upright photo as 8-bit RGB, borrowed when it already is RGB8 (no copy: most JPEGs),
+    /// converted like [`Photo::to_rgb8`] otherwise.
+    pub fn rgb8(&self) -> std::borrow::Cow<'_, RgbImage> {
+        match &self.image {
+            DynamicImage::ImageRgb8(b) => std::borrow::Cow::Borrowed(b),
+            _ => std::borrow::Cow::Owned(self.to_rgb8()),
+        }
     }
 
     /// The upright photo as 8-bit RGB (for the face detector and previews). A copy of the buffer
@@ -362,25 +422,29 @@ pub fn encode_linear(
     let alpha_same_size = alpha_from.filter(|a| a.width() == w && a.height() == h);
     match layout.depth {
         BitDepth::U8 => {
-            let th = transfer.thresholds8();
+            let enc = Encoder8::new(transfer);
             let ch = if layout.grey { 1 } else { 3 };
             let mut out = vec![0u8; n * ch];
             map_chunks(data, 1, &mut out, ch, |s, o| {
                 if layout.grey {
                     for (p, d) in s.iter().zip(o.iter_mut()) {
-                        *d = encode8(&th, grey_of(p));
+                        *d = enc.encode(grey_of(p));
                     }
                 } else {
                     for (p, d) in s.iter().zip(o.chunks_exact_mut(3)) {
-                        d[0] = encode8(&th, p[0]);
-                        d[1] = encode8(&th, p[1]);
-                        d[2] = encode8(&th, p[2]);
+                        d[0] = enc.encode(p[0]);
+                        d[1] = enc.encode(p[1]);
+                        d[2] = enc.encode(p[2]);
                     }
                 }
             });
             match (layout.grey, layout.alpha) {
-                (true, false) => DynamicImage::ImageLuma8(ImageBuffer::from_raw(w, h, out).unwrap()),
-                (false, false) => DynamicImage::ImageRgb8(ImageBuffer::from_raw(w, h, out).unwrap()),
+                (true, false) => {
+                    DynamicImage::ImageLuma8(ImageBuffer::from_raw(w, h, out).unwrap())
+                }
+                (false, false) => {
+                    DynamicImage::ImageRgb8(ImageBuffer::from_raw(w, h, out).unwrap())
+                }
                 (true, true) => {
                     let a = alpha_same_size.map(|a| a.to_luma_alpha8());
                     let mut b = ImageBuffer::<LumaA<u8>, _>::new(w, h);
@@ -472,5 +536,44 @@ pub fn encode_linear(
                 DynamicImage::ImageRgb32F(b)
             }
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The bin table gives exactly the binary-search count, and that is the rounded curve.
+    #[test]
+    fn encoder8_equals_rounding_the_curve() {
+        for t in [
+            Transfer::Srgb,
+            Transfer::Linear,
+            Transfer::Gamma(2.2),
+            Transfer::Gamma(0.1),
+            Transfer::Gamma(10.0),
+        ] {
+            let enc = Encoder8::new(t);
+            let mut off_by_rounding = 0;
+            let n = 200_000;
+            for i in 0..=n {
+                // Uniform in [-0.1, 1.1] plus a log sweep down to 1e-40.
+                let lin = -0.1 + 1.2 * i as f32 / n as f32;
+                let tiny = 10f32.powf(-40.0 * i as f32 / n as f32);
+                for l in [lin, tiny] {
+                    let exact = enc.th.partition_point(|&x| x <= l) as u8;
+                    assert_eq!(enc.encode(l), exact, "{t:?} l={l:e}");
+                    let rounded = (t.from_linear(l).clamp(0.0, 1.0) * 255.0).round() as u8;
+                    if rounded != exact {
+                        // Only at a threshold, where float error decides the side.
+                        assert!(rounded.abs_diff(exact) == 1, "{t:?} l={l:e}");
+                        off_by_rounding += 1;
+                    }
+                }
+            }
+            assert!(off_by_rounding < 20, "{t:?}: {off_by_rounding} values off");
+        }
+        assert_eq!(Encoder8::new(Transfer::Srgb).encode(f32::NAN), 0);
+        assert_eq!(Encoder8::new(Transfer::Srgb).encode(f32::INFINITY), 255);
     }
 }

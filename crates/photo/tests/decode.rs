@@ -28,7 +28,10 @@ fn decodes_every_shared_face_photo() {
     for entry in std::fs::read_dir(&dir).unwrap() {
         let path = entry.unwrap().path();
         let ext = path.extension().and_then(|e| e.to_str()).unwrap_or("");
-        if !matches!(ext, "png" | "jpg" | "jpeg" | "ppm" | "pgm" | "webp" | "tif" | "tiff") {
+        if !matches!(
+            ext,
+            "png" | "jpg" | "jpeg" | "ppm" | "pgm" | "webp" | "tif" | "tiff"
+        ) {
             continue;
         }
         let name = path.file_name().unwrap().to_str().unwrap();
@@ -45,8 +48,14 @@ fn decodes_every_shared_face_photo() {
         assert!(photo.warnings.is_empty(), "{name}: {:?}", photo.warnings);
         // The White House JPEGs carry camera EXIF, which must be kept for the outputs.
         if name.starts_with("obama") || name.starts_with("biden") {
-            let exif = photo.exif.as_ref().unwrap_or_else(|| panic!("{name}: EXIF lost"));
-            assert!(exif.starts_with(b"II*\0") || exif.starts_with(b"MM\0*"), "{name}");
+            let exif = photo
+                .exif
+                .as_ref()
+                .unwrap_or_else(|| panic!("{name}: EXIF lost"));
+            assert!(
+                exif.starts_with(b"II*\0") || exif.starts_with(b"MM\0*"),
+                "{name}"
+            );
         }
         // Decoding from memory gives the same pixels as loading the file.
         let again = decode(&std::fs::read(&path).unwrap(), &Limits::default()).unwrap();
@@ -83,7 +92,11 @@ fn png_declaring(w: u32, h: u32) -> Vec<u8> {
     ihdr.extend_from_slice(&h.to_be_bytes());
     ihdr.extend_from_slice(&[8, 6, 0, 0, 0]); // 8-bit RGBA, deflate, no filter, no interlace
     chunk(&mut png, b"IHDR", &ihdr);
-    chunk(&mut png, b"IDAT", &[0x78, 0x9c, 0x03, 0x00, 0x00, 0x00, 0x00, 0x01]);
+    chunk(
+        &mut png,
+        b"IDAT",
+        &[0x78, 0x9c, 0x03, 0x00, 0x00, 0x00, 0x00, 0x01],
+    );
     chunk(&mut png, b"IEND", &[]);
     png
 }
@@ -167,7 +180,10 @@ fn malformed_files_are_errors_naming_the_file() {
 fn missing_file_is_an_io_error() {
     let err = load(Path::new("/nonexistent/photo.jpg"), &Limits::default()).unwrap_err();
     assert!(matches!(err, PhotoError::Io { .. }));
-    assert!(err.to_string().starts_with("/nonexistent/photo.jpg: "), "{err}");
+    assert!(
+        err.to_string().starts_with("/nonexistent/photo.jpg: "),
+        "{err}"
+    );
 }
 
 fn valid_samples() -> Vec<Vec<u8>> {
@@ -208,8 +224,74 @@ proptest! {
         let keep = bytes.len() - cut.index(bytes.len() / 2);
         bytes.truncate(keep);
         let small = Limits { max_width: 4096, max_height: 4096, max_pixels: 1 << 22, max_alloc_bytes: 1 << 26 };
+        // The same pipeline as fuzz/fuzz_targets/image_decode.rs.
         if let Ok(p) = decode(&bytes, &small) {
             prop_assert!(p.width() <= 4096 && p.height() <= 4096);
+            let t = relight_photo::Transfer::default_for(&p);
+            let out = p.image_from_linear(&p.to_linear(t), t).unwrap();
+            prop_assert_eq!(relight_photo::Layout::of(&out), p.layout());
+            let _ = p.to_rgb8();
+            let _ = relight_photo::encode_to_vec(&out, p.format, &relight_photo::SaveOptions::like(&p));
+        }
+    }
+}
+
+/// Small files written by Pillow in every layout a user may bring; see tests/good/.
+#[test]
+fn every_input_layout_decodes_as_itself() {
+    use relight_photo::BitDepth::{U16, U8};
+    let dir = Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/tests/good"));
+    // (file, format, depth, grey, alpha)
+    let cases = [
+        ("lossy.webp", ImageFormat::WebP, U8, false, false),
+        ("rgba.webp", ImageFormat::WebP, U8, false, true),
+        ("progressive.jpg", ImageFormat::Jpeg, U8, false, false),
+        ("cmyk.jpg", ImageFormat::Jpeg, U8, false, false),
+        ("palette.png", ImageFormat::Png, U8, false, false),
+        ("bilevel.png", ImageFormat::Png, U8, true, false),
+        ("grey16.png", ImageFormat::Png, U16, true, false),
+        ("grey16.tif", ImageFormat::Tiff, U16, true, false),
+        ("grey16.pgm", ImageFormat::Pnm, U16, true, false),
+        ("grey.pgm", ImageFormat::Pnm, U8, true, false),
+        ("rgba.tif", ImageFormat::Tiff, U8, false, true),
+        ("animated.gif", ImageFormat::Gif, U8, false, true),
+    ];
+    for (file, format, depth, grey, alpha) in cases {
+        let p = load(&dir.join(file), &Limits::default()).unwrap_or_else(|e| panic!("{e}"));
+        assert_eq!((p.width(), p.height()), (24, 16), "{file}");
+        assert_eq!(p.format, format, "{file}");
+        assert_eq!(p.bit_depth(), depth, "{file}");
+        assert_eq!(p.is_grey(), grey, "{file}");
+        assert_eq!(p.has_alpha(), alpha, "{file}");
+        let rgb = p.to_rgb8();
+        // Pixel (5, 3) of the source: (50, 45, 48); 16-bit grey: 5·2000 + 3·100.
+        let px = rgb.get_pixel(5, 3).0;
+        match file {
+            "grey16.png" | "grey16.tif" | "grey16.pgm" => {
+                let v = p.image.as_luma16().unwrap().get_pixel(5, 3)[0];
+                assert_eq!(v, 10_300, "{file}");
+            }
+            "grey.pgm" => assert_eq!(px, [50; 3], "{file}"),
+            "rgba.webp" | "rgba.tif" => {
+                assert_eq!(px, [50, 45, 48], "{file}");
+                assert_eq!(p.alpha().unwrap()[3 * 24 + 5], 50.0 / 255.0, "{file}");
+            }
+            // The rest against Pillow 12's decoding of the same file (`.convert("RGB")`):
+            // lossless ones exactly, JPEG/lossy WebP within the IDCT/upsampling differences
+            // between decoders. The GIF is its first frame (the second is the negative).
+            _ => {
+                let (want, tol) = match file {
+                    "animated.gif" => ([55, 45, 51], 0),
+                    "palette.png" => ([50, 15, 36], 0),
+                    "bilevel.png" => ([0, 0, 0], 0),
+                    "lossy.webp" => ([51, 39, 52], 3),
+                    "progressive.jpg" => ([53, 44, 49], 3),
+                    "cmyk.jpg" => ([50, 45, 48], 3),
+                    _ => unreachable!("{file}"),
+                };
+                let ok = px.iter().zip(want).all(|(a, b)| a.abs_diff(b) <= tol);
+                assert!(ok, "{file}: {px:?}, Pillow {want:?}");
+            }
         }
     }
 }

@@ -34,7 +34,8 @@ fn upright_position_is_a_bijection_for_every_tag() {
 #[test]
 fn all_eight_orientations_of_a_png_load_identical() {
     // 5 × 3 with every pixel distinct: any wrong flip or turn changes some pixel.
-    let upright = image::RgbImage::from_fn(5, 3, |x, y| image::Rgb([x as u8 * 40, y as u8 * 90, 7]));
+    let upright =
+        image::RgbImage::from_fn(5, 3, |x, y| image::Rgb([x as u8 * 40, y as u8 * 90, 7]));
     for o in 1..=8u16 {
         let stored = stored_for_orientation(&upright, o);
         let bytes = with_orientation(&encode(&stored, ImageFormat::Png), o).unwrap();
@@ -57,6 +58,12 @@ fn all_eight_orientations_of_a_jpeg_load_alike() {
         // Quality-95 JPEG of a smooth gradient; the next-nearest orientation differs by ≥ 128.
         let d = common::max_diff(&got, &upright);
         assert!(d <= 12, "orientation {o}: max difference {d}");
+        // The tolerance separates right from wrong: ignoring the tag is far off.
+        let ignored = decode(&encode(&stored, ImageFormat::Jpeg), &Limits::default()).unwrap();
+        if o != 1 && ignored.width() == upright.width() {
+            let d = common::max_diff(&ignored.to_rgb8(), &upright);
+            assert!(d > 100, "orientation {o} ignored differs by only {d}");
+        }
     }
 }
 
@@ -70,7 +77,10 @@ fn oriented_copies_of_a_real_photo_are_its_turns() {
     expected.apply_orientation(Orientation::Rotate90);
     // Replaces the camera's EXIF (tag 1) by tag 6; pixels untouched, so exactly a 90° turn.
     let turned = decode(&with_orientation(&bytes, 6).unwrap(), &Limits::default()).unwrap();
-    assert_eq!((turned.width(), turned.height()), (plain.height(), plain.width()));
+    assert_eq!(
+        (turned.width(), turned.height()),
+        (plain.height(), plain.width())
+    );
     assert_eq!(turned.image, expected);
 }
 

@@ -3,8 +3,9 @@
 mod common;
 
 use image::{DynamicImage, ImageBuffer, LumaA, Rgb, Rgba};
-use relight_photo::{decode, encode_to_vec, BitDepth, ImageFormat, LinearImage, Limits, Photo,
-    SaveOptions, Transfer};
+use relight_photo::{
+    decode, encode_to_vec, BitDepth, ImageFormat, Limits, LinearImage, Photo, SaveOptions, Transfer,
+};
 
 fn photo_of(img: DynamicImage) -> Photo {
     // Through PNG bytes, as a user's file would come in.
@@ -32,8 +33,16 @@ fn srgb_curve_matches_the_standard() {
 fn every_8bit_value_survives_srgb_and_gamma_round_trips() {
     let grey = image::GrayImage::from_fn(256, 1, |x, _| image::Luma([x as u8]));
     let rgb = image::RgbImage::from_fn(256, 1, |x, _| Rgb([x as u8, 255 - x as u8, (x * 7) as u8]));
-    for t in [Transfer::Srgb, Transfer::Gamma(2.2), Transfer::Gamma(1.8), Transfer::Linear] {
-        for img in [DynamicImage::ImageLuma8(grey.clone()), DynamicImage::ImageRgb8(rgb.clone())] {
+    for t in [
+        Transfer::Srgb,
+        Transfer::Gamma(2.2),
+        Transfer::Gamma(1.8),
+        Transfer::Linear,
+    ] {
+        for img in [
+            DynamicImage::ImageLuma8(grey.clone()),
+            DynamicImage::ImageRgb8(rgb.clone()),
+        ] {
             let p = photo_of(img.clone());
             let back = p.image_from_linear(&p.to_linear(t), t).unwrap();
             assert_eq!(back, img, "{t:?}");
@@ -43,9 +52,11 @@ fn every_8bit_value_survives_srgb_and_gamma_round_trips() {
 
 #[test]
 fn to_linear_values_are_the_curve() {
-    let p = photo_of(DynamicImage::ImageRgb8(image::RgbImage::from_fn(256, 1, |x, _| {
-        Rgb([x as u8, 0, 255])
-    })));
+    let p = photo_of(DynamicImage::ImageRgb8(image::RgbImage::from_fn(
+        256,
+        1,
+        |x, _| Rgb([x as u8, 0, 255]),
+    )));
     let lin = p.to_linear(Transfer::Srgb);
     for x in 0..256u32 {
         let v = lin.get(x, 0);
@@ -69,7 +80,11 @@ fn default_transfer_by_bit_depth() {
 #[test]
 fn sixteen_bit_stays_sixteen_bit_and_exact() {
     let img = ImageBuffer::<Rgb<u16>, _>::from_fn(256, 256, |x, y| {
-        Rgb([(x * 256 + y) as u16, (y * 256 + x) as u16, 65535 - (x * 256 + y) as u16])
+        Rgb([
+            (x * 256 + y) as u16,
+            (y * 256 + x) as u16,
+            65535 - (x * 256 + y) as u16,
+        ])
     });
     let img = DynamicImage::ImageRgb16(img);
     let p = photo_of(img.clone());
@@ -98,7 +113,9 @@ fn grey_with_alpha_stays_grey_with_alpha() {
         *v = [0.0; 3];
     }
     let black = p.image_from_linear(&lin, Transfer::Srgb).unwrap();
-    let DynamicImage::ImageLumaA8(b) = black else { panic!("layout changed") };
+    let DynamicImage::ImageLumaA8(b) = black else {
+        panic!("layout changed")
+    };
     for (q, o) in b.pixels().zip(img.to_luma_alpha8().pixels()) {
         assert_eq!(q[0], 0);
         assert_eq!(q[1], o[1]);
@@ -124,16 +141,29 @@ fn encoding_clamps_and_rounds() {
     let lin = LinearImage {
         width: 4,
         height: 1,
-        data: vec![[-1.0, 2.0, f32::NAN], [0.5, 0.5, 0.5], [1.0, 0.0, f32::INFINITY], [1e-9; 3]],
+        data: vec![
+            [-1.0, 2.0, f32::NAN],
+            [0.5, 0.5, 0.5],
+            [1.0, 0.0, f32::INFINITY],
+            [1e-9; 3],
+        ],
     };
-    let out = p.image_from_linear(&lin, Transfer::Linear).unwrap().to_rgb8();
-    assert_eq!(out.as_raw(), &[0, 255, 0, 128, 128, 128, 255, 0, 255, 0, 0, 0]);
+    let out = p
+        .image_from_linear(&lin, Transfer::Linear)
+        .unwrap()
+        .to_rgb8();
+    assert_eq!(
+        out.as_raw(),
+        &[0, 255, 0, 128, 128, 128, 255, 0, 255, 0, 0, 0]
+    );
 }
 
 #[test]
 fn size_mismatch_is_an_error() {
     let p = photo_of(DynamicImage::new_rgb8(4, 4));
-    let err = p.image_from_linear(&LinearImage::new(4, 3), Transfer::Srgb).unwrap_err();
+    let err = p
+        .image_from_linear(&LinearImage::new(4, 3), Transfer::Srgb)
+        .unwrap_err();
     assert!(err.to_string().contains("4×3"), "{err}");
 }
 
@@ -145,11 +175,19 @@ fn large_images_convert_in_parallel_like_small_ones() {
     let lin = p.to_linear(Transfer::Srgb);
     for (i, px) in img.pixels().enumerate() {
         for c in 0..3 {
-            assert_eq!(lin.data[i][c], Transfer::Srgb.to_linear(px[c] as f32 / 255.0));
+            assert_eq!(
+                lin.data[i][c],
+                Transfer::Srgb.to_linear(px[c] as f32 / 255.0)
+            );
         }
     }
-    assert_eq!(p.image_from_linear(&lin, Transfer::Srgb).unwrap().to_rgb8(), img);
+    assert_eq!(
+        p.image_from_linear(&lin, Transfer::Srgb).unwrap().to_rgb8(),
+        img
+    );
     assert_eq!(p.to_rgb8(), img);
+    assert!(matches!(p.rgb8(), std::borrow::Cow::Borrowed(_)));
+    assert_eq!(*p.rgb8(), img);
 }
 
 #[test]
@@ -157,10 +195,23 @@ fn to_rgb8_of_grey_and_rgba() {
     let g = image::GrayImage::from_fn(400, 300, |x, y| image::Luma([(x ^ y) as u8]));
     let p = photo_of(DynamicImage::ImageLuma8(g.clone()));
     let rgb = p.to_rgb8();
+    assert_eq!(*p.rgb8(), rgb);
     for (a, b) in rgb.pixels().zip(g.pixels()) {
         assert_eq!(a.0, [b[0]; 3]);
     }
     let rgba = ImageBuffer::<Rgba<u8>, _>::from_fn(400, 300, |x, y| Rgba([x as u8, y as u8, 3, 9]));
     let p = photo_of(DynamicImage::ImageRgba8(rgba.clone()));
     assert_eq!(p.to_rgb8(), DynamicImage::ImageRgba8(rgba).to_rgb8());
+}
+
+#[test]
+fn to_linear_into_reuses_any_buffer() {
+    let p = photo_of(DynamicImage::ImageRgb8(common::gradient(30, 20)));
+    let want = p.to_linear(Transfer::Srgb);
+    for start in [LinearImage::new(0, 0), LinearImage::new(100, 100), LinearImage::new(30, 20)] {
+        let mut out = start;
+        out.data.iter_mut().for_each(|v| *v = [9.0; 3]);
+        p.to_linear_into(Transfer::Srgb, &mut out);
+        assert_eq!(out, want);
+    }
 }

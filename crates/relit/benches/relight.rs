@@ -14,19 +14,26 @@ fn bench(c: &mut Criterion) {
     let mut new = ShRgb::ZERO;
     for i in 0..9 {
         for ch in 0..3 {
-            old.0[i][ch] = [1.3, 0.1, 0.5, 0.3, 0.05, 0.08, 0.1, 0.07, 0.02][i] * (1.0 - 0.1 * ch as f32);
-            new.0[i][ch] = [1.2, -0.2, 0.4, -0.4, 0.03, -0.05, 0.12, 0.02, -0.04][i] * (1.0 + 0.1 * ch as f32);
+            old.0[i][ch] =
+                [1.3, 0.1, 0.5, 0.3, 0.05, 0.08, 0.1, 0.07, 0.02][i] * (1.0 - 0.1 * ch as f32);
+            new.0[i][ch] =
+                [1.2, -0.2, 0.4, -0.4, 0.03, -0.05, 0.12, 0.02, -0.04][i] * (1.0 + 0.1 * ch as f32);
         }
     }
     let normals: Vec<[f32; 3]> = (0..W * H)
         .map(|i| {
-            let (x, y) = ((i % W) as f32 / W as f32 * 1.6 - 0.8, (i / W) as f32 / H as f32 * 1.6 - 0.8);
+            let (x, y) = (
+                (i % W) as f32 / W as f32 * 1.6 - 0.8,
+                (i / W) as f32 / H as f32 * 1.6 - 0.8,
+            );
             let z = (1.0 - x * x - y * y).max(0.0).sqrt();
             [x, y, z]
         })
         .collect();
     let mask = vec![1.0f32; W * H];
-    let src: Vec<[f32; 3]> = (0..W * H).map(|i| [(i % 251) as f32 / 251.0, 0.4, 0.3]).collect();
+    let src: Vec<[f32; 3]> = (0..W * H)
+        .map(|i| [(i % 251) as f32 / 251.0, 0.4, 0.3])
+        .collect();
     let mut img = src.clone();
     let mut copy = vec![[0.0f32; 3]; W * H];
     let opts = RatioOptions::default();
@@ -41,7 +48,17 @@ fn bench(c: &mut Criterion) {
     });
     g.bench_function("relight_full_frame", |b| {
         b.iter(|| {
-            relight(black_box(&mut img), W, (0, 0, W, H), &normals, &mask, &old, &new, &opts).unwrap();
+            relight(
+                black_box(&mut img),
+                W,
+                (0, 0, W, H),
+                &normals,
+                &mask,
+                &old,
+                &new,
+                &opts,
+            )
+            .unwrap();
         })
     });
     g.finish();

@@ -31,6 +31,8 @@
 //! This crate does no file, network or terminal IO.
 #![forbid(unsafe_code)]
 #![warn(missing_docs)]
+// Index loops over fixed-size arrays mirror the equations (and are what the compiler vectorizes).
+#![allow(clippy::needless_range_loop)]
 
 mod ratio;
 

@@ -100,8 +100,13 @@ impl Ratio {
     /// # Errors
     /// [`RelitError::Invalid`] for non-finite coefficients or options out of range.
     pub fn new(old: &ShRgb, new: &ShRgb, opts: &RatioOptions) -> Result<Ratio, RelitError> {
-        if !old.is_finite() || !new.is_finite() {
-            return Err(RelitError::Invalid("a lighting map has non-finite coefficients"));
+        // Beyond ±1e6 (a million times the photo's white) a map is not a lighting but garbage, and
+        // its products could overflow f32 in the kernel; rejecting it keeps every ratio finite.
+        let sane = |s: &ShRgb| s.0.iter().all(|c| c.iter().all(|v| v.abs() <= 1e6));
+        if !sane(old) || !sane(new) {
+            return Err(RelitError::Invalid(
+                "a lighting map has non-finite or absurd (|c| > 1e6) coefficients",
+            ));
         }
         if !(opts.guard > 0.0 && opts.guard.is_finite()) {
             return Err(RelitError::Invalid("guard must be finite and > 0"));
@@ -144,10 +149,11 @@ impl Ratio {
         z: &mut [f32; L],
         out: &mut [[f32; 3]; L],
     ) {
+        let mut ok = [true; L];
         for l in 0..L {
-            // A NaN normal would make a NaN ratio; treat it as "no change".
-            let ok = x[l].is_finite() && y[l].is_finite() && z[l].is_finite();
-            if !ok {
+            // A NaN normal would make a NaN ratio; treat it as "no change" (ratio 1).
+            ok[l] = (x[l] + y[l] + z[l]).is_finite();
+            if !ok[l] {
                 x[l] = 0.0;
                 y[l] = 0.0;
                 z[l] = 1.0;
@@ -179,7 +185,7 @@ impl Ratio {
             let floor = self.floor[ch];
             for l in 0..L {
                 let r = e2[l].max(0.0) / e[l].max(floor);
-                out[l][ch] = r.min(self.max_ratio);
+                out[l][ch] = if ok[l] { r.min(self.max_ratio) } else { 1.0 };
             }
         }
     }
@@ -225,33 +231,43 @@ fn check(
 /// Relights one row of the window in place.
 fn relight_row(ratio: &Ratio, row: &mut [[f32; 3]], normals: &[[f32; 3]], mask: &[f32]) {
     let mut r = [[0.0f32; 3]; LANES];
+    let rows = row.as_flattened_mut();
+    let nf = normals.as_flattened();
     let mut start = 0;
-    while start < row.len() {
-        let len = LANES.min(row.len() - start);
-        let nn = &normals[start..start + len];
+    while start < mask.len() {
+        let len = LANES.min(mask.len() - start);
         let mm = &mask[start..start + len];
         // Skip groups entirely outside the face (most of a photo).
-        if mm.iter().all(|&m| !(m > 0.0)) {
+        if !mm.iter().any(|&m| m > 0.0) {
             start += len;
             continue;
         }
         let mut x = [0.0f32; LANES];
         let mut y = [0.0f32; LANES];
         let mut z = [1.0f32; LANES];
-        for (l, n) in nn.iter().enumerate() {
-            x[l] = n[0];
-            y[l] = n[1];
-            z[l] = n[2];
+        let mut w = [0.0f32; LANES];
+        if len == LANES {
+            let nn = &nf[3 * start..3 * (start + LANES)];
+            for l in 0..LANES {
+                x[l] = nn[3 * l];
+                y[l] = nn[3 * l + 1];
+                z[l] = nn[3 * l + 2];
+                w[l] = if mm[l] > 0.0 { mm[l].min(1.0) } else { 0.0 };
+            }
+        } else {
+            for l in 0..len {
+                let n = normals[start + l];
+                (x[l], y[l], z[l]) = (n[0], n[1], n[2]);
+                w[l] = if mm[l] > 0.0 { mm[l].min(1.0) } else { 0.0 };
+            }
         }
         ratio.group::<LANES>(&mut x, &mut y, &mut z, &mut r);
-        for ((px, rr), &m) in row[start..start + len].iter_mut().zip(r.iter()).zip(mm) {
-            // Pixels with m ≤ 0 (or NaN) stay bit-for-bit as they were; the mask is a blend weight,
-            // so values above 1 are treated as 1.
-            if m > 0.0 {
-                let m = m.min(1.0);
-                for ch in 0..3 {
-                    px[ch] *= 1.0 + m * (rr[ch] - 1.0);
-                }
+        let px = &mut rows[3 * start..3 * (start + len)];
+        for l in 0..len {
+            // The ratio is finite (finite coefficients, sanitized normals, floor > 0, min with
+            // max_ratio), so where w = 0 the factor is exactly 1.0 and the pixel keeps its bits.
+            for ch in 0..3 {
+                px[3 * l + ch] *= 1.0 + w[l] * (r[l][ch] - 1.0);
             }
         }
         start += len;
@@ -308,7 +324,9 @@ pub fn ratio_image(
     opts: &RatioOptions,
 ) -> Result<Vec<[f32; 3]>, RelitError> {
     let (w, h) = window_size;
-    let expected = w.checked_mul(h).ok_or(RelitError::Invalid("window too large"))?;
+    let expected = w
+        .checked_mul(h)
+        .ok_or(RelitError::Invalid("window too large"))?;
     if normals.len() != expected {
         return Err(RelitError::LengthMismatch {
             what: "normals",

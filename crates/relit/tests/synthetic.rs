@@ -12,17 +12,26 @@ use relight_sh::rotate::{rotate, Rotation};
 use relight_sh::ShRgb;
 
 fn skin(face: &Face) -> Vec<f32> {
-    face.mask.iter().map(|&m| if m > 0.5 { 1.0 } else { 0.0 }).collect()
+    face.mask
+        .iter()
+        .map(|&m| if m > 0.5 { 1.0 } else { 0.0 })
+        .collect()
 }
 
 fn est(face: &Face, img: &[[f32; 3]], back: BackMode) -> relight_envmap::Estimate {
-    let o = EstimateOptions { back, ..EstimateOptions::default() };
+    let o = EstimateOptions {
+        back,
+        ..EstimateOptions::default()
+    };
     estimate(img, &face.normals, &skin(face), &o).unwrap()
 }
 
 /// PSNR over the pixels fully inside the mask (m = 1), where the output is the pure ratio image.
 fn psnr_inside(a: &[[f32; 3]], b: &[[f32; 3]], mask: &[f32]) -> f64 {
-    let inner: Vec<f32> = mask.iter().map(|&m| if m >= 1.0 { 1.0 } else { 0.0 }).collect();
+    let inner: Vec<f32> = mask
+        .iter()
+        .map(|&m| if m >= 1.0 { 1.0 } else { 0.0 })
+        .collect();
     psnr(a, b, &inner)
 }
 
@@ -38,9 +47,22 @@ fn light_b() -> ShRgb {
 fn transfer_reproduces_the_target_render() {
     let face = face(256, 0.25);
     let (a, b) = (render_sh(&face, &light_a()), render_sh(&face, &light_b()));
-    let (ea, eb) = (est(&face, &a, BackMode::None), est(&face, &b, BackMode::None));
+    let (ea, eb) = (
+        est(&face, &a, BackMode::None),
+        est(&face, &b, BackMode::None),
+    );
     let mut out = a.clone();
-    relight(&mut out, face.n, (0, 0, face.n, face.n), &face.normals, &face.mask, &ea.sh, &eb.sh, &RatioOptions::default()).unwrap();
+    relight(
+        &mut out,
+        face.n,
+        (0, 0, face.n, face.n),
+        &face.normals,
+        &face.mask,
+        &ea.sh,
+        &eb.sh,
+        &RatioOptions::default(),
+    )
+    .unwrap();
     let p = psnr_inside(&out, &b, &face.mask);
     let id = psnr_inside(&a, &b, &face.mask);
     eprintln!("transfer (eq. 13): {p:.1} dB (identity {id:.1} dB)");
@@ -67,9 +89,22 @@ fn rotation_reproduces_the_target_render() {
             })
             .collect();
         let mut out = a.clone();
-        relight(&mut out, face.n, (0, 0, face.n, face.n), &face.normals, &face.mask, &ea.sh, &rotate(&ea.sh, &r), &RatioOptions::default()).unwrap();
+        relight(
+            &mut out,
+            face.n,
+            (0, 0, face.n, face.n),
+            &face.normals,
+            &face.mask,
+            &ea.sh,
+            &rotate(&ea.sh, &r),
+            &RatioOptions::default(),
+        )
+        .unwrap();
         let p = psnr_inside(&out, &target, &face.mask);
-        eprintln!("rotation (eq. 8) yaw {yaw}°: {p:.1} dB (identity {:.1} dB)", psnr_inside(&a, &target, &face.mask));
+        eprintln!(
+            "rotation (eq. 8) yaw {yaw}°: {p:.1} dB (identity {:.1} dB)",
+            psnr_inside(&a, &target, &face.mask)
+        );
         assert!(p >= 45.0, "yaw {yaw}: PSNR {p}");
     }
 }
@@ -79,19 +114,39 @@ fn outside_the_mask_and_window_nothing_changes() {
     let face = face(64, 0.25);
     let (w, h) = (100usize, 80usize);
     let (x0, y0) = (20usize, 9usize);
-    let mut img: Vec<[f32; 3]> = (0..w * h).map(|i| [(i % 97) as f32 / 97.0, 0.3, (i % 13) as f32 / 13.0]).collect();
+    let mut img: Vec<[f32; 3]> = (0..w * h)
+        .map(|i| [(i % 97) as f32 / 97.0, 0.3, (i % 13) as f32 / 13.0])
+        .collect();
     let orig = img.clone();
     let old = light_a();
     let new = light_b();
-    relight(&mut img, w, (x0, y0, face.n, face.n), &face.normals, &face.mask, &old, &new, &RatioOptions::default()).unwrap();
+    relight(
+        &mut img,
+        w,
+        (x0, y0, face.n, face.n),
+        &face.normals,
+        &face.mask,
+        &old,
+        &new,
+        &RatioOptions::default(),
+    )
+    .unwrap();
     let mut changed = 0;
     for y in 0..h {
         for x in 0..w {
             let i = y * w + x;
             let inside = x >= x0 && x < x0 + face.n && y >= y0 && y < y0 + face.n;
-            let m = if inside { face.mask[(y - y0) * face.n + (x - x0)] } else { 0.0 };
+            let m = if inside {
+                face.mask[(y - y0) * face.n + (x - x0)]
+            } else {
+                0.0
+            };
             if m <= 0.0 {
-                assert_eq!(img[i].map(f32::to_bits), orig[i].map(f32::to_bits), "pixel {x},{y}");
+                assert_eq!(
+                    img[i].map(f32::to_bits),
+                    orig[i].map(f32::to_bits),
+                    "pixel {x},{y}"
+                );
             } else if img[i] != orig[i] {
                 changed += 1;
             }
@@ -100,7 +155,17 @@ fn outside_the_mask_and_window_nothing_changes() {
     assert!(changed > 1000, "the face must change: {changed}");
     // The same map before and after: bit-for-bit unchanged everywhere.
     let mut same = orig.clone();
-    relight(&mut same, w, (x0, y0, face.n, face.n), &face.normals, &face.mask, &old, &old, &RatioOptions::default()).unwrap();
+    relight(
+        &mut same,
+        w,
+        (x0, y0, face.n, face.n),
+        &face.normals,
+        &face.mask,
+        &old,
+        &old,
+        &RatioOptions::default(),
+    )
+    .unwrap();
     assert_eq!(same, orig);
 }
 
@@ -111,8 +176,25 @@ fn ratio_image_then_apply_equals_relight() {
     let (old, new) = (light_a(), light_b());
     let mut direct = a.clone();
     let win = (0, 0, face.n, face.n);
-    relight(&mut direct, face.n, win, &face.normals, &face.mask, &old, &new, &RatioOptions::default()).unwrap();
-    let ratio = ratio_image((face.n, face.n), &face.normals, &old, &new, &RatioOptions::default()).unwrap();
+    relight(
+        &mut direct,
+        face.n,
+        win,
+        &face.normals,
+        &face.mask,
+        &old,
+        &new,
+        &RatioOptions::default(),
+    )
+    .unwrap();
+    let ratio = ratio_image(
+        (face.n, face.n),
+        &face.normals,
+        &old,
+        &new,
+        &RatioOptions::default(),
+    )
+    .unwrap();
     let mut two = a.clone();
     apply_ratio(&mut two, face.n, win, &ratio, &face.mask).unwrap();
     assert_eq!(direct, two);
@@ -122,7 +204,10 @@ fn ratio_image_then_apply_equals_relight() {
         for ch in 0..3 {
             assert!((one[ch] - ratio[k][ch]).abs() <= 1e-6 * ratio[k][ch].abs().max(1.0));
             let exact = new.eval(*n)[ch].max(0.0) / old.eval(*n)[ch];
-            assert!((one[ch] - exact).abs() < 1e-4 * exact.max(1.0), "{one:?} vs {exact}");
+            assert!(
+                (one[ch] - exact).abs() < 1e-4 * exact.max(1.0),
+                "{one:?} vs {exact}"
+            );
         }
     }
 }
@@ -137,12 +222,29 @@ fn tiny_or_negative_old_map_is_guarded() {
     let r = Ratio::new(&old, &new, &opts).unwrap();
     let front_mean = relight_sh::basis::C00 * 0.2 + 0.5 * relight_sh::basis::C1 * old.0[2][0];
     let bound = new.eval([0.0, 0.0, 1.0])[0] / (opts.guard * front_mean.max(1e-6 / opts.guard));
-    for n in [[-1.0, 0.0, 0.0], [-0.7, 0.0, 0.714], [0.0, 0.0, 1.0], [f32::NAN, 0.0, 1.0]] {
+    for n in [
+        [-1.0, 0.0, 0.0],
+        [-0.7, 0.0, 0.714],
+        [0.0, 0.0, 1.0],
+        [f32::NAN, 0.0, 1.0],
+    ] {
         let v = r.at(n);
-        assert!(v.iter().all(|x| x.is_finite() && *x >= 0.0 && *x <= bound * 1.001), "{n:?}: {v:?} bound {bound}");
+        assert!(
+            v.iter()
+                .all(|x| x.is_finite() && *x >= 0.0 && *x <= bound * 1.001),
+            "{n:?}: {v:?} bound {bound}"
+        );
     }
-    assert_eq!(r.at([f32::NAN, 0.0, 1.0]), r.at([0.0, 0.0, 1.0]));
-    let capped = Ratio::new(&old, &new, &RatioOptions { max_ratio: 4.0, ..opts }).unwrap();
+    assert_eq!(r.at([f32::NAN, 0.0, 1.0]), [1.0; 3]);
+    let capped = Ratio::new(
+        &old,
+        &new,
+        &RatioOptions {
+            max_ratio: 4.0,
+            ..opts
+        },
+    )
+    .unwrap();
     assert!(capped.at([-1.0, 0.0, 0.0]).iter().all(|&x| x <= 4.0));
 }
 
@@ -153,15 +255,48 @@ fn bad_inputs_are_errors_and_change_nothing() {
     let m = vec![1.0f32; 16];
     let (a, b) = (light_a(), light_b());
     let o = RatioOptions::default();
-    assert!(matches!(relight(&mut img, 10, (8, 0, 4, 4), &n, &m, &a, &b, &o), Err(RelitError::WindowOutOfBounds { .. })));
-    assert!(matches!(relight(&mut img, 10, (0, 8, 4, 4), &n, &m, &a, &b, &o), Err(RelitError::WindowOutOfBounds { .. })));
-    assert!(matches!(relight(&mut img, 10, (0, 0, 4, 4), &n[..15], &m, &a, &b, &o), Err(RelitError::LengthMismatch { .. })));
-    assert!(matches!(relight(&mut img, 7, (0, 0, 4, 4), &n, &m, &a, &b, &o), Err(RelitError::LengthMismatch { .. })));
-    assert!(matches!(relight(&mut img, 10, (usize::MAX, 0, 4, 4), &n, &m, &a, &b, &o), Err(RelitError::WindowOutOfBounds { .. })));
+    assert!(matches!(
+        relight(&mut img, 10, (8, 0, 4, 4), &n, &m, &a, &b, &o),
+        Err(RelitError::WindowOutOfBounds { .. })
+    ));
+    assert!(matches!(
+        relight(&mut img, 10, (0, 8, 4, 4), &n, &m, &a, &b, &o),
+        Err(RelitError::WindowOutOfBounds { .. })
+    ));
+    assert!(matches!(
+        relight(&mut img, 10, (0, 0, 4, 4), &n[..15], &m, &a, &b, &o),
+        Err(RelitError::LengthMismatch { .. })
+    ));
+    assert!(matches!(
+        relight(&mut img, 7, (0, 0, 4, 4), &n, &m, &a, &b, &o),
+        Err(RelitError::LengthMismatch { .. })
+    ));
+    assert!(matches!(
+        relight(&mut img, 10, (usize::MAX, 0, 4, 4), &n, &m, &a, &b, &o),
+        Err(RelitError::WindowOutOfBounds { .. })
+    ));
     let mut nan = a;
     nan.0[3][1] = f32::NAN;
-    assert!(matches!(relight(&mut img, 10, (0, 0, 4, 4), &n, &m, &nan, &b, &o), Err(RelitError::Invalid(_))));
-    assert!(matches!(relight(&mut img, 10, (0, 0, 4, 4), &n, &m, &a, &b, &RatioOptions { guard: 0.0, ..o.clone() }), Err(RelitError::Invalid(_))));
+    assert!(matches!(
+        relight(&mut img, 10, (0, 0, 4, 4), &n, &m, &nan, &b, &o),
+        Err(RelitError::Invalid(_))
+    ));
+    assert!(matches!(
+        relight(
+            &mut img,
+            10,
+            (0, 0, 4, 4),
+            &n,
+            &m,
+            &a,
+            &b,
+            &RatioOptions {
+                guard: 0.0,
+                ..o.clone()
+            }
+        ),
+        Err(RelitError::Invalid(_))
+    ));
     assert_eq!(img, vec![[0.5f32; 3]; 100]);
     assert!(ratio_image((4, 5), &n, &a, &b, &o).is_err());
 }

@@ -1,13 +1,17 @@
 //! Speed of the §5.1 repair on a 1-megapixel synthetic face (1024 × 1024 window): detection and
 //! synthesis with about 5 % outliers, and both with none, against the ratio image itself
 //! (eq. 13, one multiply per channel) as the baseline measured in the same run.
+// Pixel-index loops read clearer than iterator chains over several parallel buffers.
+#![allow(clippy::needless_range_loop)]
 
 #[path = "../tests/common/mod.rs"]
 mod common;
 
 use common::*;
 use criterion::{black_box, criterion_group, criterion_main, Criterion};
-use relight_repair::{detect_outliers, repair, OutlierMask, OutlierOptions, RepairInput, RepairOptions};
+use relight_repair::{
+    detect_outliers, repair, OutlierMask, OutlierOptions, RepairInput, RepairOptions,
+};
 
 const SIZE: usize = 1024;
 

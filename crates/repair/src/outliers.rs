@@ -73,8 +73,10 @@ impl OutlierOptions {
         if self.k_mad.is_nan() || self.k_mad <= 0.0 {
             return Err(RepairError::BadOption("k_mad must be positive"));
         }
-        if !(self.max_relative_error > 0.0) {
-            return Err(RepairError::BadOption("max_relative_error must be positive"));
+        if self.max_relative_error.is_nan() || self.max_relative_error <= 0.0 {
+            return Err(RepairError::BadOption(
+                "max_relative_error must be positive",
+            ));
         }
         if !(self.brightness_floor > 0.0 && self.brightness_floor.is_finite()) {
             return Err(RepairError::BadOption(
@@ -147,7 +149,10 @@ impl OutlierMask {
             counts: CauseCounts::default(),
             outliers: 0,
             skin_pixels: 0,
-            dark_test: (OutlierOptions::default().max_relative_error, OutlierOptions::default().brightness_floor),
+            dark_test: (
+                OutlierOptions::default().max_relative_error,
+                OutlierOptions::default().brightness_floor,
+            ),
         }
     }
 
@@ -188,7 +193,11 @@ impl OutlierMask {
                 if c & (CAUSE_SATURATED | CAUSE_DARK | CAUSE_NON_LAMBERTIAN) != 0 {
                     [
                         if c & CAUSE_SATURATED != 0 { 255 } else { 0 },
-                        if c & CAUSE_NON_LAMBERTIAN != 0 { 255 } else { 0 },
+                        if c & CAUSE_NON_LAMBERTIAN != 0 {
+                            255
+                        } else {
+                            0
+                        },
                         if c & CAUSE_DARK != 0 { 255 } else { 0 },
                     ]
                 } else if c & CAUSE_DILATED != 0 {
@@ -362,7 +371,9 @@ pub fn detect_outliers(
                         cause |= CAUSE_DARK;
                     }
                 }
-                let weight_out = input.robust_weights.is_some_and(|wt| wt[i] < opts.min_weight);
+                let weight_out = input
+                    .robust_weights
+                    .is_some_and(|wt| wt[i] < opts.min_weight);
                 let resid_out = residual_test
                     && (0..3).any(|c| {
                         input.shading[i][c] > MIN_SHADING
@@ -560,7 +571,9 @@ mod tests {
         let ratio = flat(n, [1.0; 3]);
         let mask = vec![1.0; n];
         let region = vec![crate::SKIN; n];
-        let input = RepairInput::new(w, h, &original, &original, &ratio, &original, &mask, &region);
+        let input = RepairInput::new(
+            w, h, &original, &original, &ratio, &original, &mask, &region,
+        );
         let m = detect_outliers(&input, &OutlierOptions::default()).unwrap();
         assert!(m.is_empty(), "{:?}", m.counts);
     }

@@ -96,7 +96,7 @@ impl Default for RepairOptions {
 
 impl RepairOptions {
     fn validate(&self) -> Result<(), RepairError> {
-        if self.patch_size % 2 == 0 || !(3..=15).contains(&self.patch_size) {
+        if self.patch_size.is_multiple_of(2) || !(3..=15).contains(&self.patch_size) {
             return Err(RepairError::BadOption("patch_size must be odd, 3 to 15"));
         }
         if self.levels > 8 {
@@ -178,7 +178,7 @@ struct Level {
     w: usize,
     h: usize,
     /// `I / E(n)` per channel (0 outside the skin).
-    alpha: Vec<[f32; 3]>,
+    alpha: Vec<[f32; 4]>,
     /// Trust in each channel of `alpha` in [0, 1] (0 outside the skin).
     conf: Vec<[f32; 3]>,
     /// Inlier skin: usable as example.
@@ -190,7 +190,7 @@ struct Level {
 impl Level {
     fn down(&self) -> Level {
         let (w, h) = (self.w.div_ceil(2), self.h.div_ceil(2));
-        let mut alpha = vec![[0.0f32; 3]; w * h];
+        let mut alpha = vec![[0.0f32; 4]; w * h];
         let mut conf = vec![[0.0f32; 3]; w * h];
         let mut src = vec![false; w * h];
         let mut target = vec![false; w * h];
@@ -269,6 +269,50 @@ struct TargetStats {
     nw: f32,
 }
 
+/// The bounding box of a level's targets grown by the patch radius, where the guide lives.
+#[derive(Clone, Copy, Debug)]
+struct GuideBox {
+    x0: usize,
+    y0: usize,
+    w: usize,
+    h: usize,
+}
+
+impl GuideBox {
+    fn around(targets: &[u32], w: usize, h: usize, r: usize) -> GuideBox {
+        let (mut x0, mut y0, mut x1, mut y1) = (w, h, 0, 0);
+        for &q in targets {
+            let (x, y) = (q as usize % w, q as usize / w);
+            x0 = x0.min(x);
+            x1 = x1.max(x);
+            y0 = y0.min(y);
+            y1 = y1.max(y);
+        }
+        if x0 > x1 {
+            return GuideBox {
+                x0: 0,
+                y0: 0,
+                w: 0,
+                h: 0,
+            };
+        }
+        let (x0, y0) = (x0.saturating_sub(r), y0.saturating_sub(r));
+        let (x1, y1) = ((x1 + r).min(w - 1), (y1 + r).min(h - 1));
+        GuideBox {
+            x0,
+            y0,
+            w: x1 - x0 + 1,
+            h: y1 - y0 + 1,
+        }
+    }
+
+    /// Index in the guide of level pixel (x, y), which must lie in the box.
+    #[inline]
+    fn index(&self, x: usize, y: usize) -> usize {
+        (y - self.y0) * self.w + (x - self.x0)
+    }
+}
+
 /// Everything the patch distance of one level reads.
 struct Search<'a> {
     w: usize,
@@ -276,6 +320,7 @@ struct Search<'a> {
     r: usize,
     alpha: &'a [[f32; 4]],
     guide: &'a [Guide],
+    gb: GuideBox,
     stats: &'a [TargetStats],
     valid: &'a [bool],
     centres: &'a [u32],
@@ -298,9 +343,8 @@ impl Search<'_> {
             if ty < 0 || ty >= h as isize {
                 continue;
             }
-            let trow = ty as usize * w;
             let srow = (py + dy) as usize * w;
-            let qs = (trow as isize + qx + x0) as usize;
+            let qs = self.gb.index((qx + x0) as usize, ty as usize);
             let ps = (srow as isize + px + x0) as usize;
             let len = (x1 - x0 + 1) as usize;
             let gs = &self.guide[qs..qs + len];
@@ -320,7 +364,11 @@ impl Search<'_> {
         match self.opts.scale {
             ScaleMode::Luminance => {
                 let (x, a) = (xs.iter().sum::<f32>(), aa.iter().sum::<f32>());
-                let k = if a > 1e-12 { (x / a).clamp(lo, hi) } else { 1.0 };
+                let k = if a > 1e-12 {
+                    (x / a).clamp(lo, hi)
+                } else {
+                    1.0
+                };
                 s = [k; 3];
             }
             ScaleMode::PerChannel => {
@@ -383,6 +431,10 @@ impl Search<'_> {
     }
 }
 
+/// What a level hands the next finer one: its target index map, the estimate of α at its
+/// targets, their matches, and its width.
+type Carried = (Vec<u32>, Vec<[f32; 3]>, Vec<Match>, usize);
+
 /// Valid source centres: skin inliers whose whole patch is inlier skin (integral image test).
 fn valid_centres(l: &Level, r: usize) -> (Vec<bool>, Vec<u32>) {
     let (w, h) = (l.w, l.h);
@@ -421,7 +473,8 @@ fn valid_centres(l: &Level, r: usize) -> (Vec<bool>, Vec<u32>) {
 /// Push-pull fill of the untrusted channels from the trusted ones around them (the coarsest
 /// level's initial estimate).
 fn push_pull(l: &Level) -> Vec<[f32; 3]> {
-    let mut vals = vec![(l.w, l.h, l.alpha.clone(), l.conf.clone())];
+    let alpha3: Vec<[f32; 3]> = l.alpha.iter().map(|a| [a[0], a[1], a[2]]).collect();
+    let mut vals = vec![(l.w, l.h, alpha3, l.conf.clone())];
     // The weights are the trust; pixels outside the skin carry none.
     loop {
         let (w, h, v, c) = vals.last().unwrap();
@@ -458,12 +511,23 @@ fn push_pull(l: &Level) -> Vec<[f32; 3]> {
     let mut filled = vals.last().unwrap().2.clone();
     for k in (0..vals.len() - 1).rev() {
         let (w, h, v, c) = &vals[k];
-        let pw = vals[k + 1].0;
+        let (pw, ph) = (vals[k + 1].0, vals[k + 1].1);
         let mut out = vec![[0.0f32; 3]; w * h];
         for y in 0..*h {
             for x in 0..*w {
                 let i = y * w + x;
-                let parent = filled[(y / 2) * pw + x / 2];
+                // Bilinear, so the fill is smooth rather than blocky.
+                let fx = ((x as f32 + 0.5) / 2.0 - 0.5).clamp(0.0, (pw - 1) as f32);
+                let fy = ((y as f32 + 0.5) / 2.0 - 0.5).clamp(0.0, (ph - 1) as f32);
+                let (x0, y0) = (fx as usize, fy as usize);
+                let (x1, y1) = ((x0 + 1).min(pw - 1), (y0 + 1).min(ph - 1));
+                let (tx, ty) = (fx - x0 as f32, fy - y0 as f32);
+                let mut parent = [0.0f32; 3];
+                for (ch, pv) in parent.iter_mut().enumerate() {
+                    let a = filled[y0 * pw + x0][ch] * (1.0 - tx) + filled[y0 * pw + x1][ch] * tx;
+                    let b = filled[y1 * pw + x0][ch] * (1.0 - tx) + filled[y1 * pw + x1][ch] * tx;
+                    *pv = a * (1.0 - ty) + b * ty;
+                }
                 for ch in 0..3 {
                     let t = c[i][ch].min(1.0);
                     out[i][ch] = t * v[i][ch] + (1.0 - t) * parent[ch];
@@ -508,7 +572,7 @@ pub fn repair(
     // Level 0: the photo with the fitted shading divided out.
     let noise = NoiseTable::new(input.quantization);
     let (limit, floor) = outliers.dark_test;
-    let mut alpha = vec![[0.0f32; 3]; n];
+    let mut alpha = vec![[0.0f32; 4]; n];
     let mut conf = vec![[0.0f32; 3]; n];
     let mut src = vec![false; n];
     let mut target = vec![false; n];
@@ -537,7 +601,11 @@ pub fn repair(
                     let o = input.original[i][c];
                     let ok = e.is_finite() && o.is_finite() && e > MIN_SHADING;
                     lit &= ok;
-                    arow[x][c] = if ok { (o / e).clamp(0.0, MAX_ALPHA) } else { 0.0 };
+                    arow[x][c] = if ok {
+                        (o / e).clamp(0.0, MAX_ALPHA)
+                    } else {
+                        0.0
+                    };
                     crow[x][c] = if !ok {
                         0.0
                     } else if bad & (1 << c) == 0 {
@@ -585,7 +653,7 @@ pub fn repair(
 
     // Coarse to fine. `est` holds the current estimate of α at the targets of the level,
     // `nnf` the current match of each target.
-    let mut prev: Option<(Vec<u32>, Vec<[f32; 3]>, Vec<Match>, usize)> = None;
+    let mut prev: Option<Carried> = None;
     let mut found_any = false;
     for (lvl_idx, l) in pyr.iter().enumerate().rev() {
         let targets: Vec<u32> = (0..l.w * l.h)
@@ -611,7 +679,8 @@ pub fn repair(
                     let (x, y) = (q as usize % l.w, q as usize / l.w);
                     let pk = ptindex[(y / 2) * pw + x / 2];
                     if pk == NONE {
-                        l.alpha[q as usize]
+                        let a = l.alpha[q as usize];
+                        [a[0], a[1], a[2]]
                     } else {
                         pest[pk as usize]
                     }
@@ -625,33 +694,41 @@ pub fn repair(
         }
         found_any |= lvl_idx == 0;
 
-        let mut guide = vec![Guide::default(); l.w * l.h];
-        let alpha4: Vec<[f32; 4]> = l.alpha.par_iter().map(|a| [a[0], a[1], a[2], 0.0]).collect();
+        // The guide is only read inside the targets' patches: keep it to their bounding box.
+        let gb = GuideBox::around(&targets, l.w, l.h, r);
+        let mut guide = vec![Guide::default(); gb.w * gb.h];
         let mut nnf: Vec<Match> = vec![NO_MATCH; targets.len()];
         // The finest level starts from a field already good at half resolution: one round.
-        let rounds = if lvl_idx == 0 && !coarsest { 1 } else { opts.em_iterations };
+        let rounds = if lvl_idx == 0 && !coarsest {
+            1
+        } else {
+            opts.em_iterations
+        };
         for em in 0..rounds {
             // The guide: trusted data with weight 1, the estimate of the rest with λ.
-            guide.par_chunks_mut(l.w).enumerate().for_each(|(y, row)| {
-                for (x, g) in row.iter_mut().enumerate() {
-                    let i = y * l.w + x;
-                    let k = tindex[i];
-                    let cf = l.conf[i];
-                    for c in 0..3 {
-                        let (val, wt) = if k != NONE {
-                            let e = est[k as usize][c];
-                            (
-                                cf[c] * l.alpha[i][c] + (1.0 - cf[c]) * e,
-                                cf[c] + (1.0 - cf[c]) * opts.estimate_weight,
-                            )
-                        } else {
-                            (l.alpha[i][c], cf[c])
-                        };
-                        g.wg[c] = wt * val;
-                        g.w[c] = wt;
+            guide
+                .par_chunks_mut(gb.w)
+                .enumerate()
+                .for_each(|(gy, row)| {
+                    for (gx, g) in row.iter_mut().enumerate() {
+                        let i = (gy + gb.y0) * l.w + gx + gb.x0;
+                        let k = tindex[i];
+                        let cf = l.conf[i];
+                        for c in 0..3 {
+                            let (val, wt) = if k != NONE {
+                                let e = est[k as usize][c];
+                                (
+                                    cf[c] * l.alpha[i][c] + (1.0 - cf[c]) * e,
+                                    cf[c] + (1.0 - cf[c]) * opts.estimate_weight,
+                                )
+                            } else {
+                                (l.alpha[i][c], cf[c])
+                            };
+                            g.wg[c] = wt * val;
+                            g.w[c] = wt;
+                        }
                     }
-                }
-            });
+                });
             // The candidate-free parts of each target patch's distance.
             let ri = r as isize;
             let stats: Vec<TargetStats> = targets
@@ -667,7 +744,7 @@ pub fn repair(
                                 continue;
                             }
                             let i = y as usize * l.w + x as usize;
-                            let g = guide[i];
+                            let g = guide[gb.index(x as usize, y as usize)];
                             for c in 0..3 {
                                 if g.w[c] > 0.0 {
                                     st.tt[c] += g.wg[c] * g.wg[c] / g.w[c];
@@ -684,8 +761,9 @@ pub fn repair(
                 w: l.w,
                 h: l.h,
                 r,
-                alpha: &alpha4,
+                alpha: &l.alpha,
                 guide: &guide,
+                gb,
                 stats: &stats,
                 valid: &valid,
                 centres: &centres,
@@ -693,98 +771,115 @@ pub fn repair(
             };
             // Initialise (first round) or re-score (the guide changed) the field.
             let prev_ref = &prev;
-            nnf.par_chunks_mut(BAND)
-                .enumerate()
-                .for_each(|(b, chunk)| {
-                    let mut rng = Rng::new(opts.seed, &[lvl_idx as u64, em as u64, 1000, b as u64]);
-                    for (j, m) in chunk.iter_mut().enumerate() {
-                        let k = b * BAND + j;
-                        let q = targets[k] as usize;
-                        if em > 0 && m.p != NONE {
-                            *m = search.eval(q, k, m.p as usize);
-                            continue;
-                        }
-                        let mut best = search.random_match(q, k, &mut rng);
-                        if let Some((ptindex, _, pnnf, pw)) = prev_ref {
-                            let (x, y) = (q % l.w, q / l.w);
-                            let pk = ptindex[(y / 2) * pw + x / 2];
-                            if pk != NONE && pnnf[pk as usize].p != NONE {
-                                let pp = pnnf[pk as usize].p as usize;
-                                let (ppx, ppy) = ((pp % pw) as isize, (pp / pw) as isize);
-                                search.try_candidate(
-                                    q,
-                                    k,
-                                    &mut best,
-                                    2 * ppx + (x % 2) as isize,
-                                    2 * ppy + (y % 2) as isize,
-                                );
-                                search.try_candidate(q, k, &mut best, 2 * ppx, 2 * ppy);
-                            }
-                        }
-                        *m = best;
+            nnf.par_chunks_mut(BAND).enumerate().for_each(|(b, chunk)| {
+                let mut rng = Rng::new(opts.seed, &[lvl_idx as u64, em as u64, 1000, b as u64]);
+                for (j, m) in chunk.iter_mut().enumerate() {
+                    let k = b * BAND + j;
+                    let q = targets[k] as usize;
+                    if em > 0 && m.p != NONE {
+                        *m = search.eval(q, k, m.p as usize);
+                        continue;
                     }
-                });
+                    let mut best = search.random_match(q, k, &mut rng);
+                    if let Some((ptindex, _, pnnf, pw)) = prev_ref {
+                        let (x, y) = (q % l.w, q / l.w);
+                        let pk = ptindex[(y / 2) * pw + x / 2];
+                        if pk != NONE && pnnf[pk as usize].p != NONE {
+                            let pp = pnnf[pk as usize].p as usize;
+                            let (ppx, ppy) = ((pp % pw) as isize, (pp / pw) as isize);
+                            search.try_candidate(
+                                q,
+                                k,
+                                &mut best,
+                                2 * ppx + (x % 2) as isize,
+                                2 * ppy + (y % 2) as isize,
+                            );
+                            search.try_candidate(q, k, &mut best, 2 * ppx, 2 * ppy);
+                        }
+                    }
+                    *m = best;
+                }
+            });
+            // Coarse to fine: the coarsest level searches the whole face, the finer ones refine
+            // the upsampled field nearby, the finest with fewer iterations (it holds 3/4 of the
+            // work and its field is already good at half resolution).
+            let finest = lvl_idx == 0 && !coarsest;
             let radius0 = if coarsest {
                 l.w.max(l.h) as isize
+            } else if finest {
+                opts.patch_size as isize
             } else {
                 (2 * opts.patch_size) as isize
             };
-            for it in 0..opts.pm_iterations {
+            let iterations = if finest {
+                opts.pm_iterations.div_ceil(2)
+            } else {
+                opts.pm_iterations
+            };
+            for it in 0..iterations {
                 let snapshot = nnf.clone();
                 let forward = it % 2 == 0;
-                nnf.par_chunks_mut(BAND)
-                    .enumerate()
-                    .for_each(|(b, chunk)| {
-                        let start = b * BAND;
-                        let mut rng =
-                            Rng::new(opts.seed, &[lvl_idx as u64, em as u64, it as u64, b as u64]);
-                        let len = chunk.len();
-                        for jj in 0..len {
-                            let j = if forward { jj } else { len - 1 - jj };
-                            let kq = start + j;
-                            let q = targets[kq] as usize;
-                            let (qx, qy) = ((q % l.w) as isize, (q / l.w) as isize);
-                            let mut best = chunk[j];
-                            // Propagation from the neighbour already visited in this pass.
-                            let step: isize = if forward { -1 } else { 1 };
-                            for (nx, ny) in [(qx + step, qy), (qx, qy + step)] {
-                                if nx < 0 || ny < 0 || nx >= l.w as isize || ny >= l.h as isize {
-                                    continue;
-                                }
-                                let k = tindex[ny as usize * l.w + nx as usize];
-                                if k == NONE {
-                                    continue;
-                                }
-                                let k = k as usize;
-                                let nm = if k >= start && k < start + len {
-                                    chunk[k - start]
-                                } else {
-                                    snapshot[k]
-                                };
-                                if nm.p == NONE {
-                                    continue;
-                                }
-                                let (npx, npy) =
-                                    ((nm.p as usize % l.w) as isize, (nm.p as usize / l.w) as isize);
-                                search.try_candidate(q, kq, &mut best, npx - step * (nx - qx).signum().abs(), npy - step * (ny - qy).signum().abs());
+                nnf.par_chunks_mut(BAND).enumerate().for_each(|(b, chunk)| {
+                    let start = b * BAND;
+                    let mut rng =
+                        Rng::new(opts.seed, &[lvl_idx as u64, em as u64, it as u64, b as u64]);
+                    let len = chunk.len();
+                    for jj in 0..len {
+                        let j = if forward { jj } else { len - 1 - jj };
+                        let kq = start + j;
+                        let q = targets[kq] as usize;
+                        let (qx, qy) = ((q % l.w) as isize, (q / l.w) as isize);
+                        let mut best = chunk[j];
+                        // Propagation from the neighbour already visited in this pass.
+                        let step: isize = if forward { -1 } else { 1 };
+                        for (nx, ny) in [(qx + step, qy), (qx, qy + step)] {
+                            if nx < 0 || ny < 0 || nx >= l.w as isize || ny >= l.h as isize {
+                                continue;
                             }
-                            // Random search around the current best, halving the radius.
-                            if best.p != NONE {
-                                let (bx, by) =
-                                    ((best.p as usize % l.w) as isize, (best.p as usize / l.w) as isize);
-                                let mut rad = radius0;
-                                while rad >= 1 {
-                                    let cx = bx + rng.offset(rad as i64) as isize;
-                                    let cy = by + rng.offset(rad as i64) as isize;
-                                    search.try_candidate(q, kq, &mut best, cx, cy);
-                                    rad /= 2;
-                                }
+                            let k = tindex[ny as usize * l.w + nx as usize];
+                            if k == NONE {
+                                continue;
+                            }
+                            let k = k as usize;
+                            let nm = if k >= start && k < start + len {
+                                chunk[k - start]
                             } else {
-                                best = search.random_match(q, kq, &mut rng);
+                                snapshot[k]
+                            };
+                            if nm.p == NONE {
+                                continue;
                             }
-                            chunk[j] = best;
+                            let (npx, npy) = (
+                                (nm.p as usize % l.w) as isize,
+                                (nm.p as usize / l.w) as isize,
+                            );
+                            search.try_candidate(
+                                q,
+                                kq,
+                                &mut best,
+                                npx - step * (nx - qx).signum().abs(),
+                                npy - step * (ny - qy).signum().abs(),
+                            );
                         }
-                    });
+                        // Random search around the current best, halving the radius.
+                        if best.p != NONE {
+                            let (bx, by) = (
+                                (best.p as usize % l.w) as isize,
+                                (best.p as usize / l.w) as isize,
+                            );
+                            let mut rad = radius0;
+                            while rad >= 1 {
+                                let cx = bx + rng.offset(rad as i64) as isize;
+                                let cy = by + rng.offset(rad as i64) as isize;
+                                search.try_candidate(q, kq, &mut best, cx, cy);
+                                rad /= 2;
+                            }
+                        } else {
+                            best = search.random_match(q, kq, &mut rng);
+                        }
+                        chunk[j] = best;
+                    }
+                });
             }
 
             // Vote: every patch covering a target proposes its scaled source values, weighted
@@ -798,6 +893,7 @@ pub fn repair(
             }
             .max(1e-8);
             let rr = r as isize;
+            let detail = lvl_idx == 0 && em + 1 == rounds;
             est.par_iter_mut().enumerate().for_each(|(k, e)| {
                 let q = targets[k] as usize;
                 let (qx, qy) = ((q % l.w) as isize, (q / l.w) as isize);
@@ -817,7 +913,8 @@ pub fn repair(
                         if m.p == NONE {
                             continue;
                         }
-                        let (px, py) = ((m.p as usize % l.w) as isize, (m.p as usize / l.w) as isize);
+                        let (px, py) =
+                            ((m.p as usize % l.w) as isize, (m.p as usize / l.w) as isize);
                         let a = l.alpha[(py + dy) as usize * l.w + (px + dx) as usize];
                         let wt = (-m.d / sigma).exp();
                         for c in 0..3 {
@@ -829,6 +926,27 @@ pub fn repair(
                 if wsum > 0.0 {
                     for c in 0..3 {
                         e[c] = acc[c] / wsum;
+                    }
+                }
+                // Where the photo said (almost) nothing in any channel, the average of the
+                // overlapping patches keeps only the low frequencies: add back the matched
+                // source's own detail (its value minus its 3×3 mean) so the skin keeps its grain.
+                let m = nnf[k];
+                let trust: f32 = l.conf[q].iter().sum();
+                if detail && trust < 0.75 && m.p != NONE {
+                    let (px, py) = ((m.p as usize % l.w) as isize, (m.p as usize / l.w) as isize);
+                    let mut mean = [0.0f32; 3];
+                    for dy in -1..=1isize {
+                        for dx in -1..=1isize {
+                            let a = l.alpha[(py + dy) as usize * l.w + (px + dx) as usize];
+                            for c in 0..3 {
+                                mean[c] += a[c] / 9.0;
+                            }
+                        }
+                    }
+                    let a = l.alpha[m.p as usize];
+                    for c in 0..3 {
+                        e[c] += m.s[c] * (a[c] - mean[c]);
                     }
                 }
             });
@@ -940,7 +1058,5 @@ fn feather_weights(w: usize, h: usize, target: &[bool], feather: usize) -> Vec<f
         }
     }
     let f = feather.max(1) as f32;
-    d.iter()
-        .map(|&v| ((v as f32 / 3.0) / f).min(1.0))
-        .collect()
+    d.iter().map(|&v| ((v as f32 / 3.0) / f).min(1.0)).collect()
 }

@@ -2,13 +2,14 @@
 //! with exact normals and a textured skin albedo, lit with a strong colour cast so that the blue
 //! channel is nearly zero on one side (the paper's Fig. 2), quantized to 8-bit sRGB, relit to
 //! neutral light with the ratio of eq. 13, and compared with the exact relit render.
+// Pixel-index loops read clearer than iterator chains over several parallel buffers.
+#![allow(clippy::needless_range_loop)]
 
 mod common;
 
 use common::*;
 use relight_repair::{
-    detect_outliers, repair, run, AutoRule, OutlierOptions, RepairInput, RepairMode,
-    RepairOptions,
+    detect_outliers, repair, run, AutoRule, OutlierOptions, RepairInput, RepairMode, RepairOptions,
 };
 
 struct Measured {
@@ -53,14 +54,29 @@ fn measure(grey: bool, size: usize) -> (Measured, Vec<[f32; 3]>, Experiment, Sce
         &AutoRule::default(),
     )
     .unwrap();
-    assert!(out.report.applied, "auto must repair this face: {:?}", out.report);
+    assert!(
+        out.report.applied,
+        "auto must repair this face: {:?}",
+        out.report
+    );
     let repaired = out.repaired.to_image(&ex.relit);
     if let Ok(dir) = std::env::var("REPAIR_DEBUG_DIR") {
-        let mask: Vec<[f32; 3]> = out.outliers.as_ref().unwrap().to_rgb8().iter()
-            .map(|p| p.map(|v| relight_repair::srgb_decode(v as f32 / 255.0))).collect();
+        let mask: Vec<[f32; 3]> = out
+            .outliers
+            .as_ref()
+            .unwrap()
+            .to_rgb8()
+            .iter()
+            .map(|p| p.map(|v| relight_repair::srgb_decode(v as f32 / 255.0)))
+            .collect();
         save_sheet(
-            &std::path::Path::new(&dir).join(format!("synthetic-{}.png", if grey { "grey" } else { "colour" })),
-            scene.w, scene.h, &[&ex.original, &ex.exact_relit, &ex.relit, &repaired, &mask],
+            &std::path::Path::new(&dir).join(format!(
+                "synthetic-{}.png",
+                if grey { "grey" } else { "colour" }
+            )),
+            scene.w,
+            scene.h,
+            &[&ex.original, &ex.exact_relit, &ex.relit, &repaired, &mask],
         );
     }
     // The affected region, defined from the exact render and independent of the detector: skin
@@ -73,7 +89,10 @@ fn measure(grey: bool, size: usize) -> (Measured, Vec<[f32; 3]>, Experiment, Sce
                     < relight_repair::srgb_decode(12.0 / 255.0)
         })
         .collect();
-    assert!(affected.len() > n / 50, "the scene must have a crushed side");
+    assert!(
+        affected.len() > n / 50,
+        "the scene must have a crushed side"
+    );
     let m = Measured {
         psnr_before: psnr(&ex.relit, &ex.exact_relit, &affected),
         psnr_after: psnr(&repaired, &ex.exact_relit, &affected),
@@ -121,7 +140,10 @@ fn colour_cast_with_crushed_blue_is_repaired() {
     // Nothing outside the skin is touched.
     for i in 0..scene.w * scene.h {
         if scene.region[i] != 1 || scene.mask[i] < 0.5 {
-            assert_eq!(repaired[i], ex.relit[i], "pixel {i} outside the skin changed");
+            assert_eq!(
+                repaired[i], ex.relit[i],
+                "pixel {i} outside the skin changed"
+            );
         }
     }
 }
@@ -178,7 +200,10 @@ fn same_seed_same_result_other_seed_other_result() {
     .unwrap();
     assert_ne!(a.pixels, c.pixels);
     // On a single thread too.
-    let pool = rayon::ThreadPoolBuilder::new().num_threads(1).build().unwrap();
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(1)
+        .build()
+        .unwrap();
     let d = pool.install(|| repair(&input, &mask, &RepairOptions::default()).unwrap());
     assert_eq!(a, d);
 }
@@ -226,8 +251,16 @@ fn ciede2000_matches_sharma_2005() {
         ([50.0, 2.5, 0.0], [61.0, -5.0, 29.0], 22.8977),
         ([50.0, 2.5, 0.0], [56.0, -27.0, -3.0], 31.9030),
         ([50.0, 2.5, 0.0], [58.0, 24.0, 15.0], 19.4535),
-        ([60.2574, -34.0099, 36.2677], [60.4626, -34.1751, 39.4387], 1.2644),
-        ([63.0109, -31.0961, -5.8663], [62.8187, -29.7946, -4.0864], 1.2630),
+        (
+            [60.2574, -34.0099, 36.2677],
+            [60.4626, -34.1751, 39.4387],
+            1.2644,
+        ),
+        (
+            [63.0109, -31.0961, -5.8663],
+            [62.8187, -29.7946, -4.0864],
+            1.2630,
+        ),
     ];
     for (a, b, want) in pairs {
         let la = Lab::<palette::white_point::D65, f32>::new(a[0], a[1], a[2]);

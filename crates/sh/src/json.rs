@@ -89,9 +89,6 @@ pub enum LightingFile {
 fn one() -> f32 {
     1.0
 }
-fn white() -> [f32; 3] {
-    [1.0; 3]
-}
 
 #[derive(Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -110,37 +107,20 @@ struct Raw {
     summary: Option<serde::de::IgnoredAny>,
 }
 
+/// One light as written. A flat struct rather than a tagged enum, because serde's tagged enums
+/// buffer their content and lose the field path that errors must name; which fields each `type`
+/// allows is checked by hand in [`parse`].
 #[derive(Deserialize)]
-#[serde(tag = "type", rename_all = "lowercase", deny_unknown_fields)]
-enum RawLight {
-    Directional {
-        direction: [f32; 3],
-        #[serde(default = "white")]
-        color: [f32; 3],
-        #[serde(default = "one")]
-        intensity: f32,
-    },
-    Disc {
-        direction: [f32; 3],
-        radius_deg: f32,
-        #[serde(default = "white")]
-        color: [f32; 3],
-        #[serde(default = "one")]
-        intensity: f32,
-    },
-    Ambient {
-        #[serde(default = "white")]
-        color: [f32; 3],
-        #[serde(default = "one")]
-        intensity: f32,
-    },
-    Environment {
-        path: String,
-        #[serde(default)]
-        yaw_deg: f32,
-        #[serde(default = "one")]
-        intensity: f32,
-    },
+#[serde(deny_unknown_fields)]
+struct RawLight {
+    #[serde(rename = "type")]
+    kind: String,
+    direction: Option<[f32; 3]>,
+    radius_deg: Option<f32>,
+    color: Option<[f32; 3]>,
+    intensity: Option<f32>,
+    path: Option<String>,
+    yaw_deg: Option<f32>,
 }
 
 /// Parses and validates a lighting file.
@@ -212,19 +192,57 @@ pub fn parse(text: &str) -> Result<LightingFile, LightingFileError> {
     let mut items = Vec::with_capacity(lights.len());
     for (k, l) in lights.into_iter().enumerate() {
         let at = |f: &str| format!("lights[{k}].{f}");
-        let item = match l {
-            RawLight::Environment { path, yaw_deg, intensity } => {
-                let env = EnvironmentRef { path, yaw_deg, intensity };
+        // Fields each type accepts besides `type`; anything else present is refused by name.
+        let allowed: &[&str] = match l.kind.as_str() {
+            "directional" => &["direction", "color", "intensity"],
+            "disc" => &["direction", "radius_deg", "color", "intensity"],
+            "ambient" => &["color", "intensity"],
+            "environment" => &["path", "yaw_deg", "intensity"],
+            other => {
+                return Err(err(
+                    at("type"),
+                    format!(
+                        "unknown light type {other:?} (expected directional, disc, ambient or environment)"
+                    ),
+                ))
+            }
+        };
+        let present = [
+            ("direction", l.direction.is_some()),
+            ("radius_deg", l.radius_deg.is_some()),
+            ("color", l.color.is_some()),
+            ("intensity", l.intensity.is_some()),
+            ("path", l.path.is_some()),
+            ("yaw_deg", l.yaw_deg.is_some()),
+        ];
+        if let Some((f, _)) = present.iter().find(|(f, p)| *p && !allowed.contains(f)) {
+            return Err(err(at(f), format!("not a field of a {} light", l.kind)));
+        }
+        let color = l.color.unwrap_or([1.0; 3]);
+        let intensity = l.intensity.unwrap_or(1.0);
+        let need = |v: Option<[f32; 3]>, f: &str| v.ok_or_else(|| err(at(f), "missing"));
+        let item = match l.kind.as_str() {
+            "environment" => {
+                let env = EnvironmentRef {
+                    path: l.path.ok_or_else(|| err(at("path"), "missing"))?,
+                    yaw_deg: l.yaw_deg.unwrap_or(0.0),
+                    intensity,
+                };
                 check_env(&env, &format!("lights[{k}]"))?;
                 LightItem::Environment(env)
             }
-            RawLight::Directional { direction, color, intensity } => {
-                LightItem::Light(Light::Directional { direction, color, intensity })
-            }
-            RawLight::Disc { direction, radius_deg, color, intensity } => {
-                LightItem::Light(Light::Disc { direction, radius_deg, color, intensity })
-            }
-            RawLight::Ambient { color, intensity } => LightItem::Light(Light::Ambient { color, intensity }),
+            "directional" => LightItem::Light(Light::Directional {
+                direction: need(l.direction, "direction")?,
+                color,
+                intensity,
+            }),
+            "disc" => LightItem::Light(Light::Disc {
+                direction: need(l.direction, "direction")?,
+                radius_deg: l.radius_deg.ok_or_else(|| err(at("radius_deg"), "missing"))?,
+                color,
+                intensity,
+            }),
+            _ => LightItem::Light(Light::Ambient { color, intensity }),
         };
         if let LightItem::Light(light) = &item {
             light.to_sh().map_err(|e| {
@@ -380,7 +398,11 @@ mod tests {
         assert_eq!(field(r#"{"version":1,"lights":[{"type":"ambient"},{"type":"directional","direction":[0,0,0]}]}"#), "lights[1].direction");
         assert_eq!(field(r#"{"version":1,"lights":[{"type":"disc","direction":[0,0,1],"radius_deg":-3}]}"#), "lights[0].radius_deg");
         assert_eq!(field(r#"{"version":1,"lights":[{"type":"ambient","intensity":-1}]}"#), "lights[0].intensity");
-        assert_eq!(field(r#"{"version":1,"lights":[{"type":"laser"}]}"#), "lights[0]");
+        assert_eq!(field(r#"{"version":1,"lights":[{"type":"laser"}]}"#), "lights[0].type");
+        assert_eq!(field(r#"{"version":1,"lights":[{"intensity":1}]}"#), "lights[0]");
+        assert_eq!(field(r#"{"version":1,"lights":[{"type":"ambient","direction":[0,0,1]}]}"#), "lights[0].direction");
+        assert_eq!(field(r#"{"version":1,"lights":[{"type":"disc","direction":[0,0,1]}]}"#), "lights[0].radius_deg");
+        assert_eq!(field(r#"{"version":1,"lights":[{"type":"directional","direction":[0,1]}]}"#), "lights[0].direction");
         assert_eq!(field(r#"{"version":1,"lights":[]}"#), "lights");
         assert_eq!(field(r#"{"version":1,"environment":{"path":"a.exr","yaw_deg":1e999}}"#), "environment.yaw_deg");
         assert_eq!(field(r#"{"version":1,"environment":{"path":"a.exr"},"lights":[{"type":"ambient"}]}"#), "(document)");

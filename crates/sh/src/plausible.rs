@@ -91,10 +91,14 @@ pub fn nearest_nonnegative(sh: &ShRgb) -> ShRgb {
         }
     }
     // Between the constraint normals a quadratic can dip a hair below zero: lift the constant term.
+    // The optimum touches zero, so f32 rounding alone leaves minima of about −1e-8 relative:
+    // lift by the deficit plus a margin a millionth of the channel's size (invisible, but makes the
+    // result pass the check it promises to pass).
     let check = check_nonnegative(&out);
     for ch in 0..3 {
         if check.min[ch] < 0.0 {
-            out.0[0][ch] -= check.min[ch] / crate::basis::C00 * 1.000_001;
+            let size = (0..SH_COUNT).map(|i| out.0[i][ch].abs()).fold(0.0f32, f32::max);
+            out.0[0][ch] += (-check.min[ch] * 1.01 + 1e-6 * size) / crate::basis::C00;
         }
     }
     out

@@ -188,14 +188,20 @@ mod tests {
 
     #[test]
     fn constant_map_projects_to_dc_only() {
-        // Radiance 1 everywhere: L00 = √(4π), the rest 0 — exact thanks to the row weights.
-        let (w, h) = (64, 32);
-        let px = vec![[1.0f32; 3]; w * h];
-        let l = project_latlong(w, h, &px, 0.0).unwrap();
-        assert!((l.0[0][0] - (4.0 * PI).sqrt()).abs() < 1e-5, "{:?}", l.0[0]);
-        for c in &l.0[1..] {
-            assert!(c[0].abs() < 2e-3, "{c:?}");
+        // Radiance 1 everywhere: L00 = √(4π) exactly thanks to the row weights; the other
+        // coefficients vanish up to the midpoint rule's O(1/h²) error in θ (Y20 ∝ 3cos²θ − 1 is
+        // evaluated at row centres), which must shrink 4× when the height doubles.
+        let mut worst = Vec::new();
+        for (w, h) in [(64, 32), (128, 64)] {
+            let px = vec![[1.0f32; 3]; w * h];
+            let l = project_latlong(w, h, &px, 0.0).unwrap();
+            assert!((l.0[0][0] - (4.0 * PI).sqrt()).abs() < 1e-5, "{:?}", l.0[0]);
+            let m = l.0[1..].iter().map(|c| c[0].abs()).fold(0.0f32, f32::max);
+            assert!(m < 3.0 / (h * h) as f32, "{h}: {m}");
+            worst.push(m);
         }
+        let ratio = worst[0] / worst[1];
+        assert!((3.5..4.5).contains(&ratio), "error ratio {ratio}");
     }
 
     #[test]

@@ -1,10 +1,104 @@
-//! `relight geometry` (not yet implemented).
+//! `relight geometry PHOTO -o DIR`: the face geometry the method works on (the normals n(v) of
+//! the paper's eq. 1–2 and 16, the skin mask that chooses the pixels of eq. 16), written out so a
+//! person can see what was fitted and other programs can reuse it. Glue only.
+//!
+//! Writes into DIR (names and fields are read by outside scripts: keep them stable):
+//! - `landmarks.json`: `{"version": 1, "image": {"width", "height"}, "faces": [{"bbox": [x, y, w,
+//!   h], "score", "landmarks": 468 × [x, y, z]}]}`, image pixels of the upright photo
+//!   (`relight_face::landmarks_file`); readable back with `--landmarks`.
+//! - `normals.png`: RGB = (n + 1)/2 of the camera-frame normal (x right, y up, z toward the
+//!   viewer); (128, 128, 128) off the faces.
+//! - `mask.png`: 8-bit soft face mask (255 inside, feathered edge).
+//! - `regions.png`: region labels in the colours of `relight_face::raster::REGION_PALETTE`.
+//! - `overlay.png`: the photo with each face's mesh, contours, box and index drawn on it.
+
+use std::path::{Path, PathBuf};
+
+use anyhow::Context as _;
+use relight::{FaceSelect, LandmarkInput, LoadedPhoto, Relighter};
+use relight_face::{landmarks_file, raster};
+
+use crate::exit::NoFace;
 
 /// Flags of `relight geometry`.
 #[derive(clap::Args)]
-pub struct Args {}
+pub struct Args {
+    /// The photo (JPEG, PNG, WebP, TIFF, PNM; EXIF orientation is applied).
+    pub photo: PathBuf,
+    /// Output folder (created if missing).
+    #[arg(short, long, value_name = "DIR")]
+    pub output: PathBuf,
+    /// Use this landmark file (468-point file from `relight geometry`, or feature points)
+    /// instead of detecting faces.
+    #[arg(long, value_name = "FILE")]
+    pub landmarks: Option<PathBuf>,
+    /// Only face N (0 = the largest); default: every face.
+    #[arg(long, value_name = "N")]
+    pub face: Option<usize>,
+    /// Overwrite existing output files.
+    #[arg(long)]
+    pub force: bool,
+}
+
+/// The files written into the output folder, in the order they are written.
+pub const OUTPUTS: [&str; 5] = ["landmarks.json", "normals.png", "mask.png", "regions.png", "overlay.png"];
 
 /// Runs `relight geometry`.
-pub fn run(_args: Args) -> anyhow::Result<()> {
-    anyhow::bail!("`relight geometry` is not implemented yet")
+pub fn run(args: Args) -> anyhow::Result<()> {
+    let photo = LoadedPhoto::load(&args.photo, None)?;
+    let landmarks = match &args.landmarks {
+        Some(p) => Some(LandmarkInput::read(p)?),
+        None => None,
+    };
+    let select = args.face.map_or(FaceSelect::All, FaceSelect::Index);
+    let relighter = Relighter::new();
+    let (count, geo) = match relighter.geometry(&photo, landmarks.as_ref(), select) {
+        Err(relight::Error::NoFace(name)) => return Err(NoFace(name).into()),
+        r => r?,
+    };
+
+    // Refuse before writing anything, so an existing file never leaves a half-written folder.
+    std::fs::create_dir_all(&args.output)
+        .with_context(|| format!("cannot create output folder {}", args.output.display()))?;
+    let mut inputs: Vec<&Path> = vec![&args.photo];
+    if let Some(l) = &args.landmarks {
+        inputs.push(l);
+    }
+    let paths: Vec<PathBuf> = OUTPUTS.iter().map(|n| args.output.join(n)).collect();
+    for p in &paths {
+        relight::check_output(p, &inputs, args.force)?;
+    }
+
+    let (w, h) = (photo.photo.width(), photo.photo.height());
+    let faces: Vec<relight_face::Face> = geo.iter().map(|(_, g)| g.face.clone()).collect();
+    let maps: Vec<relight_face::FaceMaps> = geo.iter().map(|(_, g)| g.maps.clone()).collect();
+    let json = landmarks_file::write_landmarks(w, h, &faces).context("landmarks.json")?;
+    relight::save_text(&json, &paths[0], &inputs, args.force)?;
+    let src = Some(args.photo.as_path());
+    relight::save_png(&raster::normals_rgb(w, h, &maps), &paths[1], &[src], args.force)?;
+    save_gray(raster::mask_gray(w, h, &maps), &paths[2], src, args.force)?;
+    relight::save_png(&raster::regions_rgb(w, h, &maps), &paths[3], &[src], args.force)?;
+    let mut overlay = photo.photo.to_rgb8();
+    raster::draw_overlay(&mut overlay, &faces);
+    relight::save_png(&overlay, &paths[4], &[src], args.force)?;
+
+    let which = match args.face {
+        Some(i) => format!("face {i} of {count}"),
+        None if count > 1 => format!("all {count} faces (largest first; pick one with --face N)"),
+        None => "1 face".to_string(),
+    };
+    eprintln!("relight: {}: {which}; wrote {}", photo.name(), args.output.display());
+    Ok(())
+}
+
+/// The mask as an 8-bit greyscale PNG (one channel, as outside scripts expect of a mask).
+fn save_gray(gray: image::GrayImage, out: &Path, src: Option<&Path>, force: bool) -> anyhow::Result<()> {
+    let opts = relight_photo::SaveOptions {
+        force,
+        inputs: src.iter().map(|p| p.to_path_buf()).collect(),
+        format: relight_photo::OutputFormat::Exactly(relight_photo::ImageFormat::Png),
+        ..Default::default()
+    };
+    relight_photo::save(&relight_photo::DynamicImage::ImageLuma8(gray), out, &opts)?;
+    Ok(())
 }

@@ -1,10 +1,60 @@
-//! `relight sphere` (not yet implemented).
+//! `relight sphere LIGHT -o sphere.png`: a lighting drawn as the lit sphere of Wen, Liu & Huang's
+//! Fig. 5 insets (the radiance environment map `I_sphere(n)` of eq. 2 / 16 on a white diffuse
+//! sphere seen from the camera), or with `--latlong` unrolled as a lat-long map. Glue only: the
+//! picture is drawn by `relight_sh::sphere` and written atomically by `relight_photo::save`.
+
+use std::path::PathBuf;
+
+use relight_photo::{DynamicImage, SaveOptions};
+use relight_sh::sphere::{latlong_picture, sphere_picture, Exposure};
 
 /// Flags of `relight sphere`.
 #[derive(clap::Args)]
-pub struct Args {}
+#[command(after_help = "Examples:\n  relight sphere studio.exr -o studio.png\n  relight sphere lighting.json -o sphere.png --size 512 --exposure -1\n  relight sphere studio.exr -o studio-latlong.png --latlong")]
+pub struct Args {
+    /// A JSON lighting file (docs/lighting.md) or an .hdr / .exr lat-long environment.
+    pub light: PathBuf,
+    /// The picture to write (PNG, or any format relight writes, by extension).
+    #[arg(short, long, value_name = "FILE")]
+    pub output: PathBuf,
+    /// Side of the sphere picture in pixels (the lat-long view is 2·N × N).
+    #[arg(long, value_name = "N", default_value_t = 256)]
+    pub size: u32,
+    /// Fixed exposure in stops: radiance × 2^EV, so at 0 relight's 1.0 (the photo's white) is
+    /// white. Default: auto exposure (the brightest channel on the picture is white).
+    #[arg(long, value_name = "EV", allow_hyphen_values = true)]
+    pub exposure: Option<f32>,
+    /// Draw the lat-long view instead of the sphere.
+    #[arg(long)]
+    pub latlong: bool,
+    /// Overwrite the output file if it exists.
+    #[arg(long)]
+    pub force: bool,
+}
 
 /// Runs `relight sphere`.
-pub fn run(_args: Args) -> anyhow::Result<()> {
-    anyhow::bail!("`relight sphere` is not implemented yet")
+pub fn run(args: Args) -> anyhow::Result<()> {
+    let sh = relight::lighting::load_lighting(&args.light)?;
+    let exposure = match args.exposure {
+        Some(ev) => Exposure::Fixed { ev },
+        None => Exposure::Auto { ev: 0.0 },
+    };
+    let pic = if args.latlong {
+        latlong_picture(&sh, args.size, exposure)?
+    } else {
+        sphere_picture(&sh, args.size, exposure)?
+    };
+    let mut img = DynamicImage::new_rgb8(pic.width, pic.height);
+    if let Some(buf) = img.as_mut_rgb8() {
+        for (dst, src) in buf.pixels_mut().zip(pic.pixels.iter()) {
+            dst.0 = *src;
+        }
+    }
+    let opts = SaveOptions {
+        force: args.force,
+        inputs: vec![args.light.clone()],
+        ..SaveOptions::default()
+    };
+    relight_photo::save(&img, &args.output, &opts)?;
+    Ok(())
 }

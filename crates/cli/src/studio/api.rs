@@ -9,7 +9,8 @@
 //! | `POST /api/photo/{id}/face/{n}/brush` | `{sh, strokes}` → `{sh}` (regularized least squares) |
 //! | `POST /api/photo/{id}/face/{n}/reference?keep=none` | another face photo → `{sh}` (eq. 13) |
 //! | `POST /api/photo/{id}/face/{n}/hdr?yaw=0&intensity=auto` | .hdr / .exr → `{sh}` |
-//! | `POST /api/photo/{id}/face/{n}/export` | `{sh}` → the relit photo at full resolution (eq. 8 / 13) |
+//! | `POST /api/photo/{id}/face/{n}/export` | `{sh, repair}` → the relit photo at full resolution (eq. 8 / 13, `relight apply`'s code) |
+//! | `POST /api/photo/{id}/face/{n}/lighting` | `{sh}` → the lighting file (`relight apply PHOTO FILE --intensity 1` gives the same photo) |
 //!
 //! Heavy work runs on the blocking pool so concurrent requests don't stall the server. Ids are
 //! random and only ever map keys; nothing from a client becomes a path.
@@ -29,7 +30,9 @@ use serde::Deserialize;
 use serde_json::{json, Value};
 
 use super::brush::{self, Stroke};
-use super::engine::{AnalyzeOptions, Back, StudioError};
+use relight::{BackMode, RepairMode};
+
+use super::engine::{AnalyzeOptions, KeepLook, StudioError};
 use super::preview::{self, FacePreview};
 use super::store::Entry;
 use super::App;
@@ -54,6 +57,7 @@ pub fn routes() -> Router<App> {
         .route("/api/photo/{id}/face/{n}/reference", post(reference))
         .route("/api/photo/{id}/face/{n}/hdr", post(hdr))
         .route("/api/photo/{id}/face/{n}/export", post(export))
+        .route("/api/photo/{id}/face/{n}/lighting", post(lighting))
 }
 
 fn body(b: Result<Bytes, BytesRejection>, limit: usize) -> ApiResult<Bytes> {
@@ -70,9 +74,9 @@ fn body(b: Result<Bytes, BytesRejection>, limit: usize) -> ApiResult<Bytes> {
 
 fn options(app: &App, q: &HashMap<String, String>) -> ApiResult<AnalyzeOptions> {
     let back = match q.get("back") {
-        None => Back::Auto,
-        Some(s) => Back::parse(s).ok_or_else(|| {
-            StudioError::BadInput(format!("back must be auto, symmetric or dark, not {s:?}"))
+        None => BackMode::Auto,
+        Some(s) => BackMode::from_name(s).ok_or_else(|| {
+            StudioError::BadInput(format!("back must be auto, symmetric, dark or none, not {s:?}"))
         })?,
     };
     Ok(AnalyzeOptions { max_pixels: app.limits.max_pixels, max_side: app.limits.max_side, back })
@@ -98,7 +102,7 @@ pub async fn analyze_and_store(app: &App, bytes: Vec<u8>) -> ApiResult<String> {
     let opts = AnalyzeOptions {
         max_pixels: app.limits.max_pixels,
         max_side: app.limits.max_side,
-        back: Back::Auto,
+        back: BackMode::Auto,
     };
     store_analysis(app, bytes.into(), opts).await
 }
@@ -138,6 +142,7 @@ fn photo_json(id: &str, e: &Entry) -> Value {
                 "residual": f.residual,
                 "back": f.back,
                 "light_direction": f.light_direction,
+                "tint": f.tint,
                 "window": p.window,
             })
         })
@@ -267,69 +272,24 @@ async fn brush_solve(
     Ok(Json(json!({ "sh": sh_json(&sh) })))
 }
 
-/// Mean of E over the face's pixels, per channel.
-fn face_mean(f: &FacePreview, sh: &ShRgb) -> [f64; 3] {
-    let mut s = [0.0f64; 3];
-    let mut n = 0usize;
-    for t in &f.texels {
-        if t[3] >= 0.5 {
-            let e = sh.eval([t[0], t[1], t[2]]);
-            for c in 0..3 {
-                s[c] += e[c] as f64;
-            }
-            n += 1;
-        }
-    }
-    s.map(|v| v / n.max(1) as f64)
-}
-
-/// Scales `new` so the face keeps the mean brightness (one factor) or the mean colour
-/// (a factor per channel) it has under `own`; the paper's caveat for eq. 13 is that the
-/// reference's albedo comes along with its light.
-fn keep_mean(f: &FacePreview, own: &ShRgb, new: &ShRgb, per_channel: bool) -> ApiResult<ShRgb> {
-    let a = face_mean(f, own);
-    let b = face_mean(f, new);
-    let k: [f32; 3] = if per_channel {
-        std::array::from_fn(|c| (a[c] / b[c]) as f32)
-    } else {
-        let (sa, sb) = (a.iter().sum::<f64>(), b.iter().sum::<f64>());
-        [(sa / sb) as f32; 3]
-    };
-    if k.iter().any(|v| !v.is_finite() || *v <= 0.0) {
-        return Err(StudioError::BadInput(
-            "this lighting leaves the face dark: it cannot be scaled to the photo's brightness".into(),
-        ));
-    }
-    Ok(new.scale_rgb(k))
-}
-
 async fn reference(
     State(app): State<App>,
     Path((id, n)): Path<(String, usize)>,
     Query(q): Query<HashMap<String, String>>,
     b: Result<Bytes, BytesRejection>,
 ) -> ApiResult<Json<Value>> {
-    let keep = q.get("keep").map(String::as_str).unwrap_or("none").to_string();
-    if !matches!(keep.as_str(), "none" | "brightness" | "colour") {
-        return Err(StudioError::BadInput("keep must be none, brightness or colour".into()));
-    }
+    let keep = match q.get("keep").map(String::as_str).unwrap_or("none") {
+        "none" => KeepLook::Nothing,
+        "brightness" => KeepLook::Brightness,
+        "colour" => KeepLook::Colour,
+        _ => return Err(StudioError::BadInput("keep must be none, brightness or colour".into())),
+    };
     let opts = options(&app, &q)?;
     let bytes = body(b, app.limits.max_upload_bytes)?;
     let e = entry(&app, &id)?;
     face_of(&e, n)?;
     let engine = app.engine.clone();
-    let sh = blocking(move || {
-        let r = engine.analyze(&bytes, &opts)?;
-        let first = r.faces.first().ok_or(StudioError::NoFace)?;
-        let f = &e.preview.faces[n];
-        let own = &e.analysis.faces[n].sh;
-        match keep.as_str() {
-            "brightness" => keep_mean(f, own, &first.sh, false),
-            "colour" => keep_mean(f, own, &first.sh, true),
-            _ => Ok(first.sh),
-        }
-    })
-    .await?;
+    let sh = blocking(move || engine.reference_target(&e.analysis, n, &bytes, &opts, keep)).await?;
     Ok(Json(json!({ "sh": sh_json(&sh) })))
 }
 
@@ -344,35 +304,51 @@ async fn hdr(
         Some(s) => s
             .parse()
             .ok()
-            .filter(|v: &f32| v.is_finite())
+            .filter(|v: &f32| v.is_finite() && v.abs() <= 3600.0)
             .ok_or_else(|| StudioError::BadInput("yaw must be a number of degrees".into()))?,
     };
     // `auto` keeps the face's mean brightness, as `relight apply --intensity auto` does; a
-    // number multiplies the HDR's own scale.
-    let intensity = q.get("intensity").map(String::as_str).unwrap_or("auto").to_string();
-    let scale: Option<f32> = match intensity.as_str() {
+    // number multiplies the HDR's own scale (tinted by the skin, as `relight apply` does).
+    let intensity: Option<f32> = match q.get("intensity").map(String::as_str).unwrap_or("auto") {
         "auto" => None,
-        s => Some(
-            s.parse()
-                .ok()
-                .filter(|v: &f32| v.is_finite() && *v > 0.0)
-                .ok_or_else(|| StudioError::BadInput("intensity must be auto or a positive number".into()))?,
-        ),
+        s => Some(s.parse().ok().filter(|v: &f32| v.is_finite() && *v >= 0.0).ok_or_else(|| {
+            StudioError::BadInput("intensity must be auto or a non-negative number".into())
+        })?),
     };
-    let opts = options(&app, &q)?;
     let bytes = body(b, app.limits.max_upload_bytes)?;
     let e = entry(&app, &id)?;
     face_of(&e, n)?;
     let engine = app.engine.clone();
-    let sh = blocking(move || {
-        let env = engine.hdr(&bytes, yaw, &opts)?;
-        match scale {
-            Some(k) => Ok(env.scale(k)),
-            None => keep_mean(&e.preview.faces[n], &e.analysis.faces[n].sh, &env, false),
-        }
-    })
-    .await?;
+    let sh = blocking(move || engine.hdr_target(&e.analysis, n, &bytes, yaw, intensity)).await?;
     Ok(Json(json!({ "sh": sh_json(&sh) })))
+}
+
+/// The lighting file of a target map: the light that `relight apply PHOTO FILE --intensity 1`
+/// turns back into exactly this map for this face (apply multiplies a file's light by the
+/// face's skin tint, so the file holds the map divided by it).
+pub fn lighting_file(sh: &ShRgb, tint: [f32; 3]) -> String {
+    let k: [f32; 3] = std::array::from_fn(|c| if tint[c] > 1e-6 { 1.0 / tint[c] } else { 1.0 });
+    relight_sh::json::to_json(&sh.scale_rgb(k), None)
+}
+
+async fn lighting(
+    State(app): State<App>,
+    Path((id, n)): Path<(String, usize)>,
+    b: Result<Bytes, BytesRejection>,
+) -> ApiResult<Response> {
+    let v = json_body(b, app.limits.max_upload_bytes)?;
+    let sh = parse_sh(v.get("sh").unwrap_or(&Value::Null))?;
+    let e = entry(&app, &id)?;
+    face_of(&e, n)?;
+    let text = lighting_file(&sh, e.analysis.faces[n].tint);
+    Ok((
+        [
+            (header::CONTENT_TYPE, "application/json".to_string()),
+            (header::CONTENT_DISPOSITION, "attachment; filename=\"lighting.json\"".to_string()),
+        ],
+        text,
+    )
+        .into_response())
 }
 
 async fn export(
@@ -382,10 +358,18 @@ async fn export(
 ) -> ApiResult<Response> {
     let v = json_body(b, app.limits.max_upload_bytes)?;
     let sh = parse_sh(v.get("sh").unwrap_or(&Value::Null))?;
+    // The §5.1 repair, as `relight apply --repair`; the live preview is the ratio alone, so
+    // `off` is what it matches pixel for pixel.
+    let repair = match v.get("repair").and_then(Value::as_str).unwrap_or("auto") {
+        "auto" => RepairMode::Auto,
+        "on" => RepairMode::On,
+        "off" => RepairMode::Off,
+        _ => return Err(StudioError::BadInput("repair must be auto, on or off".into())),
+    };
     let e = entry(&app, &id)?;
     face_of(&e, n)?;
     let engine = app.engine.clone();
-    let out = blocking(move || engine.export(&e.analysis, n, &sh)).await?;
+    let out = blocking(move || engine.export(&e.analysis, n, &sh, repair)).await?;
     let disposition = format!("attachment; filename=\"relit.{}\"", out.ext);
     Ok((
         [

@@ -10,6 +10,7 @@ use std::any::Any;
 use std::sync::Arc;
 
 use axum::http::StatusCode;
+use relight::{BackMode, RepairMode};
 use relight_face::FaceMaps;
 use relight_sh::ShRgb;
 
@@ -21,30 +22,7 @@ pub struct AnalyzeOptions {
     /// Largest side in pixels.
     pub max_side: u32,
     /// The back-hemisphere assumption of §6.
-    pub back: Back,
-}
-
-/// The paper's §6 assumption about the light behind the face.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum Back {
-    /// The paper's rule: mostly side light → symmetric, mostly frontal → dark.
-    Auto,
-    /// E(x, y, −z) = E(x, y, z).
-    Symmetric,
-    /// No light from behind.
-    Dark,
-}
-
-impl Back {
-    /// Parses `auto`, `symmetric` or `dark`.
-    pub fn parse(s: &str) -> Option<Back> {
-        match s {
-            "auto" => Some(Back::Auto),
-            "symmetric" => Some(Back::Symmetric),
-            "dark" => Some(Back::Dark),
-            _ => None,
-        }
-    }
+    pub back: BackMode,
 }
 
 /// One face of an analysed photo.
@@ -64,6 +42,10 @@ pub struct FaceResult {
     pub back: String,
     /// Dominant light direction (camera frame).
     pub light_direction: [f32; 3],
+    /// The face's skin colour as a tint with mean 1 (the face's mean colour under its own
+    /// map): a lighting file describes light, the map is light × albedo (eq. 16), and
+    /// `relight apply` multiplies a file's light by this tint.
+    pub tint: [f32; 3],
 }
 
 /// A decoded, analysed photo.
@@ -133,19 +115,52 @@ impl StudioError {
     }
 }
 
+/// What the face should keep of its own look when it takes another photo's light (eq. 13).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum KeepLook {
+    /// Nothing: the reference's light as estimated (its skin colour comes along).
+    Nothing,
+    /// The face's mean brightness.
+    Brightness,
+    /// The face's mean colour (and so its brightness).
+    Colour,
+}
+
 /// The library, as the studio uses it. Implementations must be safe to call from many
 /// threads at once (requests run concurrently on the blocking pool).
 pub trait Engine: Send + Sync + 'static {
     /// Decodes and analyses a photo: every face, its maps and its estimated coefficients.
     fn analyze(&self, bytes: &[u8], opts: &AnalyzeOptions) -> Result<Analysis, StudioError>;
-    /// Relights face `face` of `analysis` at full resolution with `sh` and encodes the result
-    /// like the input photo.
-    fn export(&self, analysis: &Analysis, face: usize, sh: &ShRgb)
-        -> Result<Exported, StudioError>;
-    /// The radiance-environment coefficients of an HDR environment map (.hdr / .exr), rotated
-    /// by `yaw_deg` about the vertical axis, at the HDR's own scale.
-    fn hdr(&self, bytes: &[u8], yaw_deg: f32, opts: &AnalyzeOptions)
-        -> Result<ShRgb, StudioError>;
+    /// Relights face `face` of `analysis` at full resolution toward `sh` (the other faces
+    /// unchanged) and encodes the result like the input photo.
+    fn export(
+        &self,
+        analysis: &Analysis,
+        face: usize,
+        sh: &ShRgb,
+        repair: RepairMode,
+    ) -> Result<Exported, StudioError>;
+    /// The target map of `face` for an HDR environment (.hdr / .exr bytes) turned by `yaw_deg`:
+    /// as `relight apply` makes it (tinted by the skin; `intensity` `None` = keep the face's mean
+    /// brightness, else a factor).
+    fn hdr_target(
+        &self,
+        analysis: &Analysis,
+        face: usize,
+        bytes: &[u8],
+        yaw_deg: f32,
+        intensity: Option<f32>,
+    ) -> Result<ShRgb, StudioError>;
+    /// The target map of `face` with the light of the first face in another photo (eq. 13),
+    /// as `relight transfer` makes it.
+    fn reference_target(
+        &self,
+        analysis: &Analysis,
+        face: usize,
+        bytes: &[u8],
+        opts: &AnalyzeOptions,
+        keep: KeepLook,
+    ) -> Result<ShRgb, StudioError>;
 }
 
 /// The engine backed by the relight library.

@@ -1,27 +1,211 @@
-//! The [`Engine`] of the program: the relight library (analysis by eq. 16, relighting by the
-//! ratio image of eq. 8 / 13 — the code of `relight apply`, HDR projection).
+//! The [`Engine`] of the program: the relight library. The analysis is one call
+//! ([`Relighter::analyze`]: faces, maps, eq. 16); the export is [`relight::relight`], the code
+//! `relight apply` runs (ratio image, eq. 8 / 13, with the §5.1 repair), encoded like the input;
+//! HDR targets and copied light are `relight::target::applied` / `transferred`, as in
+//! `relight apply` and `relight transfer`.
 
-use super::engine::{AnalyzeOptions, Analysis, Engine, Exported, StudioError};
+use std::sync::Arc;
+
+use relight::{
+    target, FaceAnalysis, Intensity, Keep, Limits, LoadedPhoto, RelightJob, RelightOptions,
+    Relighter, RepairMode,
+};
+use relight_photo::hdr::{decode_hdr, HdrFormat};
 use relight_sh::ShRgb;
 
-/// The relight library behind the studio.
-pub struct LibraryEngine {}
+use super::engine::{
+    AnalyzeOptions, Analysis, Engine, Exported, FaceResult, KeepLook, StudioError,
+};
+
+/// The relight library behind the studio. One [`Relighter`] (the face models, loaded on the
+/// first photo) serves every request.
+#[derive(Default)]
+pub struct LibraryEngine {
+    relighter: Relighter,
+}
 
 impl LibraryEngine {
     /// A new engine (models are loaded on first use).
     pub fn new() -> LibraryEngine {
-        LibraryEngine {}
+        LibraryEngine::default()
     }
 }
 
+/// What the export needs again: the decoded photo and the library's face analyses.
+struct Kept {
+    photo: LoadedPhoto,
+    faces: Vec<FaceAnalysis>,
+}
+
+fn kept(a: &Analysis) -> Result<&Kept, StudioError> {
+    a.keep
+        .downcast_ref::<Kept>()
+        .ok_or_else(|| StudioError::Internal("analysis from another engine".into()))
+}
+
+fn limits(o: &AnalyzeOptions) -> Limits {
+    Limits {
+        max_width: o.max_side,
+        max_height: o.max_side,
+        max_pixels: o.max_pixels,
+        // The decoded buffer, 16-bit RGBA at most; the linear copy (12 bytes a pixel) is
+        // bounded through max_pixels.
+        max_alloc_bytes: o.max_pixels.saturating_mul(8),
+    }
+}
+
+/// The library's errors as the client sees them: one line, the status that fits.
+fn map_err(e: relight::Error) -> StudioError {
+    use relight::Error as E;
+    use relight_photo::PhotoError as P;
+    match e {
+        E::NoFace(_) => StudioError::NoFace,
+        E::Photo(P::Limits { message, .. }) => {
+            StudioError::TooLarge(format!("the photo is too large: {message}"))
+        }
+        E::Photo(p @ (P::Decode { .. } | P::Unsupported { .. })) => {
+            StudioError::BadInput(p.to_string())
+        }
+        E::Estimate(x) => StudioError::BadInput(format!("cannot estimate the light: {x}")),
+        other => StudioError::Internal(other.to_string()),
+    }
+}
+
+fn skin_tint(f: &FaceAnalysis) -> [f32; 3] {
+    let m = f.mean_under(&f.estimate.sh);
+    let mean = (m[0] + m[1] + m[2]) / 3.0;
+    if mean > 1e-8 {
+        [m[0] / mean, m[1] / mean, m[2] / mean]
+    } else {
+        [1.0; 3]
+    }
+}
+
+fn decode(bytes: &[u8], o: &AnalyzeOptions) -> Result<LoadedPhoto, StudioError> {
+    LoadedPhoto::decode(bytes, &limits(o), None).map_err(map_err)
+}
+
+fn analyze_faces(
+    r: &Relighter,
+    photo: &LoadedPhoto,
+    o: &AnalyzeOptions,
+) -> Result<Vec<FaceAnalysis>, StudioError> {
+    let opts = relight::AnalyzeOptions { back: o.back, ..relight::AnalyzeOptions::default() };
+    r.analyze(photo, &opts).map_err(map_err)
+}
+
+fn face<'a>(k: &'a Kept, n: usize) -> Result<&'a FaceAnalysis, StudioError> {
+    k.faces
+        .get(n)
+        .ok_or_else(|| StudioError::NotFound(format!("the photo has no face {n}")))
+}
+
 impl Engine for LibraryEngine {
-    fn analyze(&self, _bytes: &[u8], _opts: &AnalyzeOptions) -> Result<Analysis, StudioError> {
-        Err(StudioError::Internal("the relight library is not wired in yet".into()))
+    fn analyze(&self, bytes: &[u8], o: &AnalyzeOptions) -> Result<Analysis, StudioError> {
+        let photo = decode(bytes, o)?;
+        let faces = analyze_faces(&self.relighter, &photo, o)?;
+        let results = faces
+            .iter()
+            .map(|f| FaceResult {
+                bbox: f.face.bbox,
+                maps: f.maps.clone(),
+                sh: f.estimate.sh,
+                pixels: f.estimate.pixels,
+                residual: f.estimate.residual,
+                back: f.estimate.back.name().to_string(),
+                light_direction: f.estimate.light_direction,
+                tint: skin_tint(f),
+            })
+            .collect();
+        Ok(Analysis {
+            width: photo.linear.width,
+            height: photo.linear.height,
+            linear: photo.linear.data.clone(),
+            faces: results,
+            keep: Arc::new(Kept { photo, faces }),
+        })
     }
-    fn export(&self, _a: &Analysis, _face: usize, _sh: &ShRgb) -> Result<Exported, StudioError> {
-        Err(StudioError::Internal("the relight library is not wired in yet".into()))
+
+    fn export(
+        &self,
+        a: &Analysis,
+        n: usize,
+        sh: &ShRgb,
+        repair: RepairMode,
+    ) -> Result<Exported, StudioError> {
+        let k = kept(a)?;
+        let job = RelightJob { analysis: face(k, n)?, target: *sh };
+        let opts = RelightOptions { repair, ..RelightOptions::default() };
+        let relit = relight::relight(&k.photo, &[job], &opts).map_err(map_err)?;
+        let img = k.photo.encode(&relit.image).map_err(map_err)?;
+        let save = relight_photo::SaveOptions::like(&k.photo.photo);
+        let format = k.photo.photo.format;
+        let bytes = relight_photo::encode_to_vec(&img, format, &save)
+            .map_err(|e| StudioError::Internal(e.to_string()))?;
+        let (mime, ext) = match format {
+            relight_photo::ImageFormat::Jpeg => ("image/jpeg", "jpg"),
+            relight_photo::ImageFormat::WebP => ("image/webp", "webp"),
+            relight_photo::ImageFormat::Tiff => ("image/tiff", "tif"),
+            relight_photo::ImageFormat::Pnm => ("image/x-portable-anymap", "pnm"),
+            relight_photo::ImageFormat::Gif => ("image/gif", "gif"),
+            _ => ("image/png", "png"),
+        };
+        Ok(Exported { bytes, mime, ext })
     }
-    fn hdr(&self, _b: &[u8], _yaw: f32, _o: &AnalyzeOptions) -> Result<ShRgb, StudioError> {
-        Err(StudioError::Internal("the relight library is not wired in yet".into()))
+
+    fn hdr_target(
+        &self,
+        a: &Analysis,
+        n: usize,
+        bytes: &[u8],
+        yaw_deg: f32,
+        intensity: Option<f32>,
+    ) -> Result<ShRgb, StudioError> {
+        let k = kept(a)?;
+        // The format from the file's magic number (an upload has no trustworthy name).
+        let format = if bytes.starts_with(b"#?") {
+            HdrFormat::Radiance
+        } else if bytes.starts_with(&[0x76, 0x2f, 0x31, 0x01]) {
+            HdrFormat::OpenExr
+        } else {
+            return Err(StudioError::BadInput(
+                "not an HDR environment: expected a Radiance .hdr or an OpenEXR .exr file".into(),
+            ));
+        };
+        let map = decode_hdr(bytes, format, "the HDR upload")
+            .map_err(|e| StudioError::BadInput(e.to_string()))?;
+        let light = relight_sh::project::latlong_to_radiance(
+            map.width,
+            map.height,
+            &map.pixels,
+            f64::from(yaw_deg),
+            1.0,
+        )
+        .map_err(|e| StudioError::BadInput(format!("cannot project the HDR: {e}")))?;
+        let intensity = match intensity {
+            None => Intensity::Auto,
+            Some(v) => Intensity::Value(v),
+        };
+        Ok(target::applied(face(k, n)?, &light, intensity))
+    }
+
+    fn reference_target(
+        &self,
+        a: &Analysis,
+        n: usize,
+        bytes: &[u8],
+        o: &AnalyzeOptions,
+        keep: KeepLook,
+    ) -> Result<ShRgb, StudioError> {
+        let k = kept(a)?;
+        let photo = decode(bytes, o)?;
+        let faces = analyze_faces(&self.relighter, &photo, o)?;
+        let first = faces.first().ok_or(StudioError::NoFace)?;
+        let keep = match keep {
+            KeepLook::Nothing => Keep::default(),
+            KeepLook::Brightness => Keep { colour: false, brightness: true },
+            KeepLook::Colour => Keep { colour: true, brightness: true },
+        };
+        Ok(target::transferred(face(k, n)?, &first.estimate.sh, keep))
     }
 }

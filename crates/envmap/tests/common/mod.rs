@@ -37,7 +37,8 @@ fn rim(u: f64, v: f64) -> f64 {
 
 /// Zero-mean high-frequency texture in [-1, 1] (pores and freckles: no low-order content).
 pub fn texture(u: f64, v: f64) -> f64 {
-    let a = (2.0 * std::f64::consts::PI * 23.0 * u).sin() * (2.0 * std::f64::consts::PI * 19.0 * v).sin();
+    let a = (2.0 * std::f64::consts::PI * 23.0 * u).sin()
+        * (2.0 * std::f64::consts::PI * 19.0 * v).sin();
     let b = (2.0 * std::f64::consts::PI * (31.0 * u + 29.0 * v)).sin();
     0.6 * a + 0.4 * b
 }
@@ -94,7 +95,13 @@ pub fn directional(d: [f32; 3], rgb: [f32; 3]) -> ShRgb {
     let y = basis(d);
     let mut out = ShRgb::ZERO;
     for i in 0..SH_COUNT {
-        let band = if i == 0 { 0 } else if i < 4 { 1 } else { 2 };
+        let band = if i == 0 {
+            0
+        } else if i < 4 {
+            1
+        } else {
+            2
+        };
         for ch in 0..3 {
             out.0[i][ch] = a[band] * y[i] * rgb[ch];
         }

@@ -7,7 +7,7 @@
 //! pixel shows the face whose mask is largest there (the first such face on ties).
 
 use crate::types::{FaceMaps, Region};
-use image::{GrayImage, Luma, Rgb, RgbImage};
+use image::{GrayImage, Rgb, RgbImage};
 
 /// Colour of each [`Region`] in `regions.png`, indexed by the region's `u8` value:
 /// outside black, skin beige, eyes blue, brows brown, lips red, nostrils green.
@@ -103,6 +103,7 @@ pub fn regions_rgb(width: u32, height: u32, maps: &[FaceMaps]) -> RgbImage {
 mod tests {
     use super::*;
     use crate::types::Window;
+    use image::Luma;
 
     fn maps(x0: u32, y0: u32, mask: f32, n: [f32; 3], region: Region) -> FaceMaps {
         FaceMaps {

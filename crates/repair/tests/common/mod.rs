@@ -2,6 +2,8 @@
 //! rendered under known directional lights, 8-bit sRGB
 //! quantization, the ratio relighting of eq. 13, and the error measures (PSNR, CIEDE2000).
 #![allow(dead_code)]
+// Pixel-index loops read clearer than iterator chains over several parallel buffers.
+#![allow(clippy::needless_range_loop)]
 
 use palette::color_difference::Ciede2000;
 use palette::{FromColor, Lab, LinSrgb};
@@ -91,7 +93,10 @@ pub fn face(w: usize, h: usize, grey: bool) -> Scene {
             return None;
         }
         let nose = 0.16 * depth * (-(u * u / 0.012 + (v + 0.05) * (v + 0.05) / 0.06)).exp();
-        let brow = 0.05 * depth * (-((v - 0.25) * (v - 0.25) / 0.004)).exp() * (1.0 - u * u * 4.0).max(0.0);
+        let brow = 0.05
+            * depth
+            * (-((v - 0.25) * (v - 0.25) / 0.004)).exp()
+            * (1.0 - u * u * 4.0).max(0.0);
         Some(depth * q.sqrt() + nose + brow)
     };
     for y in 0..h {
@@ -103,11 +108,9 @@ pub fn face(w: usize, h: usize, grey: bool) -> Scene {
             if r2 >= 0.93 {
                 continue;
             }
-            let (Some(zc), Some(zx), Some(zy)) = (
-                height(px, py),
-                height(px + 0.5, py),
-                height(px, py + 0.5),
-            ) else {
+            let (Some(zc), Some(zx), Some(zy)) =
+                (height(px, py), height(px + 0.5, py), height(px, py + 0.5))
+            else {
                 continue;
             };
             let (gx, gy) = ((zx - zc) / 0.5, (zy - zc) / 0.5);
@@ -121,7 +124,11 @@ pub fn face(w: usize, h: usize, grey: bool) -> Scene {
                 + 0.35 * (value_noise(fx, fy, 6.0, 2) - 0.5)
                 + 0.3 * (value_noise(fx, fy, 15.0, 3) - 0.5);
             let blotch = value_noise(fx, fy, 9.0, 4) - 0.5;
-            let pore = if hash(x as i64, y as i64, 5) < 0.02 { -0.2 } else { 0.0 };
+            let pore = if hash(x as i64, y as i64, 5) < 0.02 {
+                -0.2
+            } else {
+                0.0
+            };
             let k = 1.0 + 0.45 * t + pore;
             albedo[i] = if grey {
                 let g = 0.45 * k;
@@ -237,7 +244,8 @@ pub fn save_sheet(path: &std::path::Path, w: usize, h: usize, panels: &[&[[f32; 
         for y in 0..h {
             for x in 0..w {
                 let v = p[y * w + x];
-                let px = [0, 1, 2].map(|c| (srgb_encode(v[c]) * 255.0).round().clamp(0.0, 255.0) as u8);
+                let px =
+                    [0, 1, 2].map(|c| (srgb_encode(v[c]) * 255.0).round().clamp(0.0, 255.0) as u8);
                 img.put_pixel((k * w + x) as u32, y as u32, image::Rgb(px));
             }
         }
