@@ -8,11 +8,22 @@ use relight_face::landmarks_file::{parse_landmarks, write_landmarks, LandmarkInp
 
 fuzz_target!(|data: &[u8]| {
     match parse_landmarks(data) {
-        Ok(LandmarkInput::Mesh { width, height, faces }) => {
+        Ok(LandmarkInput::Mesh {
+            width,
+            height,
+            faces,
+        }) => {
             // Whatever parses must write and read back to the same thing.
             let text = write_landmarks(width, height, &faces).expect("parsed faces write");
             let back = parse_landmarks(text.as_bytes()).expect("written file parses");
-            assert_eq!(back, LandmarkInput::Mesh { width, height, faces });
+            assert_eq!(
+                back,
+                LandmarkInput::Mesh {
+                    width,
+                    height,
+                    faces
+                }
+            );
         }
         Ok(LandmarkInput::Points { .. }) => {}
         Err(e) => assert!(!e.to_string().contains('\n')),

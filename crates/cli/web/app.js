@@ -49,11 +49,20 @@
   let selectedLight = -1;
   let showOriginal = false;
 
+  // The edited map, in the order and units of `relight edit` (relight::target::edited):
+  // rotation, warmth (mired), ambient, lights; ambient and light intensities are in units of the
+  // face's mean brightness and carry its skin tint, so a white light stays white on any skin.
   function finalSh(s = state) {
     let sh = SH.rotate(s.base, SH.envRotation(s.yaw, s.pitch));
-    for (const l of s.lights) sh = SH.add(sh, SH.light(l.dir, l.color, l.intensity));
-    if (s.ambient) sh = SH.add(sh, SH.ambient(s.ambient));
     if (s.warmth) sh = SH.scaleRgb(sh, SH.warmthFactors(s.warmth));
+    const f = photo ? photo.faces[faceIdx] : { tint: [1, 1, 1], level: 1 };
+    if (s.ambient) sh = SH.add(sh, SH.scaleRgb(SH.ambient(s.ambient * f.level), f.tint));
+    for (const l of s.lights) {
+      const unit = SH.light(l.dir, [1, 1, 1], 1);
+      const peak = Math.max(SH.evalSh(unit, SH.normalize(l.dir))[0], 1e-6);
+      const k = (l.intensity * f.level) / peak;
+      sh = SH.add(sh, SH.scaleRgb(unit, [0, 1, 2].map((c) => k * l.color[c] * f.tint[c])));
+    }
     return sh;
   }
   function estimate() { return photo ? photo.faces[faceIdx].sh : SH.zero(); }
@@ -192,11 +201,12 @@
       div.className = 'light' + (i === selectedLight ? ' selected' : '');
       const col = document.createElement('input');
       col.type = 'color';
-      col.value = '#' + l.color.map((c) => Math.round(Math.min(1, c) * 255).toString(16).padStart(2, '0')).join('');
+      const toSrgb8 = (v) => Math.round(255 * (v <= 0.0031308 ? 12.92 * v : 1.055 * v ** (1 / 2.4) - 0.055));
+      col.value = '#' + l.color.map((c) => toSrgb8(Math.min(1, Math.max(0, c))).toString(16).padStart(2, '0')).join('');
       col.addEventListener('change', () => {
         const hex = col.value;
         const next = copy();
-        next.lights[i].color = [1, 3, 5].map((k) => parseInt(hex.slice(k, k + 2), 16) / 255);
+        next.lights[i].color = [1, 3, 5].map((k) => SH.srgbToLinear(parseInt(hex.slice(k, k + 2), 16) / 255));
         commit(next);
       });
       const dim = document.createElement('input');
@@ -353,7 +363,9 @@
     let next;
     if (value === 'estimate') next = fresh(estimate());
     else if (value.startsWith('hdr:')) {
-      const sh = HDR_PRESETS[value.slice(4)];
+      // As `relight apply ENV --intensity auto`: tinted by the skin, then the face's mean kept.
+      const f = photo ? photo.faces[faceIdx] : { tint: [1, 1, 1] };
+      const sh = SH.scaleRgb(HDR_PRESETS[value.slice(4)], f.tint);
       next = fresh(SH.scaleRgb(sh, Array(3).fill(target / faceMean(sh))));
     } else {
       const p = LIGHT_PRESETS[value.slice(6)];
@@ -544,20 +556,22 @@
     a.remove();
     setTimeout(() => URL.revokeObjectURL(a.href), 10000);
   }
-  // The lighting file `relight apply PHOTO LIGHT` reads.
-  function lightingFile(sh) { return { sh }; }
   async function exportNow() {
     if (!photo) return;
     status(`relighting ${photo.width}×${photo.height}…`, 'busy');
     try {
       const sh = finalSh();
       const res = await api(`/api/photo/${photo.id}/face/${faceIdx}/export`, {
-        method: 'POST', headers: { 'content-type': 'application/json' }, body: JSON.stringify({ sh }),
+        method: 'POST', headers: { 'content-type': 'application/json' }, body: JSON.stringify({ sh, repair: $('repair').value }),
       });
       const disp = res.headers.get('content-disposition') || '';
       const name = (disp.match(/filename="([^"]+)"/) || [null, 'relit.png'])[1];
       download(await res.blob(), name);
-      download(new Blob([JSON.stringify(lightingFile(sh), null, 1)], { type: 'application/json' }), 'lighting.json');
+      // The lighting file: `relight apply PHOTO lighting.json --intensity 1` makes the same photo.
+      const lf = await api(`/api/photo/${photo.id}/face/${faceIdx}/lighting`, {
+        method: 'POST', headers: { 'content-type': 'application/json' }, body: JSON.stringify({ sh }),
+      });
+      download(await lf.blob(), 'lighting.json');
       status(`exported ${name} and lighting.json`);
     } catch (e) { fail('cannot export', e); }
   }
@@ -571,7 +585,6 @@
     estimate: () => estimate(),
     read: () => { drawNow(); return preview.read(); },
     setState: (s) => commit(s),
-    lightingFile: (sh) => lightingFile(sh),
     // Draws `n` frames with changing yaw and returns ms per frame (GPU included).
     benchmark: (n) => {
       const t0 = performance.now();

@@ -3,8 +3,12 @@
 // face's normal + mask texture and two sets of 9 x RGB coefficients.
 'use strict';
 
-// E is clamped below by this before dividing (the guard of crates/relit).
-const RELIT_GUARD = 1e-4;
+// crates/relit's guard: per channel, E is clamped below by 2% of the old map's mean over the
+// front hemisphere (C00 c0 + C1 c2 / 2), and never below 1e-6.
+const RELIT_GUARD = 0.02;
+function relitFloor(old) {
+  return [0, 1, 2].map((c) => Math.max(RELIT_GUARD * (0.2820948 * old[0][c] + 0.5 * 0.4886025 * old[2][c]), 1e-6));
+}
 
 class Preview {
   constructor(canvas, vertSrc, fragSrc) {
@@ -17,7 +21,7 @@ class Preview {
     this.prog = this.program(vertSrc, fragSrc);
     this.vao = gl.createVertexArray();
     this.u = {};
-    for (const n of ['uPhoto', 'uMaps', 'uWindow', 'uHeight', 'uOld', 'uNew', 'uSplit', 'uGuard']) {
+    for (const n of ['uPhoto', 'uMaps', 'uWindow', 'uHeight', 'uOld', 'uNew', 'uSplit', 'uFloor']) {
       this.u[n] = gl.getUniformLocation(this.prog, n);
     }
     this.photoTex = null;
@@ -98,7 +102,7 @@ class Preview {
     gl.uniform3fv(this.u.uOld, new Float32Array(old.flat()));
     gl.uniform3fv(this.u.uNew, new Float32Array(now.flat()));
     gl.uniform1f(this.u.uSplit, split);
-    gl.uniform1f(this.u.uGuard, RELIT_GUARD);
+    gl.uniform3fv(this.u.uFloor, new Float32Array(relitFloor(old)));
     gl.bindVertexArray(this.vao);
     gl.drawArrays(gl.TRIANGLES, 0, 3);
   }

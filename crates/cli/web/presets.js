@@ -1,7 +1,7 @@
 // relight studio: lighting presets. Portrait setups are lights (editable after choosing);
 // environments are 9 x RGB radiance-map coefficients projected from CC0 HDRIs (Poly Haven via
-// @pmndrs/assets, ../shared/data/hdr/pmndrs) with crates/sh; see docs/notes/studio.md for the
-// command that regenerates HDR_PRESETS. Directions: camera frame, x right, y up, z to the viewer.
+// @pmndrs/assets, ../shared/data/hdr/pmndrs) with crates/sh; HDR_PRESETS is in hdr_presets.js
+// (generated and checked by a test in crates/cli/src/studio/tests.rs). Directions: camera frame, x right, y up, z to the viewer.
 'use strict';
 
 const LIGHT_PRESETS = {
@@ -22,4 +22,3 @@ const LIGHT_PRESETS = {
     ambient: 0.15,
   },
 };
-const HDR_PRESETS = {};

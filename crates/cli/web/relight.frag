@@ -16,7 +16,7 @@ uniform int uHeight;              // preview height
 uniform vec3 uOld[9];             // E: the photo's estimate
 uniform vec3 uNew[9];             // E': the edited lighting
 uniform float uSplit;             // columns left of this show the original (before/after)
-uniform float uGuard;             // E is clamped below by this (crates/relit)
+uniform vec3 uFloor;              // E is clamped below by this (the guard of crates/relit)
 
 out vec4 outColor;
 
@@ -55,11 +55,12 @@ void main() {
   if (gl_FragCoord.x >= uSplit && q.x >= 0 && q.y >= 0 && q.x < uWindow.z && q.y < uWindow.w) {
     vec4 m = texelFetch(uMaps, q, 0);
     if (m.a > 0.0) {
+      // As crates/relit: r = max(E', 0) / max(E, floor); I' = I (1 + m (r - 1)), m <= 1.
       vec3 I = toLinear(src);
-      vec3 E = max(evalSh(uOld, m.xyz), vec3(uGuard));
+      vec3 E = max(evalSh(uOld, m.xyz), uFloor);
       vec3 E2 = max(evalSh(uNew, m.xyz), vec3(0.0));
-      vec3 relit = I * (E2 / E);
-      outc = toSrgb(mix(I, relit, m.a));
+      float w = min(m.a, 1.0);
+      outc = toSrgb(I * (1.0 + w * (E2 / E - 1.0)));
     }
   }
   outColor = vec4(outc, 1.0);

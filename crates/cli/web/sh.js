@@ -49,8 +49,35 @@ const SH = (() => {
     return s;
   }
 
-  // Warmth k in [-1, 1]: red up and blue down (or the reverse), green kept, as `relight edit --warmth`.
-  function warmthFactors(k) { return [1 + 0.25 * k, 1, 1 - 0.25 * k]; }
+  // Warmth in mired (+ warmer), as relight_sh::lights::warmth_factors: each channel times
+  // blackbody(T') / blackbody(6504 K), 1/T' = 1/6504 + mired 1e-6, renormalized to keep luminance.
+  const LUMA = [0.2126, 0.7152, 0.0722];
+  function blackbody(kelvin) {
+    const t = Math.min(Math.max(kelvin, 2000), 20000);
+    const x = t <= 4000
+      ? -0.2661239e9 / t ** 3 - 0.2343589e6 / t ** 2 + 0.8776956e3 / t + 0.17991
+      : -3.0258469e9 / t ** 3 + 2.1070379e6 / t ** 2 + 0.2226347e3 / t + 0.24039;
+    const y = t <= 2222 ? -1.1063814 * x ** 3 - 1.3481102 * x * x + 2.18555832 * x - 0.20219683
+      : t <= 4000 ? -0.9549476 * x ** 3 - 1.37418593 * x * x + 2.09137015 * x - 0.16748867
+        : 3.081758 * x ** 3 - 5.8733867 * x * x + 3.75112997 * x - 0.37001483;
+    const cx = x / y, cy = 1, cz = (1 - x - y) / y;
+    const r = 3.2404542 * cx - 1.5371385 * cy - 0.4985314 * cz;
+    const g = -0.969266 * cx + 1.8760108 * cy + 0.041556 * cz;
+    const b = 0.0556434 * cx - 0.2040259 * cy + 1.0572252 * cz;
+    const l = LUMA[0] * r + LUMA[1] * g + LUMA[2] * b;
+    return [r / l, g / l, b / l];
+  }
+  function warmthFactors(mired) {
+    if (!Number.isFinite(mired) || mired === 0) return [1, 1, 1];
+    const m0 = 1e6 / 6504, m1 = Math.max(m0 + mired, 1e6 / 20000);
+    const a = blackbody(6504), b = blackbody(1e6 / m1);
+    const f = [b[0] / a[0], b[1] / a[1], b[2] / a[2]];
+    const l = LUMA[0] * f[0] + LUMA[1] * f[1] + LUMA[2] * f[2];
+    return [f[0] / l, f[1] / l, f[2] / l];
+  }
+
+  // sRGB colour (0..1, as a colour picker gives it) to linear light, as `relight edit` reads #rrggbb.
+  function srgbToLinear(v) { return v <= 0.04045 ? v / 12.92 : ((v + 0.055) / 1.055) ** 2.4; }
 
   // 3x3 rotation matrices (row-major), camera frame.
   function rotY(deg) {
@@ -122,7 +149,7 @@ const SH = (() => {
   function envRotation(yaw, pitch) { return matMul(rotX(pitch), rotY(yaw)); }
 
   return {
-    C00, basis, zero, clone, evalSh, add, scaleRgb, normalize, light, ambient, warmthFactors,
+    C00, basis, zero, clone, evalSh, add, scaleRgb, normalize, light, ambient, warmthFactors, srgbToLinear,
     rotY, rotX, matMul, matVec, rotate, envRotation,
   };
 })();

@@ -1,5 +1,6 @@
 //! Speed of the estimation of eq. 16 on a 200k-pixel synthetic face, robust iterations included,
 //! against a baseline that only reads the same inputs once (a sum), measured in the same run.
+#![allow(clippy::needless_range_loop)] // index loops mirror the math
 
 use criterion::{black_box, criterion_group, criterion_main, Criterion};
 use relight_envmap::{estimate, BackMode, EstimateOptions};
@@ -8,8 +9,8 @@ use relight_envmap::{estimate, BackMode, EstimateOptions};
 mod common;
 
 fn bench(c: &mut Criterion) {
-    // 565² pixels of which ~200k are inside the face's ellipse.
-    let face = common::face(565, 0.25);
+    // 582² pixels of which ~200k are inside the face's ellipse.
+    let face = common::face(582, 0.25);
     let irr = common::ambient([0.12, 0.12, 0.13]).add(&common::directional(
         common::unit([0.45, 0.4, 0.8]),
         [0.46, 0.45, 0.42],

@@ -271,32 +271,26 @@ fn robust_iterations(
     let mut sigma = 0.0f32;
     for _ in 0..opts.max_iterations.max(1) {
         let cf = sh_to_monomials(&to_f32(&c));
-        res.par_chunks_mut(BLOCK)
-            .zip(blocks.par_iter())
-            .with_min_len(16)
-            .for_each(|(out, (b, _))| {
-                let mut r = [0.0f32; BLOCK];
-                b.residuals(&cf, &mut r);
-                out.copy_from_slice(&r[..b.len]);
-            });
+        // Serial on purpose: a subsample pass is ~0.2 ms of work, less than what waking a second
+        // thread costs on a busy machine (measured: the parallel version was slower here).
+        for (out, (b, _)) in res.chunks_mut(BLOCK).zip(blocks.iter()) {
+            let mut r = [0.0f32; BLOCK];
+            b.residuals(&cf, &mut r);
+            out.copy_from_slice(&r[..b.len]);
+        }
         tmp.copy_from_slice(&res);
         // A floor on σ keeps noise-free data (residuals at rounding level) from being cut.
         sigma = (median(&mut tmp) * MEDIAN_TO_SIGMA)
             .max(1e-4 * mean)
             .max(1e-7);
         let cut = opts.tukey_c * sigma;
-        let mut ne = blocks
-            .par_iter_mut()
-            .zip(res.par_chunks(BLOCK))
-            .with_min_len(16)
-            .fold(NormalEq::zero, |mut ne, ((b, p), r)| {
-                for l in 0..b.len {
-                    b.w[l] = p[l] * tukey(r[l], cut);
-                }
-                ne.accumulate(b);
-                ne
-            })
-            .reduce(NormalEq::zero, |a, b| a.add(&b));
+        let mut ne = NormalEq::zero();
+        for ((b, p), r) in blocks.iter_mut().zip(res.chunks(BLOCK)) {
+            for l in 0..b.len {
+                b.w[l] = p[l] * tukey(r[l], cut);
+            }
+            ne.accumulate(b);
+        }
         ne.finish();
         if ne.count < required {
             break;
@@ -384,7 +378,7 @@ pub fn estimate(
             .count()
     };
 
-    // 2. Robust iterations on a deterministic subsample: every k-th pixel that is usable.
+    // 1. Robust iterations on a deterministic subsample: every k-th pixel that is usable.
     let mut model: Option<Model> = None;
     if opts.robust {
         let target = opts.subsample.max(required);
@@ -414,7 +408,7 @@ pub fn estimate(
         )?);
     }
 
-    // 3. The final pass over every usable pixel, in parallel over contiguous ranges of the input.
+    // 2. The final pass over every usable pixel, in parallel over contiguous ranges of the input.
     let mut out_w = vec![0.0f32; n];
     let (mut ne, usable_count) = out_w
         .par_chunks_mut(TASK)

@@ -243,6 +243,17 @@ fn dot(a: &[f32; BLOCK], b: &[f32; BLOCK]) -> f32 {
     acc.iter().sum()
 }
 
+#[inline]
+fn sum(a: &[f32; BLOCK]) -> f32 {
+    let mut acc = [0.0f32; 8];
+    for k in 0..BLOCK / 8 {
+        for l in 0..8 {
+            acc[l] += a[k * 8 + l];
+        }
+    }
+    acc.iter().sum()
+}
+
 /// Accumulated normal equations, as weighted moments (see [`MOMENTS`]).
 #[derive(Clone, Debug)]
 pub(crate) struct NormalEq {
@@ -328,14 +339,9 @@ impl NormalEq {
             m[23][l] = wab * b * c;
             m[24][l] = wbb * b * c;
         }
-        let mut ones = [0.0f32; BLOCK];
-        for (o, &v) in ones.iter_mut().zip(w.iter()) {
-            *o = if v > 0.0 { 1.0 } else { 0.0 };
-        }
         for k in 0..MOMENTS {
-            // m[k] already carries the weight: sum it (dot with the 0/1 "any weight" lanes is the
-            // same as a plain sum, since unused lanes have m = 0).
-            self.mom[k] += f64::from(dot(&m[k], &ones));
+            // m[k] already carries the weight (unused lanes have w = 0): a plain sum.
+            self.mom[k] += f64::from(sum(&m[k]));
         }
         for k in 0..RHS_MONO {
             for c in 0..3 {
@@ -349,7 +355,7 @@ impl NormalEq {
             }
             self.btb[c] += f64::from(dot(&wc, &blk.rgb[c]));
         }
-        self.wsum += f64::from(w.iter().sum::<f32>());
+        self.wsum += f64::from(sum(w));
         self.count += w.iter().filter(|&&v| v > 0.0).count();
     }
 

@@ -1,5 +1,6 @@
 //! Ground truth for the estimation of eq. 16: a synthetic face with exact normals and an albedo
 //! without low-frequency variation (eq. 17–18) rendered under known coefficients.
+#![allow(clippy::needless_range_loop)] // index loops mirror the math
 
 mod common;
 
@@ -376,34 +377,4 @@ fn light_direction_of_a_point_light() {
     let (m4, m9) = (med(&mut e4), med(&mut e9));
     eprintln!("median angular error: 4-term {m4:.1}°, 9-term l=1 band {m9:.1}°");
     assert!(m4 < 10.0, "4-term median {m4}");
-}
-
-#[test]
-#[ignore]
-fn probe() {
-    for tex in [0.0, 0.05, 0.25] {
-        for reg in [0.0f32, 1e-7, 1e-5] {
-            let face = face(256, tex);
-            let irr = key_light();
-            let img = render_sh(&face, &irr);
-            let truth = radiance(&irr, BASE_ALBEDO);
-            let o = EstimateOptions {
-                robust: false,
-                regularization: reg,
-                ..opts(BackMode::None)
-            };
-            let est = estimate(&img, &face.normals, &skin(&face), &o).unwrap();
-            eprintln!(
-                "tex {tex} reg {reg}: err {:.4}% resid {:.5} px {}",
-                coeff_error(&est.sh, &truth) * 100.0,
-                est.residual,
-                est.pixels
-            );
-            eprintln!(
-                "  est {:?}\n  tru {:?}",
-                est.sh.0.map(|c| c[1]),
-                truth.0.map(|c| c[1])
-            );
-        }
-    }
 }

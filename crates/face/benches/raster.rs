@@ -14,7 +14,11 @@ use relight_face::{Face, FaceMaps};
 
 fn face(scale: f64, centre: [f64; 2]) -> Face {
     let landmarks = Pose::from_angles(0.25, -0.1, 0.05, scale, centre).landmarks();
-    Face { bbox: [0.0; 4], score: 1.0, landmarks }
+    Face {
+        bbox: [0.0; 4],
+        score: 1.0,
+        landmarks,
+    }
 }
 
 fn bench(c: &mut Criterion) {
@@ -23,7 +27,10 @@ fn bench(c: &mut Criterion) {
     let opts = RasterOptions::default();
     let maps = rasterize(&big, 4000, 3000, &opts);
     let n = (maps.window.width * maps.window.height) as usize;
-    eprintln!("12-MP face window: {}×{}", maps.window.width, maps.window.height);
+    eprintln!(
+        "12-MP face window: {}×{}",
+        maps.window.width, maps.window.height
+    );
 
     c.bench_function("baseline: fill map-sized buffers (12-MP face)", |b| {
         b.iter(|| {
@@ -37,11 +44,17 @@ fn bench(c: &mut Criterion) {
             black_box(m)
         })
     });
-    c.bench_function("rasterize 12-MP face", |b| b.iter(|| black_box(rasterize(black_box(&big), 4000, 3000, &opts))));
+    c.bench_function("rasterize 12-MP face", |b| {
+        b.iter(|| black_box(rasterize(black_box(&big), 4000, 3000, &opts)))
+    });
     let hard = RasterOptions { feather: 0.0 };
-    c.bench_function("rasterize 12-MP face, no feather", |b| b.iter(|| black_box(rasterize(black_box(&big), 4000, 3000, &hard))));
+    c.bench_function("rasterize 12-MP face, no feather", |b| {
+        b.iter(|| black_box(rasterize(black_box(&big), 4000, 3000, &hard)))
+    });
     let small = face(12.0, [256.0, 256.0]);
-    c.bench_function("rasterize 512² face", |b| b.iter(|| black_box(rasterize(black_box(&small), 512, 512, &opts))));
+    c.bench_function("rasterize 512² face", |b| {
+        b.iter(|| black_box(rasterize(black_box(&small), 512, 512, &opts)))
+    });
     c.bench_function("normals_rgb 512²", |b| {
         let m = rasterize(&small, 512, 512, &opts);
         b.iter(|| black_box(normals_rgb(512, 512, std::slice::from_ref(&m))))
@@ -49,12 +62,22 @@ fn bench(c: &mut Criterion) {
 
     let points: Vec<FeaturePoint> = [33u16, 133, 362, 263, 1, 61, 291, 152]
         .iter()
-        .map(|&i| FeaturePoint { index: i, xy: [small.landmarks[i as usize][0], small.landmarks[i as usize][1]] })
+        .map(|&i| FeaturePoint {
+            index: i,
+            xy: [
+                small.landmarks[i as usize][0],
+                small.landmarks[i as usize][1],
+            ],
+        })
         .collect();
-    c.bench_function("manual fit, 8 points", |b| b.iter(|| black_box(fit_feature_points(black_box(&points), 512, 512).unwrap())));
+    c.bench_function("manual fit, 8 points", |b| {
+        b.iter(|| black_box(fit_feature_points(black_box(&points), 512, 512).unwrap()))
+    });
 
     let text = write_landmarks(512, 512, std::slice::from_ref(&small)).unwrap();
-    c.bench_function("parse landmarks.json (1 face)", |b| b.iter(|| black_box(parse_landmarks(black_box(text.as_bytes())).unwrap())));
+    c.bench_function("parse landmarks.json (1 face)", |b| {
+        b.iter(|| black_box(parse_landmarks(black_box(text.as_bytes())).unwrap()))
+    });
 }
 
 criterion_group!(benches, bench);

@@ -126,7 +126,11 @@ fn build() -> CanonicalMesh {
     let (lips_outer, lips_inner) = {
         let mut loops = chain(&regions.FACEMESH_LIPS);
         assert_eq!(loops.len(), 2, "lips: two loops");
-        loops.sort_by(|a, b| polygon_area(uv, b).abs().total_cmp(&polygon_area(uv, a).abs()));
+        loops.sort_by(|a, b| {
+            polygon_area(uv, b)
+                .abs()
+                .total_cmp(&polygon_area(uv, a).abs())
+        });
         (loops[0].clone(), loops[1].clone())
     };
     let right_brow = brow_polygon(uv, &regions.FACEMESH_RIGHT_EYEBROW);
@@ -211,8 +215,12 @@ fn chain(edges: &[[u16; 2]]) -> Vec<Vec<u16>> {
     let mut used = vec![false; NUM_LANDMARKS];
     let mut paths = Vec::new();
     // Open polylines first (start at an end), then the remaining loops.
-    let ends: Vec<u16> = (0..NUM_LANDMARKS as u16).filter(|&v| adj[v as usize].len() == 1).collect();
-    let starts = ends.into_iter().chain((0..NUM_LANDMARKS as u16).filter(|&v| adj[v as usize].len() == 2));
+    let ends: Vec<u16> = (0..NUM_LANDMARKS as u16)
+        .filter(|&v| adj[v as usize].len() == 1)
+        .collect();
+    let starts = ends
+        .into_iter()
+        .chain((0..NUM_LANDMARKS as u16).filter(|&v| adj[v as usize].len() == 2));
     for s in starts {
         if used[s as usize] {
             continue;
@@ -275,7 +283,9 @@ fn inside(uv: &[[f32; 2]], poly: &[u16], p: [f32; 2]) -> bool {
     for i in 0..n {
         let a = uv[poly[i] as usize];
         let b = uv[poly[(i + 1) % n] as usize];
-        if (a[1] > p[1]) != (b[1] > p[1]) && p[0] < a[0] + (p[1] - a[1]) * (b[0] - a[0]) / (b[1] - a[1]) {
+        if (a[1] > p[1]) != (b[1] > p[1])
+            && p[0] < a[0] + (p[1] - a[1]) * (b[0] - a[0]) / (b[1] - a[1])
+        {
             c = !c;
         }
     }
@@ -287,7 +297,11 @@ mod tests {
     use super::*;
 
     fn count(r: Region) -> usize {
-        canonical().triangle_region.iter().filter(|&&x| x == r).count()
+        canonical()
+            .triangle_region
+            .iter()
+            .filter(|&&x| x == r)
+            .count()
     }
 
     #[test]
@@ -302,7 +316,10 @@ mod tests {
         assert_eq!(m.contours.lips_inner.len(), 20);
         assert_eq!(m.contours.right_brow.len(), 10);
         // A closed surface with one boundary loop (the oval): V − E + F = 1.
-        assert_eq!(m.vertices.len() as i64 - m.edges.len() as i64 + m.triangles.len() as i64, 1);
+        assert_eq!(
+            m.vertices.len() as i64 - m.edges.len() as i64 + m.triangles.len() as i64,
+            1
+        );
     }
 
     #[test]
@@ -357,8 +374,8 @@ mod tests {
         for (r, l) in NOSTRIL_RIGHT.iter().zip(NOSTRIL_LEFT.iter()) {
             assert_eq!(mirror[*r as usize], *l as usize);
         }
-        for i in 0..NUM_LANDMARKS {
-            assert_eq!(m.vertex_region[i], m.vertex_region[mirror[i]], "vertex {i}");
+        for (i, &j) in mirror.iter().enumerate() {
+            assert_eq!(m.vertex_region[i], m.vertex_region[j], "vertex {i}");
         }
     }
 

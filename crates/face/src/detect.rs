@@ -54,7 +54,7 @@ pub(crate) fn run_plan(
     outputs
         .iter()
         .map(|t| {
-            let view = t.to_array_view::<f32>().map_err(err)?;
+            let view = t.to_plain_array_view::<f32>().map_err(err)?;
             Ok((t.shape().to_vec(), view.iter().copied().collect()))
         })
         .collect()
@@ -244,12 +244,12 @@ impl Detector {
         range: Range,
     ) -> Result<Vec<Detection>, FaceError> {
         let mut all = Vec::new();
-        let variants: &[&(Variant, Plan)] = match range {
-            Range::Short => &[&self.short],
-            Range::Full => &[&self.full],
-            Range::Both => &[&self.short, &self.full],
+        let variants: Vec<&(Variant, Plan)> = match range {
+            Range::Short => vec![&self.short],
+            Range::Full => vec![&self.full],
+            Range::Both => vec![&self.short, &self.full],
         };
-        for (v, plan) in variants.iter().map(|p| (&p.0, &p.1)) {
+        for (v, plan) in variants.into_iter().map(|p| (&p.0, &p.1)) {
             let n = v.size;
             let input = sample_square(img, square, n, border, 1.0 / 127.5, -1.0);
             let outs = run_plan(v.name, plan, [1, n, n, 3], input)?;

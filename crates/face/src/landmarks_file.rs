@@ -114,7 +114,10 @@ pub enum LandmarksError {
 }
 
 fn invalid(field: impl Into<String>, message: impl Into<String>) -> LandmarksError {
-    LandmarksError::Invalid { field: field.into(), message: message.into() }
+    LandmarksError::Invalid {
+        field: field.into(),
+        message: message.into(),
+    }
 }
 
 /// A sequence that refuses to grow past `MAX` elements while it is parsed, so a hostile file
@@ -179,19 +182,31 @@ struct RawPoint {
 /// Parses a landmark file of either format (see the module docs).
 pub fn parse_landmarks(bytes: &[u8]) -> Result<LandmarkInput, LandmarksError> {
     if bytes.len() > MAX_BYTES {
-        return Err(LandmarksError::TooLarge { bytes: bytes.len(), limit: MAX_BYTES });
+        return Err(LandmarksError::TooLarge {
+            bytes: bytes.len(),
+            limit: MAX_BYTES,
+        });
     }
     let mut de = serde_json::Deserializer::from_slice(bytes);
     let raw: RawFile = serde_path_to_error::deserialize(&mut de).map_err(|e| {
         let field = e.path().to_string();
-        LandmarksError::Json { field, message: e.into_inner().to_string() }
+        LandmarksError::Json {
+            field,
+            message: e.into_inner().to_string(),
+        }
     })?;
-    de.end().map_err(|e| LandmarksError::Json { field: ".".into(), message: e.to_string() })?;
+    de.end().map_err(|e| LandmarksError::Json {
+        field: ".".into(),
+        message: e.to_string(),
+    })?;
 
     if raw.version != FORMAT_VERSION {
         return Err(invalid(
             "version",
-            format!("unsupported version {} (this build reads {FORMAT_VERSION})", raw.version),
+            format!(
+                "unsupported version {} (this build reads {FORMAT_VERSION})",
+                raw.version
+            ),
         ));
     }
     match (raw.faces, raw.points) {
@@ -199,9 +214,14 @@ pub fn parse_landmarks(bytes: &[u8]) -> Result<LandmarkInput, LandmarksError> {
         (None, None) => Err(invalid(".", "has neither `faces` nor `points`")),
         (None, Some(points)) => {
             if raw.image.is_some() {
-                return Err(invalid("image", "only allowed with `faces` holding `landmarks`"));
+                return Err(invalid(
+                    "image",
+                    "only allowed with `faces` holding `landmarks`",
+                ));
             }
-            Ok(LandmarkInput::Points { faces: vec![points_of("points", points.0)?] })
+            Ok(LandmarkInput::Points {
+                faces: vec![points_of("points", points.0)?],
+            })
         }
         (Some(faces), None) => {
             let faces = faces.0;
@@ -210,7 +230,9 @@ pub fn parse_landmarks(bytes: &[u8]) -> Result<LandmarkInput, LandmarksError> {
             }
             let mesh = faces[0].landmarks.is_some();
             if mesh {
-                let image = raw.image.ok_or_else(|| invalid("image", "missing (needed with `landmarks`)"))?;
+                let image = raw
+                    .image
+                    .ok_or_else(|| invalid("image", "missing (needed with `landmarks`)"))?;
                 for (name, v) in [("image.width", image.width), ("image.height", image.height)] {
                     if v == 0 || v > MAX_IMAGE_SIDE {
                         return Err(invalid(name, format!("{v} is not in 1..={MAX_IMAGE_SIDE}")));
@@ -221,10 +243,17 @@ pub fn parse_landmarks(bytes: &[u8]) -> Result<LandmarkInput, LandmarksError> {
                     .enumerate()
                     .map(|(i, f)| mesh_face(i, f))
                     .collect::<Result<Vec<_>, _>>()?;
-                Ok(LandmarkInput::Mesh { width: image.width, height: image.height, faces })
+                Ok(LandmarkInput::Mesh {
+                    width: image.width,
+                    height: image.height,
+                    faces,
+                })
             } else {
                 if raw.image.is_some() {
-                    return Err(invalid("image", "only allowed with `faces` holding `landmarks`"));
+                    return Err(invalid(
+                        "image",
+                        "only allowed with `faces` holding `landmarks`",
+                    ));
                 }
                 let faces = faces
                     .into_iter()
@@ -235,7 +264,10 @@ pub fn parse_landmarks(bytes: &[u8]) -> Result<LandmarkInput, LandmarksError> {
                             return Err(invalid(at, "has `landmarks`, but faces[0] has `points`"));
                         }
                         if f.bbox.is_some() || f.score.is_some() {
-                            return Err(invalid(at, "`bbox` and `score` belong to faces with `landmarks`"));
+                            return Err(invalid(
+                                at,
+                                "`bbox` and `score` belong to faces with `landmarks`",
+                            ));
                         }
                         let points = f.points.ok_or_else(|| invalid(&at, "missing `points`"))?;
                         points_of(&format!("{at}.points"), points.0)
@@ -252,7 +284,10 @@ fn check_coord(field: impl FnOnce() -> String, v: f32) -> Result<(), LandmarksEr
         return Err(invalid(field(), "is not a finite number"));
     }
     if v.abs() > MAX_COORD {
-        return Err(invalid(field(), format!("{v} is beyond ±{MAX_COORD} pixels")));
+        return Err(invalid(
+            field(),
+            format!("{v} is beyond ±{MAX_COORD} pixels"),
+        ));
     }
     Ok(())
 }
@@ -267,17 +302,29 @@ fn mesh_face(i: usize, f: RawFace) -> Result<Face, LandmarksError> {
         check_coord(|| format!("{at}.bbox[{k}]"), v)?;
     }
     if bbox[2] < 0.0 || bbox[3] < 0.0 {
-        return Err(invalid(format!("{at}.bbox"), "width and height must not be negative"));
+        return Err(invalid(
+            format!("{at}.bbox"),
+            "width and height must not be negative",
+        ));
     }
     let score = f.score.ok_or_else(|| invalid(&at, "missing `score`"))?;
     if !(0.0..=1.0).contains(&score) {
-        return Err(invalid(format!("{at}.score"), format!("{score} is not in [0, 1]")));
+        return Err(invalid(
+            format!("{at}.score"),
+            format!("{score} is not in [0, 1]"),
+        ));
     }
-    let landmarks = f.landmarks.ok_or_else(|| invalid(&at, "missing `landmarks`"))?.0;
+    let landmarks = f
+        .landmarks
+        .ok_or_else(|| invalid(&at, "missing `landmarks`"))?
+        .0;
     if landmarks.len() != NUM_LANDMARKS {
         return Err(invalid(
             format!("{at}.landmarks"),
-            format!("has {} points; a face mesh has {NUM_LANDMARKS}", landmarks.len()),
+            format!(
+                "has {} points; a face mesh has {NUM_LANDMARKS}",
+                landmarks.len()
+            ),
         ));
     }
     for (j, p) in landmarks.iter().enumerate() {
@@ -285,7 +332,11 @@ fn mesh_face(i: usize, f: RawFace) -> Result<Face, LandmarksError> {
             check_coord(|| format!("{at}.landmarks[{j}][{k}]"), v)?;
         }
     }
-    Ok(Face { bbox, score, landmarks })
+    Ok(Face {
+        bbox,
+        score,
+        landmarks,
+    })
 }
 
 fn points_of(at: &str, raw: Vec<RawPoint>) -> Result<Vec<FeaturePoint>, LandmarksError> {
@@ -299,16 +350,26 @@ fn points_of(at: &str, raw: Vec<RawPoint>) -> Result<Vec<FeaturePoint>, Landmark
             if p.index as usize >= NUM_LANDMARKS {
                 return Err(invalid(
                     format!("{at}[{j}].index"),
-                    format!("{} is not a mesh landmark (0–{})", p.index, NUM_LANDMARKS - 1),
+                    format!(
+                        "{} is not a mesh landmark (0–{})",
+                        p.index,
+                        NUM_LANDMARKS - 1
+                    ),
                 ));
             }
             if std::mem::replace(&mut seen[p.index as usize], true) {
-                return Err(invalid(format!("{at}[{j}].index"), format!("landmark {} given twice", p.index)));
+                return Err(invalid(
+                    format!("{at}[{j}].index"),
+                    format!("landmark {} given twice", p.index),
+                ));
             }
             for (k, &v) in p.xy.iter().enumerate() {
                 check_coord(|| format!("{at}[{j}].xy[{k}]"), v)?;
             }
-            Ok(FeaturePoint { index: p.index as u16, xy: p.xy })
+            Ok(FeaturePoint {
+                index: p.index as u16,
+                xy: p.xy,
+            })
         })
         .collect()
 }
@@ -320,7 +381,10 @@ fn points_of(at: &str, raw: Vec<RawPoint>) -> Result<Vec<FeaturePoint>, Landmark
 /// could not be read back).
 pub fn write_landmarks(width: u32, height: u32, faces: &[Face]) -> Result<String, LandmarksError> {
     if faces.len() > MAX_FACES {
-        return Err(invalid("faces", format!("{} faces; the limit is {MAX_FACES}", faces.len())));
+        return Err(invalid(
+            "faces",
+            format!("{} faces; the limit is {MAX_FACES}", faces.len()),
+        ));
     }
     let mut s = String::with_capacity(256 + faces.len() * NUM_LANDMARKS * 40);
     // Writing into a String cannot fail; the `let _` keeps that out of the error type.
@@ -328,9 +392,16 @@ pub fn write_landmarks(width: u32, height: u32, faces: &[Face]) -> Result<String
     for (i, f) in faces.iter().enumerate() {
         let at = format!("faces[{i}]");
         if f.landmarks.len() != NUM_LANDMARKS {
-            return Err(invalid(format!("{at}.landmarks"), format!("has {} points, not {NUM_LANDMARKS}", f.landmarks.len())));
+            return Err(invalid(
+                format!("{at}.landmarks"),
+                format!("has {} points, not {NUM_LANDMARKS}", f.landmarks.len()),
+            ));
         }
-        let all = f.bbox.iter().chain(std::iter::once(&f.score)).chain(f.landmarks.iter().flatten());
+        let all = f
+            .bbox
+            .iter()
+            .chain(std::iter::once(&f.score))
+            .chain(f.landmarks.iter().flatten());
         if all.into_iter().any(|v| !v.is_finite()) {
             return Err(invalid(at, "holds a number that is not finite"));
         }
@@ -342,7 +413,11 @@ pub fn write_landmarks(width: u32, height: u32, faces: &[Face]) -> Result<String
             f.score
         );
         for (j, [px, py, pz]) in f.landmarks.iter().enumerate() {
-            let _ = write!(s, "{}\n        [{px}, {py}, {pz}]", if j == 0 { "" } else { "," });
+            let _ = write!(
+                s,
+                "{}\n        [{px}, {py}, {pz}]",
+                if j == 0 { "" } else { "," }
+            );
         }
         s.push_str("\n      ]\n    }");
     }
@@ -358,7 +433,9 @@ mod tests {
         Face {
             bbox: [10.5, 20.25, 100.0, 120.0],
             score: 0.875,
-            landmarks: (0..NUM_LANDMARKS).map(|i| [i as f32 * 0.37 + seed, -(i as f32) / 3.0, 1e-3 * i as f32]).collect(),
+            landmarks: (0..NUM_LANDMARKS)
+                .map(|i| [i as f32 * 0.37 + seed, -(i as f32) / 3.0, 1e-3 * i as f32])
+                .collect(),
         }
     }
 
@@ -367,7 +444,14 @@ mod tests {
         let faces = vec![face(0.1), face(7.0)];
         let s = write_landmarks(640, 480, &faces).unwrap();
         let back = parse_landmarks(s.as_bytes()).unwrap();
-        assert_eq!(back, LandmarkInput::Mesh { width: 640, height: 480, faces });
+        assert_eq!(
+            back,
+            LandmarkInput::Mesh {
+                width: 640,
+                height: 480,
+                faces
+            }
+        );
     }
 
     #[test]
@@ -376,7 +460,16 @@ mod tests {
         assert_eq!(
             parse_landmarks(one).unwrap(),
             LandmarkInput::Points {
-                faces: vec![vec![FeaturePoint { index: 33, xy: [1.5, 2.0] }, FeaturePoint { index: 263, xy: [30.0, 2.0] }]]
+                faces: vec![vec![
+                    FeaturePoint {
+                        index: 33,
+                        xy: [1.5, 2.0]
+                    },
+                    FeaturePoint {
+                        index: 263,
+                        xy: [30.0, 2.0]
+                    }
+                ]]
             }
         );
         let two = br#"{"version": 1, "faces": [{"points": [{"index": 1, "xy": [1, 2]}]}, {"points": [{"index": 2, "xy": [3, 4]}]}]}"#;
@@ -395,11 +488,25 @@ mod tests {
     #[test]
     fn errors_name_the_field() {
         assert!(err(r#"{"version": 2, "points": []}"#).contains("version"));
-        assert!(err(r#"{"version": 1, "points": [{"index": 470, "xy": [1, 2]}]}"#).contains("points[0].index"));
-        assert!(err(r#"{"version": 1, "points": [{"index": 4, "xy": [1, 2]}, {"index": 4, "xy": [1, 2]}]}"#).contains("points[1].index"));
-        assert!(err(r#"{"version": 1, "points": [{"index": 4, "xy": [1, "a"]}]}"#).contains("points[0].xy[1]"));
-        assert!(err(r#"{"version": 1, "points": [{"index": 4, "xy": [1, 1e39]}]}"#).contains("points[0].xy[1]"));
-        assert!(err(r#"{"version": 1, "points": [{"indx": 4, "xy": [1, 2]}]}"#).contains("points[0]"));
+        assert!(
+            err(r#"{"version": 1, "points": [{"index": 470, "xy": [1, 2]}]}"#)
+                .contains("points[0].index")
+        );
+        assert!(err(
+            r#"{"version": 1, "points": [{"index": 4, "xy": [1, 2]}, {"index": 4, "xy": [1, 2]}]}"#
+        )
+        .contains("points[1].index"));
+        assert!(
+            err(r#"{"version": 1, "points": [{"index": 4, "xy": [1, "a"]}]}"#)
+                .contains("points[0].xy[1]")
+        );
+        assert!(
+            err(r#"{"version": 1, "points": [{"index": 4, "xy": [1, 1e39]}]}"#)
+                .contains("points[0].xy[1]")
+        );
+        assert!(
+            err(r#"{"version": 1, "points": [{"indx": 4, "xy": [1, 2]}]}"#).contains("points[0]")
+        );
         assert!(err(r#"{"version": 1}"#).contains("neither"));
         let mut f = face(0.0);
         f.landmarks.pop();
@@ -410,9 +517,13 @@ mod tests {
             short.join(",")
         );
         assert!(err(&s).contains("faces[0].landmarks"), "{}", err(&s));
-        let s = write_landmarks(10, 10, &[face(0.0)]).unwrap().replace("\"score\": 0.875", "\"score\": 1.5");
+        let s = write_landmarks(10, 10, &[face(0.0)])
+            .unwrap()
+            .replace("\"score\": 0.875", "\"score\": 1.5");
         assert!(err(&s).contains("faces[0].score"));
-        let s = write_landmarks(10, 10, &[face(0.0)]).unwrap().replace("\"width\": 10", "\"width\": 0");
+        let s = write_landmarks(10, 10, &[face(0.0)])
+            .unwrap()
+            .replace("\"width\": 10", "\"width\": 0");
         assert!(err(&s).contains("image.width"));
         assert!(err("{\"version\": 1, \"points\": [] } x").contains("trailing"));
     }
@@ -420,14 +531,28 @@ mod tests {
     #[test]
     fn limits() {
         let big = vec![b' '; MAX_BYTES + 1];
-        assert!(matches!(parse_landmarks(&big), Err(LandmarksError::TooLarge { .. })));
+        assert!(matches!(
+            parse_landmarks(&big),
+            Err(LandmarksError::TooLarge { .. })
+        ));
         let face = r#"{"points": [{"index": 1, "xy": [1, 2]}]}"#;
-        let many = format!(r#"{{"version": 1, "faces": [{}]}}"#, vec![face; MAX_FACES + 1].join(","));
+        let many = format!(
+            r#"{{"version": 1, "faces": [{}]}}"#,
+            vec![face; MAX_FACES + 1].join(",")
+        );
         assert!(err(&many).contains("more than 100"), "{}", err(&many));
-        let ok = format!(r#"{{"version": 1, "faces": [{}]}}"#, vec![face; MAX_FACES].join(","));
+        let ok = format!(
+            r#"{{"version": 1, "faces": [{}]}}"#,
+            vec![face; MAX_FACES].join(",")
+        );
         assert!(parse_landmarks(ok.as_bytes()).is_ok());
-        let long: Vec<String> = (0..NUM_LANDMARKS + 1).map(|_| "[0, 0, 0]".to_string()).collect();
-        let s = format!(r#"{{"version": 1, "image": {{"width": 1, "height": 1}}, "faces": [{{"bbox": [0,0,1,1], "score": 1, "landmarks": [{}]}}]}}"#, long.join(","));
+        let long: Vec<String> = (0..NUM_LANDMARKS + 1)
+            .map(|_| "[0, 0, 0]".to_string())
+            .collect();
+        let s = format!(
+            r#"{{"version": 1, "image": {{"width": 1, "height": 1}}, "faces": [{{"bbox": [0,0,1,1], "score": 1, "landmarks": [{}]}}]}}"#,
+            long.join(",")
+        );
         assert!(err(&s).contains("more than 468"), "{}", err(&s));
     }
 }

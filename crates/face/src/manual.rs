@@ -98,7 +98,11 @@ impl Pose {
     /// turns it down, positive roll turns the face counter-clockwise as seen in the photo.
     pub fn from_angles(yaw: f64, pitch: f64, roll: f64, scale: f64, translation: [f64; 2]) -> Pose {
         let rotation = mul(&rz(roll), &mul(&ry(yaw), &rx(pitch)));
-        Pose { rotation, scale, translation }
+        Pose {
+            rotation,
+            scale,
+            translation,
+        }
     }
 
     /// Image position [x, y] and depth z (pixels, smaller is closer, not centred) of a canonical
@@ -115,9 +119,15 @@ impl Pose {
     /// The 468 canonical vertices in this pose as landmarks (z centred to mean 0), the way the
     /// automatic mesh reports them.
     pub fn landmarks(&self) -> Vec<[f32; 3]> {
-        let p: Vec<[f64; 3]> = canonical().vertices.iter().map(|&v| self.project(v)).collect();
+        let p: Vec<[f64; 3]> = canonical()
+            .vertices
+            .iter()
+            .map(|&v| self.project(v))
+            .collect();
         let mz = p.iter().map(|q| q[2]).sum::<f64>() / p.len() as f64;
-        p.iter().map(|q| [q[0] as f32, q[1] as f32, (q[2] - mz) as f32]).collect()
+        p.iter()
+            .map(|q| [q[0] as f32, q[1] as f32, (q[2] - mz) as f32])
+            .collect()
     }
 }
 
@@ -134,7 +144,11 @@ pub struct ManualFit {
 }
 
 /// Fits the canonical mesh to feature points in an image of `width × height` pixels.
-pub fn fit_feature_points(points: &[FeaturePoint], width: u32, height: u32) -> Result<ManualFit, ManualError> {
+pub fn fit_feature_points(
+    points: &[FeaturePoint],
+    width: u32,
+    height: u32,
+) -> Result<ManualFit, ManualError> {
     validate(points, width, height)?;
     let mesh = canonical();
     let model: Vec<[f64; 3]> = points
@@ -144,11 +158,17 @@ pub fn fit_feature_points(points: &[FeaturePoint], width: u32, height: u32) -> R
             [v[0] as f64, v[1] as f64, v[2] as f64]
         })
         .collect();
-    let obs: Vec<[f64; 2]> = points.iter().map(|p| [p.xy[0] as f64, p.xy[1] as f64]).collect();
+    let obs: Vec<[f64; 2]> = points
+        .iter()
+        .map(|p| [p.xy[0] as f64, p.xy[1] as f64])
+        .collect();
     // Outline points are silhouette points: where a person sees the face's edge depends on the
     // head's shape more than the mesh's, so they count half in the pose.
     let on_oval = |i: u16| mesh.contours.face_oval.contains(&i);
-    let weights: Vec<f64> = points.iter().map(|p| if on_oval(p.index) { 0.5 } else { 1.0 }).collect();
+    let weights: Vec<f64> = points
+        .iter()
+        .map(|p| if on_oval(p.index) { 0.5 } else { 1.0 })
+        .collect();
 
     check_spread(&obs, &model)?;
     let pose = fit_pose(&model, &obs, &weights)?;
@@ -162,7 +182,11 @@ pub fn fit_feature_points(points: &[FeaturePoint], width: u32, height: u32) -> R
         })
         .collect();
     let n = obs.len();
-    let rms = (proj.iter().zip(&obs).map(|(p, o)| (p[0] - o[0]).powi(2) + (p[1] - o[1]).powi(2)).sum::<f64>()
+    let rms = (proj
+        .iter()
+        .zip(&obs)
+        .map(|(p, o)| (p[0] - o[0]).powi(2) + (p[1] - o[1]).powi(2))
+        .sum::<f64>()
         / n as f64)
         .sqrt();
     let sigma = spread(&obs);
@@ -185,7 +209,11 @@ pub fn fit_feature_points(points: &[FeaturePoint], width: u32, height: u32) -> R
         .iter()
         .map(|q| {
             let d = tps.displacement([q[0], q[1]]);
-            [(q[0] + d[0]) as f32, (q[1] + d[1]) as f32, (q[2] - mz) as f32]
+            [
+                (q[0] + d[0]) as f32,
+                (q[1] + d[1]) as f32,
+                (q[2] - mz) as f32,
+            ]
         })
         .collect();
     if landmarks.iter().flatten().any(|v| !v.is_finite()) {
@@ -200,7 +228,11 @@ pub fn fit_feature_points(points: &[FeaturePoint], width: u32, height: u32) -> R
         y1 = y1.max(p[1]);
     }
     Ok(ManualFit {
-        face: Face { bbox: [x0, y0, x1 - x0, y1 - y0], score: 1.0, landmarks },
+        face: Face {
+            bbox: [x0, y0, x1 - x0, y1 - y0],
+            score: 1.0,
+            landmarks,
+        },
         pose,
         rms_residual: rms as f32,
     })
@@ -220,9 +252,21 @@ fn validate(points: &[FeaturePoint], width: u32, height: u32) -> Result<(), Manu
             return Err(ManualError::Duplicate { position, index });
         }
         let [x, y] = p.xy;
-        let inside = x.is_finite() && y.is_finite() && x >= 0.0 && y >= 0.0 && x <= width as f32 && y <= height as f32;
+        let inside = x.is_finite()
+            && y.is_finite()
+            && x >= 0.0
+            && y >= 0.0
+            && x <= width as f32
+            && y <= height as f32;
         if !inside {
-            return Err(ManualError::OutsideImage { position, index, x, y, width, height });
+            return Err(ManualError::OutsideImage {
+                position,
+                index,
+                x,
+                y,
+                width,
+                height,
+            });
         }
     }
     Ok(())
@@ -230,8 +274,15 @@ fn validate(points: &[FeaturePoint], width: u32, height: u32) -> Result<(), Manu
 
 fn spread(obs: &[[f64; 2]]) -> f64 {
     let n = obs.len() as f64;
-    let c = [obs.iter().map(|p| p[0]).sum::<f64>() / n, obs.iter().map(|p| p[1]).sum::<f64>() / n];
-    (obs.iter().map(|p| (p[0] - c[0]).powi(2) + (p[1] - c[1]).powi(2)).sum::<f64>() / n).sqrt()
+    let c = [
+        obs.iter().map(|p| p[0]).sum::<f64>() / n,
+        obs.iter().map(|p| p[1]).sum::<f64>() / n,
+    ];
+    (obs.iter()
+        .map(|p| (p[0] - c[0]).powi(2) + (p[1] - c[1]).powi(2))
+        .sum::<f64>()
+        / n)
+        .sqrt()
 }
 
 /// Refuses point sets from which no pose follows: coinciding or collinear clicks, or landmarks
@@ -239,10 +290,15 @@ fn spread(obs: &[[f64; 2]]) -> f64 {
 fn check_spread(obs: &[[f64; 2]], model: &[[f64; 3]]) -> Result<(), ManualError> {
     let sigma = spread(obs);
     if sigma < 2.0 {
-        return Err(ManualError::Degenerate(format!("the points lie within {sigma:.2} px of each other")));
+        return Err(ManualError::Degenerate(format!(
+            "the points lie within {sigma:.2} px of each other"
+        )));
     }
     let n = obs.len() as f64;
-    let c = [obs.iter().map(|p| p[0]).sum::<f64>() / n, obs.iter().map(|p| p[1]).sum::<f64>() / n];
+    let c = [
+        obs.iter().map(|p| p[0]).sum::<f64>() / n,
+        obs.iter().map(|p| p[1]).sum::<f64>() / n,
+    ];
     let (mut sxx, mut sxy, mut syy) = (0.0, 0.0, 0.0);
     for p in obs {
         let (dx, dy) = (p[0] - c[0], p[1] - c[1]);
@@ -254,7 +310,9 @@ fn check_spread(obs: &[[f64; 2]], model: &[[f64; 3]]) -> Result<(), ManualError>
     let det = sxx * syy - sxy * sxy;
     let small = tr / 2.0 - ((tr / 2.0).powi(2) - det).max(0.0).sqrt();
     if small < 1e-3 * tr {
-        return Err(ManualError::Degenerate("the points lie on a line in the photo".into()));
+        return Err(ManualError::Degenerate(
+            "the points lie on a line in the photo".into(),
+        ));
     }
     // In the mesh: the two largest extents of the landmarks' covariance must both be real.
     let m = model.len() as f64;
@@ -269,11 +327,14 @@ fn check_spread(obs: &[[f64; 2]], model: &[[f64; 3]]) -> Result<(), ManualError>
     }
     let tr3 = cov[0][0] + cov[1][1] + cov[2][2];
     // Sum of the 2×2 principal minors = λ1λ2 + λ1λ3 + λ2λ3; for collinear points it vanishes.
-    let minors = cov[0][0] * cov[1][1] - cov[0][1] * cov[1][0] + cov[0][0] * cov[2][2] - cov[0][2] * cov[2][0]
+    let minors = cov[0][0] * cov[1][1] - cov[0][1] * cov[1][0] + cov[0][0] * cov[2][2]
+        - cov[0][2] * cov[2][0]
         + cov[1][1] * cov[2][2]
         - cov[1][2] * cov[2][1];
     if minors < 1e-4 * tr3 * tr3 {
-        return Err(ManualError::Degenerate("the landmarks lie on one line of the face mesh".into()));
+        return Err(ManualError::Degenerate(
+            "the landmarks lie on one line of the face mesh".into(),
+        ));
     }
     Ok(())
 }
@@ -309,7 +370,11 @@ fn exp_so3(w: [f64; 3]) -> [[f64; 3]; 3] {
     let th = (w[0] * w[0] + w[1] * w[1] + w[2] * w[2]).sqrt();
     let k = [[0.0, -w[2], w[1]], [w[2], 0.0, -w[0]], [-w[1], w[0], 0.0]];
     let k2 = mul(&k, &k);
-    let (a, b) = if th < 1e-8 { (1.0, 0.5) } else { (th.sin() / th, (1.0 - th.cos()) / (th * th)) };
+    let (a, b) = if th < 1e-8 {
+        (1.0, 0.5)
+    } else {
+        (th.sin() / th, (1.0 - th.cos()) / (th * th))
+    };
     let mut r = [[0.0; 3]; 3];
     for i in 0..3 {
         for j in 0..3 {
@@ -320,7 +385,9 @@ fn exp_so3(w: [f64; 3]) -> [[f64; 3]; 3] {
 }
 /// Angle of a rotation (radians).
 fn angle(r: &[[f64; 3]; 3]) -> f64 {
-    ((r[0][0] + r[1][1] + r[2][2] - 1.0) / 2.0).clamp(-1.0, 1.0).acos()
+    ((r[0][0] + r[1][1] + r[2][2] - 1.0) / 2.0)
+        .clamp(-1.0, 1.0)
+        .acos()
 }
 
 /// Very weak prior toward small rotations, in units of the normalized residual (residual /
@@ -353,7 +420,9 @@ fn fit_pose(model: &[[f64; 3]], obs: &[[f64; 2]], w: &[f64]) -> Result<Pose, Man
         aa += w[i] * (a0 * a0 + a1 * a1);
     }
     if aa <= 0.0 || (re == 0.0 && im == 0.0) {
-        return Err(ManualError::Degenerate("no scale follows from the points".into()));
+        return Err(ManualError::Degenerate(
+            "no scale follows from the points".into(),
+        ));
     }
     let s0 = (re * re + im * im).sqrt() / aa;
     // An image-frame rotation by φ (x toward y-down) is a camera-frame roll of −φ.
@@ -363,7 +432,11 @@ fn fit_pose(model: &[[f64; 3]], obs: &[[f64; 2]], w: &[f64]) -> Result<Pose, Man
     for &yaw in &[0.0, 0.5, -0.5] {
         for &pitch in &[0.0, 0.35, -0.35] {
             let rotation = mul(&rz(roll0), &mul(&ry(yaw), &rx(pitch)));
-            let mut pose = Pose { rotation, scale: s0, translation: [0.0, 0.0] };
+            let mut pose = Pose {
+                rotation,
+                scale: s0,
+                translation: [0.0, 0.0],
+            };
             recentre(&mut pose, model, obs, w);
             let (cost, pose) = refine(pose, model, obs, w, sigma);
             if best.as_ref().is_none_or(|(c, _)| cost < *c) {
@@ -372,8 +445,12 @@ fn fit_pose(model: &[[f64; 3]], obs: &[[f64; 2]], w: &[f64]) -> Result<Pose, Man
         }
     }
     let (_, pose) = best.ok_or_else(|| ManualError::Degenerate("no pose".into()))?;
-    if !(pose.scale.is_finite() && pose.scale > 0.0) || pose.translation.iter().any(|t| !t.is_finite()) {
-        return Err(ManualError::Degenerate("no finite pose fits the points".into()));
+    if !(pose.scale.is_finite() && pose.scale > 0.0)
+        || pose.translation.iter().any(|t| !t.is_finite())
+    {
+        return Err(ManualError::Degenerate(
+            "no finite pose fits the points".into(),
+        ));
     }
     Ok(pose)
 }
@@ -400,11 +477,19 @@ fn cost(pose: &Pose, model: &[[f64; 3]], obs: &[[f64; 2]], w: &[f64], sigma: f64
         c += w[i] * ((x - obs[i][0]).powi(2) + (y - obs[i][1]).powi(2));
     }
     // R·ẑ's y component is the third column's second entry.
-    c / (sigma * sigma) + (ROTATION_PRIOR * angle(&pose.rotation)).powi(2) + (PITCH_PRIOR * pose.rotation[1][2]).powi(2)
+    c / (sigma * sigma)
+        + (ROTATION_PRIOR * angle(&pose.rotation)).powi(2)
+        + (PITCH_PRIOR * pose.rotation[1][2]).powi(2)
 }
 
 /// Levenberg–Marquardt over (rotation increment ω, log scale, translation).
-fn refine(mut pose: Pose, model: &[[f64; 3]], obs: &[[f64; 2]], w: &[f64], sigma: f64) -> (f64, Pose) {
+fn refine(
+    mut pose: Pose,
+    model: &[[f64; 3]],
+    obs: &[[f64; 2]],
+    w: &[f64],
+    sigma: f64,
+) -> (f64, Pose) {
     let mut c = cost(&pose, model, obs, w, sigma);
     let mut mu = 1e-3;
     for _ in 0..100 {
@@ -433,7 +518,11 @@ fn refine(mut pose: Pose, model: &[[f64; 3]], obs: &[[f64; 2]], w: &[f64], sigma
             jtr[k] += l2 * rv[k];
         }
         // Pitch prior: r = λ·f_y with f = R·ẑ; d(ω × f)_y/dω = (−f_z, 0, f_x).
-        let f = [pose.rotation[0][2], pose.rotation[1][2], pose.rotation[2][2]];
+        let f = [
+            pose.rotation[0][2],
+            pose.rotation[1][2],
+            pose.rotation[2][2],
+        ];
         let jp = [-f[2] * PITCH_PRIOR, 0.0, f[0] * PITCH_PRIOR];
         let rp = PITCH_PRIOR * f[1];
         for a in 0..3 {
@@ -490,8 +579,12 @@ fn log_so3(r: &[[f64; 3]; 3]) -> [f64; 3] {
 
 /// Gaussian elimination with partial pivoting on an n×(n+m) augmented matrix; `None` when
 /// (numerically) singular.
+#[allow(clippy::needless_range_loop)] // row operations read clearest with indices
 fn solve(mut a: Vec<Vec<f64>>, n: usize, m: usize) -> Option<Vec<Vec<f64>>> {
-    let scale = a.iter().flat_map(|r| r[..n].iter()).fold(0.0f64, |s, v| s.max(v.abs()));
+    let scale = a
+        .iter()
+        .flat_map(|r| r[..n].iter())
+        .fold(0.0f64, |s, v| s.max(v.abs()));
     if scale == 0.0 || !scale.is_finite() {
         return None;
     }
@@ -543,8 +636,14 @@ impl Tps {
     fn fit(src: &[[f64; 2]], dst: &[[f64; 2]]) -> Result<Tps, ManualError> {
         let n = src.len();
         let sigma = spread(src).max(1e-9);
-        let centre = [src.iter().map(|p| p[0]).sum::<f64>() / n as f64, src.iter().map(|p| p[1]).sum::<f64>() / n as f64];
-        let norm: Vec<[f64; 2]> = src.iter().map(|p| [(p[0] - centre[0]) / sigma, (p[1] - centre[1]) / sigma]).collect();
+        let centre = [
+            src.iter().map(|p| p[0]).sum::<f64>() / n as f64,
+            src.iter().map(|p| p[1]).sum::<f64>() / n as f64,
+        ];
+        let norm: Vec<[f64; 2]> = src
+            .iter()
+            .map(|p| [(p[0] - centre[0]) / sigma, (p[1] - centre[1]) / sigma])
+            .collect();
         let size = n + 3;
         let mut a = vec![vec![0.0; size + 2]; size];
         for i in 0..n {
@@ -561,22 +660,31 @@ impl Tps {
             a[i][size + 1] = (dst[i][1] - src[i][1]) / sigma;
         }
         let x = solve(a, size, 2).ok_or_else(|| {
-            ManualError::Degenerate("the warp through the points is singular (two landmarks fall on one spot)".into())
+            ManualError::Degenerate(
+                "the warp through the points is singular (two landmarks fall on one spot)".into(),
+            )
         })?;
         Ok(Tps {
             centre,
             sigma,
             src: norm,
             w: x[..n].iter().map(|r| [r[0], r[1]]).collect(),
-            a: [[x[n][0], x[n][1]], [x[n + 1][0], x[n + 1][1]], [x[n + 2][0], x[n + 2][1]]],
+            a: [
+                [x[n][0], x[n][1]],
+                [x[n + 1][0], x[n + 1][1]],
+                [x[n + 2][0], x[n + 2][1]],
+            ],
         })
     }
 
     fn displacement(&self, p: [f64; 2]) -> [f64; 2] {
-        let q = [(p[0] - self.centre[0]) / self.sigma, (p[1] - self.centre[1]) / self.sigma];
+        let q = [
+            (p[0] - self.centre[0]) / self.sigma,
+            (p[1] - self.centre[1]) / self.sigma,
+        ];
         let mut d = [0.0; 2];
-        for k in 0..2 {
-            d[k] = self.a[0][k] + self.a[1][k] * q[0] + self.a[2][k] * q[1];
+        for (k, dk) in d.iter_mut().enumerate() {
+            *dk = self.a[0][k] + self.a[1][k] * q[0] + self.a[2][k] * q[1];
         }
         for (s, w) in self.src.iter().zip(&self.w) {
             let u = tps_u((q[0] - s[0]).powi(2) + (q[1] - s[1]).powi(2));
@@ -595,11 +703,20 @@ mod tests {
 
     fn points_of(pose: &Pose, ids: &[u16]) -> Vec<FeaturePoint> {
         let lm = pose.landmarks();
-        ids.iter().map(|&i| FeaturePoint { index: i, xy: [lm[i as usize][0], lm[i as usize][1]] }).collect()
+        ids.iter()
+            .map(|&i| FeaturePoint {
+                index: i,
+                xy: [lm[i as usize][0], lm[i as usize][1]],
+            })
+            .collect()
     }
 
     fn rotation_error_deg(a: &[[f64; 3]; 3], b: &[[f64; 3]; 3]) -> f64 {
-        let bt = [[b[0][0], b[1][0], b[2][0]], [b[0][1], b[1][1], b[2][1]], [b[0][2], b[1][2], b[2][2]]];
+        let bt = [
+            [b[0][0], b[1][0], b[2][0]],
+            [b[0][1], b[1][1], b[2][1]],
+            [b[0][2], b[1][2], b[2][2]],
+        ];
         angle(&mul(a, &bt)).to_degrees()
     }
 
@@ -607,7 +724,14 @@ mod tests {
     fn exact_points_give_back_the_pose() {
         // Without pitch the level-head prior is silent and the fit is exact; with pitch it
         // pulls toward level by a fraction of the pitch (the price of the prior).
-        for (yaw, pitch, roll) in [(0.0, 0.0, 0.0), (0.35, 0.0, 0.0), (0.0, 0.0, -0.3), (-0.5, 0.0, 0.0), (0.35, -0.15, 0.1), (0.2, 0.3, 0.6)] {
+        for (yaw, pitch, roll) in [
+            (0.0, 0.0, 0.0),
+            (0.35, 0.0, 0.0),
+            (0.0, 0.0, -0.3),
+            (-0.5, 0.0, 0.0),
+            (0.35, -0.15, 0.1),
+            (0.2, 0.3, 0.6),
+        ] {
             let truth = Pose::from_angles(yaw, pitch, roll, 14.0, [300.0, 260.0]);
             let fit = fit_feature_points(&points_of(&truth, &EIGHT), 640, 520).unwrap();
             let e = rotation_error_deg(&fit.pose.rotation, &truth.rotation);
@@ -615,8 +739,15 @@ mod tests {
             // The prior acts on the forward axis' vertical component (0 for these level poses).
             let tilt = truth.rotation[1][2].abs().asin().to_degrees();
             if tilt < 1e-9 {
-                assert!(e < 0.05, "pose ({yaw}, {pitch}, {roll}): rotation off by {e}°");
-                assert!((fit.pose.scale / 14.0 - 1.0).abs() < 1e-3, "scale {}", fit.pose.scale);
+                assert!(
+                    e < 0.05,
+                    "pose ({yaw}, {pitch}, {roll}): rotation off by {e}°"
+                );
+                assert!(
+                    (fit.pose.scale / 14.0 - 1.0).abs() < 1e-3,
+                    "scale {}",
+                    fit.pose.scale
+                );
                 // Exact points leave nothing to warp: every landmark is where the pose puts it.
                 let lm = truth.landmarks();
                 let worst = lm
@@ -627,7 +758,10 @@ mod tests {
                 assert!(worst < 0.05, "landmarks off by {worst} px");
             } else {
                 let bound = 0.3 * tilt;
-                assert!(e < bound, "pose ({yaw}, {pitch}, {roll}): rotation off by {e}° (bound {bound}°)");
+                assert!(
+                    e < bound,
+                    "pose ({yaw}, {pitch}, {roll}): rotation off by {e}° (bound {bound}°)"
+                );
             }
         }
     }
@@ -637,16 +771,32 @@ mod tests {
         let truth = Pose::from_angles(0.2, -0.1, 0.05, 12.0, [250.0, 240.0]);
         let mut pts = points_of(&truth, &EIGHT);
         // Move the points as a person's clicks would: the warp must still hit each one.
-        let jitter = [[2.0, -1.5], [-1.0, 2.0], [1.5, 1.0], [-2.0, -2.0], [0.5, 1.5], [2.0, 0.0], [-1.5, 1.0], [0.0, -2.0]];
+        let jitter = [
+            [2.0, -1.5],
+            [-1.0, 2.0],
+            [1.5, 1.0],
+            [-2.0, -2.0],
+            [0.5, 1.5],
+            [2.0, 0.0],
+            [-1.5, 1.0],
+            [0.0, -2.0],
+        ];
         for (p, j) in pts.iter_mut().zip(jitter) {
             p.xy = [p.xy[0] + j[0], p.xy[1] + j[1]];
         }
         let fit = fit_feature_points(&pts, 500, 500).unwrap();
         for p in &pts {
             let l = fit.face.landmarks[p.index as usize];
-            assert!((l[0] - p.xy[0]).abs() < 1e-3 && (l[1] - p.xy[1]).abs() < 1e-3, "{p:?} → {l:?}");
+            assert!(
+                (l[0] - p.xy[0]).abs() < 1e-3 && (l[1] - p.xy[1]).abs() < 1e-3,
+                "{p:?} → {l:?}"
+            );
         }
-        assert!(fit.rms_residual > 0.5 && fit.rms_residual < 3.0, "{}", fit.rms_residual);
+        assert!(
+            fit.rms_residual > 0.5 && fit.rms_residual < 3.0,
+            "{}",
+            fit.rms_residual
+        );
         let mz: f32 = fit.face.landmarks.iter().map(|l| l[2]).sum::<f32>() / 468.0;
         assert!(mz.abs() < 1e-3);
         // Nose tip closer than the ears: smaller z.
@@ -666,25 +816,58 @@ mod tests {
     fn bad_inputs_are_refused() {
         let truth = Pose::from_angles(0.0, 0.0, 0.0, 10.0, [200.0, 200.0]);
         let pts = points_of(&truth, &EIGHT);
-        assert_eq!(fit_feature_points(&pts[..3], 400, 400).unwrap_err(), ManualError::TooFewPoints { got: 3 });
+        assert_eq!(
+            fit_feature_points(&pts[..3], 400, 400).unwrap_err(),
+            ManualError::TooFewPoints { got: 3 }
+        );
         let mut p = pts.clone();
         p[2].index = 468;
-        assert!(matches!(fit_feature_points(&p, 400, 400), Err(ManualError::IndexOutOfRange { position: 2, .. })));
+        assert!(matches!(
+            fit_feature_points(&p, 400, 400),
+            Err(ManualError::IndexOutOfRange { position: 2, .. })
+        ));
         let mut p = pts.clone();
         p[3].index = p[0].index;
-        assert!(matches!(fit_feature_points(&p, 400, 400), Err(ManualError::Duplicate { position: 3, .. })));
+        assert!(matches!(
+            fit_feature_points(&p, 400, 400),
+            Err(ManualError::Duplicate { position: 3, .. })
+        ));
         let mut p = pts.clone();
         p[1].xy[0] = 401.0;
-        assert!(matches!(fit_feature_points(&p, 400, 400), Err(ManualError::OutsideImage { position: 1, .. })));
+        assert!(matches!(
+            fit_feature_points(&p, 400, 400),
+            Err(ManualError::OutsideImage { position: 1, .. })
+        ));
         let mut p = pts.clone();
         p[1].xy[1] = f32::NAN;
-        assert!(matches!(fit_feature_points(&p, 400, 400), Err(ManualError::OutsideImage { .. })));
+        assert!(matches!(
+            fit_feature_points(&p, 400, 400),
+            Err(ManualError::OutsideImage { .. })
+        ));
         // All clicks on one spot, or on one line.
-        let same: Vec<FeaturePoint> = pts.iter().map(|p| FeaturePoint { index: p.index, xy: [100.0, 100.0] }).collect();
-        assert!(matches!(fit_feature_points(&same, 400, 400), Err(ManualError::Degenerate(_))));
-        let line: Vec<FeaturePoint> =
-            pts.iter().enumerate().map(|(i, p)| FeaturePoint { index: p.index, xy: [50.0 + 20.0 * i as f32, 100.0] }).collect();
-        assert!(matches!(fit_feature_points(&line, 400, 400), Err(ManualError::Degenerate(_))));
+        let same: Vec<FeaturePoint> = pts
+            .iter()
+            .map(|p| FeaturePoint {
+                index: p.index,
+                xy: [100.0, 100.0],
+            })
+            .collect();
+        assert!(matches!(
+            fit_feature_points(&same, 400, 400),
+            Err(ManualError::Degenerate(_))
+        ));
+        let line: Vec<FeaturePoint> = pts
+            .iter()
+            .enumerate()
+            .map(|(i, p)| FeaturePoint {
+                index: p.index,
+                xy: [50.0 + 20.0 * i as f32, 100.0],
+            })
+            .collect();
+        assert!(matches!(
+            fit_feature_points(&line, 400, 400),
+            Err(ManualError::Degenerate(_))
+        ));
         // Left and right swapped (a mirror image): only a face seen from behind would fit.
         let mut p = points_of(&truth, &[33, 133, 362, 263, 61, 291]);
         let xy: Vec<[f32; 2]> = p.iter().map(|q| q.xy).collect();
@@ -692,12 +875,22 @@ mod tests {
             p[k].xy = xy[j];
         }
         let swapped = fit_feature_points(&p, 400, 400);
-        assert!(matches!(swapped, Err(ManualError::Degenerate(_))), "{:?}", swapped.map(|f| f.pose));
+        assert!(
+            matches!(swapped, Err(ManualError::Degenerate(_))),
+            "{:?}",
+            swapped.map(|f| f.pose)
+        );
         // Landmarks on the midline (x = 0) are coplanar, not collinear: accepted.
-        let mid = points_of(&Pose::from_angles(0.3, 0.0, 0.0, 10.0, [200.0, 200.0]), &[10, 1, 0, 152]);
+        let mid = points_of(
+            &Pose::from_angles(0.3, 0.0, 0.0, 10.0, [200.0, 200.0]),
+            &[10, 1, 0, 152],
+        );
         assert!(fit_feature_points(&mid, 400, 400).is_ok());
         // Every message is one line.
-        for e in [fit_feature_points(&pts[..2], 400, 400).unwrap_err(), fit_feature_points(&same, 400, 400).unwrap_err()] {
+        for e in [
+            fit_feature_points(&pts[..2], 400, 400).unwrap_err(),
+            fit_feature_points(&same, 400, 400).unwrap_err(),
+        ] {
             assert!(!e.to_string().contains('\n'));
         }
     }

@@ -68,6 +68,10 @@ pub fn landmark_bbox(landmarks: &[[f32; 3]]) -> [f32; 4] {
 }
 
 /// The mesh ROI MediaPipe derives from a previous mesh (for refinement and tracking).
+///
+/// # Panics
+/// If `landmarks` has fewer than 264 points (it is meant for the 468 of a mesh;
+/// [`crate::FaceFinder::mesh_from_landmarks`] checks the count first).
 pub fn roi_from_landmarks(landmarks: &[[f32; 3]]) -> Square {
     let [x, y, w, h] = landmark_bbox(landmarks);
     let (a, b) = (landmarks[EYE_LANDMARKS.0], landmarks[EYE_LANDMARKS.1]);

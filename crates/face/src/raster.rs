@@ -87,7 +87,11 @@ pub fn vertex_normals(landmarks: &[[f32; 3]]) -> Vec<[f32; 3]> {
         let u = [b[0] - a[0], b[1] - a[1], b[2] - a[2]];
         let v = [c[0] - a[0], c[1] - a[1], c[2] - a[2]];
         // |u × v| is twice the area: the sum is area weighted.
-        let n = [u[1] * v[2] - u[2] * v[1], u[2] * v[0] - u[0] * v[2], u[0] * v[1] - u[1] * v[0]];
+        let n = [
+            u[1] * v[2] - u[2] * v[1],
+            u[2] * v[0] - u[0] * v[2],
+            u[0] * v[1] - u[1] * v[0],
+        ];
         for &i in t {
             for k in 0..3 {
                 acc[i as usize][k] += n[k];
@@ -122,13 +126,17 @@ struct Tri {
 fn setup(p: [[f32; 3]; 3], n: [[f32; 3]; 3], region: u8) -> Option<Tri> {
     let [a, b, c] = p;
     let area2 = (b[0] - a[0]) * (c[1] - a[1]) - (b[1] - a[1]) * (c[0] - a[0]);
-    if !(area2.abs() > 1e-12) {
+    if area2.is_nan() || area2.abs() <= 1e-12 {
         return None; // edge-on: covers no pixel centre.
     }
     let inv = 1.0 / area2;
     // λ_i(x, y) for the vertex opposite edge (j, k).
     let plane = |j: [f32; 3], k: [f32; 3]| {
-        [(j[1] - k[1]) * inv, (k[0] - j[0]) * inv, (j[0] * k[1] - k[0] * j[1]) * inv]
+        [
+            (j[1] - k[1]) * inv,
+            (k[0] - j[0]) * inv,
+            (j[0] * k[1] - k[0] * j[1]) * inv,
+        ]
     };
     let bary = [plane(b, c), plane(c, a), plane(a, b)];
     let combine = |v: [f32; 3]| {
@@ -172,7 +180,7 @@ fn span(t: &Tri, yc: f32, width: usize) -> Option<(usize, usize)> {
     // Pixel i has its centre at i + ½.
     let first = (lo - 0.5).ceil().max(0.0);
     let last = (hi - 0.5).floor().min(width as f32 - 1.0);
-    if !(first <= last) {
+    if first.is_nan() || last.is_nan() || first > last {
         return None;
     }
     Some((first as usize, last as usize))
@@ -180,7 +188,12 @@ fn span(t: &Tri, yc: f32, width: usize) -> Option<(usize, usize)> {
 
 /// Rasterizes one face (see the module docs). Faces without exactly 468 finite landmarks, and
 /// faces wholly outside the image, give maps over an empty window.
-pub fn rasterize(face: &Face, image_width: u32, image_height: u32, opts: &RasterOptions) -> FaceMaps {
+pub fn rasterize(
+    face: &Face,
+    image_width: u32,
+    image_height: u32,
+    opts: &RasterOptions,
+) -> FaceMaps {
     let lm = &face.landmarks;
     if lm.len() != NUM_LANDMARKS || lm.iter().flatten().any(|v| !v.is_finite()) {
         return FaceMaps::default();
@@ -199,19 +212,41 @@ pub fn rasterize(face: &Face, image_width: u32, image_height: u32, opts: &Raster
     let y0 = clip((miny - 1.0).floor(), image_height);
     let y1 = clip((maxy + 1.0).ceil(), image_height);
     if x1 <= x0 || y1 <= y0 {
-        return FaceMaps { window: Window { x0, y0, width: 0, height: 0 }, ..Default::default() };
+        return FaceMaps {
+            window: Window {
+                x0,
+                y0,
+                width: 0,
+                height: 0,
+            },
+            ..Default::default()
+        };
     }
-    let window = Window { x0, y0, width: x1 - x0, height: y1 - y0 };
+    let window = Window {
+        x0,
+        y0,
+        width: x1 - x0,
+        height: y1 - y0,
+    };
     let (w, h) = (window.width as usize, window.height as usize);
 
     let mesh = canonical();
     let vn = vertex_normals(lm);
-    let local: Vec<[f32; 3]> = lm.iter().map(|p| [p[0] - x0 as f32, p[1] - y0 as f32, p[2]]).collect();
+    let local: Vec<[f32; 3]> = lm
+        .iter()
+        .map(|p| [p[0] - x0 as f32, p[1] - y0 as f32, p[2]])
+        .collect();
     let tris: Vec<Tri> = mesh
         .triangles
         .iter()
         .zip(&mesh.triangle_region)
-        .filter_map(|(t, &r)| setup(t.map(|i| local[i as usize]), t.map(|i| vn[i as usize]), r as u8))
+        .filter_map(|(t, &r)| {
+            setup(
+                t.map(|i| local[i as usize]),
+                t.map(|i| vn[i as usize]),
+                r as u8,
+            )
+        })
         .collect();
 
     let nbands = h.div_ceil(BAND);
@@ -229,8 +264,12 @@ pub fn rasterize(face: &Face, image_width: u32, image_height: u32, opts: &Raster
     }
 
     let feather = opts.feather.max(0.0) * face_size(lm);
-    let oval: Vec<[f32; 2]> =
-        mesh.contours.face_oval.iter().map(|&i| [local[i as usize][0], local[i as usize][1]]).collect();
+    let oval: Vec<[f32; 2]> = mesh
+        .contours
+        .face_oval
+        .iter()
+        .map(|&i| [local[i as usize][0], local[i as usize][1]])
+        .collect();
 
     let n = w * h;
     let mut normals = vec![[0.0f32; 3]; n];
@@ -260,11 +299,16 @@ pub fn rasterize(face: &Face, image_width: u32, image_height: u32, opts: &Raster
                 let zp = t.attr[0];
                 for row in ra..=rb as usize {
                     let yc = row as f32 + 0.5;
-                    let Some((c0, c1)) = span(t, yc, w) else { continue };
+                    let Some((c0, c1)) = span(t, yc, w) else {
+                        continue;
+                    };
                     let base = (row - row0) * w;
                     let k = zp[1] * yc + zp[2];
                     let mut xc = c0 as f32 + 0.5;
-                    for (zb, id) in zbuf[base + c0..=base + c1].iter_mut().zip(&mut tri[base + c0..=base + c1]) {
+                    for (zb, id) in zbuf[base + c0..=base + c1]
+                        .iter_mut()
+                        .zip(&mut tri[base + c0..=base + c1])
+                    {
                         let z = zp[0] * xc + k;
                         if z < *zb {
                             *zb = z;
@@ -305,11 +349,24 @@ pub fn rasterize(face: &Face, image_width: u32, image_height: u32, opts: &Raster
             band_mask(msk, &zbuf, w, row0, &oval, feather);
         });
 
-    FaceMaps { window, normals, depth, mask, region }
+    FaceMaps {
+        window,
+        normals,
+        depth,
+        mask,
+        region,
+    }
 }
 
 /// Fills the mask of one band from its coverage (`zbuf` finite) and the distance to the oval.
-fn band_mask(mask: &mut [f32], zbuf: &[f32], w: usize, row0: usize, oval: &[[f32; 2]], feather: f32) {
+fn band_mask(
+    mask: &mut [f32],
+    zbuf: &[f32],
+    w: usize,
+    row0: usize,
+    oval: &[[f32; 2]],
+    feather: f32,
+) {
     let rows = mask.len() / w;
     // Distances matter up to the feather (ramp) or half a pixel (coverage).
     let reach = feather.max(0.5) + 1.0;
@@ -329,7 +386,9 @@ fn band_mask(mask: &mut [f32], zbuf: &[f32], w: usize, row0: usize, oval: &[[f32
         let inv_len2 = if len2 > 0.0 { 1.0 / len2 } else { 0.0 };
         for row in ra..=rb as usize {
             let yc = row as f32 + 0.5;
-            let Some((lo, hi)) = capsule_row(a, b, reach, yc) else { continue };
+            let Some((lo, hi)) = capsule_row(a, b, reach, yc) else {
+                continue;
+            };
             let c0 = (lo - 0.5).ceil().max(0.0) as usize;
             let c1 = (hi - 0.5).floor().min(w as f32 - 1.0);
             if c1 < c0 as f32 {
@@ -338,7 +397,10 @@ fn band_mask(mask: &mut [f32], zbuf: &[f32], w: usize, row0: usize, oval: &[[f32
             let base = (row - row0) * w;
             let mut px = c0 as f32 + 0.5 - a[0];
             let py = yc - a[1];
-            for (slot, &z) in dist[base + c0..=base + c1 as usize].iter_mut().zip(&zbuf[base + c0..=base + c1 as usize]) {
+            for (slot, &z) in dist[base + c0..=base + c1 as usize]
+                .iter_mut()
+                .zip(&zbuf[base + c0..=base + c1 as usize])
+            {
                 // With a feather, pixels off the mesh are 0 whatever their distance.
                 if feather > 0.0 && !z.is_finite() {
                     px += 1.0;
@@ -376,7 +438,7 @@ fn band_mask(mask: &mut [f32], zbuf: &[f32], w: usize, row0: usize, oval: &[[f32
 
 /// The x-interval where the row y = `yc` crosses the capsule of radius `r` around segment ab
 /// (convex, so one interval: the hull of the two end discs' and the middle strip's intervals).
-fn capsule_row(a: [f32; 2], b: [f32; 2], r: f32, yc: f32) -> Option<(f32, f32)> {
+pub(crate) fn capsule_row(a: [f32; 2], b: [f32; 2], r: f32, yc: f32) -> Option<(f32, f32)> {
     let (mut lo, mut hi) = (f32::INFINITY, f32::NEG_INFINITY);
     for c in [a, b] {
         let dy = yc - c[1];
@@ -390,7 +452,12 @@ fn capsule_row(a: [f32; 2], b: [f32; 2], r: f32, yc: f32) -> Option<(f32, f32)> 
     let len = d[0].hypot(d[1]);
     if len > 0.0 {
         let nrm = [-d[1] / len * r, d[0] / len * r];
-        let quad = [[a[0] + nrm[0], a[1] + nrm[1]], [b[0] + nrm[0], b[1] + nrm[1]], [b[0] - nrm[0], b[1] - nrm[1]], [a[0] - nrm[0], a[1] - nrm[1]]];
+        let quad = [
+            [a[0] + nrm[0], a[1] + nrm[1]],
+            [b[0] + nrm[0], b[1] + nrm[1]],
+            [b[0] - nrm[0], b[1] - nrm[1]],
+            [a[0] - nrm[0], a[1] - nrm[1]],
+        ];
         for i in 0..4 {
             let (p, q) = (quad[i], quad[(i + 1) % 4]);
             if (p[1] <= yc) != (q[1] <= yc) {
@@ -419,14 +486,21 @@ mod tests {
                 .filter(|&x| {
                     let p = [x - a[0], y - a[1]];
                     let d = [b[0] - a[0], b[1] - a[1]];
-                    let t = ((p[0] * d[0] + p[1] * d[1]) / (d[0] * d[0] + d[1] * d[1])).clamp(0.0, 1.0);
+                    let t =
+                        ((p[0] * d[0] + p[1] * d[1]) / (d[0] * d[0] + d[1] * d[1])).clamp(0.0, 1.0);
                     (p[0] - t * d[0]).hypot(p[1] - t * d[1]) <= r
                 })
                 .collect();
             match (got, xs.first(), xs.last()) {
                 (Some((lo, hi)), Some(&f), Some(&l)) => {
-                    assert!(lo <= f + 1e-3 && hi >= l - 1e-3, "y {y}: ({lo}, {hi}) vs ({f}, {l})");
-                    assert!(lo > f - 0.07 && hi < l + 0.07, "y {y}: ({lo}, {hi}) vs ({f}, {l})");
+                    assert!(
+                        lo <= f + 1e-3 && hi >= l - 1e-3,
+                        "y {y}: ({lo}, {hi}) vs ({f}, {l})"
+                    );
+                    assert!(
+                        lo > f - 0.07 && hi < l + 0.07,
+                        "y {y}: ({lo}, {hi}) vs ({f}, {l})"
+                    );
                 }
                 (None, None, None) => {}
                 // A tangent row: an interval thinner than the brute-force step.

@@ -9,7 +9,11 @@ use relight_face::Face;
 
 fn valid_mesh_file() -> String {
     let lm = Pose::from_angles(0.1, -0.05, 0.02, 9.5, [250.5, 270.25]).landmarks();
-    let faces = vec![Face { bbox: [170.0, 180.0, 160.0, 190.0], score: 0.93, landmarks: lm }];
+    let faces = vec![Face {
+        bbox: [170.0, 180.0, 160.0, 190.0],
+        score: 0.93,
+        landmarks: lm,
+    }];
     write_landmarks(512, 512, &faces).unwrap()
 }
 
@@ -20,7 +24,10 @@ fn check(bytes: &[u8]) {
         Ok(_) => {}
         Err(e) => {
             let s = e.to_string();
-            assert!(!s.is_empty() && !s.contains('\n'), "error not one line: {s:?}");
+            assert!(
+                !s.is_empty() && !s.contains('\n'),
+                "error not one line: {s:?}"
+            );
         }
     }
 }
@@ -78,12 +85,22 @@ proptest! {
 
 #[test]
 fn the_valid_files_are_valid() {
-    assert!(matches!(parse_landmarks(valid_mesh_file().as_bytes()), Ok(LandmarkInput::Mesh { .. })));
-    assert!(matches!(parse_landmarks(POINTS_FILE.as_bytes()), Ok(LandmarkInput::Points { .. })));
+    assert!(matches!(
+        parse_landmarks(valid_mesh_file().as_bytes()),
+        Ok(LandmarkInput::Mesh { .. })
+    ));
+    assert!(matches!(
+        parse_landmarks(POINTS_FILE.as_bytes()),
+        Ok(LandmarkInput::Points { .. })
+    ));
 }
 
 #[test]
 fn deep_nesting_is_an_error_not_a_stack_overflow() {
-    let deep = format!(r#"{{"version": 1, "points": {}{}}}"#, "[".repeat(100_000), "]".repeat(100_000));
+    let deep = format!(
+        r#"{{"version": 1, "points": {}{}}}"#,
+        "[".repeat(100_000),
+        "]".repeat(100_000)
+    );
     check(deep.as_bytes());
 }

@@ -9,7 +9,10 @@ use relight_face::{Face, FaceMaps, Region};
 const EIGHT: [u16; 8] = [33, 133, 362, 263, 1, 61, 291, 152];
 
 fn angle_deg(a: [f32; 3], b: [f32; 3]) -> f64 {
-    ((a[0] * b[0] + a[1] * b[1] + a[2] * b[2]) as f64).clamp(-1.0, 1.0).acos().to_degrees()
+    ((a[0] * b[0] + a[1] * b[1] + a[2] * b[2]) as f64)
+        .clamp(-1.0, 1.0)
+        .acos()
+        .to_degrees()
 }
 
 /// Median angle between two faces' normals over pixels that are skin in both.
@@ -34,13 +37,25 @@ fn median_skin_angle(a: &FaceMaps, b: &FaceMaps) -> (f64, usize) {
 
 fn clicks(truth: &Face, jitter: f32) -> Vec<FeaturePoint> {
     // A fixed pattern of offsets up to ±jitter px, like a person's clicks.
-    let pattern = [[1.0, -0.5], [-0.75, 1.0], [0.5, 0.75], [-1.0, -1.0], [0.25, 1.0], [1.0, 0.0], [-0.5, 0.5], [0.0, -1.0]];
+    let pattern = [
+        [1.0, -0.5],
+        [-0.75, 1.0],
+        [0.5, 0.75],
+        [-1.0, -1.0],
+        [0.25, 1.0],
+        [1.0, 0.0],
+        [-0.5, 0.5],
+        [0.0, -1.0],
+    ];
     EIGHT
         .iter()
         .zip(pattern)
         .map(|(&i, d)| {
             let p = truth.landmarks[i as usize];
-            FeaturePoint { index: i, xy: [p[0] + jitter * d[0], p[1] + jitter * d[1]] }
+            FeaturePoint {
+                index: i,
+                xy: [p[0] + jitter * d[0], p[1] + jitter * d[1]],
+            }
         })
         .collect()
 }
@@ -51,7 +66,11 @@ fn eight_points_reproduce_a_known_pose() {
     let opts = RasterOptions::default();
     for (yaw, pitch, roll) in [(0.0, 0.0, 0.0), (0.44, -0.17, 0.14), (-0.35, 0.2, -0.25)] {
         let pose = Pose::from_angles(yaw, pitch, roll, 18.0, [320.0, 330.0]);
-        let truth = Face { bbox: [0.0; 4], score: 1.0, landmarks: pose.landmarks() };
+        let truth = Face {
+            bbox: [0.0; 4],
+            score: 1.0,
+            landmarks: pose.landmarks(),
+        };
         let want = rasterize(&truth, w, h, &opts);
         for jitter in [0.0f32, 2.0] {
             let fit = fit_feature_points(&clicks(&truth, jitter), w, h).unwrap();
@@ -63,8 +82,19 @@ fn eight_points_reproduce_a_known_pose() {
             // (0° for the level pose, 1.7° at 10° of pitch). Clicks off by up to ±2 px on this
             // 320-px face tilt the pose and bend the warp (which keeps the pose's depth).
             // Measured values are in docs/notes/face-geometry.md; these limits flag a worse fit.
-            let limit = if jitter == 0.0 { if pitch == 0.0 { 0.1 } else { 3.0 } } else { 5.0 };
-            assert!(med < limit, "pose ({yaw}, {pitch}, {roll}), ±{jitter} px: median {med:.3}°");
+            let limit = if jitter == 0.0 {
+                if pitch == 0.0 {
+                    0.1
+                } else {
+                    3.0
+                }
+            } else {
+                5.0
+            };
+            assert!(
+                med < limit,
+                "pose ({yaw}, {pitch}, {roll}), ±{jitter} px: median {med:.3}°"
+            );
         }
     }
 }

@@ -17,14 +17,26 @@ use relight_face::{Face, FaceMaps, Region};
 
 const EIGHT: [u16; 8] = [33, 133, 362, 263, 1, 152, 234, 454];
 const INNER: [u16; 8] = [33, 133, 362, 263, 1, 61, 291, 152];
-const JITTER: [[f32; 2]; 8] = [[2.0, -1.0], [-1.5, 2.0], [1.0, 1.5], [-2.0, -2.0], [0.5, 2.0], [2.0, 0.0], [-1.0, 1.0], [0.0, -2.0]];
+const JITTER: [[f32; 2]; 8] = [
+    [2.0, -1.0],
+    [-1.5, 2.0],
+    [1.0, 1.5],
+    [-2.0, -2.0],
+    [0.5, 2.0],
+    [2.0, 0.0],
+    [-1.0, 1.0],
+    [0.0, -2.0],
+];
 
 fn clicks(auto: &Face, ids: &[u16; 8]) -> Vec<FeaturePoint> {
     ids.iter()
         .zip(JITTER)
         .map(|(&i, d)| {
             let p = auto.landmarks[i as usize];
-            FeaturePoint { index: i, xy: [p[0] + d[0], p[1] + d[1]] }
+            FeaturePoint {
+                index: i,
+                xy: [p[0] + d[0], p[1] + d[1]],
+            }
         })
         .collect()
 }
@@ -53,7 +65,10 @@ fn median_skin_angle(a: &FaceMaps, b: &FaceMaps) -> (f64, usize) {
 fn compare(name: &str, auto: &Face, width: u32, height: u32, ids: &[u16; 8]) -> f64 {
     let fit = fit_feature_points(&clicks(auto, ids), width, height).unwrap();
     let opts = RasterOptions::default();
-    let (ma, mm) = (rasterize(auto, width, height, &opts), rasterize(&fit.face, width, height, &opts));
+    let (ma, mm) = (
+        rasterize(auto, width, height, &opts),
+        rasterize(&fit.face, width, height, &opts),
+    );
     let (med, n) = median_skin_angle(&ma, &mm);
     let lm_err: f32 = auto
         .landmarks
@@ -74,15 +89,23 @@ fn compare(name: &str, auto: &Face, width: u32, height: u32, ids: &[u16; 8]) -> 
 
 #[test]
 fn manual_route_agrees_with_mediapipe_on_astronaut() {
-    let v: serde_json::Value = serde_json::from_str(include_str!("data/astronaut_mediapipe.json")).unwrap();
+    let v: serde_json::Value =
+        serde_json::from_str(include_str!("data/astronaut_mediapipe.json")).unwrap();
     let landmarks: Vec<[f32; 3]> = v["landmarks"]
         .as_array()
         .unwrap()
         .iter()
         .map(|p| [0, 1, 2].map(|k| p[k].as_f64().unwrap() as f32))
         .collect();
-    let (w, h) = (v["width"].as_u64().unwrap() as u32, v["height"].as_u64().unwrap() as u32);
-    let auto = Face { bbox: [0.0; 4], score: 1.0, landmarks };
+    let (w, h) = (
+        v["width"].as_u64().unwrap() as u32,
+        v["height"].as_u64().unwrap() as u32,
+    );
+    let auto = Face {
+        bbox: [0.0; 4],
+        score: 1.0,
+        landmarks,
+    };
     compare("astronaut, MediaPipe Python mesh", &auto, w, h, &INNER);
     let med = compare("astronaut, MediaPipe Python mesh", &auto, w, h, &EIGHT);
     assert!(med <= 15.0, "median {med:.2}° > 15°");
@@ -96,13 +119,32 @@ fn manual_route_agrees_with_the_automatic_route_on_astronaut() {
         .map(PathBuf::from)
         .unwrap_or_else(|| PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../../../shared")));
     let path = shared.join("data/faces/astronaut.png");
-    assert!(path.is_file(), "missing test photo {} (set RELIGHT_SHARED)", path.display());
+    assert!(
+        path.is_file(),
+        "missing test photo {} (set RELIGHT_SHARED)",
+        path.display()
+    );
     let img = relight_photo::load(&path, &relight_photo::Limits::default())
         .unwrap_or_else(|e| panic!("{}: {e}", path.display()))
         .to_rgb8();
-    let faces = relight_face::FaceFinder::new().unwrap().find_faces(&img).unwrap();
+    let faces = relight_face::FaceFinder::new()
+        .unwrap()
+        .find_faces(&img)
+        .unwrap();
     assert_eq!(faces.len(), 1, "astronaut.png has one face");
-    compare("astronaut, FaceFinder", &faces[0], img.width(), img.height(), &INNER);
-    let med = compare("astronaut, FaceFinder", &faces[0], img.width(), img.height(), &EIGHT);
+    compare(
+        "astronaut, FaceFinder",
+        &faces[0],
+        img.width(),
+        img.height(),
+        &INNER,
+    );
+    let med = compare(
+        "astronaut, FaceFinder",
+        &faces[0],
+        img.width(),
+        img.height(),
+        &EIGHT,
+    );
     assert!(med <= 15.0, "median {med:.2}° > 15°");
 }

@@ -28,7 +28,11 @@ fn sphere_face(pose: &Pose) -> Face {
 }
 
 fn face_of(landmarks: Vec<[f32; 3]>) -> Face {
-    Face { bbox: [0.0, 0.0, 1.0, 1.0], score: 1.0, landmarks }
+    Face {
+        bbox: [0.0, 0.0, 1.0, 1.0],
+        score: 1.0,
+        landmarks,
+    }
 }
 
 fn angle_deg(a: [f32; 3], b: [f32; 3]) -> f64 {
@@ -75,10 +79,14 @@ fn sphere_normals_match_the_analytic_ones() {
         let errs = sphere_errors(&pose, &maps);
         assert!(errs.len() > 40_000, "{} interior pixels", errs.len());
         let (med, p99) = (percentile(errs.clone(), 0.5), percentile(errs, 0.99));
+        eprintln!("sphere, pose ({yaw}, {pitch}, {roll}): pixel normals vs analytic: median {med:.3}°, 99% {p99:.3}°");
         // Area-weighted vertex normals of this irregular mesh are off by 0.55° (median) and
         // 2.6° (worst) on a sphere (`vertex_normals_on_a_sphere`); a pixel's normal is a blend
         // of three of them, so it cannot do much better, and must not do worse.
-        assert!(med < 1.0 && p99 < 3.0, "pose ({yaw}, {pitch}, {roll}): median {med:.3}°, 99% {p99:.3}°");
+        assert!(
+            med < 1.0 && p99 < 3.0,
+            "pose ({yaw}, {pitch}, {roll}): median {med:.3}°, 99% {p99:.3}°"
+        );
     }
 }
 
@@ -99,7 +107,11 @@ fn vertex_normals_on_a_sphere() {
         errs.push(angle_deg(vn[i], truth));
     }
     let (med, worst) = (percentile(errs.clone(), 0.5), percentile(errs, 1.0));
-    assert!(med < 0.7 && worst < 3.0, "vertex normals: median {med:.3}°, worst {worst:.3}°");
+    eprintln!("sphere vertex normals: median {med:.3}°, worst {worst:.3}°");
+    assert!(
+        med < 0.7 && worst < 3.0,
+        "vertex normals: median {med:.3}°, worst {worst:.3}°"
+    );
 }
 
 fn oval_area(lm: &[[f32; 3]]) -> f64 {
@@ -117,18 +129,28 @@ fn oval_area(lm: &[[f32; 3]]) -> f64 {
 
 #[test]
 fn hard_mask_area_is_the_projected_area() {
-    for (yaw, pitch, roll, s) in [(0.0, 0.0, 0.0, 20.0), (0.3, 0.1, 0.2, 7.3), (-0.2, -0.3, 1.0, 31.0)] {
+    for (yaw, pitch, roll, s) in [
+        (0.0, 0.0, 0.0, 20.0),
+        (0.3, 0.1, 0.2, 7.3),
+        (-0.2, -0.3, 1.0, 31.0),
+    ] {
         let pose = Pose::from_angles(yaw, pitch, roll, s, [500.0, 500.0]);
         let face = sphere_face(&pose);
         let maps = rasterize(&face, 1000, 1000, &RasterOptions { feather: 0.0 });
-        assert!(maps.window.x0 > 0 && maps.window.y0 > 0 && maps.window.x0 + maps.window.width < 1000);
+        assert!(
+            maps.window.x0 > 0 && maps.window.y0 > 0 && maps.window.x0 + maps.window.width < 1000
+        );
         assert!(maps.window.y0 + maps.window.height < 1000);
         let area: f64 = maps.mask.iter().map(|&m| m as f64).sum();
         let truth = oval_area(&face.landmarks);
+        eprintln!("scale {s}: hard mask area {area:.1} px² vs projected oval {truth:.1} px²");
         // Box-filtered coverage is exact for straight edges; the oval's 36 corners cost a
         // fraction of a pixel each.
-        let rel = (area / truth - 1.0).abs();
-        assert!(rel < 1e-3 && (area - truth).abs() < 20.0, "scale {s}: mask {area:.1} vs polygon {truth:.1}");
+        // (Measured: within 0.7 px² of 10 000–190 000 px².)
+        assert!(
+            (area - truth).abs() < 3.0,
+            "scale {s}: mask {area:.1} vs polygon {truth:.1}"
+        );
         // The edge is anti-aliased: some pixels are neither 0 nor 1.
         assert!(maps.mask.iter().filter(|&&m| m > 0.05 && m < 0.95).count() > 100);
     }
@@ -177,7 +199,9 @@ fn bilinear(maps: &FaceMaps, x: f64, y: f64) -> Option<f32> {
     if c.iter().any(|v| v.1 < 1.0) {
         return None;
     }
-    Some((c[0].0 * (1.0 - tx) + c[1].0 * tx) * (1.0 - ty) + (c[2].0 * (1.0 - tx) + c[3].0 * tx) * ty)
+    Some(
+        (c[0].0 * (1.0 - tx) + c[1].0 * tx) * (1.0 - ty) + (c[2].0 * (1.0 - tx) + c[3].0 * tx) * ty,
+    )
 }
 
 #[test]
@@ -185,9 +209,17 @@ fn sub_pixel_shifts_move_the_maps() {
     let pose = Pose::from_angles(0.2, -0.1, 0.1, 15.0, [300.0, 280.0]);
     let a = sphere_face(&pose);
     let (dx, dy) = (0.37f32, 0.61f32);
-    let b = face_of(a.landmarks.iter().map(|p| [p[0] + dx, p[1] + dy, p[2]]).collect());
+    let b = face_of(
+        a.landmarks
+            .iter()
+            .map(|p| [p[0] + dx, p[1] + dy, p[2]])
+            .collect(),
+    );
     let opts = RasterOptions::default();
-    let (ma, mb) = (rasterize(&a, 640, 600, &opts), rasterize(&b, 640, 600, &opts));
+    let (ma, mb) = (
+        rasterize(&a, 640, 600, &opts),
+        rasterize(&b, 640, 600, &opts),
+    );
 
     let centroid = |m: &FaceMaps| {
         let (mut s, mut sx, mut sy) = (0.0f64, 0.0f64, 0.0f64);
@@ -202,8 +234,21 @@ fn sub_pixel_shifts_move_the_maps() {
         (sx / s, sy / s)
     };
     let (ca, cb) = (centroid(&ma), centroid(&mb));
-    assert!((cb.0 - ca.0 - dx as f64).abs() < 0.01, "x shift {}", cb.0 - ca.0);
-    assert!((cb.1 - ca.1 - dy as f64).abs() < 0.01, "y shift {}", cb.1 - ca.1);
+    eprintln!(
+        "mask centroid shift ({:.4}, {:.4}) for ({dx}, {dy})",
+        cb.0 - ca.0,
+        cb.1 - ca.1
+    );
+    assert!(
+        (cb.0 - ca.0 - dx as f64).abs() < 0.01,
+        "x shift {}",
+        cb.0 - ca.0
+    );
+    assert!(
+        (cb.1 - ca.1 - dy as f64).abs() < 0.01,
+        "y shift {}",
+        cb.1 - ca.1
+    );
 
     // Depth is piecewise linear: the shifted map equals the original resampled at p − δ.
     let (mut moved, mut still) = (Vec::new(), Vec::new());
@@ -224,22 +269,51 @@ fn sub_pixel_shifts_move_the_maps() {
         }
     }
     let (m, s) = (percentile(moved, 0.5), percentile(still, 0.5));
-    assert!(m < 0.01 && s > 10.0 * m, "median depth error: shifted {m:.4} px, unshifted {s:.4} px");
+    eprintln!("depth vs original resampled: median {m:.5} px at p − δ, {s:.4} px at p");
+    assert!(
+        m < 0.01 && s > 10.0 * m,
+        "median depth error: shifted {m:.4} px, unshifted {s:.4} px"
+    );
 }
 
 #[test]
 fn integer_shifts_move_the_window_only() {
     let pose = Pose::from_angles(0.1, 0.1, 0.0, 12.0, [200.0, 200.0]);
     let a = sphere_face(&pose);
-    let b = face_of(a.landmarks.iter().map(|p| [p[0] + 3.0, p[1] + 5.0, p[2]]).collect());
+    let b = face_of(
+        a.landmarks
+            .iter()
+            .map(|p| [p[0] + 3.0, p[1] + 5.0, p[2]])
+            .collect(),
+    );
     let opts = RasterOptions::default();
-    let (ma, mb) = (rasterize(&a, 500, 500, &opts), rasterize(&b, 500, 500, &opts));
-    assert_eq!((mb.window.x0, mb.window.y0), (ma.window.x0 + 3, ma.window.y0 + 5));
+    let (ma, mb) = (
+        rasterize(&a, 500, 500, &opts),
+        rasterize(&b, 500, 500, &opts),
+    );
+    assert_eq!(
+        (mb.window.x0, mb.window.y0),
+        (ma.window.x0 + 3, ma.window.y0 + 5)
+    );
     // f32 coordinates relative to the window are not bit-identical after the shift, so a
     // pixel centre lying on a triangle edge may go to the neighbouring triangle: rare.
-    let differ = ma.region.iter().zip(&mb.region).filter(|(p, q)| p != q).count();
-    assert!(differ * 2000 < ma.region.len(), "{differ} of {} labels differ", ma.region.len());
-    let worst = ma.mask.iter().zip(&mb.mask).map(|(p, q)| (p - q).abs()).fold(0.0, f32::max);
+    let differ = ma
+        .region
+        .iter()
+        .zip(&mb.region)
+        .filter(|(p, q)| p != q)
+        .count();
+    assert!(
+        differ * 2000 < ma.region.len(),
+        "{differ} of {} labels differ",
+        ma.region.len()
+    );
+    let worst = ma
+        .mask
+        .iter()
+        .zip(&mb.mask)
+        .map(|(p, q)| (p - q).abs())
+        .fold(0.0, f32::max);
     assert!(worst < 1e-4, "{worst}");
 }
 
@@ -286,7 +360,10 @@ fn regions_are_labelled() {
     let (mut left, mut right) = (0, 0);
     for (i, &reg) in maps.region.iter().enumerate() {
         if reg == Region::Nostrils as u8 {
-            let (x, y) = ((i as u32 % w.width + w.x0) as f32 + 0.5, (i as u32 / w.width + w.y0) as f32 + 0.5);
+            let (x, y) = (
+                (i as u32 % w.width + w.x0) as f32 + 0.5,
+                (i as u32 / w.width + w.y0) as f32 + 0.5,
+            );
             assert!(y > lm[1][1], "nostril pixel above the nose tip");
             assert!((x - lm[1][0]).abs() < (lm[129][0] - lm[358][0]).abs() / 2.0);
             if x < lm[1][0] {
@@ -296,7 +373,11 @@ fn regions_are_labelled() {
             }
         }
     }
-    assert!(left > 30 && right > 30, "nostril pixels: {left} left, {right} right");
+    eprintln!("nostril pixels with the nose turned up: {left} left, {right} right");
+    assert!(
+        left > 30 && right > 30,
+        "nostril pixels: {left} left, {right} right"
+    );
 }
 
 #[test]

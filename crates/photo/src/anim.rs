@@ -49,8 +49,22 @@ impl AnimFormat {
     }
 }
 
+/// A buffered file the GIF encoder writes through, kept reachable so that after the encoder is
+/// dropped (which writes the GIF trailer) the buffer can be flushed and its error seen.
+#[derive(Clone)]
+struct SharedFile(std::sync::Arc<std::sync::Mutex<BufWriter<std::fs::File>>>);
+
+impl Write for SharedFile {
+    fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
+        self.0.lock().unwrap_or_else(|p| p.into_inner()).write(buf)
+    }
+    fn flush(&mut self) -> std::io::Result<()> {
+        self.0.lock().unwrap_or_else(|p| p.into_inner()).flush()
+    }
+}
+
 enum Sink {
-    Gif(Box<GifEncoder<BufWriter<std::fs::File>>>),
+    Gif(Box<GifEncoder<SharedFile>>, SharedFile),
     Ffmpeg { child: Child, size: (u32, u32) },
     Frames { count: usize },
 }
@@ -83,7 +97,9 @@ impl AnimWriter {
     pub fn create(path: &Path, fps: f32, force: bool) -> Result<AnimWriter, PhotoError> {
         let format = AnimFormat::for_path(path)?;
         if !(fps.is_finite() && fps > 0.0 && fps <= 120.0) {
-            return Err(PhotoError::Parameter(format!("frame rate {fps} must be in (0, 120]")));
+            return Err(PhotoError::Parameter(format!(
+                "frame rate {fps} must be in (0, 120]"
+            )));
         }
         let target = PathBuf::from(path.to_string_lossy().trim_end_matches('/'));
         if target.exists() && !force {
@@ -101,9 +117,19 @@ impl AnimWriter {
             Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
             _ => PathBuf::from("."),
         };
-        let name = target.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+        let name = target
+            .file_name()
+            .map(|n| n.to_string_lossy().into_owned())
+            .unwrap_or_default();
         let temp = dir.join(format!(".{name}.part-{}", std::process::id()));
-        Ok(AnimWriter { target, temp, format, fps, sink: None, finished: false })
+        Ok(AnimWriter {
+            target,
+            temp,
+            format,
+            fps,
+            sink: None,
+            finished: false,
+        })
     }
 
     /// The format being written.
@@ -113,27 +139,75 @@ impl AnimWriter {
 
     /// Appends a frame. Every frame must have the size of the first.
     pub fn push(&mut self, frame: &RgbImage) -> Result<(), PhotoError> {
-        let io = |path: &Path, e: std::io::Error| PhotoError::Io { path: path.to_path_buf(), source: e };
+        let io = |path: &Path, e: std::io::Error| PhotoError::Io {
+            path: path.to_path_buf(),
+            source: e,
+        };
         if self.sink.is_none() {
             self.sink = Some(match self.format {
                 AnimFormat::Gif => {
                     let f = std::fs::File::create(&self.temp).map_err(|e| io(&self.temp, e))?;
-                    let mut enc = GifEncoder::new_with_speed(BufWriter::new(f), 10);
-                    enc.set_repeat(Repeat::Infinite)
-                        .map_err(|e| PhotoError::from_image(&self.target.display().to_string(), e))?;
-                    Sink::Gif(Box::new(enc))
+                    let file = SharedFile(std::sync::Arc::new(std::sync::Mutex::new(
+                        BufWriter::new(f),
+                    )));
+                    let mut enc = GifEncoder::new_with_speed(file.clone(), 10);
+                    enc.set_repeat(Repeat::Infinite).map_err(|e| {
+                        PhotoError::from_image(&self.target.display().to_string(), e)
+                    })?;
+                    Sink::Gif(Box::new(enc), file)
                 }
                 AnimFormat::WebP | AnimFormat::Mp4 => {
                     let (w, h) = frame.dimensions();
                     let mut cmd = Command::new("ffmpeg");
-                    cmd.args(["-hide_banner", "-loglevel", "error", "-y", "-f", "rawvideo", "-pix_fmt", "rgb24"])
-                        .args(["-s", &format!("{w}x{h}"), "-r", &format!("{}", self.fps), "-i", "-"]);
+                    cmd.args([
+                        "-hide_banner",
+                        "-loglevel",
+                        "error",
+                        "-y",
+                        "-f",
+                        "rawvideo",
+                        "-pix_fmt",
+                        "rgb24",
+                    ])
+                    .args([
+                        "-s",
+                        &format!("{w}x{h}"),
+                        "-r",
+                        &format!("{}", self.fps),
+                        "-i",
+                        "-",
+                    ]);
                     if self.format == AnimFormat::Mp4 {
                         // yuv420p needs even sizes; pad by one pixel when odd.
-                        cmd.args(["-vf", "pad=ceil(iw/2)*2:ceil(ih/2)*2", "-c:v", "libx264", "-pix_fmt", "yuv420p"])
-                            .args(["-crf", "18", "-movflags", "+faststart", "-f", "mp4"]);
+                        cmd.args([
+                            "-vf",
+                            "pad=ceil(iw/2)*2:ceil(ih/2)*2",
+                            "-c:v",
+                            "libx264",
+                            "-pix_fmt",
+                            "yuv420p",
+                        ])
+                        .args([
+                            "-crf",
+                            "18",
+                            "-movflags",
+                            "+faststart",
+                            "-f",
+                            "mp4",
+                        ]);
                     } else {
-                        cmd.args(["-c:v", "libwebp_anim", "-lossless", "0", "-q:v", "90", "-loop", "0", "-f", "webp"]);
+                        cmd.args([
+                            "-c:v",
+                            "libwebp_anim",
+                            "-lossless",
+                            "0",
+                            "-q:v",
+                            "90",
+                            "-loop",
+                            "0",
+                            "-f",
+                            "webp",
+                        ]);
                     }
                     let child = cmd
                         .arg(&self.temp)
@@ -142,7 +216,10 @@ impl AnimWriter {
                         .stderr(Stdio::piped())
                         .spawn()
                         .map_err(|e| io(Path::new("ffmpeg"), e))?;
-                    Sink::Ffmpeg { child, size: (w, h) }
+                    Sink::Ffmpeg {
+                        child,
+                        size: (w, h),
+                    }
                 }
                 AnimFormat::Frames => {
                     std::fs::create_dir_all(&self.temp).map_err(|e| io(&self.temp, e))?;
@@ -152,7 +229,7 @@ impl AnimWriter {
         }
         let name = self.target.display().to_string();
         match self.sink.as_mut().expect("sink created above") {
-            Sink::Gif(enc) => {
+            Sink::Gif(enc, _) => {
                 let rgba = image::DynamicImage::ImageRgb8(frame.clone()).into_rgba8();
                 let delay = Delay::from_numer_denom_ms((1000.0 / self.fps).round() as u32, 1);
                 enc.encode_frame(Frame::from_parts(rgba, 0, 0, delay))
@@ -169,11 +246,15 @@ impl AnimWriter {
                     )));
                 }
                 let stdin = child.stdin.as_mut().expect("stdin piped");
-                stdin.write_all(frame.as_raw()).map_err(|e| io(Path::new("ffmpeg"), e))?;
+                stdin
+                    .write_all(frame.as_raw())
+                    .map_err(|e| io(Path::new("ffmpeg"), e))?;
             }
             Sink::Frames { count } => {
                 let path = self.temp.join(format!("frame_{:04}.png", *count));
-                frame.save_with_format(&path, image::ImageFormat::Png).map_err(|e| PhotoError::from_image(&name, e))?;
+                frame
+                    .save_with_format(&path, image::ImageFormat::Png)
+                    .map_err(|e| PhotoError::from_image(&name, e))?;
                 *count += 1;
             }
         }
@@ -182,21 +263,37 @@ impl AnimWriter {
 
     /// Finishes the animation and moves it into place.
     pub fn finish(mut self) -> Result<(), PhotoError> {
-        let io = |path: &Path, e: std::io::Error| PhotoError::Io { path: path.to_path_buf(), source: e };
+        let io = |path: &Path, e: std::io::Error| PhotoError::Io {
+            path: path.to_path_buf(),
+            source: e,
+        };
         let name = self.target.display().to_string();
         match self.sink.take() {
-            None => return Err(PhotoError::Parameter("an animation needs at least one frame".into())),
-            Some(Sink::Gif(enc)) => {
-                let mut w = enc.into_inner().map_err(|e| PhotoError::from_image(&name, e))?;
-                w.flush().map_err(|e| io(&self.temp, e))?;
+            None => {
+                return Err(PhotoError::Parameter(
+                    "an animation needs at least one frame".into(),
+                ))
+            }
+            Some(Sink::Gif(enc, mut file)) => {
+                drop(enc); // writes the trailer
+                file.flush().map_err(|e| io(&self.temp, e))?;
             }
             Some(Sink::Ffmpeg { mut child, .. }) => {
                 drop(child.stdin.take());
-                let out = child.wait_with_output().map_err(|e| io(Path::new("ffmpeg"), e))?;
+                let out = child
+                    .wait_with_output()
+                    .map_err(|e| io(Path::new("ffmpeg"), e))?;
                 if !out.status.success() {
                     let msg = String::from_utf8_lossy(&out.stderr);
-                    let first = msg.lines().find(|l| !l.trim().is_empty()).unwrap_or("failed").to_string();
-                    return Err(PhotoError::Encode { name, message: format!("ffmpeg: {first}") });
+                    let first = msg
+                        .lines()
+                        .find(|l| !l.trim().is_empty())
+                        .unwrap_or("failed")
+                        .to_string();
+                    return Err(PhotoError::Encode {
+                        name,
+                        message: format!("ffmpeg: {first}"),
+                    });
                 }
             }
             Some(Sink::Frames { .. }) => {}
@@ -232,7 +329,9 @@ mod tests {
     use super::*;
 
     fn frame(v: u8) -> RgbImage {
-        RgbImage::from_fn(16, 12, |x, y| image::Rgb([v, (x * 10) as u8, (y * 20) as u8]))
+        RgbImage::from_fn(16, 12, |x, y| {
+            image::Rgb([v, (x * 10) as u8, (y * 20) as u8])
+        })
     }
 
     #[test]
@@ -244,12 +343,18 @@ mod tests {
             w.push(&frame(v)).unwrap();
         }
         w.finish().unwrap();
-        let dec = image::codecs::gif::GifDecoder::new(std::io::BufReader::new(std::fs::File::open(&path).unwrap()))
-            .unwrap();
+        let dec = image::codecs::gif::GifDecoder::new(std::io::BufReader::new(
+            std::fs::File::open(&path).unwrap(),
+        ))
+        .unwrap();
         use image::AnimationDecoder as _;
         let frames = dec.into_frames().collect_frames().unwrap();
         assert_eq!(frames.len(), 4);
-        assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 1, "only the gif remains");
+        assert_eq!(
+            std::fs::read_dir(dir.path()).unwrap().count(),
+            1,
+            "only the gif remains"
+        );
     }
 
     #[test]
@@ -261,7 +366,10 @@ mod tests {
         w.push(&frame(2)).unwrap();
         w.finish().unwrap();
         assert!(path.join("frame_0001.png").is_file());
-        assert!(matches!(AnimWriter::create(&path, 24.0, false), Err(PhotoError::Exists { .. })));
+        assert!(matches!(
+            AnimWriter::create(&path, 24.0, false),
+            Err(PhotoError::Exists { .. })
+        ));
         assert!(AnimWriter::create(&dir.path().join("x.bmp"), 24.0, false).is_err());
         assert!(AnimWriter::create(&dir.path().join("x.gif"), 0.0, false).is_err());
     }

@@ -139,7 +139,8 @@ fn read_hdr_from<R: Read + Seek>(
             let (w, h) = (w as usize, h as usize);
             check_size(name, w, h)?;
             let mut buf = vec![0u8; dec.total_bytes() as usize];
-            dec.read_image(&mut buf).map_err(|e| decode(e.to_string()))?;
+            dec.read_image(&mut buf)
+                .map_err(|e| decode(e.to_string()))?;
             // Rgb32F, native-endian f32s.
             let floats: Vec<f32> = buf
                 .chunks_exact(4)
@@ -166,12 +167,10 @@ fn read_hdr_from<R: Read + Seek>(
             for h in meta.headers.iter() {
                 check_size(name, h.layer_size.width(), h.layer_size.height())?;
             }
-            reader
-                .rewind()
-                .map_err(|source| HdrError::Io {
-                    name: name.to_string(),
-                    source,
-                })?;
+            reader.rewind().map_err(|source| HdrError::Io {
+                name: name.to_string(),
+                source,
+            })?;
             let image = read()
                 .no_deep_data()
                 .largest_resolution_level()
@@ -266,7 +265,10 @@ mod tests {
         assert_eq!((m.width, m.height), (2, 1));
         assert!((m.pixels[0][0] - 1.0).abs() < 0.01, "{:?}", m.pixels[0]);
         assert_eq!(m.pixels[1], [0.0; 3]);
-        assert_eq!(HdrFormat::from_path(Path::new("a/B.EXR")), Some(HdrFormat::OpenExr));
+        assert_eq!(
+            HdrFormat::from_path(Path::new("a/B.EXR")),
+            Some(HdrFormat::OpenExr)
+        );
         assert_eq!(HdrFormat::from_path(Path::new("a.png")), None);
     }
 }

@@ -22,7 +22,9 @@
 //!    never over an input, never over an existing file without `force`. [`encode_to_vec`] does the
 //!    same into memory.
 //!
-//! [`Photo::to_rgb8`] gives the 8-bit display values the face detector wants.
+//! [`Photo::rgb8`] (borrowed when the photo is RGB8) and [`Photo::to_rgb8`] give the 8-bit display
+//! values the face detector wants. [`Photo::to_linear_into`] reuses a buffer: on a 12 MP photo the
+//! page faults of a fresh 144 MB buffer cost more than the conversion.
 //!
 //! ## Example
 //!
@@ -56,6 +58,7 @@
 #![forbid(unsafe_code)]
 #![warn(missing_docs)]
 
+pub mod anim;
 mod decode;
 mod encode;
 mod error;
@@ -64,6 +67,7 @@ mod limits;
 pub mod testing;
 mod transfer;
 
+pub use anim::{AnimFormat, AnimWriter};
 pub use decode::{decode, load, BitDepth, Layout, Photo, BYTES_NAME};
 pub use encode::{encode_to_vec, exif_with_upright_orientation, save, OutputFormat, SaveOptions};
 pub use error::PhotoError;

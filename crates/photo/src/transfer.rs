@@ -206,18 +206,19 @@ fn linear_from_samples<T: Copy + Into<usize> + Sync>(
 /// Linear → 8-bit code, exactly `round(from_linear(l) · 255)` (clamped), without a `powf`.
 ///
 /// The code is the number of decision thresholds ≤ l ([`Transfer::thresholds8`]). A table indexed
-/// by the float's exponent and top 7 mantissa bits gives the count at the start of l's bin
-/// (bins 1/128 of an octave wide, from 2^-32 to 1); the few thresholds inside the bin are then
-/// stepped over. Values below 2^-32 take a binary search.
+/// by the float's exponent and top 11 mantissa bits (64 KiB) gives the count at the start of l's
+/// bin (bins 1/2048 of an octave wide, from 2^-32 to 1); the thresholds inside the bin — at most
+/// one for sRGB and gammas ≥ 1, so the first step is branchless — are then stepped over. Values
+/// below 2^-32 take a binary search.
 struct Encoder8 {
     th: [f32; 255],
     lut: Vec<u8>,
 }
 
 /// Bits of the smallest value the bin table covers (2^-32), shifted to bin resolution.
-const BIN_SHIFT: u32 = 16;
+const BIN_SHIFT: u32 = 12;
 const BIN_MIN: u32 = (127 - 32) << (23 - BIN_SHIFT);
-/// Bins up to 1.0 (exclusive): 32 octaves × 128.
+/// Bins up to 1.0 (exclusive): 32 octaves × 2048.
 const BINS: u32 = 32 << (23 - BIN_SHIFT);
 
 impl Encoder8 {
@@ -234,8 +235,8 @@ impl Encoder8 {
 
     #[inline]
     fn encode(&self, l: f32) -> u8 {
-        // `!(l > 0)` also catches NaN: black.
-        if !(l > 0.0) {
+        // NaN is black too.
+        if l.is_nan() || l <= 0.0 {
             return 0;
         }
         if l >= self.th[254] {
@@ -246,6 +247,8 @@ impl Encoder8 {
             Some(&k) => usize::from(k),
             None => return self.th.partition_point(|&x| x <= l) as u8,
         };
+        // l < th[254] here, so k ≤ 254 and th[k] exists; the step is a compare and an add.
+        k += usize::from(self.th[k] <= l);
         while k < 255 && self.th[k] <= l {
             k += 1;
         }

@@ -208,7 +208,11 @@ fn to_rgb8_of_grey_and_rgba() {
 fn to_linear_into_reuses_any_buffer() {
     let p = photo_of(DynamicImage::ImageRgb8(common::gradient(30, 20)));
     let want = p.to_linear(Transfer::Srgb);
-    for start in [LinearImage::new(0, 0), LinearImage::new(100, 100), LinearImage::new(30, 20)] {
+    for start in [
+        LinearImage::new(0, 0),
+        LinearImage::new(100, 100),
+        LinearImage::new(30, 20),
+    ] {
         let mut out = start;
         out.data.iter_mut().for_each(|v| *v = [9.0; 3]);
         p.to_linear_into(Transfer::Srgb, &mut out);

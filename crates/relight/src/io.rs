@@ -149,12 +149,30 @@ pub(crate) fn quantization(photo: &LoadedPhoto) -> relight_repair::Quantization 
     }
 }
 
-/// The faces a landmark file gives for a `width`×`height` photo.
+/// The faces a landmark file gives for a `width`×`height` photo: a 468-point file must have been
+/// written for a photo of this size (geometry found once is reused only in the same framing);
+/// feature points are fitted with the canonical mesh (the paper's manual route, §6).
 pub(crate) fn faces_from_landmarks(l: &LandmarkInput, width: u32, height: u32) -> Result<Vec<Face>> {
+    use relight_face::landmarks_file::{parse_landmarks, LandmarkInput as File};
     let bad = |message: String| Error::Landmarks { path: l.path.clone(), message };
-    let faces = relight_face::landmarks_file::parse_landmarks(&l.bytes, width, height)
-        .map_err(|e| bad(e.to_string()))?;
-    Ok(faces)
+    match parse_landmarks(&l.bytes).map_err(|e| bad(e.to_string()))? {
+        File::Mesh { width: fw, height: fh, faces } => {
+            if (fw, fh) != (width, height) {
+                return Err(bad(format!(
+                    "written for a {fw}×{fh} photo, but this photo is {width}×{height}"
+                )));
+            }
+            Ok(faces)
+        }
+        File::Points { faces } => faces
+            .iter()
+            .map(|pts| {
+                relight_face::manual::fit_feature_points(pts, width, height)
+                    .map(|fit| fit.face)
+                    .map_err(|e| bad(e.to_string()))
+            })
+            .collect(),
+    }
 }
 
 /// The face's maps at full resolution.

@@ -1,6 +1,7 @@
 //! Speed of the ratio-image relighting (eq. 13) of a 12-megapixel photo with a face window covering
 //! the whole frame (every pixel inside the mask: the worst case), against copying the same image
 //! bytes (`copy_from_slice`, a memcpy) measured in the same run.
+#![allow(clippy::needless_range_loop)] // index loops mirror the math
 
 use criterion::{black_box, criterion_group, criterion_main, Criterion};
 use relight_relit::{relight, RatioOptions};

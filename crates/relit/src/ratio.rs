@@ -111,7 +111,7 @@ impl Ratio {
         if !(opts.guard > 0.0 && opts.guard.is_finite()) {
             return Err(RelitError::Invalid("guard must be finite and > 0"));
         }
-        if !(opts.max_ratio > 0.0) {
+        if opts.max_ratio.is_nan() || opts.max_ratio <= 0.0 {
             return Err(RelitError::Invalid("max_ratio must be > 0"));
         }
         // Mean over the front hemisphere: Y00 → C00, Y10 = C1·z → C1/2, Y20 averages to 0 there
@@ -200,7 +200,7 @@ fn check(
 ) -> Result<(), RelitError> {
     let (x0, y0, w, h) = window;
     let height = len.checked_div(image_width).unwrap_or(0);
-    if image_width == 0 || len % image_width != 0 {
+    if image_width == 0 || !len.is_multiple_of(image_width) {
         return Err(RelitError::LengthMismatch {
             what: "image",
             got: len,

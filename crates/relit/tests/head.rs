@@ -6,6 +6,7 @@
 //! method's own, not the geometry's.
 //!
 //! Needs ../shared (or $RELIGHT_SHARED); fails loudly, naming the path, when it is missing.
+#![allow(clippy::needless_range_loop)] // index loops mirror the math
 
 #[path = "../../envmap/tests/common/mod.rs"]
 mod common;

@@ -1,6 +1,7 @@
 //! Ground truth for the ratio image (eq. 8 and 13): a synthetic face with exact normals and an
 //! albedo without low-frequency variation (eq. 17–18), rendered under known lighting; the maps are
 //! estimated from the renders (eq. 16) and the relit render is compared with the target render.
+#![allow(clippy::needless_range_loop)] // index loops mirror the math
 
 #[path = "../../envmap/tests/common/mod.rs"]
 mod common;

@@ -5,7 +5,9 @@
 //!   relative residual against the fitted radiance map of eq. 16, `I / E(n) − 1`, is beyond
 //!   `k` robust standard deviations (1.4826 · MAD over the skin): all channels. The residual is
 //!   relative because skin texture is multiplicative (eq. 17–18: `ρ(n) E(n)`), so an absolute
-//!   residual would call every dark freckle on a bright cheek an outlier and none in the shade;
+//!   residual would call every dark freckle on a bright cheek an outlier and none in the shade.
+//!   A channel the model leaves unlit (`E(n) ≈ 0`) that the photo shows lit counts here too
+//!   (that channel only);
 //! * **too dark for its ratio** — a channel whose 8-bit quantization error, multiplied by the
 //!   ratio `E′/E` it will be relit with, is a large part of the relit pixel's brightness: that
 //!   channel (this is the paper's Fig. 2, a blue channel almost empty on one side);
@@ -380,6 +382,16 @@ pub fn detect_outliers(
                             && (relative_residual(input, i, c) - centre[c]).abs()
                                 > opts.k_mad * scale[c]
                     });
+                // The model says no light reaches a channel but the photo shows some: the ratio
+                // there is unbounded (E ≈ 0) and the residual cannot be measured. That channel.
+                for (c, &v) in o.iter().enumerate() {
+                    if input.shading[i][c] <= MIN_SHADING
+                        && v > 2.0 * table.half_step(v.max(0.0)).max(1e-6)
+                    {
+                        ch |= 1 << c;
+                        cause |= CAUSE_NON_LAMBERTIAN;
+                    }
+                }
                 if weight_out || resid_out {
                     ch = 0b111;
                     cause |= CAUSE_NON_LAMBERTIAN;
@@ -560,6 +572,32 @@ mod tests {
         assert_eq!(m.channels[2 * w + 20], 0);
         assert_eq!(m.causes[10 * w + 1], CAUSE_DILATED);
         assert_eq!(m.skin_pixels, n);
+    }
+
+    #[test]
+    fn lit_where_the_model_says_unlit_is_not_lambertian() {
+        let (w, h) = (16, 16);
+        let n = w * h;
+        let original = flat(n, [0.3, 0.2, 0.1]);
+        let mut shading = flat(n, [0.3, 0.2, 0.1]);
+        for y in 4..10 {
+            for x in 4..10 {
+                shading[y * w + x][2] = 0.0;
+            }
+        }
+        let ratio = flat(n, [1.0; 3]);
+        let mask = vec![1.0; n];
+        let region = vec![crate::SKIN; n];
+        let input = RepairInput::new(w, h, &original, &original, &ratio, &shading, &mask, &region);
+        let opts = OutlierOptions {
+            dilate: 0,
+            ..Default::default()
+        };
+        let m = detect_outliers(&input, &opts).unwrap();
+        assert_eq!(m.counts.non_lambertian, 36);
+        assert_eq!(m.channels[6 * w + 6], 0b100);
+        assert_eq!(m.causes[6 * w + 6], CAUSE_NON_LAMBERTIAN);
+        assert_eq!(m.outliers, 36);
     }
 
     #[test]

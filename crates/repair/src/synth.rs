@@ -1,6 +1,6 @@
 //! Constrained texture synthesis for the paper's §5.1: the relit values of the outlier pixels are
 //! synthesized from the inlier skin by a patch-based Image Analogy (Hertzmann et al. 2001, the
-//! paper's [11]) "with the constraint that a candidate patch should match the original patch up
+//! paper's \[11\]) "with the constraint that a candidate patch should match the original patch up
 //! to a relighting scale factor".
 //!
 //! ## How
@@ -17,17 +17,25 @@
 //!   patch (a crushed blue channel) takes the joint scale of the channels that have it, so the
 //!   good channels decide the match and the crushed one inherits the source's colour.
 //! * **What the target patch knows.** Trustworthy channels of outlier pixels, and every channel
-//!   of the inlier skin in the margin around the region, with weight 1; the current estimate of
-//!   the untrusted channels with a smaller weight (the EM scheme of Wexler et al. 2007).
+//!   of the inlier skin in the margin around the region, with weight 1; a channel that was only
+//!   too dark keeps the trust `(limit / error)²` of its quantization error; the current estimate
+//!   of the untrusted channels enters with [`RepairOptions::estimate_weight`] (the EM scheme of
+//!   Wexler et al. 2007). The coarsest level's first estimate is a push-pull fill.
 //! * **Search.** PatchMatch (Barnes et al. 2009): random initialisation, propagation and random
 //!   search, only at the outlier pixels, coarse to fine over a pyramid; candidate centres are the
 //!   skin pixels whose whole patch is inlier skin. Rows of targets are cut into fixed bands that
 //!   run in parallel, each with its own seeded random stream and, across band edges, the
 //!   previous iteration's field, so the result is the same for a given seed on any number of
-//!   threads.
+//!   threads. The coarsest level runs `em_iterations` rounds searching the whole face; finer
+//!   levels run one round refining the upsampled field within 2 patch widths; the finest level
+//!   (3/4 of the work) one round of ⌈pm_iterations / 2⌉ iterations within one patch width.
 //! * **Voting and seams.** Each pixel averages the scaled values that all patches covering it
-//!   propose (weighted by patch distance); at the finest level the result is feathered into the
-//!   plain ratio-image result over the dilated rim of the region, so the boundary is seamless.
+//!   propose (weighted by `exp(−d / median d)`); where no channel of the photo could be trusted
+//!   the matched source's own detail (value minus its 3×3 mean) is added back, since the
+//!   average keeps only low frequencies. At the finest level the result is feathered into the
+//!   plain ratio-image result over the dilated rim of the region (pixels marked by the
+//!   dilation only), so the boundary is seamless. Channels that were not outliers keep their
+//!   ratio-image value.
 
 use rayon::prelude::*;
 
@@ -59,7 +67,7 @@ pub struct RepairOptions {
     /// Pyramid levels; 0 = automatic (halve until the window's long side would drop below 64
     /// pixels, at most 5 halvings).
     pub levels: usize,
-    /// Search-and-vote rounds per level (default 2).
+    /// Search-and-vote rounds at the coarsest level (default 2; finer levels run one).
     pub em_iterations: usize,
     /// PatchMatch iterations per round (default 3).
     pub pm_iterations: usize,
@@ -687,8 +695,8 @@ pub fn repair(
                 })
                 .collect(),
         };
-        if centres.is_empty() {
-            // No example patch fits at this level: carry the estimate down unchanged.
+        if centres.is_empty() || targets.is_empty() {
+            // No example patch fits at this level (or nothing to do): carry the estimate down.
             prev = Some((tindex, est, vec![NO_MATCH; targets.len()], l.w));
             continue;
         }
@@ -698,12 +706,9 @@ pub fn repair(
         let gb = GuideBox::around(&targets, l.w, l.h, r);
         let mut guide = vec![Guide::default(); gb.w * gb.h];
         let mut nnf: Vec<Match> = vec![NO_MATCH; targets.len()];
-        // The finest level starts from a field already good at half resolution: one round.
-        let rounds = if lvl_idx == 0 && !coarsest {
-            1
-        } else {
-            opts.em_iterations
-        };
+        // Finer levels start from a field already good at half resolution: one round (two
+        // rounds there cost 15 % more time for no measurable gain).
+        let rounds = if coarsest { opts.em_iterations } else { 1 };
         for em in 0..rounds {
             // The guide: trusted data with weight 1, the estimate of the rest with λ.
             guide
@@ -954,7 +959,7 @@ pub fn repair(
         prev = Some((tindex, est, nnf, l.w));
     }
 
-    let skin_pixels = (0..n).filter(|&i| input.is_skin(i, opts.min_mask)).count();
+    let skin_pixels = outliers.skin_pixels;
     if !found_any {
         return Ok(Repaired {
             pixels: Vec::new(),
@@ -1059,4 +1064,65 @@ fn feather_weights(w: usize, h: usize, target: &[bool], feather: usize) -> Vec<f
     }
     let f = feather.max(1) as f32;
     d.iter().map(|&v| ((v as f32 / 3.0) / f).min(1.0)).collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::outliers::CAUSE_DARK;
+
+    fn mask_all(w: usize, h: usize, bits: u8) -> OutlierMask {
+        let mut m = OutlierMask::empty(w, h);
+        m.channels = vec![bits; w * h];
+        m.causes = vec![CAUSE_DARK; w * h];
+        m.outliers = w * h;
+        m.skin_pixels = w * h;
+        m
+    }
+
+    #[test]
+    fn nothing_to_learn_from_is_skipped_not_an_error() {
+        let (w, h) = (20, 20);
+        let px = vec![[0.3f32, 0.2, 0.1]; w * h];
+        let mask = vec![1.0f32; w * h];
+        let region = vec![crate::SKIN; w * h];
+        let input = RepairInput::new(w, h, &px, &px, &px, &px, &mask, &region);
+        let r = repair(&input, &mask_all(w, h, 0b100), &RepairOptions::default()).unwrap();
+        assert!(r.pixels.is_empty());
+        assert_eq!(r.skipped, Some("no inlier skin patch to learn from"));
+        // Outliers that are not skin for the repair's mask threshold: nothing to do, no panic.
+        let half = vec![0.4f32; w * h];
+        let input = RepairInput::new(w, h, &px, &px, &px, &px, &half, &region);
+        let r = repair(&input, &mask_all(w, h, 0b100), &RepairOptions::default()).unwrap();
+        assert!(r.pixels.is_empty());
+    }
+
+    #[test]
+    fn bad_options_are_errors() {
+        let (w, h) = (8, 8);
+        let px = vec![[0.3f32; 3]; w * h];
+        let mask = vec![1.0f32; w * h];
+        let region = vec![crate::SKIN; w * h];
+        let input = RepairInput::new(w, h, &px, &px, &px, &px, &mask, &region);
+        let m = mask_all(w, h, 1);
+        for o in [
+            RepairOptions {
+                patch_size: 4,
+                ..Default::default()
+            },
+            RepairOptions {
+                scale_range: [0.0, 2.0],
+                ..Default::default()
+            },
+            RepairOptions {
+                estimate_weight: f32::NAN,
+                ..Default::default()
+            },
+        ] {
+            assert!(matches!(
+                repair(&input, &m, &o),
+                Err(RepairError::BadOption(_))
+            ));
+        }
+    }
 }

@@ -124,7 +124,8 @@ fn measure(grey: bool, size: usize) -> (Measured, Vec<[f32; 3]>, Experiment, Sce
 #[test]
 fn colour_cast_with_crushed_blue_is_repaired() {
     let (m, repaired, ex, scene) = measure(false, 192);
-    // Measured (release): PSNR 34.76 → 43.73 dB, mean ΔE2000 3.02 → 0.93 over 8,335 px.
+    // Measured (dev and release alike): PSNR 34.76 → 42.93 dB, mean ΔE2000 3.02 → 1.00 over
+    // 8,335 px.
     assert!(
         m.psnr_after > m.psnr_before + 6.0,
         "PSNR {:.2} → {:.2}",
@@ -152,16 +153,16 @@ fn colour_cast_with_crushed_blue_is_repaired() {
 fn greyscale_crushed_shadow_is_repaired() {
     // Every channel crushed to sRGB codes 0–3: the photo keeps only the mean there, so the
     // synthesis removes the posterization and specks but cannot recover this texture pixel for
-    // pixel. Measured (release): PSNR 29.67 → 30.08 dB, mean ΔE2000 2.21 → 2.06.
+    // pixel. Measured (dev and release alike): PSNR 29.67 → 30.28 dB, mean ΔE2000 2.21 → 2.00.
     let (m, ..) = measure(true, 192);
     assert!(
-        m.psnr_after > m.psnr_before + 0.25,
+        m.psnr_after > m.psnr_before + 0.4,
         "PSNR {:.2} → {:.2}",
         m.psnr_before,
         m.psnr_after
     );
     assert!(
-        m.de_after < 0.96 * m.de_before,
+        m.de_after < 0.94 * m.de_before,
         "ΔE2000 {:.2} → {:.2}",
         m.de_before,
         m.de_after

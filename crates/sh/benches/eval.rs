@@ -16,8 +16,16 @@ fn normals() -> Vec<[f32; 3]> {
 }
 
 fn lighting() -> ShRgb {
-    let key = Light::Disc { direction: [-1.0, 1.0, 1.0], radius_deg: 20.0, color: [1.0, 0.9, 0.8], intensity: 0.9 };
-    let fill = Light::Ambient { color: [1.0; 3], intensity: 0.15 };
+    let key = Light::Disc {
+        direction: [-1.0, 1.0, 1.0],
+        radius_deg: 20.0,
+        color: [1.0, 0.9, 0.8],
+        intensity: 0.9,
+    };
+    let fill = Light::Ambient {
+        color: [1.0; 3],
+        intensity: 0.15,
+    };
     relight_sh::lights::sum_lights(&[key, fill]).unwrap()
 }
 

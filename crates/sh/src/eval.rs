@@ -66,7 +66,11 @@ impl Polynomial {
 /// # Panics
 /// If `normals` and `out` differ in length (a programming error, not bad input).
 pub fn eval_batch(sh: &ShRgb, normals: &[[f32; 3]], out: &mut [[f32; 3]]) {
-    assert_eq!(normals.len(), out.len(), "eval_batch: normals and out differ in length");
+    assert_eq!(
+        normals.len(),
+        out.len(),
+        "eval_batch: normals and out differ in length"
+    );
     let p = Polynomial::new(sh);
     normals
         .par_chunks(TASK)
@@ -81,19 +85,30 @@ pub fn eval_serial(p: &Polynomial, normals: &[[f32; 3]], out: &mut [[f32; 3]]) {
     let mut y = [0.0f32; BLOCK];
     let mut z = [0.0f32; BLOCK];
     let mut rgb = [[0.0f32; BLOCK]; 3];
-    for (nb, ob) in normals.chunks(BLOCK).zip(out.chunks_mut(BLOCK)) {
-        let len = nb.len();
-        for (i, n) in nb.iter().enumerate() {
-            x[i] = n[0];
-            y[i] = n[1];
-            z[i] = n[2];
+    let mut full_in = normals.chunks_exact(BLOCK);
+    let mut full_out = out.chunks_exact_mut(BLOCK);
+    for (nb, ob) in (&mut full_in).zip(&mut full_out) {
+        // Fixed-size views: constant trip counts and no bounds checks, so the stride-3 gathers
+        // and scatters below vectorize as interleaved loads/stores.
+        let nb: &[f32; 3 * BLOCK] = nb.as_flattened().try_into().expect("full block");
+        let ob: &mut [f32; 3 * BLOCK] = ob.as_flattened_mut().try_into().expect("full block");
+        for i in 0..BLOCK {
+            x[i] = nb[3 * i];
+            y[i] = nb[3 * i + 1];
+            z[i] = nb[3 * i + 2];
         }
         for (k, dst) in p.0.iter().zip(rgb.iter_mut()) {
             poly_block(k, &x, &y, &z, dst);
         }
-        for (i, o) in ob.iter_mut().enumerate().take(len) {
-            *o = [rgb[0][i], rgb[1][i], rgb[2][i]];
+        for i in 0..BLOCK {
+            ob[3 * i] = rgb[0][i];
+            ob[3 * i + 1] = rgb[1][i];
+            ob[3 * i + 2] = rgb[2][i];
         }
+    }
+    // The partial last block, one normal at a time.
+    for (n, o) in full_in.remainder().iter().zip(full_out.into_remainder().iter_mut()) {
+        *o = p.eval(*n);
     }
 }
 
@@ -103,11 +118,7 @@ pub fn eval_serial(p: &Polynomial, normals: &[[f32; 3]], out: &mut [[f32; 3]]) {
 ///
 /// # Panics
 /// If the six slices differ in length.
-pub fn eval_batch_soa(
-    sh: &ShRgb,
-    normals: [&[f32]; 3],
-    out: [&mut [f32]; 3],
-) {
+pub fn eval_batch_soa(sh: &ShRgb, normals: [&[f32]; 3], out: [&mut [f32]; 3]) {
     let [x, y, z] = normals;
     let [r, g, b] = out;
     let n = x.len();
@@ -186,7 +197,11 @@ mod tests {
     fn sample_sh() -> ShRgb {
         let mut s = ShRgb::ZERO;
         for (i, c) in s.0.iter_mut().enumerate() {
-            *c = [0.3 - 0.07 * i as f32, 0.1 * (i % 3) as f32, (i as f32).sin()];
+            *c = [
+                0.3 - 0.07 * i as f32,
+                0.1 * (i % 3) as f32,
+                (i as f32).sin(),
+            ];
         }
         s
     }
@@ -224,8 +239,16 @@ mod tests {
         let mut aos = vec![[0.0; 3]; ns.len()];
         eval_batch(&sh, &ns, &mut aos);
         let planes: Vec<Vec<f32>> = (0..3).map(|c| ns.iter().map(|n| n[c]).collect()).collect();
-        let (mut r, mut g, mut b) = (vec![0.0; ns.len()], vec![0.0; ns.len()], vec![0.0; ns.len()]);
-        eval_batch_soa(&sh, [&planes[0], &planes[1], &planes[2]], [&mut r, &mut g, &mut b]);
+        let (mut r, mut g, mut b) = (
+            vec![0.0; ns.len()],
+            vec![0.0; ns.len()],
+            vec![0.0; ns.len()],
+        );
+        eval_batch_soa(
+            &sh,
+            [&planes[0], &planes[1], &planes[2]],
+            [&mut r, &mut g, &mut b],
+        );
         for i in 0..ns.len() {
             assert!((aos[i][0] - r[i]).abs() < 1e-6);
             assert!((aos[i][1] - g[i]).abs() < 1e-6);

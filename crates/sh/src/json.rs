@@ -128,7 +128,10 @@ pub fn parse(text: &str) -> Result<LightingFile, LightingFileError> {
     if text.len() > MAX_FILE_BYTES {
         return Err(err(
             "(document)",
-            format!("{} bytes, more than the limit of {MAX_FILE_BYTES}", text.len()),
+            format!(
+                "{} bytes, more than the limit of {MAX_FILE_BYTES}",
+                text.len()
+            ),
         ));
     }
     // First only the version, skipping everything else unparsed, so that a later version's new
@@ -154,25 +157,31 @@ pub fn parse(text: &str) -> Result<LightingFile, LightingFileError> {
     let mut de = serde_json::Deserializer::from_str(text);
     let raw: Raw = serde_path_to_error::deserialize(&mut de).map_err(|e| {
         let path = e.path().to_string();
-        let field = if path == "." { "(document)".to_string() } else { path };
+        let field = if path == "." {
+            "(document)".to_string()
+        } else {
+            path
+        };
         err(field, e.into_inner().to_string())
     })?;
     de.end()
         .map_err(|e| err("(document)", format!("trailing characters: {e}")))?;
-    let forms = raw.sh.is_some() as u8 + raw.lights.is_some() as u8 + raw.environment.is_some() as u8;
+    let forms =
+        raw.sh.is_some() as u8 + raw.lights.is_some() as u8 + raw.environment.is_some() as u8;
     if forms != 1 {
         return Err(err(
             "(document)",
-            format!(
-                "expected exactly one of \"sh\", \"lights\", \"environment\", found {forms}"
-            ),
+            format!("expected exactly one of \"sh\", \"lights\", \"environment\", found {forms}"),
         ));
     }
     if let Some(sh) = raw.sh {
         for (i, c) in sh.iter().enumerate() {
             for (ch, v) in c.iter().enumerate() {
                 if !v.is_finite() {
-                    return Err(err(format!("sh[{i}][{ch}]"), format!("{v} is not a finite number")));
+                    return Err(err(
+                        format!("sh[{i}][{ch}]"),
+                        format!("{v} is not a finite number"),
+                    ));
                 }
             }
         }
@@ -187,7 +196,13 @@ pub fn parse(text: &str) -> Result<LightingFile, LightingFileError> {
         return Err(err("lights", "empty list (give at least one light)"));
     }
     if lights.len() > MAX_LIGHTS {
-        return Err(err("lights", format!("{} lights, more than the limit of {MAX_LIGHTS}", lights.len())));
+        return Err(err(
+            "lights",
+            format!(
+                "{} lights, more than the limit of {MAX_LIGHTS}",
+                lights.len()
+            ),
+        ));
     }
     let mut items = Vec::with_capacity(lights.len());
     for (k, l) in lights.into_iter().enumerate() {
@@ -238,7 +253,9 @@ pub fn parse(text: &str) -> Result<LightingFile, LightingFileError> {
             }),
             "disc" => LightItem::Light(Light::Disc {
                 direction: need(l.direction, "direction")?,
-                radius_deg: l.radius_deg.ok_or_else(|| err(at("radius_deg"), "missing"))?,
+                radius_deg: l
+                    .radius_deg
+                    .ok_or_else(|| err(at("radius_deg"), "missing"))?,
                 color,
                 intensity,
             }),
@@ -264,10 +281,16 @@ fn check_env(env: &EnvironmentRef, at: &str) -> Result<(), LightingFileError> {
         return Err(err(format!("{at}.path"), "empty path"));
     }
     if env.path.chars().count() > MAX_PATH_CHARS || env.path.contains('\0') {
-        return Err(err(format!("{at}.path"), "not a usable path (too long or contains NUL)"));
+        return Err(err(
+            format!("{at}.path"),
+            "not a usable path (too long or contains NUL)",
+        ));
     }
     if !env.yaw_deg.is_finite() {
-        return Err(err(format!("{at}.yaw_deg"), format!("{} is not a finite number", env.yaw_deg)));
+        return Err(err(
+            format!("{at}.yaw_deg"),
+            format!("{} is not a finite number", env.yaw_deg),
+        ));
     }
     if !(env.intensity.is_finite() && env.intensity >= 0.0) {
         return Err(err(
@@ -386,29 +409,73 @@ mod tests {
         assert_eq!(field(r#"{"version": "1", "sh": []}"#), "version");
         assert_eq!(field(r#"{"version": 1, "sh": [[1,1,1]]}"#), "sh");
         assert_eq!(
-            field(r#"{"version": 1, "sh": [[1,1,1],[1,1],[1,1,1],[1,1,1],[1,1,1],[1,1,1],[1,1,1],[1,1,1],[1,1,1]]}"#),
+            field(
+                r#"{"version": 1, "sh": [[1,1,1],[1,1],[1,1,1],[1,1,1],[1,1,1],[1,1,1],[1,1,1],[1,1,1],[1,1,1]]}"#
+            ),
             "sh[1]"
         );
         assert_eq!(
-            field(r#"{"version": 1, "sh": [[1,1,1],[1,1,1],[1,1e999,1],[1,1,1],[1,1,1],[1,1,1],[1,1,1],[1,1,1],[1,1,1]]}"#),
+            field(
+                r#"{"version": 1, "sh": [[1,1,1],[1,1,1],[1,1e999,1],[1,1,1],[1,1,1],[1,1,1],[1,1,1],[1,1,1],[1,1,1]]}"#
+            ),
             "sh[2][1]"
         );
         assert_eq!(field(r#"{"version": 1, "shh": []}"#), "shh");
-        assert_eq!(field(r#"{"version":1,"lights":[{"type":"ambient","intensity":1,"colour":[1,1,1]}]}"#), "lights[0].colour");
-        assert_eq!(field(r#"{"version":1,"lights":[{"type":"ambient"},{"type":"directional","direction":[0,0,0]}]}"#), "lights[1].direction");
-        assert_eq!(field(r#"{"version":1,"lights":[{"type":"disc","direction":[0,0,1],"radius_deg":-3}]}"#), "lights[0].radius_deg");
-        assert_eq!(field(r#"{"version":1,"lights":[{"type":"ambient","intensity":-1}]}"#), "lights[0].intensity");
-        assert_eq!(field(r#"{"version":1,"lights":[{"type":"laser"}]}"#), "lights[0].type");
-        assert_eq!(field(r#"{"version":1,"lights":[{"intensity":1}]}"#), "lights[0]");
-        assert_eq!(field(r#"{"version":1,"lights":[{"type":"ambient","direction":[0,0,1]}]}"#), "lights[0].direction");
-        assert_eq!(field(r#"{"version":1,"lights":[{"type":"disc","direction":[0,0,1]}]}"#), "lights[0].radius_deg");
-        assert_eq!(field(r#"{"version":1,"lights":[{"type":"directional","direction":[0,1]}]}"#), "lights[0].direction");
+        assert_eq!(
+            field(r#"{"version":1,"lights":[{"type":"ambient","intensity":1,"colour":[1,1,1]}]}"#),
+            "lights[0].colour"
+        );
+        assert_eq!(
+            field(
+                r#"{"version":1,"lights":[{"type":"ambient"},{"type":"directional","direction":[0,0,0]}]}"#
+            ),
+            "lights[1].direction"
+        );
+        assert_eq!(
+            field(
+                r#"{"version":1,"lights":[{"type":"disc","direction":[0,0,1],"radius_deg":-3}]}"#
+            ),
+            "lights[0].radius_deg"
+        );
+        assert_eq!(
+            field(r#"{"version":1,"lights":[{"type":"ambient","intensity":-1}]}"#),
+            "lights[0].intensity"
+        );
+        assert_eq!(
+            field(r#"{"version":1,"lights":[{"type":"laser"}]}"#),
+            "lights[0].type"
+        );
+        assert_eq!(
+            field(r#"{"version":1,"lights":[{"intensity":1}]}"#),
+            "lights[0]"
+        );
+        assert_eq!(
+            field(r#"{"version":1,"lights":[{"type":"ambient","direction":[0,0,1]}]}"#),
+            "lights[0].direction"
+        );
+        assert_eq!(
+            field(r#"{"version":1,"lights":[{"type":"disc","direction":[0,0,1]}]}"#),
+            "lights[0].radius_deg"
+        );
+        assert_eq!(
+            field(r#"{"version":1,"lights":[{"type":"directional","direction":[0,1]}]}"#),
+            "lights[0].direction"
+        );
         assert_eq!(field(r#"{"version":1,"lights":[]}"#), "lights");
-        assert_eq!(field(r#"{"version":1,"environment":{"path":"a.exr","yaw_deg":1e999}}"#), "environment.yaw_deg");
-        assert_eq!(field(r#"{"version":1,"environment":{"path":"a.exr"},"lights":[{"type":"ambient"}]}"#), "(document)");
+        assert_eq!(
+            field(r#"{"version":1,"environment":{"path":"a.exr","yaw_deg":1e999}}"#),
+            "environment.yaw_deg"
+        );
+        assert_eq!(
+            field(r#"{"version":1,"environment":{"path":"a.exr"},"lights":[{"type":"ambient"}]}"#),
+            "(document)"
+        );
         assert_eq!(field("[1, 2]"), "(document)");
         assert_eq!(field("{"), "(document)");
-        for e in [parse("{").unwrap_err(), parse(r#"{"version":1,"sh":[[1,1,1]]}"#).unwrap_err()] {
+        for e in [
+            parse("{").unwrap_err(),
+            parse(r#"{"version":1,"sh":[[1,1,1]]}"#).unwrap_err(),
+        ] {
             assert!(!e.to_string().contains('\n'), "{e}");
         }
     }

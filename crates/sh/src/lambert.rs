@@ -38,7 +38,7 @@ pub fn a_hat(i: usize) -> f32 {
 
 /// `E_lm = Â_l L_lm` (eq. 15): the irradiance coefficients of a lighting.
 pub fn irradiance_from_lighting(lighting: &ShRgb) -> ShRgb {
-    per_band(lighting, |i| a_hat(i))
+    per_band(lighting, a_hat)
 }
 
 /// `L_lm = E_lm / Â_l`: the lighting whose irradiance is `irradiance`.

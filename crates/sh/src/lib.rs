@@ -71,7 +71,7 @@
 //! println!("{}", relight_sh::json::to_json(&sh, None));
 //!
 //! // Errors are one line and name the field:
-//! let e = relight_sh::json::parse(r#"{"version": 1, "sh": [[1, 1]]}"#).unwrap_err();
+//! let e = relight_sh::json::parse(r#"{"version": 1, "sh": [[1, 1, 1]]}"#).unwrap_err();
 //! assert_eq!(e.field, "sh");
 //! ```
 //!

@@ -144,7 +144,11 @@ fn rgb(color: [f32; 3], intensity: f32) -> Result<[f32; 3], LightError> {
             value: intensity,
         });
     }
-    Ok([color[0] * intensity, color[1] * intensity, color[2] * intensity])
+    Ok([
+        color[0] * intensity,
+        color[1] * intensity,
+        color[2] * intensity,
+    ])
 }
 
 /// Y_20 at the pole, 2·C20: a unit delta at +z has zonal coefficients (Y00, Y10(z), Y20(z)).
@@ -225,7 +229,11 @@ pub fn summarize(sh: &ShRgb) -> LightSummary {
         0.0
     };
     let check = crate::plausible::check_nonnegative(sh);
-    let ambient = [check.min[0].max(0.0), check.min[1].max(0.0), check.min[2].max(0.0)];
+    let ambient = [
+        check.min[0].max(0.0),
+        check.min[1].max(0.0),
+        check.min[2].max(0.0),
+    ];
     LightSummary {
         direction,
         color,
@@ -318,12 +326,32 @@ mod tests {
     #[test]
     fn small_disc_tends_to_directional_and_large_disc_is_softer() {
         let d = [0.3, 0.4, 0.866];
-        let dir = Light::Directional { direction: d, color: [1.0; 3], intensity: 1.0 }.to_sh().unwrap();
-        let small = Light::Disc { direction: d, radius_deg: 0.5, color: [1.0; 3], intensity: 1.0 }.to_sh().unwrap();
+        let dir = Light::Directional {
+            direction: d,
+            color: [1.0; 3],
+            intensity: 1.0,
+        }
+        .to_sh()
+        .unwrap();
+        let small = Light::Disc {
+            direction: d,
+            radius_deg: 0.5,
+            color: [1.0; 3],
+            intensity: 1.0,
+        }
+        .to_sh()
+        .unwrap();
         for (a, b) in dir.0.iter().zip(small.0.iter()) {
             assert!((a[0] - b[0]).abs() < 1e-4, "{a:?} {b:?}");
         }
-        let big = Light::Disc { direction: d, radius_deg: 60.0, color: [1.0; 3], intensity: 1.0 }.to_sh().unwrap();
+        let big = Light::Disc {
+            direction: d,
+            radius_deg: 60.0,
+            color: [1.0; 3],
+            intensity: 1.0,
+        }
+        .to_sh()
+        .unwrap();
         assert!(summarize(&big).concentration < summarize(&small).concentration);
         // Power (the DC term) is the same whatever the radius.
         assert!((big.0[0][0] - dir.0[0][0]).abs() < 1e-5);
@@ -342,15 +370,29 @@ mod tests {
             i2 += C20 as f64 * (3.0 * t * t - 1.0);
         }
         let (omega, dt) = (2.0 * PI, 1.0 / n as f64);
-        let num = [2.0 * PI * i0 * dt / omega, 2.0 * PI * i1 * dt / omega, 2.0 * PI * i2 * dt / omega];
+        let num = [
+            2.0 * PI * i0 * dt / omega,
+            2.0 * PI * i1 * dt / omega,
+            2.0 * PI * i2 * dt / omega,
+        ];
         for l in 0..3 {
-            assert!((z[l] - num[l]).abs() < 1e-6, "l={l}: {} vs {}", z[l], num[l]);
+            assert!(
+                (z[l] - num[l]).abs() < 1e-6,
+                "l={l}: {} vs {}",
+                z[l],
+                num[l]
+            );
         }
     }
 
     #[test]
     fn ambient_is_flat_and_summarizes_as_ambient() {
-        let sh = Light::Ambient { color: [0.2, 0.4, 0.8], intensity: 0.5 }.to_sh().unwrap();
+        let sh = Light::Ambient {
+            color: [0.2, 0.4, 0.8],
+            intensity: 0.5,
+        }
+        .to_sh()
+        .unwrap();
         let e = sh.eval([0.6, 0.0, -0.8]);
         assert!((e[2] - 0.4).abs() < 1e-6);
         let s = summarize(&sh);
@@ -361,9 +403,27 @@ mod tests {
 
     #[test]
     fn bad_lights_are_refused() {
-        assert!(Light::Directional { direction: [0.0; 3], color: [1.0; 3], intensity: 1.0 }.to_sh().is_err());
-        assert!(Light::Ambient { color: [1.0, -1.0, 1.0], intensity: 1.0 }.to_sh().is_err());
-        assert!(Light::Disc { direction: [0.0, 0.0, 1.0], radius_deg: 0.0, color: [1.0; 3], intensity: 1.0 }.to_sh().is_err());
+        assert!(Light::Directional {
+            direction: [0.0; 3],
+            color: [1.0; 3],
+            intensity: 1.0
+        }
+        .to_sh()
+        .is_err());
+        assert!(Light::Ambient {
+            color: [1.0, -1.0, 1.0],
+            intensity: 1.0
+        }
+        .to_sh()
+        .is_err());
+        assert!(Light::Disc {
+            direction: [0.0, 0.0, 1.0],
+            radius_deg: 0.0,
+            color: [1.0; 3],
+            intensity: 1.0
+        }
+        .to_sh()
+        .is_err());
     }
 
     #[test]

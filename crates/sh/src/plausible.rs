@@ -57,19 +57,24 @@ static PROJECT_TABLE: OnceLock<Vec<[f32; SH_COUNT]>> = OnceLock::new();
 
 /// The minimum of the radiance map over [`CHECK_SAMPLES`] normals, per channel.
 pub fn check_nonnegative(sh: &ShRgb) -> IrradianceCheck {
-    let dirs = fibonacci_sphere(CHECK_SAMPLES);
     let b = table(&CHECK_TABLE, CHECK_SAMPLES);
     let mut min = [f32::INFINITY; 3];
-    let mut at = [[0.0f32; 3]; 3];
-    for (bk, d) in b.iter().zip(dirs.iter()) {
+    let mut at_index = [0usize; 3];
+    for (k, bk) in b.iter().enumerate() {
         for ch in 0..3 {
             let v: f32 = (0..SH_COUNT).map(|i| bk[i] * sh.0[i][ch]).sum();
             if v < min[ch] {
                 min[ch] = v;
-                at[ch] = *d;
+                at_index[ch] = k;
             }
         }
     }
+    // The direction is recovered from the basis table (Y1m = C1·(y, z, x)) instead of keeping a
+    // second table of directions.
+    let at = at_index.map(|k| {
+        let c1 = crate::basis::C1;
+        [b[k][3] / c1, b[k][1] / c1, b[k][2] / c1]
+    });
     IrradianceCheck { min, at }
 }
 
@@ -86,8 +91,8 @@ pub fn nearest_nonnegative(sh: &ShRgb) -> ShRgb {
     for ch in 0..3 {
         let c: [f64; SH_COUNT] = std::array::from_fn(|i| sh.0[i][ch] as f64);
         let x = project_channel(&c, b);
-        for i in 0..SH_COUNT {
-            out.0[i][ch] = x[i] as f32;
+        for (o, v) in out.0.iter_mut().zip(x.iter()) {
+            o[ch] = *v as f32;
         }
     }
     // Between the constraint normals a quadratic can dip a hair below zero: lift the constant term.
@@ -97,7 +102,9 @@ pub fn nearest_nonnegative(sh: &ShRgb) -> ShRgb {
     let check = check_nonnegative(&out);
     for ch in 0..3 {
         if check.min[ch] < 0.0 {
-            let size = (0..SH_COUNT).map(|i| out.0[i][ch].abs()).fold(0.0f32, f32::max);
+            let size = (0..SH_COUNT)
+                .map(|i| out.0[i][ch].abs())
+                .fold(0.0f32, f32::max);
             out.0[0][ch] += (-check.min[ch] * 1.01 + 1e-6 * size) / crate::basis::C00;
         }
     }
@@ -181,7 +188,8 @@ fn least_squares(
 ) -> Option<Vec<f64>> {
     let p = passive.len();
     let cols: Vec<[f64; SH_COUNT]> = passive.iter().map(|&j| col(j)).collect();
-    let dot = |a: &[f64; SH_COUNT], b: &[f64; SH_COUNT]| (0..SH_COUNT).map(|i| a[i] * b[i]).sum::<f64>();
+    let dot =
+        |a: &[f64; SH_COUNT], b: &[f64; SH_COUNT]| (0..SH_COUNT).map(|i| a[i] * b[i]).sum::<f64>();
     let mut g: Vec<Vec<f64>> = (0..p)
         .map(|r| {
             let mut row: Vec<f64> = (0..p).map(|q| dot(&cols[r], &cols[q])).collect();
@@ -199,8 +207,9 @@ fn least_squares(
         for r in 0..p {
             if r != i {
                 let f = g[r][i] / g[i][i];
-                for q in i..=p {
-                    g[r][q] -= f * g[i][q];
+                let pivot_row = g[i].clone();
+                for (v, pv) in g[r].iter_mut().zip(pivot_row.iter()).skip(i) {
+                    *v -= f * pv;
                 }
             }
         }
@@ -234,10 +243,19 @@ mod tests {
         assert!(c2.is_nonnegative(0.0), "{:?}", c2.min);
         // Nearest: scaling the input up to a plausible set by raising only the DC term must be
         // farther than what we found (a feasible point, so the optimum is at most as far).
-        let dist = |a: &ShRgb| (0..9).map(|i| (a.0[i][0] - sh.0[i][0]).powi(2)).sum::<f32>();
+        let dist = |a: &ShRgb| {
+            (0..9)
+                .map(|i| (a.0[i][0] - sh.0[i][0]).powi(2))
+                .sum::<f32>()
+        };
         let mut lift = sh;
         lift.0[0][0] = -c.min[0] / crate::basis::C00;
         assert!(check_nonnegative(&lift).min[0] >= -1e-5);
-        assert!(dist(&fixed) <= dist(&lift) + 1e-6, "{} vs {}", dist(&fixed), dist(&lift));
+        assert!(
+            dist(&fixed) <= dist(&lift) + 1e-6,
+            "{} vs {}",
+            dist(&fixed),
+            dist(&lift)
+        );
     }
 }

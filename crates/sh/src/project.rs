@@ -118,7 +118,11 @@ pub fn project_latlong(
             for (p, (sp, cp)) in row.iter().zip(phis.iter()) {
                 let d = [(st * sp) as f32, ct as f32, (-st * cp) as f32];
                 let b = basis(d);
-                let px = [p[0].max(0.0) as f64, p[1].max(0.0) as f64, p[2].max(0.0) as f64];
+                let px = [
+                    p[0].max(0.0) as f64,
+                    p[1].max(0.0) as f64,
+                    p[2].max(0.0) as f64,
+                ];
                 for (a, bi) in acc.iter_mut().zip(b.iter()) {
                     for ch in 0..3 {
                         a[ch] += *bi as f64 * px[ch];
@@ -177,7 +181,10 @@ mod tests {
         let up = latlong_direction(0.3, 0.0);
         assert!((up[1] - 1.0).abs() < 1e-12);
         let centre = latlong_direction(0.5, 0.5);
-        assert!((centre[2] + 1.0).abs() < 1e-12, "map centre is −z: {centre:?}");
+        assert!(
+            (centre[2] + 1.0).abs() < 1e-12,
+            "map centre is −z: {centre:?}"
+        );
         let right = latlong_direction(0.75, 0.5);
         assert!((right[0] - 1.0).abs() < 1e-12, "u = 3/4 is +x: {right:?}");
         for (u, v) in [(0.1, 0.2), (0.6, 0.9), (0.8, 0.4)] {

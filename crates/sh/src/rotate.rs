@@ -199,7 +199,11 @@ fn band2_forms() -> [[[f64; 3]; 3]; 5] {
     [
         [[0.0, h, 0.0], [h, 0.0, 0.0], [0.0, 0.0, 0.0]],
         [[0.0, 0.0, 0.0], [0.0, 0.0, h], [0.0, h, 0.0]],
-        [[-C20_64, 0.0, 0.0], [0.0, -C20_64, 0.0], [0.0, 0.0, 2.0 * C20_64]],
+        [
+            [-C20_64, 0.0, 0.0],
+            [0.0, -C20_64, 0.0],
+            [0.0, 0.0, 2.0 * C20_64],
+        ],
         [[0.0, 0.0, h], [0.0, 0.0, 0.0], [h, 0.0, 0.0]],
         [[C22_64, 0.0, 0.0], [0.0, -C22_64, 0.0], [0.0, 0.0, 0.0]],
     ]
@@ -264,7 +268,8 @@ pub fn change_frame(sh: &ShRgb, m: [[f64; 3]; 3]) -> Result<ShRgb, RotationError
         for j in 0..3 {
             let dot: f64 = (0..3).map(|k| m[i][k] * m[j][k]).sum();
             let want = if i == j { 1.0 } else { 0.0 };
-            if !((dot - want).abs() <= 1e-4) {
+            // Written so that a NaN entry fails too.
+            if (dot - want).abs() > 1e-4 || dot.is_nan() {
                 return Err(RotationError::NotARotation(format!(
                     "frame change is not orthogonal (rows {i}, {j}: {dot})"
                 )));
@@ -310,7 +315,8 @@ fn transpose(a: &[[f64; 3]; 3]) -> [[f64; 3]; 3] {
 }
 
 fn det3(m: &[[f64; 3]; 3]) -> f64 {
-    m[0][0] * (m[1][1] * m[2][2] - m[1][2] * m[2][1]) - m[0][1] * (m[1][0] * m[2][2] - m[1][2] * m[2][0])
+    m[0][0] * (m[1][1] * m[2][2] - m[1][2] * m[2][1])
+        - m[0][1] * (m[1][0] * m[2][2] - m[1][2] * m[2][0])
         + m[0][2] * (m[1][0] * m[2][1] - m[1][1] * m[2][0])
 }
 
@@ -347,8 +353,16 @@ mod tests {
 
     #[test]
     fn pitch_moves_front_light_down_and_roll_turns_right_to_up() {
-        assert!(close(Rotation::pitch(90.0).apply([0.0, 0.0, 1.0]), [0.0, -1.0, 0.0], 1e-6));
-        assert!(close(Rotation::roll(90.0).apply([1.0, 0.0, 0.0]), [0.0, 1.0, 0.0], 1e-6));
+        assert!(close(
+            Rotation::pitch(90.0).apply([0.0, 0.0, 1.0]),
+            [0.0, -1.0, 0.0],
+            1e-6
+        ));
+        assert!(close(
+            Rotation::roll(90.0).apply([1.0, 0.0, 0.0]),
+            [0.0, 1.0, 0.0],
+            1e-6
+        ));
     }
 
     #[test]
@@ -369,7 +383,12 @@ mod tests {
         let flip = [[-1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]];
         assert!(Rotation::from_matrix(flip).is_err());
         let r = Rotation::from_yaw_pitch_roll(10.0, 20.0, 30.0).unwrap();
-        assert_eq!(Rotation::from_matrix(r.matrix()).unwrap().apply([1.0, 2.0, 3.0]), r.apply([1.0, 2.0, 3.0]));
+        assert_eq!(
+            Rotation::from_matrix(r.matrix())
+                .unwrap()
+                .apply([1.0, 2.0, 3.0]),
+            r.apply([1.0, 2.0, 3.0])
+        );
     }
 
     #[test]

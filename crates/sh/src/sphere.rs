@@ -163,9 +163,17 @@ pub fn sphere_picture(sh: &ShRgb, size: u32, exposure: Exposure) -> Result<Pictu
                 }
             }
             if hit > 0 {
-                let a = [acc[0] / hit as f32, acc[1] / hit as f32, acc[2] / hit as f32];
+                let a = [
+                    acc[0] / hit as f32,
+                    acc[1] / hit as f32,
+                    acc[2] / hit as f32,
+                ];
                 peak = peak.max(a[0]).max(a[1]).max(a[2]);
-                let coverage = if samples.len() == 1 { 1.0 } else { hit as f32 / samples.len() as f32 };
+                let coverage = if samples.len() == 1 {
+                    1.0
+                } else {
+                    hit as f32 / samples.len() as f32
+                };
                 lin[j * s + i] = (a, coverage);
             }
         }
@@ -200,7 +208,9 @@ pub fn latlong_picture(sh: &ShRgb, size: u32, exposure: Exposure) -> Result<Pict
     for j in 0..h {
         for i in 0..w {
             let d = latlong_direction((i as f64 + 0.5) / w as f64, (j as f64 + 0.5) / h as f64);
-            let v = sh.eval([d[0] as f32, d[1] as f32, d[2] as f32]).map(|c| c.max(0.0));
+            let v = sh
+                .eval([d[0] as f32, d[1] as f32, d[2] as f32])
+                .map(|c| c.max(0.0));
             peak = peak.max(v[0]).max(v[1]).max(v[2]);
             lin.push(v);
         }
@@ -221,7 +231,13 @@ mod tests {
 
     #[test]
     fn light_from_the_right_lights_the_right_side() {
-        let sh = Light::Directional { direction: [1.0, 0.0, 0.3], color: [1.0; 3], intensity: 1.0 }.to_sh().unwrap();
+        let sh = Light::Directional {
+            direction: [1.0, 0.0, 0.3],
+            color: [1.0; 3],
+            intensity: 1.0,
+        }
+        .to_sh()
+        .unwrap();
         let p = sphere_picture(&sh, 64, Exposure::default()).unwrap();
         let px = |x: usize, y: usize| p.pixels[y * 64 + x][0];
         assert!(px(56, 32) > px(8, 32) + 100, "{} {}", px(56, 32), px(8, 32));
@@ -232,7 +248,12 @@ mod tests {
 
     #[test]
     fn fixed_exposure_shows_relight_units() {
-        let sh = Light::Ambient { color: [1.0; 3], intensity: 0.5 }.to_sh().unwrap();
+        let sh = Light::Ambient {
+            color: [1.0; 3],
+            intensity: 0.5,
+        }
+        .to_sh()
+        .unwrap();
         let p = sphere_picture(&sh, 32, Exposure::Fixed { ev: 0.0 }).unwrap();
         let c = p.pixels[16 * 32 + 16];
         assert_eq!(c[0], to_u8(0.5));
@@ -243,7 +264,13 @@ mod tests {
     #[test]
     fn latlong_centre_is_behind_the_subject() {
         // Light from −z (behind the subject) is brightest at the centre column.
-        let sh = Light::Directional { direction: [0.0, 0.0, -1.0], color: [1.0; 3], intensity: 1.0 }.to_sh().unwrap();
+        let sh = Light::Directional {
+            direction: [0.0, 0.0, -1.0],
+            color: [1.0; 3],
+            intensity: 1.0,
+        }
+        .to_sh()
+        .unwrap();
         let p = latlong_picture(&sh, 32, Exposure::default()).unwrap();
         assert_eq!((p.width, p.height), (64, 32));
         let row = 16 * 64;

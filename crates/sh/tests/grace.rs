@@ -43,7 +43,9 @@ fn grace_cathedral_matches_ramamoorthi_hanrahan() {
 
     let text = std::fs::read_to_string(&table).unwrap();
     let json: serde_json::Value = serde_json::from_str(&text).unwrap();
-    let rows = json["grace_cathedral"].as_array().expect("grace_cathedral row");
+    let rows = json["grace_cathedral"]
+        .as_array()
+        .expect("grace_cathedral row");
     let want: Vec<[f32; 3]> = rows
         .iter()
         .map(|r| {

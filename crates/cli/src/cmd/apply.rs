@@ -34,7 +34,7 @@ pub struct Args {
 /// Runs `relight apply`.
 pub fn run(args: Args) -> anyhow::Result<()> {
     args.output.precheck(&[args.photo.as_path(), args.light.as_path()])?;
-    let light = relight::lighting::load(&args.light)
+    let light = relight::lighting::load_lighting(&args.light)
         .with_context(|| format!("reading lighting {}", args.light.display()))?;
     let relighter = Relighter::new();
     let (photo, faces) = common::load_and_analyze(&relighter, &args.photo, &args.input)?;

@@ -21,7 +21,9 @@ use relight_sh::plausible::check_nonnegative;
 
 /// Flags of `relight light`.
 #[derive(clap::Args)]
-#[command(after_help = "Examples:\n  relight light studio.exr\n  relight light key-and-fill.json --json > lighting.json")]
+#[command(
+    after_help = "Examples:\n  relight light studio.exr\n  relight light key-and-fill.json --json > lighting.json"
+)]
 pub struct Args {
     /// A JSON lighting file (docs/lighting.md) or an .hdr / .exr lat-long environment.
     pub file: PathBuf,
@@ -30,7 +32,9 @@ pub struct Args {
     pub json: bool,
 }
 
-const NAMES: [&str; 9] = ["0,0", "1,-1", "1,0", "1,1", "2,-2", "2,-1", "2,0", "2,1", "2,2"];
+const NAMES: [&str; 9] = [
+    "0,0", "1,-1", "1,0", "1,1", "2,-2", "2,-1", "2,0", "2,1", "2,2",
+];
 
 /// Runs `relight light`.
 pub fn run(args: Args) -> anyhow::Result<()> {
@@ -53,9 +57,15 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             "# {}: radiance environment map, 9 SH coefficients (l <= 2), camera frame (x right, y up, z toward viewer), albedo 1\n",
             args.file.display()
         ));
-        out.push_str(&format!("{:>6} {:>12} {:>12} {:>12}\n", "l,m", "red", "green", "blue"));
+        out.push_str(&format!(
+            "{:>6} {:>12} {:>12} {:>12}\n",
+            "l,m", "red", "green", "blue"
+        ));
         for (name, c) in NAMES.iter().zip(sh.0.iter()) {
-            out.push_str(&format!("{name:>6} {:>12.6} {:>12.6} {:>12.6}\n", c[0], c[1], c[2]));
+            out.push_str(&format!(
+                "{name:>6} {:>12.6} {:>12.6} {:>12.6}\n",
+                c[0], c[1], c[2]
+            ));
         }
         match s.direction {
             Some(d) => out.push_str(&format!(
@@ -67,18 +77,33 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             )),
             None => out.push_str("direction      none (light from everywhere alike)\n"),
         }
-        out.push_str(&format!("color          ({:.3}, {:.3}, {:.3})\n", s.color[0], s.color[1], s.color[2]));
-        out.push_str(&format!("mean           ({:.4}, {:.4}, {:.4})\n", s.mean[0], s.mean[1], s.mean[2]));
-        out.push_str(&format!("ambient        ({:.4}, {:.4}, {:.4})\n", s.ambient[0], s.ambient[1], s.ambient[2]));
+        out.push_str(&format!(
+            "color          ({:.3}, {:.3}, {:.3})\n",
+            s.color[0], s.color[1], s.color[2]
+        ));
+        out.push_str(&format!(
+            "mean           ({:.4}, {:.4}, {:.4})\n",
+            s.mean[0], s.mean[1], s.mean[2]
+        ));
+        out.push_str(&format!(
+            "ambient        ({:.4}, {:.4}, {:.4})\n",
+            s.ambient[0], s.ambient[1], s.ambient[2]
+        ));
         out.push_str(&format!("concentration  {:.3}\n", s.concentration));
-        let physical = if check.is_nonnegative(0.0) { "physical" } else { "NEGATIVE somewhere: not physical" };
+        let physical = if check.is_nonnegative(0.0) {
+            "physical"
+        } else {
+            "NEGATIVE somewhere: not physical"
+        };
         out.push_str(&format!(
             "min radiance   ({:.4}, {:.4}, {:.4})  {physical}\n",
             check.min[0], check.min[1], check.min[2]
         ));
     }
     let mut stdout = std::io::stdout().lock();
-    stdout.write_all(out.as_bytes()).context("writing to stdout")?;
+    stdout
+        .write_all(out.as_bytes())
+        .context("writing to stdout")?;
     stdout.flush().context("writing to stdout")?;
     Ok(())
 }

@@ -10,7 +10,9 @@ use relight_sh::sphere::{latlong_picture, sphere_picture, Exposure};
 
 /// Flags of `relight sphere`.
 #[derive(clap::Args)]
-#[command(after_help = "Examples:\n  relight sphere studio.exr -o studio.png\n  relight sphere lighting.json -o sphere.png --size 512 --exposure -1\n  relight sphere studio.exr -o studio-latlong.png --latlong")]
+#[command(
+    after_help = "Examples:\n  relight sphere studio.exr -o studio.png\n  relight sphere lighting.json -o sphere.png --size 512 --exposure -1\n  relight sphere studio.exr -o studio-latlong.png --latlong"
+)]
 pub struct Args {
     /// A JSON lighting file (docs/lighting.md) or an .hdr / .exr lat-long environment.
     pub light: PathBuf,

@@ -143,6 +143,7 @@ fn photo_json(id: &str, e: &Entry) -> Value {
                 "back": f.back,
                 "light_direction": f.light_direction,
                 "tint": f.tint,
+                "level": f.level,
                 "window": p.window,
             })
         })

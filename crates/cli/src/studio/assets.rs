@@ -15,11 +15,15 @@ const FILES: &[(&str, &str, &str)] = &[
     ("style.css", "text/css; charset=utf-8", include_str!("../../web/style.css")),
     ("sh.js", "text/javascript; charset=utf-8", include_str!("../../web/sh.js")),
     ("presets.js", "text/javascript; charset=utf-8", include_str!("../../web/presets.js")),
+    ("hdr_presets.js", "text/javascript; charset=utf-8", HDR_PRESETS_JS),
     ("gl.js", "text/javascript; charset=utf-8", include_str!("../../web/gl.js")),
     ("app.js", "text/javascript; charset=utf-8", include_str!("../../web/app.js")),
     ("relight.vert", "text/plain; charset=utf-8", include_str!("../../web/relight.vert")),
     ("relight.frag", "text/plain; charset=utf-8", include_str!("../../web/relight.frag")),
 ];
+
+/// The HDR environments as coefficients (generated; checked against the library by a test).
+pub const HDR_PRESETS_JS: &str = include_str!("../../web/hdr_presets.js");
 
 const INDEX: &str = include_str!("../../web/index.html");
 

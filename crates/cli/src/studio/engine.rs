@@ -46,6 +46,9 @@ pub struct FaceResult {
     /// map): a lighting file describes light, the map is light × albedo (eq. 16), and
     /// `relight apply` multiplies a file's light by this tint.
     pub tint: [f32; 3],
+    /// The face's mean brightness under its own map (mean over skin and channels): the unit of
+    /// the editor's lights and ambient, as in `relight edit`.
+    pub level: f32,
 }
 
 /// A decoded, analysed photo.

@@ -71,13 +71,15 @@ fn map_err(e: relight::Error) -> StudioError {
     }
 }
 
-fn skin_tint(f: &FaceAnalysis) -> [f32; 3] {
+/// The skin tint (mean 1) and the mean level of a face under its own map, as
+/// `relight::target` computes them for `relight apply` and `relight edit`.
+fn tint_and_level(f: &FaceAnalysis) -> ([f32; 3], f32) {
     let m = f.mean_under(&f.estimate.sh);
     let mean = (m[0] + m[1] + m[2]) / 3.0;
     if mean > 1e-8 {
-        [m[0] / mean, m[1] / mean, m[2] / mean]
+        ([m[0] / mean, m[1] / mean, m[2] / mean], mean)
     } else {
-        [1.0; 3]
+        ([1.0; 3], mean)
     }
 }
 
@@ -106,7 +108,9 @@ impl Engine for LibraryEngine {
         let faces = analyze_faces(&self.relighter, &photo, o)?;
         let results = faces
             .iter()
-            .map(|f| FaceResult {
+            .map(|f| {
+                let (tint, level) = tint_and_level(f);
+                FaceResult {
                 bbox: f.face.bbox,
                 maps: f.maps.clone(),
                 sh: f.estimate.sh,
@@ -114,8 +118,9 @@ impl Engine for LibraryEngine {
                 residual: f.estimate.residual,
                 back: f.estimate.back.name().to_string(),
                 light_direction: f.estimate.light_direction,
-                tint: skin_tint(f),
-            })
+                tint,
+                level,
+            }})
             .collect();
         Ok(Analysis {
             width: photo.linear.width,

@@ -14,7 +14,9 @@ use relight_sh::ShRgb;
 use serde_json::Value;
 use tower::ServiceExt;
 
-use super::engine::{AnalyzeOptions, Analysis, Engine, Exported, FaceResult, StudioError};
+use relight::RepairMode;
+
+use super::engine::{AnalyzeOptions, Analysis, Engine, Exported, FaceResult, KeepLook, StudioError};
 use super::security::{host_allowed, Token};
 use super::{App, Limits};
 
@@ -65,25 +67,44 @@ impl Engine for StandIn {
                 residual: 0.0,
                 back: "symmetric".into(),
                 light_direction: [0.0, 0.0, 1.0],
+                tint: [1.2, 1.0, 0.8],
+                level: 0.5,
             }],
             keep: Arc::new(()),
         })
     }
-    fn export(&self, a: &Analysis, _face: usize, sh: &ShRgb) -> Result<Exported, StudioError> {
+    fn export(&self, a: &Analysis, _face: usize, sh: &ShRgb, repair: RepairMode) -> Result<Exported, StudioError> {
         Ok(Exported {
-            bytes: format!("RELIT {} {} {}", a.width, a.height, sh.0[0][0]).into_bytes(),
+            bytes: format!("RELIT {} {} {} {:?}", a.width, a.height, sh.0[0][0], repair).into_bytes(),
             mime: "image/png",
             ext: "png",
         })
     }
-    fn hdr(&self, bytes: &[u8], yaw: f32, _o: &AnalyzeOptions) -> Result<ShRgb, StudioError> {
+    fn hdr_target(
+        &self,
+        _a: &Analysis,
+        _face: usize,
+        bytes: &[u8],
+        yaw: f32,
+        intensity: Option<f32>,
+    ) -> Result<ShRgb, StudioError> {
         if !bytes.starts_with(b"#?RADIANCE") {
             return Err(StudioError::BadInput("not an HDR file".into()));
         }
         let mut sh = ShRgb::ZERO;
-        sh.0[0] = [2.0; 3];
+        sh.0[0] = [intensity.unwrap_or(1.0); 3];
         sh.0[3] = [yaw.to_radians().sin(); 3];
         Ok(sh)
+    }
+    fn reference_target(
+        &self,
+        _a: &Analysis,
+        _face: usize,
+        bytes: &[u8],
+        o: &AnalyzeOptions,
+        _keep: KeepLook,
+    ) -> Result<ShRgb, StudioError> {
+        Ok(self.analyze(bytes, o)?.faces[0].sh)
     }
 }
 
@@ -305,6 +326,24 @@ async fn brush_export_and_hdr_round_trip() {
     let (s, b) = send(&app, r).await;
     assert_eq!(s, StatusCode::OK);
     assert!(b.starts_with(b"RELIT 64 64"));
+    assert!(b.ends_with(b"Auto"), "repair defaults to auto like relight apply");
+    let r = authed("POST", &format!("/api/photo/{id}/face/0/export"))
+        .body(Body::from(serde_json::json!({ "sh": sh, "repair": "off" }).to_string()))
+        .unwrap();
+    let (_, b) = send(&app, r).await;
+    assert!(b.ends_with(b"Off"));
+
+    // The lighting file holds the map divided by the skin tint: `relight apply --intensity 1`
+    // multiplies it back.
+    let r = authed("POST", &format!("/api/photo/{id}/face/0/lighting"))
+        .body(Body::from(serde_json::json!({ "sh": sh }).to_string()))
+        .unwrap();
+    let (s, b) = send(&app, r).await;
+    assert_eq!(s, StatusCode::OK);
+    let parsed = relight_sh::json::parse(std::str::from_utf8(&b).unwrap()).unwrap();
+    let relight_sh::json::LightingFile::Coefficients(c) = parsed else { panic!("not coefficients") };
+    let c0 = sh[0][0].as_f64().unwrap() as f32;
+    assert!((c.0[0][0] * 1.2 - c0).abs() < 1e-5 && (c.0[0][2] * 0.8 - c0).abs() < 1e-5);
 
     let r = authed("POST", &format!("/api/photo/{id}/face/0/hdr?yaw=30&intensity=2"))
         .body(Body::from("#?RADIANCE fake"))
@@ -312,17 +351,63 @@ async fn brush_export_and_hdr_round_trip() {
     let (s, b) = send(&app, r).await;
     assert_eq!(s, StatusCode::OK);
     let out: Value = serde_json::from_slice(&b).unwrap();
-    assert!((out["sh"][0][0].as_f64().unwrap() - 4.0).abs() < 1e-5);
-    // auto keeps the face's mean brightness (0.5 under the stand-in's estimate).
-    let r = authed("POST", &format!("/api/photo/{id}/face/0/hdr?yaw=0"))
-        .body(Body::from("#?RADIANCE fake"))
-        .unwrap();
-    let (_, b) = send(&app, r).await;
-    let out: Value = serde_json::from_slice(&b).unwrap();
-    let c0 = out["sh"][0][0].as_f64().unwrap() * relight_sh::basis::C00 as f64;
-    assert!((c0 - 0.5).abs() < 1e-4, "{c0}");
+    assert!((out["sh"][0][0].as_f64().unwrap() - 2.0).abs() < 1e-5);
+    assert!((out["sh"][3][0].as_f64().unwrap() - 0.5).abs() < 1e-5, "yaw 30° passed through");
     let r = authed("POST", &format!("/api/photo/{id}/face/0/hdr?yaw=abc"))
         .body(Body::from("#?RADIANCE fake"))
         .unwrap();
     assert_eq!(send(&app, r).await.0, StatusCode::BAD_REQUEST);
 }
+
+/// The HDR environment presets embedded in the editor (web/hdr_presets.js) are the projections
+/// of ../shared/data/hdr/pmndrs (CC0) by relight_sh: recomputed here and compared, so the numbers
+/// in the page cannot drift from the library. Regenerate with
+/// `STUDIO_WRITE_PRESETS=1 cargo test -p relight-cli hdr_presets`.
+#[test]
+fn hdr_presets_are_the_projections_of_the_shared_hdris() {
+    let shared = std::env::var("RELIGHT_SHARED")
+        .unwrap_or_else(|_| concat!(env!("CARGO_MANIFEST_DIR"), "/../../../shared").to_string());
+    let dir = std::path::Path::new(&shared).join("data/hdr/pmndrs");
+    assert!(dir.is_dir(), "missing {} (the HDR presets are checked against it)", dir.display());
+    let mut js = String::from(
+        "// Generated by `STUDIO_WRITE_PRESETS=1 cargo test -p relight-cli hdr_presets` from\n\
+         // ../shared/data/hdr/pmndrs (Poly Haven, CC0, via @pmndrs/assets): each lat-long map\n\
+         // projected by relight_sh::project::latlong_to_radiance (yaw 0, its own scale).\n\
+         'use strict';\nconst HDR_PRESETS = {\n",
+    );
+    let mut computed = Vec::new();
+    for name in HDR_NAMES {
+        let map = relight_photo::hdr::read_hdr(&dir.join(format!("{name}.exr"))).unwrap();
+        let sh = relight_sh::project::latlong_to_radiance(map.width, map.height, &map.pixels, 0.0, 1.0)
+            .unwrap();
+        let rows: Vec<String> =
+            sh.0.iter().map(|r| format!("[{:.6}, {:.6}, {:.6}]", r[0], r[1], r[2])).collect();
+        js.push_str(&format!("  {name}: [{}],\n", rows.join(", ")));
+        computed.push((name, sh));
+    }
+    js.push_str("};\n");
+    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/web/hdr_presets.js");
+    if std::env::var_os("STUDIO_WRITE_PRESETS").is_some() {
+        std::fs::write(path, &js).unwrap();
+    }
+    let embedded = super::assets::HDR_PRESETS_JS;
+    for (name, sh) in computed {
+        let line = embedded
+            .lines()
+            .find(|l| l.trim_start().starts_with(&format!("{name}:")))
+            .unwrap_or_else(|| panic!("preset {name} missing from web/hdr_presets.js"));
+        let nums: Vec<f32> = line
+            .split(|c: char| !(c.is_ascii_digit() || c == '.' || c == '-' || c == 'e'))
+            .filter_map(|t| t.parse().ok())
+            .collect();
+        assert_eq!(nums.len(), 27, "{name}: {line}");
+        for (i, v) in sh.0.iter().flatten().enumerate() {
+            assert!((nums[i] - v).abs() <= 1e-5 * v.abs().max(1.0), "{name}[{i}]: {} vs {v}", nums[i]);
+        }
+    }
+}
+
+/// The HDRIs offered as presets.
+const HDR_NAMES: &[&str] = &[
+    "studio", "warehouse", "lobby", "apartment", "city", "park", "forest", "sunset", "dawn", "night",
+];

@@ -3,7 +3,7 @@
 //! (1 + high-frequency texture), the paper's assumption of eq. 17–18.
 //!
 //! Shared by the tests of relight-envmap and relight-relit (included by path).
-#![allow(dead_code)]
+#![allow(dead_code, clippy::needless_range_loop)]
 
 use relight_sh::{basis, ShRgb, SH_COUNT};
 

@@ -21,7 +21,12 @@ pub const REGION_PALETTE: [[u8; 3]; 6] = [
 ];
 
 /// For every photo pixel covered by some face: the face and the index in its maps.
-fn compose(width: u32, height: u32, maps: &[FaceMaps], mut put: impl FnMut(u32, u32, &FaceMaps, usize)) {
+fn compose(
+    width: u32,
+    height: u32,
+    maps: &[FaceMaps],
+    mut put: impl FnMut(u32, u32, &FaceMaps, usize),
+) {
     let mut best = vec![-1.0f32; width as usize * height as usize];
     let mut owner = vec![u32::MAX; best.len()];
     for (f, m) in maps.iter().enumerate() {
@@ -80,7 +85,8 @@ pub fn mask_gray(width: u32, height: u32, maps: &[FaceMaps]) -> GrayImage {
         }
         for y in 0..win.height.min(height.saturating_sub(win.y0)) {
             for x in 0..win.width.min(width.saturating_sub(win.x0)) {
-                let v = (m.mask[(y * win.width + x) as usize].clamp(0.0, 1.0) * 255.0).round() as u8;
+                let v =
+                    (m.mask[(y * win.width + x) as usize].clamp(0.0, 1.0) * 255.0).round() as u8;
                 let p = img.get_pixel_mut(win.x0 + x, win.y0 + y);
                 p.0[0] = p.0[0].max(v);
             }
@@ -107,7 +113,12 @@ mod tests {
 
     fn maps(x0: u32, y0: u32, mask: f32, n: [f32; 3], region: Region) -> FaceMaps {
         FaceMaps {
-            window: Window { x0, y0, width: 2, height: 2 },
+            window: Window {
+                x0,
+                y0,
+                width: 2,
+                height: 2,
+            },
             normals: vec![n; 4],
             depth: vec![0.0; 4],
             mask: vec![mask; 4],
@@ -132,7 +143,12 @@ mod tests {
         assert_eq!(m.get_pixel(1, 1), &Luma([255]));
         // A window hanging over the edge of the picture is clipped, not a panic.
         let c = maps(3, 3, 1.0, [0.0, 1.0, 0.0], Region::Skin);
-        assert_eq!(normals_rgb(4, 4, &[c.clone()]).get_pixel(3, 3).0, [128, 255, 128]);
+        assert_eq!(
+            normals_rgb(4, 4, std::slice::from_ref(&c))
+                .get_pixel(3, 3)
+                .0,
+            [128, 255, 128]
+        );
         assert_eq!(mask_gray(4, 4, &[c]).get_pixel(3, 3), &Luma([255]));
     }
 }

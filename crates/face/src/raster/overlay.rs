@@ -7,7 +7,7 @@
 //! the face, so they stay visible on a 12-megapixel photo.
 
 use crate::canonical::{canonical, NUM_LANDMARKS};
-use crate::raster::face_size;
+use crate::raster::{capsule_row, face_size};
 use crate::types::Face;
 use image::RgbImage;
 
@@ -27,8 +27,8 @@ const DIGITS: [[u8; 5]; 10] = [
 
 fn blend(img: &mut RgbImage, x: u32, y: u32, c: [u8; 3], a: f32) {
     let p = img.get_pixel_mut(x, y);
-    for k in 0..3 {
-        p.0[k] = (p.0[k] as f32 * (1.0 - a) + c[k] as f32 * a).round() as u8;
+    for (o, &v) in p.0.iter_mut().zip(&c) {
+        *o = (*o as f32 * (1.0 - a) + v as f32 * a).round() as u8;
     }
 }
 
@@ -37,6 +37,9 @@ fn line(img: &mut RgbImage, a: [f32; 2], b: [f32; 2], lw: f32, c: [u8; 3], alpha
     let (w, h) = img.dimensions();
     let hw = lw * 0.5;
     let pad = hw + 1.0;
+    if !(a.iter().chain(&b).all(|v| v.is_finite())) {
+        return;
+    }
     let x0 = (a[0].min(b[0]) - pad).floor().max(0.0);
     let x1 = (a[0].max(b[0]) + pad).ceil().min(w as f32 - 1.0);
     let y0 = (a[1].min(b[1]) - pad).floor().max(0.0);
@@ -47,9 +50,22 @@ fn line(img: &mut RgbImage, a: [f32; 2], b: [f32; 2], lw: f32, c: [u8; 3], alpha
     let d = [b[0] - a[0], b[1] - a[1]];
     let len2 = d[0] * d[0] + d[1] * d[1];
     for y in y0 as u32..=y1 as u32 {
-        for x in x0 as u32..=x1 as u32 {
+        // Only the pixels of this row near the segment: a long segment crossing the picture
+        // costs its length, not the picture's area.
+        let Some((lo, hi)) = capsule_row(a, b, pad, y as f32 + 0.5) else {
+            continue;
+        };
+        let (c0, c1) = ((lo - 0.5).floor().max(x0), (hi + 0.5).ceil().min(x1));
+        if c0 > c1 {
+            continue;
+        }
+        for x in c0 as u32..=c1 as u32 {
             let p = [x as f32 + 0.5 - a[0], y as f32 + 0.5 - a[1]];
-            let t = if len2 > 0.0 { ((p[0] * d[0] + p[1] * d[1]) / len2).clamp(0.0, 1.0) } else { 0.0 };
+            let t = if len2 > 0.0 {
+                ((p[0] * d[0] + p[1] * d[1]) / len2).clamp(0.0, 1.0)
+            } else {
+                0.0
+            };
             let e = (p[0] - t * d[0]).hypot(p[1] - t * d[1]);
             let cov = (hw + 0.5 - e).clamp(0.0, 1.0);
             if cov > 0.0 {
@@ -62,7 +78,10 @@ fn line(img: &mut RgbImage, a: [f32; 2], b: [f32; 2], lw: f32, c: [u8; 3], alpha
 fn filled_rect(img: &mut RgbImage, x: f32, y: f32, w: f32, h: f32, c: [u8; 3], alpha: f32) {
     let (iw, ih) = img.dimensions();
     let (x0, y0) = (x.max(0.0) as u32, y.max(0.0) as u32);
-    let (x1, y1) = (((x + w).max(0.0) as u32).min(iw), ((y + h).max(0.0) as u32).min(ih));
+    let (x1, y1) = (
+        ((x + w).max(0.0) as u32).min(iw),
+        ((y + h).max(0.0) as u32).min(ih),
+    );
     for yy in y0..y1 {
         for xx in x0..x1 {
             blend(img, xx, yy, c, alpha);
@@ -80,7 +99,15 @@ fn number(img: &mut RgbImage, mut x: f32, y: f32, cell: f32, n: usize) {
         for (r, bits) in g.iter().enumerate() {
             for col in 0..3 {
                 if bits & (4 >> col) != 0 {
-                    filled_rect(img, x + col as f32 * cell, y + (r as f32 + 1.0) * cell, cell, cell, [255, 255, 255], 1.0);
+                    filled_rect(
+                        img,
+                        x + col as f32 * cell,
+                        y + (r as f32 + 1.0) * cell,
+                        cell,
+                        cell,
+                        [255, 255, 255],
+                        1.0,
+                    );
                 }
             }
         }
@@ -94,8 +121,13 @@ pub fn draw_overlay(rgb: &mut RgbImage, faces: &[Face]) {
     let c = &mesh.contours;
     for (fi, face) in faces.iter().enumerate() {
         let [bx, by, bw, bh] = face.bbox;
-        let ok = face.landmarks.len() == NUM_LANDMARKS && face.landmarks.iter().flatten().all(|v| v.is_finite());
-        let size = if ok { face_size(&face.landmarks) } else { bw.max(bh) };
+        let ok = face.landmarks.len() == NUM_LANDMARKS
+            && face.landmarks.iter().flatten().all(|v| v.is_finite());
+        let size = if ok {
+            face_size(&face.landmarks)
+        } else {
+            bw.max(bh)
+        };
         let size = if size.is_finite() { size } else { 0.0 };
         let lw = (size / 400.0).max(1.0);
         if ok {
@@ -114,7 +146,14 @@ pub fn draw_overlay(rgb: &mut RgbImage, faces: &[Face]) {
             ];
             for (lp, col) in loops {
                 for k in 0..lp.len() {
-                    line(rgb, p(lp[k]), p(lp[(k + 1) % lp.len()]), lw * 1.5, col, 0.95);
+                    line(
+                        rgb,
+                        p(lp[k]),
+                        p(lp[(k + 1) % lp.len()]),
+                        lw * 1.5,
+                        col,
+                        0.95,
+                    );
                 }
             }
             for e in &c.nose_edges {
@@ -141,9 +180,13 @@ mod tests {
     #[test]
     fn draws_inside_and_survives_faces_off_the_image() {
         let lm = Pose::from_angles(0.1, 0.0, 0.0, 8.0, [100.0, 100.0]).landmarks();
-        let face = Face { bbox: [40.0, 20.0, 120.0, 160.0], score: 1.0, landmarks: lm.clone() };
+        let face = Face {
+            bbox: [40.0, 20.0, 120.0, 160.0],
+            score: 1.0,
+            landmarks: lm.clone(),
+        };
         let mut img = RgbImage::new(200, 200);
-        draw_overlay(&mut img, &[face.clone()]);
+        draw_overlay(&mut img, std::slice::from_ref(&face));
         let lit = img.pixels().filter(|p| p.0 != [0, 0, 0]).count();
         assert!(lit > 2000, "{lit} pixels drawn");
         // The eye corner 33 lies on a drawn eye contour.
@@ -151,8 +194,42 @@ mod tests {
         assert_ne!(img.get_pixel(e[0] as u32, e[1] as u32).0, [0, 0, 0]);
         // Far outside, NaN and malformed faces draw nothing harmful.
         let off: Vec<[f32; 3]> = lm.iter().map(|p| [p[0] + 1e6, p[1] - 1e6, p[2]]).collect();
-        let bad = Face { bbox: [f32::NAN, 0.0, 1.0, 1.0], score: 1.0, landmarks: vec![[f32::NAN; 3]; 468] };
-        let short = Face { bbox: [0.0, 0.0, 10.0, 10.0], score: 1.0, landmarks: vec![[1.0; 3]; 3] };
-        draw_overlay(&mut img, &[Face { landmarks: off, ..face }, bad, short]);
+        let bad = Face {
+            bbox: [f32::NAN, 0.0, 1.0, 1.0],
+            score: 1.0,
+            landmarks: vec![[f32::NAN; 3]; 468],
+        };
+        let short = Face {
+            bbox: [0.0, 0.0, 10.0, 10.0],
+            score: 1.0,
+            landmarks: vec![[1.0; 3]; 3],
+        };
+        // A mesh a thousand times the picture: each edge costs its length inside, not the area.
+        let huge: Vec<[f32; 3]> = lm
+            .iter()
+            .map(|p| {
+                [
+                    (p[0] - 100.0) * 1000.0 + 100.0,
+                    (p[1] - 100.0) * 1000.0 + 100.0,
+                    p[2],
+                ]
+            })
+            .collect();
+        let huge = Face {
+            landmarks: huge,
+            ..face.clone()
+        };
+        draw_overlay(
+            &mut img,
+            &[
+                Face {
+                    landmarks: off,
+                    ..face
+                },
+                bad,
+                short,
+                huge,
+            ],
+        );
     }
 }

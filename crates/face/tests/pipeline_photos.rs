@@ -1,0 +1,67 @@
+//! The whole detection + mesh pipeline on real photos from ../shared: greyscale, a 12-megapixel
+//! enlargement (detected on a reduced copy, meshed at full resolution), and a photo without a face.
+
+use std::path::PathBuf;
+
+use relight_face::FaceFinder;
+use relight_photo::Limits;
+
+fn shared() -> PathBuf {
+    let p = std::env::var_os("RELIGHT_SHARED")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../../../shared")));
+    assert!(p.is_dir(), "shared data folder missing: {} (set RELIGHT_SHARED)", p.display());
+    p
+}
+
+fn load(name: &str) -> image::RgbImage {
+    let path = shared().join("data/faces").join(name);
+    assert!(path.is_file(), "missing test photo {}", path.display());
+    relight_photo::load(&path, &Limits::default()).unwrap().to_rgb8()
+}
+
+#[test]
+fn greyscale_portrait_gets_a_mesh() {
+    let img = load("einstein.jpg");
+    let faces = FaceFinder::new().unwrap().find_faces(&img).unwrap();
+    assert!(!faces.is_empty(), "no face on the greyscale einstein.jpg");
+    assert!(faces[0].score > 0.5);
+    assert_eq!(faces[0].landmarks.len(), 468);
+}
+
+#[test]
+fn twelve_megapixel_photo_matches_the_small_one() {
+    let small = load("obama.jpg");
+    let (w, h) = (small.width() * 7 / 2, small.height() * 7 / 2);
+    let big = image::imageops::resize(&small, w, h, image::imageops::FilterType::Triangle);
+    assert!(w as u64 * h as u64 >= 12_000_000, "{w}×{h} is not 12 MP");
+    let finder = FaceFinder::new().unwrap();
+    let a = finder.find_faces(&small).unwrap();
+    let b = finder.find_faces(&big).unwrap();
+    assert!(!a.is_empty() && !b.is_empty(), "faces: small {}, big {}", a.len(), b.len());
+    // Same face, landmarks compared in the small photo's pixels.
+    let s = 3.5f32;
+    let mean = a[0]
+        .landmarks
+        .iter()
+        .zip(&b[0].landmarks)
+        .map(|(p, q)| (p[0] - q[0] / s).hypot(p[1] - q[1] / s))
+        .sum::<f32>()
+        / 468.0;
+    let face = a[0].bbox[2].max(a[0].bbox[3]);
+    eprintln!("12 MP vs original: mean {mean:.3} px (face {face:.0} px)");
+    assert!(mean <= 1.5, "12 MP landmarks differ from the original's by {mean} px on average");
+}
+
+#[test]
+fn no_face_gives_an_empty_list() {
+    let img = image::RgbImage::from_pixel(640, 480, image::Rgb([120, 130, 140]));
+    let faces = FaceFinder::new().unwrap().find_faces(&img).unwrap();
+    assert!(faces.is_empty(), "found {} faces in a flat grey image", faces.len());
+}
+
+#[test]
+fn empty_image_is_an_error() {
+    let img = image::RgbImage::new(0, 0);
+    assert!(FaceFinder::new().unwrap().find_faces(&img).is_err());
+}
