@@ -166,9 +166,10 @@ fn usable(rgb: [f32; 3], n: [f32; 3], w: f32, lo: f32, hi: f32) -> Option<[f32; 
 
 #[inline]
 fn tukey(r: f32, cut: f32) -> f32 {
+    // Computed unconditionally and selected (no branch), so the caller's loop vectorizes.
     let u = r / cut;
+    let t = 1.0 - u * u;
     if u < 1.0 {
-        let t = 1.0 - u * u;
         t * t
     } else {
         0.0
@@ -408,50 +409,58 @@ pub fn estimate(
         )?);
     }
 
-    // 2. The final pass over every usable pixel, in parallel over contiguous ranges of the input.
+    // 2. The final pass over every input pixel, in parallel over contiguous ranges of the input,
+    //    in blocks of consecutive pixels (unusable ones get weight 0 inside the block instead of
+    //    being compacted away: that keeps the whole pass free of per-pixel branches).
     let mut out_w = vec![0.0f32; n];
     let (mut ne, usable_count) = out_w
         .par_chunks_mut(TASK)
-        .enumerate()
-        .map(|(t, wout)| {
-            let base = t * TASK;
+        .zip(rgb.par_chunks(TASK))
+        .zip(normals.par_chunks(TASK).zip(weights.par_chunks(TASK)))
+        .map(|((wout, rgb), (nrm, pw))| {
             let mut ne = NormalEq::zero();
             let mut blk = Block::new();
-            let mut prior = [0.0f32; BLOCK];
-            let mut pos = [0usize; BLOCK];
             let mut r = [0.0f32; BLOCK];
             let mut usable_count = 0usize;
-            let mut flush =
-                |blk: &mut Block, prior: &[f32; BLOCK], pos: &[usize; BLOCK], wout: &mut [f32]| {
-                    match &model {
-                        Some(m) => {
-                            blk.residuals(&m.q, &mut r);
-                            for l in 0..blk.len {
-                                blk.w[l] = prior[l] * tukey(r[l], m.cut);
-                            }
-                        }
-                        None => blk.w = *prior,
-                    }
-                    for l in 0..blk.len {
-                        wout[pos[l]] = blk.w[l];
-                    }
-                    ne.accumulate(blk);
-                    blk.clear();
-                };
-            for (j, i) in (base..base + wout.len()).enumerate() {
-                if let Some(nn) = usable(rgb[i], normals[i], weights[i], lo, hi) {
-                    prior[blk.len] = weights[i];
-                    pos[blk.len] = j;
-                    blk.push(nn, rgb[i]);
-                    usable_count += 1;
-                    if blk.len == BLOCK {
-                        flush(&mut blk, &prior, &pos, wout);
-                        prior = [0.0; BLOCK];
+            let mut block = |c: &[f32; 3 * BLOCK],
+                             nn: &[f32; 3 * BLOCK],
+                             p: &[f32; BLOCK],
+                             wout: &mut [f32]| {
+                usable_count += blk.load(c, nn, p, lo, hi);
+                if let Some(m) = &model {
+                    blk.residuals(&m.q, &mut r);
+                    for l in 0..BLOCK {
+                        blk.w[l] *= tukey(r[l], m.cut);
                     }
                 }
+                wout.copy_from_slice(&blk.w[..wout.len()]);
+                ne.accumulate(&blk);
+            };
+            let mut wc = wout.chunks_exact_mut(BLOCK);
+            let mut cc = rgb.as_flattened().chunks_exact(3 * BLOCK);
+            let mut nc = nrm.as_flattened().chunks_exact(3 * BLOCK);
+            let mut pc = pw.chunks_exact(BLOCK);
+            for (((wo, c), nn), p) in (&mut wc).zip(&mut cc).zip(&mut nc).zip(&mut pc) {
+                let c = c.try_into().expect("full block");
+                let nn = nn.try_into().expect("full block");
+                let p = p.try_into().expect("full block");
+                block(c, nn, p, wo);
             }
-            if blk.len > 0 {
-                flush(&mut blk, &prior, &pos, wout);
+            // The partial last block, padded with pixels of prior weight 0.
+            let (wo, c, nn, p) = (
+                wc.into_remainder(),
+                cc.remainder(),
+                nc.remainder(),
+                pc.remainder(),
+            );
+            if !p.is_empty() {
+                let mut cb = [0.0f32; 3 * BLOCK];
+                let mut nb = [0.0f32; 3 * BLOCK];
+                let mut pb = [0.0f32; BLOCK];
+                cb[..c.len()].copy_from_slice(c);
+                nb[..nn.len()].copy_from_slice(nn);
+                pb[..p.len()].copy_from_slice(p);
+                block(&cb, &nb, &pb, wo);
             }
             (ne, usable_count)
         })

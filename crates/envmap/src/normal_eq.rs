@@ -194,10 +194,47 @@ impl Block {
         self.len += 1;
     }
 
-    /// Clears the block for reuse (weights of unused lanes must be zero).
-    pub fn clear(&mut self) {
-        self.w = [0.0; BLOCK];
-        self.len = 0;
+    /// Loads [`BLOCK`] consecutive input pixels (interleaved RGB, interleaved normals, prior
+    /// weights) without compaction: a pixel that is not usable (see `estimate::usable`: the same
+    /// tests and the same renormalization) gets weight 0, normal +z and colour 0, so it adds
+    /// nothing and stays finite. Straight loops with selects over fixed-size arrays, so the
+    /// deinterleave, the tests and the renormalization vectorize. Returns the usable pixels.
+    pub fn load(
+        &mut self,
+        rgb: &[f32; 3 * BLOCK],
+        n: &[f32; 3 * BLOCK],
+        prior: &[f32; BLOCK],
+        lo: f32,
+        hi: f32,
+    ) -> usize {
+        let mut count = 0usize;
+        for l in 0..BLOCK {
+            let (r, g, b) = (rgb[3 * l], rgb[3 * l + 1], rgb[3 * l + 2]);
+            let (x, y, z) = (n[3 * l], n[3 * l + 1], n[3 * l + 2]);
+            let w = prior[l];
+            let l2 = x * x + y * y + z * z;
+            // `&` rather than `&&`: no short-circuit branches, every test is a packed compare.
+            let ok = (w > 0.0)
+                & w.is_finite()
+                & (r >= lo)
+                & (r <= hi)
+                & (g >= lo)
+                & (g <= hi)
+                & (b >= lo)
+                & (b <= hi)
+                & (0.25..=2.25).contains(&l2);
+            let inv = 1.0 / l2.sqrt();
+            self.n[0][l] = if ok { x * inv } else { 0.0 };
+            self.n[1][l] = if ok { y * inv } else { 0.0 };
+            self.n[2][l] = if ok { z * inv } else { 1.0 };
+            self.rgb[0][l] = if ok { r } else { 0.0 };
+            self.rgb[1][l] = if ok { g } else { 0.0 };
+            self.rgb[2][l] = if ok { b } else { 0.0 };
+            self.w[l] = if ok { w } else { 0.0 };
+            count += usize::from(ok);
+        }
+        self.len = BLOCK;
+        count
     }
 
     /// Per-lane residual RMS over the channels, `sqrt(mean_c (I_c − E_c(n))²)`, for monomial

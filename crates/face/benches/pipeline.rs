@@ -5,7 +5,7 @@
 //!
 //! The photo is obama.jpg from ../shared (910×1137, one face) enlarged 3.5× to 3185×3980
 //! (12.7 MP) and stored as a JPEG in memory, so the decode baseline is a real 12 MP decode.
-//! Everything runs inside a one-thread rayon pool (tract runs on the calling thread).
+//! The global rayon pool has one thread (tract runs on the calling thread).
 //!
 //!     cargo bench -p relight-face --bench pipeline
 
@@ -22,26 +22,47 @@ fn shared() -> PathBuf {
     let p = std::env::var_os("RELIGHT_SHARED")
         .map(PathBuf::from)
         .unwrap_or_else(|| PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../../../shared")));
-    assert!(p.is_dir(), "shared data folder missing: {} (set RELIGHT_SHARED)", p.display());
+    assert!(
+        p.is_dir(),
+        "shared data folder missing: {} (set RELIGHT_SHARED)",
+        p.display()
+    );
     p
 }
 
 fn twelve_megapixel_jpeg() -> Vec<u8> {
     let path = shared().join("data/faces/obama.jpg");
     assert!(path.is_file(), "missing {}", path.display());
-    let small = relight_photo::load(&path, &Limits::default()).unwrap().to_rgb8();
+    let small = relight_photo::load(&path, &Limits::default())
+        .unwrap()
+        .to_rgb8();
     let (w, h) = (small.width() * 7 / 2, small.height() * 7 / 2);
     let big = image::imageops::resize(&small, w, h, image::imageops::FilterType::Triangle);
-    encode_to_vec(&DynamicImage::ImageRgb8(big), ImageFormat::Jpeg, &Default::default()).unwrap()
+    encode_to_vec(
+        &DynamicImage::ImageRgb8(big),
+        ImageFormat::Jpeg,
+        &Default::default(),
+    )
+    .unwrap()
 }
 
 fn bench(c: &mut Criterion) {
-    let pool = rayon::ThreadPoolBuilder::new().num_threads(1).build().unwrap();
-    pool.install(|| {
+    // One core: the global rayon pool (used by rasterization) gets one thread; tract and the
+    // resampling run on the calling thread.
+    rayon::ThreadPoolBuilder::new()
+        .num_threads(1)
+        .build_global()
+        .expect("rayon pool set once");
+    {
         let jpeg = twelve_megapixel_jpeg();
         let img = decode(&jpeg, &Limits::default()).unwrap().to_rgb8();
-        eprintln!("photo: {}×{} ({:.1} MP), JPEG {} bytes", img.width(), img.height(),
-            img.width() as f64 * img.height() as f64 / 1e6, jpeg.len());
+        eprintln!(
+            "photo: {}×{} ({:.1} MP), JPEG {} bytes",
+            img.width(),
+            img.height(),
+            img.width() as f64 * img.height() as f64 / 1e6,
+            jpeg.len()
+        );
         let finder = FaceFinder::new().unwrap();
         let faces = finder.find_faces(&img).unwrap();
         assert_eq!(faces.len(), 1, "the bench photo must hold exactly one face");
@@ -49,16 +70,28 @@ fn bench(c: &mut Criterion) {
         let roi = roi_from_detection(&det);
 
         let mut g = c.benchmark_group("face_12mp_one_core");
-        g.sample_size(10).measurement_time(Duration::from_secs(8)).warm_up_time(Duration::from_secs(2));
+        g.sample_size(10)
+            .measurement_time(Duration::from_secs(8))
+            .warm_up_time(Duration::from_secs(2));
         g.bench_function("baseline_decode_jpeg_12mp", |b| {
-            b.iter(|| decode(black_box(&jpeg), &Limits::default()).unwrap().to_rgb8())
+            b.iter(|| {
+                decode(black_box(&jpeg), &Limits::default())
+                    .unwrap()
+                    .to_rgb8()
+            })
         });
         g.bench_function("load_models", |b| b.iter(|| FaceFinder::new().unwrap()));
-        g.bench_function("detect", |b| b.iter(|| finder.detect(black_box(&img)).unwrap()));
-        g.bench_function("mesh_one_pass", |b| b.iter(|| finder.mesh_in(black_box(&img), &roi).unwrap()));
-        g.bench_function("find_faces", |b| b.iter(|| finder.find_faces(black_box(&img)).unwrap()));
+        g.bench_function("detect", |b| {
+            b.iter(|| finder.detect(black_box(&img)).unwrap())
+        });
+        g.bench_function("mesh_one_pass", |b| {
+            b.iter(|| finder.mesh_in(black_box(&img), &roi).unwrap())
+        });
+        g.bench_function("find_faces", |b| {
+            b.iter(|| finder.find_faces(black_box(&img)).unwrap())
+        });
         g.finish();
-    });
+    }
 }
 
 criterion_group!(benches, bench);

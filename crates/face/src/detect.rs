@@ -28,7 +28,11 @@ pub const NMS_IOU: f32 = 0.3;
 pub(crate) type Plan = Arc<TypedRunnableModel>;
 
 /// Loads an embedded ONNX model with a fixed NHWC input shape and optimizes it for tract.
-pub(crate) fn load_plan(name: &'static str, bytes: &[u8], shape: [usize; 4]) -> Result<Plan, FaceError> {
+pub(crate) fn load_plan(
+    name: &'static str,
+    bytes: &[u8],
+    shape: [usize; 4],
+) -> Result<Plan, FaceError> {
     let err = |e: TractError| FaceError::model(name, e);
     tract_onnx::onnx()
         .model_for_read(&mut std::io::Cursor::new(bytes))
@@ -41,13 +45,16 @@ pub(crate) fn load_plan(name: &'static str, bytes: &[u8], shape: [usize; 4]) -> 
         .map_err(err)
 }
 
+/// A model output: its shape and its values, flattened.
+pub(crate) type Output = (Vec<usize>, Vec<f32>);
+
 /// Runs a plan on one NHWC f32 tensor and returns every output as a flat vector with its shape.
 pub(crate) fn run_plan(
     name: &'static str,
     plan: &Plan,
     shape: [usize; 4],
     data: Vec<f32>,
-) -> Result<Vec<(Vec<usize>, Vec<f32>)>, FaceError> {
+) -> Result<Vec<Output>, FaceError> {
     let err = |e: TractError| FaceError::model(name, e);
     let input = Tensor::from_shape(&shape, &data).map_err(err)?;
     let outputs = plan.run(tvec!(input.into())).map_err(err)?;
@@ -108,12 +115,22 @@ impl Variant {
     fn short_range() -> Self {
         // 4 layers, strides 8, 16, 16, 16, two anchors each (aspect 1 and the interpolated one).
         let anchors = anchors(128, &[8, 16, 16, 16], 2);
-        Variant { name: "face_detection_short_range", size: 128, score_threshold: 0.5, anchors }
+        Variant {
+            name: "face_detection_short_range",
+            size: 128,
+            score_threshold: 0.5,
+            anchors,
+        }
     }
     fn full_range() -> Self {
         // One layer of stride 4, one anchor per cell.
         let anchors = anchors(192, &[4], 1);
-        Variant { name: "face_detection_full_range", size: 192, score_threshold: 0.6, anchors }
+        Variant {
+            name: "face_detection_full_range",
+            size: 192,
+            score_threshold: 0.6,
+            anchors,
+        }
     }
 }
 
@@ -145,11 +162,16 @@ pub fn weighted_nms(mut dets: Vec<Detection>, threshold: f32) -> Vec<Detection> 
     let mut out = Vec::new();
     while !dets.is_empty() {
         let top = dets[0].clone();
-        let (cluster, rest): (Vec<_>, Vec<_>) =
-            dets.into_iter().partition(|d| iou(&d.bbox, &top.bbox) > threshold);
+        let (cluster, rest): (Vec<_>, Vec<_>) = dets
+            .into_iter()
+            .partition(|d| iou(&d.bbox, &top.bbox) > threshold);
         dets = rest;
         let total: f32 = cluster.iter().map(|d| d.score).sum();
-        let mut merged = Detection { bbox: [0.0; 4], score: top.score, keypoints: [[0.0; 2]; 6] };
+        let mut merged = Detection {
+            bbox: [0.0; 4],
+            score: top.score,
+            keypoints: [[0.0; 2]; 6],
+        };
         // Average corners (not x, y, w, h) as MediaPipe does (xmin, ymin, xmax, ymax).
         let mut corners = [0.0f32; 4];
         for d in &cluster {
@@ -163,7 +185,12 @@ pub fn weighted_nms(mut dets: Vec<Detection>, threshold: f32) -> Vec<Detection> 
                 m[1] += wgt * k[1];
             }
         }
-        merged.bbox = [corners[0], corners[1], corners[2] - corners[0], corners[3] - corners[1]];
+        merged.bbox = [
+            corners[0],
+            corners[1],
+            corners[2] - corners[0],
+            corners[3] - corners[1],
+        ];
         out.push(merged);
     }
     out
@@ -185,7 +212,11 @@ fn decode(v: &Variant, regressors: &[f32], logits: &[f32]) -> Vec<Detection> {
         for (k, kp) in keypoints.iter_mut().enumerate() {
             *kp = [r[4 + 2 * k] / s + a[0], r[5 + 2 * k] / s + a[1]];
         }
-        dets.push(Detection { bbox: [cx - w / 2.0, cy - h / 2.0, w, h], score, keypoints });
+        dets.push(Detection {
+            bbox: [cx - w / 2.0, cy - h / 2.0, w, h],
+            score,
+            keypoints,
+        });
     }
     weighted_nms(dets, NMS_IOU)
 }
@@ -199,7 +230,11 @@ fn to_image(d: &Detection, square: &Square) -> Detection {
         *o = p(k[0], k[1]);
     }
     let s = square.side;
-    Detection { bbox: [a[0], a[1], d.bbox[2] * s, d.bbox[3] * s], score: d.score, keypoints }
+    Detection {
+        bbox: [a[0], a[1], d.bbox[2] * s, d.bbox[3] * s],
+        score: d.score,
+        keypoints,
+    }
 }
 
 /// Both BlazeFace detectors, loaded once.
@@ -232,7 +267,10 @@ impl Detector {
         let sp = load_plan(short.name, SHORT_RANGE_ONNX, [1, 128, 128, 3])?;
         let full = Variant::full_range();
         let fp = load_plan(full.name, FULL_RANGE_ONNX, [1, 192, 192, 3])?;
-        Ok(Detector { short: (short, sp), full: (full, fp) })
+        Ok(Detector {
+            short: (short, sp),
+            full: (full, fp),
+        })
     }
 
     /// Runs one detector on one square of the photo; detections in image pixels.
@@ -266,35 +304,65 @@ impl Detector {
         Ok(all)
     }
 
-    /// Finds every face in the photo, largest first.
-    ///
-    /// The photo is letterboxed into a square (padding −1, MediaPipe's `BORDER_ZERO`) and both
-    /// detectors run; their detections are merged by [`merge`]. If none is found, the search is repeated on the photo padded with its own
-    /// replicated edge to twice and then three times its size, which brings a face that fills a
-    /// tight crop down to the size the detectors were trained on.
-    pub fn detect(&self, img: &RgbImage) -> Result<Vec<Detection>, FaceError> {
-        let (w, h) = (img.width() as f32, img.height() as f32);
-        if img.width() == 0 || img.height() == 0 {
-            return Err(FaceError::BadImage {
-                width: img.width(),
-                height: img.height(),
-                reason: "no pixels",
-            });
-        }
-        let base = Square { cx: w / 2.0, cy: h / 2.0, side: w.max(h), rotation: 0.0 };
+    /// Finds the faces of the photo as it is, largest first: the photo letterboxed into a
+    /// square (padding −1, MediaPipe's `BORDER_ZERO`), both detectors, merged by [`merge`].
+    pub fn detect_letterboxed(&self, img: &RgbImage) -> Result<Vec<Detection>, FaceError> {
+        let base = base_square(img)?;
         let letterbox = Border::Constant(0.0);
         let short = self.detect_in(img, &base, letterbox, Range::Short)?;
         let full = self.detect_in(img, &base, letterbox, Range::Full)?;
-        let mut dets = merge(short, full);
-        for pad in [2.0, 3.0] {
+        Ok(merge(short, full))
+    }
+
+    /// Finds the faces of a tight crop: the photo padded with its own replicated edge to `pad`
+    /// times its longer side (the square is sampled with clamped coordinates, nothing is
+    /// copied), short-range detector. A face that fills the frame is too large for the
+    /// detectors; padding brings it down to the size they were trained on.
+    pub fn detect_padded(&self, img: &RgbImage, pad: f32) -> Result<Vec<Detection>, FaceError> {
+        let base = base_square(img)?;
+        let sq = Square {
+            side: base.side * pad,
+            ..base
+        };
+        Ok(merge(
+            self.detect_in(img, &sq, Border::Replicate, Range::Short)?,
+            Vec::new(),
+        ))
+    }
+
+    /// Finds every face in the photo, largest first: [`Detector::detect_letterboxed`], and if
+    /// that finds nothing, [`Detector::detect_padded`] at each of [`TIGHT_CROP_PADDING`].
+    pub fn detect(&self, img: &RgbImage) -> Result<Vec<Detection>, FaceError> {
+        let mut dets = self.detect_letterboxed(img)?;
+        for &pad in TIGHT_CROP_PADDING {
             if !dets.is_empty() {
                 break;
             }
-            let sq = Square { side: base.side * pad, ..base };
-            dets = merge(self.detect_in(img, &sq, Border::Replicate, Range::Short)?, Vec::new());
+            dets = self.detect_padded(img, pad)?;
         }
         Ok(dets)
     }
+}
+
+/// Paddings (multiples of the photo's longer side) tried when a photo seems to hold no face.
+pub const TIGHT_CROP_PADDING: &[f32] = &[2.0, 3.0];
+
+/// The square the whole photo is letterboxed into; refuses an empty image.
+fn base_square(img: &RgbImage) -> Result<Square, FaceError> {
+    let (w, h) = (img.width() as f32, img.height() as f32);
+    if img.width() == 0 || img.height() == 0 {
+        return Err(FaceError::BadImage {
+            width: img.width(),
+            height: img.height(),
+            reason: "no pixels",
+        });
+    }
+    Ok(Square {
+        cx: w / 2.0,
+        cy: h / 2.0,
+        side: w.max(h),
+        rotation: 0.0,
+    })
 }
 
 /// Merges the detections of the two models: every short-range one is kept (it is the detector
@@ -334,7 +402,11 @@ mod tests {
 
     #[test]
     fn weighted_nms_averages_cluster() {
-        let d = |x: f32, s: f32| Detection { bbox: [x, 0.0, 10.0, 10.0], score: s, keypoints: [[x, 0.0]; 6] };
+        let d = |x: f32, s: f32| Detection {
+            bbox: [x, 0.0, 10.0, 10.0],
+            score: s,
+            keypoints: [[x, 0.0]; 6],
+        };
         let out = weighted_nms(vec![d(0.0, 0.9), d(1.0, 0.3), d(50.0, 0.6)], 0.3);
         assert_eq!(out.len(), 2);
         assert_eq!(out[0].score, 0.9);

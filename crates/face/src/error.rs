@@ -36,6 +36,9 @@ impl FaceError {
     #[cfg(feature = "models")]
     pub(crate) fn model(model: &'static str, e: impl std::fmt::Display) -> Self {
         // tract errors are anyhow errors: `{:#}` joins their causes with ": ".
-        FaceError::Model { model, message: format!("{e:#}").replace('\n', " ") }
+        FaceError::Model {
+            model,
+            message: format!("{e:#}").replace('\n', " "),
+        }
     }
 }

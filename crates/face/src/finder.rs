@@ -8,7 +8,7 @@
 
 use image::RgbImage;
 
-use crate::detect::{iou, Detection, Detector};
+use crate::detect::{iou, Detection, Detector, TIGHT_CROP_PADDING};
 use crate::error::FaceError;
 use crate::mesh::{landmark_bbox, roi_from_detection, roi_from_landmarks, MeshModel, MeshResult};
 use crate::mesh::{LANDMARKS, PRESENCE_THRESHOLD};
@@ -29,7 +29,10 @@ pub struct FaceFinder {
 impl FaceFinder {
     /// Loads and optimizes the three embedded models (no files, no configuration).
     pub fn new() -> Result<Self, FaceError> {
-        Ok(FaceFinder { detector: Detector::new()?, mesh: MeshModel::new()? })
+        Ok(FaceFinder {
+            detector: Detector::new()?,
+            mesh: MeshModel::new()?,
+        })
     }
 
     /// The BlazeFace detections of the photo, largest first (see [`Detector::detect`]).
@@ -44,24 +47,47 @@ impl FaceFinder {
 
     /// Every face in the photo with its mesh, largest first. An empty vector means no face.
     ///
-    /// `Face::bbox` is the axis-aligned box of the 468 landmarks, `Face::score` the mesh's
-    /// face-presence probability after refinement.
+    /// Detection on the letterboxed photo, mesh on each detection's ROI, one refinement pass on
+    /// the ROI the mesh gives; when that yields no face (nothing detected, or only detections
+    /// the mesh rejects), the same on the photo padded with its replicated edge
+    /// ([`TIGHT_CROP_PADDING`]), for tight crops. `Face::bbox` is the axis-aligned box of the
+    /// 468 landmarks, `Face::score` the mesh's face-presence probability after refinement.
     pub fn find_faces(&self, img: &RgbImage) -> Result<Vec<Face>, FaceError> {
+        let mut faces = self.mesh_all(img, self.detector.detect_letterboxed(img)?)?;
+        // A tight crop: nothing found, or only detections the mesh rejects. Pad and retry.
+        for &pad in TIGHT_CROP_PADDING {
+            if !faces.is_empty() {
+                break;
+            }
+            faces = self.mesh_all(img, self.detector.detect_padded(img, pad)?)?;
+        }
+        faces.sort_by(|a, b| (b.bbox[2] * b.bbox[3]).total_cmp(&(a.bbox[2] * a.bbox[3])));
+        Ok(faces)
+    }
+
+    /// Mesh + refinement for each detection; drops those the mesh rejects and duplicates.
+    fn mesh_all(&self, img: &RgbImage, dets: Vec<Detection>) -> Result<Vec<Face>, FaceError> {
         let mut faces: Vec<Face> = Vec::new();
-        for det in self.detector.detect(img)? {
+        for det in dets {
             let first = self.mesh.run(img, &roi_from_detection(&det))?;
             if first.presence < PRESENCE_THRESHOLD {
                 continue;
             }
             let refined = self.mesh.run(img, &roi_from_landmarks(&first.landmarks))?;
             // Refinement can only lose a face at the edge of the photo; then keep the first pass.
-            let best = if refined.presence >= PRESENCE_THRESHOLD { refined } else { first };
+            let best = if refined.presence >= PRESENCE_THRESHOLD {
+                refined
+            } else {
+                first
+            };
             let face = to_face(best);
-            if faces.iter().all(|f| iou(&f.bbox, &face.bbox) <= SAME_FACE_IOU) {
+            if faces
+                .iter()
+                .all(|f| iou(&f.bbox, &face.bbox) <= SAME_FACE_IOU)
+            {
                 faces.push(face);
             }
         }
-        faces.sort_by(|a, b| (b.bbox[2] * b.bbox[3]).total_cmp(&(a.bbox[2] * a.bbox[3])));
         Ok(faces)
     }
 
@@ -76,7 +102,9 @@ impl FaceFinder {
             )));
         }
         if prev.landmarks.iter().flatten().any(|v| !v.is_finite()) {
-            return Err(FaceError::BadFace("a landmark is not a finite number".into()));
+            return Err(FaceError::BadFace(
+                "a landmark is not a finite number".into(),
+            ));
         }
         let r = self.mesh.run(img, &roi_from_landmarks(&prev.landmarks))?;
         if r.presence < PRESENCE_THRESHOLD {
@@ -87,5 +115,9 @@ impl FaceFinder {
 }
 
 fn to_face(r: MeshResult) -> Face {
-    Face { bbox: landmark_bbox(&r.landmarks), score: r.presence, landmarks: r.landmarks }
+    Face {
+        bbox: landmark_bbox(&r.landmarks),
+        score: r.presence,
+        landmarks: r.landmarks,
+    }
 }

@@ -108,15 +108,18 @@ impl std::fmt::Debug for MeshModel {
 impl MeshModel {
     /// Loads and optimizes the embedded face-mesh model.
     pub fn new() -> Result<Self, FaceError> {
-        Ok(MeshModel { plan: load_plan(NAME, FACE_LANDMARK_ONNX, [1, INPUT, INPUT, 3])? })
+        Ok(MeshModel {
+            plan: load_plan(NAME, FACE_LANDMARK_ONNX, [1, INPUT, INPUT, 3])?,
+        })
     }
 
     /// Runs the mesh on one ROI of the photo (full resolution) and projects the landmarks back.
     pub fn run(&self, img: &RgbImage, roi: &Square) -> Result<MeshResult, FaceError> {
-        if !(roi.side.is_finite() && roi.side > 0.0 && roi.cx.is_finite() && roi.cy.is_finite())
-            || !roi.rotation.is_finite()
-        {
-            return Err(FaceError::BadFace(format!("degenerate region of interest {roi:?}")));
+        let finite = roi.cx.is_finite() && roi.cy.is_finite() && roi.rotation.is_finite();
+        if !(finite && roi.side.is_finite() && roi.side > 0.0) {
+            return Err(FaceError::BadFace(format!(
+                "degenerate region of interest {roi:?}"
+            )));
         }
         let input = sample_square(img, roi, INPUT, Border::Replicate, 1.0 / 255.0, 0.0);
         let outs = run_plan(NAME, &self.plan, [1, INPUT, INPUT, 3], input)?;
@@ -138,7 +141,11 @@ impl MeshModel {
                 [x, y, p[2] / n * roi.side]
             })
             .collect();
-        Ok(MeshResult { landmarks, presence, roi: *roi })
+        Ok(MeshResult {
+            landmarks,
+            presence,
+            roi: *roi,
+        })
     }
 }
 

@@ -137,12 +137,20 @@ mod tests {
     fn identity_square_reproduces_pixels() {
         // A square exactly over a 4×4 image, 4 samples: output j samples x = 2 + 4(j/4 − ½) = j.
         let img = RgbImage::from_fn(4, 4, |x, y| image::Rgb([(x * 10) as u8, (y * 10) as u8, 7]));
-        let sq = Square { cx: 2.0, cy: 2.0, side: 4.0, rotation: 0.0 };
+        let sq = Square {
+            cx: 2.0,
+            cy: 2.0,
+            side: 4.0,
+            rotation: 0.0,
+        };
         let t = sample_square(&img, &sq, 4, Border::Replicate, 1.0, 0.0);
         for i in 0..4 {
             for j in 0..4 {
                 let o = (i * 4 + j) * 3;
-                assert_eq!([t[o], t[o + 1], t[o + 2]], [j as f32 * 10.0, i as f32 * 10.0, 7.0]);
+                assert_eq!(
+                    [t[o], t[o + 1], t[o + 2]],
+                    [j as f32 * 10.0, i as f32 * 10.0, 7.0]
+                );
             }
         }
     }
@@ -150,7 +158,12 @@ mod tests {
     #[test]
     fn rotation_by_quarter_turn_transposes() {
         let img = RgbImage::from_fn(4, 4, |x, y| image::Rgb([(x * 10) as u8, (y * 10) as u8, 0]));
-        let sq = Square { cx: 2.0, cy: 2.0, side: 4.0, rotation: std::f32::consts::FRAC_PI_2 };
+        let sq = Square {
+            cx: 2.0,
+            cy: 2.0,
+            side: 4.0,
+            rotation: std::f32::consts::FRAC_PI_2,
+        };
         let t = sample_square(&img, &sq, 4, Border::Replicate, 1.0, 0.0);
         // u axis now points down the image: output (i, j) samples x = 4 − i, y = j (clamped).
         for i in 0..4 {
@@ -166,14 +179,24 @@ mod tests {
     #[test]
     fn constant_border_outside() {
         let img = RgbImage::from_pixel(2, 2, image::Rgb([200, 200, 200]));
-        let sq = Square { cx: 1.0, cy: 1.0, side: 40.0, rotation: 0.0 };
+        let sq = Square {
+            cx: 1.0,
+            cy: 1.0,
+            side: 40.0,
+            rotation: 0.0,
+        };
         let t = sample_square(&img, &sq, 4, Border::Constant(0.0), 1.0, 0.0);
         assert_eq!(t[0], 0.0);
     }
 
     #[test]
     fn to_image_matches_sampling_grid() {
-        let sq = Square { cx: 50.0, cy: 40.0, side: 20.0, rotation: 0.3 };
+        let sq = Square {
+            cx: 50.0,
+            cy: 40.0,
+            side: 20.0,
+            rotation: 0.3,
+        };
         let c = sq.to_image(0.5, 0.5);
         assert!((c[0] - 50.0).abs() < 1e-5 && (c[1] - 40.0).abs() < 1e-5);
         let a = sq.to_image(1.0, 0.5);

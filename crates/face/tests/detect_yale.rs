@@ -9,7 +9,11 @@ fn shared() -> PathBuf {
     let p = std::env::var_os("RELIGHT_SHARED")
         .map(PathBuf::from)
         .unwrap_or_else(|| PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../../../shared")));
-    assert!(p.is_dir(), "shared data folder missing: {} (set RELIGHT_SHARED)", p.display());
+    assert!(
+        p.is_dir(),
+        "shared data folder missing: {} (set RELIGHT_SHARED)",
+        p.display()
+    );
     p
 }
 
@@ -21,7 +25,9 @@ fn all_ten_yale_b_subjects_get_a_mesh() {
         let name = format!("yaleB{s:02}");
         let path = shared().join(format!("data/yale-b/{name}/{name}_P00A+000E+00.pgm"));
         assert!(path.is_file(), "missing Yale B photo {}", path.display());
-        let img = relight_photo::load(&path, &relight_photo::Limits::default()).unwrap().to_rgb8();
+        let img = relight_photo::load(&path, &relight_photo::Limits::default())
+            .unwrap()
+            .to_rgb8();
         let faces = finder.find_faces(&img).unwrap();
         let Some(f) = faces.first() else {
             missing.push(name);
@@ -30,16 +36,29 @@ fn all_ten_yale_b_subjects_get_a_mesh() {
         // The mesh must sit on the face: landmarks mostly inside the crop, eyes level and in
         // the upper half, nose tip (landmark 1) near the middle column.
         let (w, h) = (img.width() as f32, img.height() as f32);
-        let inside = f.landmarks.iter().filter(|p| p[0] >= 0.0 && p[0] < w && p[1] >= 0.0 && p[1] < h).count();
+        let inside = f
+            .landmarks
+            .iter()
+            .filter(|p| p[0] >= 0.0 && p[0] < w && p[1] >= 0.0 && p[1] < h)
+            .count();
         let (e0, e1, nose) = (f.landmarks[33], f.landmarks[263], f.landmarks[1]);
         eprintln!(
             "{name}: score {:.3} bbox {:?} inside {inside} eyes ({:.0},{:.0}) ({:.0},{:.0}) nose ({:.0},{:.0})",
             f.score, f.bbox, e0[0], e0[1], e1[0], e1[1], nose[0], nose[1]
         );
-        assert!(inside >= 400, "{name}: only {inside} of 468 landmarks inside the photo");
-        assert!(e0[0] < e1[0] && (e0[1] - e1[1]).abs() < 0.1 * h, "{name}: eyes {e0:?} {e1:?}");
+        assert!(
+            inside >= 400,
+            "{name}: only {inside} of 468 landmarks inside the photo"
+        );
+        assert!(
+            e0[0] < e1[0] && (e0[1] - e1[1]).abs() < 0.1 * h,
+            "{name}: eyes {e0:?} {e1:?}"
+        );
         assert!(e0[1] < 0.6 * h && e1[1] < 0.6 * h, "{name}: eyes too low");
-        assert!((nose[0] - w / 2.0).abs() < 0.2 * w, "{name}: nose off-centre {nose:?}");
+        assert!(
+            (nose[0] - w / 2.0).abs() < 0.2 * w,
+            "{name}: nose off-centre {nose:?}"
+        );
     }
     assert!(missing.is_empty(), "no mesh on {missing:?}");
 }

@@ -11,7 +11,11 @@ fn shared() -> PathBuf {
     let p = std::env::var_os("RELIGHT_SHARED")
         .map(PathBuf::from)
         .unwrap_or_else(|| PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../../../shared")));
-    assert!(p.is_dir(), "shared data folder missing: {} (set RELIGHT_SHARED)", p.display());
+    assert!(
+        p.is_dir(),
+        "shared data folder missing: {} (set RELIGHT_SHARED)",
+        p.display()
+    );
     p
 }
 
@@ -19,15 +23,21 @@ fn shared() -> PathBuf {
 fn eight_exif_orientations_give_the_same_landmarks() {
     let path = shared().join("data/faces/astronaut.png");
     assert!(path.is_file(), "missing {}", path.display());
-    let upright = relight_photo::load(&path, &Limits::default()).unwrap().to_rgb8();
+    let upright = relight_photo::load(&path, &Limits::default())
+        .unwrap()
+        .to_rgb8();
     let finder = FaceFinder::new().unwrap();
     let base = finder.find_faces(&upright).unwrap();
     assert_eq!(base.len(), 1);
     for o in 1..=8u16 {
         // Store the pixels the way a camera with orientation `o` would, then tag them with `o`.
         let stored = testing::stored_for_orientation(&upright, o);
-        let png = encode_to_vec(&DynamicImage::ImageRgb8(stored), ImageFormat::Png, &Default::default())
-            .unwrap();
+        let png = encode_to_vec(
+            &DynamicImage::ImageRgb8(stored),
+            ImageFormat::Png,
+            &Default::default(),
+        )
+        .unwrap();
         let tagged = testing::with_orientation(&png, o).unwrap();
         let photo = decode(&tagged, &Limits::default()).unwrap();
         let img = photo.to_rgb8();
@@ -42,6 +52,9 @@ fn eight_exif_orientations_give_the_same_landmarks() {
         }
         let mean = sum / 468.0;
         eprintln!("orientation {o}: mean {mean:.4} px, max {max:.4} px");
-        assert!(max <= 0.5, "orientation {o}: landmarks differ by up to {max} px");
+        assert!(
+            max <= 0.5,
+            "orientation {o}: landmarks differ by up to {max} px"
+        );
     }
 }

@@ -10,14 +10,20 @@ fn shared() -> PathBuf {
     let p = std::env::var_os("RELIGHT_SHARED")
         .map(PathBuf::from)
         .unwrap_or_else(|| PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../../../shared")));
-    assert!(p.is_dir(), "shared data folder missing: {} (set RELIGHT_SHARED)", p.display());
+    assert!(
+        p.is_dir(),
+        "shared data folder missing: {} (set RELIGHT_SHARED)",
+        p.display()
+    );
     p
 }
 
 fn load(name: &str) -> image::RgbImage {
     let path = shared().join("data/faces").join(name);
     assert!(path.is_file(), "missing test photo {}", path.display());
-    relight_photo::load(&path, &Limits::default()).unwrap().to_rgb8()
+    relight_photo::load(&path, &Limits::default())
+        .unwrap()
+        .to_rgb8()
 }
 
 #[test]
@@ -38,7 +44,12 @@ fn twelve_megapixel_photo_matches_the_small_one() {
     let finder = FaceFinder::new().unwrap();
     let a = finder.find_faces(&small).unwrap();
     let b = finder.find_faces(&big).unwrap();
-    assert!(!a.is_empty() && !b.is_empty(), "faces: small {}, big {}", a.len(), b.len());
+    assert!(
+        !a.is_empty() && !b.is_empty(),
+        "faces: small {}, big {}",
+        a.len(),
+        b.len()
+    );
     // Same face, landmarks compared in the small photo's pixels.
     let s = 3.5f32;
     let mean = a[0]
@@ -50,14 +61,21 @@ fn twelve_megapixel_photo_matches_the_small_one() {
         / 468.0;
     let face = a[0].bbox[2].max(a[0].bbox[3]);
     eprintln!("12 MP vs original: mean {mean:.3} px (face {face:.0} px)");
-    assert!(mean <= 1.5, "12 MP landmarks differ from the original's by {mean} px on average");
+    assert!(
+        mean <= 1.5,
+        "12 MP landmarks differ from the original's by {mean} px on average"
+    );
 }
 
 #[test]
 fn no_face_gives_an_empty_list() {
     let img = image::RgbImage::from_pixel(640, 480, image::Rgb([120, 130, 140]));
     let faces = FaceFinder::new().unwrap().find_faces(&img).unwrap();
-    assert!(faces.is_empty(), "found {} faces in a flat grey image", faces.len());
+    assert!(
+        faces.is_empty(),
+        "found {} faces in a flat grey image",
+        faces.len()
+    );
 }
 
 #[test]

@@ -60,8 +60,8 @@ impl LandmarkInput {
     }
 }
 
-/// How to analyze a photo.
-#[derive(Clone, Debug, Default)]
+/// How to analyze a photo. `Default`: detect every face, [`BackMode::Auto`].
+#[derive(Clone, Debug)]
 pub struct AnalyzeOptions {
     /// Geometry from a landmark file instead of the detector.
     pub landmarks: Option<LandmarkInput>,
@@ -69,6 +69,12 @@ pub struct AnalyzeOptions {
     pub face: FaceSelect,
     /// The §6 assumption behind the face.
     pub back: BackMode,
+}
+
+impl Default for AnalyzeOptions {
+    fn default() -> Self {
+        AnalyzeOptions { landmarks: None, face: FaceSelect::All, back: BackMode::Auto }
+    }
 }
 
 /// One face's geometry: the mesh and its rasterized maps (normals, mask, regions).

@@ -38,7 +38,13 @@ pub struct RelightOptions {
 pub struct RelitFace {
     /// The face's number in the photo.
     pub index: usize,
-    /// What the §5.1 repair found and did.
+    /// Share of the face's skin pixels found to be outliers (§5.1), 0..1 (0 with repair off).
+    pub outlier_share: f32,
+    /// Whether the repair ran and changed pixels.
+    pub repaired: bool,
+    /// Pixels the repair re-synthesized.
+    pub repaired_pixels: usize,
+    /// The repair's full report.
     pub repair: relight_repair::RepairReport,
 }
 
@@ -83,7 +89,13 @@ fn relight_face(
     if opts.repair == RepairMode::Off {
         relight_relit::apply_ratio(&mut image.data, stride, (win.x0 as usize, win.y0 as usize, w, h), &ratio, &maps.mask)
             .map_err(|e| err(&e))?;
-        return Ok(RelitFace { index: a.index, repair: relight_repair::RepairReport::default() });
+        return Ok(RelitFace {
+            index: a.index,
+            outlier_share: 0.0,
+            repaired: false,
+            repaired_pixels: 0,
+            repair: relight_repair::RepairReport { mode: RepairMode::Off, ..Default::default() },
+        });
     }
     let (original, _, _) = crate::analyze::face_samples(image, maps);
     let mut relit: Vec<[f32; 3]> = original
@@ -118,51 +130,40 @@ fn relight_face(
             }
         }
     }
-    Ok(RelitFace { index: a.index, repair: outcome.report })
+    let r = outcome.report;
+    Ok(RelitFace {
+        index: a.index,
+        outlier_share: r.outlier_share,
+        repaired: r.applied,
+        repaired_pixels: r.repaired_pixels,
+        repair: r,
+    })
 }
 
-/// Lit spheres side by side: one row per pair, `before | after`, each `size` pixels, sRGB, on
-/// a dark grey background. Each row shares one exposure (its brightest sphere's 99th
-/// percentile maps to 0.9) so before and after compare.
+/// Lit spheres side by side (`relight_sh::sphere`): one row per pair, `before | after`, each
+/// `size` pixels. Each row shares one exposure (the auto exposure of the brighter sphere), so a
+/// brighter "after" looks brighter. Coefficients that are not finite draw nothing (background).
 pub fn sphere_sheet(pairs: &[(ShRgb, ShRgb)], size: u32) -> image::RgbImage {
-    let size = size.max(16);
+    use relight_sh::sphere::{sphere_picture, Exposure, BACKGROUND, MAX_SIZE};
+    let size = size.clamp(16, MAX_SIZE);
     let rows = pairs.len().max(1) as u32;
-    let mut img = image::RgbImage::from_pixel(2 * size, rows * size, image::Rgb([32, 32, 32]));
+    let mut img = image::RgbImage::from_pixel(2 * size, rows * size, image::Rgb(BACKGROUND));
     for (row, (a, b)) in pairs.iter().enumerate() {
-        let (va, vb) = (sphere_values(a, size), sphere_values(b, size));
-        let mut all: Vec<f32> = va.iter().chain(&vb).flatten().flat_map(|p| p.iter().copied()).collect();
-        all.sort_by(|x, y| x.total_cmp(y));
-        let p99 = all.get(all.len() * 99 / 100).copied().unwrap_or(1.0).max(1e-6);
-        let exposure = 0.9 / p99;
-        for (col, vals) in [va, vb].iter().enumerate() {
-            for (i, v) in vals.iter().enumerate() {
-                if let Some(p) = v {
-                    let (x, y) = (i as u32 % size, i as u32 / size);
-                    let px = p.map(|c| srgb8(c * exposure));
-                    img.put_pixel(col as u32 * size + x, row as u32 * size + y, image::Rgb(px));
-                }
+        let auto = |sh: &ShRgb| sphere_picture(sh, size, Exposure::default()).ok().map(|p| p.scale);
+        // The smaller auto scale belongs to the brighter sphere: use it for both.
+        let scale = match (auto(a), auto(b)) {
+            (Some(x), Some(y)) => x.min(y),
+            (Some(x), None) | (None, Some(x)) => x,
+            (None, None) => continue,
+        };
+        let ev = scale.max(1e-12).log2();
+        for (col, sh) in [a, b].into_iter().enumerate() {
+            let Ok(pic) = sphere_picture(sh, size, Exposure::Fixed { ev }) else { continue };
+            for (i, p) in pic.pixels.iter().enumerate() {
+                let (x, y) = (i as u32 % pic.width, i as u32 / pic.width);
+                img.put_pixel(col as u32 * size + x, row as u32 * size + y, image::Rgb(*p));
             }
         }
     }
     img
-}
-
-/// The map at each pixel of a sphere seen from the viewer (`None` off the sphere).
-fn sphere_values(sh: &ShRgb, size: u32) -> Vec<Option<[f32; 3]>> {
-    let r = size as f32 * 0.45;
-    let c = size as f32 / 2.0;
-    (0..size * size)
-        .map(|i| {
-            let x = ((i % size) as f32 + 0.5 - c) / r;
-            let y = (c - ((i / size) as f32 + 0.5)) / r;
-            let d = x * x + y * y;
-            (d <= 1.0).then(|| sh.eval([x, y, (1.0 - d).sqrt()]).map(|v| v.max(0.0)))
-        })
-        .collect()
-}
-
-fn srgb8(l: f32) -> u8 {
-    let l = l.clamp(0.0, 1.0);
-    let v = if l <= 0.003_130_8 { 12.92 * l } else { 1.055 * l.powf(1.0 / 2.4) - 0.055 };
-    (v * 255.0 + 0.5) as u8
 }

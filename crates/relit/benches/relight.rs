@@ -47,19 +47,29 @@ fn bench(c: &mut Criterion) {
             black_box(&copy);
         })
     });
+    // The image is restored before every timed call (untimed): relighting the same buffer in place
+    // again and again multiplies each pixel by its ratio each time, and pixels with a ratio < 1
+    // would sink into subnormals, whose arithmetic is many times slower than the real case.
     g.bench_function("relight_full_frame", |b| {
-        b.iter(|| {
-            relight(
-                black_box(&mut img),
-                W,
-                (0, 0, W, H),
-                &normals,
-                &mask,
-                &old,
-                &new,
-                &opts,
-            )
-            .unwrap();
+        b.iter_custom(|iters| {
+            let mut total = std::time::Duration::ZERO;
+            for _ in 0..iters {
+                img.copy_from_slice(&src);
+                let t = std::time::Instant::now();
+                relight(
+                    black_box(&mut img),
+                    W,
+                    (0, 0, W, H),
+                    &normals,
+                    &mask,
+                    &old,
+                    &new,
+                    &opts,
+                )
+                .unwrap();
+                total += t.elapsed();
+            }
+            total
         })
     });
     g.finish();

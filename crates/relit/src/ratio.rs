@@ -3,7 +3,7 @@
 //!
 //! Speed: relighting is a single streaming pass over the window. Both maps are turned into
 //! monomial coefficients (`1, x, y, z, xy, yz, xz, z², x² − y²`, the basis constants folded in) so
-//! a pixel costs 54 multiply-adds and three divisions; pixels go through in groups of [`LANES`] in
+//! a pixel costs 54 multiply-adds and three divisions; pixels go through in blocks of [`LANES`] in
 //! structure-of-arrays form so the compiler vectorizes them, and rows are split across threads.
 
 use rayon::prelude::*;
@@ -15,7 +15,7 @@ use thiserror::Error;
 pub type Window = (usize, usize, usize, usize);
 
 /// Pixels per vectorized group.
-const LANES: usize = 16;
+const LANES: usize = 32;
 
 /// Why relighting could not be done. Every message is one line.
 #[derive(Debug, Error, Clone, PartialEq)]
@@ -132,60 +132,92 @@ impl Ratio {
     /// The ratio at one unit normal; 1 for a non-finite normal.
     #[inline]
     pub fn at(&self, n: [f32; 3]) -> [f32; 3] {
-        let mut out = [[0.0f32; 3]; 1];
-        let mut x = [n[0]];
-        let mut y = [n[1]];
-        let mut z = [n[2]];
-        self.group::<1>(&mut x, &mut y, &mut z, &mut out);
-        out[0]
+        let r = self.ratios::<1>(&[n[0]], &[n[1]], &[n[2]]);
+        [r[0][0], r[1][0], r[2][0]]
     }
 
-    /// Ratios of a group of `L` normals (structure of arrays), written to `out`.
+    /// Ratios of `L` normals given as structure of arrays, per channel: `out[ch][l]`.
+    ///
+    /// Written as straight loops over fixed-size arrays with selects instead of branches, so LLVM
+    /// turns every loop into packed SIMD (SSE2 on the generic x86-64 target). The block and the
+    /// one-pixel remainder run this same code, so a pixel's result does not depend on where it falls.
     #[inline(always)]
-    fn group<const L: usize>(
-        &self,
-        x: &mut [f32; L],
-        y: &mut [f32; L],
-        z: &mut [f32; L],
-        out: &mut [[f32; 3]; L],
-    ) {
-        let mut ok = [true; L];
+    fn ratios<const L: usize>(&self, x: &[f32; L], y: &[f32; L], z: &[f32; L]) -> [[f32; L]; 3] {
+        let mut ok = [false; L];
+        let (mut a, mut b, mut c) = ([0.0f32; L], [0.0f32; L], [1.0f32; L]);
         for l in 0..L {
             // A NaN normal would make a NaN ratio; treat it as "no change" (ratio 1).
             ok[l] = (x[l] + y[l] + z[l]).is_finite();
-            if !ok[l] {
-                x[l] = 0.0;
-                y[l] = 0.0;
-                z[l] = 1.0;
-            }
+            a[l] = if ok[l] { x[l] } else { 0.0 };
+            b[l] = if ok[l] { y[l] } else { 0.0 };
+            c[l] = if ok[l] { z[l] } else { 1.0 };
         }
-        let mut m = [[0.0f32; L]; SH_COUNT];
+        // The 8 non-constant monomials, shared by the 6 polynomials (2 maps × 3 channels).
+        let mut m = [[0.0f32; L]; SH_COUNT - 1];
         for l in 0..L {
-            let (a, b, c) = (x[l], y[l], z[l]);
-            m[0][l] = 1.0;
-            m[1][l] = a;
-            m[2][l] = b;
-            m[3][l] = c;
-            m[4][l] = a * b;
-            m[5][l] = b * c;
-            m[6][l] = a * c;
-            m[7][l] = c * c;
-            m[8][l] = a * a - b * b;
+            m[0][l] = a[l];
+            m[1][l] = b[l];
+            m[2][l] = c[l];
+            m[3][l] = a[l] * b[l];
+            m[4][l] = b[l] * c[l];
+            m[5][l] = a[l] * c[l];
+            m[6][l] = c[l] * c[l];
+            m[7][l] = a[l] * a[l] - b[l] * b[l];
         }
+        let mut out = [[1.0f32; L]; 3];
         for ch in 0..3 {
-            let mut e = [0.0f32; L];
-            let mut e2 = [0.0f32; L];
-            for i in 0..SH_COUNT {
+            let mut e = [self.old[0][ch]; L];
+            let mut e2 = [self.new[0][ch]; L];
+            for i in 1..SH_COUNT {
                 let (ko, kn) = (self.old[i][ch], self.new[i][ch]);
                 for l in 0..L {
-                    e[l] += ko * m[i][l];
-                    e2[l] += kn * m[i][l];
+                    e[l] += ko * m[i - 1][l];
+                    e2[l] += kn * m[i - 1][l];
                 }
             }
             let floor = self.floor[ch];
             for l in 0..L {
-                let r = e2[l].max(0.0) / e[l].max(floor);
-                out[l][ch] = if ok[l] { r.min(self.max_ratio) } else { 1.0 };
+                // Compare-and-select instead of f32::max/min: the same values (every second
+                // operand is a number, and a NaN first operand gives that number in both forms),
+                // but one packed max/min each instead of a NaN-handling sequence.
+                let num = if e2[l] > 0.0 { e2[l] } else { 0.0 };
+                let den = if e[l] > floor { e[l] } else { floor };
+                let r = num / den;
+                let r = if r < self.max_ratio {
+                    r
+                } else {
+                    self.max_ratio
+                };
+                out[ch][l] = if ok[l] { r } else { 1.0 };
+            }
+        }
+        out
+    }
+
+    /// Relights [`LANES`] pixels in place (`px` interleaved RGB, `n` interleaved normals, `mask`).
+    /// Fixed-size arrays: constant trip counts and no bounds checks, so the stride-3 loads and
+    /// stores vectorize as shuffles.
+    #[inline(always)]
+    fn relight_block(&self, px: &mut [f32; 3 * LANES], n: &[f32; 3 * LANES], mask: &[f32; LANES]) {
+        let (mut x, mut y, mut z, mut w) = (
+            [0.0f32; LANES],
+            [0.0f32; LANES],
+            [0.0f32; LANES],
+            [0.0f32; LANES],
+        );
+        for l in 0..LANES {
+            x[l] = n[3 * l];
+            y[l] = n[3 * l + 1];
+            z[l] = n[3 * l + 2];
+            let m = mask[l];
+            w[l] = if m > 0.0 { m.min(1.0) } else { 0.0 };
+        }
+        let r = self.ratios::<LANES>(&x, &y, &z);
+        for l in 0..LANES {
+            // The ratio is finite (finite coefficients, sanitized normals, floor > 0, min with
+            // max_ratio), so where w = 0 the factor is exactly 1.0 and the pixel keeps its bits.
+            for ch in 0..3 {
+                px[3 * l + ch] *= 1.0 + w[l] * (r[ch][l] - 1.0);
             }
         }
     }
@@ -228,49 +260,32 @@ fn check(
     Ok(())
 }
 
-/// Relights one row of the window in place.
+/// Relights one row of the window in place, [`LANES`] pixels at a time.
 fn relight_row(ratio: &Ratio, row: &mut [[f32; 3]], normals: &[[f32; 3]], mask: &[f32]) {
-    let mut r = [[0.0f32; 3]; LANES];
-    let rows = row.as_flattened_mut();
-    let nf = normals.as_flattened();
-    let mut start = 0;
-    while start < mask.len() {
-        let len = LANES.min(mask.len() - start);
-        let mm = &mask[start..start + len];
-        // Skip groups entirely outside the face (most of a photo).
-        if !mm.iter().any(|&m| m > 0.0) {
-            start += len;
-            continue;
+    let mut px = row.as_flattened_mut().chunks_exact_mut(3 * LANES);
+    let mut nn = normals.as_flattened().chunks_exact(3 * LANES);
+    let mut mm = mask.chunks_exact(LANES);
+    for ((p, n), m) in (&mut px).zip(&mut nn).zip(&mut mm) {
+        // Skip blocks entirely outside the face (most of a photo): one compare per pixel.
+        if m.iter().any(|&v| v > 0.0) {
+            let p: &mut [f32; 3 * LANES] = p.try_into().expect("full block");
+            let n: &[f32; 3 * LANES] = n.try_into().expect("full block");
+            let m: &[f32; LANES] = m.try_into().expect("full block");
+            ratio.relight_block(p, n, m);
         }
-        let mut x = [0.0f32; LANES];
-        let mut y = [0.0f32; LANES];
-        let mut z = [1.0f32; LANES];
-        let mut w = [0.0f32; LANES];
-        if len == LANES {
-            let nn = &nf[3 * start..3 * (start + LANES)];
-            for l in 0..LANES {
-                x[l] = nn[3 * l];
-                y[l] = nn[3 * l + 1];
-                z[l] = nn[3 * l + 2];
-                w[l] = if mm[l] > 0.0 { mm[l].min(1.0) } else { 0.0 };
-            }
-        } else {
-            for l in 0..len {
-                let n = normals[start + l];
-                (x[l], y[l], z[l]) = (n[0], n[1], n[2]);
-                w[l] = if mm[l] > 0.0 { mm[l].min(1.0) } else { 0.0 };
-            }
-        }
-        ratio.group::<LANES>(&mut x, &mut y, &mut z, &mut r);
-        let px = &mut rows[3 * start..3 * (start + len)];
-        for l in 0..len {
-            // The ratio is finite (finite coefficients, sanitized normals, floor > 0, min with
-            // max_ratio), so where w = 0 the factor is exactly 1.0 and the pixel keeps its bits.
-            for ch in 0..3 {
-                px[3 * l + ch] *= 1.0 + w[l] * (r[l][ch] - 1.0);
-            }
-        }
-        start += len;
+    }
+    // The partial last block goes through the same kernel, padded with pixels of mask 0 (which
+    // it leaves unchanged), so every pixel gets the same arithmetic wherever it falls.
+    let (p, n, m) = (px.into_remainder(), nn.remainder(), mm.remainder());
+    if !m.is_empty() {
+        let mut pb = [0.0f32; 3 * LANES];
+        let mut nb = [0.0f32; 3 * LANES];
+        let mut mb = [0.0f32; LANES];
+        pb[..p.len()].copy_from_slice(p);
+        nb[..n.len()].copy_from_slice(n);
+        mb[..m.len()].copy_from_slice(m);
+        ratio.relight_block(&mut pb, &nb, &mb);
+        p.copy_from_slice(&pb[..p.len()]);
     }
 }
 
@@ -339,18 +354,16 @@ pub fn ratio_image(
     out.par_chunks_mut(4096)
         .zip(normals.par_chunks(4096))
         .for_each(|(o, n)| {
-            let mut r = [[0.0f32; 3]; LANES];
             for (oc, nc) in o.chunks_mut(LANES).zip(n.chunks(LANES)) {
-                let mut x = [0.0f32; LANES];
-                let mut y = [0.0f32; LANES];
-                let mut z = [1.0f32; LANES];
+                // Padding lanes get the +z normal; their ratios are dropped.
+                let (mut x, mut y, mut z) = ([0.0f32; LANES], [0.0f32; LANES], [1.0f32; LANES]);
                 for (l, v) in nc.iter().enumerate() {
-                    x[l] = v[0];
-                    y[l] = v[1];
-                    z[l] = v[2];
+                    (x[l], y[l], z[l]) = (v[0], v[1], v[2]);
                 }
-                ratio.group::<LANES>(&mut x, &mut y, &mut z, &mut r);
-                oc.copy_from_slice(&r[..oc.len()]);
+                let r = ratio.ratios::<LANES>(&x, &y, &z);
+                for (l, o) in oc.iter_mut().enumerate() {
+                    *o = [r[0][l], r[1][l], r[2][l]];
+                }
             }
         });
     Ok(out)

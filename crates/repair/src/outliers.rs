@@ -254,6 +254,23 @@ impl NoiseTable {
         NoiseTable { lut }
     }
 
+    /// `(a, b)` such that `half_step(v) ≤ a + b·√v` for every `v`: the look-up returns
+    /// `lut[i]` only for `√v ≥ i / (N − 1)`, so `b = max (lut[i] − a)·(N − 1)/i` over the table
+    /// (plus a little for rounding) bounds it without the look-up; `(0, 0)` for float input.
+    pub(crate) fn sqrt_bound(&self) -> (f32, f32) {
+        let Some(&a) = self.lut.first() else {
+            return (0.0, 0.0);
+        };
+        let b = self
+            .lut
+            .iter()
+            .enumerate()
+            .skip(1)
+            .map(|(i, &h)| (h - a).max(0.0) * (LUT_SIZE - 1) as f32 / i as f32)
+            .fold(0.0, f32::max);
+        (a, b * (1.0 + 1e-4))
+    }
+
     #[inline]
     pub(crate) fn half_step(&self, v: f32) -> f32 {
         if self.lut.is_empty() {
@@ -285,6 +302,11 @@ fn median(v: &mut [f32]) -> f32 {
 
 /// Finds the outliers of one window (the paper's §5.1 "we first identify these pixels as
 /// outliers that do not satisfy Lambertian model using robust statistics").
+///
+/// One fused pass classifies every skin pixel without writing anything per pixel: only rows
+/// that hold an outlier are kept, so a face without outliers costs a skin count, the residual
+/// statistics over a subsample and that one pass — no per-pixel mask is built until an outlier
+/// is found (the empty mask's zeroed buffers are lazily mapped pages).
 pub fn detect_outliers(
     input: &RepairInput<'_>,
     opts: &OutlierOptions,
@@ -293,8 +315,19 @@ pub fn detect_outliers(
     opts.validate()?;
     let (w, h) = (input.width, input.height);
     let n = w * h;
-    let skin: Vec<bool> = (0..n).map(|i| input.is_skin(i, opts.min_mask)).collect();
-    let skin_pixels = skin.iter().filter(|&&s| s).count();
+    let label = input.skin_label;
+    let min_mask = opts.min_mask;
+    let skin_pixels = input
+        .region
+        .par_chunks(1 << 16)
+        .zip(input.mask.par_chunks(1 << 16))
+        .map(|(r, m)| {
+            r.iter()
+                .zip(m)
+                .map(|(&r, &m)| ((r == label) & (m >= min_mask)) as usize)
+                .sum::<usize>()
+        })
+        .sum::<usize>();
     let mut mask = OutlierMask::empty(w, h);
     mask.skin_pixels = skin_pixels;
     mask.dark_test = (opts.max_relative_error, opts.brightness_floor);
@@ -305,7 +338,7 @@ pub fn detect_outliers(
     // Robust centre and scale of the Lambertian residual I − E(n), over the skin the
     // estimation trusted.
     let trusted = |i: usize| {
-        skin[i]
+        input.is_skin(i, min_mask)
             && input
                 .robust_weights
                 .is_none_or(|wt| wt[i] >= opts.min_weight)
@@ -318,20 +351,41 @@ pub fn detect_outliers(
     let (centre, scale) = if residual_test {
         let mut centre = [0.0f32; 3];
         let mut mad = [0.0f32; 3];
-        let mut scratch: Vec<f32> = Vec::with_capacity(skin_pixels);
-        for c in 0..3 {
-            scratch.clear();
-            scratch.extend(
-                (0..n)
-                    .step_by(stride)
-                    .filter(|&i| trusted(i) && input.shading[i][c] > MIN_SHADING)
-                    .map(|i| relative_residual(input, i, c)),
-            );
-            centre[c] = median(&mut scratch);
-            for v in scratch.iter_mut() {
-                *v = (*v - centre[c]).abs();
+        // One walk over the subsample gathers all three channels (a stride of 9 pixels
+        // touches nearly every cache line, so three walks would cost three passes).
+        // Gathered in parallel blocks: the median of a multiset does not depend on the order.
+        let block = stride * 4096;
+        let parts: Vec<[Vec<f32>; 3]> = (0..n.div_ceil(block))
+            .into_par_iter()
+            .map(|b| {
+                let mut part: [Vec<f32>; 3] = std::array::from_fn(|_| Vec::with_capacity(4096));
+                for i in (b * block..((b + 1) * block).min(n)).step_by(stride) {
+                    if !trusted(i) {
+                        continue;
+                    }
+                    for (c, v) in part.iter_mut().enumerate() {
+                        if input.shading[i][c] > MIN_SHADING {
+                            v.push(relative_residual(input, i, c));
+                        }
+                    }
+                }
+                part
+            })
+            .collect();
+        let mut scratch: [Vec<f32>; 3] = std::array::from_fn(|c| {
+            let mut v = Vec::with_capacity(parts.iter().map(|p| p[c].len()).sum());
+            for p in &parts {
+                v.extend_from_slice(&p[c]);
             }
-            mad[c] = 1.4826 * median(&mut scratch);
+            v
+        });
+        drop(parts);
+        for (c, v) in scratch.iter_mut().enumerate() {
+            centre[c] = median(v);
+            for e in v.iter_mut() {
+                *e = (*e - centre[c]).abs();
+            }
+            mad[c] = 1.4826 * median(v);
         }
         (centre, mad)
     } else {
@@ -342,80 +396,53 @@ pub fn detect_outliers(
     let sat = opts
         .saturation_level
         .unwrap_or_else(|| input.quantization.saturation_level());
+    let cls = Classifier {
+        input,
+        opts,
+        table: &table,
+        dark_bound: table.sqrt_bound(),
+        sat,
+        residual_test,
+        centre,
+        limit: [
+            opts.k_mad * scale[0],
+            opts.k_mad * scale[1],
+            opts.k_mad * scale[2],
+        ],
+    };
 
-    // Raw classification, row-parallel: (channel bits, cause bits) per pixel.
+    // The fused pass, row-parallel: each row is classified into a per-thread scratch row and
+    // kept (copied) only if it holds an outlier.
+    let rows: Vec<OutlierRow> = (0..h)
+        .into_par_iter()
+        .with_min_len(16)
+        .map_init(
+            || (vec![0u8; w], vec![0u8; w], vec![false; w]),
+            |(ch_row, cause_row, suspect), y| cls.row(y, ch_row, cause_row, suspect),
+        )
+        .flatten()
+        .collect();
+    if rows.is_empty() {
+        return Ok(mask);
+    }
     let mut raw_ch = vec![0u8; n];
     let mut raw_cause = vec![0u8; n];
-    raw_ch
-        .par_chunks_mut(w)
-        .zip(raw_cause.par_chunks_mut(w))
-        .enumerate()
-        .for_each(|(y, (ch_row, cause_row))| {
-            for x in 0..w {
-                let i = y * w + x;
-                if !skin[i] {
-                    continue;
-                }
-                let o = input.original[i];
-                let r = input.ratio[i];
-                let rl = input.relit[i];
-                let bright = ((rl[0] + rl[1] + rl[2]) / 3.0).max(opts.brightness_floor);
-                let mut ch = 0u8;
-                let mut cause = 0u8;
-                for c in 0..3 {
-                    if o[c] >= sat {
-                        ch |= 1 << c;
-                        cause |= CAUSE_SATURATED;
-                    }
-                    let err = table.half_step(o[c].max(0.0)) * r[c].abs();
-                    if err > opts.max_relative_error * bright {
-                        ch |= 1 << c;
-                        cause |= CAUSE_DARK;
-                    }
-                }
-                let weight_out = input
-                    .robust_weights
-                    .is_some_and(|wt| wt[i] < opts.min_weight);
-                let resid_out = residual_test
-                    && (0..3).any(|c| {
-                        input.shading[i][c] > MIN_SHADING
-                            && (relative_residual(input, i, c) - centre[c]).abs()
-                                > opts.k_mad * scale[c]
-                    });
-                // The model says no light reaches a channel but the photo shows some: the ratio
-                // there is unbounded (E ≈ 0) and the residual cannot be measured. That channel.
-                for (c, &v) in o.iter().enumerate() {
-                    if input.shading[i][c] <= MIN_SHADING
-                        && v > 2.0 * table.half_step(v.max(0.0)).max(1e-6)
-                    {
-                        ch |= 1 << c;
-                        cause |= CAUSE_NON_LAMBERTIAN;
-                    }
-                }
-                if weight_out || resid_out {
-                    ch = 0b111;
-                    cause |= CAUSE_NON_LAMBERTIAN;
-                }
-                ch_row[x] = ch;
-                cause_row[x] = cause;
-            }
-        });
-    for &c in &raw_cause {
-        mask.counts.non_lambertian += (c & CAUSE_NON_LAMBERTIAN != 0) as usize;
-        mask.counts.dark += (c & CAUSE_DARK != 0) as usize;
-        mask.counts.saturated += (c & CAUSE_SATURATED != 0) as usize;
+    for r in &rows {
+        raw_ch[r.y * w..(r.y + 1) * w].copy_from_slice(&r.ch);
+        raw_cause[r.y * w..(r.y + 1) * w].copy_from_slice(&r.cause);
+        mask.counts.non_lambertian += r.counts[0];
+        mask.counts.dark += r.counts[1];
+        mask.counts.saturated += r.counts[2];
     }
+    drop(rows);
 
     mask.counts.specks_dropped = drop_specks(w, h, &mut raw_ch, &mut raw_cause, opts.min_speck);
 
     // Dilate each channel's bits over the skin so borderline pixels go with their region.
     let dil = dilate_bits(w, h, &raw_ch, opts.dilate);
     for i in 0..n {
-        if !skin[i] {
-            continue;
-        }
         let d = dil[i];
-        if d == 0 {
+        if d == 0 || !input.is_skin(i, min_mask) {
             continue;
         }
         mask.channels[i] = d;
@@ -428,6 +455,193 @@ pub fn detect_outliers(
         mask.outliers += 1;
     }
     Ok(mask)
+}
+
+/// One row of the raw classification that holds at least one outlier.
+struct OutlierRow {
+    y: usize,
+    ch: Vec<u8>,
+    cause: Vec<u8>,
+    /// Pixels marked non-Lambertian, dark, saturated in this row.
+    counts: [usize; 3],
+}
+
+/// Everything the per-pixel tests need, fixed for one window.
+struct Classifier<'a, 'b> {
+    input: &'a RepairInput<'b>,
+    opts: &'a OutlierOptions,
+    table: &'a NoiseTable,
+    /// `(a, b)` with `half_step(v) ≤ a + b·√v` for every `v` (see [`NoiseTable::sqrt_bound`]).
+    dark_bound: (f32, f32),
+    sat: f32,
+    residual_test: bool,
+    centre: [f32; 3],
+    /// `k · σ` per channel.
+    limit: [f32; 3],
+}
+
+impl Classifier<'_, '_> {
+    /// Classifies row `y` into the scratch rows; returns the row if it holds an outlier.
+    ///
+    /// Two stages. The first runs the tests of [`Classifier::pixel`] that can mark a pixel
+    /// without branches or look-ups on the row's slices, so the compiler can vectorize it, and
+    /// keeps a "suspect" flag per pixel. It is exact, not a heuristic: a pixel it clears is an
+    /// inlier (the dark test uses the bound `(a + b·√v) ≥ half_step(v)`, the residual test a
+    /// division-free form loosened by more than the rounding of either form). The second runs
+    /// the exact classification on the suspects only.
+    fn row(
+        &self,
+        y: usize,
+        ch_row: &mut [u8],
+        cause_row: &mut [u8],
+        suspect: &mut [bool],
+    ) -> Option<OutlierRow> {
+        let input = self.input;
+        let opts = self.opts;
+        let w = input.width;
+        let rows = y * w..(y + 1) * w;
+        let region = &input.region[rows.clone()];
+        let mask = &input.mask[rows.clone()];
+        let original = &input.original[rows.clone()];
+        let ratio = &input.ratio[rows.clone()];
+        let relit = &input.relit[rows.clone()];
+        let shading = &input.shading[rows.clone()];
+        let weights = input.robust_weights.map(|wt| &wt[rows.clone()]);
+        let label = input.skin_label;
+        let (sat, floor, mre) = (self.sat, opts.brightness_floor, opts.max_relative_error);
+        let (da, db) = self.dark_bound;
+        let (centre, limit) = (self.centre, self.limit);
+        let residual_test = self.residual_test;
+        let one_c = [1.0 + centre[0], 1.0 + centre[1], 1.0 + centre[2]];
+        let margin: [f32; 3] =
+            std::array::from_fn(|c| 1e-6 * (2.0 + one_c[c].abs() + centre[c].abs() + limit[c]));
+        let mut any = false;
+        // Blocks of 16 pixels without skin (hair, background: ~40 % of a face window) are
+        // skipped on their region bytes alone.
+        const BLOCK: usize = 16;
+        for x0 in (0..w).step_by(BLOCK) {
+            let x1 = (x0 + BLOCK).min(w);
+            if !region[x0..x1].contains(&label) {
+                suspect[x0..x1].fill(false);
+                continue;
+            }
+            for x in x0..x1 {
+                let skin = (region[x] == label) & (mask[x] >= opts.min_mask);
+                let (o, r, rl, s) = (original[x], ratio[x], relit[x], shading[x]);
+                let bright = ((rl[0] + rl[1] + rl[2]) / 3.0).max(floor);
+                let dark_limit = mre * bright;
+                let mut dark = false;
+                let mut resid = false;
+                for c in 0..3 {
+                    // A NaN here is caught by `odd` below.
+                    let v = o[c].clamp(0.0, 1.0);
+                    dark |= (da + db * v.sqrt()) * r[c].abs() * (1.0 + 1e-4) > dark_limit;
+                    // `|I/E − 1 − centre| > limit` without the division.
+                    resid |= (s[c] > MIN_SHADING)
+                        & ((o[c] - one_c[c] * s[c]).abs()
+                            > limit[c] * s[c] - margin[c] * (s[c] + o[c].abs()));
+                }
+                let saturated = (o[0] >= sat) | (o[1] >= sat) | (o[2] >= sat);
+                let unlit = (s[0] <= MIN_SHADING) | (s[1] <= MIN_SHADING) | (s[2] <= MIN_SHADING);
+                let wout = match weights {
+                    Some(wt) => wt[x] < opts.min_weight,
+                    None => false,
+                };
+                // Non-finite values go to the exact test (the bounds assume finite ones).
+                let odd = !(o[0].is_finite()
+                    & o[1].is_finite()
+                    & o[2].is_finite()
+                    & s[0].is_finite()
+                    & s[1].is_finite()
+                    & s[2].is_finite());
+                let sus = skin & (dark | saturated | unlit | wout | odd | (residual_test & resid));
+                suspect[x] = sus;
+                any |= sus;
+            }
+        }
+        if !any {
+            return None;
+        }
+        let mut marked = 0u8;
+        for x in 0..w {
+            let (ch, cause) = if suspect[x] {
+                self.pixel(y * w + x)
+            } else {
+                (0, 0)
+            };
+            ch_row[x] = ch;
+            cause_row[x] = cause;
+            marked |= ch;
+        }
+        if marked == 0 {
+            return None;
+        }
+        let mut counts = [0usize; 3];
+        for &c in cause_row.iter() {
+            counts[0] += (c & CAUSE_NON_LAMBERTIAN != 0) as usize;
+            counts[1] += (c & CAUSE_DARK != 0) as usize;
+            counts[2] += (c & CAUSE_SATURATED != 0) as usize;
+        }
+        Some(OutlierRow {
+            y,
+            ch: ch_row.to_vec(),
+            cause: cause_row.to_vec(),
+            counts,
+        })
+    }
+
+    /// `(channel bits, cause bits)` of pixel `i` (both 0 for an inlier or a non-skin pixel).
+    #[inline]
+    fn pixel(&self, i: usize) -> (u8, u8) {
+        let input = self.input;
+        let opts = self.opts;
+        if !input.is_skin(i, opts.min_mask) {
+            return (0, 0);
+        }
+        let o = input.original[i];
+        let r = input.ratio[i];
+        let rl = input.relit[i];
+        let s = input.shading[i];
+        let bright = ((rl[0] + rl[1] + rl[2]) / 3.0).max(opts.brightness_floor);
+        let dark_limit = opts.max_relative_error * bright;
+        let mut ch = 0u8;
+        let mut cause = 0u8;
+        let unlit = s[0] <= MIN_SHADING || s[1] <= MIN_SHADING || s[2] <= MIN_SHADING;
+        let saturated = o[0] >= self.sat || o[1] >= self.sat || o[2] >= self.sat;
+        for c in 0..3 {
+            if saturated && o[c] >= self.sat {
+                ch |= 1 << c;
+                cause |= CAUSE_SATURATED;
+            }
+            let err = self.table.half_step(o[c].max(0.0)) * r[c].abs();
+            if err > dark_limit {
+                ch |= 1 << c;
+                cause |= CAUSE_DARK;
+            }
+        }
+        let weight_out = input
+            .robust_weights
+            .is_some_and(|wt| wt[i] < opts.min_weight);
+        let resid_out = self.residual_test
+            && (0..3).any(|c| {
+                s[c] > MIN_SHADING && (o[c] / s[c] - 1.0 - self.centre[c]).abs() > self.limit[c]
+            });
+        // The model says no light reaches a channel but the photo shows some: the ratio
+        // there is unbounded (E ≈ 0) and the residual cannot be measured. That channel.
+        if unlit {
+            for (c, &v) in o.iter().enumerate() {
+                if s[c] <= MIN_SHADING && v > 2.0 * self.table.half_step(v.max(0.0)).max(1e-6) {
+                    ch |= 1 << c;
+                    cause |= CAUSE_NON_LAMBERTIAN;
+                }
+            }
+        }
+        if weight_out || resid_out {
+            ch = 0b111;
+            cause |= CAUSE_NON_LAMBERTIAN;
+        }
+        (ch, cause)
+    }
 }
 
 /// Removes 8-connected components of `ch != 0` with fewer than `min` pixels; returns how many
@@ -514,6 +728,91 @@ mod tests {
 
     fn flat(n: usize, v: [f32; 3]) -> Vec<[f32; 3]> {
         vec![v; n]
+    }
+
+    /// The fused pass's stage 1 must never clear a pixel the exact classification marks:
+    /// random pixels over the whole range (crushed, saturated, unlit, huge ratios, NaN and ∞),
+    /// residual limits from tight to loose, with and without robust weights.
+    #[test]
+    fn fused_pass_agrees_with_the_exact_classification() {
+        let mut rng = crate::rng::Rng::new(7, &[1]);
+        let mut unit = move || (rng.next_u64() >> 40) as f32 / (1u64 << 24) as f32;
+        let (w, h) = (37, 23);
+        let n = w * h;
+        for round in 0..40 {
+            let k = round as f32 / 40.0;
+            let centre = [0.3 * k - 0.1, 0.0, -0.2 * k];
+            let limit = [k * k, 2.0 * k, 1e-6 + k];
+            // Mostly values near the thresholds (dark photo values, ratios from 1 to 1000,
+            // residuals around ±limit), a few specials.
+            let mut px = |_| {
+                let mut o = [0.0f32; 3];
+                let mut sh = [0.0f32; 3];
+                let mut r = [0.0f32; 3];
+                for c in 0..3 {
+                    o[c] = unit().powi(3);
+                    r[c] = 10f32.powf(3.0 * unit());
+                    let res = centre[c]
+                        + limit[c] * (0.9 + 0.2 * unit()) * if unit() < 0.5 { -1.0 } else { 1.0 };
+                    sh[c] = o[c] / (1.0 + res);
+                    if unit() < 0.01 {
+                        let special =
+                            [f32::NAN, f32::INFINITY, 0.0, 1.0][(unit() * 4.0) as usize % 4];
+                        match (unit() * 3.0) as usize {
+                            0 => o[c] = special,
+                            1 => sh[c] = special,
+                            _ => r[c] = special,
+                        }
+                    }
+                }
+                (o, sh, r)
+            };
+            let pixels: Vec<_> = (0..n).map(&mut px).collect();
+            let original: Vec<[f32; 3]> = pixels.iter().map(|p| p.0).collect();
+            let shading: Vec<[f32; 3]> = pixels.iter().map(|p| p.1).collect();
+            let ratio: Vec<[f32; 3]> = pixels.iter().map(|p| p.2).collect();
+            let relit: Vec<[f32; 3]> = original
+                .iter()
+                .zip(&ratio)
+                .map(|(o, r)| [o[0] * r[0], o[1] * r[1], o[2] * r[2]])
+                .collect();
+            let mask: Vec<f32> = (0..n).map(|_| unit()).collect();
+            let region: Vec<u8> = (0..n).map(|_| (unit() * 1.3) as u8).collect();
+            let weights: Vec<f32> = (0..n).map(|_| unit()).collect();
+            let mut input =
+                RepairInput::new(w, h, &original, &relit, &ratio, &shading, &mask, &region);
+            if round % 2 == 1 {
+                input = input.with_robust_weights(&weights);
+            }
+            let opts = OutlierOptions::default();
+            let table = NoiseTable::new(input.quantization);
+            let cls = Classifier {
+                input: &input,
+                opts: &opts,
+                table: &table,
+                dark_bound: table.sqrt_bound(),
+                sat: input.quantization.saturation_level(),
+                residual_test: true,
+                centre,
+                limit,
+            };
+            let (mut ch, mut cause, mut sus) = (vec![0u8; w], vec![0u8; w], vec![false; w]);
+            for y in 0..h {
+                let got = cls.row(y, &mut ch, &mut cause, &mut sus);
+                let exact: Vec<(u8, u8)> = (0..w).map(|x| cls.pixel(y * w + x)).collect();
+                match got {
+                    None => assert!(
+                        exact.iter().all(|&(c, _)| c == 0),
+                        "round {round} row {y}: cleared but {exact:?}"
+                    ),
+                    Some(r) => {
+                        for (x, &e) in exact.iter().enumerate() {
+                            assert_eq!((r.ch[x], r.cause[x]), e, "round {round} ({x}, {y})");
+                        }
+                    }
+                }
+            }
+        }
     }
 
     #[test]

@@ -230,6 +230,7 @@ impl Level {
                         arow[x][c] = if wsum[c] > 0.0 { acc[c] / wsum[c] } else { 0.0 };
                         crow[x][c] = wsum[c] / 4.0;
                     }
+                    arow[x][3] = 1.0;
                     srow[x] = all_src && !any_t;
                     trow[x] = any_t;
                 }
@@ -262,9 +263,10 @@ const NO_MATCH: Match = Match {
 /// What a target patch is matched against, per pixel: value, weight, trust.
 #[derive(Clone, Copy, Default)]
 struct Guide {
-    /// Weight × value (4 lanes, the last 0, so the distance loop runs on SIMD registers).
+    /// Weight × value; lane 3 holds the pixel's `Σ_c w g²` (with `alpha`'s lane 3 = 1 the
+    /// distance loop accumulates the target's partial energy on the same SIMD registers).
     wg: [f32; 4],
-    /// Weight.
+    /// Weight (lane 3 is 0).
     w: [f32; 4],
 }
 
@@ -339,6 +341,16 @@ impl Search<'_> {
     /// Distance of the target patch at `q` to the source patch at `p`, with the best scales.
     #[inline]
     fn eval(&self, q: usize, k: usize, p: usize) -> Match {
+        self.eval_below(q, k, p, f32::INFINITY)
+    }
+
+    /// [`Search::eval`], abandoned (distance ∞) as soon as the distance is sure to be above
+    /// `bound`. Early termination without changing any result: over the rows summed so far,
+    /// `Σ_c (Σ w t² − (Σ w t a)² / Σ w a²)` is the residual of the best unconstrained scale
+    /// on part of the patch, a lower bound of the full patch's residual at any scale; the test
+    /// keeps a margin above the rounding of both forms.
+    #[inline]
+    fn eval_below(&self, q: usize, k: usize, p: usize, bound: f32) -> Match {
         let (w, h, r) = (self.w, self.h, self.r as isize);
         let (qx, qy) = ((q % w) as isize, (q / w) as isize);
         let (px, py) = ((p % w) as isize, (p / w) as isize);
@@ -346,6 +358,13 @@ impl Search<'_> {
         let x1 = r.min(w as isize - 1 - qx);
         let mut xs = [0.0f32; 4];
         let mut aa = [0.0f32; 4];
+        let TargetStats { tt, nc, nw } = self.stats[k];
+        // The bound in units of the unnormalized residual, with the margin.
+        let limit = if bound.is_finite() {
+            bound * nw.max(1e-6) * (1.0 + 1e-3) + 1e-4 * (tt[0] + tt[1] + tt[2])
+        } else {
+            f32::INFINITY
+        };
         for dy in -r..=r {
             let ty = qy + dy;
             if ty < 0 || ty >= h as isize {
@@ -363,15 +382,32 @@ impl Search<'_> {
                     aa[c] += g.w[c] * a[c] * a[c];
                 }
             }
+            // From the second row to the last but one (after the first the bound is rarely
+            // reached, after the last the full distance follows anyway), lane 3 of `xs`
+            // holds the target's energy over the rows so far.
+            if dy > -r && dy < r && limit.is_finite() {
+                let mut lb = xs[3];
+                for c in 0..3 {
+                    if aa[c] > 0.0 {
+                        lb -= xs[c] * xs[c] / aa[c];
+                    }
+                }
+                if lb > limit {
+                    return Match {
+                        p: p as u32,
+                        s: [1.0; 3],
+                        d: f32::INFINITY,
+                    };
+                }
+            }
         }
-        let TargetStats { tt, nc, nw } = self.stats[k];
         let [lo, hi] = self.opts.scale_range;
         let area = ((2 * r + 1) * (2 * r + 1)) as f32;
         let enough = 0.3 * area;
         let mut s = [1.0f32; 3];
         match self.opts.scale {
             ScaleMode::Luminance => {
-                let (x, a) = (xs.iter().sum::<f32>(), aa.iter().sum::<f32>());
+                let (x, a) = (xs[..3].iter().sum::<f32>(), aa[..3].iter().sum::<f32>());
                 let k = if a > 1e-12 {
                     (x / a).clamp(lo, hi)
                 } else {
@@ -390,8 +426,8 @@ impl Search<'_> {
                     }
                 }
                 if ja <= 1e-12 {
-                    jx = xs.iter().sum();
-                    ja = aa.iter().sum();
+                    jx = xs[..3].iter().sum();
+                    ja = aa[..3].iter().sum();
                 }
                 let joint = if ja > 1e-12 {
                     (jx / ja).clamp(lo, hi)
@@ -427,7 +463,7 @@ impl Search<'_> {
         if best.p == p as u32 || !self.valid[p] {
             return;
         }
-        let m = self.eval(q, k, p);
+        let m = self.eval_below(q, k, p, best.d);
         if m.d < best.d {
             *best = m;
         }
@@ -592,6 +628,9 @@ pub fn repair(
         .for_each(|(y, ((arow, crow), (srow, trow)))| {
             for x in 0..w {
                 let i = y * w + x;
+                // Lane 3 is 1 everywhere: with the guide's lane 3 holding `Σ w g²` and weight 0,
+                // the distance loop sums the target's own energy for free (see `Search::eval`).
+                arow[x][3] = 1.0;
                 if !input.is_skin(i, opts.min_mask) {
                     continue;
                 }
@@ -719,6 +758,7 @@ pub fn repair(
                         let i = (gy + gb.y0) * l.w + gx + gb.x0;
                         let k = tindex[i];
                         let cf = l.conf[i];
+                        let mut energy = 0.0f32;
                         for c in 0..3 {
                             let (val, wt) = if k != NONE {
                                 let e = est[k as usize][c];
@@ -731,7 +771,12 @@ pub fn repair(
                             };
                             g.wg[c] = wt * val;
                             g.w[c] = wt;
+                            if g.w[c] > 0.0 {
+                                energy += g.wg[c] * g.wg[c] / g.w[c];
+                            }
                         }
+                        g.wg[3] = energy;
+                        g.w[3] = 0.0;
                     }
                 });
             // The candidate-free parts of each target patch's distance.

@@ -80,7 +80,11 @@ pub fn eval_batch(sh: &ShRgb, normals: &[[f32; 3]], out: &mut [[f32; 3]]) {
 
 /// [`eval_batch`] on the calling thread only (for callers that parallelize at a coarser level).
 pub fn eval_serial(p: &Polynomial, normals: &[[f32; 3]], out: &mut [[f32; 3]]) {
-    assert_eq!(normals.len(), out.len(), "eval_serial: normals and out differ in length");
+    assert_eq!(
+        normals.len(),
+        out.len(),
+        "eval_serial: normals and out differ in length"
+    );
     let mut x = [0.0f32; BLOCK];
     let mut y = [0.0f32; BLOCK];
     let mut z = [0.0f32; BLOCK];
@@ -107,7 +111,11 @@ pub fn eval_serial(p: &Polynomial, normals: &[[f32; 3]], out: &mut [[f32; 3]]) {
         }
     }
     // The partial last block, one normal at a time.
-    for (n, o) in full_in.remainder().iter().zip(full_out.into_remainder().iter_mut()) {
+    for (n, o) in full_in
+        .remainder()
+        .iter()
+        .zip(full_out.into_remainder().iter_mut())
+    {
         *o = p.eval(*n);
     }
 }

@@ -403,7 +403,7 @@ fn bench_subject(
         let r = relight::relight(&photos[from].photo, &[RelightJob { analysis: a, target }], ropts)?;
         Ok(window_pixels(&r.image, &g))
     };
-    let mut case = |from: usize, to: usize, out: &[[f32; 3]]| -> anyhow::Result<(Scores, Scores, Scores)> {
+    let case = |from: usize, to: usize, out: &[[f32; 3]]| -> anyhow::Result<(Scores, Scores, Scores)> {
         let input = &truth_px[from];
         let truth = &truth_px[to];
         let gain = metrics::global_gain(input, truth, &g.maps.mask);

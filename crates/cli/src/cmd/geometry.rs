@@ -41,7 +41,13 @@ pub struct Args {
 }
 
 /// The files written into the output folder, in the order they are written.
-pub const OUTPUTS: [&str; 5] = ["landmarks.json", "normals.png", "mask.png", "regions.png", "overlay.png"];
+pub const OUTPUTS: [&str; 5] = [
+    "landmarks.json",
+    "normals.png",
+    "mask.png",
+    "regions.png",
+    "overlay.png",
+];
 
 /// Runs `relight geometry`.
 pub fn run(args: Args) -> anyhow::Result<()> {
@@ -75,9 +81,20 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let json = landmarks_file::write_landmarks(w, h, &faces).context("landmarks.json")?;
     relight::save_text(&json, &paths[0], &inputs, args.force)?;
     let src = Some(args.photo.as_path());
-    relight::save_png(&raster::normals_rgb(w, h, &maps), &paths[1], &[src], args.force)?;
-    save_gray(raster::mask_gray(w, h, &maps), &paths[2], src, args.force)?;
-    relight::save_png(&raster::regions_rgb(w, h, &maps), &paths[3], &[src], args.force)?;
+    relight::save_png(
+        &raster::normals_rgb(w, h, &maps),
+        &paths[1],
+        &[src],
+        args.force,
+    )?;
+    let mask = relight_photo::DynamicImage::ImageLuma8(raster::mask_gray(w, h, &maps));
+    save_gray(&mask, &paths[2], src, args.force)?;
+    relight::save_png(
+        &raster::regions_rgb(w, h, &maps),
+        &paths[3],
+        &[src],
+        args.force,
+    )?;
     let mut overlay = photo.photo.to_rgb8();
     raster::draw_overlay(&mut overlay, &faces);
     relight::save_png(&overlay, &paths[4], &[src], args.force)?;
@@ -87,18 +104,27 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         None if count > 1 => format!("all {count} faces (largest first; pick one with --face N)"),
         None => "1 face".to_string(),
     };
-    eprintln!("relight: {}: {which}; wrote {}", photo.name(), args.output.display());
+    eprintln!(
+        "relight: {}: {which}; wrote {}",
+        photo.name(),
+        args.output.display()
+    );
     Ok(())
 }
 
 /// The mask as an 8-bit greyscale PNG (one channel, as outside scripts expect of a mask).
-fn save_gray(gray: image::GrayImage, out: &Path, src: Option<&Path>, force: bool) -> anyhow::Result<()> {
+fn save_gray(
+    gray: &relight_photo::DynamicImage,
+    out: &Path,
+    src: Option<&Path>,
+    force: bool,
+) -> anyhow::Result<()> {
     let opts = relight_photo::SaveOptions {
         force,
         inputs: src.iter().map(|p| p.to_path_buf()).collect(),
         format: relight_photo::OutputFormat::Exactly(relight_photo::ImageFormat::Png),
         ..Default::default()
     };
-    relight_photo::save(&relight_photo::DynamicImage::ImageLuma8(gray), out, &opts)?;
+    relight_photo::save(gray, out, &opts)?;
     Ok(())
 }
