@@ -144,7 +144,10 @@ impl OutputArgs {
 
     /// Relight options from these flags.
     pub fn relight_options(&self) -> RelightOptions {
-        RelightOptions { repair: self.repair.into(), ..RelightOptions::default() }
+        RelightOptions {
+            repair: self.repair.into(),
+            ..RelightOptions::default()
+        }
     }
 }
 
@@ -192,8 +195,10 @@ pub fn relight_and_write(
 ) -> anyhow::Result<relight::Relit> {
     let relit = relight::relight(photo, jobs, &out.relight_options())?;
     if let Some(sphere) = &out.sphere {
-        let pairs: Vec<(ShRgb, ShRgb)> =
-            jobs.iter().map(|j| (j.analysis.estimate.sh, j.target)).collect();
+        let pairs: Vec<(ShRgb, ShRgb)> = jobs
+            .iter()
+            .map(|j| (j.analysis.estimate.sh, j.target))
+            .collect();
         let img = relight::sphere_sheet(&pairs, 256);
         relight::save_png(&img, sphere, &[photo.path()], out.force)
             .with_context(|| format!("writing {}", sphere.display()))?;

@@ -10,7 +10,11 @@ fn shared() -> PathBuf {
     let p = std::env::var_os("RELIGHT_SHARED")
         .map(PathBuf::from)
         .unwrap_or_else(|| PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../../../shared")));
-    assert!(p.is_dir(), "the shared data folder is missing: {} (set RELIGHT_SHARED)", p.display());
+    assert!(
+        p.is_dir(),
+        "the shared data folder is missing: {} (set RELIGHT_SHARED)",
+        p.display()
+    );
     p
 }
 
@@ -40,7 +44,10 @@ fn assert_fails(o: &Output, code: i32, needle: &str) {
     assert_eq!(o.status.code(), Some(code), "exit code; stderr: {e}");
     let lines: Vec<&str> = e.lines().collect();
     assert_eq!(lines.len(), 1, "one line on stderr, got: {e:?}");
-    assert!(lines[0].starts_with("relight: "), "message starts with `relight: `: {e:?}");
+    assert!(
+        lines[0].starts_with("relight: "),
+        "message starts with `relight: `: {e:?}"
+    );
     assert!(e.contains(needle), "stderr {e:?} should mention {needle:?}");
     assert!(!e.contains("panicked"), "no panic: {e}");
 }
@@ -76,7 +83,11 @@ fn no_face_exits_3_and_writes_nothing() {
     ] {
         let o = relight(t.path(), &args);
         assert_fails(&o, 3, "no face found in blank.png");
-        assert_eq!(files_in(t.path()), vec!["blank.png"], "{args:?} left a file");
+        assert_eq!(
+            files_in(t.path()),
+            vec!["blank.png"],
+            "{args:?} left a file"
+        );
         assert!(o.stdout.is_empty(), "{args:?} printed to stdout");
     }
 }
@@ -84,8 +95,15 @@ fn no_face_exits_3_and_writes_nothing() {
 #[test]
 fn unreadable_and_missing_photos_fail_cleanly() {
     let t = tempfile::tempdir().unwrap();
-    std::fs::write(t.path().join("broken.jpg"), b"\xff\xd8\xff\xe0 this is not a jpeg").unwrap();
-    let o = relight(t.path(), &["rotate", "broken.jpg", "--yaw", "10", "-o", "out.jpg"]);
+    std::fs::write(
+        t.path().join("broken.jpg"),
+        b"\xff\xd8\xff\xe0 this is not a jpeg",
+    )
+    .unwrap();
+    let o = relight(
+        t.path(),
+        &["rotate", "broken.jpg", "--yaw", "10", "-o", "out.jpg"],
+    );
     assert_fails(&o, 1, "broken.jpg");
     let o = relight(t.path(), &["estimate", "missing.png"]);
     assert_fails(&o, 1, "missing.png");
@@ -96,21 +114,50 @@ fn unreadable_and_missing_photos_fail_cleanly() {
 fn wrong_lighting_json_fails_cleanly() {
     let t = tempfile::tempdir().unwrap();
     copy_astronaut(t.path());
-    std::fs::write(t.path().join("light.json"), br#"{"version": 1, "sh": [[1, 2]]}"#).unwrap();
-    let o = relight(t.path(), &["apply", "astronaut.png", "light.json", "-o", "out.png"]);
+    std::fs::write(
+        t.path().join("light.json"),
+        br#"{"version": 1, "sh": [[1, 2]]}"#,
+    )
+    .unwrap();
+    let o = relight(
+        t.path(),
+        &["apply", "astronaut.png", "light.json", "-o", "out.png"],
+    );
     assert_fails(&o, 1, "light.json");
     std::fs::write(t.path().join("nojson.json"), b"{ not json").unwrap();
-    let o = relight(t.path(), &["apply", "astronaut.png", "nojson.json", "-o", "out.png"]);
+    let o = relight(
+        t.path(),
+        &["apply", "astronaut.png", "nojson.json", "-o", "out.png"],
+    );
     assert_fails(&o, 1, "nojson.json");
-    assert_eq!(files_in(t.path()), vec!["astronaut.png", "light.json", "nojson.json"]);
+    assert_eq!(
+        files_in(t.path()),
+        vec!["astronaut.png", "light.json", "nojson.json"]
+    );
 }
 
 #[test]
 fn wrong_landmark_file_fails_cleanly() {
     let t = tempfile::tempdir().unwrap();
     copy_astronaut(t.path());
-    std::fs::write(t.path().join("lm.json"), br#"{"faces": [{"landmarks": [[1, 2]]}]}"#).unwrap();
-    let o = relight(t.path(), &["rotate", "astronaut.png", "--yaw", "10", "--landmarks", "lm.json", "-o", "o.png"]);
+    std::fs::write(
+        t.path().join("lm.json"),
+        br#"{"faces": [{"landmarks": [[1, 2]]}]}"#,
+    )
+    .unwrap();
+    let o = relight(
+        t.path(),
+        &[
+            "rotate",
+            "astronaut.png",
+            "--yaw",
+            "10",
+            "--landmarks",
+            "lm.json",
+            "-o",
+            "o.png",
+        ],
+    );
     assert_fails(&o, 1, "lm.json");
     assert_eq!(files_in(t.path()), vec!["astronaut.png", "lm.json"]);
 }
@@ -121,7 +168,10 @@ fn transfer_between_different_sizes_needs_landmarks_that_fit() {
     let t = tempfile::tempdir().unwrap();
     copy_astronaut(t.path());
     blank_png(t.path(), "small.png", 64, 48);
-    let o = relight(t.path(), &["estimate", "astronaut.png", "--json", "est.json"]);
+    let o = relight(
+        t.path(),
+        &["estimate", "astronaut.png", "--json", "est.json"],
+    );
     assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
     // The geometry command's file is the landmark format; make one from the estimate's face via
     // `relight geometry` when available, else skip this part loudly.
@@ -131,7 +181,16 @@ fn transfer_between_different_sizes_needs_landmarks_that_fit() {
     assert!(lm.is_file(), "relight geometry wrote no landmarks.json");
     let o = relight(
         t.path(),
-        &["transfer", "astronaut.png", "--from", "small.png", "--ref-landmarks", "geo/landmarks.json", "-o", "out.png"],
+        &[
+            "transfer",
+            "astronaut.png",
+            "--from",
+            "small.png",
+            "--ref-landmarks",
+            "geo/landmarks.json",
+            "-o",
+            "out.png",
+        ],
     );
     assert_ne!(o.status.code(), Some(0));
     assert_fails(&o, 1, "landmarks");
@@ -143,15 +202,43 @@ fn never_overwrites_without_force_and_never_an_input() {
     let t = tempfile::tempdir().unwrap();
     copy_astronaut(t.path());
     std::fs::write(t.path().join("out.png"), b"keep me").unwrap();
-    let o = relight(t.path(), &["rotate", "astronaut.png", "--yaw", "10", "-o", "out.png"]);
+    let o = relight(
+        t.path(),
+        &["rotate", "astronaut.png", "--yaw", "10", "-o", "out.png"],
+    );
     assert_fails(&o, 1, "out.png");
     assert_eq!(std::fs::read(t.path().join("out.png")).unwrap(), b"keep me");
     let before = std::fs::read(t.path().join("astronaut.png")).unwrap();
-    let o = relight(t.path(), &["rotate", "astronaut.png", "--yaw", "10", "-o", "astronaut.png", "--force"]);
+    let o = relight(
+        t.path(),
+        &[
+            "rotate",
+            "astronaut.png",
+            "--yaw",
+            "10",
+            "-o",
+            "astronaut.png",
+            "--force",
+        ],
+    );
     assert_fails(&o, 1, "input");
-    assert_eq!(std::fs::read(t.path().join("astronaut.png")).unwrap(), before);
+    assert_eq!(
+        std::fs::read(t.path().join("astronaut.png")).unwrap(),
+        before
+    );
     assert_eq!(files_in(t.path()), vec!["astronaut.png", "out.png"]);
-    let o = relight(t.path(), &["rotate", "astronaut.png", "--yaw", "10", "-o", "out.png", "--force"]);
+    let o = relight(
+        t.path(),
+        &[
+            "rotate",
+            "astronaut.png",
+            "--yaw",
+            "10",
+            "-o",
+            "out.png",
+            "--force",
+        ],
+    );
     assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
     assert!(image::open(t.path().join("out.png")).is_ok());
 }
@@ -161,7 +248,18 @@ fn usage_errors_exit_2() {
     let t = tempfile::tempdir().unwrap();
     let o = relight(t.path(), &["rotate", "x.png", "-o", "y.png"]); // --yaw missing
     assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
-    let o = relight(t.path(), &["apply", "x.png", "l.json", "-o", "y.png", "--intensity", "loud"]);
+    let o = relight(
+        t.path(),
+        &[
+            "apply",
+            "x.png",
+            "l.json",
+            "-o",
+            "y.png",
+            "--intensity",
+            "loud",
+        ],
+    );
     assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
     assert!(files_in(t.path()).is_empty());
 }
@@ -188,7 +286,8 @@ fn estimate_json_has_the_documented_fields() {
     // --json FILE writes the same, and refuses to overwrite.
     let o = relight(t.path(), &["estimate", "astronaut.png", "--json", "e.json"]);
     assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
-    let w: serde_json::Value = serde_json::from_slice(&std::fs::read(t.path().join("e.json")).unwrap()).unwrap();
+    let w: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(t.path().join("e.json")).unwrap()).unwrap();
     assert_eq!(w["faces"], v["faces"]);
     let o = relight(t.path(), &["estimate", "astronaut.png", "--json", "e.json"]);
     assert_fails(&o, 1, "e.json");
@@ -202,13 +301,20 @@ fn check_relit_only_inside_face(args: &[&str], out: &str) {
     let o = relight(t.path(), &["estimate", "astronaut.png"]);
     assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
     let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
-    let b: Vec<f64> = v["faces"][0]["bbox"].as_array().unwrap().iter().map(|x| x.as_f64().unwrap()).collect();
+    let b: Vec<f64> = v["faces"][0]["bbox"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|x| x.as_f64().unwrap())
+        .collect();
     let mut full = vec!["astronaut.png"];
     full.extend_from_slice(args);
     full.extend_from_slice(&["-o", out]);
     let o = relight(t.path(), &full);
     assert_eq!(o.status.code(), Some(0), "{full:?}: {}", stderr(&o));
-    let a = image::open(t.path().join("astronaut.png")).unwrap().to_rgb8();
+    let a = image::open(t.path().join("astronaut.png"))
+        .unwrap()
+        .to_rgb8();
     let r = image::open(t.path().join(out)).unwrap().to_rgb8();
     assert_eq!(a.dimensions(), r.dimensions());
     // The feathered mask may reach a little beyond the landmarks' box.
@@ -226,8 +332,14 @@ fn check_relit_only_inside_face(args: &[&str], out: &str) {
             }
         }
     }
-    assert_eq!(outside_changed, 0, "{full:?}: pixels changed outside the face");
-    assert!(inside_changed > 2000, "{full:?}: only {inside_changed} face pixels changed");
+    assert_eq!(
+        outside_changed, 0,
+        "{full:?}: pixels changed outside the face"
+    );
+    assert!(
+        inside_changed > 2000,
+        "{full:?}: only {inside_changed} face pixels changed"
+    );
 }
 
 #[test]
@@ -237,14 +349,26 @@ fn rotate_changes_only_the_face() {
 
 #[test]
 fn edit_changes_only_the_face() {
-    check_relit_only_inside_face(&["edit", "--add-light", "-1,0.2,0.5:warm:0.8", "--ambient", "0.1"], "edit.png");
+    check_relit_only_inside_face(
+        &[
+            "edit",
+            "--add-light",
+            "-1,0.2,0.5:warm:0.8",
+            "--ambient",
+            "0.1",
+        ],
+        "edit.png",
+    );
 }
 
 #[test]
 fn output_to_stdout_is_the_photo() {
     let t = tempfile::tempdir().unwrap();
     copy_astronaut(t.path());
-    let o = relight(t.path(), &["rotate", "astronaut.png", "--yaw", "-20", "-o", "-"]);
+    let o = relight(
+        t.path(),
+        &["rotate", "astronaut.png", "--yaw", "-20", "-o", "-"],
+    );
     assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
     let img = image::load_from_memory(&o.stdout).expect("stdout holds an image");
     assert_eq!((img.width(), img.height()), (512, 512));

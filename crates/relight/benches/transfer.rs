@@ -14,20 +14,31 @@ fn shared() -> PathBuf {
     let p = std::env::var_os("RELIGHT_SHARED")
         .map(PathBuf::from)
         .unwrap_or_else(|| PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../../../shared")));
-    assert!(p.is_dir(), "the shared data folder is missing: {}", p.display());
+    assert!(
+        p.is_dir(),
+        "the shared data folder is missing: {}",
+        p.display()
+    );
     p
 }
 
 /// A 640×480 JPEG of astronaut (and its mirror image).
 fn jpegs() -> (Vec<u8>, Vec<u8>) {
     let path = shared().join("data/faces/astronaut.png");
-    let img = image::open(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display())).to_rgb8();
+    let img = image::open(&path)
+        .unwrap_or_else(|e| panic!("{}: {e}", path.display()))
+        .to_rgb8();
     let small = image::imageops::resize(&img, 480, 480, image::imageops::FilterType::Triangle);
     let mut canvas = image::RgbImage::from_pixel(640, 480, image::Rgb([90, 90, 90]));
     image::imageops::replace(&mut canvas, &small, 80, 0);
     let mirror = image::imageops::flip_horizontal(&canvas);
     let enc = |im: image::RgbImage| {
-        encode_to_vec(&image::DynamicImage::ImageRgb8(im), ImageFormat::Jpeg, &SaveOptions::default()).unwrap()
+        encode_to_vec(
+            &image::DynamicImage::ImageRgb8(im),
+            ImageFormat::Jpeg,
+            &SaveOptions::default(),
+        )
+        .unwrap()
     };
     (enc(canvas), enc(mirror))
 }
@@ -41,7 +52,10 @@ fn transfer_once(relighter: &Relighter, photo: &[u8], reference: &[u8]) -> Vec<u
     let light = refs[0].estimate.sh;
     let jobs: Vec<RelightJob> = faces
         .iter()
-        .map(|f| RelightJob { analysis: f, target: target::transferred(f, &light, Keep::default()) })
+        .map(|f| RelightJob {
+            analysis: f,
+            target: target::transferred(f, &light, Keep::default()),
+        })
         .collect();
     let relit = relight::relight(&p, &jobs, &RelightOptions::default()).unwrap();
     let out = p.encode(&relit.image).unwrap();
@@ -60,28 +74,49 @@ fn bench(c: &mut Criterion) {
         })
     });
     let relighter = Relighter::with_models().unwrap();
-    g.bench_function("end_to_end_models_loaded", |b| b.iter(|| transfer_once(&relighter, &photo, &reference)));
-    g.bench_function("stage_model_loading", |b| b.iter(|| Relighter::with_models().unwrap()));
+    g.bench_function("end_to_end_models_loaded", |b| {
+        b.iter(|| transfer_once(&relighter, &photo, &reference))
+    });
+    g.bench_function("stage_model_loading", |b| {
+        b.iter(|| Relighter::with_models().unwrap())
+    });
     g.bench_function("baseline_decode_encode", |b| {
         b.iter(|| {
             let p = LoadedPhoto::decode(&photo, &limits, None).unwrap();
-            encode_to_vec(&p.photo.image, ImageFormat::Jpeg, &SaveOptions::like(&p.photo)).unwrap()
+            encode_to_vec(
+                &p.photo.image,
+                ImageFormat::Jpeg,
+                &SaveOptions::like(&p.photo),
+            )
+            .unwrap()
         })
     });
-    g.bench_function("stage_decode_to_linear", |b| b.iter(|| LoadedPhoto::decode(&photo, &limits, None).unwrap()));
+    g.bench_function("stage_decode_to_linear", |b| {
+        b.iter(|| LoadedPhoto::decode(&photo, &limits, None).unwrap())
+    });
     let p = LoadedPhoto::decode(&photo, &limits, None).unwrap();
     g.bench_function("stage_analyze_one_photo", |b| {
         b.iter(|| relighter.analyze(&p, &AnalyzeOptions::default()).unwrap())
     });
     let faces = relighter.analyze(&p, &AnalyzeOptions::default()).unwrap();
     let light = relighter
-        .analyze(&LoadedPhoto::decode(&reference, &limits, None).unwrap(), &AnalyzeOptions::default())
+        .analyze(
+            &LoadedPhoto::decode(&reference, &limits, None).unwrap(),
+            &AnalyzeOptions::default(),
+        )
         .unwrap()[0]
         .estimate
         .sh;
-    let jobs: Vec<RelightJob> =
-        faces.iter().map(|f| RelightJob { analysis: f, target: target::transferred(f, &light, Keep::default()) }).collect();
-    g.bench_function("stage_relight", |b| b.iter(|| relight::relight(&p, &jobs, &RelightOptions::default()).unwrap()));
+    let jobs: Vec<RelightJob> = faces
+        .iter()
+        .map(|f| RelightJob {
+            analysis: f,
+            target: target::transferred(f, &light, Keep::default()),
+        })
+        .collect();
+    g.bench_function("stage_relight", |b| {
+        b.iter(|| relight::relight(&p, &jobs, &RelightOptions::default()).unwrap())
+    });
     let relit = relight::relight(&p, &jobs, &RelightOptions::default()).unwrap();
     g.bench_function("stage_encode_jpeg", |b| {
         b.iter(|| {

@@ -16,11 +16,16 @@ use relight::{
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let mut args = std::env::args_os().skip(1);
-    let input = args
+    let input = args.next().map(PathBuf::from).unwrap_or_else(|| {
+        PathBuf::from(concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/../../data/astronaut.png"
+        ))
+    });
+    let output = args
         .next()
         .map(PathBuf::from)
-        .unwrap_or_else(|| PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../../data/astronaut.png")));
-    let output = args.next().map(PathBuf::from).unwrap_or_else(|| std::env::temp_dir().join("relight-example.png"));
+        .unwrap_or_else(|| std::env::temp_dir().join("relight-example.png"));
     let yaw: f32 = match args.next() {
         Some(y) => y.to_string_lossy().parse()?,
         None => 35.0,
@@ -28,7 +33,12 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
 
     // 1. Load: decoded upright, converted to linear light (sRGB for an 8-bit photo).
     let photo = LoadedPhoto::load(&input, None)?;
-    println!("{}: {}×{}", photo.name(), photo.photo.width(), photo.photo.height());
+    println!(
+        "{}: {}×{}",
+        photo.name(),
+        photo.photo.width(),
+        photo.photo.height()
+    );
 
     // 2. Find the faces and estimate each one's radiance environment map.
     let relighter = Relighter::new();
@@ -50,8 +60,13 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
 
     // 3. Rotate each face's environment and relight by the ratio image.
     let turn = Rotation::new(yaw, 0.0, 0.0)?;
-    let jobs: Vec<RelightJob> =
-        faces.iter().map(|f| RelightJob { analysis: f, target: target::rotated(&f.estimate, turn) }).collect();
+    let jobs: Vec<RelightJob> = faces
+        .iter()
+        .map(|f| RelightJob {
+            analysis: f,
+            target: target::rotated(&f.estimate, turn),
+        })
+        .collect();
     let relit = relight::relight(&photo, &jobs, &RelightOptions::default())?;
 
     // 4. Save like the input (format from OUT's extension, bit depth, EXIF, ICC), atomically.

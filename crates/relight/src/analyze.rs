@@ -56,7 +56,10 @@ impl LandmarkInput {
             path: path.to_path_buf(),
             message: e.to_string(),
         })?;
-        Ok(LandmarkInput { path: path.to_path_buf(), bytes })
+        Ok(LandmarkInput {
+            path: path.to_path_buf(),
+            bytes,
+        })
     }
 }
 
@@ -73,7 +76,11 @@ pub struct AnalyzeOptions {
 
 impl Default for AnalyzeOptions {
     fn default() -> Self {
-        AnalyzeOptions { landmarks: None, face: FaceSelect::All, back: BackMode::Auto }
+        AnalyzeOptions {
+            landmarks: None,
+            face: FaceSelect::All,
+            back: BackMode::Auto,
+        }
     }
 }
 
@@ -125,7 +132,11 @@ pub(crate) fn mean_under(maps: &FaceMaps, sh: &relight_sh::ShRgb) -> [f32; 3] {
     if wsum == 0.0 {
         return [0.0; 3];
     }
-    [(acc[0] / wsum) as f32, (acc[1] / wsum) as f32, (acc[2] / wsum) as f32]
+    [
+        (acc[0] / wsum) as f32,
+        (acc[1] / wsum) as f32,
+        (acc[2] / wsum) as f32,
+    ]
 }
 
 impl Relighter {
@@ -152,7 +163,11 @@ impl Relighter {
     }
 
     /// The faces of a photo: detected, or read from the landmark file. Empty = no face.
-    pub fn faces(&self, photo: &LoadedPhoto, landmarks: Option<&LandmarkInput>) -> Result<Vec<Face>> {
+    pub fn faces(
+        &self,
+        photo: &LoadedPhoto,
+        landmarks: Option<&LandmarkInput>,
+    ) -> Result<Vec<Face>> {
         let (w, h) = (photo.photo.width(), photo.photo.height());
         match landmarks {
             Some(l) => crate::io::faces_from_landmarks(l, w, h),
@@ -180,7 +195,11 @@ impl Relighter {
                 vec![(i, faces.into_iter().nth(i).expect("checked"))]
             }
             FaceSelect::Index(index) => {
-                return Err(Error::NoSuchFace { name: photo.name(), index, count })
+                return Err(Error::NoSuchFace {
+                    name: photo.name(),
+                    index,
+                    count,
+                })
             }
         };
         let (w, h) = (photo.photo.width(), photo.photo.height());
@@ -197,7 +216,10 @@ impl Relighter {
     /// Finds (or reads) the selected faces and estimates each one's radiance environment map.
     pub fn analyze(&self, photo: &LoadedPhoto, opts: &AnalyzeOptions) -> Result<Vec<FaceAnalysis>> {
         let (found, geo) = self.geometry(photo, opts.landmarks.as_ref(), opts.face)?;
-        let eopts = EstimateOptions { back: opts.back, ..EstimateOptions::default() };
+        let eopts = EstimateOptions {
+            back: opts.back,
+            ..EstimateOptions::default()
+        };
         geo.into_iter()
             .map(|(index, g)| {
                 let mut a = estimate_face(photo, &g, &eopts)?;
@@ -246,7 +268,11 @@ pub(crate) fn face_samples(
     }
     for i in 0..n {
         let skin = maps.region[i] == Region::Skin as u8;
-        prior.push(if skin { maps.mask[i].clamp(0.0, 1.0) } else { 0.0 });
+        prior.push(if skin {
+            maps.mask[i].clamp(0.0, 1.0)
+        } else {
+            0.0
+        });
     }
     (rgb, maps.normals.clone(), prior)
 }

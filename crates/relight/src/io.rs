@@ -7,7 +7,7 @@ use std::io::Write as _;
 use std::path::{Path, PathBuf};
 
 use relight_face::{Face, FaceMaps};
-use relight_photo::{BitDepth, LinearImage, Limits, Photo, SaveOptions, Transfer};
+use relight_photo::{BitDepth, Limits, LinearImage, Photo, SaveOptions, Transfer};
 
 use crate::{Error, LandmarkInput, Relit, Result};
 
@@ -31,7 +31,11 @@ impl LoadedPhoto {
     }
 
     /// Decodes bytes (an upload) with `limits`.
-    pub fn decode(bytes: &[u8], limits: &Limits, transfer: Option<Transfer>) -> Result<LoadedPhoto> {
+    pub fn decode(
+        bytes: &[u8],
+        limits: &Limits,
+        transfer: Option<Transfer>,
+    ) -> Result<LoadedPhoto> {
         let photo = relight_photo::decode(bytes, limits)?;
         Ok(LoadedPhoto::from_photo(photo, transfer))
     }
@@ -40,7 +44,11 @@ impl LoadedPhoto {
     pub fn from_photo(photo: Photo, transfer: Option<Transfer>) -> LoadedPhoto {
         let transfer = transfer.unwrap_or_else(|| Transfer::default_for(&photo));
         let linear = photo.to_linear(transfer);
-        LoadedPhoto { photo, transfer, linear }
+        LoadedPhoto {
+            photo,
+            transfer,
+            linear,
+        }
     }
 
     /// The photo's name for messages (its path, or "input bytes").
@@ -73,10 +81,16 @@ pub fn check_output(out: &Path, inputs: &[&Path], force: bool) -> Result<()> {
         return Ok(());
     }
     if inputs.iter().any(|i| same_file(i, out)) {
-        return Err(relight_photo::PhotoError::WouldOverwriteInput { path: out.to_path_buf() }.into());
+        return Err(relight_photo::PhotoError::WouldOverwriteInput {
+            path: out.to_path_buf(),
+        }
+        .into());
     }
     if !force && out.symlink_metadata().is_ok() {
-        return Err(relight_photo::PhotoError::Exists { path: out.to_path_buf() }.into());
+        return Err(relight_photo::PhotoError::Exists {
+            path: out.to_path_buf(),
+        }
+        .into());
     }
     Ok(())
 }
@@ -86,20 +100,32 @@ pub fn check_output(out: &Path, inputs: &[&Path], force: bool) -> Result<()> {
 /// input, over an existing file only with `force`.
 pub fn save_like(photo: &LoadedPhoto, relit: &Relit, out: &Path, force: bool) -> Result<()> {
     let img = photo.encode(&relit.image)?;
-    let opts = SaveOptions { force, ..SaveOptions::like(&photo.photo) };
+    let opts = SaveOptions {
+        force,
+        ..SaveOptions::like(&photo.photo)
+    };
     relight_photo::save(&img, out, &opts)?;
     Ok(())
 }
 
 /// Saves an 8-bit RGB image (a sphere sheet) as PNG, atomically.
-pub fn save_png(img: &image::RgbImage, out: &Path, inputs: &[Option<&Path>], force: bool) -> Result<()> {
+pub fn save_png(
+    img: &image::RgbImage,
+    out: &Path,
+    inputs: &[Option<&Path>],
+    force: bool,
+) -> Result<()> {
     let opts = SaveOptions {
         force,
         inputs: inputs.iter().flatten().map(|p| p.to_path_buf()).collect(),
         format: relight_photo::OutputFormat::Exactly(relight_photo::ImageFormat::Png),
         ..SaveOptions::default()
     };
-    relight_photo::save(&relight_photo::DynamicImage::ImageRgb8(img.clone()), out, &opts)?;
+    relight_photo::save(
+        &relight_photo::DynamicImage::ImageRgb8(img.clone()),
+        out,
+        &opts,
+    )?;
     Ok(())
 }
 
@@ -123,11 +149,18 @@ pub fn save_text(text: &str, out: &Path, inputs: &[&Path], force: bool) -> Resul
         .suffix(".tmp")
         .tempfile_in(&dir)
         .map_err(|e| io_error(&dir, e))?;
-    tmp.write_all(text.as_bytes()).map_err(|e| io_error(out, e))?;
-    let done = if force { tmp.persist(out).map(drop) } else { tmp.persist_noclobber(out).map(drop) };
+    tmp.write_all(text.as_bytes())
+        .map_err(|e| io_error(out, e))?;
+    let done = if force {
+        tmp.persist(out).map(drop)
+    } else {
+        tmp.persist_noclobber(out).map(drop)
+    };
     done.map_err(|e| {
         if e.error.kind() == std::io::ErrorKind::AlreadyExists {
-            Error::from(relight_photo::PhotoError::Exists { path: out.to_path_buf() })
+            Error::from(relight_photo::PhotoError::Exists {
+                path: out.to_path_buf(),
+            })
         } else {
             io_error(out, e.error)
         }
@@ -135,7 +168,11 @@ pub fn save_text(text: &str, out: &Path, inputs: &[&Path], force: bool) -> Resul
 }
 
 fn io_error(path: &Path, source: std::io::Error) -> Error {
-    relight_photo::PhotoError::Io { path: path.to_path_buf(), source }.into()
+    relight_photo::PhotoError::Io {
+        path: path.to_path_buf(),
+        source,
+    }
+    .into()
 }
 
 /// How the photo's values were quantized, for the repair's noise model (§5.1).
@@ -152,11 +189,22 @@ pub(crate) fn quantization(photo: &LoadedPhoto) -> relight_repair::Quantization 
 /// The faces a landmark file gives for a `width`×`height` photo: a 468-point file must have been
 /// written for a photo of this size (geometry found once is reused only in the same framing);
 /// feature points are fitted with the canonical mesh (the paper's manual route, §6).
-pub(crate) fn faces_from_landmarks(l: &LandmarkInput, width: u32, height: u32) -> Result<Vec<Face>> {
+pub(crate) fn faces_from_landmarks(
+    l: &LandmarkInput,
+    width: u32,
+    height: u32,
+) -> Result<Vec<Face>> {
     use relight_face::landmarks_file::{parse_landmarks, LandmarkInput as File};
-    let bad = |message: String| Error::Landmarks { path: l.path.clone(), message };
+    let bad = |message: String| Error::Landmarks {
+        path: l.path.clone(),
+        message,
+    };
     match parse_landmarks(&l.bytes).map_err(|e| bad(e.to_string()))? {
-        File::Mesh { width: fw, height: fh, faces } => {
+        File::Mesh {
+            width: fw,
+            height: fh,
+            faces,
+        } => {
             if (fw, fh) != (width, height) {
                 return Err(bad(format!(
                     "written for a {fw}×{fh} photo, but this photo is {width}×{height}"
@@ -177,5 +225,10 @@ pub(crate) fn faces_from_landmarks(l: &LandmarkInput, width: u32, height: u32) -
 
 /// The face's maps at full resolution.
 pub(crate) fn rasterize(face: &Face, width: u32, height: u32) -> FaceMaps {
-    relight_face::raster::rasterize(face, width, height, &relight_face::raster::RasterOptions::default())
+    relight_face::raster::rasterize(
+        face,
+        width,
+        height,
+        &relight_face::raster::RasterOptions::default(),
+    )
 }

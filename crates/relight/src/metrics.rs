@@ -57,11 +57,21 @@ pub fn compare(
     let m = (3 * count) as f64;
     let mse = se / m;
     // PSNR of identical images is infinite; cap at 100 dB so JSON stays finite.
-    let psnr = if mse > 1e-10 { 10.0 * (1.0 / mse).log10() } else { 100.0 };
+    let psnr = if mse > 1e-10 {
+        10.0 * (1.0 / mse).log10()
+    } else {
+        100.0
+    };
     // min over a of sum (a x - y)^2 = yy - xy^2 / xx.
-    let si_mse = if xx > 0.0 { ((yy - xy * xy / xx) / m).max(0.0) } else { yy / m };
+    let si_mse = if xx > 0.0 {
+        ((yy - xy * xy / xx) / m).max(0.0)
+    } else {
+        yy / m
+    };
     let lum = |img: &[[f32; 3]]| -> Vec<f64> {
-        img.iter().map(|p| (clip(p[0]) + clip(p[1]) + clip(p[2])) / 3.0).collect()
+        img.iter()
+            .map(|p| (clip(p[0]) + clip(p[1]) + clip(p[2])) / 3.0)
+            .collect()
     };
     let ssim = ssim_masked(&lum(output), &lum(truth), mask, width, height);
     Some(Metrics { psnr, ssim, si_mse })
@@ -82,7 +92,10 @@ fn ssim_masked(x: &[f64], y: &[f64], mask: &[f32], w: usize, h: usize) -> f64 {
             (-d * d / (2.0 * SIGMA * SIGMA)).exp()
         })
         .collect();
-    let inside: Vec<f64> = mask.iter().map(|&m| if m >= INSIDE { 1.0 } else { 0.0 }).collect();
+    let inside: Vec<f64> = mask
+        .iter()
+        .map(|&m| if m >= INSIDE { 1.0 } else { 0.0 })
+        .collect();
     // Separable weighted sums of m, m x, m y, m x², m y², m x y.
     let fields: [Vec<f64>; 6] = [
         inside.clone(),
@@ -107,8 +120,8 @@ fn ssim_masked(x: &[f64], y: &[f64], mask: &[f32], w: usize, h: usize) -> f64 {
         let vx = (blurred[3][i] / wsum - mx * mx).max(0.0);
         let vy = (blurred[4][i] / wsum - my * my).max(0.0);
         let cxy = blurred[5][i] / wsum - mx * my;
-        let s = ((2.0 * mx * my + C1) * (2.0 * cxy + C2))
-            / ((mx * mx + my * my + C1) * (vx + vy + C2));
+        let s =
+            ((2.0 * mx * my + C1) * (2.0 * cxy + C2)) / ((mx * mx + my * my + C1) * (vx + vy + C2));
         sum += s;
         count += 1;
     }
@@ -162,7 +175,10 @@ pub fn global_gain(input: &[[f32; 3]], truth: &[[f32; 3]], mask: &[f32]) -> Vec<
         }
     }
     let k = if si > 0.0 { (st / si) as f32 } else { 1.0 };
-    input.iter().map(|p| [p[0] * k, p[1] * k, p[2] * k]).collect()
+    input
+        .iter()
+        .map(|p| [p[0] * k, p[1] * k, p[2] * k])
+        .collect()
 }
 
 /// Angle in degrees between two directions (not necessarily unit); 180 if either is zero.
@@ -184,7 +200,11 @@ pub fn median(values: &[f64]) -> Option<f64> {
     }
     v.sort_by(|a, b| a.total_cmp(b));
     let n = v.len();
-    Some(if n % 2 == 1 { v[n / 2] } else { 0.5 * (v[n / 2 - 1] + v[n / 2]) })
+    Some(if n % 2 == 1 {
+        v[n / 2]
+    } else {
+        0.5 * (v[n / 2 - 1] + v[n / 2])
+    })
 }
 
 #[cfg(test)]
@@ -228,14 +248,21 @@ mod tests {
     fn gain_is_forgiven_only_by_si_mse() {
         let (w, h) = (20, 20);
         let a = ramp(w, h);
-        let b: Vec<[f32; 3]> = a.iter().map(|p| [p[0] * 0.5, p[1] * 0.5, p[2] * 0.5]).collect();
+        let b: Vec<[f32; 3]> = a
+            .iter()
+            .map(|p| [p[0] * 0.5, p[1] * 0.5, p[2] * 0.5])
+            .collect();
         let mask = vec![1.0; w * h];
         let m = compare(&a, &b, &mask, w, h).unwrap();
         assert!(m.psnr < 20.0);
         assert!(m.si_mse < 1e-10);
         let g = global_gain(&a, &b, &mask);
         let mg = compare(&g, &b, &mask, w, h).unwrap();
-        assert!(mg.psnr > 90.0, "gain baseline should undo a pure gain: {}", mg.psnr);
+        assert!(
+            mg.psnr > 90.0,
+            "gain baseline should undo a pure gain: {}",
+            mg.psnr
+        );
     }
 
     #[test]

@@ -61,7 +61,11 @@ pub struct Relit {
 /// face's window, blended by its soft mask, I + m · (I′ − I); where outliers call for it,
 /// repaired first (§5.1). Faces are processed in order on the same image, so overlapping faces
 /// compose. Pixels outside every mask keep their exact input values.
-pub fn relight(photo: &LoadedPhoto, jobs: &[RelightJob<'_>], opts: &RelightOptions) -> Result<Relit> {
+pub fn relight(
+    photo: &LoadedPhoto,
+    jobs: &[RelightJob<'_>],
+    opts: &RelightOptions,
+) -> Result<Relit> {
     let mut image = photo.linear.clone();
     let mut faces = Vec::with_capacity(jobs.len());
     let quant = crate::io::quantization(photo);
@@ -87,14 +91,23 @@ fn relight_face(
     let ratio = relight_relit::ratio_image((w, h), &maps.normals, old, &job.target, &opts.ratio)
         .map_err(|e| err(&e))?;
     if opts.repair == RepairMode::Off {
-        relight_relit::apply_ratio(&mut image.data, stride, (win.x0 as usize, win.y0 as usize, w, h), &ratio, &maps.mask)
-            .map_err(|e| err(&e))?;
+        relight_relit::apply_ratio(
+            &mut image.data,
+            stride,
+            (win.x0 as usize, win.y0 as usize, w, h),
+            &ratio,
+            &maps.mask,
+        )
+        .map_err(|e| err(&e))?;
         return Ok(RelitFace {
             index: a.index,
             outlier_share: 0.0,
             repaired: false,
             repaired_pixels: 0,
-            repair: relight_repair::RepairReport { mode: RepairMode::Off, ..Default::default() },
+            repair: relight_repair::RepairReport {
+                mode: RepairMode::Off,
+                ..Default::default()
+            },
         });
     }
     let (original, _, _) = crate::analyze::face_samples(image, maps);
@@ -106,12 +119,25 @@ fn relight_face(
     let shading: Vec<[f32; 3]> = maps.normals.iter().map(|&n| old.eval(n)).collect();
     let outcome = {
         let input = relight_repair::RepairInput::new(
-            w, h, &original, &relit, &ratio, &shading, &maps.mask, &maps.region,
+            w,
+            h,
+            &original,
+            &relit,
+            &ratio,
+            &shading,
+            &maps.mask,
+            &maps.region,
         )
         .with_robust_weights(&a.estimate.weights)
         .with_quantization(quant);
-        relight_repair::run(&input, opts.repair, &opts.outliers, &opts.synthesis, &opts.auto_rule)
-            .map_err(|e| err(&e))?
+        relight_repair::run(
+            &input,
+            opts.repair,
+            &opts.outliers,
+            &opts.synthesis,
+            &opts.auto_rule,
+        )
+        .map_err(|e| err(&e))?
     };
     outcome.repaired.apply(&mut relit);
     // Blend through the soft mask: I + m (I′ − I); m ≤ 0 leaves the pixel bit for bit.
@@ -149,7 +175,11 @@ pub fn sphere_sheet(pairs: &[(ShRgb, ShRgb)], size: u32) -> image::RgbImage {
     let rows = pairs.len().max(1) as u32;
     let mut img = image::RgbImage::from_pixel(2 * size, rows * size, image::Rgb(BACKGROUND));
     for (row, (a, b)) in pairs.iter().enumerate() {
-        let auto = |sh: &ShRgb| sphere_picture(sh, size, Exposure::default()).ok().map(|p| p.scale);
+        let auto = |sh: &ShRgb| {
+            sphere_picture(sh, size, Exposure::default())
+                .ok()
+                .map(|p| p.scale)
+        };
         // The smaller auto scale belongs to the brighter sphere: use it for both.
         let scale = match (auto(a), auto(b)) {
             (Some(x), Some(y)) => x.min(y),
@@ -158,7 +188,9 @@ pub fn sphere_sheet(pairs: &[(ShRgb, ShRgb)], size: u32) -> image::RgbImage {
         };
         let ev = scale.max(1e-12).log2();
         for (col, sh) in [a, b].into_iter().enumerate() {
-            let Ok(pic) = sphere_picture(sh, size, Exposure::Fixed { ev }) else { continue };
+            let Ok(pic) = sphere_picture(sh, size, Exposure::Fixed { ev }) else {
+                continue;
+            };
             for (i, p) in pic.pixels.iter().enumerate() {
                 let (x, y) = (i as u32 % pic.width, i as u32 / pic.width);
                 img.put_pixel(col as u32 * size + x, row as u32 * size + y, image::Rgb(*p));

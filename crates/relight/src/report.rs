@@ -85,6 +85,10 @@ fn face_report(f: &FaceAnalysis) -> FaceReport {
         residual: e.residual,
         light_direction: e.light_direction,
         back: e.back.name().to_string(),
-        outlier_share: if skin > 0 { out as f32 / skin as f32 } else { 0.0 },
+        outlier_share: if skin > 0 {
+            out as f32 / skin as f32
+        } else {
+            0.0
+        },
     }
 }

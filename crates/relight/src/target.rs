@@ -65,7 +65,11 @@ impl FromStr for Rotation {
                 .filter(|x| x.is_finite())
                 .ok_or_else(|| format!("`{p}` is not a number of degrees"))?;
         }
-        Ok(Rotation { yaw: v[0], pitch: v[1], roll: v[2] })
+        Ok(Rotation {
+            yaw: v[0],
+            pitch: v[1],
+            roll: v[2],
+        })
     }
 }
 
@@ -93,7 +97,13 @@ pub fn keep(face: &FaceAnalysis, target: &ShRgb, keep: Keep) -> ShRgb {
     let now = face.mean_under(&face.estimate.sh);
     let then = face.mean_under(target);
     if keep.colour {
-        let k: [f32; 3] = std::array::from_fn(|c| if then[c] > 1e-8 { now[c] / then[c] } else { 1.0 });
+        let k: [f32; 3] = std::array::from_fn(|c| {
+            if then[c] > 1e-8 {
+                now[c] / then[c]
+            } else {
+                1.0
+            }
+        });
         target.scale_rgb(k)
     } else {
         let (a, b) = (now.iter().sum::<f32>(), then.iter().sum::<f32>());
@@ -148,7 +158,14 @@ fn skin_tint(face: &FaceAnalysis) -> [f32; 3] {
 pub fn applied(face: &FaceAnalysis, light: &ShRgb, intensity: Intensity) -> ShRgb {
     let tinted = light.scale_rgb(skin_tint(face));
     match intensity {
-        Intensity::Auto => keep(face, &tinted, Keep { colour: false, brightness: true }),
+        Intensity::Auto => keep(
+            face,
+            &tinted,
+            Keep {
+                colour: false,
+                brightness: true,
+            },
+        ),
         Intensity::Value(v) => tinted.scale(v),
     }
 }
@@ -170,11 +187,17 @@ impl FromStr for AddLight {
     fn from_str(s: &str) -> std::result::Result<AddLight, String> {
         let parts: Vec<&str> = s.split(':').collect();
         if parts.len() != 3 {
-            return Err(format!("`{s}`: expected DIR:COLOR:INTENSITY, e.g. -1,0.3,1:white:0.8"));
+            return Err(format!(
+                "`{s}`: expected DIR:COLOR:INTENSITY, e.g. -1,0.3,1:white:0.8"
+            ));
         }
         let d: Vec<f32> = parts[0]
             .split(',')
-            .map(|v| v.trim().parse::<f32>().map_err(|_| format!("`{v}` is not a number")))
+            .map(|v| {
+                v.trim()
+                    .parse::<f32>()
+                    .map_err(|_| format!("`{v}` is not a number"))
+            })
             .collect::<std::result::Result<_, _>>()?;
         if d.len() != 3 || !d.iter().all(|v| v.is_finite()) {
             return Err(format!("`{}`: DIR must be three numbers x,y,z", parts[0]));
@@ -190,7 +213,11 @@ impl FromStr for AddLight {
             .ok()
             .filter(|v| v.is_finite())
             .ok_or_else(|| format!("`{}`: INTENSITY must be a number", parts[2]))?;
-        Ok(AddLight { direction: [d[0] / len, d[1] / len, d[2] / len], colour, intensity })
+        Ok(AddLight {
+            direction: [d[0] / len, d[1] / len, d[2] / len],
+            colour,
+            intensity,
+        })
     }
 }
 
@@ -222,7 +249,9 @@ fn parse_colour(s: &str) -> std::result::Result<[f32; 3], String> {
         };
         return Ok([lin(byte(0)), lin(byte(2)), lin(byte(4))]);
     }
-    Err(format!("`{s}`: COLOR must be white, warm, cool, red, green, blue or #rrggbb"))
+    Err(format!(
+        "`{s}`: COLOR must be white, warm, cool, red, green, blue or #rrggbb"
+    ))
 }
 
 /// Edits applied to an estimated map, in this order: rotation, warmth, ambient, added lights.
@@ -261,14 +290,22 @@ pub fn edited(face: &FaceAnalysis, edit: &Edit) -> ShRgb {
         sh = sh.add(&amb);
     }
     for l in &edit.add_lights {
-        let unit = Light::Directional { direction: l.direction, color: [1.0; 3], intensity: 1.0 }
-            .to_sh()
-            .expect("direction checked when parsed");
+        let unit = Light::Directional {
+            direction: l.direction,
+            color: [1.0; 3],
+            intensity: 1.0,
+        }
+        .to_sh()
+        .expect("direction checked when parsed");
         // Normalize so the light adds `intensity · level` at the normal facing it (the l ≤ 2
         // truncation would otherwise show 17/16 of it). Negative intensities remove light.
         let peak = unit.eval(l.direction)[0].max(1e-6);
         let k = l.intensity * level / peak;
-        let c = [k * l.colour[0] * tint[0], k * l.colour[1] * tint[1], k * l.colour[2] * tint[2]];
+        let c = [
+            k * l.colour[0] * tint[0],
+            k * l.colour[1] * tint[1],
+            k * l.colour[2] * tint[2],
+        ];
         sh = sh.add(&unit.scale_rgb(c));
     }
     sh
@@ -291,12 +328,18 @@ mod tests {
         assert!("1,0,0:mauve:1".parse::<AddLight>().is_err());
         assert!("1,0,0:white:x".parse::<AddLight>().is_err());
         let r: Rotation = "20,-5".parse().unwrap();
-        assert_eq!(r, Rotation { yaw: 20.0, pitch: -5.0, roll: 0.0 });
+        assert_eq!(
+            r,
+            Rotation {
+                yaw: 20.0,
+                pitch: -5.0,
+                roll: 0.0
+            }
+        );
         assert!("a".parse::<Rotation>().is_err());
         assert!("1,2,3,4".parse::<Rotation>().is_err());
         assert_eq!("auto".parse::<Intensity>().unwrap(), Intensity::Auto);
         assert_eq!("1.5".parse::<Intensity>().unwrap(), Intensity::Value(1.5));
         assert!("-1".parse::<Intensity>().is_err());
     }
-
 }

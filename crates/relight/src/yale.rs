@@ -71,14 +71,20 @@ pub fn parse_manifest(text: &str) -> Result<BTreeMap<String, Vec<Shot>>, Manifes
     let header = lines.next().map(|(_, l)| l.trim()).unwrap_or("");
     let want = "file,subject,pose,azimuth_deg,elevation_deg,ambient,lx,ly,lz";
     if header != want {
-        return Err(ManifestError { line: 1, reason: format!("expected the header `{want}`") });
+        return Err(ManifestError {
+            line: 1,
+            reason: format!("expected the header `{want}`"),
+        });
     }
     for (i, line) in lines {
         let line = line.trim();
         if line.is_empty() {
             continue;
         }
-        let err = |reason: String| ManifestError { line: i + 1, reason };
+        let err = |reason: String| ManifestError {
+            line: i + 1,
+            reason,
+        };
         let f: Vec<&str> = line.split(',').collect();
         if f.len() != 9 {
             return Err(err(format!("expected 9 fields, found {}", f.len())));
@@ -87,7 +93,8 @@ pub fn parse_manifest(text: &str) -> Result<BTreeMap<String, Vec<Shot>>, Manifes
             continue; // ambient-only photo: no light to compare with
         }
         let int = |s: &str, what: &str| -> Result<i32, ManifestError> {
-            s.parse::<i32>().map_err(|_| err(format!("{what} `{s}` is not an integer")))
+            s.parse::<i32>()
+                .map_err(|_| err(format!("{what} `{s}` is not an integer")))
         };
         let flt = |s: &str, what: &str| -> Result<f32, ManifestError> {
             s.parse::<f32>()
@@ -146,7 +153,11 @@ pub fn rotation_pairs(shots: &[Shot], usable: &[bool]) -> Vec<RotationPair> {
             }
             let delta = b.azimuth - a.azimuth;
             if ROTATION_STEPS.contains(&delta) {
-                pairs.push(RotationPair { from: i, to: j, delta });
+                pairs.push(RotationPair {
+                    from: i,
+                    to: j,
+                    delta,
+                });
             }
         }
     }

@@ -33,7 +33,8 @@ pub struct Args {
 
 /// Runs `relight apply`.
 pub fn run(args: Args) -> anyhow::Result<()> {
-    args.output.precheck(&[args.photo.as_path(), args.light.as_path()])?;
+    args.output
+        .precheck(&[args.photo.as_path(), args.light.as_path()])?;
     let light = relight::lighting::load_lighting(&args.light)
         .with_context(|| format!("reading lighting {}", args.light.display()))?;
     let relighter = Relighter::new();
@@ -41,7 +42,10 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     common::say_faces(&faces, faces.first().map_or(0, |f| f.faces_found));
     let jobs: Vec<RelightJob<'_>> = faces
         .iter()
-        .map(|f| RelightJob { analysis: f, target: target::applied(f, &light, args.intensity) })
+        .map(|f| RelightJob {
+            analysis: f,
+            target: target::applied(f, &light, args.intensity),
+        })
         .collect();
     common::relight_and_write(&photo, &jobs, &args.output)?;
     Ok(())

@@ -17,8 +17,8 @@ use anyhow::{bail, Context as _};
 use rand::{Rng as _, SeedableRng as _};
 use rayon::prelude::*;
 use relight::{
-    target, AnalyzeOptions, FaceAnalysis, Intensity, Keep, LoadedPhoto, RelightJob,
-    RelightOptions, Relighter, Rotation, ShRgb,
+    target, AnalyzeOptions, FaceAnalysis, Intensity, Keep, LoadedPhoto, RelightJob, RelightOptions,
+    Relighter, Rotation, ShRgb,
 };
 use serde::Serialize;
 
@@ -110,9 +110,17 @@ pub struct Shard {
 impl std::str::FromStr for Shard {
     type Err = String;
     fn from_str(s: &str) -> Result<Shard, String> {
-        let (i, n) = s.split_once('/').ok_or_else(|| format!("`{s}`: expected I/N, e.g. 0/4"))?;
-        let index: u64 = i.trim().parse().map_err(|_| format!("`{i}` is not a shard number"))?;
-        let count: u64 = n.trim().parse().map_err(|_| format!("`{n}` is not a shard count"))?;
+        let (i, n) = s
+            .split_once('/')
+            .ok_or_else(|| format!("`{s}`: expected I/N, e.g. 0/4"))?;
+        let index: u64 = i
+            .trim()
+            .parse()
+            .map_err(|_| format!("`{i}` is not a shard number"))?;
+        let count: u64 = n
+            .trim()
+            .parse()
+            .map_err(|_| format!("`{n}` is not a shard count"))?;
         if count == 0 || index >= count {
             return Err(format!("`{s}`: need 0 <= I < N"));
         }
@@ -185,8 +193,12 @@ fn collect(inputs: &[String], manifest: Option<&Path>) -> anyhow::Result<Vec<Ite
         } else {
             let path = PathBuf::from(input);
             if path.is_dir() {
-                for entry in walkdir::WalkDir::new(&path).follow_links(true).sort_by_file_name() {
-                    let entry = entry.with_context(|| format!("reading folder {}", path.display()))?;
+                for entry in walkdir::WalkDir::new(&path)
+                    .follow_links(true)
+                    .sort_by_file_name()
+                {
+                    let entry =
+                        entry.with_context(|| format!("reading folder {}", path.display()))?;
                     if entry.file_type().is_file() && is_photo(entry.path()) {
                         let rel = entry.path().strip_prefix(&path).unwrap_or(entry.path());
                         add(entry.path().to_path_buf(), rel.to_path_buf());
@@ -200,7 +212,8 @@ fn collect(inputs: &[String], manifest: Option<&Path>) -> anyhow::Result<Vec<Ite
         }
     }
     for m in manifests {
-        let text = std::fs::read_to_string(&m).with_context(|| format!("reading manifest {}", m.display()))?;
+        let text = std::fs::read_to_string(&m)
+            .with_context(|| format!("reading manifest {}", m.display()))?;
         let base = m.parent().unwrap_or(Path::new("."));
         for (lineno, line) in text.lines().enumerate() {
             let line = line.split('#').next().unwrap_or("").trim();
@@ -208,11 +221,27 @@ fn collect(inputs: &[String], manifest: Option<&Path>) -> anyhow::Result<Vec<Ite
                 continue;
             }
             let p = PathBuf::from(line);
-            let path = if p.is_absolute() { p.clone() } else { base.join(&p) };
+            let path = if p.is_absolute() {
+                p.clone()
+            } else {
+                base.join(&p)
+            };
             if !path.is_file() {
-                bail!("{} line {}: {}: no such file", m.display(), lineno + 1, path.display());
+                bail!(
+                    "{} line {}: {}: no such file",
+                    m.display(),
+                    lineno + 1,
+                    path.display()
+                );
             }
-            add(path, if p.is_absolute() { relative_name(&p) } else { p });
+            add(
+                path,
+                if p.is_absolute() {
+                    relative_name(&p)
+                } else {
+                    p
+                },
+            );
         }
     }
     let mut v: Vec<Item> = items.into_values().collect();
@@ -235,7 +264,12 @@ fn collect(inputs: &[String], manifest: Option<&Path>) -> anyhow::Result<Vec<Ite
 /// The name under OUTDIR of a photo given directly: its file name (absolute or `..` paths are
 /// never mirrored outside OUTDIR).
 fn relative_name(p: &Path) -> PathBuf {
-    let safe = p.components().all(|c| matches!(c, std::path::Component::Normal(_) | std::path::Component::CurDir));
+    let safe = p.components().all(|c| {
+        matches!(
+            c,
+            std::path::Component::Normal(_) | std::path::Component::CurDir
+        )
+    });
     if safe {
         p.to_path_buf()
     } else {
@@ -248,7 +282,11 @@ enum Mode {
     Light(ShRgb),
     From(ShRgb),
     Yaw(f32),
-    Augment { n: u32, seed: u64, envs: Vec<PathBuf> },
+    Augment {
+        n: u32,
+        seed: u64,
+        envs: Vec<PathBuf>,
+    },
 }
 
 /// One line of the JSON-lines report.
@@ -288,7 +326,10 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         bail!("--augment needs N >= 1");
     }
 
-    let report_path = args.report.clone().unwrap_or_else(|| args.output.join("report.jsonl"));
+    let report_path = args
+        .report
+        .clone()
+        .unwrap_or_else(|| args.output.join("report.jsonl"));
     let report = OpenOptions::new()
         .create(true)
         .append(true)
@@ -305,7 +346,9 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             if cancel.swap(true, Ordering::SeqCst) {
                 eprintln!("relight: still finishing the photos in flight");
             } else {
-                eprintln!("relight: interrupted: finishing the photos in flight, starting no new ones");
+                eprintln!(
+                    "relight: interrupted: finishing the photos in flight, starting no new ones"
+                );
             }
         });
     }
@@ -323,7 +366,11 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         b
     };
 
-    let jobs = args.jobs.unwrap_or_else(|| std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1));
+    let jobs = args.jobs.unwrap_or_else(|| {
+        std::thread::available_parallelism()
+            .map(|n| n.get())
+            .unwrap_or(1)
+    });
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(jobs.max(1))
         .build()
@@ -331,8 +378,14 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let failed = AtomicUsize::new(0);
     let skipped = AtomicUsize::new(0);
     let done = AtomicUsize::new(0);
-    let analyze = AnalyzeOptions { back: args.back.into(), ..AnalyzeOptions::default() };
-    let relight_opts = RelightOptions { repair: args.repair.into(), ..RelightOptions::default() };
+    let analyze = AnalyzeOptions {
+        back: args.back.into(),
+        ..AnalyzeOptions::default()
+    };
+    let relight_opts = RelightOptions {
+        repair: args.repair.into(),
+        ..RelightOptions::default()
+    };
 
     pool.install(|| {
         items.par_iter().with_max_len(1).for_each(|item| {
@@ -340,7 +393,13 @@ pub fn run(args: Args) -> anyhow::Result<()> {
                 return;
             }
             let outputs: Vec<PathBuf> = (0..n_variants)
-                .map(|k| output_path(&args.output, &item.rel, matches!(mode, Mode::Augment { .. }).then_some(k)))
+                .map(|k| {
+                    output_path(
+                        &args.output,
+                        &item.rel,
+                        matches!(mode, Mode::Augment { .. }).then_some(k),
+                    )
+                })
                 .collect();
             let start = Instant::now();
             let line = if args.skip_existing && outputs.iter().all(|o| o.exists()) {
@@ -356,7 +415,15 @@ pub fn run(args: Args) -> anyhow::Result<()> {
                     error: None,
                 }
             } else {
-                match process(&relighter, item, &outputs, &mode, &analyze, &relight_opts, args.force) {
+                match process(
+                    &relighter,
+                    item,
+                    &outputs,
+                    &mode,
+                    &analyze,
+                    &relight_opts,
+                    args.force,
+                ) {
                     Ok((faces, sh, repair_share)) => ReportLine {
                         input: item.path.display().to_string(),
                         outputs: outputs.iter().map(|o| o.display().to_string()).collect(),
@@ -369,7 +436,11 @@ pub fn run(args: Args) -> anyhow::Result<()> {
                     },
                     Err(e) => {
                         failed.fetch_add(1, Ordering::Relaxed);
-                        let msg = e.chain().map(|c| c.to_string()).collect::<Vec<_>>().join(": ");
+                        let msg = e
+                            .chain()
+                            .map(|c| c.to_string())
+                            .collect::<Vec<_>>()
+                            .join(": ");
                         bar.println(format!("relight: {}: {msg}", item.path.display()));
                         ReportLine {
                             input: item.path.display().to_string(),
@@ -421,7 +492,10 @@ fn output_path(outdir: &Path, rel: &Path, variant: Option<usize>) -> PathBuf {
     match variant {
         None => out,
         Some(k) => {
-            let stem = out.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
+            let stem = out
+                .file_stem()
+                .map(|s| s.to_string_lossy().into_owned())
+                .unwrap_or_default();
             let name = match out.extension() {
                 Some(e) => format!("{stem}-aug{k:02}.{}", e.to_string_lossy()),
                 None => format!("{stem}-aug{k:02}"),
@@ -439,7 +513,13 @@ fn resolve_mode(args: &Args, relighter: &Relighter) -> anyhow::Result<Mode> {
     }
     if let Some(reference) = &args.from {
         let photo = LoadedPhoto::load(reference, None)?;
-        let faces = relighter.analyze(&photo, &AnalyzeOptions { back: args.back.into(), ..Default::default() })?;
+        let faces = relighter.analyze(
+            &photo,
+            &AnalyzeOptions {
+                back: args.back.into(),
+                ..Default::default()
+            },
+        )?;
         let first = faces
             .first()
             .ok_or_else(|| crate::exit::NoFace(reference.display().to_string()))?;
@@ -463,7 +543,10 @@ fn resolve_mode(args: &Args, relighter: &Relighter) -> anyhow::Result<Mode> {
         if let Some(dir) = &args.env_dir {
             for e in std::fs::read_dir(dir).with_context(|| format!("reading {}", dir.display()))? {
                 let p = e?.path();
-                let ext = p.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase);
+                let ext = p
+                    .extension()
+                    .and_then(|e| e.to_str())
+                    .map(str::to_ascii_lowercase);
                 if matches!(ext.as_deref(), Some("hdr") | Some("exr")) {
                     envs.push(p);
                 }
@@ -473,7 +556,11 @@ fn resolve_mode(args: &Args, relighter: &Relighter) -> anyhow::Result<Mode> {
                 bail!("{} holds no .hdr or .exr environment", dir.display());
             }
         }
-        return Ok(Mode::Augment { n, seed: args.seed, envs });
+        return Ok(Mode::Augment {
+            n,
+            seed: args.seed,
+            envs,
+        });
     }
     bail!("say what to do: --light FILE, --from REF, --yaw DEG or --augment N")
 }
@@ -504,7 +591,10 @@ fn process(
         let jobs: Vec<RelightJob> = faces
             .iter()
             .zip(&targets)
-            .map(|(analysis, t)| RelightJob { analysis, target: *t })
+            .map(|(analysis, t)| RelightJob {
+                analysis,
+                target: *t,
+            })
             .collect();
         let relit = relight::relight(&photo, &jobs, opts)?;
         for (share, f) in repair_share.iter_mut().zip(&relit.faces) {
@@ -520,13 +610,19 @@ fn process(
     Ok((faces.len(), sh, repair_share))
 }
 
-fn target_for(face: &FaceAnalysis, mode: &Mode, rel: &Path, variant: usize) -> anyhow::Result<ShRgb> {
+fn target_for(
+    face: &FaceAnalysis,
+    mode: &Mode,
+    rel: &Path,
+    variant: usize,
+) -> anyhow::Result<ShRgb> {
     Ok(match mode {
         Mode::Light(sh) => target::applied(face, sh, Intensity::Auto),
         Mode::From(sh) => target::transferred(face, sh, Keep::default()),
         Mode::Yaw(yaw) => target::rotated(&face.estimate, Rotation::new(*yaw, 0.0, 0.0)?),
         Mode::Augment { seed, envs, .. } => {
-            let key = fnv1a(rel.to_string_lossy().as_bytes()) ^ seed.wrapping_mul(0x9e37_79b9_7f4a_7c15);
+            let key =
+                fnv1a(rel.to_string_lossy().as_bytes()) ^ seed.wrapping_mul(0x9e37_79b9_7f4a_7c15);
             let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(key.wrapping_add(variant as u64));
             let gain = rng.random_range(-0.35f32..0.35).exp();
             let light = if !envs.is_empty() && rng.random_bool(0.5) {
@@ -561,9 +657,21 @@ fn random_lights(rng: &mut rand_chacha::ChaCha8Rng) -> anyhow::Result<ShRgb> {
     let fill = rng.random_range(0.0f32..0.5);
     let ambient = rng.random_range(0.05f32..0.35);
     let lights = [
-        Light::Disc { direction: dir(az, el), radius_deg: radius, color, intensity: 1.0 },
-        Light::Directional { direction: dir(-az * 0.8, el * 0.5), color: [1.0; 3], intensity: fill },
-        Light::Ambient { color: [1.0; 3], intensity: ambient },
+        Light::Disc {
+            direction: dir(az, el),
+            radius_deg: radius,
+            color,
+            intensity: 1.0,
+        },
+        Light::Directional {
+            direction: dir(-az * 0.8, el * 0.5),
+            color: [1.0; 3],
+            intensity: fill,
+        },
+        Light::Ambient {
+            color: [1.0; 3],
+            intensity: ambient,
+        },
     ];
     sum_lights(&lights).map_err(|e| anyhow::anyhow!("{e}"))
 }
@@ -574,13 +682,27 @@ mod tests {
 
     #[test]
     fn shards_partition_the_inputs() {
-        let names: Vec<PathBuf> = (0..500).map(|i| PathBuf::from(format!("dir/photo{i}.jpg"))).collect();
+        let names: Vec<PathBuf> = (0..500)
+            .map(|i| PathBuf::from(format!("dir/photo{i}.jpg")))
+            .collect();
         let n = 7;
         let mut counts = vec![0usize; n];
         for name in &names {
-            let owners: Vec<u64> =
-                (0..n as u64).filter(|&i| Shard { index: i, count: n as u64 }.contains(name)).collect();
-            assert_eq!(owners.len(), 1, "{} must be in exactly one shard", name.display());
+            let owners: Vec<u64> = (0..n as u64)
+                .filter(|&i| {
+                    Shard {
+                        index: i,
+                        count: n as u64,
+                    }
+                    .contains(name)
+                })
+                .collect();
+            assert_eq!(
+                owners.len(),
+                1,
+                "{} must be in exactly one shard",
+                name.display()
+            );
             counts[owners[0] as usize] += 1;
         }
         // Roughly balanced: every shard gets at least half its fair share.
@@ -599,13 +721,22 @@ mod tests {
     fn augment_outputs_are_named_per_variant() {
         let p = output_path(Path::new("out"), Path::new("a/b.jpg"), Some(3));
         assert_eq!(p, PathBuf::from("out/a/b-aug03.jpg"));
-        assert_eq!(output_path(Path::new("out"), Path::new("a/b.jpg"), None), PathBuf::from("out/a/b.jpg"));
+        assert_eq!(
+            output_path(Path::new("out"), Path::new("a/b.jpg"), None),
+            PathBuf::from("out/a/b.jpg")
+        );
     }
 
     #[test]
     fn paths_outside_are_not_mirrored() {
-        assert_eq!(relative_name(Path::new("/abs/x.png")), PathBuf::from("x.png"));
+        assert_eq!(
+            relative_name(Path::new("/abs/x.png")),
+            PathBuf::from("x.png")
+        );
         assert_eq!(relative_name(Path::new("../x.png")), PathBuf::from("x.png"));
-        assert_eq!(relative_name(Path::new("a/x.png")), PathBuf::from("a/x.png"));
+        assert_eq!(
+            relative_name(Path::new("a/x.png")),
+            PathBuf::from("a/x.png")
+        );
     }
 }

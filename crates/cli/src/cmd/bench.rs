@@ -71,7 +71,12 @@ pub fn run(args: Args) -> anyhow::Result<()> {
 }
 
 /// The back assumptions compared on T2; the first is the default of every command.
-const BACKS: [BackMode; 4] = [BackMode::Auto, BackMode::Dark, BackMode::Symmetric, BackMode::None];
+const BACKS: [BackMode; 4] = [
+    BackMode::Auto,
+    BackMode::Dark,
+    BackMode::Symmetric,
+    BackMode::None,
+];
 
 #[derive(Serialize, Clone)]
 struct Scores {
@@ -82,7 +87,11 @@ struct Scores {
 
 impl From<Metrics> for Scores {
     fn from(m: Metrics) -> Scores {
-        Scores { psnr: m.psnr, ssim: m.ssim, si_mse: m.si_mse }
+        Scores {
+            psnr: m.psnr,
+            ssim: m.ssim,
+            si_mse: m.si_mse,
+        }
     }
 }
 
@@ -129,7 +138,8 @@ struct Summary {
 }
 
 fn summarize(cases: &[&Case]) -> Option<Summary> {
-    let med = |f: &dyn Fn(&Case) -> f64| metrics::median(&cases.iter().map(|c| f(c)).collect::<Vec<_>>());
+    let med =
+        |f: &dyn Fn(&Case) -> f64| metrics::median(&cases.iter().map(|c| f(c)).collect::<Vec<_>>());
     Some(Summary {
         n: cases.len(),
         psnr: med(&|c| c.relit.psnr)?,
@@ -160,9 +170,15 @@ fn window_pixels(img: &relight::LinearImage, g: &Geometry) -> Vec<[f32; 3]> {
 
 fn score(out: &[[f32; 3]], truth: &[[f32; 3]], g: &Geometry) -> anyhow::Result<Scores> {
     let w = g.maps.window;
-    metrics::compare(out, truth, &g.maps.mask, w.width as usize, w.height as usize)
-        .map(Scores::from)
-        .context("the face mask has no pixel inside")
+    metrics::compare(
+        out,
+        truth,
+        &g.maps.mask,
+        w.width as usize,
+        w.height as usize,
+    )
+    .map(Scores::from)
+    .context("the face mask has no pixel inside")
 }
 
 fn yale_bench(args: YaleArgs) -> anyhow::Result<()> {
@@ -183,7 +199,10 @@ fn yale_bench(args: YaleArgs) -> anyhow::Result<()> {
         subjects.retain(|k, _| args.subjects.contains(k));
     }
     let relighter = Relighter::with_models()?;
-    let ropts = RelightOptions { repair: RepairMode::from(args.repair), ..RelightOptions::default() };
+    let ropts = RelightOptions {
+        repair: RepairMode::from(args.repair),
+        ..RelightOptions::default()
+    };
     let (mut t1, mut t2, mut t3) = (Vec::new(), Vec::new(), Vec::new());
     let mut skipped: BTreeMap<String, Vec<String>> = BTreeMap::new();
     let mut failed_subjects = Vec::new();
@@ -224,7 +243,15 @@ fn yale_bench(args: YaleArgs) -> anyhow::Result<()> {
         if let Some(s) = s {
             println!(
                 "{:<28} {:>5} {:>8.2} {:>7.3} {:>9.5} | {:>10.2} {:>8.3} | {:>9.2} {:>8.3}",
-                name, s.n, s.psnr, s.ssim, s.si_mse, s.identity_psnr, s.identity_ssim, s.gain_psnr, s.gain_ssim
+                name,
+                s.n,
+                s.psnr,
+                s.ssim,
+                s.si_mse,
+                s.identity_psnr,
+                s.identity_ssim,
+                s.gain_psnr,
+                s.gain_ssim
             );
         } else {
             println!("{name:<28}     0");
@@ -234,7 +261,10 @@ fn yale_bench(args: YaleArgs) -> anyhow::Result<()> {
     row("T1 transfer", &t1_sum);
     let mut t2_sums = BTreeMap::new();
     for back in BACKS {
-        let cases: Vec<&Case> = t2.iter().filter(|c| c.back.as_deref() == Some(back.name())).collect();
+        let cases: Vec<&Case> = t2
+            .iter()
+            .filter(|c| c.back.as_deref() == Some(back.name()))
+            .collect();
         let s = summarize(&cases);
         row(&format!("T2 rotation, back {}", back.name()), &s);
         t2_sums.insert(back.name().to_string(), s);
@@ -348,7 +378,8 @@ fn bench_subject(
         .with_context(|| format!("no A+000E+00 photo for subject {id}"))?;
     let load = |s: &Shot| -> anyhow::Result<LoadedPhoto> {
         let p = data.join(&s.file);
-        LoadedPhoto::load(&p, Some(Transfer::Linear)).with_context(|| format!("loading {}", p.display()))
+        LoadedPhoto::load(&p, Some(Transfer::Linear))
+            .with_context(|| format!("loading {}", p.display()))
     };
     let frontal = load(frontal_shot)?;
     let (_, mut geo) = match relighter.geometry(&frontal, None, FaceSelect::Index(0)) {
@@ -370,15 +401,23 @@ fn bench_subject(
                 continue;
             }
         };
-        if (photo.photo.width(), photo.photo.height()) != (frontal.photo.width(), frontal.photo.height()) {
-            eprintln!("relight: bench yale: {} differs in size from the frontal photo; left out", s.file);
+        if (photo.photo.width(), photo.photo.height())
+            != (frontal.photo.width(), frontal.photo.height())
+        {
+            eprintln!(
+                "relight: bench yale: {} differs in size from the frontal photo; left out",
+                s.file
+            );
             continue;
         }
         if yale::is_nearly_black(&window_pixels(&photo.linear, &g), &inside) {
             black.push(s.file.clone());
             continue;
         }
-        photos.push(Loaded { shot: s.clone(), photo });
+        photos.push(Loaded {
+            shot: s.clone(),
+            photo,
+        });
     }
     let frontal_idx = photos
         .iter()
@@ -389,7 +428,10 @@ fn bench_subject(
     let mut est: BTreeMap<(usize, &'static str), relight::FaceAnalysis> = BTreeMap::new();
     for (i, p) in photos.iter().enumerate() {
         for back in BACKS {
-            let opts = EstimateOptions { back, ..EstimateOptions::default() };
+            let opts = EstimateOptions {
+                back,
+                ..EstimateOptions::default()
+            };
             match estimate_face(&p.photo, &g, &opts) {
                 Ok(a) => {
                     est.insert((i, back.name()), a);
@@ -398,17 +440,33 @@ fn bench_subject(
             }
         }
     }
-    let truth_px: Vec<Vec<[f32; 3]>> = photos.iter().map(|p| window_pixels(&p.photo.linear, &g)).collect();
-    let relit_px = |from: usize, a: &relight::FaceAnalysis, target: ShRgb| -> anyhow::Result<Vec<[f32; 3]>> {
-        let r = relight::relight(&photos[from].photo, &[RelightJob { analysis: a, target }], ropts)?;
-        Ok(window_pixels(&r.image, &g))
-    };
-    let case = |from: usize, to: usize, out: &[[f32; 3]]| -> anyhow::Result<(Scores, Scores, Scores)> {
-        let input = &truth_px[from];
-        let truth = &truth_px[to];
-        let gain = metrics::global_gain(input, truth, &g.maps.mask);
-        Ok((score(out, truth, &g)?, score(input, truth, &g)?, score(&gain, truth, &g)?))
-    };
+    let truth_px: Vec<Vec<[f32; 3]>> = photos
+        .iter()
+        .map(|p| window_pixels(&p.photo.linear, &g))
+        .collect();
+    let relit_px =
+        |from: usize, a: &relight::FaceAnalysis, target: ShRgb| -> anyhow::Result<Vec<[f32; 3]>> {
+            let r = relight::relight(
+                &photos[from].photo,
+                &[RelightJob {
+                    analysis: a,
+                    target,
+                }],
+                ropts,
+            )?;
+            Ok(window_pixels(&r.image, &g))
+        };
+    let case =
+        |from: usize, to: usize, out: &[[f32; 3]]| -> anyhow::Result<(Scores, Scores, Scores)> {
+            let input = &truth_px[from];
+            let truth = &truth_px[to];
+            let gain = metrics::global_gain(input, truth, &g.maps.mask);
+            Ok((
+                score(out, truth, &g)?,
+                score(input, truth, &g)?,
+                score(&gain, truth, &g)?,
+            ))
+        };
 
     let auto = BackMode::Auto.name();
     let mut t1 = Vec::new();
@@ -417,7 +475,9 @@ fn bench_subject(
             if j == frontal_idx {
                 continue;
             }
-            let Some(tgt) = est.get(&(j, auto)) else { continue };
+            let Some(tgt) = est.get(&(j, auto)) else {
+                continue;
+            };
             let out = relit_px(frontal_idx, src, tgt.estimate.sh)?;
             let (relit, identity, gain) = case(frontal_idx, j, &out)?;
             t1.push(Case {
@@ -441,7 +501,9 @@ fn bench_subject(
         let yaw = yale::yaw_between(loaded_shots[pair.from].light, loaded_shots[pair.to].light);
         let rotation = Rotation::new(yaw, 0.0, 0.0)?;
         for back in BACKS {
-            let Some(src) = est.get(&(pair.from, back.name())) else { continue };
+            let Some(src) = est.get(&(pair.from, back.name())) else {
+                continue;
+            };
             let target = relight::target::rotated(&src.estimate, rotation);
             let out = relit_px(pair.from, src, target)?;
             let (relit, identity, gain) = case(pair.from, pair.to, &out)?;
@@ -461,7 +523,9 @@ fn bench_subject(
 
     let mut t3 = Vec::new();
     for (i, p) in photos.iter().enumerate() {
-        let Some(a) = est.get(&(i, auto)) else { continue };
+        let Some(a) = est.get(&(i, auto)) else {
+            continue;
+        };
         t3.push(DirectionCase {
             subject: id.to_string(),
             photo: p.shot.file.clone(),
@@ -472,5 +536,11 @@ fn bench_subject(
             map_error_deg: metrics::angle_deg(a.estimate.map_direction, p.shot.light),
         });
     }
-    Ok(SubjectResult { t1, t2, t3, black, used: photos.len() })
+    Ok(SubjectResult {
+        t1,
+        t2,
+        t3,
+        black,
+        used: photos.len(),
+    })
 }

@@ -28,7 +28,11 @@ pub struct Args {
     /// The photo.
     pub photo: PathBuf,
     /// Add a directional light DIR:COLOR:INTENSITY (repeatable).
-    #[arg(long = "add-light", value_name = "DIR:COLOR:INTENSITY", allow_hyphen_values = true)]
+    #[arg(
+        long = "add-light",
+        value_name = "DIR:COLOR:INTENSITY",
+        allow_hyphen_values = true
+    )]
     pub add_light: Vec<AddLight>,
     /// Add (or, negative, remove) uniform light, in units of the face's mean brightness.
     #[arg(long, allow_hyphen_values = true, value_name = "X")]
@@ -59,7 +63,10 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     common::say_faces(&faces, faces.first().map_or(0, |f| f.faces_found));
     let jobs: Vec<RelightJob<'_>> = faces
         .iter()
-        .map(|f| RelightJob { analysis: f, target: target::edited(f, &edit) })
+        .map(|f| RelightJob {
+            analysis: f,
+            target: target::edited(f, &edit),
+        })
         .collect();
     common::relight_and_write(&photo, &jobs, &args.output)?;
     Ok(())

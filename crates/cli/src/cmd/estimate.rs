@@ -43,7 +43,10 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let report = relight::report::estimate_json(&photo, &faces);
     let text = serde_json::to_string_pretty(&report).context("serializing the estimate")? + "\n";
     if let Some(sphere) = &args.sphere {
-        let pairs: Vec<_> = faces.iter().map(|f| (f.estimate.sh, f.estimate.sh)).collect();
+        let pairs: Vec<_> = faces
+            .iter()
+            .map(|f| (f.estimate.sh, f.estimate.sh))
+            .collect();
         let img = relight::sphere_sheet(&pairs, 256);
         relight::save_png(&img, sphere, &[Some(args.photo.as_path())], args.force)?;
     }

@@ -22,10 +22,20 @@ pub struct Args {
     #[arg(long, allow_hyphen_values = true, value_name = "DEG")]
     pub yaw: f32,
     /// Rotation about the camera's horizontal axis, degrees.
-    #[arg(long, default_value_t = 0.0, allow_hyphen_values = true, value_name = "DEG")]
+    #[arg(
+        long,
+        default_value_t = 0.0,
+        allow_hyphen_values = true,
+        value_name = "DEG"
+    )]
     pub pitch: f32,
     /// Rotation about the viewing axis, degrees.
-    #[arg(long, default_value_t = 0.0, allow_hyphen_values = true, value_name = "DEG")]
+    #[arg(
+        long,
+        default_value_t = 0.0,
+        allow_hyphen_values = true,
+        value_name = "DEG"
+    )]
     pub roll: f32,
     // Hook for `--sequence START:END:STEP` (issue 6): a sequence renders one `Rotation` per frame
     // with this same per-frame code (`rotate_frame`), and writes the frames with an encoder.
@@ -51,6 +61,9 @@ pub fn run(args: Args) -> anyhow::Result<()> {
 pub fn rotate_frame(faces: &[relight::FaceAnalysis], rotation: Rotation) -> Vec<RelightJob<'_>> {
     faces
         .iter()
-        .map(|f| RelightJob { analysis: f, target: target::rotated(&f.estimate, rotation) })
+        .map(|f| RelightJob {
+            analysis: f,
+            target: target::rotated(&f.estimate, rotation),
+        })
         .collect()
 }

@@ -39,7 +39,9 @@ pub struct Args {
 /// Runs `relight studio`.
 pub fn run(args: Args) -> anyhow::Result<()> {
     if args.port.is_some() && args.listen.is_some() {
-        anyhow::bail!("--port and --listen cannot be used together (give the port inside --listen)");
+        anyhow::bail!(
+            "--port and --listen cannot be used together (give the port inside --listen)"
+        );
     }
     let addr = match args.listen {
         Some(a) => a,
@@ -57,9 +59,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         ..server::Limits::default()
     };
     let initial = match &args.photo {
-        Some(p) => Some(
-            std::fs::read(p).with_context(|| format!("cannot read {}", p.display()))?,
-        ),
+        Some(p) => Some(std::fs::read(p).with_context(|| format!("cannot read {}", p.display()))?),
         None => None,
     };
     let rt = tokio::runtime::Builder::new_multi_thread()
@@ -70,8 +70,11 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         let listener = tokio::net::TcpListener::bind(addr)
             .await
             .with_context(|| format!("cannot listen on {addr}"))?;
-        let local = listener.local_addr().context("cannot read the bound address")?;
-        let token = server::security::Token::random().context("cannot draw a random token")?;
+        let local = listener
+            .local_addr()
+            .context("cannot read the bound address")?;
+        let token = server::security::Token::random()
+            .map_err(|e| anyhow::anyhow!("cannot draw a random token: {e}"))?;
         let engine = server::engine::library_engine();
         let app = server::App::new(engine, token.clone(), local, limits);
         if let Some(bytes) = initial {

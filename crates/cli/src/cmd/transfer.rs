@@ -45,7 +45,8 @@ pub struct Args {
 
 /// Runs `relight transfer`.
 pub fn run(args: Args) -> anyhow::Result<()> {
-    args.output.precheck(&[args.photo.as_path(), args.from.as_path()])?;
+    args.output
+        .precheck(&[args.photo.as_path(), args.from.as_path()])?;
     let relighter = Relighter::new();
     let (photo, faces) = common::load_and_analyze(&relighter, &args.photo, &args.input)?;
     common::say_faces(&faces, faces.first().map_or(0, |f| f.faces_found));
@@ -62,10 +63,16 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     };
     let ref_faces = common::analyze(&relighter, &reference, &ref_opts)?;
     let light = ref_faces[0].estimate.sh;
-    let keep = Keep { colour: args.keep_colour, brightness: args.keep_brightness };
+    let keep = Keep {
+        colour: args.keep_colour,
+        brightness: args.keep_brightness,
+    };
     let jobs: Vec<RelightJob<'_>> = faces
         .iter()
-        .map(|f| RelightJob { analysis: f, target: target::transferred(f, &light, keep) })
+        .map(|f| RelightJob {
+            analysis: f,
+            target: target::transferred(f, &light, keep),
+        })
         .collect();
     common::relight_and_write(&photo, &jobs, &args.output)?;
     Ok(())

@@ -68,7 +68,9 @@ fn body(b: Result<Bytes, BytesRejection>, limit: usize) -> ApiResult<Bytes> {
             "the upload is larger than the limit of {} MiB",
             limit / (1024 * 1024)
         ))),
-        Err(e) => Err(StudioError::BadInput(format!("cannot read the upload: {e}"))),
+        Err(e) => Err(StudioError::BadInput(format!(
+            "cannot read the upload: {e}"
+        ))),
     }
 }
 
@@ -76,10 +78,16 @@ fn options(app: &App, q: &HashMap<String, String>) -> ApiResult<AnalyzeOptions> 
     let back = match q.get("back") {
         None => BackMode::Auto,
         Some(s) => BackMode::from_name(s).ok_or_else(|| {
-            StudioError::BadInput(format!("back must be auto, symmetric, dark or none, not {s:?}"))
+            StudioError::BadInput(format!(
+                "back must be auto, symmetric, dark or none, not {s:?}"
+            ))
         })?,
     };
-    Ok(AnalyzeOptions { max_pixels: app.limits.max_pixels, max_side: app.limits.max_side, back })
+    Ok(AnalyzeOptions {
+        max_pixels: app.limits.max_pixels,
+        max_side: app.limits.max_side,
+        back,
+    })
 }
 
 /// Runs CPU work off the async threads; a panic inside becomes a 500, not a dead server.
@@ -202,7 +210,11 @@ fn binary(bytes: Vec<u8>, w: u32, h: u32) -> Response {
 
 async fn preview_rgba(State(app): State<App>, Path(id): Path<String>) -> ApiResult<Response> {
     let e = entry(&app, &id)?;
-    Ok(binary(e.preview.rgba.clone(), e.preview.width, e.preview.height))
+    Ok(binary(
+        e.preview.rgba.clone(),
+        e.preview.width,
+        e.preview.height,
+    ))
 }
 
 async fn face_maps(
@@ -225,14 +237,18 @@ fn parse_sh(v: &Value) -> ApiResult<ShRgb> {
     let rows: Vec<[f32; 3]> = serde_json::from_value(v.clone())
         .map_err(|_| StudioError::BadInput("sh must be 9 rows of [r, g, b]".into()))?;
     if rows.len() != SH_COUNT {
-        return Err(StudioError::BadInput("sh must be 9 rows of [r, g, b]".into()));
+        return Err(StudioError::BadInput(
+            "sh must be 9 rows of [r, g, b]".into(),
+        ));
     }
     let mut sh = ShRgb::ZERO;
     for (o, r) in sh.0.iter_mut().zip(rows) {
         *o = r;
     }
     if !sh.is_finite() || sh.0.iter().flatten().any(|v| v.abs() > 1e6) {
-        return Err(StudioError::BadInput("sh has non-finite or huge values".into()));
+        return Err(StudioError::BadInput(
+            "sh has non-finite or huge values".into(),
+        ));
     }
     Ok(sh)
 }
@@ -283,7 +299,11 @@ async fn reference(
         "none" => KeepLook::Nothing,
         "brightness" => KeepLook::Brightness,
         "colour" => KeepLook::Colour,
-        _ => return Err(StudioError::BadInput("keep must be none, brightness or colour".into())),
+        _ => {
+            return Err(StudioError::BadInput(
+                "keep must be none, brightness or colour".into(),
+            ))
+        }
     };
     let opts = options(&app, &q)?;
     let bytes = body(b, app.limits.max_upload_bytes)?;
@@ -312,9 +332,14 @@ async fn hdr(
     // number multiplies the HDR's own scale (tinted by the skin, as `relight apply` does).
     let intensity: Option<f32> = match q.get("intensity").map(String::as_str).unwrap_or("auto") {
         "auto" => None,
-        s => Some(s.parse().ok().filter(|v: &f32| v.is_finite() && *v >= 0.0).ok_or_else(|| {
-            StudioError::BadInput("intensity must be auto or a non-negative number".into())
-        })?),
+        s => Some(
+            s.parse()
+                .ok()
+                .filter(|v: &f32| v.is_finite() && *v >= 0.0)
+                .ok_or_else(|| {
+                    StudioError::BadInput("intensity must be auto or a non-negative number".into())
+                })?,
+        ),
     };
     let bytes = body(b, app.limits.max_upload_bytes)?;
     let e = entry(&app, &id)?;
@@ -345,7 +370,10 @@ async fn lighting(
     Ok((
         [
             (header::CONTENT_TYPE, "application/json".to_string()),
-            (header::CONTENT_DISPOSITION, "attachment; filename=\"lighting.json\"".to_string()),
+            (
+                header::CONTENT_DISPOSITION,
+                "attachment; filename=\"lighting.json\"".to_string(),
+            ),
         ],
         text,
     )
@@ -365,7 +393,11 @@ async fn export(
         "auto" => RepairMode::Auto,
         "on" => RepairMode::On,
         "off" => RepairMode::Off,
-        _ => return Err(StudioError::BadInput("repair must be auto, on or off".into())),
+        _ => {
+            return Err(StudioError::BadInput(
+                "repair must be auto, on or off".into(),
+            ))
+        }
     };
     let e = entry(&app, &id)?;
     face_of(&e, n)?;

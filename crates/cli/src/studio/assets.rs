@@ -12,14 +12,46 @@ use super::App;
 
 /// (name, media type, contents).
 const FILES: &[(&str, &str, &str)] = &[
-    ("style.css", "text/css; charset=utf-8", include_str!("../../web/style.css")),
-    ("sh.js", "text/javascript; charset=utf-8", include_str!("../../web/sh.js")),
-    ("presets.js", "text/javascript; charset=utf-8", include_str!("../../web/presets.js")),
-    ("hdr_presets.js", "text/javascript; charset=utf-8", HDR_PRESETS_JS),
-    ("gl.js", "text/javascript; charset=utf-8", include_str!("../../web/gl.js")),
-    ("app.js", "text/javascript; charset=utf-8", include_str!("../../web/app.js")),
-    ("relight.vert", "text/plain; charset=utf-8", include_str!("../../web/relight.vert")),
-    ("relight.frag", "text/plain; charset=utf-8", include_str!("../../web/relight.frag")),
+    (
+        "style.css",
+        "text/css; charset=utf-8",
+        include_str!("../../web/style.css"),
+    ),
+    (
+        "sh.js",
+        "text/javascript; charset=utf-8",
+        include_str!("../../web/sh.js"),
+    ),
+    (
+        "presets.js",
+        "text/javascript; charset=utf-8",
+        include_str!("../../web/presets.js"),
+    ),
+    (
+        "hdr_presets.js",
+        "text/javascript; charset=utf-8",
+        HDR_PRESETS_JS,
+    ),
+    (
+        "gl.js",
+        "text/javascript; charset=utf-8",
+        include_str!("../../web/gl.js"),
+    ),
+    (
+        "app.js",
+        "text/javascript; charset=utf-8",
+        include_str!("../../web/app.js"),
+    ),
+    (
+        "relight.vert",
+        "text/plain; charset=utf-8",
+        include_str!("../../web/relight.vert"),
+    ),
+    (
+        "relight.frag",
+        "text/plain; charset=utf-8",
+        include_str!("../../web/relight.frag"),
+    ),
 ];
 
 /// The HDR environments as coefficients (generated; checked against the library by a test).
@@ -29,7 +61,9 @@ const INDEX: &str = include_str!("../../web/index.html");
 
 /// The asset routes.
 pub fn routes() -> Router<App> {
-    Router::new().route("/", get(index)).route("/assets/{name}", get(asset))
+    Router::new()
+        .route("/", get(index))
+        .route("/assets/{name}", get(asset))
 }
 
 /// The page, with the token written into its asset URLs and a meta tag for the API calls.

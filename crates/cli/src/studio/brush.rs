@@ -78,11 +78,22 @@ pub fn validate(strokes: &[Stroke]) -> Result<(), BrushError> {
         if !(s.radius.is_finite() && s.radius > 0.0 && s.radius <= 1024.0) {
             return Err(BrushError::Invalid("radius must be in (0, 1024]"));
         }
-        if !s.factor.iter().all(|f| f.is_finite() && (0.05..=20.0).contains(f)) {
+        if !s
+            .factor
+            .iter()
+            .all(|f| f.is_finite() && (0.05..=20.0).contains(f))
+        {
             return Err(BrushError::Invalid("factors must be in [0.05, 20]"));
         }
-        if !s.points.iter().flatten().all(|v| v.is_finite() && v.abs() < 1e6) {
-            return Err(BrushError::Invalid("points must be finite pixel coordinates"));
+        if !s
+            .points
+            .iter()
+            .flatten()
+            .all(|v| v.is_finite() && v.abs() < 1e6)
+        {
+            return Err(BrushError::Invalid(
+                "points must be finite pixel coordinates",
+            ));
         }
     }
     Ok(())
@@ -95,7 +106,9 @@ fn wanted(strokes: &[Stroke], p: [f32; 2]) -> Option<[f32; 3]> {
         let hit = if s.points.len() == 1 {
             dist2_to_segment(p, s.points[0], s.points[0]) <= r2
         } else {
-            s.points.windows(2).any(|w| dist2_to_segment(p, w[0], w[1]) <= r2)
+            s.points
+                .windows(2)
+                .any(|w| dist2_to_segment(p, w[0], w[1]) <= r2)
         };
         hit.then_some(s.factor)
     })
@@ -141,12 +154,18 @@ pub fn solve(face: &FacePreview, current: &ShRgb, strokes: &[Stroke]) -> Result<
     let stride = keep.len().div_ceil(MAX_KEEP).max(1);
     let keep: Vec<_> = keep.into_iter().step_by(stride).collect();
     let ws = W_STROKE / hit.len() as f64;
-    let wk = if keep.is_empty() { 0.0 } else { W_KEEP / keep.len() as f64 };
+    let wk = if keep.is_empty() {
+        0.0
+    } else {
+        W_KEEP / keep.len() as f64
+    };
 
     let mut out = *current;
     for ch in 0..3 {
         let cur: [f64; SH_COUNT] = std::array::from_fn(|i| current.0[i][ch] as f64);
-        let eval = |b: &[f32; SH_COUNT]| -> f64 { b.iter().zip(&cur).map(|(bi, ci)| *bi as f64 * ci).sum() };
+        let eval = |b: &[f32; SH_COUNT]| -> f64 {
+            b.iter().zip(&cur).map(|(bi, ci)| *bi as f64 * ci).sum()
+        };
         let mut a = [[0.0f64; SH_COUNT]; SH_COUNT];
         let mut r = [0.0f64; SH_COUNT];
         let mut add = |b: &[f32; SH_COUNT], target: f64, w: f64| {
@@ -182,7 +201,10 @@ pub fn solve(face: &FacePreview, current: &ShRgb, strokes: &[Stroke]) -> Result<
 }
 
 /// Gaussian elimination with partial pivoting on a small (regularized, so non-singular) system.
-fn solve_spd(mut a: [[f64; SH_COUNT]; SH_COUNT], mut b: [f64; SH_COUNT]) -> Option<[f64; SH_COUNT]> {
+fn solve_spd(
+    mut a: [[f64; SH_COUNT]; SH_COUNT],
+    mut b: [f64; SH_COUNT],
+) -> Option<[f64; SH_COUNT]> {
     for col in 0..SH_COUNT {
         let piv = (col..SH_COUNT).max_by(|&i, &j| a[i][col].abs().total_cmp(&a[j][col].abs()))?;
         if a[piv][col].abs() < 1e-300 {
@@ -224,7 +246,10 @@ mod tests {
                 }
             }
         }
-        FacePreview { window: [10, 20, n, n], texels }
+        FacePreview {
+            window: [10, 20, n, n],
+            texels,
+        }
     }
 
     fn ambient(level: f32) -> ShRgb {
@@ -246,8 +271,16 @@ mod tests {
         let new = solve(&face, &cur, &[stroke]).unwrap();
         let left = new.eval([-0.8, 0.0, 0.6]);
         let right = new.eval([0.8, 0.0, 0.6]);
-        assert!(left[0] > 0.65, "left side should approach 0.75, got {}", left[0]);
-        assert!(right[0] < 0.55, "the right side should not brighten, got {}", right[0]);
+        assert!(
+            left[0] > 0.65,
+            "left side should approach 0.75, got {}",
+            left[0]
+        );
+        assert!(
+            right[0] < 0.55,
+            "the right side should not brighten, got {}",
+            right[0]
+        );
         // Light now comes from the image's left: the (1,1) x-coefficient turned negative.
         assert!(new.0[3][0] < -0.05);
     }
@@ -256,11 +289,18 @@ mod tests {
     fn a_colour_stroke_changes_that_channel_only() {
         let face = sphere();
         let cur = ambient(0.4);
-        let stroke = Stroke { points: vec![[42.0, 52.0]], radius: 20.0, factor: [1.4, 1.0, 1.0] };
+        let stroke = Stroke {
+            points: vec![[42.0, 52.0]],
+            radius: 20.0,
+            factor: [1.4, 1.0, 1.0],
+        };
         let new = solve(&face, &cur, &[stroke]).unwrap();
         let c = new.eval([0.0, 0.0, 1.0]);
         assert!(c[0] > 0.5, "red should rise at the centre, got {}", c[0]);
-        assert!((c[1] - 0.4).abs() < 1e-4 && (c[2] - 0.4).abs() < 1e-4, "{c:?}");
+        assert!(
+            (c[1] - 0.4).abs() < 1e-4 && (c[2] - 0.4).abs() < 1e-4,
+            "{c:?}"
+        );
     }
 
     #[test]
@@ -268,7 +308,11 @@ mod tests {
         let face = sphere();
         let mut cur = ambient(0.4);
         cur.0[3] = [0.2, 0.1, 0.05];
-        let stroke = Stroke { points: vec![[30.0, 40.0], [50.0, 60.0]], radius: 5.0, factor: [1.0; 3] };
+        let stroke = Stroke {
+            points: vec![[30.0, 40.0], [50.0, 60.0]],
+            radius: 5.0,
+            factor: [1.0; 3],
+        };
         let new = solve(&face, &cur, &[stroke]).unwrap();
         for i in 0..SH_COUNT {
             for ch in 0..3 {
@@ -281,10 +325,24 @@ mod tests {
     fn bad_strokes_are_refused() {
         let face = sphere();
         let cur = ambient(0.4);
-        let miss = Stroke { points: vec![[500.0, 500.0]], radius: 3.0, factor: [2.0; 3] };
+        let miss = Stroke {
+            points: vec![[500.0, 500.0]],
+            radius: 3.0,
+            factor: [2.0; 3],
+        };
         assert_eq!(solve(&face, &cur, &[miss]), Err(BrushError::MissesFace));
-        let nan = Stroke { points: vec![[30.0, 40.0]], radius: 3.0, factor: [f32::NAN, 1.0, 1.0] };
-        assert!(matches!(solve(&face, &cur, &[nan]), Err(BrushError::Invalid(_))));
-        assert!(matches!(solve(&face, &cur, &[]), Err(BrushError::Invalid(_))));
+        let nan = Stroke {
+            points: vec![[30.0, 40.0]],
+            radius: 3.0,
+            factor: [f32::NAN, 1.0, 1.0],
+        };
+        assert!(matches!(
+            solve(&face, &cur, &[nan]),
+            Err(BrushError::Invalid(_))
+        ));
+        assert!(matches!(
+            solve(&face, &cur, &[]),
+            Err(BrushError::Invalid(_))
+        ));
     }
 }

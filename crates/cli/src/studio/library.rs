@@ -14,7 +14,7 @@ use relight_photo::hdr::{decode_hdr, HdrFormat};
 use relight_sh::ShRgb;
 
 use super::engine::{
-    AnalyzeOptions, Analysis, Engine, Exported, FaceResult, KeepLook, StudioError,
+    Analysis, AnalyzeOptions, Engine, Exported, FaceResult, KeepLook, StudioError,
 };
 
 /// The relight library behind the studio. One [`Relighter`] (the face models, loaded on the
@@ -92,7 +92,10 @@ fn analyze_faces(
     photo: &LoadedPhoto,
     o: &AnalyzeOptions,
 ) -> Result<Vec<FaceAnalysis>, StudioError> {
-    let opts = relight::AnalyzeOptions { back: o.back, ..relight::AnalyzeOptions::default() };
+    let opts = relight::AnalyzeOptions {
+        back: o.back,
+        ..relight::AnalyzeOptions::default()
+    };
     r.analyze(photo, &opts).map_err(map_err)
 }
 
@@ -111,16 +114,17 @@ impl Engine for LibraryEngine {
             .map(|f| {
                 let (tint, level) = tint_and_level(f);
                 FaceResult {
-                bbox: f.face.bbox,
-                maps: f.maps.clone(),
-                sh: f.estimate.sh,
-                pixels: f.estimate.pixels,
-                residual: f.estimate.residual,
-                back: f.estimate.back.name().to_string(),
-                light_direction: f.estimate.light_direction,
-                tint,
-                level,
-            }})
+                    bbox: f.face.bbox,
+                    maps: f.maps.clone(),
+                    sh: f.estimate.sh,
+                    pixels: f.estimate.pixels,
+                    residual: f.estimate.residual,
+                    back: f.estimate.back.name().to_string(),
+                    light_direction: f.estimate.light_direction,
+                    tint,
+                    level,
+                }
+            })
             .collect();
         Ok(Analysis {
             width: photo.linear.width,
@@ -139,8 +143,14 @@ impl Engine for LibraryEngine {
         repair: RepairMode,
     ) -> Result<Exported, StudioError> {
         let k = kept(a)?;
-        let job = RelightJob { analysis: face(k, n)?, target: *sh };
-        let opts = RelightOptions { repair, ..RelightOptions::default() };
+        let job = RelightJob {
+            analysis: face(k, n)?,
+            target: *sh,
+        };
+        let opts = RelightOptions {
+            repair,
+            ..RelightOptions::default()
+        };
         let relit = relight::relight(&k.photo, &[job], &opts).map_err(map_err)?;
         let img = k.photo.encode(&relit.image).map_err(map_err)?;
         let save = relight_photo::SaveOptions::like(&k.photo.photo);
@@ -208,8 +218,14 @@ impl Engine for LibraryEngine {
         let first = faces.first().ok_or(StudioError::NoFace)?;
         let keep = match keep {
             KeepLook::Nothing => Keep::default(),
-            KeepLook::Brightness => Keep { colour: false, brightness: true },
-            KeepLook::Colour => Keep { colour: true, brightness: true },
+            KeepLook::Brightness => Keep {
+                colour: false,
+                brightness: true,
+            },
+            KeepLook::Colour => Keep {
+                colour: true,
+                brightness: true,
+            },
         };
         Ok(target::transferred(face(k, n)?, &first.estimate.sh, keep))
     }

@@ -84,7 +84,13 @@ pub fn build(a: &Analysis, side: u32) -> Preview {
         .iter()
         .map(|f| face_preview(&f.maps, k, pw as u32, ph as u32))
         .collect();
-    Preview { width: pw as u32, height: ph as u32, factor: k, rgba, faces }
+    Preview {
+        width: pw as u32,
+        height: ph as u32,
+        factor: k,
+        rgba,
+        faces,
+    }
 }
 
 fn face_preview(m: &relight_face::FaceMaps, k: u32, pw: u32, ph: u32) -> FacePreview {
@@ -102,7 +108,11 @@ fn face_preview(m: &relight_face::FaceMaps, k: u32, pw: u32, ph: u32) -> FacePre
             let mut msum = 0.0f32;
             for y in py * k..(py + 1) * k {
                 for x in px * k..(px + 1) * k {
-                    if x < win.x0 || y < win.y0 || x >= win.x0 + win.width || y >= win.y0 + win.height {
+                    if x < win.x0
+                        || y < win.y0
+                        || x >= win.x0 + win.width
+                        || y >= win.y0 + win.height
+                    {
                         continue;
                     }
                     let i = ((y - win.y0) * win.width + (x - win.x0)) as usize;
@@ -123,7 +133,10 @@ fn face_preview(m: &relight_face::FaceMaps, k: u32, pw: u32, ph: u32) -> FacePre
             }
         }
     }
-    FacePreview { window: [x0, y0, ww, wh], texels }
+    FacePreview {
+        window: [x0, y0, ww, wh],
+        texels,
+    }
 }
 
 #[cfg(test)]
@@ -143,7 +156,11 @@ mod tests {
     fn srgb_round_trip_keeps_every_8_bit_value() {
         for b in 0..=255u8 {
             let c = b as f32 / 255.0;
-            let lin = if c <= 0.04045 { c / 12.92 } else { ((c + 0.055) / 1.055).powf(2.4) };
+            let lin = if c <= 0.04045 {
+                c / 12.92
+            } else {
+                ((c + 0.055) / 1.055).powf(2.4)
+            };
             assert_eq!(to_u8(lin), b, "byte {b}");
         }
     }

@@ -32,7 +32,10 @@ impl Store {
     pub fn new(cap: usize) -> Store {
         Store {
             cap: cap.max(1),
-            inner: Mutex::new(Inner { entries: VecDeque::new(), initial: None }),
+            inner: Mutex::new(Inner {
+                entries: VecDeque::new(),
+                initial: None,
+            }),
         }
     }
 
@@ -55,7 +58,11 @@ impl Store {
 
     /// The photo under `id`.
     pub fn get(&self, id: &str) -> Option<Arc<Entry>> {
-        self.lock().entries.iter().find(|(k, _)| k == id).map(|(_, e)| e.clone())
+        self.lock()
+            .entries
+            .iter()
+            .find(|(k, _)| k == id)
+            .map(|(_, e)| e.clone())
     }
 
     /// Marks `id` as the photo given on the command line.

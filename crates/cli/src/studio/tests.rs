@@ -16,7 +16,9 @@ use tower::ServiceExt;
 
 use relight::RepairMode;
 
-use super::engine::{AnalyzeOptions, Analysis, Engine, Exported, FaceResult, KeepLook, StudioError};
+use super::engine::{
+    Analysis, AnalyzeOptions, Engine, Exported, FaceResult, KeepLook, StudioError,
+};
 use super::security::{host_allowed, Token};
 use super::{App, Limits};
 
@@ -33,21 +35,36 @@ fn parse_fake(bytes: &[u8]) -> Option<(u32, u32)> {
 
 impl Engine for StandIn {
     fn analyze(&self, bytes: &[u8], o: &AnalyzeOptions) -> Result<Analysis, StudioError> {
-        let (w, h) = parse_fake(bytes)
-            .ok_or_else(|| StudioError::BadInput("cannot decode the photo: unknown format".into()))?;
+        let (w, h) = parse_fake(bytes).ok_or_else(|| {
+            StudioError::BadInput("cannot decode the photo: unknown format".into())
+        })?;
         if u64::from(w) * u64::from(h) > o.max_pixels || w.max(h) > o.max_side {
-            return Err(StudioError::TooLarge("the photo has too many pixels".into()));
+            return Err(StudioError::TooLarge(
+                "the photo has too many pixels".into(),
+            ));
         }
         let side = w.min(h) / 2;
-        let window = Window { x0: (w - side) / 2, y0: (h - side) / 2, width: side, height: side };
-        let mut maps = FaceMaps { window, ..FaceMaps::default() };
+        let window = Window {
+            x0: (w - side) / 2,
+            y0: (h - side) / 2,
+            width: side,
+            height: side,
+        };
+        let mut maps = FaceMaps {
+            window,
+            ..FaceMaps::default()
+        };
         for y in 0..side {
             for x in 0..side {
                 let u = (x as f32 + 0.5) / side as f32 * 2.0 - 1.0;
                 let v = 1.0 - (y as f32 + 0.5) / side as f32 * 2.0;
                 let r2 = u * u + v * v;
                 let inside = r2 < 0.9;
-                maps.normals.push(if inside { [u, v, (1.0 - r2).sqrt()] } else { [0.0; 3] });
+                maps.normals.push(if inside {
+                    [u, v, (1.0 - r2).sqrt()]
+                } else {
+                    [0.0; 3]
+                });
                 maps.mask.push(if inside { 1.0 } else { 0.0 });
                 maps.region.push(inside as u8);
                 maps.depth.push(0.0);
@@ -73,9 +90,16 @@ impl Engine for StandIn {
             keep: Arc::new(()),
         })
     }
-    fn export(&self, a: &Analysis, _face: usize, sh: &ShRgb, repair: RepairMode) -> Result<Exported, StudioError> {
+    fn export(
+        &self,
+        a: &Analysis,
+        _face: usize,
+        sh: &ShRgb,
+        repair: RepairMode,
+    ) -> Result<Exported, StudioError> {
         Ok(Exported {
-            bytes: format!("RELIT {} {} {} {:?}", a.width, a.height, sh.0[0][0], repair).into_bytes(),
+            bytes: format!("RELIT {} {} {} {:?}", a.width, a.height, sh.0[0][0], repair)
+                .into_bytes(),
             mime: "image/png",
             ext: "png",
         })
@@ -117,18 +141,27 @@ fn app_with(limits: Limits) -> App {
 }
 
 fn app() -> App {
-    app_with(Limits { max_upload_bytes: 4096, max_pixels: 1_000_000, ..Limits::default() })
+    app_with(Limits {
+        max_upload_bytes: 4096,
+        max_pixels: 1_000_000,
+        ..Limits::default()
+    })
 }
 
 fn req(method: &str, uri: &str, body: impl Into<Body>) -> axum::http::request::Builder {
     let _ = body;
-    Request::builder().method(method).uri(uri).header("host", "127.0.0.1:40123")
+    Request::builder()
+        .method(method)
+        .uri(uri)
+        .header("host", "127.0.0.1:40123")
 }
 
 async fn send(app: &App, r: Request<Body>) -> (StatusCode, Vec<u8>) {
     let res = app.router().oneshot(r).await.unwrap();
     let status = res.status();
-    let body = axum::body::to_bytes(res.into_body(), usize::MAX).await.unwrap();
+    let body = axum::body::to_bytes(res.into_body(), usize::MAX)
+        .await
+        .unwrap();
     (status, body.to_vec())
 }
 
@@ -137,7 +170,9 @@ fn authed(method: &str, uri: &str) -> axum::http::request::Builder {
 }
 
 async fn upload(app: &App, body: &str) -> (StatusCode, Value) {
-    let r = authed("POST", "/api/photo").body(Body::from(body.to_string())).unwrap();
+    let r = authed("POST", "/api/photo")
+        .body(Body::from(body.to_string()))
+        .unwrap();
     let (s, b) = send(app, r).await;
     (s, serde_json::from_slice(&b).unwrap_or(Value::Null))
 }
@@ -145,35 +180,62 @@ async fn upload(app: &App, body: &str) -> (StatusCode, Value) {
 #[tokio::test]
 async fn every_request_needs_the_token() {
     let app = app();
-    for uri in ["/", "/assets/app.js", "/api/initial", "/api/photo/x/preview", "/nope"] {
+    for uri in [
+        "/",
+        "/assets/app.js",
+        "/api/initial",
+        "/api/photo/x/preview",
+        "/nope",
+    ] {
         let (s, _) = send(&app, req("GET", uri, ()).body(Body::empty()).unwrap()).await;
         assert_eq!(s, StatusCode::UNAUTHORIZED, "{uri} without a token");
         let wrong = format!("{uri}?token={}", &TOKEN[..63]);
         let (s, _) = send(&app, req("GET", &wrong, ()).body(Body::empty()).unwrap()).await;
         assert_eq!(s, StatusCode::UNAUTHORIZED, "{uri} with a wrong token");
     }
-    let r = req("POST", "/api/photo", ()).body(Body::from("FAKE 8 8")).unwrap();
+    let r = req("POST", "/api/photo", ())
+        .body(Body::from("FAKE 8 8"))
+        .unwrap();
     assert_eq!(send(&app, r).await.0, StatusCode::UNAUTHORIZED);
-    let (s, page) =
-        send(&app, req("GET", &format!("/?token={TOKEN}"), ()).body(Body::empty()).unwrap()).await;
+    let (s, page) = send(
+        &app,
+        req("GET", &format!("/?token={TOKEN}"), ())
+            .body(Body::empty())
+            .unwrap(),
+    )
+    .await;
     assert_eq!(s, StatusCode::OK);
     let page = String::from_utf8(page).unwrap();
     assert!(page.contains(TOKEN) && !page.contains("{{TOKEN}}"));
-    let (s, _) = send(&app, authed("GET", "/api/initial").body(Body::empty()).unwrap()).await;
+    let (s, _) = send(
+        &app,
+        authed("GET", "/api/initial").body(Body::empty()).unwrap(),
+    )
+    .await;
     assert_eq!(s, StatusCode::OK);
 }
 
 #[tokio::test]
 async fn foreign_hosts_are_refused_even_with_the_token() {
     let app = app();
-    for host in ["evil.example:40123", "127.0.0.1.evil.example:40123", "127.0.0.1:40124", "127.0.0.1", ""] {
+    for host in [
+        "evil.example:40123",
+        "127.0.0.1.evil.example:40123",
+        "127.0.0.1:40124",
+        "127.0.0.1",
+        "",
+    ] {
         let r = Request::builder()
             .uri("/api/initial")
             .header("host", host)
             .header("x-relight-token", TOKEN)
             .body(Body::empty())
             .unwrap();
-        assert_eq!(send(&app, r).await.0, StatusCode::FORBIDDEN, "Host {host:?}");
+        assert_eq!(
+            send(&app, r).await.0,
+            StatusCode::FORBIDDEN,
+            "Host {host:?}"
+        );
     }
     let r = Request::builder()
         .uri("/api/initial")
@@ -181,7 +243,12 @@ async fn foreign_hosts_are_refused_even_with_the_token() {
         .body(Body::empty())
         .unwrap();
     assert_eq!(send(&app, r).await.0, StatusCode::FORBIDDEN, "no Host");
-    for host in ["localhost:40123", "LOCALHOST:40123", "127.0.0.1:40123", "[::1]:40123"] {
+    for host in [
+        "localhost:40123",
+        "LOCALHOST:40123",
+        "127.0.0.1:40123",
+        "[::1]:40123",
+    ] {
         let r = Request::builder()
             .uri("/api/initial")
             .header("host", host)
@@ -197,12 +264,18 @@ fn host_rules_for_listen_addresses() {
     let any: SocketAddr = "0.0.0.0:9000".parse().unwrap();
     assert!(host_allowed("192.168.1.20:9000", any));
     assert!(host_allowed("localhost:9000", any));
-    assert!(!host_allowed("myhost.lan:9000", any), "names can be rebound");
+    assert!(
+        !host_allowed("myhost.lan:9000", any),
+        "names can be rebound"
+    );
     assert!(!host_allowed("192.168.1.20:9001", any));
     let one: SocketAddr = "192.168.1.20:9000".parse().unwrap();
     assert!(host_allowed("192.168.1.20:9000", one));
     assert!(!host_allowed("192.168.1.21:9000", one));
-    assert!(!host_allowed("localhost:9000", one), "not bound to loopback");
+    assert!(
+        !host_allowed("localhost:9000", one),
+        "not bound to loopback"
+    );
     assert!(!host_allowed("[::1:9000", one));
 }
 
@@ -224,7 +297,13 @@ async fn uploads_over_the_limit_get_a_clear_413() {
     let big = format!("FAKE 8 8 {}", "x".repeat(5000));
     let (s, v) = upload(&app, &big).await;
     assert_eq!(s, StatusCode::PAYLOAD_TOO_LARGE);
-    assert!(v["error"].as_str().unwrap().contains("larger than the limit"), "{v}");
+    assert!(
+        v["error"]
+            .as_str()
+            .unwrap()
+            .contains("larger than the limit"),
+        "{v}"
+    );
 }
 
 #[tokio::test]
@@ -240,7 +319,10 @@ async fn a_broken_upload_gets_one_clear_line() {
     let (s, v) = upload(&app, "\u{89}PNG garbage").await;
     assert_eq!(s, StatusCode::BAD_REQUEST);
     let msg = v["error"].as_str().unwrap();
-    assert!(msg.contains("cannot decode") && !msg.contains('\n'), "{msg}");
+    assert!(
+        msg.contains("cannot decode") && !msg.contains('\n'),
+        "{msg}"
+    );
     let (s, v) = upload(&app, "").await;
     assert_eq!(s, StatusCode::BAD_REQUEST);
     assert!(v["error"].as_str().unwrap().contains("empty"));
@@ -254,15 +336,33 @@ async fn upload_serves_faces_and_textures() {
     let id = v["id"].as_str().unwrap();
     assert_eq!(v["faces"].as_array().unwrap().len(), 1);
     assert_eq!(v["faces"][0]["sh"].as_array().unwrap().len(), 9);
-    let (s, rgba) = send(&app, authed("GET", &format!("/api/photo/{id}/preview")).body(Body::empty()).unwrap()).await;
+    let (s, rgba) = send(
+        &app,
+        authed("GET", &format!("/api/photo/{id}/preview"))
+            .body(Body::empty())
+            .unwrap(),
+    )
+    .await;
     assert_eq!(s, StatusCode::OK);
     assert_eq!(rgba.len(), 40 * 30 * 4);
     // 0.25 linear is sRGB 137.
     assert_eq!(&rgba[..4], &[137, 137, 137, 255]);
-    let (s, maps) = send(&app, authed("GET", &format!("/api/photo/{id}/face/0/maps")).body(Body::empty()).unwrap()).await;
+    let (s, maps) = send(
+        &app,
+        authed("GET", &format!("/api/photo/{id}/face/0/maps"))
+            .body(Body::empty())
+            .unwrap(),
+    )
+    .await;
     assert_eq!(s, StatusCode::OK);
     assert_eq!(maps.len(), 15 * 15 * 16);
-    let (s, _) = send(&app, authed("GET", &format!("/api/photo/{id}/face/1/maps")).body(Body::empty()).unwrap()).await;
+    let (s, _) = send(
+        &app,
+        authed("GET", &format!("/api/photo/{id}/face/1/maps"))
+            .body(Body::empty())
+            .unwrap(),
+    )
+    .await;
     assert_eq!(s, StatusCode::NOT_FOUND);
 }
 
@@ -278,17 +378,25 @@ async fn client_paths_never_reach_the_filesystem() {
     ] {
         let (s, b) = send(&app, authed("GET", uri).body(Body::empty()).unwrap()).await;
         assert!(s == StatusCode::NOT_FOUND, "{uri}: {s}");
-        assert!(!String::from_utf8_lossy(&b).contains("[package]") && !String::from_utf8_lossy(&b).contains("root:"));
+        assert!(
+            !String::from_utf8_lossy(&b).contains("[package]")
+                && !String::from_utf8_lossy(&b).contains("root:")
+        );
     }
 }
 
 #[tokio::test]
 async fn concurrent_uploads_are_safe() {
-    let app = app_with(Limits { max_photos: 64, ..Limits::default() });
+    let app = app_with(Limits {
+        max_photos: 64,
+        ..Limits::default()
+    });
     let mut tasks = Vec::new();
     for i in 0..24u32 {
         let app = app.clone();
-        tasks.push(tokio::spawn(async move { upload(&app, &format!("FAKE {} {}", 20 + i, 20)).await }));
+        tasks.push(tokio::spawn(async move {
+            upload(&app, &format!("FAKE {} {}", 20 + i, 20)).await
+        }));
     }
     let mut ids = std::collections::HashSet::new();
     for t in tasks {
@@ -310,14 +418,21 @@ async fn brush_export_and_hdr_round_trip() {
         "sh": sh,
         "strokes": [{ "points": [[22.0, 20.0], [22.0, 44.0]], "radius": 4.0, "factor": [1.5, 1.5, 1.5] }]
     });
-    let r = authed("POST", &format!("/api/photo/{id}/face/0/brush")).body(Body::from(brush.to_string())).unwrap();
+    let r = authed("POST", &format!("/api/photo/{id}/face/0/brush"))
+        .body(Body::from(brush.to_string()))
+        .unwrap();
     let (s, b) = send(&app, r).await;
     assert_eq!(s, StatusCode::OK, "{}", String::from_utf8_lossy(&b));
     let out: Value = serde_json::from_slice(&b).unwrap();
-    assert!(out["sh"][3][0].as_f64().unwrap() < -0.01, "light moved to the left: {out}");
+    assert!(
+        out["sh"][3][0].as_f64().unwrap() < -0.01,
+        "light moved to the left: {out}"
+    );
 
     let bad = serde_json::json!({ "sh": [[1, 2]], "strokes": [] });
-    let r = authed("POST", &format!("/api/photo/{id}/face/0/brush")).body(Body::from(bad.to_string())).unwrap();
+    let r = authed("POST", &format!("/api/photo/{id}/face/0/brush"))
+        .body(Body::from(bad.to_string()))
+        .unwrap();
     assert_eq!(send(&app, r).await.0, StatusCode::BAD_REQUEST);
 
     let r = authed("POST", &format!("/api/photo/{id}/face/0/export"))
@@ -326,9 +441,14 @@ async fn brush_export_and_hdr_round_trip() {
     let (s, b) = send(&app, r).await;
     assert_eq!(s, StatusCode::OK);
     assert!(b.starts_with(b"RELIT 64 64"));
-    assert!(b.ends_with(b"Auto"), "repair defaults to auto like relight apply");
+    assert!(
+        b.ends_with(b"Auto"),
+        "repair defaults to auto like relight apply"
+    );
     let r = authed("POST", &format!("/api/photo/{id}/face/0/export"))
-        .body(Body::from(serde_json::json!({ "sh": sh, "repair": "off" }).to_string()))
+        .body(Body::from(
+            serde_json::json!({ "sh": sh, "repair": "off" }).to_string(),
+        ))
         .unwrap();
     let (_, b) = send(&app, r).await;
     assert!(b.ends_with(b"Off"));
@@ -341,18 +461,26 @@ async fn brush_export_and_hdr_round_trip() {
     let (s, b) = send(&app, r).await;
     assert_eq!(s, StatusCode::OK);
     let parsed = relight_sh::json::parse(std::str::from_utf8(&b).unwrap()).unwrap();
-    let relight_sh::json::LightingFile::Coefficients(c) = parsed else { panic!("not coefficients") };
+    let relight_sh::json::LightingFile::Coefficients(c) = parsed else {
+        panic!("not coefficients")
+    };
     let c0 = sh[0][0].as_f64().unwrap() as f32;
     assert!((c.0[0][0] * 1.2 - c0).abs() < 1e-5 && (c.0[0][2] * 0.8 - c0).abs() < 1e-5);
 
-    let r = authed("POST", &format!("/api/photo/{id}/face/0/hdr?yaw=30&intensity=2"))
-        .body(Body::from("#?RADIANCE fake"))
-        .unwrap();
+    let r = authed(
+        "POST",
+        &format!("/api/photo/{id}/face/0/hdr?yaw=30&intensity=2"),
+    )
+    .body(Body::from("#?RADIANCE fake"))
+    .unwrap();
     let (s, b) = send(&app, r).await;
     assert_eq!(s, StatusCode::OK);
     let out: Value = serde_json::from_slice(&b).unwrap();
     assert!((out["sh"][0][0].as_f64().unwrap() - 2.0).abs() < 1e-5);
-    assert!((out["sh"][3][0].as_f64().unwrap() - 0.5).abs() < 1e-5, "yaw 30° passed through");
+    assert!(
+        (out["sh"][3][0].as_f64().unwrap() - 0.5).abs() < 1e-5,
+        "yaw 30° passed through"
+    );
     let r = authed("POST", &format!("/api/photo/{id}/face/0/hdr?yaw=abc"))
         .body(Body::from("#?RADIANCE fake"))
         .unwrap();
@@ -368,7 +496,11 @@ fn hdr_presets_are_the_projections_of_the_shared_hdris() {
     let shared = std::env::var("RELIGHT_SHARED")
         .unwrap_or_else(|_| concat!(env!("CARGO_MANIFEST_DIR"), "/../../../shared").to_string());
     let dir = std::path::Path::new(&shared).join("data/hdr/pmndrs");
-    assert!(dir.is_dir(), "missing {} (the HDR presets are checked against it)", dir.display());
+    assert!(
+        dir.is_dir(),
+        "missing {} (the HDR presets are checked against it)",
+        dir.display()
+    );
     let mut js = String::from(
         "// Generated by `STUDIO_WRITE_PRESETS=1 cargo test -p relight-cli hdr_presets` from\n\
          // ../shared/data/hdr/pmndrs (Poly Haven, CC0, via @pmndrs/assets): each lat-long map\n\
@@ -378,10 +510,13 @@ fn hdr_presets_are_the_projections_of_the_shared_hdris() {
     let mut computed = Vec::new();
     for name in HDR_NAMES {
         let map = relight_photo::hdr::read_hdr(&dir.join(format!("{name}.exr"))).unwrap();
-        let sh = relight_sh::project::latlong_to_radiance(map.width, map.height, &map.pixels, 0.0, 1.0)
-            .unwrap();
+        let sh =
+            relight_sh::project::latlong_to_radiance(map.width, map.height, &map.pixels, 0.0, 1.0)
+                .unwrap();
         let rows: Vec<String> =
-            sh.0.iter().map(|r| format!("[{:.6}, {:.6}, {:.6}]", r[0], r[1], r[2])).collect();
+            sh.0.iter()
+                .map(|r| format!("[{:.6}, {:.6}, {:.6}]", r[0], r[1], r[2]))
+                .collect();
         js.push_str(&format!("  {name}: [{}],\n", rows.join(", ")));
         computed.push((name, sh));
     }
@@ -402,12 +537,25 @@ fn hdr_presets_are_the_projections_of_the_shared_hdris() {
             .collect();
         assert_eq!(nums.len(), 27, "{name}: {line}");
         for (i, v) in sh.0.iter().flatten().enumerate() {
-            assert!((nums[i] - v).abs() <= 1e-5 * v.abs().max(1.0), "{name}[{i}]: {} vs {v}", nums[i]);
+            assert!(
+                (nums[i] - v).abs() <= 1e-5 * v.abs().max(1.0),
+                "{name}[{i}]: {} vs {v}",
+                nums[i]
+            );
         }
     }
 }
 
 /// The HDRIs offered as presets.
 const HDR_NAMES: &[&str] = &[
-    "studio", "warehouse", "lobby", "apartment", "city", "park", "forest", "sunset", "dawn", "night",
+    "studio",
+    "warehouse",
+    "lobby",
+    "apartment",
+    "city",
+    "park",
+    "forest",
+    "sunset",
+    "dawn",
+    "night",
 ];
