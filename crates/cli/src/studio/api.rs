@@ -180,7 +180,7 @@ fn face_of(e: &Entry, n: usize) -> ApiResult<&FacePreview> {
 
 async fn initial(State(app): State<App>) -> ApiResult<Json<Value>> {
     Ok(Json(match app.store.initial() {
-        Some(id) => photo_json(&id, &entry(&app, &id)?),
+        Some(id) => photo_json(&id, &*entry(&app, &id)?),
         None => Value::Null,
     }))
 }
@@ -193,7 +193,7 @@ async fn upload_photo(
     let opts = options(&app, &q)?;
     let bytes = body(b, app.limits.max_upload_bytes)?;
     let id = store_analysis(&app, bytes, opts).await?;
-    Ok(Json(photo_json(&id, &entry(&app, &id)?)))
+    Ok(Json(photo_json(&id, &*entry(&app, &id)?)))
 }
 
 fn binary(bytes: Vec<u8>, w: u32, h: u32) -> Response {
