@@ -307,8 +307,9 @@ fn check_relit_only_inside_face(args: &[&str], out: &str) {
         .iter()
         .map(|x| x.as_f64().unwrap())
         .collect();
-    let mut full = vec!["astronaut.png"];
-    full.extend_from_slice(args);
+    // The command comes first, then the photo, then its flags.
+    let mut full = vec![args[0], "astronaut.png"];
+    full.extend_from_slice(&args[1..]);
     full.extend_from_slice(&["-o", out]);
     let o = relight(t.path(), &full);
     assert_eq!(o.status.code(), Some(0), "{full:?}: {}", stderr(&o));

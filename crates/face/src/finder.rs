@@ -54,12 +54,20 @@ impl FaceFinder {
     /// 468 landmarks, `Face::score` the mesh's face-presence probability after refinement.
     pub fn find_faces(&self, img: &RgbImage) -> Result<Vec<Face>, FaceError> {
         let mut faces = self.mesh_all(img, self.detector.detect_letterboxed(img)?)?;
-        // A tight crop: nothing found, or only detections the mesh rejects. Pad and retry.
+        // A tight crop: nothing found, only detections the mesh rejects, or a mesh that spills
+        // far out of the photo (on crops that the face fills, the detector sees no context and
+        // its box comes out too large, which blows the mesh up). Pad with the replicated edge
+        // and retry; keep the padded result when it sits better inside the photo.
         for &pad in TIGHT_CROP_PADDING {
-            if !faces.is_empty() {
+            let now = largest_inside_share(&faces, img);
+            if !faces.is_empty() && now >= TIGHT_CROP_INSIDE {
                 break;
             }
-            faces = self.mesh_all(img, self.detector.detect_padded(img, pad)?)?;
+            let padded = self.mesh_all(img, self.detector.detect_padded(img, pad)?)?;
+            if !padded.is_empty() && (faces.is_empty() || largest_inside_share(&padded, img) > now)
+            {
+                faces = padded;
+            }
         }
         faces.sort_by(|a, b| (b.bbox[2] * b.bbox[3]).total_cmp(&(a.bbox[2] * a.bbox[3])));
         Ok(faces)
@@ -120,4 +128,25 @@ fn to_face(r: MeshResult) -> Face {
         score: r.presence,
         landmarks: r.landmarks,
     }
+}
+
+/// Below this share of the largest face's landmarks inside the photo, [`FaceFinder::find_faces`]
+/// also tries the padded photo (a tight crop).
+const TIGHT_CROP_INSIDE: f32 = 0.95;
+
+/// Share of the largest face's 468 landmarks that fall inside the photo (0 without faces).
+fn largest_inside_share(faces: &[Face], img: &RgbImage) -> f32 {
+    let Some(f) = faces
+        .iter()
+        .max_by(|a, b| (a.bbox[2] * a.bbox[3]).total_cmp(&(b.bbox[2] * b.bbox[3])))
+    else {
+        return 0.0;
+    };
+    let (w, h) = (img.width() as f32, img.height() as f32);
+    let inside = f
+        .landmarks
+        .iter()
+        .filter(|p| p[0] >= 0.0 && p[0] < w && p[1] >= 0.0 && p[1] < h)
+        .count();
+    inside as f32 / f.landmarks.len().max(1) as f32
 }

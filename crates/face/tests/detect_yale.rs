@@ -46,8 +46,18 @@ fn all_ten_yale_b_subjects_get_a_mesh() {
             "{name}: score {:.3} bbox {:?} inside {inside} eyes ({:.0},{:.0}) ({:.0},{:.0}) nose ({:.0},{:.0})",
             f.score, f.bbox, e0[0], e0[1], e1[0], e1[1], nose[0], nose[1]
         );
+        // The crops cut the face off at the brows, cheeks and chin (yaleB02's face is wider than
+        // its crop: the overlay shows the mesh on the face with its outline outside), so what must
+        // be inside is the inner face: eye corners, nose, mouth corners.
+        for i in [33usize, 133, 362, 263, 1, 61, 291] {
+            let p = f.landmarks[i];
+            assert!(
+                p[0] >= 0.0 && p[0] < w && p[1] >= 0.0 && p[1] < h,
+                "{name}: inner-face landmark {i} at {p:?} is outside the photo ({inside} of 468 inside)"
+            );
+        }
         assert!(
-            inside >= 400,
+            inside >= 300,
             "{name}: only {inside} of 468 landmarks inside the photo"
         );
         assert!(
