@@ -123,7 +123,6 @@ impl InputArgs {
                 None => FaceSelect::All,
             },
             back: self.back.into(),
-            ..AnalyzeOptions::default()
         })
     }
 }

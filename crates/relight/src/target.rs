@@ -284,8 +284,8 @@ pub fn edited(face: &FaceAnalysis, edit: &Edit) -> ShRgb {
     if let Some(a) = edit.ambient {
         // A constant map adds `a · level · tint` at every normal: c00 = value / Y00.
         let mut amb = ShRgb::ZERO;
-        for ch in 0..3 {
-            amb.0[0][ch] = a * level * tint[ch] / relight_sh::basis::C00;
+        for (c, t) in amb.0[0].iter_mut().zip(tint) {
+            *c = a * level * t / relight_sh::basis::C00;
         }
         sh = sh.add(&amb);
     }

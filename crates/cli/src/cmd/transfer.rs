@@ -59,7 +59,6 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         },
         face: FaceSelect::Index(args.ref_face),
         back: args.input.back.into(),
-        ..AnalyzeOptions::default()
     };
     let ref_faces = common::analyze(&relighter, &reference, &ref_opts)?;
     let light = ref_faces[0].estimate.sh;

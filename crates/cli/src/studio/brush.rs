@@ -190,8 +190,8 @@ pub fn solve(face: &FacePreview, current: &ShRgb, strokes: &[Stroke]) -> Result<
             r[i] += lambda * cur[i];
         }
         let c = solve_spd(a, r).ok_or(BrushError::Invalid("the strokes give no usable system"))?;
-        for i in 0..SH_COUNT {
-            out.0[i][ch] = c[i] as f32;
+        for (o, v) in out.0.iter_mut().zip(c) {
+            o[ch] = v as f32;
         }
     }
     if !out.is_finite() {
@@ -214,8 +214,9 @@ fn solve_spd(
         b.swap(col, piv);
         for row in col + 1..SH_COUNT {
             let f = a[row][col] / a[col][col];
-            for k in col..SH_COUNT {
-                a[row][k] -= f * a[col][k];
+            let pivot_row = a[col];
+            for (x, p) in a[row][col..].iter_mut().zip(&pivot_row[col..]) {
+                *x -= f * p;
             }
             b[row] -= f * b[col];
         }

@@ -99,7 +99,7 @@ fn analyze_faces(
     r.analyze(photo, &opts).map_err(map_err)
 }
 
-fn face<'a>(k: &'a Kept, n: usize) -> Result<&'a FaceAnalysis, StudioError> {
+fn face(k: &Kept, n: usize) -> Result<&FaceAnalysis, StudioError> {
     k.faces
         .get(n)
         .ok_or_else(|| StudioError::NotFound(format!("the photo has no face {n}")))
