@@ -76,7 +76,7 @@
 //! ```
 //!
 //! ## Modules, in the order the data flows
-//! [`basis`] (Y_lm, eq. 14) → [`lambert`] (Â_l, eq. 15–16, the quadratic form) → [`eval`]
+//! [`basis`](mod@basis) (Y_lm, eq. 14) → [`lambert`] (Â_l, eq. 15–16, the quadratic form) → [`eval`]
 //! (batched eq. 16) → [`rotate`] (§3.2, eq. 8) → [`project`] (HDR lat-long maps) → [`lights`]
 //! (lights and their inverse) → [`json`] (lighting files) → [`sphere`] (Fig. 5's insets) →
 //! [`plausible`] (non-negative light).

@@ -40,7 +40,7 @@ pub struct Args {
     /// Warm (K > 0) or cool (K < 0) the light.
     #[arg(long, allow_hyphen_values = true, value_name = "K")]
     pub warmth: Option<f32>,
-    /// Rotate the environment: YAW[,PITCH[,ROLL]] in degrees (as `relight rotate`).
+    /// Rotate the environment: `YAW[,PITCH[,ROLL]]` in degrees (as `relight rotate`).
     #[arg(long, allow_hyphen_values = true, value_name = "YAW[,PITCH[,ROLL]]")]
     pub rotate: Option<Rotation>,
     #[command(flatten)]
