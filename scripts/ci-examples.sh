@@ -6,5 +6,5 @@ for ex in crates/relight/examples/*.rs; do
   [ -e "$ex" ] || continue
   name=$(basename "$ex" .rs)
   echo "-- example $name"
-  cargo run -q -p relight --example "$name" -- data/astronaut.png
+  cargo run -q -p relight --example "$name"
 done
