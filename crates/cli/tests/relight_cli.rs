@@ -375,3 +375,64 @@ fn output_to_stdout_is_the_photo() {
     assert_eq!((img.width(), img.height()), (512, 512));
     assert_eq!(files_in(t.path()), vec!["astronaut.png"]);
 }
+
+/// `rotate --sequence` writes an animated GIF with one frame per yaw, the lit side moving from the
+/// image's left (yaw −90) to its right (yaw +90), and refuses a bad sequence with exit 2.
+#[test]
+fn rotate_sequence_writes_an_animation() {
+    use image::AnimationDecoder as _;
+    let t = tempfile::tempdir().unwrap();
+    copy_astronaut(t.path());
+    let o = relight(
+        t.path(),
+        &[
+            "rotate",
+            "astronaut.png",
+            "--sequence",
+            "-90:90:90",
+            "-o",
+            "turn.gif",
+        ],
+    );
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let f = std::fs::File::open(t.path().join("turn.gif")).unwrap();
+    let frames = image::codecs::gif::GifDecoder::new(std::io::BufReader::new(f))
+        .unwrap()
+        .into_frames()
+        .collect_frames()
+        .unwrap();
+    assert_eq!(frames.len(), 3);
+    // The face of astronaut.png lies around x 180..275, y 70..175 (512²).
+    let side = |img: &image::RgbaImage, x0: u32| -> f64 {
+        let mut s = 0.0;
+        for y in 100..150 {
+            for x in x0..x0 + 30 {
+                let p = img.get_pixel(x, y);
+                s += f64::from(p[0]) + f64::from(p[1]) + f64::from(p[2]);
+            }
+        }
+        s
+    };
+    let (first, last) = (frames[0].buffer(), frames[2].buffer());
+    assert!(
+        side(first, 190) > side(first, 240),
+        "yaw −90: the image's left is lit"
+    );
+    assert!(
+        side(last, 240) > side(last, 190),
+        "yaw +90: the image's right is lit"
+    );
+    let o = relight(
+        t.path(),
+        &[
+            "rotate",
+            "astronaut.png",
+            "--sequence",
+            "0:90:-5",
+            "-o",
+            "bad.gif",
+        ],
+    );
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(!t.path().join("bad.gif").exists());
+}
