@@ -29,7 +29,9 @@ pub struct InputArgs {
     pub linear: bool,
     /// What the environment does behind the face (§6): auto (the paper's rule: dark when the
     /// light is mostly frontal, symmetric when mostly from the sides), symmetric, dark, none.
-    #[arg(long, value_enum, default_value_t = BackArg::Auto, value_name = "MODE")]
+    /// The default, dark, measured best on the Yale B rotation benchmark (T2 median 20.5 dB;
+    /// auto 20.1, symmetric 18.8, none 18.6: `relight bench yale`).
+    #[arg(long, value_enum, default_value_t = BackArg::Dark, value_name = "MODE")]
     pub back: BackArg,
 }
 

@@ -90,7 +90,7 @@ pub struct Args {
     #[arg(long, value_name = "N")]
     pub jobs: Option<usize>,
     /// What the environment does behind the face (§6).
-    #[arg(long, value_enum, default_value_t = BackArg::Auto, value_name = "MODE")]
+    #[arg(long, value_enum, default_value_t = BackArg::Dark, value_name = "MODE")]
     pub back: BackArg,
     /// The §5.1 repair.
     #[arg(long, value_enum, default_value_t = RepairArg::Auto, value_name = "MODE")]
