@@ -10,13 +10,15 @@
 //!
 //! MediaPipe samples bilinearly, which is right up to a 2× reduction. A 12-megapixel photo is
 //! reduced 20–30× into a 128² detector input, where one bilinear sample per output pixel
-//! would alias badly; there each output pixel averages an `k×k` grid of bilinear samples
-//! (`k = ceil(reduction / 2)`, at most [`MAX_SUPERSAMPLE`]) spread over its footprint. This
+//! would alias badly; there each output pixel averages an `k×k` grid of samples
+//! (`k = ceil(reduction / 2)`, at most [`MAX_SUPERSAMPLE`]) spread over its footprint. Those
+//! sub-samples are nearest-pixel reads: they lie 1–2 pixels apart, so the grid average is already
+//! the area filter, and one tap instead of bilinear's four makes the 12-megapixel case 3× cheaper. This
 //! also means the large photo is never copied: the reduced copy is the tensor itself.
 
 use image::RgbImage;
 
-/// At most this many bilinear samples per axis per output pixel (16 per pixel): enough to stop
+/// At most this many samples per axis per output pixel (16 per pixel): enough to stop
 /// aliasing at the reductions met in practice and cheap on a 12-megapixel photo.
 pub const MAX_SUPERSAMPLE: usize = 4;
 
@@ -89,12 +91,31 @@ pub fn sample_square(
         let i = ((y * w + x) * 3) as usize;
         [raw[i] as f32, raw[i + 1] as f32, raw[i + 2] as f32]
     };
+    // The four taps of one bilinear sample. Inside the photo (nearly every tap) the pixels are
+    // read directly; only taps touching the border go through `fetch`. `floor` is done by
+    // truncation and a correction: on the SSE2 baseline `f32::floor` is a libm call, and this
+    // function is the hot loop of the face-mesh input on large photos.
+    let wu = w as usize;
     let bilinear = |x: f32, y: f32| -> [f32; 3] {
-        let (xf, yf) = (x.floor(), y.floor());
-        let (fx, fy) = (x - xf, y - yf);
-        let (x0, y0) = (xf as i64, yf as i64);
-        let (a, b) = (fetch(x0, y0), fetch(x0 + 1, y0));
-        let (c, d) = (fetch(x0, y0 + 1), fetch(x0 + 1, y0 + 1));
+        let floor = |v: f32| -> (i64, f32) {
+            let t = v as i64;
+            let t = if (t as f32) > v { t - 1 } else { t };
+            (t, v - t as f32)
+        };
+        let ((x0, fx), (y0, fy)) = (floor(x), floor(y));
+        let (a, b, c, d) = if x0 >= 0 && y0 >= 0 && x0 + 1 < w && y0 + 1 < h {
+            let i = (y0 as usize * wu + x0 as usize) * 3;
+            let j = i + wu * 3;
+            let px = |k: usize| [raw[k] as f32, raw[k + 1] as f32, raw[k + 2] as f32];
+            (px(i), px(i + 3), px(j), px(j + 3))
+        } else {
+            (
+                fetch(x0, y0),
+                fetch(x0 + 1, y0),
+                fetch(x0, y0 + 1),
+                fetch(x0 + 1, y0 + 1),
+            )
+        };
         let mut p = [0.0; 3];
         for ch in 0..3 {
             let top = a[ch] + (b[ch] - a[ch]) * fx;
@@ -114,7 +135,14 @@ pub fn sample_square(
                     let (fj, fi) = (j as f32 + dj, i as f32 + di);
                     let x = x00 + fj * ux + fi * vx;
                     let y = y00 + fj * uy + fi * vy;
-                    let p = bilinear(x, y);
+                    let p = if k == 1 {
+                        bilinear(x, y)
+                    } else {
+                        fetch(
+                            (x + 0.5) as i64 - (x < -0.5) as i64,
+                            (y + 0.5) as i64 - (y < -0.5) as i64,
+                        )
+                    };
                     acc[0] += p[0];
                     acc[1] += p[1];
                     acc[2] += p[2];

@@ -260,7 +260,9 @@ fn check(
     Ok(())
 }
 
-/// Relights one row of the window in place, [`LANES`] pixels at a time.
+/// Relights one row of the window in place, [`LANES`] pixels at a time. Always inlined, so the
+/// copy inside [`pulp::Arch::dispatch`] is compiled for the instruction set chosen at run time.
+#[inline(always)]
 fn relight_row(ratio: &Ratio, row: &mut [[f32; 3]], normals: &[[f32; 3]], mask: &[f32]) {
     let mut px = row.as_flattened_mut().chunks_exact_mut(3 * LANES);
     let mut nn = normals.as_flattened().chunks_exact(3 * LANES);
@@ -286,6 +288,24 @@ fn relight_row(ratio: &Ratio, row: &mut [[f32; 3]], normals: &[[f32; 3]], mask: 
         mb[..m.len()].copy_from_slice(m);
         ratio.relight_block(&mut pb, &nb, &mb);
         p.copy_from_slice(&pb[..p.len()]);
+    }
+}
+
+/// One row of [`relight`] as a [`pulp::WithSimd`] operation: every call in the chain down to the
+/// pixel loops is `#[inline(always)]`, so the whole kernel is compiled inside pulp's
+/// `#[target_feature]` function (a closure would be a separate, baseline-compiled function).
+struct RowKernel<'a> {
+    ratio: &'a Ratio,
+    row: &'a mut [[f32; 3]],
+    normals: &'a [[f32; 3]],
+    mask: &'a [f32],
+}
+
+impl pulp::WithSimd for RowKernel<'_> {
+    type Output = ();
+    #[inline(always)]
+    fn with_simd<S: pulp::Simd>(self, _simd: S) {
+        relight_row(self.ratio, self.row, self.normals, self.mask)
     }
 }
 
@@ -317,12 +337,21 @@ pub fn relight(
     if w == 0 || h == 0 {
         return Ok(());
     }
+    // Runtime dispatch: with AVX2 + FMA the same loops run 8 lanes wide instead of SSE2's 4.
+    let arch = pulp::Arch::new();
     image
         .par_chunks_mut(image_width)
         .skip(y0)
         .take(h)
         .zip(normals.par_chunks(w).zip(mask.par_chunks(w)))
-        .for_each(|(row, (nr, mr))| relight_row(&ratio, &mut row[x0..x0 + w], nr, mr));
+        .for_each(|(row, (nr, mr))| {
+            arch.dispatch(RowKernel {
+                ratio: &ratio,
+                row: &mut row[x0..x0 + w],
+                normals: nr,
+                mask: mr,
+            })
+        });
     Ok(())
 }
 
@@ -351,22 +380,42 @@ pub fn ratio_image(
     }
     let ratio = Ratio::new(old, new, opts)?;
     let mut out = vec![[1.0f32; 3]; expected];
+    let arch = pulp::Arch::new();
     out.par_chunks_mut(4096)
         .zip(normals.par_chunks(4096))
         .for_each(|(o, n)| {
-            for (oc, nc) in o.chunks_mut(LANES).zip(n.chunks(LANES)) {
-                // Padding lanes get the +z normal; their ratios are dropped.
-                let (mut x, mut y, mut z) = ([0.0f32; LANES], [0.0f32; LANES], [1.0f32; LANES]);
-                for (l, v) in nc.iter().enumerate() {
-                    (x[l], y[l], z[l]) = (v[0], v[1], v[2]);
-                }
-                let r = ratio.ratios::<LANES>(&x, &y, &z);
-                for (l, o) in oc.iter_mut().enumerate() {
-                    *o = [r[0][l], r[1][l], r[2][l]];
-                }
-            }
+            arch.dispatch(RatioKernel {
+                ratio: &ratio,
+                out: o,
+                normals: n,
+            })
         });
     Ok(out)
+}
+
+/// A chunk of [`ratio_image`] as a [`pulp::WithSimd`] operation (see [`RowKernel`]).
+struct RatioKernel<'a> {
+    ratio: &'a Ratio,
+    out: &'a mut [[f32; 3]],
+    normals: &'a [[f32; 3]],
+}
+
+impl pulp::WithSimd for RatioKernel<'_> {
+    type Output = ();
+    #[inline(always)]
+    fn with_simd<S: pulp::Simd>(self, _simd: S) {
+        for (oc, nc) in self.out.chunks_mut(LANES).zip(self.normals.chunks(LANES)) {
+            // Padding lanes get the +z normal; their ratios are dropped.
+            let (mut x, mut y, mut z) = ([0.0f32; LANES], [0.0f32; LANES], [1.0f32; LANES]);
+            for (l, v) in nc.iter().enumerate() {
+                (x[l], y[l], z[l]) = (v[0], v[1], v[2]);
+            }
+            let r = self.ratio.ratios::<LANES>(&x, &y, &z);
+            for (l, o) in oc.iter_mut().enumerate() {
+                *o = [r[0][l], r[1][l], r[2][l]];
+            }
+        }
+    }
 }
 
 /// Applies a ratio image (from [`ratio_image`], possibly repaired) to the window of `image`

@@ -72,14 +72,71 @@ pub fn eval_batch(sh: &ShRgb, normals: &[[f32; 3]], out: &mut [[f32; 3]]) {
         "eval_batch: normals and out differ in length"
     );
     let p = Polynomial::new(sh);
+    // Runtime dispatch: with AVX2 the same loops run 8 lanes wide instead of SSE2's 4.
+    let arch = pulp::Arch::new();
     normals
         .par_chunks(TASK)
         .zip(out.par_chunks_mut(TASK))
-        .for_each(|(n, o)| eval_serial(&p, n, o));
+        .for_each(|(normals, out)| {
+            arch.dispatch(Serial {
+                p: &p,
+                normals,
+                out,
+            })
+        });
+}
+
+/// [`eval_serial`] as a [`pulp::WithSimd`] operation: every call down to the loops is
+/// `#[inline(always)]`, so they are compiled inside pulp's `#[target_feature]` function.
+struct Serial<'a> {
+    p: &'a Polynomial,
+    normals: &'a [[f32; 3]],
+    out: &'a mut [[f32; 3]],
+}
+
+impl pulp::WithSimd for Serial<'_> {
+    type Output = ();
+    #[inline(always)]
+    fn with_simd<S: pulp::Simd>(self, _simd: S) {
+        eval_serial_inline(self.p, self.normals, self.out)
+    }
+}
+
+/// The planes of one task of [`eval_batch_soa`], as a [`pulp::WithSimd`] operation.
+struct SoaTask<'a> {
+    p: &'a Polynomial,
+    xyz: [&'a [f32]; 3],
+    rgb: [&'a mut [f32]; 3],
+}
+
+impl pulp::WithSimd for SoaTask<'_> {
+    type Output = ();
+    #[inline(always)]
+    fn with_simd<S: pulp::Simd>(self, _simd: S) {
+        let [x, y, z] = self.xyz;
+        let [r, g, b] = self.rgb;
+        for (((((x, y), z), r), g), b) in x
+            .chunks(BLOCK)
+            .zip(y.chunks(BLOCK))
+            .zip(z.chunks(BLOCK))
+            .zip(r.chunks_mut(BLOCK))
+            .zip(g.chunks_mut(BLOCK))
+            .zip(b.chunks_mut(BLOCK))
+        {
+            poly_slice(&self.p.0[0], x, y, z, r);
+            poly_slice(&self.p.0[1], x, y, z, g);
+            poly_slice(&self.p.0[2], x, y, z, b);
+        }
+    }
 }
 
 /// [`eval_batch`] on the calling thread only (for callers that parallelize at a coarser level).
 pub fn eval_serial(p: &Polynomial, normals: &[[f32; 3]], out: &mut [[f32; 3]]) {
+    pulp::Arch::new().dispatch(Serial { p, normals, out })
+}
+
+#[inline(always)]
+fn eval_serial_inline(p: &Polynomial, normals: &[[f32; 3]], out: &mut [[f32; 3]]) {
     assert_eq!(
         normals.len(),
         out.len(),
@@ -135,6 +192,7 @@ pub fn eval_batch_soa(sh: &ShRgb, normals: [&[f32]; 3], out: [&mut [f32]; 3]) {
         "eval_batch_soa: slices differ in length"
     );
     let p = Polynomial::new(sh);
+    let arch = pulp::Arch::new();
     x.par_chunks(TASK)
         .zip(y.par_chunks(TASK))
         .zip(z.par_chunks(TASK))
@@ -142,18 +200,11 @@ pub fn eval_batch_soa(sh: &ShRgb, normals: [&[f32]; 3], out: [&mut [f32]; 3]) {
         .zip(g.par_chunks_mut(TASK))
         .zip(b.par_chunks_mut(TASK))
         .for_each(|(((((x, y), z), r), g), b)| {
-            for (((((x, y), z), r), g), b) in x
-                .chunks(BLOCK)
-                .zip(y.chunks(BLOCK))
-                .zip(z.chunks(BLOCK))
-                .zip(r.chunks_mut(BLOCK))
-                .zip(g.chunks_mut(BLOCK))
-                .zip(b.chunks_mut(BLOCK))
-            {
-                poly_slice(&p.0[0], x, y, z, r);
-                poly_slice(&p.0[1], x, y, z, g);
-                poly_slice(&p.0[2], x, y, z, b);
-            }
+            arch.dispatch(SoaTask {
+                p: &p,
+                xyz: [x, y, z],
+                rgb: [r, g, b],
+            })
         });
 }
 
