@@ -9,6 +9,7 @@ the repository), never commit them.
 usage: overlay_sheet.py RELIGHT_BINARY SHARED_DIR OUT.png [--all]
 Needs Pillow (e.g. the /tmp venv of mediapipe_mesh.py).
 """
+import json
 import os
 import subprocess
 import sys
@@ -18,7 +19,7 @@ from PIL import Image, ImageDraw
 
 COMMITTABLE = ["astronaut.png", "obama.jpg", "obama2.jpg", "obama3.jpg", "biden.jpg", "32bit.png"]
 RESTRICTED = ["kodim04.png", "kodim15.png", "kodim18.png", "einstein.jpg", "takeo.ppm"]
-TILE_H = 360
+TILE_H = 300
 
 
 def main():
@@ -37,19 +38,32 @@ def main():
                 print(f"{name}: exit {r.returncode}: {r.stderr.strip()}", file=sys.stderr)
                 continue
             im = Image.open(os.path.join(d, "overlay.png")).convert("RGB")
-            im = im.resize((max(1, round(im.width * TILE_H / im.height)), TILE_H), Image.LANCZOS)
-            ImageDraw.Draw(im).text((6, 6), name, fill=(255, 255, 0))
-            tiles.append(im)
+            with open(os.path.join(d, "landmarks.json")) as f:
+                faces = json.load(f)["faces"]
+            # One tile per face: its box with a third of a box of margin, so the mesh can be
+            # judged (on a full photo a face is a few dozen pixels of the sheet).
+            for i, face in enumerate(faces):
+                x, y, w, h = face["bbox"]
+                m = max(w, h) / 3
+                box = (int(max(0, x - m)), int(max(0, y - m)),
+                       int(min(im.width, x + w + m)), int(min(im.height, y + h + m)))
+                t = im.crop(box)
+                t = t.resize((max(1, round(t.width * TILE_H / t.height)), TILE_H), Image.LANCZOS)
+                ImageDraw.Draw(t).text((6, 6), f"{name} face {i} ({w:.0f} px)", fill=(255, 255, 0))
+                tiles.append(t)
     if not tiles:
         return 1
-    width = sum(t.width for t in tiles) + 4 * (len(tiles) + 1)
-    sheet = Image.new("RGB", (width, TILE_H + 8), (24, 24, 24))
-    x = 4
-    for t in tiles:
-        sheet.paste(t, (x, 4))
-        x += t.width + 4
+    per_row = 4
+    rows = [tiles[i:i + per_row] for i in range(0, len(tiles), per_row)]
+    width = max(sum(t.width for t in r) + 4 * (len(r) + 1) for r in rows)
+    sheet = Image.new("RGB", (width, len(rows) * (TILE_H + 4) + 4), (24, 24, 24))
+    for j, r in enumerate(rows):
+        x = 4
+        for t in r:
+            sheet.paste(t, (x, 4 + j * (TILE_H + 4)))
+            x += t.width + 4
     sheet.save(out, optimize=True)
-    print(f"{len(tiles)} overlays -> {out}")
+    print(f"{len(tiles)} faces -> {out}")
     return 0
 
 

@@ -344,6 +344,49 @@ impl Detector {
     }
 }
 
+/// Grids tried by [`Detector::detect_tiled`]: 2×2 and 3×3 overlapping squares.
+pub const TILE_GRIDS: &[usize] = &[2, 3];
+
+impl Detector {
+    /// Finds small faces: both detectors on a `grid × grid` set of overlapping squares, each
+    /// `1.5 / grid` of the photo's longer side (so neighbours overlap by a third and a face on a
+    /// seam is whole in one of them), merged across tiles by weighted NMS. A face of 90 pixels
+    /// in a 1000-pixel photo is 11 pixels in the whole-photo 128² input, below what the models
+    /// were trained on; in a 2×2 tile it is twice that.
+    pub fn detect_tiled(&self, img: &RgbImage, grid: usize) -> Result<Vec<Detection>, FaceError> {
+        let base = base_square(img)?;
+        let grid = grid.max(1);
+        let side = base.side * 1.5 / grid as f32;
+        let (w, h) = (img.width() as f32, img.height() as f32);
+        let centres = |len: f32| -> Vec<f32> {
+            // Tile centres spread so the outer tiles touch the photo's edges.
+            let half = (side / 2.0).min(len / 2.0);
+            (0..grid)
+                .map(|i| {
+                    if grid == 1 {
+                        len / 2.0
+                    } else {
+                        half + (len - 2.0 * half) * i as f32 / (grid - 1) as f32
+                    }
+                })
+                .collect()
+        };
+        let mut all = Vec::new();
+        for &cy in &centres(h) {
+            for &cx in &centres(w) {
+                let sq = Square {
+                    cx,
+                    cy,
+                    side,
+                    rotation: 0.0,
+                };
+                all.extend(self.detect_in(img, &sq, Border::Constant(0.0), Range::Both)?);
+            }
+        }
+        Ok(merge(weighted_nms(all, NMS_IOU), Vec::new()))
+    }
+}
+
 /// Paddings (multiples of the photo's longer side) tried when a photo seems to hold no face.
 pub const TIGHT_CROP_PADDING: &[f32] = &[2.0, 3.0];
 

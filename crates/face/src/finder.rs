@@ -8,7 +8,8 @@
 
 use image::RgbImage;
 
-use crate::detect::{iou, Detection, Detector, TIGHT_CROP_PADDING};
+use crate::detect::{iou, merge, weighted_nms, Detection, Detector, NMS_IOU};
+use crate::detect::{TIGHT_CROP_PADDING, TILE_GRIDS};
 use crate::error::FaceError;
 use crate::mesh::{landmark_bbox, roi_from_detection, roi_from_landmarks, MeshModel, MeshResult};
 use crate::mesh::{LANDMARKS, PRESENCE_THRESHOLD};
@@ -68,6 +69,15 @@ impl FaceFinder {
             {
                 faces = padded;
             }
+        }
+        // Still nothing: the faces may be too small for the whole-photo inputs (a person
+        // standing in a room); look again in overlapping tiles.
+        if faces.is_empty() {
+            let mut dets = Vec::new();
+            for &grid in TILE_GRIDS {
+                dets.extend(self.detector.detect_tiled(img, grid)?);
+            }
+            faces = self.mesh_all(img, merge(weighted_nms(dets, NMS_IOU), Vec::new()))?;
         }
         faces.sort_by(|a, b| (b.bbox[2] * b.bbox[3]).total_cmp(&(a.bbox[2] * a.bbox[3])));
         Ok(faces)

@@ -59,16 +59,43 @@ fn greyscale_photo_gets_a_mesh() {
     );
 }
 
-/// Known failure (kept visible, not hidden): neither BlazeFace detector finds the face in this
-/// old, low-contrast greyscale portrait. Run with `cargo test -- --ignored` while working on it.
+/// einstein.jpg: an 817×1024 greyscale press photo of a speaker at a lectern, with a man seated
+/// at the lower left whose face is about 50 pixels tall (5% of the photo; 6 pixels in the 128²
+/// whole-photo detector input). The whole-photo pass finds nothing; the tiled pass
+/// (`Detector::detect_tiled`) must find the seated man's face.
 #[test]
-#[ignore = "known failure: BlazeFace finds no face on einstein.jpg (docs/notes/face-detect.md)"]
-fn greyscale_portrait_gets_a_mesh() {
+fn small_face_in_a_large_scene_is_found_by_tiles() {
     let img = load("einstein.jpg");
     let faces = FaceFinder::new().unwrap().find_faces(&img).unwrap();
-    assert!(!faces.is_empty(), "no face on the greyscale einstein.jpg");
-    assert!(faces[0].score > 0.5);
-    assert_eq!(faces[0].landmarks.len(), 468);
+    assert!(!faces.is_empty(), "no face on einstein.jpg");
+    let seated = faces.iter().find(|f| {
+        let [x, y, w, h] = f.bbox;
+        let (cx, cy) = (x + w / 2.0, y + h / 2.0);
+        (100.0..220.0).contains(&cx) && (600.0..720.0).contains(&cy) && w < 90.0
+    });
+    let seated = seated.unwrap_or_else(|| panic!("the seated man's face not found: {faces:?}"));
+    assert!(seated.score > 0.5, "score {}", seated.score);
+    assert_eq!(seated.landmarks.len(), 468);
+}
+
+/// Known failure (kept visible, not hidden): the speaker's own face in einstein.jpg (tilted back,
+/// lit from above, under a mass of white hair; its 68 points are in einstein.pts, x 354–438,
+/// y 282–381) is found by neither detector, whole-photo or tiled. Run with
+/// `cargo test -- --ignored` while working on it.
+#[test]
+#[ignore = "known failure: BlazeFace misses the speaker's face in einstein.jpg (docs/notes/face-detect.md)"]
+fn einstein_face_is_found() {
+    let img = load("einstein.jpg");
+    let faces = FaceFinder::new().unwrap().find_faces(&img).unwrap();
+    let (cx, cy) = ((354.0 + 438.0) / 2.0, (282.0 + 381.0) / 2.0);
+    assert!(
+        faces.iter().any(|f| {
+            let [x, y, w, h] = f.bbox;
+            (x..x + w).contains(&cx) && (y..y + h).contains(&cy)
+        }),
+        "no face over einstein.pts: {:?}",
+        faces.iter().map(|f| f.bbox).collect::<Vec<_>>()
+    );
 }
 
 #[test]
