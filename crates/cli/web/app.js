@@ -387,7 +387,10 @@
     status(`analysing ${f.name}…`, 'busy');
     try {
       const back = $('back').value;
-      const res = await api(`/api/photo?back=${encodeURIComponent(back)}`, { method: 'POST', body: f });
+      // The preview at screen resolution: the longest side the preview canvas can show
+      // (style.css: 100vw − 300 px by 100vh − 90 px) in device pixels. Export stays full size.
+      const side = Math.ceil(Math.max(innerWidth - 300, innerHeight - 90, 256) * (devicePixelRatio || 1));
+      const res = await api(`/api/photo?back=${encodeURIComponent(back)}&side=${side}`, { method: 'POST', body: f });
       const info = await res.json();
       file = f;
       await showPhoto(info, t0);

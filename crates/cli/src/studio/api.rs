@@ -112,12 +112,29 @@ pub async fn analyze_and_store(app: &App, bytes: Vec<u8>) -> ApiResult<String> {
         max_side: app.limits.max_side,
         back: BackMode::Auto,
     };
-    store_analysis(app, bytes.into(), opts).await
+    store_analysis(app, bytes.into(), opts, app.limits.preview_side).await
 }
 
-async fn store_analysis(app: &App, bytes: Bytes, opts: AnalyzeOptions) -> ApiResult<String> {
+/// The preview's longest side the page asks for (`side`, its canvas in device pixels): at most
+/// the server's limit, at least 256; the limit when not given.
+fn preview_side(app: &App, q: &HashMap<String, String>) -> ApiResult<u32> {
+    let max = app.limits.preview_side;
+    match q.get("side") {
+        None => Ok(max),
+        Some(s) => s
+            .parse::<u32>()
+            .map(|v| v.clamp(256.min(max), max))
+            .map_err(|_| StudioError::BadInput(format!("side must be a whole number, not {s:?}"))),
+    }
+}
+
+async fn store_analysis(
+    app: &App,
+    bytes: Bytes,
+    opts: AnalyzeOptions,
+    side: u32,
+) -> ApiResult<String> {
     let engine = app.engine.clone();
-    let side = app.limits.preview_side;
     let entry = blocking(move || {
         let analysis = engine.analyze(&bytes, &opts)?;
         if analysis.faces.is_empty() {
@@ -191,8 +208,9 @@ async fn upload_photo(
     b: Result<Bytes, BytesRejection>,
 ) -> ApiResult<Json<Value>> {
     let opts = options(&app, &q)?;
+    let side = preview_side(&app, &q)?;
     let bytes = body(b, app.limits.max_upload_bytes)?;
-    let id = store_analysis(&app, bytes, opts).await?;
+    let id = store_analysis(&app, bytes, opts, side).await?;
     Ok(Json(photo_json(&id, &*entry(&app, &id)?)))
 }
 

@@ -51,14 +51,27 @@ pub struct FaceResult {
     pub level: f32,
 }
 
+/// Linear RGB pixels, row-major, held by whoever owns them.
+pub trait Pixels: Send + Sync {
+    /// The pixels.
+    fn pixels(&self) -> &[[f32; 3]];
+}
+
+impl Pixels for Vec<[f32; 3]> {
+    fn pixels(&self) -> &[[f32; 3]] {
+        self
+    }
+}
+
 /// A decoded, analysed photo.
 pub struct Analysis {
     /// Full-resolution width.
     pub width: u32,
     /// Full-resolution height.
     pub height: u32,
-    /// The photo in linear intensity, row-major (1.0 = the photo's white).
-    pub linear: Vec<[f32; 3]>,
+    /// The photo in linear intensity, row-major (1.0 = the photo's white). Shared with what
+    /// the engine keeps, not copied: a 12-megapixel photo is 150 MB of f32.
+    pub linear: Arc<dyn Pixels>,
     /// Every face found, largest first.
     pub faces: Vec<FaceResult>,
     /// What the engine needs again for the export (the decoded photo with its format and

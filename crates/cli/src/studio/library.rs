@@ -14,7 +14,7 @@ use relight_photo::hdr::{decode_hdr, HdrFormat};
 use relight_sh::ShRgb;
 
 use super::engine::{
-    Analysis, AnalyzeOptions, Engine, Exported, FaceResult, KeepLook, StudioError,
+    Analysis, AnalyzeOptions, Engine, Exported, FaceResult, KeepLook, Pixels, StudioError,
 };
 
 /// The relight library behind the studio. One [`Relighter`] (the face models, loaded on the
@@ -35,6 +35,12 @@ impl LibraryEngine {
 struct Kept {
     photo: LoadedPhoto,
     faces: Vec<FaceAnalysis>,
+}
+
+impl Pixels for Kept {
+    fn pixels(&self) -> &[[f32; 3]] {
+        &self.photo.linear.data
+    }
 }
 
 fn kept(a: &Analysis) -> Result<&Kept, StudioError> {
@@ -126,12 +132,14 @@ impl Engine for LibraryEngine {
                 }
             })
             .collect();
+        let (width, height) = (photo.linear.width, photo.linear.height);
+        let keep = Arc::new(Kept { photo, faces });
         Ok(Analysis {
-            width: photo.linear.width,
-            height: photo.linear.height,
-            linear: photo.linear.data.clone(),
+            width,
+            height,
+            linear: keep.clone(),
             faces: results,
-            keep: Arc::new(Kept { photo, faces }),
+            keep,
         })
     }
 

@@ -7,6 +7,8 @@
 //! integer box filter in linear light; at factor 1 the preview is the photo itself, byte for byte
 //! for an 8-bit sRGB input, so the shader and `relight apply` see the same data.
 
+use rayon::prelude::*;
+
 use super::engine::Analysis;
 
 /// The preview of one face: normals and mask over a window of the preview image.
@@ -51,6 +53,39 @@ fn to_u8(v: f32) -> u8 {
     (srgb_encode(v) * 255.0 + 0.5) as u8
 }
 
+/// [`to_u8`] without a `powf` per value: the 255 linear values where the byte steps up, found
+/// once by bisection on [`to_u8`] itself, then a binary search per value. Same bytes exactly.
+struct SrgbEncoder {
+    steps: [f32; 255],
+}
+
+impl SrgbEncoder {
+    fn new() -> SrgbEncoder {
+        let mut steps = [0.0f32; 255];
+        for (b, s) in steps.iter_mut().enumerate() {
+            // The smallest linear value whose byte is > b.
+            let (mut lo, mut hi) = (0.0f32, 1.0f32);
+            for _ in 0..40 {
+                let mid = 0.5 * (lo + hi);
+                if to_u8(mid) > b as u8 {
+                    hi = mid;
+                } else {
+                    lo = mid;
+                }
+            }
+            *s = hi;
+        }
+        SrgbEncoder { steps }
+    }
+
+    fn byte(&self, v: f32) -> u8 {
+        if v.is_nan() {
+            return to_u8(v);
+        }
+        self.steps.partition_point(|&s| s <= v) as u8
+    }
+}
+
 /// Builds the preview of `a` with the longest side at most `side`.
 pub fn build(a: &Analysis, side: u32) -> Preview {
     let k = factor_for(a.width, a.height, side);
@@ -58,27 +93,31 @@ pub fn build(a: &Analysis, side: u32) -> Preview {
     let pw = (a.width.div_ceil(k)) as usize;
     let ph = (a.height.div_ceil(k)) as usize;
     let ku = k as usize;
+    let linear = a.linear.pixels();
+    let encode = SrgbEncoder::new();
     let mut rgba = vec![0u8; pw * ph * 4];
-    for py in 0..ph {
-        for px in 0..pw {
-            let mut sum = [0.0f32; 3];
-            let mut n = 0.0f32;
-            for y in py * ku..((py + 1) * ku).min(h) {
-                for x in px * ku..((px + 1) * ku).min(w) {
-                    let p = a.linear[y * w + x];
-                    sum[0] += p[0];
-                    sum[1] += p[1];
-                    sum[2] += p[2];
-                    n += 1.0;
+    // Rows in parallel: a 12-megapixel photo is 150 MB of f32 to average.
+    rgba.par_chunks_mut(pw * 4)
+        .enumerate()
+        .for_each(|(py, row)| {
+            let ys = py * ku..((py + 1) * ku).min(h);
+            for (px, o) in row.chunks_exact_mut(4).enumerate() {
+                let mut sum = [0.0f32; 3];
+                let xs = px * ku..((px + 1) * ku).min(w);
+                for y in ys.clone() {
+                    for p in &linear[y * w + xs.start..y * w + xs.end] {
+                        sum[0] += p[0];
+                        sum[1] += p[1];
+                        sum[2] += p[2];
+                    }
                 }
+                let n = (ys.len() * xs.len()).max(1) as f32;
+                for c in 0..3 {
+                    o[c] = encode.byte(sum[c] / n);
+                }
+                o[3] = 255;
             }
-            let o = (py * pw + px) * 4;
-            for c in 0..3 {
-                rgba[o + c] = to_u8(sum[c] / n.max(1.0));
-            }
-            rgba[o + 3] = 255;
-        }
-    }
+        });
     let faces = a
         .faces
         .iter()
@@ -150,6 +189,21 @@ mod tests {
         assert_eq!(factor_for(2049, 100, 2048), 2);
         assert_eq!(factor_for(4000, 3000, 2048), 2);
         assert_eq!(factor_for(100, 9000, 2048), 5);
+    }
+
+    #[test]
+    fn the_encoder_table_gives_the_same_bytes_as_powf() {
+        let e = SrgbEncoder::new();
+        for i in 0..=200_000 {
+            let v = i as f32 / 150_000.0 - 0.1;
+            assert_eq!(e.byte(v), to_u8(v), "at {v}");
+        }
+        for b in 0..255 {
+            let s = e.steps[b];
+            assert_eq!(e.byte(s), to_u8(s));
+            let below = f32::from_bits(s.to_bits() - 1);
+            assert_eq!(e.byte(below), to_u8(below));
+        }
     }
 
     #[test]

@@ -75,7 +75,7 @@ impl Engine for StandIn {
         Ok(Analysis {
             width: w,
             height: h,
-            linear: vec![[0.25; 3]; (w * h) as usize],
+            linear: Arc::new(vec![[0.25f32; 3]; (w * h) as usize]),
             faces: vec![FaceResult {
                 bbox: [window.x0 as f32, window.y0 as f32, side as f32, side as f32],
                 maps,
