@@ -35,7 +35,9 @@ use crate::common::{BackArg, RepairArg};
 Inputs are files, folders (searched recursively for photos), glob patterns, or @FILE / --manifest FILE
 (one path per line, relative to the manifest's folder; '#' starts a comment). Outputs mirror the inputs'
 relative paths under OUTDIR and keep each photo's format. A JSON-lines report (default OUTDIR/report.jsonl)
-gets one line per photo as it finishes: input, output, faces, coefficients, repair share, time, error.
+gets one line per photo as it finishes, always with the keys input, outputs, faces, coefficients (per face,
+9 x RGB), repair_share (per face), time_ms, skipped and error (null on success). Photos that fail are
+reported there and on stderr while the batch goes on; the exit code is 1 when any failed.
 
 --augment N writes N relit variants per photo (NAME-aug00.EXT, ...), each lit by a lighting drawn from this
 distribution, reproducible from --seed, the photo's relative path and the variant number:
@@ -167,8 +169,14 @@ fn has_glob_chars(s: &str) -> bool {
     s.contains(['*', '?', '['])
 }
 
-/// Expands the inputs into a sorted, de-duplicated list of photos.
-fn collect(inputs: &[String], manifest: Option<&Path>) -> anyhow::Result<Vec<Item>> {
+/// Expands the inputs into a sorted, de-duplicated list of photos. A folder walk leaves out the
+/// output folder `exclude` when it lies inside (`relight batch photos/ -o photos/relit/` must not
+/// pick up its own outputs on the next run).
+fn collect(
+    inputs: &[String],
+    manifest: Option<&Path>,
+    exclude: Option<&Path>,
+) -> anyhow::Result<Vec<Item>> {
     let mut items: BTreeMap<PathBuf, Item> = BTreeMap::new();
     let mut add = |path: PathBuf, rel: PathBuf| {
         let key = std::fs::canonicalize(&path).unwrap_or_else(|_| path.clone());
@@ -193,10 +201,19 @@ fn collect(inputs: &[String], manifest: Option<&Path>) -> anyhow::Result<Vec<Ite
         } else {
             let path = PathBuf::from(input);
             if path.is_dir() {
-                for entry in walkdir::WalkDir::new(&path)
+                let walk = walkdir::WalkDir::new(&path)
                     .follow_links(true)
                     .sort_by_file_name()
-                {
+                    .into_iter()
+                    .filter_entry(|e| {
+                        // Only sub-folders are compared (few, unlike files); the root itself is
+                        // kept so that OUTDIR = the input folder meets the overwrite check.
+                        e.depth() == 0
+                            || !e.file_type().is_dir()
+                            || exclude.is_none()
+                            || std::fs::canonicalize(e.path()).ok().as_deref() != exclude
+                    });
+                for entry in walk {
                     let entry =
                         entry.with_context(|| format!("reading folder {}", path.display()))?;
                     if entry.file_type().is_file() && is_photo(entry.path()) {
@@ -234,14 +251,8 @@ fn collect(inputs: &[String], manifest: Option<&Path>) -> anyhow::Result<Vec<Ite
                     path.display()
                 );
             }
-            add(
-                path,
-                if p.is_absolute() {
-                    relative_name(&p)
-                } else {
-                    p
-                },
-            );
+            // `relative_name` keeps `../x.jpg` (and absolute paths) from being mirrored outside OUTDIR.
+            add(path, relative_name(&p));
         }
     }
     let mut v: Vec<Item> = items.into_values().collect();
@@ -289,54 +300,42 @@ enum Mode {
     },
 }
 
-/// One line of the JSON-lines report.
+/// One line of the JSON-lines report. Every key is present on every line (`error` is `null` on
+/// success), so a reader can rely on the schema: `input`, `outputs` (the files written, one per
+/// `--augment` variant), `faces`, `coefficients` (per face, the estimated map: 9 × RGB, eq. 16),
+/// `repair_share` (per face, the share of its skin pixels found to be outliers where the §5.1
+/// repair ran, the largest over the variants; 0 where it did not run), `time_ms`, `skipped`, `error`.
 #[derive(Serialize)]
 struct ReportLine {
     input: String,
     outputs: Vec<String>,
     faces: usize,
-    sh: Vec<[[f32; 3]; 9]>,
+    coefficients: Vec<[[f32; 3]; 9]>,
     repair_share: Vec<f32>,
     time_ms: f64,
-    #[serde(skip_serializing_if = "Option::is_none")]
-    skipped: Option<bool>,
-    #[serde(skip_serializing_if = "Option::is_none")]
+    skipped: bool,
     error: Option<String>,
+}
+
+/// What a batch run did (the counts of [`execute`]).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Summary {
+    /// Photos selected (after `--shard`).
+    pub total: usize,
+    /// Photos relit and written.
+    pub written: usize,
+    /// Photos that failed (reported in the report with their error).
+    pub failed: usize,
+    /// Photos skipped by `--skip-existing`.
+    pub skipped: usize,
+    /// Whether Ctrl-C stopped the run early.
+    pub interrupted: bool,
+    /// Where the report went.
+    pub report: PathBuf,
 }
 
 /// Runs `relight batch`.
 pub fn run(args: Args) -> anyhow::Result<()> {
-    let mut items = collect(&args.inputs, args.manifest.as_deref())?;
-    if let Some(shard) = args.shard {
-        items.retain(|it| shard.contains(&it.rel));
-    }
-    if items.is_empty() {
-        bail!("no photos to process");
-    }
-    std::fs::create_dir_all(&args.output)
-        .with_context(|| format!("creating output folder {}", args.output.display()))?;
-
-    let relighter = Relighter::new();
-    let mode = resolve_mode(&args, &relighter)?;
-    let n_variants = match &mode {
-        Mode::Augment { n, .. } => *n as usize,
-        _ => 1,
-    };
-    if n_variants == 0 {
-        bail!("--augment needs N >= 1");
-    }
-
-    let report_path = args
-        .report
-        .clone()
-        .unwrap_or_else(|| args.output.join("report.jsonl"));
-    let report = OpenOptions::new()
-        .create(true)
-        .append(true)
-        .open(&report_path)
-        .with_context(|| format!("opening report {}", report_path.display()))?;
-    let report = Mutex::new(std::io::BufWriter::new(report));
-
     let cancel = Arc::new(AtomicBool::new(false));
     {
         let cancel = cancel.clone();
@@ -352,6 +351,67 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             }
         });
     }
+    let s = execute(&args, &Relighter::new(), &cancel)?;
+    eprintln!(
+        "relight: {} of {} photos processed ({} failed, {} skipped){}; report in {}",
+        s.written,
+        s.total,
+        s.failed,
+        s.skipped,
+        if s.interrupted { ", interrupted" } else { "" },
+        s.report.display()
+    );
+    if s.interrupted {
+        std::process::exit(130);
+    }
+    if s.failed > 0 {
+        bail!("{} of {} photos failed (see the report)", s.failed, s.total);
+    }
+    Ok(())
+}
+
+/// The whole batch: collect the inputs, relight them in parallel on `args.jobs` threads (at most
+/// that many photos in memory at once), append one report line per photo. Per-photo errors are
+/// counted and reported, not returned; an `Err` means the batch could not start. `cancel` set
+/// (by Ctrl-C) stops new photos from starting. `relight bench batch` times this same function.
+pub fn execute(args: &Args, relighter: &Relighter, cancel: &AtomicBool) -> anyhow::Result<Summary> {
+    let out_canon = std::fs::canonicalize(&args.output).ok();
+    let mut items = collect(&args.inputs, args.manifest.as_deref(), out_canon.as_deref())?;
+    if let Some(shard) = args.shard {
+        items.retain(|it| shard.contains(&it.rel));
+    }
+    if items.is_empty() {
+        bail!("no photos to process");
+    }
+    let mode = resolve_mode(args, relighter)?;
+    let n_variants = match &mode {
+        Mode::Augment { n, .. } => *n as usize,
+        _ => 1,
+    };
+    if n_variants == 0 {
+        bail!("--augment needs N >= 1");
+    }
+    std::fs::create_dir_all(&args.output)
+        .with_context(|| format!("creating output folder {}", args.output.display()))?;
+    let out_canon = std::fs::canonicalize(&args.output)
+        .with_context(|| format!("resolving output folder {}", args.output.display()))?;
+    let augment = matches!(mode, Mode::Augment { .. });
+    let outputs_in = |dir: &Path, item: &Item| -> Vec<PathBuf> {
+        (0..n_variants)
+            .map(|k| output_path(dir, &item.rel, augment.then_some(k)))
+            .collect()
+    };
+    let report_path = args
+        .report
+        .clone()
+        .unwrap_or_else(|| args.output.join("report.jsonl"));
+    refuse_overwriting_inputs(&items, &|it| outputs_in(&out_canon, it), &report_path)?;
+    let report = OpenOptions::new()
+        .create(true)
+        .append(true)
+        .open(&report_path)
+        .with_context(|| format!("opening report {}", report_path.display()))?;
+    let report = Mutex::new(std::io::BufWriter::new(report));
 
     let bar = if args.quiet {
         indicatif::ProgressBar::hidden()
@@ -377,7 +437,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         .context("starting worker threads")?;
     let failed = AtomicUsize::new(0);
     let skipped = AtomicUsize::new(0);
-    let done = AtomicUsize::new(0);
+    let written = AtomicUsize::new(0);
     let analyze = AnalyzeOptions {
         back: args.back.into(),
         ..AnalyzeOptions::default()
@@ -386,54 +446,52 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         repair: args.repair.into(),
         ..RelightOptions::default()
     };
+    let names = |v: &[PathBuf]| v.iter().map(|o| o.display().to_string()).collect();
 
     pool.install(|| {
+        // One photo per task (`with_max_len(1)`): photos differ a lot in cost (faces, repair),
+        // and a thread that finishes early takes the next one instead of idling.
         items.par_iter().with_max_len(1).for_each(|item| {
             if cancel.load(Ordering::SeqCst) {
                 return;
             }
-            let outputs: Vec<PathBuf> = (0..n_variants)
-                .map(|k| {
-                    output_path(
-                        &args.output,
-                        &item.rel,
-                        matches!(mode, Mode::Augment { .. }).then_some(k),
-                    )
-                })
-                .collect();
+            let outputs = outputs_in(&args.output, item);
             let start = Instant::now();
-            let line = if args.skip_existing && outputs.iter().all(|o| o.exists()) {
+            let mut line = ReportLine {
+                input: item.path.display().to_string(),
+                outputs: vec![],
+                faces: 0,
+                coefficients: vec![],
+                repair_share: vec![],
+                time_ms: 0.0,
+                skipped: false,
+                error: None,
+            };
+            if args.skip_existing && outputs.iter().all(|o| o.exists()) {
                 skipped.fetch_add(1, Ordering::Relaxed);
-                ReportLine {
-                    input: item.path.display().to_string(),
-                    outputs: outputs.iter().map(|o| o.display().to_string()).collect(),
-                    faces: 0,
-                    sh: vec![],
-                    repair_share: vec![],
-                    time_ms: 0.0,
-                    skipped: Some(true),
-                    error: None,
-                }
+                line.outputs = names(&outputs);
+                line.skipped = true;
             } else {
-                match process(
-                    &relighter,
+                let mut done = Vec::new();
+                let r = process(
+                    relighter,
                     item,
                     &outputs,
                     &mode,
                     &analyze,
                     &relight_opts,
-                    args.force,
-                ) {
-                    Ok((faces, sh, repair_share)) => ReportLine {
-                        input: item.path.display().to_string(),
-                        outputs: outputs.iter().map(|o| o.display().to_string()).collect(),
-                        faces,
-                        sh,
-                        repair_share,
-                        time_ms: start.elapsed().as_secs_f64() * 1e3,
-                        skipped: None,
-                        error: None,
-                    },
+                    args,
+                    &mut done,
+                );
+                line.time_ms = start.elapsed().as_secs_f64() * 1e3;
+                line.outputs = names(&done);
+                match r {
+                    Ok(o) => {
+                        written.fetch_add(1, Ordering::Relaxed);
+                        line.faces = o.faces;
+                        line.coefficients = o.coefficients;
+                        line.repair_share = o.repair_share;
+                    }
                     Err(e) => {
                         failed.fetch_add(1, Ordering::Relaxed);
                         let msg = e
@@ -441,47 +499,70 @@ pub fn run(args: Args) -> anyhow::Result<()> {
                             .map(|c| c.to_string())
                             .collect::<Vec<_>>()
                             .join(": ");
-                        bar.println(format!("relight: {}: {msg}", item.path.display()));
-                        ReportLine {
-                            input: item.path.display().to_string(),
-                            outputs: vec![],
-                            faces: 0,
-                            sh: vec![],
-                            repair_share: vec![],
-                            time_ms: start.elapsed().as_secs_f64() * 1e3,
-                            skipped: None,
-                            error: Some(msg),
+                        let text = format!("relight: {}: {msg}", item.path.display());
+                        // A hidden bar (-q, or stderr not a terminal) drops `println`.
+                        if bar.is_hidden() {
+                            eprintln!("{text}");
+                        } else {
+                            bar.println(text);
                         }
+                        line.error = Some(msg);
                     }
                 }
-            };
+            }
             if let Ok(json) = serde_json::to_string(&line) {
                 let mut r = report.lock().unwrap_or_else(|p| p.into_inner());
                 // One write and a flush per line: an interrupted run leaves whole lines only.
                 let _ = writeln!(r, "{json}").and_then(|_| r.flush());
             }
-            done.fetch_add(1, Ordering::Relaxed);
             bar.inc(1);
         });
     });
     bar.finish_and_clear();
+    Ok(Summary {
+        total: items.len(),
+        written: written.into_inner(),
+        failed: failed.into_inner(),
+        skipped: skipped.into_inner(),
+        interrupted: cancel.load(Ordering::SeqCst),
+        report: report_path,
+    })
+}
 
-    let (done, failed, skipped) = (done.into_inner(), failed.into_inner(), skipped.into_inner());
-    let interrupted = cancel.load(Ordering::SeqCst);
-    eprintln!(
-        "relight: {} of {} photos processed ({} failed, {} skipped){}; report in {}",
-        done - skipped - failed,
-        items.len(),
-        failed,
-        skipped,
-        if interrupted { ", interrupted" } else { "" },
-        report_path.display()
-    );
-    if interrupted {
-        std::process::exit(130);
+/// Refuses, before any work, a run whose outputs would land on one of its inputs (OUTDIR = the
+/// input folder without `--augment`): the per-photo save refuses that too, but one clear error
+/// beats a report full of them, and `--skip-existing` would otherwise "skip" every input.
+fn refuse_overwriting_inputs(
+    items: &[Item],
+    canonical_outputs: &dyn Fn(&Item) -> Vec<PathBuf>,
+    report: &Path,
+) -> anyhow::Result<()> {
+    let inputs: std::collections::HashSet<PathBuf> = items
+        .iter()
+        .filter_map(|it| std::fs::canonicalize(&it.path).ok())
+        .collect();
+    // The report is appended to: it must not be a photo of the batch either.
+    if let Ok(r) = std::fs::canonicalize(report) {
+        if inputs.contains(&r) {
+            bail!(
+                "the report {} is one of the inputs: choose another --report",
+                report.display()
+            );
+        }
     }
-    if failed > 0 {
-        bail!("{failed} of {} photos failed (see the report)", items.len());
+    for item in items {
+        // The outputs under the canonical OUTDIR (`rel` has no `..`); an existing output is
+        // resolved again in case it is a symlink. The save's own check still catches hard links.
+        for out in canonical_outputs(item) {
+            let resolved = std::fs::canonicalize(&out).unwrap_or(out);
+            if inputs.contains(&resolved) {
+                bail!(
+                    "the output {} would overwrite the input {}: choose another output folder",
+                    resolved.display(),
+                    item.path.display()
+                );
+            }
+        }
     }
     Ok(())
 }
@@ -565,8 +646,17 @@ fn resolve_mode(args: &Args, relighter: &Relighter) -> anyhow::Result<Mode> {
     bail!("say what to do: --light FILE, --from REF, --yaw DEG or --augment N")
 }
 
-type Outcome = (usize, Vec<[[f32; 3]; 9]>, Vec<f32>);
+/// What one photo gave, for its report line.
+struct Outcome {
+    faces: usize,
+    coefficients: Vec<[[f32; 3]; 9]>,
+    repair_share: Vec<f32>,
+}
 
+/// Loads, analyzes (eq. 16) and relights (eq. 8/13) one photo into its outputs; `written`
+/// collects the outputs written (also when a later variant fails). With `--skip-existing` a
+/// variant whose output exists is not redone (an interrupted `--augment` run resumes).
+#[allow(clippy::too_many_arguments)]
 fn process(
     relighter: &Relighter,
     item: &Item,
@@ -574,16 +664,21 @@ fn process(
     mode: &Mode,
     analyze: &AnalyzeOptions,
     opts: &RelightOptions,
-    force: bool,
+    args: &Args,
+    written: &mut Vec<PathBuf>,
 ) -> anyhow::Result<Outcome> {
     let photo = LoadedPhoto::load(&item.path, None)?;
     let faces = relighter.analyze(&photo, analyze)?;
     if faces.is_empty() {
         return Err(crate::exit::NoFace(item.path.display().to_string()).into());
     }
-    let sh: Vec<[[f32; 3]; 9]> = faces.iter().map(|f| f.estimate.sh.0).collect();
+    let coefficients: Vec<[[f32; 3]; 9]> = faces.iter().map(|f| f.estimate.sh.0).collect();
     let mut repair_share = vec![0.0f32; faces.len()];
     for (k, out) in outputs.iter().enumerate() {
+        if args.skip_existing && out.exists() {
+            written.push(out.clone());
+            continue;
+        }
         let targets: Vec<ShRgb> = faces
             .iter()
             .map(|f| target_for(f, mode, &item.rel, k))
@@ -605,9 +700,14 @@ fn process(
         if let Some(dir) = out.parent() {
             std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
         }
-        relight::save_like(&photo, &relit, out, force)?;
+        relight::save_like(&photo, &relit, out, args.force)?;
+        written.push(out.clone());
     }
-    Ok((faces.len(), sh, repair_share))
+    Ok(Outcome {
+        faces: faces.len(),
+        coefficients,
+        repair_share,
+    })
 }
 
 fn target_for(
