@@ -1,6 +1,6 @@
 //! Speed of the face-geometry stage on one face in a 12-megapixel photo, on one core:
 //! model loading, detection, the face mesh, the whole `find_faces` (detection + mesh +
-//! refinement), rasterization of the normals/mask/regions, with the JPEG decode of the same
+//! refinement), rasterization of the normals/mask/regions, and all of it together, with the JPEG decode of the same
 //! photo as the baseline. Not an equation of the paper: it feeds n(v) of eq. 16.
 //!
 //! The photo is obama.jpg from ../shared (910×1137, one face) enlarged 3.5× to 3185×3980
@@ -15,6 +15,7 @@ use std::time::Duration;
 
 use criterion::{criterion_group, criterion_main, Criterion};
 use relight_face::mesh::roi_from_detection;
+use relight_face::raster::{rasterize, RasterOptions};
 use relight_face::FaceFinder;
 use relight_photo::{decode, encode_to_vec, DynamicImage, ImageFormat, Limits};
 
@@ -89,6 +90,29 @@ fn bench(c: &mut Criterion) {
         });
         g.bench_function("find_faces", |b| {
             b.iter(|| finder.find_faces(black_box(&img)).unwrap())
+        });
+        // The whole stage the issue times: detection + mesh (+ refinement) + rasterization of
+        // the face's normals, depth, mask and regions at full resolution.
+        g.bench_function("find_faces_and_rasterize", |b| {
+            b.iter(|| {
+                let faces = finder.find_faces(black_box(&img)).unwrap();
+                rasterize(
+                    &faces[0],
+                    img.width(),
+                    img.height(),
+                    &RasterOptions::default(),
+                )
+            })
+        });
+        g.bench_function("rasterize", |b| {
+            b.iter(|| {
+                rasterize(
+                    black_box(&faces[0]),
+                    img.width(),
+                    img.height(),
+                    &RasterOptions::default(),
+                )
+            })
         });
         g.finish();
     }

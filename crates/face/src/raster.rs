@@ -272,6 +272,8 @@ pub fn rasterize(
         .collect();
 
     let n = w * h;
+    // Runtime dispatch: the span, normalization and distance loops run 8 lanes wide with AVX2.
+    let arch = pulp::Arch::new();
     let mut normals = vec![[0.0f32; 3]; n];
     let mut depth = vec![0.0f32; n];
     let mut mask = vec![0.0f32; n];
@@ -283,70 +285,18 @@ pub fn rasterize(
         .zip(region.par_chunks_mut(BAND * w))
         .enumerate()
         .for_each(|(b, (((nrm, dep), msk), reg))| {
-            let row0 = b * BAND;
-            let rows = nrm.len() / w;
-            // Visibility first (depth and triangle per pixel), shading once per pixel after:
-            // the inner loop stays two stores long, whatever the overdraw.
-            let mut zbuf = vec![f32::INFINITY; rows * w];
-            let mut tri = vec![u32::MAX; rows * w];
-            for &ti in &bins[b] {
-                let t = &tris[ti as usize];
-                let ra = ((t.ymin - 0.5).ceil().max(row0 as f32) as usize).max(row0);
-                let rb = ((t.ymax - 0.5).floor().min((row0 + rows) as f32 - 1.0)).max(-1.0);
-                if rb < ra as f32 {
-                    continue;
-                }
-                let zp = t.attr[0];
-                for row in ra..=rb as usize {
-                    let yc = row as f32 + 0.5;
-                    let Some((c0, c1)) = span(t, yc, w) else {
-                        continue;
-                    };
-                    let base = (row - row0) * w;
-                    let k = zp[1] * yc + zp[2];
-                    let mut xc = c0 as f32 + 0.5;
-                    for (zb, id) in zbuf[base + c0..=base + c1]
-                        .iter_mut()
-                        .zip(&mut tri[base + c0..=base + c1])
-                    {
-                        let z = zp[0] * xc + k;
-                        if z < *zb {
-                            *zb = z;
-                            *id = ti;
-                        }
-                        xc += 1.0;
-                    }
-                }
-            }
-            for r in 0..rows {
-                let yc = (row0 + r) as f32 + 0.5;
-                let o = r * w;
-                for (c, (((n, d), g), (&z, &id))) in nrm[o..o + w]
-                    .iter_mut()
-                    .zip(&mut dep[o..o + w])
-                    .zip(&mut reg[o..o + w])
-                    .zip(zbuf[o..o + w].iter().zip(&tri[o..o + w]))
-                    .enumerate()
-                {
-                    if id == u32::MAX {
-                        continue;
-                    }
-                    let t = &tris[id as usize];
-                    let xc = c as f32 + 0.5;
-                    let at = |p: &[f32; 3]| p[0] * xc + p[1] * yc + p[2];
-                    *n = [at(&t.attr[1]), at(&t.attr[2]), at(&t.attr[3])];
-                    *d = z;
-                    *g = t.region;
-                }
-                // Renormalize the interpolated normals in a loop of its own: branch-free, so
-                // it vectorizes (pixels off the mesh stay [0, 0, 0]).
-                for n in &mut nrm[o..o + w] {
-                    let l2 = n[0] * n[0] + n[1] * n[1] + n[2] * n[2];
-                    let inv = if l2 > 0.0 { 1.0 / l2.sqrt() } else { 0.0 };
-                    *n = [n[0] * inv, n[1] * inv, n[2] * inv];
-                }
-            }
-            band_mask(msk, &zbuf, w, row0, &oval, feather);
+            arch.dispatch(Band {
+                b,
+                nrm,
+                dep,
+                msk,
+                reg,
+                bins: &bins,
+                tris: &tris,
+                w,
+                oval: &oval,
+                feather,
+            })
         });
 
     FaceMaps {
@@ -358,7 +308,106 @@ pub fn rasterize(
     }
 }
 
+/// One band of rows of [`rasterize`], as a [`pulp::WithSimd`] operation: the whole band is
+/// compiled inside pulp's `#[target_feature]` function (everything it calls is inlined).
+struct Band<'a> {
+    b: usize,
+    nrm: &'a mut [[f32; 3]],
+    dep: &'a mut [f32],
+    msk: &'a mut [f32],
+    reg: &'a mut [u8],
+    bins: &'a [Vec<u32>],
+    tris: &'a [Tri],
+    w: usize,
+    oval: &'a [[f32; 2]],
+    feather: f32,
+}
+
+impl pulp::WithSimd for Band<'_> {
+    type Output = ();
+    #[inline(always)]
+    fn with_simd<S: pulp::Simd>(self, _simd: S) {
+        let Band {
+            b,
+            nrm,
+            dep,
+            msk,
+            reg,
+            bins,
+            tris,
+            w,
+            oval,
+            feather,
+        } = self;
+        let row0 = b * BAND;
+        let rows = nrm.len() / w;
+        // Visibility first (depth and triangle per pixel), shading once per pixel after:
+        // the inner loop stays two stores long, whatever the overdraw.
+        let mut zbuf = vec![f32::INFINITY; rows * w];
+        let mut tri = vec![u32::MAX; rows * w];
+        for &ti in &bins[b] {
+            let t = &tris[ti as usize];
+            let ra = ((t.ymin - 0.5).ceil().max(row0 as f32) as usize).max(row0);
+            let rb = ((t.ymax - 0.5).floor().min((row0 + rows) as f32 - 1.0)).max(-1.0);
+            if rb < ra as f32 {
+                continue;
+            }
+            let zp = t.attr[0];
+            for row in ra..=rb as usize {
+                let yc = row as f32 + 0.5;
+                let Some((c0, c1)) = span(t, yc, w) else {
+                    continue;
+                };
+                let base = (row - row0) * w;
+                let k = zp[1] * yc + zp[2];
+                let mut xc = c0 as f32 + 0.5;
+                for (zb, id) in zbuf[base + c0..=base + c1]
+                    .iter_mut()
+                    .zip(&mut tri[base + c0..=base + c1])
+                {
+                    let z = zp[0] * xc + k;
+                    if z < *zb {
+                        *zb = z;
+                        *id = ti;
+                    }
+                    xc += 1.0;
+                }
+            }
+        }
+        for r in 0..rows {
+            let yc = (row0 + r) as f32 + 0.5;
+            let o = r * w;
+            for (c, (((n, d), g), (&z, &id))) in nrm[o..o + w]
+                .iter_mut()
+                .zip(&mut dep[o..o + w])
+                .zip(&mut reg[o..o + w])
+                .zip(zbuf[o..o + w].iter().zip(&tri[o..o + w]))
+                .enumerate()
+            {
+                if id == u32::MAX {
+                    continue;
+                }
+                let t = &tris[id as usize];
+                let xc = c as f32 + 0.5;
+                let at = |p: &[f32; 3]| p[0] * xc + p[1] * yc + p[2];
+                *n = [at(&t.attr[1]), at(&t.attr[2]), at(&t.attr[3])];
+                *d = z;
+                *g = t.region;
+            }
+            // Renormalize the interpolated normals in a loop of its own: branch-free, so
+            // it vectorizes (pixels off the mesh stay [0, 0, 0]).
+            for n in &mut nrm[o..o + w] {
+                let l2 = n[0] * n[0] + n[1] * n[1] + n[2] * n[2];
+                let inv = if l2 > 0.0 { 1.0 / l2.sqrt() } else { 0.0 };
+                *n = [n[0] * inv, n[1] * inv, n[2] * inv];
+            }
+        }
+        band_mask(msk, &zbuf, w, row0, oval, feather);
+    }
+}
+
 /// Fills the mask of one band from its coverage (`zbuf` finite) and the distance to the oval.
+#[inline(always)]
 fn band_mask(
     mask: &mut [f32],
     zbuf: &[f32],
