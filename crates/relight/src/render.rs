@@ -117,6 +117,13 @@ fn relight_face(
         .map(|(p, r)| [p[0] * r[0], p[1] * r[1], p[2] * r[2]])
         .collect();
     let shading: Vec<[f32; 3]> = maps.normals.iter().map(|&n| old.eval(n)).collect();
+    // The new map at each pixel: the repair synthesizes albedo × E′ where the ratio has no
+    // information (E′/E with E near zero would give black or noise there).
+    let new_shading: Vec<[f32; 3]> = maps
+        .normals
+        .iter()
+        .map(|&n| job.target.eval(n).map(|v| v.max(0.0)))
+        .collect();
     let outcome = {
         let input = relight_repair::RepairInput::new(
             w,
@@ -129,6 +136,7 @@ fn relight_face(
             &maps.region,
         )
         .with_robust_weights(&a.estimate.weights)
+        .with_new_shading(&new_shading)
         .with_quantization(quant);
         relight_repair::run(
             &input,

@@ -183,6 +183,11 @@ impl<'a> RepairInput<'a> {
         self.region[i] == self.skin_label && self.mask[i] >= min_mask
     }
 
+    /// True when `i` is a skin pixel the repair may change (mask above `min_target_mask`).
+    pub(crate) fn is_target(&self, i: usize, min_target_mask: f32) -> bool {
+        self.region[i] == self.skin_label && self.mask[i] > min_target_mask
+    }
+
     /// Checks sizes (before anything is allocated) and that the scale, if given, is usable.
     pub fn validate(&self) -> Result<(), RepairError> {
         let n = self

@@ -47,6 +47,7 @@
 #![warn(missing_docs)]
 
 pub mod input;
+pub mod metrics;
 pub mod outliers;
 mod rng;
 pub mod synth;
@@ -220,6 +221,7 @@ pub fn run(
     let repaired = if mode.decide(&mask, rule) {
         let synth = RepairOptions {
             min_mask: detect.min_mask,
+            min_target_mask: detect.min_target_mask,
             ..*synth
         };
         repair(input, &mask, &synth)?

@@ -1,9 +1,12 @@
 //! Outlier detection for the paper's §5.1: the skin pixels that the ratio image of eq. 13 cannot
 //! relight, found with robust statistics. Three causes, each marking the channels it affects:
 //!
-//! * **not Lambertian** — the estimation gave the pixel a robust weight of (almost) 0, or its
-//!   relative residual against the fitted radiance map of eq. 16, `I / E(n) − 1`, is beyond
-//!   `k` robust standard deviations (1.4826 · MAD over the skin): all channels. The residual is
+//! * **not Lambertian** — the estimation gave the pixel a robust weight of (almost) 0 although
+//!   it could use it (all channels inside [`OutlierOptions::weight_range`]): all channels; or
+//!   a channel's relative residual against the fitted radiance map of eq. 16, `I / E(n) − 1`,
+//!   is beyond `k` robust standard deviations (1.4826 · MAD over the skin): the channels that
+//!   are out (a shadow or a highlight puts all of them out; a light that crushes one channel,
+//!   the paper's Fig. 2, only that one, so the others still guide the synthesis). The residual is
 //!   relative because skin texture is multiplicative (eq. 17–18: `ρ(n) E(n)`), so an absolute
 //!   residual would call every dark freckle on a bright cheek an outlier and none in the shade.
 //!   A channel the model leaves unlit (`E(n) ≈ 0`) that the photo shows lit counts here too
@@ -36,8 +39,16 @@ pub struct OutlierOptions {
     /// Residuals beyond `k_mad` robust standard deviations are not Lambertian (default 4;
     /// `f32::INFINITY` turns the residual test off).
     pub k_mad: f32,
-    /// Robust weights below this are outliers (default 0.05).
+    /// Robust weights below this are outliers (default 0.05) — where the estimation could
+    /// judge the pixel, see [`OutlierOptions::weight_range`].
     pub min_weight: f32,
+    /// The linear range every channel of a pixel must lie in for the estimation to have used
+    /// it (default `[0.01, 0.98]`, `relight_envmap::EstimateOptions`' `dark_threshold` and
+    /// `saturation_threshold`). Outside it the estimation leaves the pixel out with weight 0,
+    /// which says nothing about whether it is Lambertian: such a pixel is judged by the other
+    /// tests (its crushed or clipped channels by the dark and saturation tests, the rest by the
+    /// residual), not marked non-Lambertian in all channels by its weight.
+    pub weight_range: [f32; 2],
     /// A channel is too dark when `half_step(v) · ratio / brightness(relit) >` this (default
     /// 0.03, i.e. the relit pixel could be off by 3 % of its brightness from quantization alone).
     pub max_relative_error: f32,
@@ -51,8 +62,15 @@ pub struct OutlierOptions {
     pub min_speck: usize,
     /// Dilation radius in pixels (square neighbourhood, default 2).
     pub dilate: usize,
-    /// Pixels whose face mask is below this are not part of the face (default 0.5).
+    /// Pixels whose face mask is below this are not part of the face's skin (default 0.5):
+    /// they count neither in the skin statistics nor as examples.
     pub min_mask: f32,
+    /// Pixels whose face mask is above this can be outliers (default 0: every pixel the
+    /// relighting blends in, `I + m (I′ − I)` with m > 0). The feathered edge of the mask is
+    /// relit too, so a crushed channel there shows the same false colour (a lavender rim along
+    /// the face outline on the blue-cast sheet) and is repaired like the rest — from examples
+    /// inside `min_mask`.
+    pub min_target_mask: f32,
 }
 
 impl Default for OutlierOptions {
@@ -60,12 +78,14 @@ impl Default for OutlierOptions {
         OutlierOptions {
             k_mad: 4.0,
             min_weight: 0.05,
+            weight_range: [0.01, 0.98],
             max_relative_error: 0.03,
             brightness_floor: 0.002,
             saturation_level: None,
             min_speck: 4,
             dilate: 2,
             min_mask: 0.5,
+            min_target_mask: 0.0,
         }
     }
 }
@@ -85,10 +105,16 @@ impl OutlierOptions {
                 "brightness_floor must be positive and finite",
             ));
         }
-        if !self.min_weight.is_finite() || !self.min_mask.is_finite() {
+        if !self.min_weight.is_finite()
+            || !self.min_mask.is_finite()
+            || !self.min_target_mask.is_finite()
+        {
             return Err(RepairError::BadOption(
-                "min_weight and min_mask must be finite",
+                "min_weight, min_mask and min_target_mask must be finite",
             ));
+        }
+        if self.weight_range.iter().any(|v| v.is_nan()) {
+            return Err(RepairError::BadOption("weight_range is NaN"));
         }
         if self.dilate > 64 {
             return Err(RepairError::BadOption("dilate is at most 64 pixels"));
@@ -133,7 +159,9 @@ pub struct OutlierMask {
     pub counts: CauseCounts,
     /// Number of outlier pixels (after specks and dilation).
     pub outliers: usize,
-    /// Number of skin pixels in the face (the denominator of [`OutlierMask::share`]).
+    /// Number of skin pixels in the face, its feathered edge included (mask above
+    /// [`OutlierOptions::min_target_mask`]: every pixel that can be an outlier), the
+    /// denominator of [`OutlierMask::share`], so the share is at most 1.
     pub skin_pixels: usize,
     /// The "too dark" test the mask was made with: `(max_relative_error, brightness_floor)`.
     /// The synthesis uses it to keep some trust in channels that were only a little too dark.
@@ -317,6 +345,7 @@ pub fn detect_outliers(
     let n = w * h;
     let label = input.skin_label;
     let min_mask = opts.min_mask;
+    let min_target = opts.min_target_mask;
     let skin_pixels = input
         .region
         .par_chunks(1 << 16)
@@ -324,7 +353,7 @@ pub fn detect_outliers(
         .map(|(r, m)| {
             r.iter()
                 .zip(m)
-                .map(|(&r, &m)| ((r == label) & (m >= min_mask)) as usize)
+                .map(|(&r, &m)| ((r == label) & (m > min_target)) as usize)
                 .sum::<usize>()
         })
         .sum::<usize>();
@@ -442,7 +471,7 @@ pub fn detect_outliers(
     let dil = dilate_bits(w, h, &raw_ch, opts.dilate);
     for i in 0..n {
         let d = dil[i];
-        if d == 0 || !input.is_skin(i, min_mask) {
+        if d == 0 || !input.is_target(i, opts.min_target_mask) {
             continue;
         }
         mask.channels[i] = d;
@@ -526,7 +555,7 @@ impl Classifier<'_, '_> {
                 continue;
             }
             for x in x0..x1 {
-                let skin = (region[x] == label) & (mask[x] >= opts.min_mask);
+                let skin = (region[x] == label) & (mask[x] > opts.min_target_mask);
                 let (o, r, rl, s) = (original[x], ratio[x], relit[x], shading[x]);
                 let bright = ((rl[0] + rl[1] + rl[2]) / 3.0).max(floor);
                 let dark_limit = mre * bright;
@@ -595,7 +624,7 @@ impl Classifier<'_, '_> {
     fn pixel(&self, i: usize) -> (u8, u8) {
         let input = self.input;
         let opts = self.opts;
-        if !input.is_skin(i, opts.min_mask) {
+        if !input.is_target(i, opts.min_target_mask) {
             return (0, 0);
         }
         let o = input.original[i];
@@ -619,13 +648,24 @@ impl Classifier<'_, '_> {
                 cause |= CAUSE_DARK;
             }
         }
+        // A low weight only counts where the estimation could have used the pixel.
+        let [wlo, whi] = opts.weight_range;
         let weight_out = input
             .robust_weights
-            .is_some_and(|wt| wt[i] < opts.min_weight);
-        let resid_out = self.residual_test
-            && (0..3).any(|c| {
-                s[c] > MIN_SHADING && (o[c] / s[c] - 1.0 - self.centre[c]).abs() > self.limit[c]
-            });
+            .is_some_and(|wt| wt[i] < opts.min_weight)
+            && o.iter().all(|&v| v >= wlo && v <= whi);
+        // The residual marks the channels that are out: a channel crushed by a coloured
+        // light (the paper's Fig. 2) must not take the good channels, which guide the
+        // synthesis, with it. A shadow or highlight puts every channel out anyway.
+        let mut resid_ch = 0u8;
+        if self.residual_test {
+            for c in 0..3 {
+                if s[c] > MIN_SHADING && (o[c] / s[c] - 1.0 - self.centre[c]).abs() > self.limit[c]
+                {
+                    resid_ch |= 1 << c;
+                }
+            }
+        }
         // The model says no light reaches a channel but the photo shows some: the ratio
         // there is unbounded (E ≈ 0) and the residual cannot be measured. That channel.
         if unlit {
@@ -636,8 +676,11 @@ impl Classifier<'_, '_> {
                 }
             }
         }
-        if weight_out || resid_out {
+        if weight_out {
             ch = 0b111;
+            cause |= CAUSE_NON_LAMBERTIAN;
+        } else if resid_ch != 0 {
+            ch |= resid_ch;
             cause |= CAUSE_NON_LAMBERTIAN;
         }
         (ch, cause)
@@ -897,6 +940,115 @@ mod tests {
         assert_eq!(m.channels[6 * w + 6], 0b100);
         assert_eq!(m.causes[6 * w + 6], CAUSE_NON_LAMBERTIAN);
         assert_eq!(m.outliers, 36);
+    }
+
+    #[test]
+    fn zero_weight_counts_only_where_the_estimation_could_use_the_pixel() {
+        // The estimation gives weight 0 both to pixels it rejected (block A, every channel in
+        // its range: not Lambertian, all channels) and to pixels it never used (block B, blue
+        // below its dark threshold of 0.01: no evidence either way; the model fits them and
+        // the ratio is 1, so they are inliers).
+        let (w, h) = (16, 16);
+        let n = w * h;
+        let mut original = flat(n, [0.3, 0.2, 0.1]);
+        let mut weights = vec![1.0f32; n];
+        for y in 4..8 {
+            for x in 2..6 {
+                weights[y * w + x] = 0.0;
+            }
+            for x in 10..14 {
+                weights[y * w + x] = 0.0;
+                original[y * w + x][2] = 0.005;
+            }
+        }
+        let shading = original.clone();
+        let ratio = flat(n, [1.0; 3]);
+        let mask = vec![1.0; n];
+        let region = vec![crate::SKIN; n];
+        let input = RepairInput::new(w, h, &original, &original, &ratio, &shading, &mask, &region)
+            .with_robust_weights(&weights);
+        let opts = OutlierOptions {
+            dilate: 0,
+            ..Default::default()
+        };
+        let m = detect_outliers(&input, &opts).unwrap();
+        assert_eq!(m.channels[5 * w + 3], 0b111);
+        assert_eq!(m.causes[5 * w + 3], CAUSE_NON_LAMBERTIAN);
+        assert_eq!(m.channels[5 * w + 11], 0, "{:?}", m.counts);
+        assert_eq!(m.outliers, 16);
+        // With the old rule (any low weight counts) block B would be marked too.
+        let all = OutlierOptions {
+            weight_range: [f32::NEG_INFINITY, f32::INFINITY],
+            ..opts
+        };
+        assert_eq!(detect_outliers(&input, &all).unwrap().outliers, 32);
+    }
+
+    #[test]
+    fn a_residual_marks_only_the_channels_that_are_out() {
+        // Blue at half the model in a block (a light crushing one channel): blue is not
+        // Lambertian there, red and green are fine and stay trusted.
+        let (w, h) = (16, 16);
+        let n = w * h;
+        let shading = flat(n, [0.3, 0.2, 0.1]);
+        let mut original = shading.clone();
+        for y in 5..11 {
+            for x in 5..11 {
+                original[y * w + x][2] = 0.05;
+            }
+        }
+        let ratio = flat(n, [1.0; 3]);
+        let mask = vec![1.0; n];
+        let region = vec![crate::SKIN; n];
+        let input = RepairInput::new(w, h, &original, &original, &ratio, &shading, &mask, &region);
+        let opts = OutlierOptions {
+            dilate: 0,
+            ..Default::default()
+        };
+        let m = detect_outliers(&input, &opts).unwrap();
+        assert_eq!(m.outliers, 36, "{:?}", m.counts);
+        assert_eq!(m.channels[7 * w + 7], 0b100);
+        assert_eq!(m.causes[7 * w + 7], CAUSE_NON_LAMBERTIAN);
+    }
+
+    #[test]
+    fn the_feathered_edge_can_be_an_outlier_outside_the_mask_cannot() {
+        // A crushed blue channel relit with a large ratio, on skin whose mask is 1, 0.3 (the
+        // feathered edge, which the relighting blends in) and 0 (outside the face).
+        let (w, h) = (24, 8);
+        let n = w * h;
+        let mut original = flat(n, [0.3, 0.2, 0.1]);
+        let mut ratio = flat(n, [1.0; 3]);
+        let mut mask = vec![1.0f32; n];
+        for y in 0..h {
+            for x in 0..w {
+                mask[y * w + x] = [1.0, 0.3, 0.0][x / 8];
+                if x % 8 >= 2 && x % 8 < 6 && (2..6).contains(&y) {
+                    original[y * w + x][2] = crate::input::srgb_decode(2.0 / 255.0);
+                    ratio[y * w + x][2] = 50.0;
+                }
+            }
+        }
+        let relit: Vec<[f32; 3]> = original
+            .iter()
+            .zip(&ratio)
+            .map(|(o, r)| [o[0] * r[0], o[1] * r[1], o[2] * r[2]])
+            .collect();
+        let region = vec![crate::SKIN; n];
+        let input = RepairInput::new(w, h, &original, &relit, &ratio, &original, &mask, &region);
+        let opts = OutlierOptions {
+            dilate: 0,
+            k_mad: f32::INFINITY,
+            ..Default::default()
+        };
+        let m = detect_outliers(&input, &opts).unwrap();
+        assert_eq!(m.channels[3 * w + 3], 0b100);
+        assert_eq!(m.channels[3 * w + 11], 0b100, "the edge block");
+        assert_eq!(m.channels[3 * w + 19], 0, "outside the mask");
+        assert_eq!(m.outliers, 32);
+        // The skin count is every pixel that could be an outlier: the edge too.
+        assert_eq!(m.skin_pixels, 16 * h);
+        assert!(m.share() <= 1.0);
     }
 
     #[test]

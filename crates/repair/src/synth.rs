@@ -80,9 +80,12 @@ pub struct RepairOptions {
     /// Width in pixels of the feathered rim where the synthesis is blended into the plain
     /// result (dilated pixels only; default 3).
     pub feather: usize,
-    /// Pixels whose face mask is below this are not part of the face (default 0.5; use the
+    /// Pixels whose face mask is below this are not examples (default 0.5; use the
     /// detection's value).
     pub min_mask: f32,
+    /// Pixels whose face mask is at or below this are left alone (default 0; use the
+    /// detection's value): the feathered edge between the two is repaired, not copied from.
+    pub min_target_mask: f32,
 }
 
 impl Default for RepairOptions {
@@ -98,6 +101,7 @@ impl Default for RepairOptions {
             estimate_weight: 0.5,
             feather: 3,
             min_mask: 0.5,
+            min_target_mask: 0.0,
         }
     }
 }
@@ -128,8 +132,10 @@ impl RepairOptions {
         if self.feather > 64 {
             return Err(RepairError::BadOption("feather is at most 64 pixels"));
         }
-        if !self.min_mask.is_finite() {
-            return Err(RepairError::BadOption("min_mask must be finite"));
+        if !self.min_mask.is_finite() || !self.min_target_mask.is_finite() {
+            return Err(RepairError::BadOption(
+                "min_mask and min_target_mask must be finite",
+            ));
         }
         Ok(())
     }
@@ -631,7 +637,7 @@ pub fn repair(
                 // Lane 3 is 1 everywhere: with the guide's lane 3 holding `Σ w g²` and weight 0,
                 // the distance loop sums the target's own energy for free (see `Search::eval`).
                 arow[x][3] = 1.0;
-                if !input.is_skin(i, opts.min_mask) {
+                if !input.is_target(i, opts.min_target_mask) {
                     continue;
                 }
                 let bad = outliers.channels[i];
@@ -669,7 +675,8 @@ pub fn repair(
                     };
                 }
                 trow[x] = bad != 0;
-                srow[x] = bad == 0 && lit;
+                // Only the face proper teaches: the feathered edge mixes in what is beyond it.
+                srow[x] = bad == 0 && lit && input.mask[i] >= opts.min_mask;
             }
         });
     let base = Level {

@@ -138,9 +138,10 @@ fn colour_cast_with_crushed_blue_is_repaired() {
         m.de_before,
         m.de_after
     );
-    // Nothing outside the skin is touched.
+    // Nothing outside the skin, or outside the face's mask, is touched (the mask's feathered
+    // edge, 0 < m < 0.5, is relit and so may be repaired).
     for i in 0..scene.w * scene.h {
-        if scene.region[i] != 1 || scene.mask[i] < 0.5 {
+        if scene.region[i] != 1 || scene.mask[i] <= 0.0 {
             assert_eq!(
                 repaired[i], ex.relit[i],
                 "pixel {i} outside the skin changed"

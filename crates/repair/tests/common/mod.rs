@@ -5,8 +5,6 @@
 // Pixel-index loops read clearer than iterator chains over several parallel buffers.
 #![allow(clippy::needless_range_loop)]
 
-use palette::color_difference::Ciede2000;
-use palette::{FromColor, Lab, LinSrgb};
 use relight_repair::{srgb_decode, srgb_encode};
 
 /// A distant directional light plus a constant ambient term: irradiance
@@ -208,33 +206,17 @@ pub fn experiment(s: &Scene, old: &Light, new: &Light, fitted_albedo: [f32; 3]) 
     e
 }
 
-/// PSNR in dB of sRGB-encoded values (clamped to [0, 1], peak 1) over the pixels `sel`.
+/// PSNR in dB of sRGB-encoded values (clamped to [0, 1], peak 1) over the pixels `sel`
+/// (the library's measure, `relight_repair::metrics::psnr_srgb`).
 pub fn psnr(a: &[[f32; 3]], b: &[[f32; 3]], sel: &[usize]) -> f64 {
-    let mut se = 0.0f64;
-    for &i in sel {
-        for c in 0..3 {
-            let d = (srgb_encode(a[i][c]) - srgb_encode(b[i][c])) as f64;
-            se += d * d;
-        }
-    }
-    let mse = se / (3 * sel.len()) as f64;
-    10.0 * (1.0 / mse.max(1e-12)).log10()
+    relight_repair::metrics::psnr_srgb(a, b, sel).expect("a non-empty selection inside the images")
 }
 
-/// Mean CIEDE2000 colour difference (D65 CIELAB of linear sRGB, clamped to [0, 1]) over `sel`.
+/// Mean CIEDE2000 colour difference (D65 CIELAB of linear sRGB, clamped to [0, 1]) over `sel`
+/// (`relight_repair::metrics::mean_delta_e2000`).
 pub fn mean_delta_e(a: &[[f32; 3]], b: &[[f32; 3]], sel: &[usize]) -> f64 {
-    let lab = |p: [f32; 3]| {
-        Lab::<palette::white_point::D65, f32>::from_color(LinSrgb::new(
-            p[0].clamp(0.0, 1.0),
-            p[1].clamp(0.0, 1.0),
-            p[2].clamp(0.0, 1.0),
-        ))
-    };
-    let mut s = 0.0f64;
-    for &i in sel {
-        s += lab(a[i]).difference(lab(b[i])) as f64;
-    }
-    s / sel.len() as f64
+    relight_repair::metrics::mean_delta_e2000(a, b, sel)
+        .expect("a non-empty selection inside the images")
 }
 
 /// Writes a row of RGB panels (linear values, sRGB-encoded) as a PNG, for looking at results.
