@@ -115,8 +115,26 @@ pub enum LandmarksError {
 
 fn invalid(field: impl Into<String>, message: impl Into<String>) -> LandmarksError {
     LandmarksError::Invalid {
-        field: field.into(),
-        message: message.into(),
+        field: one_line(field.into()),
+        message: one_line(message.into()),
+    }
+}
+
+/// Escapes control characters (a JSON key may hold `\n`, which serde quotes back in its
+/// messages), so an error is always one line. Found by the `landmarks_json` fuzz target.
+fn one_line(s: String) -> String {
+    if s.chars().any(char::is_control) {
+        s.chars()
+            .map(|c| {
+                if c.is_control() {
+                    c.escape_default().to_string()
+                } else {
+                    c.to_string()
+                }
+            })
+            .collect()
+    } else {
+        s
     }
 }
 
@@ -189,15 +207,15 @@ pub fn parse_landmarks(bytes: &[u8]) -> Result<LandmarkInput, LandmarksError> {
     }
     let mut de = serde_json::Deserializer::from_slice(bytes);
     let raw: RawFile = serde_path_to_error::deserialize(&mut de).map_err(|e| {
-        let field = e.path().to_string();
+        let field = one_line(e.path().to_string());
         LandmarksError::Json {
             field,
-            message: e.into_inner().to_string(),
+            message: one_line(e.into_inner().to_string()),
         }
     })?;
     de.end().map_err(|e| LandmarksError::Json {
         field: ".".into(),
-        message: e.to_string(),
+        message: one_line(e.to_string()),
     })?;
 
     if raw.version != FORMAT_VERSION {

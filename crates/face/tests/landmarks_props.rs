@@ -104,3 +104,14 @@ fn deep_nesting_is_an_error_not_a_stack_overflow() {
     );
     check(deep.as_bytes());
 }
+
+/// Found by the `landmarks_json` fuzz target (kept as a regression file): a key holding a
+/// newline escape made serde's message, and so our error, two lines.
+#[test]
+fn fuzz_regression_newline_in_a_key_gives_one_line() {
+    let bytes = include_bytes!("data/fuzz/landmarks-newline-in-error.json");
+    let e = relight_face::landmarks_file::parse_landmarks(bytes).unwrap_err();
+    let text = e.to_string();
+    assert!(!text.contains('\n'), "two lines: {text:?}");
+    check(bytes);
+}

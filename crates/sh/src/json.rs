@@ -46,8 +46,26 @@ pub struct LightingFileError {
 
 fn err(field: impl Into<String>, message: impl Into<String>) -> LightingFileError {
     LightingFileError {
-        field: field.into(),
-        message: message.into(),
+        field: one_line(field.into()),
+        message: one_line(message.into()),
+    }
+}
+
+/// Escapes control characters (a JSON key or string may hold `\n`, which serde quotes back in
+/// its messages), so an error is always one line.
+fn one_line(s: String) -> String {
+    if s.chars().any(char::is_control) {
+        s.chars()
+            .map(|c| {
+                if c.is_control() {
+                    c.escape_default().to_string()
+                } else {
+                    c.to_string()
+                }
+            })
+            .collect()
+    } else {
+        s
     }
 }
 

@@ -132,3 +132,17 @@ proptest! {
         }
     }
 }
+
+/// The lighting parser's errors stay one line when a key holds a newline escape (the bug the
+/// `landmarks_json` fuzz target found in the landmark parser, checked here for its twin).
+#[test]
+fn a_newline_in_a_key_gives_a_one_line_error() {
+    for text in [
+        "{\"version\": 1, \"sh\\n x\": 1}",
+        "{\"version\": 1, \"lights\": [{\"dir\\nection\": [0, 0, 1]}]}",
+        "{\"version\": 1, \"sh\": \"a\\nb\"}",
+    ] {
+        let e = relight_sh::json::parse(text).unwrap_err();
+        assert!(!e.to_string().contains('\n'), "{text}: {e:?}");
+    }
+}
