@@ -264,9 +264,12 @@ impl Detector {
     /// Loads and optimizes both embedded detectors.
     pub fn new() -> Result<Self, FaceError> {
         let short = Variant::short_range();
-        let sp = load_plan(short.name, SHORT_RANGE_ONNX, [1, 128, 128, 3])?;
         let full = Variant::full_range();
-        let fp = load_plan(full.name, FULL_RANGE_ONNX, [1, 192, 192, 3])?;
+        let (sp, fp) = rayon::join(
+            || load_plan(short.name, SHORT_RANGE_ONNX, [1, 128, 128, 3]),
+            || load_plan(full.name, FULL_RANGE_ONNX, [1, 192, 192, 3]),
+        );
+        let (sp, fp) = (sp?, fp?);
         Ok(Detector {
             short: (short, sp),
             full: (full, fp),

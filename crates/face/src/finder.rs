@@ -28,11 +28,14 @@ pub struct FaceFinder {
 }
 
 impl FaceFinder {
-    /// Loads and optimizes the three embedded models (no files, no configuration).
+    /// Loads and optimizes the three embedded models (no files, no configuration). The
+    /// detectors and the mesh model load on two threads at once: parsing and optimizing is
+    /// most of a short command's wall time.
     pub fn new() -> Result<Self, FaceError> {
+        let (detector, mesh) = rayon::join(Detector::new, MeshModel::new);
         Ok(FaceFinder {
-            detector: Detector::new()?,
-            mesh: MeshModel::new()?,
+            detector: detector?,
+            mesh: mesh?,
         })
     }
 
