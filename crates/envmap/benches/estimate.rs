@@ -1,5 +1,6 @@
 //! Speed of the estimation of eq. 16 on a 200k-pixel synthetic face, robust iterations included,
 //! against a baseline that only reads the same inputs once (a sum), measured in the same run.
+//! (Everything runs on all cores through rayon; `RAYON_NUM_THREADS=1` gives the one-core time.)
 #![allow(clippy::needless_range_loop)] // index loops mirror the math
 
 use criterion::{black_box, criterion_group, criterion_main, Criterion};
@@ -44,15 +45,19 @@ fn bench(c: &mut Criterion) {
             black_box(s)
         })
     });
-    for (name, back, robust) in [
-        ("robust_auto", BackMode::Auto, true),
-        ("robust_dark", BackMode::Dark, true),
-        ("robust_symmetric", BackMode::Symmetric, true),
-        ("plain_none", BackMode::None, false),
+    let default_sub = EstimateOptions::default().subsample;
+    for (name, back, robust, subsample) in [
+        ("robust_auto", BackMode::Auto, true, default_sub),
+        ("robust_dark", BackMode::Dark, true, default_sub),
+        ("robust_symmetric", BackMode::Symmetric, true, default_sub),
+        ("plain_none", BackMode::None, false, default_sub),
+        // Half the default subsample, for comparison in the same run.
+        ("robust_dark_subsample_4096", BackMode::Dark, true, 4096),
     ] {
         let o = EstimateOptions {
             back,
             robust,
+            subsample,
             ..EstimateOptions::default()
         };
         g.bench_function(name, |b| {

@@ -23,7 +23,7 @@ pub fn direction_from_l1(l1: [[f64; 3]; 3]) -> [f32; 3] {
 ///
 /// On a map fitted to a face this is a poor estimate of where the light is (the l = 1 and l = 2
 /// terms trade off over the narrow cone of face normals); [`crate::Estimate::light_direction`]
-/// comes from a separate 4-term fit, which measures better (see docs/notes/estimation.md).
+/// comes from a separate clamped-cosine fit, which measures better (see docs/notes/estimation.md).
 pub fn dominant_direction(sh: &ShRgb) -> [f32; 3] {
     let f = |i: usize| sh.0[i].map(f64::from);
     direction_from_l1([f(1), f(2), f(3)])

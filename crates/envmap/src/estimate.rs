@@ -15,18 +15,23 @@
 //! 3. Speed: the robust iterations run on a deterministic subsample (every k-th usable pixel, at most
 //!    [`EstimateOptions::subsample`] pixels); one final pass over all usable pixels then reweighs
 //!    every pixel with the subsample's fit and scale and solves once more. That final pass is the
-//!    only full-size work.
+//!    only full-size work. Its loops run under `pulp::Arch::dispatch`, compiled for AVX2 + FMA
+//!    where the CPU has them (the x86-64 baseline has only SSE2); results then differ from the
+//!    baseline build in the last bits (fused multiply-adds round once).
 //! 4. The normal equations are solved with a small ridge on the non-constant terms (relative to
 //!    their mean diagonal) so that normals which do not span the sphere give a finite, sensible map.
 //! 5. The back of the environment (§6) per [`BackMode`], see the `back` module.
+//! 6. [`Estimate::light_direction`] comes from a separate clamped-cosine fit (the `clamped`
+//!    module), run beside the robust iterations.
 
 use rayon::prelude::*;
 use relight_sh::{ShRgb, SH_COUNT};
 
 use crate::back::{constrain_dark, DARK_NEGATIVE_WEIGHT, Z_EVEN};
+use crate::clamped::{clamped_direction, gather, ClampedOptions, Gathered};
 use crate::direction::{direction_from_l1, dominant_direction};
 use crate::error::EstimateError;
-use crate::normal_eq::{sh_to_monomials, Block, NormalEq, BLOCK};
+use crate::normal_eq::{sh_to_monomials, use_fma, Block, NormalEq, BLOCK};
 
 /// 9×3 coefficients in f64.
 type Coeffs = [[f64; 3]; SH_COUNT];
@@ -35,6 +40,8 @@ const ALL: [usize; 9] = [0, 1, 2, 3, 4, 5, 6, 7, 8];
 const L1: [usize; 4] = [0, 1, 2, 3];
 /// Median of the per-pixel residual (RMS of 3 Gaussian channels of σ) is ≈ 0.888 σ.
 const MEDIAN_TO_SIGMA: f32 = 1.0 / 0.888;
+/// The robust scale is the median of every this-many-th residual of the subsample.
+const MEDIAN_STRIDE: usize = 4;
 /// Usable pixels per parallel task of the final pass.
 const TASK: usize = 8192;
 
@@ -94,7 +101,8 @@ pub struct EstimateOptions {
     pub regularization: f32,
     /// Tukey's constant in units of the robust scale σ (default 4.685, 95% efficiency).
     pub tukey_c: f32,
-    /// Most pixels used by the robust iterations (default 8192); the final pass uses all.
+    /// Most pixels used by the robust iterations and by the light direction's fit (default
+    /// 8192); the final pass uses all.
     pub subsample: usize,
     /// Fewer usable pixels than this is an error (default 50).
     pub min_pixels: usize,
@@ -137,8 +145,12 @@ pub struct Estimate {
     pub weights: Vec<f32>,
     /// The back assumption applied (never [`BackMode::Auto`]).
     pub back: BackMode,
-    /// The dominant light direction (unit, camera frame) from a separate 4-term (l ≤ 1) fit with
-    /// the final weights: the better estimate on face normals.
+    /// The dominant light direction (unit, camera frame): the direction of the one distant light
+    /// whose clamped cosine `max(0, n · b)` best explains the face's luminance (robust
+    /// Gauss–Newton on a subsample, dark pixels included). Measured much better on face normals
+    /// than the l = 1 band of a linear fit (Yale B: 8.7° vs 18.6° median, see
+    /// docs/notes/estimation.md). Falls back to the l = 1 band of a 4-term (l ≤ 1) fit with
+    /// the final weights when that fit is undetermined.
     pub light_direction: [f32; 3],
     /// The direction of the l = 1 band of [`Estimate::sh`] ([`dominant_direction`]), for comparison.
     pub map_direction: [f32; 3],
@@ -164,7 +176,7 @@ fn usable(rgb: [f32; 3], n: [f32; 3], w: f32, lo: f32, hi: f32) -> Option<[f32; 
     Some([n[0] * inv, n[1] * inv, n[2] * inv])
 }
 
-#[inline]
+#[inline(always)]
 fn tukey(r: f32, cut: f32) -> f32 {
     // Computed unconditionally and selected (no branch), so the caller's loop vectorizes.
     let u = r / cut;
@@ -185,6 +197,16 @@ struct Model {
     sigma: f32,
 }
 
+/// The paper's rule (§6): light mostly from the front → dark back, from the sides → symmetric.
+fn auto_rule(d: [f32; 3], opts: &EstimateOptions) -> BackMode {
+    let cos_lim = opts.auto_front_angle_deg.to_radians().cos();
+    if d[2] >= cos_lim {
+        BackMode::Dark
+    } else {
+        BackMode::Symmetric
+    }
+}
+
 /// Solves for the coefficients under `mode`, returning them, the mode applied and the 4-term fit.
 fn solve_mode(
     ne: &NormalEq,
@@ -195,13 +217,11 @@ fn solve_mode(
     let four = ne.solve(&L1, lam).ok_or(EstimateError::Singular)?;
     let applied = match mode {
         BackMode::Auto => {
-            let d = direction_from_l1([four[1], four[2], four[3]]);
-            let cos_lim = opts.auto_front_angle_deg.to_radians().cos();
-            if d[2] >= cos_lim {
-                BackMode::Dark
-            } else {
-                BackMode::Symmetric
-            }
+            // The 4-term direction, not the clamped-cosine one of `light_direction`: the rule is
+            // about the whole environment (two side lights and ambient look "frontal" to a
+            // single-light model, but their l = 1 band is small in z once the constant takes
+            // the ambient).
+            auto_rule(direction_from_l1([four[1], four[2], four[3]]), opts)
         }
         m => m,
     };
@@ -228,70 +248,237 @@ fn median(v: &mut [f32]) -> f32 {
     *m
 }
 
+/// Residuals of the subsample's blocks under monomial coefficients `q`, as a
+/// [`pulp::WithSimd`] operation so that the loops are compiled for the instruction set found at
+/// run time (AVX2 on most x86-64 machines) instead of the SSE2 baseline.
+struct SubResiduals<'a> {
+    blocks: &'a [(Block, [f32; BLOCK])],
+    q: &'a [[f32; 3]; SH_COUNT],
+    res: &'a mut [f32],
+}
+
+impl pulp::WithSimd for SubResiduals<'_> {
+    type Output = ();
+    #[inline(always)]
+    fn with_simd<S: pulp::Simd>(self, _simd: S) {
+        if use_fma::<S>() {
+            self.run::<true>()
+        } else {
+            self.run::<false>()
+        }
+    }
+}
+
+impl SubResiduals<'_> {
+    #[inline(always)]
+    fn run<const FMA: bool>(self) {
+        for (out, (b, _)) in self.res.chunks_mut(BLOCK).zip(self.blocks.iter()) {
+            let mut r = [0.0f32; BLOCK];
+            b.residuals::<FMA>(self.q, &mut r);
+            out.copy_from_slice(&r[..b.len]);
+        }
+    }
+}
+
+/// Sets the subsample's weights to prior × Tukey(residual) (prior alone when `res` is empty) and
+/// accumulates the normal equations (runtime-dispatched like [`SubResiduals`]).
+struct SubReweigh<'a> {
+    blocks: &'a mut [(Block, [f32; BLOCK])],
+    res: &'a [f32],
+    cut: f32,
+}
+
+impl pulp::WithSimd for SubReweigh<'_> {
+    type Output = NormalEq;
+    #[inline(always)]
+    fn with_simd<S: pulp::Simd>(self, _simd: S) -> NormalEq {
+        if use_fma::<S>() {
+            self.run::<true>()
+        } else {
+            self.run::<false>()
+        }
+    }
+}
+
+impl SubReweigh<'_> {
+    #[inline(always)]
+    fn run<const FMA: bool>(self) -> NormalEq {
+        let mut ne = NormalEq::zero();
+        if self.res.is_empty() {
+            for (b, p) in self.blocks.iter_mut() {
+                b.w = *p;
+                ne.accumulate::<FMA>(b);
+            }
+        } else {
+            for ((b, p), r) in self.blocks.iter_mut().zip(self.res.chunks(BLOCK)) {
+                for l in 0..b.len {
+                    b.w[l] = p[l] * tukey(r[l], self.cut);
+                }
+                ne.accumulate::<FMA>(b);
+            }
+        }
+        ne
+    }
+}
+
+/// One parallel task of the final pass over every input pixel (runtime-dispatched like
+/// [`SubResiduals`]): loads blocks of consecutive pixels, weighs them with the robust model and
+/// accumulates the normal equations; writes the final weights to `wout`.
+struct FinalChunk<'a> {
+    wout: &'a mut [f32],
+    rgb: &'a [[f32; 3]],
+    nrm: &'a [[f32; 3]],
+    pw: &'a [f32],
+    model: Option<&'a Model>,
+    lo: f32,
+    hi: f32,
+}
+
+/// One block of [`FinalChunk`]; returns the usable pixels.
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn final_block<const FMA: bool>(
+    ne: &mut NormalEq,
+    blk: &mut Block,
+    model: Option<&Model>,
+    c: &[f32; 3 * BLOCK],
+    nn: &[f32; 3 * BLOCK],
+    p: &[f32; BLOCK],
+    wout: &mut [f32],
+    (lo, hi): (f32, f32),
+) -> usize {
+    let count = blk.load(c, nn, p, lo, hi);
+    if let Some(m) = model {
+        let mut r = [0.0f32; BLOCK];
+        blk.residuals::<FMA>(&m.q, &mut r);
+        for l in 0..BLOCK {
+            blk.w[l] *= tukey(r[l], m.cut);
+        }
+    }
+    wout.copy_from_slice(&blk.w[..wout.len()]);
+    ne.accumulate::<FMA>(blk);
+    count
+}
+
+impl pulp::WithSimd for FinalChunk<'_> {
+    type Output = (NormalEq, usize);
+    #[inline(always)]
+    fn with_simd<S: pulp::Simd>(self, _simd: S) -> (NormalEq, usize) {
+        if use_fma::<S>() {
+            self.run::<true>()
+        } else {
+            self.run::<false>()
+        }
+    }
+}
+
+impl FinalChunk<'_> {
+    #[inline(always)]
+    fn run<const FMA: bool>(self) -> (NormalEq, usize) {
+        let FinalChunk {
+            wout,
+            rgb,
+            nrm,
+            pw,
+            model,
+            lo,
+            hi,
+        } = self;
+        let mut ne = NormalEq::zero();
+        let mut blk = Block::new();
+        let mut usable_count = 0usize;
+        let mut wc = wout.chunks_exact_mut(BLOCK);
+        let mut cc = rgb.as_flattened().chunks_exact(3 * BLOCK);
+        let mut nc = nrm.as_flattened().chunks_exact(3 * BLOCK);
+        let mut pc = pw.chunks_exact(BLOCK);
+        for (((wo, c), nn), p) in (&mut wc).zip(&mut cc).zip(&mut nc).zip(&mut pc) {
+            let c = c.try_into().expect("full block");
+            let nn = nn.try_into().expect("full block");
+            let p = p.try_into().expect("full block");
+            usable_count += final_block::<FMA>(&mut ne, &mut blk, model, c, nn, p, wo, (lo, hi));
+        }
+        // The partial last block, padded with pixels of prior weight 0.
+        let (wo, c, nn, p) = (
+            wc.into_remainder(),
+            cc.remainder(),
+            nc.remainder(),
+            pc.remainder(),
+        );
+        if !p.is_empty() {
+            let mut cb = [0.0f32; 3 * BLOCK];
+            let mut nb = [0.0f32; 3 * BLOCK];
+            let mut pb = [0.0f32; BLOCK];
+            cb[..c.len()].copy_from_slice(c);
+            nb[..nn.len()].copy_from_slice(nn);
+            pb[..p.len()].copy_from_slice(p);
+            usable_count +=
+                final_block::<FMA>(&mut ne, &mut blk, model, &cb, &nb, &pb, wo, (lo, hi));
+        }
+        (ne, usable_count)
+    }
+}
+
 /// IRLS on the subsample `sub` (indices of usable pixels): returns the fit and robust scale.
 fn robust_iterations(
-    rgb: &[[f32; 3]],
-    normals: &[[f32; 3]],
-    weights: &[f32],
-    sub: &[u32],
+    g: &Gathered,
     opts: &EstimateOptions,
     required: usize,
 ) -> Result<Model, EstimateError> {
-    let (lo, hi) = (opts.dark_threshold, opts.saturation_threshold);
-    let mut blocks: Vec<(Block, [f32; BLOCK])> = sub
+    let idx: Vec<usize> = (0..g.usable.len()).filter(|&i| g.usable[i]).collect();
+    let mut blocks: Vec<(Block, [f32; BLOCK])> = idx
         .chunks(BLOCK)
         .map(|idx| {
             let mut b = Block::new();
             let mut p = [0.0; BLOCK];
             for &i in idx {
-                let i = i as usize;
-                let nn = usable(rgb[i], normals[i], weights[i], lo, hi).unwrap_or([0.0, 0.0, 1.0]);
-                p[b.len] = weights[i];
-                b.push(nn, rgb[i]);
+                p[b.len] = g.w[i];
+                b.push(g.n[i], g.rgb[i]);
             }
             (b, p)
         })
         .collect();
+    let count = idx.len();
     let mut mean = 0.0f64;
     for (b, _) in &blocks {
         for l in 0..b.len {
             mean += f64::from(b.rgb[0][l] + b.rgb[1][l] + b.rgb[2][l]);
         }
     }
-    let mean = (mean / (3.0 * sub.len().max(1) as f64)) as f32;
+    let mean = (mean / (3.0 * count.max(1) as f64)) as f32;
     // Start from the prior weights alone.
-    let mut ne = NormalEq::zero();
-    for (b, p) in blocks.iter_mut() {
-        b.w = *p;
-        ne.accumulate(b);
-    }
+    let mut ne = pulp::Arch::new().dispatch(SubReweigh {
+        blocks: &mut blocks,
+        res: &[],
+        cut: f32::INFINITY,
+    });
     ne.finish();
     let (mut c, _, _) = solve_mode(&ne, opts.back, opts)?;
-    let mut res = vec![0.0f32; sub.len()];
-    let mut tmp = res.clone();
+    let mut res = vec![0.0f32; count];
+    let mut tmp = Vec::with_capacity(res.len());
     let mut sigma = 0.0f32;
     for _ in 0..opts.max_iterations.max(1) {
         let cf = sh_to_monomials(&to_f32(&c));
         // Serial on purpose: a subsample pass is ~0.2 ms of work, less than what waking a second
         // thread costs on a busy machine (measured: the parallel version was slower here).
-        for (out, (b, _)) in res.chunks_mut(BLOCK).zip(blocks.iter()) {
-            let mut r = [0.0f32; BLOCK];
-            b.residuals(&cf, &mut r);
-            out.copy_from_slice(&r[..b.len]);
-        }
-        tmp.copy_from_slice(&res);
+        pulp::Arch::new().dispatch(SubResiduals {
+            blocks: &blocks,
+            q: &cf,
+            res: &mut res,
+        });
+        // The scale from every MEDIAN_STRIDE-th residual: enough for a median, and the
+        // selection was the costliest part of an iteration.
+        tmp.clear();
+        tmp.extend(res.iter().step_by(MEDIAN_STRIDE));
         // A floor on σ keeps noise-free data (residuals at rounding level) from being cut.
         sigma = (median(&mut tmp) * MEDIAN_TO_SIGMA)
             .max(1e-4 * mean)
             .max(1e-7);
         let cut = opts.tukey_c * sigma;
-        let mut ne = NormalEq::zero();
-        for ((b, p), r) in blocks.iter_mut().zip(res.chunks(BLOCK)) {
-            for l in 0..b.len {
-                b.w[l] = p[l] * tukey(r[l], cut);
-            }
-            ne.accumulate(b);
-        }
+        let mut ne = pulp::Arch::new().dispatch(SubReweigh {
+            blocks: &mut blocks,
+            res: &res,
+            cut,
+        });
         ne.finish();
         if ne.count < required {
             break;
@@ -379,35 +566,43 @@ pub fn estimate(
             .count()
     };
 
-    // 1. Robust iterations on a deterministic subsample: every k-th pixel that is usable.
-    let mut model: Option<Model> = None;
-    if opts.robust {
-        let target = opts.subsample.max(required);
-        let pick = |k: usize| -> Vec<u32> {
-            (0..n)
-                .step_by(k.max(1))
-                .filter(|&i| is_usable(i))
-                .map(|i| i as u32)
-                .collect()
-        };
-        let mut k = (n / target).max(1);
-        let mut sub = pick(k);
-        if sub.len() < target / 2 && k > 1 {
-            // Few usable pixels in the input (a small mask): sample more densely.
-            k = (k * sub.len() / target).max(1);
-            sub = pick(k);
-        }
-        if sub.len() < required {
-            let usable = if k == 1 { sub.len() } else { count_all() };
-            if usable < required {
-                return Err(EstimateError::TooFewPixels { usable, required });
-            }
-            sub = pick(1);
-        }
-        model = Some(robust_iterations(
-            rgb, normals, weights, &sub, opts, required,
-        )?);
+    // 1. A deterministic subsample, every k-th pixel, gathered once for the robust iterations
+    //    (its usable pixels) and the light direction's fit.
+    let target = opts.subsample.max(required);
+    let mut k = (n / target).max(1);
+    let mut sub = gather(rgb, normals, weights, k, (lo, hi));
+    let mut sub_usable = sub.usable_count();
+    if sub_usable < target / 2 && k > 1 {
+        // Few usable pixels in the input (a small mask): sample more densely.
+        k = (k * sub_usable / target).max(1);
+        sub = gather(rgb, normals, weights, k, (lo, hi));
+        sub_usable = sub.usable_count();
     }
+    if opts.robust && sub_usable < required {
+        let usable = if k == 1 { sub_usable } else { count_all() };
+        if usable < required {
+            return Err(EstimateError::TooFewPixels { usable, required });
+        }
+        sub = gather(rgb, normals, weights, 1, (lo, hi));
+    }
+    let robust = || -> Result<Option<Model>, EstimateError> {
+        if !opts.robust {
+            return Ok(None);
+        }
+        robust_iterations(&sub, opts, required).map(Some)
+    };
+    // The light direction is its own fit (see `clamped`): both serial stages run side by side.
+    let direction = || {
+        clamped_direction(
+            &sub,
+            &ClampedOptions {
+                robust: opts.robust,
+                tukey_c: opts.tukey_c,
+            },
+        )
+    };
+    let (model, clamped) = rayon::join(robust, direction);
+    let model = model?;
 
     // 2. The final pass over every input pixel, in parallel over contiguous ranges of the input,
     //    in blocks of consecutive pixels (unusable ones get weight 0 inside the block instead of
@@ -418,51 +613,15 @@ pub fn estimate(
         .zip(rgb.par_chunks(TASK))
         .zip(normals.par_chunks(TASK).zip(weights.par_chunks(TASK)))
         .map(|((wout, rgb), (nrm, pw))| {
-            let mut ne = NormalEq::zero();
-            let mut blk = Block::new();
-            let mut r = [0.0f32; BLOCK];
-            let mut usable_count = 0usize;
-            let mut block = |c: &[f32; 3 * BLOCK],
-                             nn: &[f32; 3 * BLOCK],
-                             p: &[f32; BLOCK],
-                             wout: &mut [f32]| {
-                usable_count += blk.load(c, nn, p, lo, hi);
-                if let Some(m) = &model {
-                    blk.residuals(&m.q, &mut r);
-                    for l in 0..BLOCK {
-                        blk.w[l] *= tukey(r[l], m.cut);
-                    }
-                }
-                wout.copy_from_slice(&blk.w[..wout.len()]);
-                ne.accumulate(&blk);
-            };
-            let mut wc = wout.chunks_exact_mut(BLOCK);
-            let mut cc = rgb.as_flattened().chunks_exact(3 * BLOCK);
-            let mut nc = nrm.as_flattened().chunks_exact(3 * BLOCK);
-            let mut pc = pw.chunks_exact(BLOCK);
-            for (((wo, c), nn), p) in (&mut wc).zip(&mut cc).zip(&mut nc).zip(&mut pc) {
-                let c = c.try_into().expect("full block");
-                let nn = nn.try_into().expect("full block");
-                let p = p.try_into().expect("full block");
-                block(c, nn, p, wo);
-            }
-            // The partial last block, padded with pixels of prior weight 0.
-            let (wo, c, nn, p) = (
-                wc.into_remainder(),
-                cc.remainder(),
-                nc.remainder(),
-                pc.remainder(),
-            );
-            if !p.is_empty() {
-                let mut cb = [0.0f32; 3 * BLOCK];
-                let mut nb = [0.0f32; 3 * BLOCK];
-                let mut pb = [0.0f32; BLOCK];
-                cb[..c.len()].copy_from_slice(c);
-                nb[..nn.len()].copy_from_slice(nn);
-                pb[..p.len()].copy_from_slice(p);
-                block(&cb, &nb, &pb, wo);
-            }
-            (ne, usable_count)
+            pulp::Arch::new().dispatch(FinalChunk {
+                wout,
+                rgb,
+                nrm,
+                pw,
+                model: model.as_ref(),
+                lo,
+                hi,
+            })
         })
         .reduce(
             || (NormalEq::zero(), 0),
@@ -510,7 +669,7 @@ pub fn estimate(
         pixels: ne.count,
         weights: out_w,
         back: applied,
-        light_direction: direction_from_l1([four[1], four[2], four[3]]),
+        light_direction: clamped.unwrap_or_else(|| direction_from_l1([four[1], four[2], four[3]])),
         map_direction: dominant_direction(&sh),
         scale: model.map(|m| m.sigma).unwrap_or(0.0),
     })

@@ -9,8 +9,9 @@
 //!   residual), regularized so that normals which do not span the sphere never give NaN.
 //! * The photo only sees normals facing the camera; [`BackMode`] chooses what the map does
 //!   behind the face (§6): symmetric, dark, or chosen by the paper's rule.
-//! * [`Estimate::light_direction`] is the dominant light direction, from a separate 4-term
-//!   (l ≤ 1) fit on the same robust weights; [`dominant_direction`] reads it off any map.
+//! * [`Estimate::light_direction`] is the dominant light direction, from a separate robust fit
+//!   of one distant light's clamped cosine `max(0, n · b)` to the face's luminance;
+//!   [`dominant_direction`] reads the l = 1 band off any map (a poorer estimate on faces).
 //!
 //! ```
 //! use relight_envmap::{estimate, BackMode, EstimateOptions};
@@ -43,6 +44,7 @@
 #![allow(clippy::needless_range_loop)]
 
 mod back;
+mod clamped;
 mod direction;
 mod error;
 mod estimate;

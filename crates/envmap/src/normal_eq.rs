@@ -4,8 +4,10 @@
 //! Accumulation is the hot loop of the estimation (it runs over every face pixel). Pixels are
 //! gathered into blocks of [`BLOCK`] in structure-of-arrays form; per pixel only 25 weighted
 //! moments of the normal, 27 weighted colour moments and 3 squared colours are summed (see
-//! [`MOMENTS`]), each a straight loop over lanes the compiler vectorizes; a block's sums are kept
-//! in `f32` (64 terms) and added into `f64` totals, so precision does not depend on the face size.
+//! [`MOMENTS`]), eight pixels at a time in `[f32; 8]` lanes; a block's sums are kept in `f32`
+//! (8 terms per lane) and added per lane into `f64` totals, so precision does not depend on the
+//! face size. The callers run these loops inside `pulp::Arch::dispatch` (every function on the
+//! way is `#[inline(always)]`), so they are compiled for AVX2 when the CPU has it.
 
 use relight_sh::SH_COUNT;
 
@@ -184,7 +186,7 @@ impl Block {
     }
 
     /// Appends a pixel (normal already unit length); the caller sets its weight later.
-    #[inline]
+    #[inline(always)]
     pub fn push(&mut self, n: [f32; 3], rgb: [f32; 3]) {
         let k = self.len;
         for c in 0..3 {
@@ -199,6 +201,7 @@ impl Block {
     /// tests and the same renormalization) gets weight 0, normal +z and colour 0, so it adds
     /// nothing and stays finite. Straight loops with selects over fixed-size arrays, so the
     /// deinterleave, the tests and the renormalization vectorize. Returns the usable pixels.
+    #[inline(always)]
     pub fn load(
         &mut self,
         rgb: &[f32; 3 * BLOCK],
@@ -207,29 +210,38 @@ impl Block {
         lo: f32,
         hi: f32,
     ) -> usize {
-        let mut count = 0usize;
+        // Two loops: the deinterleave (pure data movement), then the tests and renormalization
+        // on the planes. In one loop the compiler ran the arithmetic 4 lanes wide (the
+        // interleaved loads set the width): perf showed 37% of the final pass in xmm code.
         for l in 0..BLOCK {
-            let (r, g, b) = (rgb[3 * l], rgb[3 * l + 1], rgb[3 * l + 2]);
-            let (x, y, z) = (n[3 * l], n[3 * l + 1], n[3 * l + 2]);
+            for c in 0..3 {
+                self.rgb[c][l] = rgb[3 * l + c];
+                self.n[c][l] = n[3 * l + c];
+            }
+        }
+        let mut count = 0usize;
+        let [x, y, z] = &mut self.n;
+        let [r, g, b] = &mut self.rgb;
+        for l in 0..BLOCK {
             let w = prior[l];
-            let l2 = x * x + y * y + z * z;
+            let l2 = x[l] * x[l] + y[l] * y[l] + z[l] * z[l];
             // `&` rather than `&&`: no short-circuit branches, every test is a packed compare.
             let ok = (w > 0.0)
                 & w.is_finite()
-                & (r >= lo)
-                & (r <= hi)
-                & (g >= lo)
-                & (g <= hi)
-                & (b >= lo)
-                & (b <= hi)
+                & (r[l] >= lo)
+                & (r[l] <= hi)
+                & (g[l] >= lo)
+                & (g[l] <= hi)
+                & (b[l] >= lo)
+                & (b[l] <= hi)
                 & (0.25..=2.25).contains(&l2);
             let inv = 1.0 / l2.sqrt();
-            self.n[0][l] = if ok { x * inv } else { 0.0 };
-            self.n[1][l] = if ok { y * inv } else { 0.0 };
-            self.n[2][l] = if ok { z * inv } else { 1.0 };
-            self.rgb[0][l] = if ok { r } else { 0.0 };
-            self.rgb[1][l] = if ok { g } else { 0.0 };
-            self.rgb[2][l] = if ok { b } else { 0.0 };
+            x[l] = if ok { x[l] * inv } else { 0.0 };
+            y[l] = if ok { y[l] * inv } else { 0.0 };
+            z[l] = if ok { z[l] * inv } else { 1.0 };
+            r[l] = if ok { r[l] } else { 0.0 };
+            g[l] = if ok { g[l] } else { 0.0 };
+            b[l] = if ok { b[l] } else { 0.0 };
             self.w[l] = if ok { w } else { 0.0 };
             count += usize::from(ok);
         }
@@ -239,7 +251,8 @@ impl Block {
 
     /// Per-lane residual RMS over the channels, `sqrt(mean_c (I_c − E_c(n))²)`, for monomial
     /// coefficients `q` ([`sh_to_monomials`]).
-    pub fn residuals(&self, q: &[[f32; 3]; RHS_MONO], out: &mut [f32; BLOCK]) {
+    #[inline(always)]
+    pub fn residuals<const FMA: bool>(&self, q: &[[f32; 3]; RHS_MONO], out: &mut [f32; BLOCK]) {
         let [x, y, z] = &self.n;
         for l in 0..BLOCK {
             let m = [
@@ -257,7 +270,7 @@ impl Block {
             for ch in 0..3 {
                 let mut e = 0.0f32;
                 for k in 0..RHS_MONO {
-                    e += q[k][ch] * m[k];
+                    e = madd::<FMA>(q[k][ch], m[k], e);
                 }
                 let d = self.rgb[ch][l] - e;
                 s += d * d;
@@ -267,28 +280,90 @@ impl Block {
     }
 }
 
-#[inline]
-fn dot(a: &[f32; BLOCK], b: &[f32; BLOCK]) -> f32 {
-    // Eight independent partial sums: lets the compiler keep them in vector registers
-    // (a single running sum would force a sequential chain of float adds).
-    let mut acc = [0.0f32; 8];
-    for k in 0..BLOCK / 8 {
-        for l in 0..8 {
-            acc[l] += a[k * 8 + l] * b[k * 8 + l];
-        }
+/// `a · b + c`, fused when `FMA` (one instruction where the CPU has FMA; the kernels are
+/// instantiated with `FMA = true` only inside a runtime-dispatched SIMD context that has it, see
+/// [`use_fma`]), else a separate multiply and add (`f32::mul_add` without hardware FMA is a slow
+/// library call). The two round differently in the last bit.
+#[inline(always)]
+pub(crate) fn madd<const FMA: bool>(a: f32, b: f32, c: f32) -> f32 {
+    if FMA {
+        a.mul_add(b, c)
+    } else {
+        a * b + c
     }
-    acc.iter().sum()
 }
 
-#[inline]
-fn sum(a: &[f32; BLOCK]) -> f32 {
-    let mut acc = [0.0f32; 8];
-    for k in 0..BLOCK / 8 {
-        for l in 0..8 {
-            acc[l] += a[k * 8 + l];
+/// Whether kernels running under the SIMD level `S` of `pulp::Arch::dispatch` use fused
+/// multiply-adds: every non-scalar level pulp dispatches to on x86-64 (AVX2+FMA, AVX-512) and
+/// aarch64 (NEON) has them.
+#[inline(always)]
+pub(crate) fn use_fma<S: pulp::Simd>() -> bool {
+    !S::IS_SCALAR && cfg!(any(target_arch = "x86_64", target_arch = "aarch64"))
+}
+
+/// Lanes of the accumulators: one AVX register of f32 (two SSE registers on the baseline).
+const LANES: usize = 8;
+/// Sums kept per lane: the 25 moments, 27 colour moments, 3 squared colours.
+const SUMS: usize = MOMENTS + 3 * RHS_MONO + 3;
+type F8 = [f32; LANES];
+
+#[inline(always)]
+fn lanes(a: &[f32; BLOCK], c: usize) -> F8 {
+    a[c * LANES..(c + 1) * LANES].try_into().expect("in range")
+}
+
+#[inline(always)]
+fn mul8(a: F8, b: F8) -> F8 {
+    let mut o = [0.0f32; LANES];
+    for i in 0..LANES {
+        o[i] = a[i] * b[i];
+    }
+    o
+}
+
+#[inline(always)]
+fn add_into<const N: usize>(acc: &mut [F8; N], v: &[F8; N]) {
+    for k in 0..N {
+        for l in 0..LANES {
+            acc[k][l] += v[k][l];
         }
     }
-    acc.iter().sum()
+}
+
+#[inline(always)]
+fn madd_into<const FMA: bool>(acc: &mut F8, a: F8, b: F8) {
+    for l in 0..LANES {
+        acc[l] = madd::<FMA>(a[l], b[l], acc[l]);
+    }
+}
+
+/// One pass of [`NormalEq::accumulate`] over a block: the colour moments `Σ m_k I_c` of the
+/// `K` weighted monomials `f` gives (the monomials `first..first + K` of [`EXPONENTS`]), into
+/// their places in `out`. `S = 3 K` (stable Rust has no `3 * K` in a type).
+#[inline(always)]
+fn colour_pass<const FMA: bool, const K: usize, const S: usize>(
+    blk: &Block,
+    out: &mut [F8; SUMS],
+    first: usize,
+    f: impl Fn(F8, F8, F8, F8) -> [F8; K],
+) {
+    let mut acc = [[0.0f32; LANES]; S];
+    for c in 0..BLOCK / LANES {
+        let m = f(
+            lanes(&blk.w, c),
+            lanes(&blk.n[0], c),
+            lanes(&blk.n[1], c),
+            lanes(&blk.n[2], c),
+        );
+        for ch in 0..3 {
+            let col = lanes(&blk.rgb[ch], c);
+            for k in 0..K {
+                madd_into::<FMA>(&mut acc[3 * k + ch], m[k], col);
+            }
+        }
+    }
+    let start = MOMENTS + 3 * first;
+    out[start..start + S].copy_from_slice(&acc);
 }
 
 /// Accumulated normal equations, as weighted moments (see [`MOMENTS`]).
@@ -308,6 +383,8 @@ pub(crate) struct NormalEq {
     pub wsum: f64,
     /// Pixels with a positive weight.
     pub count: usize,
+    /// Per-lane sums not yet folded into `mom`, `rhs`, `btb` (see [`NormalEq::accumulate`]).
+    lanes: [[f64; LANES]; SUMS],
 }
 
 impl NormalEq {
@@ -320,6 +397,7 @@ impl NormalEq {
             btb: [0.0; 3],
             wsum: 0.0,
             count: 0,
+            lanes: [[0.0; LANES]; SUMS],
         }
     }
 
@@ -337,67 +415,151 @@ impl NormalEq {
         }
         self.wsum += o.wsum;
         self.count += o.count;
+        for k in 0..SUMS {
+            for l in 0..LANES {
+                self.lanes[k][l] += o.lanes[k][l];
+            }
+        }
         self
     }
 
     /// Adds a block whose weights `blk.w` are set.
-    pub fn accumulate(&mut self, blk: &Block) {
-        let [x, y, z] = &blk.n;
-        let w = &blk.w;
-        // Weighted monomials, built up by multiplying lower ones (w·x, w·x·x, ...).
-        let mut m = [[0.0f32; BLOCK]; MOMENTS];
-        for l in 0..BLOCK {
-            let (a, b, c, wl) = (x[l], y[l], z[l], w[l]);
-            let (wa, wb, wc) = (wl * a, wl * b, wl * c);
-            let (waa, wab, wbb, wac, wbc) = (wa * a, wa * b, wb * b, wa * c, wb * c);
-            m[0][l] = wl;
-            m[1][l] = wa;
-            m[2][l] = wb;
-            m[3][l] = wc;
-            m[4][l] = waa;
-            m[5][l] = wab;
-            m[6][l] = wbb;
-            m[7][l] = wac;
-            m[8][l] = wbc;
-            m[9][l] = waa * a;
-            m[10][l] = waa * b;
-            m[11][l] = wab * b;
-            m[12][l] = wbb * b;
-            m[13][l] = waa * c;
-            m[14][l] = wab * c;
-            m[15][l] = wbb * c;
-            m[16][l] = waa * a * a;
-            m[17][l] = waa * a * b;
-            m[18][l] = waa * b * b;
-            m[19][l] = wab * b * b;
-            m[20][l] = wbb * b * b;
-            m[21][l] = waa * a * c;
-            m[22][l] = waa * b * c;
-            m[23][l] = wab * b * c;
-            m[24][l] = wbb * b * c;
+    ///
+    /// Eight pixels at a time as `[f32; 8]` lanes (straight-line code the compiler maps onto
+    /// one vector register per array), summed into per-lane f32 accumulators over the block and
+    /// then per lane into f64; lanes are only added together in [`NormalEq::finish`]. (A sum per
+    /// moment over the block's 64 pixels instead was vectorized across the moments with gathers:
+    /// perf showed it as the hottest code.)
+    #[inline(always)]
+    pub fn accumulate<const FMA: bool>(&mut self, blk: &Block) {
+        // The 55 sums in seven passes over the block of ≤ 9 sums each, so that one pass's
+        // accumulators and inputs fit the 16 vector registers (all 55 at once spilled to the
+        // stack on every pixel, and passes of 12–13 sums still spilled one accumulator into a
+        // store-to-load chain: perf showed those as the hottest instructions). Each pass
+        // recomputes the few monomials it needs from the block (in L1).
+        let mut out = [[0.0f32; LANES]; SUMS];
+        let input = |c: usize| {
+            (
+                lanes(&blk.n[0], c),
+                lanes(&blk.n[1], c),
+                lanes(&blk.n[2], c),
+                lanes(&blk.w, c),
+            )
+        };
+        // Moments 0..9: w, wx, wy, wz, wxx, wxy, wyy, wxz, wyz.
+        let mut acc = [[0.0f32; LANES]; 9];
+        for c in 0..BLOCK / LANES {
+            let (a, b, z, w) = input(c);
+            let (wa, wb) = (mul8(w, a), mul8(w, b));
+            let v = [
+                w,
+                wa,
+                wb,
+                mul8(w, z),
+                mul8(wa, a),
+                mul8(wa, b),
+                mul8(wb, b),
+                mul8(wa, z),
+                mul8(wb, z),
+            ];
+            add_into(&mut acc, &v);
         }
+        out[..9].copy_from_slice(&acc);
+        // Moments 9..17: wxxx, wxxy, wxyy, wyyy, wxxz, wxyz, wyyz, wxxxx.
+        let mut acc = [[0.0f32; LANES]; 8];
+        for c in 0..BLOCK / LANES {
+            let (a, b, z, w) = input(c);
+            let (wa, wb) = (mul8(w, a), mul8(w, b));
+            let (waa, wab, wbb) = (mul8(wa, a), mul8(wa, b), mul8(wb, b));
+            let waaa = mul8(waa, a);
+            let v = [
+                waaa,
+                mul8(waa, b),
+                mul8(wab, b),
+                mul8(wbb, b),
+                mul8(waa, z),
+                mul8(wab, z),
+                mul8(wbb, z),
+                mul8(waaa, a),
+            ];
+            add_into(&mut acc, &v);
+        }
+        out[9..17].copy_from_slice(&acc);
+        // Moments 17..25: wxxxy, wxxyy, wxyyy, wyyyy, wxxxz, wxxyz, wxyyz, wyyyz.
+        let mut acc = [[0.0f32; LANES]; 8];
+        for c in 0..BLOCK / LANES {
+            let (a, b, z, w) = input(c);
+            let (wa, wb) = (mul8(w, a), mul8(w, b));
+            let (waa, wab, wbb) = (mul8(wa, a), mul8(wa, b), mul8(wb, b));
+            let (waaa, waab, wabb, wbbb) = (mul8(waa, a), mul8(waa, b), mul8(wab, b), mul8(wbb, b));
+            let v = [
+                mul8(waaa, b),
+                mul8(waab, b),
+                mul8(wabb, b),
+                mul8(wbbb, b),
+                mul8(waaa, z),
+                mul8(waab, z),
+                mul8(wabb, z),
+                mul8(wbbb, z),
+            ];
+            add_into(&mut acc, &v);
+        }
+        out[17..MOMENTS].copy_from_slice(&acc);
+        // Colour moments, monomials (k0, k1): 1 and x, then y and z, then xx, xy, yy, then
+        // xz and yz.
+        colour_pass::<FMA, 2, 6>(blk, &mut out, 0, |w, a, _, _| [w, mul8(w, a)]);
+        colour_pass::<FMA, 2, 6>(blk, &mut out, 2, |w, _, b, z| [mul8(w, b), mul8(w, z)]);
+        colour_pass::<FMA, 3, 9>(blk, &mut out, 4, |w, a, b, _| {
+            let (wa, wb) = (mul8(w, a), mul8(w, b));
+            [mul8(wa, a), mul8(wa, b), mul8(wb, b)]
+        });
+        colour_pass::<FMA, 2, 6>(blk, &mut out, 7, |w, a, b, z| {
+            [mul8(mul8(w, a), z), mul8(mul8(w, b), z)]
+        });
+        // Squared colours and the count.
+        let mut sq = [[0.0f32; LANES]; 3];
+        let mut count = 0usize;
+        for c in 0..BLOCK / LANES {
+            let w = lanes(&blk.w, c);
+            for ch in 0..3 {
+                let col = lanes(&blk.rgb[ch], c);
+                madd_into::<FMA>(&mut sq[ch], mul8(w, col), col);
+            }
+            for l in 0..LANES {
+                count += usize::from(w[l] > 0.0);
+            }
+        }
+        out[MOMENTS + 3 * RHS_MONO..].copy_from_slice(&sq);
+        for k in 0..SUMS {
+            for l in 0..LANES {
+                self.lanes[k][l] += f64::from(out[k][l]);
+            }
+        }
+        self.count += count;
+    }
+
+    /// Adds the per-lane sums into the totals.
+    fn fold(&mut self) {
+        let total = |v: &[f64; LANES]| -> f64 { v.iter().sum() };
         for k in 0..MOMENTS {
-            // m[k] already carries the weight (unused lanes have w = 0): a plain sum.
-            self.mom[k] += f64::from(sum(&m[k]));
+            self.mom[k] += total(&self.lanes[k]);
         }
         for k in 0..RHS_MONO {
             for c in 0..3 {
-                self.rhs[k][c] += f64::from(dot(&m[k], &blk.rgb[c]));
+                self.rhs[k][c] += total(&self.lanes[MOMENTS + 3 * k + c]);
             }
         }
         for c in 0..3 {
-            let mut wc = [0.0f32; BLOCK];
-            for l in 0..BLOCK {
-                wc[l] = w[l] * blk.rgb[c][l];
-            }
-            self.btb[c] += f64::from(dot(&wc, &blk.rgb[c]));
+            self.btb[c] += total(&self.lanes[MOMENTS + 3 * RHS_MONO + c]);
         }
-        self.wsum += f64::from(sum(w));
-        self.count += w.iter().filter(|&&v| v > 0.0).count();
+        self.lanes = [[0.0; LANES]; SUMS];
+        // The first moment is Σ w.
+        self.wsum = self.mom[0];
     }
 
     /// Assembles AᵀWA and AᵀW b from the moments.
     pub fn finish(&mut self) {
+        self.fold();
         let t = tables();
         for i in 0..SH_COUNT {
             for j in 0..SH_COUNT {

@@ -295,7 +295,7 @@ fn yale_bench(args: YaleArgs) -> anyhow::Result<()> {
     let t3_med = metrics::median(&errs);
     let t3_map_med = metrics::median(&map_errs);
     println!(
-        "T3 light direction: n {}, median error {:.1}° (4-term fit), {:.1}° (l = 1 band of the 9-term map)",
+        "T3 light direction: n {}, median error {:.1}° (clamped-cosine fit), {:.1}° (l = 1 band of the 9-term map)",
         t3.len(),
         t3_med.unwrap_or(f64::NAN),
         t3_map_med.unwrap_or(f64::NAN)
