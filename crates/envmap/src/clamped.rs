@@ -6,14 +6,16 @@
 //! and `n_z` are nearly collinear (most face normals have n_z ≈ 0.7–1), so a 4-term fit
 //! `a + b · n` trades light toward +z for ambient and back, and it has to bend its plane to
 //! follow the pixels in attached shadow, where the true shading is clamped at 0. The clamped
-//! model has no constant to trade against and is exact in the shadow: on Extended Yale B
-//! (subjects 01–10, face-mesh normals) the median error of the 4-term fit was 18.6° and this
-//! fit's 8.0° (docs/notes/estimation.md lists every variant measured).
+//! model is exact in the shadow: on Extended Yale B (subjects 01–10, face-mesh normals) the
+//! median error of the 4-term fit was 18.6° and this fit's 8.7° (docs/notes/estimation.md lists
+//! every variant measured).
 //!
 //! The fit uses luminance (the direction of the brightness), every pixel of the prior that is not
 //! saturated — dark ones included, they say where the shadow is — on a deterministic subsample.
-//! An ambient term is not fitted: free, it is collinear with `n_z` again (measured worse, 11.3°);
-//! with real ambient light the direction is pulled toward the viewer.
+//! The model is `a + max(0, n · b)` with a ridge of [`AMBIENT_RIDGE`] × Σw on the ambient `a`:
+//! a free `a` is collinear with `n_z` again (measured worse, 11.3° on Yale B), `a` = 0 pulls the
+//! direction toward the viewer when there is real ambient light (4.4° on the synthetic test
+//! against 2.0° with the ridge).
 
 use crate::normal_eq::cholesky_solve;
 
