@@ -297,6 +297,15 @@ pub fn save(img: &DynamicImage, path: &Path, opts: &SaveOptions) -> Result<(), P
         });
     }
     let bytes = encode_named(img, format, opts, &name)?;
+    write_atomic(path, &bytes, opts.force)
+}
+
+/// Writes `bytes` to `path` atomically: a temporary file in the same directory (created with
+/// mode 0666 less the umask, like any file the user makes, not tempfile's private 0600), synced,
+/// then renamed into place; on any error the temporary file is removed, so no partial file is
+/// ever left. Without `force` the rename does not replace an existing file (one that appeared
+/// meanwhile included): [`PhotoError::Exists`]. The caller checks inputs (see [`save`]).
+pub fn write_atomic(path: &Path, bytes: &[u8], force: bool) -> Result<(), PhotoError> {
     let dir = match path.parent() {
         Some(p) if !p.as_os_str().is_empty() => p,
         _ => Path::new("."),
@@ -305,17 +314,20 @@ pub fn save(img: &DynamicImage, path: &Path, opts: &SaveOptions) -> Result<(), P
         path: path.to_path_buf(),
         source,
     };
-    let mut tmp = tempfile::Builder::new()
-        .prefix(".relight-")
-        .suffix(".tmp")
-        .tempfile_in(dir)
-        .map_err(|source| PhotoError::Io {
-            path: dir.to_path_buf(),
-            source,
-        })?;
-    tmp.write_all(&bytes).map_err(io_err)?;
+    let mut builder = tempfile::Builder::new();
+    builder.prefix(".relight-").suffix(".tmp");
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::PermissionsExt;
+        builder.permissions(std::fs::Permissions::from_mode(0o666));
+    }
+    let mut tmp = builder.tempfile_in(dir).map_err(|source| PhotoError::Io {
+        path: dir.to_path_buf(),
+        source,
+    })?;
+    tmp.write_all(bytes).map_err(io_err)?;
     tmp.as_file().sync_all().map_err(io_err)?;
-    let persisted = if opts.force {
+    let persisted = if force {
         tmp.persist(path).map(drop)
     } else {
         tmp.persist_noclobber(path).map(drop)

@@ -69,7 +69,9 @@ mod transfer;
 
 pub use anim::{AnimFormat, AnimWriter};
 pub use decode::{decode, load, BitDepth, Layout, Photo, BYTES_NAME};
-pub use encode::{encode_to_vec, exif_with_upright_orientation, save, OutputFormat, SaveOptions};
+pub use encode::{
+    encode_to_vec, exif_with_upright_orientation, save, write_atomic, OutputFormat, SaveOptions,
+};
 pub use error::PhotoError;
 pub use image::metadata::Orientation;
 pub use image::{DynamicImage, ImageFormat};

@@ -79,6 +79,27 @@ fn never_overwrites_an_input_even_with_force() {
     assert_eq!(std::fs::read(&input).unwrap(), before);
 }
 
+/// Outputs get the permissions of any file the user creates (0666 less the umask), not the
+/// owner-only 0600 of a temporary file: a relit photo must be readable where the user's other
+/// files are (a web server, a shared folder).
+#[cfg(unix)]
+#[test]
+fn outputs_get_the_permissions_of_an_ordinary_new_file() {
+    use std::os::unix::fs::PermissionsExt;
+    let dir = tempfile::tempdir().unwrap();
+    let plain = dir.path().join("plain.txt");
+    std::fs::write(&plain, b"x").unwrap();
+    let want = std::fs::metadata(&plain).unwrap().permissions().mode() & 0o777;
+    let out = dir.path().join("out.png");
+    save(&img(), &out, &SaveOptions::default()).unwrap();
+    let got = std::fs::metadata(&out).unwrap().permissions().mode() & 0o777;
+    assert_eq!(got, want, "saved {got:o}, a plain new file {want:o}");
+    let text = dir.path().join("out.json");
+    relight_photo::write_atomic(&text, b"{}", false).unwrap();
+    let got = std::fs::metadata(&text).unwrap().permissions().mode() & 0o777;
+    assert_eq!(got, want, "written {got:o}, a plain new file {want:o}");
+}
+
 #[test]
 fn failed_write_leaves_no_file() {
     let dir = tempfile::tempdir().unwrap();

@@ -4,7 +4,7 @@
 //! to the geometry stage (landmark files, rasterization).
 
 use std::io::Write as _;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 use relight_face::{Face, FaceMaps};
 use relight_photo::{BitDepth, Limits, LinearImage, Photo, SaveOptions, Transfer};
@@ -140,31 +140,7 @@ pub fn save_text(text: &str, out: &Path, inputs: &[&Path], force: bool) -> Resul
             .map_err(|source| io_error(out, source));
     }
     check_output(out, inputs, force)?;
-    let dir = match out.parent() {
-        Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
-        _ => PathBuf::from("."),
-    };
-    let mut tmp = tempfile::Builder::new()
-        .prefix(".relight-")
-        .suffix(".tmp")
-        .tempfile_in(&dir)
-        .map_err(|e| io_error(&dir, e))?;
-    tmp.write_all(text.as_bytes())
-        .map_err(|e| io_error(out, e))?;
-    let done = if force {
-        tmp.persist(out).map(drop)
-    } else {
-        tmp.persist_noclobber(out).map(drop)
-    };
-    done.map_err(|e| {
-        if e.error.kind() == std::io::ErrorKind::AlreadyExists {
-            Error::from(relight_photo::PhotoError::Exists {
-                path: out.to_path_buf(),
-            })
-        } else {
-            io_error(out, e.error)
-        }
-    })
+    Ok(relight_photo::write_atomic(out, text.as_bytes(), force)?)
 }
 
 fn io_error(path: &Path, source: std::io::Error) -> Error {
