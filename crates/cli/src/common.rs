@@ -52,6 +52,11 @@ pub struct OutputArgs {
     /// on when such pixels cover a meaningful part of the face.
     #[arg(long, value_enum, default_value_t = RepairArg::Auto, value_name = "MODE")]
     pub repair: RepairArg,
+    /// Also write the outliers of the §5.1 repair as an 8-bit grey PNG of the photo's size
+    /// (255 = a pixel the ratio cannot relight: too dark, saturated or not Lambertian).
+    /// Not with --repair off.
+    #[arg(long, value_name = "FILE")]
+    pub save_outliers: Option<PathBuf>,
 }
 
 /// `--back`.
@@ -133,10 +138,14 @@ impl OutputArgs {
     /// Checks, before any work, that the outputs can be written: not an input, not existing
     /// without --force. (The final write checks again, atomically.)
     pub fn precheck(&self, inputs: &[&Path]) -> anyhow::Result<()> {
-        let mut outs = vec![self.output.as_path()];
-        if let Some(s) = &self.sphere {
-            outs.push(s.as_path());
+        if self.save_outliers.is_some() && self.repair == RepairArg::Off {
+            anyhow::bail!(
+                "--save-outliers needs --repair auto or on (with off no outliers are looked for)"
+            );
         }
+        let mut outs = vec![self.output.as_path()];
+        outs.extend(self.sphere.as_deref());
+        outs.extend(self.save_outliers.as_deref());
         for out in outs {
             relight::check_output(out, inputs, self.force)?;
         }
@@ -201,8 +210,15 @@ pub fn relight_and_write(
             .map(|j| (j.analysis.estimate.sh, j.target))
             .collect();
         let img = relight::sphere_sheet(&pairs, 256);
-        relight::save_png(&img, sphere, &[photo.path()], out.force)
+        relight::save_png(img, sphere, &[photo.path()], out.force)
             .with_context(|| format!("writing {}", sphere.display()))?;
+    }
+    if let Some(path) = &out.save_outliers {
+        // `precheck` refused --repair off, so the mask exists.
+        if let Some(img) = relit.outlier_image() {
+            relight::save_png(img, path, &[photo.path()], out.force)
+                .with_context(|| format!("writing {}", path.display()))?;
+        }
     }
     relight::save_like(photo, &relit, &out.output, out.force)?;
     Ok(relit)

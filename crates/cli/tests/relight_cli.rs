@@ -436,3 +436,75 @@ fn rotate_sequence_writes_an_animation() {
     assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
     assert!(!t.path().join("bad.gif").exists());
 }
+
+#[test]
+fn save_outliers_writes_the_repair_mask_inside_the_face() {
+    let t = tempfile::tempdir().unwrap();
+    copy_astronaut(t.path());
+    let o = relight(t.path(), &["estimate", "astronaut.png"]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let b: Vec<f64> = v["faces"][0]["bbox"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|x| x.as_f64().unwrap())
+        .collect();
+    // A strong rotation: the shadow side is brightened, so some pixels are too dark for it.
+    let args = [
+        "rotate",
+        "astronaut.png",
+        "--yaw",
+        "70",
+        "--repair",
+        "on",
+        "--save-outliers",
+        "outliers.png",
+        "-o",
+        "rot.png",
+    ];
+    let o = relight(t.path(), &args);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let photo = image::open(t.path().join("astronaut.png")).unwrap();
+    let mask = image::open(t.path().join("outliers.png")).unwrap();
+    assert!(
+        matches!(mask, image::DynamicImage::ImageLuma8(_)),
+        "an 8-bit grey PNG"
+    );
+    let mask = mask.to_luma8();
+    assert_eq!(mask.dimensions(), (photo.width(), photo.height()));
+    let m = 0.15 * b[2].max(b[3]);
+    let (x0, y0, x1, y1) = (b[0] - m, b[1] - m, b[0] + b[2] + m, b[1] + b[3] + m);
+    let mut outliers = 0usize;
+    for (x, y, p) in mask.enumerate_pixels() {
+        assert!(p[0] == 0 || p[0] == 255, "values 0 or 255, got {}", p[0]);
+        if p[0] == 255 {
+            outliers += 1;
+            let (fx, fy) = (x as f64, y as f64);
+            assert!(
+                fx >= x0 && fx <= x1 && fy >= y0 && fy <= y1,
+                "outlier at ({x}, {y}) outside the face"
+            );
+        }
+    }
+    assert!(outliers > 50, "only {outliers} outlier pixels");
+
+    // With the repair off no outliers are looked for: refused before any work, nothing written.
+    let o = relight(
+        t.path(),
+        &[
+            "rotate",
+            "astronaut.png",
+            "--yaw",
+            "70",
+            "--repair",
+            "off",
+            "--save-outliers",
+            "o2.png",
+            "-o",
+            "rot2.png",
+        ],
+    );
+    assert_fails(&o, 1, "--save-outliers needs --repair auto or on");
+    assert!(!t.path().join("o2.png").exists() && !t.path().join("rot2.png").exists());
+}

@@ -108,9 +108,9 @@ pub fn save_like(photo: &LoadedPhoto, relit: &Relit, out: &Path, force: bool) ->
     Ok(())
 }
 
-/// Saves an 8-bit RGB image (a sphere sheet) as PNG, atomically.
+/// Saves an image (a sphere sheet, a mask) as PNG, atomically; never over one of `inputs`.
 pub fn save_png(
-    img: &image::RgbImage,
+    img: impl Into<relight_photo::DynamicImage>,
     out: &Path,
     inputs: &[Option<&Path>],
     force: bool,
@@ -121,11 +121,7 @@ pub fn save_png(
         format: relight_photo::OutputFormat::Exactly(relight_photo::ImageFormat::Png),
         ..SaveOptions::default()
     };
-    relight_photo::save(
-        &relight_photo::DynamicImage::ImageRgb8(img.clone()),
-        out,
-        &opts,
-    )?;
+    relight_photo::save(&img.into(), out, &opts)?;
     Ok(())
 }
 

@@ -6,7 +6,7 @@
 use relight_repair::RepairMode;
 use relight_sh::ShRgb;
 
-use crate::{Error, FaceAnalysis, LinearImage, LoadedPhoto, Result};
+use crate::{Error, FaceAnalysis, LinearImage, LoadedPhoto, Result, Window};
 
 /// One face and the map it is relit toward.
 #[derive(Clone, Copy, Debug)]
@@ -46,6 +46,10 @@ pub struct RelitFace {
     pub repaired_pixels: usize,
     /// The repair's full report.
     pub repair: relight_repair::RepairReport,
+    /// The outliers found in the face's window (`None` with repair off).
+    pub outliers: Option<relight_repair::OutlierMask>,
+    /// The face's window in the photo (where [`RelitFace::outliers`] lies).
+    pub window: Window,
 }
 
 /// The relit photo: linear pixels (the input's outside the faces), and a report per face.
@@ -55,6 +59,32 @@ pub struct Relit {
     pub image: LinearImage,
     /// One entry per job, in order.
     pub faces: Vec<RelitFace>,
+}
+
+impl Relit {
+    /// The outliers of every face (§5.1) as an 8-bit grey image of the photo's size: 255 where a
+    /// pixel was found to be an outlier, 0 elsewhere (`--save-outliers`). `None` when the repair
+    /// was off, so no outliers were looked for.
+    pub fn outlier_image(&self) -> Option<image::GrayImage> {
+        if self.faces.iter().all(|f| f.outliers.is_none()) {
+            return None;
+        }
+        let mut img = image::GrayImage::new(self.image.width, self.image.height);
+        for face in &self.faces {
+            let Some(mask) = &face.outliers else { continue };
+            let win = face.window;
+            for (i, v) in mask.to_gray8().into_iter().enumerate() {
+                let (x, y) = (
+                    win.x0 + (i % mask.width) as u32,
+                    win.y0 + (i / mask.width) as u32,
+                );
+                if v != 0 && x < img.width() && y < img.height() {
+                    img.put_pixel(x, y, image::Luma([v]));
+                }
+            }
+        }
+        Some(img)
+    }
 }
 
 /// Relights every face of `photo` toward its target (eq. 8/13): I′ = I · E′(n)/E(n) inside each
@@ -108,6 +138,8 @@ fn relight_face(
                 mode: RepairMode::Off,
                 ..Default::default()
             },
+            outliers: None,
+            window: win,
         });
     }
     let (original, _, _) = crate::analyze::face_samples(image, maps);
@@ -171,6 +203,8 @@ fn relight_face(
         repaired: r.applied,
         repaired_pixels: r.repaired_pixels,
         repair: r,
+        outliers: outcome.outliers,
+        window: win,
     })
 }
 

@@ -48,7 +48,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             .map(|f| (f.estimate.sh, f.estimate.sh))
             .collect();
         let img = relight::sphere_sheet(&pairs, 256);
-        relight::save_png(&img, sphere, &[Some(args.photo.as_path())], args.force)?;
+        relight::save_png(img, sphere, &[Some(args.photo.as_path())], args.force)?;
     }
     match &args.json {
         Some(p) if p.as_os_str() != "-" => relight::save_text(&text, p, &inputs, args.force)?,

@@ -82,22 +82,26 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     relight::save_text(&json, &paths[0], &inputs, args.force)?;
     let src = Some(args.photo.as_path());
     relight::save_png(
-        &raster::normals_rgb(w, h, &maps),
+        raster::normals_rgb(w, h, &maps),
         &paths[1],
         &[src],
         args.force,
     )?;
-    let mask = relight_photo::DynamicImage::ImageLuma8(raster::mask_gray(w, h, &maps));
-    save_gray(&mask, &paths[2], src, args.force)?;
     relight::save_png(
-        &raster::regions_rgb(w, h, &maps),
+        raster::mask_gray(w, h, &maps),
+        &paths[2],
+        &[src],
+        args.force,
+    )?;
+    relight::save_png(
+        raster::regions_rgb(w, h, &maps),
         &paths[3],
         &[src],
         args.force,
     )?;
     let mut overlay = photo.photo.to_rgb8();
     raster::draw_overlay(&mut overlay, &faces);
-    relight::save_png(&overlay, &paths[4], &[src], args.force)?;
+    relight::save_png(overlay, &paths[4], &[src], args.force)?;
 
     let which = match args.face {
         Some(i) => format!("face {i} of {count}"),
@@ -109,22 +113,5 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         photo.name(),
         args.output.display()
     );
-    Ok(())
-}
-
-/// The mask as an 8-bit greyscale PNG (one channel, as outside scripts expect of a mask).
-fn save_gray(
-    gray: &relight_photo::DynamicImage,
-    out: &Path,
-    src: Option<&Path>,
-    force: bool,
-) -> anyhow::Result<()> {
-    let opts = relight_photo::SaveOptions {
-        force,
-        inputs: src.iter().map(|p| p.to_path_buf()).collect(),
-        format: relight_photo::OutputFormat::Exactly(relight_photo::ImageFormat::Png),
-        ..Default::default()
-    };
-    relight_photo::save(gray, out, &opts)?;
     Ok(())
 }
