@@ -49,7 +49,7 @@ pub struct OutputArgs {
     #[arg(long, value_name = "FILE")]
     pub sphere: Option<PathBuf>,
     /// The §5.1 repair of pixels the ratio cannot relight (near black or saturated): auto turns it
-    /// on when such pixels cover a meaningful part of the face.
+    /// on when such pixels cover at least 5 % of the face's skin.
     #[arg(long, value_enum, default_value_t = RepairArg::Auto, value_name = "MODE")]
     pub repair: RepairArg,
     /// Also write the outliers of the §5.1 repair as an 8-bit grey PNG of the photo's size
@@ -86,7 +86,7 @@ impl From<BackArg> for BackMode {
 /// `--repair`.
 #[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
 pub enum RepairArg {
-    /// On when outliers cover a meaningful part of the face.
+    /// On when pixels too dark or saturated for the ratio cover at least 5 % of the skin.
     Auto,
     /// Always repair outliers.
     On,

@@ -20,8 +20,8 @@ pub struct RelightJob<'a> {
 /// Options of [`relight`].
 #[derive(Clone, Debug, Default)]
 pub struct RelightOptions {
-    /// The §5.1 repair: `Auto` repairs when outliers cover a meaningful part of the face
-    /// ([`RelightOptions::auto_rule`]).
+    /// The §5.1 repair: `Auto` repairs when pixels too dark or saturated for the ratio cover a
+    /// meaningful part of the face ([`RelightOptions::auto_rule`]).
     pub repair: RepairMode,
     /// When `Auto` repairs.
     pub auto_rule: relight_repair::AutoRule,

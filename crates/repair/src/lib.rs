@@ -129,21 +129,40 @@ impl std::fmt::Display for RepairMode {
     }
 }
 
-/// When [`RepairMode::Auto`] repairs: outliers cover a meaningful part of the face.
+/// When [`RepairMode::Auto`] repairs: pixels the ratio cannot relight because of the low dynamic
+/// range — a channel too dark for its ratio, or saturated (§5.1's cases) — cover a meaningful
+/// part of the face.
+///
+/// Pixels that are only "not Lambertian" (creases, cast shadows, highlights, the mesh's edge) do
+/// not count toward the decision: the ratio image carries them as texture, and re-synthesizing
+/// them on a well-exposed photo did harm. Measured (session 3): `relight rotate obama.jpg --yaw
+/// 30` flagged 22 % of the skin, almost all of it not Lambertian (134 pixels too dark, none
+/// saturated), and the synthesis drew a dark outline under the nose and a red line along a
+/// nasolabial fold; on the blue-cast sheet the only-not-Lambertian pixels went 25.7 → 16.0 dB.
+/// Once the repair runs, it repairs every outlier ([`RepairMode::On`] always does).
+///
+/// The share (5 %) was chosen from the photos under ../shared/data/faces rotated by 30° and 60°:
+/// their too-dark-or-saturated shares are 0.2–3.4 % for the well-exposed ones (obama, obama2,
+/// obama3, biden, 32bit, astronaut, takeo, kodim04, einstein), 9.3–9.9 % for kodim15 (dark skin
+/// in shade) and 10.7 % for kodim18 (saturated highlights); at 2.7 % (astronaut) the synthesis
+/// left a visible blocky patch at the hairline where the ratio alone was clean. The §5.1 cases
+/// are far above it: a crushed channel on the dark-side sheet is 21 % of the skin, Yale B's
+/// side-lit photos 20–40 %.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct AutoRule {
-    /// Smallest share of the face's skin pixels (default 0.01 = 1 %): below it the artefacts
-    /// are a few scattered pixels that no one sees and synthesis is not worth its risk.
+    /// Smallest share of the face's skin pixels that are too dark or saturated (default 0.05 =
+    /// 5 %): below it the ratio's artefacts are scattered pixels, and synthesis is not worth its
+    /// risk.
     pub min_share: f32,
-    /// Smallest number of outlier pixels (default 64, an 8 × 8 patch), so a tiny face with a
-    /// handful of outliers is left alone.
+    /// Smallest number of too-dark or saturated pixels (default 64, an 8 × 8 patch), so a tiny
+    /// face with a handful of them is left alone.
     pub min_pixels: usize,
 }
 
 impl Default for AutoRule {
     fn default() -> Self {
         AutoRule {
-            min_share: 0.01,
+            min_share: 0.05,
             min_pixels: 64,
         }
     }
@@ -156,7 +175,13 @@ impl RepairMode {
             RepairMode::Off => false,
             RepairMode::On => !outliers.is_empty(),
             RepairMode::Auto => {
-                outliers.outliers >= rule.min_pixels && outliers.share() >= rule.min_share
+                let ldr = outliers.counts.dark + outliers.counts.saturated;
+                let share = if outliers.skin_pixels == 0 {
+                    0.0
+                } else {
+                    ldr as f32 / outliers.skin_pixels as f32
+                };
+                !outliers.is_empty() && ldr >= rule.min_pixels && share >= rule.min_share
             }
         }
     }
@@ -281,12 +306,22 @@ mod tests {
     fn auto_rule_thresholds() {
         let mut m = OutlierMask::empty(10, 10);
         m.skin_pixels = 10_000;
-        m.outliers = 99;
+        m.outliers = 120;
+        m.counts.dark = 300;
+        m.counts.saturated = 199;
         let rule = AutoRule::default();
+        assert!(!RepairMode::Auto.decide(&m, &rule), "499 LDR pixels: < 5 %");
+        assert!(RepairMode::On.decide(&m, &rule));
+        m.counts.saturated = 200;
+        assert!(RepairMode::Auto.decide(&m, &rule), "500 LDR pixels: 5 %");
+        assert!(!RepairMode::Off.decide(&m, &rule));
+        // Many outliers, but none of them too dark or saturated: auto leaves them to the ratio.
+        m.outliers = 3_000;
+        m.counts = CauseCounts {
+            non_lambertian: 3_000,
+            ..CauseCounts::default()
+        };
         assert!(!RepairMode::Auto.decide(&m, &rule));
         assert!(RepairMode::On.decide(&m, &rule));
-        m.outliers = 100;
-        assert!(RepairMode::Auto.decide(&m, &rule));
-        assert!(!RepairMode::Off.decide(&m, &rule));
     }
 }
