@@ -11,7 +11,7 @@
 //! | JPEG | 8 (16/float → 8), grey or RGB | dropped | yes (APP2) | yes (APP1) |
 //! | WebP (lossless only in `image` 0.25) | 8 | yes | yes | yes |
 //! | TIFF | 8, 16, float | yes | written, but `image` 0.25.10 reads none back (untested elsewhere) | no (the encoder has no EXIF support) |
-//! | PNM (PGM/PPM/PAM) | 8, 16 (float → 16) | PAM | no | no |
+//! | PNM (PGM/PPM/PAM) | 8 as binary PGM (P5) or PPM (P6); 16 (float → 16) as PAM (P7) | only in PAM (16-bit) | no | no |
 //! | GIF | 8, palette | 1-bit | no | no |
 //! | OpenEXR, Radiance HDR | float | EXR only | no | no |
 //!
@@ -214,8 +214,29 @@ fn encode_named(
             img.write_with_encoder(with_meta(TiffEncoder::new(&mut cur), icc, None))
                 .map_err(map)?
         }
-        ImageFormat::Pnm
-        | ImageFormat::Gif
+        ImageFormat::Pnm => {
+            use image::codecs::pnm::{PnmEncoder, PnmSubtype, SampleEncoding};
+            use image::ColorType as C;
+            // 8-bit samples as binary PGM (P5) or PPM (P6), what every reader takes; `image`
+            // writes 16-bit samples only as PAM (P7), so those stay PAM.
+            let (subtype, eight) = match img.color() {
+                C::L8 | C::La8 => (
+                    PnmSubtype::Graymap(SampleEncoding::Binary),
+                    Some(DynamicImage::ImageLuma8(img.to_luma8())),
+                ),
+                C::Rgb8 | C::Rgba8 => (
+                    PnmSubtype::Pixmap(SampleEncoding::Binary),
+                    Some(DynamicImage::ImageRgb8(img.to_rgb8())),
+                ),
+                _ => (PnmSubtype::ArbitraryMap, None),
+            };
+            eight
+                .as_ref()
+                .unwrap_or(img)
+                .write_with_encoder(PnmEncoder::new(&mut buf).with_subtype(subtype))
+                .map_err(map)?
+        }
+        ImageFormat::Gif
         | ImageFormat::Hdr
         | ImageFormat::OpenExr
         | ImageFormat::Bmp

@@ -250,3 +250,30 @@ fn every_writable_format_round_trips_its_layout() {
     let bytes = encode_to_vec(&grey, ImageFormat::Jpeg, &opts).unwrap();
     assert!(decode(&bytes, &Limits::default()).unwrap().is_grey());
 }
+
+/// 8-bit PNM outputs are the binary PGM (P5) and PPM (P6) every reader takes, not PAM (P7).
+#[test]
+fn eight_bit_pnm_is_written_as_p5_or_p6() {
+    let dir = tempfile::tempdir().unwrap();
+    let rgb = dir.path().join("out.ppm");
+    save(&img(), &rgb, &SaveOptions::default()).unwrap();
+    let bytes = std::fs::read(&rgb).unwrap();
+    assert_eq!(
+        &bytes[..2],
+        b"P6",
+        "{:?}",
+        String::from_utf8_lossy(&bytes[..8])
+    );
+    assert_eq!(load(&rgb, &Limits::default()).unwrap().image, img());
+    let grey = DynamicImage::ImageLuma8(img().to_luma8());
+    let pgm = dir.path().join("out.pgm");
+    save(&grey, &pgm, &SaveOptions::default()).unwrap();
+    let bytes = std::fs::read(&pgm).unwrap();
+    assert_eq!(
+        &bytes[..2],
+        b"P5",
+        "{:?}",
+        String::from_utf8_lossy(&bytes[..8])
+    );
+    assert_eq!(load(&pgm, &Limits::default()).unwrap().image, grey);
+}
