@@ -16,7 +16,7 @@ relight=target/release/relight
 
 mkdir -p out
 echo "== estimating the light on data/astronaut.png"
-"$relight" estimate data/astronaut.png --json out/astronaut-estimate.json
+"$relight" estimate data/astronaut.png --json out/astronaut-estimate.json --force
 echo "== turning the environment 40 degrees"
 "$relight" rotate data/astronaut.png --yaw 40 -o out/astronaut-yaw40.png \
   --sphere out/astronaut-spheres.png --force

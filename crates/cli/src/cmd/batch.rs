@@ -303,8 +303,8 @@ enum Mode {
 /// One line of the JSON-lines report. Every key is present on every line (`error` is `null` on
 /// success), so a reader can rely on the schema: `input`, `outputs` (the files written, one per
 /// `--augment` variant), `faces`, `coefficients` (per face, the estimated map: 9 × RGB, eq. 16),
-/// `repair_share` (per face, the share of its skin pixels found to be outliers where the §5.1
-/// repair ran, the largest over the variants; 0 where it did not run), `time_ms`, `skipped`, `error`.
+/// `repair_share` (per face, the share of its skin pixels the §5.1 repair re-synthesized, the
+/// largest over the variants; 0 where it did not run), `time_ms`, `skipped`, `error`.
 #[derive(Serialize)]
 struct ReportLine {
     input: String,
@@ -693,9 +693,7 @@ fn process(
             .collect();
         let relit = relight::relight(&photo, &jobs, opts)?;
         for (share, f) in repair_share.iter_mut().zip(&relit.faces) {
-            if f.repaired {
-                *share = share.max(f.outlier_share);
-            }
+            *share = share.max(f.repair.share_repaired);
         }
         if let Some(dir) = out.parent() {
             std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;

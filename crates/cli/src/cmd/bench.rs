@@ -33,6 +33,9 @@ use crate::common::RepairArg;
 
 /// Flags of `relight bench`.
 #[derive(clap::Args)]
+#[command(after_help = "Examples:
+  relight bench yale --data ../shared/data/yale-b --json yale.json
+  relight bench batch --faces ../shared/data/faces --photos 64")]
 pub struct Args {
     #[command(subcommand)]
     pub bench: Bench,

@@ -7,7 +7,7 @@
 //!   h], "score", "landmarks": 468 × [x, y, z]}]}`, image pixels of the upright photo
 //!   (`relight_face::landmarks_file`); readable back with `--landmarks`.
 //! - `normals.png`: RGB = (n + 1)/2 of the camera-frame normal (x right, y up, z toward the
-//!   viewer); (128, 128, 128) off the faces.
+//!   viewer); black (0, 0, 0) off the faces.
 //! - `mask.png`: 8-bit soft face mask (255 inside, feathered edge).
 //! - `regions.png`: region labels in the colours of `relight_face::raster::REGION_PALETTE`.
 //! - `overlay.png`: the photo with each face's mesh, contours, box and index drawn on it.
@@ -22,6 +22,16 @@ use crate::exit::NoFace;
 
 /// Flags of `relight geometry`.
 #[derive(clap::Args)]
+#[command(after_help = "Examples:
+  relight geometry portrait.jpg -o geo/                      (every face: geo/landmarks.json, normals.png, ...)
+  relight geometry group.jpg --face 1 -o geo1/               (only face 1; faces are numbered by size from 0)
+  relight geometry portrait.jpg --landmarks clicks.json -o geo/   (the manual route: your feature points)
+  relight rotate other.jpg --landmarks geo/landmarks.json --yaw 30 -o out.jpg   (reuse for the same pose)
+
+Writes landmarks.json ({\"faces\": [{\"bbox\": [x, y, w, h], \"score\", \"landmarks\": 468 x [x, y, z]}]},
+image pixels), normals.png (RGB = (n + 1)/2, camera frame: x right, y up, z toward the viewer),
+mask.png (8-bit soft mask), regions.png and overlay.png (the mesh drawn on the photo). The file
+formats are in the README (Geometry files).")]
 pub struct Args {
     /// The photo (JPEG, PNG, WebP, TIFF, PNM; EXIF orientation is applied).
     pub photo: PathBuf,

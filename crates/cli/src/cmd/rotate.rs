@@ -147,6 +147,12 @@ fn run_sequence(args: &Args, seq: &Sequence) -> anyhow::Result<()> {
     if out == std::path::Path::new("-") {
         anyhow::bail!("--sequence writes a file or a folder; `-o -` is for single photos");
     }
+    if args.output.save_outliers.is_some() || args.output.sphere.is_some() {
+        anyhow::bail!(
+            "--save-outliers and --sphere are for a single relit photo, not --sequence \
+             (--inset draws each frame's sphere)"
+        );
+    }
     relight::check_output(out, &[args.photo.as_path()], args.output.force)?;
     let mut writer = relight_photo::AnimWriter::create(out, args.fps, args.output.force)
         .with_context(|| format!("cannot write {}", out.display()))?;

@@ -15,6 +15,13 @@ use anyhow::Context as _;
 
 /// Flags of `relight studio`.
 #[derive(clap::Args)]
+#[command(after_help = "Examples:
+  relight studio                          (then open or drop a photo in the page)
+  relight studio portrait.jpg --open      (opens the editor in the default browser)
+  relight studio --port 8080 portrait.jpg
+  relight studio --listen 0.0.0.0:8080    (reachable from other machines: prints a warning)
+
+Prints a URL with a random access token; every request must carry it. Stop with Ctrl-C.")]
 pub struct Args {
     /// A photo to open at start (more can be opened or dropped in the editor).
     pub photo: Option<PathBuf>,
