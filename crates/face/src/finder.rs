@@ -109,7 +109,7 @@ impl FaceFinder {
                 faces.push(face);
             }
         }
-        Ok(faces)
+        Ok(drop_faces_inside_faces(faces))
     }
 
     /// Re-fits the mesh on the ROI that `prev` gives (refinement, or tracking from one video
@@ -147,6 +147,33 @@ fn to_face(r: MeshResult) -> Face {
 /// also tries the padded photo (a tight crop).
 const TIGHT_CROP_INSIDE: f32 = 0.95;
 
+/// Share of a face's box that a box at least as large covers above which the smaller one is
+/// taken for a false detection on a feature of the larger face (a real face cannot lie mostly
+/// inside another's box). Measured: yaleB06's frontal crop got a second 57×67 px mesh on the
+/// subject's eye, entirely inside the 197×233 px face.
+const INSIDE_ANOTHER_FACE: f32 = 0.5;
+
+/// Drops every face whose box lies mostly ([`INSIDE_ANOTHER_FACE`]) inside the box of a larger
+/// face that is kept.
+fn drop_faces_inside_faces(mut faces: Vec<Face>) -> Vec<Face> {
+    let area = |b: &[f32; 4]| b[2].max(0.0) * b[3].max(0.0);
+    faces.sort_by(|a, b| area(&b.bbox).total_cmp(&area(&a.bbox)));
+    let mut kept: Vec<Face> = Vec::with_capacity(faces.len());
+    for f in faces {
+        let b = f.bbox;
+        let inside = kept.iter().any(|k| {
+            let k = k.bbox;
+            let ix = (b[0] + b[2]).min(k[0] + k[2]) - b[0].max(k[0]);
+            let iy = (b[1] + b[3]).min(k[1] + k[3]) - b[1].max(k[1]);
+            ix > 0.0 && iy > 0.0 && ix * iy > INSIDE_ANOTHER_FACE * area(&b)
+        });
+        if !inside {
+            kept.push(f);
+        }
+    }
+    kept
+}
+
 /// Share of the largest face's 468 landmarks that fall inside the photo (0 without faces).
 fn largest_inside_share(faces: &[Face], img: &RgbImage) -> f32 {
     let Some(f) = faces
@@ -162,4 +189,32 @@ fn largest_inside_share(faces: &[Face], img: &RgbImage) -> f32 {
         .filter(|p| p[0] >= 0.0 && p[0] < w && p[1] >= 0.0 && p[1] < h)
         .count();
     inside as f32 / f.landmarks.len().max(1) as f32
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn face(bbox: [f32; 4]) -> Face {
+        Face {
+            bbox,
+            score: 0.9,
+            landmarks: Vec::new(),
+        }
+    }
+
+    #[test]
+    fn a_face_inside_a_larger_face_is_dropped_and_neighbours_are_kept() {
+        let big = face([0.0, 0.0, 200.0, 230.0]);
+        let on_its_eye = face([8.0, 30.0, 57.0, 67.0]);
+        let neighbour = face([180.0, 10.0, 150.0, 170.0]); // overlaps the big box by 20 px
+        let far = face([400.0, 0.0, 40.0, 40.0]);
+        let kept = drop_faces_inside_faces(vec![
+            on_its_eye,
+            neighbour.clone(),
+            far.clone(),
+            big.clone(),
+        ]);
+        assert_eq!(kept, vec![big, neighbour, far]);
+    }
 }

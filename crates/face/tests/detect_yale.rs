@@ -21,6 +21,7 @@ fn shared() -> PathBuf {
 fn all_ten_yale_b_subjects_get_a_mesh() {
     let finder = FaceFinder::new().unwrap();
     let mut missing = Vec::new();
+    let mut extra = Vec::new();
     for s in 1..=10 {
         let name = format!("yaleB{s:02}");
         let path = shared().join(format!("data/yale-b/{name}/{name}_P00A+000E+00.pgm"));
@@ -33,6 +34,14 @@ fn all_ten_yale_b_subjects_get_a_mesh() {
             missing.push(name);
             continue;
         };
+        // One person per crop: a second "face" is a false detection (yaleB06 once got a small
+        // mesh on its eye).
+        if faces.len() > 1 {
+            extra.push(format!(
+                "{name}: {:?}",
+                faces.iter().map(|f| f.bbox).collect::<Vec<_>>()
+            ));
+        }
         // The mesh must sit on the face: landmarks mostly inside the crop, eyes level and in
         // the upper half, nose tip (landmark 1) near the middle column.
         let (w, h) = (img.width() as f32, img.height() as f32);
@@ -71,4 +80,5 @@ fn all_ten_yale_b_subjects_get_a_mesh() {
         );
     }
     assert!(missing.is_empty(), "no mesh on {missing:?}");
+    assert!(extra.is_empty(), "more than one face on {extra:?}");
 }
