@@ -508,3 +508,61 @@ fn save_outliers_writes_the_repair_mask_inside_the_face() {
     assert_fails(&o, 1, "--save-outliers needs --repair auto or on");
     assert!(!t.path().join("o2.png").exists() && !t.path().join("rot2.png").exists());
 }
+
+/// The pipeline applies the §5.1 repair: on a photo whose blue channel is crushed on one side
+/// (the paper's Fig. 2 case) and is brightened there, `--repair on` changes the relit photo at outlier pixels and
+/// nowhere else, and `--repair auto` decides to repair it too.
+#[test]
+fn repair_changes_the_relit_photo_at_its_outliers_only() {
+    let t = tempfile::tempdir().unwrap();
+    let mut img = image::open(astronaut()).unwrap().to_rgb8();
+    let w = img.width();
+    for (x, _, p) in img.enumerate_pixels_mut() {
+        if x > w / 2 {
+            p[2] /= 60; // a nearly empty blue channel on the right half (codes 0-4)
+        }
+    }
+    img.save(t.path().join("crushed.png")).unwrap();
+    let run = |repair: &str, out: &str, extra: &[&str]| {
+        let mut args = vec![
+            "rotate",
+            "crushed.png",
+            "--yaw",
+            "50",
+            "--repair",
+            repair,
+            "-o",
+            out,
+        ];
+        args.extend_from_slice(extra);
+        let o = relight(t.path(), &args);
+        assert_eq!(o.status.code(), Some(0), "{args:?}: {}", stderr(&o));
+        image::open(t.path().join(out)).unwrap().to_rgb8()
+    };
+    let off = run("off", "off.png", &[]);
+    let on = run("on", "on.png", &["--save-outliers", "outliers.png"]);
+    let auto = run("auto", "auto.png", &[]);
+    let mask = image::open(t.path().join("outliers.png"))
+        .unwrap()
+        .to_luma8();
+    let (mut changed_at_outliers, mut changed_elsewhere) = (0usize, 0usize);
+    for ((p, q), m) in off.pixels().zip(on.pixels()).zip(mask.pixels()) {
+        if p != q {
+            if m[0] == 255 {
+                changed_at_outliers += 1;
+            } else {
+                changed_elsewhere += 1;
+            }
+        }
+    }
+    assert!(
+        changed_at_outliers > 200,
+        "the repair changed only {changed_at_outliers} outlier pixels"
+    );
+    // The soft mask blends the repaired values in, so a changed pixel is an outlier pixel.
+    assert_eq!(
+        changed_elsewhere, 0,
+        "the repair changed non-outlier pixels"
+    );
+    assert_eq!(auto, on, "auto repairs a crushed channel like on");
+}

@@ -129,32 +129,33 @@ impl std::fmt::Display for RepairMode {
     }
 }
 
-/// When [`RepairMode::Auto`] repairs: pixels the ratio cannot relight because of the low dynamic
-/// range — a channel too dark for its ratio, or saturated (§5.1's cases) — cover a meaningful
+/// When [`RepairMode::Auto`] repairs: pixels whose colour the ratio cannot carry because of the
+/// low dynamic range ([`OutlierMask::ldr_pixels`]: a channel too dark for its ratio or
+/// saturated, or one channel out of line with the others — §5.1's cases) cover a meaningful
 /// part of the face.
 ///
-/// Pixels that are only "not Lambertian" (creases, cast shadows, highlights, the mesh's edge) do
-/// not count toward the decision: the ratio image carries them as texture, and re-synthesizing
-/// them on a well-exposed photo did harm. Measured (session 3): `relight rotate obama.jpg --yaw
-/// 30` flagged 22 % of the skin, almost all of it not Lambertian (134 pixels too dark, none
-/// saturated), and the synthesis drew a dark outline under the nose and a red line along a
-/// nasolabial fold; on the blue-cast sheet the only-not-Lambertian pixels went 25.7 → 16.0 dB.
-/// Once the repair runs, it repairs every outlier ([`RepairMode::On`] always does).
+/// Pixels that are off the Lambertian model in all three channels alike (creases, cast shadows,
+/// highlights, the mesh's edge) do not count toward the decision: the ratio image carries them
+/// as texture, and re-synthesizing them on a well-exposed photo did harm. Measured (session 3):
+/// with the old rule (all outliers ≥ 1 %) `relight rotate obama.jpg --yaw 30` repaired 22 % of
+/// the skin and the synthesis drew a dark outline under the nose and a red line along a
+/// nasolabial fold. Once the repair runs, it repairs every outlier ([`RepairMode::On`] always
+/// does).
 ///
-/// The share (5 %) was chosen from the photos under ../shared/data/faces rotated by 30° and 60°:
-/// their too-dark-or-saturated shares are 0.2–3.4 % for the well-exposed ones (obama, obama2,
-/// obama3, biden, 32bit, astronaut, takeo, kodim04, einstein), 9.3–9.9 % for kodim15 (dark skin
-/// in shade) and 10.7 % for kodim18 (saturated highlights); at 2.7 % (astronaut) the synthesis
-/// left a visible blocky patch at the hairline where the ratio alone was clean. The §5.1 cases
-/// are far above it: a crushed channel on the dark-side sheet is 21 % of the skin, Yale B's
-/// side-lit photos 20–40 %.
+/// The share (5 %) was chosen from the photos under ../shared/data/faces rotated by 50°: their
+/// `ldr_pixels` shares are 0.2–4.0 % for the well-exposed ones (obama, obama2, obama3, biden,
+/// 32bit, astronaut, takeo, kodim04, einstein), 10.9 % for kodim15 (dark skin in shade), 10.7 %
+/// for kodim18 (saturated highlights), and 9.6 % for astronaut with its blue channel divided by
+/// 60 on the right half (the paper's Fig. 2 case; the CLI test
+/// `repair_changes_the_relit_photo_at_its_outliers_only`). At 2.7 % (astronaut) the synthesis
+/// left a visible blocky patch at the hairline where the ratio alone was clean.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct AutoRule {
-    /// Smallest share of the face's skin pixels that are too dark or saturated (default 0.05 =
+    /// Smallest share of the face's skin pixels in [`OutlierMask::ldr_pixels`] (default 0.05 =
     /// 5 %): below it the ratio's artefacts are scattered pixels, and synthesis is not worth its
     /// risk.
     pub min_share: f32,
-    /// Smallest number of too-dark or saturated pixels (default 64, an 8 × 8 patch), so a tiny
+    /// Smallest number of [`OutlierMask::ldr_pixels`] (default 64, an 8 × 8 patch), so a tiny
     /// face with a handful of them is left alone.
     pub min_pixels: usize,
 }
@@ -175,7 +176,7 @@ impl RepairMode {
             RepairMode::Off => false,
             RepairMode::On => !outliers.is_empty(),
             RepairMode::Auto => {
-                let ldr = outliers.counts.dark + outliers.counts.saturated;
+                let ldr = outliers.ldr_pixels();
                 let share = if outliers.skin_pixels == 0 {
                     0.0
                 } else {
@@ -304,24 +305,30 @@ mod tests {
 
     #[test]
     fn auto_rule_thresholds() {
-        let mut m = OutlierMask::empty(10, 10);
+        // 100 × 100 window, all skin.
+        let mut m = OutlierMask::empty(100, 100);
         m.skin_pixels = 10_000;
-        m.outliers = 120;
-        m.counts.dark = 300;
-        m.counts.saturated = 199;
+        let mut mark = |range: std::ops::Range<usize>, cause: u8, ch: u8| {
+            for i in range {
+                m.causes[i] |= cause;
+                m.channels[i] |= ch;
+            }
+        };
+        mark(0..300, CAUSE_DARK, 0b100);
+        mark(300..499, CAUSE_SATURATED, 0b001);
+        // Off the model in every channel alike (a crease): not counted.
+        mark(1_000..4_000, CAUSE_NON_LAMBERTIAN, 0b111);
+        m.outliers = 3_499;
         let rule = AutoRule::default();
+        assert_eq!(m.ldr_pixels(), 499);
         assert!(!RepairMode::Auto.decide(&m, &rule), "499 LDR pixels: < 5 %");
         assert!(RepairMode::On.decide(&m, &rule));
-        m.counts.saturated = 200;
-        assert!(RepairMode::Auto.decide(&m, &rule), "500 LDR pixels: 5 %");
         assert!(!RepairMode::Off.decide(&m, &rule));
-        // Many outliers, but none of them too dark or saturated: auto leaves them to the ratio.
-        m.outliers = 3_000;
-        m.counts = CauseCounts {
-            non_lambertian: 3_000,
-            ..CauseCounts::default()
-        };
-        assert!(!RepairMode::Auto.decide(&m, &rule));
-        assert!(RepairMode::On.decide(&m, &rule));
+        // One channel out of line with the others (the paper's nearly empty blue): counted.
+        m.causes[5_000] = CAUSE_NON_LAMBERTIAN;
+        m.channels[5_000] = 0b100;
+        m.outliers += 1;
+        assert_eq!(m.ldr_pixels(), 500);
+        assert!(RepairMode::Auto.decide(&m, &rule), "500 LDR pixels: 5 %");
     }
 }

@@ -195,6 +195,23 @@ impl OutlierMask {
         }
     }
 
+    /// Pixels whose colour the ratio cannot carry (§5.1): a channel too dark for its ratio or
+    /// saturated, or some but not all channels off the Lambertian model (one channel out of
+    /// line with the others, like the nearly empty blue of the paper's Fig. 2). A pixel that is
+    /// off the model in all three channels alike — a crease, a cast shadow, a highlight, the
+    /// mesh's edge — is not counted: the ratio image carries it as texture. Counted before the
+    /// dilation. What [`crate::RepairMode::Auto`] decides on.
+    pub fn ldr_pixels(&self) -> usize {
+        self.causes
+            .iter()
+            .zip(&self.channels)
+            .filter(|&(&c, &ch)| {
+                c & (CAUSE_DARK | CAUSE_SATURATED) != 0
+                    || (c & CAUSE_NON_LAMBERTIAN != 0 && ch != 0 && ch != 0b111)
+            })
+            .count()
+    }
+
     /// True when no pixel is an outlier.
     pub fn is_empty(&self) -> bool {
         self.outliers == 0
