@@ -259,6 +259,8 @@ async function main() {
       await page.selectOption('#preset', 'light:loop');
       await page.check('#split');
       await page.click('#addlight');
+      // Show the lit sphere at the top of the panel (adding a light scrolls the panel down).
+      await page.evaluate(() => document.querySelector('#panel').scrollTo(0, 0));
       await page.waitForTimeout(300);
       await page.screenshot({ path: process.env.STUDIO_SCREENSHOT });
     }
