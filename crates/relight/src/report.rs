@@ -44,8 +44,9 @@ pub struct FaceReport {
     /// The §6 assumption applied: "symmetric", "dark" or "none".
     pub back: String,
     /// Share of the face's skin pixels the robust fit left out or nearly out (weight < 0.05):
-    /// highlights, cast shadows, beard, glasses, or pixels too dark or saturated. A relighting
-    /// command repairs such pixels (§5.1) when `--repair` allows.
+    /// highlights, cast shadows, beard, glasses, or pixels too dark or saturated. (A relighting
+    /// command finds its own §5.1 outliers for the new light, starting from these weights;
+    /// `--save-outliers` writes them.)
     pub outlier_share: f32,
 }
 
