@@ -368,6 +368,43 @@ impl Photo {
         ))
     }
 
+    /// Like [`Photo::image_from_linear`], but only the rectangles `rects` (`[x, y, width, height]`,
+    /// clipped to the photo) are encoded from `linear`; every other pixel is the photo's own,
+    /// bit for bit. For a relit photo whose changes lie inside the faces' windows: outside them
+    /// nothing changes (not even by a transfer whose round trip is inexact), and only the windows
+    /// pay for the conversion (on a 1 MP portrait about a third of the pixels).
+    pub fn image_from_linear_in(
+        &self,
+        linear: &LinearImage,
+        transfer: Transfer,
+        rects: &[[u32; 4]],
+    ) -> Result<DynamicImage, PhotoError> {
+        let full = || self.image_from_linear(linear, transfer);
+        if (linear.width, linear.height) != (self.width(), self.height()) {
+            return full(); // the size error
+        }
+        let mut out = self.image.clone();
+        for &[x, y, w, h] in rects {
+            let (x, y) = (x.min(self.width()), y.min(self.height()));
+            let (w, h) = (w.min(self.width() - x), h.min(self.height() - y));
+            if w == 0 || h == 0 {
+                continue;
+            }
+            let mut sub = LinearImage::new(w, h);
+            let stride = linear.width as usize;
+            for (r, row) in sub.data.chunks_exact_mut(w as usize).enumerate() {
+                let start = (y as usize + r) * stride + x as usize;
+                row.copy_from_slice(&linear.data[start..start + w as usize]);
+            }
+            let alpha = self.image.crop_imm(x, y, w, h);
+            let enc = encode_linear(&sub, self.layout(), transfer, Some(&alpha));
+            if !paste(&mut out, &enc, x, y) {
+                return full(); // a layout the window cannot be pasted into: convert it all
+            }
+        }
+        Ok(out)
+    }
+
     /// The upright photo as 8-bit RGB, borrowed when it already is RGB8 (no copy: most JPEGs),
     /// converted like [`Photo::to_rgb8`] otherwise.
     pub fn rgb8(&self) -> std::borrow::Cow<'_, RgbImage> {
@@ -406,6 +443,29 @@ impl Photo {
             other => other.to_rgb8(),
         }
     }
+}
+
+/// Copies `src` into `dst` at (x, y) in their own sample type (`imageops::replace` on two
+/// `DynamicImage`s would go through 8-bit RGBA and lose 16-bit and float precision). False when
+/// the two layouts differ.
+fn paste(dst: &mut DynamicImage, src: &DynamicImage, x: u32, y: u32) -> bool {
+    use image::imageops::replace;
+    use DynamicImage as D;
+    let (x, y) = (i64::from(x), i64::from(y));
+    match (dst, src) {
+        (D::ImageLuma8(d), D::ImageLuma8(s)) => replace(d, s, x, y),
+        (D::ImageLumaA8(d), D::ImageLumaA8(s)) => replace(d, s, x, y),
+        (D::ImageRgb8(d), D::ImageRgb8(s)) => replace(d, s, x, y),
+        (D::ImageRgba8(d), D::ImageRgba8(s)) => replace(d, s, x, y),
+        (D::ImageLuma16(d), D::ImageLuma16(s)) => replace(d, s, x, y),
+        (D::ImageLumaA16(d), D::ImageLumaA16(s)) => replace(d, s, x, y),
+        (D::ImageRgb16(d), D::ImageRgb16(s)) => replace(d, s, x, y),
+        (D::ImageRgba16(d), D::ImageRgba16(s)) => replace(d, s, x, y),
+        (D::ImageRgb32F(d), D::ImageRgb32F(s)) => replace(d, s, x, y),
+        (D::ImageRgba32F(d), D::ImageRgba32F(s)) => replace(d, s, x, y),
+        _ => return false,
+    }
+    true
 }
 
 /// Encodes a linear image into `layout` through `transfer`; `alpha_from` (same size) supplies the

@@ -219,3 +219,58 @@ fn to_linear_into_reuses_any_buffer() {
         assert_eq!(out, want);
     }
 }
+
+/// `image_from_linear_in` converts only the given rectangles: inside them it equals the full
+/// conversion, outside them every pixel is the photo's own, in every layout.
+#[test]
+fn encoding_only_the_windows_equals_the_full_conversion_inside_them() {
+    let (w, h) = (37u32, 29u32);
+    let rgba = ImageBuffer::from_fn(w, h, |x, y| {
+        Rgba([
+            (x * 7) as u8,
+            (y * 9) as u8,
+            (x * y) as u8,
+            (255 - x * 3) as u8,
+        ])
+    });
+    let grey_alpha =
+        ImageBuffer::from_fn(w, h, |x, y| LumaA([(x * 5 + y) as u8, (200 - y * 2) as u8]));
+    let rgb16 = ImageBuffer::from_fn(w, h, |x, y| {
+        Rgb([(x * 1700) as u16, (y * 2100) as u16, ((x + y) * 900) as u16])
+    });
+    let rects = [[3u32, 4, 10, 8], [20, 15, 30, 30], [8, 6, 5, 5]]; // the second runs off the edge
+    for (img, t) in [
+        (DynamicImage::ImageRgba8(rgba), Transfer::Srgb),
+        (DynamicImage::ImageLumaA8(grey_alpha), Transfer::Gamma(2.2)),
+        (DynamicImage::ImageRgb16(rgb16), Transfer::Linear),
+    ] {
+        let p = photo_of(img);
+        let mut lin = p.to_linear(t);
+        for v in lin.data.iter_mut() {
+            *v = [v[0] * 1.7, v[1] * 0.6, v[2] * 1.1 + 0.01]; // "relit" everywhere
+        }
+        let full = p.image_from_linear(&lin, t).unwrap();
+        let part = p.image_from_linear_in(&lin, t, &rects).unwrap();
+        assert_eq!(part.color(), full.color());
+        let inside = |x: u32, y: u32| {
+            rects
+                .iter()
+                .any(|r| x >= r[0] && x < r[0] + r[2] && y >= r[1] && y < r[1] + r[3])
+        };
+        let (f, q, o) = (full.to_rgba16(), part.to_rgba16(), p.image.to_rgba16());
+        for (x, y, px) in q.enumerate_pixels() {
+            let want = if inside(x, y) {
+                f.get_pixel(x, y)
+            } else {
+                o.get_pixel(x, y)
+            };
+            assert_eq!(
+                px,
+                want,
+                "{:?} at ({x}, {y}), inside {}",
+                p.image.color(),
+                inside(x, y)
+            );
+        }
+    }
+}

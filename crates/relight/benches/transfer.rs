@@ -58,7 +58,7 @@ fn transfer_once(relighter: &Relighter, photo: &[u8], reference: &[u8]) -> Vec<u
         })
         .collect();
     let relit = relight::relight(&p, &jobs, &RelightOptions::default()).unwrap();
-    let out = p.encode(&relit.image).unwrap();
+    let out = p.encode(&relit).unwrap();
     encode_to_vec(&out, ImageFormat::Jpeg, &SaveOptions::like(&p.photo)).unwrap()
 }
 
@@ -120,7 +120,7 @@ fn bench(c: &mut Criterion) {
     let relit = relight::relight(&p, &jobs, &RelightOptions::default()).unwrap();
     g.bench_function("stage_encode_jpeg", |b| {
         b.iter(|| {
-            let out = p.encode(&relit.image).unwrap();
+            let out = p.encode(&relit).unwrap();
             encode_to_vec(&out, ImageFormat::Jpeg, &SaveOptions::like(&p.photo)).unwrap()
         })
     });

@@ -61,9 +61,17 @@ impl LoadedPhoto {
         self.photo.path.as_deref()
     }
 
-    /// The relit pixels encoded back into this photo's layout (bit depth, grey, alpha).
-    pub fn encode(&self, relit: &LinearImage) -> Result<relight_photo::DynamicImage> {
-        Ok(self.photo.image_from_linear(relit, self.transfer)?)
+    /// The relit photo encoded back into this photo's layout (bit depth, grey, alpha): only the
+    /// faces' windows are converted from linear; every other pixel is the input's, bit for bit.
+    pub fn encode(&self, relit: &crate::Relit) -> Result<relight_photo::DynamicImage> {
+        let rects: Vec<[u32; 4]> = relit
+            .faces
+            .iter()
+            .map(|f| [f.window.x0, f.window.y0, f.window.width, f.window.height])
+            .collect();
+        Ok(self
+            .photo
+            .image_from_linear_in(&relit.image, self.transfer, &rects)?)
     }
 }
 
@@ -99,7 +107,7 @@ pub fn check_output(out: &Path, inputs: &[&Path], force: bool) -> Result<()> {
 /// extension, else the input's (`-` = stdout in the input's format). Atomic, never over the
 /// input, over an existing file only with `force`.
 pub fn save_like(photo: &LoadedPhoto, relit: &Relit, out: &Path, force: bool) -> Result<()> {
-    let img = photo.encode(&relit.image)?;
+    let img = photo.encode(relit)?;
     let opts = SaveOptions {
         force,
         ..SaveOptions::like(&photo.photo)

@@ -1129,7 +1129,7 @@ fn stage_profile(
             [(full[0] - ratio[0]).max(0.0), (full[1] - ratio[1]).max(0.0)],
         );
         let c = Clock::start();
-        let img = lp.encode(&relit.image)?;
+        let img = lp.encode(&relit)?;
         add(&mut acc, 9, c.ms());
         let c = Clock::start();
         let bytes = relight_photo::encode_to_vec(

@@ -172,7 +172,7 @@ fn run_sequence(args: &Args, seq: &Sequence) -> anyhow::Result<()> {
         let rotation = Rotation::new(yaw, args.pitch, args.roll)?;
         let jobs = rotate_frame(&faces, rotation);
         let relit = relight::relight(&photo, &jobs, &opts)?;
-        let mut frame = photo.encode(&relit.image)?.to_rgb8();
+        let mut frame = photo.encode(&relit)?.to_rgb8();
         let (w, h) = frame.dimensions();
         if args.max_side > 0 && w.max(h) > args.max_side {
             let k = args.max_side as f32 / w.max(h) as f32;

@@ -160,7 +160,7 @@ impl Engine for LibraryEngine {
             ..RelightOptions::default()
         };
         let relit = relight::relight(&k.photo, &[job], &opts).map_err(map_err)?;
-        let img = k.photo.encode(&relit.image).map_err(map_err)?;
+        let img = k.photo.encode(&relit).map_err(map_err)?;
         let save = relight_photo::SaveOptions::like(&k.photo.photo);
         let format = k.photo.photo.format;
         let bytes = relight_photo::encode_to_vec(&img, format, &save)
