@@ -261,6 +261,12 @@ fn usage_errors_exit_2() {
         ],
     );
     assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    for bad in [["--size", "0"], ["--exposure", "nan"]] {
+        let mut args = vec!["sphere", "l.json", "-o", "s.png"];
+        args.extend_from_slice(&bad);
+        let o = relight(t.path(), &args);
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {}", stderr(&o));
+    }
     assert!(files_in(t.path()).is_empty());
 }
 

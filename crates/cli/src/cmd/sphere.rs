@@ -20,11 +20,12 @@ pub struct Args {
     #[arg(short, long, value_name = "FILE")]
     pub output: PathBuf,
     /// Side of the sphere picture in pixels (the lat-long view is 2·N × N).
-    #[arg(long, value_name = "N", default_value_t = 256)]
+    #[arg(long, value_name = "N", default_value_t = 256,
+          value_parser = clap::value_parser!(u32).range(1..=i64::from(relight_sh::sphere::MAX_SIZE)))]
     pub size: u32,
     /// Fixed exposure in stops: radiance × 2^EV, so at 0 relight's 1.0 (the photo's white) is
     /// white. Default: auto exposure (the brightest channel on the picture is white).
-    #[arg(long, value_name = "EV", allow_hyphen_values = true)]
+    #[arg(long, value_name = "EV", allow_hyphen_values = true, value_parser = finite_ev)]
     pub exposure: Option<f32>,
     /// Draw the lat-long view instead of the sphere.
     #[arg(long)]
@@ -32,6 +33,15 @@ pub struct Args {
     /// Overwrite the output file if it exists.
     #[arg(long)]
     pub force: bool,
+}
+
+/// `--exposure`: a finite number of stops (a usage error otherwise).
+fn finite_ev(s: &str) -> Result<f32, String> {
+    match s.parse::<f32>() {
+        Ok(v) if v.is_finite() && v.abs() <= 64.0 => Ok(v),
+        Ok(v) => Err(format!("{v} is not a number of stops between -64 and 64")),
+        Err(e) => Err(e.to_string()),
+    }
 }
 
 /// Runs `relight sphere`.
