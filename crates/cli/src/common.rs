@@ -48,12 +48,13 @@ pub struct OutputArgs {
     /// Also write the lighting before and after as lit spheres side by side (PNG), one row per face.
     #[arg(long, value_name = "FILE")]
     pub sphere: Option<PathBuf>,
-    /// The §5.1 repair of pixels the ratio cannot relight (near black or saturated): auto turns it
-    /// on when such pixels cover at least 5 % of the face's skin.
+    /// The §5.1 repair of pixels the ratio cannot relight (near black, saturated, or one channel
+    /// out of line with the others): auto turns it on when such pixels cover at least 5 % of the
+    /// face's skin.
     #[arg(long, value_enum, default_value_t = RepairArg::Auto, value_name = "MODE")]
     pub repair: RepairArg,
     /// Also write the outliers of the §5.1 repair as an 8-bit grey PNG of the photo's size
-    /// (255 = a pixel the ratio cannot relight: too dark, saturated or not Lambertian).
+    /// (255 = a pixel the repair would re-synthesize: too dark, saturated or not Lambertian).
     /// Not with --repair off.
     #[arg(long, value_name = "FILE")]
     pub save_outliers: Option<PathBuf>,
@@ -86,7 +87,7 @@ impl From<BackArg> for BackMode {
 /// `--repair`.
 #[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
 pub enum RepairArg {
-    /// On when pixels too dark or saturated for the ratio cover at least 5 % of the skin.
+    /// On when pixels too dark, saturated or off in one channel cover at least 5 % of the skin.
     Auto,
     /// Always repair outliers.
     On,

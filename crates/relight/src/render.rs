@@ -20,7 +20,7 @@ pub struct RelightJob<'a> {
 /// Options of [`relight`].
 #[derive(Clone, Debug, Default)]
 pub struct RelightOptions {
-    /// The §5.1 repair: `Auto` repairs when pixels too dark or saturated for the ratio cover a
+    /// The §5.1 repair: `Auto` repairs when pixels whose colour the ratio cannot carry cover a
     /// meaningful part of the face ([`RelightOptions::auto_rule`]).
     pub repair: RepairMode,
     /// When `Auto` repairs.
