@@ -299,12 +299,10 @@ fn estimate_json_has_the_documented_fields() {
     assert_fails(&o, 1, "e.json");
 }
 
-/// Relights astronaut with `args` into `out` and checks that pixels changed inside the face and
-/// nowhere else (outside the face's bounding box, enlarged by the mask's feather).
-fn check_relit_only_inside_face(args: &[&str], out: &str) {
-    let t = tempfile::tempdir().unwrap();
-    copy_astronaut(t.path());
-    let o = relight(t.path(), &["estimate", "astronaut.png"]);
+/// The face's box in astronaut.png in `dir` from `relight estimate`, enlarged by the mask's
+/// feather (which may reach a little beyond the landmarks' box): (x0, y0, x1, y1).
+fn face_box(dir: &Path) -> (f64, f64, f64, f64) {
+    let o = relight(dir, &["estimate", "astronaut.png"]);
     assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
     let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
     let b: Vec<f64> = v["faces"][0]["bbox"]
@@ -313,6 +311,16 @@ fn check_relit_only_inside_face(args: &[&str], out: &str) {
         .iter()
         .map(|x| x.as_f64().unwrap())
         .collect();
+    let m = 0.15 * b[2].max(b[3]);
+    (b[0] - m, b[1] - m, b[0] + b[2] + m, b[1] + b[3] + m)
+}
+
+/// Relights astronaut with `args` into `out` and checks that pixels changed inside the face and
+/// nowhere else (outside the face's bounding box, enlarged by the mask's feather).
+fn check_relit_only_inside_face(args: &[&str], out: &str) {
+    let t = tempfile::tempdir().unwrap();
+    copy_astronaut(t.path());
+    let (x0, y0, x1, y1) = face_box(t.path());
     // The command comes first, then the photo, then its flags.
     let mut full = vec![args[0], "astronaut.png"];
     full.extend_from_slice(&args[1..]);
@@ -324,9 +332,6 @@ fn check_relit_only_inside_face(args: &[&str], out: &str) {
         .to_rgb8();
     let r = image::open(t.path().join(out)).unwrap().to_rgb8();
     assert_eq!(a.dimensions(), r.dimensions());
-    // The feathered mask may reach a little beyond the landmarks' box.
-    let m = 0.15 * b[2].max(b[3]);
-    let (x0, y0, x1, y1) = (b[0] - m, b[1] - m, b[0] + b[2] + m, b[1] + b[3] + m);
     let (mut inside_changed, mut outside_changed) = (0usize, 0usize);
     for (x, y, p) in a.enumerate_pixels() {
         let q = r.get_pixel(x, y);
@@ -447,15 +452,7 @@ fn rotate_sequence_writes_an_animation() {
 fn save_outliers_writes_the_repair_mask_inside_the_face() {
     let t = tempfile::tempdir().unwrap();
     copy_astronaut(t.path());
-    let o = relight(t.path(), &["estimate", "astronaut.png"]);
-    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
-    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
-    let b: Vec<f64> = v["faces"][0]["bbox"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .map(|x| x.as_f64().unwrap())
-        .collect();
+    let (x0, y0, x1, y1) = face_box(t.path());
     // A strong rotation: the shadow side is brightened, so some pixels are too dark for it.
     let args = [
         "rotate",
@@ -479,8 +476,6 @@ fn save_outliers_writes_the_repair_mask_inside_the_face() {
     );
     let mask = mask.to_luma8();
     assert_eq!(mask.dimensions(), (photo.width(), photo.height()));
-    let m = 0.15 * b[2].max(b[3]);
-    let (x0, y0, x1, y1) = (b[0] - m, b[1] - m, b[0] + b[2] + m, b[1] + b[3] + m);
     let mut outliers = 0usize;
     for (x, y, p) in mask.enumerate_pixels() {
         assert!(p[0] == 0 || p[0] == 255, "values 0 or 255, got {}", p[0]);
