@@ -21,7 +21,8 @@
 //!   too dark keeps the trust `(limit / error)²` of its quantization error; the current estimate
 //!   of the untrusted channels enters with [`RepairOptions::estimate_weight`] (the EM scheme of
 //!   Wexler et al. 2007). The coarsest level's first estimate is a push-pull fill.
-//! * **Search.** PatchMatch (Barnes et al. 2009): random initialisation, propagation and random
+//! * **Search.** PatchMatch (Barnes et al. 2009): random initialisation (coarsest level; finer
+//!   levels start from the parent's field only), propagation and random
 //!   search, only at the outlier pixels, coarse to fine over a pyramid; candidate centres are the
 //!   skin pixels whose whole patch is inlier skin. Rows of targets are cut into fixed bands that
 //!   run in parallel, each with its own seeded random stream and, across band edges, the
@@ -283,6 +284,36 @@ struct TargetStats {
     tt: [f32; 3],
     nc: [f32; 3],
     nw: f32,
+    /// The target's position in the level.
+    x: u32,
+    y: u32,
+}
+
+/// Four f32 lanes added and multiplied lane by lane, written so that the compiler keeps them
+/// in one SIMD register (SSE2, x86-64's base ISA). Every operation rounds on its own (no fused
+/// multiply-add), as the plain loop it replaces did: results are bit for bit the same.
+#[derive(Clone, Copy)]
+#[repr(C, align(16))]
+struct Lanes([f32; 4]);
+
+impl Lanes {
+    const ZERO: Lanes = Lanes([0.0; 4]);
+    #[inline(always)]
+    fn load(v: &[f32; 4]) -> Lanes {
+        Lanes(*v)
+    }
+    #[inline(always)]
+    fn add(self, o: Lanes) -> Lanes {
+        Lanes([0, 1, 2, 3].map(|c| self.0[c] + o.0[c]))
+    }
+    #[inline(always)]
+    fn mul(self, o: Lanes) -> Lanes {
+        Lanes([0, 1, 2, 3].map(|c| self.0[c] * o.0[c]))
+    }
+    #[inline(always)]
+    fn get(self) -> [f32; 4] {
+        self.0
+    }
 }
 
 /// The bounding box of a level's targets grown by the patch radius, where the guide lives.
@@ -344,58 +375,60 @@ struct Search<'a> {
 }
 
 impl Search<'_> {
-    /// Distance of the target patch at `q` to the source patch at `p`, with the best scales.
+    /// Distance of target `k`'s patch to the source patch centred at `(px, py)`, with the best
+    /// scales.
     #[inline]
-    fn eval(&self, q: usize, k: usize, p: usize) -> Match {
-        self.eval_below(q, k, p, f32::INFINITY)
+    fn eval(&self, k: usize, px: usize, py: usize) -> Match {
+        self.eval_below(k, px, py, f32::INFINITY)
     }
 
     /// [`Search::eval`], abandoned (distance ∞) as soon as the distance is sure to be above
     /// `bound`. Early termination without changing any result: over the rows summed so far,
     /// `Σ_c (Σ w t² − (Σ w t a)² / Σ w a²)` is the residual of the best unconstrained scale
     /// on part of the patch, a lower bound of the full patch's residual at any scale; the test
-    /// keeps a margin above the rounding of both forms.
+    /// keeps a margin above the rounding of both forms. The source patch lies inside the level
+    /// (a valid centre); the target's may be cut by the level's edge.
     #[inline]
-    fn eval_below(&self, q: usize, k: usize, p: usize, bound: f32) -> Match {
-        let (w, h, r) = (self.w, self.h, self.r as isize);
-        let (qx, qy) = ((q % w) as isize, (q / w) as isize);
-        let (px, py) = ((p % w) as isize, (p / w) as isize);
-        let x0 = (-r).max(-qx);
-        let x1 = r.min(w as isize - 1 - qx);
-        let mut xs = [0.0f32; 4];
-        let mut aa = [0.0f32; 4];
-        let TargetStats { tt, nc, nw } = self.stats[k];
+    fn eval_below(&self, k: usize, px: usize, py: usize, bound: f32) -> Match {
+        let (w, h, r) = (self.w, self.h, self.r);
+        let st = &self.stats[k];
+        let (qx, qy) = (st.x as usize, st.y as usize);
+        let p = py * w + px;
+        // Columns and rows of the patch inside the level (offsets from its top-left corner).
+        let (cx0, cx1) = (r.saturating_sub(qx), (2 * r).min(r + w - 1 - qx));
+        let (ry0, ry1) = (r.saturating_sub(qy), (2 * r).min(r + h - 1 - qy));
+        let len = cx1 - cx0 + 1;
+        let mut xs = Lanes::ZERO;
+        let mut aa = Lanes::ZERO;
+        let (tt, nc, nw) = (st.tt, st.nc, st.nw);
         // The bound in units of the unnormalized residual, with the margin.
         let limit = if bound.is_finite() {
             bound * nw.max(1e-6) * (1.0 + 1e-3) + 1e-4 * (tt[0] + tt[1] + tt[2])
         } else {
             f32::INFINITY
         };
-        for dy in -r..=r {
-            let ty = qy + dy;
-            if ty < 0 || ty >= h as isize {
-                continue;
-            }
-            let srow = (py + dy) as usize * w;
-            let qs = self.gb.index((qx + x0) as usize, ty as usize);
-            let ps = (srow as isize + px + x0) as usize;
-            let len = (x1 - x0 + 1) as usize;
-            let gs = &self.guide[qs..qs + len];
-            let as_ = &self.alpha[ps..ps + len];
+        // Level pixel (qx − r + cx0, qy − r + row) and source pixel (px − r + cx0, py − r + row).
+        let g0 = self.gb.index(qx + cx0 - r, qy + ry0 - r);
+        let a0 = (py + ry0 - r) * w + px + cx0 - r;
+        for row in ry0..=ry1 {
+            let gi = g0 + (row - ry0) * self.gb.w;
+            let ai = a0 + (row - ry0) * w;
+            let gs = &self.guide[gi..gi + len];
+            let as_ = &self.alpha[ai..ai + len];
             for (g, a) in gs.iter().zip(as_) {
-                for c in 0..4 {
-                    xs[c] += g.wg[c] * a[c];
-                    aa[c] += g.w[c] * a[c] * a[c];
-                }
+                let a = Lanes::load(a);
+                xs = xs.add(Lanes::load(&g.wg).mul(a));
+                aa = aa.add(Lanes::load(&g.w).mul(a).mul(a));
             }
             // From the second row to the last but one (after the first the bound is rarely
             // reached, after the last the full distance follows anyway), lane 3 of `xs`
             // holds the target's energy over the rows so far.
-            if dy > -r && dy < r && limit.is_finite() {
-                let mut lb = xs[3];
+            if row > 0 && row < 2 * r && limit.is_finite() {
+                let (x, a) = (xs.get(), aa.get());
+                let mut lb = x[3];
                 for c in 0..3 {
-                    if aa[c] > 0.0 {
-                        lb -= xs[c] * xs[c] / aa[c];
+                    if a[c] > 0.0 {
+                        lb -= x[c] * x[c] / a[c];
                     }
                 }
                 if lb > limit {
@@ -407,6 +440,7 @@ impl Search<'_> {
                 }
             }
         }
+        let (xs, aa) = (xs.get(), aa.get());
         let [lo, hi] = self.opts.scale_range;
         let area = ((2 * r + 1) * (2 * r + 1)) as f32;
         let enough = 0.3 * area;
@@ -461,23 +495,24 @@ impl Search<'_> {
     }
 
     #[inline]
-    fn try_candidate(&self, q: usize, k: usize, best: &mut Match, cx: isize, cy: isize) {
+    fn try_candidate(&self, k: usize, best: &mut Match, cx: isize, cy: isize) {
         if cx < 0 || cy < 0 || cx >= self.w as isize || cy >= self.h as isize {
             return;
         }
-        let p = cy as usize * self.w + cx as usize;
+        let (cx, cy) = (cx as usize, cy as usize);
+        let p = cy * self.w + cx;
         if best.p == p as u32 || !self.valid[p] {
             return;
         }
-        let m = self.eval_below(q, k, p, best.d);
+        let m = self.eval_below(k, cx, cy, best.d);
         if m.d < best.d {
             *best = m;
         }
     }
 
-    fn random_match(&self, q: usize, k: usize, rng: &mut Rng) -> Match {
+    fn random_match(&self, k: usize, rng: &mut Rng) -> Match {
         let p = self.centres[rng.below(self.centres.len())] as usize;
-        self.eval(q, k, p)
+        self.eval(k, p % self.w, p / self.w)
     }
 }
 
@@ -793,7 +828,11 @@ pub fn repair(
                 .map(|&q| {
                     let q = q as usize;
                     let (qx, qy) = ((q % l.w) as isize, (q / l.w) as isize);
-                    let mut st = TargetStats::default();
+                    let mut st = TargetStats {
+                        x: qx as u32,
+                        y: qy as u32,
+                        ..Default::default()
+                    };
                     for dy in -ri..=ri {
                         for dx in -ri..=ri {
                             let (x, y) = (qx + dx, qy + dy);
@@ -834,10 +873,17 @@ pub fn repair(
                     let k = b * BAND + j;
                     let q = targets[k] as usize;
                     if em > 0 && m.p != NONE {
-                        *m = search.eval(q, k, m.p as usize);
+                        *m = search.eval(k, m.p as usize % l.w, m.p as usize / l.w);
                         continue;
                     }
-                    let mut best = search.random_match(q, k, &mut rng);
+                    // Coarsest level: a random match. Finer levels: the parent's match, moved to
+                    // this level (a random candidate there is never better but costs a cold,
+                    // unbounded evaluation: 1/4 of the finest level's time); random only where
+                    // the parent has none.
+                    let mut best = NO_MATCH;
+                    if prev_ref.is_none() {
+                        best = search.random_match(k, &mut rng);
+                    }
                     if let Some((ptindex, _, pnnf, pw)) = prev_ref {
                         let (x, y) = (q % l.w, q / l.w);
                         let pk = ptindex[(y / 2) * pw + x / 2];
@@ -845,14 +891,16 @@ pub fn repair(
                             let pp = pnnf[pk as usize].p as usize;
                             let (ppx, ppy) = ((pp % pw) as isize, (pp / pw) as isize);
                             search.try_candidate(
-                                q,
                                 k,
                                 &mut best,
                                 2 * ppx + (x % 2) as isize,
                                 2 * ppy + (y % 2) as isize,
                             );
-                            search.try_candidate(q, k, &mut best, 2 * ppx, 2 * ppy);
+                            search.try_candidate(k, &mut best, 2 * ppx, 2 * ppy);
                         }
+                    }
+                    if best.p == NONE {
+                        best = search.random_match(k, &mut rng);
                     }
                     *m = best;
                 }
@@ -911,7 +959,6 @@ pub fn repair(
                                 (nm.p as usize / l.w) as isize,
                             );
                             search.try_candidate(
-                                q,
                                 kq,
                                 &mut best,
                                 npx - step * (nx - qx).signum().abs(),
@@ -928,11 +975,11 @@ pub fn repair(
                             while rad >= 1 {
                                 let cx = bx + rng.offset(rad as i64) as isize;
                                 let cy = by + rng.offset(rad as i64) as isize;
-                                search.try_candidate(q, kq, &mut best, cx, cy);
+                                search.try_candidate(kq, &mut best, cx, cy);
                                 rad /= 2;
                             }
                         } else {
-                            best = search.random_match(q, kq, &mut rng);
+                            best = search.random_match(kq, &mut rng);
                         }
                         chunk[j] = best;
                     }
@@ -951,6 +998,8 @@ pub fn repair(
             .max(1e-8);
             let rr = r as isize;
             let detail = lvl_idx == 0 && em + 1 == rounds;
+            // Each match's vote weight, once per match rather than once per pixel it covers.
+            let vote_w: Vec<f32> = nnf.par_iter().map(|m| (-m.d / sigma).exp()).collect();
             est.par_iter_mut().enumerate().for_each(|(k, e)| {
                 let q = targets[k] as usize;
                 let (qx, qy) = ((q % l.w) as isize, (q / l.w) as isize);
@@ -973,7 +1022,7 @@ pub fn repair(
                         let (px, py) =
                             ((m.p as usize % l.w) as isize, (m.p as usize / l.w) as isize);
                         let a = l.alpha[(py + dy) as usize * l.w + (px + dx) as usize];
-                        let wt = (-m.d / sigma).exp();
+                        let wt = vote_w[kc as usize];
                         for c in 0..3 {
                             acc[c] += wt * m.s[c] * a[c];
                         }
@@ -1020,7 +1069,7 @@ pub fn repair(
         });
     }
     let (tindex, est, _, _) = prev.expect("at least one level");
-    let weight = feather_weights(w, h, &pyr[0].target, opts.feather);
+    let weight = |i: usize| feather_weight(w, h, &pyr[0].target, opts.feather, i);
     let mut pixels = Vec::new();
     for i in 0..n {
         let k = tindex[i];
@@ -1029,7 +1078,7 @@ pub fn repair(
         }
         let bad = outliers.channels[i];
         let full = outliers.causes[i] & !CAUSE_DILATED != 0;
-        let t = if full { 1.0 } else { weight[i] };
+        let t = if full { 1.0 } else { weight(i) };
         let mut v = input.relit[i];
         for c in 0..3 {
             if bad & (1 << c) == 0 {
@@ -1058,64 +1107,35 @@ pub fn repair(
     })
 }
 
-/// Blend weight in [0, 1] inside the target region: distance to the nearest non-target pixel
-/// (chamfer 3-4, in pixels) over `feather`.
-fn feather_weights(w: usize, h: usize, target: &[bool], feather: usize) -> Vec<f32> {
-    let big = u32::MAX / 4;
-    let mut d: Vec<u32> = target.iter().map(|&t| if t { big } else { 0 }).collect();
-    for y in 0..h {
-        for x in 0..w {
-            let i = y * w + x;
-            if d[i] == 0 {
+/// Blend weight in [0, 1] of target pixel `i`: its chamfer 3-4 distance to the nearest
+/// non-target pixel (in pixels; the window's edge counts as outside: nothing there to blend
+/// with) over `feather`. The 3-4 distance between pixels `dx, dy` apart is `3·max + min` of
+/// `|dx|, |dy|`, and only distances below `3·feather` matter, so a search of the
+/// `(2·feather − 1)²` neighbourhood gives what a full two-pass distance transform would.
+fn feather_weight(w: usize, h: usize, target: &[bool], feather: usize, i: usize) -> f32 {
+    let f = feather.max(1);
+    let (x, y) = ((i % w) as isize, (i / w) as isize);
+    let reach = f as isize - 1;
+    // Beyond the window's edge: the nearest outside pixel is one step past it.
+    let mut d = [x + 1, y + 1, w as isize - x, h as isize - y]
+        .into_iter()
+        .min()
+        .map_or(u32::MAX, |e| 3 * e as u32);
+    for dy in -reach..=reach {
+        let yy = y + dy;
+        if yy < 0 || yy >= h as isize {
+            continue;
+        }
+        for dx in -reach..=reach {
+            let xx = x + dx;
+            if xx < 0 || xx >= w as isize || target[yy as usize * w + xx as usize] {
                 continue;
             }
-            let mut v = d[i];
-            if x > 0 {
-                v = v.min(d[i - 1] + 3);
-            }
-            if y > 0 {
-                v = v.min(d[i - w] + 3);
-                if x > 0 {
-                    v = v.min(d[i - w - 1] + 4);
-                }
-                if x + 1 < w {
-                    v = v.min(d[i - w + 1] + 4);
-                }
-            }
-            // The window's edge counts as outside: nothing there to blend with.
-            if x == 0 || y == 0 {
-                v = v.min(3);
-            }
-            d[i] = v;
+            let (a, b) = (dx.unsigned_abs() as u32, dy.unsigned_abs() as u32);
+            d = d.min(3 * a.max(b) + a.min(b));
         }
     }
-    for y in (0..h).rev() {
-        for x in (0..w).rev() {
-            let i = y * w + x;
-            if d[i] == 0 {
-                continue;
-            }
-            let mut v = d[i];
-            if x + 1 < w {
-                v = v.min(d[i + 1] + 3);
-            }
-            if y + 1 < h {
-                v = v.min(d[i + w] + 3);
-                if x + 1 < w {
-                    v = v.min(d[i + w + 1] + 4);
-                }
-                if x > 0 {
-                    v = v.min(d[i + w - 1] + 4);
-                }
-            }
-            if x + 1 == w || y + 1 == h {
-                v = v.min(3);
-            }
-            d[i] = v;
-        }
-    }
-    let f = feather.max(1) as f32;
-    d.iter().map(|&v| ((v as f32 / 3.0) / f).min(1.0)).collect()
+    ((d as f32 / 3.0) / f as f32).min(1.0)
 }
 
 #[cfg(test)]

@@ -170,6 +170,30 @@ fn greyscale_crushed_shadow_is_repaired() {
     );
 }
 
+/// The same two cases at the bench's scale (1024 × 1024, where the pyramid has all its levels):
+/// slow in the dev profile, so run on request,
+/// `cargo test --release -p relight-repair --test synthetic -- --ignored --nocapture`.
+#[test]
+#[ignore]
+fn large_windows_are_repaired_too() {
+    for grey in [false, true] {
+        let (m, ..) = measure(grey, 1024);
+        let (db, de) = if grey { (0.4, 0.94) } else { (6.0, 0.5) };
+        assert!(
+            m.psnr_after > m.psnr_before + db,
+            "grey={grey}: PSNR {:.2} → {:.2}",
+            m.psnr_before,
+            m.psnr_after
+        );
+        assert!(
+            m.de_after < de * m.de_before,
+            "grey={grey}: ΔE2000 {:.2} → {:.2}",
+            m.de_before,
+            m.de_after
+        );
+    }
+}
+
 #[test]
 fn same_seed_same_result_other_seed_other_result() {
     let scene = face(96, 96, false);
