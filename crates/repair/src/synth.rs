@@ -520,39 +520,82 @@ impl Search<'_> {
 /// targets, their matches, and its width.
 type Carried = (Vec<u32>, Vec<[f32; 3]>, Vec<Match>, usize);
 
-/// Valid source centres: skin inliers whose whole patch is inlier skin (integral image test).
+/// The level's targets in row-major order, and the index of each in that list (`NONE` for
+/// other pixels), built row-parallel.
+fn index_targets(l: &Level) -> (Vec<u32>, Vec<u32>) {
+    let w = l.w;
+    let rows: Vec<Vec<u32>> = l
+        .target
+        .par_chunks(w)
+        .enumerate()
+        .map(|(y, row)| {
+            row.iter()
+                .enumerate()
+                .filter(|(_, &t)| t)
+                .map(|(x, _)| (y * w + x) as u32)
+                .collect()
+        })
+        .collect();
+    let mut starts = Vec::with_capacity(rows.len());
+    let mut total = 0usize;
+    for row in &rows {
+        starts.push(total);
+        total += row.len();
+    }
+    let mut tindex = vec![NONE; w * l.h];
+    tindex
+        .par_chunks_mut(w)
+        .zip(&rows)
+        .zip(&starts)
+        .for_each(|((out, row), &start)| {
+            for (j, &q) in row.iter().enumerate() {
+                out[q as usize % w] = (start + j) as u32;
+            }
+        });
+    (rows.concat(), tindex)
+}
+
+/// Valid source centres: skin inliers whose whole patch is inlier skin. Separable and
+/// row-parallel: a pixel's row run (the `2r + 1` pixels around it all inlier skin), then the
+/// `2r + 1` runs above and below it.
 fn valid_centres(l: &Level, r: usize) -> (Vec<bool>, Vec<u32>) {
     let (w, h) = (l.w, l.h);
-    let mut integral = vec![0u32; (w + 1) * (h + 1)];
-    for y in 0..h {
-        let mut row = 0u32;
-        for x in 0..w {
-            row += l.src[y * w + x] as u32;
-            integral[(y + 1) * (w + 1) + x + 1] = integral[y * (w + 1) + x + 1] + row;
-        }
-    }
-    let full = ((2 * r + 1) * (2 * r + 1)) as u32;
     let mut valid = vec![false; w * h];
-    let mut centres = Vec::new();
-    if w > 2 * r && h > 2 * r {
-        for y in r..h - r {
-            for x in r..w - r {
-                let i = y * w + x;
-                if !l.src[i] {
-                    continue;
-                }
-                let (x0, y0, x1, y1) = (x - r, y - r, x + r + 1, y + r + 1);
-                let s = integral[y1 * (w + 1) + x1] + integral[y0 * (w + 1) + x0]
-                    - integral[y0 * (w + 1) + x1]
-                    - integral[y1 * (w + 1) + x0];
-                if s == full {
-                    valid[i] = true;
-                    centres.push(i as u32);
+    if w <= 2 * r || h <= 2 * r {
+        return (valid, Vec::new());
+    }
+    let side = 2 * r + 1;
+    // runs[i]: the pixels x − r ..= x + r of its row are all sources.
+    let mut runs = vec![false; w * h];
+    runs.par_chunks_mut(w)
+        .zip(l.src.par_chunks(w))
+        .for_each(|(out, src)| {
+            let mut count = 0usize;
+            for x in 0..w {
+                count = if src[x] { count + 1 } else { 0 };
+                if count >= side {
+                    out[x - r] = true;
                 }
             }
-        }
-    }
-    (valid, centres)
+        });
+    let rows: Vec<Vec<u32>> = valid
+        .par_chunks_mut(w)
+        .enumerate()
+        .map(|(y, out)| {
+            let mut centres = Vec::new();
+            if y < r || y + r >= h {
+                return centres;
+            }
+            for x in r..w - r {
+                if (y - r..=y + r).all(|yy| runs[yy * w + x]) {
+                    out[x] = true;
+                    centres.push((y * w + x) as u32);
+                }
+            }
+            centres
+        })
+        .collect();
+    (valid, rows.concat())
 }
 
 /// Push-pull fill of the untrusted channels from the trusted ones around them (the coarsest
@@ -745,14 +788,7 @@ pub fn repair(
     let mut prev: Option<Carried> = None;
     let mut found_any = false;
     for (lvl_idx, l) in pyr.iter().enumerate().rev() {
-        let targets: Vec<u32> = (0..l.w * l.h)
-            .filter(|&i| l.target[i])
-            .map(|i| i as u32)
-            .collect();
-        let mut tindex = vec![NONE; l.w * l.h];
-        for (k, &q) in targets.iter().enumerate() {
-            tindex[q as usize] = k as u32;
-        }
+        let (targets, tindex) = index_targets(l);
         let (valid, centres) = valid_centres(l, r);
         let coarsest = prev.is_none();
 
