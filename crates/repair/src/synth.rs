@@ -200,6 +200,8 @@ struct Level {
     src: Vec<bool>,
     /// Outlier skin: to synthesize.
     target: Vec<bool>,
+    /// Skin at all (some pixel of the block at level 0 is): everything else is 0 / false.
+    skin: Vec<bool>,
 }
 
 impl Level {
@@ -209,13 +211,27 @@ impl Level {
         let mut conf = vec![[0.0f32; 3]; w * h];
         let mut src = vec![false; w * h];
         let mut target = vec![false; w * h];
+        let mut skin = vec![false; w * h];
         alpha
             .par_chunks_mut(w)
             .zip(conf.par_chunks_mut(w))
             .zip(src.par_chunks_mut(w).zip(target.par_chunks_mut(w)))
+            .zip(skin.par_chunks_mut(w))
             .enumerate()
-            .for_each(|(y, ((arow, crow), (srow, trow)))| {
+            .for_each(|(y, (((arow, crow), (srow, trow)), skrow))| {
                 for x in 0..w {
+                    // Nothing but zeros below: leave the (zeroed) outputs untouched.
+                    let (fx, fy) = (2 * x, 2 * y);
+                    let fx1 = (fx + 1).min(self.w - 1);
+                    let fy1 = (fy + 1).min(self.h - 1);
+                    let any_skin = self.skin[fy * self.w + fx]
+                        || self.skin[fy * self.w + fx1]
+                        || self.skin[fy1 * self.w + fx]
+                        || self.skin[fy1 * self.w + fx1];
+                    if !any_skin {
+                        continue;
+                    }
+                    skrow[x] = true;
                     let mut acc = [0.0f32; 3];
                     let mut wsum = [0.0f32; 3];
                     let mut all_src = true;
@@ -249,6 +265,7 @@ impl Level {
             conf,
             src,
             target,
+            skin,
         }
     }
 }
@@ -267,15 +284,14 @@ const NO_MATCH: Match = Match {
     d: f32::INFINITY,
 };
 
-/// What a target patch is matched against, per pixel: value, weight, trust.
-#[derive(Clone, Copy, Default)]
-struct Guide {
-    /// Weight × value; lane 3 holds the pixel's `Σ_c w g²` (with `alpha`'s lane 3 = 1 the
-    /// distance loop accumulates the target's partial energy on the same SIMD registers).
-    wg: [f32; 4],
-    /// Weight (lane 3 is 0).
-    w: [f32; 4],
-}
+/// What a target patch is matched against, per pixel: `[WG]` = weight × value, whose lane 3
+/// holds the pixel's `Σ_c w g²` (with `alpha`'s lane 3 = 1 the distance loop accumulates the
+/// target's partial energy on the same SIMD registers), and `[W]` = weight (lane 3 is 0).
+/// Plain arrays, so a zeroed buffer comes from the allocator's zero pages and the pixels no
+/// target patch reads (left at 0) cost no memory.
+type Guide = [[f32; 4]; 2];
+const WG: usize = 0;
+const W: usize = 1;
 
 /// The parts of a target patch's distance that do not depend on the candidate:
 /// `Σ w g²`, the trust `Σ c` per channel and the total weight.
@@ -417,8 +433,8 @@ impl Search<'_> {
             let as_ = &self.alpha[ai..ai + len];
             for (g, a) in gs.iter().zip(as_) {
                 let a = Lanes::load(a);
-                xs = xs.add(Lanes::load(&g.wg).mul(a));
-                aa = aa.add(Lanes::load(&g.w).mul(a).mul(a));
+                xs = xs.add(Lanes::load(&g[WG]).mul(a));
+                aa = aa.add(Lanes::load(&g[W]).mul(a).mul(a));
             }
             // From the second row to the last but one (after the first the bound is rarely
             // reached, after the last the full distance follows anyway), lane 3 of `xs`
@@ -598,6 +614,35 @@ fn valid_centres(l: &Level, r: usize) -> (Vec<bool>, Vec<u32>) {
     (valid, rows.concat())
 }
 
+/// Over the guide box: whether the pixel's row holds a target within `r` columns (a target
+/// patch covering the pixel is centred within `r` rows of it, so the guide needs the pixel
+/// only where one of those rows says so).
+fn near_targets(l: &Level, gb: GuideBox, r: usize) -> Vec<bool> {
+    let mut near = vec![false; gb.w * gb.h];
+    if gb.w == 0 {
+        return near;
+    }
+    near.par_chunks_mut(gb.w).enumerate().for_each(|(gy, out)| {
+        let row = &l.target[(gy + gb.y0) * l.w + gb.x0..][..gb.w];
+        // Distance to the last target at or left of x (and then right of x).
+        let mut last = usize::MAX;
+        for x in 0..gb.w {
+            if row[x] {
+                last = x;
+            }
+            out[x] = last != usize::MAX && x - last <= r;
+        }
+        let mut next = usize::MAX;
+        for x in (0..gb.w).rev() {
+            if row[x] {
+                next = x;
+            }
+            out[x] |= next != usize::MAX && next - x <= r;
+        }
+    });
+    near
+}
+
 /// Push-pull fill of the untrusted channels from the trusted ones around them (the coarsest
 /// level's initial estimate).
 fn push_pull(l: &Level) -> Vec<[f32; 3]> {
@@ -704,20 +749,26 @@ pub fn repair(
     let mut conf = vec![[0.0f32; 3]; n];
     let mut src = vec![false; n];
     let mut target = vec![false; n];
+    let mut skin = vec![false; n];
     alpha
         .par_chunks_mut(w)
         .zip(conf.par_chunks_mut(w))
         .zip(src.par_chunks_mut(w).zip(target.par_chunks_mut(w)))
+        .zip(skin.par_chunks_mut(w))
         .enumerate()
-        .for_each(|(y, ((arow, crow), (srow, trow)))| {
+        .for_each(|(y, (((arow, crow), (srow, trow)), skrow))| {
             for x in 0..w {
                 let i = y * w + x;
-                // Lane 3 is 1 everywhere: with the guide's lane 3 holding `Σ w g²` and weight 0,
-                // the distance loop sums the target's own energy for free (see `Search::eval`).
-                arow[x][3] = 1.0;
+                // Everything else stays 0 (the buffers come zeroed, so untouched pages cost
+                // nothing).
                 if !input.is_target(i, opts.min_target_mask) {
                     continue;
                 }
+                skrow[x] = true;
+                // Lane 3 is 1 on the skin (the only pixels a source patch covers): with the
+                // guide's lane 3 holding `Σ w g²` and weight 0, the distance loop sums the
+                // target's own energy for free (see `Search::eval`).
+                arow[x][3] = 1.0;
                 let bad = outliers.channels[i];
                 let cause = outliers.causes[i];
                 // A channel that is only too dark still says something: trust it by how far
@@ -764,6 +815,7 @@ pub fn repair(
         conf,
         src,
         target,
+        skin,
     };
     let levels = if opts.levels > 0 {
         opts.levels
@@ -821,7 +873,8 @@ pub fn repair(
 
         // The guide is only read inside the targets' patches: keep it to their bounding box.
         let gb = GuideBox::around(&targets, l.w, l.h, r);
-        let mut guide = vec![Guide::default(); gb.w * gb.h];
+        let mut guide: Vec<Guide> = vec![[[0.0; 4]; 2]; gb.w * gb.h];
+        let near = near_targets(l, gb, r);
         let mut nnf: Vec<Match> = vec![NO_MATCH; targets.len()];
         // Finer levels start from a field already good at half resolution: one round (two
         // rounds there cost 15 % more time for no measurable gain).
@@ -832,7 +885,12 @@ pub fn repair(
                 .par_chunks_mut(gb.w)
                 .enumerate()
                 .for_each(|(gy, row)| {
+                    let (y0, y1) = (gy.saturating_sub(r), (gy + r).min(gb.h - 1));
                     for (gx, g) in row.iter_mut().enumerate() {
+                        // Read by no target patch: stays 0.
+                        if !(y0..=y1).any(|yy| near[yy * gb.w + gx]) {
+                            continue;
+                        }
                         let i = (gy + gb.y0) * l.w + gx + gb.x0;
                         let k = tindex[i];
                         let cf = l.conf[i];
@@ -847,14 +905,14 @@ pub fn repair(
                             } else {
                                 (l.alpha[i][c], cf[c])
                             };
-                            g.wg[c] = wt * val;
-                            g.w[c] = wt;
-                            if g.w[c] > 0.0 {
-                                energy += g.wg[c] * g.wg[c] / g.w[c];
+                            g[WG][c] = wt * val;
+                            g[W][c] = wt;
+                            if g[W][c] > 0.0 {
+                                energy += g[WG][c] * g[WG][c] / g[W][c];
                             }
                         }
-                        g.wg[3] = energy;
-                        g.w[3] = 0.0;
+                        g[WG][3] = energy;
+                        g[W][3] = 0.0;
                     }
                 });
             // The candidate-free parts of each target patch's distance.
@@ -876,13 +934,13 @@ pub fn repair(
                                 continue;
                             }
                             let i = y as usize * l.w + x as usize;
-                            let g = guide[gb.index(x as usize, y as usize)];
+                            let [wg, wt] = guide[gb.index(x as usize, y as usize)];
                             for c in 0..3 {
-                                if g.w[c] > 0.0 {
-                                    st.tt[c] += g.wg[c] * g.wg[c] / g.w[c];
+                                if wt[c] > 0.0 {
+                                    st.tt[c] += wg[c] * wg[c] / wt[c];
                                 }
                                 st.nc[c] += l.conf[i][c];
-                                st.nw += g.w[c];
+                                st.nw += wt[c];
                             }
                         }
                     }
