@@ -50,6 +50,7 @@ pub mod input;
 pub mod metrics;
 pub mod outliers;
 mod rng;
+mod scratch;
 pub mod synth;
 
 use std::str::FromStr;

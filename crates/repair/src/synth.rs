@@ -45,6 +45,7 @@ use crate::outliers::{
     NoiseTable, OutlierMask, CAUSE_DILATED, CAUSE_NON_LAMBERTIAN, CAUSE_SATURATED,
 };
 use crate::rng::Rng;
+use crate::scratch;
 use crate::RepairError;
 
 /// How a candidate patch is scaled to the target patch.
@@ -207,11 +208,11 @@ struct Level {
 impl Level {
     fn down(&self) -> Level {
         let (w, h) = (self.w.div_ceil(2), self.h.div_ceil(2));
-        let mut alpha = vec![[0.0f32; 4]; w * h];
-        let mut conf = vec![[0.0f32; 3]; w * h];
-        let mut src = vec![false; w * h];
-        let mut target = vec![false; w * h];
-        let mut skin = vec![false; w * h];
+        let mut alpha = scratch::F4.take(w * h, [0.0; 4]);
+        let mut conf = scratch::F3.take(w * h, [0.0; 3]);
+        let mut src = scratch::BOOL.take(w * h, false);
+        let mut target = scratch::BOOL.take(w * h, false);
+        let mut skin = scratch::BOOL.take(w * h, false);
         alpha
             .par_chunks_mut(w)
             .zip(conf.par_chunks_mut(w))
@@ -558,7 +559,7 @@ fn index_targets(l: &Level) -> (Vec<u32>, Vec<u32>) {
         starts.push(total);
         total += row.len();
     }
-    let mut tindex = vec![NONE; w * l.h];
+    let mut tindex = scratch::U32.take(w * l.h, NONE);
     tindex
         .par_chunks_mut(w)
         .zip(&rows)
@@ -576,13 +577,13 @@ fn index_targets(l: &Level) -> (Vec<u32>, Vec<u32>) {
 /// `2r + 1` runs above and below it.
 fn valid_centres(l: &Level, r: usize) -> (Vec<bool>, Vec<u32>) {
     let (w, h) = (l.w, l.h);
-    let mut valid = vec![false; w * h];
+    let mut valid = scratch::BOOL.take(w * h, false);
     if w <= 2 * r || h <= 2 * r {
         return (valid, Vec::new());
     }
     let side = 2 * r + 1;
     // runs[i]: the pixels x − r ..= x + r of its row are all sources.
-    let mut runs = vec![false; w * h];
+    let mut runs = scratch::BOOL.take(w * h, false);
     runs.par_chunks_mut(w)
         .zip(l.src.par_chunks(w))
         .for_each(|(out, src)| {
@@ -611,6 +612,7 @@ fn valid_centres(l: &Level, r: usize) -> (Vec<bool>, Vec<u32>) {
             centres
         })
         .collect();
+    scratch::BOOL.give(runs);
     (valid, rows.concat())
 }
 
@@ -618,7 +620,7 @@ fn valid_centres(l: &Level, r: usize) -> (Vec<bool>, Vec<u32>) {
 /// patch covering the pixel is centred within `r` rows of it, so the guide needs the pixel
 /// only where one of those rows says so).
 fn near_targets(l: &Level, gb: GuideBox, r: usize) -> Vec<bool> {
-    let mut near = vec![false; gb.w * gb.h];
+    let mut near = scratch::BOOL.take(gb.w * gb.h, false);
     if gb.w == 0 {
         return near;
     }
@@ -745,11 +747,11 @@ pub fn repair(
     // Level 0: the photo with the fitted shading divided out.
     let noise = NoiseTable::new(input.quantization);
     let (limit, floor) = outliers.dark_test;
-    let mut alpha = vec![[0.0f32; 4]; n];
-    let mut conf = vec![[0.0f32; 3]; n];
-    let mut src = vec![false; n];
-    let mut target = vec![false; n];
-    let mut skin = vec![false; n];
+    let mut alpha = scratch::F4.take(n, [0.0; 4]);
+    let mut conf = scratch::F3.take(n, [0.0; 3]);
+    let mut src = scratch::BOOL.take(n, false);
+    let mut target = scratch::BOOL.take(n, false);
+    let mut skin = scratch::BOOL.take(n, false);
     alpha
         .par_chunks_mut(w)
         .zip(conf.par_chunks_mut(w))
@@ -866,14 +868,18 @@ pub fn repair(
         };
         if centres.is_empty() || targets.is_empty() {
             // No example patch fits at this level (or nothing to do): carry the estimate down.
-            prev = Some((tindex, est, vec![NO_MATCH; targets.len()], l.w));
+            scratch::BOOL.give(valid);
+            if let Some((old, ..)) = prev.replace((tindex, est, vec![NO_MATCH; targets.len()], l.w))
+            {
+                scratch::U32.give(old);
+            }
             continue;
         }
         found_any |= lvl_idx == 0;
 
         // The guide is only read inside the targets' patches: keep it to their bounding box.
         let gb = GuideBox::around(&targets, l.w, l.h, r);
-        let mut guide: Vec<Guide> = vec![[[0.0; 4]; 2]; gb.w * gb.h];
+        let mut guide: Vec<Guide> = scratch::GUIDE.take(gb.w * gb.h, [[0.0; 4]; 2]);
         let near = near_targets(l, gb, r);
         let mut nnf: Vec<Match> = vec![NO_MATCH; targets.len()];
         // Finer levels start from a field already good at half resolution: one round (two
@@ -1151,11 +1157,17 @@ pub fn repair(
                 }
             });
         }
-        prev = Some((tindex, est, nnf, l.w));
+        scratch::GUIDE.give(guide);
+        scratch::BOOL.give(near);
+        scratch::BOOL.give(valid);
+        if let Some((old, ..)) = prev.replace((tindex, est, nnf, l.w)) {
+            scratch::U32.give(old);
+        }
     }
 
     let skin_pixels = outliers.skin_pixels;
     if !found_any {
+        recycle(pyr, prev.map(|p| p.0));
         return Ok(Repaired {
             pixels: Vec::new(),
             share_repaired: 0.0,
@@ -1194,11 +1206,26 @@ pub fn repair(
     } else {
         pixels.len() as f32 / skin_pixels as f32
     };
+    recycle(pyr, Some(tindex));
     Ok(Repaired {
         pixels,
         share_repaired,
         skipped: None,
     })
+}
+
+/// Hands the pyramid's buffers (and the last target index) back to the scratch pools.
+fn recycle(pyr: Vec<Level>, tindex: Option<Vec<u32>>) {
+    for l in pyr {
+        scratch::F4.give(l.alpha);
+        scratch::F3.give(l.conf);
+        scratch::BOOL.give(l.src);
+        scratch::BOOL.give(l.target);
+        scratch::BOOL.give(l.skin);
+    }
+    if let Some(t) = tindex {
+        scratch::U32.give(t);
+    }
 }
 
 /// Blend weight in [0, 1] of target pixel `i`: its chamfer 3-4 distance to the nearest
