@@ -213,15 +213,20 @@ impl Block {
         // Two loops: the deinterleave (pure data movement), then the tests and renormalization
         // on the planes. In one loop the compiler ran the arithmetic 4 lanes wide (the
         // interleaved loads set the width): perf showed 37% of the final pass in xmm code.
+        // The deinterleave goes to local planes and every plane of the block is then written
+        // once with a select: writing a plane in place only where a pixel is rejected
+        // (`r = if ok { r } else { 0 }`) compiles to masked stores, which are microcoded and
+        // very slow on AMD Zen (perf: 13% of the final pass in `vmaskmovps`).
+        let mut c3 = [[0.0f32; BLOCK]; 3];
+        let mut n3 = [[0.0f32; BLOCK]; 3];
         for l in 0..BLOCK {
             for c in 0..3 {
-                self.rgb[c][l] = rgb[3 * l + c];
-                self.n[c][l] = n[3 * l + c];
+                c3[c][l] = rgb[3 * l + c];
+                n3[c][l] = n[3 * l + c];
             }
         }
-        let mut count = 0usize;
-        let [x, y, z] = &mut self.n;
-        let [r, g, b] = &mut self.rgb;
+        let [x, y, z] = &n3;
+        let [r, g, b] = &c3;
         for l in 0..BLOCK {
             let w = prior[l];
             let l2 = x[l] * x[l] + y[l] * y[l] + z[l] * z[l];
@@ -236,15 +241,17 @@ impl Block {
                 & (b[l] <= hi)
                 & (0.25..=2.25).contains(&l2);
             let inv = 1.0 / l2.sqrt();
-            x[l] = if ok { x[l] * inv } else { 0.0 };
-            y[l] = if ok { y[l] * inv } else { 0.0 };
-            z[l] = if ok { z[l] * inv } else { 1.0 };
-            r[l] = if ok { r[l] } else { 0.0 };
-            g[l] = if ok { g[l] } else { 0.0 };
-            b[l] = if ok { b[l] } else { 0.0 };
+            self.n[0][l] = if ok { x[l] * inv } else { 0.0 };
+            self.n[1][l] = if ok { y[l] * inv } else { 0.0 };
+            self.n[2][l] = if ok { z[l] * inv } else { 1.0 };
+            self.rgb[0][l] = if ok { r[l] } else { 0.0 };
+            self.rgb[1][l] = if ok { g[l] } else { 0.0 };
+            self.rgb[2][l] = if ok { b[l] } else { 0.0 };
             self.w[l] = if ok { w } else { 0.0 };
-            count += usize::from(ok);
         }
+        // Counted apart (a usable pixel is one of weight > 0): a `usize` counter inside the loop
+        // above sets its vector width to four 64-bit lanes.
+        let count = self.w.iter().map(|&w| u32::from(w > 0.0)).sum::<u32>() as usize;
         self.len = BLOCK;
         count
     }

@@ -67,6 +67,24 @@ impl Default for RatioOptions {
     }
 }
 
+/// `a · b + c`, fused when `FMA` (`f32::mul_add` without hardware FMA is a slow library call).
+#[inline(always)]
+fn madd<const FMA: bool>(a: f32, b: f32, c: f32) -> f32 {
+    if FMA {
+        a.mul_add(b, c)
+    } else {
+        a * b + c
+    }
+}
+
+/// Whether kernels running under the SIMD level `S` of `pulp::Arch::dispatch` use fused
+/// multiply-adds: every non-scalar level pulp dispatches to on x86-64 (AVX2+FMA, AVX-512) and
+/// aarch64 (NEON) has them.
+#[inline(always)]
+fn use_fma<S: pulp::Simd>() -> bool {
+    !S::IS_SCALAR && cfg!(any(target_arch = "x86_64", target_arch = "aarch64"))
+}
+
 /// A map as coefficients of `1, x, y, z, xy, yz, xz, z², x² − y²` per channel.
 fn monomials(sh: &ShRgb) -> [[f32; 3]; SH_COUNT] {
     let c = &sh.0;
@@ -132,7 +150,7 @@ impl Ratio {
     /// The ratio at one unit normal; 1 for a non-finite normal.
     #[inline]
     pub fn at(&self, n: [f32; 3]) -> [f32; 3] {
-        let r = self.ratios::<1>(&[n[0]], &[n[1]], &[n[2]]);
+        let r = self.ratios::<1, false>(&[n[0]], &[n[1]], &[n[2]]);
         [r[0][0], r[1][0], r[2][0]]
     }
 
@@ -141,8 +159,16 @@ impl Ratio {
     /// Written as straight loops over fixed-size arrays with selects instead of branches, so LLVM
     /// turns every loop into packed SIMD (SSE2 on the generic x86-64 target). The block and the
     /// one-pixel remainder run this same code, so a pixel's result does not depend on where it falls.
+    /// With `FMA` the polynomials are evaluated with fused multiply-adds (one instruction each
+    /// where the CPU has them: the kernels pass `true` only inside a runtime-dispatched SIMD
+    /// context that has FMA, see [`use_fma`]); the results then differ in the last bit.
     #[inline(always)]
-    fn ratios<const L: usize>(&self, x: &[f32; L], y: &[f32; L], z: &[f32; L]) -> [[f32; L]; 3] {
+    fn ratios<const L: usize, const FMA: bool>(
+        &self,
+        x: &[f32; L],
+        y: &[f32; L],
+        z: &[f32; L],
+    ) -> [[f32; L]; 3] {
         let mut ok = [false; L];
         let (mut a, mut b, mut c) = ([0.0f32; L], [0.0f32; L], [1.0f32; L]);
         for l in 0..L {
@@ -171,8 +197,8 @@ impl Ratio {
             for i in 1..SH_COUNT {
                 let (ko, kn) = (self.old[i][ch], self.new[i][ch]);
                 for l in 0..L {
-                    e[l] += ko * m[i - 1][l];
-                    e2[l] += kn * m[i - 1][l];
+                    e[l] = madd::<FMA>(ko, m[i - 1][l], e[l]);
+                    e2[l] = madd::<FMA>(kn, m[i - 1][l], e2[l]);
                 }
             }
             let floor = self.floor[ch];
@@ -198,7 +224,12 @@ impl Ratio {
     /// Fixed-size arrays: constant trip counts and no bounds checks, so the stride-3 loads and
     /// stores vectorize as shuffles.
     #[inline(always)]
-    fn relight_block(&self, px: &mut [f32; 3 * LANES], n: &[f32; 3 * LANES], mask: &[f32; LANES]) {
+    fn relight_block<const FMA: bool>(
+        &self,
+        px: &mut [f32; 3 * LANES],
+        n: &[f32; 3 * LANES],
+        mask: &[f32; LANES],
+    ) {
         let (mut x, mut y, mut z, mut w) = (
             [0.0f32; LANES],
             [0.0f32; LANES],
@@ -212,7 +243,7 @@ impl Ratio {
             let m = mask[l];
             w[l] = if m > 0.0 { m.min(1.0) } else { 0.0 };
         }
-        let r = self.ratios::<LANES>(&x, &y, &z);
+        let r = self.ratios::<LANES, FMA>(&x, &y, &z);
         for l in 0..LANES {
             // The ratio is finite (finite coefficients, sanitized normals, floor > 0, min with
             // max_ratio), so where w = 0 the factor is exactly 1.0 and the pixel keeps its bits.
@@ -263,7 +294,12 @@ fn check(
 /// Relights one row of the window in place, [`LANES`] pixels at a time. Always inlined, so the
 /// copy inside [`pulp::Arch::dispatch`] is compiled for the instruction set chosen at run time.
 #[inline(always)]
-fn relight_row(ratio: &Ratio, row: &mut [[f32; 3]], normals: &[[f32; 3]], mask: &[f32]) {
+fn relight_row<const FMA: bool>(
+    ratio: &Ratio,
+    row: &mut [[f32; 3]],
+    normals: &[[f32; 3]],
+    mask: &[f32],
+) {
     let mut px = row.as_flattened_mut().chunks_exact_mut(3 * LANES);
     let mut nn = normals.as_flattened().chunks_exact(3 * LANES);
     let mut mm = mask.chunks_exact(LANES);
@@ -273,7 +309,7 @@ fn relight_row(ratio: &Ratio, row: &mut [[f32; 3]], normals: &[[f32; 3]], mask: 
             let p: &mut [f32; 3 * LANES] = p.try_into().expect("full block");
             let n: &[f32; 3 * LANES] = n.try_into().expect("full block");
             let m: &[f32; LANES] = m.try_into().expect("full block");
-            ratio.relight_block(p, n, m);
+            ratio.relight_block::<FMA>(p, n, m);
         }
     }
     // The partial last block goes through the same kernel, padded with pixels of mask 0 (which
@@ -286,7 +322,7 @@ fn relight_row(ratio: &Ratio, row: &mut [[f32; 3]], normals: &[[f32; 3]], mask: 
         pb[..p.len()].copy_from_slice(p);
         nb[..n.len()].copy_from_slice(n);
         mb[..m.len()].copy_from_slice(m);
-        ratio.relight_block(&mut pb, &nb, &mb);
+        ratio.relight_block::<FMA>(&mut pb, &nb, &mb);
         p.copy_from_slice(&pb[..p.len()]);
     }
 }
@@ -305,7 +341,11 @@ impl pulp::WithSimd for RowKernel<'_> {
     type Output = ();
     #[inline(always)]
     fn with_simd<S: pulp::Simd>(self, _simd: S) {
-        relight_row(self.ratio, self.row, self.normals, self.mask)
+        if use_fma::<S>() {
+            relight_row::<true>(self.ratio, self.row, self.normals, self.mask)
+        } else {
+            relight_row::<false>(self.ratio, self.row, self.normals, self.mask)
+        }
     }
 }
 
@@ -404,13 +444,24 @@ impl pulp::WithSimd for RatioKernel<'_> {
     type Output = ();
     #[inline(always)]
     fn with_simd<S: pulp::Simd>(self, _simd: S) {
+        if use_fma::<S>() {
+            self.run::<true>()
+        } else {
+            self.run::<false>()
+        }
+    }
+}
+
+impl RatioKernel<'_> {
+    #[inline(always)]
+    fn run<const FMA: bool>(self) {
         for (oc, nc) in self.out.chunks_mut(LANES).zip(self.normals.chunks(LANES)) {
             // Padding lanes get the +z normal; their ratios are dropped.
             let (mut x, mut y, mut z) = ([0.0f32; LANES], [0.0f32; LANES], [1.0f32; LANES]);
             for (l, v) in nc.iter().enumerate() {
                 (x[l], y[l], z[l]) = (v[0], v[1], v[2]);
             }
-            let r = self.ratio.ratios::<LANES>(&x, &y, &z);
+            let r = self.ratio.ratios::<LANES, FMA>(&x, &y, &z);
             for (l, o) in oc.iter_mut().enumerate() {
                 *o = [r[0][l], r[1][l], r[2][l]];
             }
