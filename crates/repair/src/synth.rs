@@ -1273,6 +1273,133 @@ mod tests {
         m
     }
 
+    /// The two-pass chamfer 3-4 distance transform `feather_weight` replaced (session 1's
+    /// `feather_weights`), kept as the reference.
+    fn feather_reference(w: usize, h: usize, target: &[bool], feather: usize) -> Vec<f32> {
+        let big = u32::MAX / 4;
+        let mut d: Vec<u32> = target.iter().map(|&t| if t { big } else { 0 }).collect();
+        for y in 0..h {
+            for x in 0..w {
+                let i = y * w + x;
+                if d[i] == 0 {
+                    continue;
+                }
+                let mut v = d[i];
+                if x > 0 {
+                    v = v.min(d[i - 1] + 3);
+                }
+                if y > 0 {
+                    v = v.min(d[i - w] + 3);
+                    if x > 0 {
+                        v = v.min(d[i - w - 1] + 4);
+                    }
+                    if x + 1 < w {
+                        v = v.min(d[i - w + 1] + 4);
+                    }
+                }
+                if x == 0 || y == 0 {
+                    v = v.min(3);
+                }
+                d[i] = v;
+            }
+        }
+        for y in (0..h).rev() {
+            for x in (0..w).rev() {
+                let i = y * w + x;
+                if d[i] == 0 {
+                    continue;
+                }
+                let mut v = d[i];
+                if x + 1 < w {
+                    v = v.min(d[i + 1] + 3);
+                }
+                if y + 1 < h {
+                    v = v.min(d[i + w] + 3);
+                    if x + 1 < w {
+                        v = v.min(d[i + w + 1] + 4);
+                    }
+                    if x > 0 {
+                        v = v.min(d[i + w - 1] + 4);
+                    }
+                }
+                if x + 1 == w || y + 1 == h {
+                    v = v.min(3);
+                }
+                d[i] = v;
+            }
+        }
+        let f = feather.max(1) as f32;
+        d.iter().map(|&v| ((v as f32 / 3.0) / f).min(1.0)).collect()
+    }
+
+    #[test]
+    fn feather_weight_equals_the_full_distance_transform() {
+        let mut rng = Rng::new(11, &[]);
+        for (w, h) in [(1, 1), (7, 5), (40, 33)] {
+            for density in [2, 8, 32] {
+                // Random blobs: a sparse seed field grown by one pixel, so there are solid
+                // regions deeper than the feather as well as specks and edges.
+                let seed: Vec<bool> = (0..w * h).map(|_| rng.below(64) < density).collect();
+                let target: Vec<bool> = (0..w * h)
+                    .map(|i| {
+                        let (x, y) = ((i % w) as isize, (i / w) as isize);
+                        (-1..=1isize).any(|dy| {
+                            (-1..=1isize).any(|dx| {
+                                let (xx, yy) = (x + dx, y + dy);
+                                xx >= 0
+                                    && yy >= 0
+                                    && xx < w as isize
+                                    && yy < h as isize
+                                    && seed[yy as usize * w + xx as usize]
+                            })
+                        })
+                    })
+                    .collect();
+                for feather in [0, 1, 3, 6] {
+                    let reference = feather_reference(w, h, &target, feather);
+                    for i in (0..w * h).filter(|&i| target[i]) {
+                        assert_eq!(
+                            feather_weight(w, h, &target, feather, i),
+                            reference[i],
+                            "{w}x{h}, density {density}, feather {feather}, pixel {i}"
+                        );
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn valid_centres_are_the_pixels_whose_whole_patch_is_source() {
+        let mut rng = Rng::new(12, &[]);
+        for (w, h, r) in [(4, 4, 2), (5, 5, 2), (23, 17, 1), (31, 29, 2), (40, 40, 7)] {
+            let src: Vec<bool> = (0..w * h).map(|_| rng.below(32) != 0).collect();
+            let l = Level {
+                w,
+                h,
+                alpha: vec![[0.0; 4]; w * h],
+                conf: vec![[0.0; 3]; w * h],
+                src: src.clone(),
+                target: vec![false; w * h],
+                skin: src.clone(),
+            };
+            let (valid, centres) = valid_centres(&l, r);
+            let mut expected = Vec::new();
+            for y in 0..h {
+                for x in 0..w {
+                    let inside = x >= r && y >= r && x + r < w && y + r < h;
+                    let ok = inside
+                        && (y - r..=y + r).all(|yy| (x - r..=x + r).all(|xx| src[yy * w + xx]));
+                    assert_eq!(valid[y * w + x], ok, "{w}x{h} r {r} at ({x}, {y})");
+                    if ok {
+                        expected.push((y * w + x) as u32);
+                    }
+                }
+            }
+            assert_eq!(centres, expected);
+        }
+    }
+
     #[test]
     fn nothing_to_learn_from_is_skipped_not_an_error() {
         let (w, h) = (20, 20);
