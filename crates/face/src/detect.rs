@@ -27,22 +27,44 @@ pub const NMS_IOU: f32 = 0.3;
 /// A runnable tract model (optimized once, run many times).
 pub(crate) type Plan = Arc<TypedRunnableModel>;
 
-/// Loads an embedded ONNX model with a fixed NHWC input shape and optimizes it for tract.
+/// How thoroughly tract prepares the models when they load.
+///
+/// Measured on the three embedded models (release, 2-core AMD EPYC, docs/notes/face-detect.md,
+/// session 4): tract's decluttering passes are most of the loading time (short range 55 → 23 ms,
+/// full range 140 → 73 ms, mesh 87 → 34 ms without them) and change no output (every output
+/// tensor bit for bit the same), but the detectors run about 13–15 % slower without them.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
+pub enum ModelLoading {
+    /// Decluttering and code generation (tract's `into_optimized`): the fastest inference, for
+    /// programs that analyze many photos (batch, the studio).
+    #[default]
+    Optimized,
+    /// Code generation only: half the loading time, for a command that analyzes one or two
+    /// photos, where loading is most of the wall time.
+    Quick,
+}
+
+/// Loads an embedded ONNX model with a fixed NHWC input shape and prepares it for tract.
 pub(crate) fn load_plan(
     name: &'static str,
     bytes: &[u8],
     shape: [usize; 4],
+    loading: ModelLoading,
 ) -> Result<Plan, FaceError> {
     let err = |e: TractError| FaceError::model(name, e);
-    tract_onnx::onnx()
+    let mut typed = tract_onnx::onnx()
         .model_for_read(&mut std::io::Cursor::new(bytes))
         .map_err(err)?
         .with_input_fact(0, f32::fact(shape).into())
         .map_err(err)?
-        .into_optimized()
-        .map_err(err)?
-        .into_runnable()
-        .map_err(err)
+        .into_typed()
+        .map_err(err)?;
+    match loading {
+        ModelLoading::Optimized => typed.declutter().map_err(err)?,
+        ModelLoading::Quick => {}
+    }
+    typed.optimize().map_err(err)?;
+    typed.into_runnable().map_err(err)
 }
 
 /// A model output: its shape and its values, flattened.
@@ -261,13 +283,18 @@ pub enum Range {
 }
 
 impl Detector {
-    /// Loads and optimizes both embedded detectors.
+    /// Loads and optimizes both embedded detectors ([`ModelLoading::Optimized`]).
     pub fn new() -> Result<Self, FaceError> {
+        Detector::load(ModelLoading::Optimized)
+    }
+
+    /// Loads both embedded detectors, prepared as `loading` says.
+    pub fn load(loading: ModelLoading) -> Result<Self, FaceError> {
         let short = Variant::short_range();
         let full = Variant::full_range();
         let (sp, fp) = rayon::join(
-            || load_plan(short.name, SHORT_RANGE_ONNX, [1, 128, 128, 3]),
-            || load_plan(full.name, FULL_RANGE_ONNX, [1, 192, 192, 3]),
+            || load_plan(short.name, SHORT_RANGE_ONNX, [1, 128, 128, 3], loading),
+            || load_plan(full.name, FULL_RANGE_ONNX, [1, 192, 192, 3], loading),
         );
         let (sp, fp) = (sp?, fp?);
         Ok(Detector {

@@ -3,7 +3,7 @@
 //! One enum, one line per cause, so the CLI can print `relight: <context>: <cause>`.
 
 /// What can go wrong while loading the models or finding faces.
-#[derive(Debug, thiserror::Error)]
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
 pub enum FaceError {
     /// An embedded model could not be parsed, optimized or run by tract.
     #[error("face model `{model}`: {message}")]

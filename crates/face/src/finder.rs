@@ -8,7 +8,7 @@
 
 use image::RgbImage;
 
-use crate::detect::{iou, merge, weighted_nms, Detection, Detector, NMS_IOU};
+use crate::detect::{iou, merge, weighted_nms, Detection, Detector, ModelLoading, NMS_IOU};
 use crate::detect::{TIGHT_CROP_PADDING, TILE_GRIDS};
 use crate::error::FaceError;
 use crate::mesh::{landmark_bbox, roi_from_detection, roi_from_landmarks, MeshModel, MeshResult};
@@ -32,7 +32,13 @@ impl FaceFinder {
     /// detectors and the mesh model load on two threads at once: parsing and optimizing is
     /// most of a short command's wall time.
     pub fn new() -> Result<Self, FaceError> {
-        let (detector, mesh) = rayon::join(Detector::new, MeshModel::new);
+        FaceFinder::load(ModelLoading::Optimized)
+    }
+
+    /// [`FaceFinder::new`] with the models prepared as `loading` says
+    /// ([`ModelLoading::Quick`] for a command that analyzes one or two photos).
+    pub fn load(loading: ModelLoading) -> Result<Self, FaceError> {
+        let (detector, mesh) = rayon::join(|| Detector::load(loading), || MeshModel::load(loading));
         Ok(FaceFinder {
             detector: detector?,
             mesh: mesh?,

@@ -31,7 +31,7 @@ pub mod finder;
 pub mod mesh;
 
 #[cfg(feature = "models")]
-pub use detect::Detection;
+pub use detect::{Detection, ModelLoading};
 #[cfg(feature = "models")]
 pub use finder::FaceFinder;
 

@@ -15,7 +15,7 @@
 
 use image::RgbImage;
 
-use crate::detect::{load_plan, run_plan, Detection, Plan};
+use crate::detect::{load_plan, run_plan, Detection, ModelLoading, Plan};
 use crate::error::FaceError;
 use crate::sample::{sample_square, Border, Square};
 
@@ -106,10 +106,15 @@ impl std::fmt::Debug for MeshModel {
 }
 
 impl MeshModel {
-    /// Loads and optimizes the embedded face-mesh model.
+    /// Loads and optimizes the embedded face-mesh model ([`ModelLoading::Optimized`]).
     pub fn new() -> Result<Self, FaceError> {
+        MeshModel::load(ModelLoading::Optimized)
+    }
+
+    /// Loads the embedded face-mesh model, prepared as `loading` says.
+    pub fn load(loading: ModelLoading) -> Result<Self, FaceError> {
         Ok(MeshModel {
-            plan: load_plan(NAME, FACE_LANDMARK_ONNX, [1, INPUT, INPUT, 3])?,
+            plan: load_plan(NAME, FACE_LANDMARK_ONNX, [1, INPUT, INPUT, 3], loading)?,
         })
     }
 

@@ -3,7 +3,7 @@
 
 use std::path::PathBuf;
 
-use relight_face::FaceFinder;
+use relight_face::{FaceFinder, ModelLoading};
 use relight_photo::Limits;
 
 fn shared() -> PathBuf {
@@ -24,6 +24,22 @@ fn load(name: &str) -> image::RgbImage {
     relight_photo::load(&path, &Limits::default())
         .unwrap()
         .to_rgb8()
+}
+
+/// The quick model loading (no decluttering) finds the same faces, landmark for landmark, as the
+/// fully optimized one: on a colour portrait, and on a greyscale photo whose face only the tiled
+/// search finds (every detector input and mesh pass of both routes).
+#[test]
+fn quick_loading_finds_the_same_faces() {
+    let optimized = FaceFinder::load(ModelLoading::Optimized).unwrap();
+    let quick = FaceFinder::load(ModelLoading::Quick).unwrap();
+    for name in ["astronaut.png", "einstein.jpg"] {
+        let img = load(name);
+        let a = optimized.find_faces(&img).unwrap();
+        let b = quick.find_faces(&img).unwrap();
+        assert!(!a.is_empty(), "{name}: no face");
+        assert_eq!(a, b, "{name}: quick loading changed the faces");
+    }
 }
 
 /// A greyscale photo (8-bit luma PNG, decoded as greyscale and replicated to RGB for the models)

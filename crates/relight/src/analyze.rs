@@ -7,7 +7,7 @@ use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
 
 use relight_envmap::{BackMode, Estimate, EstimateOptions};
-use relight_face::{Face, FaceFinder, FaceMaps, Region};
+use relight_face::{Face, FaceFinder, FaceMaps, ModelLoading, Region};
 
 use crate::{Error, LoadedPhoto, Result};
 
@@ -15,7 +15,10 @@ use crate::{Error, LoadedPhoto, Result};
 /// first photo that needs detection (a landmark file needs none). Shareable across threads.
 #[derive(Debug, Default)]
 pub struct Relighter {
-    finder: OnceLock<FaceFinder>,
+    /// The models, or why they failed to load; loaded once even when several threads ask at
+    /// the same time (the others wait).
+    finder: OnceLock<std::result::Result<FaceFinder, relight_face::FaceError>>,
+    loading: ModelLoading,
 }
 
 /// Which faces to analyze.
@@ -140,26 +143,39 @@ pub(crate) fn mean_under(maps: &FaceMaps, sh: &relight_sh::ShRgb) -> [f32; 3] {
 }
 
 impl Relighter {
-    /// A relighter; the face models load on first use.
+    /// A relighter; the face models load on first use, fully optimized
+    /// ([`ModelLoading::Optimized`]: the fastest per photo, for many photos).
     pub fn new() -> Relighter {
         Relighter::default()
+    }
+
+    /// A relighter for one or two photos: the models load in about half the time and give the
+    /// same results, detection runs a little slower ([`ModelLoading::Quick`]).
+    pub fn for_few_photos() -> Relighter {
+        Relighter {
+            finder: OnceLock::new(),
+            loading: ModelLoading::Quick,
+        }
     }
 
     /// A relighter with the models loaded now (to time loading, or fail early).
     pub fn with_models() -> Result<Relighter> {
         let r = Relighter::new();
-        r.finder()?;
+        r.load_models()?;
         Ok(r)
     }
 
+    /// Loads the face models now if they are not loaded yet (e.g. on one thread while another
+    /// decodes the photos).
+    pub fn load_models(&self) -> Result<()> {
+        self.finder().map(|_| ())
+    }
+
     fn finder(&self) -> Result<&FaceFinder> {
-        if let Some(f) = self.finder.get() {
-            return Ok(f);
+        match self.finder.get_or_init(|| FaceFinder::load(self.loading)) {
+            Ok(f) => Ok(f),
+            Err(e) => Err(e.clone().into()),
         }
-        let f = FaceFinder::new()?;
-        // Another thread may have won the race; either model set is the same.
-        let _ = self.finder.set(f);
-        Ok(self.finder.get().expect("set above"))
     }
 
     /// The faces of a photo: detected, or read from the landmark file. Empty = no face.

@@ -37,7 +37,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         .precheck(&[args.photo.as_path(), args.light.as_path()])?;
     let light = relight::lighting::load_lighting(&args.light)
         .with_context(|| format!("reading lighting {}", args.light.display()))?;
-    let relighter = Relighter::new();
+    let relighter = Relighter::for_few_photos();
     let (photo, faces) = common::load_and_analyze(&relighter, &args.photo, &args.input)?;
     common::say_faces(&faces, faces.first().map_or(0, |f| f.faces_found));
     let jobs: Vec<RelightJob<'_>> = faces

@@ -58,7 +58,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         warmth: args.warmth,
         rotation: args.rotate,
     };
-    let relighter = Relighter::new();
+    let relighter = Relighter::for_few_photos();
     let (photo, faces) = common::load_and_analyze(&relighter, &args.photo, &args.input)?;
     common::say_faces(&faces, faces.first().map_or(0, |f| f.faces_found));
     let jobs: Vec<RelightJob<'_>> = faces

@@ -38,7 +38,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             relight::check_output(out, &inputs, args.force)?;
         }
     }
-    let relighter = Relighter::new();
+    let relighter = Relighter::for_few_photos();
     let (photo, faces) = common::load_and_analyze(&relighter, &args.photo, &args.input)?;
     let report = relight::report::estimate_json(&photo, &faces);
     let text = serde_json::to_string_pretty(&report).context("serializing the estimate")? + "\n";

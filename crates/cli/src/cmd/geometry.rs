@@ -67,7 +67,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         None => None,
     };
     let select = args.face.map_or(FaceSelect::All, FaceSelect::Index);
-    let relighter = Relighter::new();
+    let relighter = Relighter::for_few_photos();
     let (count, geo) = match relighter.geometry(&photo, landmarks.as_ref(), select) {
         Err(relight::Error::NoFace(name)) => return Err(NoFace(name).into()),
         r => r?,

@@ -121,7 +121,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     args.output.precheck(&[args.photo.as_path()])?;
     let yaw = args.yaw.expect("clap requires --yaw without --sequence");
     let rotation = Rotation::new(yaw, args.pitch, args.roll)?;
-    let relighter = Relighter::new();
+    let relighter = Relighter::for_few_photos();
     let (photo, faces) = common::load_and_analyze(&relighter, &args.photo, &args.input)?;
     common::say_faces(&faces, faces.first().map_or(0, |f| f.faces_found));
     let jobs = rotate_frame(&faces, rotation);
@@ -156,7 +156,7 @@ fn run_sequence(args: &Args, seq: &Sequence) -> anyhow::Result<()> {
     relight::check_output(out, &[args.photo.as_path()], args.output.force)?;
     let mut writer = relight_photo::AnimWriter::create(out, args.fps, args.output.force)
         .with_context(|| format!("cannot write {}", out.display()))?;
-    let relighter = Relighter::new();
+    let relighter = Relighter::for_few_photos();
     let (photo, faces) = common::load_and_analyze(&relighter, &args.photo, &args.input)?;
     common::say_faces(&faces, faces.first().map_or(0, |f| f.faces_found));
     let yaws = seq.yaws();

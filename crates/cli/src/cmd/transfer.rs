@@ -47,11 +47,7 @@ pub struct Args {
 pub fn run(args: Args) -> anyhow::Result<()> {
     args.output
         .precheck(&[args.photo.as_path(), args.from.as_path()])?;
-    let relighter = Relighter::new();
-    let (photo, faces) = common::load_and_analyze(&relighter, &args.photo, &args.input)?;
-    common::say_faces(&faces, faces.first().map_or(0, |f| f.faces_found));
-    // The reference is decoded the same way as the photo (same --gamma / --linear).
-    let reference = relight::LoadedPhoto::load(&args.from, args.input.transfer()?)?;
+    let relighter = Relighter::for_few_photos();
     let ref_opts = AnalyzeOptions {
         landmarks: match &args.ref_landmarks {
             Some(p) => Some(LandmarkInput::read(p)?),
@@ -60,7 +56,45 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         face: FaceSelect::Index(args.ref_face),
         back: args.input.back.into(),
     };
-    let ref_faces = common::analyze(&relighter, &reference, &ref_opts)?;
+    // Two photos and the models: the models load while both photos decode, then the two
+    // photos are analyzed side by side (loading is most of this command's wall time).
+    let needs_models = args.input.landmarks.is_none() || ref_opts.landmarks.is_none();
+    let (models, photos) = rayon::join(
+        || {
+            if needs_models {
+                relighter.load_models()
+            } else {
+                Ok(())
+            }
+        },
+        || {
+            rayon::join(
+                || -> anyhow::Result<_> {
+                    Ok(relight::LoadedPhoto::load(
+                        &args.photo,
+                        args.input.transfer()?,
+                    )?)
+                },
+                // The reference is decoded the same way as the photo (same --gamma / --linear).
+                || -> anyhow::Result<_> {
+                    Ok(relight::LoadedPhoto::load(
+                        &args.from,
+                        args.input.transfer()?,
+                    )?)
+                },
+            )
+        },
+    );
+    let (photo, reference) = (photos.0?, photos.1?);
+    models?;
+    let opts = args.input.analyze_options()?;
+    let (faces, ref_faces) = rayon::join(
+        || common::analyze(&relighter, &photo, &opts),
+        || common::analyze(&relighter, &reference, &ref_opts),
+    );
+    let faces = faces?;
+    common::say_faces(&faces, faces.first().map_or(0, |f| f.faces_found));
+    let ref_faces = ref_faces?;
     let light = ref_faces[0].estimate.sh;
     let keep = Keep {
         colour: args.keep_colour,
