@@ -29,10 +29,13 @@ pub struct InputArgs {
     pub linear: bool,
     /// What the environment does behind the face (§6): auto (the paper's rule: dark when the
     /// light is mostly frontal, symmetric when mostly from the sides), symmetric, dark, none.
-    /// The default, dark, measured best on the Yale B rotation benchmark (T2 median 20.5 dB;
-    /// auto 20.1, symmetric 18.8, none 18.6: `relight bench yale`).
-    #[arg(long, value_enum, default_value_t = BackArg::Dark, value_name = "MODE")]
-    pub back: BackArg,
+    /// Default: dark for the commands that turn the environment (rotate, edit, estimate: best on
+    /// the Yale B rotation benchmark, T2 median 20.6 dB; auto 20.2, symmetric 18.9, none 18.7),
+    /// none for transfer and apply, which evaluate the map only at the face's own normals (best
+    /// on the Yale B transfer benchmark, T1 median 21.5 dB; dark 21.4, symmetric 21.0, auto
+    /// 20.9): `relight bench yale`.
+    #[arg(long, value_enum, value_name = "MODE")]
+    pub back: Option<BackArg>,
 }
 
 /// Where the relit photo goes.
@@ -118,8 +121,13 @@ impl InputArgs {
         }
     }
 
-    /// Analysis options from these flags.
-    pub fn analyze_options(&self) -> anyhow::Result<AnalyzeOptions> {
+    /// The `--back` given, or this command's default.
+    pub fn back_or(&self, default: BackArg) -> BackArg {
+        self.back.unwrap_or(default)
+    }
+
+    /// Analysis options from these flags; `default_back` is the command's default `--back`.
+    pub fn analyze_options(&self, default_back: BackArg) -> anyhow::Result<AnalyzeOptions> {
         let landmarks = match &self.landmarks {
             Some(p) => Some(LandmarkInput::read(p)?),
             None => None,
@@ -130,7 +138,7 @@ impl InputArgs {
                 Some(i) => FaceSelect::Index(i),
                 None => FaceSelect::All,
             },
-            back: self.back.into(),
+            back: self.back_or(default_back).into(),
         })
     }
 }
@@ -167,9 +175,10 @@ pub fn load_and_analyze(
     relighter: &Relighter,
     path: &Path,
     input: &InputArgs,
+    default_back: BackArg,
 ) -> anyhow::Result<(LoadedPhoto, Vec<FaceAnalysis>)> {
     let photo = LoadedPhoto::load(path, input.transfer()?)?;
-    let opts = input.analyze_options()?;
+    let opts = input.analyze_options(default_back)?;
     let faces = analyze(relighter, &photo, &opts)?;
     Ok((photo, faces))
 }

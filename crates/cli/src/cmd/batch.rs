@@ -91,9 +91,11 @@ pub struct Args {
     /// Photos processed at once (default: the number of cores). Memory grows with this.
     #[arg(long, value_name = "N")]
     pub jobs: Option<usize>,
-    /// What the environment does behind the face (§6).
-    #[arg(long, value_enum, default_value_t = BackArg::Dark, value_name = "MODE")]
-    pub back: BackArg,
+    /// What the environment does behind the face (§6). Default: none with --light and --from
+    /// (the map is evaluated only at the face's own normals, as in `relight transfer`), dark with
+    /// --yaw and --augment (the environment turns, as in `relight rotate`).
+    #[arg(long, value_enum, value_name = "MODE")]
+    pub back: Option<BackArg>,
     /// The §5.1 repair.
     #[arg(long, value_enum, default_value_t = RepairArg::Auto, value_name = "MODE")]
     pub repair: RepairArg,
@@ -300,6 +302,17 @@ enum Mode {
     },
 }
 
+impl Mode {
+    /// The `--back` of a batch that names none: like `relight apply` / `transfer` for a new
+    /// light, like `relight rotate` where the environment turns.
+    fn default_back(&self) -> BackArg {
+        match self {
+            Mode::Light(_) | Mode::From(_) => BackArg::None,
+            Mode::Yaw(_) | Mode::Augment { .. } => BackArg::Dark,
+        }
+    }
+}
+
 /// One line of the JSON-lines report. Every key is present on every line (`error` is `null` on
 /// success), so a reader can rely on the schema: `input`, `outputs` (the files written, one per
 /// `--augment` variant), `faces`, `coefficients` (per face, the estimated map: 9 × RGB, eq. 16),
@@ -439,7 +452,7 @@ pub fn execute(args: &Args, relighter: &Relighter, cancel: &AtomicBool) -> anyho
     let skipped = AtomicUsize::new(0);
     let written = AtomicUsize::new(0);
     let analyze = AnalyzeOptions {
-        back: args.back.into(),
+        back: args.back.unwrap_or(mode.default_back()).into(),
         ..AnalyzeOptions::default()
     };
     let relight_opts = RelightOptions {
@@ -597,7 +610,7 @@ fn resolve_mode(args: &Args, relighter: &Relighter) -> anyhow::Result<Mode> {
         let faces = relighter.analyze(
             &photo,
             &AnalyzeOptions {
-                back: args.back.into(),
+                back: args.back.unwrap_or(BackArg::None).into(),
                 ..Default::default()
             },
         )?;

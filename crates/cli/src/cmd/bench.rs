@@ -13,8 +13,8 @@
 //!   error with linear than with sRGB decoding, and the camera's response was linear;
 //! * T1 transfer (eq. 13), T2 rotation (eq. 8, the paper's Fig. 6), T3 light direction; metrics
 //!   inside the face mask (PSNR, SSIM, scale-invariant MSE), with two baselines (identity and
-//!   global gain). T2 is run with every back assumption of §6 so the default can be chosen by
-//!   measurement.
+//!   global gain). T1 and T2 are run with every back assumption of §6 so each command's default
+//!   can be chosen by measurement (T1's main row is `relight transfer`'s default, none).
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -142,7 +142,7 @@ struct DirectionCase {
     map_error_deg: f64,
 }
 
-#[derive(Serialize)]
+#[derive(Clone, Serialize)]
 struct Summary {
     n: usize,
     psnr: f64,
@@ -274,8 +274,25 @@ fn yale_bench(args: YaleArgs) -> anyhow::Result<()> {
             println!("{name:<28}     0");
         }
     };
-    let t1_sum = summarize(&t1.iter().collect::<Vec<_>>());
-    row("T1 transfer", &t1_sum);
+    // T1 under every back assumption: transfer (eq. 13) evaluates both maps only at the face's
+    // own normals, where a back assumption can only bend the fit. The main row is `relight
+    // transfer`'s default, none (measured best here).
+    let mut t1_sums = BTreeMap::new();
+    for back in BACKS {
+        let cases: Vec<&Case> = t1
+            .iter()
+            .filter(|c| c.back.as_deref() == Some(back.name()))
+            .collect();
+        t1_sums.insert(back.name().to_string(), summarize(&cases));
+    }
+    let t1_sum = t1_sums.get(BackMode::None.name()).cloned().flatten();
+    row("T1 transfer (back none)", &t1_sum);
+    for back in BACKS.iter().filter(|b| **b != BackMode::None) {
+        row(
+            &format!("T1 transfer, back {}", back.name()),
+            &t1_sums[back.name()],
+        );
+    }
     let mut t2_sums = BTreeMap::new();
     for back in BACKS {
         let cases: Vec<&Case> = t2
@@ -331,6 +348,7 @@ fn yale_bench(args: YaleArgs) -> anyhow::Result<()> {
             failed_subjects: &'a [String],
             nearly_black: &'a BTreeMap<String, Vec<String>>,
             t1: Option<Summary>,
+            t1_by_back: BTreeMap<String, Option<Summary>>,
             t2: BTreeMap<String, Option<Summary>>,
             t2_best_back: Option<String>,
             t3_median_deg: Option<f64>,
@@ -357,6 +375,7 @@ fn yale_bench(args: YaleArgs) -> anyhow::Result<()> {
             failed_subjects: &failed_subjects,
             nearly_black: &skipped,
             t1: t1_sum,
+            t1_by_back: t1_sums,
             t2: t2_sums,
             t2_best_back: best_back.map(|b| b.0),
             t3_median_deg: t3_med,
@@ -487,12 +506,15 @@ fn bench_subject(
 
     let auto = BackMode::Auto.name();
     let mut t1 = Vec::new();
-    if let Some(src) = est.get(&(frontal_idx, auto)) {
+    for back in BACKS {
+        let Some(src) = est.get(&(frontal_idx, back.name())) else {
+            continue;
+        };
         for (j, p) in photos.iter().enumerate() {
             if j == frontal_idx {
                 continue;
             }
-            let Some(tgt) = est.get(&(j, auto)) else {
+            let Some(tgt) = est.get(&(j, back.name())) else {
                 continue;
             };
             let out = relit_px(frontal_idx, src, tgt.estimate.sh)?;
@@ -502,8 +524,8 @@ fn bench_subject(
                 from: photos[frontal_idx].shot.file.clone(),
                 to: p.shot.file.clone(),
                 delta: None,
-                back: None,
-                back_applied: None,
+                back: Some(back.name().to_string()),
+                back_applied: Some(tgt.estimate.back.name().to_string()),
                 relit,
                 identity,
                 gain,
@@ -867,7 +889,7 @@ fn batch_bench(args: BatchBenchArgs) -> anyhow::Result<()> {
             force: false,
             shard: None,
             jobs: Some(jobs),
-            back: crate::common::BackArg::Dark,
+            back: Some(crate::common::BackArg::Dark),
             repair: args.repair,
             quiet: true,
         };

@@ -122,7 +122,8 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let yaw = args.yaw.expect("clap requires --yaw without --sequence");
     let rotation = Rotation::new(yaw, args.pitch, args.roll)?;
     let relighter = Relighter::for_few_photos();
-    let (photo, faces) = common::load_and_analyze(&relighter, &args.photo, &args.input)?;
+    let (photo, faces) =
+        common::load_and_analyze(&relighter, &args.photo, &args.input, common::BackArg::Dark)?;
     common::say_faces(&faces, faces.first().map_or(0, |f| f.faces_found));
     let jobs = rotate_frame(&faces, rotation);
     common::relight_and_write(&photo, &jobs, &args.output)?;
@@ -157,7 +158,8 @@ fn run_sequence(args: &Args, seq: &Sequence) -> anyhow::Result<()> {
     let mut writer = relight_photo::AnimWriter::create(out, args.fps, args.output.force)
         .with_context(|| format!("cannot write {}", out.display()))?;
     let relighter = Relighter::for_few_photos();
-    let (photo, faces) = common::load_and_analyze(&relighter, &args.photo, &args.input)?;
+    let (photo, faces) =
+        common::load_and_analyze(&relighter, &args.photo, &args.input, common::BackArg::Dark)?;
     common::say_faces(&faces, faces.first().map_or(0, |f| f.faces_found));
     let yaws = seq.yaws();
     let bar = indicatif::ProgressBar::new(yaws.len() as u64);
