@@ -2,7 +2,9 @@
 //! of per-pixel buffers, and on the machines measured a page fault on fresh memory costs
 //! several µs (≈ 12,000 faults, 60–70 ms of system time per call). A returned buffer is reused
 //! by the next call, refilled before use, so results do not depend on what it held. At most
-//! [`KEPT`] buffers of each type are kept, and none above [`MAX_LEN`] elements.
+//! [`KEPT`] buffers of each type are kept, none above [`MAX_LEN`] elements, and at most
+//! [`MAX_BYTES`] per type in all, so a long-running program (the studio) that once repaired a
+//! huge window does not keep gigabytes.
 
 use std::sync::Mutex;
 
@@ -10,6 +12,8 @@ use std::sync::Mutex;
 const KEPT: usize = 12;
 /// Longest buffer kept (elements): a 16-megapixel window's.
 const MAX_LEN: usize = 1 << 24;
+/// Most bytes kept per element type (a 1 MP window's buffers fit with room to spare).
+const MAX_BYTES: usize = 128 << 20;
 
 /// A pool of `Vec<T>`.
 pub(crate) struct Pool<T>(Mutex<Vec<Vec<T>>>);
@@ -42,7 +46,20 @@ impl<T: Copy> Pool<T> {
         if b.capacity() == 0 || b.capacity() > MAX_LEN {
             return;
         }
+        let bytes = |v: &Vec<T>| v.capacity() * std::mem::size_of::<T>();
+        if bytes(&b) > MAX_BYTES {
+            return;
+        }
         if let Ok(mut kept) = self.0.lock() {
+            // Make room by dropping the smallest kept buffers until `b` fits the byte budget.
+            let mut total: usize = kept.iter().map(bytes).sum();
+            while total + bytes(&b) > MAX_BYTES {
+                let Some(j) = (0..kept.len()).min_by_key(|&j| kept[j].capacity()) else {
+                    break;
+                };
+                total -= bytes(&kept[j]);
+                kept.swap_remove(j);
+            }
             if kept.len() < KEPT {
                 kept.push(b);
             } else if let Some(j) = (0..kept.len()).min_by_key(|&j| kept[j].capacity()) {
@@ -77,5 +94,35 @@ mod tests {
         assert_eq!(b.capacity(), cap, "the kept buffer is reused");
         let c = pool.take(20, 1);
         assert_eq!(c, vec![1; 20]);
+    }
+
+    #[test]
+    fn the_pool_keeps_at_most_its_byte_budget() {
+        let pool: Pool<[f32; 4]> = Pool::new();
+        let each = MAX_BYTES / 16 / 3; // three of these fit, a fourth does not
+        for _ in 0..4 {
+            pool.give(vec![[0.0; 4]; each]);
+        }
+        let kept: usize = pool
+            .0
+            .lock()
+            .unwrap()
+            .iter()
+            .map(|v| v.capacity() * 16)
+            .sum();
+        assert!(kept <= MAX_BYTES, "{kept} bytes kept");
+        assert!(
+            kept >= 2 * each * 16,
+            "the budget is used: {kept} bytes kept"
+        );
+        pool.give(vec![[0.0; 4]; MAX_BYTES / 16 + 1]);
+        let kept: usize = pool
+            .0
+            .lock()
+            .unwrap()
+            .iter()
+            .map(|v| v.capacity() * 16)
+            .sum();
+        assert!(kept <= MAX_BYTES, "a buffer above the budget is not kept");
     }
 }
