@@ -306,9 +306,10 @@ fn yale_bench(args: YaleArgs) -> anyhow::Result<()> {
     for delta in yale::ROTATION_STEPS {
         let cases: Vec<&Case> = t2
             .iter()
-            .filter(|c| c.back.as_deref() == Some(BackMode::Auto.name()) && c.delta == Some(delta))
+            .filter(|c| c.back.as_deref() == Some(BackMode::Dark.name()) && c.delta == Some(delta))
             .collect();
-        row(&format!("  T2 auto, Δ = {delta:+}°"), &summarize(&cases));
+        // Per step with `relight rotate`'s default, dark.
+        row(&format!("  T2 dark, Δ = {delta:+}°"), &summarize(&cases));
     }
     let errs: Vec<f64> = t3.iter().map(|c: &DirectionCase| c.error_deg).collect();
     let map_errs: Vec<f64> = t3.iter().map(|c| c.map_error_deg).collect();
