@@ -29,11 +29,11 @@ pub struct InputArgs {
     pub linear: bool,
     /// What the environment does behind the face (§6): auto (the paper's rule: dark when the
     /// light is mostly frontal, symmetric when mostly from the sides), symmetric, dark, none.
-    /// Default: dark for the commands that turn the environment (rotate, edit, estimate: best on
-    /// the Yale B rotation benchmark, T2 median 20.6 dB; auto 20.2, symmetric 18.9, none 18.7),
-    /// none for transfer and apply, which evaluate the map only at the face's own normals (best
-    /// on the Yale B transfer benchmark, T1 median 21.5 dB; dark 21.4, symmetric 21.0, auto
-    /// 20.9): `relight bench yale`.
+    /// Default: dark (best on the Yale B rotation benchmark, T2 median 20.6 dB; auto 20.2,
+    /// symmetric 18.9, none 18.7), except for transfer: none, as both maps are evaluated only at
+    /// the face's own normals there (best on the Yale B transfer benchmark, T1 median 21.5 dB;
+    /// dark 21.4, symmetric 21.0, auto 20.9): `relight bench yale`. (apply keeps dark, the map
+    /// the studio shows, so a lighting file exported from the studio reproduces its preview.)
     #[arg(long, value_enum, value_name = "MODE")]
     pub back: Option<BackArg>,
 }

@@ -39,7 +39,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         .with_context(|| format!("reading lighting {}", args.light.display()))?;
     let relighter = Relighter::for_few_photos();
     let (photo, faces) =
-        common::load_and_analyze(&relighter, &args.photo, &args.input, common::BackArg::None)?;
+        common::load_and_analyze(&relighter, &args.photo, &args.input, common::BackArg::Dark)?;
     common::say_faces(&faces, faces.first().map_or(0, |f| f.faces_found));
     let jobs: Vec<RelightJob<'_>> = faces
         .iter()

@@ -91,9 +91,8 @@ pub struct Args {
     /// Photos processed at once (default: the number of cores). Memory grows with this.
     #[arg(long, value_name = "N")]
     pub jobs: Option<usize>,
-    /// What the environment does behind the face (§6). Default: none with --light and --from
-    /// (the map is evaluated only at the face's own normals, as in `relight transfer`), dark with
-    /// --yaw and --augment (the environment turns, as in `relight rotate`).
+    /// What the environment does behind the face (§6). Default: none with --from (as
+    /// `relight transfer`), dark otherwise (as `relight apply` and `rotate`).
     #[arg(long, value_enum, value_name = "MODE")]
     pub back: Option<BackArg>,
     /// The §5.1 repair.
@@ -303,12 +302,12 @@ enum Mode {
 }
 
 impl Mode {
-    /// The `--back` of a batch that names none: like `relight apply` / `transfer` for a new
-    /// light, like `relight rotate` where the environment turns.
+    /// The `--back` of a batch that names none: that of the single-photo command it mirrors
+    /// (`transfer` for --from, `apply` for --light, `rotate` for --yaw and --augment).
     fn default_back(&self) -> BackArg {
         match self {
-            Mode::Light(_) | Mode::From(_) => BackArg::None,
-            Mode::Yaw(_) | Mode::Augment { .. } => BackArg::Dark,
+            Mode::From(_) => BackArg::None,
+            Mode::Light(_) | Mode::Yaw(_) | Mode::Augment { .. } => BackArg::Dark,
         }
     }
 }
