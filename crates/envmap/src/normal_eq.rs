@@ -287,26 +287,7 @@ impl Block {
     }
 }
 
-/// `a · b + c`, fused when `FMA` (one instruction where the CPU has FMA; the kernels are
-/// instantiated with `FMA = true` only inside a runtime-dispatched SIMD context that has it, see
-/// [`use_fma`]), else a separate multiply and add (`f32::mul_add` without hardware FMA is a slow
-/// library call). The two round differently in the last bit.
-#[inline(always)]
-pub(crate) fn madd<const FMA: bool>(a: f32, b: f32, c: f32) -> f32 {
-    if FMA {
-        a.mul_add(b, c)
-    } else {
-        a * b + c
-    }
-}
-
-/// Whether kernels running under the SIMD level `S` of `pulp::Arch::dispatch` use fused
-/// multiply-adds: every non-scalar level pulp dispatches to on x86-64 (AVX2+FMA, AVX-512) and
-/// aarch64 (NEON) has them.
-#[inline(always)]
-pub(crate) fn use_fma<S: pulp::Simd>() -> bool {
-    !S::IS_SCALAR && cfg!(any(target_arch = "x86_64", target_arch = "aarch64"))
-}
+pub(crate) use relight_sh::simd::{madd, use_fma};
 
 /// Lanes of the accumulators: one AVX register of f32 (two SSE registers on the baseline).
 const LANES: usize = 8;

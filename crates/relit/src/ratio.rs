@@ -8,6 +8,7 @@
 
 use rayon::prelude::*;
 use relight_sh::basis::{C00, C1, C2, C20, C22};
+use relight_sh::simd::{madd, use_fma};
 use relight_sh::{ShRgb, SH_COUNT};
 use thiserror::Error;
 
@@ -65,24 +66,6 @@ impl Default for RatioOptions {
             max_ratio: f32::INFINITY,
         }
     }
-}
-
-/// `a · b + c`, fused when `FMA` (`f32::mul_add` without hardware FMA is a slow library call).
-#[inline(always)]
-fn madd<const FMA: bool>(a: f32, b: f32, c: f32) -> f32 {
-    if FMA {
-        a.mul_add(b, c)
-    } else {
-        a * b + c
-    }
-}
-
-/// Whether kernels running under the SIMD level `S` of `pulp::Arch::dispatch` use fused
-/// multiply-adds: every non-scalar level pulp dispatches to on x86-64 (AVX2+FMA, AVX-512) and
-/// aarch64 (NEON) has them.
-#[inline(always)]
-fn use_fma<S: pulp::Simd>() -> bool {
-    !S::IS_SCALAR && cfg!(any(target_arch = "x86_64", target_arch = "aarch64"))
 }
 
 /// A map as coefficients of `1, x, y, z, xy, yz, xz, z², x² − y²` per channel.

@@ -98,31 +98,24 @@ mod tests {
 
     #[test]
     fn the_pool_keeps_at_most_its_byte_budget() {
+        let kept_bytes = |p: &Pool<[f32; 4]>| -> usize {
+            p.0.lock().unwrap().iter().map(|v| v.capacity() * 16).sum()
+        };
         let pool: Pool<[f32; 4]> = Pool::new();
         let each = MAX_BYTES / 16 / 3; // three of these fit, a fourth does not
         for _ in 0..4 {
             pool.give(vec![[0.0; 4]; each]);
         }
-        let kept: usize = pool
-            .0
-            .lock()
-            .unwrap()
-            .iter()
-            .map(|v| v.capacity() * 16)
-            .sum();
+        let kept = kept_bytes(&pool);
         assert!(kept <= MAX_BYTES, "{kept} bytes kept");
         assert!(
             kept >= 2 * each * 16,
             "the budget is used: {kept} bytes kept"
         );
         pool.give(vec![[0.0; 4]; MAX_BYTES / 16 + 1]);
-        let kept: usize = pool
-            .0
-            .lock()
-            .unwrap()
-            .iter()
-            .map(|v| v.capacity() * 16)
-            .sum();
-        assert!(kept <= MAX_BYTES, "a buffer above the budget is not kept");
+        assert!(
+            kept_bytes(&pool) <= MAX_BYTES,
+            "a buffer above the budget is not kept"
+        );
     }
 }

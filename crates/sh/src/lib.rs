@@ -91,6 +91,7 @@ pub mod lights;
 pub mod plausible;
 pub mod project;
 pub mod rotate;
+pub mod simd;
 pub mod sphere;
 
 pub use basis::{basis, ShRgb, SH_COUNT};

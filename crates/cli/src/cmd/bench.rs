@@ -277,14 +277,19 @@ fn yale_bench(args: YaleArgs) -> anyhow::Result<()> {
     // T1 under every back assumption: transfer (eq. 13) evaluates both maps only at the face's
     // own normals, where a back assumption can only bend the fit. The main row is `relight
     // transfer`'s default, none (measured best here).
-    let mut t1_sums = BTreeMap::new();
-    for back in BACKS {
-        let cases: Vec<&Case> = t1
+    let by_back = |cases: &[Case]| -> BTreeMap<String, Option<Summary>> {
+        BACKS
             .iter()
-            .filter(|c| c.back.as_deref() == Some(back.name()))
-            .collect();
-        t1_sums.insert(back.name().to_string(), summarize(&cases));
-    }
+            .map(|back| {
+                let of: Vec<&Case> = cases
+                    .iter()
+                    .filter(|c| c.back.as_deref() == Some(back.name()))
+                    .collect();
+                (back.name().to_string(), summarize(&of))
+            })
+            .collect()
+    };
+    let t1_sums = by_back(&t1);
     let t1_sum = t1_sums.get(BackMode::None.name()).cloned().flatten();
     row("T1 transfer (back none)", &t1_sum);
     for back in BACKS.iter().filter(|b| **b != BackMode::None) {
@@ -293,15 +298,12 @@ fn yale_bench(args: YaleArgs) -> anyhow::Result<()> {
             &t1_sums[back.name()],
         );
     }
-    let mut t2_sums = BTreeMap::new();
+    let t2_sums = by_back(&t2);
     for back in BACKS {
-        let cases: Vec<&Case> = t2
-            .iter()
-            .filter(|c| c.back.as_deref() == Some(back.name()))
-            .collect();
-        let s = summarize(&cases);
-        row(&format!("T2 rotation, back {}", back.name()), &s);
-        t2_sums.insert(back.name().to_string(), s);
+        row(
+            &format!("T2 rotation, back {}", back.name()),
+            &t2_sums[back.name()],
+        );
     }
     for delta in yale::ROTATION_STEPS {
         let cases: Vec<&Case> = t2
