@@ -2,7 +2,7 @@
 //!
 //! | route | body → answer |
 //! | --- | --- |
-//! | `POST /api/photo?back=auto` | photo bytes → faces, their estimated coefficients (eq. 16) and the preview size |
+//! | `POST /api/photo?back=dark` | photo bytes → faces, their estimated coefficients (eq. 16) and the preview size |
 //! | `GET /api/initial` | the photo given on the command line (as above) or `null` |
 //! | `GET /api/photo/{id}/preview` | the photo at preview size, 8-bit sRGB RGBA |
 //! | `GET /api/photo/{id}/face/{n}/maps` | normals and mask over the face's preview window, f32 RGBA |
@@ -75,8 +75,10 @@ fn body(b: Result<Bytes, BytesRejection>, limit: usize) -> ApiResult<Bytes> {
 }
 
 fn options(app: &App, q: &HashMap<String, String>) -> ApiResult<AnalyzeOptions> {
+    // Dark when not given, like `relight apply`: a lighting file exported from the studio then
+    // reproduces the preview through `relight apply` (which uses dark by default).
     let back = match q.get("back") {
-        None => BackMode::Auto,
+        None => BackMode::Dark,
         Some(s) => BackMode::from_name(s).ok_or_else(|| {
             StudioError::BadInput(format!(
                 "back must be auto, symmetric, dark or none, not {s:?}"
@@ -110,7 +112,7 @@ pub async fn analyze_and_store(app: &App, bytes: Vec<u8>) -> ApiResult<String> {
     let opts = AnalyzeOptions {
         max_pixels: app.limits.max_pixels,
         max_side: app.limits.max_side,
-        back: BackMode::Auto,
+        back: BackMode::Dark,
     };
     store_analysis(app, bytes.into(), opts, app.limits.preview_side).await
 }
