@@ -61,6 +61,29 @@ pub struct OutputArgs {
     /// Not with --repair off.
     #[arg(long, value_name = "FILE")]
     pub save_outliers: Option<PathBuf>,
+    /// Where the map is wrong about a pixel (an implied albedo I/E(n) no skin has: a mesh
+    /// normal facing away from the light over an eyelid or under the nose), a brightening
+    /// light may make it no brighter than the face's brightest plausible skin under the new
+    /// light: this quantile of the face's implied albedo (default 0.99); `off` = eq. 13 as is.
+    #[arg(long, default_value = "0.99", value_name = "Q|off")]
+    pub albedo_bound: AlbedoBound,
+}
+
+/// `--albedo-bound`: a quantile in (0, 1], or `off`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct AlbedoBound(pub Option<f32>);
+
+impl std::str::FromStr for AlbedoBound {
+    type Err = String;
+    fn from_str(s: &str) -> Result<AlbedoBound, String> {
+        if s == "off" {
+            return Ok(AlbedoBound(None));
+        }
+        match s.parse::<f32>() {
+            Ok(q) if q > 0.0 && q <= 1.0 => Ok(AlbedoBound(Some(q))),
+            _ => Err(format!("`{s}`: expected a quantile in (0, 1] or off")),
+        }
+    }
 }
 
 /// `--back`.
@@ -165,6 +188,7 @@ impl OutputArgs {
     pub fn relight_options(&self) -> RelightOptions {
         RelightOptions {
             repair: self.repair.into(),
+            albedo_bound: self.albedo_bound.0,
             ..RelightOptions::default()
         }
     }

@@ -424,8 +424,11 @@
   async function selectFace(i, resetLighting) {
     faceIdx = i;
     const res = await api(`/api/photo/${photo.id}/face/${i}/maps`);
-    faceTexels = new Float32Array(await res.arrayBuffer());
-    preview.setFace(photo.faces[i].window, faceTexels);
+    // [nx, ny, nz, mask] per texel, then the skin plane (one float per texel).
+    const all = new Float32Array(await res.arrayBuffer());
+    const [, , fw, fh] = photo.faces[i].window;
+    faceTexels = all.subarray(0, 4 * fw * fh);
+    preview.setFace(photo.faces[i].window, faceTexels, all.subarray(4 * fw * fh), photo.faces[i].max_albedo);
     if (resetLighting) {
       undo.length = 0; redo.length = 0;
       state = fresh(photo.faces[i].sh);

@@ -21,11 +21,12 @@ class Preview {
     this.prog = this.program(vertSrc, fragSrc);
     this.vao = gl.createVertexArray();
     this.u = {};
-    for (const n of ['uPhoto', 'uMaps', 'uWindow', 'uHeight', 'uOld', 'uNew', 'uSplit', 'uFloor']) {
+    for (const n of ['uPhoto', 'uMaps', 'uWindow', 'uHeight', 'uOld', 'uNew', 'uSplit', 'uFloor', 'uMaxAlbedo', 'uSkin']) {
       this.u[n] = gl.getUniformLocation(this.prog, n);
     }
     this.photoTex = null;
     this.mapsTex = null;
+    this.skinTex = null;
     this.window = [0, 0, 0, 0];
     this.width = 0;
     this.height = 0;
@@ -75,13 +76,19 @@ class Preview {
     this.photoTex = this.texture(gl.RGBA8, gl.RGBA, gl.UNSIGNED_BYTE, w, h, rgba);
   }
 
-  setFace(window, texels) {
+  // `skin`: the share of skin per texel and `maxAlbedo` the face's bound on implausible
+  // brightening there (crates/relit's bound_ratio), null when it has none.
+  setFace(window, texels, skin, maxAlbedo) {
     const gl = this.gl;
     if (this.mapsTex) gl.deleteTexture(this.mapsTex);
+    if (this.skinTex) gl.deleteTexture(this.skinTex);
     this.window = window;
+    this.maxAlbedo = maxAlbedo == null ? 1e30 : maxAlbedo;
     const [, , w, h] = window;
     this.mapsTex = this.texture(gl.RGBA32F, gl.RGBA, gl.FLOAT, Math.max(w, 1), Math.max(h, 1),
       w * h > 0 ? texels : new Float32Array(4));
+    this.skinTex = this.texture(gl.R32F, gl.RED, gl.FLOAT, Math.max(w, 1), Math.max(h, 1),
+      w * h > 0 && skin.length === w * h ? skin : new Float32Array(Math.max(w * h, 1)));
   }
 
   // Draws the preview: `old` the photo's estimate, `now` the edited lighting; columns left of
@@ -97,12 +104,16 @@ class Preview {
     gl.activeTexture(gl.TEXTURE1);
     gl.bindTexture(gl.TEXTURE_2D, this.mapsTex);
     gl.uniform1i(this.u.uMaps, 1);
+    gl.activeTexture(gl.TEXTURE2);
+    gl.bindTexture(gl.TEXTURE_2D, this.skinTex);
+    gl.uniform1i(this.u.uSkin, 2);
     gl.uniform4i(this.u.uWindow, ...this.window);
     gl.uniform1i(this.u.uHeight, this.height);
     gl.uniform3fv(this.u.uOld, new Float32Array(old.flat()));
     gl.uniform3fv(this.u.uNew, new Float32Array(now.flat()));
     gl.uniform1f(this.u.uSplit, split);
     gl.uniform3fv(this.u.uFloor, new Float32Array(relitFloor(old)));
+    gl.uniform1f(this.u.uMaxAlbedo, this.maxAlbedo);
     gl.bindVertexArray(this.vao);
     gl.drawArrays(gl.TRIANGLES, 0, 3);
   }

@@ -11,12 +11,14 @@ precision highp int;
 
 uniform highp sampler2D uPhoto;   // RGBA8, top row first, sRGB-encoded
 uniform highp sampler2D uMaps;    // RGBA32F over the face window: normal xyz, mask
+uniform highp sampler2D uSkin;    // R32F over the face window: share of skin (where the bound applies)
 uniform ivec4 uWindow;            // face window in preview pixels: x0, y0, w, h
 uniform int uHeight;              // preview height
 uniform vec3 uOld[9];             // E: the photo's estimate
 uniform vec3 uNew[9];             // E': the edited lighting
 uniform float uSplit;             // columns left of this show the original (before/after)
 uniform vec3 uFloor;              // E is clamped below by this (the guard of crates/relit)
+uniform float uMaxAlbedo;         // the bound on implausible brightening (crates/relit's bound_ratio)
 
 out vec4 outColor;
 
@@ -55,12 +57,16 @@ void main() {
   if (gl_FragCoord.x >= uSplit && q.x >= 0 && q.y >= 0 && q.x < uWindow.z && q.y < uWindow.w) {
     vec4 m = texelFetch(uMaps, q, 0);
     if (m.a > 0.0) {
-      // As crates/relit: r = max(E', 0) / max(E, floor); I' = I (1 + m (r - 1)), m <= 1.
+      // As crates/relit: r = max(E', 0) / max(E, floor), bounded where it would brighten a pixel
+      // past max(I, rho_max E') (bound_ratio); I' = I + m (I r - I), m <= 1.
       vec3 I = toLinear(src);
       vec3 E = max(evalSh(uOld, m.xyz), uFloor);
       vec3 E2 = max(evalSh(uNew, m.xyz), vec3(0.0));
       float w = min(m.a, 1.0);
-      outc = toSrgb(I * (1.0 + w * (E2 / E - 1.0)));
+      vec3 lit = I * (E2 / E);
+      float s = texelFetch(uSkin, q, 0).r;
+      lit = mix(lit, min(lit, max(I, uMaxAlbedo * E2)), s);
+      outc = toSrgb(I + w * (lit - I));
     }
   }
   outColor = vec4(outc, 1.0);

@@ -9,7 +9,7 @@ use std::sync::OnceLock;
 use relight_envmap::{BackMode, Estimate, EstimateOptions};
 use relight_face::{Face, FaceFinder, FaceMaps, ModelLoading, Region};
 
-use crate::{Error, LoadedPhoto, Result};
+use crate::{Error, LinearImage, LoadedPhoto, Result};
 
 /// Loads the face models once and analyzes photos. Cheap to create: the models are loaded on the
 /// first photo that needs detection (a landmark file needs none). Shareable across threads.
@@ -116,6 +116,38 @@ impl FaceAnalysis {
     /// by the mask: the face's brightness and colour under that map.
     pub fn mean_under(&self, sh: &relight_sh::ShRgb) -> [f32; 3] {
         mean_under(&self.maps, sh)
+    }
+
+    /// The brightest plausible albedo of this face, `ρ_max` of the ratio's bound
+    /// ([`relight_relit::bound_ratio`]): the `quantile` of the implied albedo `I / E(n)` over
+    /// the skin the estimation trusted (final robust weight ≥ 0.5), with `E` guarded like the
+    /// ratio (`guard`, [`relight_relit::RatioOptions::guard`]). `None` when no pixel qualifies.
+    pub fn max_albedo(&self, linear: &LinearImage, guard: f32, quantile: f32) -> Option<f32> {
+        let (rgb, _, _) = face_samples(linear, &self.maps);
+        self.max_albedo_of(&rgb, guard, quantile)
+    }
+
+    /// [`FaceAnalysis::max_albedo`] from the window's pixels (row-major over
+    /// `self.maps.window`).
+    pub(crate) fn max_albedo_of(
+        &self,
+        window_pixels: &[[f32; 3]],
+        guard: f32,
+        quantile: f32,
+    ) -> Option<f32> {
+        let trust: Vec<bool> = self.estimate.weights.iter().map(|&w| w >= 0.5).collect();
+        if trust.len() != window_pixels.len() {
+            return None;
+        }
+        let sh = &self.estimate.sh;
+        relight_relit::max_albedo(
+            window_pixels,
+            &self.maps.normals,
+            &trust,
+            sh,
+            relight_relit::guard_floor(sh, guard),
+            quantile,
+        )
     }
 }
 

@@ -112,5 +112,6 @@ pub use target::{AddLight, Edit, Intensity, Keep, Rotation};
 pub use relight_envmap::{BackMode, Estimate, EstimateOptions};
 pub use relight_face::{Face, FaceMaps, Region, Window};
 pub use relight_photo::{Limits, LinearImage, Photo, Transfer};
+pub use relight_relit::{RatioOptions, MAX_ALBEDO_QUANTILE};
 pub use relight_repair::RepairMode;
 pub use relight_sh::ShRgb;

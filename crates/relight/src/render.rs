@@ -17,8 +17,8 @@ pub struct RelightJob<'a> {
     pub target: ShRgb,
 }
 
-/// Options of [`relight`].
-#[derive(Clone, Debug, Default)]
+/// Options of [`relight`]. `Default` gives the values documented on each field.
+#[derive(Clone, Debug)]
 pub struct RelightOptions {
     /// The §5.1 repair: `Auto` repairs when pixels whose colour the ratio cannot carry cover a
     /// meaningful part of the face ([`RelightOptions::auto_rule`]).
@@ -31,6 +31,24 @@ pub struct RelightOptions {
     pub synthesis: relight_repair::RepairOptions,
     /// The ratio's guard and limits.
     pub ratio: relight_relit::RatioOptions,
+    /// The bound on brightening where the map is wrong about a pixel
+    /// ([`relight_relit::bound_ratio`]): the quantile of the face's implied albedo that is the
+    /// brightest plausible one ([`FaceAnalysis::max_albedo`]; default
+    /// [`relight_relit::MAX_ALBEDO_QUANTILE`], 0.99). `None`: eq. 13 unbounded.
+    pub albedo_bound: Option<f32>,
+}
+
+impl Default for RelightOptions {
+    fn default() -> Self {
+        RelightOptions {
+            repair: RepairMode::default(),
+            auto_rule: Default::default(),
+            outliers: Default::default(),
+            synthesis: Default::default(),
+            ratio: Default::default(),
+            albedo_bound: Some(relight_relit::MAX_ALBEDO_QUANTILE),
+        }
+    }
 }
 
 /// What happened to one face.
@@ -118,8 +136,28 @@ fn relight_face(
     let stride = image.width as usize;
     let old = &a.estimate.sh;
     let err = |e: &dyn std::fmt::Display| Error::Relight(e.to_string());
-    let ratio = relight_relit::ratio_image((w, h), &maps.normals, old, &job.target, &opts.ratio)
-        .map_err(|e| err(&e))?;
+    let mut ratio =
+        relight_relit::ratio_image((w, h), &maps.normals, old, &job.target, &opts.ratio)
+            .map_err(|e| err(&e))?;
+    let (original, _, _) = crate::analyze::face_samples(image, maps);
+    if let Some(q) = opts.albedo_bound {
+        if let Some(rho) = a.max_albedo_of(&original, opts.ratio.guard, q) {
+            let skin: Vec<bool> = maps
+                .region
+                .iter()
+                .map(|&r| r == crate::Region::Skin as u8)
+                .collect();
+            relight_relit::bound_ratio(
+                &mut ratio,
+                &original,
+                &maps.normals,
+                &skin,
+                &job.target,
+                rho,
+            )
+            .map_err(|e| err(&e))?;
+        }
+    }
     if opts.repair == RepairMode::Off {
         relight_relit::apply_ratio(
             &mut image.data,
@@ -142,7 +180,6 @@ fn relight_face(
             window: win,
         });
     }
-    let (original, _, _) = crate::analyze::face_samples(image, maps);
     let mut relit: Vec<[f32; 3]> = original
         .iter()
         .zip(&ratio)

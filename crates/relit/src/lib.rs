@@ -13,7 +13,9 @@
 //! * [`Ratio`] evaluates `E′(n)/E(n)` with the guard against tiny `E` ([`RatioOptions`]);
 //! * [`relight`] relights a window of a photo in place;
 //! * [`ratio_image`] gives the per-pixel ratio of a window (the LDR repair of §5.1 consumes it),
-//!   and [`apply_ratio`] applies such a ratio image.
+//!   and [`apply_ratio`] applies such a ratio image;
+//! * [`bound_ratio`] bounds a ratio image where the map is wrong about a pixel (an implied
+//!   albedo `I / E(n)` no skin has, [`max_albedo`]), so a brightening light cannot make it glow.
 //!
 //! ```
 //! use relight_relit::{relight, RatioOptions};
@@ -34,6 +36,10 @@
 // Index loops over fixed-size arrays mirror the equations (and are what the compiler vectorizes).
 #![allow(clippy::needless_range_loop)]
 
+mod bound;
 mod ratio;
 
-pub use ratio::{apply_ratio, ratio_image, relight, Ratio, RatioOptions, RelitError, Window};
+pub use bound::{bound_ratio, max_albedo, MAX_ALBEDO_QUANTILE};
+pub use ratio::{
+    apply_ratio, guard_floor, ratio_image, relight, Ratio, RatioOptions, RelitError, Window,
+};

@@ -68,6 +68,16 @@ impl Default for RatioOptions {
     }
 }
 
+/// The guard of [`RatioOptions::guard`] per channel: `E` is replaced by `max(E, floor)`.
+pub fn guard_floor(old: &ShRgb, guard: f32) -> [f32; 3] {
+    // Mean over the front hemisphere: Y00 → C00, Y10 = C1·z → C1/2, Y20 averages to 0 there
+    // (mean z² = 1/3), and every other term is odd in x or y.
+    std::array::from_fn(|ch| {
+        let mean = C00 * old.0[0][ch] + 0.5 * C1 * old.0[2][ch];
+        (guard * mean).max(1e-6)
+    })
+}
+
 /// A map as coefficients of `1, x, y, z, xy, yz, xz, z², x² − y²` per channel.
 fn monomials(sh: &ShRgb) -> [[f32; 3]; SH_COUNT] {
     let c = &sh.0;
@@ -115,17 +125,10 @@ impl Ratio {
         if opts.max_ratio.is_nan() || opts.max_ratio <= 0.0 {
             return Err(RelitError::Invalid("max_ratio must be > 0"));
         }
-        // Mean over the front hemisphere: Y00 → C00, Y10 = C1·z → C1/2, Y20 averages to 0 there
-        // (mean z² = 1/3), and every other term is odd in x or y.
-        let mut floor = [0.0f32; 3];
-        for (ch, f) in floor.iter_mut().enumerate() {
-            let mean = C00 * old.0[0][ch] + 0.5 * C1 * old.0[2][ch];
-            *f = (opts.guard * mean).max(1e-6);
-        }
         Ok(Ratio {
             old: monomials(old),
             new: monomials(new),
-            floor,
+            floor: guard_floor(old, opts.guard),
             max_ratio: opts.max_ratio,
         })
     }

@@ -22,7 +22,7 @@ use relight::{
 };
 use serde::Serialize;
 
-use crate::common::{BackArg, RepairArg};
+use crate::common::{AlbedoBound, BackArg, RepairArg};
 
 /// Flags of `relight batch`.
 #[derive(clap::Args)]
@@ -98,6 +98,9 @@ pub struct Args {
     /// The §5.1 repair.
     #[arg(long, value_enum, default_value_t = RepairArg::Auto, value_name = "MODE")]
     pub repair: RepairArg,
+    /// The bound on implausible brightening, as for the relighting commands.
+    #[arg(long, default_value = "0.99", value_name = "Q|off")]
+    pub albedo_bound: AlbedoBound,
     /// No progress bar.
     #[arg(long, short = 'q')]
     pub quiet: bool,
@@ -456,6 +459,7 @@ pub fn execute(args: &Args, relighter: &Relighter, cancel: &AtomicBool) -> anyho
     };
     let relight_opts = RelightOptions {
         repair: args.repair.into(),
+        albedo_bound: args.albedo_bound.0,
         ..RelightOptions::default()
     };
     let names = |v: &[PathBuf]| v.iter().map(|o| o.display().to_string()).collect();

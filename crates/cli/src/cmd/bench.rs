@@ -29,7 +29,7 @@ use relight::{
 };
 use serde::Serialize;
 
-use crate::common::RepairArg;
+use crate::common::{AlbedoBound, RepairArg};
 
 /// Flags of `relight bench`.
 #[derive(clap::Args)]
@@ -77,6 +77,9 @@ pub struct YaleArgs {
     /// The §5.1 repair on the relit photos.
     #[arg(long, value_enum, default_value_t = RepairArg::Auto, value_name = "MODE")]
     pub repair: RepairArg,
+    /// The bound on implausible brightening, as for the relighting commands.
+    #[arg(long, default_value = "0.99", value_name = "Q|off")]
+    pub albedo_bound: AlbedoBound,
 }
 
 /// Runs `relight bench`.
@@ -218,6 +221,7 @@ fn yale_bench(args: YaleArgs) -> anyhow::Result<()> {
     let relighter = Relighter::with_models()?;
     let ropts = RelightOptions {
         repair: RepairMode::from(args.repair),
+        albedo_bound: args.albedo_bound.0,
         ..RelightOptions::default()
     };
     let (mut t1, mut t2, mut t3) = (Vec::new(), Vec::new(), Vec::new());
@@ -894,6 +898,7 @@ fn batch_bench(args: BatchBenchArgs) -> anyhow::Result<()> {
             jobs: Some(jobs),
             back: Some(crate::common::BackArg::Dark),
             repair: args.repair,
+            albedo_bound: AlbedoBound(Some(relight::MAX_ALBEDO_QUANTILE)),
             quiet: true,
         };
         let cpu0 = process_cpu_s();

@@ -171,6 +171,7 @@ fn photo_json(id: &str, e: &Entry) -> Value {
                 "light_direction": f.light_direction,
                 "tint": f.tint,
                 "level": f.level,
+                "max_albedo": f.max_albedo,
                 "window": p.window,
             })
         })
@@ -243,11 +244,15 @@ async fn face_maps(
 ) -> ApiResult<Response> {
     let e = entry(&app, &id)?;
     let f = face_of(&e, n)?;
-    let mut out = Vec::with_capacity(f.texels.len() * 16);
+    // The texels (4 floats each), then the skin plane (1 float each).
+    let mut out = Vec::with_capacity(f.texels.len() * 20);
     for t in &f.texels {
         for v in t {
             out.extend_from_slice(&v.to_le_bytes());
         }
+    }
+    for v in &f.skin {
+        out.extend_from_slice(&v.to_le_bytes());
     }
     Ok(binary(out, f.window[2], f.window[3]))
 }

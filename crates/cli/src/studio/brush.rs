@@ -249,6 +249,7 @@ mod tests {
         }
         FacePreview {
             window: [10, 20, n, n],
+            skin: vec![1.0; texels.len()],
             texels,
         }
     }

@@ -49,6 +49,9 @@ pub struct FaceResult {
     /// The face's mean brightness under its own map (mean over skin and channels): the unit of
     /// the editor's lights and ambient, as in `relight edit`.
     pub level: f32,
+    /// The brightest plausible albedo of the ratio's bound (`relight_relit::bound_ratio`,
+    /// `FaceAnalysis::max_albedo`), which the preview applies like the export; `None` = unbounded.
+    pub max_albedo: Option<f32>,
 }
 
 /// Linear RGB pixels, row-major, held by whoever owns them.

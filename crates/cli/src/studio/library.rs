@@ -129,6 +129,11 @@ impl Engine for LibraryEngine {
                     light_direction: f.estimate.light_direction,
                     tint,
                     level,
+                    max_albedo: f.max_albedo(
+                        &photo.linear,
+                        relight::RatioOptions::default().guard,
+                        relight::MAX_ALBEDO_QUANTILE,
+                    ),
                 }
             })
             .collect();

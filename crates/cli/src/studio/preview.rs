@@ -17,6 +17,9 @@ pub struct FacePreview {
     pub window: [u32; 4],
     /// `width × height` texels of [nx, ny, nz, mask], row-major, top row first.
     pub texels: Vec<[f32; 4]>,
+    /// `width × height` shares of skin (the ratio's bound applies there, as in
+    /// `relight_relit::bound_ratio`): 0 or 1 at factor 1, the box-filtered share otherwise.
+    pub skin: Vec<f32>,
 }
 
 /// The preview of a photo.
@@ -140,11 +143,13 @@ fn face_preview(m: &relight_face::FaceMaps, k: u32, pw: u32, ph: u32) -> FacePre
     let y1 = (win.y0 + win.height).div_ceil(k).min(ph);
     let (ww, wh) = (x1.saturating_sub(x0), y1.saturating_sub(y0));
     let mut texels = vec![[0.0f32; 4]; (ww * wh) as usize];
+    let mut skin = vec![0.0f32; (ww * wh) as usize];
     let area = (k * k) as f32;
     for py in y0..y1 {
         for px in x0..x1 {
             let mut nsum = [0.0f32; 3];
             let mut msum = 0.0f32;
+            let mut ssum = 0.0f32;
             for y in py * k..(py + 1) * k {
                 for x in px * k..(px + 1) * k {
                     if x < win.x0
@@ -160,8 +165,10 @@ fn face_preview(m: &relight_face::FaceMaps, k: u32, pw: u32, ph: u32) -> FacePre
                     nsum[1] += nn[1];
                     nsum[2] += nn[2];
                     msum += m.mask[i];
+                    ssum += f32::from(u8::from(m.region[i] == relight_face::Region::Skin as u8));
                 }
             }
+            skin[((py - y0) * ww + (px - x0)) as usize] = ssum / area;
             let len = (nsum[0] * nsum[0] + nsum[1] * nsum[1] + nsum[2] * nsum[2]).sqrt();
             let t = &mut texels[((py - y0) * ww + (px - x0)) as usize];
             if k == 1 {
@@ -175,6 +182,7 @@ fn face_preview(m: &relight_face::FaceMaps, k: u32, pw: u32, ph: u32) -> FacePre
     FacePreview {
         window: [x0, y0, ww, wh],
         texels,
+        skin,
     }
 }
 

@@ -86,6 +86,7 @@ impl Engine for StandIn {
                 light_direction: [0.0, 0.0, 1.0],
                 tint: [1.2, 1.0, 0.8],
                 level: 0.5,
+                max_albedo: None,
             }],
             keep: Arc::new(()),
         })
@@ -355,7 +356,7 @@ async fn upload_serves_faces_and_textures() {
     )
     .await;
     assert_eq!(s, StatusCode::OK);
-    assert_eq!(maps.len(), 15 * 15 * 16);
+    assert_eq!(maps.len(), 15 * 15 * 20);
     let (s, _) = send(
         &app,
         authed("GET", &format!("/api/photo/{id}/face/1/maps"))

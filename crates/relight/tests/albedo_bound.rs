@@ -1,0 +1,95 @@
+//! The bound on implausible brightening (`relight_relit::bound_ratio`) through the library's
+//! pipeline, on the transfer that showed the problem: ../shared/data/faces/biden.jpg relit with
+//! the light of kodim04.png (eq. 13), whose map is brighter than his where the face mesh's
+//! normals over the eyelids point away from his light. Without the bound those pixels came out
+//! several times brighter than any of his skin under the new light (a green glow); with it no
+//! relit skin pixel exceeds max(I, ρ_max E′(n)).
+//!
+//! Needs ../shared (or $RELIGHT_SHARED); fails loudly, naming the path, when it is missing.
+
+use relight::{
+    relight, target, AnalyzeOptions, BackMode, LoadedPhoto, Region, RelightJob, RelightOptions,
+    Relighter, RepairMode,
+};
+use std::path::PathBuf;
+
+fn photo(name: &str) -> LoadedPhoto {
+    let shared = std::env::var_os("RELIGHT_SHARED")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../../../shared")));
+    let p = shared.join("data/faces").join(name);
+    assert!(
+        p.is_file(),
+        "missing test photo {} (set RELIGHT_SHARED)",
+        p.display()
+    );
+    LoadedPhoto::load(&p, None).expect("load")
+}
+
+#[test]
+fn transfer_never_brightens_a_pixel_past_the_brightest_plausible_skin() {
+    let (a, b) = (photo("biden.jpg"), photo("kodim04.png"));
+    let r = Relighter::new();
+    let opts = AnalyzeOptions {
+        back: BackMode::None, // `relight transfer`'s default
+        ..AnalyzeOptions::default()
+    };
+    let fa = r.analyze(&a, &opts).expect("biden").remove(0);
+    let fb = r.analyze(&b, &opts).expect("kodim04").remove(0);
+    let new = target::transferred(&fa, &fb.estimate.sh, target::Keep::default());
+    let jobs = [RelightJob {
+        analysis: &fa,
+        target: new,
+    }];
+    let run = |bound: Option<f32>| {
+        relight(
+            &a,
+            &jobs,
+            &RelightOptions {
+                repair: RepairMode::Off,
+                albedo_bound: bound,
+                ..RelightOptions::default()
+            },
+        )
+        .expect("relight")
+        .image
+    };
+    let q = relight::MAX_ALBEDO_QUANTILE;
+    let (bounded, raw) = (run(Some(q)), run(None));
+    let rho = fa
+        .max_albedo(&a.linear, relight::RatioOptions::default().guard, q)
+        .expect("trusted skin");
+    let w = fa.maps.window;
+    let (mut over_raw, mut over_bounded, mut changed) = (0usize, 0usize, 0usize);
+    for i in 0..fa.maps.normals.len() {
+        // The bound applies to skin (teeth and the whites of the eyes keep eq. 13).
+        if fa.maps.mask[i] <= 0.0 || fa.maps.region[i] != Region::Skin as u8 {
+            continue;
+        }
+        let (x, y) = (w.x0 + i as u32 % w.width, w.y0 + i as u32 / w.width);
+        let (orig, e2) = (a.linear.get(x, y), new.eval(fa.maps.normals[i]));
+        let (pb, pr) = (bounded.get(x, y), raw.get(x, y));
+        let mut over = (false, false);
+        for ch in 0..3 {
+            let cap = orig[ch].max(rho * e2[ch].max(0.0));
+            over.0 |= pr[ch] > cap * 1.001 + 1e-6;
+            over.1 |= pb[ch] > cap * 1.001 + 1e-6;
+        }
+        over_raw += usize::from(over.0);
+        over_bounded += usize::from(over.1);
+        changed += usize::from(pb != pr);
+    }
+    eprintln!(
+        "biden ← kodim04: ρ_max {rho:.2}; skin pixels past the bound: {over_raw} unbounded, \
+         {over_bounded} bounded; {changed} pixels changed by the bound"
+    );
+    assert!(
+        over_raw > 200,
+        "the unbounded transfer should show the glow ({over_raw})"
+    );
+    assert_eq!(over_bounded, 0, "bounded pixels past max(I, ρ_max E′)");
+    assert!(
+        changed >= over_raw,
+        "{changed} changed, {over_raw} were over"
+    );
+}
