@@ -231,13 +231,17 @@ pub fn say_faces(faces: &[FaceAnalysis], total_found: usize) {
     }
 }
 
-/// Relights every analyzed face to its target and writes the photo (and the spheres).
+/// Relights every analyzed face to its target and writes the photo (and the spheres). Takes the
+/// photo's linear pixels (relit in place, not copied: 150 MB at 12 megapixels); `photo.linear`
+/// is empty afterwards.
 pub fn relight_and_write(
-    photo: &LoadedPhoto,
+    photo: &mut LoadedPhoto,
     jobs: &[RelightJob<'_>],
     out: &OutputArgs,
 ) -> anyhow::Result<relight::Relit> {
-    let relit = relight::relight(photo, jobs, &out.relight_options())?;
+    let linear = std::mem::replace(&mut photo.linear, relight::LinearImage::new(0, 0));
+    let relit = relight::relight_onto(photo, linear, jobs, &out.relight_options())?;
+    let photo = &*photo;
     if let Some(sphere) = &out.sphere {
         let pairs: Vec<(ShRgb, ShRgb)> = jobs
             .iter()

@@ -106,7 +106,9 @@ pub use analyze::{
 };
 pub use error::{Error, Result};
 pub use io::{check_output, save_like, save_png, save_text, LoadedPhoto};
-pub use render::{relight, sphere_sheet, RelightJob, RelightOptions, Relit, RelitFace};
+pub use render::{
+    relight, relight_onto, sphere_sheet, RelightJob, RelightOptions, Relit, RelitFace,
+};
 pub use target::{AddLight, Edit, Intensity, Keep, Rotation};
 
 pub use relight_envmap::{BackMode, Estimate, EstimateOptions};

@@ -114,7 +114,29 @@ pub fn relight(
     jobs: &[RelightJob<'_>],
     opts: &RelightOptions,
 ) -> Result<Relit> {
-    let mut image = photo.linear.clone();
+    relight_onto(photo, photo.linear.clone(), jobs, opts)
+}
+
+/// [`relight`] onto `image`: the photo's own linear pixels, moved in by a caller that does not
+/// need them again (`std::mem::replace(&mut photo.linear, LinearImage::new(0, 0))`), so the
+/// photo is not copied (a 12-megapixel photo is 150 MB of linear pixels). `photo` gives the
+/// rest (its size, bit depth and format).
+///
+/// # Errors
+/// As [`relight`]; [`Error::Invalid`] when `image` is not the photo's size.
+pub fn relight_onto(
+    photo: &LoadedPhoto,
+    mut image: LinearImage,
+    jobs: &[RelightJob<'_>],
+    opts: &RelightOptions,
+) -> Result<Relit> {
+    let (w, h) = (photo.photo.width(), photo.photo.height());
+    if (image.width, image.height) != (w, h) || image.data.len() != w as usize * h as usize {
+        return Err(Error::Invalid(format!(
+            "relight: the linear image is {}×{}, the photo {w}×{h}",
+            image.width, image.height
+        )));
+    }
     let mut faces = Vec::with_capacity(jobs.len());
     let quant = crate::io::quantization(photo);
     for job in jobs {

@@ -38,7 +38,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let light = relight::lighting::load_lighting(&args.light)
         .with_context(|| format!("reading lighting {}", args.light.display()))?;
     let relighter = Relighter::for_few_photos();
-    let (photo, faces) =
+    let (mut photo, faces) =
         common::load_and_analyze(&relighter, &args.photo, &args.input, common::BackArg::Dark)?;
     common::say_faces(&faces, faces.first().map_or(0, |f| f.faces_found));
     let jobs: Vec<RelightJob<'_>> = faces
@@ -48,6 +48,6 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             target: target::applied(f, &light, args.intensity),
         })
         .collect();
-    common::relight_and_write(&photo, &jobs, &args.output)?;
+    common::relight_and_write(&mut photo, &jobs, &args.output)?;
     Ok(())
 }

@@ -59,7 +59,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         rotation: args.rotate,
     };
     let relighter = Relighter::for_few_photos();
-    let (photo, faces) =
+    let (mut photo, faces) =
         common::load_and_analyze(&relighter, &args.photo, &args.input, common::BackArg::Dark)?;
     common::say_faces(&faces, faces.first().map_or(0, |f| f.faces_found));
     let jobs: Vec<RelightJob<'_>> = faces
@@ -69,6 +69,6 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             target: target::edited(f, &edit),
         })
         .collect();
-    common::relight_and_write(&photo, &jobs, &args.output)?;
+    common::relight_and_write(&mut photo, &jobs, &args.output)?;
     Ok(())
 }

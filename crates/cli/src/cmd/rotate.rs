@@ -122,11 +122,11 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let yaw = args.yaw.expect("clap requires --yaw without --sequence");
     let rotation = Rotation::new(yaw, args.pitch, args.roll)?;
     let relighter = Relighter::for_few_photos();
-    let (photo, faces) =
+    let (mut photo, faces) =
         common::load_and_analyze(&relighter, &args.photo, &args.input, common::BackArg::Dark)?;
     common::say_faces(&faces, faces.first().map_or(0, |f| f.faces_found));
     let jobs = rotate_frame(&faces, rotation);
-    common::relight_and_write(&photo, &jobs, &args.output)?;
+    common::relight_and_write(&mut photo, &jobs, &args.output)?;
     Ok(())
 }
 

@@ -85,7 +85,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             )
         },
     );
-    let (photo, reference) = (photos.0?, photos.1?);
+    let (mut photo, reference) = (photos.0?, photos.1?);
     models?;
     let opts = args.input.analyze_options(BackArg::None)?;
     let (faces, ref_faces) = rayon::join(
@@ -107,6 +107,6 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             target: target::transferred(f, &light, keep),
         })
         .collect();
-    common::relight_and_write(&photo, &jobs, &args.output)?;
+    common::relight_and_write(&mut photo, &jobs, &args.output)?;
     Ok(())
 }
