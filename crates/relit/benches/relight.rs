@@ -1,10 +1,12 @@
 //! Speed of the ratio-image relighting (eq. 13) of a 12-megapixel photo with a face window covering
 //! the whole frame (every pixel inside the mask: the worst case), against copying the same image
-//! bytes (`copy_from_slice`, a memcpy) measured in the same run.
+//! bytes (`copy_from_slice`, a memcpy) measured in the same run: the fused kernel ([`relight`]),
+//! and the route the library's `relight::relight` takes (a ratio image, the bound on implausible
+//! brightening over skin, then the ratio applied through the mask).
 #![allow(clippy::needless_range_loop)] // index loops mirror the math
 
 use criterion::{black_box, criterion_group, criterion_main, Criterion};
-use relight_relit::{relight, RatioOptions};
+use relight_relit::{apply_ratio, bound_ratio, ratio_image, relight, RatioOptions};
 use relight_sh::ShRgb;
 
 const W: usize = 4000;
@@ -67,6 +69,22 @@ fn bench(c: &mut Criterion) {
                     &opts,
                 )
                 .unwrap();
+                total += t.elapsed();
+            }
+            total
+        })
+    });
+    // The library's route. Every pixel is skin; ρ_max 1.5 bounds the brightest part of `src`.
+    let skin = vec![true; W * H];
+    g.bench_function("ratio_bound_apply_full_frame", |b| {
+        b.iter_custom(|iters| {
+            let mut total = std::time::Duration::ZERO;
+            for _ in 0..iters {
+                img.copy_from_slice(&src);
+                let t = std::time::Instant::now();
+                let mut r = ratio_image((W, H), black_box(&normals), &old, &new, &opts).unwrap();
+                bound_ratio(&mut r, &src, &normals, &skin, &new, 1.5).unwrap();
+                apply_ratio(black_box(&mut img), W, (0, 0, W, H), &r, &mask).unwrap();
                 total += t.elapsed();
             }
             total

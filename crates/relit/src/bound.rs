@@ -100,23 +100,23 @@ pub fn bound_ratio(
     if max_albedo.is_nan() || max_albedo <= 0.0 {
         return Err(RelitError::Invalid("max_albedo must be > 0"));
     }
+    // The polynomial form of E′ (relight_sh::eval): 6 products and 9 multiply-adds per channel.
+    let poly = relight_sh::eval::Polynomial::new(new);
     ratio
         .par_chunks_mut(4096)
         .zip(pixels.par_chunks(4096).zip(normals.par_chunks(4096)))
         .zip(skin.par_chunks(4096))
         .for_each(|((r, (p, n)), s)| {
+            // Branch-free (selects), so the loop vectorizes: every pixel gets the same arithmetic.
             for (((r, p), &n), &s) in r.iter_mut().zip(p).zip(n).zip(s) {
-                if !s || !r.iter().any(|&v| v > 1.0) {
-                    continue;
-                }
-                let e2 = new.eval(n);
+                let e2 = poly.eval(n);
                 for ch in 0..3 {
                     // I·r > max(I, ρ_max E′) ⇔ r > max(1, ρ_max E′ / I) for I > 0.
                     let lit = p[ch] * r[ch];
                     let cap = p[ch].max(max_albedo * e2[ch].max(0.0));
-                    if lit > cap && p[ch] > 0.0 {
-                        r[ch] = (cap / p[ch]).max(1.0);
-                    }
+                    let bounded = (cap / p[ch].max(f32::MIN_POSITIVE)).max(1.0);
+                    let apply = s & (lit > cap) & (p[ch] > 0.0);
+                    r[ch] = if apply { bounded } else { r[ch] };
                 }
             }
         });
