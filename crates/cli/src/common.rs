@@ -261,3 +261,18 @@ pub fn relight_and_write(
     relight::save_like(photo, &relit, &out.output, out.force)?;
     Ok(relit)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::AlbedoBound;
+
+    #[test]
+    fn albedo_bound_is_a_quantile_or_off() {
+        assert_eq!("off".parse::<AlbedoBound>(), Ok(AlbedoBound(None)));
+        assert_eq!("0.99".parse::<AlbedoBound>(), Ok(AlbedoBound(Some(0.99))));
+        assert_eq!("1".parse::<AlbedoBound>(), Ok(AlbedoBound(Some(1.0))));
+        for bad in ["0", "1.5", "-0.2", "NaN", "x", ""] {
+            assert!(bad.parse::<AlbedoBound>().is_err(), "{bad:?} accepted");
+        }
+    }
+}
