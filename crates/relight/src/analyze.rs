@@ -123,8 +123,7 @@ impl FaceAnalysis {
     /// the skin the estimation trusted (final robust weight ≥ 0.5), with `E` guarded like the
     /// ratio (`guard`, [`relight_relit::RatioOptions::guard`]). `None` when no pixel qualifies.
     pub fn max_albedo(&self, linear: &LinearImage, guard: f32, quantile: f32) -> Option<f32> {
-        let (rgb, _, _) = face_samples(linear, &self.maps);
-        self.max_albedo_of(&rgb, guard, quantile)
+        self.max_albedo_of(&window_pixels(linear, &self.maps), guard, quantile)
     }
 
     /// [`FaceAnalysis::max_albedo`] from the window's pixels (row-major over
@@ -299,21 +298,26 @@ pub fn estimate_face(
     })
 }
 
+/// The photo's linear pixels over the maps' window, row-major.
+pub(crate) fn window_pixels(linear: &relight_photo::LinearImage, maps: &FaceMaps) -> Vec<[f32; 3]> {
+    let win = maps.window;
+    let mut rgb = Vec::with_capacity(win.width as usize * win.height as usize);
+    for row in 0..win.height {
+        let start = (win.y0 + row) as usize * linear.width as usize + win.x0 as usize;
+        rgb.extend_from_slice(&linear.data[start..start + win.width as usize]);
+    }
+    rgb
+}
+
 /// The window's pixels, normals and prior weights (mask on skin, 0 elsewhere), one per window
 /// pixel so the estimate's per-pixel weights line up with the maps.
 pub(crate) fn face_samples(
     linear: &relight_photo::LinearImage,
     maps: &FaceMaps,
 ) -> (Vec<[f32; 3]>, Vec<[f32; 3]>, Vec<f32>) {
-    let win = maps.window;
-    let n = win.width as usize * win.height as usize;
-    let mut rgb = Vec::with_capacity(n);
+    let rgb = window_pixels(linear, maps);
+    let n = rgb.len();
     let mut prior = Vec::with_capacity(n);
-    for row in 0..win.height {
-        let y = win.y0 + row;
-        let start = y as usize * linear.width as usize + win.x0 as usize;
-        rgb.extend_from_slice(&linear.data[start..start + win.width as usize]);
-    }
     for i in 0..n {
         let skin = maps.region[i] == Region::Skin as u8;
         prior.push(if skin {

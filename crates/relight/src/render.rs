@@ -161,7 +161,7 @@ fn relight_face(
     let mut ratio =
         relight_relit::ratio_image((w, h), &maps.normals, old, &job.target, &opts.ratio)
             .map_err(|e| err(&e))?;
-    let (original, _, _) = crate::analyze::face_samples(image, maps);
+    let original = crate::analyze::window_pixels(image, maps);
     if let Some(q) = opts.albedo_bound {
         if let Some(rho) = a.max_albedo_of(&original, opts.ratio.guard, q) {
             let skin: Vec<bool> = maps

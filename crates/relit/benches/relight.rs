@@ -52,42 +52,32 @@ fn bench(c: &mut Criterion) {
     // The image is restored before every timed call (untimed): relighting the same buffer in place
     // again and again multiplies each pixel by its ratio each time, and pixels with a ratio < 1
     // would sink into subnormals, whose arithmetic is many times slower than the real case.
+    let restored = |iters: u64, img: &mut Vec<[f32; 3]>, f: &dyn Fn(&mut [[f32; 3]])| {
+        let mut total = std::time::Duration::ZERO;
+        for _ in 0..iters {
+            img.copy_from_slice(&src);
+            let t = std::time::Instant::now();
+            f(black_box(img.as_mut_slice()));
+            total += t.elapsed();
+        }
+        total
+    };
     g.bench_function("relight_full_frame", |b| {
         b.iter_custom(|iters| {
-            let mut total = std::time::Duration::ZERO;
-            for _ in 0..iters {
-                img.copy_from_slice(&src);
-                let t = std::time::Instant::now();
-                relight(
-                    black_box(&mut img),
-                    W,
-                    (0, 0, W, H),
-                    &normals,
-                    &mask,
-                    &old,
-                    &new,
-                    &opts,
-                )
-                .unwrap();
-                total += t.elapsed();
-            }
-            total
+            restored(iters, &mut img, &|img| {
+                relight(img, W, (0, 0, W, H), &normals, &mask, &old, &new, &opts).unwrap()
+            })
         })
     });
     // The library's route. Every pixel is skin; ρ_max 1.5 bounds the brightest part of `src`.
     let skin = vec![true; W * H];
     g.bench_function("ratio_bound_apply_full_frame", |b| {
         b.iter_custom(|iters| {
-            let mut total = std::time::Duration::ZERO;
-            for _ in 0..iters {
-                img.copy_from_slice(&src);
-                let t = std::time::Instant::now();
+            restored(iters, &mut img, &|img| {
                 let mut r = ratio_image((W, H), black_box(&normals), &old, &new, &opts).unwrap();
                 bound_ratio(&mut r, &src, &normals, &skin, &new, 1.5).unwrap();
-                apply_ratio(black_box(&mut img), W, (0, 0, W, H), &r, &mask).unwrap();
-                total += t.elapsed();
-            }
-            total
+                apply_ratio(img, W, (0, 0, W, H), &r, &mask).unwrap();
+            })
         })
     });
     g.finish();
