@@ -1,0 +1,1 @@
+//! Normals of the whole head. Work in progress.

@@ -1,0 +1,1 @@
+//! The person matte (selfie segmentation). Work in progress.
