@@ -31,7 +31,7 @@ use crate::back::{constrain_dark, DARK_NEGATIVE_WEIGHT, Z_EVEN};
 use crate::clamped::{clamped_direction, gather, ClampedOptions, Gathered};
 use crate::direction::{direction_from_l1, dominant_direction};
 use crate::error::EstimateError;
-use crate::normal_eq::{sh_to_monomials, use_fma, Block, NormalEq, BLOCK};
+use crate::normal_eq::{sh_to_monomials, Block, NormalEq, BLOCK};
 
 /// 9×3 coefficients in f64.
 type Coeffs = [[f64; 3]; SH_COUNT];
@@ -61,6 +61,26 @@ pub enum BackMode {
 }
 
 impl BackMode {
+    /// Every assumption, in the order the command line lists them.
+    pub const ALL: [BackMode; 4] = [
+        BackMode::Auto,
+        BackMode::Symmetric,
+        BackMode::Dark,
+        BackMode::None,
+    ];
+
+    /// One line saying what the assumption is, for a command line's help.
+    pub fn describe(self) -> &'static str {
+        match self {
+            BackMode::Auto => {
+                "Symmetric when the light comes mostly from the sides, dark when mostly from the front"
+            }
+            BackMode::Symmetric => "E(x, y, −z) = E(x, y, z)",
+            BackMode::Dark => "No light from behind the face",
+            BackMode::None => "The plain 9-term fit; the back is whatever it extrapolates",
+        }
+    }
+
     /// The lower-case name used on the command line and in JSON ("auto", "symmetric", "dark", "none").
     pub fn name(self) -> &'static str {
         match self {
@@ -257,17 +277,7 @@ struct SubResiduals<'a> {
     res: &'a mut [f32],
 }
 
-impl pulp::WithSimd for SubResiduals<'_> {
-    type Output = ();
-    #[inline(always)]
-    fn with_simd<S: pulp::Simd>(self, _simd: S) {
-        if use_fma::<S>() {
-            self.run::<true>()
-        } else {
-            self.run::<false>()
-        }
-    }
-}
+relight_sh::fma_kernel!(SubResiduals<'_> => ());
 
 impl SubResiduals<'_> {
     #[inline(always)]
@@ -288,17 +298,7 @@ struct SubReweigh<'a> {
     cut: f32,
 }
 
-impl pulp::WithSimd for SubReweigh<'_> {
-    type Output = NormalEq;
-    #[inline(always)]
-    fn with_simd<S: pulp::Simd>(self, _simd: S) -> NormalEq {
-        if use_fma::<S>() {
-            self.run::<true>()
-        } else {
-            self.run::<false>()
-        }
-    }
-}
+relight_sh::fma_kernel!(SubReweigh<'_> => NormalEq);
 
 impl SubReweigh<'_> {
     #[inline(always)]
@@ -360,17 +360,7 @@ fn final_block<const FMA: bool>(
     count
 }
 
-impl pulp::WithSimd for FinalChunk<'_> {
-    type Output = (NormalEq, usize);
-    #[inline(always)]
-    fn with_simd<S: pulp::Simd>(self, _simd: S) -> (NormalEq, usize) {
-        if use_fma::<S>() {
-            self.run::<true>()
-        } else {
-            self.run::<false>()
-        }
-    }
-}
+relight_sh::fma_kernel!(FinalChunk<'_> => (NormalEq, usize));
 
 impl FinalChunk<'_> {
     #[inline(always)]

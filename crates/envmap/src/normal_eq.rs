@@ -287,7 +287,8 @@ impl Block {
     }
 }
 
-pub(crate) use relight_sh::simd::{madd, use_fma};
+pub(crate) use relight_sh::linalg::cholesky_solve;
+pub(crate) use relight_sh::simd::madd;
 
 /// Lanes of the accumulators: one AVX register of f32 (two SSE registers on the baseline).
 const LANES: usize = 8;
@@ -625,53 +626,4 @@ impl NormalEq {
         }
         None
     }
-}
-
-/// Solves `m x = rhs` (three right-hand sides) for symmetric positive definite `m` of size `n`.
-/// `None` when a pivot is not clearly positive (relative to the matrix's scale).
-pub(crate) fn cholesky_solve<const N: usize>(
-    m: &[[f64; N]; N],
-    rhs: &[[f64; 3]; N],
-    n: usize,
-) -> Option<[[f64; 3]; N]> {
-    let mut l = [[0.0f64; N]; N];
-    let scale = (0..n).map(|i| m[i][i].abs()).fold(0.0, f64::max);
-    if scale <= 0.0 || !scale.is_finite() {
-        return None;
-    }
-    for i in 0..n {
-        for j in 0..=i {
-            let mut s = m[i][j];
-            for k in 0..j {
-                s -= l[i][k] * l[j][k];
-            }
-            if i == j {
-                if s <= scale * 1e-13 || !s.is_finite() {
-                    return None;
-                }
-                l[i][i] = s.sqrt();
-            } else {
-                l[i][j] = s / l[j][j];
-            }
-        }
-    }
-    let mut x = [[0.0f64; 3]; N];
-    for c in 0..3 {
-        let mut y = [0.0f64; N];
-        for i in 0..n {
-            let mut s = rhs[i][c];
-            for k in 0..i {
-                s -= l[i][k] * y[k];
-            }
-            y[i] = s / l[i][i];
-        }
-        for i in (0..n).rev() {
-            let mut s = y[i];
-            for k in i + 1..n {
-                s -= l[k][i] * x[k][c];
-            }
-            x[i][c] = s / l[i][i];
-        }
-    }
-    Some(x)
 }

@@ -49,6 +49,7 @@
 use crate::canonical::NUM_LANDMARKS;
 use crate::manual::FeaturePoint;
 use crate::types::Face;
+use relight_sh::json::one_line;
 use serde::de::{self, Deserializer, SeqAccess, Visitor};
 use serde::Deserialize;
 use std::fmt::{self, Write as _};
@@ -120,23 +121,6 @@ fn invalid(field: impl Into<String>, message: impl Into<String>) -> LandmarksErr
     }
 }
 
-/// Escapes control characters (a JSON key may hold `\n`, which serde quotes back in its
-/// messages), so an error is always one line. Found by the `landmarks_json` fuzz target.
-fn one_line(s: String) -> String {
-    if s.chars().any(char::is_control) {
-        s.chars()
-            .map(|c| {
-                if c.is_control() {
-                    c.escape_default().to_string()
-                } else {
-                    c.to_string()
-                }
-            })
-            .collect()
-    } else {
-        s
-    }
-}
 
 /// A sequence that refuses to grow past `MAX` elements while it is parsed, so a hostile file
 /// cannot make us allocate more than the limit.

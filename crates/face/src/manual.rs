@@ -20,6 +20,7 @@
 
 use crate::canonical::{canonical, NUM_LANDMARKS};
 use crate::types::Face;
+use relight_sh::linalg::lu_solve;
 
 /// One feature point: where mesh landmark `index` lies in the photo.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -538,7 +539,7 @@ fn refine(
                 row[k] += mu * (jtj[k][k] + 1e-9);
                 row.push(-jtr[k]);
             }
-            let Some(d) = solve(a, 6, 1) else {
+            let Some(d) = lu_solve(a, 6, 1) else {
                 mu *= 10.0;
                 continue;
             };
@@ -575,42 +576,6 @@ fn log_so3(r: &[[f64; 3]; 3]) -> [f64; 3] {
     }
     let k = th / (2.0 * th.sin()).max(1e-12);
     v.map(|x| x * k)
-}
-
-/// Gaussian elimination with partial pivoting on an n×(n+m) augmented matrix; `None` when
-/// (numerically) singular.
-#[allow(clippy::needless_range_loop)] // row operations read clearest with indices
-fn solve(mut a: Vec<Vec<f64>>, n: usize, m: usize) -> Option<Vec<Vec<f64>>> {
-    let scale = a
-        .iter()
-        .flat_map(|r| r[..n].iter())
-        .fold(0.0f64, |s, v| s.max(v.abs()));
-    if scale == 0.0 || !scale.is_finite() {
-        return None;
-    }
-    for col in 0..n {
-        let piv = (col..n).max_by(|&i, &j| a[i][col].abs().total_cmp(&a[j][col].abs()))?;
-        if a[piv][col].abs() < 1e-12 * scale {
-            return None;
-        }
-        a.swap(col, piv);
-        for row in col + 1..n {
-            let f = a[row][col] / a[col][col];
-            if f != 0.0 {
-                for k in col..n + m {
-                    a[row][k] -= f * a[col][k];
-                }
-            }
-        }
-    }
-    let mut x = vec![vec![0.0; m]; n];
-    for col in (0..n).rev() {
-        for j in 0..m {
-            let s: f64 = (col + 1..n).map(|k| a[col][k] * x[k][j]).sum();
-            x[col][j] = (a[col][n + j] - s) / a[col][col];
-        }
-    }
-    x.iter().flatten().all(|v| v.is_finite()).then_some(x)
 }
 
 /// A 2D thin-plate spline giving the displacement that carries each source point onto its
@@ -659,7 +624,7 @@ impl Tps {
             a[i][size] = (dst[i][0] - src[i][0]) / sigma;
             a[i][size + 1] = (dst[i][1] - src[i][1]) / sigma;
         }
-        let x = solve(a, size, 2).ok_or_else(|| {
+        let x = lu_solve(a, size, 2).ok_or_else(|| {
             ManualError::Degenerate(
                 "the warp through the points is singular (two landmarks fall on one spot)".into(),
             )

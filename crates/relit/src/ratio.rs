@@ -8,7 +8,7 @@
 
 use rayon::prelude::*;
 use relight_sh::basis::{C00, C1, C2, C20, C22};
-use relight_sh::simd::{madd, use_fma};
+use relight_sh::simd::madd;
 use relight_sh::{ShRgb, SH_COUNT};
 use thiserror::Error;
 
@@ -147,7 +147,7 @@ impl Ratio {
     /// one-pixel remainder run this same code, so a pixel's result does not depend on where it falls.
     /// With `FMA` the polynomials are evaluated with fused multiply-adds (one instruction each
     /// where the CPU has them: the kernels pass `true` only inside a runtime-dispatched SIMD
-    /// context that has FMA, see [`use_fma`]); the results then differ in the last bit.
+    /// context that has FMA, see [`relight_sh::simd::use_fma`]); the results then differ in the last bit.
     #[inline(always)]
     fn ratios<const L: usize, const FMA: bool>(
         &self,
@@ -323,15 +323,12 @@ struct RowKernel<'a> {
     mask: &'a [f32],
 }
 
-impl pulp::WithSimd for RowKernel<'_> {
-    type Output = ();
+relight_sh::fma_kernel!(RowKernel<'_> => ());
+
+impl RowKernel<'_> {
     #[inline(always)]
-    fn with_simd<S: pulp::Simd>(self, _simd: S) {
-        if use_fma::<S>() {
-            relight_row::<true>(self.ratio, self.row, self.normals, self.mask)
-        } else {
-            relight_row::<false>(self.ratio, self.row, self.normals, self.mask)
-        }
+    fn run<const FMA: bool>(self) {
+        relight_row::<FMA>(self.ratio, self.row, self.normals, self.mask)
     }
 }
 
@@ -426,17 +423,7 @@ struct RatioKernel<'a> {
     normals: &'a [[f32; 3]],
 }
 
-impl pulp::WithSimd for RatioKernel<'_> {
-    type Output = ();
-    #[inline(always)]
-    fn with_simd<S: pulp::Simd>(self, _simd: S) {
-        if use_fma::<S>() {
-            self.run::<true>()
-        } else {
-            self.run::<false>()
-        }
-    }
-}
+relight_sh::fma_kernel!(RatioKernel<'_> => ());
 
 impl RatioKernel<'_> {
     #[inline(always)]

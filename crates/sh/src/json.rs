@@ -52,8 +52,9 @@ fn err(field: impl Into<String>, message: impl Into<String>) -> LightingFileErro
 }
 
 /// Escapes control characters (a JSON key or string may hold `\n`, which serde quotes back in
-/// its messages), so an error is always one line.
-fn one_line(s: String) -> String {
+/// its messages), so an error is always one line. Shared by every JSON file reader of the
+/// workspace (lighting files here, landmark files in `relight-face`).
+pub fn one_line(s: String) -> String {
     if s.chars().any(char::is_control) {
         s.chars()
             .map(|c| {

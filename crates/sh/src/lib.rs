@@ -88,6 +88,7 @@ pub mod eval;
 pub mod json;
 pub mod lambert;
 pub mod lights;
+pub mod linalg;
 pub mod plausible;
 pub mod project;
 pub mod rotate;

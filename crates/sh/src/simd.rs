@@ -23,6 +23,34 @@ pub fn use_fma<S: pulp::Simd>() -> bool {
     !S::IS_SCALAR && cfg!(any(target_arch = "x86_64", target_arch = "aarch64"))
 }
 
+/// `pulp`, for [`fma_kernel!`]'s expansion in the crates that use it.
+pub use pulp;
+
+/// Implements [`pulp::WithSimd`] for a kernel type that has
+/// `fn run<const FMA: bool>(self) -> Output`: under a SIMD level with fused multiply-adds
+/// ([`use_fma`]) it runs `run::<true>`, else `run::<false>`, compiled inside pulp's
+/// `#[target_feature]` function (so `run` and what it calls must be `#[inline(always)]`).
+///
+/// ```ignore
+/// relight_sh::fma_kernel!(RatioKernel<'_> => ());
+/// ```
+#[macro_export]
+macro_rules! fma_kernel {
+    ($kernel:ty => $out:ty) => {
+        impl $crate::simd::pulp::WithSimd for $kernel {
+            type Output = $out;
+            #[inline(always)]
+            fn with_simd<S: $crate::simd::pulp::Simd>(self, _simd: S) -> $out {
+                if $crate::simd::use_fma::<S>() {
+                    self.run::<true>()
+                } else {
+                    self.run::<false>()
+                }
+            }
+        }
+    };
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
