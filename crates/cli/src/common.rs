@@ -29,13 +29,11 @@ pub struct InputArgs {
     pub linear: bool,
     /// What the environment does behind the face (§6): auto (the paper's rule: dark when the
     /// light is mostly frontal, symmetric when mostly from the sides), symmetric, dark, none.
-    /// Default: dark (best on the Yale B rotation benchmark, T2 median 20.6 dB; auto 20.2,
-    /// symmetric 18.9, none 18.7), except for transfer: none, as both maps are evaluated only at
-    /// the face's own normals there (best on the Yale B transfer benchmark, T1 median 21.5 dB;
-    /// dark 21.4, symmetric 21.0, auto 20.9): `relight bench yale`. (apply keeps dark, the map
-    /// the studio shows, so a lighting file exported from the studio reproduces its preview.)
-    #[arg(long, value_enum, value_name = "MODE")]
-    pub back: Option<BackArg>,
+    /// Default: dark, except for transfer: none, as both maps are evaluated only at the face's
+    /// own normals there. Each default is the one that measured best on Extended Yale B
+    /// (`relight bench yale`); the numbers are in docs/notes/estimation.md.
+    #[arg(long, value_parser = back_parser(), value_name = "MODE")]
+    pub back: Option<BackMode>,
 }
 
 /// Where the relit photo goes.
@@ -86,28 +84,13 @@ impl std::str::FromStr for AlbedoBound {
     }
 }
 
-/// `--back`.
-#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
-pub enum BackArg {
-    /// Symmetric when the light comes mostly from the sides, dark when mostly from the front.
-    Auto,
-    /// E(x, y, −z) = E(x, y, z).
-    Symmetric,
-    /// No light from behind the face.
-    Dark,
-    /// The plain 9-term fit; the back is whatever it extrapolates.
-    None,
-}
-
-impl From<BackArg> for BackMode {
-    fn from(b: BackArg) -> BackMode {
-        match b {
-            BackArg::Auto => BackMode::Auto,
-            BackArg::Symmetric => BackMode::Symmetric,
-            BackArg::Dark => BackMode::Dark,
-            BackArg::None => BackMode::None,
-        }
-    }
+/// `--back`: the names of [`BackMode`] (`BackMode::ALL`), each with its one-line description.
+pub fn back_parser() -> impl clap::builder::TypedValueParser<Value = BackMode> {
+    use clap::builder::{PossibleValue, PossibleValuesParser, TypedValueParser as _};
+    PossibleValuesParser::new(
+        BackMode::ALL.map(|b| PossibleValue::new(b.name()).help(b.describe())),
+    )
+    .map(|s| BackMode::from_name(&s).expect("one of the possible values"))
 }
 
 /// `--repair`.
@@ -145,12 +128,12 @@ impl InputArgs {
     }
 
     /// The `--back` given, or this command's default.
-    pub fn back_or(&self, default: BackArg) -> BackArg {
+    pub fn back_or(&self, default: BackMode) -> BackMode {
         self.back.unwrap_or(default)
     }
 
     /// Analysis options from these flags; `default_back` is the command's default `--back`.
-    pub fn analyze_options(&self, default_back: BackArg) -> anyhow::Result<AnalyzeOptions> {
+    pub fn analyze_options(&self, default_back: BackMode) -> anyhow::Result<AnalyzeOptions> {
         let landmarks = match &self.landmarks {
             Some(p) => Some(LandmarkInput::read(p)?),
             None => None,
@@ -161,7 +144,7 @@ impl InputArgs {
                 Some(i) => FaceSelect::Index(i),
                 None => FaceSelect::All,
             },
-            back: self.back_or(default_back).into(),
+            back: self.back_or(default_back),
         })
     }
 }
@@ -194,30 +177,17 @@ impl OutputArgs {
     }
 }
 
-/// Loads the photo and analyzes its faces; a photo without a face is the NoFace error (exit 3).
+/// Loads the photo and analyzes its faces; a photo without a face is `relight::Error::NoFace` (exit 3).
 pub fn load_and_analyze(
     relighter: &Relighter,
     path: &Path,
     input: &InputArgs,
-    default_back: BackArg,
+    default_back: BackMode,
 ) -> anyhow::Result<(LoadedPhoto, Vec<FaceAnalysis>)> {
     let photo = LoadedPhoto::load(path, input.transfer()?)?;
     let opts = input.analyze_options(default_back)?;
-    let faces = analyze(relighter, &photo, &opts)?;
+    let faces = relighter.analyze(&photo, &opts)?;
     Ok((photo, faces))
-}
-
-/// Analyzes a loaded photo, mapping "no face" to [`crate::exit::NoFace`].
-pub fn analyze(
-    relighter: &Relighter,
-    photo: &LoadedPhoto,
-    opts: &AnalyzeOptions,
-) -> anyhow::Result<Vec<FaceAnalysis>> {
-    match relighter.analyze(photo, opts) {
-        Ok(f) => Ok(f),
-        Err(relight::Error::NoFace(name)) => Err(crate::exit::NoFace(name).into()),
-        Err(e) => Err(e.into()),
-    }
 }
 
 /// Tells the user which faces a command worked on when there were several.

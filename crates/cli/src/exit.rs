@@ -1,21 +1,7 @@
 //! Turning an error into one line on stderr and an exit code.
 
-use std::fmt;
-
-/// Exit code when no face was found in a photo.
+/// Exit code when no face was found in a photo (`relight::Error::NoFace` anywhere in the chain).
 pub const NO_FACE: i32 = 3;
-
-/// Marker error: no face was found (exit code 3). Wrap with `anyhow` context as usual.
-#[derive(Debug)]
-pub struct NoFace(pub String);
-
-impl fmt::Display for NoFace {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        write!(f, "no face found in {}", self.0)
-    }
-}
-
-impl std::error::Error for NoFace {}
 
 /// Prints `relight: <error>: <cause>: ...` on one line and returns the process exit code.
 pub fn report(result: anyhow::Result<()>) -> i32 {
@@ -30,7 +16,13 @@ pub fn report(result: anyhow::Result<()>) -> i32 {
             }
             let causes: Vec<String> = e.chain().map(|c| c.to_string()).collect();
             eprintln!("relight: {}", one_line(&causes));
-            if e.chain().any(|c| c.downcast_ref::<NoFace>().is_some()) {
+            let no_face = |c: &(dyn std::error::Error + 'static)| {
+                matches!(
+                    c.downcast_ref::<relight::Error>(),
+                    Some(relight::Error::NoFace(_))
+                )
+            };
+            if e.chain().any(no_face) {
                 NO_FACE
             } else {
                 1

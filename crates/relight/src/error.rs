@@ -16,6 +16,12 @@ pub enum Error {
     /// Estimating a radiance environment map.
     #[error(transparent)]
     Estimate(#[from] relight_envmap::EstimateError),
+    /// A lighting file or HDR environment could not be loaded.
+    #[error(transparent)]
+    Lighting(#[from] crate::lighting::LightingError),
+    /// A lit sphere could not be drawn.
+    #[error(transparent)]
+    Sphere(#[from] relight_sh::sphere::PictureError),
     /// No face was found in the photo (or the requested one does not exist).
     #[error("no face found in {0}")]
     NoFace(String),
@@ -51,9 +57,12 @@ pub enum Error {
         /// Second height.
         b_height: u32,
     },
-    /// A relighting step (ratio image or repair) failed.
+    /// The ratio image (eq. 8, 13) could not be made or applied.
     #[error("relight: {0}")]
-    Relight(String),
+    Ratio(#[from] relight_relit::RelitError),
+    /// The §5.1 repair failed.
+    #[error("relight: {0}")]
+    Repair(#[from] relight_repair::RepairError),
     /// An option is out of its range.
     #[error("invalid option: {0}")]
     Invalid(String),

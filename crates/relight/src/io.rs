@@ -75,6 +75,41 @@ impl LoadedPhoto {
     }
 }
 
+/// A relit photo encoded in memory (for a download, say).
+#[derive(Clone, Debug)]
+pub struct Encoded {
+    /// The file's bytes.
+    pub bytes: Vec<u8>,
+    /// Its media type (`image/png`, `image/jpeg`, ...).
+    pub mime: &'static str,
+    /// Its usual file extension, without the dot.
+    pub extension: &'static str,
+}
+
+impl LoadedPhoto {
+    /// The relit photo encoded in memory like this photo's file: same format, layout, ICC and
+    /// EXIF, as [`save_like`] would write it.
+    pub fn encode_to_vec(&self, relit: &crate::Relit) -> Result<Encoded> {
+        use relight_photo::ImageFormat as F;
+        let img = self.encode(relit)?;
+        let format = self.photo.format;
+        let bytes = relight_photo::encode_to_vec(&img, format, &SaveOptions::like(&self.photo))?;
+        let (mime, extension) = match format {
+            F::Jpeg => ("image/jpeg", "jpg"),
+            F::WebP => ("image/webp", "webp"),
+            F::Tiff => ("image/tiff", "tif"),
+            F::Pnm => ("image/x-portable-anymap", "pnm"),
+            F::Gif => ("image/gif", "gif"),
+            _ => ("image/png", "png"),
+        };
+        Ok(Encoded {
+            bytes,
+            mime,
+            extension,
+        })
+    }
+}
+
 fn same_file(a: &Path, b: &Path) -> bool {
     match (std::fs::canonicalize(a), std::fs::canonicalize(b)) {
         (Ok(x), Ok(y)) => x == y,
@@ -127,6 +162,23 @@ pub fn save_png(
         force,
         inputs: inputs.iter().flatten().map(|p| p.to_path_buf()).collect(),
         format: relight_photo::OutputFormat::Exactly(relight_photo::ImageFormat::Png),
+        ..SaveOptions::default()
+    };
+    relight_photo::save(&img.into(), out, &opts)?;
+    Ok(())
+}
+
+/// Saves an image (a lit sphere, a frame) in the format of `out`'s extension, atomically; never
+/// over one of `inputs`, over an existing file only with `force`.
+pub fn save_image(
+    img: impl Into<relight_photo::DynamicImage>,
+    out: &Path,
+    inputs: &[&Path],
+    force: bool,
+) -> Result<()> {
+    let opts = SaveOptions {
+        force,
+        inputs: inputs.iter().map(|p| p.to_path_buf()).collect(),
         ..SaveOptions::default()
     };
     relight_photo::save(&img.into(), out, &opts)?;

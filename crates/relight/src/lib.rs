@@ -92,12 +92,16 @@
 #![warn(missing_docs)]
 
 mod analyze;
+pub mod augment;
+pub mod brush;
 mod error;
+mod geometry_files;
 mod io;
 pub mod lighting;
 pub mod metrics;
 mod render;
 pub mod report;
+pub mod sphere;
 pub mod target;
 pub mod yale;
 
@@ -105,15 +109,15 @@ pub use analyze::{
     estimate_face, AnalyzeOptions, FaceAnalysis, FaceSelect, Geometry, LandmarkInput, Relighter,
 };
 pub use error::{Error, Result};
-pub use io::{check_output, save_like, save_png, save_text, LoadedPhoto};
-pub use render::{
-    relight, relight_onto, sphere_sheet, RelightJob, RelightOptions, Relit, RelitFace,
-};
+pub use geometry_files::{geometry_files, GeometryFiles};
+pub use io::{check_output, save_image, save_like, save_png, save_text, Encoded, LoadedPhoto};
+pub use render::{relight, relight_onto, RelightJob, RelightOptions, Relit, RelitFace};
+pub use sphere::sphere_sheet;
 pub use target::{AddLight, Edit, Intensity, Keep, Rotation};
 
-pub use relight_envmap::{BackMode, Estimate, EstimateOptions};
-pub use relight_face::{Face, FaceMaps, Region, Window};
-pub use relight_photo::{Limits, LinearImage, Photo, Transfer};
+pub use relight_envmap::{BackMode, Estimate, EstimateError, EstimateOptions};
+pub use relight_face::{Face, FaceError, FaceMaps, Region, Window};
+pub use relight_photo::{AnimWriter, Limits, LinearImage, Photo, PhotoError, Transfer};
 pub use relight_relit::{RatioOptions, MAX_ALBEDO_QUANTILE};
 pub use relight_repair::RepairMode;
-pub use relight_sh::ShRgb;
+pub use relight_sh::{ShRgb, SH_COUNT};

@@ -6,11 +6,15 @@
 //! projected; anything else is read as a JSON lighting file (docs/lighting.md), whose environment
 //! paths are taken relative to the lighting file's own folder.
 
-use relight_photo::hdr::{read_hdr, HdrError, HdrFormat};
-use relight_sh::json::{EnvironmentRef, LightingFileError};
+use relight_photo::hdr::{decode_hdr, read_hdr, HdrError, HdrFormat};
+use relight_sh::json::EnvironmentRef;
 use relight_sh::project::{latlong_to_radiance, ProjectError};
 use relight_sh::ShRgb;
 use std::path::{Path, PathBuf};
+
+pub use relight_sh::json::{parse, to_json, LightingFile, LightingFileError, MAX_FILE_BYTES};
+pub use relight_sh::lights::{summarize, LightSummary};
+pub use relight_sh::plausible::{check_nonnegative, IrradianceCheck};
 
 /// Why a lighting could not be loaded. `Display` is one line naming the file.
 #[derive(Debug, thiserror::Error)]
@@ -41,6 +45,12 @@ pub enum LightingError {
         /// Which field and why.
         #[source]
         source: LightingFileError,
+    },
+    /// Bytes given as an HDR environment are neither Radiance nor OpenEXR.
+    #[error("{name}: not an HDR environment: expected a Radiance .hdr or an OpenEXR .exr file")]
+    NotHdr {
+        /// What the bytes are, for the message.
+        name: String,
     },
     /// An HDR map could not be read.
     #[error(transparent)]
@@ -101,4 +111,49 @@ pub fn environment_coefficients(
             source,
         }
     })
+}
+
+/// The radiance-map coefficients of a lat-long HDR environment held in memory (an upload: the
+/// format is read from the bytes' magic number, not from a name), turned by `yaw_deg` about the
+/// camera's +y axis and multiplied by `intensity`; `name` is for messages.
+pub fn environment_coefficients_from_bytes(
+    bytes: &[u8],
+    name: &str,
+    yaw_deg: f64,
+    intensity: f32,
+) -> Result<ShRgb, LightingError> {
+    let format = if bytes.starts_with(b"#?") {
+        HdrFormat::Radiance
+    } else if bytes.starts_with(&[0x76, 0x2f, 0x31, 0x01]) {
+        HdrFormat::OpenExr
+    } else {
+        return Err(LightingError::NotHdr {
+            name: name.to_string(),
+        });
+    };
+    let map = decode_hdr(bytes, format, name)?;
+    latlong_to_radiance(map.width, map.height, &map.pixels, yaw_deg, intensity).map_err(|source| {
+        LightingError::Project {
+            path: PathBuf::from(name),
+            source,
+        }
+    })
+}
+
+/// The canonical lighting file of `sh`: `{"version": 1, "sh": [...], "summary": {...}}`, itself a
+/// lighting file (reading it back ignores `summary`). `summary` holds `direction` (toward the
+/// dominant light, or null), `color` (largest channel 1), `mean`, `ambient`, `concentration` and
+/// `min_radiance` (negative: not physical); see `relight light --help`.
+pub fn canonical_json(sh: &ShRgb) -> String {
+    let s = summarize(sh);
+    let check = check_nonnegative(sh);
+    let summary = serde_json::json!({
+        "direction": s.direction,
+        "color": s.color,
+        "mean": s.mean,
+        "ambient": s.ambient,
+        "concentration": s.concentration,
+        "min_radiance": check.min,
+    });
+    to_json(sh, Some(&summary))
 }

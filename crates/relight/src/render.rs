@@ -157,10 +157,8 @@ fn relight_face(
     let (w, h) = (win.width as usize, win.height as usize);
     let stride = image.width as usize;
     let old = &a.estimate.sh;
-    let err = |e: &dyn std::fmt::Display| Error::Relight(e.to_string());
     let mut ratio =
-        relight_relit::ratio_image((w, h), &maps.normals, old, &job.target, &opts.ratio)
-            .map_err(|e| err(&e))?;
+        relight_relit::ratio_image((w, h), &maps.normals, old, &job.target, &opts.ratio)?;
     let original = crate::analyze::window_pixels(image, maps);
     if let Some(q) = opts.albedo_bound {
         if let Some(rho) = a.max_albedo_of(&original, opts.ratio.guard, q) {
@@ -176,8 +174,7 @@ fn relight_face(
                 &skin,
                 &job.target,
                 rho,
-            )
-            .map_err(|e| err(&e))?;
+            )?;
         }
     }
     if opts.repair == RepairMode::Off {
@@ -187,8 +184,7 @@ fn relight_face(
             (win.x0 as usize, win.y0 as usize, w, h),
             &ratio,
             &maps.mask,
-        )
-        .map_err(|e| err(&e))?;
+        )?;
         return Ok(RelitFace {
             index: a.index,
             outlier_share: 0.0,
@@ -235,8 +231,7 @@ fn relight_face(
             &opts.outliers,
             &opts.synthesis,
             &opts.auto_rule,
-        )
-        .map_err(|e| err(&e))?
+        )?
     };
     outcome.repaired.apply(&mut relit);
     // Blend through the soft mask: I + m (I′ − I); m ≤ 0 leaves the pixel bit for bit.
@@ -265,38 +260,4 @@ fn relight_face(
         outliers: outcome.outliers,
         window: win,
     })
-}
-
-/// Lit spheres side by side (`relight_sh::sphere`): one row per pair, `before | after`, each
-/// `size` pixels. Each row shares one exposure (the auto exposure of the brighter sphere), so a
-/// brighter "after" looks brighter. Coefficients that are not finite draw nothing (background).
-pub fn sphere_sheet(pairs: &[(ShRgb, ShRgb)], size: u32) -> image::RgbImage {
-    use relight_sh::sphere::{sphere_picture, Exposure, BACKGROUND, MAX_SIZE};
-    let size = size.clamp(16, MAX_SIZE);
-    let rows = pairs.len().max(1) as u32;
-    let mut img = image::RgbImage::from_pixel(2 * size, rows * size, image::Rgb(BACKGROUND));
-    for (row, (a, b)) in pairs.iter().enumerate() {
-        let auto = |sh: &ShRgb| {
-            sphere_picture(sh, size, Exposure::default())
-                .ok()
-                .map(|p| p.scale)
-        };
-        // The smaller auto scale belongs to the brighter sphere: use it for both.
-        let scale = match (auto(a), auto(b)) {
-            (Some(x), Some(y)) => x.min(y),
-            (Some(x), None) | (None, Some(x)) => x,
-            (None, None) => continue,
-        };
-        let ev = scale.max(1e-12).log2();
-        for (col, sh) in [a, b].into_iter().enumerate() {
-            let Ok(pic) = sphere_picture(sh, size, Exposure::Fixed { ev }) else {
-                continue;
-            };
-            for (i, p) in pic.pixels.iter().enumerate() {
-                let (x, y) = (i as u32 % pic.width, i as u32 / pic.width);
-                img.put_pixel(col as u32 * size + x, row as u32 * size + y, image::Rgb(*p));
-            }
-        }
-    }
-    img
 }

@@ -76,7 +76,12 @@ impl FromStr for Rotation {
 /// The estimated map rotated (eq. 8). The back assumption was already applied by the estimate
 /// (§6), so light that rotates in from behind the face is what that assumption says.
 pub fn rotated(estimate: &Estimate, rotation: Rotation) -> ShRgb {
-    relight_sh::rotate::rotate(&estimate.sh, &rotation.sh())
+    turned(&estimate.sh, rotation)
+}
+
+/// Any map turned by `rotation` (the rotation of eq. 8 applied to coefficients).
+pub fn turned(sh: &ShRgb, rotation: Rotation) -> ShRgb {
+    relight_sh::rotate::rotate(sh, &rotation.sh())
 }
 
 /// What a relit face keeps of its own appearance when its light comes from elsewhere.

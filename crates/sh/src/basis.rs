@@ -42,6 +42,13 @@ impl ShRgb {
     /// All coefficients zero (no light).
     pub const ZERO: ShRgb = ShRgb([[0.0; 3]; SH_COUNT]);
 
+    /// The map that is `rgb` in every direction (only the (0,0) term).
+    pub fn uniform(rgb: [f32; 3]) -> ShRgb {
+        let mut s = ShRgb::ZERO;
+        s.0[0] = rgb.map(|v| v / C00);
+        s
+    }
+
     /// Evaluates the function at unit direction `n`.
     #[inline]
     pub fn eval(&self, n: [f32; 3]) -> [f32; 3] {

@@ -38,8 +38,12 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let light = relight::lighting::load_lighting(&args.light)
         .with_context(|| format!("reading lighting {}", args.light.display()))?;
     let relighter = Relighter::for_few_photos();
-    let (mut photo, faces) =
-        common::load_and_analyze(&relighter, &args.photo, &args.input, common::BackArg::Dark)?;
+    let (mut photo, faces) = common::load_and_analyze(
+        &relighter,
+        &args.photo,
+        &args.input,
+        relight::BackMode::Dark,
+    )?;
     common::say_faces(&faces, faces.first().map_or(0, |f| f.faces_found));
     let jobs: Vec<RelightJob<'_>> = faces
         .iter()

@@ -14,15 +14,14 @@ use std::sync::{Arc, Mutex};
 use std::time::Instant;
 
 use anyhow::{bail, Context as _};
-use rand::{Rng as _, SeedableRng as _};
 use rayon::prelude::*;
 use relight::{
-    target, AnalyzeOptions, FaceAnalysis, Intensity, Keep, LoadedPhoto, RelightJob, RelightOptions,
-    Relighter, Rotation, ShRgb,
+    target, AnalyzeOptions, BackMode, FaceAnalysis, Intensity, Keep, LoadedPhoto, RelightJob,
+    RelightOptions, Relighter, Rotation, ShRgb,
 };
 use serde::Serialize;
 
-use crate::common::{AlbedoBound, BackArg, RepairArg};
+use crate::common::{back_parser, AlbedoBound, RepairArg};
 
 /// Flags of `relight batch`.
 #[derive(clap::Args)]
@@ -93,8 +92,8 @@ pub struct Args {
     pub jobs: Option<usize>,
     /// What the environment does behind the face (§6). Default: none with --from (as
     /// `relight transfer`), dark otherwise (as `relight apply` and `rotate`).
-    #[arg(long, value_enum, value_name = "MODE")]
-    pub back: Option<BackArg>,
+    #[arg(long, value_parser = back_parser(), value_name = "MODE")]
+    pub back: Option<BackMode>,
     /// The §5.1 repair.
     #[arg(long, value_enum, default_value_t = RepairArg::Auto, value_name = "MODE")]
     pub repair: RepairArg,
@@ -136,18 +135,8 @@ impl std::str::FromStr for Shard {
 
 impl Shard {
     fn contains(&self, rel: &Path) -> bool {
-        fnv1a(rel.to_string_lossy().as_bytes()) % self.count == self.index
+        relight::augment::fnv1a(rel.to_string_lossy().as_bytes()) % self.count == self.index
     }
-}
-
-/// FNV-1a 64: a stable hash (same on every machine and Rust version), for shards and seeds.
-fn fnv1a(bytes: &[u8]) -> u64 {
-    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
-    for b in bytes {
-        h ^= u64::from(*b);
-        h = h.wrapping_mul(0x0000_0100_0000_01b3);
-    }
-    h
 }
 
 /// File extensions that batch picks up in folders.
@@ -299,18 +288,17 @@ enum Mode {
     Yaw(f32),
     Augment {
         n: u32,
-        seed: u64,
-        envs: Vec<PathBuf>,
+        augment: relight::augment::Augment,
     },
 }
 
 impl Mode {
     /// The `--back` of a batch that names none: that of the single-photo command it mirrors
     /// (`transfer` for --from, `apply` for --light, `rotate` for --yaw and --augment).
-    fn default_back(&self) -> BackArg {
+    fn default_back(&self) -> BackMode {
         match self {
-            Mode::From(_) => BackArg::None,
-            Mode::Light(_) | Mode::Yaw(_) | Mode::Augment { .. } => BackArg::Dark,
+            Mode::From(_) => BackMode::None,
+            Mode::Light(_) | Mode::Yaw(_) | Mode::Augment { .. } => BackMode::Dark,
         }
     }
 }
@@ -454,7 +442,7 @@ pub fn execute(args: &Args, relighter: &Relighter, cancel: &AtomicBool) -> anyho
     let skipped = AtomicUsize::new(0);
     let written = AtomicUsize::new(0);
     let analyze = AnalyzeOptions {
-        back: args.back.unwrap_or(mode.default_back()).into(),
+        back: args.back.unwrap_or(mode.default_back()),
         ..AnalyzeOptions::default()
     };
     let relight_opts = RelightOptions {
@@ -613,13 +601,13 @@ fn resolve_mode(args: &Args, relighter: &Relighter) -> anyhow::Result<Mode> {
         let faces = relighter.analyze(
             &photo,
             &AnalyzeOptions {
-                back: args.back.unwrap_or(BackArg::None).into(),
+                back: args.back.unwrap_or(BackMode::None),
                 ..Default::default()
             },
         )?;
         let first = faces
             .first()
-            .ok_or_else(|| crate::exit::NoFace(reference.display().to_string()))?;
+            .ok_or_else(|| relight::Error::NoFace(reference.display().to_string()))?;
         if faces.len() > 1 {
             eprintln!(
                 "relight: {} has {} faces; copying the light of face 0 (the largest)",
@@ -655,8 +643,10 @@ fn resolve_mode(args: &Args, relighter: &Relighter) -> anyhow::Result<Mode> {
         }
         return Ok(Mode::Augment {
             n,
-            seed: args.seed,
-            envs,
+            augment: relight::augment::Augment {
+                seed: args.seed,
+                environments: envs,
+            },
         });
     }
     bail!("say what to do: --light FILE, --from REF, --yaw DEG or --augment N")
@@ -686,7 +676,7 @@ fn process(
     let photo = LoadedPhoto::load(&item.path, None)?;
     let faces = relighter.analyze(&photo, analyze)?;
     if faces.is_empty() {
-        return Err(crate::exit::NoFace(item.path.display().to_string()).into());
+        return Err(relight::Error::NoFace(item.path.display().to_string()).into());
     }
     let coefficients: Vec<[[f32; 3]; 9]> = faces.iter().map(|f| f.estimate.sh.0).collect();
     let mut repair_share = vec![0.0f32; faces.len()];
@@ -734,60 +724,10 @@ fn target_for(
         Mode::Light(sh) => target::applied(face, sh, Intensity::Auto),
         Mode::From(sh) => target::transferred(face, sh, Keep::default()),
         Mode::Yaw(yaw) => target::rotated(&face.estimate, Rotation::new(*yaw, 0.0, 0.0)?),
-        Mode::Augment { seed, envs, .. } => {
-            let key =
-                fnv1a(rel.to_string_lossy().as_bytes()) ^ seed.wrapping_mul(0x9e37_79b9_7f4a_7c15);
-            let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(key.wrapping_add(variant as u64));
-            let gain = rng.random_range(-0.35f32..0.35).exp();
-            let light = if !envs.is_empty() && rng.random_bool(0.5) {
-                let env = &envs[rng.random_range(0..envs.len())];
-                let yaw = rng.random_range(0.0f32..360.0);
-                let sh = relight::lighting::load_lighting(env)
-                    .with_context(|| format!("reading environment {}", env.display()))?;
-                relight_sh::rotate::rotate(
-                    &sh,
-                    &relight_sh::rotate::Rotation::from_yaw_pitch_roll(f64::from(yaw), 0.0, 0.0)
-                        .map_err(|e| anyhow::anyhow!("{e}"))?,
-                )
-            } else {
-                random_lights(&mut rng)?
-            };
-            target::applied(face, &light, Intensity::Auto).scale(gain)
+        Mode::Augment { augment, .. } => {
+            augment.target(face, rel.to_string_lossy().as_bytes(), variant)?
         }
     })
-}
-
-/// A key light, a fill light and ambient, drawn from the distribution in `--help`.
-fn random_lights(rng: &mut rand_chacha::ChaCha8Rng) -> anyhow::Result<ShRgb> {
-    use relight_sh::lights::{blackbody_rgb, sum_lights, Light};
-    let dir = |az: f32, el: f32| {
-        let (az, el) = (az.to_radians(), el.to_radians());
-        [el.cos() * az.sin(), el.sin(), el.cos() * az.cos()]
-    };
-    let az = rng.random_range(-80.0f32..80.0);
-    let el = rng.random_range(-15.0f32..60.0);
-    let radius = rng.random_range(5.0f32..40.0);
-    let color = blackbody_rgb(rng.random_range(2700.0f32..7500.0));
-    let fill = rng.random_range(0.0f32..0.5);
-    let ambient = rng.random_range(0.05f32..0.35);
-    let lights = [
-        Light::Disc {
-            direction: dir(az, el),
-            radius_deg: radius,
-            color,
-            intensity: 1.0,
-        },
-        Light::Directional {
-            direction: dir(-az * 0.8, el * 0.5),
-            color: [1.0; 3],
-            intensity: fill,
-        },
-        Light::Ambient {
-            color: [1.0; 3],
-            intensity: ambient,
-        },
-    ];
-    sum_lights(&lights).map_err(|e| anyhow::anyhow!("{e}"))
 }
 
 #[cfg(test)]

@@ -896,7 +896,7 @@ fn batch_bench(args: BatchBenchArgs) -> anyhow::Result<()> {
             force: false,
             shard: None,
             jobs: Some(jobs),
-            back: Some(crate::common::BackArg::Dark),
+            back: Some(relight::BackMode::Dark),
             repair: args.repair,
             albedo_bound: AlbedoBound(Some(relight::MAX_ALBEDO_QUANTILE)),
             quiet: true,

@@ -59,8 +59,12 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         rotation: args.rotate,
     };
     let relighter = Relighter::for_few_photos();
-    let (mut photo, faces) =
-        common::load_and_analyze(&relighter, &args.photo, &args.input, common::BackArg::Dark)?;
+    let (mut photo, faces) = common::load_and_analyze(
+        &relighter,
+        &args.photo,
+        &args.input,
+        relight::BackMode::Dark,
+    )?;
     common::say_faces(&faces, faces.first().map_or(0, |f| f.faces_found));
     let jobs: Vec<RelightJob<'_>> = faces
         .iter()

@@ -5,7 +5,7 @@
 //! Writes into DIR (names and fields are read by outside scripts: keep them stable):
 //! - `landmarks.json`: `{"version": 1, "image": {"width", "height"}, "faces": [{"bbox": [x, y, w,
 //!   h], "score", "landmarks": 468 × [x, y, z]}]}`, image pixels of the upright photo
-//!   (`relight_face::landmarks_file`); readable back with `--landmarks`.
+//!   (`relight::geometry_files`); readable back with `--landmarks`.
 //! - `normals.png`: RGB = (n + 1)/2 of the camera-frame normal (x right, y up, z toward the
 //!   viewer); black (0, 0, 0) off the faces.
 //! - `mask.png`: 8-bit soft face mask (255 inside, feathered edge).
@@ -16,9 +16,6 @@ use std::path::{Path, PathBuf};
 
 use anyhow::Context as _;
 use relight::{FaceSelect, LandmarkInput, LoadedPhoto, Relighter};
-use relight_face::{landmarks_file, raster};
-
-use crate::exit::NoFace;
 
 /// Flags of `relight geometry`.
 #[derive(clap::Args)]
@@ -68,10 +65,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     };
     let select = args.face.map_or(FaceSelect::All, FaceSelect::Index);
     let relighter = Relighter::for_few_photos();
-    let (count, geo) = match relighter.geometry(&photo, landmarks.as_ref(), select) {
-        Err(relight::Error::NoFace(name)) => return Err(NoFace(name).into()),
-        r => r?,
-    };
+    let (count, geo) = relighter.geometry(&photo, landmarks.as_ref(), select)?;
 
     // Refuse before writing anything, so an existing file never leaves a half-written folder.
     std::fs::create_dir_all(&args.output)
@@ -85,33 +79,14 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         relight::check_output(p, &inputs, args.force)?;
     }
 
-    let (w, h) = (photo.photo.width(), photo.photo.height());
-    let faces: Vec<relight_face::Face> = geo.iter().map(|(_, g)| g.face.clone()).collect();
-    let maps: Vec<relight_face::FaceMaps> = geo.iter().map(|(_, g)| g.maps.clone()).collect();
-    let json = landmarks_file::write_landmarks(w, h, &faces).context("landmarks.json")?;
-    relight::save_text(&json, &paths[0], &inputs, args.force)?;
+    let chosen: Vec<&relight::Geometry> = geo.iter().map(|(_, g)| g).collect();
+    let files = relight::geometry_files(&photo, &chosen)?;
+    relight::save_text(&files.landmarks_json, &paths[0], &inputs, args.force)?;
     let src = Some(args.photo.as_path());
-    relight::save_png(
-        raster::normals_rgb(w, h, &maps),
-        &paths[1],
-        &[src],
-        args.force,
-    )?;
-    relight::save_png(
-        raster::mask_gray(w, h, &maps),
-        &paths[2],
-        &[src],
-        args.force,
-    )?;
-    relight::save_png(
-        raster::regions_rgb(w, h, &maps),
-        &paths[3],
-        &[src],
-        args.force,
-    )?;
-    let mut overlay = photo.photo.to_rgb8();
-    raster::draw_overlay(&mut overlay, &faces);
-    relight::save_png(overlay, &paths[4], &[src], args.force)?;
+    relight::save_png(files.normals, &paths[1], &[src], args.force)?;
+    relight::save_png(files.mask, &paths[2], &[src], args.force)?;
+    relight::save_png(files.regions, &paths[3], &[src], args.force)?;
+    relight::save_png(files.overlay, &paths[4], &[src], args.force)?;
 
     let which = match args.face {
         Some(i) => format!("face {i} of {count}"),

@@ -1,7 +1,6 @@
 //! `relight light FILE [--json]`: the canonical coefficients of a lighting — a JSON lighting file
 //! or an `.hdr` / `.exr` environment — as the radiance environment map of Wen, Liu & Huang eq. 16
-//! (albedo 1, camera frame, relight's units). Glue only: `relight::lighting` loads,
-//! `relight_sh` computes.
+//! (albedo 1, camera frame, relight's units). Glue only: `relight::lighting` loads and computes.
 //!
 //! Text output (for people): a table of the 9 coefficients and a summary. `--json` output (read by
 //! outside scripts: keep it stable) is a valid version-1 lighting file:
@@ -16,8 +15,7 @@ use std::io::Write as _;
 use std::path::PathBuf;
 
 use anyhow::Context as _;
-use relight_sh::lights::summarize;
-use relight_sh::plausible::check_nonnegative;
+use relight::lighting::{canonical_json, check_nonnegative, summarize};
 
 /// Flags of `relight light`.
 #[derive(clap::Args)]
@@ -39,20 +37,12 @@ const NAMES: [&str; 9] = [
 /// Runs `relight light`.
 pub fn run(args: Args) -> anyhow::Result<()> {
     let sh = relight::lighting::load_lighting(&args.file)?;
-    let s = summarize(&sh);
-    let check = check_nonnegative(&sh);
     let mut out = String::new();
     if args.json {
-        let summary = serde_json::json!({
-            "direction": s.direction,
-            "color": s.color,
-            "mean": s.mean,
-            "ambient": s.ambient,
-            "concentration": s.concentration,
-            "min_radiance": check.min,
-        });
-        out.push_str(&relight_sh::json::to_json(&sh, Some(&summary)));
+        out.push_str(&canonical_json(&sh));
     } else {
+        let s = summarize(&sh);
+        let check = check_nonnegative(&sh);
         out.push_str(&format!(
             "# {}: radiance environment map, 9 SH coefficients (l <= 2), camera frame (x right, y up, z toward viewer), albedo 1\n",
             args.file.display()

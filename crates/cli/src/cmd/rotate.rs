@@ -122,8 +122,12 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let yaw = args.yaw.expect("clap requires --yaw without --sequence");
     let rotation = Rotation::new(yaw, args.pitch, args.roll)?;
     let relighter = Relighter::for_few_photos();
-    let (mut photo, faces) =
-        common::load_and_analyze(&relighter, &args.photo, &args.input, common::BackArg::Dark)?;
+    let (mut photo, faces) = common::load_and_analyze(
+        &relighter,
+        &args.photo,
+        &args.input,
+        relight::BackMode::Dark,
+    )?;
     common::say_faces(&faces, faces.first().map_or(0, |f| f.faces_found));
     let jobs = rotate_frame(&faces, rotation);
     common::relight_and_write(&mut photo, &jobs, &args.output)?;
@@ -155,11 +159,15 @@ fn run_sequence(args: &Args, seq: &Sequence) -> anyhow::Result<()> {
         );
     }
     relight::check_output(out, &[args.photo.as_path()], args.output.force)?;
-    let mut writer = relight_photo::AnimWriter::create(out, args.fps, args.output.force)
+    let mut writer = relight::AnimWriter::create(out, args.fps, args.output.force)
         .with_context(|| format!("cannot write {}", out.display()))?;
     let relighter = Relighter::for_few_photos();
-    let (photo, faces) =
-        common::load_and_analyze(&relighter, &args.photo, &args.input, common::BackArg::Dark)?;
+    let (photo, faces) = common::load_and_analyze(
+        &relighter,
+        &args.photo,
+        &args.input,
+        relight::BackMode::Dark,
+    )?;
     common::say_faces(&faces, faces.first().map_or(0, |f| f.faces_found));
     let yaws = seq.yaws();
     let bar = indicatif::ProgressBar::new(yaws.len() as u64);
@@ -205,22 +213,16 @@ fn run_sequence(args: &Args, seq: &Sequence) -> anyhow::Result<()> {
 /// The rotated radiance environment map as a lit sphere in the frame's lower right corner.
 fn draw_inset(frame: &mut image::RgbImage, sh: &relight::ShRgb) -> anyhow::Result<()> {
     let size = (frame.width().min(frame.height()) / 4).clamp(16, 256);
-    let pic = relight_sh::sphere::sphere_picture(
-        sh,
-        size,
-        relight_sh::sphere::Exposure::Auto { ev: 0.0 },
-    )
-    .map_err(|e| anyhow::anyhow!("drawing the inset sphere: {e}"))?;
+    let pic = relight::sphere::sphere_image(sh, size, relight::sphere::Exposure::Auto { ev: 0.0 })
+        .map_err(|e| anyhow::anyhow!("drawing the inset sphere: {e}"))?;
     let (x0, y0) = (
         frame.width().saturating_sub(size + 4),
         frame.height().saturating_sub(size + 4),
     );
-    for y in 0..pic.height {
-        for x in 0..pic.width {
-            let (fx, fy) = (x0 + x, y0 + y);
-            if fx < frame.width() && fy < frame.height() {
-                frame.put_pixel(fx, fy, image::Rgb(pic.pixels[(y * pic.width + x) as usize]));
-            }
+    for (x, y, p) in pic.enumerate_pixels() {
+        let (fx, fy) = (x0 + x, y0 + y);
+        if fx < frame.width() && fy < frame.height() {
+            frame.put_pixel(fx, fy, *p);
         }
     }
     Ok(())

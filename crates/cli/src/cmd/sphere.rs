@@ -1,12 +1,11 @@
 //! `relight sphere LIGHT -o sphere.png`: a lighting drawn as the lit sphere of Wen, Liu & Huang's
 //! Fig. 5 insets (the radiance environment map `I_sphere(n)` of eq. 2 / 16 on a white diffuse
 //! sphere seen from the camera), or with `--latlong` unrolled as a lat-long map. Glue only: the
-//! picture is drawn by `relight_sh::sphere` and written atomically by `relight_photo::save`.
+//! picture is drawn by `relight::sphere` and written atomically by `relight::save_image`.
 
 use std::path::PathBuf;
 
-use relight_photo::{DynamicImage, SaveOptions};
-use relight_sh::sphere::{latlong_picture, sphere_picture, Exposure};
+use relight::sphere::{latlong_image, sphere_image, Exposure};
 
 /// Flags of `relight sphere`.
 #[derive(clap::Args)]
@@ -21,7 +20,7 @@ pub struct Args {
     pub output: PathBuf,
     /// Side of the sphere picture in pixels (the lat-long view is 2·N × N).
     #[arg(long, value_name = "N", default_value_t = 256,
-          value_parser = clap::value_parser!(u32).range(1..=i64::from(relight_sh::sphere::MAX_SIZE)))]
+          value_parser = clap::value_parser!(u32).range(1..=i64::from(relight::sphere::MAX_SIZE)))]
     pub size: u32,
     /// Fixed exposure in stops: radiance × 2^EV, so at 0 relight's 1.0 (the photo's white) is
     /// white. Default: auto exposure (the brightest channel on the picture is white).
@@ -51,22 +50,11 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         Some(ev) => Exposure::Fixed { ev },
         None => Exposure::Auto { ev: 0.0 },
     };
-    let pic = if args.latlong {
-        latlong_picture(&sh, args.size, exposure)?
+    let img = if args.latlong {
+        latlong_image(&sh, args.size, exposure)?
     } else {
-        sphere_picture(&sh, args.size, exposure)?
+        sphere_image(&sh, args.size, exposure)?
     };
-    let mut img = DynamicImage::new_rgb8(pic.width, pic.height);
-    if let Some(buf) = img.as_mut_rgb8() {
-        for (dst, src) in buf.pixels_mut().zip(pic.pixels.iter()) {
-            dst.0 = *src;
-        }
-    }
-    let opts = SaveOptions {
-        force: args.force,
-        inputs: vec![args.light.clone()],
-        ..SaveOptions::default()
-    };
-    relight_photo::save(&img, &args.output, &opts)?;
+    relight::save_image(img, &args.output, &[args.light.as_path()], args.force)?;
     Ok(())
 }

@@ -82,7 +82,8 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             .context("cannot read the bound address")?;
         let token = server::security::Token::random()
             .map_err(|e| anyhow::anyhow!("cannot draw a random token: {e}"))?;
-        let engine = server::engine::library_engine();
+        let engine: std::sync::Arc<dyn server::engine::Engine> =
+            std::sync::Arc::new(server::library::LibraryEngine::new());
         let app = server::App::new(engine, token.clone(), local, limits);
         if let Some(bytes) = initial {
             let name = args

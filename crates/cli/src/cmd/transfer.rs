@@ -11,7 +11,8 @@ use std::path::PathBuf;
 
 use relight::{target, AnalyzeOptions, FaceSelect, Keep, LandmarkInput, RelightJob, Relighter};
 
-use crate::common::{self, BackArg, InputArgs, OutputArgs};
+use crate::common::{self, InputArgs, OutputArgs};
+use relight::BackMode;
 
 /// Flags of `relight transfer`.
 #[derive(clap::Args)]
@@ -54,7 +55,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             None => None,
         },
         face: FaceSelect::Index(args.ref_face),
-        back: args.input.back_or(BackArg::None).into(),
+        back: args.input.back_or(BackMode::None),
     };
     // Two photos and the models: the models load while both photos decode, then the two
     // photos are analyzed side by side (loading is most of this command's wall time).
@@ -87,10 +88,10 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     );
     let (mut photo, reference) = (photos.0?, photos.1?);
     models?;
-    let opts = args.input.analyze_options(BackArg::None)?;
+    let opts = args.input.analyze_options(BackMode::None)?;
     let (faces, ref_faces) = rayon::join(
-        || common::analyze(&relighter, &photo, &opts),
-        || common::analyze(&relighter, &reference, &ref_opts),
+        || relighter.analyze(&photo, &opts),
+        || relighter.analyze(&reference, &ref_opts),
     );
     let faces = faces?;
     common::say_faces(&faces, faces.first().map_or(0, |f| f.faces_found));

@@ -25,12 +25,11 @@ use axum::http::header;
 use axum::response::{IntoResponse, Response};
 use axum::routing::{get, post};
 use axum::{Json, Router};
-use relight_sh::{ShRgb, SH_COUNT};
 use serde::Deserialize;
 use serde_json::{json, Value};
 
-use super::brush::{self, Stroke};
-use relight::{BackMode, RepairMode};
+use relight::brush::{self, Stroke};
+use relight::{BackMode, RepairMode, ShRgb, SH_COUNT};
 
 use super::engine::{AnalyzeOptions, KeepLook, StudioError};
 use super::preview::{self, FacePreview};
@@ -308,7 +307,12 @@ async fn brush_solve(
     face_of(&e, n)?;
     let sh = blocking(move || {
         let f = &e.preview.faces[n];
-        brush::solve(f, &current, &req.strokes).map_err(|e| StudioError::BadInput(e.to_string()))
+        let surface = brush::Surface {
+            window: f.window,
+            texels: &f.texels,
+        };
+        brush::solve(surface, &current, &req.strokes)
+            .map_err(|e| StudioError::BadInput(e.to_string()))
     })
     .await?;
     Ok(Json(json!({ "sh": sh_json(&sh) })))
@@ -379,7 +383,7 @@ async fn hdr(
 /// face's skin tint, so the file holds the map divided by it).
 pub fn lighting_file(sh: &ShRgb, tint: [f32; 3]) -> String {
     let k: [f32; 3] = std::array::from_fn(|c| if tint[c] > 1e-6 { 1.0 / tint[c] } else { 1.0 });
-    relight_sh::json::to_json(&sh.scale_rgb(k), None)
+    relight::lighting::to_json(&sh.scale_rgb(k), None)
 }
 
 async fn lighting(

@@ -4,15 +4,13 @@
 //! environment onto the 9 coefficients.
 //!
 //! The server talks to an [`Engine`] so that its security and API tests run on a small
-//! stand-in (in `tests.rs`) without models; the program uses [`library_engine`].
+//! stand-in (in `tests.rs`) without models; the program uses `library::LibraryEngine`.
 
 use std::any::Any;
 use std::sync::Arc;
 
 use axum::http::StatusCode;
-use relight::{BackMode, RepairMode};
-use relight_face::FaceMaps;
-use relight_sh::ShRgb;
+use relight::{BackMode, FaceMaps, RepairMode, ShRgb};
 
 /// Options of one analysis.
 #[derive(Clone, Copy, Debug)]
@@ -49,7 +47,7 @@ pub struct FaceResult {
     /// The face's mean brightness under its own map (mean over skin and channels): the unit of
     /// the editor's lights and ambient, as in `relight edit`.
     pub level: f32,
-    /// The brightest plausible albedo of the ratio's bound (`relight_relit::bound_ratio`,
+    /// The brightest plausible albedo of the ratio's bound (`relight::RatioOptions`,
     /// `FaceAnalysis::max_albedo`), which the preview applies like the export; `None` = unbounded.
     pub max_albedo: Option<f32>,
 }
@@ -180,9 +178,4 @@ pub trait Engine: Send + Sync + 'static {
         opts: &AnalyzeOptions,
         keep: KeepLook,
     ) -> Result<ShRgb, StudioError>;
-}
-
-/// The engine backed by the relight library.
-pub fn library_engine() -> Arc<dyn Engine> {
-    Arc::new(super::library::LibraryEngine::new())
 }

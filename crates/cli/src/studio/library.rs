@@ -8,10 +8,8 @@ use std::sync::Arc;
 
 use relight::{
     target, FaceAnalysis, Intensity, Keep, Limits, LoadedPhoto, RelightJob, RelightOptions,
-    Relighter, RepairMode,
+    Relighter, RepairMode, ShRgb,
 };
-use relight_photo::hdr::{decode_hdr, HdrFormat};
-use relight_sh::ShRgb;
 
 use super::engine::{
     Analysis, AnalyzeOptions, Engine, Exported, FaceResult, KeepLook, Pixels, StudioError,
@@ -63,7 +61,7 @@ fn limits(o: &AnalyzeOptions) -> Limits {
 /// The library's errors as the client sees them: one line, the status that fits.
 fn map_err(e: relight::Error) -> StudioError {
     use relight::Error as E;
-    use relight_photo::PhotoError as P;
+    use relight::PhotoError as P;
     match e {
         E::NoFace(_) => StudioError::NoFace,
         E::Photo(P::Limits { message, .. }) => {
@@ -165,20 +163,15 @@ impl Engine for LibraryEngine {
             ..RelightOptions::default()
         };
         let relit = relight::relight(&k.photo, &[job], &opts).map_err(map_err)?;
-        let img = k.photo.encode(&relit).map_err(map_err)?;
-        let save = relight_photo::SaveOptions::like(&k.photo.photo);
-        let format = k.photo.photo.format;
-        let bytes = relight_photo::encode_to_vec(&img, format, &save)
+        let e = k
+            .photo
+            .encode_to_vec(&relit)
             .map_err(|e| StudioError::Internal(e.to_string()))?;
-        let (mime, ext) = match format {
-            relight_photo::ImageFormat::Jpeg => ("image/jpeg", "jpg"),
-            relight_photo::ImageFormat::WebP => ("image/webp", "webp"),
-            relight_photo::ImageFormat::Tiff => ("image/tiff", "tif"),
-            relight_photo::ImageFormat::Pnm => ("image/x-portable-anymap", "pnm"),
-            relight_photo::ImageFormat::Gif => ("image/gif", "gif"),
-            _ => ("image/png", "png"),
-        };
-        Ok(Exported { bytes, mime, ext })
+        Ok(Exported {
+            bytes: e.bytes,
+            mime: e.mime,
+            ext: e.extension,
+        })
     }
 
     fn hdr_target(
@@ -190,26 +183,13 @@ impl Engine for LibraryEngine {
         intensity: Option<f32>,
     ) -> Result<ShRgb, StudioError> {
         let k = kept(a)?;
-        // The format from the file's magic number (an upload has no trustworthy name).
-        let format = if bytes.starts_with(b"#?") {
-            HdrFormat::Radiance
-        } else if bytes.starts_with(&[0x76, 0x2f, 0x31, 0x01]) {
-            HdrFormat::OpenExr
-        } else {
-            return Err(StudioError::BadInput(
-                "not an HDR environment: expected a Radiance .hdr or an OpenEXR .exr file".into(),
-            ));
-        };
-        let map = decode_hdr(bytes, format, "the HDR upload")
-            .map_err(|e| StudioError::BadInput(e.to_string()))?;
-        let light = relight_sh::project::latlong_to_radiance(
-            map.width,
-            map.height,
-            &map.pixels,
+        let light = relight::lighting::environment_coefficients_from_bytes(
+            bytes,
+            "the HDR upload",
             f64::from(yaw_deg),
             1.0,
         )
-        .map_err(|e| StudioError::BadInput(format!("cannot project the HDR: {e}")))?;
+        .map_err(|e| StudioError::BadInput(e.to_string()))?;
         let intensity = match intensity {
             None => Intensity::Auto,
             Some(v) => Intensity::Value(v),

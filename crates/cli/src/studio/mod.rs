@@ -12,7 +12,6 @@
 
 pub mod api;
 pub mod assets;
-pub mod brush;
 pub mod engine;
 pub mod library;
 pub mod preview;

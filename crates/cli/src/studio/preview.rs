@@ -18,7 +18,7 @@ pub struct FacePreview {
     /// `width × height` texels of [nx, ny, nz, mask], row-major, top row first.
     pub texels: Vec<[f32; 4]>,
     /// `width × height` shares of skin (the ratio's bound applies there, as in
-    /// `relight_relit::bound_ratio`): 0 or 1 at factor 1, the box-filtered share otherwise.
+    /// `relight::bound_ratio`): 0 or 1 at factor 1, the box-filtered share otherwise.
     pub skin: Vec<f32>,
 }
 
@@ -135,7 +135,7 @@ pub fn build(a: &Analysis, side: u32) -> Preview {
     }
 }
 
-fn face_preview(m: &relight_face::FaceMaps, k: u32, pw: u32, ph: u32) -> FacePreview {
+fn face_preview(m: &relight::FaceMaps, k: u32, pw: u32, ph: u32) -> FacePreview {
     let win = m.window;
     let x0 = win.x0 / k;
     let y0 = win.y0 / k;
@@ -165,7 +165,7 @@ fn face_preview(m: &relight_face::FaceMaps, k: u32, pw: u32, ph: u32) -> FacePre
                     nsum[1] += nn[1];
                     nsum[2] += nn[2];
                     msum += m.mask[i];
-                    ssum += f32::from(u8::from(m.region[i] == relight_face::Region::Skin as u8));
+                    ssum += f32::from(u8::from(m.region[i] == relight::Region::Skin as u8));
                 }
             }
             skin[((py - y0) * ww + (px - x0)) as usize] = ssum / area;

@@ -9,8 +9,7 @@ use std::sync::Arc;
 
 use axum::body::Body;
 use axum::http::{Request, StatusCode};
-use relight_face::{FaceMaps, Window};
-use relight_sh::ShRgb;
+use relight::{FaceMaps, ShRgb, Window};
 use serde_json::Value;
 use tower::ServiceExt;
 
@@ -70,8 +69,7 @@ impl Engine for StandIn {
                 maps.depth.push(0.0);
             }
         }
-        let mut sh = ShRgb::ZERO;
-        sh.0[0] = [0.5 / relight_sh::basis::C00; 3];
+        let sh = ShRgb::uniform([0.5; 3]);
         Ok(Analysis {
             width: w,
             height: h,
@@ -461,8 +459,8 @@ async fn brush_export_and_hdr_round_trip() {
         .unwrap();
     let (s, b) = send(&app, r).await;
     assert_eq!(s, StatusCode::OK);
-    let parsed = relight_sh::json::parse(std::str::from_utf8(&b).unwrap()).unwrap();
-    let relight_sh::json::LightingFile::Coefficients(c) = parsed else {
+    let parsed = relight::lighting::parse(std::str::from_utf8(&b).unwrap()).unwrap();
+    let relight::lighting::LightingFile::Coefficients(c) = parsed else {
         panic!("not coefficients")
     };
     let c0 = sh[0][0].as_f64().unwrap() as f32;
