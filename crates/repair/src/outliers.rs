@@ -351,7 +351,10 @@ fn median(v: &mut [f32]) -> f32 {
 /// One fused pass classifies every skin pixel without writing anything per pixel: only rows
 /// that hold an outlier are kept, so a face without outliers costs a skin count, the residual
 /// statistics over a subsample and that one pass — no per-pixel mask is built until an outlier
-/// is found (the empty mask's zeroed buffers are lazily mapped pages).
+/// is found (the empty mask's zeroed buffers are lazily mapped pages). The steps: count the
+/// skin ([`count_skin`]), the robust centre and scale of the residual
+/// ([`residual_statistics`]), the fused classification ([`classify_rows`]), then dropping the
+/// specks ([`drop_specks`]) and dilating the rest into the mask ([`dilate_into_mask`]).
 pub fn detect_outliers(
     input: &RepairInput<'_>,
     opts: &OutlierOptions,
@@ -359,11 +362,48 @@ pub fn detect_outliers(
     input.validate()?;
     opts.validate()?;
     let (w, h) = (input.width, input.height);
-    let n = w * h;
+    let skin_pixels = count_skin(input, opts.min_target_mask);
+    let mut mask = OutlierMask::empty(w, h);
+    mask.skin_pixels = skin_pixels;
+    mask.dark_test = (opts.max_relative_error, opts.brightness_floor);
+    if skin_pixels == 0 {
+        return Ok(mask);
+    }
+    let residual_test = opts.k_mad.is_finite();
+    let (centre, scale) = if residual_test {
+        residual_statistics(input, opts, skin_pixels)
+    } else {
+        ([0.0; 3], [f32::INFINITY; 3])
+    };
+    let table = NoiseTable::new(input.quantization);
+    let cls = Classifier {
+        input,
+        opts,
+        table: &table,
+        dark_bound: table.sqrt_bound(),
+        sat: opts
+            .saturation_level
+            .unwrap_or_else(|| input.quantization.saturation_level()),
+        residual_test,
+        centre,
+        limit: scale.map(|s| opts.k_mad * s),
+    };
+    let rows = classify_rows(&cls);
+    if rows.is_empty() {
+        return Ok(mask);
+    }
+    let (mut raw_ch, mut raw_cause) = raw_mask(w, h, &rows, &mut mask.counts);
+    drop(rows);
+    mask.counts.specks_dropped = drop_specks(w, h, &mut raw_ch, &mut raw_cause, opts.min_speck);
+    dilate_into_mask(input, opts, &raw_ch, &raw_cause, &mut mask);
+    Ok(mask)
+}
+
+/// The number of skin pixels that can be outliers: skin label and face mask above
+/// `min_target` (the denominator of [`OutlierMask::share`]).
+fn count_skin(input: &RepairInput<'_>, min_target: f32) -> usize {
     let label = input.skin_label;
-    let min_mask = opts.min_mask;
-    let min_target = opts.min_target_mask;
-    let skin_pixels = input
+    input
         .region
         .par_chunks(1 << 16)
         .zip(input.mask.par_chunks(1 << 16))
@@ -373,93 +413,85 @@ pub fn detect_outliers(
                 .map(|(&r, &m)| ((r == label) & (m > min_target)) as usize)
                 .sum::<usize>()
         })
-        .sum::<usize>();
-    let mut mask = OutlierMask::empty(w, h);
-    mask.skin_pixels = skin_pixels;
-    mask.dark_test = (opts.max_relative_error, opts.brightness_floor);
-    if skin_pixels == 0 {
-        return Ok(mask);
-    }
+        .sum::<usize>()
+}
 
-    // Robust centre and scale of the Lambertian residual I − E(n), over the skin the
-    // estimation trusted.
+/// Robust centre and scale per channel of the relative Lambertian residual `I / E(n) − 1`
+/// against the fitted radiance map of eq. 16: its median and `1.4826 · MAD`, over the skin the
+/// estimation trusted.
+///
+/// Over a regular subsample of at least 2^16 skin pixels: as robust as over all of them, at a
+/// fraction of the cost on a megapixel face. The stride is odd so it does not alias with the
+/// rows.
+fn residual_statistics(
+    input: &RepairInput<'_>,
+    opts: &OutlierOptions,
+    skin_pixels: usize,
+) -> ([f32; 3], [f32; 3]) {
+    let stride = ((skin_pixels >> 16).max(1)) | 1;
+    let mut samples = sample_residuals(input, opts, stride);
+    let mut centre = [0.0f32; 3];
+    let mut mad = [0.0f32; 3];
+    for (c, v) in samples.iter_mut().enumerate() {
+        centre[c] = median(v);
+        for e in v.iter_mut() {
+            *e = (*e - centre[c]).abs();
+        }
+        mad[c] = 1.4826 * median(v);
+    }
+    (centre, mad)
+}
+
+/// The relative residual of every `stride`-th pixel that the estimation trusted (skin inside
+/// `min_mask`, robust weight at least `min_weight`), per channel where the shading is light.
+///
+/// One walk over the subsample gathers all three channels (a stride of 9 pixels touches nearly
+/// every cache line, so three walks would cost three passes), in parallel blocks: the median of
+/// a multiset does not depend on the order.
+fn sample_residuals(
+    input: &RepairInput<'_>,
+    opts: &OutlierOptions,
+    stride: usize,
+) -> [Vec<f32>; 3] {
+    let n = input.len();
     let trusted = |i: usize| {
-        input.is_skin(i, min_mask)
+        input.is_skin(i, opts.min_mask)
             && input
                 .robust_weights
                 .is_none_or(|wt| wt[i] >= opts.min_weight)
     };
-    let residual_test = opts.k_mad.is_finite();
-    // The median and MAD of a regular subsample of at least 2^16 skin pixels: as robust as
-    // of all of them, at a fraction of the cost on a megapixel face. The stride is odd so it
-    // does not alias with the rows.
-    let stride = ((skin_pixels >> 16).max(1)) | 1;
-    let (centre, scale) = if residual_test {
-        let mut centre = [0.0f32; 3];
-        let mut mad = [0.0f32; 3];
-        // One walk over the subsample gathers all three channels (a stride of 9 pixels
-        // touches nearly every cache line, so three walks would cost three passes).
-        // Gathered in parallel blocks: the median of a multiset does not depend on the order.
-        let block = stride * 4096;
-        let parts: Vec<[Vec<f32>; 3]> = (0..n.div_ceil(block))
-            .into_par_iter()
-            .map(|b| {
-                let mut part: [Vec<f32>; 3] = std::array::from_fn(|_| Vec::with_capacity(4096));
-                for i in (b * block..((b + 1) * block).min(n)).step_by(stride) {
-                    if !trusted(i) {
-                        continue;
-                    }
-                    for (c, v) in part.iter_mut().enumerate() {
-                        if input.shading[i][c] > MIN_SHADING {
-                            v.push(relative_residual(input, i, c));
-                        }
+    let block = stride * 4096;
+    let parts: Vec<[Vec<f32>; 3]> = (0..n.div_ceil(block))
+        .into_par_iter()
+        .map(|b| {
+            let mut part: [Vec<f32>; 3] = std::array::from_fn(|_| Vec::with_capacity(4096));
+            for i in (b * block..((b + 1) * block).min(n)).step_by(stride) {
+                if !trusted(i) {
+                    continue;
+                }
+                for (c, v) in part.iter_mut().enumerate() {
+                    if input.shading[i][c] > MIN_SHADING {
+                        v.push(relative_residual(input, i, c));
                     }
                 }
-                part
-            })
-            .collect();
-        let mut scratch: [Vec<f32>; 3] = std::array::from_fn(|c| {
-            let mut v = Vec::with_capacity(parts.iter().map(|p| p[c].len()).sum());
-            for p in &parts {
-                v.extend_from_slice(&p[c]);
             }
-            v
-        });
-        drop(parts);
-        for (c, v) in scratch.iter_mut().enumerate() {
-            centre[c] = median(v);
-            for e in v.iter_mut() {
-                *e = (*e - centre[c]).abs();
-            }
-            mad[c] = 1.4826 * median(v);
+            part
+        })
+        .collect();
+    std::array::from_fn(|c| {
+        let mut v = Vec::with_capacity(parts.iter().map(|p| p[c].len()).sum());
+        for p in &parts {
+            v.extend_from_slice(&p[c]);
         }
-        (centre, mad)
-    } else {
-        ([0.0; 3], [f32::INFINITY; 3])
-    };
+        v
+    })
+}
 
-    let table = NoiseTable::new(input.quantization);
-    let sat = opts
-        .saturation_level
-        .unwrap_or_else(|| input.quantization.saturation_level());
-    let cls = Classifier {
-        input,
-        opts,
-        table: &table,
-        dark_bound: table.sqrt_bound(),
-        sat,
-        residual_test,
-        centre,
-        limit: [
-            opts.k_mad * scale[0],
-            opts.k_mad * scale[1],
-            opts.k_mad * scale[2],
-        ],
-    };
-
-    // The fused pass, row-parallel: each row is classified into a per-thread scratch row and
-    // kept (copied) only if it holds an outlier.
-    let rows: Vec<OutlierRow> = (0..h)
+/// The fused classification pass, row-parallel: each row is classified into a per-thread
+/// scratch row and kept (copied) only if it holds an outlier.
+fn classify_rows(cls: &Classifier<'_, '_>) -> Vec<OutlierRow> {
+    let w = cls.input.width;
+    (0..cls.input.height)
         .into_par_iter()
         .with_min_len(16)
         .map_init(
@@ -467,26 +499,41 @@ pub fn detect_outliers(
             |(ch_row, cause_row, suspect), y| cls.row(y, ch_row, cause_row, suspect),
         )
         .flatten()
-        .collect();
-    if rows.is_empty() {
-        return Ok(mask);
-    }
-    let mut raw_ch = vec![0u8; n];
-    let mut raw_cause = vec![0u8; n];
-    for r in &rows {
+        .collect()
+}
+
+/// The raw (undilated) channel and cause maps of the window from the kept rows, adding the
+/// rows' counts by cause to `counts`.
+fn raw_mask(
+    w: usize,
+    h: usize,
+    rows: &[OutlierRow],
+    counts: &mut CauseCounts,
+) -> (Vec<u8>, Vec<u8>) {
+    let mut raw_ch = vec![0u8; w * h];
+    let mut raw_cause = vec![0u8; w * h];
+    for r in rows {
         raw_ch[r.y * w..(r.y + 1) * w].copy_from_slice(&r.ch);
         raw_cause[r.y * w..(r.y + 1) * w].copy_from_slice(&r.cause);
-        mask.counts.non_lambertian += r.counts[0];
-        mask.counts.dark += r.counts[1];
-        mask.counts.saturated += r.counts[2];
+        counts.non_lambertian += r.counts[0];
+        counts.dark += r.counts[1];
+        counts.saturated += r.counts[2];
     }
-    drop(rows);
+    (raw_ch, raw_cause)
+}
 
-    mask.counts.specks_dropped = drop_specks(w, h, &mut raw_ch, &mut raw_cause, opts.min_speck);
-
-    // Dilate each channel's bits over the skin so borderline pixels go with their region.
-    let dil = dilate_bits(w, h, &raw_ch, opts.dilate);
-    for i in 0..n {
+/// Dilates each channel's bits by [`OutlierOptions::dilate`] so borderline pixels go with their
+/// region, and writes the result into `mask` over the pixels that can be outliers: a raw
+/// outlier keeps its causes, a pixel marked by the dilation alone gets [`CAUSE_DILATED`].
+fn dilate_into_mask(
+    input: &RepairInput<'_>,
+    opts: &OutlierOptions,
+    raw_ch: &[u8],
+    raw_cause: &[u8],
+    mask: &mut OutlierMask,
+) {
+    let dil = dilate_bits(input.width, input.height, raw_ch, opts.dilate);
+    for i in 0..input.len() {
         let d = dil[i];
         if d == 0 || !input.is_target(i, opts.min_target_mask) {
             continue;
@@ -500,7 +547,6 @@ pub fn detect_outliers(
         }
         mask.outliers += 1;
     }
-    Ok(mask)
 }
 
 /// One row of the raw classification that holds at least one outlier.
@@ -529,12 +575,13 @@ struct Classifier<'a, 'b> {
 impl Classifier<'_, '_> {
     /// Classifies row `y` into the scratch rows; returns the row if it holds an outlier.
     ///
-    /// Two stages. The first runs the tests of [`Classifier::pixel`] that can mark a pixel
-    /// without branches or look-ups on the row's slices, so the compiler can vectorize it, and
-    /// keeps a "suspect" flag per pixel. It is exact, not a heuristic: a pixel it clears is an
-    /// inlier (the dark test uses the bound `(a + b·√v) ≥ half_step(v)`, the residual test a
-    /// division-free form loosened by more than the rounding of either form). The second runs
-    /// the exact classification on the suspects only.
+    /// Two stages. The first, [`Classifier::screen`], runs the tests of [`Classifier::pixel`]
+    /// that can mark a pixel without branches or look-ups on the row's slices, so the compiler
+    /// can vectorize it, and keeps a "suspect" flag per pixel. It is exact, not a heuristic: a
+    /// pixel it clears is an inlier (the dark test uses the bound `(a + b·√v) ≥ half_step(v)`,
+    /// the residual test a division-free form loosened by more than the rounding of either
+    /// form). The second, [`Classifier::classify_suspects`], runs the exact classification on
+    /// the suspects only.
     fn row(
         &self,
         y: usize,
@@ -542,6 +589,15 @@ impl Classifier<'_, '_> {
         cause_row: &mut [u8],
         suspect: &mut [bool],
     ) -> Option<OutlierRow> {
+        if !self.screen(y, suspect) {
+            return None;
+        }
+        self.classify_suspects(y, ch_row, cause_row, suspect)
+    }
+
+    /// Stage 1 of [`Classifier::row`]: flags in `suspect` every pixel of row `y` that may be an
+    /// outlier (a superset of the outliers); returns whether any is.
+    fn screen(&self, y: usize, suspect: &mut [bool]) -> bool {
         let input = self.input;
         let opts = self.opts;
         let w = input.width;
@@ -605,9 +661,20 @@ impl Classifier<'_, '_> {
                 any |= sus;
             }
         }
-        if !any {
-            return None;
-        }
+        any
+    }
+
+    /// Stage 2 of [`Classifier::row`]: the exact classification of row `y`'s suspects into the
+    /// scratch rows (every other pixel is an inlier); the row with its counts by cause if it
+    /// holds an outlier.
+    fn classify_suspects(
+        &self,
+        y: usize,
+        ch_row: &mut [u8],
+        cause_row: &mut [u8],
+        suspect: &[bool],
+    ) -> Option<OutlierRow> {
+        let w = self.input.width;
         let mut marked = 0u8;
         for x in 0..w {
             let (ch, cause) = if suspect[x] {
@@ -790,6 +857,41 @@ mod tests {
         vec![v; n]
     }
 
+    /// Sets channel `c` of the pixels `xs × ys` of a `w`-wide image to `v`.
+    fn set_block(
+        img: &mut [[f32; 3]],
+        w: usize,
+        (xs, ys): (std::ops::Range<usize>, std::ops::Range<usize>),
+        c: usize,
+        v: f32,
+    ) {
+        for y in ys {
+            for x in xs.clone() {
+                img[y * w + x][c] = v;
+            }
+        }
+    }
+
+    /// The outliers of a `w × h` window of skin (mask 1) relit with ratio 1, so the relit
+    /// image is the photo itself.
+    fn detect_unit_ratio(
+        (w, h): (usize, usize),
+        original: &[[f32; 3]],
+        shading: &[[f32; 3]],
+        weights: Option<&[f32]>,
+        opts: &OutlierOptions,
+    ) -> OutlierMask {
+        let n = w * h;
+        let ratio = flat(n, [1.0; 3]);
+        let mask = vec![1.0; n];
+        let region = vec![crate::SKIN; n];
+        let mut input = RepairInput::new(w, h, original, original, &ratio, shading, &mask, &region);
+        if let Some(wt) = weights {
+            input = input.with_robust_weights(wt);
+        }
+        detect_outliers(&input, opts).unwrap()
+    }
+
     /// The fused pass's stage 1 must never clear a pixel the exact classification marks:
     /// random pixels over the whole range (crushed, saturated, unlit, huge ratios, NaN and ∞),
     /// residual limits from tight to loose, with and without robust weights.
@@ -939,20 +1041,12 @@ mod tests {
         let n = w * h;
         let original = flat(n, [0.3, 0.2, 0.1]);
         let mut shading = flat(n, [0.3, 0.2, 0.1]);
-        for y in 4..10 {
-            for x in 4..10 {
-                shading[y * w + x][2] = 0.0;
-            }
-        }
-        let ratio = flat(n, [1.0; 3]);
-        let mask = vec![1.0; n];
-        let region = vec![crate::SKIN; n];
-        let input = RepairInput::new(w, h, &original, &original, &ratio, &shading, &mask, &region);
+        set_block(&mut shading, w, (4..10, 4..10), 2, 0.0);
         let opts = OutlierOptions {
             dilate: 0,
             ..Default::default()
         };
-        let m = detect_outliers(&input, &opts).unwrap();
+        let m = detect_unit_ratio((w, h), &original, &shading, None, &opts);
         assert_eq!(m.counts.non_lambertian, 36);
         assert_eq!(m.channels[6 * w + 6], 0b100);
         assert_eq!(m.causes[6 * w + 6], CAUSE_NON_LAMBERTIAN);
@@ -978,17 +1072,14 @@ mod tests {
                 original[y * w + x][2] = 0.005;
             }
         }
-        let shading = original.clone();
-        let ratio = flat(n, [1.0; 3]);
-        let mask = vec![1.0; n];
-        let region = vec![crate::SKIN; n];
-        let input = RepairInput::new(w, h, &original, &original, &ratio, &shading, &mask, &region)
-            .with_robust_weights(&weights);
+        let detect = |opts: &OutlierOptions| {
+            detect_unit_ratio((w, h), &original, &original, Some(&weights), opts)
+        };
         let opts = OutlierOptions {
             dilate: 0,
             ..Default::default()
         };
-        let m = detect_outliers(&input, &opts).unwrap();
+        let m = detect(&opts);
         assert_eq!(m.channels[5 * w + 3], 0b111);
         assert_eq!(m.causes[5 * w + 3], CAUSE_NON_LAMBERTIAN);
         assert_eq!(m.channels[5 * w + 11], 0, "{:?}", m.counts);
@@ -998,7 +1089,7 @@ mod tests {
             weight_range: [f32::NEG_INFINITY, f32::INFINITY],
             ..opts
         };
-        assert_eq!(detect_outliers(&input, &all).unwrap().outliers, 32);
+        assert_eq!(detect(&all).outliers, 32);
     }
 
     #[test]
@@ -1009,20 +1100,12 @@ mod tests {
         let n = w * h;
         let shading = flat(n, [0.3, 0.2, 0.1]);
         let mut original = shading.clone();
-        for y in 5..11 {
-            for x in 5..11 {
-                original[y * w + x][2] = 0.05;
-            }
-        }
-        let ratio = flat(n, [1.0; 3]);
-        let mask = vec![1.0; n];
-        let region = vec![crate::SKIN; n];
-        let input = RepairInput::new(w, h, &original, &original, &ratio, &shading, &mask, &region);
+        set_block(&mut original, w, (5..11, 5..11), 2, 0.05);
         let opts = OutlierOptions {
             dilate: 0,
             ..Default::default()
         };
-        let m = detect_outliers(&input, &opts).unwrap();
+        let m = detect_unit_ratio((w, h), &original, &shading, None, &opts);
         assert_eq!(m.outliers, 36, "{:?}", m.counts);
         assert_eq!(m.channels[7 * w + 7], 0b100);
         assert_eq!(m.causes[7 * w + 7], CAUSE_NON_LAMBERTIAN);
@@ -1074,13 +1157,13 @@ mod tests {
         let (w, h) = (16, 16);
         let n = w * h;
         let original = flat(n, [0.3, 0.2, crate::input::srgb_decode(3.0 / 255.0)]);
-        let ratio = flat(n, [1.0; 3]);
-        let mask = vec![1.0; n];
-        let region = vec![crate::SKIN; n];
-        let input = RepairInput::new(
-            w, h, &original, &original, &ratio, &original, &mask, &region,
+        let m = detect_unit_ratio(
+            (w, h),
+            &original,
+            &original,
+            None,
+            &OutlierOptions::default(),
         );
-        let m = detect_outliers(&input, &OutlierOptions::default()).unwrap();
         assert!(m.is_empty(), "{:?}", m.counts);
     }
 }
