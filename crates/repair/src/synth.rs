@@ -205,9 +205,19 @@ struct Level {
     skin: Vec<bool>,
 }
 
+/// One row of a level's maps, as [`Level::from_rows`] hands them to the code that fills them.
+struct LevelRow<'a> {
+    alpha: &'a mut [[f32; 4]],
+    conf: &'a mut [[f32; 3]],
+    src: &'a mut [bool],
+    target: &'a mut [bool],
+    skin: &'a mut [bool],
+}
+
 impl Level {
-    fn down(&self) -> Level {
-        let (w, h) = (self.w.div_ceil(2), self.h.div_ceil(2));
+    /// A `w × h` level whose maps start at 0 / false and whose rows `fill(y, row)` writes,
+    /// row-parallel (the buffers come zeroed, so pages no row writes cost nothing).
+    fn from_rows(w: usize, h: usize, fill: impl Fn(usize, LevelRow<'_>) + Sync) -> Level {
         let mut alpha = scratch::F4.take(w * h, [0.0; 4]);
         let mut conf = scratch::F3.take(w * h, [0.0; 3]);
         let mut src = scratch::BOOL.take(w * h, false);
@@ -219,45 +229,17 @@ impl Level {
             .zip(src.par_chunks_mut(w).zip(target.par_chunks_mut(w)))
             .zip(skin.par_chunks_mut(w))
             .enumerate()
-            .for_each(|(y, (((arow, crow), (srow, trow)), skrow))| {
-                for x in 0..w {
-                    // Nothing but zeros below: leave the (zeroed) outputs untouched.
-                    let (fx, fy) = (2 * x, 2 * y);
-                    let fx1 = (fx + 1).min(self.w - 1);
-                    let fy1 = (fy + 1).min(self.h - 1);
-                    let any_skin = self.skin[fy * self.w + fx]
-                        || self.skin[fy * self.w + fx1]
-                        || self.skin[fy1 * self.w + fx]
-                        || self.skin[fy1 * self.w + fx1];
-                    if !any_skin {
-                        continue;
-                    }
-                    skrow[x] = true;
-                    let mut acc = [0.0f32; 3];
-                    let mut wsum = [0.0f32; 3];
-                    let mut all_src = true;
-                    let mut any_t = false;
-                    for (cy, cx) in [(0, 0), (0, 1), (1, 0), (1, 1)] {
-                        let (fx, fy) = (2 * x + cx, 2 * y + cy);
-                        if fx >= self.w || fy >= self.h {
-                            continue;
-                        }
-                        let i = fy * self.w + fx;
-                        all_src &= self.src[i];
-                        any_t |= self.target[i];
-                        for c in 0..3 {
-                            acc[c] += self.conf[i][c] * self.alpha[i][c];
-                            wsum[c] += self.conf[i][c];
-                        }
-                    }
-                    for c in 0..3 {
-                        arow[x][c] = if wsum[c] > 0.0 { acc[c] / wsum[c] } else { 0.0 };
-                        crow[x][c] = wsum[c] / 4.0;
-                    }
-                    arow[x][3] = 1.0;
-                    srow[x] = all_src && !any_t;
-                    trow[x] = any_t;
-                }
+            .for_each(|(y, (((alpha, conf), (src, target)), skin))| {
+                fill(
+                    y,
+                    LevelRow {
+                        alpha,
+                        conf,
+                        src,
+                        target,
+                        skin,
+                    },
+                )
             });
         Level {
             w,
@@ -269,6 +251,133 @@ impl Level {
             skin,
         }
     }
+
+    /// Level 0 of the pyramid: the photo with the fitted shading of eq. 16 divided out,
+    /// `α = I / E(n)`, with the trust in each channel, the inlier skin that teaches (sources)
+    /// and the outliers to synthesize (targets). Everything off the skin stays 0.
+    fn base(input: &RepairInput<'_>, outliers: &OutlierMask, opts: &RepairOptions) -> Level {
+        let w = input.width;
+        let noise = NoiseTable::new(input.quantization);
+        Level::from_rows(w, input.height, |y, mut row| {
+            for x in 0..w {
+                let i = y * w + x;
+                if input.is_target(i, opts.min_target_mask) {
+                    base_pixel(input, outliers, opts, &noise, i, (x, &mut row));
+                }
+            }
+        })
+    }
+
+    /// The next coarser pyramid level: each pixel the trust-weighted mean of α over its 2 × 2
+    /// block, with the block's mean trust; a source only if the whole block is, a target if any
+    /// of it is.
+    fn down(&self) -> Level {
+        let (w, h) = (self.w.div_ceil(2), self.h.div_ceil(2));
+        Level::from_rows(w, h, |y, mut row| {
+            for x in 0..w {
+                self.down_pixel(x, y, &mut row);
+            }
+        })
+    }
+
+    /// Pixel `(x, y)` of the level [`Level::down`] makes, written into `row`.
+    #[inline]
+    fn down_pixel(&self, x: usize, y: usize, row: &mut LevelRow<'_>) {
+        // Nothing but zeros below: leave the (zeroed) outputs untouched.
+        let (fx, fy) = (2 * x, 2 * y);
+        let fx1 = (fx + 1).min(self.w - 1);
+        let fy1 = (fy + 1).min(self.h - 1);
+        let any_skin = self.skin[fy * self.w + fx]
+            || self.skin[fy * self.w + fx1]
+            || self.skin[fy1 * self.w + fx]
+            || self.skin[fy1 * self.w + fx1];
+        if !any_skin {
+            return;
+        }
+        row.skin[x] = true;
+        let mut acc = [0.0f32; 3];
+        let mut wsum = [0.0f32; 3];
+        let mut all_src = true;
+        let mut any_t = false;
+        for (cy, cx) in [(0, 0), (0, 1), (1, 0), (1, 1)] {
+            let (fx, fy) = (2 * x + cx, 2 * y + cy);
+            if fx >= self.w || fy >= self.h {
+                continue;
+            }
+            let i = fy * self.w + fx;
+            all_src &= self.src[i];
+            any_t |= self.target[i];
+            for c in 0..3 {
+                acc[c] += self.conf[i][c] * self.alpha[i][c];
+                wsum[c] += self.conf[i][c];
+            }
+        }
+        for c in 0..3 {
+            row.alpha[x][c] = if wsum[c] > 0.0 { acc[c] / wsum[c] } else { 0.0 };
+            row.conf[x][c] = wsum[c] / 4.0;
+        }
+        row.alpha[x][3] = 1.0;
+        row.src[x] = all_src && !any_t;
+        row.target[x] = any_t;
+    }
+}
+
+/// Level 0 at skin pixel `i` (column `x` of `row`): α per channel, the trust in each channel
+/// and whether the pixel is a source or a target.
+///
+/// A channel that is not an outlier is trusted fully; one that is only too dark still says
+/// something: it is trusted by how far its quantization error is over the limit,
+/// `(limit / error)²`; clipped and non-Lambertian channels say nothing, nor does a channel
+/// whose shading is (almost) dark.
+#[inline]
+fn base_pixel(
+    input: &RepairInput<'_>,
+    outliers: &OutlierMask,
+    opts: &RepairOptions,
+    noise: &NoiseTable,
+    i: usize,
+    (x, row): (usize, &mut LevelRow<'_>),
+) {
+    let (limit, floor) = outliers.dark_test;
+    row.skin[x] = true;
+    // Lane 3 is 1 on the skin (the only pixels a source patch covers): with the guide's lane 3
+    // holding `Σ w g²` and weight 0, the distance loop sums the target's own energy for free
+    // (see `Search::eval`).
+    row.alpha[x][3] = 1.0;
+    let bad = outliers.channels[i];
+    let cause = outliers.causes[i];
+    let soft = cause & (CAUSE_SATURATED | CAUSE_NON_LAMBERTIAN) == 0;
+    let rl = input.relit[i];
+    let bright = ((rl[0] + rl[1] + rl[2]) / 3.0).max(floor);
+    let mut lit = true;
+    for c in 0..3 {
+        let e = input.shading[i][c];
+        let o = input.original[i][c];
+        let ok = e.is_finite() && o.is_finite() && e > MIN_SHADING;
+        lit &= ok;
+        row.alpha[x][c] = if ok {
+            (o / e).clamp(0.0, MAX_ALPHA)
+        } else {
+            0.0
+        };
+        row.conf[x][c] = if !ok {
+            0.0
+        } else if bad & (1 << c) == 0 {
+            1.0
+        } else if soft {
+            let err = noise.half_step(o.max(0.0)) * input.ratio[i][c].abs();
+            if err > 0.0 {
+                ((limit * bright / err).powi(2)).min(1.0)
+            } else {
+                1.0
+            }
+        } else {
+            0.0
+        };
+    }
+    row.target[x] = bad != 0;
+    // Only the face proper teaches: the feathered edge mixes in what is beyond it.
+    row.src[x] = bad == 0 && lit && input.mask[i] >= opts.min_mask;
 }
 
 /// A nearest-neighbour field entry: source centre, scale per channel, normalized distance.
@@ -388,6 +497,9 @@ struct Search<'a> {
     stats: &'a [TargetStats],
     valid: &'a [bool],
     centres: &'a [u32],
+    /// The level's targets in row-major order and the index of each in that list.
+    targets: &'a [u32],
+    tindex: &'a [u32],
     opts: &'a RepairOptions,
 }
 
@@ -458,6 +570,26 @@ impl Search<'_> {
             }
         }
         let (xs, aa) = (xs.get(), aa.get());
+        let s = self.scales(&xs, &aa, nc);
+        let mut d = 0.0f32;
+        for c in 0..3 {
+            d += tt[c] - 2.0 * s[c] * xs[c] + s[c] * s[c] * aa[c];
+        }
+        Match {
+            p: p as u32,
+            s,
+            d: d.max(0.0) / nw.max(1e-6),
+        }
+    }
+
+    /// The relighting scale per channel that best fits candidate sums `xs = Σ w t a` and
+    /// `aa = Σ w a²` (the paper's "match up to a relighting scale factor"): `xs / aa` per channel
+    /// clamped to [`RepairOptions::scale_range`]; a channel with too little trustworthy data in
+    /// the target patch (`nc`, under 30 % of the patch) takes the joint scale of the channels
+    /// that have it. [`ScaleMode::Luminance`]: one joint scale for all channels.
+    #[inline(always)]
+    fn scales(&self, xs: &[f32; 4], aa: &[f32; 4], nc: [f32; 3]) -> [f32; 3] {
+        let r = self.r;
         let [lo, hi] = self.opts.scale_range;
         let area = ((2 * r + 1) * (2 * r + 1)) as f32;
         let enough = 0.3 * area;
@@ -500,15 +632,7 @@ impl Search<'_> {
                 }
             }
         }
-        let mut d = 0.0f32;
-        for c in 0..3 {
-            d += tt[c] - 2.0 * s[c] * xs[c] + s[c] * s[c] * aa[c];
-        }
-        Match {
-            p: p as u32,
-            s,
-            d: d.max(0.0) / nw.max(1e-6),
-        }
+        s
     }
 
     #[inline]
@@ -531,11 +655,164 @@ impl Search<'_> {
         let p = self.centres[rng.below(self.centres.len())] as usize;
         self.eval(k, p % self.w, p / self.w)
     }
+
+    /// PatchMatch's initial match of target `k`. Coarsest level: a random match. Finer levels:
+    /// the parent's match, moved to this level (a random candidate there is never better but
+    /// costs a cold, unbounded evaluation: 1/4 of the finest level's time); random only where
+    /// the parent has none.
+    fn first_match(&self, k: usize, prev: Option<&Carried>, rng: &mut Rng) -> Match {
+        let q = self.targets[k] as usize;
+        let mut best = NO_MATCH;
+        if prev.is_none() {
+            best = self.random_match(k, rng);
+        }
+        if let Some(parent) = prev {
+            let pw = parent.w;
+            let (x, y) = (q % self.w, q / self.w);
+            let pk = parent.tindex[(y / 2) * pw + x / 2];
+            if pk != NONE && parent.nnf[pk as usize].p != NONE {
+                let pp = parent.nnf[pk as usize].p as usize;
+                let (ppx, ppy) = ((pp % pw) as isize, (pp / pw) as isize);
+                self.try_candidate(
+                    k,
+                    &mut best,
+                    2 * ppx + (x % 2) as isize,
+                    2 * ppy + (y % 2) as isize,
+                );
+                self.try_candidate(k, &mut best, 2 * ppx, 2 * ppy);
+            }
+        }
+        if best.p == NONE {
+            best = self.random_match(k, rng);
+        }
+        best
+    }
+
+    /// PatchMatch's propagation: target `kq` tries the matches of its neighbour to the left
+    /// and above (right and below on a backward pass), shifted by one pixel. A neighbour in
+    /// this band (`chunk`, from target `start` on) gives its match of this pass, one in another
+    /// band its match of the previous pass (`snapshot`), so bands can run in parallel.
+    #[inline]
+    fn propagate(
+        &self,
+        kq: usize,
+        best: &mut Match,
+        band: (&[Match], usize),
+        snapshot: &[Match],
+        forward: bool,
+    ) {
+        let (chunk, start) = band;
+        let q = self.targets[kq] as usize;
+        let (qx, qy) = ((q % self.w) as isize, (q / self.w) as isize);
+        let step: isize = if forward { -1 } else { 1 };
+        for (nx, ny) in [(qx + step, qy), (qx, qy + step)] {
+            if nx < 0 || ny < 0 || nx >= self.w as isize || ny >= self.h as isize {
+                continue;
+            }
+            let k = self.tindex[ny as usize * self.w + nx as usize];
+            if k == NONE {
+                continue;
+            }
+            let k = k as usize;
+            let nm = if k >= start && k < start + chunk.len() {
+                chunk[k - start]
+            } else {
+                snapshot[k]
+            };
+            if nm.p == NONE {
+                continue;
+            }
+            let (npx, npy) = (
+                (nm.p as usize % self.w) as isize,
+                (nm.p as usize / self.w) as isize,
+            );
+            self.try_candidate(
+                kq,
+                best,
+                npx - step * (nx - qx).signum().abs(),
+                npy - step * (ny - qy).signum().abs(),
+            );
+        }
+    }
+
+    /// PatchMatch's random search: candidates at random offsets around the current best,
+    /// halving the radius from `radius0` down to 1 (a random match where there is no best).
+    #[inline]
+    fn random_search(&self, kq: usize, best: &mut Match, radius0: isize, rng: &mut Rng) {
+        if best.p == NONE {
+            *best = self.random_match(kq, rng);
+            return;
+        }
+        let (bx, by) = (
+            (best.p as usize % self.w) as isize,
+            (best.p as usize / self.w) as isize,
+        );
+        let mut rad = radius0;
+        while rad >= 1 {
+            let cx = bx + rng.offset(rad as i64) as isize;
+            let cy = by + rng.offset(rad as i64) as isize;
+            self.try_candidate(kq, best, cx, cy);
+            rad /= 2;
+        }
+    }
+
+    /// Initialises (first round) or re-scores (a later round: the guide changed) the field
+    /// `nnf`, band by band, each band with its own seeded random stream.
+    fn init_field(&self, nnf: &mut [Match], prev: Option<&Carried>, (lvl_idx, em): (usize, usize)) {
+        nnf.par_chunks_mut(BAND).enumerate().for_each(|(b, chunk)| {
+            let mut rng = Rng::new(self.opts.seed, &[lvl_idx as u64, em as u64, 1000, b as u64]);
+            for (j, m) in chunk.iter_mut().enumerate() {
+                let k = b * BAND + j;
+                if em > 0 && m.p != NONE {
+                    *m = self.eval(k, m.p as usize % self.w, m.p as usize / self.w);
+                    continue;
+                }
+                *m = self.first_match(k, prev, &mut rng);
+            }
+        });
+    }
+
+    /// One PatchMatch iteration over the field (Barnes et al. 2009): propagation then random
+    /// search at every target, scanning forward on even iterations and backward on odd ones.
+    /// Targets are cut into fixed bands that run in parallel, each with its own random stream
+    /// keyed by `(level, round, iteration, band)`, so the result does not depend on threads.
+    fn patchmatch_pass(
+        &self,
+        nnf: &mut [Match],
+        radius0: isize,
+        (lvl_idx, em, it): (usize, usize, usize),
+    ) {
+        let snapshot = nnf.to_vec();
+        let forward = it % 2 == 0;
+        nnf.par_chunks_mut(BAND).enumerate().for_each(|(b, chunk)| {
+            let start = b * BAND;
+            let mut rng = Rng::new(
+                self.opts.seed,
+                &[lvl_idx as u64, em as u64, it as u64, b as u64],
+            );
+            let len = chunk.len();
+            for jj in 0..len {
+                let j = if forward { jj } else { len - 1 - jj };
+                let mut best = chunk[j];
+                self.propagate(start + j, &mut best, (chunk, start), &snapshot, forward);
+                self.random_search(start + j, &mut best, radius0, &mut rng);
+                chunk[j] = best;
+            }
+        });
+    }
 }
 
-/// What a level hands the next finer one: its target index map, the estimate of α at its
-/// targets, their matches, and its width.
-type Carried = (Vec<u32>, Vec<[f32; 3]>, Vec<Match>, usize);
+/// What a level hands the next finer one.
+struct Carried {
+    /// Its target index map (`NONE` off the targets).
+    tindex: Vec<u32>,
+    /// The estimate of α at its targets.
+    est: Vec<[f32; 3]>,
+    /// Their matches.
+    nnf: Vec<Match>,
+    /// Its width.
+    w: usize,
+}
 
 /// The level's targets in row-major order, and the index of each in that list (`NONE` for
 /// other pixels), built row-parallel.
@@ -716,6 +993,11 @@ fn push_pull(l: &Level) -> Vec<[f32; 3]> {
 
 /// Synthesizes the relit values of the outliers (the paper's §5.1 constrained texture
 /// synthesis). Returns the changed pixels only; with no outliers it returns at once.
+///
+/// The steps: level 0 of the analogy ([`Level::base`]: α = I / E(n), the trust in each channel,
+/// sources and targets), the pyramid ([`pyramid`]), the coarse-to-fine synthesis
+/// ([`synthesize_level`] at each level: PatchMatch search and voting, in EM rounds), then the
+/// feathered blend of the relit synthesis into the ratio-image result ([`blend`]).
 pub fn repair(
     input: &RepairInput<'_>,
     outliers: &OutlierMask,
@@ -723,6 +1005,49 @@ pub fn repair(
 ) -> Result<Repaired, RepairError> {
     input.validate()?;
     opts.validate()?;
+    check_mask(input, outliers)?;
+    if outliers.is_empty() {
+        return Ok(Repaired::default());
+    }
+    let pyr = pyramid(Level::base(input, outliers, opts), opts);
+
+    // Coarse to fine, each level starting from what the coarser one carries.
+    let mut prev: Option<Carried> = None;
+    let mut found_any = false;
+    for (lvl_idx, l) in pyr.iter().enumerate().rev() {
+        let (carried, searched) = synthesize_level(l, lvl_idx, prev.as_ref(), opts);
+        found_any |= searched && lvl_idx == 0;
+        if let Some(old) = prev.replace(carried) {
+            scratch::U32.give(old.tindex);
+        }
+    }
+
+    if !found_any {
+        recycle(pyr, prev.map(|p| p.tindex));
+        return Ok(Repaired {
+            pixels: Vec::new(),
+            share_repaired: 0.0,
+            skipped: Some("no inlier skin patch to learn from"),
+        });
+    }
+    let finest = prev.expect("at least one level");
+    let pixels = blend(input, outliers, opts, &pyr[0].target, &finest);
+    let skin_pixels = outliers.skin_pixels;
+    let share_repaired = if skin_pixels == 0 {
+        0.0
+    } else {
+        pixels.len() as f32 / skin_pixels as f32
+    };
+    recycle(pyr, Some(finest.tindex));
+    Ok(Repaired {
+        pixels,
+        share_repaired,
+        skipped: None,
+    })
+}
+
+/// The outlier mask must describe the input's window.
+fn check_mask(input: &RepairInput<'_>, outliers: &OutlierMask) -> Result<(), RepairError> {
     if outliers.width != input.width || outliers.height != input.height {
         return Err(RepairError::SizeMismatch {
             what: "outlier mask",
@@ -737,93 +1062,19 @@ pub fn repair(
             got: outliers.channels.len(),
         });
     }
-    if outliers.is_empty() {
-        return Ok(Repaired::default());
-    }
-    let (w, h) = (input.width, input.height);
-    let n = w * h;
-    let r = opts.patch_size / 2;
+    Ok(())
+}
 
-    // Level 0: the photo with the fitted shading divided out.
-    let noise = NoiseTable::new(input.quantization);
-    let (limit, floor) = outliers.dark_test;
-    let mut alpha = scratch::F4.take(n, [0.0; 4]);
-    let mut conf = scratch::F3.take(n, [0.0; 3]);
-    let mut src = scratch::BOOL.take(n, false);
-    let mut target = scratch::BOOL.take(n, false);
-    let mut skin = scratch::BOOL.take(n, false);
-    alpha
-        .par_chunks_mut(w)
-        .zip(conf.par_chunks_mut(w))
-        .zip(src.par_chunks_mut(w).zip(target.par_chunks_mut(w)))
-        .zip(skin.par_chunks_mut(w))
-        .enumerate()
-        .for_each(|(y, (((arow, crow), (srow, trow)), skrow))| {
-            for x in 0..w {
-                let i = y * w + x;
-                // Everything else stays 0 (the buffers come zeroed, so untouched pages cost
-                // nothing).
-                if !input.is_target(i, opts.min_target_mask) {
-                    continue;
-                }
-                skrow[x] = true;
-                // Lane 3 is 1 on the skin (the only pixels a source patch covers): with the
-                // guide's lane 3 holding `Σ w g²` and weight 0, the distance loop sums the
-                // target's own energy for free (see `Search::eval`).
-                arow[x][3] = 1.0;
-                let bad = outliers.channels[i];
-                let cause = outliers.causes[i];
-                // A channel that is only too dark still says something: trust it by how far
-                // its quantization error is over the limit, (limit / error)²; clipped and
-                // non-Lambertian channels say nothing.
-                let soft = cause & (CAUSE_SATURATED | CAUSE_NON_LAMBERTIAN) == 0;
-                let rl = input.relit[i];
-                let bright = ((rl[0] + rl[1] + rl[2]) / 3.0).max(floor);
-                let mut lit = true;
-                for c in 0..3 {
-                    let e = input.shading[i][c];
-                    let o = input.original[i][c];
-                    let ok = e.is_finite() && o.is_finite() && e > MIN_SHADING;
-                    lit &= ok;
-                    arow[x][c] = if ok {
-                        (o / e).clamp(0.0, MAX_ALPHA)
-                    } else {
-                        0.0
-                    };
-                    crow[x][c] = if !ok {
-                        0.0
-                    } else if bad & (1 << c) == 0 {
-                        1.0
-                    } else if soft {
-                        let err = noise.half_step(o.max(0.0)) * input.ratio[i][c].abs();
-                        if err > 0.0 {
-                            ((limit * bright / err).powi(2)).min(1.0)
-                        } else {
-                            1.0
-                        }
-                    } else {
-                        0.0
-                    };
-                }
-                trow[x] = bad != 0;
-                // Only the face proper teaches: the feathered edge mixes in what is beyond it.
-                srow[x] = bad == 0 && lit && input.mask[i] >= opts.min_mask;
-            }
-        });
-    let base = Level {
-        w,
-        h,
-        alpha,
-        conf,
-        src,
-        target,
-        skin,
-    };
+/// The synthesis pyramid, finest level first: [`RepairOptions::levels`] levels (automatic: halve
+/// until the window's long side would drop below 64 pixels, at most 5 halvings), fewer where a
+/// level would be no larger than a patch.
+fn pyramid(base: Level, opts: &RepairOptions) -> Vec<Level> {
+    let r = opts.patch_size / 2;
     let levels = if opts.levels > 0 {
         opts.levels
     } else {
         let mut l = 1;
-        while l < 6 && (w.max(h) >> l) >= 64 {
+        while l < 6 && (base.w.max(base.h) >> l) >= 64 {
             l += 1;
         }
         l
@@ -836,349 +1087,352 @@ pub fn repair(
         }
         pyr.push(next);
     }
+    pyr
+}
 
-    // Coarse to fine. `est` holds the current estimate of α at the targets of the level,
-    // `nnf` the current match of each target.
-    let mut prev: Option<Carried> = None;
-    let mut found_any = false;
-    for (lvl_idx, l) in pyr.iter().enumerate().rev() {
-        let (targets, tindex) = index_targets(l);
-        let (valid, centres) = valid_centres(l, r);
-        let coarsest = prev.is_none();
-
-        // Initial estimate: push-pull at the coarsest level, the parent's estimate otherwise.
-        let mut est: Vec<[f32; 3]> = match &prev {
-            None => {
-                let f = push_pull(l);
-                targets.iter().map(|&q| f[q as usize]).collect()
-            }
-            Some((ptindex, pest, _, pw)) => targets
-                .iter()
-                .map(|&q| {
-                    let (x, y) = (q as usize % l.w, q as usize / l.w);
-                    let pk = ptindex[(y / 2) * pw + x / 2];
-                    if pk == NONE {
-                        let a = l.alpha[q as usize];
-                        [a[0], a[1], a[2]]
-                    } else {
-                        pest[pk as usize]
-                    }
-                })
-                .collect(),
-        };
-        if centres.is_empty() || targets.is_empty() {
-            // No example patch fits at this level (or nothing to do): carry the estimate down.
-            scratch::BOOL.give(valid);
-            if let Some((old, ..)) = prev.replace((tindex, est, vec![NO_MATCH; targets.len()], l.w))
-            {
-                scratch::U32.give(old);
-            }
-            continue;
-        }
-        found_any |= lvl_idx == 0;
-
-        // The guide is only read inside the targets' patches: keep it to their bounding box.
-        let gb = GuideBox::around(&targets, l.w, l.h, r);
-        let mut guide: Vec<Guide> = scratch::GUIDE.take(gb.w * gb.h, [[0.0; 4]; 2]);
-        let near = near_targets(l, gb, r);
-        let mut nnf: Vec<Match> = vec![NO_MATCH; targets.len()];
-        // Finer levels start from a field already good at half resolution: one round (two
-        // rounds there cost 15 % more time for no measurable gain).
-        let rounds = if coarsest { opts.em_iterations } else { 1 };
-        for em in 0..rounds {
-            // The guide: trusted data with weight 1, the estimate of the rest with λ.
-            guide
-                .par_chunks_mut(gb.w)
-                .enumerate()
-                .for_each(|(gy, row)| {
-                    let (y0, y1) = (gy.saturating_sub(r), (gy + r).min(gb.h - 1));
-                    for (gx, g) in row.iter_mut().enumerate() {
-                        // Read by no target patch: stays 0.
-                        if !(y0..=y1).any(|yy| near[yy * gb.w + gx]) {
-                            continue;
-                        }
-                        let i = (gy + gb.y0) * l.w + gx + gb.x0;
-                        let k = tindex[i];
-                        let cf = l.conf[i];
-                        let mut energy = 0.0f32;
-                        for c in 0..3 {
-                            let (val, wt) = if k != NONE {
-                                let e = est[k as usize][c];
-                                (
-                                    cf[c] * l.alpha[i][c] + (1.0 - cf[c]) * e,
-                                    cf[c] + (1.0 - cf[c]) * opts.estimate_weight,
-                                )
-                            } else {
-                                (l.alpha[i][c], cf[c])
-                            };
-                            g[WG][c] = wt * val;
-                            g[W][c] = wt;
-                            if g[W][c] > 0.0 {
-                                energy += g[WG][c] * g[WG][c] / g[W][c];
-                            }
-                        }
-                        g[WG][3] = energy;
-                        g[W][3] = 0.0;
-                    }
-                });
-            // The candidate-free parts of each target patch's distance.
-            let ri = r as isize;
-            let stats: Vec<TargetStats> = targets
-                .par_iter()
-                .map(|&q| {
-                    let q = q as usize;
-                    let (qx, qy) = ((q % l.w) as isize, (q / l.w) as isize);
-                    let mut st = TargetStats {
-                        x: qx as u32,
-                        y: qy as u32,
-                        ..Default::default()
-                    };
-                    for dy in -ri..=ri {
-                        for dx in -ri..=ri {
-                            let (x, y) = (qx + dx, qy + dy);
-                            if x < 0 || y < 0 || x >= l.w as isize || y >= l.h as isize {
-                                continue;
-                            }
-                            let i = y as usize * l.w + x as usize;
-                            let [wg, wt] = guide[gb.index(x as usize, y as usize)];
-                            for c in 0..3 {
-                                if wt[c] > 0.0 {
-                                    st.tt[c] += wg[c] * wg[c] / wt[c];
-                                }
-                                st.nc[c] += l.conf[i][c];
-                                st.nw += wt[c];
-                            }
-                        }
-                    }
-                    st
-                })
-                .collect();
-            let search = Search {
+/// Synthesizes one pyramid level (`lvl_idx`, 0 the finest): the EM scheme of Wexler et al.
+/// 2007 with PatchMatch as the search. Each round builds the guide from the current estimate
+/// ([`fill_guide`], [`target_stats`]), initialises or re-scores the field, runs the PatchMatch
+/// iterations and votes a new estimate ([`vote`]). The coarsest level runs
+/// [`RepairOptions::em_iterations`] rounds, finer ones one (they start from a field already
+/// good at half resolution: two rounds there cost 15 % more time for no measurable gain).
+///
+/// Returns what the next finer level needs, and whether this level could search at all (an
+/// example patch fits and there are targets); if not, the initial estimate is carried down.
+fn synthesize_level(
+    l: &Level,
+    lvl_idx: usize,
+    prev: Option<&Carried>,
+    opts: &RepairOptions,
+) -> (Carried, bool) {
+    let r = opts.patch_size / 2;
+    let (targets, tindex) = index_targets(l);
+    let (valid, centres) = valid_centres(l, r);
+    let mut est = initial_estimate(l, &targets, prev);
+    if centres.is_empty() || targets.is_empty() {
+        scratch::BOOL.give(valid);
+        let nnf = vec![NO_MATCH; targets.len()];
+        return (
+            Carried {
+                tindex,
+                est,
+                nnf,
                 w: l.w,
-                h: l.h,
-                r,
-                alpha: &l.alpha,
-                guide: &guide,
-                gb,
-                stats: &stats,
-                valid: &valid,
-                centres: &centres,
-                opts,
+            },
+            false,
+        );
+    }
+    // The guide is only read inside the targets' patches: keep it to their bounding box.
+    let gb = GuideBox::around(&targets, l.w, l.h, r);
+    let mut guide: Vec<Guide> = scratch::GUIDE.take(gb.w * gb.h, [[0.0; 4]; 2]);
+    let near = near_targets(l, gb, r);
+    let mut nnf: Vec<Match> = vec![NO_MATCH; targets.len()];
+    let coarsest = prev.is_none();
+    let (radius0, iterations) = search_schedule(l, lvl_idx, coarsest, opts);
+    let rounds = if coarsest { opts.em_iterations } else { 1 };
+    for em in 0..rounds {
+        let place = (l, gb, r);
+        fill_guide(
+            &mut guide,
+            place,
+            &near,
+            (&tindex, &est),
+            opts.estimate_weight,
+        );
+        let stats = target_stats(place, &targets, &guide);
+        let search = Search {
+            w: l.w,
+            h: l.h,
+            r,
+            alpha: &l.alpha,
+            guide: &guide,
+            gb,
+            stats: &stats,
+            valid: &valid,
+            centres: &centres,
+            targets: &targets,
+            tindex: &tindex,
+            opts,
+        };
+        search.init_field(&mut nnf, prev, (lvl_idx, em));
+        for it in 0..iterations {
+            search.patchmatch_pass(&mut nnf, radius0, (lvl_idx, em, it));
+        }
+        let detail = lvl_idx == 0 && em + 1 == rounds;
+        vote(l, (&targets, &tindex), &nnf, &mut est, (r, detail));
+    }
+    scratch::GUIDE.give(guide);
+    scratch::BOOL.give(near);
+    scratch::BOOL.give(valid);
+    (
+        Carried {
+            tindex,
+            est,
+            nnf,
+            w: l.w,
+        },
+        true,
+    )
+}
+
+/// The estimate of α at the level's targets before its first round: the push-pull fill at the
+/// coarsest level, the parent's estimate at half resolution otherwise (a target whose parent
+/// pixel was none starts from its own α).
+fn initial_estimate(l: &Level, targets: &[u32], prev: Option<&Carried>) -> Vec<[f32; 3]> {
+    match prev {
+        None => {
+            let f = push_pull(l);
+            targets.iter().map(|&q| f[q as usize]).collect()
+        }
+        Some(parent) => targets
+            .iter()
+            .map(|&q| {
+                let (x, y) = (q as usize % l.w, q as usize / l.w);
+                let pk = parent.tindex[(y / 2) * parent.w + x / 2];
+                if pk == NONE {
+                    let a = l.alpha[q as usize];
+                    [a[0], a[1], a[2]]
+                } else {
+                    parent.est[pk as usize]
+                }
+            })
+            .collect(),
+    }
+}
+
+/// PatchMatch's schedule at a level, `(first random-search radius, iterations per round)`:
+/// the coarsest level searches the whole face, the finer ones refine the upsampled field
+/// within 2 patch widths, the finest within one and with ⌈pm_iterations / 2⌉ iterations (it
+/// holds 3/4 of the work and its field is already good at half resolution).
+fn search_schedule(
+    l: &Level,
+    lvl_idx: usize,
+    coarsest: bool,
+    opts: &RepairOptions,
+) -> (isize, usize) {
+    let finest = lvl_idx == 0 && !coarsest;
+    let radius0 = if coarsest {
+        l.w.max(l.h) as isize
+    } else if finest {
+        opts.patch_size as isize
+    } else {
+        (2 * opts.patch_size) as isize
+    };
+    let iterations = if finest {
+        opts.pm_iterations.div_ceil(2)
+    } else {
+        opts.pm_iterations
+    };
+    (radius0, iterations)
+}
+
+/// The guide a target patch is matched against, over the guide box: at a target, the trusted
+/// data with its trust as weight and the current estimate of the rest with
+/// [`RepairOptions::estimate_weight`] (λ); elsewhere α with its trust. Lane 3 of `[WG]` holds the
+/// pixel's `Σ_c w g²`. Pixels no target patch reads stay 0.
+fn fill_guide(
+    guide: &mut [Guide],
+    (l, gb, r): (&Level, GuideBox, usize),
+    near: &[bool],
+    (tindex, est): (&[u32], &[[f32; 3]]),
+    lambda: f32,
+) {
+    guide
+        .par_chunks_mut(gb.w)
+        .enumerate()
+        .for_each(|(gy, row)| {
+            let (y0, y1) = (gy.saturating_sub(r), (gy + r).min(gb.h - 1));
+            for (gx, g) in row.iter_mut().enumerate() {
+                // Read by no target patch: stays 0.
+                if !(y0..=y1).any(|yy| near[yy * gb.w + gx]) {
+                    continue;
+                }
+                let i = (gy + gb.y0) * l.w + gx + gb.x0;
+                let k = tindex[i];
+                let cf = l.conf[i];
+                let mut energy = 0.0f32;
+                for c in 0..3 {
+                    let (val, wt) = if k != NONE {
+                        let e = est[k as usize][c];
+                        (
+                            cf[c] * l.alpha[i][c] + (1.0 - cf[c]) * e,
+                            cf[c] + (1.0 - cf[c]) * lambda,
+                        )
+                    } else {
+                        (l.alpha[i][c], cf[c])
+                    };
+                    g[WG][c] = wt * val;
+                    g[W][c] = wt;
+                    if g[W][c] > 0.0 {
+                        energy += g[WG][c] * g[WG][c] / g[W][c];
+                    }
+                }
+                g[WG][3] = energy;
+                g[W][3] = 0.0;
+            }
+        });
+}
+
+/// The candidate-free parts of each target patch's distance ([`TargetStats`]), from the guide.
+fn target_stats(
+    (l, gb, r): (&Level, GuideBox, usize),
+    targets: &[u32],
+    guide: &[Guide],
+) -> Vec<TargetStats> {
+    let ri = r as isize;
+    targets
+        .par_iter()
+        .map(|&q| {
+            let q = q as usize;
+            let (qx, qy) = ((q % l.w) as isize, (q / l.w) as isize);
+            let mut st = TargetStats {
+                x: qx as u32,
+                y: qy as u32,
+                ..Default::default()
             };
-            // Initialise (first round) or re-score (the guide changed) the field.
-            let prev_ref = &prev;
-            nnf.par_chunks_mut(BAND).enumerate().for_each(|(b, chunk)| {
-                let mut rng = Rng::new(opts.seed, &[lvl_idx as u64, em as u64, 1000, b as u64]);
-                for (j, m) in chunk.iter_mut().enumerate() {
-                    let k = b * BAND + j;
-                    let q = targets[k] as usize;
-                    if em > 0 && m.p != NONE {
-                        *m = search.eval(k, m.p as usize % l.w, m.p as usize / l.w);
+            for dy in -ri..=ri {
+                for dx in -ri..=ri {
+                    let (x, y) = (qx + dx, qy + dy);
+                    if x < 0 || y < 0 || x >= l.w as isize || y >= l.h as isize {
                         continue;
                     }
-                    // Coarsest level: a random match. Finer levels: the parent's match, moved to
-                    // this level (a random candidate there is never better but costs a cold,
-                    // unbounded evaluation: 1/4 of the finest level's time); random only where
-                    // the parent has none.
-                    let mut best = NO_MATCH;
-                    if prev_ref.is_none() {
-                        best = search.random_match(k, &mut rng);
-                    }
-                    if let Some((ptindex, _, pnnf, pw)) = prev_ref {
-                        let (x, y) = (q % l.w, q / l.w);
-                        let pk = ptindex[(y / 2) * pw + x / 2];
-                        if pk != NONE && pnnf[pk as usize].p != NONE {
-                            let pp = pnnf[pk as usize].p as usize;
-                            let (ppx, ppy) = ((pp % pw) as isize, (pp / pw) as isize);
-                            search.try_candidate(
-                                k,
-                                &mut best,
-                                2 * ppx + (x % 2) as isize,
-                                2 * ppy + (y % 2) as isize,
-                            );
-                            search.try_candidate(k, &mut best, 2 * ppx, 2 * ppy);
+                    let i = y as usize * l.w + x as usize;
+                    let [wg, wt] = guide[gb.index(x as usize, y as usize)];
+                    for c in 0..3 {
+                        if wt[c] > 0.0 {
+                            st.tt[c] += wg[c] * wg[c] / wt[c];
                         }
+                        st.nc[c] += l.conf[i][c];
+                        st.nw += wt[c];
                     }
-                    if best.p == NONE {
-                        best = search.random_match(k, &mut rng);
-                    }
-                    *m = best;
                 }
-            });
-            // Coarse to fine: the coarsest level searches the whole face, the finer ones refine
-            // the upsampled field nearby, the finest with fewer iterations (it holds 3/4 of the
-            // work and its field is already good at half resolution).
-            let finest = lvl_idx == 0 && !coarsest;
-            let radius0 = if coarsest {
-                l.w.max(l.h) as isize
-            } else if finest {
-                opts.patch_size as isize
-            } else {
-                (2 * opts.patch_size) as isize
-            };
-            let iterations = if finest {
-                opts.pm_iterations.div_ceil(2)
-            } else {
-                opts.pm_iterations
-            };
-            for it in 0..iterations {
-                let snapshot = nnf.clone();
-                let forward = it % 2 == 0;
-                nnf.par_chunks_mut(BAND).enumerate().for_each(|(b, chunk)| {
-                    let start = b * BAND;
-                    let mut rng =
-                        Rng::new(opts.seed, &[lvl_idx as u64, em as u64, it as u64, b as u64]);
-                    let len = chunk.len();
-                    for jj in 0..len {
-                        let j = if forward { jj } else { len - 1 - jj };
-                        let kq = start + j;
-                        let q = targets[kq] as usize;
-                        let (qx, qy) = ((q % l.w) as isize, (q / l.w) as isize);
-                        let mut best = chunk[j];
-                        // Propagation from the neighbour already visited in this pass.
-                        let step: isize = if forward { -1 } else { 1 };
-                        for (nx, ny) in [(qx + step, qy), (qx, qy + step)] {
-                            if nx < 0 || ny < 0 || nx >= l.w as isize || ny >= l.h as isize {
-                                continue;
-                            }
-                            let k = tindex[ny as usize * l.w + nx as usize];
-                            if k == NONE {
-                                continue;
-                            }
-                            let k = k as usize;
-                            let nm = if k >= start && k < start + len {
-                                chunk[k - start]
-                            } else {
-                                snapshot[k]
-                            };
-                            if nm.p == NONE {
-                                continue;
-                            }
-                            let (npx, npy) = (
-                                (nm.p as usize % l.w) as isize,
-                                (nm.p as usize / l.w) as isize,
-                            );
-                            search.try_candidate(
-                                kq,
-                                &mut best,
-                                npx - step * (nx - qx).signum().abs(),
-                                npy - step * (ny - qy).signum().abs(),
-                            );
-                        }
-                        // Random search around the current best, halving the radius.
-                        if best.p != NONE {
-                            let (bx, by) = (
-                                (best.p as usize % l.w) as isize,
-                                (best.p as usize / l.w) as isize,
-                            );
-                            let mut rad = radius0;
-                            while rad >= 1 {
-                                let cx = bx + rng.offset(rad as i64) as isize;
-                                let cy = by + rng.offset(rad as i64) as isize;
-                                search.try_candidate(kq, &mut best, cx, cy);
-                                rad /= 2;
-                            }
-                        } else {
-                            best = search.random_match(kq, &mut rng);
-                        }
-                        chunk[j] = best;
-                    }
-                });
             }
+            st
+        })
+        .collect()
+}
 
-            // Vote: every patch covering a target proposes its scaled source values, weighted
-            // by how well it matched.
-            let mut ds: Vec<f32> = nnf.iter().map(|m| m.d).filter(|d| d.is_finite()).collect();
-            let sigma = if ds.is_empty() {
-                1.0
-            } else {
-                let mid = ds.len() / 2;
-                *ds.select_nth_unstable_by(mid, |a, b| a.total_cmp(b)).1
-            }
-            .max(1e-8);
-            let rr = r as isize;
-            let detail = lvl_idx == 0 && em + 1 == rounds;
-            // Each match's vote weight, once per match rather than once per pixel it covers.
-            let vote_w: Vec<f32> = nnf.par_iter().map(|m| (-m.d / sigma).exp()).collect();
-            est.par_iter_mut().enumerate().for_each(|(k, e)| {
-                let q = targets[k] as usize;
-                let (qx, qy) = ((q % l.w) as isize, (q / l.w) as isize);
-                let mut acc = [0.0f32; 3];
-                let mut wsum = 0.0f32;
-                for dy in -rr..=rr {
-                    for dx in -rr..=rr {
-                        let (cx, cy) = (qx - dx, qy - dy);
-                        if cx < 0 || cy < 0 || cx >= l.w as isize || cy >= l.h as isize {
-                            continue;
-                        }
-                        let kc = tindex[cy as usize * l.w + cx as usize];
-                        if kc == NONE {
-                            continue;
-                        }
-                        let m = nnf[kc as usize];
-                        if m.p == NONE {
-                            continue;
-                        }
-                        let (px, py) =
-                            ((m.p as usize % l.w) as isize, (m.p as usize / l.w) as isize);
-                        let a = l.alpha[(py + dy) as usize * l.w + (px + dx) as usize];
-                        let wt = vote_w[kc as usize];
-                        for c in 0..3 {
-                            acc[c] += wt * m.s[c] * a[c];
-                        }
-                        wsum += wt;
-                    }
-                }
-                if wsum > 0.0 {
-                    for c in 0..3 {
-                        e[c] = acc[c] / wsum;
-                    }
-                }
-                // Where the photo said (almost) nothing in any channel, the average of the
-                // overlapping patches keeps only the low frequencies: add back the matched
-                // source's own detail (its value minus its 3×3 mean) so the skin keeps its grain.
-                let m = nnf[k];
-                let trust: f32 = l.conf[q].iter().sum();
-                if detail && trust < 0.75 && m.p != NONE {
-                    let (px, py) = ((m.p as usize % l.w) as isize, (m.p as usize / l.w) as isize);
-                    let mut mean = [0.0f32; 3];
-                    for dy in -1..=1isize {
-                        for dx in -1..=1isize {
-                            let a = l.alpha[(py + dy) as usize * l.w + (px + dx) as usize];
-                            for c in 0..3 {
-                                mean[c] += a[c] / 9.0;
-                            }
-                        }
-                    }
-                    let a = l.alpha[m.p as usize];
-                    for c in 0..3 {
-                        e[c] += m.s[c] * (a[c] - mean[c]);
-                    }
-                }
-            });
+/// Voting: every patch covering a target proposes its scaled source values, weighted by how
+/// well it matched (`exp(−d / median d)`), and the target's new estimate is their mean. On the
+/// last round of the finest level (`detail`) the matched source's own detail is added back
+/// where the photo could be trusted in no channel ([`source_detail`]).
+fn vote(
+    l: &Level,
+    (targets, tindex): (&[u32], &[u32]),
+    nnf: &[Match],
+    est: &mut [[f32; 3]],
+    (r, detail): (usize, bool),
+) {
+    let sigma = median_distance(nnf);
+    // Each match's vote weight, once per match rather than once per pixel it covers.
+    let vote_w: Vec<f32> = nnf.par_iter().map(|m| (-m.d / sigma).exp()).collect();
+    est.par_iter_mut().enumerate().for_each(|(k, e)| {
+        let q = targets[k] as usize;
+        if let Some(v) = patch_vote(l, q, (tindex, nnf), &vote_w, r) {
+            *e = v;
         }
-        scratch::GUIDE.give(guide);
-        scratch::BOOL.give(near);
-        scratch::BOOL.give(valid);
-        if let Some((old, ..)) = prev.replace((tindex, est, nnf, l.w)) {
-            scratch::U32.give(old);
+        // Where the photo said (almost) nothing in any channel, the average of the overlapping
+        // patches keeps only the low frequencies: add back the matched source's own detail so
+        // the skin keeps its grain.
+        let m = nnf[k];
+        let trust: f32 = l.conf[q].iter().sum();
+        if detail && trust < 0.75 && m.p != NONE {
+            let d = source_detail(l, m.p as usize);
+            for c in 0..3 {
+                e[c] += m.s[c] * d[c];
+            }
+        }
+    });
+}
+
+/// The median distance of the field's finite matches (the vote's scale; 1 if none), at least
+/// 1e-8.
+fn median_distance(nnf: &[Match]) -> f32 {
+    let mut ds: Vec<f32> = nnf.iter().map(|m| m.d).filter(|d| d.is_finite()).collect();
+    if ds.is_empty() {
+        1.0
+    } else {
+        let mid = ds.len() / 2;
+        *ds.select_nth_unstable_by(mid, |a, b| a.total_cmp(b)).1
+    }
+    .max(1e-8)
+}
+
+/// The weighted mean of the values that the matched patches covering pixel `q` propose for it,
+/// `None` where no patch with a match covers it.
+#[inline]
+fn patch_vote(
+    l: &Level,
+    q: usize,
+    (tindex, nnf): (&[u32], &[Match]),
+    vote_w: &[f32],
+    r: usize,
+) -> Option<[f32; 3]> {
+    let rr = r as isize;
+    let (qx, qy) = ((q % l.w) as isize, (q / l.w) as isize);
+    let mut acc = [0.0f32; 3];
+    let mut wsum = 0.0f32;
+    for dy in -rr..=rr {
+        for dx in -rr..=rr {
+            let (cx, cy) = (qx - dx, qy - dy);
+            if cx < 0 || cy < 0 || cx >= l.w as isize || cy >= l.h as isize {
+                continue;
+            }
+            let kc = tindex[cy as usize * l.w + cx as usize];
+            if kc == NONE {
+                continue;
+            }
+            let m = nnf[kc as usize];
+            if m.p == NONE {
+                continue;
+            }
+            let (px, py) = ((m.p as usize % l.w) as isize, (m.p as usize / l.w) as isize);
+            let a = l.alpha[(py + dy) as usize * l.w + (px + dx) as usize];
+            let wt = vote_w[kc as usize];
+            for c in 0..3 {
+                acc[c] += wt * m.s[c] * a[c];
+            }
+            wsum += wt;
         }
     }
+    (wsum > 0.0).then(|| [0, 1, 2].map(|c| acc[c] / wsum))
+}
 
-    let skin_pixels = outliers.skin_pixels;
-    if !found_any {
-        recycle(pyr, prev.map(|p| p.0));
-        return Ok(Repaired {
-            pixels: Vec::new(),
-            share_repaired: 0.0,
-            skipped: Some("no inlier skin patch to learn from"),
-        });
+/// The detail of source pixel `p` (a valid centre): its α minus the mean α of its 3 × 3
+/// neighbourhood.
+#[inline]
+fn source_detail(l: &Level, p: usize) -> [f32; 3] {
+    let (px, py) = ((p % l.w) as isize, (p / l.w) as isize);
+    let mut mean = [0.0f32; 3];
+    for dy in -1..=1isize {
+        for dx in -1..=1isize {
+            let a = l.alpha[(py + dy) as usize * l.w + (px + dx) as usize];
+            for c in 0..3 {
+                mean[c] += a[c] / 9.0;
+            }
+        }
     }
-    let (tindex, est, _, _) = prev.expect("at least one level");
-    let weight = |i: usize| feather_weight(w, h, &pyr[0].target, opts.feather, i);
+    let a = l.alpha[p];
+    [0, 1, 2].map(|c| a[c] - mean[c])
+}
+
+/// The feathered blend: the synthesized α at each level-0 target, relit with the target's own
+/// `E′ = ratio · E` (or the fitted new map where given), replaces the ratio-image value of the
+/// outlier channels; over the dilated rim of the region (pixels marked by the dilation only)
+/// it is blended in by [`feather_weight`], so the boundary is seamless. Channels that were not
+/// outliers keep their ratio-image value.
+fn blend(
+    input: &RepairInput<'_>,
+    outliers: &OutlierMask,
+    opts: &RepairOptions,
+    target: &[bool],
+    finest: &Carried,
+) -> Vec<RepairedPixel> {
+    let (w, h) = (input.width, input.height);
+    let weight = |i: usize| feather_weight(w, h, target, opts.feather, i);
     let mut pixels = Vec::new();
-    for i in 0..n {
-        let k = tindex[i];
+    for i in 0..w * h {
+        let k = finest.tindex[i];
         if k == NONE {
             continue;
         }
@@ -1194,24 +1448,14 @@ pub fn repair(
                 Some(e) => e[i][c],
                 None => input.ratio[i][c] * input.shading[i][c],
             };
-            let synth = est[k as usize][c].max(0.0) * e2;
+            let synth = finest.est[k as usize][c].max(0.0) * e2;
             if synth.is_finite() {
                 v[c] = (1.0 - t) * v[c] + t * synth;
             }
         }
         pixels.push(RepairedPixel { index: i, value: v });
     }
-    let share_repaired = if skin_pixels == 0 {
-        0.0
-    } else {
-        pixels.len() as f32 / skin_pixels as f32
-    };
-    recycle(pyr, Some(tindex));
-    Ok(Repaired {
-        pixels,
-        share_repaired,
-        skipped: None,
-    })
+    pixels
 }
 
 /// Hands the pyramid's buffers (and the last target index) back to the scratch pools.
