@@ -9,9 +9,7 @@ mod common;
 
 use common::*;
 use criterion::{black_box, criterion_group, criterion_main, Criterion};
-use relight_repair::{
-    detect_outliers, repair, OutlierMask, OutlierOptions, RepairInput, RepairOptions,
-};
+use relight_repair::{detect_outliers, repair, OutlierMask, OutlierOptions, RepairOptions};
 
 const SIZE: usize = 1024;
 
@@ -25,17 +23,7 @@ fn bench(c: &mut Criterion) {
     let ex5 = experiment(&scene, &cast, &new, SKIN_ALBEDO);
     let ex0 = experiment(&scene, &neutral, &new, SKIN_ALBEDO);
     let input = |ex: &'static Experiment| {
-        RepairInput::new(
-            SIZE,
-            SIZE,
-            &ex.original,
-            &ex.relit,
-            &ex.ratio,
-            &ex.shading,
-            &scene_static().mask,
-            &scene_static().region,
-        )
-        .with_new_shading(&ex.new_shading)
+        repair_input(scene_static(), ex).with_new_shading(&ex.new_shading)
     };
     // Leak the fixtures so the inputs can borrow them for the whole bench.
     SCENE.set(scene).ok();

@@ -352,9 +352,9 @@ fn median(v: &mut [f32]) -> f32 {
 /// that hold an outlier are kept, so a face without outliers costs a skin count, the residual
 /// statistics over a subsample and that one pass — no per-pixel mask is built until an outlier
 /// is found (the empty mask's zeroed buffers are lazily mapped pages). The steps: count the
-/// skin ([`count_skin`]), the robust centre and scale of the residual
-/// ([`residual_statistics`]), the fused classification ([`classify_rows`]), then dropping the
-/// specks ([`drop_specks`]) and dilating the rest into the mask ([`dilate_into_mask`]).
+/// skin (`count_skin`), the robust centre and scale of the residual
+/// (`residual_statistics`), the fused classification (`classify_rows`), then dropping the
+/// specks (`drop_specks`) and dilating the rest into the mask (`dilate_into_mask`).
 pub fn detect_outliers(
     input: &RepairInput<'_>,
     opts: &OutlierOptions,

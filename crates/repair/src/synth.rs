@@ -994,10 +994,10 @@ fn push_pull(l: &Level) -> Vec<[f32; 3]> {
 /// Synthesizes the relit values of the outliers (the paper's §5.1 constrained texture
 /// synthesis). Returns the changed pixels only; with no outliers it returns at once.
 ///
-/// The steps: level 0 of the analogy ([`Level::base`]: α = I / E(n), the trust in each channel,
-/// sources and targets), the pyramid ([`pyramid`]), the coarse-to-fine synthesis
-/// ([`synthesize_level`] at each level: PatchMatch search and voting, in EM rounds), then the
-/// feathered blend of the relit synthesis into the ratio-image result ([`blend`]).
+/// The steps: level 0 of the analogy (`Level::base`: α = I / E(n), the trust in each channel,
+/// sources and targets), the pyramid (`pyramid`), the coarse-to-fine synthesis
+/// (`synthesize_level` at each level: PatchMatch search and voting, in EM rounds), then the
+/// feathered blend of the relit synthesis into the ratio-image result (`blend`).
 pub fn repair(
     input: &RepairInput<'_>,
     outliers: &OutlierMask,

@@ -9,7 +9,8 @@ mod common;
 
 use common::*;
 use relight_repair::{
-    detect_outliers, repair, run, AutoRule, OutlierOptions, RepairInput, RepairMode, RepairOptions,
+    detect_outliers, repair, run, AutoRule, Outcome, OutlierOptions, RepairInput, RepairMode,
+    RepairOptions,
 };
 
 struct Measured {
@@ -20,6 +21,18 @@ struct Measured {
     p99_before: f64,
     p99_after: f64,
     affected: usize,
+}
+
+/// `--repair auto` with the default options.
+fn auto_repair(input: &RepairInput<'_>) -> Outcome {
+    run(
+        input,
+        RepairMode::Auto,
+        &OutlierOptions::default(),
+        &RepairOptions::default(),
+        &AutoRule::default(),
+    )
+    .unwrap()
 }
 
 fn measure(grey: bool, size: usize) -> (Measured, Vec<[f32; 3]>, Experiment, Scene) {
@@ -35,25 +48,8 @@ fn measure(grey: bool, size: usize) -> (Measured, Vec<[f32; 3]>, Experiment, Sce
     let fitted = if grey { [0.45; 3] } else { SKIN_ALBEDO };
     let ex = experiment(&scene, &old, &new, fitted);
     let n = scene.w * scene.h;
-    let input = RepairInput::new(
-        scene.w,
-        scene.h,
-        &ex.original,
-        &ex.relit,
-        &ex.ratio,
-        &ex.shading,
-        &scene.mask,
-        &scene.region,
-    )
-    .with_new_shading(&ex.new_shading);
-    let out = run(
-        &input,
-        RepairMode::Auto,
-        &OutlierOptions::default(),
-        &RepairOptions::default(),
-        &AutoRule::default(),
-    )
-    .unwrap();
+    let input = repair_input(&scene, &ex).with_new_shading(&ex.new_shading);
+    let out = auto_repair(&input);
     assert!(
         out.report.applied,
         "auto must repair this face: {:?}",
@@ -121,23 +117,29 @@ fn measure(grey: bool, size: usize) -> (Measured, Vec<[f32; 3]>, Experiment, Sce
     (m, repaired, ex, scene)
 }
 
+/// The repair must gain at least `min_gain_db` of PSNR and bring the mean ΔE2000 below
+/// `max_de_ratio` of what it was, over the affected region.
+fn assert_improved(m: &Measured, label: &str, min_gain_db: f64, max_de_ratio: f64) {
+    assert!(
+        m.psnr_after > m.psnr_before + min_gain_db,
+        "{label}PSNR {:.2} → {:.2}",
+        m.psnr_before,
+        m.psnr_after
+    );
+    assert!(
+        m.de_after < max_de_ratio * m.de_before,
+        "{label}ΔE2000 {:.2} → {:.2}",
+        m.de_before,
+        m.de_after
+    );
+}
+
 #[test]
 fn colour_cast_with_crushed_blue_is_repaired() {
     let (m, repaired, ex, scene) = measure(false, 192);
     // Measured (dev and release alike): PSNR 34.76 → 42.93 dB, mean ΔE2000 3.02 → 1.00 over
     // 8,335 px.
-    assert!(
-        m.psnr_after > m.psnr_before + 6.0,
-        "PSNR {:.2} → {:.2}",
-        m.psnr_before,
-        m.psnr_after
-    );
-    assert!(
-        m.de_after < 0.5 * m.de_before,
-        "ΔE2000 {:.2} → {:.2}",
-        m.de_before,
-        m.de_after
-    );
+    assert_improved(&m, "", 6.0, 0.5);
     // Nothing outside the skin, or outside the face's mask, is touched (the mask's feathered
     // edge, 0 < m < 0.5, is relit and so may be repaired).
     for i in 0..scene.w * scene.h {
@@ -156,18 +158,7 @@ fn greyscale_crushed_shadow_is_repaired() {
     // synthesis removes the posterization and specks but cannot recover this texture pixel for
     // pixel. Measured (dev and release alike): PSNR 29.67 → 30.28 dB, mean ΔE2000 2.21 → 2.00.
     let (m, ..) = measure(true, 192);
-    assert!(
-        m.psnr_after > m.psnr_before + 0.4,
-        "PSNR {:.2} → {:.2}",
-        m.psnr_before,
-        m.psnr_after
-    );
-    assert!(
-        m.de_after < 0.94 * m.de_before,
-        "ΔE2000 {:.2} → {:.2}",
-        m.de_before,
-        m.de_after
-    );
+    assert_improved(&m, "", 0.4, 0.94);
 }
 
 /// The same two cases at the bench's scale (1024 × 1024, where the pyramid has all its levels):
@@ -179,18 +170,7 @@ fn large_windows_are_repaired_too() {
     for grey in [false, true] {
         let (m, ..) = measure(grey, 1024);
         let (db, de) = if grey { (0.4, 0.94) } else { (6.0, 0.5) };
-        assert!(
-            m.psnr_after > m.psnr_before + db,
-            "grey={grey}: PSNR {:.2} → {:.2}",
-            m.psnr_before,
-            m.psnr_after
-        );
-        assert!(
-            m.de_after < de * m.de_before,
-            "grey={grey}: ΔE2000 {:.2} → {:.2}",
-            m.de_before,
-            m.de_after
-        );
+        assert_improved(&m, &format!("grey={grey}: "), db, de);
     }
 }
 
@@ -200,16 +180,7 @@ fn same_seed_same_result_other_seed_other_result() {
     let old = light([-0.9, 0.1, 0.25], [1.0, 0.75, 0.45], [0.08, 0.05, 0.001]);
     let new = light([0.1, 0.3, 0.95], [0.8; 3], [0.25; 3]);
     let ex = experiment(&scene, &old, &new, SKIN_ALBEDO);
-    let input = RepairInput::new(
-        96,
-        96,
-        &ex.original,
-        &ex.relit,
-        &ex.ratio,
-        &ex.shading,
-        &scene.mask,
-        &scene.region,
-    );
+    let input = repair_input(&scene, &ex);
     let mask = detect_outliers(&input, &OutlierOptions::default()).unwrap();
     assert!(!mask.is_empty());
     let a = repair(&input, &mask, &RepairOptions::default()).unwrap();
@@ -241,24 +212,8 @@ fn no_outliers_no_change() {
     let old = light([0.0, 0.2, 1.0], [0.7; 3], [0.2; 3]);
     let new = light([0.2, 0.2, 1.0], [0.7; 3], [0.2; 3]);
     let ex = experiment(&scene, &old, &new, SKIN_ALBEDO);
-    let input = RepairInput::new(
-        64,
-        64,
-        &ex.original,
-        &ex.relit,
-        &ex.ratio,
-        &ex.shading,
-        &scene.mask,
-        &scene.region,
-    );
-    let out = run(
-        &input,
-        RepairMode::Auto,
-        &OutlierOptions::default(),
-        &RepairOptions::default(),
-        &AutoRule::default(),
-    )
-    .unwrap();
+    let input = repair_input(&scene, &ex);
+    let out = auto_repair(&input);
     assert!(!out.report.applied, "{:?}", out.report);
     assert!(out.repaired.pixels.is_empty());
 }

@@ -5,7 +5,7 @@
 // Pixel-index loops read clearer than iterator chains over several parallel buffers.
 #![allow(clippy::needless_range_loop)]
 
-use relight_repair::{srgb_decode, srgb_encode};
+use relight_repair::{srgb_decode, srgb_encode, RepairInput};
 
 /// A distant directional light plus a constant ambient term: irradiance
 /// `E(n) = colour · max(n · dir, 0) + ambient` (eq. 1 for a point light and a uniform sky),
@@ -204,6 +204,21 @@ pub fn experiment(s: &Scene, old: &Light, new: &Light, fitted_albedo: [f32; 3]) 
         }
     }
     e
+}
+
+/// The repair's input for experiment `ex` on `scene` (no fitted new radiance map, no robust
+/// weights, 8-bit sRGB).
+pub fn repair_input<'a>(scene: &'a Scene, ex: &'a Experiment) -> RepairInput<'a> {
+    RepairInput::new(
+        scene.w,
+        scene.h,
+        &ex.original,
+        &ex.relit,
+        &ex.ratio,
+        &ex.shading,
+        &scene.mask,
+        &scene.region,
+    )
 }
 
 /// PSNR in dB of sRGB-encoded values (clamped to [0, 1], peak 1) over the pixels `sel`
