@@ -112,10 +112,7 @@
   const sphereCanvas = $('sphere');
   const sctx = sphereCanvas.getContext('2d');
   const sphereImg = sctx.createImageData(sphereCanvas.width, sphereCanvas.height);
-  function srgb(v) {
-    v = Math.min(Math.max(v, 0), 1);
-    return 255 * (v <= 0.0031308 ? 12.92 * v : 1.055 * Math.pow(v, 1 / 2.4) - 0.055);
-  }
+  const srgb = (v) => 255 * SH.linearToSrgb(v);
   function sphereDir(u, v) {
     // (u, v) in [-1, 1], v up; the visible hemisphere faces the viewer of the sphere.
     const r2 = u * u + v * v;
@@ -201,8 +198,7 @@
       div.className = 'light' + (i === selectedLight ? ' selected' : '');
       const col = document.createElement('input');
       col.type = 'color';
-      const toSrgb8 = (v) => Math.round(255 * (v <= 0.0031308 ? 12.92 * v : 1.055 * v ** (1 / 2.4) - 0.055));
-      col.value = '#' + l.color.map((c) => toSrgb8(Math.min(1, Math.max(0, c))).toString(16).padStart(2, '0')).join('');
+      col.value = '#' + l.color.map((c) => Math.round(255 * SH.linearToSrgb(c)).toString(16).padStart(2, '0')).join('');
       col.addEventListener('change', () => {
         const hex = col.value;
         const next = copy();

@@ -78,6 +78,11 @@ const SH = (() => {
 
   // sRGB colour (0..1, as a colour picker gives it) to linear light, as `relight edit` reads #rrggbb.
   function srgbToLinear(v) { return v <= 0.04045 ? v / 12.92 : ((v + 0.055) / 1.055) ** 2.4; }
+  // Linear light to the sRGB value 0..1 (clamped), the inverse: for the lit sphere and colour pickers.
+  function linearToSrgb(v) {
+    v = Math.min(Math.max(v, 0), 1);
+    return v <= 0.0031308 ? 12.92 * v : 1.055 * v ** (1 / 2.4) - 0.055;
+  }
 
   // 3x3 rotation matrices (row-major), camera frame.
   function rotY(deg) {
@@ -149,7 +154,7 @@ const SH = (() => {
   function envRotation(yaw, pitch) { return matMul(rotX(pitch), rotY(yaw)); }
 
   return {
-    C00, basis, zero, clone, evalSh, add, scaleRgb, normalize, light, ambient, warmthFactors, srgbToLinear,
+    C00, basis, zero, clone, evalSh, add, scaleRgb, normalize, light, ambient, warmthFactors, srgbToLinear, linearToSrgb,
     rotY, rotX, matMul, matVec, rotate, envRotation,
   };
 })();

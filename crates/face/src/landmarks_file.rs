@@ -121,7 +121,6 @@ fn invalid(field: impl Into<String>, message: impl Into<String>) -> LandmarksErr
     }
 }
 
-
 /// A sequence that refuses to grow past `MAX` elements while it is parsed, so a hostile file
 /// cannot make us allocate more than the limit.
 struct Bounded<T, const MAX: usize>(Vec<T>);

@@ -76,4 +76,6 @@ pub use error::PhotoError;
 pub use image::metadata::Orientation;
 pub use image::{DynamicImage, ImageFormat};
 pub use limits::Limits;
-pub use transfer::{encode_linear, LinearImage, Transfer, PARALLEL_PIXELS};
+pub use transfer::{
+    encode_linear, srgb_decode, srgb_encode, Encoder8, LinearImage, Transfer, PARALLEL_PIXELS,
+};

@@ -32,6 +32,38 @@ pub const PARALLEL_PIXELS: usize = 1 << 16;
 /// Pixels per parallel work item (a few rows of a large photo).
 const CHUNK: usize = 1 << 14;
 
+/// The sRGB transfer function of IEC 61966-2-1, linear → encoded, clamped to [0, 1]: the one
+/// definition of the workspace (the repair's noise model, the lit sphere and the studio's preview
+/// use it too).
+#[inline]
+pub fn srgb_encode(l: f32) -> f32 {
+    srgb_from_linear(l.clamp(0.0, 1.0))
+}
+
+/// The sRGB transfer function of IEC 61966-2-1, encoded → linear, clamped to [0, 1].
+#[inline]
+pub fn srgb_decode(v: f32) -> f32 {
+    srgb_to_linear(v.clamp(0.0, 1.0))
+}
+
+#[inline]
+fn srgb_to_linear(v: f32) -> f32 {
+    if v <= 0.04045 {
+        v / 12.92
+    } else {
+        ((v + 0.055) / 1.055).powf(2.4)
+    }
+}
+
+#[inline]
+fn srgb_from_linear(l: f32) -> f32 {
+    if l <= 0.003_130_8 {
+        l * 12.92
+    } else {
+        1.055 * l.powf(1.0 / 2.4) - 0.055
+    }
+}
+
 /// A transfer function between stored sample values v ∈ [0, 1] and linear intensity.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum Transfer {
@@ -69,13 +101,7 @@ impl Transfer {
     #[inline]
     pub fn to_linear(self, v: f32) -> f32 {
         match self {
-            Transfer::Srgb => {
-                if v <= 0.04045 {
-                    v / 12.92
-                } else {
-                    ((v + 0.055) / 1.055).powf(2.4)
-                }
-            }
+            Transfer::Srgb => srgb_to_linear(v),
             // max(0) keeps powf away from NaN for negative float samples.
             Transfer::Gamma(g) => v.max(0.0).powf(g),
             Transfer::Linear => v,
@@ -86,13 +112,7 @@ impl Transfer {
     #[inline]
     pub fn from_linear(self, l: f32) -> f32 {
         match self {
-            Transfer::Srgb => {
-                if l <= 0.003_130_8 {
-                    l * 12.92
-                } else {
-                    1.055 * l.powf(1.0 / 2.4) - 0.055
-                }
-            }
+            Transfer::Srgb => srgb_from_linear(l),
             Transfer::Gamma(g) => l.max(0.0).powf(1.0 / g),
             Transfer::Linear => l,
         }
@@ -210,7 +230,7 @@ fn linear_from_samples<T: Copy + Into<usize> + Sync>(
 /// bin (bins 1/2048 of an octave wide, from 2^-32 to 1); the thresholds inside the bin — at most
 /// one for sRGB and gammas ≥ 1, so the first step is branchless — are then stepped over. Values
 /// below 2^-32 take a binary search.
-struct Encoder8 {
+pub struct Encoder8 {
     th: [f32; 255],
     lut: Vec<u8>,
 }
@@ -222,7 +242,8 @@ const BIN_MIN: u32 = (127 - 32) << (23 - BIN_SHIFT);
 const BINS: u32 = 32 << (23 - BIN_SHIFT);
 
 impl Encoder8 {
-    fn new(t: Transfer) -> Encoder8 {
+    /// The encoder of transfer `t` (builds a 64 KiB table: make one, encode many).
+    pub fn new(t: Transfer) -> Encoder8 {
         let th = t.thresholds8();
         let lut = (0..BINS)
             .map(|b| {
@@ -233,8 +254,9 @@ impl Encoder8 {
         Encoder8 { th, lut }
     }
 
+    /// The 8-bit code of linear value `l`: `round(from_linear(l) · 255)`, clamped; NaN is 0.
     #[inline]
-    fn encode(&self, l: f32) -> u8 {
+    pub fn encode(&self, l: f32) -> u8 {
         // NaN is black too.
         if l.is_nan() || l <= 0.0 {
             return 0;

@@ -19,12 +19,22 @@ fn to_image(pic: Picture) -> image::RgbImage {
 
 /// `sh` as a lit sphere `size` pixels wide (1..=[`MAX_SIZE`]).
 pub fn sphere_image(sh: &ShRgb, size: u32, exposure: Exposure) -> Result<image::RgbImage> {
-    Ok(to_image(sphere_picture(sh, size, exposure)?))
+    Ok(to_image(sphere_picture(
+        sh,
+        size,
+        exposure,
+        relight_photo::srgb_encode,
+    )?))
 }
 
 /// `sh` unrolled as a `2·size × size` lat-long picture (centre column behind the subject).
 pub fn latlong_image(sh: &ShRgb, size: u32, exposure: Exposure) -> Result<image::RgbImage> {
-    Ok(to_image(latlong_picture(sh, size, exposure)?))
+    Ok(to_image(latlong_picture(
+        sh,
+        size,
+        exposure,
+        relight_photo::srgb_encode,
+    )?))
 }
 
 /// Lit spheres side by side (`relight_sh::sphere`): one row per pair, `before | after`, each
@@ -36,7 +46,7 @@ pub fn sphere_sheet(pairs: &[(ShRgb, ShRgb)], size: u32) -> image::RgbImage {
     let mut img = image::RgbImage::from_pixel(2 * size, rows * size, image::Rgb(BACKGROUND));
     for (row, (a, b)) in pairs.iter().enumerate() {
         let auto = |sh: &ShRgb| {
-            sphere_picture(sh, size, Exposure::default())
+            sphere_picture(sh, size, Exposure::default(), relight_photo::srgb_encode)
                 .ok()
                 .map(|p| p.scale)
         };
@@ -48,7 +58,9 @@ pub fn sphere_sheet(pairs: &[(ShRgb, ShRgb)], size: u32) -> image::RgbImage {
         };
         let ev = scale.max(1e-12).log2();
         for (col, sh) in [a, b].into_iter().enumerate() {
-            let Ok(pic) = sphere_picture(sh, size, Exposure::Fixed { ev }) else {
+            let Ok(pic) =
+                sphere_picture(sh, size, Exposure::Fixed { ev }, relight_photo::srgb_encode)
+            else {
                 continue;
             };
             for (i, p) in pic.pixels.iter().enumerate() {

@@ -27,27 +27,8 @@ pub enum Quantization {
     Float,
 }
 
-/// sRGB transfer function, linear → encoded (IEC 61966-2-1).
-#[inline]
-pub fn srgb_encode(v: f32) -> f32 {
-    let v = v.clamp(0.0, 1.0);
-    if v <= 0.003_130_8 {
-        12.92 * v
-    } else {
-        1.055 * v.powf(1.0 / 2.4) - 0.055
-    }
-}
-
-/// sRGB transfer function, encoded → linear (IEC 61966-2-1).
-#[inline]
-pub fn srgb_decode(e: f32) -> f32 {
-    let e = e.clamp(0.0, 1.0);
-    if e <= 0.040_45 {
-        e / 12.92
-    } else {
-        ((e + 0.055) / 1.055).powf(2.4)
-    }
-}
+/// The sRGB transfer functions (IEC 61966-2-1, clamped), from the one place colour lives.
+pub use relight_photo::{srgb_decode, srgb_encode};
 
 impl Quantization {
     /// Half the width, in linear units, of the quantization bin that holds the linear value `v`:

@@ -22,7 +22,8 @@ fn main() {
         };
         let sh =
             latlong_to_radiance(map.width, map.height, &map.pixels, 0.0, 1.0).expect("finite map");
-        let pic = sphere_picture(&sh, 64, Exposure::default()).expect("valid size");
+        let pic = sphere_picture(&sh, 64, Exposure::default(), relight_photo::srgb_encode)
+            .expect("valid size");
         let raw: Vec<u8> = pic.pixels.iter().flatten().copied().collect();
         let img = image::RgbImage::from_raw(pic.width, pic.height, raw).expect("buffer size");
         let stem = Path::new(m)

@@ -56,7 +56,7 @@
 //! assert!(relight_sh::plausible::check_nonnegative(&fixed).is_nonnegative(0.0));
 //!
 //! // Draw it as the paper's lit sphere (an sRGB buffer; relight-photo writes files).
-//! let pic = relight_sh::sphere::sphere_picture(&sh, 64, Default::default()).unwrap();
+//! let pic = relight_sh::sphere::sphere_picture(&sh, 64, Default::default(), relight_photo::srgb_encode).unwrap();
 //! assert_eq!(pic.pixels.len(), 64 * 64);
 //! ```
 //!

@@ -11,7 +11,8 @@
 //! * Lat-long: `2s × s` pixels in the map frame of [`crate::project`] (centre column = −z, behind
 //!   the subject; left/right edges = +z, in front of the face; top = up), so the lat-long view of an
 //!   HDR's coefficients looks like a very blurred copy of the HDR itself.
-//! * Tone: linear radiance times the exposure, clamped to [0, 1] and sRGB-encoded (IEC 61966-2-1).
+//! * Tone: linear radiance times the exposure, clamped to [0, 1] and encoded by the caller's curve
+//!   ([`Encode`]: sRGB, IEC 61966-2-1, from relight-photo).
 //!   [`Exposure::Auto`] maps the brightest channel shown to 1.0 and then applies the EV offset;
 //!   [`Exposure::Fixed`] multiplies by 2^EV only, so at EV 0 the sphere shows relight's units
 //!   directly (1.0 = the photo's white). Negative radiance (non-physical coefficients) shows
@@ -77,18 +78,13 @@ pub enum PictureError {
     NotFinite,
 }
 
-/// The IEC 61966-2-1 sRGB encoding of a linear value in [0, 1].
-pub fn srgb_encode(v: f32) -> f32 {
-    let v = v.clamp(0.0, 1.0);
-    if v <= 0.003_130_8 {
-        12.92 * v
-    } else {
-        1.055 * v.powf(1.0 / 2.4) - 0.055
-    }
-}
+/// The picture's encoding: a linear value, clamped to [0, 1], to an encoded value in [0, 1]. The
+/// caller passes the workspace's one sRGB curve, `relight_photo::srgb_encode` (this crate does no
+/// colour management of its own).
+pub type Encode = fn(f32) -> f32;
 
-fn to_u8(v: f32) -> u8 {
-    (srgb_encode(v) * 255.0 + 0.5) as u8
+fn to_u8(encode: Encode, v: f32) -> u8 {
+    (encode(v) * 255.0 + 0.5) as u8
 }
 
 fn check(sh: &ShRgb, size: u32, exposure: Exposure) -> Result<f32, PictureError> {
@@ -118,7 +114,12 @@ fn scale_for(exposure: Exposure, peak: f32) -> f32 {
 }
 
 /// The sphere, `size × size` pixels.
-pub fn sphere_picture(sh: &ShRgb, size: u32, exposure: Exposure) -> Result<Picture, PictureError> {
+pub fn sphere_picture(
+    sh: &ShRgb,
+    size: u32,
+    exposure: Exposure,
+    encode: Encode,
+) -> Result<Picture, PictureError> {
     check(sh, size, exposure)?;
     let s = size as usize;
     const SUB: usize = 4;
@@ -185,7 +186,7 @@ pub fn sphere_picture(sh: &ShRgb, size: u32, exposure: Exposure) -> Result<Pictu
         .map(|(rgb, cov)| {
             // Blend in the encoded domain, as a viewer composites an anti-aliased edge.
             std::array::from_fn(|ch| {
-                let fg = srgb_encode(rgb[ch] * scale);
+                let fg = encode(rgb[ch] * scale);
                 let v = fg * cov + bg[ch] * (1.0 - cov);
                 (v * 255.0 + 0.5).clamp(0.0, 255.0) as u8
             })
@@ -200,7 +201,12 @@ pub fn sphere_picture(sh: &ShRgb, size: u32, exposure: Exposure) -> Result<Pictu
 }
 
 /// The lat-long view, `2·size × size` pixels (see the module docs for the frame).
-pub fn latlong_picture(sh: &ShRgb, size: u32, exposure: Exposure) -> Result<Picture, PictureError> {
+pub fn latlong_picture(
+    sh: &ShRgb,
+    size: u32,
+    exposure: Exposure,
+    encode: Encode,
+) -> Result<Picture, PictureError> {
     check(sh, size, exposure)?;
     let (w, h) = (2 * size as usize, size as usize);
     let mut lin = Vec::with_capacity(w * h);
@@ -219,7 +225,10 @@ pub fn latlong_picture(sh: &ShRgb, size: u32, exposure: Exposure) -> Result<Pict
     Ok(Picture {
         width: w as u32,
         height: h as u32,
-        pixels: lin.iter().map(|v| v.map(|c| to_u8(c * scale))).collect(),
+        pixels: lin
+            .iter()
+            .map(|v| v.map(|c| to_u8(encode, c * scale)))
+            .collect(),
         scale,
     })
 }
@@ -238,7 +247,7 @@ mod tests {
         }
         .to_sh()
         .unwrap();
-        let p = sphere_picture(&sh, 64, Exposure::default()).unwrap();
+        let p = sphere_picture(&sh, 64, Exposure::default(), relight_photo::srgb_encode).unwrap();
         let px = |x: usize, y: usize| p.pixels[y * 64 + x][0];
         assert!(px(56, 32) > px(8, 32) + 100, "{} {}", px(56, 32), px(8, 32));
         assert_eq!(p.pixels[0], BACKGROUND, "corner is background");
@@ -254,10 +263,22 @@ mod tests {
         }
         .to_sh()
         .unwrap();
-        let p = sphere_picture(&sh, 32, Exposure::Fixed { ev: 0.0 }).unwrap();
+        let p = sphere_picture(
+            &sh,
+            32,
+            Exposure::Fixed { ev: 0.0 },
+            relight_photo::srgb_encode,
+        )
+        .unwrap();
         let c = p.pixels[16 * 32 + 16];
-        assert_eq!(c[0], to_u8(0.5));
-        let p = sphere_picture(&sh, 32, Exposure::Fixed { ev: 1.0 }).unwrap();
+        assert_eq!(c[0], to_u8(relight_photo::srgb_encode, 0.5));
+        let p = sphere_picture(
+            &sh,
+            32,
+            Exposure::Fixed { ev: 1.0 },
+            relight_photo::srgb_encode,
+        )
+        .unwrap();
         assert_eq!(p.pixels[16 * 32 + 16][0], 255);
     }
 
@@ -271,7 +292,7 @@ mod tests {
         }
         .to_sh()
         .unwrap();
-        let p = latlong_picture(&sh, 32, Exposure::default()).unwrap();
+        let p = latlong_picture(&sh, 32, Exposure::default(), relight_photo::srgb_encode).unwrap();
         assert_eq!((p.width, p.height), (64, 32));
         let row = 16 * 64;
         assert!(p.pixels[row + 32][0] > p.pixels[row + 1][0] + 100);
@@ -279,11 +300,29 @@ mod tests {
 
     #[test]
     fn bad_arguments_are_refused() {
-        assert!(sphere_picture(&ShRgb::ZERO, 0, Exposure::default()).is_err());
-        assert!(sphere_picture(&ShRgb::ZERO, MAX_SIZE + 1, Exposure::default()).is_err());
-        assert!(latlong_picture(&ShRgb::ZERO, 8, Exposure::Auto { ev: f32::NAN }).is_err());
+        assert!(sphere_picture(
+            &ShRgb::ZERO,
+            0,
+            Exposure::default(),
+            relight_photo::srgb_encode
+        )
+        .is_err());
+        assert!(sphere_picture(
+            &ShRgb::ZERO,
+            MAX_SIZE + 1,
+            Exposure::default(),
+            relight_photo::srgb_encode
+        )
+        .is_err());
+        assert!(latlong_picture(
+            &ShRgb::ZERO,
+            8,
+            Exposure::Auto { ev: f32::NAN },
+            relight_photo::srgb_encode
+        )
+        .is_err());
         let mut sh = ShRgb::ZERO;
         sh.0[4][1] = f32::INFINITY;
-        assert!(sphere_picture(&sh, 8, Exposure::default()).is_err());
+        assert!(sphere_picture(&sh, 8, Exposure::default(), relight_photo::srgb_encode).is_err());
     }
 }

@@ -133,7 +133,7 @@ fn golden_front_light() {
     .unwrap();
     assert_golden(
         "front-light",
-        &sphere_picture(&sh, 64, Exposure::default()).unwrap(),
+        &sphere_picture(&sh, 64, Exposure::default(), relight_photo::srgb_encode).unwrap(),
     );
 }
 
@@ -141,7 +141,13 @@ fn golden_front_light() {
 fn golden_key_and_fill() {
     assert_golden(
         "key-and-fill",
-        &sphere_picture(&key_and_fill(), 64, Exposure::default()).unwrap(),
+        &sphere_picture(
+            &key_and_fill(),
+            64,
+            Exposure::default(),
+            relight_photo::srgb_encode,
+        )
+        .unwrap(),
     );
 }
 
@@ -150,13 +156,19 @@ fn golden_key_and_fill_yaw_90() {
     let sh = rotate(&key_and_fill(), &Rotation::yaw(90.0));
     assert_golden(
         "key-and-fill-yaw90",
-        &sphere_picture(&sh, 64, Exposure::default()).unwrap(),
+        &sphere_picture(&sh, 64, Exposure::default(), relight_photo::srgb_encode).unwrap(),
     );
 }
 
 #[test]
 fn golden_key_and_fill_fixed_exposure() {
-    let p = sphere_picture(&key_and_fill(), 64, Exposure::Fixed { ev: -0.5 }).unwrap();
+    let p = sphere_picture(
+        &key_and_fill(),
+        64,
+        Exposure::Fixed { ev: -0.5 },
+        relight_photo::srgb_encode,
+    )
+    .unwrap();
     assert_golden("key-and-fill-ev-0.5", &p);
 }
 
@@ -164,7 +176,13 @@ fn golden_key_and_fill_fixed_exposure() {
 fn golden_key_and_fill_latlong() {
     assert_golden(
         "key-and-fill-latlong",
-        &latlong_picture(&key_and_fill(), 32, Exposure::default()).unwrap(),
+        &latlong_picture(
+            &key_and_fill(),
+            32,
+            Exposure::default(),
+            relight_photo::srgb_encode,
+        )
+        .unwrap(),
     );
 }
 
@@ -172,7 +190,13 @@ fn golden_key_and_fill_latlong() {
 fn golden_grace_from_published_coefficients() {
     assert_golden(
         "grace-rh2001",
-        &sphere_picture(&grace(), 64, Exposure::default()).unwrap(),
+        &sphere_picture(
+            &grace(),
+            64,
+            Exposure::default(),
+            relight_photo::srgb_encode,
+        )
+        .unwrap(),
     );
 }
 
@@ -183,6 +207,6 @@ fn golden_non_physical_lobe() {
     sh.0[3] = [1.0, 0.6, 0.3];
     assert_golden(
         "negative-lobe",
-        &sphere_picture(&sh, 64, Exposure::default()).unwrap(),
+        &sphere_picture(&sh, 64, Exposure::default(), relight_photo::srgb_encode).unwrap(),
     );
 }

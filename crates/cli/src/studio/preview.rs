@@ -42,53 +42,6 @@ pub fn factor_for(width: u32, height: u32, side: u32) -> u32 {
     longest.div_ceil(side.max(1)).max(1)
 }
 
-/// sRGB transfer (IEC 61966-2-1), linear → encoded, clamped to [0, 1].
-pub fn srgb_encode(v: f32) -> f32 {
-    let v = v.clamp(0.0, 1.0);
-    if v <= 0.003_130_8 {
-        12.92 * v
-    } else {
-        1.055 * v.powf(1.0 / 2.4) - 0.055
-    }
-}
-
-fn to_u8(v: f32) -> u8 {
-    (srgb_encode(v) * 255.0 + 0.5) as u8
-}
-
-/// [`to_u8`] without a `powf` per value: the 255 linear values where the byte steps up, found
-/// once by bisection on [`to_u8`] itself, then a binary search per value. Same bytes exactly.
-struct SrgbEncoder {
-    steps: [f32; 255],
-}
-
-impl SrgbEncoder {
-    fn new() -> SrgbEncoder {
-        let mut steps = [0.0f32; 255];
-        for (b, s) in steps.iter_mut().enumerate() {
-            // The smallest linear value whose byte is > b.
-            let (mut lo, mut hi) = (0.0f32, 1.0f32);
-            for _ in 0..40 {
-                let mid = 0.5 * (lo + hi);
-                if to_u8(mid) > b as u8 {
-                    hi = mid;
-                } else {
-                    lo = mid;
-                }
-            }
-            *s = hi;
-        }
-        SrgbEncoder { steps }
-    }
-
-    fn byte(&self, v: f32) -> u8 {
-        if v.is_nan() {
-            return to_u8(v);
-        }
-        self.steps.partition_point(|&s| s <= v) as u8
-    }
-}
-
 /// Builds the preview of `a` with the longest side at most `side`.
 pub fn build(a: &Analysis, side: u32) -> Preview {
     let k = factor_for(a.width, a.height, side);
@@ -97,7 +50,7 @@ pub fn build(a: &Analysis, side: u32) -> Preview {
     let ph = (a.height.div_ceil(k)) as usize;
     let ku = k as usize;
     let linear = a.linear.pixels();
-    let encode = SrgbEncoder::new();
+    let encode = relight::Encoder8::new(relight::Transfer::Srgb);
     let mut rgba = vec![0u8; pw * ph * 4];
     // Rows in parallel: a 12-megapixel photo is 150 MB of f32 to average.
     rgba.par_chunks_mut(pw * 4)
@@ -116,7 +69,7 @@ pub fn build(a: &Analysis, side: u32) -> Preview {
                 }
                 let n = (ys.len() * xs.len()).max(1) as f32;
                 for c in 0..3 {
-                    o[c] = encode.byte(sum[c] / n);
+                    o[c] = encode.encode(sum[c] / n);
                 }
                 o[3] = 255;
             }
@@ -197,33 +150,5 @@ mod tests {
         assert_eq!(factor_for(2049, 100, 2048), 2);
         assert_eq!(factor_for(4000, 3000, 2048), 2);
         assert_eq!(factor_for(100, 9000, 2048), 5);
-    }
-
-    #[test]
-    fn the_encoder_table_gives_the_same_bytes_as_powf() {
-        let e = SrgbEncoder::new();
-        for i in 0..=200_000 {
-            let v = i as f32 / 150_000.0 - 0.1;
-            assert_eq!(e.byte(v), to_u8(v), "at {v}");
-        }
-        for b in 0..255 {
-            let s = e.steps[b];
-            assert_eq!(e.byte(s), to_u8(s));
-            let below = f32::from_bits(s.to_bits() - 1);
-            assert_eq!(e.byte(below), to_u8(below));
-        }
-    }
-
-    #[test]
-    fn srgb_round_trip_keeps_every_8_bit_value() {
-        for b in 0..=255u8 {
-            let c = b as f32 / 255.0;
-            let lin = if c <= 0.04045 {
-                c / 12.92
-            } else {
-                ((c + 0.055) / 1.055).powf(2.4)
-            };
-            assert_eq!(to_u8(lin), b, "byte {b}");
-        }
     }
 }
