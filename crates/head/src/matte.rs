@@ -1,1 +1,334 @@
-//! The person matte (selfie segmentation). Work in progress.
+//! The person matte: MediaPipe's selfie segmentation run with tract, upsampled to the photo's
+//! full resolution along the photo's own edges with a colour guided filter. This is the region the
+//! ratio image (paper eq. 8, 13) is applied over when the whole head or person is relit; no
+//! equation of the paper itself (see `docs/notes/matte.md`).
+//!
+//! Two models (converted by `scripts/models/convert_selfie.py`, checked against MediaPipe's
+//! Python `SelfieSegmentation` to 7e-5 at model resolution):
+//! - [`MatteModel::General`]: input 256×256, RGB in [0, 1], NHWC;
+//! - [`MatteModel::Landscape`]: input 256 wide × 144 high, the same otherwise.
+//!
+//! Both see the whole photo stretched to their input (MediaPipe's `keep_aspect_ratio: false`) and
+//! return one channel at the same size: the person's probability (the model ends in a sigmoid;
+//! MediaPipe applies no further activation). [`Matting::matte`] then:
+//! 1. averages the photo down by an integer factor to a working image whose longer side is at
+//!    most [`MatteParams::working_size`] (area average, so a large photo does not alias);
+//! 2. resamples the working image bilinearly to the model's input and runs the model;
+//! 3. resizes the probability bilinearly to the working size and runs the colour guided filter
+//!    there (radius [`MatteParams::radius`] × the working image's longer side, regularization
+//!    [`MatteParams::eps`]), giving the linear coefficients ā, b̄ of q = āᵀI + b̄;
+//! 4. upsamples ā and b̄ bilinearly to the photo and evaluates q with the full-resolution photo
+//!    as I, clamped to [0, 1].
+
+pub mod guided;
+
+use image::RgbImage;
+use tract_onnx::prelude::*;
+
+use guided::{apply_full, coefficients, downsample_area, resize_bilinear, Coefficients};
+
+static GENERAL_ONNX: &[u8] = include_bytes!("../../../models/mediapipe/selfie_segmentation.onnx");
+static LANDSCAPE_ONNX: &[u8] =
+    include_bytes!("../../../models/mediapipe/selfie_segmentation_landscape.onnx");
+
+/// What can go wrong while loading the matte models or matting a photo.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum MatteError {
+    /// An embedded model could not be parsed, optimized or run by tract.
+    #[error("matte model `{model}`: {message}")]
+    Model {
+        /// Which model: `selfie_segmentation` or `selfie_segmentation_landscape`.
+        model: &'static str,
+        /// tract's message (its whole chain on one line).
+        message: String,
+    },
+    /// The image has no pixels.
+    #[error("image of {width}×{height} pixels cannot be matted: {reason}")]
+    BadImage {
+        /// Width in pixels.
+        width: u32,
+        /// Height in pixels.
+        height: u32,
+        /// Why.
+        reason: &'static str,
+    },
+    /// A model input of the wrong length was given to [`Matting::run_model`].
+    #[error("model `{model}` takes {expected} input values, got {got}")]
+    BadInput {
+        /// The model.
+        model: &'static str,
+        /// Values it takes (height × width × 3).
+        expected: usize,
+        /// Values given.
+        got: usize,
+    },
+    /// Parameters out of range.
+    #[error("matte parameters out of range: {0}")]
+    BadParams(&'static str),
+}
+
+impl MatteError {
+    fn model(model: &'static str, e: impl std::fmt::Display) -> Self {
+        MatteError::Model {
+            model,
+            message: format!("{e:#}").replace('\n', " "),
+        }
+    }
+}
+
+/// Which of the two selfie segmentation models.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum MatteModel {
+    /// `selfie_segmentation`: 256×256.
+    General,
+    /// `selfie_segmentation_landscape`: 256 wide × 144 high.
+    Landscape,
+}
+
+impl MatteModel {
+    /// The model's input (and output) size, (width, height).
+    pub fn size(self) -> (usize, usize) {
+        match self {
+            MatteModel::General => (256, 256),
+            MatteModel::Landscape => (256, 144),
+        }
+    }
+
+    /// The model's name (the .tflite/.onnx file stem).
+    pub fn name(self) -> &'static str {
+        match self {
+            MatteModel::General => "selfie_segmentation",
+            MatteModel::Landscape => "selfie_segmentation_landscape",
+        }
+    }
+}
+
+/// How the matte is computed; [`Default`] is what `docs/notes/matte.md` measured.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct MatteParams {
+    /// Longer side, in pixels, of the working image the guided filter runs on (the photo is
+    /// averaged down by the smallest integer factor that fits; smaller photos are used as they are).
+    pub working_size: u32,
+    /// Guided-filter window radius as a fraction of the working image's longer side.
+    pub radius: f32,
+    /// Guided-filter regularization ε (on variances of colours in [0, 1]): smaller follows the
+    /// photo's edges more closely, larger stays closer to the model's soft probability.
+    pub eps: f32,
+    /// Width / height at and above which the landscape model is used.
+    pub landscape_aspect: f32,
+}
+
+impl Default for MatteParams {
+    fn default() -> Self {
+        MatteParams {
+            working_size: 512,
+            radius: 1.0 / 128.0,
+            eps: 1e-4,
+            landscape_aspect: 4.0 / 3.0,
+        }
+    }
+}
+
+/// A soft matte at a photo's full resolution.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Matte {
+    /// Width in pixels (the photo's).
+    pub width: u32,
+    /// Height in pixels (the photo's).
+    pub height: u32,
+    /// The person's opacity in [0, 1], row-major, `width × height` values.
+    pub alpha: Vec<f32>,
+    /// The model that was run.
+    pub model: MatteModel,
+}
+
+impl Matte {
+    /// Opacity at pixel (x, y).
+    ///
+    /// # Panics
+    /// If (x, y) is outside the matte.
+    pub fn at(&self, x: u32, y: u32) -> f32 {
+        assert!(
+            x < self.width && y < self.height,
+            "({x}, {y}) outside the matte"
+        );
+        self.alpha[y as usize * self.width as usize + x as usize]
+    }
+}
+
+type Plan = Arc<TypedRunnableModel>;
+
+fn load(model: MatteModel, bytes: &[u8]) -> Result<Plan, MatteError> {
+    let name = model.name();
+    let err = |e: TractError| MatteError::model(name, e);
+    let (w, h) = model.size();
+    tract_onnx::onnx()
+        .model_for_read(&mut std::io::Cursor::new(bytes))
+        .map_err(err)?
+        .with_input_fact(0, f32::fact([1, h, w, 3]).into())
+        .map_err(err)?
+        .into_optimized()
+        .map_err(err)?
+        .into_runnable()
+        .map_err(err)
+}
+
+/// The two selfie segmentation models, loaded and optimized once; `Send + Sync`, so one
+/// `Matting` can serve several threads.
+pub struct Matting {
+    general: Plan,
+    landscape: Plan,
+    params: MatteParams,
+}
+
+impl std::fmt::Debug for Matting {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Matting")
+            .field("params", &self.params)
+            .finish_non_exhaustive()
+    }
+}
+
+impl Matting {
+    /// Loads both embedded models with the default parameters.
+    pub fn new() -> Result<Self, MatteError> {
+        Matting::with_params(MatteParams::default())
+    }
+
+    /// Loads both embedded models with the given parameters.
+    pub fn with_params(params: MatteParams) -> Result<Self, MatteError> {
+        check_params(&params)?;
+        let (g, l) = rayon::join(
+            || load(MatteModel::General, GENERAL_ONNX),
+            || load(MatteModel::Landscape, LANDSCAPE_ONNX),
+        );
+        Ok(Matting {
+            general: g?,
+            landscape: l?,
+            params,
+        })
+    }
+
+    /// The parameters in use.
+    pub fn params(&self) -> &MatteParams {
+        &self.params
+    }
+
+    /// Which model a photo of this size gets: landscape when width / height ≥
+    /// [`MatteParams::landscape_aspect`].
+    pub fn model_for(&self, width: u32, height: u32) -> MatteModel {
+        if width as f32 >= self.params.landscape_aspect * height as f32 {
+            MatteModel::Landscape
+        } else {
+            MatteModel::General
+        }
+    }
+
+    /// Runs one model on its input tensor (NHWC, height × width × 3 values, RGB in [0, 1]) and
+    /// returns its output: the person's probability, height × width values, row-major.
+    pub fn run_model(&self, model: MatteModel, input: &[f32]) -> Result<Vec<f32>, MatteError> {
+        let (w, h) = model.size();
+        let name = model.name();
+        if input.len() != w * h * 3 {
+            return Err(MatteError::BadInput {
+                model: name,
+                expected: w * h * 3,
+                got: input.len(),
+            });
+        }
+        let plan = match model {
+            MatteModel::General => &self.general,
+            MatteModel::Landscape => &self.landscape,
+        };
+        let err = |e: TractError| MatteError::model(name, e);
+        let t = Tensor::from_shape(&[1, h, w, 3], input).map_err(err)?;
+        let out = plan.run(tvec!(t.into())).map_err(err)?;
+        let view = out[0].to_plain_array_view::<f32>().map_err(err)?;
+        let v: Vec<f32> = view.iter().copied().collect();
+        if v.len() != w * h {
+            return Err(MatteError::model(
+                name,
+                format!("output of {} values, not {}", v.len(), w * h),
+            ));
+        }
+        Ok(v)
+    }
+
+    /// The model's probability at model resolution for a photo: the photo averaged down by the
+    /// largest integer factor that keeps it at least the model's size, stretched bilinearly to
+    /// the model's input (a photo of exactly that size goes in unchanged), and run.
+    pub fn model_mask(&self, img: &RgbImage, model: MatteModel) -> Result<Vec<f32>, MatteError> {
+        check_image(img)?;
+        let (mw, mh) = model.size();
+        let f = (img.width() as usize / mw)
+            .min(img.height() as usize / mh)
+            .max(1);
+        let (planes, w, h) = downsample_area(img, f);
+        self.run_model(model, &model_input(&planes, w, h, model))
+    }
+
+    /// The soft matte of the person at the photo's full resolution (module docs, steps 1–4).
+    pub fn matte(&self, img: &RgbImage) -> Result<Matte, MatteError> {
+        check_image(img)?;
+        let (w, h) = (img.width() as usize, img.height() as usize);
+        let model = self.model_for(img.width(), img.height());
+        let long = w.max(h);
+        let f = long.div_ceil(self.params.working_size as usize).max(1);
+        let (guide, ww, wh) = downsample_area(img, f);
+        let (mw, mh) = model.size();
+        let prob = self.run_model(model, &model_input(&guide, ww, wh, model))?;
+        let p = resize_bilinear(&prob, mw, mh, ww, wh);
+        let r = ((self.params.radius * ww.max(wh) as f32).round() as usize).max(1);
+        let c: Coefficients = coefficients(&guide, &p, ww, wh, r, self.params.eps);
+        Ok(Matte {
+            width: img.width(),
+            height: img.height(),
+            alpha: apply_full(&c, img),
+            model,
+        })
+    }
+}
+
+fn check_params(p: &MatteParams) -> Result<(), MatteError> {
+    if p.working_size < 8 {
+        return Err(MatteError::BadParams("working_size below 8"));
+    }
+    if !(p.radius.is_finite() && p.radius > 0.0 && p.radius <= 0.5) {
+        return Err(MatteError::BadParams("radius not in (0, 0.5]"));
+    }
+    if !(p.eps.is_finite() && p.eps > 0.0) {
+        return Err(MatteError::BadParams("eps not positive"));
+    }
+    if p.landscape_aspect.is_nan() || p.landscape_aspect <= 0.0 {
+        return Err(MatteError::BadParams("landscape_aspect not positive"));
+    }
+    Ok(())
+}
+
+fn check_image(img: &RgbImage) -> Result<(), MatteError> {
+    if img.width() == 0 || img.height() == 0 {
+        return Err(MatteError::BadImage {
+            width: img.width(),
+            height: img.height(),
+            reason: "no pixels",
+        });
+    }
+    Ok(())
+}
+
+/// The model's NHWC input from three planes in [0, 1]: bilinear, pixel centres aligned (the
+/// identity when the planes already have the model's size).
+fn model_input(planes: &[Vec<f32>; 3], w: usize, h: usize, model: MatteModel) -> Vec<f32> {
+    let (mw, mh) = model.size();
+    let rs: Vec<Vec<f32>> = planes
+        .iter()
+        .map(|p| resize_bilinear(p, w, h, mw, mh))
+        .collect();
+    let mut t = vec![0.0f32; mw * mh * 3];
+    for (i, px) in t.chunks_exact_mut(3).enumerate() {
+        px[0] = rs[0][i];
+        px[1] = rs[1][i];
+        px[2] = rs[2][i];
+    }
+    t
+}

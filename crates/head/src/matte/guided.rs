@@ -1,0 +1,314 @@
+//! Edge-following upsampling of a coarse matte: the fast colour guided filter (He, Sun & Tang,
+//! "Guided Image Filtering", ECCV 2010 / PAMI 2013, Algorithm 2 with the colour guide of §3.5;
+//! He & Sun, "Fast Guided Filter", arXiv 1505.00996, for the subsampled variant).
+//!
+//! In a window ω_k the output is a linear function of the guide I (three channels):
+//! q_i = a_kᵀ I_i + b_k, with a_k = (Σ_k + ε U)⁻¹ (mean_k(I p) − μ_k p̄_k) and b_k = p̄_k − a_kᵀ μ_k,
+//! where Σ_k is the 3×3 covariance of I in ω_k (PAMI eq. 19–21). Averaging a and b over the
+//! windows that cover a pixel gives q_i = ā_iᵀ I_i + b̄_i. The fast variant computes ā and b̄ at a
+//! reduced working resolution and upsamples them bilinearly; the last step, ā·I + b̄, uses the
+//! full-resolution photo, so the matte's edges land on the photo's edges at full resolution.
+//!
+//! Box means are O(N) (running sums, one pass per axis), windows clipped at the border and
+//! normalized by the number of pixels they cover.
+
+use image::RgbImage;
+use rayon::prelude::*;
+
+/// A planar f32 image (row-major, `width × height` values per plane).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Plane {
+    /// Width in pixels.
+    pub width: usize,
+    /// Height in pixels.
+    pub height: usize,
+    /// Values, row-major.
+    pub data: Vec<f32>,
+}
+
+/// Mean over the (2r+1)×(2r+1) window clipped to the image, for every pixel: O(N), independent
+/// of `r`.
+pub fn box_mean(src: &[f32], width: usize, height: usize, r: usize) -> Vec<f32> {
+    debug_assert_eq!(src.len(), width * height);
+    let mut out = vec![0.0f32; width * height];
+    if width == 0 || height == 0 {
+        return out;
+    }
+    // horizontal running sums (windows clipped), then a vertical pass over rows
+    let mut horiz = vec![0.0f32; width * height];
+    let inv_w: Vec<f32> = (0..width)
+        .map(|x| {
+            let lo = x.saturating_sub(r);
+            let hi = (x + r).min(width - 1);
+            1.0 / (hi - lo + 1) as f32
+        })
+        .collect();
+    for (row, hrow) in src.chunks_exact(width).zip(horiz.chunks_exact_mut(width)) {
+        let mut acc = 0.0f32;
+        for &v in &row[..r.min(width - 1) + 1] {
+            acc += v;
+        }
+        for x in 0..width {
+            hrow[x] = acc * inv_w[x];
+            if x + r + 1 < width {
+                acc += row[x + r + 1];
+            }
+            if x >= r {
+                acc -= row[x - r];
+            }
+        }
+    }
+    let mut acc = vec![0.0f32; width];
+    for y in 0..r.min(height - 1) + 1 {
+        for (a, &v) in acc.iter_mut().zip(&horiz[y * width..(y + 1) * width]) {
+            *a += v;
+        }
+    }
+    for y in 0..height {
+        let lo = y.saturating_sub(r);
+        let hi = (y + r).min(height - 1);
+        let inv = 1.0 / (hi - lo + 1) as f32;
+        for (o, &a) in out[y * width..(y + 1) * width].iter_mut().zip(&acc) {
+            *o = a * inv;
+        }
+        if y + r + 1 < height {
+            let add = &horiz[(y + r + 1) * width..(y + r + 2) * width];
+            for (a, &v) in acc.iter_mut().zip(add) {
+                *a += v;
+            }
+        }
+        if y >= r {
+            let sub = &horiz[(y - r) * width..(y - r + 1) * width];
+            for (a, &v) in acc.iter_mut().zip(sub) {
+                *a -= v;
+            }
+        }
+    }
+    out
+}
+
+/// The guided filter's linear coefficients, already averaged over the windows (ā: three planes,
+/// b̄: one), at the guide's resolution.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Coefficients {
+    /// Width in pixels.
+    pub width: usize,
+    /// Height in pixels.
+    pub height: usize,
+    /// ā for the R, G and B channels of the guide.
+    pub a: [Vec<f32>; 3],
+    /// b̄.
+    pub b: Vec<f32>,
+}
+
+/// Colour guided filter coefficients for input `p` guided by `guide` (three planes in [0, 1],
+/// same size as `p`), window radius `r`, regularization `eps` (on variances of values in
+/// [0, 1]). PAMI 2013 eq. 19–21, then the mean of a and b over the windows.
+#[allow(clippy::needless_range_loop)] // one index into a dozen planes
+pub fn coefficients(
+    guide: &[Vec<f32>; 3],
+    p: &[f32],
+    width: usize,
+    height: usize,
+    r: usize,
+    eps: f32,
+) -> Coefficients {
+    let n = width * height;
+    let bm = |v: &[f32]| box_mean(v, width, height, r);
+    let prod = |a: &[f32], b: &[f32]| a.iter().zip(b).map(|(x, y)| x * y).collect::<Vec<f32>>();
+    let [ir, ig, ib] = guide;
+    let mean = [bm(ir), bm(ig), bm(ib)];
+    let mean_p = bm(p);
+    let mean_ip = [bm(&prod(ir, p)), bm(&prod(ig, p)), bm(&prod(ib, p))];
+    let rr = bm(&prod(ir, ir));
+    let rg = bm(&prod(ir, ig));
+    let rb = bm(&prod(ir, ib));
+    let gg = bm(&prod(ig, ig));
+    let gb = bm(&prod(ig, ib));
+    let bb = bm(&prod(ib, ib));
+    let mut a = [vec![0.0f32; n], vec![0.0f32; n], vec![0.0f32; n]];
+    let mut b = vec![0.0f32; n];
+    for i in 0..n {
+        let (mr, mg, mb) = (mean[0][i], mean[1][i], mean[2][i]);
+        let mp = mean_p[i];
+        // covariance of (I, p) and of I, regularized
+        let c = [
+            mean_ip[0][i] - mr * mp,
+            mean_ip[1][i] - mg * mp,
+            mean_ip[2][i] - mb * mp,
+        ];
+        let s_rr = rr[i] - mr * mr + eps;
+        let s_rg = rg[i] - mr * mg;
+        let s_rb = rb[i] - mr * mb;
+        let s_gg = gg[i] - mg * mg + eps;
+        let s_gb = gb[i] - mg * mb;
+        let s_bb = bb[i] - mb * mb + eps;
+        // inverse of the symmetric 3×3 by cofactors
+        let i_rr = s_gg * s_bb - s_gb * s_gb;
+        let i_rg = s_gb * s_rb - s_rg * s_bb;
+        let i_rb = s_rg * s_gb - s_gg * s_rb;
+        let i_gg = s_rr * s_bb - s_rb * s_rb;
+        let i_gb = s_rb * s_rg - s_rr * s_gb;
+        let i_bb = s_rr * s_gg - s_rg * s_rg;
+        let det = s_rr * i_rr + s_rg * i_rg + s_rb * i_rb;
+        let (ar, ag, ab) = if det.is_finite() && det > 0.0 {
+            let inv = 1.0 / det;
+            (
+                (i_rr * c[0] + i_rg * c[1] + i_rb * c[2]) * inv,
+                (i_rg * c[0] + i_gg * c[1] + i_gb * c[2]) * inv,
+                (i_rb * c[0] + i_gb * c[1] + i_bb * c[2]) * inv,
+            )
+        } else {
+            (0.0, 0.0, 0.0)
+        };
+        a[0][i] = ar;
+        a[1][i] = ag;
+        a[2][i] = ab;
+        b[i] = mp - ar * mr - ag * mg - ab * mb;
+    }
+    Coefficients {
+        width,
+        height,
+        a: [bm(&a[0]), bm(&a[1]), bm(&a[2])],
+        b: bm(&b),
+    }
+}
+
+/// Source index and weight of bilinear sampling with pixel centres aligned (`dst` samples over
+/// `src`): position (i + ½)·src/dst − ½, clamped to the edge.
+pub(crate) fn bilinear_taps(src: usize, dst: usize) -> Vec<(usize, usize, f32)> {
+    let scale = src as f32 / dst as f32;
+    (0..dst)
+        .map(|i| {
+            let s = ((i as f32 + 0.5) * scale - 0.5).clamp(0.0, (src - 1) as f32);
+            let i0 = (s.floor() as usize).min(src - 1);
+            let i1 = (i0 + 1).min(src - 1);
+            (i0, i1, s - i0 as f32)
+        })
+        .collect()
+}
+
+/// Bilinear resize of one plane, pixel centres aligned.
+pub fn resize_bilinear(src: &[f32], sw: usize, sh: usize, dw: usize, dh: usize) -> Vec<f32> {
+    let tx = bilinear_taps(sw, dw);
+    let ty = bilinear_taps(sh, dh);
+    let mut out = vec![0.0f32; dw * dh];
+    let mut row = vec![0.0f32; sw];
+    for (y, &(y0, y1, wy)) in ty.iter().enumerate() {
+        let (r0, r1) = (&src[y0 * sw..(y0 + 1) * sw], &src[y1 * sw..(y1 + 1) * sw]);
+        for ((o, &a), &b) in row.iter_mut().zip(r0).zip(r1) {
+            *o = a + wy * (b - a);
+        }
+        for (o, &(x0, x1, wx)) in out[y * dw..(y + 1) * dw].iter_mut().zip(&tx) {
+            *o = row[x0] + wx * (row[x1] - row[x0]);
+        }
+    }
+    out
+}
+
+/// The last, full-resolution step: q = ā·I + b̄ with ā, b̄ upsampled bilinearly from the working
+/// resolution to the photo's, clamped to [0, 1]. Rows run in parallel (rayon).
+pub fn apply_full(c: &Coefficients, photo: &RgbImage) -> Vec<f32> {
+    let (w, h) = (photo.width() as usize, photo.height() as usize);
+    let tx = bilinear_taps(c.width, w);
+    let ty = bilinear_taps(c.height, h);
+    let cw = c.width;
+    let mut out = vec![0.0f32; w * h];
+    let raw = photo.as_raw();
+    const K: f32 = 1.0 / 255.0;
+    out.par_chunks_mut(w.max(1)).enumerate().for_each_init(
+        || vec![0.0f32; 4 * cw],
+        |rows, (y, orow)| {
+            let (y0, y1, wy) = ty[y];
+            // vertical interpolation of the four coefficient planes, interleaved [ar ag ab b]
+            let planes = [&c.a[0], &c.a[1], &c.a[2], &c.b];
+            for (k, p) in planes.iter().enumerate() {
+                let (r0, r1) = (&p[y0 * cw..(y0 + 1) * cw], &p[y1 * cw..(y1 + 1) * cw]);
+                for (x, (&a, &b)) in r0.iter().zip(r1).enumerate() {
+                    rows[4 * x + k] = a + wy * (b - a);
+                }
+            }
+            let prow = &raw[3 * y * w..3 * (y + 1) * w];
+            for (x, o) in orow.iter_mut().enumerate() {
+                let (x0, x1, wx) = tx[x];
+                let c0 = &rows[4 * x0..4 * x0 + 4];
+                let c1 = &rows[4 * x1..4 * x1 + 4];
+                let px = &prow[3 * x..3 * x + 3];
+                let ar = c0[0] + wx * (c1[0] - c0[0]);
+                let ag = c0[1] + wx * (c1[1] - c0[1]);
+                let ab = c0[2] + wx * (c1[2] - c0[2]);
+                let b = c0[3] + wx * (c1[3] - c0[3]);
+                let q = (ar * px[0] as f32 + ag * px[1] as f32 + ab * px[2] as f32) * K + b;
+                *o = q.clamp(0.0, 1.0);
+            }
+        },
+    );
+    out
+}
+
+/// Area-average downsample of the photo by an integer factor `f` (partial blocks at the right
+/// and bottom edges average what they cover), into three planes in [0, 1].
+pub fn downsample_area(photo: &RgbImage, f: usize) -> ([Vec<f32>; 3], usize, usize) {
+    let (w, h) = (photo.width() as usize, photo.height() as usize);
+    let (dw, dh) = (w.div_ceil(f), h.div_ceil(f));
+    let mut planes = [
+        vec![0.0f32; dw * dh],
+        vec![0.0f32; dw * dh],
+        vec![0.0f32; dw * dh],
+    ];
+    let raw = photo.as_raw();
+    let mut acc = vec![0u32; 3 * dw];
+    for by in 0..dh {
+        acc.iter_mut().for_each(|a| *a = 0);
+        let (ys, ye) = (by * f, ((by + 1) * f).min(h));
+        for y in ys..ye {
+            let row = &raw[3 * y * w..3 * (y + 1) * w];
+            for (x, px) in row.chunks_exact(3).enumerate() {
+                let bx = x / f;
+                acc[3 * bx] += px[0] as u32;
+                acc[3 * bx + 1] += px[1] as u32;
+                acc[3 * bx + 2] += px[2] as u32;
+            }
+        }
+        for bx in 0..dw {
+            let n = ((((bx + 1) * f).min(w) - bx * f) * (ye - ys)) as f32;
+            let k = 1.0 / (255.0 * n);
+            for (c, plane) in planes.iter_mut().enumerate() {
+                plane[by * dw + bx] = acc[3 * bx + c] as f32 * k;
+            }
+        }
+    }
+    (planes, dw, dh)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn box_mean_matches_brute_force() {
+        let (w, h) = (7, 5);
+        let src: Vec<f32> = (0..w * h).map(|i| ((i * 37) % 11) as f32).collect();
+        for r in [0, 1, 2, 6, 9] {
+            let fast = box_mean(&src, w, h, r);
+            for y in 0..h {
+                for x in 0..w {
+                    let (mut s, mut n) = (0.0, 0.0);
+                    for yy in y.saturating_sub(r)..=(y + r).min(h - 1) {
+                        for xx in x.saturating_sub(r)..=(x + r).min(w - 1) {
+                            s += src[yy * w + xx];
+                            n += 1.0;
+                        }
+                    }
+                    assert!((fast[y * w + x] - s / n).abs() < 1e-4, "r {r} at {x},{y}");
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn bilinear_identity_at_same_size() {
+        let src: Vec<f32> = (0..12).map(|i| i as f32).collect();
+        assert_eq!(resize_bilinear(&src, 4, 3, 4, 3), src);
+    }
+}

@@ -1,0 +1,265 @@
+//! Tests of the person matte (`relight_head::matte`): the converted model against MediaPipe's own
+//! output, the matte on real photos (face centre in, background out), the guided upsampling on a
+//! synthetic edge, and sizes that must be refused or handled.
+
+use std::sync::OnceLock;
+
+use image::RgbImage;
+use relight_head::matte::guided::{apply_full, coefficients, resize_bilinear};
+use relight_head::matte::{MatteError, MatteModel, Matting};
+
+fn matting() -> &'static Matting {
+    static M: OnceLock<Matting> = OnceLock::new();
+    M.get_or_init(|| Matting::new().expect("matte models load"))
+}
+
+fn open(p: &std::path::Path) -> RgbImage {
+    image::open(p).expect("decodes").to_rgb8()
+}
+
+/// Largest |tract − MediaPipe| on the reference samples; measured 1.1e-5 (docs/notes/matte.md).
+const MODEL_TOLERANCE: f32 = 1e-3;
+
+#[test]
+fn model_output_matches_mediapipe() {
+    let ast = open(&relight_testdata::repo("data/astronaut.png"));
+    assert_eq!(ast.dimensions(), (512, 512));
+    // 2×2 box average with integer rounding, as scripts/models/check_selfie.py writes it
+    let half = RgbImage::from_fn(256, 256, |x, y| {
+        let mut px = [0u8; 3];
+        for (c, v) in px.iter_mut().enumerate() {
+            let s: u32 = [(0, 0), (1, 0), (0, 1), (1, 1)]
+                .iter()
+                .map(|&(dx, dy)| ast.get_pixel(2 * x + dx, 2 * y + dy)[c] as u32)
+                .sum();
+            *v = ((s + 2) / 4) as u8;
+        }
+        image::Rgb(px)
+    });
+    let reference: serde_json::Value =
+        serde_json::from_str(include_str!("matte_reference.json")).unwrap();
+    for model in [MatteModel::General, MatteModel::Landscape] {
+        let img = match model {
+            MatteModel::General => half.clone(),
+            MatteModel::Landscape => image::imageops::crop_imm(&half, 0, 56, 256, 144).to_image(),
+        };
+        let out = matting().model_mask(&img, model).unwrap();
+        let (w, h) = model.size();
+        let r = &reference[model.name()];
+        let want: Vec<f32> = r["mask"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|v| v.as_f64().unwrap() as f32)
+            .collect();
+        assert_eq!(want.len(), (w / 8) * (h / 8));
+        let mut worst = 0.0f32;
+        for (i, &v) in want.iter().enumerate() {
+            let (x, y) = (4 + 8 * (i % (w / 8)), 4 + 8 * (i / (w / 8)));
+            worst = worst.max((out[y * w + x] - v).abs());
+        }
+        eprintln!("{}: max |tract - MediaPipe| = {worst:.2e}", model.name());
+        assert!(worst <= MODEL_TOLERANCE, "{}: {worst}", model.name());
+        // the reference is not all one value: it has person and background
+        assert!(want.iter().any(|&v| v > 0.9) && want.iter().any(|&v| v < 0.1));
+    }
+}
+
+/// Matte on a photo: ≥ 0.9 at each face's centre (from `FaceFinder`), ≤ 0.1 on average over a
+/// corner patch that is background in that photo.
+fn check_photo(img: &RgbImage, corner: (bool, bool), name: &str) {
+    let m = matting().matte(img).unwrap();
+    assert_eq!(m.alpha.len(), (img.width() * img.height()) as usize);
+    assert!(m.alpha.iter().all(|v| (0.0..=1.0).contains(v)));
+    let finder = relight_face::FaceFinder::new().unwrap();
+    let faces = finder.find_faces(img).unwrap();
+    assert!(!faces.is_empty(), "{name}: no face found");
+    for f in &faces {
+        let [x, y, w, h] = f.bbox;
+        let (cx, cy) = ((x + w / 2.0) as u32, (y + h / 2.0) as u32);
+        let a = m.at(cx, cy);
+        eprintln!("{name}: matte {a:.3} at face centre ({cx}, {cy})");
+        assert!(
+            a >= 0.9,
+            "{name}: matte {a} at the face centre ({cx}, {cy})"
+        );
+    }
+    let (pw, ph) = ((img.width() / 10).max(1), (img.height() / 10).max(1));
+    let x0 = if corner.0 { img.width() - pw } else { 0 };
+    let y0 = if corner.1 { img.height() - ph } else { 0 };
+    let mut s = 0.0;
+    for y in y0..y0 + ph {
+        for x in x0..x0 + pw {
+            s += m.at(x, y) as f64;
+        }
+    }
+    let mean = s / (pw * ph) as f64;
+    eprintln!("{name}: mean matte {mean:.3} in the background corner");
+    assert!(
+        mean <= 0.1,
+        "{name}: mean matte {mean} in a background corner"
+    );
+}
+
+#[test]
+fn astronaut_face_in_background_out() {
+    // top right: the flag and the dark backdrop are at the top left; the right edge is backdrop
+    check_photo(
+        &open(&relight_testdata::repo("data/astronaut.png")),
+        (true, false),
+        "astronaut.png",
+    );
+}
+
+#[test]
+fn shared_photos_face_in_background_out() {
+    for (name, corner) in [
+        ("obama2.jpg", (false, false)),
+        ("biden.jpg", (false, false)),
+        ("32bit.png", (false, false)),
+        ("obama.jpg", (false, false)),
+        ("obama3.jpg", (false, false)),
+    ] {
+        let Some(p) = relight_testdata::shared(&format!("data/faces/{name}")) else {
+            return;
+        };
+        check_photo(&open(&p), corner, name);
+    }
+}
+
+#[test]
+fn guided_upsampling_follows_a_sharp_edge() {
+    // guide: a sharp vertical step at x = 160 in a 320×80 photo; coarse matte: a soft ramp over
+    // 20 px around the step (5 coarse pixels, as blurred as the model's output upsampled), at a
+    // quarter of the resolution
+    let (w, h) = (320u32, 80u32);
+    let photo = RgbImage::from_fn(w, h, |x, _| {
+        if x < 160 {
+            image::Rgb([40, 50, 60])
+        } else {
+            image::Rgb([210, 200, 190])
+        }
+    });
+    let (cw, ch) = (80usize, 20usize);
+    let coarse: Vec<f32> = (0..cw * ch)
+        .map(|i| {
+            let x = (i % cw) as f32 * 4.0 + 2.0;
+            ((x - 150.0) / 20.0).clamp(0.0, 1.0)
+        })
+        .collect();
+    let guide = relight_head::matte::guided::downsample_area(&photo, 4).0;
+    let c = coefficients(&guide, &coarse, cw, ch, 4, 1e-3);
+    let q = apply_full(&c, &photo);
+    let plain = resize_bilinear(&coarse, cw, ch, w as usize, h as usize);
+    let row = 40 * w as usize;
+    // the bilinear matte is soft across the step; the guided one is a step at the photo's edge
+    assert!(
+        plain[row + 157] > 0.3 && plain[row + 162] < 0.7,
+        "{} {}",
+        plain[row + 157],
+        plain[row + 162]
+    );
+    // (measured: guided 0.20 → 0.80 between x = 159 and 160, with tails of 0.1–0.2 within the
+    // filter's radius; bilinear 0.475 → 0.525)
+    let jump = q[row + 160] - q[row + 159];
+    assert!(jump > 0.5, "guided step at the edge only {jump}");
+    assert!(plain[row + 160] - plain[row + 159] < 0.06);
+    assert!(q[row + 157] < 0.25, "left of the edge: {}", q[row + 157]);
+    assert!(q[row + 162] > 0.75, "right of the edge: {}", q[row + 162]);
+    // and flat away from the edge
+    assert!(q[row + 10] < 0.05 && q[row + 310] > 0.95);
+}
+
+#[test]
+fn empty_images_are_refused() {
+    for (w, h) in [(0, 0), (0, 7), (7, 0)] {
+        let err = matting().matte(&RgbImage::new(w, h)).unwrap_err();
+        assert!(matches!(err, MatteError::BadImage { .. }), "{w}×{h}: {err}");
+        assert!(matches!(
+            matting().model_mask(&RgbImage::new(w, h), MatteModel::General),
+            Err(MatteError::BadImage { .. })
+        ));
+    }
+    let err = matting()
+        .run_model(MatteModel::General, &[0.0; 10])
+        .unwrap_err();
+    assert!(matches!(err, MatteError::BadInput { .. }), "{err}");
+}
+
+#[test]
+fn odd_sizes_give_a_matte() {
+    for (w, h) in [
+        (1, 1),
+        (10000, 1),
+        (1, 10000),
+        (3, 2),
+        (513, 257),
+        (1025, 3),
+    ] {
+        let img = RgbImage::from_fn(w, h, |x, y| {
+            image::Rgb([(x % 251) as u8, (y % 241) as u8, 90])
+        });
+        let m = matting().matte(&img).unwrap();
+        assert_eq!((m.width, m.height), (w, h));
+        assert_eq!(m.alpha.len(), (w * h) as usize);
+        assert!(m.alpha.iter().all(|v| (0.0..=1.0).contains(v)), "{w}×{h}");
+    }
+}
+
+#[test]
+fn matting_is_shared_across_threads() {
+    fn send_sync<T: Send + Sync>() {}
+    send_sync::<Matting>();
+    let img = open(&relight_testdata::repo("data/astronaut.png"));
+    let one = matting().matte(&img).unwrap();
+    let others: Vec<_> = std::thread::scope(|s| {
+        let hs: Vec<_> = (0..2)
+            .map(|_| s.spawn(|| matting().matte(&img).unwrap()))
+            .collect();
+        hs.into_iter().map(|h| h.join().unwrap()).collect()
+    });
+    for o in others {
+        assert_eq!(o, one);
+    }
+}
+
+/// Not a check: with `RELIGHT_MATTE_PNG=DIR` set, writes `matte_<photo>.png` there for each shared
+/// photo: the photo with the background dimmed and tinted by (1 − matte), beside the matte itself.
+#[test]
+fn write_overlays_when_asked() {
+    let Some(dir) = std::env::var_os("RELIGHT_MATTE_PNG") else {
+        return;
+    };
+    for name in [
+        "obama2.jpg",
+        "biden.jpg",
+        "32bit.png",
+        "obama.jpg",
+        "obama3.jpg",
+        "astronaut.png",
+    ] {
+        let Some(p) = relight_testdata::shared(&format!("data/faces/{name}")) else {
+            return;
+        };
+        let img = open(&p);
+        let m = matting().matte(&img).unwrap();
+        let (w, h) = img.dimensions();
+        let out = RgbImage::from_fn(2 * w, h, |x, y| {
+            let a = m.at(x % w, y);
+            if x >= w {
+                let v = (a * 255.0).round() as u8;
+                return image::Rgb([v, v, v]);
+            }
+            let px = img.get_pixel(x, y).0;
+            let tint = [255.0, 0.0, 200.0];
+            image::Rgb(std::array::from_fn(|c| {
+                let bg = px[c] as f32 * 0.35 + tint[c] * 0.3;
+                (px[c] as f32 * a + bg * (1.0 - a))
+                    .round()
+                    .clamp(0.0, 255.0) as u8
+            }))
+        });
+        out.save(std::path::Path::new(&dir).join(format!("matte_{name}.png")))
+            .unwrap();
+    }
+}
