@@ -263,11 +263,17 @@ pub fn downsample_area(photo: &RgbImage, f: usize) -> ([Vec<f32>; 3], usize, usi
         let (ys, ye) = (by * f, ((by + 1) * f).min(h));
         for y in ys..ye {
             let row = &raw[3 * y * w..3 * (y + 1) * w];
-            for (x, px) in row.chunks_exact(3).enumerate() {
-                let bx = x / f;
-                acc[3 * bx] += px[0] as u32;
-                acc[3 * bx + 1] += px[1] as u32;
-                acc[3 * bx + 2] += px[2] as u32;
+            // one block of f pixels (3f bytes) at a time, no division per pixel
+            for (block, a) in row.chunks(3 * f).zip(acc.chunks_exact_mut(3)) {
+                let (mut r, mut g, mut b) = (0u32, 0u32, 0u32);
+                for px in block.chunks_exact(3) {
+                    r += px[0] as u32;
+                    g += px[1] as u32;
+                    b += px[2] as u32;
+                }
+                a[0] += r;
+                a[1] += g;
+                a[2] += b;
             }
         }
         for bx in 0..dw {
