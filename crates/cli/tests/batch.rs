@@ -3,49 +3,17 @@
 //! face: folder, glob and @manifest inputs; one JSON-lines report line per input with the stable
 //! keys; per-photo errors reported while the others are written, and a non-zero exit;
 //! `--skip-existing`; `--shard I/N`; inputs never overwritten; `--augment N --seed S`
-//! deterministic. Needs ../shared (or RELIGHT_SHARED); fails loudly, naming the path, without it.
+//! deterministic. astronaut.png is the committed data/astronaut.png; the tests that need more
+//! (obama.jpg, the bench's photos) read ../shared (or $RELIGHT_SHARED) and are skipped without it.
 
+mod common;
+
+use common::{assert_ok, astronaut, blank_png, relight, relight_cmd, stderr};
+use relight_testdata::face_photo;
 use std::collections::BTreeSet;
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
 
 use serde_json::Value;
-
-fn shared() -> PathBuf {
-    let p = std::env::var_os("RELIGHT_SHARED")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../../../shared")));
-    assert!(
-        p.is_dir(),
-        "the shared data folder is missing: {} (set RELIGHT_SHARED)",
-        p.display()
-    );
-    p
-}
-
-fn face_photo(name: &str) -> PathBuf {
-    let p = shared().join("data/faces").join(name);
-    assert!(p.is_file(), "missing test photo {}", p.display());
-    p
-}
-
-fn relight(dir: &Path, args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_relight"))
-        .args(args)
-        .current_dir(dir)
-        .env("RUST_BACKTRACE", "0")
-        .output()
-        .expect("the relight binary runs")
-}
-
-fn stderr(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stderr).into_owned()
-}
-
-#[track_caller]
-fn assert_ok(o: &Output) {
-    assert_eq!(o.status.code(), Some(0), "stderr: {}", stderr(o));
-}
 
 /// The keys every report line has, in every case (success, error, skipped).
 const KEYS: [&str; 8] = [
@@ -76,6 +44,14 @@ fn report(path: &Path) -> Vec<Value> {
             assert!(v["error"].is_null() || v["error"].is_string(), "{l}");
             v
         })
+        .collect()
+}
+
+/// The inputs of a report's lines, in its order.
+fn inputs(lines: &[Value]) -> Vec<String> {
+    lines
+        .iter()
+        .map(|l| l["input"].as_str().unwrap().to_string())
         .collect()
 }
 
@@ -139,26 +115,26 @@ fn assert_failed(line: &Value, needle: &str) {
 }
 
 /// `t/in/`: astronaut.png, sub/obama.jpg, broken.jpg (not a JPEG), blank.png (no face), and a
-/// manifest list.txt naming the two photos.
-fn setup(t: &Path) -> PathBuf {
+/// manifest list.txt naming the two photos. `None` (skipped) without the reference data's
+/// obama.jpg.
+fn setup(t: &Path) -> Option<PathBuf> {
+    let obama = face_photo("obama.jpg")?;
     let input = t.join("in");
     std::fs::create_dir_all(input.join("sub")).unwrap();
-    std::fs::copy(face_photo("astronaut.png"), input.join("astronaut.png")).unwrap();
-    std::fs::copy(face_photo("obama.jpg"), input.join("sub/obama.jpg")).unwrap();
+    std::fs::copy(astronaut(), input.join("astronaut.png")).unwrap();
+    std::fs::copy(obama, input.join("sub/obama.jpg")).unwrap();
     std::fs::write(
         input.join("broken.jpg"),
         b"\xff\xd8\xff\xe0 not a jpeg at all",
     )
     .unwrap();
-    image::RgbImage::from_pixel(160, 120, image::Rgb([128, 128, 128]))
-        .save(input.join("blank.png"))
-        .unwrap();
+    blank_png(&input, "blank.png", 160, 120);
     std::fs::write(
         input.join("list.txt"),
         "# the two photos\nastronaut.png\n\nsub/obama.jpg  # a comment\n",
     )
     .unwrap();
-    input
+    Some(input)
 }
 
 /// Every file under `dir` with its bytes.
@@ -183,7 +159,7 @@ fn snapshot(dir: &Path) -> Vec<(PathBuf, Vec<u8>)> {
 #[test]
 fn folder_batch_writes_the_photos_and_reports_the_bad_ones() {
     let t = tempfile::tempdir().unwrap();
-    let input = setup(t.path());
+    let Some(input) = setup(t.path()) else { return };
     let before = snapshot(&input);
     let o = relight(t.path(), &["batch", "in", "--yaw", "30", "-o", "out", "-q"]);
     let e = stderr(&o);
@@ -201,13 +177,10 @@ fn folder_batch_writes_the_photos_and_reports_the_bad_ones() {
     assert_failed(line_for(&lines, "blank.png"), "no face");
 
     // Outputs mirror the folder and keep each photo's format and size; they are relit.
-    for (rel, src) in [
-        ("astronaut.png", "astronaut.png"),
-        ("sub/obama.jpg", "obama.jpg"),
-    ] {
+    for rel in ["astronaut.png", "sub/obama.jpg"] {
         let out = t.path().join("out").join(rel);
         let a = image::open(&out).unwrap().to_rgb8();
-        let b = image::open(face_photo(src)).unwrap().to_rgb8();
+        let b = image::open(input.join(rel)).unwrap().to_rgb8();
         assert_eq!(a.dimensions(), b.dimensions(), "{rel}");
         let changed = a.pixels().zip(b.pixels()).filter(|(x, y)| x != y).count();
         assert!(
@@ -236,7 +209,7 @@ fn folder_batch_writes_the_photos_and_reports_the_bad_ones() {
 #[test]
 fn glob_and_manifest_inputs() {
     let t = tempfile::tempdir().unwrap();
-    setup(t.path());
+    let Some(_) = setup(t.path()) else { return };
     // A glob: only the PNGs (astronaut, blank).
     let o = relight(
         t.path(),
@@ -284,7 +257,7 @@ fn glob_and_manifest_inputs() {
 #[test]
 fn skip_existing_resumes_and_existing_outputs_are_kept() {
     let t = tempfile::tempdir().unwrap();
-    setup(t.path());
+    let Some(_) = setup(t.path()) else { return };
     let args = ["batch", "@in/list.txt", "--yaw", "25", "-o", "out", "-q"];
     assert_ok(&relight(t.path(), &args));
     let kept = t.path().join("out/astronaut.png");
@@ -336,39 +309,28 @@ fn shards_cover_every_input_exactly_once() {
     let t = tempfile::tempdir().unwrap();
     let input = t.path().join("in");
     std::fs::create_dir(&input).unwrap();
-    std::fs::copy(face_photo("astronaut.png"), input.join("astronaut.png")).unwrap();
+    std::fs::copy(astronaut(), input.join("astronaut.png")).unwrap();
     // Broken files are inputs like any other for the split, and cost nothing to "process".
     for i in 0..9 {
         std::fs::write(input.join(format!("broken{i}.jpg")), b"not a photo").unwrap();
     }
+    // One shard's run, reporting to `report_name`.
+    let run = |shard: &str, report_name: &str, extra: &[&str]| {
+        let args = [
+            "batch", "in", "--yaw", "10", "-o", "out", "-q", "--shard", shard,
+        ];
+        relight(
+            t.path(),
+            &[&args[..], &["--report", report_name], extra].concat(),
+        )
+    };
     let mut seen: Vec<Vec<String>> = Vec::new();
     for shard in ["0/2", "1/2"] {
         let report_name = format!("r{}.jsonl", &shard[..1]);
-        let o = relight(
-            t.path(),
-            &[
-                "batch",
-                "in",
-                "--yaw",
-                "10",
-                "-o",
-                "out",
-                "-q",
-                "--shard",
-                shard,
-                "--report",
-                &report_name,
-            ],
-        );
+        let o = run(shard, &report_name, &[]);
         assert!(matches!(o.status.code(), Some(0 | 1)), "{}", stderr(&o));
         assert!(!stderr(&o).contains("panicked"));
-        let lines = report(&t.path().join(&report_name));
-        seen.push(
-            lines
-                .iter()
-                .map(|l| l["input"].as_str().unwrap().to_string())
-                .collect(),
-        );
+        seen.push(inputs(&report(&t.path().join(&report_name))));
     }
     let all: Vec<String> = seen.concat();
     let unique: BTreeSet<&String> = all.iter().collect();
@@ -379,28 +341,9 @@ fn shards_cover_every_input_exactly_once() {
         "both shards get work: {seen:?}"
     );
     // The same shard again selects the same photos (the split is a stable hash).
-    let o = relight(
-        t.path(),
-        &[
-            "batch",
-            "in",
-            "--yaw",
-            "10",
-            "-o",
-            "out",
-            "-q",
-            "--shard",
-            "0/2",
-            "--skip-existing",
-            "--report",
-            "again.jsonl",
-        ],
-    );
+    let o = run("0/2", "again.jsonl", &["--skip-existing"]);
     assert!(matches!(o.status.code(), Some(0 | 1)));
-    let again: Vec<String> = report(&t.path().join("again.jsonl"))
-        .iter()
-        .map(|l| l["input"].as_str().unwrap().to_string())
-        .collect();
+    let again = inputs(&report(&t.path().join("again.jsonl")));
     assert_eq!(
         again.iter().collect::<BTreeSet<_>>(),
         seen[0].iter().collect::<BTreeSet<_>>()
@@ -416,7 +359,7 @@ fn shards_cover_every_input_exactly_once() {
 #[test]
 fn inputs_are_never_overwritten() {
     let t = tempfile::tempdir().unwrap();
-    let input = setup(t.path());
+    let Some(input) = setup(t.path()) else { return };
     let before = snapshot(&input);
     for extra in [&[][..], &["--force"], &["--skip-existing"]] {
         let o = relight(
@@ -488,7 +431,8 @@ fn inputs_are_never_overwritten() {
 #[test]
 fn augment_writes_n_variants_deterministically() {
     let t = tempfile::tempdir().unwrap();
-    setup(t.path());
+    std::fs::create_dir(t.path().join("in")).unwrap();
+    std::fs::copy(astronaut(), t.path().join("in/astronaut.png")).unwrap();
     let run = |seed: &str, out: &str| {
         let o = relight(
             t.path(),
@@ -535,7 +479,7 @@ fn augment_writes_n_variants_deterministically() {
         a[0] != c[0] && a[1] != c[1],
         "another seed gave the same variants"
     );
-    let original = std::fs::read(face_photo("astronaut.png")).unwrap();
+    let original = std::fs::read(astronaut()).unwrap();
     assert!(a.iter().all(|v| *v != original));
 }
 
@@ -543,17 +487,17 @@ fn augment_writes_n_variants_deterministically() {
 /// judges no timing (speed is measured by running it in release, see docs/notes/batch.md).
 #[test]
 fn bench_batch_reports_rates_and_stages() {
+    let Some(faces) = relight_testdata::shared("data/faces") else {
+        return;
+    };
     let t = tempfile::tempdir().unwrap();
-    let faces = shared().join("data/faces");
     let tmp = t.path().join("tmp");
     std::fs::create_dir(&tmp).unwrap();
-    let o = Command::new(env!("CARGO_BIN_EXE_relight"))
+    let o = relight_cmd(t.path())
         .args(["bench", "batch", "--photos", "4", "--rounds", "1"])
         .args(["--profile", "1", "--megapixels", "0.1", "--json", "b.json"])
         .arg("--faces")
         .arg(&faces)
-        .current_dir(t.path())
-        .env("RUST_BACKTRACE", "0")
         .env("TMPDIR", &tmp)
         .output()
         .unwrap();
@@ -580,7 +524,12 @@ fn bench_batch_reports_rates_and_stages() {
         0,
         "left in TMPDIR"
     );
-    // Without the source photos: one clear line naming the missing one.
+}
+
+/// `relight bench batch` without its source photos: one clear line naming the missing one.
+#[test]
+fn bench_batch_without_its_photos_names_the_missing_one() {
+    let t = tempfile::tempdir().unwrap();
     let o = relight(
         t.path(),
         &["bench", "batch", "--photos", "1", "--faces", "nowhere"],
@@ -596,7 +545,7 @@ fn bench_batch_reports_rates_and_stages() {
 #[test]
 fn batch_output_equals_the_single_photo_command() {
     let t = tempfile::tempdir().unwrap();
-    setup(t.path());
+    let Some(_) = setup(t.path()) else { return };
     assert_ok(&relight(
         t.path(),
         &[
@@ -632,18 +581,19 @@ fn batch_output_equals_the_single_photo_command() {
 #[test]
 fn ctrl_c_leaves_only_whole_files() {
     use std::time::{Duration, Instant};
+    let Some(obama) = face_photo("obama.jpg") else {
+        return;
+    };
     let t = tempfile::tempdir().unwrap();
     let input = t.path().join("in");
     std::fs::create_dir(&input).unwrap();
     for i in 0..16 {
-        std::fs::copy(face_photo("obama.jpg"), input.join(format!("p{i:02}.jpg"))).unwrap();
+        std::fs::copy(&obama, input.join(format!("p{i:02}.jpg"))).unwrap();
     }
-    let mut child = Command::new(env!("CARGO_BIN_EXE_relight"))
+    let mut child = relight_cmd(t.path())
         .args([
             "batch", "in", "--yaw", "20", "-o", "out", "-q", "--jobs", "2",
         ])
-        .current_dir(t.path())
-        .env("RUST_BACKTRACE", "0")
         .stdout(std::process::Stdio::null())
         .stderr(std::process::Stdio::piped())
         .spawn()
@@ -665,7 +615,7 @@ fn ctrl_c_leaves_only_whole_files() {
         assert!(start.elapsed() < Duration::from_secs(120), "no progress");
         std::thread::sleep(Duration::from_millis(20));
     }
-    let killed = Command::new("kill")
+    let killed = std::process::Command::new("kill")
         .args(["-INT", &child.id().to_string()])
         .status()
         .unwrap();

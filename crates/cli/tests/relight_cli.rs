@@ -1,41 +1,12 @@
 //! The real `relight` binary run in a temporary folder: every bad input gets one clear line on
 //! stderr, a non-zero exit (3 for "no face", 2 for usage, 1 otherwise) and no output file; a
-//! normal run relights only inside the face. Needs ../shared (astronaut.png); fails loudly,
-//! naming the path, when it is missing.
+//! normal run relights only inside the face. On the committed data/astronaut.png: always runs.
 
-use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+mod common;
 
-fn shared() -> PathBuf {
-    let p = std::env::var_os("RELIGHT_SHARED")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../../../shared")));
-    assert!(
-        p.is_dir(),
-        "the shared data folder is missing: {} (set RELIGHT_SHARED)",
-        p.display()
-    );
-    p
-}
-
-fn astronaut() -> PathBuf {
-    let p = shared().join("data/faces/astronaut.png");
-    assert!(p.is_file(), "missing test photo {}", p.display());
-    p
-}
-
-fn relight(dir: &Path, args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_relight"))
-        .args(args)
-        .current_dir(dir)
-        .env("RUST_BACKTRACE", "0")
-        .output()
-        .expect("the relight binary runs")
-}
-
-fn stderr(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stderr).into_owned()
-}
+use common::{assert_ok, astronaut, blank_png, relight, stderr};
+use std::path::Path;
+use std::process::Output;
 
 /// One line, starting `relight: `, containing `needle`; exit code `code`.
 #[track_caller]
@@ -61,15 +32,16 @@ fn files_in(dir: &Path) -> Vec<String> {
     v
 }
 
-fn copy_astronaut(dir: &Path) -> PathBuf {
-    let p = dir.join("astronaut.png");
-    std::fs::copy(astronaut(), &p).unwrap();
-    p
+/// Writes `bytes` as `dir/name`.
+fn put(dir: &Path, name: &str, bytes: &[u8]) {
+    std::fs::write(dir.join(name), bytes).unwrap();
 }
 
-fn blank_png(dir: &Path, name: &str, w: u32, h: u32) {
-    let img = image::RgbImage::from_pixel(w, h, image::Rgb([128, 128, 128]));
-    img.save(dir.join(name)).unwrap();
+/// A temporary folder holding a copy of astronaut.png.
+fn with_astronaut() -> tempfile::TempDir {
+    let t = tempfile::tempdir().unwrap();
+    std::fs::copy(astronaut(), t.path().join("astronaut.png")).unwrap();
+    t
 }
 
 #[test]
@@ -95,11 +67,11 @@ fn no_face_exits_3_and_writes_nothing() {
 #[test]
 fn unreadable_and_missing_photos_fail_cleanly() {
     let t = tempfile::tempdir().unwrap();
-    std::fs::write(
-        t.path().join("broken.jpg"),
+    put(
+        t.path(),
+        "broken.jpg",
         b"\xff\xd8\xff\xe0 this is not a jpeg",
-    )
-    .unwrap();
+    );
     let o = relight(
         t.path(),
         &["rotate", "broken.jpg", "--yaw", "10", "-o", "out.jpg"],
@@ -112,19 +84,14 @@ fn unreadable_and_missing_photos_fail_cleanly() {
 
 #[test]
 fn wrong_lighting_json_fails_cleanly() {
-    let t = tempfile::tempdir().unwrap();
-    copy_astronaut(t.path());
-    std::fs::write(
-        t.path().join("light.json"),
-        br#"{"version": 1, "sh": [[1, 2]]}"#,
-    )
-    .unwrap();
+    let t = with_astronaut();
+    put(t.path(), "light.json", br#"{"version": 1, "sh": [[1, 2]]}"#);
     let o = relight(
         t.path(),
         &["apply", "astronaut.png", "light.json", "-o", "out.png"],
     );
     assert_fails(&o, 1, "light.json");
-    std::fs::write(t.path().join("nojson.json"), b"{ not json").unwrap();
+    put(t.path(), "nojson.json", b"{ not json");
     let o = relight(
         t.path(),
         &["apply", "astronaut.png", "nojson.json", "-o", "out.png"],
@@ -138,13 +105,12 @@ fn wrong_lighting_json_fails_cleanly() {
 
 #[test]
 fn wrong_landmark_file_fails_cleanly() {
-    let t = tempfile::tempdir().unwrap();
-    copy_astronaut(t.path());
-    std::fs::write(
-        t.path().join("lm.json"),
+    let t = with_astronaut();
+    put(
+        t.path(),
+        "lm.json",
         br#"{"faces": [{"landmarks": [[1, 2]]}]}"#,
-    )
-    .unwrap();
+    );
     let o = relight(
         t.path(),
         &[
@@ -165,14 +131,13 @@ fn wrong_landmark_file_fails_cleanly() {
 #[test]
 fn transfer_between_different_sizes_needs_landmarks_that_fit() {
     // Reference geometry written for a 512×512 photo does not fit a 64×48 reference.
-    let t = tempfile::tempdir().unwrap();
-    copy_astronaut(t.path());
+    let t = with_astronaut();
     blank_png(t.path(), "small.png", 64, 48);
     let o = relight(
         t.path(),
         &["estimate", "astronaut.png", "--json", "est.json"],
     );
-    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    assert_ok(&o);
     // The geometry command's file is the landmark format; make one from the estimate's face via
     // `relight geometry` when available, else skip this part loudly.
     let o = relight(t.path(), &["geometry", "astronaut.png", "-o", "geo"]);
@@ -199,9 +164,8 @@ fn transfer_between_different_sizes_needs_landmarks_that_fit() {
 
 #[test]
 fn never_overwrites_without_force_and_never_an_input() {
-    let t = tempfile::tempdir().unwrap();
-    copy_astronaut(t.path());
-    std::fs::write(t.path().join("out.png"), b"keep me").unwrap();
+    let t = with_astronaut();
+    put(t.path(), "out.png", b"keep me");
     let o = relight(
         t.path(),
         &["rotate", "astronaut.png", "--yaw", "10", "-o", "out.png"],
@@ -239,7 +203,7 @@ fn never_overwrites_without_force_and_never_an_input() {
             "--force",
         ],
     );
-    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    assert_ok(&o);
     assert!(image::open(t.path().join("out.png")).is_ok());
 }
 
@@ -272,10 +236,9 @@ fn usage_errors_exit_2() {
 
 #[test]
 fn estimate_json_has_the_documented_fields() {
-    let t = tempfile::tempdir().unwrap();
-    copy_astronaut(t.path());
+    let t = with_astronaut();
     let o = relight(t.path(), &["estimate", "astronaut.png"]);
-    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    assert_ok(&o);
     let v: serde_json::Value = serde_json::from_slice(&o.stdout).expect("stdout is JSON");
     let faces = v["faces"].as_array().expect("faces array");
     assert_eq!(faces.len(), 1, "astronaut has one face");
@@ -291,7 +254,7 @@ fn estimate_json_has_the_documented_fields() {
     assert!(back == "dark" || back == "symmetric", "back {back}");
     // --json FILE writes the same, and refuses to overwrite.
     let o = relight(t.path(), &["estimate", "astronaut.png", "--json", "e.json"]);
-    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    assert_ok(&o);
     let w: serde_json::Value =
         serde_json::from_slice(&std::fs::read(t.path().join("e.json")).unwrap()).unwrap();
     assert_eq!(w["faces"], v["faces"]);
@@ -303,7 +266,7 @@ fn estimate_json_has_the_documented_fields() {
 /// feather (which may reach a little beyond the landmarks' box): (x0, y0, x1, y1).
 fn face_box(dir: &Path) -> (f64, f64, f64, f64) {
     let o = relight(dir, &["estimate", "astronaut.png"]);
-    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    assert_ok(&o);
     let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
     let b: Vec<f64> = v["faces"][0]["bbox"]
         .as_array()
@@ -318,8 +281,7 @@ fn face_box(dir: &Path) -> (f64, f64, f64, f64) {
 /// Relights astronaut with `args` into `out` and checks that pixels changed inside the face and
 /// nowhere else (outside the face's bounding box, enlarged by the mask's feather).
 fn check_relit_only_inside_face(args: &[&str], out: &str) {
-    let t = tempfile::tempdir().unwrap();
-    copy_astronaut(t.path());
+    let t = with_astronaut();
     let (x0, y0, x1, y1) = face_box(t.path());
     // The command comes first, then the photo, then its flags.
     let mut full = vec![args[0], "astronaut.png"];
@@ -375,13 +337,12 @@ fn edit_changes_only_the_face() {
 
 #[test]
 fn output_to_stdout_is_the_photo() {
-    let t = tempfile::tempdir().unwrap();
-    copy_astronaut(t.path());
+    let t = with_astronaut();
     let o = relight(
         t.path(),
         &["rotate", "astronaut.png", "--yaw", "-20", "-o", "-"],
     );
-    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    assert_ok(&o);
     let img = image::load_from_memory(&o.stdout).expect("stdout holds an image");
     assert_eq!((img.width(), img.height()), (512, 512));
     assert_eq!(files_in(t.path()), vec!["astronaut.png"]);
@@ -392,8 +353,7 @@ fn output_to_stdout_is_the_photo() {
 #[test]
 fn rotate_sequence_writes_an_animation() {
     use image::AnimationDecoder as _;
-    let t = tempfile::tempdir().unwrap();
-    copy_astronaut(t.path());
+    let t = with_astronaut();
     let o = relight(
         t.path(),
         &[
@@ -405,7 +365,7 @@ fn rotate_sequence_writes_an_animation() {
             "turn.gif",
         ],
     );
-    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    assert_ok(&o);
     let f = std::fs::File::open(t.path().join("turn.gif")).unwrap();
     let frames = image::codecs::gif::GifDecoder::new(std::io::BufReader::new(f))
         .unwrap()
@@ -450,8 +410,7 @@ fn rotate_sequence_writes_an_animation() {
 
 #[test]
 fn save_outliers_writes_the_repair_mask_inside_the_face() {
-    let t = tempfile::tempdir().unwrap();
-    copy_astronaut(t.path());
+    let t = with_astronaut();
     let (x0, y0, x1, y1) = face_box(t.path());
     // A strong rotation: the shadow side is brightened, so some pixels are too dark for it.
     let args = [
@@ -467,7 +426,7 @@ fn save_outliers_writes_the_repair_mask_inside_the_face() {
         "rot.png",
     ];
     let o = relight(t.path(), &args);
-    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    assert_ok(&o);
     let photo = image::open(t.path().join("astronaut.png")).unwrap();
     let mask = image::open(t.path().join("outliers.png")).unwrap();
     assert!(

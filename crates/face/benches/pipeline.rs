@@ -3,14 +3,13 @@
 //! refinement), rasterization of the normals/mask/regions, and all of it together, with the JPEG decode of the same
 //! photo as the baseline. Not an equation of the paper: it feeds n(v) of eq. 16.
 //!
-//! The photo is obama.jpg from ../shared (910×1137, one face) enlarged 3.5× to 3185×3980
+//! The photo is obama.jpg from ../shared (or $RELIGHT_SHARED; skipped without it) (910×1137, one face) enlarged 3.5× to 3185×3980
 //! (12.7 MP) and stored as a JPEG in memory, so the decode baseline is a real 12 MP decode.
 //! The global rayon pool has one thread (tract runs on the calling thread).
 //!
 //!     cargo bench -p relight-face --bench pipeline
 
 use std::hint::black_box;
-use std::path::PathBuf;
 use std::time::Duration;
 
 use criterion::{criterion_group, criterion_main, Criterion};
@@ -19,32 +18,22 @@ use relight_face::raster::{rasterize, RasterOptions};
 use relight_face::FaceFinder;
 use relight_photo::{decode, encode_to_vec, DynamicImage, ImageFormat, Limits};
 
-fn shared() -> PathBuf {
-    let p = std::env::var_os("RELIGHT_SHARED")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../../../shared")));
-    assert!(
-        p.is_dir(),
-        "shared data folder missing: {} (set RELIGHT_SHARED)",
-        p.display()
-    );
-    p
-}
-
-fn twelve_megapixel_jpeg() -> Vec<u8> {
-    let path = shared().join("data/faces/obama.jpg");
-    assert!(path.is_file(), "missing {}", path.display());
+/// `None` (skipped) without the reference data's obama.jpg.
+fn twelve_megapixel_jpeg() -> Option<Vec<u8>> {
+    let path = relight_testdata::face_photo("obama.jpg")?;
     let small = relight_photo::load(&path, &Limits::default())
         .unwrap()
         .to_rgb8();
     let (w, h) = (small.width() * 7 / 2, small.height() * 7 / 2);
     let big = image::imageops::resize(&small, w, h, image::imageops::FilterType::Triangle);
-    encode_to_vec(
-        &DynamicImage::ImageRgb8(big),
-        ImageFormat::Jpeg,
-        &Default::default(),
+    Some(
+        encode_to_vec(
+            &DynamicImage::ImageRgb8(big),
+            ImageFormat::Jpeg,
+            &Default::default(),
+        )
+        .unwrap(),
     )
-    .unwrap()
 }
 
 fn bench(c: &mut Criterion) {
@@ -55,7 +44,9 @@ fn bench(c: &mut Criterion) {
         .build_global()
         .expect("rayon pool set once");
     {
-        let jpeg = twelve_megapixel_jpeg();
+        let Some(jpeg) = twelve_megapixel_jpeg() else {
+            return;
+        };
         let img = decode(&jpeg, &Limits::default()).unwrap().to_rgb8();
         eprintln!(
             "photo: {}×{} ({:.1} MP), JPEG {} bytes",

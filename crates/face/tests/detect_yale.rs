@@ -1,30 +1,20 @@
 //! Tight crops: the mesh is found on the frontal image `A+000E+00` of all 10 Extended Yale B
-//! subjects (168×192 greyscale crops where the face fills the frame). Reads ../shared.
-
-use std::path::PathBuf;
+//! subjects (168×192 greyscale crops where the face fills the frame). Reads the reference data
+//! (../shared or $RELIGHT_SHARED): skipped without it.
 
 use relight_face::FaceFinder;
 
-fn shared() -> PathBuf {
-    let p = std::env::var_os("RELIGHT_SHARED")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../../../shared")));
-    assert!(
-        p.is_dir(),
-        "shared data folder missing: {} (set RELIGHT_SHARED)",
-        p.display()
-    );
-    p
-}
-
 #[test]
 fn all_ten_yale_b_subjects_get_a_mesh() {
+    let Some(yale) = relight_testdata::shared("data/yale-b") else {
+        return;
+    };
     let finder = FaceFinder::new().unwrap();
     let mut missing = Vec::new();
     let mut extra = Vec::new();
     for s in 1..=10 {
         let name = format!("yaleB{s:02}");
-        let path = shared().join(format!("data/yale-b/{name}/{name}_P00A+000E+00.pgm"));
+        let path = yale.join(format!("{name}/{name}_P00A+000E+00.pgm"));
         assert!(path.is_file(), "missing Yale B photo {}", path.display());
         let img = relight_photo::load(&path, &relight_photo::Limits::default())
             .unwrap()

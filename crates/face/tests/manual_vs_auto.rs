@@ -9,7 +9,7 @@
 //! pattern, as a person's clicks would be. Two automatic routes are compared:
 //! - MediaPipe's own Python face mesh on astronaut.png (`tests/data/astronaut_mediapipe.json`,
 //!   committed; the project's mesh matches it within 1 px): runs without the models;
-//! - this crate's `FaceFinder` on the photo itself (feature `models`, photo from ../shared).
+//! - this crate's `FaceFinder` on the photo itself (feature `models`, the committed data/astronaut.png).
 
 use relight_face::manual::{fit_feature_points, FeaturePoint};
 use relight_face::raster::{rasterize, RasterOptions};
@@ -114,16 +114,7 @@ fn manual_route_agrees_with_mediapipe_on_astronaut() {
 #[cfg(feature = "models")]
 #[test]
 fn manual_route_agrees_with_the_automatic_route_on_astronaut() {
-    use std::path::PathBuf;
-    let shared = std::env::var_os("RELIGHT_SHARED")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../../../shared")));
-    let path = shared.join("data/faces/astronaut.png");
-    assert!(
-        path.is_file(),
-        "missing test photo {} (set RELIGHT_SHARED)",
-        path.display()
-    );
+    let path = relight_testdata::repo("data/astronaut.png");
     let img = relight_photo::load(&path, &relight_photo::Limits::default())
         .unwrap_or_else(|e| panic!("{}: {e}", path.display()))
         .to_rgb8();

@@ -1,28 +1,13 @@
 //! EXIF orientation: the 8 EXIF-oriented copies of astronaut.png, decoded upright by
 //! relight-photo, give the same landmarks within 0.5 px (each copy's stored pixels are a rotated
-//! or mirrored astronaut; the decoder turns them back). Reads ../shared.
-
-use std::path::PathBuf;
+//! or mirrored astronaut; the decoder turns them back). On the committed data/astronaut.png.
 
 use relight_face::FaceFinder;
 use relight_photo::{decode, encode_to_vec, testing, DynamicImage, ImageFormat, Limits};
 
-fn shared() -> PathBuf {
-    let p = std::env::var_os("RELIGHT_SHARED")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../../../shared")));
-    assert!(
-        p.is_dir(),
-        "shared data folder missing: {} (set RELIGHT_SHARED)",
-        p.display()
-    );
-    p
-}
-
 #[test]
 fn eight_exif_orientations_give_the_same_landmarks() {
-    let path = shared().join("data/faces/astronaut.png");
-    assert!(path.is_file(), "missing {}", path.display());
+    let path = relight_testdata::repo("data/astronaut.png");
     let upright = relight_photo::load(&path, &Limits::default())
         .unwrap()
         .to_rgb8();

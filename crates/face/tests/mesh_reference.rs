@@ -1,21 +1,7 @@
 //! The face mesh against MediaPipe's own Python face mesh on astronaut.png (reference points made
 //! once by scripts/reference/mediapipe_mesh.py, committed in tests/data), and the Yale B crops.
 
-use std::path::PathBuf;
-
 use relight_face::FaceFinder;
-
-fn shared() -> PathBuf {
-    let p = std::env::var_os("RELIGHT_SHARED")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../../../shared")));
-    assert!(
-        p.is_dir(),
-        "shared data folder missing: {} (set RELIGHT_SHARED)",
-        p.display()
-    );
-    p
-}
 
 fn load_rgb(path: &std::path::Path) -> image::RgbImage {
     assert!(path.is_file(), "missing test photo {}", path.display());
@@ -57,7 +43,7 @@ fn errors(a: &[[f32; 3]], b: &[[f32; 3]]) -> (f32, f32) {
 
 #[test]
 fn astronaut_matches_mediapipe_python() {
-    let img = load_rgb(&shared().join("data/faces/astronaut.png"));
+    let img = load_rgb(&relight_testdata::repo("data/astronaut.png"));
     let finder = FaceFinder::new().unwrap();
     let faces = finder.find_faces(&img).unwrap();
     assert_eq!(

@@ -1,52 +1,52 @@
-//! The whole detection + mesh pipeline on real photos from ../shared: greyscale, a 12-megapixel
-//! enlargement (detected on a reduced copy, meshed at full resolution), and a photo without a face.
-
-use std::path::PathBuf;
+//! The whole detection + mesh pipeline on real photos: greyscale, a 12-megapixel enlargement
+//! (detected on a reduced copy, meshed at full resolution), and a photo without a face. The
+//! committed astronaut.png always; einstein.jpg and obama.jpg from ../shared (or
+//! $RELIGHT_SHARED), skipped without it.
 
 use relight_face::{FaceFinder, ModelLoading};
 use relight_photo::Limits;
 
-fn shared() -> PathBuf {
-    let p = std::env::var_os("RELIGHT_SHARED")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../../../shared")));
-    assert!(
-        p.is_dir(),
-        "shared data folder missing: {} (set RELIGHT_SHARED)",
-        p.display()
-    );
-    p
+/// A portrait of data/faces: astronaut.png is committed, the others are reference data (`None`:
+/// skipped without it).
+fn load(name: &str) -> Option<image::RgbImage> {
+    let path = relight_testdata::face_photo(name)?;
+    Some(
+        relight_photo::load(&path, &Limits::default())
+            .unwrap()
+            .to_rgb8(),
+    )
 }
 
-fn load(name: &str) -> image::RgbImage {
-    let path = shared().join("data/faces").join(name);
-    assert!(path.is_file(), "missing test photo {}", path.display());
-    relight_photo::load(&path, &Limits::default())
-        .unwrap()
-        .to_rgb8()
+/// Both model loadings on `name`: the same faces, landmark for landmark.
+fn quick_loading_finds_the_same_faces_on(name: &str) {
+    let Some(img) = load(name) else { return };
+    let optimized = FaceFinder::load(ModelLoading::Optimized).unwrap();
+    let quick = FaceFinder::load(ModelLoading::Quick).unwrap();
+    let a = optimized.find_faces(&img).unwrap();
+    let b = quick.find_faces(&img).unwrap();
+    assert!(!a.is_empty(), "{name}: no face");
+    assert_eq!(a, b, "{name}: quick loading changed the faces");
 }
 
 /// The quick model loading (no decluttering) finds the same faces, landmark for landmark, as the
-/// fully optimized one: on a colour portrait, and on a greyscale photo whose face only the tiled
-/// search finds (every detector input and mesh pass of both routes).
+/// fully optimized one: on a colour portrait (committed, always run) ...
 #[test]
 fn quick_loading_finds_the_same_faces() {
-    let optimized = FaceFinder::load(ModelLoading::Optimized).unwrap();
-    let quick = FaceFinder::load(ModelLoading::Quick).unwrap();
-    for name in ["astronaut.png", "einstein.jpg"] {
-        let img = load(name);
-        let a = optimized.find_faces(&img).unwrap();
-        let b = quick.find_faces(&img).unwrap();
-        assert!(!a.is_empty(), "{name}: no face");
-        assert_eq!(a, b, "{name}: quick loading changed the faces");
-    }
+    quick_loading_finds_the_same_faces_on("astronaut.png");
+}
+
+/// ... and on a greyscale photo whose face only the tiled search finds (every detector input and
+/// mesh pass of both routes; reference data).
+#[test]
+fn quick_loading_finds_the_same_faces_by_tiles() {
+    quick_loading_finds_the_same_faces_on("einstein.jpg");
 }
 
 /// A greyscale photo (8-bit luma PNG, decoded as greyscale and replicated to RGB for the models)
 /// gets a mesh that agrees with the colour photo's.
 #[test]
 fn greyscale_photo_gets_a_mesh() {
-    let colour = load("astronaut.png");
+    let colour = load("astronaut.png").unwrap();
     let grey = image::DynamicImage::ImageRgb8(colour.clone()).into_luma8();
     let mut png = Vec::new();
     image::DynamicImage::ImageLuma8(grey)
@@ -81,7 +81,9 @@ fn greyscale_photo_gets_a_mesh() {
 /// (`Detector::detect_tiled`) must find the seated man's face.
 #[test]
 fn small_face_in_a_large_scene_is_found_by_tiles() {
-    let img = load("einstein.jpg");
+    let Some(img) = load("einstein.jpg") else {
+        return;
+    };
     let faces = FaceFinder::new().unwrap().find_faces(&img).unwrap();
     assert!(!faces.is_empty(), "no face on einstein.jpg");
     let seated = faces.iter().find(|f| {
@@ -101,7 +103,9 @@ fn small_face_in_a_large_scene_is_found_by_tiles() {
 #[test]
 #[ignore = "known failure: BlazeFace misses the speaker's face in einstein.jpg (docs/notes/face-detect.md)"]
 fn einstein_face_is_found() {
-    let img = load("einstein.jpg");
+    let Some(img) = load("einstein.jpg") else {
+        return;
+    };
     let faces = FaceFinder::new().unwrap().find_faces(&img).unwrap();
     let (cx, cy) = ((354.0 + 438.0) / 2.0, (282.0 + 381.0) / 2.0);
     assert!(
@@ -116,7 +120,9 @@ fn einstein_face_is_found() {
 
 #[test]
 fn twelve_megapixel_photo_matches_the_small_one() {
-    let small = load("obama.jpg");
+    let Some(small) = load("obama.jpg") else {
+        return;
+    };
     let (w, h) = (small.width() * 7 / 2, small.height() * 7 / 2);
     let big = image::imageops::resize(&small, w, h, image::imageops::FilterType::Triangle);
     assert!(w as u64 * h as u64 >= 12_000_000, "{w}×{h} is not 12 MP");

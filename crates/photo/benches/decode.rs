@@ -2,25 +2,16 @@
 //! the RGB8 copy for the detector, each next to a memcpy of the same bytes measured in the same
 //! run (the floor any pass over the pixels pays).
 //!
-//! The photo is ../shared/data/faces/astronaut.png upscaled to 4000×3000 (Catmull-Rom) and
+//! The photo is the committed data/astronaut.png upscaled to 4000×3000 (Catmull-Rom) and
 //! encoded as a quality-90 JPEG in the setup. Run: `cargo bench -p relight-photo --bench decode`.
 
 use criterion::{black_box, criterion_group, criterion_main, Criterion, Throughput};
 use image::{imageops::FilterType, DynamicImage, ImageFormat};
 use relight_photo::{decode, encode_to_vec, Limits, SaveOptions, Transfer};
-use std::path::PathBuf;
-
-fn shared() -> PathBuf {
-    let p = std::env::var_os("RELIGHT_SHARED")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../../../shared")));
-    let f = p.join("data/faces/astronaut.png");
-    assert!(f.is_file(), "bench input missing: {}", f.display());
-    f
-}
 
 fn bench(c: &mut Criterion) {
-    let small = relight_photo::load(&shared(), &Limits::default()).unwrap();
+    let astronaut = relight_testdata::repo("data/astronaut.png");
+    let small = relight_photo::load(&astronaut, &Limits::default()).unwrap();
     let big = small.image.resize_exact(4000, 3000, FilterType::CatmullRom);
     let big = DynamicImage::ImageRgb8(big.to_rgb8());
     let opts = SaveOptions {

@@ -23,7 +23,9 @@ const FACES: &[(&str, ImageFormat, u32, u32, bool, bool)] = &[
 
 #[test]
 fn decodes_every_shared_face_photo() {
-    let dir = common::shared().join("data/faces");
+    let Some(dir) = relight_testdata::shared("data/faces") else {
+        return;
+    };
     let mut seen = 0;
     for entry in std::fs::read_dir(&dir).unwrap() {
         let path = entry.unwrap().path();
@@ -67,11 +69,10 @@ fn decodes_every_shared_face_photo() {
 
 #[test]
 fn greyscale_stays_greyscale() {
-    let photo = load(
-        &common::shared().join("data/faces/einstein.jpg"),
-        &Limits::default(),
-    )
-    .unwrap();
+    let Some(path) = relight_testdata::face_photo("einstein.jpg") else {
+        return;
+    };
+    let photo = load(&path, &Limits::default()).unwrap();
     assert!(matches!(photo.image, image::DynamicImage::ImageLuma8(_)));
 }
 

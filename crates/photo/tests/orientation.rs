@@ -69,7 +69,9 @@ fn all_eight_orientations_of_a_jpeg_load_alike() {
 
 #[test]
 fn oriented_copies_of_a_real_photo_are_its_turns() {
-    let path = common::shared().join("data/faces/obama.jpg");
+    let Some(path) = relight_testdata::face_photo("obama.jpg") else {
+        return;
+    };
     let bytes = std::fs::read(&path).unwrap();
     let plain = decode(&bytes, &Limits::default()).unwrap();
     assert_eq!(plain.orientation, Orientation::NoTransforms);

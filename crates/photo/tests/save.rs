@@ -161,7 +161,9 @@ fn icc_profile_survives_png_jpeg_and_webp() {
 
 #[test]
 fn camera_exif_survives_a_jpeg_save() {
-    let input = common::shared().join("data/faces/obama.jpg");
+    let Some(input) = relight_testdata::face_photo("obama.jpg") else {
+        return;
+    };
     let photo = load(&input, &Limits::default()).unwrap();
     let exif = photo.exif.clone().unwrap();
     let dir = tempfile::tempdir().unwrap();

@@ -8,7 +8,8 @@
 //! cargo build --workspace --examples
 //! target/debug/examples/repair_sheets [SHARED_DIR [OUT_DIR [colour|yale|all]]]
 //! ```
-//! SHARED_DIR defaults to `../shared` beside the repository (or `$RELIGHT_SHARED`), OUT_DIR
+//! SHARED_DIR defaults to `../shared` beside the repository (or `$RELIGHT_SHARED`; without it
+//! the example prints that it is skipped, an error under `RELIGHT_REQUIRE_SHARED`), OUT_DIR
 //! to `relight-repair-sheets` in the system's temporary folder, the set to `all`.
 //!
 //! * **colour** (from `data/faces/astronaut.png`, committable): the photo relit by the ratio
@@ -73,13 +74,12 @@ fn run() -> Res<()> {
     }
     // Defaults for a run without arguments (CI runs every example so): the reference data
     // beside the repository (or $RELIGHT_SHARED), sheets in the system's temporary folder.
+    // Without it the run is skipped (relight_testdata says so), an error under
+    // RELIGHT_REQUIRE_SHARED (CI sets it).
     let shared = match args.get(1) {
         Some(a) => PathBuf::from(a),
-        None => std::env::var_os("RELIGHT_SHARED")
-            .map(PathBuf::from)
-            .unwrap_or_else(|| {
-                PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../../../shared"))
-            }),
+        None if relight_testdata::shared("data").is_some() => relight_testdata::shared_root(),
+        None => return Ok(()),
     };
     if !shared.join("data").is_dir() {
         return Err(format!(

@@ -5,30 +5,25 @@
 //! several times brighter than any of his skin under the new light (a green glow); with it no
 //! relit skin pixel exceeds max(I, ρ_max E′(n)).
 //!
-//! Needs ../shared (or $RELIGHT_SHARED); fails loudly, naming the path, when it is missing.
+//! Needs the reference data (../shared or $RELIGHT_SHARED): skipped without it, an error under
+//! RELIGHT_REQUIRE_SHARED.
 
 use relight::{
     relight, target, AnalyzeOptions, BackMode, LoadedPhoto, Region, RelightJob, RelightOptions,
     Relighter, RepairMode,
 };
-use std::path::PathBuf;
 
-fn photo(name: &str) -> LoadedPhoto {
-    let shared = std::env::var_os("RELIGHT_SHARED")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../../../shared")));
-    let p = shared.join("data/faces").join(name);
-    assert!(
-        p.is_file(),
-        "missing test photo {} (set RELIGHT_SHARED)",
-        p.display()
-    );
-    LoadedPhoto::load(&p, None).expect("load")
+/// A portrait of the reference data; `None` (skipped) without it.
+fn photo(name: &str) -> Option<LoadedPhoto> {
+    let p = relight_testdata::face_photo(name)?;
+    Some(LoadedPhoto::load(&p, None).expect("load"))
 }
 
 #[test]
 fn transfer_never_brightens_a_pixel_past_the_brightest_plausible_skin() {
-    let (a, b) = (photo("biden.jpg"), photo("kodim04.png"));
+    let (Some(a), Some(b)) = (photo("biden.jpg"), photo("kodim04.png")) else {
+        return;
+    };
     let r = Relighter::new();
     let opts = AnalyzeOptions {
         back: BackMode::None, // `relight transfer`'s default

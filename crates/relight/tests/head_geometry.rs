@@ -8,7 +8,8 @@
 //! place. Everything else (photo, pixels, estimation, ratio, blending) is the same, so the
 //! difference between the two is the share of the error that is the geometry's.
 //!
-//! Needs ../shared (or $RELIGHT_SHARED); fails loudly, naming the path, when it is missing.
+//! Needs the reference data (../shared or $RELIGHT_SHARED): skipped without it, an error under
+//! RELIGHT_REQUIRE_SHARED.
 
 #[path = "../../envmap/tests/common/mod.rs"]
 mod common;
@@ -137,7 +138,9 @@ fn analyze(photo: &LoadedPhoto, back: BackMode) -> FaceAnalysis {
 
 #[test]
 fn face_mesh_geometry_share_of_the_error_on_a_rendered_head() {
-    let head = headscan::rasterize(SIZE);
+    let Some(head) = headscan::rasterize(SIZE) else {
+        return;
+    };
     let (lin_a, lin_b) = (render(&head, &light_a()), render(&head, &light_b()));
     let (pa, pb) = (photo(&lin_a), photo(&lin_b));
 

@@ -5,7 +5,8 @@
 //! (lips, brows, cheeks), which the paper's eq. 17–18 assume away, so the error here is the
 //! method's own, not the geometry's.
 //!
-//! Needs ../shared (or $RELIGHT_SHARED); fails loudly, naming the path, when it is missing.
+//! Needs the reference data (../shared or $RELIGHT_SHARED): skipped without it, an error under
+//! RELIGHT_REQUIRE_SHARED.
 #![allow(clippy::needless_range_loop)] // index loops mirror the math
 
 #[path = "../../envmap/tests/common/mod.rs"]
@@ -58,7 +59,7 @@ fn relit(src: &[[f32; 3]], head: &Head, mask: &[f32], old: &ShRgb, new: &ShRgb) 
 
 #[test]
 fn head_scan_transfer_and_rotation_with_true_normals() {
-    let head = rasterize(384);
+    let Some(head) = rasterize(384) else { return };
     let mask = head.mask();
     let px = mask.iter().filter(|m| **m > 0.0).count();
     assert!(
@@ -103,7 +104,7 @@ fn head_scan_transfer_and_rotation_with_true_normals() {
 /// (clamped cosine) plus ambient, from the front and from the side.
 #[test]
 fn back_modes_on_point_light_rotation() {
-    let head = rasterize(256);
+    let Some(head) = rasterize(256) else { return };
     let mask = head.mask();
     let point = |d: [f32; 3], amb: f32| {
         move |n: [f32; 3]| {

@@ -2,32 +2,20 @@
 //! onto 9 SH coefficients must reproduce Ramamoorthi & Hanrahan's (2001) table, after one overall
 //! scale and the axis change noted in ../shared/README.md, every coefficient within 0.01.
 //!
-//! Needs ../shared (or $RELIGHT_SHARED): fails, naming the missing path, when it is not there.
+//! Needs the reference data (../shared or $RELIGHT_SHARED): skipped without it, an error under
+//! RELIGHT_REQUIRE_SHARED.
 
 use relight_sh::project::project_latlong;
 use relight_sh::rotate::change_frame;
-use std::path::PathBuf;
-
-fn shared() -> PathBuf {
-    match std::env::var_os("RELIGHT_SHARED") {
-        Some(p) => PathBuf::from(p),
-        None => PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../../../shared")),
-    }
-}
-
-fn need(path: PathBuf) -> PathBuf {
-    assert!(
-        path.exists(),
-        "missing test data {} (the shared data folder; set RELIGHT_SHARED to its location)",
-        path.display()
-    );
-    path
-}
 
 #[test]
 fn grace_cathedral_matches_ramamoorthi_hanrahan() {
-    let exr = need(shared().join("data/hdr/debevec/grace_latlong.exr"));
-    let table = need(shared().join("data/sh/ramamoorthi_hanrahan_2001.json"));
+    let (Some(exr), Some(table)) = (
+        relight_testdata::shared("data/hdr/debevec/grace_latlong.exr"),
+        relight_testdata::shared("data/sh/ramamoorthi_hanrahan_2001.json"),
+    ) else {
+        return;
+    };
 
     let map = relight_photo::hdr::read_hdr(&exr).expect("read grace_latlong.exr");
     let camera = project_latlong(map.width, map.height, &map.pixels, 0.0).unwrap();

@@ -69,6 +69,16 @@ pub fn shared(rel: &str) -> Option<PathBuf> {
     None
 }
 
+/// A portrait of the reference data's `data/faces` by its file name (e.g. `"obama.jpg"`), as
+/// [`shared`] finds it. `astronaut.png` is committed as `data/astronaut.png` (the same bytes), so
+/// that one is always there and comes from the repository.
+pub fn face_photo(name: &str) -> Option<PathBuf> {
+    if name == "astronaut.png" {
+        return Some(repo("data/astronaut.png"));
+    }
+    shared(&format!("data/faces/{name}"))
+}
+
 /// The bytes of a reference file, as [`shared`] finds it (`None`: skipped). Panics when the
 /// file exists but cannot be read.
 pub fn shared_bytes(rel: &str) -> Option<Vec<u8>> {

@@ -1,20 +1,6 @@
-//! Shared test helpers: locating ../shared, building synthetic images.
+//! Shared test helpers: building synthetic images. (The reference data of ../shared is found
+//! with relight_testdata.)
 #![allow(dead_code)]
-
-use std::path::PathBuf;
-
-/// ../shared (or $RELIGHT_SHARED); panics naming the path when it is missing.
-pub fn shared() -> PathBuf {
-    let p = std::env::var_os("RELIGHT_SHARED")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../../../shared")));
-    assert!(
-        p.join("data/faces").is_dir(),
-        "shared test data missing: {} (set RELIGHT_SHARED to its location)",
-        p.join("data/faces").display()
-    );
-    p
-}
 
 /// A smooth, asymmetric RGB test image (no two orientations of it look alike).
 pub fn gradient(w: u32, h: u32) -> image::RgbImage {

@@ -4,27 +4,12 @@
 //! share of the error in crates/relight/tests/head_geometry.rs). Rendering is the paper's eq. 16
 //! per pixel: albedo × E(n).
 //!
-//! Needs ../shared (or $RELIGHT_SHARED); fails loudly, naming the path, when it is missing.
+//! Needs the reference data (../shared or $RELIGHT_SHARED): [`rasterize`] gives `None` without
+//! it, and the test is skipped (an error under RELIGHT_REQUIRE_SHARED).
 #![allow(dead_code)] // each test uses part of it
 
 use crate::common::unit;
-use std::path::PathBuf;
-
-pub fn shared() -> PathBuf {
-    std::env::var_os("RELIGHT_SHARED")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../../../shared")))
-}
-
-pub fn read(rel: &str) -> Vec<u8> {
-    let p = shared().join(rel);
-    std::fs::read(&p).unwrap_or_else(|e| {
-        panic!(
-            "missing test data {}: {e} (set RELIGHT_SHARED to the shared/ folder)",
-            p.display()
-        )
-    })
-}
+use relight_testdata::shared_bytes;
 
 pub fn srgb_to_linear(v: u8) -> f32 {
     let c = f32::from(v) / 255.0;
@@ -48,9 +33,10 @@ pub struct Head {
     pub covered: Vec<bool>,
 }
 
-pub fn rasterize(size: usize) -> Head {
-    let glb = read("data/heads/lee-perry-smith/LeePerrySmith.glb");
-    let jpg = read("data/heads/lee-perry-smith/Map-COL.jpg");
+/// The head rasterized on a `size`² grid; `None` (skipped) without the reference data.
+pub fn rasterize(size: usize) -> Option<Head> {
+    let glb = shared_bytes("data/heads/lee-perry-smith/LeePerrySmith.glb")?;
+    let jpg = shared_bytes("data/heads/lee-perry-smith/Map-COL.jpg")?;
     let tex = image::load_from_memory_with_format(&jpg, image::ImageFormat::Jpeg)
         .expect("decode Map-COL.jpg")
         .to_rgb8();
@@ -134,12 +120,12 @@ pub fn rasterize(size: usize) -> Head {
             })
         })
         .collect();
-    Head {
+    Some(Head {
         n: size,
         normals,
         albedo,
         covered,
-    }
+    })
 }
 
 impl Head {
