@@ -1,30 +1,19 @@
 //! `relight transfer`-like end to end on a 640×480 JPEG (issue 7: ≤ 100 ms wall, model loading
 //! included), and its stages: model loading, decoding (the baseline: decode + encode of the same
 //! photo), analysis of the photo and the reference (detection, mesh, rasterization, eq. 16),
-//! relighting (eq. 13) and encoding. The photo is astronaut (../shared) resized to 480 rows and
+//! relighting (eq. 13) and encoding. The photo is astronaut (the committed data/astronaut.png) resized to 480 rows and
 //! padded to 640 columns; the reference is the same photo mirrored, so its light differs.
 
-use std::path::PathBuf;
-
 use criterion::{criterion_group, criterion_main, Criterion};
-use relight::{target, AnalyzeOptions, Keep, LoadedPhoto, RelightJob, RelightOptions, Relighter};
+use relight::{
+    target, AnalyzeOptions, FaceAnalysis, Keep, LoadedPhoto, RelightJob, RelightOptions, Relighter,
+    ShRgb,
+};
 use relight_photo::{encode_to_vec, ImageFormat, Limits, SaveOptions};
-
-fn shared() -> PathBuf {
-    let p = std::env::var_os("RELIGHT_SHARED")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../../../shared")));
-    assert!(
-        p.is_dir(),
-        "the shared data folder is missing: {}",
-        p.display()
-    );
-    p
-}
 
 /// A 640×480 JPEG of astronaut (and its mirror image).
 fn jpegs() -> (Vec<u8>, Vec<u8>) {
-    let path = shared().join("data/faces/astronaut.png");
+    let path = relight_testdata::repo("data/astronaut.png");
     let img = image::open(&path)
         .unwrap_or_else(|e| panic!("{}: {e}", path.display()))
         .to_rgb8();
@@ -43,6 +32,17 @@ fn jpegs() -> (Vec<u8>, Vec<u8>) {
     (enc(canvas), enc(mirror))
 }
 
+/// One job per face: the transfer (eq. 13) to `light`.
+fn transfer_jobs<'a>(faces: &'a [FaceAnalysis], light: &ShRgb) -> Vec<RelightJob<'a>> {
+    faces
+        .iter()
+        .map(|f| RelightJob {
+            analysis: f,
+            target: target::transferred(f, light, Keep::default()),
+        })
+        .collect()
+}
+
 fn transfer_once(relighter: &Relighter, photo: &[u8], reference: &[u8]) -> Vec<u8> {
     let limits = Limits::default();
     let p = LoadedPhoto::decode(photo, &limits, None).unwrap();
@@ -50,13 +50,7 @@ fn transfer_once(relighter: &Relighter, photo: &[u8], reference: &[u8]) -> Vec<u
     let faces = relighter.analyze(&p, &AnalyzeOptions::default()).unwrap();
     let refs = relighter.analyze(&r, &AnalyzeOptions::default()).unwrap();
     let light = refs[0].estimate.sh;
-    let jobs: Vec<RelightJob> = faces
-        .iter()
-        .map(|f| RelightJob {
-            analysis: f,
-            target: target::transferred(f, &light, Keep::default()),
-        })
-        .collect();
+    let jobs = transfer_jobs(&faces, &light);
     let relit = relight::relight(&p, &jobs, &RelightOptions::default()).unwrap();
     let out = p.encode(&relit).unwrap();
     encode_to_vec(&out, ImageFormat::Jpeg, &SaveOptions::like(&p.photo)).unwrap()
@@ -107,13 +101,7 @@ fn bench(c: &mut Criterion) {
         .unwrap()[0]
         .estimate
         .sh;
-    let jobs: Vec<RelightJob> = faces
-        .iter()
-        .map(|f| RelightJob {
-            analysis: f,
-            target: target::transferred(f, &light, Keep::default()),
-        })
-        .collect();
+    let jobs = transfer_jobs(&faces, &light);
     g.bench_function("stage_relight", |b| {
         b.iter(|| relight::relight(&p, &jobs, &RelightOptions::default()).unwrap())
     });

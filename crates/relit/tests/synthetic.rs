@@ -27,6 +27,21 @@ fn est(face: &Face, img: &[[f32; 3]], back: BackMode) -> relight_envmap::Estimat
     estimate(img, &face.normals, &skin(face), &o).unwrap()
 }
 
+/// Relights (eq. 13) the window of `face` at `(x0, y0)` in `img`, `width` pixels wide, from `old`
+/// to `new`, with the default options.
+fn relight_face(
+    img: &mut [[f32; 3]],
+    width: usize,
+    (x0, y0): (usize, usize),
+    face: &Face,
+    old: &ShRgb,
+    new: &ShRgb,
+) {
+    let win = (x0, y0, face.n, face.n);
+    let o = RatioOptions::default();
+    relight(img, width, win, &face.normals, &face.mask, old, new, &o).unwrap();
+}
+
 /// PSNR over the pixels fully inside the mask (m = 1), where the output is the pure ratio image.
 fn psnr_inside(a: &[[f32; 3]], b: &[[f32; 3]], mask: &[f32]) -> f64 {
     let inner: Vec<f32> = mask
@@ -53,17 +68,7 @@ fn transfer_reproduces_the_target_render() {
         est(&face, &b, BackMode::None),
     );
     let mut out = a.clone();
-    relight(
-        &mut out,
-        face.n,
-        (0, 0, face.n, face.n),
-        &face.normals,
-        &face.mask,
-        &ea.sh,
-        &eb.sh,
-        &RatioOptions::default(),
-    )
-    .unwrap();
+    relight_face(&mut out, face.n, (0, 0), &face, &ea.sh, &eb.sh);
     let p = psnr_inside(&out, &b, &face.mask);
     let id = psnr_inside(&a, &b, &face.mask);
     eprintln!("transfer (eq. 13): {p:.1} dB (identity {id:.1} dB)");
@@ -90,17 +95,7 @@ fn rotation_reproduces_the_target_render() {
             })
             .collect();
         let mut out = a.clone();
-        relight(
-            &mut out,
-            face.n,
-            (0, 0, face.n, face.n),
-            &face.normals,
-            &face.mask,
-            &ea.sh,
-            &rotate(&ea.sh, &r),
-            &RatioOptions::default(),
-        )
-        .unwrap();
+        relight_face(&mut out, face.n, (0, 0), &face, &ea.sh, &rotate(&ea.sh, &r));
         let p = psnr_inside(&out, &target, &face.mask);
         eprintln!(
             "rotation (eq. 8) yaw {yaw}°: {p:.1} dB (identity {:.1} dB)",
@@ -121,17 +116,7 @@ fn outside_the_mask_and_window_nothing_changes() {
     let orig = img.clone();
     let old = light_a();
     let new = light_b();
-    relight(
-        &mut img,
-        w,
-        (x0, y0, face.n, face.n),
-        &face.normals,
-        &face.mask,
-        &old,
-        &new,
-        &RatioOptions::default(),
-    )
-    .unwrap();
+    relight_face(&mut img, w, (x0, y0), &face, &old, &new);
     let mut changed = 0;
     for y in 0..h {
         for x in 0..w {
@@ -156,17 +141,7 @@ fn outside_the_mask_and_window_nothing_changes() {
     assert!(changed > 1000, "the face must change: {changed}");
     // The same map before and after: bit-for-bit unchanged everywhere.
     let mut same = orig.clone();
-    relight(
-        &mut same,
-        w,
-        (x0, y0, face.n, face.n),
-        &face.normals,
-        &face.mask,
-        &old,
-        &old,
-        &RatioOptions::default(),
-    )
-    .unwrap();
+    relight_face(&mut same, w, (x0, y0), &face, &old, &old);
     assert_eq!(same, orig);
 }
 
@@ -177,17 +152,7 @@ fn ratio_image_then_apply_equals_relight() {
     let (old, new) = (light_a(), light_b());
     let mut direct = a.clone();
     let win = (0, 0, face.n, face.n);
-    relight(
-        &mut direct,
-        face.n,
-        win,
-        &face.normals,
-        &face.mask,
-        &old,
-        &new,
-        &RatioOptions::default(),
-    )
-    .unwrap();
+    relight_face(&mut direct, face.n, (0, 0), &face, &old, &new);
     let ratio = ratio_image(
         (face.n, face.n),
         &face.normals,

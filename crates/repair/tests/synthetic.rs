@@ -22,6 +22,26 @@ struct Measured {
     affected: usize,
 }
 
+impl Measured {
+    /// The repair raised the PSNR by more than `db` dB and cut the mean ΔE2000 to under
+    /// `de_factor` of what it was (`what` names the case).
+    #[track_caller]
+    fn assert_gains(&self, what: &str, db: f64, de_factor: f64) {
+        assert!(
+            self.psnr_after > self.psnr_before + db,
+            "{what}: PSNR {:.2} → {:.2}",
+            self.psnr_before,
+            self.psnr_after
+        );
+        assert!(
+            self.de_after < de_factor * self.de_before,
+            "{what}: ΔE2000 {:.2} → {:.2}",
+            self.de_before,
+            self.de_after
+        );
+    }
+}
+
 fn measure(grey: bool, size: usize) -> (Measured, Vec<[f32; 3]>, Experiment, Scene) {
     let scene = face(size, size, grey);
     let old = if grey {
@@ -126,18 +146,7 @@ fn colour_cast_with_crushed_blue_is_repaired() {
     let (m, repaired, ex, scene) = measure(false, 192);
     // Measured (dev and release alike): PSNR 34.76 → 42.93 dB, mean ΔE2000 3.02 → 1.00 over
     // 8,335 px.
-    assert!(
-        m.psnr_after > m.psnr_before + 6.0,
-        "PSNR {:.2} → {:.2}",
-        m.psnr_before,
-        m.psnr_after
-    );
-    assert!(
-        m.de_after < 0.5 * m.de_before,
-        "ΔE2000 {:.2} → {:.2}",
-        m.de_before,
-        m.de_after
-    );
+    m.assert_gains("colour", 6.0, 0.5);
     // Nothing outside the skin, or outside the face's mask, is touched (the mask's feathered
     // edge, 0 < m < 0.5, is relit and so may be repaired).
     for i in 0..scene.w * scene.h {
@@ -156,18 +165,7 @@ fn greyscale_crushed_shadow_is_repaired() {
     // synthesis removes the posterization and specks but cannot recover this texture pixel for
     // pixel. Measured (dev and release alike): PSNR 29.67 → 30.28 dB, mean ΔE2000 2.21 → 2.00.
     let (m, ..) = measure(true, 192);
-    assert!(
-        m.psnr_after > m.psnr_before + 0.4,
-        "PSNR {:.2} → {:.2}",
-        m.psnr_before,
-        m.psnr_after
-    );
-    assert!(
-        m.de_after < 0.94 * m.de_before,
-        "ΔE2000 {:.2} → {:.2}",
-        m.de_before,
-        m.de_after
-    );
+    m.assert_gains("grey", 0.4, 0.94);
 }
 
 /// The same two cases at the bench's scale (1024 × 1024, where the pyramid has all its levels):
@@ -179,18 +177,7 @@ fn large_windows_are_repaired_too() {
     for grey in [false, true] {
         let (m, ..) = measure(grey, 1024);
         let (db, de) = if grey { (0.4, 0.94) } else { (6.0, 0.5) };
-        assert!(
-            m.psnr_after > m.psnr_before + db,
-            "grey={grey}: PSNR {:.2} → {:.2}",
-            m.psnr_before,
-            m.psnr_after
-        );
-        assert!(
-            m.de_after < de * m.de_before,
-            "grey={grey}: ΔE2000 {:.2} → {:.2}",
-            m.de_before,
-            m.de_after
-        );
+        m.assert_gains(&format!("grey={grey}"), db, de);
     }
 }
 

@@ -170,6 +170,22 @@ fn authed(method: &str, uri: &str) -> axum::http::request::Builder {
     req(method, uri, ()).header("x-relight-token", TOKEN)
 }
 
+/// An authorized GET of `uri`.
+async fn get(app: &App, uri: &str) -> (StatusCode, Vec<u8>) {
+    send(app, authed("GET", uri).body(Body::empty()).unwrap()).await
+}
+
+/// An authorized GET of /api/initial with the Host header `host` (`None`: without one).
+fn initial_with_host(host: Option<&str>) -> Request<Body> {
+    let mut b = Request::builder().uri("/api/initial");
+    if let Some(host) = host {
+        b = b.header("host", host);
+    }
+    b.header("x-relight-token", TOKEN)
+        .body(Body::empty())
+        .unwrap()
+}
+
 async fn upload(app: &App, body: &str) -> (StatusCode, Value) {
     let r = authed("POST", "/api/photo")
         .body(Body::from(body.to_string()))
@@ -208,11 +224,7 @@ async fn every_request_needs_the_token() {
     assert_eq!(s, StatusCode::OK);
     let page = String::from_utf8(page).unwrap();
     assert!(page.contains(TOKEN) && !page.contains("{{TOKEN}}"));
-    let (s, _) = send(
-        &app,
-        authed("GET", "/api/initial").body(Body::empty()).unwrap(),
-    )
-    .await;
+    let (s, _) = get(&app, "/api/initial").await;
     assert_eq!(s, StatusCode::OK);
 }
 
@@ -226,23 +238,14 @@ async fn foreign_hosts_are_refused_even_with_the_token() {
         "127.0.0.1",
         "",
     ] {
-        let r = Request::builder()
-            .uri("/api/initial")
-            .header("host", host)
-            .header("x-relight-token", TOKEN)
-            .body(Body::empty())
-            .unwrap();
+        let r = initial_with_host(Some(host));
         assert_eq!(
             send(&app, r).await.0,
             StatusCode::FORBIDDEN,
             "Host {host:?}"
         );
     }
-    let r = Request::builder()
-        .uri("/api/initial")
-        .header("x-relight-token", TOKEN)
-        .body(Body::empty())
-        .unwrap();
+    let r = initial_with_host(None);
     assert_eq!(send(&app, r).await.0, StatusCode::FORBIDDEN, "no Host");
     for host in [
         "localhost:40123",
@@ -250,12 +253,7 @@ async fn foreign_hosts_are_refused_even_with_the_token() {
         "127.0.0.1:40123",
         "[::1]:40123",
     ] {
-        let r = Request::builder()
-            .uri("/api/initial")
-            .header("host", host)
-            .header("x-relight-token", TOKEN)
-            .body(Body::empty())
-            .unwrap();
+        let r = initial_with_host(Some(host));
         assert_eq!(send(&app, r).await.0, StatusCode::OK, "Host {host:?}");
     }
 }
@@ -337,33 +335,15 @@ async fn upload_serves_faces_and_textures() {
     let id = v["id"].as_str().unwrap();
     assert_eq!(v["faces"].as_array().unwrap().len(), 1);
     assert_eq!(v["faces"][0]["sh"].as_array().unwrap().len(), 9);
-    let (s, rgba) = send(
-        &app,
-        authed("GET", &format!("/api/photo/{id}/preview"))
-            .body(Body::empty())
-            .unwrap(),
-    )
-    .await;
+    let (s, rgba) = get(&app, &format!("/api/photo/{id}/preview")).await;
     assert_eq!(s, StatusCode::OK);
     assert_eq!(rgba.len(), 40 * 30 * 4);
     // 0.25 linear is sRGB 137.
     assert_eq!(&rgba[..4], &[137, 137, 137, 255]);
-    let (s, maps) = send(
-        &app,
-        authed("GET", &format!("/api/photo/{id}/face/0/maps"))
-            .body(Body::empty())
-            .unwrap(),
-    )
-    .await;
+    let (s, maps) = get(&app, &format!("/api/photo/{id}/face/0/maps")).await;
     assert_eq!(s, StatusCode::OK);
     assert_eq!(maps.len(), 15 * 15 * 20);
-    let (s, _) = send(
-        &app,
-        authed("GET", &format!("/api/photo/{id}/face/1/maps"))
-            .body(Body::empty())
-            .unwrap(),
-    )
-    .await;
+    let (s, _) = get(&app, &format!("/api/photo/{id}/face/1/maps")).await;
     assert_eq!(s, StatusCode::NOT_FOUND);
 }
 
@@ -377,7 +357,7 @@ async fn client_paths_never_reach_the_filesystem() {
         "/api/photo/..%2F..%2Fetc%2Fpasswd/preview",
         "/api/photo/%2Fetc%2Fpasswd/face/0/maps",
     ] {
-        let (s, b) = send(&app, authed("GET", uri).body(Body::empty()).unwrap()).await;
+        let (s, b) = get(&app, uri).await;
         assert!(s == StatusCode::NOT_FOUND, "{uri}: {s}");
         assert!(
             !String::from_utf8_lossy(&b).contains("[package]")
@@ -494,14 +474,10 @@ async fn brush_export_and_hdr_round_trip() {
 /// `STUDIO_WRITE_PRESETS=1 cargo test -p relight-cli hdr_presets`.
 #[test]
 fn hdr_presets_are_the_projections_of_the_shared_hdris() {
-    let shared = std::env::var("RELIGHT_SHARED")
-        .unwrap_or_else(|_| concat!(env!("CARGO_MANIFEST_DIR"), "/../../../shared").to_string());
-    let dir = std::path::Path::new(&shared).join("data/hdr/pmndrs");
-    assert!(
-        dir.is_dir(),
-        "missing {} (the HDR presets are checked against it)",
-        dir.display()
-    );
+    // Reference data (CC0, but not committed): skipped without it.
+    let Some(dir) = relight_testdata::shared("data/hdr/pmndrs") else {
+        return;
+    };
     let mut js = String::from(
         "// Generated by `STUDIO_WRITE_PRESETS=1 cargo test -p relight-cli hdr_presets` from\n\
          // ../shared/data/hdr/pmndrs (Poly Haven, CC0, via @pmndrs/assets): each lat-long map\n\
