@@ -2,7 +2,7 @@
 // (WebGL2 on SwiftShader) against the real binary and the real library.
 //
 //   node studio.test.mjs [BINARY]            (default ../../target/debug/relight)
-//   env: RELIGHT_SHARED (default ../../../shared), STUDIO_SCREENSHOT=path, STUDIO_SPEED_PHOTO=path
+//   env: STUDIO_SCREENSHOT=path, STUDIO_SPEED_PHOTO=path
 //
 // Each check can fail: it measures pixels, not that code ran.
 import { spawn, execFileSync } from 'node:child_process';
@@ -15,8 +15,8 @@ import { chromium } from 'playwright-core';
 const here = dirname(fileURLToPath(import.meta.url));
 const root = resolve(here, '..', '..');
 const bin = resolve(process.argv[2] || join(root, 'target', 'debug', 'relight'));
-const shared = resolve(process.env.RELIGHT_SHARED || join(root, '..', 'shared'));
-const astronaut = join(shared, 'data', 'faces', 'astronaut.png');
+// The committed sample photo (no reference data needed).
+const astronaut = join(root, 'data', 'astronaut.png');
 for (const [what, p] of [['the relight binary', bin], ['the test photo', astronaut], ['chromium', '/usr/bin/chromium']]) {
   if (!existsSync(p)) { console.error(`FAIL: ${what} is missing: ${p}`); process.exit(1); }
 }
