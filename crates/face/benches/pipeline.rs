@@ -3,8 +3,9 @@
 //! refinement), rasterization of the normals/mask/regions, and all of it together, with the JPEG decode of the same
 //! photo as the baseline. Not an equation of the paper: it feeds n(v) of eq. 16.
 //!
-//! The photo is obama.jpg from ../shared (or $RELIGHT_SHARED; skipped without it) (910×1137, one face) enlarged 3.5× to 3185×3980
-//! (12.7 MP) and stored as a JPEG in memory, so the decode baseline is a real 12 MP decode.
+//! The photo is obama.jpg of the reference data (../shared or $RELIGHT_SHARED: skipped without
+//! it), 910×1137 with one face, enlarged 3.5× to 3185×3980 (12.7 MP) and stored as a JPEG in
+//! memory, so the decode baseline is a real 12 MP decode.
 //! The global rayon pool has one thread (tract runs on the calling thread).
 //!
 //!     cargo bench -p relight-face --bench pipeline
