@@ -95,11 +95,9 @@ mod analyze;
 mod error;
 mod io;
 pub mod lighting;
-pub mod metrics;
 mod render;
 pub mod report;
 pub mod target;
-pub mod yale;
 
 pub use analyze::{
     estimate_face, AnalyzeOptions, FaceAnalysis, FaceSelect, Geometry, LandmarkInput, Relighter,

@@ -5,7 +5,7 @@
 //!
 //! `relight bench yale --data DIR [--json FILE]`: ground truth anyone can run, on the Extended
 //! Yale Face Database B (cropped; Georghiades, Belhumeur & Kriegman, PAMI 2001; Lee, Ho &
-//! Kriegman, PAMI 2005). The protocol is in `relight::yale`:
+//! Kriegman, PAMI 2005). The protocol is in `relight_bench::yale`:
 //!
 //! * geometry is found once per subject on its frontal-light photo `A+000E+00` and reused for
 //!   the subject's other photos (the pose is fixed), as a user would;
@@ -21,8 +21,8 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use anyhow::Context as _;
-use relight::metrics::{self, Metrics};
-use relight::yale::{self, Shot};
+use relight_bench::metrics::{self, Metrics};
+use relight_bench::yale::{self, Shot};
 use relight::{
     estimate_face, BackMode, EstimateOptions, FaceSelect, Geometry, LoadedPhoto, RelightJob,
     RelightOptions, Relighter, RepairMode, Rotation, ShRgb, Transfer,

@@ -1,7 +1,9 @@
 //! Image-comparison metrics for the ground-truth benchmarks, measured inside a face mask:
 //! PSNR, SSIM (Wang, Bovik, Sheikh & Simoncelli 2004, with mask-weighted local statistics) and
 //! the scale-invariant MSE (the error left after the best single gain, so an exposure difference
-//! between the relit photo and the real one is not counted as a lighting error).
+//! between the relit photo and the real one is not counted as a lighting error). They score the
+//! relit photos of Yale B's T1 transfer (the paper's eq. 13) and T2 rotation (eq. 8, Fig. 6)
+//! against the real ones; [`angle_deg`] scores T3's light directions.
 //!
 //! Values are linear intensities where 1.0 is the photo's white; the relit image is clipped to
 //! [0, 1] first, as writing it to an 8- or 16-bit file would.
