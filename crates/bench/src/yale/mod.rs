@@ -1,6 +1,6 @@
 //! The ground-truth protocol on the Extended Yale Face Database B (cropped): which photo pairs
-//! the benchmark compares, read from the data set's `manifest.csv`. Pure: the caller reads the
-//! files; this module only parses text and plans the tasks.
+//! the benchmark compares, read from the data set's `manifest.csv`, and (in the submodules) the
+//! run itself, its medians and its report.
 //!
 //! * **T1 transfer** (the paper's eq. 13): from the frontal-light photo `A+000E+00` of a subject
 //!   to every other photo of the same subject with |azimuth| ≤ 70°, |elevation| ≤ 45°.
@@ -9,10 +9,21 @@
 //! * **T3 light direction**: the dominant direction of each estimated map against the light
 //!   vector of the manifest, for every photo in the T1 range.
 //!
-//! Photos that are "nearly black" are left out of every task; the rule is applied by the caller
-//! with [`is_nearly_black`] on the face pixels, since it needs the geometry.
+//! Photos that are "nearly black" are left out of every task ([`is_nearly_black`] on the face
+//! pixels, applied once the geometry is known). The rules and the manifest here are pure; the
+//! protocol ([`bench_subject`], [`Run`]) reads the photos, and [`Summaries`] and [`Report`]
+//! are what `relight bench yale` prints and writes.
+
+mod protocol;
+mod summary;
+
+pub use protocol::{bench_subject, Case, DirectionCase, Scores, SubjectResult, BACKS};
+pub use summary::{Report, Run, Summaries, Summary};
 
 use std::collections::BTreeMap;
+use std::path::Path;
+
+use anyhow::Context as _;
 
 /// Azimuth steps of the rotation task, degrees.
 pub const ROTATION_STEPS: [i32; 8] = [-50, -35, -20, -10, 10, 20, 35, 50];
@@ -111,6 +122,22 @@ pub fn parse_manifest(text: &str) -> Result<BTreeMap<String, Vec<Shot>>, Manifes
         });
     }
     Ok(out)
+}
+
+/// Reads `DATA/manifest.csv` and keeps the subjects of `only` (every subject when empty); each
+/// of `only` must be in it.
+pub fn read_manifest(data: &Path, only: &[String]) -> anyhow::Result<BTreeMap<String, Vec<Shot>>> {
+    let manifest_path = data.join("manifest.csv");
+    let text = std::fs::read_to_string(&manifest_path)
+        .with_context(|| format!("reading {}", manifest_path.display()))?;
+    let mut subjects = parse_manifest(&text)?;
+    if !only.is_empty() {
+        if let Some(s) = only.iter().find(|s| !subjects.contains_key(*s)) {
+            anyhow::bail!("subject {s} is not in {}", manifest_path.display());
+        }
+        subjects.retain(|k, _| only.contains(k));
+    }
+    Ok(subjects)
 }
 
 /// The "not nearly black" rule: true when fewer than [`MIN_LIT_SHARE`] of the face pixels
