@@ -303,7 +303,8 @@ impl<'a> Subject<'a> {
 /// A photo of the data set, decoded as linear.
 fn load_shot(data: &Path, shot: &Shot) -> anyhow::Result<LoadedPhoto> {
     let p = data.join(&shot.file);
-    LoadedPhoto::load(&p, Some(Transfer::Linear)).with_context(|| format!("loading {}", p.display()))
+    LoadedPhoto::load(&p, Some(Transfer::Linear))
+        .with_context(|| format!("loading {}", p.display()))
 }
 
 /// The frontal photo and the geometry of its first face, found once for the subject.
