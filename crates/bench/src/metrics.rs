@@ -136,28 +136,28 @@ fn ssim_masked(x: &[f64], y: &[f64], mask: &[f32], w: usize, h: usize) -> f64 {
 
 /// Separable convolution with kernel `g`, zero outside the image (the mask weights renormalize).
 fn blur(f: &[f64], w: usize, h: usize, g: &[f64]) -> Vec<f64> {
+    let rows = blur_pass(f, w, h, g, true);
+    blur_pass(&rows, w, h, g, false)
+}
+
+/// One pass of [`blur`]: along x (`along_x`) or along y.
+fn blur_pass(f: &[f64], w: usize, h: usize, g: &[f64], along_x: bool) -> Vec<f64> {
     let r = g.len() / 2;
-    let mut tmp = vec![0.0; w * h];
-    for yy in 0..h {
-        for xx in 0..w {
-            let mut s = 0.0;
-            for (k, gk) in g.iter().enumerate() {
-                let sx = xx as isize + k as isize - r as isize;
-                if sx >= 0 && (sx as usize) < w {
-                    s += gk * f[yy * w + sx as usize];
-                }
-            }
-            tmp[yy * w + xx] = s;
-        }
-    }
     let mut out = vec![0.0; w * h];
     for yy in 0..h {
         for xx in 0..w {
+            let (pos, len) = if along_x { (xx, w) } else { (yy, h) };
             let mut s = 0.0;
             for (k, gk) in g.iter().enumerate() {
-                let sy = yy as isize + k as isize - r as isize;
-                if sy >= 0 && (sy as usize) < h {
-                    s += gk * tmp[sy as usize * w + xx];
+                let p = pos as isize + k as isize - r as isize;
+                if p >= 0 && (p as usize) < len {
+                    let p = p as usize;
+                    s += gk
+                        * if along_x {
+                            f[yy * w + p]
+                        } else {
+                            f[p * w + xx]
+                        };
                 }
             }
             out[yy * w + xx] = s;
