@@ -98,12 +98,10 @@ mod error;
 mod geometry_files;
 mod io;
 pub mod lighting;
-pub mod metrics;
 mod render;
 pub mod report;
 pub mod sphere;
 pub mod target;
-pub mod yale;
 
 pub use analyze::{
     estimate_face, AnalyzeOptions, FaceAnalysis, FaceSelect, Geometry, LandmarkInput, Relighter,

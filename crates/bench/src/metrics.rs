@@ -1,7 +1,9 @@
 //! Image-comparison metrics for the ground-truth benchmarks, measured inside a face mask:
 //! PSNR, SSIM (Wang, Bovik, Sheikh & Simoncelli 2004, with mask-weighted local statistics) and
 //! the scale-invariant MSE (the error left after the best single gain, so an exposure difference
-//! between the relit photo and the real one is not counted as a lighting error).
+//! between the relit photo and the real one is not counted as a lighting error). They score the
+//! relit photos of Yale B's T1 transfer (the paper's eq. 13) and T2 rotation (eq. 8, Fig. 6)
+//! against the real ones; [`angle_deg`] scores T3's light directions.
 //!
 //! Values are linear intensities where 1.0 is the photo's white; the relit image is clipped to
 //! [0, 1] first, as writing it to an 8- or 16-bit file would.
@@ -134,28 +136,28 @@ fn ssim_masked(x: &[f64], y: &[f64], mask: &[f32], w: usize, h: usize) -> f64 {
 
 /// Separable convolution with kernel `g`, zero outside the image (the mask weights renormalize).
 fn blur(f: &[f64], w: usize, h: usize, g: &[f64]) -> Vec<f64> {
+    let rows = blur_pass(f, w, h, g, true);
+    blur_pass(&rows, w, h, g, false)
+}
+
+/// One pass of [`blur`]: along x (`along_x`) or along y.
+fn blur_pass(f: &[f64], w: usize, h: usize, g: &[f64], along_x: bool) -> Vec<f64> {
     let r = g.len() / 2;
-    let mut tmp = vec![0.0; w * h];
-    for yy in 0..h {
-        for xx in 0..w {
-            let mut s = 0.0;
-            for (k, gk) in g.iter().enumerate() {
-                let sx = xx as isize + k as isize - r as isize;
-                if sx >= 0 && (sx as usize) < w {
-                    s += gk * f[yy * w + sx as usize];
-                }
-            }
-            tmp[yy * w + xx] = s;
-        }
-    }
     let mut out = vec![0.0; w * h];
     for yy in 0..h {
         for xx in 0..w {
+            let (pos, len) = if along_x { (xx, w) } else { (yy, h) };
             let mut s = 0.0;
             for (k, gk) in g.iter().enumerate() {
-                let sy = yy as isize + k as isize - r as isize;
-                if sy >= 0 && (sy as usize) < h {
-                    s += gk * tmp[sy as usize * w + xx];
+                let p = pos as isize + k as isize - r as isize;
+                if p >= 0 && (p as usize) < len {
+                    let p = p as usize;
+                    s += gk
+                        * if along_x {
+                            f[yy * w + p]
+                        } else {
+                            f[p * w + xx]
+                        };
                 }
             }
             out[yy * w + xx] = s;
