@@ -13,7 +13,7 @@ use relight::{Relighter, RepairMode};
 use relight_bench::batch::{self, Corpus, Rates, Report, Round, Stages, WorkDir};
 
 use crate::cmd::batch as batch_cmd;
-use crate::common::{AlbedoBound, BackArg, RepairArg};
+use crate::common::{AlbedoBound, RepairArg};
 
 /// Flags of `relight bench batch`.
 #[derive(clap::Args)]
@@ -162,7 +162,7 @@ fn batch_pass(
         force: false,
         shard: None,
         jobs: Some(jobs),
-        back: Some(BackArg::Dark),
+        back: Some(relight::BackMode::Dark),
         repair: args.repair,
         albedo_bound: AlbedoBound(Some(relight::MAX_ALBEDO_QUANTILE)),
         quiet: true,
