@@ -1,1 +1,798 @@
-//! Normals of the whole head. Work in progress.
+//! Normals for every pixel of the head (issue 13, item 2): the face mesh where it is, and around
+//! it a surface inflated from the person matte, for the ratio image I'(p) = I(p)·E'(n_p)/E(n_p)
+//! of the paper's eq. 8 and 13 applied over the whole head, not only the face mask.
+//!
+//! Per face, over a window of the photo (the head: forehead, hair, ears and neck down to a little
+//! under the chin; or, on request, every matte pixel nearer this face than any other):
+//!
+//! 1. **Inflation.** On a coarse grid (≤ [`GeometryOptions::grid`]² cells over the window) the
+//!    matte's region Ω (matte ≥ ½, plus the mesh) is inflated: g solves Δg = −1 in Ω, g = 0 on the
+//!    silhouette (placed between cell centres where the matte crosses ½), zero flux where the
+//!    window cuts the person (the neck below, the photo's edges). The height above the silhouette
+//!    is h = l + s·√g: for an ellipse-shaped Ω, g is exactly the squared height of an ellipsoid
+//!    (Δ(z²) is constant on any ellipsoid z² = c²(1 − x²/a² − y²/b²)), so √g turns toward the
+//!    image plane at the silhouette (n_z → 0) with the right profile. The offset l and the depth
+//!    scale s are fitted to the mesh's depth by least squares.
+//! 2. **Continuity with the mesh.** On the mesh's cells the residuals of the slope (the mesh's
+//!    normal as a gradient, minus the inflation's) and of the depth are known; they are extended
+//!    harmonically over the rest of the head, vanishing at the silhouette. The corrected slope is
+//!    continuous across the mesh's border: no crease where the mesh ends.
+//! 3. **Full resolution.** The coarse fields (g, ∇g, corrected slope, depth residual) are
+//!    interpolated bilinearly at every pixel and the normal evaluated there, so the silhouette
+//!    sits where the interpolated g crosses 0; inside the face mask the mesh's own normals are
+//!    kept (blended with the extension over the mask's feather only).
+//!
+//! Alternatives kept for measurement ([`Surface`]): an ellipsoid proxy posed by the matte's
+//! moments above the chin and the mesh's depth, and the mean of the two. See
+//! docs/notes/head-geometry.md for the measurement on the head scan and why the inflation won.
+//!
+//! Pure computation: no IO.
+
+mod solve;
+
+use rayon::prelude::*;
+use relight_face::{Face, FaceMaps, Window};
+use solve::{solve, Grid};
+
+/// Which pixels a head's maps weigh.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum Extent {
+    /// Face, forehead, hair, ears and neck down to a little under the chin.
+    #[default]
+    Head,
+    /// Every matte pixel nearer this face than any other (shoulders and clothes too).
+    Person,
+}
+
+/// The surface used outside the mesh.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum Surface {
+    /// The matte's region inflated (Δg = −1, h = l + s√g): follows the silhouette exactly.
+    #[default]
+    Inflation,
+    /// An ellipsoid from the matte's second moments above the chin, depth fitted to the mesh.
+    Ellipsoid,
+    /// The mean of the two squared heights.
+    Blend,
+}
+
+/// How to build the head geometry.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct GeometryOptions {
+    /// Head or whole person.
+    pub extent: Extent,
+    /// The surface outside the mesh.
+    pub surface: Surface,
+    /// Cells along the window's longer side of the coarse grid.
+    pub grid: usize,
+    /// Where the head's weight starts to fall below the chin, in face heights (forehead top to
+    /// chin).
+    pub neck: f32,
+    /// Over how many face heights below that the weight falls to 0.
+    pub neck_fade: f32,
+    /// SOR sweeps on the finest grid (twice as many on each coarser one).
+    pub sweeps: usize,
+}
+
+impl Default for GeometryOptions {
+    fn default() -> Self {
+        GeometryOptions {
+            extent: Extent::Head,
+            surface: Surface::Inflation,
+            grid: 96,
+            neck: 0.25,
+            neck_fade: 0.2,
+            sweeps: 12,
+        }
+    }
+}
+
+/// The geometry of one head over a window of the photo (row-major, `window.width ×
+/// window.height`).
+#[derive(Clone, Debug, Default)]
+pub struct HeadMaps {
+    /// Where in the photo these maps lie.
+    pub window: Window,
+    /// Unit normals in the camera frame (x right, y up, z toward the viewer), at every pixel of
+    /// the window (meaningful where `weight` > 0).
+    pub normals: Vec<[f32; 3]>,
+    /// How much of the pixel belongs to this head, in [0, 1]: the matte at the silhouette, 1
+    /// inside, falling below the neck (for [`Extent::Head`]); never below the face mask.
+    pub weight: Vec<f32>,
+    /// Depth in pixels (smaller is closer, the mesh's scale and offset).
+    pub depth: Vec<f32>,
+}
+
+/// One face's frame: where its head is.
+#[derive(Clone, Copy, Debug)]
+struct Frame {
+    /// Head centre (image pixels).
+    centre: [f32; 2],
+    /// Unit vector toward the top of the head (image coordinates, y down).
+    up: [f32; 2],
+    /// Chin point.
+    chin: [f32; 2],
+    /// Face height: forehead top to chin.
+    len: f32,
+}
+
+/// MediaPipe landmark ids: forehead top and chin.
+const FOREHEAD: usize = 10;
+const CHIN: usize = 152;
+
+fn frame(face: &Face) -> Option<Frame> {
+    let (top, chin) = if face.landmarks.len() == 468 {
+        let (t, c) = (face.landmarks[FOREHEAD], face.landmarks[CHIN]);
+        ([t[0], t[1]], [c[0], c[1]])
+    } else {
+        let b = face.bbox;
+        ([b[0] + b[2] / 2.0, b[1]], [b[0] + b[2] / 2.0, b[1] + b[3]])
+    };
+    let d = [top[0] - chin[0], top[1] - chin[1]];
+    let len = (d[0] * d[0] + d[1] * d[1]).sqrt();
+    if !(len.is_finite() && len >= 2.0) || !chin.iter().all(|v| v.is_finite()) {
+        return None;
+    }
+    let up = [d[0] / len, d[1] / len];
+    let mid = [(top[0] + chin[0]) / 2.0, (top[1] + chin[1]) / 2.0];
+    Some(Frame {
+        centre: [mid[0] + 0.2 * len * up[0], mid[1] + 0.2 * len * up[1]],
+        up,
+        chin,
+        len,
+    })
+}
+
+/// Index of the nearest frame to (x, y), distances in face heights.
+fn nearest(frames: &[Option<Frame>], x: f32, y: f32) -> usize {
+    let mut best = (usize::MAX, f32::INFINITY);
+    for (i, f) in frames.iter().enumerate() {
+        if let Some(f) = f {
+            let (dx, dy) = (x - f.centre[0], y - f.centre[1]);
+            let d = (dx * dx + dy * dy) / (f.len * f.len);
+            if d < best.1 {
+                best = (i, d);
+            }
+        }
+    }
+    best.0
+}
+
+fn smoothstep(e0: f32, e1: f32, x: f32) -> f32 {
+    let t = ((x - e0) / (e1 - e0)).clamp(0.0, 1.0);
+    t * t * (3.0 - 2.0 * t)
+}
+
+/// The head's weight below the chin: 1 above `neck`, 0 below `neck + fade` (face heights).
+fn neck_factor(f: &Frame, opts: &GeometryOptions, x: f32, y: f32) -> f32 {
+    let t = -((x - f.chin[0]) * f.up[0] + (y - f.chin[1]) * f.up[1]) / f.len;
+    1.0 - smoothstep(opts.neck, opts.neck + opts.neck_fade.max(1e-3), t)
+}
+
+/// The geometry of every head: one [`HeadMaps`] per entry of `faces` (same order), each face with
+/// its rasterized maps ([`relight_face::raster::rasterize`]). `matte` is the person matte at the
+/// photo's full resolution (`width × height`, soft alpha in [0, 1]); an empty matte (or one of
+/// the wrong size) gives heads that are the face masks only, with normals still unit
+/// everywhere. Overlapping heads are split by the nearest face (distances in face heights). A
+/// face without usable landmarks or box gives empty maps.
+pub fn head_geometry(
+    width: u32,
+    height: u32,
+    matte: &[f32],
+    faces: &[(&Face, &FaceMaps)],
+    opts: &GeometryOptions,
+) -> Vec<HeadMaps> {
+    let (w, h) = (width as usize, height as usize);
+    let matte = if matte.len() == w * h { matte } else { &[] };
+    let frames: Vec<Option<Frame>> = faces.iter().map(|(f, _)| frame(f)).collect();
+    let person_boxes = if opts.extent == Extent::Person && !matte.is_empty() {
+        person_boxes(w, h, matte, &frames)
+    } else {
+        vec![None; faces.len()]
+    };
+    (0..faces.len())
+        .map(|i| {
+            let Some(fr) = frames[i] else {
+                return HeadMaps::default();
+            };
+            let ctx = Ctx {
+                w,
+                h,
+                matte,
+                frames: &frames,
+                me: i,
+                fr,
+                maps: faces[i].1,
+                opts,
+            };
+            let win = match opts.extent {
+                Extent::Head => ctx.head_window(),
+                Extent::Person => ctx.union_mesh(person_boxes[i]),
+            };
+            match win {
+                Some(win) => ctx.build(win),
+                None => HeadMaps::default(),
+            }
+        })
+        .collect()
+}
+
+/// Per face, the bounding box [x0, y0, x1, y1) of the matte pixels nearest it.
+fn person_boxes(
+    w: usize,
+    h: usize,
+    matte: &[f32],
+    frames: &[Option<Frame>],
+) -> Vec<Option<[usize; 4]>> {
+    let mut boxes: Vec<Option<[usize; 4]>> = vec![None; frames.len()];
+    let many = frames.iter().flatten().count() > 1;
+    let only = frames.iter().position(|f| f.is_some());
+    for y in 0..h {
+        let row = &matte[y * w..(y + 1) * w];
+        for (x, &a) in row.iter().enumerate() {
+            if a <= ALPHA_MIN {
+                continue;
+            }
+            let k = if many {
+                nearest(frames, x as f32 + 0.5, y as f32 + 0.5)
+            } else {
+                match only {
+                    Some(k) => k,
+                    None => return boxes,
+                }
+            };
+            let b = boxes[k].get_or_insert([x, y, x + 1, y + 1]);
+            b[0] = b[0].min(x);
+            b[1] = b[1].min(y);
+            b[2] = b[2].max(x + 1);
+            b[3] = b[3].max(y + 1);
+        }
+    }
+    boxes
+}
+
+/// Matte values at or below this are background.
+const ALPHA_MIN: f32 = 1.0 / 255.0;
+
+struct Ctx<'a> {
+    w: usize,
+    h: usize,
+    matte: &'a [f32],
+    frames: &'a [Option<Frame>],
+    me: usize,
+    fr: Frame,
+    maps: &'a FaceMaps,
+    opts: &'a GeometryOptions,
+}
+
+/// Coarse-grid fields per node.
+#[derive(Clone, Copy, Default)]
+struct Node {
+    g: f32,
+    gx: f32,
+    gy: f32,
+    ax: f32,
+    ay: f32,
+    d: f32,
+}
+
+impl Ctx<'_> {
+    fn many(&self) -> bool {
+        self.frames.iter().flatten().count() > 1
+    }
+
+    /// The matte at (x, y) as this face's: 0 where another face is nearer.
+    fn alpha(&self, x: usize, y: usize, many: bool) -> f32 {
+        if self.matte.is_empty() {
+            return 0.0;
+        }
+        let a = self.matte[y * self.w + x];
+        if a <= ALPHA_MIN {
+            return 0.0;
+        }
+        if many && nearest(self.frames, x as f32 + 0.5, y as f32 + 0.5) != self.me {
+            return 0.0;
+        }
+        a
+    }
+
+    /// The head's window: the matte pixels of this head inside a box of 2.4 face heights around
+    /// the head centre, above the neck's cut, with the mesh's window.
+    fn head_window(&self) -> Option<Window> {
+        let f = &self.fr;
+        let half = 1.2 * f.len;
+        let x0 = (f.centre[0] - half).floor().max(0.0) as usize;
+        let y0 = (f.centre[1] - half).floor().max(0.0) as usize;
+        let x1 = ((f.centre[0] + half).ceil().max(0.0) as usize).min(self.w);
+        let y1 = ((f.centre[1] + half).ceil().max(0.0) as usize).min(self.h);
+        let many = self.many();
+        let mut b: Option<[usize; 4]> = None;
+        if !self.matte.is_empty() {
+            for y in y0..y1 {
+                for x in x0..x1 {
+                    if self.alpha(x, y, many) > 0.0
+                        && neck_factor(f, self.opts, x as f32 + 0.5, y as f32 + 0.5) > 0.0
+                    {
+                        let b = b.get_or_insert([x, y, x + 1, y + 1]);
+                        b[0] = b[0].min(x);
+                        b[1] = b[1].min(y);
+                        b[2] = b[2].max(x + 1);
+                        b[3] = b[3].max(y + 1);
+                    }
+                }
+            }
+        }
+        self.union_mesh(b)
+    }
+
+    /// `b` with the mesh's window, as a window.
+    fn union_mesh(&self, b: Option<[usize; 4]>) -> Option<Window> {
+        let mw = self.maps.window;
+        let m = (mw.width > 0 && mw.height > 0 && self.maps.normals.len() == mw_len(&mw)).then(
+            || {
+                [
+                    mw.x0 as usize,
+                    mw.y0 as usize,
+                    (mw.x0 + mw.width) as usize,
+                    (mw.y0 + mw.height) as usize,
+                ]
+            },
+        );
+        let r = match (b, m) {
+            (Some(a), Some(m)) => [
+                a[0].min(m[0]),
+                a[1].min(m[1]),
+                a[2].max(m[2]),
+                a[3].max(m[3]),
+            ],
+            (Some(a), None) | (None, Some(a)) => a,
+            (None, None) => return None,
+        };
+        let r = [r[0], r[1], r[2].min(self.w), r[3].min(self.h)];
+        (r[2] > r[0] && r[3] > r[1]).then_some(Window {
+            x0: r[0] as u32,
+            y0: r[1] as u32,
+            width: (r[2] - r[0]) as u32,
+            height: (r[3] - r[1]) as u32,
+        })
+    }
+
+    /// The mesh's maps at photo pixel (x, y): (normal, depth, mask), if the mesh covers it.
+    #[inline]
+    fn mesh_at(&self, x: usize, y: usize) -> Option<([f32; 3], f32, f32)> {
+        let mw = self.maps.window;
+        let (mx, my) = (x.wrapping_sub(mw.x0 as usize), y.wrapping_sub(mw.y0 as usize));
+        if mx >= mw.width as usize || my >= mw.height as usize {
+            return None;
+        }
+        let i = my * mw.width as usize + mx;
+        let n = *self.maps.normals.get(i)?;
+        if n == [0.0; 3] {
+            return None;
+        }
+        Some((
+            n,
+            self.maps.depth.get(i).copied().unwrap_or(0.0),
+            self.maps.mask.get(i).copied().unwrap_or(0.0),
+        ))
+    }
+
+    fn build(&self, win: Window) -> HeadMaps {
+        let opts = self.opts;
+        let (ww, wh) = (win.width as usize, win.height as usize);
+        let (ox, oy) = (win.x0 as usize, win.y0 as usize);
+        let cs = ww.max(wh).div_ceil(opts.grid.max(4)).max(1);
+        let (gw, gh) = (ww.div_ceil(cs), wh.div_ceil(cs));
+        let nc = gw * gh;
+        let many = self.many();
+        let mesh_ok = self.maps.normals.len() == mw_len(&self.maps.window);
+
+        // 1. Coarse cells: mean matte, mesh coverage, mean mesh normal and depth.
+        let mut alpha = vec![0.0f32; nc];
+        let mut count = vec![0u32; nc];
+        let mut mcount = vec![0u32; nc];
+        let mut mnormal = vec![[0.0f32; 3]; nc];
+        let mut mdepth = vec![0.0f32; nc];
+        for y in 0..wh {
+            let cy = y / cs;
+            for x in 0..ww {
+                let c = cy * gw + x / cs;
+                count[c] += 1;
+                alpha[c] += self.alpha(ox + x, oy + y, many);
+                if mesh_ok {
+                    if let Some((n, d, _)) = self.mesh_at(ox + x, oy + y) {
+                        mcount[c] += 1;
+                        for k in 0..3 {
+                            mnormal[c][k] += n[k];
+                        }
+                        mdepth[c] += d;
+                    }
+                }
+            }
+        }
+        let mut active = vec![false; nc];
+        let mut mesh = vec![false; nc];
+        for c in 0..nc {
+            let n = count[c].max(1) as f32;
+            alpha[c] /= n;
+            let cover = mcount[c] as f32 / n;
+            // The mesh is part of the head whatever the matte says.
+            alpha[c] = alpha[c].max(cover);
+            active[c] = alpha[c] >= 0.5;
+            mesh[c] = cover >= 0.9;
+            if mcount[c] > 0 {
+                mdepth[c] /= mcount[c] as f32;
+            }
+        }
+
+        // Silhouette fractions θ for the finest level.
+        let theta: Vec<[f32; 4]> = (0..nc)
+            .map(|c| {
+                let (x, y) = (c % gw, c / gw);
+                let nb = [
+                    (x > 0).then(|| c - 1),
+                    (x + 1 < gw).then(|| c + 1),
+                    (y > 0).then(|| c - gw),
+                    (y + 1 < gh).then(|| c + gw),
+                ];
+                nb.map(|j| match j {
+                    Some(j) if active[c] && !active[j] => {
+                        let (a, b) = (alpha[c], alpha[j]);
+                        if a > b {
+                            ((a - 0.5) / (a - b)).clamp(0.1, 1.0)
+                        } else {
+                            1.0
+                        }
+                    }
+                    _ => 1.0,
+                })
+            })
+            .collect();
+
+        // 2. Inflation: Δg = −1 (pixel units) on the active cells.
+        let inactive: Vec<bool> = active.iter().map(|a| !a).collect();
+        let mut gs = vec![[0.0f32; 1]; nc];
+        solve(
+            &Grid {
+                w: gw,
+                h: gh,
+                fixed: &inactive,
+                theta: Some(&theta),
+            },
+            &mut gs,
+            -((cs * cs) as f32),
+            opts.sweeps,
+        );
+        let mut g: Vec<f32> = gs.iter().map(|v| v[0]).collect();
+        // Past the silhouette g goes on linearly below 0, crossing 0 where the matte crosses ½.
+        let mut ext = vec![0.0f32; nc];
+        let mut next = vec![0u8; nc];
+        let mut deepest = 0.0f32;
+        for c in 0..nc {
+            if !active[c] {
+                continue;
+            }
+            let (x, y) = (c % gw, c / gw);
+            let nb = [
+                (x > 0).then(|| c - 1),
+                (x + 1 < gw).then(|| c + 1),
+                (y > 0).then(|| c - gw),
+                (y + 1 < gh).then(|| c + gw),
+            ];
+            for (k, j) in nb.iter().enumerate() {
+                if let Some(j) = *j {
+                    if !active[j] {
+                        let t = theta[c][k];
+                        let v = -g[c] * (1.0 - t) / t;
+                        ext[j] += v;
+                        next[j] += 1;
+                    }
+                }
+            }
+        }
+        for c in 0..nc {
+            if next[c] > 0 {
+                g[c] = ext[c] / f32::from(next[c]);
+                deepest = deepest.min(g[c]);
+            }
+        }
+        let far = 2.0 * deepest.min(-((cs * cs) as f32));
+        for c in 0..nc {
+            if !active[c] && next[c] == 0 {
+                g[c] = far;
+            }
+        }
+
+        // The ellipsoid proxy: moments of the active cells above the chin.
+        let ell = self.ellipsoid(&alpha, &active, gw, gh, cs, ox, oy);
+        let gsel: Vec<f32> = match (opts.surface, ell) {
+            (Surface::Inflation, _) | (_, None) => g.clone(),
+            (Surface::Ellipsoid, Some(e)) => e,
+            (Surface::Blend, Some(e)) => g.iter().zip(&e).map(|(a, b)| 0.5 * (a + b)).collect(),
+        };
+        // ∇g by central differences.
+        let grad = |f: &[f32], c: usize| -> (f32, f32) {
+            let (x, y) = (c % gw, c / gw);
+            let d = |a: usize, b: usize, n: usize| (f[b] - f[a]) / (n as f32 * cs as f32);
+            let gx = match (x > 0, x + 1 < gw) {
+                (true, true) => d(c - 1, c + 1, 2),
+                (true, false) => d(c - 1, c, 1),
+                (false, true) => d(c, c + 1, 1),
+                _ => 0.0,
+            };
+            let gy = match (y > 0, y + 1 < gh) {
+                (true, true) => d(c - gw, c + gw, 2),
+                (true, false) => d(c - gw, c, 1),
+                (false, true) => d(c, c + gw, 1),
+                _ => 0.0,
+            };
+            (gx, gy)
+        };
+        let ggrad: Vec<(f32, f32)> = (0..nc).map(|c| grad(&gsel, c)).collect();
+
+        // 3. Depth scale and offset from the mesh: −depth ≈ l + s·√g.
+        let (l, s) = fit(&mesh, &mdepth, &gsel);
+
+        // 4. Residuals on the mesh's cells, extended harmonically.
+        let mut res = vec![[0.0f32; 3]; nc];
+        let mut fixed = inactive.clone();
+        let floor = 0.5 * cs as f32;
+        for c in 0..nc {
+            if !(mesh[c] && active[c]) {
+                continue;
+            }
+            let n = mnormal[c];
+            let len = (n[0] * n[0] + n[1] * n[1] + n[2] * n[2]).sqrt().max(1e-6);
+            let nz = (n[2] / len).max(0.2);
+            let (mx, my) = (-(n[0] / len) / nz, (n[1] / len) / nz);
+            let sq = gsel[c].max(0.0).sqrt().max(floor);
+            let (gx, gy) = ggrad[c];
+            let (px, py) = (s * gx / (2.0 * sq), s * gy / (2.0 * sq));
+            res[c] = [
+                (mx - px).clamp(-3.0, 3.0),
+                (my - py).clamp(-3.0, 3.0),
+                -mdepth[c] - (l + s * gsel[c].max(0.0).sqrt()),
+            ];
+            fixed[c] = true;
+        }
+        solve(
+            &Grid {
+                w: gw,
+                h: gh,
+                fixed: &fixed,
+                theta: Some(&theta),
+            },
+            &mut res,
+            0.0,
+            opts.sweeps,
+        );
+        let nodes: Vec<Node> = (0..nc)
+            .map(|c| Node {
+                g: gsel[c],
+                gx: ggrad[c].0,
+                gy: ggrad[c].1,
+                ax: res[c][0],
+                ay: res[c][1],
+                d: res[c][2],
+            })
+            .collect();
+
+        // 5. Full resolution.
+        let n = ww * wh;
+        let mut normals = vec![[0.0f32, 0.0, 1.0]; n];
+        let mut weight = vec![0.0f32; n];
+        let mut depth = vec![0.0f32; n];
+        let (ccx, ccy) = (self.fr.centre[0], self.fr.centre[1]);
+        let xw: Vec<(usize, usize, f32)> = (0..ww).map(|x| lerp_index(x, cs, gw)).collect();
+        normals
+            .par_chunks_mut(ww)
+            .zip(weight.par_chunks_mut(ww))
+            .zip(depth.par_chunks_mut(ww))
+            .enumerate()
+            .for_each(|(y, ((nrow, wrow), drow))| {
+                let (y0, y1, fy) = lerp_index(y, cs, gh);
+                let py = oy + y;
+                let neck_row = opts.extent == Extent::Head;
+                for x in 0..ww {
+                    let (x0, x1, fx) = xw[x];
+                    let px = ox + x;
+                    let q = interp(&nodes, gw, x0, x1, y0, y1, fx, fy);
+                    let gp = q.g.max(0.0);
+                    let r = gp.sqrt();
+                    let t = 2.0 * r;
+                    let mut nv = [-(t * q.ax + s * q.gx), t * q.ay + s * q.gy, t];
+                    let len2 = nv[0] * nv[0] + nv[1] * nv[1] + nv[2] * nv[2];
+                    if len2 > 1e-20 {
+                        let inv = len2.sqrt().recip();
+                        nv = nv.map(|v| v * inv);
+                    } else {
+                        // Far outside: point away from the head's centre, in the image plane.
+                        let (dx, dy) = (px as f32 + 0.5 - ccx, -(py as f32 + 0.5 - ccy));
+                        let l = (dx * dx + dy * dy).sqrt().max(1e-6);
+                        nv = [dx / l, dy / l, 0.0];
+                    }
+                    let mut dv = -(l + s * r + q.d);
+                    let mut wv = self.alpha(px, py, many);
+                    if neck_row && wv > 0.0 {
+                        wv *= neck_factor(&self.fr, opts, px as f32 + 0.5, py as f32 + 0.5);
+                    }
+                    if mesh_ok {
+                        if let Some((m, md, k)) = self.mesh_at(px, py) {
+                            if k >= 1.0 {
+                                nv = m;
+                                dv = md;
+                            } else if k > 0.0 {
+                                let b = [0, 1, 2].map(|i| k * m[i] + (1.0 - k) * nv[i]);
+                                let bl = (b[0] * b[0] + b[1] * b[1] + b[2] * b[2]).sqrt();
+                                if bl > 1e-6 {
+                                    nv = b.map(|v| v / bl);
+                                }
+                                dv = k * md + (1.0 - k) * dv;
+                            }
+                            wv = wv.max(k);
+                        }
+                    }
+                    nrow[x] = nv;
+                    wrow[x] = wv.clamp(0.0, 1.0);
+                    drow[x] = dv;
+                }
+            });
+        HeadMaps {
+            window: win,
+            normals,
+            weight,
+            depth,
+        }
+    }
+
+    /// g of the ellipsoid with the second moments of the head's active cells above the chin
+    /// (pixel² units, negative outside its ellipse), or None when there are too few.
+    #[allow(clippy::too_many_arguments)]
+    fn ellipsoid(
+        &self,
+        alpha: &[f32],
+        active: &[bool],
+        gw: usize,
+        gh: usize,
+        cs: usize,
+        ox: usize,
+        oy: usize,
+    ) -> Option<Vec<f32>> {
+        if self.opts.surface == Surface::Inflation {
+            return None;
+        }
+        let f = &self.fr;
+        let pos = |c: usize| {
+            (
+                ox as f64 + ((c % gw) * cs) as f64 + 0.5 * cs as f64,
+                oy as f64 + ((c / gw) * cs) as f64 + 0.5 * cs as f64,
+            )
+        };
+        let (mut sw, mut sx, mut sy) = (0.0f64, 0.0f64, 0.0f64);
+        let (mut sxx, mut sxy, mut syy) = (0.0f64, 0.0f64, 0.0f64);
+        for c in 0..gw * gh {
+            if !active[c] {
+                continue;
+            }
+            let (x, y) = pos(c);
+            let t = -((x - f.chin[0] as f64) * f.up[0] as f64 + (y - f.chin[1] as f64) * f.up[1] as f64);
+            if t > 0.0 {
+                continue;
+            }
+            let a = f64::from(alpha[c]);
+            sw += a;
+            sx += a * x;
+            sy += a * y;
+            sxx += a * x * x;
+            sxy += a * x * y;
+            syy += a * y * y;
+        }
+        if sw < 8.0 {
+            return None;
+        }
+        let (mx, my) = (sx / sw, sy / sw);
+        let (cxx, cxy, cyy) = (
+            4.0 * (sxx / sw - mx * mx),
+            4.0 * (sxy / sw - mx * my),
+            4.0 * (syy / sw - my * my),
+        );
+        let det = cxx * cyy - cxy * cxy;
+        if det.partial_cmp(&1e-9) != Some(std::cmp::Ordering::Greater) {
+            return None;
+        }
+        let (ixx, ixy, iyy) = (cyy / det, -cxy / det, cxx / det);
+        let k = det.sqrt() / 4.0;
+        Some(
+            (0..gw * gh)
+                .map(|c| {
+                    let (x, y) = pos(c);
+                    let (dx, dy) = (x - mx, y - my);
+                    (k * (1.0 - (ixx * dx * dx + 2.0 * ixy * dx * dy + iyy * dy * dy))) as f32
+                })
+                .collect(),
+        )
+    }
+}
+
+fn mw_len(w: &Window) -> usize {
+    w.width as usize * w.height as usize
+}
+
+/// Least-squares fit of −depth ≈ l + s·√g over the mesh's cells; s = 2 (a sphere) when the mesh
+/// gives too little to fit or the fit is implausible.
+fn fit(mesh: &[bool], mdepth: &[f32], g: &[f32]) -> (f32, f32) {
+    let (mut n, mut sq, mut sh, mut sqq, mut sqh) = (0.0f64, 0.0f64, 0.0f64, 0.0f64, 0.0f64);
+    for c in 0..mesh.len() {
+        if !mesh[c] || g[c] <= 0.0 {
+            continue;
+        }
+        let q = f64::from(g[c]).sqrt();
+        let hm = -f64::from(mdepth[c]);
+        n += 1.0;
+        sq += q;
+        sh += hm;
+        sqq += q * q;
+        sqh += q * hm;
+    }
+    if n < 4.0 {
+        return (if n > 0.0 { (sh - 2.0 * sq) / n } else { 0.0 } as f32, 2.0);
+    }
+    let var = sqq - sq * sq / n;
+    let mut s = if var > 1e-9 {
+        (sqh - sq * sh / n) / var
+    } else {
+        2.0
+    };
+    if !(0.5..=6.0).contains(&s) {
+        s = s.clamp(0.5, 6.0);
+        if !s.is_finite() {
+            s = 2.0;
+        }
+    }
+    let l = (sh - s * sq) / n;
+    (l as f32, s as f32)
+}
+
+/// Bilinear index along one axis: pixel `p` of cells of side `cs`, `n` nodes at cell centres.
+#[inline]
+fn lerp_index(p: usize, cs: usize, n: usize) -> (usize, usize, f32) {
+    let u = ((p as f32 + 0.5) / cs as f32 - 0.5).clamp(0.0, (n - 1) as f32);
+    let i0 = (u as usize).min(n - 1);
+    let i1 = (i0 + 1).min(n - 1);
+    (i0, i1, u - i0 as f32)
+}
+
+#[allow(clippy::too_many_arguments)]
+#[inline]
+fn interp(
+    nodes: &[Node],
+    gw: usize,
+    x0: usize,
+    x1: usize,
+    y0: usize,
+    y1: usize,
+    fx: f32,
+    fy: f32,
+) -> Node {
+    let (a, b, c, d) = (
+        nodes[y0 * gw + x0],
+        nodes[y0 * gw + x1],
+        nodes[y1 * gw + x0],
+        nodes[y1 * gw + x1],
+    );
+    let (w00, w01, w10, w11) = (
+        (1.0 - fx) * (1.0 - fy),
+        fx * (1.0 - fy),
+        (1.0 - fx) * fy,
+        fx * fy,
+    );
+    let m = |f: fn(&Node) -> f32| w00 * f(&a) + w01 * f(&b) + w10 * f(&c) + w11 * f(&d);
+    Node {
+        g: m(|n| n.g),
+        gx: m(|n| n.gx),
+        gy: m(|n| n.gy),
+        ax: m(|n| n.ax),
+        ay: m(|n| n.ay),
+        d: m(|n| n.d),
+    }
+}

@@ -12,3 +12,4 @@
 
 pub mod geometry;
 pub mod matte;
+pub use geometry::{head_geometry, Extent, GeometryOptions, HeadMaps, Surface};

@@ -1,0 +1,3 @@
+//! Test helpers of relight-head: the head scan (ground truth for the whole head's normals).
+
+pub mod headscan;

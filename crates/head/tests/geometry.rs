@@ -1,0 +1,411 @@
+//! Tests of the whole head's normals (`relight_head::geometry`, issue 13, item 2), the normals the
+//! ratio image of the paper's eq. 8/13 uses outside the face mesh: on synthetic spheres and
+//! ellipsoids with a disc matte and a mesh patch cut from the truth, where every normal is known.
+
+use relight_face::{Face, FaceMaps, Window};
+use relight_head::geometry::{head_geometry, Extent, GeometryOptions, HeadMaps};
+
+const W: usize = 400;
+const H: usize = 400;
+
+/// An ellipsoid z = c·√(1 − x²/a² − y²/b²) centred at (cx, cy) (image pixels).
+#[derive(Clone, Copy)]
+struct Ell {
+    cx: f32,
+    cy: f32,
+    a: f32,
+    b: f32,
+    c: f32,
+}
+
+impl Ell {
+    fn q(&self, x: f32, y: f32) -> f32 {
+        let (u, v) = ((x - self.cx) / self.a, (y - self.cy) / self.b);
+        1.0 - u * u - v * v
+    }
+    /// True unit normal (camera frame) where inside.
+    fn normal(&self, x: f32, y: f32) -> [f32; 3] {
+        let q = self.q(x, y).max(1e-9);
+        let z = self.c * q.sqrt();
+        // ∇ of F = x²/a² + y²/b² + z²/c² (y up in the camera frame).
+        let n = [
+            (x - self.cx) / (self.a * self.a),
+            -(y - self.cy) / (self.b * self.b),
+            z / (self.c * self.c),
+        ];
+        unit(n)
+    }
+    fn height(&self, x: f32, y: f32) -> f32 {
+        self.c * self.q(x, y).max(0.0).sqrt()
+    }
+    /// Anti-aliased matte (1 px ramp across the ellipse).
+    fn matte(&self, m: &mut [f32]) {
+        for y in 0..H {
+            for x in 0..W {
+                let (px, py) = (x as f32 + 0.5, y as f32 + 0.5);
+                // Signed distance, roughly: (1 − √(1 − q)) × the mean radius.
+                let r = (1.0 - self.q(px, py)).max(0.0).sqrt();
+                let d = (1.0 - r) * 0.5 * (self.a + self.b);
+                let a = (d + 0.5).clamp(0.0, 1.0);
+                m[y * W + x] = m[y * W + x].max(a);
+            }
+        }
+    }
+}
+
+fn unit(v: [f32; 3]) -> [f32; 3] {
+    let l = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
+    [v[0] / l, v[1] / l, v[2] / l]
+}
+
+fn angle(a: [f32; 3], b: [f32; 3]) -> f32 {
+    (a[0] * b[0] + a[1] * b[1] + a[2] * b[2])
+        .clamp(-1.0, 1.0)
+        .acos()
+        .to_degrees()
+}
+
+/// A fake face: a mesh patch (an ellipse of radii `pr` around `pc`) with the truth's normals and
+/// depth (offset like MediaPipe's), feathered mask; landmarks 10 (forehead) and 152 (chin) at the
+/// patch's top and a little under its bottom.
+fn fake_face(e: &Ell, pc: [f32; 2], pr: [f32; 2]) -> (Face, FaceMaps) {
+    let x0 = (pc[0] - pr[0]).floor() as u32;
+    let y0 = (pc[1] - pr[1]).floor() as u32;
+    let win = Window {
+        x0,
+        y0,
+        width: (2.0 * pr[0]).ceil() as u32 + 1,
+        height: (2.0 * pr[1]).ceil() as u32 + 1,
+    };
+    let n = (win.width * win.height) as usize;
+    let mut maps = FaceMaps {
+        window: win,
+        normals: vec![[0.0; 3]; n],
+        depth: vec![0.0; n],
+        mask: vec![0.0; n],
+        region: vec![0; n],
+    };
+    for y in 0..win.height as usize {
+        for x in 0..win.width as usize {
+            let (px, py) = (
+                (win.x0 as usize + x) as f32 + 0.5,
+                (win.y0 as usize + y) as f32 + 0.5,
+            );
+            let (u, v) = ((px - pc[0]) / pr[0], (py - pc[1]) / pr[1]);
+            let r = (u * u + v * v).sqrt();
+            if r >= 1.0 || e.q(px, py) <= 0.0 {
+                continue;
+            }
+            let i = y * win.width as usize + x;
+            maps.normals[i] = e.normal(px, py);
+            maps.depth[i] = 40.0 - e.height(px, py);
+            let t = ((1.0 - r) / 0.15).clamp(0.0, 1.0);
+            maps.mask[i] = t * t * (3.0 - 2.0 * t);
+            maps.region[i] = 1;
+        }
+    }
+    let mut landmarks = vec![[pc[0], pc[1], 0.0]; 468];
+    landmarks[10] = [pc[0], pc[1] - pr[1], 0.0];
+    landmarks[152] = [pc[0], pc[1] + pr[1], 0.0];
+    let face = Face {
+        bbox: [pc[0] - pr[0], pc[1] - pr[1], 2.0 * pr[0], 2.0 * pr[1]],
+        score: 1.0,
+        landmarks,
+    };
+    (face, maps)
+}
+
+fn at(m: &HeadMaps, x: usize, y: usize) -> Option<usize> {
+    let w = m.window;
+    let (lx, ly) = (x.checked_sub(w.x0 as usize)?, y.checked_sub(w.y0 as usize)?);
+    (lx < w.width as usize && ly < w.height as usize).then(|| ly * w.width as usize + lx)
+}
+
+fn pct(mut v: Vec<f32>, p: f32) -> f32 {
+    v.sort_by(f32::total_cmp);
+    v[((v.len() - 1) as f32 * p) as usize]
+}
+
+fn person() -> GeometryOptions {
+    GeometryOptions {
+        extent: Extent::Person,
+        ..GeometryOptions::default()
+    }
+}
+
+struct Errors {
+    median: f32,
+    p90: f32,
+    silhouette_nz: f32,
+    across: f32,
+    inside: f32,
+}
+
+/// Runs the geometry on one ellipsoid with a mesh patch; checks unit length and the mesh's
+/// normals inside its mask, and returns the errors off the mesh.
+fn run(e: Ell, pc: [f32; 2], pr: [f32; 2]) -> Errors {
+    let mut matte = vec![0.0f32; W * H];
+    e.matte(&mut matte);
+    let (face, maps) = fake_face(&e, pc, pr);
+    let heads = head_geometry(W as u32, H as u32, &matte, &[(&face, &maps)], &person());
+    assert_eq!(heads.len(), 1);
+    let m = &heads[0];
+    let mut errs = Vec::new();
+    let mut sil = Vec::new();
+    for y in 0..H {
+        for x in 0..W {
+            let Some(i) = at(m, x, y) else { continue };
+            let n = m.normals[i];
+            let l = (n[0] * n[0] + n[1] * n[1] + n[2] * n[2]).sqrt();
+            assert!((l - 1.0).abs() < 1e-3, "normal {n:?} at ({x}, {y}) not unit");
+            assert!((0.0..=1.0).contains(&m.weight[i]));
+            let (px, py) = (x as f32 + 0.5, y as f32 + 0.5);
+            let a = matte[y * W + x];
+            let mesh = mesh_at(&maps, x, y);
+            if let Some((mn, k)) = mesh {
+                if k >= 1.0 {
+                    assert_eq!(n, mn, "mesh normal not kept at ({x}, {y})");
+                }
+                continue;
+            }
+            if a >= 0.999 && e.q(px, py) > 0.0 {
+                errs.push(angle(n, e.normal(px, py)));
+            }
+            if (0.3..=0.7).contains(&a) {
+                sil.push(n[2]);
+            }
+        }
+    }
+    // Crease: horizontal neighbours across the mesh's border vs inside the mesh.
+    let (mut across, mut inside) = (Vec::new(), Vec::new());
+    for y in 0..H {
+        for x in 0..W - 1 {
+            let (Some(i), Some(j)) = (at(m, x, y), at(m, x + 1, y)) else {
+                continue;
+            };
+            let (a, b) = (mesh_at(&maps, x, y), mesh_at(&maps, x + 1, y));
+            let d = angle(m.normals[i], m.normals[j]);
+            match (a, b) {
+                (Some(_), Some(_)) => inside.push(d),
+                (Some(_), None) | (None, Some(_)) => across.push(d),
+                _ => {}
+            }
+        }
+    }
+    Errors {
+        median: pct(errs.clone(), 0.5),
+        p90: pct(errs, 0.9),
+        silhouette_nz: pct(sil, 0.9),
+        across: across.iter().copied().fold(0.0, f32::max),
+        inside: inside.iter().copied().fold(0.0, f32::max),
+    }
+}
+
+fn mesh_at(maps: &FaceMaps, x: usize, y: usize) -> Option<([f32; 3], f32)> {
+    let w = maps.window;
+    let (lx, ly) = (x.checked_sub(w.x0 as usize)?, y.checked_sub(w.y0 as usize)?);
+    if lx >= w.width as usize || ly >= w.height as usize {
+        return None;
+    }
+    let i = ly * w.width as usize + lx;
+    (maps.normals[i] != [0.0; 3]).then(|| (maps.normals[i], maps.mask[i]))
+}
+
+fn check(name: &str, e: Errors, median: f32, p90: f32) {
+    eprintln!(
+        "{name}: off-mesh error median {:.2}°, p90 {:.2}°; silhouette n_z p90 {:.3}; largest \
+         neighbour angle across the mesh border {:.2}°, inside the mesh {:.2}°",
+        e.median, e.p90, e.silhouette_nz, e.across, e.inside
+    );
+    assert!(e.median < median, "{name}: median {:.2}°", e.median);
+    assert!(e.p90 < p90, "{name}: p90 {:.2}°", e.p90);
+    assert!(
+        e.silhouette_nz < 0.3,
+        "{name}: n_z at the silhouette {:.3}",
+        e.silhouette_nz
+    );
+    assert!(
+        e.across <= e.inside.max(0.5) * 1.5,
+        "{name}: crease at the mesh border: {:.2}° across vs {:.2}° inside",
+        e.across,
+        e.inside
+    );
+}
+
+#[test]
+fn sphere_with_a_mesh_patch() {
+    let e = Ell {
+        cx: 200.0,
+        cy: 200.0,
+        a: 150.0,
+        b: 150.0,
+        c: 150.0,
+    };
+    check(
+        "sphere",
+        run(e, [200.0, 200.0], [75.0, 90.0]),
+        2.0,
+        6.0,
+    );
+}
+
+#[test]
+fn ellipsoid_off_centre_patch() {
+    // Taller than wide, shallower than wide (a head's proportions), the patch low and to one side.
+    let e = Ell {
+        cx: 190.0,
+        cy: 200.0,
+        a: 130.0,
+        b: 170.0,
+        c: 110.0,
+    };
+    check(
+        "ellipsoid",
+        run(e, [215.0, 230.0], [65.0, 80.0]),
+        3.0,
+        8.0,
+    );
+}
+
+#[test]
+fn empty_matte_gives_the_face_mask() {
+    let e = Ell {
+        cx: 200.0,
+        cy: 200.0,
+        a: 150.0,
+        b: 150.0,
+        c: 150.0,
+    };
+    let (face, maps) = fake_face(&e, [200.0, 200.0], [75.0, 90.0]);
+    for matte in [vec![0.0f32; W * H], Vec::new(), vec![0.5; 7]] {
+        let heads = head_geometry(
+            W as u32,
+            H as u32,
+            &matte,
+            &[(&face, &maps)],
+            &GeometryOptions::default(),
+        );
+        let m = &heads[0];
+        assert_eq!(m.window, maps.window, "the head is the face's window");
+        for (i, (&n, &w)) in m.normals.iter().zip(&m.weight).enumerate() {
+            let l = (n[0] * n[0] + n[1] * n[1] + n[2] * n[2]).sqrt();
+            assert!((l - 1.0).abs() < 1e-3, "normal {n:?} not unit");
+            assert_eq!(w, maps.mask[i], "weight is the face mask");
+            if maps.mask[i] >= 1.0 {
+                assert_eq!(n, maps.normals[i]);
+            }
+        }
+    }
+    // No face, or a face without landmarks or box: no panic.
+    assert!(head_geometry(W as u32, H as u32, &[], &[], &GeometryOptions::default()).is_empty());
+    let bad = Face {
+        bbox: [f32::NAN; 4],
+        score: 1.0,
+        landmarks: Vec::new(),
+    };
+    let heads = head_geometry(
+        W as u32,
+        H as u32,
+        &vec![1.0; W * H],
+        &[(&bad, &FaceMaps::default())],
+        &GeometryOptions::default(),
+    );
+    assert_eq!(heads[0].window.width, 0);
+}
+
+#[test]
+fn two_faces_two_heads_apart() {
+    let (w, h) = (W as u32, H as u32);
+    let left = Ell {
+        cx: 110.0,
+        cy: 200.0,
+        a: 85.0,
+        b: 110.0,
+        c: 80.0,
+    };
+    let right = Ell {
+        cx: 285.0,
+        cy: 190.0,
+        a: 95.0,
+        b: 115.0,
+        c: 85.0,
+    };
+    let mut matte = vec![0.0f32; W * H];
+    left.matte(&mut matte);
+    right.matte(&mut matte);
+    let (fa, ma) = fake_face(&left, [110.0, 210.0], [45.0, 55.0]);
+    let (fb, mb) = fake_face(&right, [285.0, 200.0], [50.0, 60.0]);
+    for opts in [GeometryOptions::default(), person()] {
+        let heads = head_geometry(w, h, &matte, &[(&fa, &ma), (&fb, &mb)], &opts);
+        assert_eq!(heads.len(), 2);
+        let mut both = 0;
+        let mut covered = [0usize; 2];
+        for y in 0..H {
+            for x in 0..W {
+                let wa = at(&heads[0], x, y).map_or(0.0, |i| heads[0].weight[i]);
+                let wb = at(&heads[1], x, y).map_or(0.0, |i| heads[1].weight[i]);
+                if wa > 0.0 && wb > 0.0 {
+                    both += 1;
+                }
+                covered[0] += usize::from(wa > 0.5);
+                covered[1] += usize::from(wb > 0.5);
+                // Each head is the matte of its own ellipse (the two touch: x ≈ 195).
+                if wa > 0.5 {
+                    assert!(x < 200, "left head at ({x}, {y})");
+                }
+                if wb > 0.5 {
+                    assert!(x > 185, "right head at ({x}, {y})");
+                }
+            }
+        }
+        assert_eq!(both, 0, "{both} pixels in both heads");
+        assert!(covered[0] > 20_000 && covered[1] > 20_000, "{covered:?}");
+    }
+}
+
+#[test]
+fn head_extent_stops_below_the_chin() {
+    // A head on a tall body: the head's weight ends a little under the chin; the person's does
+    // not.
+    let e = Ell {
+        cx: 200.0,
+        cy: 150.0,
+        a: 90.0,
+        b: 115.0,
+        c: 85.0,
+    };
+    let body = Ell {
+        cx: 200.0,
+        cy: 420.0,
+        a: 190.0,
+        b: 170.0,
+        c: 120.0,
+    };
+    let mut matte = vec![0.0f32; W * H];
+    e.matte(&mut matte);
+    body.matte(&mut matte);
+    let (face, maps) = fake_face(&e, [200.0, 160.0], [55.0, 70.0]);
+    let chin = 230.0;
+    let len = 140.0;
+    let head = &head_geometry(
+        W as u32,
+        H as u32,
+        &matte,
+        &[(&face, &maps)],
+        &GeometryOptions::default(),
+    )[0];
+    let person = &head_geometry(W as u32, H as u32, &matte, &[(&face, &maps)], &person())[0];
+    let bottom = head.window.y0 + head.window.height;
+    assert!(
+        (bottom as f32) < chin + 0.5 * len,
+        "head window ends at {bottom}"
+    );
+    assert!(
+        (bottom as f32) > chin + 0.2 * len,
+        "head window ends at {bottom}"
+    );
+    assert_eq!(person.window.y0 + person.window.height, H as u32);
+    // The head's weight is the matte well above the chin.
+    let i = at(head, 200, 60).unwrap();
+    assert!(head.weight[i] > 0.99);
+}
