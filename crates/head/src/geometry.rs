@@ -130,7 +130,7 @@ fn frame(face: &Face) -> Option<Frame> {
     };
     let d = [top[0] - chin[0], top[1] - chin[1]];
     let len = (d[0] * d[0] + d[1] * d[1]).sqrt();
-    if !(len.is_finite() && len >= 2.0) || !chin.iter().all(|v| v.is_finite()) {
+    if !len.is_finite() || len < 2.0 || !chin.iter().all(|v| v.is_finite()) {
         return None;
     }
     let up = [d[0] / len, d[1] / len];
@@ -328,16 +328,15 @@ impl Ctx<'_> {
     /// `b` with the mesh's window, as a window.
     fn union_mesh(&self, b: Option<[usize; 4]>) -> Option<Window> {
         let mw = self.maps.window;
-        let m = (mw.width > 0 && mw.height > 0 && self.maps.normals.len() == mw_len(&mw)).then(
-            || {
+        let m =
+            (mw.width > 0 && mw.height > 0 && self.maps.normals.len() == mw_len(&mw)).then(|| {
                 [
                     mw.x0 as usize,
                     mw.y0 as usize,
                     (mw.x0 + mw.width) as usize,
                     (mw.y0 + mw.height) as usize,
                 ]
-            },
-        );
+            });
         let r = match (b, m) {
             (Some(a), Some(m)) => [
                 a[0].min(m[0]),
@@ -361,7 +360,10 @@ impl Ctx<'_> {
     #[inline]
     fn mesh_at(&self, x: usize, y: usize) -> Option<([f32; 3], f32, f32)> {
         let mw = self.maps.window;
-        let (mx, my) = (x.wrapping_sub(mw.x0 as usize), y.wrapping_sub(mw.y0 as usize));
+        let (mx, my) = (
+            x.wrapping_sub(mw.x0 as usize),
+            y.wrapping_sub(mw.y0 as usize),
+        );
         if mx >= mw.width as usize || my >= mw.height as usize {
             return None;
         }
@@ -675,7 +677,8 @@ impl Ctx<'_> {
                 continue;
             }
             let (x, y) = pos(c);
-            let t = -((x - f.chin[0] as f64) * f.up[0] as f64 + (y - f.chin[1] as f64) * f.up[1] as f64);
+            let t = -((x - f.chin[0] as f64) * f.up[0] as f64
+                + (y - f.chin[1] as f64) * f.up[1] as f64);
             if t > 0.0 {
                 continue;
             }

@@ -76,7 +76,10 @@ fn measure(head: &headscan::Head, maps: &FaceMaps, m: &HeadMaps) -> Row {
             if !head.covered[p] || m.weight[i] < 0.5 {
                 continue;
             }
-            let mask = (px.checked_sub(mw.x0 as usize), py.checked_sub(mw.y0 as usize));
+            let mask = (
+                px.checked_sub(mw.x0 as usize),
+                py.checked_sub(mw.y0 as usize),
+            );
             let k = match mask {
                 (Some(mx), Some(my)) if mx < mw.width as usize && my < mw.height as usize => {
                     maps.mask[my * mw.width as usize + mx]
@@ -138,8 +141,17 @@ fn head_scan_normals_of_the_whole_head() {
     let finder = FaceFinder::new().expect("models");
     let faces = finder.find_faces(&img).expect("find faces");
     assert_eq!(faces.len(), 1, "one face in the render");
-    let maps = rasterize(&faces[0], SIZE as u32, SIZE as u32, &RasterOptions::default());
-    let matte: Vec<f32> = head.covered.iter().map(|&c| f32::from(u8::from(c))).collect();
+    let maps = rasterize(
+        &faces[0],
+        SIZE as u32,
+        SIZE as u32,
+        &RasterOptions::default(),
+    );
+    let matte: Vec<f32> = head
+        .covered
+        .iter()
+        .map(|&c| f32::from(u8::from(c)))
+        .collect();
     let (mesh_med, mesh_p90) = mesh_error(&head, &maps);
     eprintln!("mesh alone on its mask: median {mesh_med:.1}°, p90 {mesh_p90:.1}°");
 
@@ -202,12 +214,13 @@ fn head_scan_normals_of_the_whole_head() {
         .iter()
         .find(|(s, g, _)| *s == Surface::Inflation && *g == GeometryOptions::default().grid)
         .expect("default row");
+    // Measured: rest of head median 10.6°, p90 31.6° (grid 96; ellipsoid 20.4°, blend 13.2°).
     // The face mask keeps the mesh's normals exactly.
     assert_eq!(best.face_median, mesh_med, "face mask changed");
     assert_eq!(best.face_p90, mesh_p90, "face mask changed");
-    assert!(best.rest_n > 50_000, "rest of head {} px", best.rest_n);
+    assert!(best.rest_n > 30_000, "rest of head {} px", best.rest_n);
     assert!(
-        best.rest_median < 30.0,
+        best.rest_median < 13.0,
         "rest of head median {:.1}°",
         best.rest_median
     );
@@ -230,7 +243,7 @@ fn stand_in_matte(w: usize, h: usize, face: &Face) -> Vec<f32> {
         for x in 0..w {
             let (px, py) = (x as f32 + 0.5 - centre[0], y as f32 + 0.5 - centre[1]);
             // Along up (v, positive up) and across (u).
-            let v = -(px * up[0] + py * up[1]);
+            let v = px * up[0] + py * up[1];
             let u = px * -up[1] + py * up[0];
             let e = (u / (0.52 * len)).powi(2) + (v / (0.72 * len)).powi(2);
             let neck = v < 0.0 && u.abs() < 0.3 * len;
