@@ -210,7 +210,7 @@ pub fn relight_and_write(
     out: &OutputArgs,
 ) -> anyhow::Result<relight::Relit> {
     let linear = std::mem::replace(&mut photo.linear, relight::LinearImage::new(0, 0));
-    let relit = relight::relight_onto(photo, linear, jobs, &out.relight_options())?;
+    let relit = relight::relight_faces_into(photo, linear, jobs, &out.relight_options())?;
     let photo = &*photo;
     if let Some(sphere) = &out.sphere {
         let pairs: Vec<(ShRgb, ShRgb)> = jobs

@@ -225,7 +225,7 @@ fn linear_from_samples<T: Copy + Into<usize> + Sync>(
 
 /// Linear → 8-bit code, exactly `round(from_linear(l) · 255)` (clamped), without a `powf`.
 ///
-/// The code is the number of decision thresholds ≤ l ([`Transfer::thresholds8`]). A table indexed
+/// The code is the number of decision thresholds ≤ l (`Transfer::thresholds8`). A table indexed
 /// by the float's exponent and top 11 mantissa bits (64 KiB) gives the count at the start of l's
 /// bin (bins 1/2048 of an octave wide, from 2^-32 to 1); the thresholds inside the bin — at most
 /// one for sRGB and gammas ≥ 1, so the first step is branchless — are then stepped over. Values

@@ -51,7 +51,7 @@ fn transfer_once(relighter: &Relighter, photo: &[u8], reference: &[u8]) -> Vec<u
     let refs = relighter.analyze(&r, &AnalyzeOptions::default()).unwrap();
     let light = refs[0].estimate.sh;
     let jobs = transfer_jobs(&faces, &light);
-    let relit = relight::relight(&p, &jobs, &RelightOptions::default()).unwrap();
+    let relit = relight::relight_faces(&p, &jobs, &RelightOptions::default()).unwrap();
     let out = p.encode(&relit).unwrap();
     encode_to_vec(&out, ImageFormat::Jpeg, &SaveOptions::like(&p.photo)).unwrap()
 }
@@ -103,9 +103,9 @@ fn bench(c: &mut Criterion) {
         .sh;
     let jobs = transfer_jobs(&faces, &light);
     g.bench_function("stage_relight", |b| {
-        b.iter(|| relight::relight(&p, &jobs, &RelightOptions::default()).unwrap())
+        b.iter(|| relight::relight_faces(&p, &jobs, &RelightOptions::default()).unwrap())
     });
-    let relit = relight::relight(&p, &jobs, &RelightOptions::default()).unwrap();
+    let relit = relight::relight_faces(&p, &jobs, &RelightOptions::default()).unwrap();
     g.bench_function("stage_encode_jpeg", |b| {
         b.iter(|| {
             let out = p.encode(&relit).unwrap();

@@ -67,7 +67,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             target: target::rotated(&f.estimate, turn),
         })
         .collect();
-    let relit = relight::relight(&photo, &jobs, &RelightOptions::default())?;
+    let relit = relight::relight_faces(&photo, &jobs, &RelightOptions::default())?;
 
     // 4. Save like the input (format from OUT's extension, bit depth, EXIF, ICC), atomically.
     save_like(&photo, &relit, &output, true)?;

@@ -250,7 +250,7 @@ fn relit_and_quantized(
         repair: RepairMode::Off,
         ..RelightOptions::default()
     };
-    let lin = relight::relight(photo, &job, &opts)?.image;
+    let lin = relight::relight_faces(photo, &job, &opts)?.image;
     let mut img = image::RgbImage::new(lin.width, lin.height);
     for (dst, src) in img.pixels_mut().zip(&lin.data) {
         *dst = image::Rgb(src.map(|v| (srgb_encode(v) * 255.0).round() as u8));
@@ -283,7 +283,7 @@ fn sheet(case: &Case<'_>, eopts: &EstimateOptions, out: &Path) -> Res<()> {
             repair: mode,
             ..RelightOptions::default()
         };
-        relight::relight(case.input, &job, &opts)
+        relight::relight_faces(case.input, &job, &opts)
     };
     let off = run(RepairMode::Off)?;
     let on = run(RepairMode::On)?;
@@ -295,7 +295,7 @@ fn sheet(case: &Case<'_>, eopts: &EstimateOptions, out: &Path) -> Res<()> {
     let (w, h) = (win.width as usize, win.height as usize);
     let original = crop(&case.input.linear, g);
     let old = &analysis.estimate.sh;
-    let ratio = relight_relit::ratio_image(
+    let ratio = relight_ratio::ratio_image(
         (w, h),
         &g.maps.normals,
         old,

@@ -119,9 +119,9 @@ impl FaceAnalysis {
     }
 
     /// The brightest plausible albedo of this face, `ρ_max` of the ratio's bound
-    /// ([`relight_relit::bound_ratio`]): the `quantile` of the implied albedo `I / E(n)` over
+    /// ([`relight_ratio::bound_ratio`]): the `quantile` of the implied albedo `I / E(n)` over
     /// the skin the estimation trusted (final robust weight ≥ 0.5), with `E` guarded like the
-    /// ratio (`guard`, [`relight_relit::RatioOptions::guard`]). `None` when no pixel qualifies.
+    /// ratio (`guard`, [`relight_ratio::RatioOptions::guard`]). `None` when no pixel qualifies.
     pub fn max_albedo(&self, linear: &LinearImage, guard: f32, quantile: f32) -> Option<f32> {
         self.max_albedo_of(&window_pixels(linear, &self.maps), guard, quantile)
     }
@@ -139,12 +139,12 @@ impl FaceAnalysis {
             return None;
         }
         let sh = &self.estimate.sh;
-        relight_relit::max_albedo(
+        relight_ratio::max_albedo(
             window_pixels,
             &self.maps.normals,
             &trust,
             sh,
-            relight_relit::guard_floor(sh, guard),
+            relight_ratio::guard_floor(sh, guard),
             quantile,
         )
     }

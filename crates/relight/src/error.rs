@@ -59,7 +59,7 @@ pub enum Error {
     },
     /// The ratio image (eq. 8, 13) could not be made or applied.
     #[error("relight: {0}")]
-    Ratio(#[from] relight_relit::RelitError),
+    Ratio(#[from] relight_ratio::RatioError),
     /// The §5.1 repair failed.
     #[error("relight: {0}")]
     Repair(#[from] relight_repair::RepairError),

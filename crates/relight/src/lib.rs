@@ -50,7 +50,7 @@
 //! The [`target`] module turns what you want into a target map for each face: a rotation of the
 //! estimated environment ([`target::rotated`], eq. 8), the light of another face
 //! ([`target::transferred`], eq. 13), a lighting file or HDR environment ([`target::applied`],
-//! see [`lighting`]), or edits a person can think in ([`target::edited`]). [`relight()`] then
+//! see [`lighting`]), or edits a person can think in ([`target::edited`]). [`relight_faces()`] then
 //! applies the ratio image to every face at once and, where the ratio would amplify
 //! quantization noise or clipping, repairs the face by constrained texture synthesis (§5.1).
 //!
@@ -63,7 +63,7 @@
 //!     .iter()
 //!     .map(|f| RelightJob { analysis: f, target: target::rotated(&f.estimate, turn) })
 //!     .collect();
-//! let relit = relight(&photo, &jobs, &RelightOptions::default())?;
+//! let relit = relight_faces(&photo, &jobs, &RelightOptions::default())?;
 //! # Ok::<(), relight::Error>(())
 //! ```
 //!
@@ -109,13 +109,13 @@ pub use analyze::{
 pub use error::{Error, Result};
 pub use geometry_files::{geometry_files, GeometryFiles};
 pub use io::{check_output, save_image, save_like, save_png, save_text, Encoded, LoadedPhoto};
-pub use render::{relight, relight_onto, RelightJob, RelightOptions, Relit, RelitFace};
+pub use render::{relight_faces, relight_faces_into, RelightJob, RelightOptions, Relit, RelitFace};
 pub use sphere::sphere_sheet;
 pub use target::{AddLight, Edit, Intensity, Keep, Rotation};
 
 pub use relight_envmap::{BackMode, Estimate, EstimateError, EstimateOptions};
 pub use relight_face::{Face, FaceError, FaceMaps, Region, Window};
 pub use relight_photo::{AnimWriter, Encoder8, Limits, LinearImage, Photo, PhotoError, Transfer};
-pub use relight_relit::{RatioOptions, MAX_ALBEDO_QUANTILE};
+pub use relight_ratio::{RatioOptions, MAX_ALBEDO_QUANTILE};
 pub use relight_repair::RepairMode;
 pub use relight_sh::{ShRgb, SH_COUNT};

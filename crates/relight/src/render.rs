@@ -17,7 +17,7 @@ pub struct RelightJob<'a> {
     pub target: ShRgb,
 }
 
-/// Options of [`relight`]. `Default` gives the values documented on each field.
+/// Options of [`relight_faces`]. `Default` gives the values documented on each field.
 #[derive(Clone, Debug)]
 pub struct RelightOptions {
     /// The §5.1 repair: `Auto` repairs when pixels whose colour the ratio cannot carry cover a
@@ -30,11 +30,11 @@ pub struct RelightOptions {
     /// Texture synthesis parameters (seeded: deterministic).
     pub synthesis: relight_repair::RepairOptions,
     /// The ratio's guard and limits.
-    pub ratio: relight_relit::RatioOptions,
+    pub ratio: relight_ratio::RatioOptions,
     /// The bound on brightening where the map is wrong about a pixel
-    /// ([`relight_relit::bound_ratio`]): the quantile of the face's implied albedo that is the
+    /// ([`relight_ratio::bound_ratio`]): the quantile of the face's implied albedo that is the
     /// brightest plausible one ([`FaceAnalysis::max_albedo`]; default
-    /// [`relight_relit::MAX_ALBEDO_QUANTILE`], 0.99). `None`: eq. 13 unbounded.
+    /// [`relight_ratio::MAX_ALBEDO_QUANTILE`], 0.99). `None`: eq. 13 unbounded.
     pub albedo_bound: Option<f32>,
 }
 
@@ -46,7 +46,7 @@ impl Default for RelightOptions {
             outliers: Default::default(),
             synthesis: Default::default(),
             ratio: Default::default(),
-            albedo_bound: Some(relight_relit::MAX_ALBEDO_QUANTILE),
+            albedo_bound: Some(relight_ratio::MAX_ALBEDO_QUANTILE),
         }
     }
 }
@@ -109,22 +109,22 @@ impl Relit {
 /// face's window, blended by its soft mask, I + m · (I′ − I); where outliers call for it,
 /// repaired first (§5.1). Faces are processed in order on the same image, so overlapping faces
 /// compose. Pixels outside every mask keep their exact input values.
-pub fn relight(
+pub fn relight_faces(
     photo: &LoadedPhoto,
     jobs: &[RelightJob<'_>],
     opts: &RelightOptions,
 ) -> Result<Relit> {
-    relight_onto(photo, photo.linear.clone(), jobs, opts)
+    relight_faces_into(photo, photo.linear.clone(), jobs, opts)
 }
 
-/// [`relight`] onto `image`: the photo's own linear pixels, moved in by a caller that does not
+/// [`relight_faces`] onto `image`: the photo's own linear pixels, moved in by a caller that does not
 /// need them again (`std::mem::replace(&mut photo.linear, LinearImage::new(0, 0))`), so the
 /// photo is not copied (a 12-megapixel photo is 150 MB of linear pixels). `photo` gives the
 /// rest (its size, bit depth and format).
 ///
 /// # Errors
-/// As [`relight`]; [`Error::Invalid`] when `image` is not the photo's size.
-pub fn relight_onto(
+/// As [`relight_faces`]; [`Error::Invalid`] when `image` is not the photo's size.
+pub fn relight_faces_into(
     photo: &LoadedPhoto,
     mut image: LinearImage,
     jobs: &[RelightJob<'_>],
@@ -158,7 +158,7 @@ fn relight_face(
     let stride = image.width as usize;
     let old = &a.estimate.sh;
     let mut ratio =
-        relight_relit::ratio_image((w, h), &maps.normals, old, &job.target, &opts.ratio)?;
+        relight_ratio::ratio_image((w, h), &maps.normals, old, &job.target, &opts.ratio)?;
     let original = crate::analyze::window_pixels(image, maps);
     if let Some(q) = opts.albedo_bound {
         if let Some(rho) = a.max_albedo_of(&original, opts.ratio.guard, q) {
@@ -167,7 +167,7 @@ fn relight_face(
                 .iter()
                 .map(|&r| r == crate::Region::Skin as u8)
                 .collect();
-            relight_relit::bound_ratio(
+            relight_ratio::bound_ratio(
                 &mut ratio,
                 &original,
                 &maps.normals,
@@ -178,7 +178,7 @@ fn relight_face(
         }
     }
     if opts.repair == RepairMode::Off {
-        relight_relit::apply_ratio(
+        relight_ratio::apply_ratio(
             &mut image.data,
             stride,
             (win.x0 as usize, win.y0 as usize, w, h),

@@ -1,4 +1,4 @@
-//! The bound on implausible brightening (`relight_relit::bound_ratio`) through the library's
+//! The bound on implausible brightening (`relight_ratio::bound_ratio`) through the library's
 //! pipeline, on the transfer that showed the problem: ../shared/data/faces/biden.jpg relit with
 //! the light of kodim04.png (eq. 13), whose map is brighter than his where the face mesh's
 //! normals over the eyelids point away from his light. Without the bound those pixels came out
@@ -9,8 +9,8 @@
 //! RELIGHT_REQUIRE_SHARED.
 
 use relight::{
-    relight, target, AnalyzeOptions, BackMode, LoadedPhoto, Region, RelightJob, RelightOptions,
-    Relighter, RepairMode,
+    relight_faces, target, AnalyzeOptions, BackMode, LoadedPhoto, Region, RelightJob,
+    RelightOptions, Relighter, RepairMode,
 };
 
 /// A portrait of the reference data; `None` (skipped) without it.
@@ -37,7 +37,7 @@ fn transfer_never_brightens_a_pixel_past_the_brightest_plausible_skin() {
         target: new,
     }];
     let run = |bound: Option<f32>| {
-        relight(
+        relight_faces(
             &a,
             &jobs,
             &RelightOptions {

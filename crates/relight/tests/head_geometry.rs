@@ -13,12 +13,12 @@
 
 #[path = "../../envmap/tests/common/mod.rs"]
 mod common;
-#[path = "../../relit/tests/headscan/mod.rs"]
+#[path = "../../ratio/tests/headscan/mod.rs"]
 mod headscan;
 
 use common::{ambient, directional, unit};
 use relight::{
-    estimate_face, relight, target, AnalyzeOptions, BackMode, EstimateOptions, FaceAnalysis,
+    estimate_face, relight_faces, target, AnalyzeOptions, BackMode, EstimateOptions, FaceAnalysis,
     Geometry, Limits, LinearImage, LoadedPhoto, Region, RelightJob, RelightOptions, RepairMode,
     Rotation, ShRgb, Transfer,
 };
@@ -119,7 +119,7 @@ fn relit(photo: &LoadedPhoto, a: &FaceAnalysis, target: ShRgb) -> LinearImage {
         repair: RepairMode::Off,
         ..RelightOptions::default()
     };
-    relight(photo, &jobs, &opts).expect("relight").image
+    relight_faces(photo, &jobs, &opts).expect("relight").image
 }
 
 fn analyze(photo: &LoadedPhoto, back: BackMode) -> FaceAnalysis {

@@ -23,7 +23,7 @@ pub fn use_fma<S: pulp::Simd>() -> bool {
     !S::IS_SCALAR && cfg!(any(target_arch = "x86_64", target_arch = "aarch64"))
 }
 
-/// `pulp`, for [`fma_kernel!`]'s expansion in the crates that use it.
+/// `pulp`, for [`crate::fma_kernel!`]'s expansion in the crates that use it.
 pub use pulp;
 
 /// Implements [`pulp::WithSimd`] for a kernel type that has

@@ -233,10 +233,10 @@ impl Profile {
             ..RelightOptions::default()
         };
         let c = Clock::start();
-        let _ = relight::relight(lp, &jobs, &with(RepairMode::Off))?;
+        let _ = relight::relight_faces(lp, &jobs, &with(RepairMode::Off))?;
         let ratio = c.ms();
         let c = Clock::start();
-        let relit = relight::relight(lp, &jobs, &with(self.repair))?;
+        let relit = relight::relight_faces(lp, &jobs, &with(self.repair))?;
         let full = c.ms();
         add(&mut self.acc[7], ratio);
         add(&mut self.acc[8], beyond(full, ratio));

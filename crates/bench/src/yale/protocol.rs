@@ -269,7 +269,7 @@ impl<'a> Subject<'a> {
             analysis: a,
             target,
         };
-        let r = relight::relight(&self.photos[from].photo, &[job], self.ropts)?;
+        let r = relight::relight_faces(&self.photos[from].photo, &[job], self.ropts)?;
         Ok(window_pixels(&r.image, &self.geometry))
     }
 

@@ -697,7 +697,7 @@ fn process(
                 target: *t,
             })
             .collect();
-        let relit = relight::relight(&photo, &jobs, opts)?;
+        let relit = relight::relight_faces(&photo, &jobs, opts)?;
         for (share, f) in repair_share.iter_mut().zip(&relit.faces) {
             *share = share.max(f.repair.share_repaired);
         }

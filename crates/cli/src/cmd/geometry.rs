@@ -9,7 +9,7 @@
 //! - `normals.png`: RGB = (n + 1)/2 of the camera-frame normal (x right, y up, z toward the
 //!   viewer); black (0, 0, 0) off the faces.
 //! - `mask.png`: 8-bit soft face mask (255 inside, feathered edge).
-//! - `regions.png`: region labels in the colours of `relight_face::raster::REGION_PALETTE`.
+//! - `regions.png`: region labels in the colours of the region palette (`relight::GeometryFiles::regions`).
 //! - `overlay.png`: the photo with each face's mesh, contours, box and index drawn on it.
 
 use std::path::{Path, PathBuf};

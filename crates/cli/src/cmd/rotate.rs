@@ -181,7 +181,7 @@ fn run_sequence(args: &Args, seq: &Sequence) -> anyhow::Result<()> {
     for yaw in yaws {
         let rotation = Rotation::new(yaw, args.pitch, args.roll)?;
         let jobs = rotate_frame(&faces, rotation);
-        let relit = relight::relight(&photo, &jobs, &opts)?;
+        let relit = relight::relight_faces(&photo, &jobs, &opts)?;
         let mut frame = photo.encode(&relit)?.to_rgb8();
         let (w, h) = frame.dimensions();
         if args.max_side > 0 && w.max(h) > args.max_side {

@@ -1,5 +1,5 @@
 //! The [`Engine`] of the program: the relight library. The analysis is one call
-//! ([`Relighter::analyze`]: faces, maps, eq. 16); the export is [`relight::relight`], the code
+//! ([`Relighter::analyze`]: faces, maps, eq. 16); the export is [`relight::relight_faces`], the code
 //! `relight apply` runs (ratio image, eq. 8 / 13, with the §5.1 repair), encoded like the input;
 //! HDR targets and copied light are `relight::target::applied` / `transferred`, as in
 //! `relight apply` and `relight transfer`.
@@ -162,7 +162,7 @@ impl Engine for LibraryEngine {
             repair,
             ..RelightOptions::default()
         };
-        let relit = relight::relight(&k.photo, &[job], &opts).map_err(map_err)?;
+        let relit = relight::relight_faces(&k.photo, &[job], &opts).map_err(map_err)?;
         let e = k
             .photo
             .encode_to_vec(&relit)

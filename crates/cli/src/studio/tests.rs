@@ -467,7 +467,7 @@ async fn brush_export_and_hdr_round_trip() {
 }
 
 /// The HDR environment presets embedded in the editor (web/hdr_presets.js) are the projections
-/// of ../shared/data/hdr/pmndrs (CC0) by relight_sh: recomputed here and compared, so the numbers
+/// of ../shared/data/hdr/pmndrs (CC0) by relight::lighting: recomputed here and compared, so the numbers
 /// in the page cannot drift from the library. Regenerate with
 /// `STUDIO_WRITE_PRESETS=1 cargo test -p relight-cli hdr_presets`.
 #[test]
@@ -484,9 +484,8 @@ fn hdr_presets_are_the_projections_of_the_shared_hdris() {
     );
     let mut computed = Vec::new();
     for name in HDR_NAMES {
-        let map = relight_photo::hdr::read_hdr(&dir.join(format!("{name}.exr"))).unwrap();
         let sh =
-            relight_sh::project::latlong_to_radiance(map.width, map.height, &map.pixels, 0.0, 1.0)
+            relight::lighting::environment_coefficients(&dir.join(format!("{name}.exr")), 0.0, 1.0)
                 .unwrap();
         let rows: Vec<String> =
             sh.0.iter()

@@ -2,7 +2,7 @@
 //! analytic face-like height field with exact normals and an albedo that is a constant colour times
 //! (1 + high-frequency texture), the paper's assumption of eq. 17–18.
 //!
-//! Shared by the tests of relight-envmap and relight-relit (included by path).
+//! Shared by the tests of relight-envmap and relight-ratio (included by path).
 #![allow(dead_code, clippy::needless_range_loop)]
 
 use relight_sh::{basis, ShRgb, SH_COUNT};

@@ -2,7 +2,7 @@
 //! true (interpolated vertex) normals and its albedo map. Rendering is the paper's eq. 16 per
 //! pixel: albedo × E(n).
 //!
-//! Copied from crates/relit/tests/headscan (same project, same licence) for the head-geometry
+//! Copied from crates/ratio/tests/headscan (same project, same licence) for the head-geometry
 //! tests of issue 13, item 2: the scan's true normals and silhouette are the ground truth for
 //! the normals of the whole head.
 //!

@@ -16,7 +16,7 @@ mod headscan;
 use common::{ambient, directional, psnr, unit};
 use headscan::{rasterize, Head};
 use relight_envmap::{estimate, BackMode, EstimateOptions};
-use relight_relit::{relight, RatioOptions};
+use relight_ratio::{relight_window, RatioOptions};
 use relight_sh::rotate::{rotate, Rotation};
 use relight_sh::ShRgb;
 
@@ -43,7 +43,7 @@ fn est(img: &[[f32; 3]], head: &Head, mask: &[f32], back: BackMode) -> relight_e
 
 fn relit(src: &[[f32; 3]], head: &Head, mask: &[f32], old: &ShRgb, new: &ShRgb) -> Vec<[f32; 3]> {
     let mut out = src.to_vec();
-    relight(
+    relight_window(
         &mut out,
         head.n,
         (0, 0, head.n, head.n),

@@ -8,7 +8,7 @@ mod common;
 
 use common::*;
 use relight_envmap::{estimate, BackMode, EstimateOptions};
-use relight_relit::{apply_ratio, ratio_image, relight, Ratio, RatioOptions, RelitError};
+use relight_ratio::{apply_ratio, ratio_image, relight_window, Ratio, RatioError, RatioOptions};
 use relight_sh::rotate::{rotate, Rotation};
 use relight_sh::ShRgb;
 
@@ -39,7 +39,7 @@ fn relight_face(
 ) {
     let win = (x0, y0, face.n, face.n);
     let o = RatioOptions::default();
-    relight(img, width, win, &face.normals, &face.mask, old, new, &o).unwrap();
+    relight_window(img, width, win, &face.normals, &face.mask, old, new, &o).unwrap();
 }
 
 /// PSNR over the pixels fully inside the mask (m = 1), where the output is the pure ratio image.
@@ -222,33 +222,33 @@ fn bad_inputs_are_errors_and_change_nothing() {
     let (a, b) = (light_a(), light_b());
     let o = RatioOptions::default();
     assert!(matches!(
-        relight(&mut img, 10, (8, 0, 4, 4), &n, &m, &a, &b, &o),
-        Err(RelitError::WindowOutOfBounds { .. })
+        relight_window(&mut img, 10, (8, 0, 4, 4), &n, &m, &a, &b, &o),
+        Err(RatioError::WindowOutOfBounds { .. })
     ));
     assert!(matches!(
-        relight(&mut img, 10, (0, 8, 4, 4), &n, &m, &a, &b, &o),
-        Err(RelitError::WindowOutOfBounds { .. })
+        relight_window(&mut img, 10, (0, 8, 4, 4), &n, &m, &a, &b, &o),
+        Err(RatioError::WindowOutOfBounds { .. })
     ));
     assert!(matches!(
-        relight(&mut img, 10, (0, 0, 4, 4), &n[..15], &m, &a, &b, &o),
-        Err(RelitError::LengthMismatch { .. })
+        relight_window(&mut img, 10, (0, 0, 4, 4), &n[..15], &m, &a, &b, &o),
+        Err(RatioError::LengthMismatch { .. })
     ));
     assert!(matches!(
-        relight(&mut img, 7, (0, 0, 4, 4), &n, &m, &a, &b, &o),
-        Err(RelitError::LengthMismatch { .. })
+        relight_window(&mut img, 7, (0, 0, 4, 4), &n, &m, &a, &b, &o),
+        Err(RatioError::LengthMismatch { .. })
     ));
     assert!(matches!(
-        relight(&mut img, 10, (usize::MAX, 0, 4, 4), &n, &m, &a, &b, &o),
-        Err(RelitError::WindowOutOfBounds { .. })
+        relight_window(&mut img, 10, (usize::MAX, 0, 4, 4), &n, &m, &a, &b, &o),
+        Err(RatioError::WindowOutOfBounds { .. })
     ));
     let mut nan = a;
     nan.0[3][1] = f32::NAN;
     assert!(matches!(
-        relight(&mut img, 10, (0, 0, 4, 4), &n, &m, &nan, &b, &o),
-        Err(RelitError::Invalid(_))
+        relight_window(&mut img, 10, (0, 0, 4, 4), &n, &m, &nan, &b, &o),
+        Err(RatioError::Invalid(_))
     ));
     assert!(matches!(
-        relight(
+        relight_window(
             &mut img,
             10,
             (0, 0, 4, 4),
@@ -261,7 +261,7 @@ fn bad_inputs_are_errors_and_change_nothing() {
                 ..o.clone()
             }
         ),
-        Err(RelitError::Invalid(_))
+        Err(RatioError::Invalid(_))
     ));
     assert_eq!(img, vec![[0.5f32; 3]; 100]);
     assert!(ratio_image((4, 5), &n, &a, &b, &o).is_err());

@@ -13,19 +13,19 @@ use relight_sh::{ShRgb, SH_COUNT};
 use thiserror::Error;
 
 /// A window of the photo: `(x0, y0, width, height)` in pixels.
-pub type Window = (usize, usize, usize, usize);
+pub type Rect = (usize, usize, usize, usize);
 
 /// Pixels per vectorized group.
 const LANES: usize = 32;
 
 /// Why relighting could not be done. Every message is one line.
 #[derive(Debug, Error, Clone, PartialEq)]
-pub enum RelitError {
+pub enum RatioError {
     /// The window does not lie inside the image.
     #[error("relight: window {window:?} does not fit in a {width}×{height} image")]
     WindowOutOfBounds {
         /// The window.
-        window: Window,
+        window: Rect,
         /// Image width.
         width: usize,
         /// Image height (from the buffer length).
@@ -109,21 +109,21 @@ impl Ratio {
     /// Prepares the ratio of `new` over `old`.
     ///
     /// # Errors
-    /// [`RelitError::Invalid`] for non-finite coefficients or options out of range.
-    pub fn new(old: &ShRgb, new: &ShRgb, opts: &RatioOptions) -> Result<Ratio, RelitError> {
+    /// [`RatioError::Invalid`] for non-finite coefficients or options out of range.
+    pub fn new(old: &ShRgb, new: &ShRgb, opts: &RatioOptions) -> Result<Ratio, RatioError> {
         // Beyond ±1e6 (a million times the photo's white) a map is not a lighting but garbage, and
         // its products could overflow f32 in the kernel; rejecting it keeps every ratio finite.
         let sane = |s: &ShRgb| s.0.iter().all(|c| c.iter().all(|v| v.abs() <= 1e6));
         if !sane(old) || !sane(new) {
-            return Err(RelitError::Invalid(
+            return Err(RatioError::Invalid(
                 "a lighting map has non-finite or absurd (|c| > 1e6) coefficients",
             ));
         }
         if !(opts.guard > 0.0 && opts.guard.is_finite()) {
-            return Err(RelitError::Invalid("guard must be finite and > 0"));
+            return Err(RatioError::Invalid("guard must be finite and > 0"));
         }
         if opts.max_ratio.is_nan() || opts.max_ratio <= 0.0 {
-            return Err(RelitError::Invalid("max_ratio must be > 0"));
+            return Err(RatioError::Invalid("max_ratio must be > 0"));
         }
         Ok(Ratio {
             old: monomials(old),
@@ -243,14 +243,14 @@ impl Ratio {
 fn check(
     len: usize,
     image_width: usize,
-    window: Window,
+    window: Rect,
     normals: usize,
     mask: usize,
-) -> Result<(), RelitError> {
+) -> Result<(), RatioError> {
     let (x0, y0, w, h) = window;
     let height = len.checked_div(image_width).unwrap_or(0);
     if image_width == 0 || !len.is_multiple_of(image_width) {
-        return Err(RelitError::LengthMismatch {
+        return Err(RatioError::LengthMismatch {
             what: "image",
             got: len,
             expected: image_width.max(1) * height.max(1),
@@ -259,7 +259,7 @@ fn check(
     let fits = x0.checked_add(w).is_some_and(|e| e <= image_width)
         && y0.checked_add(h).is_some_and(|e| e <= height);
     if !fits {
-        return Err(RelitError::WindowOutOfBounds {
+        return Err(RatioError::WindowOutOfBounds {
             window,
             width: image_width,
             height,
@@ -267,7 +267,7 @@ fn check(
     }
     for (what, got) in [("normals", normals), ("mask", mask)] {
         if got != w * h {
-            return Err(RelitError::LengthMismatch {
+            return Err(RatioError::LengthMismatch {
                 what,
                 got,
                 expected: w * h,
@@ -313,7 +313,7 @@ fn relight_row<const FMA: bool>(
     }
 }
 
-/// One row of [`relight`] as a [`pulp::WithSimd`] operation: every call in the chain down to the
+/// One row of [`relight_window`] as a [`pulp::WithSimd`] operation: every call in the chain down to the
 /// pixel loops is `#[inline(always)]`, so the whole kernel is compiled inside pulp's
 /// `#[target_feature]` function (a closure would be a separate, baseline-compiled function).
 struct RowKernel<'a> {
@@ -341,19 +341,19 @@ impl RowKernel<'_> {
 /// * `old`, `new`: the radiance environment maps before and after.
 ///
 /// # Errors
-/// [`RelitError`] for a window outside the image, buffers of the wrong size, or non-finite maps;
+/// [`RatioError`] for a window outside the image, buffers of the wrong size, or non-finite maps;
 /// nothing is changed then.
 #[allow(clippy::too_many_arguments)]
-pub fn relight(
+pub fn relight_window(
     image: &mut [[f32; 3]],
     image_width: usize,
-    window: Window,
+    window: Rect,
     normals: &[[f32; 3]],
     mask: &[f32],
     old: &ShRgb,
     new: &ShRgb,
     opts: &RatioOptions,
-) -> Result<(), RelitError> {
+) -> Result<(), RatioError> {
     check(image.len(), image_width, window, normals.len(), mask.len())?;
     let ratio = Ratio::new(old, new, opts)?;
     let (x0, y0, w, h) = window;
@@ -382,20 +382,20 @@ pub fn relight(
 /// LDR repair (§5.1) needs the ratio where the mask is partial too. Non-finite normals give 1.
 ///
 /// # Errors
-/// [`RelitError`] for buffers of the wrong size or non-finite maps.
+/// [`RatioError`] for buffers of the wrong size or non-finite maps.
 pub fn ratio_image(
     window_size: (usize, usize),
     normals: &[[f32; 3]],
     old: &ShRgb,
     new: &ShRgb,
     opts: &RatioOptions,
-) -> Result<Vec<[f32; 3]>, RelitError> {
+) -> Result<Vec<[f32; 3]>, RatioError> {
     let (w, h) = window_size;
     let expected = w
         .checked_mul(h)
-        .ok_or(RelitError::Invalid("window too large"))?;
+        .ok_or(RatioError::Invalid("window too large"))?;
     if normals.len() != expected {
-        return Err(RelitError::LengthMismatch {
+        return Err(RatioError::LengthMismatch {
             what: "normals",
             got: normals.len(),
             expected,
@@ -446,14 +446,14 @@ impl RatioKernel<'_> {
 /// through the soft mask: `I′ = I · (1 + m · (r − 1))`; pixels with `m ≤ 0` do not change.
 ///
 /// # Errors
-/// [`RelitError`] for a window outside the image or buffers of the wrong size.
+/// [`RatioError`] for a window outside the image or buffers of the wrong size.
 pub fn apply_ratio(
     image: &mut [[f32; 3]],
     image_width: usize,
-    window: Window,
+    window: Rect,
     ratio: &[[f32; 3]],
     mask: &[f32],
-) -> Result<(), RelitError> {
+) -> Result<(), RatioError> {
     check(image.len(), image_width, window, ratio.len(), mask.len())?;
     let (x0, y0, w, h) = window;
     if w == 0 || h == 0 {

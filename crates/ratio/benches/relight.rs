@@ -1,12 +1,12 @@
 //! Speed of the ratio-image relighting (eq. 13) of a 12-megapixel photo with a face window covering
 //! the whole frame (every pixel inside the mask: the worst case), against copying the same image
-//! bytes (`copy_from_slice`, a memcpy) measured in the same run: the fused kernel ([`relight`]),
-//! and the route the library's `relight::relight` takes (a ratio image, the bound on implausible
+//! bytes (`copy_from_slice`, a memcpy) measured in the same run: the fused kernel ([`relight_window`]),
+//! and the route the library's `relight::relight_faces` takes (a ratio image, the bound on implausible
 //! brightening over skin, then the ratio applied through the mask).
 #![allow(clippy::needless_range_loop)] // index loops mirror the math
 
 use criterion::{black_box, criterion_group, criterion_main, Criterion};
-use relight_relit::{apply_ratio, bound_ratio, ratio_image, relight, RatioOptions};
+use relight_ratio::{apply_ratio, bound_ratio, ratio_image, relight_window, RatioOptions};
 use relight_sh::ShRgb;
 
 const W: usize = 4000;
@@ -65,7 +65,7 @@ fn bench(c: &mut Criterion) {
     g.bench_function("relight_full_frame", |b| {
         b.iter_custom(|iters| {
             restored(iters, &mut img, &|img| {
-                relight(img, W, (0, 0, W, H), &normals, &mask, &old, &new, &opts).unwrap()
+                relight_window(img, W, (0, 0, W, H), &normals, &mask, &old, &new, &opts).unwrap()
             })
         })
     });

@@ -25,7 +25,7 @@
 use rayon::prelude::*;
 use relight_sh::ShRgb;
 
-use crate::RelitError;
+use crate::RatioError;
 
 /// The quantile of the implied albedo `ρ̂ = I / E(n)` [`max_albedo`] uses by default: the
 /// brightest 1% of the trusted skin is where the bound starts.
@@ -74,7 +74,7 @@ pub fn max_albedo(
 /// ratio unbounded).
 ///
 /// # Errors
-/// [`RelitError::LengthMismatch`] for buffers of different lengths, [`RelitError::Invalid`]
+/// [`RatioError::LengthMismatch`] for buffers of different lengths, [`RatioError::Invalid`]
 /// for a NaN or non-positive `max_albedo`.
 pub fn bound_ratio(
     ratio: &mut [[f32; 3]],
@@ -83,14 +83,14 @@ pub fn bound_ratio(
     skin: &[bool],
     new: &ShRgb,
     max_albedo: f32,
-) -> Result<(), RelitError> {
+) -> Result<(), RatioError> {
     for (what, len) in [
         ("pixels", pixels.len()),
         ("normals", normals.len()),
         ("skin", skin.len()),
     ] {
         if len != ratio.len() {
-            return Err(RelitError::LengthMismatch {
+            return Err(RatioError::LengthMismatch {
                 what,
                 got: len,
                 expected: ratio.len(),
@@ -98,7 +98,7 @@ pub fn bound_ratio(
         }
     }
     if max_albedo.is_nan() || max_albedo <= 0.0 {
-        return Err(RelitError::Invalid("max_albedo must be > 0"));
+        return Err(RatioError::Invalid("max_albedo must be > 0"));
     }
     // The polynomial form of E′ (relight_sh::eval): 6 products and 9 multiply-adds per channel.
     let poly = relight_sh::eval::Polynomial::new(new);

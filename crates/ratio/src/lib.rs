@@ -1,4 +1,4 @@
-//! # relight-relit: the relit photo by the ratio image (Wen, Liu & Huang eq. 8 and 13)
+//! # relight-ratio: the relit photo by the ratio image (Wen, Liu & Huang eq. 8 and 13)
 //!
 //! For a diffuse surface the albedo cancels in the ratio of two radiance environment maps, so a
 //! pixel with normal `n` under the old map `E` is relit under the new map `E′` by
@@ -11,21 +11,21 @@
 //! are left bit-for-bit unchanged.
 //!
 //! * [`Ratio`] evaluates `E′(n)/E(n)` with the guard against tiny `E` ([`RatioOptions`]);
-//! * [`relight`] relights a window of a photo in place;
+//! * [`relight_window`] relights a window of a photo in place;
 //! * [`ratio_image`] gives the per-pixel ratio of a window (the LDR repair of §5.1 consumes it),
 //!   and [`apply_ratio`] applies such a ratio image;
 //! * [`bound_ratio`] bounds a ratio image where the map is wrong about a pixel (an implied
 //!   albedo `I / E(n)` no skin has, [`max_albedo`]), so a brightening light cannot make it glow.
 //!
 //! ```
-//! use relight_relit::{relight, RatioOptions};
+//! use relight_ratio::{relight_window, RatioOptions};
 //! use relight_sh::ShRgb;
 //! let mut old = ShRgb::ZERO;
 //! old.0[0] = [1.0; 3];
 //! let new = old.scale(2.0);
 //! // A 2×1 photo; the window is its right pixel.
 //! let mut image = vec![[0.25f32; 3], [0.25; 3]];
-//! relight(&mut image, 2, (1, 0, 1, 1), &[[0.0, 0.0, 1.0]], &[1.0], &old, &new,
+//! relight_window(&mut image, 2, (1, 0, 1, 1), &[[0.0, 0.0, 1.0]], &[1.0], &old, &new,
 //!         &RatioOptions::default()).unwrap();
 //! assert_eq!(image, vec![[0.25; 3], [0.5; 3]]);
 //! ```
@@ -41,5 +41,5 @@ mod ratio;
 
 pub use bound::{bound_ratio, max_albedo, MAX_ALBEDO_QUANTILE};
 pub use ratio::{
-    apply_ratio, guard_floor, ratio_image, relight, Ratio, RatioOptions, RelitError, Window,
+    apply_ratio, guard_floor, ratio_image, relight_window, Ratio, RatioError, RatioOptions, Rect,
 };
