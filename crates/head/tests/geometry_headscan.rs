@@ -119,12 +119,11 @@ fn mesh_error(head: &headscan::Head, maps: &FaceMaps) -> (f64, f64) {
 
 #[test]
 fn head_scan_normals_of_the_whole_head() {
-    let Some(dir) = relight_testdata::shared("data/heads/lee-perry-smith") else {
+    let Some(head) = headscan::rasterize(SIZE) else {
         return;
     };
-    let head = headscan::rasterize(&dir, SIZE);
     // A frontal key light with ambient, on grey: something the detector sees as a face.
-    let l = headscan::unit([0.3, 0.35, 0.9]);
+    let l = common::unit([0.3, 0.35, 0.9]);
     let lin = head.render(|n| {
         let d = (n[0] * l[0] + n[1] * l[1] + n[2] * l[2]).max(0.0);
         [0.25 + 0.8 * d; 3]
