@@ -7,7 +7,7 @@ use std::path::{Path, PathBuf};
 use anyhow::Context as _;
 use relight::{
     AnalyzeOptions, BackMode, FaceAnalysis, FaceSelect, LandmarkInput, LoadedPhoto, RelightJob,
-    RelightOptions, Relighter, RepairMode, ShRgb, Transfer,
+    RelightOptions, RelightRegion, Relighter, RepairMode, ShRgb, Transfer,
 };
 
 /// How the face's geometry is found, and how pixels become linear.
@@ -34,6 +34,11 @@ pub struct InputArgs {
     /// (`relight bench yale`); the numbers are in docs/notes/estimation.md.
     #[arg(long, value_parser = back_parser(), value_name = "MODE")]
     pub back: Option<BackMode>,
+    /// What is relit around each face: face (the face mesh's mask), head (also forehead, hair,
+    /// ears and neck, up to the person matte's edge) or person (everything under the matte).
+    /// The light is always estimated from the face's skin.
+    #[arg(long, value_parser = region_parser(), default_value = "face", value_name = "REGION")]
+    pub region: RelightRegion,
 }
 
 /// Where the relit photo goes.
@@ -82,6 +87,15 @@ impl std::str::FromStr for AlbedoBound {
             _ => Err(format!("`{s}`: expected a quantile in (0, 1] or off")),
         }
     }
+}
+
+/// `--region`: the names of [`RelightRegion`], each with its one-line description.
+pub fn region_parser() -> impl clap::builder::TypedValueParser<Value = RelightRegion> {
+    use clap::builder::{PossibleValue, PossibleValuesParser, TypedValueParser as _};
+    PossibleValuesParser::new(
+        RelightRegion::ALL.map(|r| PossibleValue::new(r.name()).help(r.describe())),
+    )
+    .map(|s| RelightRegion::from_name(&s).expect("one of the possible values"))
 }
 
 /// `--back`: the names of [`BackMode`] (`BackMode::ALL`), each with its one-line description.
@@ -145,6 +159,7 @@ impl InputArgs {
                 None => FaceSelect::All,
             },
             back: self.back_or(default_back),
+            region: self.region,
         })
     }
 }

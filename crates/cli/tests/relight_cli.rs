@@ -526,3 +526,58 @@ fn repair_changes_the_relit_photo_at_its_outliers_only() {
     );
     assert_eq!(auto, on, "auto repairs a crushed channel like on");
 }
+
+/// `--region head` relights past the face mesh (forehead, hair, ears, neck) and leaves the
+/// background alone; `--region face` stops at the mesh (issue 13).
+#[test]
+fn region_head_relights_beyond_the_face_and_not_the_background() {
+    let t = tempfile::tempdir().unwrap();
+    let src = astronaut();
+    let src_s = src.to_str().unwrap();
+    let input = image::open(&src).unwrap().to_rgb8();
+    let mut changed = Vec::new();
+    for region in ["face", "head"] {
+        let out = t.path().join(format!("{region}.png"));
+        let o = relight(
+            t.path(),
+            &[
+                "rotate",
+                src_s,
+                "--yaw",
+                "50",
+                "--region",
+                region,
+                "-o",
+                out.to_str().unwrap(),
+            ],
+        );
+        assert_ok(&o);
+        let img = image::open(&out).unwrap().to_rgb8();
+        assert_eq!(img.dimensions(), input.dimensions());
+        let differs = |x: u32, y: u32| {
+            let (a, b) = (input.get_pixel(x, y).0, img.get_pixel(x, y).0);
+            (0..3).any(|c| a[c].abs_diff(b[c]) > 2)
+        };
+        let n = (0..img.height())
+            .flat_map(|y| (0..img.width()).map(move |x| (x, y)))
+            .filter(|&(x, y)| differs(x, y))
+            .count();
+        // The top corners are studio backdrop: never relit.
+        let (w, _) = img.dimensions();
+        for (x, y) in [(5, 5), (w - 6, 5)] {
+            assert!(
+                !differs(x, y),
+                "{region}: the background at ({x}, {y}) changed"
+            );
+        }
+        changed.push(n);
+    }
+    eprintln!("pixels changed: face {}, head {}", changed[0], changed[1]);
+    // The head relights far more pixels than the face mask.
+    assert!(
+        changed[1] as f64 > 1.3 * changed[0] as f64,
+        "face changed {} pixels, head {}",
+        changed[0],
+        changed[1]
+    );
+}

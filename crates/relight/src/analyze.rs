@@ -7,7 +7,9 @@ use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
 
 use relight_envmap::{BackMode, Estimate, EstimateOptions};
-use relight_face::{Face, FaceFinder, FaceMaps, ModelLoading, Region};
+use relight_face::{Face, FaceFinder, FaceMaps, ModelLoading, Region, Window};
+use relight_head::matte::{MatteError, Matting};
+use relight_head::{head_geometry, Extent, GeometryOptions, HeadMaps};
 
 use crate::{Error, LinearImage, LoadedPhoto, Result};
 
@@ -19,6 +21,8 @@ pub struct Relighter {
     /// the same time (the others wait).
     finder: OnceLock<std::result::Result<FaceFinder, relight_face::FaceError>>,
     loading: ModelLoading,
+    /// The person matte's models, loaded on the first photo relit beyond the face.
+    matting: OnceLock<std::result::Result<Matting, MatteError>>,
 }
 
 /// Which faces to analyze.
@@ -66,7 +70,58 @@ impl LandmarkInput {
     }
 }
 
-/// How to analyze a photo. `Default`: detect every face, [`BackMode::Auto`].
+/// Which pixels the ratio image relights around each face (the estimation trusts only face
+/// skin in every case).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
+pub enum RelightRegion {
+    /// The face mesh's soft mask only.
+    #[default]
+    Face,
+    /// The whole head: face, forehead, hair, ears and neck, with normals from `relight-head`
+    /// (the mesh where it is, a surface inflated from the person matte elsewhere); the edge to
+    /// the background follows the matte.
+    Head,
+    /// Everything under the person matte nearest this face: the head, shoulders and clothes.
+    Person,
+}
+
+impl RelightRegion {
+    /// Every region, in the order the command line lists them.
+    pub const ALL: [RelightRegion; 3] = [
+        RelightRegion::Face,
+        RelightRegion::Head,
+        RelightRegion::Person,
+    ];
+
+    /// The lower-case name used on the command line ("face", "head", "person").
+    pub fn name(self) -> &'static str {
+        match self {
+            RelightRegion::Face => "face",
+            RelightRegion::Head => "head",
+            RelightRegion::Person => "person",
+        }
+    }
+
+    /// Parses [`RelightRegion::name`].
+    pub fn from_name(s: &str) -> Option<RelightRegion> {
+        RelightRegion::ALL.into_iter().find(|r| r.name() == s)
+    }
+
+    /// One line saying what the region is, for a command line's help.
+    pub fn describe(self) -> &'static str {
+        match self {
+            RelightRegion::Face => "The face mesh's soft mask only",
+            RelightRegion::Head => {
+                "The whole head: face, forehead, hair, ears and neck, up to the person matte's edge"
+            }
+            RelightRegion::Person => {
+                "Everything under the person matte: head, shoulders and clothes"
+            }
+        }
+    }
+}
+
+/// How to analyze a photo. `Default`: detect every face, [`BackMode::Auto`], region face.
 #[derive(Clone, Debug)]
 pub struct AnalyzeOptions {
     /// Geometry from a landmark file instead of the detector.
@@ -75,6 +130,8 @@ pub struct AnalyzeOptions {
     pub face: FaceSelect,
     /// The §6 assumption behind the face.
     pub back: BackMode,
+    /// Which pixels around each face are relit.
+    pub region: RelightRegion,
 }
 
 impl Default for AnalyzeOptions {
@@ -83,6 +140,7 @@ impl Default for AnalyzeOptions {
             landmarks: None,
             face: FaceSelect::All,
             back: BackMode::Auto,
+            region: RelightRegion::Face,
         }
     }
 }
@@ -109,9 +167,19 @@ pub struct FaceAnalysis {
     pub maps: FaceMaps,
     /// The radiance environment map (eq. 16) with its residual, pixels, weights and back mode.
     pub estimate: Estimate,
+    /// The maps the ratio image relights over when the region is larger than the face
+    /// ([`RelightRegion::Head`] or [`RelightRegion::Person`]): the head's window, normals and
+    /// matte weight, with the face's region labels pasted in. `None`: the face's own maps.
+    pub region_maps: Option<FaceMaps>,
 }
 
 impl FaceAnalysis {
+    /// The maps the ratio image works over: [`FaceAnalysis::region_maps`] if any, else the
+    /// face's own.
+    pub fn relit_maps(&self) -> &FaceMaps {
+        self.region_maps.as_ref().unwrap_or(&self.maps)
+    }
+
     /// Mean of `sh` evaluated over this face's estimation pixels (skin inside the mask), weighted
     /// by the mask: the face's brightness and colour under that map.
     pub fn mean_under(&self, sh: &relight_sh::ShRgb) -> [f32; 3] {
@@ -186,6 +254,7 @@ impl Relighter {
         Relighter {
             finder: OnceLock::new(),
             loading: ModelLoading::Quick,
+            matting: OnceLock::new(),
         }
     }
 
@@ -205,6 +274,13 @@ impl Relighter {
     fn finder(&self) -> Result<&FaceFinder> {
         match self.finder.get_or_init(|| FaceFinder::load(self.loading)) {
             Ok(f) => Ok(f),
+            Err(e) => Err(e.clone().into()),
+        }
+    }
+
+    fn matting(&self) -> Result<&Matting> {
+        match self.matting.get_or_init(Matting::new) {
+            Ok(m) => Ok(m),
             Err(e) => Err(e.clone().into()),
         }
     }
@@ -267,15 +343,100 @@ impl Relighter {
             back: opts.back,
             ..EstimateOptions::default()
         };
-        geo.into_iter()
+        let mut faces: Vec<FaceAnalysis> = geo
+            .into_iter()
             .map(|(index, g)| {
                 let mut a = estimate_face(photo, &g, &eopts)?;
                 a.index = index;
                 a.faces_found = found;
                 Ok(a)
             })
-            .collect()
+            .collect::<Result<_>>()?;
+        if opts.region != RelightRegion::Face {
+            self.add_region_maps(photo, opts.region, &mut faces)?;
+        }
+        Ok(faces)
     }
+
+    /// The head (or person) maps of every face: one person matte of the photo, then the
+    /// geometry of each head from it and the face's mesh (`relight-head`).
+    fn add_region_maps(
+        &self,
+        photo: &LoadedPhoto,
+        region: RelightRegion,
+        faces: &mut [FaceAnalysis],
+    ) -> Result<()> {
+        let matte = self.matting()?.matte(&photo.photo.rgb8())?;
+        let (w, h) = (photo.photo.width(), photo.photo.height());
+        let pairs: Vec<(&Face, &FaceMaps)> = faces.iter().map(|f| (&f.face, &f.maps)).collect();
+        let opts = GeometryOptions {
+            extent: if region == RelightRegion::Person {
+                Extent::Person
+            } else {
+                Extent::Head
+            },
+            ..GeometryOptions::default()
+        };
+        let heads = head_geometry(w, h, &matte.alpha, &pairs, &opts);
+        for (f, head) in faces.iter_mut().zip(heads) {
+            if head.window.width == 0 || head.window.height == 0 {
+                continue;
+            }
+            f.region_maps = Some(region_maps(&f.maps, head));
+        }
+        Ok(())
+    }
+}
+
+/// The face's maps grown to its head: the head's window, normals, depth and matte weight as the
+/// blend mask, and the face's region labels (skin, eyes, ...) where the face is, so that the
+/// ratio's bound and the §5.1 repair still act on the face's skin only.
+fn region_maps(face: &FaceMaps, head: HeadMaps) -> FaceMaps {
+    let hw = head.window;
+    let mut region = vec![Region::Outside as u8; head.normals.len()];
+    let fw = face.window;
+    for row in 0..fw.height {
+        let y = fw.y0 + row;
+        if y < hw.y0 || y >= hw.y0 + hw.height {
+            continue;
+        }
+        for col in 0..fw.width {
+            let x = fw.x0 + col;
+            if x < hw.x0 || x >= hw.x0 + hw.width {
+                continue;
+            }
+            region[((y - hw.y0) * hw.width + (x - hw.x0)) as usize] =
+                face.region[(row * fw.width + col) as usize];
+        }
+    }
+    FaceMaps {
+        window: hw,
+        normals: head.normals,
+        depth: head.depth,
+        mask: head.weight,
+        region,
+    }
+}
+
+/// `values` over `from`'s window placed into `to`'s window (0 elsewhere): per-pixel data of the
+/// face (the estimate's robust weights) lined up with the region's maps.
+pub(crate) fn paste_into(values: &[f32], from: Window, to: Window) -> Vec<f32> {
+    let mut out = vec![0.0f32; to.width as usize * to.height as usize];
+    for row in 0..from.height {
+        let y = from.y0 + row;
+        if y < to.y0 || y >= to.y0 + to.height {
+            continue;
+        }
+        for col in 0..from.width {
+            let x = from.x0 + col;
+            if x < to.x0 || x >= to.x0 + to.width {
+                continue;
+            }
+            out[((y - to.y0) * to.width + (x - to.x0)) as usize] =
+                values[(row * from.width + col) as usize];
+        }
+    }
+    out
 }
 
 /// Estimates the radiance environment map of one face whose geometry is known (found once and
@@ -295,6 +456,7 @@ pub fn estimate_face(
         face: geometry.face.clone(),
         maps: maps.clone(),
         estimate,
+        region_maps: None,
     })
 }
 

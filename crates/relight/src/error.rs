@@ -13,6 +13,9 @@ pub enum Error {
     /// Loading the face models or running them.
     #[error(transparent)]
     Face(#[from] relight_face::FaceError),
+    /// The person matte of the whole-head region could not be made.
+    #[error(transparent)]
+    Matte(#[from] relight_head::matte::MatteError),
     /// Estimating a radiance environment map.
     #[error(transparent)]
     Estimate(#[from] relight_envmap::EstimateError),

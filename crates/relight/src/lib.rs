@@ -104,7 +104,8 @@ pub mod sphere;
 pub mod target;
 
 pub use analyze::{
-    estimate_face, AnalyzeOptions, FaceAnalysis, FaceSelect, Geometry, LandmarkInput, Relighter,
+    estimate_face, AnalyzeOptions, FaceAnalysis, FaceSelect, Geometry, LandmarkInput,
+    RelightRegion, Relighter,
 };
 pub use error::{Error, Result};
 pub use geometry_files::{geometry_files, GeometryFiles};

@@ -152,7 +152,8 @@ fn relight_face(
     quant: relight_repair::Quantization,
 ) -> Result<RelitFace> {
     let a = job.analysis;
-    let maps = &a.maps;
+    // The region relit: the face's maps, or its head's (`AnalyzeOptions::region`).
+    let maps = a.relit_maps();
     let win = maps.window;
     let (w, h) = (win.width as usize, win.height as usize);
     let stride = image.width as usize;
@@ -161,11 +162,24 @@ fn relight_face(
         relight_ratio::ratio_image((w, h), &maps.normals, old, &job.target, &opts.ratio)?;
     let original = crate::analyze::window_pixels(image, maps);
     if let Some(q) = opts.albedo_bound {
-        if let Some(rho) = a.max_albedo_of(&original, opts.ratio.guard, q) {
+        // ρ_max from the face's own skin, whatever the region relit.
+        let face_pixels = if a.region_maps.is_some() {
+            std::borrow::Cow::Owned(crate::analyze::window_pixels(image, &a.maps))
+        } else {
+            std::borrow::Cow::Borrowed(&original)
+        };
+        if let Some(rho) = a.max_albedo_of(&face_pixels, opts.ratio.guard, q) {
+            // Skin, and beyond the face (ears, neck, hair under a head region): no albedo
+            // there is brighter than the face's brightest plausible skin, and the inflated
+            // normals turn edge-on at the silhouette, where E is small and the ratio large.
+            let beyond_face = a.region_maps.is_some();
             let skin: Vec<bool> = maps
                 .region
                 .iter()
-                .map(|&r| r == crate::Region::Skin as u8)
+                .map(|&r| {
+                    r == crate::Region::Skin as u8
+                        || (beyond_face && r == crate::Region::Outside as u8)
+                })
                 .collect();
             relight_ratio::bound_ratio(
                 &mut ratio,
@@ -211,6 +225,15 @@ fn relight_face(
         .iter()
         .map(|&n| job.target.eval(n).map(|v| v.max(0.0)))
         .collect();
+    // The estimate's robust weights lined up with the region's window (0 off the face).
+    let weights = match &a.region_maps {
+        Some(r) => std::borrow::Cow::Owned(crate::analyze::paste_into(
+            &a.estimate.weights,
+            a.maps.window,
+            r.window,
+        )),
+        None => std::borrow::Cow::Borrowed(&a.estimate.weights),
+    };
     let outcome = {
         let input = relight_repair::RepairInput::new(
             w,
@@ -222,7 +245,7 @@ fn relight_face(
             &maps.mask,
             &maps.region,
         )
-        .with_robust_weights(&a.estimate.weights)
+        .with_robust_weights(&weights)
         .with_new_shading(&new_shading)
         .with_quantization(quant);
         relight_repair::run(

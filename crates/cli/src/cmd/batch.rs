@@ -21,7 +21,7 @@ use relight::{
 };
 use serde::Serialize;
 
-use crate::common::{back_parser, AlbedoBound, RepairArg};
+use crate::common::{back_parser, region_parser, AlbedoBound, RepairArg};
 
 /// Flags of `relight batch`.
 #[derive(clap::Args)]
@@ -94,6 +94,9 @@ pub struct Args {
     /// `relight transfer`), dark otherwise (as `relight apply` and `rotate`).
     #[arg(long, value_parser = back_parser(), value_name = "MODE")]
     pub back: Option<BackMode>,
+    /// What is relit around each face, as for the relighting commands: face, head or person.
+    #[arg(long, value_parser = region_parser(), default_value = "face", value_name = "REGION")]
+    pub region: relight::RelightRegion,
     /// The §5.1 repair.
     #[arg(long, value_enum, default_value_t = RepairArg::Auto, value_name = "MODE")]
     pub repair: RepairArg,
@@ -443,6 +446,7 @@ pub fn execute(args: &Args, relighter: &Relighter, cancel: &AtomicBool) -> anyho
     let written = AtomicUsize::new(0);
     let analyze = AnalyzeOptions {
         back: args.back.unwrap_or(mode.default_back()),
+        region: args.region,
         ..AnalyzeOptions::default()
     };
     let relight_opts = RelightOptions {

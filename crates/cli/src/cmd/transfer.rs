@@ -56,6 +56,8 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         },
         face: FaceSelect::Index(args.ref_face),
         back: args.input.back_or(BackMode::None),
+        // The reference only gives its light: its face's estimate is all that is used.
+        region: relight::RelightRegion::Face,
     };
     // Two photos and the models: the models load while both photos decode, then the two
     // photos are analyzed side by side (loading is most of this command's wall time).

@@ -163,6 +163,7 @@ fn batch_pass(
         shard: None,
         jobs: Some(jobs),
         back: Some(relight::BackMode::Dark),
+        region: relight::RelightRegion::Face,
         repair: args.repair,
         albedo_bound: AlbedoBound(Some(relight::MAX_ALBEDO_QUANTILE)),
         quiet: true,
