@@ -393,22 +393,8 @@ impl Relighter {
 /// ratio's bound and the §5.1 repair still act on the face's skin only.
 fn region_maps(face: &FaceMaps, head: HeadMaps) -> FaceMaps {
     let hw = head.window;
-    let mut region = vec![Region::Outside as u8; head.normals.len()];
-    let fw = face.window;
-    for row in 0..fw.height {
-        let y = fw.y0 + row;
-        if y < hw.y0 || y >= hw.y0 + hw.height {
-            continue;
-        }
-        for col in 0..fw.width {
-            let x = fw.x0 + col;
-            if x < hw.x0 || x >= hw.x0 + hw.width {
-                continue;
-            }
-            region[((y - hw.y0) * hw.width + (x - hw.x0)) as usize] =
-                face.region[(row * fw.width + col) as usize];
-        }
-    }
+    // Region::Outside is 0, the default of u8.
+    let region = paste_into(&face.region, face.window, hw);
     FaceMaps {
         window: hw,
         normals: head.normals,
@@ -418,10 +404,11 @@ fn region_maps(face: &FaceMaps, head: HeadMaps) -> FaceMaps {
     }
 }
 
-/// `values` over `from`'s window placed into `to`'s window (0 elsewhere): per-pixel data of the
-/// face (the estimate's robust weights) lined up with the region's maps.
-pub(crate) fn paste_into(values: &[f32], from: Window, to: Window) -> Vec<f32> {
-    let mut out = vec![0.0f32; to.width as usize * to.height as usize];
+/// `values` over `from`'s window placed into `to`'s window (`T::default()` elsewhere): per-pixel
+/// data of the face (its region labels, the estimate's robust weights) lined up with the
+/// region's maps.
+pub(crate) fn paste_into<T: Copy + Default>(values: &[T], from: Window, to: Window) -> Vec<T> {
+    let mut out = vec![T::default(); to.width as usize * to.height as usize];
     for row in 0..from.height {
         let y = from.y0 + row;
         if y < to.y0 || y >= to.y0 + to.height {
