@@ -22,6 +22,37 @@ pub struct Metrics {
 /// Pixels with a mask value at or above this count as "inside the face".
 pub const INSIDE: f32 = 0.5;
 
+/// PSNR (peak 1) of a mean squared error; identical images (infinite PSNR) are capped at 100 dB
+/// so JSON stays finite.
+fn psnr_of_mse(mse: f64) -> f64 {
+    if mse > 1e-10 {
+        10.0 * (1.0 / mse).log10()
+    } else {
+        100.0
+    }
+}
+
+/// The PSNR alone of [`compare`] (values clipped to [0, 1], pixels where `mask >= INSIDE`);
+/// `None` when no pixel is inside or the lengths disagree.
+pub fn psnr(output: &[[f32; 3]], truth: &[[f32; 3]], mask: &[f32]) -> Option<f64> {
+    if output.len() != truth.len() || mask.len() != truth.len() {
+        return None;
+    }
+    let clip = |v: f32| f64::from(v.clamp(0.0, 1.0));
+    let (mut se, mut count) = (0.0f64, 0usize);
+    for ((o, t), &m) in output.iter().zip(truth).zip(mask) {
+        if m < INSIDE {
+            continue;
+        }
+        count += 1;
+        for ch in 0..3 {
+            let d = clip(o[ch]) - clip(t[ch]);
+            se += d * d;
+        }
+    }
+    (count > 0).then(|| psnr_of_mse(se / (3 * count) as f64))
+}
+
 /// Compares `output` with `truth` over the pixels where `mask >= INSIDE`.
 ///
 /// All three slices are `width * height` long (row-major). Returns `None` when no pixel is
@@ -57,13 +88,7 @@ pub fn compare(
         return None;
     }
     let m = (3 * count) as f64;
-    let mse = se / m;
-    // PSNR of identical images is infinite; cap at 100 dB so JSON stays finite.
-    let psnr = if mse > 1e-10 {
-        10.0 * (1.0 / mse).log10()
-    } else {
-        100.0
-    };
+    let psnr = psnr_of_mse(se / m);
     // min over a of sum (a x - y)^2 = yy - xy^2 / xx.
     let si_mse = if xx > 0.0 {
         ((yy - xy * xy / xx) / m).max(0.0)

@@ -51,6 +51,10 @@ pub struct OutputArgs {
     /// Overwrite OUT (and --sphere FILE) if they exist. An input is never overwritten.
     #[arg(long)]
     pub force: bool,
+    /// Write the photo as it was and the relit photo side by side into OUT (8-bit, before on
+    /// the left), to compare at a glance, instead of the relit photo alone.
+    #[arg(long)]
+    pub beside: bool,
     /// Also write the lighting before and after as lit spheres side by side (PNG), one row per face.
     #[arg(long, value_name = "FILE")]
     pub sphere: Option<PathBuf>,
@@ -243,7 +247,18 @@ pub fn relight_and_write(
                 .with_context(|| format!("writing {}", path.display()))?;
         }
     }
-    relight::save_like(photo, &relit, &out.output, out.force)?;
+    if out.beside {
+        let img = photo.before_after(&relit)?;
+        if out.output == Path::new("-") {
+            // No extension to choose a format by: PNG.
+            relight::save_png(img, &out.output, &[photo.path()], out.force)?;
+        } else {
+            let inputs: Vec<&Path> = photo.path().into_iter().collect();
+            relight::save_image(img, &out.output, &inputs, out.force)?;
+        }
+    } else {
+        relight::save_like(photo, &relit, &out.output, out.force)?;
+    }
     Ok(relit)
 }
 

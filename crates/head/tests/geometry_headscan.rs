@@ -10,10 +10,10 @@
 
 mod common;
 
-use common::headscan;
 use relight_face::raster::{rasterize, RasterOptions};
 use relight_face::{Face, FaceFinder, FaceMaps};
 use relight_head::geometry::{head_geometry, GeometryOptions, HeadMaps, Surface};
+use relight_testdata::headscan;
 use std::time::Instant;
 
 const SIZE: usize = 640;

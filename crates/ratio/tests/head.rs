@@ -11,14 +11,13 @@
 
 #[path = "../../envmap/tests/common/mod.rs"]
 mod common;
-mod headscan;
 
 use common::{ambient, directional, psnr, unit};
-use headscan::{rasterize, Head};
 use relight_envmap::{estimate, BackMode, EstimateOptions};
 use relight_ratio::{relight_window, RatioOptions};
 use relight_sh::rotate::{rotate, Rotation};
 use relight_sh::ShRgb;
+use relight_testdata::headscan::{rasterize, Head};
 
 fn light_a() -> ShRgb {
     ambient([0.2, 0.2, 0.21]).add(&directional(unit([0.45, 0.4, 0.8]), [0.75, 0.72, 0.68]))

@@ -358,14 +358,19 @@ impl Relighter {
         Ok(faces)
     }
 
-    /// The head (or person) maps of every face: one person matte of the photo, then the
-    /// geometry of each head from it and the face's mesh (`relight-head`).
-    fn add_region_maps(
+    /// The head (or person) maps of every face ([`FaceAnalysis::region_maps`]): one person
+    /// matte of the photo, then the geometry of each head from it and the face's mesh
+    /// (`relight-head`). Nothing for [`RelightRegion::Face`]. [`Relighter::analyze`] calls it;
+    /// a caller that estimates with a known geometry ([`estimate_face`]) calls it itself.
+    pub fn add_region_maps(
         &self,
         photo: &LoadedPhoto,
         region: RelightRegion,
         faces: &mut [FaceAnalysis],
     ) -> Result<()> {
+        if region == RelightRegion::Face {
+            return Ok(());
+        }
         let matte = self.matting()?.matte(&photo.photo.rgb8())?;
         let (w, h) = (photo.photo.width(), photo.photo.height());
         let pairs: Vec<(&Face, &FaceMaps)> = faces.iter().map(|f| (&f.face, &f.maps)).collect();

@@ -75,6 +75,27 @@ impl LoadedPhoto {
     }
 }
 
+impl LoadedPhoto {
+    /// The photo as it was and relit, side by side in one 8-bit sRGB image (before on the left,
+    /// after on the right, a white gap between): the comparison a reader takes in at a glance
+    /// (`--beside`).
+    pub fn before_after(&self, relit: &Relit) -> Result<image::RgbImage> {
+        let before = self.photo.rgb8();
+        let after = self.encode(relit)?.to_rgb8();
+        let (w, h) = before.dimensions();
+        let gap = (w / 64).max(4);
+        let width = w
+            .checked_mul(2)
+            .and_then(|d| d.checked_add(gap))
+            .filter(|&d| u64::from(d) * u64::from(h) <= 2 * Limits::default().max_pixels)
+            .ok_or_else(|| Error::Invalid(format!("{w}×{h} is too large to put beside itself")))?;
+        let mut out = image::RgbImage::from_pixel(width, h, image::Rgb([255, 255, 255]));
+        image::imageops::replace(&mut out, &*before, 0, 0);
+        image::imageops::replace(&mut out, &after, i64::from(w + gap), 0);
+        Ok(out)
+    }
+}
+
 /// A relit photo encoded in memory (for a download, say).
 #[derive(Clone, Debug)]
 pub struct Encoded {

@@ -39,6 +39,12 @@ impl Rotation {
         Ok(Rotation { yaw, pitch, roll })
     }
 
+    /// A direction `v` turned by this rotation, as [`turned`] turns a map: a light from `v`
+    /// comes from `rotation.turn(v)` after it.
+    pub fn turn(self, v: [f32; 3]) -> [f32; 3] {
+        self.sh().apply(v)
+    }
+
     fn sh(self) -> relight_sh::rotate::Rotation {
         relight_sh::rotate::Rotation::from_yaw_pitch_roll(
             f64::from(self.yaw),

@@ -13,8 +13,6 @@
 
 #[path = "../../envmap/tests/common/mod.rs"]
 mod common;
-#[path = "../../ratio/tests/headscan/mod.rs"]
-mod headscan;
 
 use common::{ambient, directional, unit};
 use relight::{
@@ -22,6 +20,7 @@ use relight::{
     Geometry, Limits, LinearImage, LoadedPhoto, Region, RelightJob, RelightOptions, RepairMode,
     Rotation, ShRgb, Transfer,
 };
+use relight_testdata::headscan;
 
 /// Side of the rendered photo.
 const SIZE: usize = 640;

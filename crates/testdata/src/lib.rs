@@ -14,6 +14,8 @@
 #![forbid(unsafe_code)]
 #![warn(missing_docs)]
 
+pub mod headscan;
+
 use std::path::{Path, PathBuf};
 
 /// The repository's root folder.

@@ -14,7 +14,7 @@ use std::path::Path;
 use anyhow::Context as _;
 use relight::{
     estimate_face, BackMode, EstimateOptions, FaceAnalysis, FaceSelect, Geometry, LinearImage,
-    LoadedPhoto, RelightJob, RelightOptions, Relighter, Rotation, ShRgb, Transfer,
+    LoadedPhoto, RelightJob, RelightOptions, RelightRegion, Relighter, Rotation, ShRgb, Transfer,
 };
 use serde::Serialize;
 
@@ -75,6 +75,11 @@ pub struct Case {
     pub identity: Scores,
     /// The input scaled by one global gain against the real one.
     pub gain: Scores,
+    /// PSNR of the relit photo over the whole crop, not only the face mask: what the mask's
+    /// edge and the pixels beyond it (forehead, hair, ears, background) add.
+    pub relit_crop_psnr: f64,
+    /// PSNR of the input as is over the whole crop.
+    pub identity_crop_psnr: f64,
 }
 
 /// A T3 case: the estimated light direction of one photo against the manifest's.
@@ -120,9 +125,10 @@ pub fn bench_subject(
     id: &str,
     shots: &[Shot],
     ropts: &RelightOptions,
+    region: RelightRegion,
     warn: &mut dyn FnMut(&str),
 ) -> anyhow::Result<SubjectResult> {
-    let subject = Subject::load(relighter, data, id, shots, ropts, warn)?;
+    let subject = Subject::load(relighter, data, id, shots, ropts, region, warn)?;
     Ok(SubjectResult {
         t1: subject.transfer_cases()?,
         t2: subject.rotation_cases()?,
@@ -162,6 +168,7 @@ impl<'a> Subject<'a> {
         id: &'a str,
         shots: &[Shot],
         ropts: &'a RelightOptions,
+        region: RelightRegion,
         warn: &mut dyn FnMut(&str),
     ) -> anyhow::Result<Subject<'a>> {
         let frontal_shot = shots
@@ -174,7 +181,11 @@ impl<'a> Subject<'a> {
             .iter()
             .position(|p| p.shot.is_frontal())
             .with_context(|| format!("{} is nearly black", frontal_shot.file))?;
-        let estimates = estimate_all(&photos, &geometry, warn);
+        let region_maps = region_maps(relighter, &photos[frontal].photo, &geometry, region)?;
+        let mut estimates = estimate_all(&photos, &geometry, warn);
+        for a in estimates.values_mut() {
+            a.region_maps.clone_from(&region_maps);
+        }
         let truth = photos
             .iter()
             .map(|p| window_pixels(&p.photo.linear, &geometry))
@@ -258,26 +269,35 @@ impl<'a> Subject<'a> {
         t3
     }
 
-    /// Photo `from` relit to `target` with its estimate `a`: the face window's pixels.
+    /// Photo `from` relit to `target` with its estimate `a` (over the region of its maps).
     fn relit_pixels(
         &self,
         from: usize,
         a: &FaceAnalysis,
         target: ShRgb,
-    ) -> anyhow::Result<Vec<[f32; 3]>> {
+    ) -> anyhow::Result<LinearImage> {
         let job = RelightJob {
             analysis: a,
             target,
         };
         let r = relight::relight_faces(&self.photos[from].photo, &[job], self.ropts)?;
-        Ok(window_pixels(&r.image, &self.geometry))
+        Ok(r.image)
     }
 
-    /// The case of photo `from` relit to `out`, scored against photo `to` with both baselines
-    /// (no delta or back yet).
-    fn case(&self, from: usize, to: usize, out: &[[f32; 3]]) -> anyhow::Result<Case> {
+    /// The case of photo `from` relit to `relit`, scored against photo `to` with both baselines
+    /// (no delta or back yet), inside the face mask and over the whole crop.
+    fn case(&self, from: usize, to: usize, relit: &LinearImage) -> anyhow::Result<Case> {
         let (input, truth) = (&self.truth[from], &self.truth[to]);
+        let out = window_pixels(relit, &self.geometry);
+        let out = &out;
         let gain = metrics::global_gain(input, truth, &self.geometry.maps.mask);
+        let truth_crop = &self.photos[to].photo.linear;
+        let crop = |img: &LinearImage| -> anyhow::Result<f64> {
+            let (w, h) = (img.width as usize, img.height as usize);
+            metrics::compare(&img.data, &truth_crop.data, &vec![1.0; w * h], w, h)
+                .map(|m| m.psnr)
+                .context("the photos differ in size")
+        };
         Ok(Case {
             subject: self.id.to_string(),
             from: self.photos[from].shot.file.clone(),
@@ -288,6 +308,8 @@ impl<'a> Subject<'a> {
             relit: self.score(out, truth)?,
             identity: self.score(input, truth)?,
             gain: self.score(&gain, truth)?,
+            relit_crop_psnr: crop(relit)?,
+            identity_crop_psnr: crop(&self.photos[from].photo.linear)?,
         })
     }
 
@@ -386,6 +408,27 @@ fn estimate_all(
         }
     }
     est
+}
+
+/// The maps of `region` for the subject's geometry, from its frontal photo (`None` for the
+/// face: its own maps), reused for every photo like the geometry (the pose does not change).
+fn region_maps(
+    relighter: &Relighter,
+    frontal: &LoadedPhoto,
+    geometry: &Geometry,
+    region: RelightRegion,
+) -> anyhow::Result<Option<relight::FaceMaps>> {
+    if region == RelightRegion::Face {
+        return Ok(None);
+    }
+    let mut a = [estimate_face(
+        frontal,
+        geometry,
+        &EstimateOptions::default(),
+    )?];
+    relighter.add_region_maps(frontal, region, &mut a)?;
+    let [a] = a;
+    Ok(a.region_maps)
 }
 
 /// The linear pixels of `img` over the face window of `geometry`, row by row.

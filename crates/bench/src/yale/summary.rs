@@ -5,7 +5,7 @@
 use std::collections::BTreeMap;
 use std::path::Path;
 
-use relight::{BackMode, RelightOptions, Relighter};
+use relight::{BackMode, RelightOptions, RelightRegion, Relighter};
 use serde::Serialize;
 
 use super::protocol::{bench_subject, Case, DirectionCase, SubjectResult, BACKS};
@@ -31,6 +31,10 @@ pub struct Summary {
     pub gain_psnr: f64,
     /// Median SSIM of the inputs under one global gain.
     pub gain_ssim: f64,
+    /// Median PSNR of the relit photos over the whole crop, dB.
+    pub crop_psnr: f64,
+    /// Median PSNR of the inputs as they are over the whole crop, dB.
+    pub identity_crop_psnr: f64,
 }
 
 impl Summary {
@@ -48,6 +52,8 @@ impl Summary {
             identity_ssim: med(&|c| c.identity.ssim)?,
             gain_psnr: med(&|c| c.gain.psnr)?,
             gain_ssim: med(&|c| c.gain.ssim)?,
+            crop_psnr: med(&|c| c.relit_crop_psnr)?,
+            identity_crop_psnr: med(&|c| c.identity_crop_psnr)?,
         })
     }
 }
@@ -57,6 +63,8 @@ impl Summary {
 pub struct Run {
     /// The subjects asked for, in order.
     pub subjects: Vec<String>,
+    /// What was relit (`face`, `head`, `person`).
+    pub region: String,
     /// `"ID: error"` for each subject that could not be benchmarked.
     pub failed_subjects: Vec<String>,
     /// The photos left out as nearly black, by subject.
@@ -79,14 +87,16 @@ impl Run {
         data: &Path,
         subjects: &BTreeMap<String, Vec<Shot>>,
         ropts: &RelightOptions,
+        region: RelightRegion,
         warn: &mut dyn FnMut(&str),
     ) -> Run {
         let mut run = Run {
             subjects: subjects.keys().cloned().collect(),
+            region: region.name().to_string(),
             ..Run::default()
         };
         for (id, shots) in subjects {
-            match bench_subject(relighter, data, id, shots, ropts, warn) {
+            match bench_subject(relighter, data, id, shots, ropts, region, warn) {
                 Ok(r) => run.add(id, r),
                 Err(e) => {
                     warn(&format!("subject {id}: {e:#}"));
@@ -197,6 +207,8 @@ pub struct Report {
     pub decoding: &'static str,
     /// The §5.1 repair mode (`auto`, `on`, `off`).
     pub repair: String,
+    /// What was relit (`face`, `head`, `person`).
+    pub region: String,
     /// How long the run took.
     pub seconds: f64,
     /// The protocol's rules, in words.
@@ -234,6 +246,7 @@ impl Report {
             data: data.display().to_string(),
             decoding: "linear",
             repair: repair.to_string(),
+            region: run.region,
             seconds,
             rules: rules(),
             subjects: run.subjects,
@@ -261,6 +274,7 @@ fn rules() -> serde_json::Value {
             MIN_LIT_SHARE * 100.0, DARK_LEVEL * 255.0),
         "rotation_steps": ROTATION_STEPS,
         "metrics": "inside the face mask (>= 0.5), relit values clipped to [0, 1], PSNR peak 1",
+        "crop_metrics": "relit_crop_psnr and identity_crop_psnr: PSNR over every pixel of the crop",
         "geometry": "found once per subject on A+000E+00, reused for its other photos",
     })
 }

@@ -1,8 +1,4 @@
-//! Test helpers of relight-head: the head scan (ground truth for the whole head's normals),
-//! shared with the ratio stage's tests.
-
-#[path = "../../../ratio/tests/headscan/mod.rs"]
-pub mod headscan;
+//! Test helpers of relight-head.
 
 /// `v` scaled to unit length.
 pub fn unit(v: [f32; 3]) -> [f32; 3] {

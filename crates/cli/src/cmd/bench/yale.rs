@@ -6,10 +6,10 @@
 use std::path::PathBuf;
 use std::time::Instant;
 
-use relight::{BackMode, RelightOptions, Relighter, RepairMode};
+use relight::{BackMode, RelightOptions, RelightRegion, Relighter, RepairMode};
 use relight_bench::yale::{self, Report, Run, Summaries, Summary, BACKS};
 
-use crate::common::{AlbedoBound, RepairArg};
+use crate::common::{region_parser, AlbedoBound, RepairArg};
 
 /// Flags of `relight bench yale`.
 #[derive(clap::Args)]
@@ -32,6 +32,9 @@ pub struct YaleArgs {
     /// The bound on implausible brightening, as for the relighting commands.
     #[arg(long, default_value = "0.99", value_name = "Q|off")]
     pub albedo_bound: AlbedoBound,
+    /// What is relit, as for the relighting commands (the head's maps from the frontal photo).
+    #[arg(long, value_parser = region_parser(), default_value = "face", value_name = "REGION")]
+    pub region: RelightRegion,
 }
 
 /// Runs `relight bench yale`.
@@ -48,7 +51,14 @@ pub fn run(args: YaleArgs) -> anyhow::Result<()> {
         ..RelightOptions::default()
     };
     let mut warn = |m: &str| eprintln!("relight: bench yale: {m}");
-    let run = Run::subjects(&relighter, &args.data, &subjects, &ropts, &mut warn);
+    let run = Run::subjects(
+        &relighter,
+        &args.data,
+        &subjects,
+        &ropts,
+        args.region,
+        &mut warn,
+    );
     let elapsed = start.elapsed().as_secs_f64();
     let sums = Summaries::of(&run);
     print_table(&args, &run, &sums, elapsed);
@@ -68,16 +78,29 @@ pub fn run(args: YaleArgs) -> anyhow::Result<()> {
 /// The medians of every task, one row each, and the T3 and nearly-black lines.
 fn print_table(args: &YaleArgs, run: &Run, sums: &Summaries, elapsed: f64) {
     println!(
-        "Extended Yale B (cropped), {} subject(s), {} photos used, linear decoding, repair {:?}, {:.1} s",
+        "Extended Yale B (cropped), {} subject(s), {} photos used, linear decoding, repair {:?}, region {}, {:.1} s",
         run.subjects_benchmarked(),
         run.photos_used,
         args.repair,
+        args.region.name(),
         elapsed
     );
-    println!("medians inside the face mask (PSNR dB on linear values, peak 1)");
     println!(
-        "{:<28} {:>5} {:>8} {:>7} {:>9} | {:>9} {:>8} | {:>9} {:>8}",
-        "task", "n", "PSNR", "SSIM", "siMSE", "ident.PSNR", "SSIM", "gain PSNR", "SSIM"
+        "medians inside the face mask (PSNR dB on linear values, peak 1); crop: PSNR over the whole crop"
+    );
+    println!(
+        "{:<28} {:>5} {:>8} {:>7} {:>9} | {:>9} {:>8} | {:>9} {:>8} | {:>6} {:>7}",
+        "task",
+        "n",
+        "PSNR",
+        "SSIM",
+        "siMSE",
+        "ident.PSNR",
+        "SSIM",
+        "gain PSNR",
+        "SSIM",
+        "crop",
+        "id.crop"
     );
     // T1 under every back assumption; the main row is `relight transfer`'s default, none.
     row("T1 transfer (back none)", &sums.t1);
@@ -119,7 +142,7 @@ fn row(name: &str, s: &Option<Summary>) {
         return;
     };
     println!(
-        "{:<28} {:>5} {:>8.2} {:>7.3} {:>9.5} | {:>10.2} {:>8.3} | {:>9.2} {:>8.3}",
+        "{:<28} {:>5} {:>8.2} {:>7.3} {:>9.5} | {:>10.2} {:>8.3} | {:>9.2} {:>8.3} | {:>6.2} {:>7.2}",
         name,
         s.n,
         s.psnr,
@@ -128,6 +151,8 @@ fn row(name: &str, s: &Option<Summary>) {
         s.identity_psnr,
         s.identity_ssim,
         s.gain_psnr,
-        s.gain_ssim
+        s.gain_ssim,
+        s.crop_psnr,
+        s.identity_crop_psnr
     );
 }

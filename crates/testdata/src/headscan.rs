@@ -1,22 +1,43 @@
-//! The Lee Perry-Smith head scan from ../shared/data/heads, rasterized orthographically with its
-//! true (interpolated vertex) normals and its albedo map: synthetic ground truth with a real
-//! albedo for the tests of issue 7, item 6 (tests/head.rs here, and the face-mesh pipeline's
-//! share of the error in crates/relight/tests/head_geometry.rs). Rendering is the paper's eq. 16
-//! per pixel: albedo × E(n).
-//!
-//! Needs the reference data (../shared or $RELIGHT_SHARED): [`rasterize`] gives `None` without
-//! it, and the test is skipped (an error under RELIGHT_REQUIRE_SHARED).
-#![allow(dead_code)] // each test uses part of it
+//! The Lee Perry-Smith head scan of the reference data (`data/heads/lee-perry-smith`: a glTF mesh
+//! with UVs and an albedo map, CC BY 3.0, not redistributed), rasterized orthographically with its
+//! true (interpolated vertex) normals and its albedo: synthetic ground truth with a real albedo.
+//! Rendering is the paper's eq. 16 per pixel, albedo × E(n). Used by the ratio stage's tests, the
+//! head geometry's tests, the pipeline's geometry test and `relight bench head`.
 
-use crate::common::unit;
-use relight_testdata::shared_bytes;
+use std::path::Path;
 
-pub fn srgb_to_linear(v: u8) -> f32 {
+/// Where the scan lies inside the reference data.
+pub const SCAN: &str = "data/heads/lee-perry-smith";
+
+/// A scan folder that could not be read: one line saying which file and why.
+#[derive(Debug)]
+pub struct ScanError(pub String);
+
+impl std::fmt::Display for ScanError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(&self.0)
+    }
+}
+
+impl std::error::Error for ScanError {}
+
+/// The sRGB decoding of an 8-bit value to linear light (the albedo map is sRGB); written out here
+/// so that the ground truth does not lean on the decoding it checks.
+fn srgb_to_linear(v: u8) -> f32 {
     let c = f32::from(v) / 255.0;
     if c <= 0.04045 {
         c / 12.92
     } else {
         ((c + 0.055) / 1.055).powf(2.4)
+    }
+}
+
+fn unit(v: [f32; 3]) -> [f32; 3] {
+    let l = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
+    if l > 0.0 {
+        [v[0] / l, v[1] / l, v[2] / l]
+    } else {
+        [0.0, 0.0, 1.0]
     }
 }
 
@@ -33,23 +54,68 @@ pub struct Head {
     pub covered: Vec<bool>,
 }
 
-/// The head rasterized on a `size`² grid; `None` (skipped) without the reference data.
+/// The head rasterized on a `size`² grid, from the reference data's
+/// `data/heads/lee-perry-smith` as [`crate::shared`] finds it (`None`: skipped). Panics when the
+/// files are there but cannot be read.
 pub fn rasterize(size: usize) -> Option<Head> {
-    let glb = shared_bytes("data/heads/lee-perry-smith/LeePerrySmith.glb")?;
-    let jpg = shared_bytes("data/heads/lee-perry-smith/Map-COL.jpg")?;
+    let dir = crate::shared(SCAN)?;
+    Some(load(&dir, size).unwrap_or_else(|e| panic!("{e}")))
+}
+
+/// The head of the scan folder `dir` (`LeePerrySmith.glb` and `Map-COL.jpg`) rasterized on a
+/// `size`² grid (`size` from 16 to 8192).
+pub fn load(dir: &Path, size: usize) -> Result<Head, ScanError> {
+    if !(16..=8192).contains(&size) {
+        return Err(ScanError(format!("size {size} is not in 16..=8192")));
+    }
+    let read = |name: &str| {
+        let p = dir.join(name);
+        std::fs::read(&p).map_err(|e| ScanError(format!("cannot read {}: {e}", p.display())))
+    };
+    let (glb, jpg) = (read("LeePerrySmith.glb")?, read("Map-COL.jpg")?);
+    let bad = |what: &str| ScanError(format!("{}: {what}", dir.display()));
     let tex = image::load_from_memory_with_format(&jpg, image::ImageFormat::Jpeg)
-        .expect("decode Map-COL.jpg")
+        .map_err(|e| bad(&format!("Map-COL.jpg: {e}")))?
         .to_rgb8();
     let lin: Vec<f32> = (0..=255u8).map(srgb_to_linear).collect();
-    let gltf = gltf::Gltf::from_slice(&glb).expect("parse LeePerrySmith.glb");
-    let blob = gltf.blob.as_deref().expect("glb without binary chunk");
-    let mesh = gltf.meshes().next().expect("no mesh");
-    let prim = mesh.primitives().next().expect("no primitive");
+    let gltf = gltf::Gltf::from_slice(&glb).map_err(|e| bad(&format!("LeePerrySmith.glb: {e}")))?;
+    let blob = gltf
+        .blob
+        .as_deref()
+        .ok_or_else(|| bad("glb without binary chunk"))?;
+    let mesh = gltf
+        .meshes()
+        .next()
+        .ok_or_else(|| bad("glb without a mesh"))?;
+    let prim = mesh
+        .primitives()
+        .next()
+        .ok_or_else(|| bad("mesh without a primitive"))?;
     let reader = prim.reader(|_| Some(blob));
-    let pos: Vec<[f32; 3]> = reader.read_positions().expect("positions").collect();
-    let nrm: Vec<[f32; 3]> = reader.read_normals().expect("normals").collect();
-    let uv: Vec<[f32; 2]> = reader.read_tex_coords(0).expect("uvs").into_f32().collect();
-    let idx: Vec<u32> = reader.read_indices().expect("indices").into_u32().collect();
+    let pos: Vec<[f32; 3]> = reader
+        .read_positions()
+        .ok_or_else(|| bad("no positions"))?
+        .collect();
+    let nrm: Vec<[f32; 3]> = reader
+        .read_normals()
+        .ok_or_else(|| bad("no normals"))?
+        .collect();
+    let uv: Vec<[f32; 2]> = reader
+        .read_tex_coords(0)
+        .ok_or_else(|| bad("no texture coordinates"))?
+        .into_f32()
+        .collect();
+    let idx: Vec<u32> = reader
+        .read_indices()
+        .ok_or_else(|| bad("no indices"))?
+        .into_u32()
+        .collect();
+    if tex.width() == 0 || tex.height() == 0 || nrm.len() != pos.len() || uv.len() != pos.len() {
+        return Err(bad("inconsistent mesh or empty texture"));
+    }
+    if idx.iter().any(|&i| i as usize >= pos.len()) {
+        return Err(bad("an index past the vertices"));
+    }
     let (mut lo, mut hi) = ([f32::MAX; 2], [f32::MIN; 2]);
     for p in &pos {
         for k in 0..2 {
@@ -120,7 +186,7 @@ pub fn rasterize(size: usize) -> Option<Head> {
             })
         })
         .collect();
-    Some(Head {
+    Ok(Head {
         n: size,
         normals,
         albedo,
@@ -139,6 +205,8 @@ impl Head {
             .collect()
     }
 
+    /// `albedo × f(n)` per covered pixel (the paper's eq. 16 with the irradiance `f`), black
+    /// where the mesh does not cover.
     pub fn render(&self, f: impl Fn([f32; 3]) -> [f32; 3]) -> Vec<[f32; 3]> {
         self.normals
             .iter()

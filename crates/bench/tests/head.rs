@@ -1,0 +1,81 @@
+//! `relight bench head` (issue 13, item 6) as a test: the head scan rendered under five
+//! directional lights with ambient, relit by transfer (eq. 13) and rotation (eq. 8) with the
+//! face's region and the whole head's, scored against the renders under the target lights. The
+//! table is printed; the floors sit just under what was measured (docs/notes/head.md), so that a
+//! regression of the head's matte, geometry or blending fails.
+//!
+//! Needs the reference data's head scan (skipped without it, an error under
+//! RELIGHT_REQUIRE_SHARED).
+
+use relight::Relighter;
+use relight_bench::head::{run, HeadOptions, Summary};
+use relight_testdata::headscan::SCAN;
+
+#[test]
+fn the_whole_head_takes_the_transferred_light() {
+    let Some(scan) = relight_testdata::shared(SCAN) else {
+        return;
+    };
+    let r = run(&Relighter::new(), &scan, &HeadOptions::default()).expect("bench head");
+    let get = |task: &str, region: &str| -> &Summary {
+        r.summaries
+            .iter()
+            .find(|s| s.task == task && s.region == region)
+            .expect("summary")
+    };
+    for s in &r.summaries {
+        eprintln!(
+            "{:<18} {:<5} n {:>2}: whole {:.2} face {:.2} rest {:.2} (identity {:.2} {:.2} {:.2})",
+            s.task,
+            s.region,
+            s.n,
+            s.relit.whole,
+            s.relit.face,
+            s.relit.rest,
+            s.identity.whole,
+            s.identity.face,
+            s.identity.rest
+        );
+    }
+    let (tf, th) = (get("transfer", "face"), get("transfer", "head"));
+    // Measured (640², session 7): face region 19.98 whole / 26.82 face / 17.85 rest; head
+    // region 25.39 / 27.10 / 24.44; identity 17.71 / 17.66 / 17.76.
+    assert!(
+        th.relit.rest > 24.0,
+        "transfer, head region: rest of the head {:.2} dB",
+        th.relit.rest
+    );
+    assert!(
+        th.relit.whole > tf.relit.whole + 4.0,
+        "transfer: the head region's whole head {:.2} dB vs the face region's {:.2}",
+        th.relit.whole,
+        tf.relit.whole
+    );
+    assert!(
+        th.relit.face > tf.relit.face - 0.3,
+        "transfer: the face with the head region {:.2} dB vs {:.2}",
+        th.relit.face,
+        tf.relit.face
+    );
+    let (rf, rh) = (get("rotation", "face"), get("rotation", "head"));
+    // Rotation is where the whole head does not yet gain (docs/notes/head.md): measured face
+    // region 23.39 / 25.46 / 22.94, head region 22.79 / 25.25 / 21.68, identity 21.10 / 20.98 /
+    // 22.78. Both still beat the identity over the whole head and on the face.
+    for s in [rf, rh] {
+        assert!(
+            s.relit.whole > s.identity.whole + 1.0 && s.relit.face > s.identity.face + 3.5,
+            "rotation, {} region: {:.2} / {:.2} dB vs identity {:.2} / {:.2}",
+            s.region,
+            s.relit.whole,
+            s.relit.face,
+            s.identity.whole,
+            s.identity.face
+        );
+    }
+    assert!(
+        rh.relit.face > rf.relit.face - 0.5,
+        "rotation: the face with the head region {:.2} dB vs {:.2}",
+        rh.relit.face,
+        rf.relit.face
+    );
+}
