@@ -102,6 +102,402 @@ async function waitLoads(page, n) {
   await page.waitForFunction((k) => window.studio && window.studio.loads >= k, n, { timeout: 120000 });
 }
 
+// ---------- issue 17: what a person meets next ----------
+// A Radiance .hdr written by hand (flat RGBE scanlines): a dim sky and a small sun on the +x
+// horizon (u = 3/4 of the lat-long map is +x, the image's right).
+function sunHdr() {
+  const W = 64, H = 32;
+  const head = Buffer.from(`#?RADIANCE\nFORMAT=32-bit_rle_rgbe\n\n-Y ${H} +X ${W}\n`, 'ascii');
+  const px = Buffer.alloc(W * H * 4);
+  for (let y = 0; y < H; y++) {
+    for (let x = 0; x < W; x++) {
+      const o = (y * W + x) * 4;
+      const sun = Math.abs(x - 48) <= 2 && y >= 12 && y <= 16;
+      // 205/256 · 2^-3 ≈ 0.1 for the sky, 255/256 · 2^6 ≈ 64 for the sun.
+      if (sun) { px[o] = px[o + 1] = px[o + 2] = 255; px[o + 3] = 134; } else { px[o] = px[o + 1] = px[o + 2] = 205; px[o + 3] = 125; }
+    }
+  }
+  return Buffer.concat([head, px]);
+}
+
+const sleep = (ms) => new Promise((r) => setTimeout(r, ms));
+
+// Where a range input's thumb sits for `value`, on the screen.
+async function thumbAt(page, handle, value) {
+  const b = await handle.boundingBox();
+  const { min, max } = await handle.evaluate((el) => ({ min: Number(el.min), max: Number(el.max) }));
+  // Chromium's thumb is about 16 px wide: its centre runs from 8 px to width − 8 px.
+  const x = b.x + 8 + ((value - min) / (max - min)) * (b.width - 16);
+  return [x, b.y + b.height / 2];
+}
+
+async function sphereBlack(page) {
+  return page.evaluate(() => {
+    const c = document.getElementById('sphere');
+    const d = c.getContext('2d').getImageData(0, 0, c.width, c.height).data;
+    let black = 0;
+    for (let y = 0; y < c.height; y++) {
+      for (let x = 0; x < c.width; x++) {
+        const u = ((x + 0.5) / c.width) * 2 - 1, v = ((y + 0.5) / c.height) * 2 - 1;
+        if (u * u + v * v > 0.9) continue; // inside the disc, away from the handle rings' edge
+        const o = (y * c.width + x) * 4;
+        if (d[o] < 6 && d[o + 1] < 6 && d[o + 2] < 6) black++;
+      }
+    }
+    return black;
+  });
+}
+
+async function issue17(page, { server, info, bbox, halves, exportedLighting, exportedLook, context, unauthorized }) {
+  const [bx, by, bw, bh] = bbox;
+  const faceRegion = [bx + 0.2 * bw, by + 0.25 * bh, 0.6 * bw, 0.5 * bh];
+  const st = () => page.evaluate(() => JSON.parse(JSON.stringify(window.studio.state)));
+  const undoDepth = () => page.evaluate(() => document.getElementById('undo').disabled ? 0 : 1);
+
+  // ---- Broken: the light's brightness slider can be dragged ----
+  await page.selectOption('#preset', 'light:loop');
+  await page.waitForFunction(() => window.studio.state.lights.length === 1);
+  await sleep(100);
+  const slider = page.locator('#lights .intensity').first();
+  const handle = await slider.elementHandle();
+  const v0 = (await st()).lights[0].intensity;
+  const lookBefore = await readPreview(page);
+  const [tx, ty] = await thumbAt(page, handle, v0);
+  const target = v0 * 0.3;
+  const [ex] = await thumbAt(page, handle, target);
+  await page.mouse.move(tx, ty);
+  await page.mouse.down();
+  let kept = true, focused = true;
+  for (let k = 1; k <= 10; k++) {
+    await page.mouse.move(tx + ((ex - tx) * k) / 10, ty);
+    await sleep(20);
+    const r = await handle.evaluate((el) => ({ connected: el.isConnected, focus: document.activeElement === el }));
+    kept = kept && r.connected; focused = focused && r.focus;
+  }
+  const midDrag = (await st()).lights[0].intensity;
+  await page.mouse.up();
+  await sleep(100);
+  const v1 = (await st()).lights[0].intensity;
+  const lookAfter = await readPreview(page);
+  const darker = regionMean(lookBefore, faceRegion) - regionMean(lookAfter, faceRegion);
+  const label = await page.locator('#lights .light').first().locator('output').first().textContent();
+  check('a light’s brightness slider follows a real mouse drag to the end (its row is kept, focus too)',
+    kept && focused && Math.abs(v1 - target) < 0.08 * Math.max(v0, 1) && Math.abs(midDrag - v1) < 0.05 && darker > 3,
+    `kept ${kept}, focused ${focused}, ${v0.toFixed(2)} → ${v1.toFixed(2)} (aimed at ${target.toFixed(2)}), label “${label}”, face ${darker.toFixed(1)} darker`);
+  await page.click('#undo');
+  await sleep(100);
+  const back = await st();
+  check('the whole drag is one undo step', Math.abs(back.lights[0].intensity - v0) < 1e-9, `after undo ${back.lights[0].intensity.toFixed(3)} (was ${v0.toFixed(3)})`);
+
+  // ---- Broken: presets stay inside the sliders' ranges ----
+  const outOfRange = [];
+  for (const name of ['butterfly', 'loop', 'rembrandt', 'split', 'rim']) {
+    await page.selectOption('#preset', `light:${name}`);
+    await sleep(80);
+    const r = await page.evaluate(() => ({
+      s: window.studio.state,
+      shown: [...document.querySelectorAll('#lights .intensity')].map((e) => ({ v: Number(e.value), max: Number(e.max) })),
+      amb: Number(document.getElementById('ambient').value),
+    }));
+    r.s.lights.forEach((l, i) => {
+      const sh = r.shown[i];
+      if (!sh || l.intensity > sh.max || Math.abs(sh.v - l.intensity) > 0.006) outOfRange.push(`${name}[${i}] ${l.intensity.toFixed(2)} shown ${sh ? sh.v : '?'} of ${sh ? sh.max : '?'}`);
+    });
+    if (Math.abs(r.amb - r.s.ambient) > 0.006) outOfRange.push(`${name} ambient ${r.s.ambient} shown ${r.amb}`);
+  }
+  check('every preset sets values its sliders can show (rim included)', outOfRange.length === 0, outOfRange.join('; ') || 'all shown as set');
+
+  // ---- Broken: after Ctrl+Z a focused slider shows the value it went back to ----
+  await page.selectOption('#preset', 'light:loop');
+  await sleep(80);
+  const amb = page.locator('#ambient');
+  const ambH = await amb.elementHandle();
+  const a0 = (await st()).ambient;
+  const look0 = await readPreview(page);
+  {
+    const [ax, ay] = await thumbAt(page, ambH, a0);
+    const [ax1] = await thumbAt(page, ambH, 0.8);
+    await page.mouse.move(ax, ay);
+    await page.mouse.down();
+    await page.mouse.move(ax1, ay, { steps: 6 });
+    await page.mouse.up();
+  }
+  await sleep(80);
+  const a1 = (await st()).ambient;
+  const focusDrag = await page.evaluate(() => document.activeElement.id);
+  await page.keyboard.press('Control+z');
+  await sleep(150);
+  const shownAfterUndo = Number(await amb.inputValue());
+  const stillFocused = await page.evaluate(() => document.activeElement.id);
+  const lookUndo = await readPreview(page);
+  const dz = maxDiff(lookUndo, look0);
+  const outUndo = await page.textContent('#ambient-out');
+  check('Ctrl+Z on a focused slider moves the slider back with the light', a1 > a0 + 0.2 && Math.abs(shownAfterUndo - a0) < 0.006 && focusDrag === 'ambient' && stillFocused === 'ambient' && dz.max <= 1 && outUndo.includes(String(Math.round(100 * a0))),
+    `ambient ${a0.toFixed(2)} → ${a1.toFixed(2)}, after Ctrl+Z state ${(await st()).ambient.toFixed(2)} slider ${shownAfterUndo} (“${outUndo}”), focus #${stillFocused}, preview diff ${dz.max}`);
+
+  // ---- Unclear: double-click resets a slider ----
+  await page.fill('#ambient', '0.4');
+  await page.dispatchEvent('#ambient', 'change');
+  const ab = await amb.boundingBox();
+  await page.mouse.dblclick(ab.x + ab.width * 0.8, ab.y + ab.height / 2);
+  await sleep(150);
+  const aReset = (await st()).ambient;
+  const lookReset = await readPreview(page);
+  await page.evaluate(() => { const s = JSON.parse(JSON.stringify(window.studio.state)); s.ambient = 0; window.studio.setState(s); });
+  await sleep(80);
+  const dr = maxDiff(lookReset, await readPreview(page));
+  check('a double-click on a slider puts it back to its default (and the light with it)', aReset === 0 && Number(await amb.inputValue()) === 0 && dr.max === 0,
+    `ambient ${aReset}, slider ${await amb.inputValue()}, preview vs fill 0: ${dr.max}`);
+
+  // ---- Unclear: every slider has a name and a value with its unit ----
+  await page.click('#addlight');
+  await sleep(100);
+  const unlabelled = await page.evaluate(() => [...document.querySelectorAll('#panel input[type=range]')].filter((el) => {
+    const lab = el.closest('label');
+    const name = lab && lab.querySelector('span');
+    const out = lab && lab.querySelector('output');
+    return !(name && name.textContent.trim() && out && /(%|°|px|mired|hard)/.test(out.textContent) && lab.title);
+  }).map((el) => el.id || el.className));
+  const jargon = await page.evaluate(() => {
+    const h = document.querySelector('header');
+    const text = h.innerText + ' ' + document.getElementById('refbox').innerText;
+    const bad = ['Back', 'repair', 'symmetric', 'nothing'].filter((w) => new RegExp(`\\b${w}\\b`).test(text));
+    const untitled = [...h.querySelectorAll('label, button')].filter((e) => !e.title).map((e) => e.textContent.trim());
+    return { bad, untitled };
+  });
+  check('every slider shows its name, value and unit, with a tooltip', unlabelled.length === 0, unlabelled.join(', ') || 'all labelled');
+  check('the toolbar speaks plainly, with tooltips', jargon.bad.length === 0 && jargon.untitled.length === 0, `jargon: ${jargon.bad.join(', ') || 'none'}; without tooltip: ${jargon.untitled.join(', ') || 'none'}`);
+
+  // ---- Missing: a light's softness ----
+  await page.selectOption('#preset', 'light:split');
+  await sleep(100);
+  const hard = halves(await readPreview(page));
+  const soft = await page.locator('#lights .softness').first().elementHandle();
+  const [sx0, sy0] = await thumbAt(page, soft, 0);
+  const [sx1] = await thumbAt(page, soft, 60);
+  await page.mouse.move(sx0, sy0);
+  await page.mouse.down();
+  await page.mouse.move(sx1, sy0, { steps: 8 });
+  await page.mouse.up();
+  await sleep(100);
+  const softness = (await st()).lights[0].softness;
+  const softLook = halves(await readPreview(page));
+  check('dragging a light’s softness softens its shadow side (less contrast across the face)',
+    softness > 40 && (softLook.left - softLook.right) < (hard.left - hard.right) - 3,
+    `softness ${softness}°, contrast ${(hard.left - hard.right).toFixed(1)} → ${(softLook.left - softLook.right).toFixed(1)}`);
+
+  // ---- Broken: the HDR turn works without uploading again ----
+  await page.setInputFiles('#hdr', { name: 'sun.hdr', mimeType: 'application/octet-stream', buffer: sunHdr() });
+  await page.waitForFunction(() => window.studio.hdrs >= 1 || document.getElementById('status').classList.contains('error'), null, { timeout: 30000 });
+  await sleep(100);
+  const sunRight = halves(await readPreview(page));
+  await page.fill('#hdryaw', '180');
+  await page.press('#hdryaw', 'Tab');
+  await page.waitForFunction(() => window.studio.hdrs >= 2 || document.getElementById('status').classList.contains('error'), null, { timeout: 30000 });
+  await sleep(100);
+  const sunLeft = halves(await readPreview(page));
+  check('turning an HDR by 180° moves its sun to the other side, without uploading it again',
+    sunRight.right > sunRight.left + 8 && sunLeft.left > sunLeft.right + 8,
+    `yaw 0: left ${sunRight.left.toFixed(1)} right ${sunRight.right.toFixed(1)}; yaw 180: left ${sunLeft.left.toFixed(1)} right ${sunLeft.right.toFixed(1)} ${await page.textContent('#status')}`);
+  await page.fill('#hdryaw', '0');
+  await page.press('#hdryaw', 'Tab');
+  await page.waitForFunction(() => window.studio.hdrs >= 3, null, { timeout: 30000 });
+
+  // ---- Broken: a strong "brighter" stroke leaves no black outline and no black crescent ----
+  await page.selectOption('#preset', 'estimate');
+  await sleep(100);
+  await page.check('#brush');
+  await page.selectOption('#effect', 'brighter');
+  await page.fill('#strength', '1');
+  const pre = await readPreview(page);
+  const blackBefore = await sphereBlack(page);
+  const ov = await page.locator('#overlay').boundingBox();
+  const toScreen = (x, y) => [ov.x + (x / info.preview.width) * ov.width, ov.y + (y / info.preview.height) * ov.height];
+  const brushes = await page.evaluate(() => window.studio.brushes);
+  for (const [fx, fy0, fy1] of [[0.25, 0.45, 0.7], [0.3, 0.5, 0.68]]) {
+    let [px, py] = toScreen(bx + fx * bw, by + fy0 * bh);
+    await page.mouse.move(px, py);
+    await page.mouse.down();
+    [px, py] = toScreen(bx + fx * bw, by + fy1 * bh);
+    await page.mouse.move(px, py, { steps: 8 });
+    await page.mouse.up();
+  }
+  await page.waitForFunction((n) => window.studio.brushes >= n + 2 || document.getElementById('status').classList.contains('error'), brushes, { timeout: 30000 });
+  await page.uncheck('#brush');
+  await sleep(100);
+  const postB = await readPreview(page);
+  const blackAfter = await sphereBlack(page);
+  // Pixels of the face window that went much darker (a dark outline), and how much brighter the cheek got.
+  const [wx, wy, ww, wh] = info.faces[0].window;
+  let darkened = 0, inFace = 0;
+  for (let y = wy; y < wy + wh; y++) {
+    for (let x = wx; x < wx + ww; x++) {
+      const o = (y * postB.width + x) * 4;
+      const a = pre.data[o] + pre.data[o + 1] + pre.data[o + 2], b = postB.data[o] + postB.data[o + 1] + postB.data[o + 2];
+      if (a > 60) { inFace++; if (b < 0.5 * a) darkened++; }
+    }
+  }
+  const cheek = regionMean(postB, [bx + 0.2 * bw, by + 0.5 * bh, 0.12 * bw, 0.15 * bh]) - regionMean(pre, [bx + 0.2 * bw, by + 0.5 * bh, 0.12 * bw, 0.15 * bh]);
+  check('strong “brighter” strokes brighten the cheek and darken no part of the face to black',
+    cheek > 4 && darkened <= 0.002 * inFace, `cheek +${cheek.toFixed(1)}, ${darkened} of ${inFace} face pixels lost half their value`);
+  check('…and leave no black crescent on the lit sphere', blackAfter <= blackBefore, `black pixels inside the sphere ${blackBefore} → ${blackAfter}`);
+
+  // ---- Missing: a lighting file loads back ----
+  await page.selectOption('#preset', 'estimate');
+  await sleep(80);
+  await page.setInputFiles('#lightfile', exportedLighting);
+  await page.waitForFunction(() => /lighting loaded/.test(document.getElementById('status').textContent) || document.getElementById('status').classList.contains('error'), null, { timeout: 30000 });
+  await sleep(100);
+  const reloaded = maxDiff(await readPreview(page), exportedLook);
+  check('the exported lighting file loads back to the look it was exported from', reloaded.max <= 1, `max diff ${reloaded.max} (${reloaded.where}) ${await page.textContent('#status')}`);
+
+  // ---- Broken: a reload keeps the photo and the edit ----
+  await page.selectOption('#preset', 'light:rembrandt');
+  await page.fill('#ambient', '0.5');
+  await page.dispatchEvent('#ambient', 'change');
+  await sleep(100);
+  const editState = await st();
+  const editLook = await readPreview(page);
+  const loads = await page.evaluate(() => window.studio.loads);
+  await page.reload();
+  await page.waitForFunction(() => window.studio && window.studio.ready, null, { timeout: 60000 });
+  const restored = await page.evaluate(() => window.studio.loads >= 1 && window.studio.photo ? JSON.parse(JSON.stringify(window.studio.state)) : null);
+  const afterReload = restored ? maxDiff(await readPreview(page), editLook) : { max: Infinity };
+  check('a reload brings back the photo and the edit (undo too)', restored && JSON.stringify(restored) === JSON.stringify(editState) && afterReload.max === 0 && await undoDepth() === 1,
+    `${loads} load(s) before; state ${restored ? 'restored' : 'lost'}; preview diff ${afterReload.max}`);
+  await page.click('#undo');
+  await sleep(100);
+  check('…and Ctrl+Z after the reload undoes the last edit', Math.abs((await st()).ambient - editState.ambient) > 0.01, `ambient ${(await st()).ambient}`);
+
+  // ---- Broken: /favicon.ico ----
+  const origin = new URL(server.url).origin;
+  const fav = await fetch(`${origin}/favicon.ico`);
+  const after401 = unauthorized.filter((u) => u !== server.url.replace(/\?token=\w+/, ''));
+  check('/favicon.ico answers without the token, and the page meets no 401', fav.status === 200 && /svg/.test(fav.headers.get('content-type')) && after401.length === 0,
+    `favicon ${fav.status} ${fav.headers.get('content-type')}; 401s: ${after401.join(', ') || 'none'}`);
+
+  // ---- Broken: the preview follows the window's size ----
+  // A photo opened in a narrow window gets a small preview; widened, the window shows it larger
+  // and fetches a sharper one (the analysis is not redone, the edit is kept).
+  await page.setViewportSize({ width: 560, height: 430 });
+  await sleep(200);
+  const nl = await page.evaluate(() => window.studio.loads);
+  await page.setInputFiles('#open', astronaut);
+  await waitLoads(page, nl + 1);
+  await page.selectOption('#preset', 'light:rembrandt');
+  await sleep(100);
+  const narrow = await page.evaluate(() => ({ p: window.studio.photo.preview, r: document.getElementById('preview').getBoundingClientRect().width, sh: window.studio.finalSh() }));
+  const resizes = await page.evaluate(() => window.studio.resizes);
+  await page.setViewportSize({ width: 1280, height: 860 });
+  await page.waitForFunction((n) => window.studio.resizes > n, resizes, { timeout: 30000 }).catch(() => {});
+  await sleep(200);
+  const wide = await page.evaluate(() => ({ p: window.studio.photo.preview, r: document.getElementById('preview').getBoundingClientRect().width, sh: window.studio.finalSh() }));
+  await page.selectOption('#preset', 'estimate');
+  await sleep(100);
+  const wideLook = await readPreview(page);
+  const sharp = maxDiff(wideLook, await decodeInPage(page, readFileSync(astronaut)));
+  const shot = await decodeInPage(page, await page.locator('#preview').screenshot());
+  const shotMean = regionMean(shot, [0, 0, shot.width, shot.height]);
+  const texMean = regionMean(wideLook, [0, 0, wide.p.width, wide.p.height]);
+  check('a photo opened in a narrow window, widened, shows larger and at full resolution, edit kept',
+    narrow.p.width < info.preview.width && wide.r > 1.5 * narrow.r && wide.p.width === info.preview.width && sharp.max <= 1 && Math.abs(shotMean - texMean) < 8 && JSON.stringify(narrow.sh) === JSON.stringify(wide.sh),
+    `narrow: ${narrow.p.width} px preview shown ${narrow.r.toFixed(0)} px wide; wide: ${wide.p.width} px shown ${wide.r.toFixed(0)} px; vs the photo ${sharp.max}; screen mean ${shotMean.toFixed(1)} vs ${texMean.toFixed(1)}`);
+
+  // ---- Missing: face boxes to click (a photo of two) ----
+  const pair = await page.evaluate(async () => {
+    const token = document.querySelector('meta[name="relight-token"]').content;
+    const p = window.studio.photo.preview;
+    const res = await fetch(`/api/photo/${window.studio.photo.id}/preview`, { headers: { 'x-relight-token': token } });
+    const img = new ImageData(new Uint8ClampedArray(await res.arrayBuffer()), p.width, p.height);
+    const c = new OffscreenCanvas(p.width * 2, p.height);
+    const ctx = c.getContext('2d');
+    ctx.putImageData(img, 0, 0);
+    ctx.putImageData(img, p.width, 0);
+    const u = new Uint8Array(await (await c.convertToBlob({ type: 'image/png' })).arrayBuffer());
+    let s = ''; for (const b of u) s += String.fromCharCode(b);
+    return btoa(s);
+  });
+  const nLoads = await page.evaluate(() => window.studio.loads);
+  await page.setInputFiles('#open', { name: 'pair.png', mimeType: 'image/png', buffer: Buffer.from(pair, 'base64') });
+  await waitLoads(page, nLoads + 1);
+  const two = await page.evaluate(() => window.studio.photo);
+  if (two.faces.length < 2) {
+    check('a photo of two shows a box on each face to click', false, `${two.faces.length} face(s) found in the pair`);
+  } else {
+    const k = two.preview.factor;
+    const ov2 = await page.locator('#overlay').boundingBox();
+    const boxPx = (f) => f.bbox.map((v) => v / k);
+    const at = (x, y) => [ov2.x + (x / two.preview.width) * ov2.width, ov2.y + (y / two.preview.height) * ov2.height];
+    // The boxes are drawn: the overlay has yellow on the selected box's top edge.
+    const [b0x, b0y, b0w] = boxPx(two.faces[0]);
+    const edge = await page.evaluate(([x, y, w]) => {
+      const o = document.getElementById('overlay');
+      const d = o.getContext('2d').getImageData(Math.round(x), Math.round(y) - 1, Math.round(w), 3).data;
+      let n = 0; for (let i = 0; i < d.length; i += 4) if (d[i] > 200 && d[i + 1] > 150 && d[i + 2] < 120 && d[i + 3] > 100) n++;
+      return n;
+    }, [b0x, b0y, b0w]);
+    await page.selectOption('#preset', 'estimate');
+    const before2 = await readPreview(page);
+    const [c1x, c1y, c1w, c1h] = boxPx(two.faces[1]);
+    const [clx, cly] = at(c1x + c1w / 2, c1y + c1h / 2);
+    await page.mouse.click(clx, cly);
+    await page.waitForFunction(() => document.getElementById('face').value === '1', null, { timeout: 10000 }).catch(() => {});
+    await page.selectOption('#preset', 'light:split');
+    await sleep(150);
+    const after2 = await readPreview(page);
+    const [f0x, f0y, f0w, f0h] = boxPx(two.faces[0]);
+    const r0 = [f0x + 0.2 * f0w, f0y + 0.3 * f0h, 0.6 * f0w, 0.4 * f0h];
+    const r1 = [c1x + 0.2 * c1w, c1y + 0.3 * c1h, 0.6 * c1w, 0.4 * c1h];
+    const ch0 = Math.abs(regionMean(after2, r0) - regionMean(before2, r0));
+    const ch1 = Math.abs(halves2(after2, r1) - halves2(before2, r1));
+    check('a photo of two shows a box on each face; a click on one relights that face only',
+      edge > 0.5 * b0w && (await page.inputValue('#face')) === '1' && ch1 > 8 && ch0 < 0.5,
+      `${two.faces.length} faces, ${edge} yellow pixels on box 1’s edge, face ${await page.inputValue('#face')} selected, other face changed ${ch0.toFixed(2)}, clicked face's sides ${ch1.toFixed(1)}`);
+  }
+}
+
+// The left-minus-right brightness of a rectangle (how one-sided its light is).
+function halves2(img, [x, y, w, h]) {
+  return regionMean(img, [x, y, w / 2, h]) - regionMean(img, [x + w / 2, y, w / 2, h]);
+}
+
+// ---- Broken: after 8 uploads a reload showed an empty editor ----
+// A server started with a photo; nine more uploads (one more than it keeps); then a reload shows
+// the last photo, and with the page's memory cleared, the photo given on the command line.
+async function manyUploads(context) {
+  const srv = await startServer([astronaut]);
+  const page = await context.newPage();
+  try {
+    await page.goto(srv.url);
+    await page.waitForFunction(() => window.studio && window.studio.ready && window.studio.loads >= 1, null, { timeout: 120000 });
+    const first = await page.evaluate(() => window.studio.photo.id);
+    const t0 = Date.now();
+    for (let i = 0; i < 9; i++) {
+      const n = await page.evaluate(() => window.studio.loads);
+      await page.setInputFiles('#open', astronaut);
+      await waitLoads(page, n + 1);
+    }
+    await page.selectOption('#preset', 'light:split');
+    await sleep(100);
+    const look = await readPreview(page);
+    const lastId = await page.evaluate(() => window.studio.photo.id);
+    await page.reload();
+    await page.waitForFunction(() => window.studio && window.studio.ready, null, { timeout: 60000 });
+    const shown = await page.evaluate(() => window.studio.photo && window.studio.photo.id);
+    const d = shown ? maxDiff(await readPreview(page), look) : { max: Infinity };
+    check('after 9 uploads a reload shows the last photo with its edit', shown === lastId && d.max === 0, `shown ${shown ? shown.slice(0, 8) : 'nothing'}, preview diff ${d.max} (${((Date.now() - t0) / 1000).toFixed(0)} s of uploads)`);
+    await page.evaluate(() => localStorage.clear());
+    await page.reload();
+    await page.waitForFunction(() => window.studio && window.studio.ready, null, { timeout: 60000 });
+    const init = await page.evaluate(() => window.studio.photo && window.studio.photo.id);
+    const d2 = init ? maxDiff(await readPreview(page), await decodeInPage(page, readFileSync(astronaut))) : { max: Infinity };
+    check('…and, the page’s memory cleared, the photo given on the command line (still kept)', init === first && d2.max <= 1, `shown ${init ? init.slice(0, 8) : 'nothing'}, vs the photo ${d2.max}`);
+  } finally {
+    await page.close();
+    await stopServer(srv);
+  }
+}
+
 async function main() {
   const server = await startServer();
   console.log(`server: ${server.url.replace(/token=\w+/, 'token=…')}`);
@@ -117,6 +513,9 @@ async function main() {
   const page = context.pages()[0] || await context.newPage();
   const consoleErrors = [];
   page.on('pageerror', (e) => consoleErrors.push(String(e)));
+  // Every answer 401 the page gets (the deliberate request without the token is left out).
+  const unauthorized = [];
+  page.on('response', (r) => { if (r.status() === 401) unauthorized.push(r.url()); });
   try {
     // Without the token nothing is served.
     const noToken = await page.goto(server.url.replace(/\?token=\w+/, ''));
@@ -234,13 +633,17 @@ async function main() {
     await new Promise((r) => setTimeout(r, 500));
     const files = {};
     for (const d of downloads) { const p = join(work, d.suggestedFilename()); await d.saveAs(p); files[d.suggestedFilename()] = p; }
-    const png = files['relit.png'] ? readFileSync(files['relit.png']) : Buffer.alloc(0);
+    const png = files['astronaut-relit.png'] ? readFileSync(files['astronaut-relit.png']) : Buffer.alloc(0);
     const isPng = png.subarray(1, 4).toString() === 'PNG';
     const w = isPng ? png.readUInt32BE(16) : 0, h = isPng ? png.readUInt32BE(20) : 0;
-    check('export downloads relit.png at full resolution', isPng && w === info.width && h === info.height, `${Object.keys(files).join(', ')}; ${w}×${h}`);
+    check('export downloads astronaut-relit.png (named after the photo) at full resolution', isPng && w === info.width && h === info.height, `${Object.keys(files).join(', ')}; ${w}×${h}`);
     let lf = null;
-    try { lf = JSON.parse(readFileSync(files['lighting.json'], 'utf8')); } catch (_) { /* checked below */ }
-    check('export downloads a lighting file with 9 × RGB coefficients', lf && lf.version === 1 && lf.sh.length === 9 && lf.sh.every((r) => r.length === 3));
+    try { lf = JSON.parse(readFileSync(files['astronaut-lighting.json'], 'utf8')); } catch (_) { /* checked below */ }
+    check('export downloads astronaut-lighting.json with 9 × RGB coefficients', lf && lf.version === 1 && lf.sh.length === 9 && lf.sh.every((r) => r.length === 3));
+
+    // ---- issue 17: the second pass ----
+    await issue17(page, { server, info, bbox, halves, exportedLighting: files['astronaut-lighting.json'], exportedLook: post, context, unauthorized });
+    await manyUploads(context);
 
     // ---- the shader's cost (SwiftShader) ----
     const ms = await page.evaluate(() => window.studio.benchmark(20));

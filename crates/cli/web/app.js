@@ -38,7 +38,14 @@
   }
 
   // ---------- state ----------
-  const fresh = (base) => ({ base: SH.clone(base), yaw: 0, pitch: 0, lights: [], ambient: 0, warmth: 0 });
+  // `hdr`: the HDR environment the base came from ({kind: 'upload' | 'preset', name, yaw}), so
+  // that the "Turn the HDR" field can turn it again; null for any other base.
+  const fresh = (base) => ({ base: SH.clone(base), yaw: 0, pitch: 0, lights: [], ambient: 0, warmth: 0, hdr: null });
+  // A light's brightness, in units of the face's mean brightness: the slider's range, which
+  // presets and lighting files are kept inside.
+  const MAX_INTENSITY = 8;
+  const AMBIENT_RANGE = [-0.5, 1];
+  const clamp = (v, lo, hi) => Math.min(Math.max(v, lo), hi);
   let state = fresh(SH.zero());
   const undo = [], redo = [];
   let photo = null;        // the server's answer for the open photo
@@ -48,6 +55,8 @@
   let preview = null;      // Preview (gl.js)
   let selectedLight = -1;
   let showOriginal = false;
+  let activeSlider = null; // the slider being dragged: the only control syncControls leaves alone
+  let hdrFile = null;      // the last HDR uploaded (File), to turn it again without a new upload
 
   // The edited map, in the order and units of `relight edit` (relight::target::edited):
   // rotation, warmth (mired), ambient, lights; ambient and light intensities are in units of the
@@ -58,7 +67,7 @@
     const f = photo ? photo.faces[faceIdx] : { tint: [1, 1, 1], level: 1 };
     if (s.ambient) sh = SH.add(sh, SH.scaleRgb(SH.ambient(s.ambient * f.level), f.tint));
     for (const l of s.lights) {
-      const unit = SH.light(l.dir, [1, 1, 1], 1);
+      const unit = SH.light(l.dir, [1, 1, 1], 1, l.softness || 0);
       const peak = Math.max(SH.evalSh(unit, SH.normalize(l.dir))[0], 1e-6);
       const k = (l.intensity * f.level) / peak;
       sh = SH.add(sh, SH.scaleRgb(unit, [0, 1, 2].map((c) => k * l.color[c] * f.tint[c])));
@@ -73,19 +82,49 @@
     if (undo.length > 200) undo.shift();
     redo.length = 0;
     state = next;
+    save();
     refresh();
   }
   function undoStep() {
     if (!undo.length) return;
     redo.push(JSON.stringify(state));
     state = JSON.parse(undo.pop());
+    save();
     refresh();
   }
   function redoStep() {
     if (!redo.length) return;
     undo.push(JSON.stringify(state));
     state = JSON.parse(redo.pop());
+    save();
     refresh();
+  }
+
+  // ---------- what survives a reload ----------
+  // The open photo's id and, per photo, the edit (face, lighting, undo and redo) in
+  // localStorage: a reload finds the photo on the server again and puts the edit back.
+  const LAST_KEY = 'relight.last';
+  const EDIT_PREFIX = 'relight.edit.';
+  const KEEP_EDITS = 20;
+  function save() {
+    if (!photo) return;
+    try {
+      localStorage.setItem(EDIT_PREFIX + photo.id, JSON.stringify({
+        t: Date.now(), face: faceIdx, state, undo: undo.slice(-50), redo: redo.slice(-50),
+      }));
+      // Forget the oldest edits beyond KEEP_EDITS photos.
+      const keys = Object.keys(localStorage).filter((k) => k.startsWith(EDIT_PREFIX));
+      if (keys.length > KEEP_EDITS) {
+        const t = (k) => { try { return JSON.parse(localStorage.getItem(k)).t || 0; } catch (_) { return 0; } };
+        keys.sort((a, b) => t(a) - t(b)).slice(0, keys.length - KEEP_EDITS).forEach((k) => localStorage.removeItem(k));
+      }
+    } catch (_) { /* storage full or disabled: the edit still works, it just won't survive a reload */ }
+  }
+  function saved(id) {
+    try {
+      const v = JSON.parse(localStorage.getItem(EDIT_PREFIX + id));
+      return v && v.state && Array.isArray(v.state.base) ? v : null;
+    } catch (_) { return null; }
   }
   const copy = () => JSON.parse(JSON.stringify(state));
 
@@ -150,12 +189,43 @@
     return { x: ((u + 1) / 2) * W, y: ((1 - d[1]) / 2) * W, front };
   }
 
-  // The overlay: the split line and the brush stroke being painted.
+  // The overlay: the faces' boxes (several faces: click one to edit it), the split line and the
+  // brush stroke being painted.
   const overlay = $('overlay');
   const octx = overlay.getContext('2d');
   let stroke = null;
+  // Face boxes in preview pixels.
+  function faceBoxes() {
+    if (!photo) return [];
+    const k = photo.preview.factor;
+    return photo.faces.map((f) => f.bbox.map((v) => v / k));
+  }
+  function faceAt([x, y]) {
+    // The smallest box under the point (boxes of a crowd can overlap).
+    let best = -1, area = Infinity;
+    faceBoxes().forEach(([bx, by, bw, bh], i) => {
+      if (x >= bx && x <= bx + bw && y >= by && y <= by + bh && bw * bh < area) { best = i; area = bw * bh; }
+    });
+    return best;
+  }
   function drawOverlay() {
     octx.clearRect(0, 0, overlay.width, overlay.height);
+    if (photo && photo.faces.length > 1 && !showOriginal) {
+      // Line widths in screen pixels, whatever the preview's scale on screen.
+      const r = overlay.getBoundingClientRect();
+      const px = r.width > 0 ? overlay.width / r.width : 1;
+      faceBoxes().forEach(([bx, by, bw, bh], i) => {
+        const sel = i === faceIdx;
+        octx.setLineDash(sel ? [] : [4 * px, 3 * px]);
+        octx.lineWidth = (sel ? 2 : 1) * px;
+        octx.strokeStyle = sel ? 'rgba(255,210,74,0.95)' : 'rgba(255,255,255,0.7)';
+        octx.strokeRect(bx, by, bw, bh);
+        octx.setLineDash([]);
+        octx.fillStyle = sel ? 'rgba(255,210,74,0.95)' : 'rgba(255,255,255,0.8)';
+        octx.font = `${Math.round(12 * px)}px system-ui, sans-serif`;
+        octx.fillText(String(i + 1), bx + 3 * px, by + 13 * px);
+      });
+    }
     if ($('split').checked && !showOriginal) {
       const x = Number($('splitpos').value) * overlay.width;
       octx.strokeStyle = 'rgba(255,255,255,0.8)';
@@ -176,9 +246,14 @@
 
   // ---------- controls ----------
   function syncControls(sh) {
-    $('rotation').textContent = `yaw ${Math.round(state.yaw)}°, pitch ${Math.round(state.pitch)}°`;
-    if (document.activeElement !== $('ambient')) $('ambient').value = state.ambient;
-    if (document.activeElement !== $('warmth')) $('warmth').value = state.warmth;
+    $('rotation').textContent = `turned ${Math.round(state.yaw)}° sideways, ${Math.round(state.pitch)}° up/down`;
+    // Every control shows the state, undo included; only the slider being dragged is left alone.
+    for (const b of bound) {
+      const v = b.get(state);
+      if (b.el !== activeSlider) b.el.value = v;
+      b.out.textContent = b.fmt(v);
+    }
+    if (state.hdr && document.activeElement !== $('hdryaw')) $('hdryaw').value = state.hdr.yaw;
     $('undo').disabled = !undo.length;
     $('redo').disabled = !redo.length;
     $('export').disabled = !photo;
@@ -186,50 +261,82 @@
     renderCoeffs(sh);
   }
 
-  let lightsKey = '';
+  // The lights' rows are built when a light is added or removed, and otherwise updated in place,
+  // so a slider keeps its drag and its focus while the light changes.
+  const fmtPercent = (v) => `${Math.round(100 * v)} %`;
+  const fmtSoft = (v) => (v > 0 ? `${Math.round(v)}°` : 'hard');
+  function lightRow(i) {
+    const div = document.createElement('div');
+    div.className = 'light';
+    const head = document.createElement('div');
+    head.className = 'head';
+    const label = document.createElement('span');
+    label.className = 'name';
+    label.textContent = `Light ${i + 1}`;
+    label.title = 'Select this light (its ring on the ball turns bold)';
+    label.addEventListener('click', () => { selectedLight = i; refresh(); });
+    const col = document.createElement('input');
+    col.type = 'color';
+    col.title = 'Colour of the light';
+    col.addEventListener('change', () => {
+      const hex = col.value;
+      const next = copy();
+      next.lights[i].color = [1, 3, 5].map((k) => SH.srgbToLinear(parseInt(hex.slice(k, k + 2), 16) / 255));
+      commit(next);
+    });
+    const del = document.createElement('button');
+    del.textContent = 'Remove';
+    del.title = 'Remove this light';
+    del.addEventListener('click', () => {
+      const next = copy();
+      next.lights.splice(i, 1);
+      selectedLight = -1;
+      commit(next);
+    });
+    head.append(label, col, del);
+    div.append(head);
+    const add = (name, cls, title, attrs, get, set, fmt) => {
+      const lab = document.createElement('label');
+      lab.className = 'slider';
+      lab.title = title + ' Double-click to reset.';
+      const span = document.createElement('span');
+      span.textContent = name;
+      const out = document.createElement('output');
+      const el = document.createElement('input');
+      el.type = 'range';
+      el.className = cls;
+      Object.assign(el, attrs);
+      el.defaultValue = attrs.value;
+      lab.append(span, out, el);
+      div.append(lab);
+      bindSlider(el, out, (s) => get(s.lights[i]), (s, v) => set(s.lights[i], v), fmt, false);
+      return { el, out, get, fmt };
+    };
+    div.controls = [
+      add('Brightness', 'intensity', 'How bright the light is on the side of the face it faces, in % of the face’s brightness.',
+        { min: 0, max: MAX_INTENSITY, step: 0.01, value: 0.5 }, (l) => l.intensity, (l, v) => { l.intensity = clamp(v, 0, MAX_INTENSITY); }, fmtPercent),
+      add('Softness', 'softness', 'How large the light looks from the face (its angular radius): hard like the sun at 0°, soft like a big softbox at 40° or more.',
+        { min: 0, max: 90, step: 1, value: 0 }, (l) => l.softness || 0, (l, v) => { l.softness = clamp(v, 0, 90); }, fmtSoft),
+    ];
+    div.colour = col;
+    return div;
+  }
   function renderLights() {
-    const key = JSON.stringify([state.lights.map((l) => [l.color, l.intensity]), selectedLight]);
-    if (key === lightsKey) return;
-    lightsKey = key;
     const box = $('lights');
-    box.textContent = '';
+    if (box.children.length !== state.lights.length) {
+      box.textContent = '';
+      state.lights.forEach((_, i) => box.append(lightRow(i)));
+    }
     state.lights.forEach((l, i) => {
-      const div = document.createElement('div');
-      div.className = 'light' + (i === selectedLight ? ' selected' : '');
-      const col = document.createElement('input');
-      col.type = 'color';
-      col.value = '#' + l.color.map((c) => Math.round(255 * SH.linearToSrgb(c)).toString(16).padStart(2, '0')).join('');
-      col.addEventListener('change', () => {
-        const hex = col.value;
-        const next = copy();
-        next.lights[i].color = [1, 3, 5].map((k) => SH.srgbToLinear(parseInt(hex.slice(k, k + 2), 16) / 255));
-        commit(next);
-      });
-      const dim = document.createElement('input');
-      dim.type = 'range'; dim.min = 0; dim.max = 3; dim.step = 0.02; dim.value = l.intensity;
-      dim.className = 'intensity';
-      let before = null;
-      dim.addEventListener('pointerdown', () => { before = JSON.stringify(state); });
-      dim.addEventListener('input', () => { state.lights[i].intensity = Number(dim.value); refresh(); });
-      dim.addEventListener('change', () => {
-        const now = copy();
-        if (before) state = JSON.parse(before);
-        before = null;
-        commit(now);
-      });
-      const del = document.createElement('button');
-      del.textContent = 'Remove';
-      del.addEventListener('click', () => {
-        const next = copy();
-        next.lights.splice(i, 1);
-        selectedLight = -1;
-        commit(next);
-      });
-      const label = document.createElement('span');
-      label.textContent = `Light ${i + 1} `;
-      label.addEventListener('click', () => { selectedLight = i; lightsKey = ''; refresh(); });
-      div.append(label, col, dim, del);
-      box.append(div);
+      const row = box.children[i];
+      row.classList.toggle('selected', i === selectedLight);
+      const hex = '#' + l.color.map((c) => Math.round(255 * SH.linearToSrgb(c)).toString(16).padStart(2, '0')).join('');
+      if (row.colour.value !== hex) row.colour.value = hex;
+      for (const c of row.controls) {
+        const v = c.get(l);
+        if (c.el !== activeSlider) c.el.value = v;
+        c.out.textContent = c.fmt(v);
+      }
     });
   }
 
@@ -267,25 +374,59 @@
     }
   }
 
-  // Sliders: live while dragging, one undo step per drag.
-  function slider(id, field) {
-    const el = $(id);
+  // Sliders: live while dragging, one undo step per drag, double-click resets to the default.
+  // `bound` lists the state sliders syncControls keeps up to date (the lights' are in their rows).
+  const bound = [];
+  function bindSlider(el, out, get, set, fmt, register = true) {
     let before = null;
-    el.addEventListener('pointerdown', () => { before = JSON.stringify(state); });
+    const show = () => { out.textContent = fmt(Number(el.value)); };
+    el.addEventListener('pointerdown', () => { before = JSON.stringify(state); activeSlider = el; });
+    el.addEventListener('pointerup', () => setTimeout(() => {
+      // A click that did not move the value leaves no undo step.
+      if (before && before === JSON.stringify(state)) before = null;
+      if (activeSlider === el) activeSlider = null;
+    }, 0));
     el.addEventListener('input', () => {
       if (!before) before = JSON.stringify(state);
-      state[field] = Number(el.value);
+      activeSlider = el;
+      set(state, Number(el.value));
+      show();
       refresh();
     });
     el.addEventListener('change', () => {
+      activeSlider = null;
+      // A change with no input before it, or back to where it started, is no undo step.
+      if (!before || before === JSON.stringify(state)) { before = null; return; }
       const now = copy();
-      state = JSON.parse(before || JSON.stringify(state));
+      state = JSON.parse(before);
       before = null;
       commit(now);
     });
+    el.addEventListener('dblclick', () => {
+      activeSlider = null;
+      before = null;
+      const next = copy();
+      set(next, Number(el.defaultValue));
+      commit(next);
+    });
+    if (register) bound.push({ el, out, get, fmt });
   }
-  slider('ambient', 'ambient');
-  slider('warmth', 'warmth');
+  const signed = (v, digits = 0) => `${v > 0 ? '+' : v < 0 ? '−' : '±'}${Math.abs(v).toFixed(digits)}`;
+  bindSlider($('ambient'), $('ambient-out'), (s) => s.ambient, (s, v) => { s.ambient = clamp(v, ...AMBIENT_RANGE); },
+    (v) => `${signed(100 * v)} %`);
+  bindSlider($('warmth'), $('warmth-out'), (s) => s.warmth, (s, v) => { s.warmth = v; },
+    (v) => `${signed(v)} mired${v > 0 ? ' (warmer)' : v < 0 ? ' (cooler)' : ''}`);
+  // Sliders that are settings, not lighting: a value label and double-click reset.
+  function settingSlider(id, fmt, onInput = () => {}) {
+    const el = $(id), out = $(id + '-out');
+    const show = () => { out.textContent = fmt(Number(el.value)); };
+    el.addEventListener('input', () => { show(); onInput(); });
+    el.addEventListener('dblclick', () => { el.value = el.defaultValue; show(); onInput(); });
+    show();
+  }
+  settingSlider('strength', (v) => `${Math.round(100 * v)} %`);
+  settingSlider('radius', (v) => `${Math.round(v)} px`);
+  settingSlider('splitpos', (v) => `${Math.round(100 * v)} %`, refresh);
 
   // ---------- the sphere: drag to rotate the environment or move a light ----------
   let drag = null;
@@ -332,7 +473,7 @@
   $('resetrot').addEventListener('click', () => { const n = copy(); n.yaw = 0; n.pitch = 0; commit(n); });
   $('addlight').addEventListener('click', () => {
     const n = copy();
-    n.lights.push({ dir: SH.normalize([-0.5, 0.4, 0.75]), color: [1, 1, 1], intensity: 0.5 });
+    n.lights.push({ dir: SH.normalize([-0.5, 0.4, 0.75]), color: [1, 1, 1], intensity: 0.5, softness: 0 });
     selectedLight = n.lights.length - 1;
     commit(n);
   });
@@ -353,24 +494,32 @@
   for (const name of Object.keys(LIGHT_PRESETS)) presetSel.add(new Option(name, 'light:' + name));
   for (const name of Object.keys(HDR_PRESETS)) presetSel.add(new Option(name + ' (HDR)', 'hdr:' + name));
   presetSel.add(new Option('estimated (the photo’s own)', 'estimate'));
+  // An HDR preset turned by `yaw` degrees (as `relight apply ENV --yaw`), as `relight apply ENV
+  // --intensity auto` makes it: tinted by the skin, then the face's mean kept.
+  function hdrPresetBase(name, yaw) {
+    const f = photo ? photo.faces[faceIdx] : { tint: [1, 1, 1] };
+    const target = faceMean(estimate());
+    const sh = SH.scaleRgb(SH.rotate(HDR_PRESETS[name], SH.rotY(yaw)), f.tint);
+    return SH.scaleRgb(sh, Array(3).fill(target / faceMean(sh)));
+  }
   function applyPreset(value) {
     if (!value) return;
     const target = faceMean(estimate());
     let next;
     if (value === 'estimate') next = fresh(estimate());
     else if (value.startsWith('hdr:')) {
-      // As `relight apply ENV --intensity auto`: tinted by the skin, then the face's mean kept.
-      const f = photo ? photo.faces[faceIdx] : { tint: [1, 1, 1] };
-      const sh = SH.scaleRgb(HDR_PRESETS[value.slice(4)], f.tint);
-      next = fresh(SH.scaleRgb(sh, Array(3).fill(target / faceMean(sh))));
+      const yaw = Number($('hdryaw').value) || 0;
+      next = fresh(hdrPresetBase(value.slice(4), yaw));
+      next.hdr = { kind: 'preset', name: value.slice(4), yaw };
     } else {
       const p = LIGHT_PRESETS[value.slice(6)];
       next = fresh(SH.zero());
-      next.lights = p.lights.map((l) => ({ ...l, dir: SH.normalize(l.dir) }));
+      next.lights = p.lights.map((l) => ({ softness: 0, ...l, dir: SH.normalize(l.dir) }));
       next.ambient = p.ambient;
       const k = target / faceMean(finalSh(next));
-      next.lights.forEach((l) => { l.intensity *= k; });
-      next.ambient *= k;
+      // Kept inside the sliders' ranges, so every number a preset sets can be seen and dragged.
+      next.lights.forEach((l) => { l.intensity = clamp(l.intensity * k, 0, MAX_INTENSITY); });
+      next.ambient = clamp(next.ambient * k, ...AMBIENT_RANGE);
     }
     selectedLight = -1;
     commit(next);
@@ -378,15 +527,16 @@
   presetSel.addEventListener('change', () => { applyPreset(presetSel.value); presetSel.value = ''; });
 
   // ---------- photos ----------
+  // The preview's longest side for this window: the most the preview area can show (the
+  // window less the panel and the toolbar) in device pixels. Export stays full size.
+  const sideForWindow = () => Math.ceil(Math.max(innerWidth - 300, innerHeight - 90, 256) * (devicePixelRatio || 1));
+
   async function openPhoto(f) {
     const t0 = performance.now();
     status(`analysing ${f.name}…`, 'busy');
     try {
       const back = $('back').value;
-      // The preview at screen resolution: the longest side the preview canvas can show
-      // (style.css: 100vw − 300 px by 100vh − 90 px) in device pixels. Export stays full size.
-      const side = Math.ceil(Math.max(innerWidth - 300, innerHeight - 90, 256) * (devicePixelRatio || 1));
-      const res = await api(`/api/photo?back=${encodeURIComponent(back)}&side=${side}`, { method: 'POST', body: f });
+      const res = await api(`/api/photo?back=${encodeURIComponent(back)}&side=${sideForWindow()}&name=${encodeURIComponent(f.name)}`, { method: 'POST', body: f });
       const info = await res.json();
       file = f;
       await showPhoto(info, t0);
@@ -395,36 +545,59 @@
     }
   }
 
-  async function showPhoto(info, t0) {
+  async function loadPreview(info) {
     const res = await api(`/api/photo/${info.id}/preview`);
     const rgba = new Uint8Array(await res.arrayBuffer());
     photo = info;
     preview.setPhoto(info.preview.width, info.preview.height, rgba);
     overlay.width = info.preview.width;
     overlay.height = info.preview.height;
+    fitPreview();
+  }
+
+  // `restore`: put back the edit saved for this photo (a reload), if there is one.
+  async function showPhoto(info, t0, restore = false) {
+    await loadPreview(info);
+    try { localStorage.setItem(LAST_KEY, info.id); } catch (_) { /* no storage: no restore */ }
     const sel = $('face');
     sel.textContent = '';
     info.faces.forEach((fc, i) => {
       const b = fc.bbox.map(Math.round);
-      sel.add(new Option(`${i + 1} of ${info.faces.length} (${b[2]}×${b[3]} at ${b[0]},${b[1]})`, i));
+      const o = new Option(`${i + 1} of ${info.faces.length}`, i);
+      o.title = `${b[2]}×${b[3]} pixels at ${b[0]}, ${b[1]}`;
+      sel.add(o);
     });
-    await selectFace(0, true);
+    const kept = restore ? saved(info.id) : null;
+    const face = kept && kept.face < info.faces.length ? kept.face : 0;
+    sel.value = face;
+    await selectFace(face, true);
+    if (kept) {
+      state = kept.state;
+      undo.length = 0; undo.push(...(kept.undo || []));
+      redo.length = 0; redo.push(...(kept.redo || []));
+      drawNow();
+    }
     preview.finish();
     studio.timings.firstPreviewMs = performance.now() - t0;
     $('hint').textContent = `${info.width}×${info.height}, preview ${info.preview.width}×${info.preview.height}`;
-    status(`${info.faces.length} face${info.faces.length > 1 ? 's' : ''} found; first preview in ${Math.round(studio.timings.firstPreviewMs)} ms`);
+    status(kept ? `${info.name || 'photo'}: your edit is back` : `${info.faces.length} face${info.faces.length > 1 ? 's' : ''} found; first preview in ${Math.round(studio.timings.firstPreviewMs)} ms`);
     studio.photo = info;
     studio.loads++;
   }
 
-  async function selectFace(i, resetLighting) {
-    faceIdx = i;
+  async function loadFaceMaps(i) {
     const res = await api(`/api/photo/${photo.id}/face/${i}/maps`);
     // [nx, ny, nz, mask] per texel, then the skin plane (one float per texel).
     const all = new Float32Array(await res.arrayBuffer());
     const [, , fw, fh] = photo.faces[i].window;
     faceTexels = all.subarray(0, 4 * fw * fh);
     preview.setFace(photo.faces[i].window, faceTexels, all.subarray(4 * fw * fh), photo.faces[i].max_albedo);
+  }
+
+  async function selectFace(i, resetLighting) {
+    faceIdx = i;
+    $('face').value = i;
+    await loadFaceMaps(i);
     if (resetLighting) {
       undo.length = 0; redo.length = 0;
       state = fresh(photo.faces[i].sh);
@@ -435,6 +608,44 @@
   }
   $('face').addEventListener('change', () => selectFace(Number($('face').value), false).catch((e) => fail('cannot select the face', e)));
   $('back').addEventListener('change', () => { if (file) openPhoto(file); });
+
+  // The preview fills the space it has (keeping the photo's shape, up to 100 %: one photo pixel
+  // per device pixel), on every window resize; when the window grew past the preview's
+  // resolution, a sharper preview is fetched (the analysis is not redone, the edit is kept).
+  function fitPreview() {
+    if (!photo) return;
+    const view = $('view'), hint = $('hint');
+    const aw = Math.max(view.clientWidth - 16, 32);
+    const ah = Math.max(view.clientHeight - 16 - hint.offsetHeight - 16, 32);
+    const pw = photo.preview.width, ph = photo.preview.height;
+    const full = photo.preview.factor / (devicePixelRatio || 1);
+    const k = Math.min(aw / pw, ah / ph, full);
+    const c = $('preview');
+    c.style.width = `${Math.max(1, Math.floor(pw * k))}px`;
+    c.style.height = `${Math.max(1, Math.floor(ph * k))}px`;
+    drawOverlay();
+  }
+  let resizeTimer = null;
+  async function sharpen() {
+    if (!photo || photo.preview.factor <= 1) return;
+    const want = sideForWindow();
+    if (want <= Math.max(photo.preview.width, photo.preview.height) * 1.02) return;
+    try {
+      const info = await (await api(`/api/photo/${photo.id}/resize?side=${want}`, { method: 'POST' })).json();
+      if (!photo || info.id !== photo.id) return;
+      await loadPreview(info);
+      await loadFaceMaps(faceIdx);
+      studio.photo = info;
+      studio.resizes++;
+      $('hint').textContent = `${info.width}×${info.height}, preview ${info.preview.width}×${info.preview.height}`;
+      drawNow();
+    } catch (e) { fail('cannot resize the preview', e); }
+  }
+  addEventListener('resize', () => {
+    fitPreview();
+    clearTimeout(resizeTimer);
+    resizeTimer = setTimeout(sharpen, 250);
+  });
 
   async function copyLight(f) {
     if (!photo) return status('open a photo first, then copy another photo’s light onto it', 'error');
@@ -448,23 +659,56 @@
       status(`light copied from ${f.name}`);
     } catch (e) { fail(`cannot copy the light of ${f.name}`, e); }
   }
-  async function lightWithHdr(f) {
+  // `keepEdits`: the HDR turned again (the lights, fill and warmth on top of it stay).
+  async function lightWithHdr(f, yaw = Number($('hdryaw').value) || 0, keepEdits = false) {
     if (!photo) return status('open a photo first, then light it with an HDR', 'error');
     status(`projecting ${f.name}…`, 'busy');
     try {
-      const yaw = Number($('hdryaw').value) || 0;
       const res = await api(`/api/photo/${photo.id}/face/${faceIdx}/hdr?yaw=${yaw}&intensity=auto`, { method: 'POST', body: f });
+      const { sh } = await res.json();
+      hdrFile = f;
+      const next = keepEdits ? copy() : fresh(sh);
+      next.base = SH.clone(sh);
+      next.hdr = { kind: 'upload', name: f.name, yaw };
+      if (!keepEdits) selectedLight = -1;
+      commit(next);
+      studio.hdrs++;
+      status(`lit by ${f.name} (turned ${yaw}°)`);
+    } catch (e) { fail(`cannot use ${f.name}`, e); }
+  }
+  $('hdryaw').addEventListener('change', () => {
+    const yaw = Number($('hdryaw').value) || 0;
+    const h = state.hdr;
+    if (!h) return status('the turn applies to the next HDR you choose or load');
+    if (h.kind === 'preset') {
+      const next = copy();
+      next.base = hdrPresetBase(h.name, yaw);
+      next.hdr.yaw = yaw;
+      commit(next);
+      status(`${h.name} turned ${yaw}°`);
+    } else if (hdrFile && hdrFile.name === h.name) lightWithHdr(hdrFile, yaw, true);
+    else status(`load ${h.name} again to turn it (an HDR is not kept across a reload)`, 'error');
+  });
+  async function loadLightingFile(f) {
+    if (!photo) return status('open a photo first, then load a lighting file for it', 'error');
+    status(`reading ${f.name}…`, 'busy');
+    try {
+      const res = await api(`/api/photo/${photo.id}/face/${faceIdx}/light`, {
+        method: 'POST', headers: { 'content-type': 'application/json' }, body: f,
+      });
       const { sh } = await res.json();
       selectedLight = -1;
       commit(fresh(sh));
-      status(`lit by ${f.name} (yaw ${yaw}°)`);
-    } catch (e) { fail(`cannot use ${f.name}`, e); }
+      status(`lighting loaded from ${f.name}`);
+    } catch (e) { fail(`cannot load ${f.name}`, e); }
   }
 
   const isHdr = (f) => /\.(hdr|exr)$/i.test(f.name);
-  $('open').addEventListener('change', (e) => { const f = e.target.files[0]; e.target.value = ''; if (f) (isHdr(f) ? lightWithHdr(f) : openPhoto(f)); });
+  $('open').addEventListener('change', (e) => { const f = e.target.files[0]; e.target.value = ''; if (f) (isHdr(f) ? lightWithHdr(f) : isLighting(f) ? loadLightingFile(f) : openPhoto(f)); });
   $('reference').addEventListener('change', (e) => { const f = e.target.files[0]; e.target.value = ''; if (f) copyLight(f); });
   $('hdr').addEventListener('change', (e) => { const f = e.target.files[0]; e.target.value = ''; if (f) lightWithHdr(f); });
+  $('lightfile').addEventListener('change', (e) => { const f = e.target.files[0]; e.target.value = ''; if (f) loadLightingFile(f); });
+  const isLighting = (f) => /\.json$/i.test(f.name);
 
   // Drops: an HDR lights the photo; a photo dropped on "Copy light" lends its light; any other
   // photo is opened.
@@ -474,6 +718,7 @@
     const f = e.dataTransfer.files[0];
     if (!f) return;
     if (isHdr(f)) lightWithHdr(f);
+    else if (isLighting(f)) loadLightingFile(f);
     else if (e.target.closest && e.target.closest('#refbox, #spherebox')) copyLight(f);
     else openPhoto(f);
   });
@@ -499,6 +744,16 @@
     return [((ev.clientX - r.left) / r.width) * overlay.width, ((ev.clientY - r.top) / r.height) * overlay.height];
   }
   $('brush').addEventListener('change', () => overlay.classList.toggle('brush', $('brush').checked));
+  // A click on a face's box edits that face (when not painting).
+  overlay.addEventListener('click', (ev) => {
+    if ($('brush').checked || !photo || photo.faces.length < 2) return;
+    const i = faceAt(toPreviewPx(ev));
+    if (i >= 0 && i !== faceIdx) selectFace(i, false).catch((e) => fail('cannot select the face', e));
+  });
+  overlay.addEventListener('pointermove', (ev) => {
+    if (stroke || $('brush').checked || !photo || photo.faces.length < 2) { overlay.classList.remove('pick'); return; }
+    overlay.classList.toggle('pick', faceAt(toPreviewPx(ev)) >= 0);
+  });
   overlay.addEventListener('pointerdown', (ev) => {
     if (!$('brush').checked || !photo) return;
     const r = overlay.getBoundingClientRect();
@@ -566,22 +821,23 @@
       const res = await api(`/api/photo/${photo.id}/face/${faceIdx}/export`, {
         method: 'POST', headers: { 'content-type': 'application/json' }, body: JSON.stringify({ sh, repair: $('repair').value }),
       });
-      const disp = res.headers.get('content-disposition') || '';
-      const name = (disp.match(/filename="([^"]+)"/) || [null, 'relit.png'])[1];
+      const fileName = (r, fallback) => ((r.headers.get('content-disposition') || '').match(/filename="([^"]+)"/) || [null, fallback])[1];
+      const name = fileName(res, 'relit.png');
       download(await res.blob(), name);
       // The lighting file: `relight apply PHOTO lighting.json --intensity 1` makes the same photo.
       const lf = await api(`/api/photo/${photo.id}/face/${faceIdx}/lighting`, {
         method: 'POST', headers: { 'content-type': 'application/json' }, body: JSON.stringify({ sh }),
       });
-      download(await lf.blob(), 'lighting.json');
-      status(`exported ${name} and lighting.json`);
+      const lname = fileName(lf, 'lighting.json');
+      download(await lf.blob(), lname);
+      status(`exported ${name} and ${lname}`);
     } catch (e) { fail('cannot export', e); }
   }
   $('export').addEventListener('click', exportNow);
 
   // ---------- for tests and measurements ----------
   const studio = {
-    frames: 0, loads: 0, brushes: 0, timings: {}, lastError: null, photo: null,
+    frames: 0, loads: 0, brushes: 0, resizes: 0, hdrs: 0, timings: {}, lastError: null, photo: null,
     get state() { return state; },
     finalSh: () => finalSh(),
     estimate: () => estimate(),
@@ -606,8 +862,15 @@
       preview = new Preview($('preview'), vs, fs);
       drawSphere(finalSh());
       syncControls(finalSh());
-      const init = await (await api('/api/initial')).json();
-      if (init) await showPhoto(init, performance.now());
+      // A reload: the photo that was open, if the server still has it (with the edit saved for
+      // it); else the photo given on the command line.
+      let info = null, last = null;
+      try { last = localStorage.getItem(LAST_KEY); } catch (_) { /* no storage */ }
+      if (last && /^[0-9a-f]{32}$/.test(last)) {
+        try { info = await (await api(`/api/photo/${last}`)).json(); } catch (_) { info = null; }
+      }
+      if (!info) info = await (await api('/api/initial')).json();
+      if (info) await showPhoto(info, performance.now(), true);
       studio.ready = true;
     } catch (e) { fail('cannot start the editor', e); }
   })();

@@ -37,9 +37,20 @@ const SH = (() => {
   }
 
   // A distant light from direction d: E(n) ~ intensity * colour * max(n.d, 0) (eq. 14-16).
-  function light(d, color, intensity) {
+  // `softness` > 0 (degrees) makes it a round area light of that angular radius with the same
+  // power, as relight_sh::lights::Light::Disc: its bands are the directional light's times the
+  // cap's zonal factors pi sin^2(a) / Omega (l = 1) and pi cos(a) sin^2(a) / Omega (l = 2),
+  // Omega = 2 pi (1 - cos a).
+  function capFactors(softness) {
+    if (!(softness > 0)) return [1, 1, 1];
+    const a = (Math.min(softness, 180) * Math.PI) / 180, s = Math.sin(a), c = Math.cos(a);
+    const omega = 2 * Math.PI * (1 - c);
+    return [1, (Math.PI * s * s) / omega, (Math.PI * c * s * s) / omega];
+  }
+  function light(d, color, intensity, softness = 0) {
     const b = basis(normalize(d));
-    return b.map((bi, i) => color.map((c) => A[BAND[i]] * bi * c * intensity));
+    const z = capFactors(softness);
+    return b.map((bi, i) => color.map((c) => A[BAND[i]] * z[BAND[i]] * bi * c * intensity));
   }
 
   // A uniform environment that adds `level` to E everywhere.

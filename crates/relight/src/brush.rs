@@ -12,6 +12,15 @@
 //! in f64 by `relight_sh::linalg::cholesky_solve`. The strokes' pixels and the rest each carry a fixed
 //! total weight, so a small stroke is not drowned by the rest of the face; λ keeps the solve
 //! defined when the stroke's normals do not span all directions.
+//!
+//! A least-squares fit of a few face normals says nothing about the directions it did not see,
+//! and a strong wish on one cheek used to be met by a map that dips below zero at grazing
+//! normals — the side of the nose, the jaw line, the rim of the lit sphere — which the ratio
+//! image shows as black (I′ = I · max(E″, 0)/E). So the map is also kept, on every direction of
+//! the sphere, at or above a floor: `FLOOR` times the smallest factor asked for (at most 1) times
+//! the map now on screen (never below 0). Where the plain solve goes under it, those directions
+//! join the fit as targets at the floor, with a weight that grows until the floor holds (a few
+//! rounds of an active-set penalty); a stroke whose plain solve stays above it is unchanged.
 
 use relight_sh::linalg::cholesky_solve;
 use relight_sh::{basis, ShRgb, SH_COUNT};
@@ -57,6 +66,27 @@ const W_KEEP: f64 = 0.35;
 const LAMBDA: f64 = 1e-3;
 /// Pixels of the rest of the face used (a regular subsample; the map is smooth).
 const MAX_KEEP: usize = 20_000;
+/// The floor of the new map, as a share of the map now on screen (see the module doc).
+pub const FLOOR: f64 = 0.5;
+/// Directions on which the floor is kept (a Fibonacci sphere).
+const FLOOR_DIRECTIONS: usize = 400;
+/// Rounds of the active-set penalty; the weight of a direction doubles each round it is violated.
+const FLOOR_ROUNDS: usize = 40;
+/// Start weight of one floor direction, relative to the stroke's total weight.
+const W_FLOOR: f64 = 0.05;
+
+/// `n` directions spread evenly over the whole sphere.
+fn sphere_directions(n: usize) -> Vec<[f32; 3]> {
+    let g = std::f64::consts::PI * (3.0 - 5f64.sqrt());
+    (0..n)
+        .map(|k| {
+            let y = 1.0 - 2.0 * (k as f64 + 0.5) / n as f64;
+            let r = (1.0 - y * y).max(0.0).sqrt();
+            let t = g * k as f64;
+            [(t.cos() * r) as f32, y as f32, (t.sin() * r) as f32]
+        })
+        .collect()
+}
 
 fn dist2_to_segment(p: [f32; 2], a: [f32; 2], b: [f32; 2]) -> f32 {
     let (dx, dy) = (b[0] - a[0], b[1] - a[1]);
@@ -196,9 +226,65 @@ pub fn solve(face: Surface<'_>, current: &ShRgb, strokes: &[Stroke]) -> Result<S
             r[i][ch] += lambda * cur[i][ch];
         }
     }
-    let c = cholesky_solve(&a, &r, SH_COUNT)
-        .ok_or(BrushError::Invalid("the strokes give no usable system"))?;
-    let out = ShRgb(c.map(|v| v.map(|x| x as f32)));
+
+    // The floor: on every direction, at least FLOOR × (the smallest factor, at most 1) × E′.
+    let least = strokes
+        .iter()
+        .flat_map(|s| s.factor)
+        .fold(1.0f32, f32::min) as f64;
+    let dirs: Vec<[f32; SH_COUNT]> = sphere_directions(FLOOR_DIRECTIONS)
+        .into_iter()
+        .map(basis)
+        .collect();
+    let floor: Vec<[f64; 3]> = dirs
+        .iter()
+        .map(|b| eval(b).map(|e| FLOOR * least * e.max(0.0)))
+        .collect();
+    let w0 = W_FLOOR * W_STROKE;
+    let mut out = [[0.0f64; 3]; SH_COUNT];
+    for ch in 0..3 {
+        // Per channel: the floor's active directions differ between channels.
+        let mut weight = vec![0.0f64; dirs.len()];
+        let mut c = [0.0f64; SH_COUNT];
+        for _ in 0..FLOOR_ROUNDS {
+            let mut ac = a;
+            let mut rc = [[0.0f64; 3]; SH_COUNT];
+            for (o, ri) in rc.iter_mut().zip(&r) {
+                o[0] = ri[ch];
+            }
+            for ((b, f), w) in dirs.iter().zip(&floor).zip(&weight) {
+                if *w == 0.0 {
+                    continue;
+                }
+                for i in 0..SH_COUNT {
+                    let bi = b[i] as f64 * w;
+                    rc[i][0] += bi * f[ch];
+                    for j in 0..SH_COUNT {
+                        ac[i][j] += bi * b[j] as f64;
+                    }
+                }
+            }
+            let x = cholesky_solve(&ac, &rc, SH_COUNT)
+                .ok_or(BrushError::Invalid("the strokes give no usable system"))?;
+            c = x.map(|v| v[0]);
+            let mut violated = false;
+            for ((b, f), w) in dirs.iter().zip(&floor).zip(weight.iter_mut()) {
+                let e: f64 = b.iter().zip(&c).map(|(bi, ci)| *bi as f64 * ci).sum();
+                // A small tolerance: the penalty meets the floor from below, never exactly.
+                if e < f[ch] - 1e-3 * f[ch].abs().max(1e-6) {
+                    *w = if *w == 0.0 { w0 } else { *w * 2.0 };
+                    violated = true;
+                }
+            }
+            if !violated {
+                break;
+            }
+        }
+        for (o, ci) in out.iter_mut().zip(&c) {
+            o[ch] = *ci;
+        }
+    }
+    let out = ShRgb(out.map(|v| v.map(|x| x as f32)));
     if !out.is_finite() {
         return Err(BrushError::Invalid("the solve did not converge"));
     }
@@ -326,5 +412,48 @@ mod tests {
             solve(surface(&face), &cur, &[]),
             Err(BrushError::Invalid(_))
         ));
+    }
+
+    /// The lowest value of `sh` over the whole sphere, per channel, relative to `cur` there.
+    fn lowest_share(sh: &ShRgb, cur: &ShRgb) -> f32 {
+        sphere_directions(4000)
+            .into_iter()
+            .map(|d| {
+                let (e, c) = (sh.eval(d), cur.eval(d));
+                (0..3)
+                    .filter(|&ch| c[ch] > 1e-3)
+                    .map(|ch| e[ch] / c[ch])
+                    .fold(f32::MAX, f32::min)
+            })
+            .fold(f32::MAX, f32::min)
+    }
+
+    #[test]
+    fn a_strong_stroke_never_turns_the_map_black() {
+        // A face lit from the front and a bit from the left, a strong "brighter" stroke on the
+        // left cheek: the plain least-squares answer dips below zero at grazing normals (the
+        // black outline on the nose wing, the black crescent on the sphere).
+        let face = sphere();
+        let mut cur = ambient(0.3);
+        cur.0[2] = [0.5; 3];
+        cur.0[3] = [-0.2; 3];
+        for (points, factor) in [
+            (vec![[10.0 + 14.0, 20.0 + 24.0], [10.0 + 14.0, 20.0 + 40.0]], 1.8),
+            (vec![[10.0 + 12.0, 20.0 + 32.0]], 2.0),
+            (vec![[10.0 + 50.0, 20.0 + 30.0], [10.0 + 52.0, 20.0 + 36.0]], 0.55),
+        ] {
+            let stroke = Stroke {
+                points,
+                radius: 5.0,
+                factor: [factor; 3],
+            };
+            let new = solve(surface(&face), &cur, &[stroke]).unwrap();
+            let low = lowest_share(&new, &cur);
+            let floor = (FLOOR as f32) * factor.min(1.0);
+            assert!(
+                low >= floor * 0.97,
+                "factor {factor}: the map falls to {low} of the old one somewhere (floor {floor})"
+            );
+        }
     }
 }

@@ -91,7 +91,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
                 .as_ref()
                 .map(|p| p.display().to_string())
                 .unwrap_or_default();
-            app.open_initial(bytes)
+            app.open_initial(bytes, &name)
                 .await
                 .with_context(|| format!("cannot open {name}"))?;
         }

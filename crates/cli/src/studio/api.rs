@@ -2,8 +2,10 @@
 //!
 //! | route | body → answer |
 //! | --- | --- |
-//! | `POST /api/photo?back=dark` | photo bytes → faces, their estimated coefficients (eq. 16) and the preview size |
+//! | `POST /api/photo?back=dark&side=N&name=F` | photo bytes → faces, their estimated coefficients (eq. 16) and the preview size |
 //! | `GET /api/initial` | the photo given on the command line (as above) or `null` |
+//! | `GET /api/photo/{id}` | an open photo (as above; a page reloaded finds its photo again) |
+//! | `POST /api/photo/{id}/resize?side=N` | the preview rebuilt at another size (the window grew) → as above |
 //! | `GET /api/photo/{id}/preview` | the photo at preview size, 8-bit sRGB RGBA |
 //! | `GET /api/photo/{id}/face/{n}/maps` | normals and mask over the face's preview window, f32 RGBA |
 //! | `POST /api/photo/{id}/face/{n}/brush` | `{sh, strokes}` → `{sh}` (regularized least squares) |
@@ -11,6 +13,7 @@
 //! | `POST /api/photo/{id}/face/{n}/hdr?yaw=0&intensity=auto` | .hdr / .exr → `{sh}` |
 //! | `POST /api/photo/{id}/face/{n}/export` | `{sh, repair}` → the relit photo at full resolution (eq. 8 / 13, `relight apply`'s code) |
 //! | `POST /api/photo/{id}/face/{n}/lighting` | `{sh}` → the lighting file (`relight apply PHOTO FILE --intensity 1` gives the same photo) |
+//! | `POST /api/photo/{id}/face/{n}/light` | a lighting file → `{sh}`, as `relight apply PHOTO FILE --intensity 1` lights the face |
 //!
 //! Heavy work runs on the blocking pool so concurrent requests don't stall the server. Ids are
 //! random and only ever map keys; nothing from a client becomes a path.
@@ -33,7 +36,7 @@ use relight::{BackMode, RepairMode, ShRgb, SH_COUNT};
 
 use super::engine::{AnalyzeOptions, KeepLook, StudioError};
 use super::preview::{self, FacePreview};
-use super::store::Entry;
+use super::store::{safe_stem, Entry};
 use super::App;
 
 impl IntoResponse for StudioError {
@@ -50,6 +53,8 @@ pub fn routes() -> Router<App> {
     Router::new()
         .route("/api/initial", get(initial))
         .route("/api/photo", post(upload_photo))
+        .route("/api/photo/{id}", get(photo_info))
+        .route("/api/photo/{id}/resize", post(resize))
         .route("/api/photo/{id}/preview", get(preview_rgba))
         .route("/api/photo/{id}/face/{n}/maps", get(face_maps))
         .route("/api/photo/{id}/face/{n}/brush", post(brush_solve))
@@ -57,6 +62,7 @@ pub fn routes() -> Router<App> {
         .route("/api/photo/{id}/face/{n}/hdr", post(hdr))
         .route("/api/photo/{id}/face/{n}/export", post(export))
         .route("/api/photo/{id}/face/{n}/lighting", post(lighting))
+        .route("/api/photo/{id}/face/{n}/light", post(load_light))
 }
 
 fn body(b: Result<Bytes, BytesRejection>, limit: usize) -> ApiResult<Bytes> {
@@ -106,14 +112,15 @@ fn new_id() -> ApiResult<String> {
     Ok(b.iter().map(|x| format!("{x:02x}")).collect())
 }
 
-/// Analyses `bytes` (one library call), builds the preview and keeps both; returns the id.
-pub async fn analyze_and_store(app: &App, bytes: Vec<u8>) -> ApiResult<String> {
+/// Analyses `bytes` (one library call), builds the preview and keeps both under the name
+/// `name` (a file name; its safe stem names the exports); returns the id.
+pub async fn analyze_and_store(app: &App, bytes: Vec<u8>, name: &str) -> ApiResult<String> {
     let opts = AnalyzeOptions {
         max_pixels: app.limits.max_pixels,
         max_side: app.limits.max_side,
         back: BackMode::Dark,
     };
-    store_analysis(app, bytes.into(), opts, app.limits.preview_side).await
+    store_analysis(app, bytes.into(), opts, app.limits.preview_side, name).await
 }
 
 /// The preview's longest side the page asks for (`side`, its canvas in device pixels): at most
@@ -134,15 +141,21 @@ async fn store_analysis(
     bytes: Bytes,
     opts: AnalyzeOptions,
     side: u32,
+    name: &str,
 ) -> ApiResult<String> {
     let engine = app.engine.clone();
+    let name = safe_stem(name);
     let entry = blocking(move || {
         let analysis = engine.analyze(&bytes, &opts)?;
         if analysis.faces.is_empty() {
             return Err(StudioError::NoFace);
         }
         let preview = preview::build(&analysis, side);
-        Ok(Entry { analysis, preview })
+        Ok(Entry {
+            analysis: Arc::new(analysis),
+            preview,
+            name,
+        })
     })
     .await?;
     let id = new_id()?;
@@ -177,6 +190,7 @@ fn photo_json(id: &str, e: &Entry) -> Value {
         .collect();
     json!({
         "id": id,
+        "name": e.name,
         "width": a.width,
         "height": a.height,
         "preview": { "width": e.preview.width, "height": e.preview.height, "factor": e.preview.factor },
@@ -212,7 +226,40 @@ async fn upload_photo(
     let opts = options(&app, &q)?;
     let side = preview_side(&app, &q)?;
     let bytes = body(b, app.limits.max_upload_bytes)?;
-    let id = store_analysis(&app, bytes, opts, side).await?;
+    let name = q.get("name").map(String::as_str).unwrap_or("photo");
+    let id = store_analysis(&app, bytes, opts, side, name).await?;
+    Ok(Json(photo_json(&id, &*entry(&app, &id)?)))
+}
+
+async fn photo_info(State(app): State<App>, Path(id): Path<String>) -> ApiResult<Json<Value>> {
+    Ok(Json(photo_json(&id, &*entry(&app, &id)?)))
+}
+
+/// The preview of an open photo at another size (`side`, as for an upload): the page asks when
+/// its window grew past the preview it has. The analysis is shared, not redone.
+async fn resize(
+    State(app): State<App>,
+    Path(id): Path<String>,
+    Query(q): Query<HashMap<String, String>>,
+) -> ApiResult<Json<Value>> {
+    let side = preview_side(&app, &q)?;
+    let e = entry(&app, &id)?;
+    let analysis = e.analysis.clone();
+    let name = e.name.clone();
+    let next = blocking(move || {
+        let preview = preview::build(&analysis, side);
+        Ok(Entry {
+            analysis,
+            preview,
+            name,
+        })
+    })
+    .await?;
+    if !app.store.replace(&id, next) {
+        return Err(StudioError::NotFound(
+            "this photo is no longer open: open it again".into(),
+        ));
+    }
     Ok(Json(photo_json(&id, &*entry(&app, &id)?)))
 }
 
@@ -401,12 +448,44 @@ async fn lighting(
             (header::CONTENT_TYPE, "application/json".to_string()),
             (
                 header::CONTENT_DISPOSITION,
-                "attachment; filename=\"lighting.json\"".to_string(),
+                format!("attachment; filename=\"{}-lighting.json\"", e.name),
             ),
         ],
         text,
     )
         .into_response())
+}
+
+/// A lighting file read back: the target map `relight apply PHOTO FILE --intensity 1` lights
+/// face `n` with (the file's light times the face's skin tint), so a file exported by the
+/// studio gives back the lighting it was exported from. Files that name an HDR by path are
+/// refused: nothing a client sends becomes a path (the HDR itself can be loaded instead).
+async fn load_light(
+    State(app): State<App>,
+    Path((id, n)): Path<(String, usize)>,
+    b: Result<Bytes, BytesRejection>,
+) -> ApiResult<Json<Value>> {
+    let b = body(b, app.limits.max_upload_bytes)?;
+    if b.len() > relight::lighting::MAX_FILE_BYTES {
+        return Err(StudioError::TooLarge(format!(
+            "a lighting file is at most {} bytes",
+            relight::lighting::MAX_FILE_BYTES
+        )));
+    }
+    let text = std::str::from_utf8(&b)
+        .map_err(|_| StudioError::BadInput("a lighting file is JSON text (UTF-8)".into()))?;
+    let file = relight::lighting::parse(text)
+        .map_err(|e| StudioError::BadInput(format!("not a lighting file: {e}")))?;
+    let light = file.resolve(|env| {
+        Err(StudioError::BadInput(format!(
+            "this lighting file names the environment {:?} by its path: load that HDR itself",
+            env.path
+        )))
+    })?;
+    let e = entry(&app, &id)?;
+    face_of(&e, n)?;
+    let sh = light.scale_rgb(e.analysis.faces[n].tint);
+    Ok(Json(json!({ "sh": sh_json(&sh) })))
 }
 
 async fn export(
@@ -431,8 +510,9 @@ async fn export(
     let e = entry(&app, &id)?;
     face_of(&e, n)?;
     let engine = app.engine.clone();
+    let name = e.name.clone();
     let out = blocking(move || engine.export(&e.analysis, n, &sh, repair)).await?;
-    let disposition = format!("attachment; filename=\"relit.{}\"", out.ext);
+    let disposition = format!("attachment; filename=\"{name}-relit.{}\"", out.ext);
     Ok((
         [
             (header::CONTENT_TYPE, out.mime.to_string()),

@@ -59,11 +59,22 @@ pub const HDR_PRESETS_JS: &str = include_str!("../../web/hdr_presets.js");
 
 const INDEX: &str = include_str!("../../web/index.html");
 
+/// Where browsers look for the page's icon by themselves (served without the token).
+pub const FAVICON_PATH: &str = "/favicon.ico";
+
+/// The icon: a lit sphere, as SVG (browsers take an SVG under any name when its type says so).
+const FAVICON: &str = include_str!("../../web/favicon.svg");
+
 /// The asset routes.
 pub fn routes() -> Router<App> {
     Router::new()
         .route("/", get(index))
+        .route(FAVICON_PATH, get(favicon))
         .route("/assets/{name}", get(asset))
+}
+
+async fn favicon() -> Response {
+    ([(header::CONTENT_TYPE, "image/svg+xml")], FAVICON).into_response()
 }
 
 /// The page, with the token written into its asset URLs and a meta tag for the API calls.

@@ -5,6 +5,8 @@
 //!   `x-relight-token` header (API calls from the page) or the `token` query parameter (the page
 //!   and its assets). No cookie: cookies of `127.0.0.1` are shared by every port, so another
 //!   local server could read or plant one.
+//!   The one exception is `/favicon.ico`, which browsers fetch by themselves without it: the
+//!   same small icon for every server, nothing of the user's.
 //! * **Host.** A web page on another site can make a victim's browser resolve its own domain to
 //!   127.0.0.1 (DNS rebinding) and then talk to this server as "same origin". Such a request
 //!   carries that domain in `Host`, so only IP literals and `localhost`, with this server's port,
@@ -135,7 +137,11 @@ pub async fn guard(State(app): State<App>, req: Request, next: Next) -> Response
         Some(h) if host_allowed(&h, app.addr) => {}
         _ => return refuse(StatusCode::FORBIDDEN, "this Host is not allowed"),
     }
+    // The browser asks for the icon on its own, without the token; the icon is public (it is
+    // the same for every server), so it is the one thing served without it.
+    let public = req.uri().path() == super::assets::FAVICON_PATH;
     match token_of(&req) {
+        _ if public => {}
         Some(t) if app.token.matches(&t) => {}
         _ => return refuse(StatusCode::UNAUTHORIZED, "missing or wrong access token"),
     }

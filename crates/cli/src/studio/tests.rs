@@ -533,3 +533,159 @@ const HDR_NAMES: &[&str] = &[
     "dawn",
     "night",
 ];
+
+#[tokio::test]
+async fn the_favicon_needs_no_token_but_the_host_check_stays() {
+    let app = app();
+    let r = req("GET", "/favicon.ico", ()).body(Body::empty()).unwrap();
+    let (s, b) = send(&app, r).await;
+    assert_eq!(s, StatusCode::OK);
+    assert!(String::from_utf8_lossy(&b).contains("<svg"));
+    let r = Request::builder()
+        .uri("/favicon.ico")
+        .header("host", "evil.example:40123")
+        .body(Body::empty())
+        .unwrap();
+    assert_eq!(send(&app, r).await.0, StatusCode::FORBIDDEN);
+    // Only that exact path: the rest still needs the token.
+    for uri in ["/favicon.ico/../api/initial", "/favicon.icox", "/assets/favicon.ico"] {
+        let r = req("GET", uri, ()).body(Body::empty()).unwrap();
+        assert_eq!(send(&app, r).await.0, StatusCode::UNAUTHORIZED, "{uri}");
+    }
+}
+
+#[tokio::test]
+async fn the_store_forgets_the_least_recently_used_and_keeps_the_initial_photo() {
+    let app = app_with(Limits {
+        max_photos: 3,
+        ..Limits::default()
+    });
+    app.open_initial(b"FAKE 20 20".to_vec(), "start.png")
+        .await
+        .unwrap();
+    let mut ids = Vec::new();
+    for i in 0..5 {
+        let (s, v) = upload(&app, &format!("FAKE {} 20", 20 + i)).await;
+        assert_eq!(s, StatusCode::OK);
+        ids.push(v["id"].as_str().unwrap().to_string());
+        // The first upload is used all along (the page keeps editing it).
+        let (s, _) = get(&app, &format!("/api/photo/{}", ids[0])).await;
+        assert_eq!(s, StatusCode::OK, "upload {i}");
+    }
+    let (s, v) = get(&app, "/api/initial").await;
+    assert_eq!(s, StatusCode::OK);
+    let v: Value = serde_json::from_slice(&v).unwrap();
+    assert_eq!(v["name"], "start", "the photo given on the command line is kept: {v}");
+    let (s, _) = get(&app, &format!("/api/photo/{}", ids[4])).await;
+    assert_eq!(s, StatusCode::OK, "the newest is open");
+    for old in &ids[1..4] {
+        let (s, _) = get(&app, &format!("/api/photo/{old}")).await;
+        assert_eq!(s, StatusCode::NOT_FOUND, "the least recently used are forgotten");
+    }
+}
+
+#[tokio::test]
+async fn a_preview_can_be_rebuilt_larger_without_a_new_analysis() {
+    let app = app();
+    let r = authed("POST", "/api/photo?side=256")
+        .body(Body::from("FAKE 1000 600"))
+        .unwrap();
+    let (s, b) = send(&app, r).await;
+    assert_eq!(s, StatusCode::OK);
+    let v: Value = serde_json::from_slice(&b).unwrap();
+    let id = v["id"].as_str().unwrap();
+    assert_eq!(v["preview"]["factor"], 4);
+    let r = authed("POST", &format!("/api/photo/{id}/resize?side=1000"))
+        .body(Body::empty())
+        .unwrap();
+    let (s, b) = send(&app, r).await;
+    assert_eq!(s, StatusCode::OK, "{}", String::from_utf8_lossy(&b));
+    let w: Value = serde_json::from_slice(&b).unwrap();
+    assert_eq!(w["id"], id);
+    assert_eq!(w["preview"]["factor"], 1);
+    assert_eq!(w["preview"]["width"], 1000);
+    let (_, rgba) = get(&app, &format!("/api/photo/{id}/preview")).await;
+    assert_eq!(rgba.len(), 1000 * 600 * 4);
+    let (_, maps) = get(&app, &format!("/api/photo/{id}/face/0/maps")).await;
+    assert_eq!(maps.len(), 300 * 300 * 20);
+    let r = authed("POST", "/api/photo/0123/resize?side=1000")
+        .body(Body::empty())
+        .unwrap();
+    assert_eq!(send(&app, r).await.0, StatusCode::NOT_FOUND);
+}
+
+#[tokio::test]
+async fn exports_are_named_after_the_photo_and_lighting_files_load_back() {
+    let app = app();
+    let r = authed("POST", "/api/photo?name=My%20Portrait%20%22x%22.jpg")
+        .body(Body::from("FAKE 64 64"))
+        .unwrap();
+    let (_, b) = send(&app, r).await;
+    let v: Value = serde_json::from_slice(&b).unwrap();
+    let id = v["id"].as_str().unwrap().to_string();
+    let mut sh = v["faces"][0]["sh"].clone();
+    sh[3] = serde_json::json!([0.1, -0.2, 0.3]);
+    let res = app
+        .router()
+        .oneshot(
+            authed("POST", &format!("/api/photo/{id}/face/0/export"))
+                .body(Body::from(serde_json::json!({ "sh": sh }).to_string()))
+                .unwrap(),
+        )
+        .await
+        .unwrap();
+    assert_eq!(
+        res.headers()["content-disposition"],
+        "attachment; filename=\"My_Portrait__x_-relit.png\""
+    );
+    let res = app
+        .router()
+        .oneshot(
+            authed("POST", &format!("/api/photo/{id}/face/0/lighting"))
+                .body(Body::from(serde_json::json!({ "sh": sh }).to_string()))
+                .unwrap(),
+        )
+        .await
+        .unwrap();
+    assert_eq!(
+        res.headers()["content-disposition"],
+        "attachment; filename=\"My_Portrait__x_-lighting.json\""
+    );
+    let file = axum::body::to_bytes(res.into_body(), usize::MAX)
+        .await
+        .unwrap();
+    // Loaded back, the file gives the map it was exported from (times the tint it was divided by).
+    let r = authed("POST", &format!("/api/photo/{id}/face/0/light"))
+        .body(Body::from(file))
+        .unwrap();
+    let (s, b) = send(&app, r).await;
+    assert_eq!(s, StatusCode::OK, "{}", String::from_utf8_lossy(&b));
+    let back: Value = serde_json::from_slice(&b).unwrap();
+    for i in 0..9 {
+        for c in 0..3 {
+            let (x, y) = (
+                back["sh"][i][c].as_f64().unwrap(),
+                sh[i][c].as_f64().unwrap(),
+            );
+            assert!((x - y).abs() < 1e-5, "{i} {c}: {x} vs {y}");
+        }
+    }
+    // Lights in a file are resolved too; a path to an HDR is never followed.
+    let lights = r#"{"version": 1, "lights": [{"type": "directional", "direction": [0, 0, 1], "intensity": 1}]}"#;
+    let r = authed("POST", &format!("/api/photo/{id}/face/0/light"))
+        .body(Body::from(lights))
+        .unwrap();
+    let (s, b) = send(&app, r).await;
+    assert_eq!(s, StatusCode::OK, "{}", String::from_utf8_lossy(&b));
+    let env = r#"{"version": 1, "environment": {"path": "/etc/passwd"}}"#;
+    let r = authed("POST", &format!("/api/photo/{id}/face/0/light"))
+        .body(Body::from(env))
+        .unwrap();
+    let (s, b) = send(&app, r).await;
+    assert_eq!(s, StatusCode::BAD_REQUEST);
+    assert!(String::from_utf8_lossy(&b).contains("load that HDR itself"));
+    let r = authed("POST", &format!("/api/photo/{id}/face/0/light"))
+        .body(Body::from("not json"))
+        .unwrap();
+    assert_eq!(send(&app, r).await.0, StatusCode::BAD_REQUEST);
+}
