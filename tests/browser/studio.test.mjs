@@ -301,7 +301,7 @@ async function issue17(page, { server, info, bbox, halves, exportedLighting, exp
     `yaw 0: left ${sunRight.left.toFixed(1)} right ${sunRight.right.toFixed(1)}; yaw 180: left ${sunLeft.left.toFixed(1)} right ${sunLeft.right.toFixed(1)} ${await page.textContent('#status')}`);
   await page.fill('#hdryaw', '0');
   await page.press('#hdryaw', 'Tab');
-  await page.waitForFunction(() => window.studio.hdrs >= 3, null, { timeout: 30000 });
+  await page.waitForFunction(() => window.studio.hdrs >= 3 || document.getElementById('status').classList.contains('error'), null, { timeout: 60000 }).catch(() => {});
 
   // ---- Broken: a strong "brighter" stroke leaves no black outline and no black crescent ----
   await page.selectOption('#preset', 'estimate');

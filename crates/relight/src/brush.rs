@@ -228,10 +228,7 @@ pub fn solve(face: Surface<'_>, current: &ShRgb, strokes: &[Stroke]) -> Result<S
     }
 
     // The floor: on every direction, at least FLOOR × (the smallest factor, at most 1) × E′.
-    let least = strokes
-        .iter()
-        .flat_map(|s| s.factor)
-        .fold(1.0f32, f32::min) as f64;
+    let least = strokes.iter().flat_map(|s| s.factor).fold(1.0f32, f32::min) as f64;
     let dirs: Vec<[f32; SH_COUNT]> = sphere_directions(FLOOR_DIRECTIONS)
         .into_iter()
         .map(basis)
@@ -438,9 +435,15 @@ mod tests {
         cur.0[2] = [0.5; 3];
         cur.0[3] = [-0.2; 3];
         for (points, factor) in [
-            (vec![[10.0 + 14.0, 20.0 + 24.0], [10.0 + 14.0, 20.0 + 40.0]], 1.8),
+            (
+                vec![[10.0 + 14.0, 20.0 + 24.0], [10.0 + 14.0, 20.0 + 40.0]],
+                1.8,
+            ),
             (vec![[10.0 + 12.0, 20.0 + 32.0]], 2.0),
-            (vec![[10.0 + 50.0, 20.0 + 30.0], [10.0 + 52.0, 20.0 + 36.0]], 0.55),
+            (
+                vec![[10.0 + 50.0, 20.0 + 30.0], [10.0 + 52.0, 20.0 + 36.0]],
+                0.55,
+            ),
         ] {
             let stroke = Stroke {
                 points,

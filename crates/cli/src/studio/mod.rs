@@ -84,7 +84,11 @@ impl App {
 
     /// Analyses the photo given on the command line (`name`: its file name, which names the
     /// exports); the editor shows it when it loads.
-    pub async fn open_initial(&self, bytes: Vec<u8>, name: &str) -> Result<(), engine::StudioError> {
+    pub async fn open_initial(
+        &self,
+        bytes: Vec<u8>,
+        name: &str,
+    ) -> Result<(), engine::StudioError> {
         let id = api::analyze_and_store(self, bytes, name).await?;
         self.store.set_initial(id);
         Ok(())

@@ -548,7 +548,11 @@ async fn the_favicon_needs_no_token_but_the_host_check_stays() {
         .unwrap();
     assert_eq!(send(&app, r).await.0, StatusCode::FORBIDDEN);
     // Only that exact path: the rest still needs the token.
-    for uri in ["/favicon.ico/../api/initial", "/favicon.icox", "/assets/favicon.ico"] {
+    for uri in [
+        "/favicon.ico/../api/initial",
+        "/favicon.icox",
+        "/assets/favicon.ico",
+    ] {
         let r = req("GET", uri, ()).body(Body::empty()).unwrap();
         assert_eq!(send(&app, r).await.0, StatusCode::UNAUTHORIZED, "{uri}");
     }
@@ -575,12 +579,19 @@ async fn the_store_forgets_the_least_recently_used_and_keeps_the_initial_photo()
     let (s, v) = get(&app, "/api/initial").await;
     assert_eq!(s, StatusCode::OK);
     let v: Value = serde_json::from_slice(&v).unwrap();
-    assert_eq!(v["name"], "start", "the photo given on the command line is kept: {v}");
+    assert_eq!(
+        v["name"], "start",
+        "the photo given on the command line is kept: {v}"
+    );
     let (s, _) = get(&app, &format!("/api/photo/{}", ids[4])).await;
     assert_eq!(s, StatusCode::OK, "the newest is open");
     for old in &ids[1..4] {
         let (s, _) = get(&app, &format!("/api/photo/{old}")).await;
-        assert_eq!(s, StatusCode::NOT_FOUND, "the least recently used are forgotten");
+        assert_eq!(
+            s,
+            StatusCode::NOT_FOUND,
+            "the least recently used are forgotten"
+        );
     }
 }
 
