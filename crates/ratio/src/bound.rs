@@ -16,9 +16,11 @@
 //! `I′ = min(I · r, max(I, ρ_max · E′(n)))`, i.e. `r ← min(r, max(1, ρ_max E′(n) / I))`,
 //!
 //! per channel, where `ρ_max` is a high quantile of `ρ̂` over the skin the estimation trusted
-//! ([`max_albedo`]; one number for the three channels). Only skin is bounded: the map folds in
-//! the skin's albedo, so for teeth and the whites of the eyes a large `ρ̂` is their own albedo,
-//! not a wrong normal (bounded, the teeth on the lit side of a rotated face stayed grey).
+//! ([`max_albedo`]; one number for the three channels). The caller says which pixels are bounded:
+//! those whose albedo is never above the skin's (the library bounds skin, the nostrils and the
+//! brows). The map folds in the skin's albedo, so for teeth and the whites of the eyes a large
+//! `ρ̂` is their own albedo, not a wrong normal (bounded, the teeth on the lit side of a rotated
+//! face stayed grey).
 //! Darkening ratios and pixels the model explains are unchanged, and `E′ = E` still gives
 //! `I′ = I` (so a highlight stays as it is when the light does not change).
 

@@ -169,17 +169,19 @@ fn relight_face(
             std::borrow::Cow::Borrowed(&original)
         };
         if let Some(rho) = a.max_albedo_of(&face_pixels, opts.ratio.guard, q) {
-            // Skin, and beyond the face (ears, neck, hair under a head region): no albedo
-            // there is brighter than the face's brightest plausible skin, and the inflated
-            // normals turn edge-on at the silhouette, where E is small and the ratio large.
+            // Skin, the nostrils and the brows, and beyond the face (ears, neck, hair under a
+            // head region): no albedo there is brighter than the face's brightest plausible
+            // skin. The nostrils are skin in a cavity and the brows darker hair, but the mesh's
+            // normals there point down, where a low light's E′ is bright and E dark: unbounded,
+            // obama2.jpg's nostrils under sunset.exr came out 22× brighter, brighter than the
+            // bounded skin around them (an orange rim; docs/notes/head.md, item 5). The inflated normals of a head region turn edge-on at
+            // the silhouette, where E is small and the ratio large. Teeth and the whites of the
+            // eyes (in the lips' and eyes' labels) are brighter than skin: not bounded.
             let beyond_face = a.region_maps.is_some();
             let skin: Vec<bool> = maps
                 .region
                 .iter()
-                .map(|&r| {
-                    r == crate::Region::Skin as u8
-                        || (beyond_face && r == crate::Region::Outside as u8)
-                })
+                .map(|&r| bounded_region(r, beyond_face))
                 .collect();
             relight_ratio::bound_ratio(
                 &mut ratio,
@@ -283,4 +285,15 @@ fn relight_face(
         outliers: outcome.outliers,
         window: win,
     })
+}
+
+/// Whether the albedo bound ([`relight_ratio::bound_ratio`]) applies to a pixel of region `r`:
+/// the labels whose albedo is never above the face skin's (skin, nostrils, brows; `Outside`
+/// too when the region relit reaches beyond the face).
+fn bounded_region(r: u8, beyond_face: bool) -> bool {
+    use crate::Region;
+    r == Region::Skin as u8
+        || r == Region::Nostrils as u8
+        || r == Region::Brows as u8
+        || (beyond_face && r == Region::Outside as u8)
 }
