@@ -68,8 +68,10 @@ const LAMBDA: f64 = 1e-3;
 const MAX_KEEP: usize = 20_000;
 /// The floor of the new map, as a share of the map now on screen (see the module doc).
 pub const FLOOR: f64 = 0.5;
-/// Directions on which the floor is kept (a Fibonacci sphere).
-const FLOOR_DIRECTIONS: usize = 400;
+/// Directions on which the floor is kept (a Fibonacci sphere; dense enough that the map does not
+/// dip under the floor between them: with 400 a strong darkening stroke fell to 0.264 against a
+/// floor of 0.275 between the samples).
+const FLOOR_DIRECTIONS: usize = 1600;
 /// Rounds of the active-set penalty; the weight of a direction doubles each round it is violated.
 const FLOOR_ROUNDS: usize = 40;
 /// Start weight of one floor direction, relative to the stroke's total weight.
