@@ -20,5 +20,9 @@ echo "== estimating the light on data/astronaut.png"
 echo "== turning the environment 40 degrees"
 "$relight" rotate data/astronaut.png --yaw 40 -o out/astronaut-yaw40.png \
   --sphere out/astronaut-spheres.png --force
+echo "== a strong warm light from the left on the whole head, the original beside it"
+"$relight" edit data/astronaut.png --rotate 70 --add-light -1,0.3,0.5:#ffd2a0:1.0 --ambient -0.2 \
+  --region head --beside -o out/astronaut-side-light.png --force
 echo
-echo "wrote out/astronaut-yaw40.png, out/astronaut-spheres.png and out/astronaut-estimate.json"
+echo "wrote out/astronaut-side-light.png (before | after), out/astronaut-yaw40.png, out/astronaut-spheres.png"
+echo "and out/astronaut-estimate.json"

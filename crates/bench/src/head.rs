@@ -147,6 +147,31 @@ pub struct Summary {
     pub identity: Areas,
 }
 
+impl Summary {
+    /// The header of the table [`Summary`]'s `Display` rows make.
+    pub const HEADER: &'static str =
+        "task                 region    n |  whole   face   rest |  id.wh  id.fc  id.rs";
+}
+
+impl std::fmt::Display for Summary {
+    /// One row of the table: task, region, cases, then the relit and the identity medians.
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "{:<20} {:<6} {:>4} | {:>6.2} {:>6.2} {:>6.2} | {:>6.2} {:>6.2} {:>6.2}",
+            self.task,
+            self.region,
+            self.n,
+            self.relit.whole,
+            self.relit.face,
+            self.relit.rest,
+            self.identity.whole,
+            self.identity.face,
+            self.identity.rest
+        )
+    }
+}
+
 /// Everything a run measured.
 #[derive(Clone, Debug, Serialize)]
 pub struct HeadRun {

@@ -23,23 +23,13 @@ fn the_whole_head_takes_the_transferred_light() {
             .find(|s| s.task == task && s.region == region)
             .expect("summary")
     };
+    eprintln!("{}", Summary::HEADER);
     for s in &r.summaries {
-        eprintln!(
-            "{:<18} {:<5} n {:>2}: whole {:.2} face {:.2} rest {:.2} (identity {:.2} {:.2} {:.2})",
-            s.task,
-            s.region,
-            s.n,
-            s.relit.whole,
-            s.relit.face,
-            s.relit.rest,
-            s.identity.whole,
-            s.identity.face,
-            s.identity.rest
-        );
+        eprintln!("{s}");
     }
     let (tf, th) = (get("transfer", "face"), get("transfer", "head"));
-    // Measured (640², session 7): face region 19.98 whole / 26.82 face / 17.85 rest; head
-    // region 25.39 / 27.10 / 24.44; identity 17.71 / 17.66 / 17.76.
+    // Measured (640², session 7): face region 19.98 whole / 26.94 face / 17.85 rest; head
+    // region 25.40 / 27.29 / 24.44; identity 17.71 / 17.66 / 17.76.
     assert!(
         th.relit.rest > 24.0,
         "transfer, head region: rest of the head {:.2} dB",
@@ -59,7 +49,7 @@ fn the_whole_head_takes_the_transferred_light() {
     );
     let (rf, rh) = (get("rotation", "face"), get("rotation", "head"));
     // Rotation is where the whole head does not yet gain (docs/notes/head.md): measured face
-    // region 23.39 / 25.46 / 22.94, head region 22.79 / 25.25 / 21.68, identity 21.10 / 20.98 /
+    // region 23.42 / 25.57 / 22.94, head region 22.79 / 25.35 / 21.68, identity 21.10 / 20.98 /
     // 22.78. Both still beat the identity over the whole head and on the face.
     for s in [rf, rh] {
         assert!(

@@ -110,7 +110,9 @@ pub use analyze::{
 pub use error::{Error, Result};
 pub use geometry_files::{geometry_files, GeometryFiles};
 pub use io::{check_output, save_image, save_like, save_png, save_text, Encoded, LoadedPhoto};
-pub use render::{relight_faces, relight_faces_into, RelightJob, RelightOptions, Relit, RelitFace};
+pub use render::{
+    albedo_bounded, relight_faces, relight_faces_into, RelightJob, RelightOptions, Relit, RelitFace,
+};
 pub use sphere::sphere_sheet;
 pub use target::{AddLight, Edit, Intensity, Keep, Rotation};
 

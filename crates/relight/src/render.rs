@@ -181,7 +181,7 @@ fn relight_face(
             let skin: Vec<bool> = maps
                 .region
                 .iter()
-                .map(|&r| bounded_region(r, beyond_face))
+                .map(|&r| albedo_bounded(r, beyond_face))
                 .collect();
             relight_ratio::bound_ratio(
                 &mut ratio,
@@ -289,8 +289,9 @@ fn relight_face(
 
 /// Whether the albedo bound ([`relight_ratio::bound_ratio`]) applies to a pixel of region `r`:
 /// the labels whose albedo is never above the face skin's (skin, nostrils, brows; `Outside`
-/// too when the region relit reaches beyond the face).
-fn bounded_region(r: u8, beyond_face: bool) -> bool {
+/// too when the region relit reaches beyond the face). The studio's preview bounds the same
+/// pixels, so that preview = export.
+pub fn albedo_bounded(r: u8, beyond_face: bool) -> bool {
     use crate::Region;
     r == Region::Skin as u8
         || r == Region::Nostrils as u8

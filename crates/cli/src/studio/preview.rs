@@ -17,8 +17,9 @@ pub struct FacePreview {
     pub window: [u32; 4],
     /// `width × height` texels of [nx, ny, nz, mask], row-major, top row first.
     pub texels: Vec<[f32; 4]>,
-    /// `width × height` shares of skin (the ratio's bound applies there, as in
-    /// `relight::bound_ratio`): 0 or 1 at factor 1, the box-filtered share otherwise.
+    /// `width × height` shares of the pixels the ratio's bound applies to (skin, nostrils,
+    /// brows: [`relight::albedo_bounded`], as in the export): 0 or 1 at factor 1, the
+    /// box-filtered share otherwise.
     pub skin: Vec<f32>,
 }
 
@@ -118,7 +119,7 @@ fn face_preview(m: &relight::FaceMaps, k: u32, pw: u32, ph: u32) -> FacePreview 
                     nsum[1] += nn[1];
                     nsum[2] += nn[2];
                     msum += m.mask[i];
-                    ssum += f32::from(u8::from(m.region[i] == relight::Region::Skin as u8));
+                    ssum += f32::from(u8::from(relight::albedo_bounded(m.region[i], false)));
                 }
             }
             skin[((py - y0) * ww + (px - x0)) as usize] = ssum / area;

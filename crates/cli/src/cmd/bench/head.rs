@@ -8,7 +8,7 @@ use std::path::PathBuf;
 use std::time::Instant;
 
 use relight::{BackMode, RelightOptions, Relighter, RepairMode};
-use relight_bench::head::{self, HeadOptions, HeadRun};
+use relight_bench::head::{self, HeadOptions, HeadRun, Summary};
 
 use crate::common::{back_parser, AlbedoBound, RepairArg};
 
@@ -94,22 +94,8 @@ fn print_table(run: &HeadRun, elapsed: f64) {
         run.pixels[2]
     );
     println!("medians, PSNR dB on linear values (peak 1); identity: the input photo unchanged");
-    println!(
-        "{:<20} {:<6} {:>4} | {:>6} {:>6} {:>6} | {:>6} {:>6} {:>6}",
-        "task", "region", "n", "whole", "face", "rest", "id.wh", "id.fc", "id.rs"
-    );
+    println!("{}", Summary::HEADER);
     for s in &run.summaries {
-        println!(
-            "{:<20} {:<6} {:>4} | {:>6.2} {:>6.2} {:>6.2} | {:>6.2} {:>6.2} {:>6.2}",
-            s.task,
-            s.region,
-            s.n,
-            s.relit.whole,
-            s.relit.face,
-            s.relit.rest,
-            s.identity.whole,
-            s.identity.face,
-            s.identity.rest
-        );
+        println!("{s}");
     }
 }
