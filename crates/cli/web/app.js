@@ -768,22 +768,31 @@
     stroke.points.push(toPreviewPx(ev));
     drawOverlay();
   });
-  overlay.addEventListener('pointerup', async () => {
+  // Strokes are solved one after the other, each on the lighting the one before it left: a
+  // stroke begun while the previous one is still being solved is neither lost nor solved on
+  // stale lighting.
+  let brushQueue = Promise.resolve();
+  overlay.addEventListener('pointerup', () => {
     if (!stroke) return;
     const s = stroke;
-    status('solving the brush…', 'busy');
-    try {
-      const res = await api(`/api/photo/${photo.id}/face/${faceIdx}/brush`, {
-        method: 'POST', headers: { 'content-type': 'application/json' },
-        body: JSON.stringify({ sh: finalSh(), strokes: [s] }),
-      });
-      const { sh } = await res.json();
-      commit(fresh(sh));
-      status('brush applied');
-      studio.brushes++;
-    } catch (e) { fail('cannot apply the brush', e); }
     stroke = null;
     drawOverlay();
+    const face = faceIdx, id = photo.id;
+    brushQueue = brushQueue.then(async () => {
+      status('solving the brush…', 'busy');
+      try {
+        const res = await api(`/api/photo/${id}/face/${face}/brush`, {
+          method: 'POST', headers: { 'content-type': 'application/json' },
+          body: JSON.stringify({ sh: finalSh(), strokes: [s] }),
+        });
+        const { sh } = await res.json();
+        if (photo && photo.id === id && faceIdx === face) {
+          commit(fresh(sh));
+          status('brush applied');
+        }
+        studio.brushes++;
+      } catch (e) { fail('cannot apply the brush', e); }
+    });
   });
 
   // ---------- compare ----------
