@@ -581,3 +581,42 @@ fn region_head_relights_beyond_the_face_and_not_the_background() {
         changed[1]
     );
 }
+
+/// `--beside`: one image holding the photo as it was on the left and the relit photo on the
+/// right (the same pixels `-o` alone writes), a white gap between.
+#[test]
+fn beside_puts_the_photo_left_and_the_relit_photo_right() {
+    let t = tempfile::tempdir().unwrap();
+    let src = astronaut();
+    let src_s = src.to_str().unwrap();
+    let (alone, beside) = (t.path().join("alone.png"), t.path().join("beside.png"));
+    for (out, extra) in [(&alone, None), (&beside, Some("--beside"))] {
+        let mut args = vec!["rotate", src_s, "--yaw", "50", "-o", out.to_str().unwrap()];
+        args.extend(extra);
+        assert_ok(&relight(t.path(), &args));
+    }
+    let input = image::open(&src).unwrap().to_rgb8();
+    let relit = image::open(&alone).unwrap().to_rgb8();
+    let both = image::open(&beside).unwrap().to_rgb8();
+    let (w, h) = input.dimensions();
+    let gap = (w / 64).max(4);
+    assert_eq!(both.dimensions(), (2 * w + gap, h));
+    assert_ne!(input, relit, "the rotation changed nothing");
+    for y in 0..h {
+        for x in 0..w {
+            assert_eq!(
+                both.get_pixel(x, y),
+                input.get_pixel(x, y),
+                "before at {x},{y}"
+            );
+            assert_eq!(
+                both.get_pixel(w + gap + x, y),
+                relit.get_pixel(x, y),
+                "after at {x},{y}"
+            );
+        }
+        for x in w..w + gap {
+            assert_eq!(both.get_pixel(x, y).0, [255; 3]);
+        }
+    }
+}
