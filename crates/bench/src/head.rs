@@ -331,11 +331,8 @@ fn save(opts: &HeadOptions, name: &str, images: [&LinearImage; 3]) -> anyhow::Re
         return Ok(());
     };
     let (w, h) = (images[0].width, images[0].height);
-    let t = Transfer::Srgb;
     let sheet = image::RgbImage::from_fn(3 * w, h, |x, y| {
-        let img = images[(x / w) as usize];
-        let v = img.data[(y * w + x % w) as usize];
-        image::Rgb(v.map(|c| (t.from_linear(c.clamp(0.0, 1.0)) * 255.0).round() as u8))
+        srgb8(images[(x / w) as usize].data[(y * w + x % w) as usize])
     });
     let path = dir.join(format!("{}.png", name.replace(' ', "-")));
     relight::save_png(sheet, &path, &[], true)
@@ -475,15 +472,13 @@ fn relit(
 /// give, decoded like any photo.
 fn photo(head: &Head, n: usize, e: impl Fn([f32; 3]) -> [f32; 3]) -> anyhow::Result<LoadedPhoto> {
     let lin = head.render(e);
-    let t = Transfer::Srgb;
     let img = image::RgbImage::from_fn(n as u32, n as u32, |x, y| {
         let i = y as usize * n + x as usize;
-        let v = if head.covered[i] {
+        srgb8(if head.covered[i] {
             lin[i]
         } else {
             [BACKGROUND; 3]
-        };
-        image::Rgb(v.map(|c| (t.from_linear(c.clamp(0.0, 1.0)) * 255.0).round() as u8))
+        })
     });
     let mut png = Vec::new();
     image::DynamicImage::ImageRgb8(img)
@@ -525,6 +520,11 @@ fn neck_base(head: &Head) -> usize {
     (neck..n)
         .find(|&y| width[y] * 2 > width[neck] * 3)
         .unwrap_or(n)
+}
+
+/// A linear pixel as the 8-bit sRGB a camera writes (clipped to [0, 1]).
+fn srgb8(v: [f32; 3]) -> image::Rgb<u8> {
+    image::Rgb(v.map(|c| (Transfer::Srgb.from_linear(c.clamp(0.0, 1.0)) * 255.0).round() as u8))
 }
 
 /// The three sets of pixels, as photo indices, and their masks.
