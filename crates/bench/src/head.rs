@@ -256,11 +256,25 @@ pub fn run(relighter: &Relighter, scan: &Path, opts: &HeadOptions) -> anyhow::Re
         .map(|p| analyze(p, BackMode::None))
         .collect::<anyhow::Result<_>>()
         .context("analyzing the rendered head")?;
+    // The same geometry (mesh, matte, head) estimated again under the rotation's back.
     let for_rotation: Vec<FaceAnalysis> = photos
         .iter()
-        .map(|p| analyze(p, opts.rotation_back))
+        .zip(&for_transfer)
+        .map(|(p, a)| {
+            let g = Geometry {
+                face: a.face.clone(),
+                maps: a.maps.clone(),
+            };
+            let eopts = EstimateOptions {
+                back: opts.rotation_back,
+                ..EstimateOptions::default()
+            };
+            let mut b = estimate_face(p, &g, &eopts)?;
+            b.region_maps.clone_from(&a.region_maps);
+            Ok(b)
+        })
         .collect::<anyhow::Result<_>>()
-        .context("analyzing the rendered head")?;
+        .context("estimating the rendered head")?;
     let sets = Sets::new(&head, &for_transfer[0]);
 
     let mut cases = Vec::new();
