@@ -79,6 +79,8 @@ pub struct Photo {
     pub exif: Option<Vec<u8>>,
     /// The file it was loaded from (`None` for [`decode`]).
     pub path: Option<PathBuf>,
+    /// What messages call a photo that has no path (`None`: [`BYTES_NAME`]).
+    pub label: Option<String>,
     /// Metadata that could not be read (a corrupt ICC or EXIF chunk). The pixels were fine, so the
     /// photo loads; callers may print these.
     pub warnings: Vec<String>,
@@ -136,16 +138,95 @@ impl Photo {
 
     /// The name used in messages: the path, or "input bytes".
     pub fn name(&self) -> String {
-        match &self.path {
-            Some(p) => p.display().to_string(),
-            None => BYTES_NAME.to_string(),
+        match (&self.path, &self.label) {
+            (Some(p), _) => p.display().to_string(),
+            (None, Some(l)) => l.clone(),
+            (None, None) => BYTES_NAME.to_string(),
         }
+    }
+
+    /// A photo made from pixels already in memory (an array handed over by a program), named
+    /// `label` in messages: no file, no metadata, PNG as its format when one must be chosen.
+    /// `Err` when its size exceeds `limits`.
+    pub fn from_image(
+        image: DynamicImage,
+        label: &str,
+        limits: &Limits,
+    ) -> Result<Photo, PhotoError> {
+        let bytes = u64::from(image.width())
+            * u64::from(image.height())
+            * u64::from(image.color().bytes_per_pixel());
+        limits
+            .check(image.width(), image.height(), bytes)
+            .map_err(|message| PhotoError::Limits {
+                name: label.to_string(),
+                message,
+            })?;
+        Ok(Photo {
+            image,
+            format: ImageFormat::Png,
+            orientation: Orientation::NoTransforms,
+            icc_profile: None,
+            exif: None,
+            path: None,
+            label: Some(label.to_string()),
+            warnings: Vec::new(),
+        })
     }
 }
 
 /// Reads and decodes the photo at `path`; see [`decode`]. The format comes from the content; the
 /// extension is only a fallback for content that has no signature.
 pub fn load(path: &Path, limits: &Limits) -> Result<Photo, PhotoError> {
+    let (bytes, name) = read_file(path, limits)?;
+    let fallback = ImageFormat::from_path(path).ok();
+    let mut photo = decode_named(&bytes, &name, fallback, limits)?;
+    photo.path = Some(path.to_path_buf());
+    Ok(photo)
+}
+
+/// Decodes a photo from memory (an upload): JPEG, PNG (8/16-bit, alpha), WebP, TIFF, PNM/PGM,
+/// GIF (first frame), Radiance HDR and OpenEXR. The format comes from the content.
+///
+/// The declared dimensions are checked against `limits` before the pixels are allocated; the EXIF
+/// orientation is applied, so the result is upright.
+pub fn decode(bytes: &[u8], limits: &Limits) -> Result<Photo, PhotoError> {
+    decode_named(bytes, BYTES_NAME, None, limits)
+}
+
+/// What a photo file says about itself besides its pixels: enough to write an output that looks
+/// like it ([`crate::SaveOptions::like`]) without decoding the pixels.
+#[derive(Clone, Debug)]
+pub struct PhotoInfo {
+    /// The container format.
+    pub format: ImageFormat,
+    /// The upright size (after the EXIF orientation), width × height.
+    pub size: (u32, u32),
+    /// The EXIF orientation the pixels are stored in.
+    pub orientation: Orientation,
+    /// The embedded ICC colour profile, if any.
+    pub icc_profile: Option<Vec<u8>>,
+    /// The raw EXIF blob, if any.
+    pub exif: Option<Vec<u8>>,
+    /// The file it was read from.
+    pub path: Option<PathBuf>,
+    /// Metadata that could not be read.
+    pub warnings: Vec<String>,
+}
+
+/// Reads only the header and metadata of the photo at `path` (format, size, orientation, ICC,
+/// EXIF), with the same checks as [`load`] but no pixel decoding: for writing another image
+/// "like" this photo.
+pub fn load_info(path: &Path, limits: &Limits) -> Result<PhotoInfo, PhotoError> {
+    let (bytes, name) = read_file(path, limits)?;
+    let fallback = ImageFormat::from_path(path).ok();
+    let (decoder, mut info) = open_named(&bytes, &name, fallback, limits)?;
+    drop(decoder);
+    info.path = Some(path.to_path_buf());
+    Ok(info)
+}
+
+fn read_file(path: &Path, limits: &Limits) -> Result<(Vec<u8>, String), PhotoError> {
     let name = path.display().to_string();
     let io_err = |source| PhotoError::Io {
         path: path.to_path_buf(),
@@ -164,19 +245,7 @@ pub fn load(path: &Path, limits: &Limits) -> Result<Photo, PhotoError> {
         });
     }
     let bytes = std::fs::read(path).map_err(io_err)?;
-    let fallback = ImageFormat::from_path(path).ok();
-    let mut photo = decode_named(&bytes, &name, fallback, limits)?;
-    photo.path = Some(path.to_path_buf());
-    Ok(photo)
-}
-
-/// Decodes a photo from memory (an upload): JPEG, PNG (8/16-bit, alpha), WebP, TIFF, PNM/PGM,
-/// GIF (first frame), Radiance HDR and OpenEXR. The format comes from the content.
-///
-/// The declared dimensions are checked against `limits` before the pixels are allocated; the EXIF
-/// orientation is applied, so the result is upright.
-pub fn decode(bytes: &[u8], limits: &Limits) -> Result<Photo, PhotoError> {
-    decode_named(bytes, BYTES_NAME, None, limits)
+    Ok((bytes, name))
 }
 
 fn decode_named(
@@ -185,6 +254,29 @@ fn decode_named(
     fallback: Option<ImageFormat>,
     limits: &Limits,
 ) -> Result<Photo, PhotoError> {
+    let (decoder, info) = open_named(bytes, name, fallback, limits)?;
+    let mut image =
+        DynamicImage::from_decoder(decoder).map_err(|e| PhotoError::from_image(name, e))?;
+    image.apply_orientation(info.orientation);
+    Ok(Photo {
+        image,
+        format: info.format,
+        orientation: info.orientation,
+        icc_profile: info.icc_profile,
+        exif: info.exif,
+        path: None,
+        label: None,
+        warnings: info.warnings,
+    })
+}
+
+/// The decoder, its size checked against `limits`, and what the header says.
+fn open_named<'a>(
+    bytes: &'a [u8],
+    name: &str,
+    fallback: Option<ImageFormat>,
+    limits: &Limits,
+) -> Result<(Box<dyn ImageDecoder + 'a>, PhotoInfo), PhotoError> {
     let map = |e| PhotoError::from_image(name, e);
     if bytes.is_empty() {
         return Err(PhotoError::Decode {
@@ -240,17 +332,26 @@ fn decode_named(
         warnings.push(format!("{name}: orientation ignored: {e}"));
         Orientation::NoTransforms
     });
-    let mut image = DynamicImage::from_decoder(decoder).map_err(map)?;
-    image.apply_orientation(orientation);
-    Ok(Photo {
-        image,
-        format,
-        orientation,
-        icc_profile,
-        exif,
-        path: None,
-        warnings,
-    })
+    let size = match orientation {
+        Orientation::Rotate90
+        | Orientation::Rotate270
+        | Orientation::Rotate90FlipH
+        | Orientation::Rotate270FlipH => (h, w),
+        _ => (w, h),
+    };
+    let decoder: Box<dyn ImageDecoder + 'a> = Box::new(decoder);
+    Ok((
+        decoder,
+        PhotoInfo {
+            format,
+            size,
+            orientation,
+            icc_profile,
+            exif,
+            path: None,
+            warnings,
+        },
+    ))
 }
 
 /// Refuses a JPEG whose entropy-coded data does not end in an EOI marker: the decoder (zune-jpeg,

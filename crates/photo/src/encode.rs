@@ -30,7 +30,7 @@ use image::codecs::webp::WebPEncoder;
 use image::metadata::Orientation;
 use image::{DynamicImage, ImageEncoder, ImageFormat};
 
-use crate::{Photo, PhotoError};
+use crate::{Photo, PhotoError, PhotoInfo};
 
 /// How the output format is chosen.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
@@ -89,6 +89,18 @@ impl SaveOptions {
             input_format: Some(photo.format),
             icc_profile: photo.icc_profile.clone(),
             exif: photo.exif.clone(),
+            ..SaveOptions::default()
+        }
+    }
+
+    /// Options that make the output look like the photo file `info` describes ([`crate::load_info`]):
+    /// as [`SaveOptions::like`], without having decoded its pixels.
+    pub fn like_info(info: &PhotoInfo) -> SaveOptions {
+        SaveOptions {
+            inputs: info.path.iter().cloned().collect(),
+            input_format: Some(info.format),
+            icc_profile: info.icc_profile.clone(),
+            exif: info.exif.clone(),
             ..SaveOptions::default()
         }
     }

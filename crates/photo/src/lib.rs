@@ -68,7 +68,7 @@ pub mod testing;
 mod transfer;
 
 pub use anim::{AnimFormat, AnimWriter};
-pub use decode::{decode, load, BitDepth, Layout, Photo, BYTES_NAME};
+pub use decode::{decode, load, load_info, BitDepth, Layout, Photo, PhotoInfo, BYTES_NAME};
 pub use encode::{
     encode_to_vec, exif_with_upright_orientation, save, write_atomic, OutputFormat, SaveOptions,
 };

@@ -73,3 +73,79 @@ pub enum Error {
 
 /// `Result` with [`Error`].
 pub type Result<T> = std::result::Result<T, Error>;
+
+/// Joins an error and its causes with ": ", leaving out what is already said: many library
+/// errors print their source in their own message (`{path}: {source}`) and also return it as
+/// their `source()`, and a context often names the same path as the error it wraps. A cause
+/// already contained in the line is dropped, and a cause that starts with the words the line
+/// ends with (`… /a.json` + `/a.json: bad`) keeps only its new part.
+pub fn one_line(causes: &[String]) -> String {
+    let mut line = String::new();
+    for cause in causes {
+        let mut c = cause.as_str();
+        if line.is_empty() {
+            line.push_str(c);
+            continue;
+        }
+        if let Some(i) = c.find(": ") {
+            if line.ends_with(&c[..i]) {
+                c = &c[i + 2..];
+            }
+        }
+        if c.is_empty() || line.contains(c) {
+            continue;
+        }
+        line.push_str(": ");
+        line.push_str(c);
+    }
+    line
+}
+
+/// `error` and its chain of sources joined by [`one_line`]: the message the CLI prints after
+/// `relight: `, for callers that show one line (the Python module's exceptions).
+pub fn error_line(error: &(dyn std::error::Error + 'static)) -> String {
+    let mut causes = vec![error.to_string()];
+    let mut next = error.source();
+    while let Some(c) = next {
+        causes.push(c.to_string());
+        next = c.source();
+    }
+    one_line(&causes)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::one_line;
+
+    fn join(parts: &[&str]) -> String {
+        one_line(&parts.iter().map(|s| s.to_string()).collect::<Vec<_>>())
+    }
+
+    #[test]
+    fn a_plain_chain_is_joined() {
+        assert_eq!(
+            join(&["writing out.png", "permission denied"]),
+            "writing out.png: permission denied"
+        );
+    }
+
+    #[test]
+    fn a_source_repeated_in_its_parent_is_said_once() {
+        assert_eq!(
+            join(&[
+                "reading lighting /t/l.json",
+                "/t/l.json: sh[0]: invalid length 2",
+                "sh[0]: invalid length 2",
+            ]),
+            "reading lighting /t/l.json: sh[0]: invalid length 2"
+        );
+    }
+
+    #[test]
+    fn different_causes_that_share_words_are_kept() {
+        assert_eq!(
+            join(&["decoding a.jpg", "a.jpg is truncated", "unexpected end"]),
+            "decoding a.jpg: a.jpg is truncated: unexpected end"
+        );
+    }
+}

@@ -107,7 +107,7 @@ pub use analyze::{
     estimate_face, AnalyzeOptions, FaceAnalysis, FaceSelect, Geometry, LandmarkInput,
     RelightRegion, Relighter,
 };
-pub use error::{Error, Result};
+pub use error::{error_line, one_line, Error, Result};
 pub use geometry_files::{geometry_files, GeometryFiles};
 pub use io::{check_output, save_image, save_like, save_png, save_text, Encoded, LoadedPhoto};
 pub use render::{

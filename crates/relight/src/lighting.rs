@@ -6,12 +6,13 @@
 //! projected; anything else is read as a JSON lighting file (docs/lighting.md), whose environment
 //! paths are taken relative to the lighting file's own folder.
 
-use relight_photo::hdr::{decode_hdr, read_hdr, HdrError, HdrFormat};
+use relight_photo::hdr::{decode_hdr, read_hdr, HdrError};
 use relight_sh::json::EnvironmentRef;
 use relight_sh::project::{latlong_to_radiance, ProjectError};
 use relight_sh::ShRgb;
 use std::path::{Path, PathBuf};
 
+pub use relight_photo::hdr::HdrFormat;
 pub use relight_sh::json::{parse, to_json, LightingFile, LightingFileError, MAX_FILE_BYTES};
 pub use relight_sh::lights::{summarize, LightSummary};
 pub use relight_sh::plausible::{check_nonnegative, IrradianceCheck};

@@ -213,10 +213,6 @@ impl FromStr for AddLight {
         if d.len() != 3 || !d.iter().all(|v| v.is_finite()) {
             return Err(format!("`{}`: DIR must be three numbers x,y,z", parts[0]));
         }
-        let len = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
-        if len < 1e-6 {
-            return Err(format!("`{}`: DIR must not be zero", parts[0]));
-        }
         let colour = parse_colour(parts[1])?;
         let intensity = parts[2]
             .trim()
@@ -224,11 +220,40 @@ impl FromStr for AddLight {
             .ok()
             .filter(|v| v.is_finite())
             .ok_or_else(|| format!("`{}`: INTENSITY must be a number", parts[2]))?;
+        AddLight::new([d[0], d[1], d[2]], colour, intensity).map_err(|e| format!("`{s}`: {e}"))
+    }
+}
+
+impl AddLight {
+    /// A light from `direction` (any length but zero; normalized here), of linear RGB `colour`
+    /// (each channel finite and ≥ 0) and `intensity` (finite).
+    pub fn new(
+        direction: [f32; 3],
+        colour: [f32; 3],
+        intensity: f32,
+    ) -> std::result::Result<AddLight, String> {
+        let d = direction;
+        let len = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
+        if !len.is_finite() || len < 1e-6 {
+            return Err("the direction must be three finite numbers, not all zero".to_string());
+        }
+        if !colour.iter().all(|c| c.is_finite() && *c >= 0.0) {
+            return Err("the colour must be three finite numbers ≥ 0".to_string());
+        }
+        if !intensity.is_finite() {
+            return Err("the intensity must be a finite number".to_string());
+        }
         Ok(AddLight {
             direction: [d[0] / len, d[1] / len, d[2] / len],
             colour,
             intensity,
         })
+    }
+
+    /// A colour as `--add-light` reads it: white, warm, cool, red, green, blue or `#rrggbb`
+    /// (sRGB, returned as linear RGB).
+    pub fn colour(s: &str) -> std::result::Result<[f32; 3], String> {
+        parse_colour(s)
     }
 }
 

@@ -1,0 +1,114 @@
+//! The keyword arguments every relighting method shares, read as the CLI reads its flags
+//! (`face=`, `region=`, `back=`, `repair=`, `albedo_bound=`, `gamma=`, `landmarks=`), and the
+//! radiometric transfer of an array (the paper's §6 linearization: integer samples are sRGB
+//! unless `gamma=` says otherwise, float32 samples are linear). Plumbing, no equation.
+
+use std::path::PathBuf;
+
+use pyo3::prelude::*;
+use relight::{
+    AnalyzeOptions, BackMode, FaceSelect, LandmarkInput, RelightOptions, RelightRegion, RepairMode,
+    Transfer,
+};
+
+use crate::convert::{Dtype, Kind};
+use crate::to_py;
+
+/// `gamma=`: None (sRGB for integer arrays, linear for float32), a number (a pure power law),
+/// "srgb" or "linear".
+pub fn transfer(gamma: Option<&Bound<'_, PyAny>>, kind: Kind) -> PyResult<Transfer> {
+    let Some(g) = gamma.filter(|g| !g.is_none()) else {
+        return Ok(match kind.dtype {
+            Dtype::U8 | Dtype::U16 => Transfer::Srgb,
+            Dtype::F32 => Transfer::Linear,
+        });
+    };
+    if let Ok(s) = g.extract::<String>() {
+        return match s.to_ascii_lowercase().as_str() {
+            "srgb" => Ok(Transfer::Srgb),
+            "linear" => Ok(Transfer::Linear),
+            _ => Err(crate::input_error(format!(
+                "gamma={s:?}: expected a number, \"srgb\" or \"linear\""
+            ))),
+        };
+    }
+    let v: f32 = g
+        .extract()
+        .map_err(|_| crate::input_error("gamma: expected a number, \"srgb\" or \"linear\""))?;
+    Transfer::gamma(v).map_err(|e| to_py(e.into()))
+}
+
+/// The options of one call, as the CLI's `InputArgs` and `OutputArgs` hold them.
+pub struct Common {
+    /// How the photo is analyzed.
+    pub analyze: AnalyzeOptions,
+    /// How it is relit.
+    pub relight: RelightOptions,
+}
+
+/// `back=`: one of `BackMode`'s names, or None for the command's default.
+pub fn back(back: Option<&str>, default: BackMode) -> PyResult<BackMode> {
+    match back {
+        None => Ok(default),
+        Some(b) => BackMode::from_name(b).ok_or_else(|| {
+            let names: Vec<&str> = BackMode::ALL.iter().map(|m| m.name()).collect();
+            crate::input_error(format!("back={b:?}: expected one of {}", names.join(", ")))
+        }),
+    }
+}
+
+/// `landmarks=`: a landmark file's path.
+pub fn landmarks(path: Option<PathBuf>) -> PyResult<Option<LandmarkInput>> {
+    path.map(|p| LandmarkInput::read(&p).map_err(to_py))
+        .transpose()
+}
+
+impl Common {
+    /// Reads the shared keyword arguments; `default_back` is the command's default `back=`.
+    #[allow(clippy::too_many_arguments)]
+    pub fn new(
+        face: Option<usize>,
+        region: &str,
+        back_name: Option<&str>,
+        default_back: BackMode,
+        repair: &str,
+        albedo_bound: Option<f32>,
+        landmark_file: Option<PathBuf>,
+    ) -> PyResult<Common> {
+        let region = RelightRegion::from_name(region).ok_or_else(|| {
+            let names: Vec<&str> = RelightRegion::ALL.iter().map(|r| r.name()).collect();
+            crate::input_error(format!(
+                "region={region:?}: expected one of {}",
+                names.join(", ")
+            ))
+        })?;
+        let repair: RepairMode = repair.parse().map_err(|_| {
+            crate::input_error(format!(
+                "repair={repair:?}: expected \"auto\", \"on\" or \"off\""
+            ))
+        })?;
+        if let Some(q) = albedo_bound {
+            if !(q > 0.0 && q <= 1.0) {
+                return Err(crate::input_error(format!(
+                    "albedo_bound={q}: expected a quantile in (0, 1], or None for off"
+                )));
+            }
+        }
+        Ok(Common {
+            analyze: AnalyzeOptions {
+                landmarks: landmarks(landmark_file)?,
+                face: match face {
+                    Some(i) => FaceSelect::Index(i),
+                    None => FaceSelect::All,
+                },
+                back: back(back_name, default_back)?,
+                region,
+            },
+            relight: RelightOptions {
+                repair,
+                albedo_bound,
+                ..RelightOptions::default()
+            },
+        })
+    }
+}
