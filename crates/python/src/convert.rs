@@ -163,14 +163,13 @@ pub fn to_photo(obj: &Bound<'_, PyAny>, what: &str) -> PyResult<Input> {
 
 /// The kind of array a decoded photo is returned as by `relight.read`.
 pub fn kind_of(img: &DynamicImage) -> Kind {
-    use image::ColorType as C;
-    let color = img.color();
-    let dtype = match color {
-        C::L16 | C::La16 | C::Rgb16 | C::Rgba16 => Dtype::U16,
-        C::Rgb32F | C::Rgba32F => Dtype::F32,
-        _ => Dtype::U8,
+    let layout = relight_photo::Layout::of(img);
+    let dtype = match layout.depth {
+        relight_photo::BitDepth::U8 => Dtype::U8,
+        relight_photo::BitDepth::U16 => Dtype::U16,
+        relight_photo::BitDepth::F32 => Dtype::F32,
     };
-    let channels = usize::from(color.channel_count());
+    let channels = if layout.grey { 1 } else { 3 } + usize::from(layout.alpha);
     Kind {
         dtype,
         channels,

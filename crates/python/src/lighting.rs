@@ -195,6 +195,12 @@ impl Lighting {
         })
     }
 
+    /// Pickles as its coefficients (to send a lighting to other processes, e.g. Ray actors).
+    fn __reduce__<'py>(slf: &Bound<'py, Self>) -> PyResult<(Bound<'py, PyAny>, (Vec<Vec<f32>>,))> {
+        let rows = slf.get().sh.0.iter().map(|r| r.to_vec()).collect();
+        Ok((slf.get_type().into_any(), (rows,)))
+    }
+
     fn __repr__(&self) -> String {
         let s = relight::lighting::summarize(&self.sh);
         let d = match s.direction {

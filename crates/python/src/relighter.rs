@@ -151,14 +151,7 @@ fn relight_photo(
     targets: &[ShRgb],
     opts: &relight::RelightOptions,
 ) -> relight::Result<(image::DynamicImage, Vec<f32>)> {
-    let jobs: Vec<RelightJob<'_>> = faces
-        .iter()
-        .zip(targets)
-        .map(|(analysis, t)| RelightJob {
-            analysis,
-            target: *t,
-        })
-        .collect();
+    let jobs = RelightJob::pairs(faces, targets);
     let linear = std::mem::replace(&mut photo.linear, LinearImage::new(0, 0));
     let relit = relight::relight_faces_into(photo, linear, &jobs, opts)?;
     let shares = relit
@@ -489,7 +482,9 @@ impl Relighter {
 
     /// Copies the light of the face ``ref_face`` of ``reference`` (another photo as an array,
     /// decoded with the same ``gamma``) onto each face of ``image`` (eq. 13), as ``relight
-    /// transfer`` does. ``keep_colour`` / ``keep_brightness`` keep the face's own mean skin
+    /// transfer`` does. ``reference`` may also be a :class:`FaceEstimate` (from
+    /// :meth:`estimate` of the reference, to estimate it once for many photos) or a
+    /// :class:`Lighting` in radiance-map units. ``keep_colour`` / ``keep_brightness`` keep the face's own mean skin
     /// colour / brightness (the paper's albedo caveat). ``back`` defaults to ``"none"``.
     #[pyo3(signature = (image, reference, *, keep_colour = false, keep_brightness = false,
         ref_face = 0, ref_landmarks = None, face = None, region = "face", back = None,
@@ -530,12 +525,17 @@ impl Relighter {
             region: RelightRegion::Face,
         };
         let call = Call::new(image, gamma, "the image")?;
-        let (reference, _) = Call::new(reference, gamma, "the reference")?.loaded();
-        let light = py
-            .detach(|| self.inner.analyze(&reference, &ref_opts))
-            .map_err(to_py)?[0]
-            .estimate
-            .sh;
+        let light = if let Ok(e) = reference.cast::<FaceEstimate>() {
+            lighting::sh_from_array(e.get().sh.bind(py).as_any())?
+        } else if let Ok(l) = reference.cast::<Lighting>() {
+            l.get().sh
+        } else {
+            let (reference, _) = Call::new(reference, gamma, "the reference")?.loaded();
+            py.detach(|| self.inner.analyze(&reference, &ref_opts))
+                .map_err(to_py)?[0]
+                .estimate
+                .sh
+        };
         let keep = Keep {
             colour: keep_colour,
             brightness: keep_brightness,
@@ -709,14 +709,7 @@ impl Relighter {
                             .iter()
                             .map(|f| augment.target(f, name.as_bytes(), k))
                             .collect::<relight::Result<_>>()?;
-                        let jobs: Vec<RelightJob<'_>> = faces
-                            .iter()
-                            .zip(&targets)
-                            .map(|(analysis, t)| RelightJob {
-                                analysis,
-                                target: *t,
-                            })
-                            .collect();
+                        let jobs = RelightJob::pairs(&faces, &targets);
                         let relit = relight::relight_faces(&photo, &jobs, &common.relight)?;
                         for (s, f) in shares.iter_mut().zip(&relit.faces) {
                             *s = s.max(f.repair.share_repaired);

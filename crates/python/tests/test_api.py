@@ -288,3 +288,21 @@ def test_methods_release_the_gil(relighter, astronaut):
     t.join()
     # Held throughout, the GIL would let this loop run only at the worker's few switch points.
     assert spins > 100_000, spins
+
+
+def test_transfer_from_an_estimate_equals_from_the_photo(relighter, astronaut):
+    turned = relighter.rotate(astronaut, yaw=60)
+    (ref,) = relighter.estimate(turned, back="none")
+    a = relighter.transfer(astronaut, turned, keep_colour=True)
+    b = relighter.transfer(astronaut, ref, keep_colour=True)
+    c = relighter.transfer(astronaut, ref.lighting, keep_colour=True)
+    assert np.array_equal(a, b) and np.array_equal(a, c)
+
+
+def test_lightings_pickle():
+    import pickle
+
+    lit = relight.Lighting(REPO / "docs/examples/rembrandt.json")
+    assert pickle.loads(pickle.dumps(lit)) == lit
+    e = relight.NoFaceError("no face found in x")
+    assert str(pickle.loads(pickle.dumps(e))) == "no face found in x"

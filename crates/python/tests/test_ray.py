@@ -16,13 +16,18 @@ from pathlib import Path
 
 import pytest
 
-pytest.importorskip("ray.data")
-pytest.importorskip("pyarrow")
+try:
+    import pyarrow  # noqa: F401
+    import ray.data  # noqa: F401
+except ImportError as e:  # the test extras install them: pip install './crates/python[test,ray]'
+    if os.environ.get("RELIGHT_REQUIRE_SHARED") == "1":
+        raise
+    pytest.skip(f"needs ray[data]: {e}", allow_module_level=True)
+
+from conftest import need_shared  # noqa: E402
 
 REPO = Path(__file__).resolve().parents[3]
 EXAMPLE = REPO / "examples" / "python" / "ray_batch.py"
-SHARED = Path(os.environ.get("RELIGHT_SHARED") or REPO.parent / "shared")
-FACES = SHARED / "data" / "faces"
 LIGHT = REPO / "docs" / "examples" / "rembrandt.json"
 KEYS = ["input", "outputs", "faces", "coefficients", "repair_share", "time_ms", "skipped", "error"]
 PHOTO_EXTENSIONS = {
@@ -34,27 +39,7 @@ TIMEOUT = 300
 
 @pytest.fixture(scope="module")
 def faces():
-    if not FACES.is_dir():
-        msg = f"the reference photos are not at {FACES} (set RELIGHT_SHARED)"
-        if os.environ.get("RELIGHT_REQUIRE_SHARED") == "1":
-            pytest.fail(msg)
-        pytest.skip(msg)
-    return FACES
-
-
-@pytest.fixture(scope="module")
-def relight_bin():
-    env = os.environ.get("RELIGHT_BIN")
-    if env:
-        if not Path(env).is_file():
-            pytest.fail(f"RELIGHT_BIN={env} is not a file")
-        return env
-    for p in (REPO / "target" / "release" / "relight", REPO / "target" / "debug" / "relight"):
-        if p.is_file():
-            return str(p)
-    pytest.fail(
-        "no relight binary: set RELIGHT_BIN or build one (cargo build --release -p relight-cli)"
-    )
+    return need_shared("data", "faces")
 
 
 def photos_in(folder):

@@ -17,6 +17,20 @@ pub struct RelightJob<'a> {
     pub target: ShRgb,
 }
 
+impl<'a> RelightJob<'a> {
+    /// One job per face, `faces[k]` toward `targets[k]` (the shorter list decides).
+    pub fn pairs(faces: &'a [FaceAnalysis], targets: &[ShRgb]) -> Vec<RelightJob<'a>> {
+        faces
+            .iter()
+            .zip(targets)
+            .map(|(analysis, t)| RelightJob {
+                analysis,
+                target: *t,
+            })
+            .collect()
+    }
+}
+
 /// Options of [`relight_faces`]. `Default` gives the values documented on each field.
 #[derive(Clone, Debug)]
 pub struct RelightOptions {

@@ -693,14 +693,7 @@ fn process(
             .iter()
             .map(|f| target_for(f, mode, &item.rel, k))
             .collect::<anyhow::Result<_>>()?;
-        let jobs: Vec<RelightJob> = faces
-            .iter()
-            .zip(&targets)
-            .map(|(analysis, t)| RelightJob {
-                analysis,
-                target: *t,
-            })
-            .collect();
+        let jobs = RelightJob::pairs(&faces, &targets);
         let relit = relight::relight_faces(&photo, &jobs, opts)?;
         for (share, f) in repair_share.iter_mut().zip(&relit.faces) {
             *share = share.max(f.repair.share_repaired);

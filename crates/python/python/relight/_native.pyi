@@ -144,7 +144,7 @@ class Relighter:
     def transfer(
         self,
         image: Image,
-        reference: Image,
+        reference: Union[Image, FaceEstimate, Lighting],
         *,
         keep_colour: bool = False,
         keep_brightness: bool = False,
