@@ -196,7 +196,7 @@ impl Lighting {
     }
 
     /// Pickles as its coefficients (to send a lighting to other processes, e.g. Ray actors).
-    fn __reduce__<'py>(slf: &Bound<'py, Self>) -> PyResult<(Bound<'py, PyAny>, (Vec<Vec<f32>>,))> {
+    fn __reduce__<'py>(slf: &Bound<'py, Self>) -> PyResult<Reduced<'py>> {
         let rows = slf.get().sh.0.iter().map(|r| r.to_vec()).collect();
         Ok((slf.get_type().into_any(), (rows,)))
     }
@@ -221,6 +221,9 @@ impl Lighting {
             .unwrap_or(false)
     }
 }
+
+/// What `Lighting.__reduce__` returns: the class and its coefficients as nested lists.
+type Reduced<'py> = (Bound<'py, PyAny>, (Vec<Vec<f32>>,));
 
 /// Coefficients as a new 9×3 float32 array.
 pub fn sh_array<'py>(py: Python<'py>, sh: &ShRgb) -> Bound<'py, PyArray2<f32>> {
