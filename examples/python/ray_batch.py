@@ -441,7 +441,9 @@ def parse_args(argv):
     p.add_argument("--address", help="an existing Ray cluster (e.g. auto); default: start one here")
     p.add_argument("--num-cpus", type=int, help="CPUs of the local Ray (default: all cores)")
     p.add_argument("--concurrency", type=int, help="actors (default: Ray's CPU count)")
-    p.add_argument("--batch-size", type=int, default=1, help="photos a call to an actor (1-4)")
+    p.add_argument("--batch-size", type=int, default=8,
+                   help="photos a call to an actor (1-64; default 8: measured on 2 cores, 1 photo a "
+                        "call lost a fifth of the rate to Ray's per-call cost)")
     p.add_argument("--threads-per-actor", type=int, default=1,
                    help="the library's threads in an actor (RAYON_NUM_THREADS)")
     p.add_argument("--progress", action="store_true", help="show Ray Data's progress bars")
@@ -668,13 +670,14 @@ def run_ray(a, items, mode, options, report_path):
     return rows, time.perf_counter() - t0, actors, arrived
 
 
-def steady_rate(arrived, actors):
-    """Photos a second once every actor is up: the rows after each actor's first one (which
-    carries its start: a process, the imports, the models), over the time they took."""
-    if len(arrived) <= 2 * actors:
+def steady_rate(arrived, first):
+    """Photos a second once every actor is up: the rows after the first `first` (every actor's
+    first call, which carries its start: a process, the imports, the models), over the time
+    they took."""
+    if len(arrived) <= 2 * first:
         return None
-    span = arrived[-1] - arrived[actors - 1]
-    return (len(arrived) - actors) / span if span > 0 else None
+    span = arrived[-1] - arrived[first - 1]
+    return (len(arrived) - first) / span if span > 0 else None
 
 
 def summarize(rows):
@@ -853,9 +856,9 @@ def main(argv=None):
         print(f"photos: {len(rows)}  written: {written}  failed: {failed}  skipped: {skipped}")
         if done:
             print(f"time: {ray_s:.2f} s with {actors} actors  rate: {done / ray_s:.2f} photos/s")
-            steady = steady_rate(arrived, actors) if not skipped else None
+            steady = steady_rate(arrived, actors * a.batch_size) if not skipped else None
             if steady:
-                print(f"rate once every actor is up (after each one's first photo): {steady:.2f} photos/s")
+                print(f"rate once every actor is up (after each one's first call): {steady:.2f} photos/s")
 
         if a.compare_cli:
             problems, cli_s, info = compare_with_cli(a, cli_inputs, outdir, rows, ray_s)
