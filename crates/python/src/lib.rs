@@ -3,7 +3,7 @@
 //! The Python package `relight` (`python/relight`) is this module plus docstrings, stubs and the
 //! exception classes. Everything here is glue over the `relight` library, the same calls the
 //! CLI makes: photos come in as numpy arrays and go out in the dtype and layout they came in;
-//! the work runs without the GIL, so threads sharing one [`relighter::Relighter`] run in
+//! the work runs without the GIL, so threads sharing one `relight.Relighter` run in
 //! parallel. The method (eq. 8, 13, 16 of Wen, Liu & Huang) is the library's; no equation lives
 //! here.
 //!
