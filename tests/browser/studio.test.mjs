@@ -121,9 +121,18 @@ function sunHdr() {
 }
 
 const sleep = (ms) => new Promise((r) => setTimeout(r, ms));
+// A preset chosen the way a person does: a click on its thumbnail (the panel scrolled to it,
+// then back where it was, as a person scrolls back up to the sliders).
+async function choosePreset(page, value) {
+  const top = await page.evaluate(() => document.getElementById('panel').scrollTop);
+  await page.click(`#presets button[data-preset="${value}"]`);
+  await page.evaluate((t) => { document.getElementById('panel').scrollTop = t; }, top);
+}
 
 // Where a range input's thumb sits for `value`, on the screen.
 async function thumbAt(page, handle, value) {
+  // A person scrolls the panel to the slider before dragging it.
+  await handle.scrollIntoViewIfNeeded();
   const b = await handle.boundingBox();
   const { min, max } = await handle.evaluate((el) => ({ min: Number(el.min), max: Number(el.max) }));
   // Chromium's thumb is about 16 px wide: its centre runs from 8 px to width − 8 px.
@@ -155,7 +164,7 @@ async function issue17(page, { server, info, bbox, halves, exportedLighting, exp
   const undoDepth = () => page.evaluate(() => document.getElementById('undo').disabled ? 0 : 1);
 
   // ---- Broken: the light's brightness slider can be dragged ----
-  await page.selectOption('#preset', 'light:loop');
+  await choosePreset(page, 'light:loop');
   await page.waitForFunction(() => window.studio.state.lights.length === 1);
   await sleep(100);
   const slider = page.locator('#lights .intensity').first();
@@ -192,7 +201,7 @@ async function issue17(page, { server, info, bbox, halves, exportedLighting, exp
   // ---- Broken: presets stay inside the sliders' ranges ----
   const outOfRange = [];
   for (const name of ['butterfly', 'loop', 'rembrandt', 'split', 'rim']) {
-    await page.selectOption('#preset', `light:${name}`);
+    await choosePreset(page, `light:${name}`);
     await sleep(80);
     const r = await page.evaluate(() => ({
       s: window.studio.state,
@@ -208,7 +217,7 @@ async function issue17(page, { server, info, bbox, halves, exportedLighting, exp
   check('every preset sets values its sliders can show (rim included)', outOfRange.length === 0, outOfRange.join('; ') || 'all shown as set');
 
   // ---- Broken: after Ctrl+Z a focused slider shows the value it went back to ----
-  await page.selectOption('#preset', 'light:loop');
+  await choosePreset(page, 'light:loop');
   await sleep(80);
   const amb = page.locator('#ambient');
   const ambH = await amb.elementHandle();
@@ -238,6 +247,7 @@ async function issue17(page, { server, info, bbox, halves, exportedLighting, exp
   // ---- Unclear: double-click resets a slider ----
   await page.fill('#ambient', '0.4');
   await page.dispatchEvent('#ambient', 'change');
+  await amb.scrollIntoViewIfNeeded();
   const ab = await amb.boundingBox();
   await page.mouse.dblclick(ab.x + ab.width * 0.8, ab.y + ab.height / 2);
   await sleep(150);
@@ -269,7 +279,7 @@ async function issue17(page, { server, info, bbox, halves, exportedLighting, exp
   check('the toolbar speaks plainly, with tooltips', jargon.bad.length === 0 && jargon.untitled.length === 0, `jargon: ${jargon.bad.join(', ') || 'none'}; without tooltip: ${jargon.untitled.join(', ') || 'none'}`);
 
   // ---- Missing: a light's softness ----
-  await page.selectOption('#preset', 'light:split');
+  await choosePreset(page, 'light:split');
   await sleep(100);
   const hard = halves(await readPreview(page));
   const soft = await page.locator('#lights .softness').first().elementHandle();
@@ -304,7 +314,7 @@ async function issue17(page, { server, info, bbox, halves, exportedLighting, exp
   await page.waitForFunction(() => window.studio.hdrs >= 3 || document.getElementById('status').classList.contains('error'), null, { timeout: 60000 }).catch(() => {});
 
   // ---- Broken: a strong "brighter" stroke leaves no black outline and no black crescent ----
-  await page.selectOption('#preset', 'estimate');
+  await choosePreset(page, 'estimate');
   await sleep(100);
   await page.check('#brush');
   await page.selectOption('#effect', 'brighter');
@@ -342,8 +352,54 @@ async function issue17(page, { server, info, bbox, halves, exportedLighting, exp
     cheek > 4 && darkened <= 0.002 * inFace, `cheek +${cheek.toFixed(1)}, ${darkened} of ${inFace} face pixels lost half their value`);
   check('…and leave no black crescent on the lit sphere', blackAfter <= blackBefore, `black pixels inside the sphere ${blackBefore} → ${blackAfter}`);
 
+  // ---- Missing: preset thumbnails that show which is active ----
+  {
+    const thumbs = await page.evaluate(() => [...document.querySelectorAll('#presets button')].map((b) => {
+      const c = b.querySelector('canvas');
+      const d = c.getContext('2d').getImageData(0, 0, c.width, c.height).data;
+      let left = 0, right = 0, all = 0;
+      for (let i = 0; i < d.length; i += 4) {
+        const v = d[i] + d[i + 1] + d[i + 2], x = (i / 4) % c.width;
+        all += v;
+        if (x < c.width / 2) left += v; else right += v;
+      }
+      return { value: b.dataset.preset, left, right, all, data: Array.from(d) };
+    }));
+    const thumb = Object.fromEntries(thumbs.map((t) => [t.value, t]));
+    const distinct = thumbs.every((a, i) => thumbs.every((b, j) => i === j || a.data.some((v, k) => Math.abs(v - b.data[k]) > 8)));
+    check('every preset has its own lit-sphere thumbnail (split and rembrandt lit from the left, butterfly even)',
+      thumbs.length >= 7 && distinct && thumb['light:split'].left > 2 * thumb['light:split'].right
+        && thumb['light:rembrandt'].left > 1.2 * thumb['light:rembrandt'].right
+        && Math.abs(thumb['light:butterfly'].left - thumb['light:butterfly'].right) < 0.05 * thumb['light:butterfly'].all,
+      `${thumbs.length} thumbnails, distinct ${distinct}; left/right split ${(thumb['light:split'].left / thumb['light:split'].right).toFixed(2)}, rembrandt ${(thumb['light:rembrandt'].left / thumb['light:rembrandt'].right).toFixed(2)}, butterfly ${(thumb['light:butterfly'].left / thumb['light:butterfly'].right).toFixed(2)}`);
+    const pressed = () => page.evaluate(() => [...document.querySelectorAll('#presets button')]
+      .filter((b) => b.getAttribute('aria-pressed') === 'true').map((b) => b.dataset.preset + (b.classList.contains('edited') ? ' (edited)' : '')));
+    await choosePreset(page, 'estimate');
+    await sleep(100);
+    const before = await readPreview(page);
+    await choosePreset(page, 'light:split');
+    await sleep(150);
+    const lit = await readPreview(page);
+    const p1 = await pressed();
+    const ambient = page.locator('#ambient');
+    await ambient.focus();
+    await page.keyboard.press('ArrowRight');
+    await page.keyboard.press('ArrowRight');
+    await sleep(150);
+    const p2 = await pressed();
+    await page.click('#undo');
+    await page.click('#undo');
+    await sleep(150);
+    const p3 = await pressed();
+    const face = [bx + 0.1 * bw, by + 0.25 * bh, 0.35 * bw, 0.5 * bh];
+    const changed = Math.abs(regionMean(lit, face) - regionMean(before, face));
+    check('a click on a thumbnail lights the photo, presses that thumbnail only, marks it edited after a change and not after undo',
+      p1.join() === 'light:split' && p2.join() === 'light:split (edited)' && p3.join() === 'light:split' && changed > 3,
+      `pressed [${p1}] → after the fill slider [${p2}] → after undo [${p3}]; the face's left side changed by ${changed.toFixed(1)}`);
+  }
+
   // ---- Missing: a lighting file loads back ----
-  await page.selectOption('#preset', 'estimate');
+  await choosePreset(page, 'estimate');
   await sleep(80);
   await page.setInputFiles('#lightfile', exportedLighting);
   await page.waitForFunction(() => /lighting loaded/.test(document.getElementById('status').textContent) || document.getElementById('status').classList.contains('error'), null, { timeout: 30000 });
@@ -352,7 +408,7 @@ async function issue17(page, { server, info, bbox, halves, exportedLighting, exp
   check('the exported lighting file loads back to the look it was exported from', reloaded.max <= 1, `max diff ${reloaded.max} (${reloaded.where}) ${await page.textContent('#status')}`);
 
   // ---- Broken: a reload keeps the photo and the edit ----
-  await page.selectOption('#preset', 'light:rembrandt');
+  await choosePreset(page, 'light:rembrandt');
   await page.fill('#ambient', '0.5');
   await page.dispatchEvent('#ambient', 'change');
   await sleep(100);
@@ -384,7 +440,7 @@ async function issue17(page, { server, info, bbox, halves, exportedLighting, exp
   const nl = await page.evaluate(() => window.studio.loads);
   await page.setInputFiles('#open', astronaut);
   await waitLoads(page, nl + 1);
-  await page.selectOption('#preset', 'light:rembrandt');
+  await choosePreset(page, 'light:rembrandt');
   await sleep(100);
   const narrow = await page.evaluate(() => ({ p: window.studio.photo.preview, r: document.getElementById('preview').getBoundingClientRect().width, sh: window.studio.finalSh() }));
   const resizes = await page.evaluate(() => window.studio.resizes);
@@ -392,7 +448,7 @@ async function issue17(page, { server, info, bbox, halves, exportedLighting, exp
   await page.waitForFunction((n) => window.studio.resizes > n, resizes, { timeout: 30000 }).catch(() => {});
   await sleep(200);
   const wide = await page.evaluate(() => ({ p: window.studio.photo.preview, r: document.getElementById('preview').getBoundingClientRect().width, sh: window.studio.finalSh() }));
-  await page.selectOption('#preset', 'estimate');
+  await choosePreset(page, 'estimate');
   await sleep(100);
   const wideLook = await readPreview(page);
   const sharp = maxDiff(wideLook, await decodeInPage(page, readFileSync(astronaut)));
@@ -436,13 +492,13 @@ async function issue17(page, { server, info, bbox, halves, exportedLighting, exp
       let n = 0; for (let i = 0; i < d.length; i += 4) if (d[i] > 200 && d[i + 1] > 150 && d[i + 2] < 120 && d[i + 3] > 100) n++;
       return n;
     }, [b0x, b0y, b0w]);
-    await page.selectOption('#preset', 'estimate');
+    await choosePreset(page, 'estimate');
     const before2 = await readPreview(page);
     const [c1x, c1y, c1w, c1h] = boxPx(two.faces[1]);
     const [clx, cly] = at(c1x + c1w / 2, c1y + c1h / 2);
     await page.mouse.click(clx, cly);
     await page.waitForFunction(() => document.getElementById('face').value === '1', null, { timeout: 10000 }).catch(() => {});
-    await page.selectOption('#preset', 'light:split');
+    await choosePreset(page, 'light:split');
     await sleep(150);
     const after2 = await readPreview(page);
     const [f0x, f0y, f0w, f0h] = boxPx(two.faces[0]);
@@ -477,7 +533,7 @@ async function manyUploads(context) {
       await page.setInputFiles('#open', astronaut);
       await waitLoads(page, n + 1);
     }
-    await page.selectOption('#preset', 'light:split');
+    await choosePreset(page, 'light:split');
     await sleep(100);
     const look = await readPreview(page);
     const lastId = await page.evaluate(() => window.studio.photo.id);
@@ -549,9 +605,10 @@ async function main() {
     check('with its own estimated light the preview is the photo', same.max <= 1, `max diff ${same.max} (${same.where})`);
 
     // ---- drag the sphere: the lit side follows the light ----
-    await page.selectOption('#preset', 'light:split');
+    await choosePreset(page, 'light:split');
     await page.waitForFunction(() => window.studio.state.lights.length === 1);
     const before = halves(await readPreview(page));
+    await page.locator('#sphere').scrollIntoViewIfNeeded();
     const sphere = await page.locator('#sphere').boundingBox();
     const cy = sphere.y + sphere.height / 2;
     await page.mouse.move(sphere.x + 2, cy);
@@ -567,7 +624,7 @@ async function main() {
       `yaw ${yaw.toFixed(0)}°, left ${after.left.toFixed(1)} right ${after.right.toFixed(1)}`);
 
     // ---- the preview matches the export and `relight apply` within 2/255 ----
-    await page.selectOption('#preset', 'light:rembrandt');
+    await choosePreset(page, 'light:rembrandt');
     await page.fill('#ambient', '0.2');
     await page.dispatchEvent('#ambient', 'change');
     const sh = await page.evaluate(() => window.studio.finalSh());
@@ -595,7 +652,7 @@ async function main() {
     check('the new lighting changed the face', changed.max > 20, `max change ${changed.max}`);
 
     // ---- brush: paint the left cheek brighter ----
-    await page.selectOption('#preset', 'estimate');
+    await choosePreset(page, 'estimate');
     await page.check('#brush');
     await page.selectOption('#effect', 'brighter');
     await page.fill('#strength', '0.8');
@@ -659,7 +716,7 @@ async function main() {
       console.log(`speed: shader ${ms2.toFixed(1)} ms per frame at ${t.p.preview.width}×${t.p.preview.height}`);
     }
     if (process.env.STUDIO_SCREENSHOT) {
-      await page.selectOption('#preset', 'light:loop');
+      await choosePreset(page, 'light:loop');
       await page.check('#split');
       await page.click('#addlight');
       // Show the lit sphere at the top of the panel (adding a light scrolls the panel down).

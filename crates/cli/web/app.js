@@ -40,7 +40,9 @@
   // ---------- state ----------
   // `hdr`: the HDR environment the base came from ({kind: 'upload' | 'preset', name, yaw}), so
   // that the "Turn the HDR" field can turn it again; null for any other base.
-  const fresh = (base) => ({ base: SH.clone(base), yaw: 0, pitch: 0, lights: [], ambient: 0, warmth: 0, hdr: null });
+  // `preset`: the preset the lighting started from ({value, json: the state as the preset set it}),
+// for its thumbnail to show it active (and "edited" once changed since); null for any other base.
+const fresh = (base) => ({ base: SH.clone(base), yaw: 0, pitch: 0, lights: [], ambient: 0, warmth: 0, hdr: null, preset: null });
   // A light's brightness, in units of the face's mean brightness: the slider's range, which
   // presets and lighting files are kept inside.
   const MAX_INTENSITY = 8;
@@ -159,17 +161,22 @@
     const z = Math.sqrt(1 - r2);
     return $('viewback').checked ? [-u, v, -z] : [u, v, z];
   }
-  function drawSphere(sh) {
-    const W = sphereCanvas.width, H = sphereCanvas.height, d = sphereImg.data;
+  // E'(n) × `gain` over the disc of `img` (ImageData), seen from the front or (`back`) behind.
+  function paintSphere(img, sh, back, gain = 1) {
+    const W = img.width, H = img.height, d = img.data;
     for (let y = 0; y < H; y++) {
       for (let x = 0; x < W; x++) {
         const o = (y * W + x) * 4;
-        const n = sphereDir(((x + 0.5) / W) * 2 - 1, 1 - ((y + 0.5) / H) * 2);
-        if (!n) { d[o] = d[o + 1] = d[o + 2] = 0; d[o + 3] = 255; continue; }
-        const e = SH.evalSh(sh, n);
-        d[o] = srgb(e[0]); d[o + 1] = srgb(e[1]); d[o + 2] = srgb(e[2]); d[o + 3] = 255;
+        const u = ((x + 0.5) / W) * 2 - 1, v = 1 - ((y + 0.5) / H) * 2, r2 = u * u + v * v;
+        if (r2 > 1) { d[o] = d[o + 1] = d[o + 2] = 0; d[o + 3] = 255; continue; }
+        const z = Math.sqrt(1 - r2);
+        const e = SH.evalSh(sh, back ? [-u, v, -z] : [u, v, z]);
+        d[o] = srgb(gain * e[0]); d[o + 1] = srgb(gain * e[1]); d[o + 2] = srgb(gain * e[2]); d[o + 3] = 255;
       }
     }
+  }
+  function drawSphere(sh) {
+    paintSphere(sphereImg, sh, $('viewback').checked);
     sctx.putImageData(sphereImg, 0, 0);
     // Light handles: where each light's direction meets the visible hemisphere.
     state.lights.forEach((l, i) => {
@@ -256,6 +263,7 @@
     if (state.hdr && document.activeElement !== $('hdryaw')) $('hdryaw').value = state.hdr.yaw;
     $('undo').disabled = !undo.length;
     $('redo').disabled = !redo.length;
+    markPreset();
     $('export').disabled = !photo;
     renderLights();
     renderCoeffs(sh);
@@ -490,10 +498,64 @@
     }
     return n ? s / n : 1;
   }
-  const presetSel = $('preset');
-  for (const name of Object.keys(LIGHT_PRESETS)) presetSel.add(new Option(name, 'light:' + name));
-  for (const name of Object.keys(HDR_PRESETS)) presetSel.add(new Option(name + ' (HDR)', 'hdr:' + name));
-  presetSel.add(new Option('estimated (the photo’s own)', 'estimate'));
+  // The presets as buttons with a lit-sphere thumbnail each (auto exposed: the shape and colour
+  // of the light, not its level); the one the lighting started from is pressed.
+  const PRESETS = [
+    ...Object.keys(LIGHT_PRESETS).map((n) => ({ value: 'light:' + n, label: n, title: `${n} lighting (lights you can then move)` })),
+    ...Object.keys(HDR_PRESETS).map((n) => ({ value: 'hdr:' + n, label: n, title: `${n}: a real environment (HDR), turned by “Turn the HDR”` })),
+    { value: 'estimate', label: 'photo', title: 'the photo’s own light, as estimated' },
+  ];
+  // A preset's lighting before any photo-dependent scaling (for its thumbnail).
+  function presetSh(value) {
+    if (value === 'estimate') return estimate();
+    if (value.startsWith('hdr:')) return SH.rotate(HDR_PRESETS[value.slice(4)], SH.rotY(Number($('hdryaw').value) || 0));
+    const p = LIGHT_PRESETS[value.slice(6)];
+    let sh = SH.ambient(p.ambient);
+    for (const l of p.lights) sh = SH.add(sh, SH.light(SH.normalize(l.dir), l.color, l.intensity, l.softness || 0));
+    return sh;
+  }
+  const presetBox = $('presets');
+  for (const p of PRESETS) {
+    const b = document.createElement('button');
+    b.type = 'button';
+    b.dataset.preset = p.value;
+    b.title = p.title;
+    b.setAttribute('aria-pressed', 'false');
+    const c = document.createElement('canvas');
+    c.width = c.height = 44;
+    const span = document.createElement('span');
+    span.textContent = p.label;
+    b.append(c, span);
+    b.addEventListener('click', () => applyPreset(p.value));
+    presetBox.append(b);
+  }
+  function drawPresetThumbs() {
+    for (const b of presetBox.children) {
+      const c = b.querySelector('canvas'), ctx = c.getContext('2d');
+      const img = ctx.createImageData(c.width, c.height);
+      const sh = presetSh(b.dataset.preset);
+      // Auto exposure: the brightest normal facing the camera at 0.9.
+      let peak = 0;
+      for (let i = 0; i < 64; i++) {
+        const t = (i / 64) * 2 * Math.PI, r = (i % 8) / 8;
+        const n = [r * Math.cos(t), r * Math.sin(t), Math.sqrt(1 - r * r)];
+        peak = Math.max(peak, ...SH.evalSh(sh, n));
+      }
+      paintSphere(img, sh, false, peak > 1e-9 ? 0.9 / peak : 1);
+      ctx.putImageData(img, 0, 0);
+    }
+  }
+  // The pressed preset: the one the lighting started from; "edited" once changed since.
+  function markPreset() {
+    const p = state.preset;
+    const edited = p ? JSON.stringify({ ...state, preset: null }) !== p.json : false;
+    for (const b of presetBox.children) {
+      const on = !!p && b.dataset.preset === p.value;
+      b.setAttribute('aria-pressed', String(on));
+      b.classList.toggle('edited', on && edited);
+    }
+  }
+  drawPresetThumbs();
   // An HDR preset turned by `yaw` degrees (as `relight apply ENV --yaw`), as `relight apply ENV
   // --intensity auto` makes it: tinted by the skin, then the face's mean kept.
   function hdrPresetBase(name, yaw) {
@@ -521,10 +583,10 @@
       next.lights.forEach((l) => { l.intensity = clamp(l.intensity * k, 0, MAX_INTENSITY); });
       next.ambient = clamp(next.ambient * k, ...AMBIENT_RANGE);
     }
+    next.preset = { value, json: JSON.stringify({ ...next, preset: null }) };
     selectedLight = -1;
     commit(next);
   }
-  presetSel.addEventListener('change', () => { applyPreset(presetSel.value); presetSel.value = ''; });
 
   // ---------- photos ----------
   // The preview's longest side for this window: the most the preview area can show (the
@@ -598,6 +660,7 @@
     faceIdx = i;
     $('face').value = i;
     await loadFaceMaps(i);
+    drawPresetThumbs();
     if (resetLighting) {
       undo.length = 0; redo.length = 0;
       state = fresh(photo.faces[i].sh);
@@ -677,6 +740,7 @@
     } catch (e) { fail(`cannot use ${f.name}`, e); }
   }
   $('hdryaw').addEventListener('change', () => {
+    drawPresetThumbs();
     const yaw = Number($('hdryaw').value) || 0;
     const h = state.hdr;
     if (!h) return status('the turn applies to the next HDR you choose or load');
