@@ -309,9 +309,19 @@ async function issue17(page, { server, info, bbox, halves, exportedLighting, exp
   check('turning an HDR by 180° moves its sun to the other side, without uploading it again',
     sunRight.right > sunRight.left + 8 && sunLeft.left > sunLeft.right + 8,
     `yaw 0: left ${sunRight.left.toFixed(1)} right ${sunRight.right.toFixed(1)}; yaw 180: left ${sunLeft.left.toFixed(1)} right ${sunLeft.right.toFixed(1)} ${await page.textContent('#status')}`);
+  // …and after a reload, without the file: the environment's coefficients are in the edit.
+  await page.reload();
+  await page.waitForFunction(() => window.studio && window.studio.ready && window.studio.photo, null, { timeout: 60000 });
+  await sleep(200);
+  const hdrReloaded = halves(await readPreview(page));
   await page.fill('#hdryaw', '0');
   await page.press('#hdryaw', 'Tab');
-  await page.waitForFunction(() => window.studio.hdrs >= 3 || document.getElementById('status').classList.contains('error'), null, { timeout: 60000 }).catch(() => {});
+  await page.waitForFunction(() => window.studio.hdrs >= 1 || document.getElementById('status').classList.contains('error'), null, { timeout: 30000 });
+  await sleep(100);
+  const turnedBack = halves(await readPreview(page));
+  check('…and after a reload, without the file: the sun turns back to the right',
+    Math.abs(hdrReloaded.left - sunLeft.left) < 1 && turnedBack.right > turnedBack.left + 8 && Math.abs(turnedBack.right - sunRight.right) < 3,
+    `after the reload left ${hdrReloaded.left.toFixed(1)} right ${hdrReloaded.right.toFixed(1)}; turned to 0: left ${turnedBack.left.toFixed(1)} right ${turnedBack.right.toFixed(1)} ${await page.textContent('#status')}`);
 
   // ---- Broken: a strong "brighter" stroke leaves no black outline and no black crescent ----
   await choosePreset(page, 'estimate');

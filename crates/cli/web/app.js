@@ -560,8 +560,15 @@ const fresh = (base) => ({ base: SH.clone(base), yaw: 0, pitch: 0, lights: [], a
   // --intensity auto` makes it: tinted by the skin, then the face's mean kept.
   function hdrPresetBase(name, yaw) {
     const f = photo ? photo.faces[faceIdx] : { tint: [1, 1, 1] };
+    return hdrTurnedBase(SH.scaleRgb(HDR_PRESETS[name], f.tint), yaw);
+  }
+  // An HDR environment's coefficients at yaw 0 (tinted by the skin) turned by `yaw` degrees and
+  // scaled to keep the face's mean (`--intensity auto`). The turn is exact on the 9 coefficients,
+  // so an uploaded HDR turns without being uploaded again, also after a reload (they are kept
+  // in the state).
+  function hdrTurnedBase(sh0, yaw) {
     const target = faceMean(estimate());
-    const sh = SH.scaleRgb(SH.rotate(HDR_PRESETS[name], SH.rotY(yaw)), f.tint);
+    const sh = SH.rotate(sh0, SH.rotY(yaw));
     return SH.scaleRgb(sh, Array(3).fill(target / faceMean(sh)));
   }
   function applyPreset(value) {
@@ -727,12 +734,14 @@ const fresh = (base) => ({ base: SH.clone(base), yaw: 0, pitch: 0, lights: [], a
     if (!photo) return status('open a photo first, then light it with an HDR', 'error');
     status(`projecting ${f.name}…`, 'busy');
     try {
-      const res = await api(`/api/photo/${photo.id}/face/${faceIdx}/hdr?yaw=${yaw}&intensity=auto`, { method: 'POST', body: f });
+      // The projection at yaw 0, tinted by the skin, unscaled: turned and scaled here.
+      const res = await api(`/api/photo/${photo.id}/face/${faceIdx}/hdr?yaw=0&intensity=1`, { method: 'POST', body: f });
       const { sh } = await res.json();
       hdrFile = f;
-      const next = keepEdits ? copy() : fresh(sh);
-      next.base = SH.clone(sh);
-      next.hdr = { kind: 'upload', name: f.name, yaw };
+      const base = hdrTurnedBase(sh, yaw);
+      const next = keepEdits ? copy() : fresh(base);
+      next.base = base;
+      next.hdr = { kind: 'upload', name: f.name, yaw, sh0: sh };
       if (!keepEdits) selectedLight = -1;
       commit(next);
       studio.hdrs++;
@@ -744,11 +753,12 @@ const fresh = (base) => ({ base: SH.clone(base), yaw: 0, pitch: 0, lights: [], a
     const yaw = Number($('hdryaw').value) || 0;
     const h = state.hdr;
     if (!h) return status('the turn applies to the next HDR you choose or load');
-    if (h.kind === 'preset') {
+    if (h.kind === 'preset' || h.sh0) {
       const next = copy();
-      next.base = hdrPresetBase(h.name, yaw);
+      next.base = h.kind === 'preset' ? hdrPresetBase(h.name, yaw) : hdrTurnedBase(h.sh0, yaw);
       next.hdr.yaw = yaw;
       commit(next);
+      studio.hdrs++;
       status(`${h.name} turned ${yaw}°`);
     } else if (hdrFile && hdrFile.name === h.name) lightWithHdr(hdrFile, yaw, true);
     else status(`load ${h.name} again to turn it (an HDR is not kept across a reload)`, 'error');
