@@ -633,6 +633,28 @@ async function main() {
     check('dragging the sphere across turns the light to the right side', after.right > after.left + 10,
       `yaw ${yaw.toFixed(0)}°, left ${after.left.toFixed(1)} right ${after.right.toFixed(1)}`);
 
+    // ---- Speed: a drag on the sphere redraws within one frame of the shader's cost ----
+    {
+      await page.evaluate(() => { window.studio.measure = true; window.studio.timings.eventToFrame = []; });
+      await page.mouse.move(sphere.x + sphere.width - 2, cy);
+      await page.mouse.down();
+      for (let k = 1; k <= 16; k++) {
+        await page.mouse.move(sphere.x + sphere.width - 2 - (k * (sphere.width - 4)) / 16, cy);
+        await sleep(50);
+      }
+      await page.mouse.up();
+      await sleep(100);
+      const r = await page.evaluate(() => {
+        window.studio.measure = false;
+        const e = window.studio.timings.eventToFrame.slice().sort((a, b) => a - b);
+        return { n: e.length, median: e[e.length >> 1], max: e[e.length - 1], shader: window.studio.benchmark(10) };
+      });
+      const frame = 1000 / 60;
+      check('a drag on the sphere redraws within one frame (16.7 ms) of the shader’s own cost (median event → pixels)',
+        r.n >= 8 && r.median <= r.shader + frame,
+        `${r.n} events drawn: event → pixels median ${r.median.toFixed(1)} ms (max ${r.max.toFixed(1)}); the shader alone ${r.shader.toFixed(1)} ms a frame (SwiftShader, software GL)`);
+    }
+
     // ---- the preview matches the export and `relight apply` within 2/255 ----
     await choosePreset(page, 'light:rembrandt');
     await page.fill('#ambient', '0.2');

@@ -147,7 +147,17 @@ const fresh = (base) => ({ base: SH.clone(base), yaw: 0, pitch: 0, lights: [], a
     drawSphere(sh);
     syncControls(sh);
     studio.frames++;
+    // Event → frame: from the pointer event that changed the light to its pixels drawn (the
+    // GPU waited for only while a test measures: a readback stalls the pipeline).
+    if (pendingEvent !== null) {
+      if (studio.measure && preview) {
+        preview.finish();
+        studio.timings.eventToFrame.push(performance.now() - pendingEvent);
+      }
+      pendingEvent = null;
+    }
   }
+  let pendingEvent = null; // timeStamp of the first pointer event not yet drawn
 
   // The lit sphere: E'(n) on a unit sphere seen from the camera (or from behind).
   const sphereCanvas = $('sphere');
@@ -452,6 +462,7 @@ const fresh = (base) => ({ base: SH.clone(base), yaw: 0, pitch: 0, lights: [], a
   });
   sphereCanvas.addEventListener('pointermove', (ev) => {
     if (!drag) return;
+    if (pendingEvent === null) pendingEvent = ev.timeStamp;
     const r = sphereCanvas.getBoundingClientRect();
     if (drag.light >= 0) {
       let u = ((ev.clientX - r.left) / r.width) * 2 - 1;
@@ -920,7 +931,7 @@ const fresh = (base) => ({ base: SH.clone(base), yaw: 0, pitch: 0, lights: [], a
 
   // ---------- for tests and measurements ----------
   const studio = {
-    frames: 0, loads: 0, brushes: 0, resizes: 0, hdrs: 0, timings: {}, lastError: null, photo: null,
+    frames: 0, loads: 0, brushes: 0, resizes: 0, hdrs: 0, timings: { eventToFrame: [] }, measure: false, lastError: null, photo: null,
     get state() { return state; },
     finalSh: () => finalSh(),
     estimate: () => estimate(),
