@@ -181,3 +181,42 @@ def test_write_like_equals_the_cli_bytes(relight_bin, relighter, tmp_path):
     mine = tmp_path / "mine.jpg"
     relight.write(mine, relighter.rotate(relight.read(photo), yaw=20), like=photo)
     assert mine.read_bytes() == out.read_bytes()
+
+
+def with_orientation(jpeg: bytes, orientation: int) -> bytes:
+    """A copy of a JPEG with an EXIF APP1 right after SOI saying `orientation` instead of its own
+    EXIF (pixels untouched), as relight_photo::testing::with_orientation writes it."""
+    import struct
+
+    assert jpeg[:2] == b"\xff\xd8"
+    tiff = b"MM\x00\x2a" + struct.pack(">I", 8) + struct.pack(">H", 1) + struct.pack(">HHI", 0x0112, 3, 1)
+    tiff += struct.pack(">H", orientation) + b"\x00\x00" + struct.pack(">I", 0)
+    app1 = b"Exif\x00\x00" + tiff
+    out = jpeg[:2] + b"\xff\xe1" + struct.pack(">H", len(app1) + 2) + app1
+    # The marker segments up to the start of scan, without the EXIF already there.
+    i = 2
+    while jpeg[i] == 0xFF and jpeg[i + 1] != 0xDA:
+        (n,) = struct.unpack(">H", jpeg[i + 2:i + 4])
+        seg = jpeg[i:i + 2 + n]
+        if not (jpeg[i + 1] == 0xE1 and seg[4:10] == b"Exif\x00\x00"):
+            out += seg
+        i += 2 + n
+    return out + jpeg[i:]
+
+
+def test_exif_orientation_is_applied_as_the_cli_applies_it(relight_bin, relighter, tmp_path):
+    photo = need_shared("data/faces/obama.jpg")
+    turned = tmp_path / "turned.jpg"
+    turned.write_bytes(with_orientation(photo.read_bytes(), 6))  # "rotate 90° clockwise to view"
+    stored, upright = relight.read(photo), relight.read(turned)
+    assert upright.shape == (stored.shape[1], stored.shape[0], 3)
+    assert np.array_equal(upright, np.rot90(stored, k=-1))
+    equal_or_both_fail(
+        relight_bin, tmp_path, turned,
+        lambda ph, out: ["rotate", ph, "--yaw", "30", "-o", out],
+        lambda img: relighter.rotate(img, yaw=30),
+    )
+    # Written like the turned photo, the output is stored upright (its EXIF says orientation 1).
+    out = tmp_path / "out.jpg"
+    relight.write(out, relighter.rotate(upright, yaw=30), like=turned)
+    assert relight.read(out).shape == upright.shape
