@@ -84,23 +84,36 @@ impl SaveOptions {
     /// Options that make the output look like `photo`: its ICC profile and EXIF, its format as the
     /// fallback, and its path (if loaded from a file) among the inputs.
     pub fn like(photo: &Photo) -> SaveOptions {
-        SaveOptions {
-            inputs: photo.path.iter().cloned().collect(),
-            input_format: Some(photo.format),
-            icc_profile: photo.icc_profile.clone(),
-            exif: photo.exif.clone(),
-            ..SaveOptions::default()
-        }
+        SaveOptions::like_parts(
+            photo.path.as_deref(),
+            photo.format,
+            &photo.icc_profile,
+            &photo.exif,
+        )
     }
 
     /// Options that make the output look like the photo file `info` describes ([`crate::load_info`]):
     /// as [`SaveOptions::like`], without having decoded its pixels.
     pub fn like_info(info: &PhotoInfo) -> SaveOptions {
+        SaveOptions::like_parts(
+            info.path.as_deref(),
+            info.format,
+            &info.icc_profile,
+            &info.exif,
+        )
+    }
+
+    fn like_parts(
+        path: Option<&Path>,
+        format: ImageFormat,
+        icc_profile: &Option<Vec<u8>>,
+        exif: &Option<Vec<u8>>,
+    ) -> SaveOptions {
         SaveOptions {
-            inputs: info.path.iter().cloned().collect(),
-            input_format: Some(info.format),
-            icc_profile: info.icc_profile.clone(),
-            exif: info.exif.clone(),
+            inputs: path.iter().map(|p| p.to_path_buf()).collect(),
+            input_format: Some(format),
+            icc_profile: icc_profile.clone(),
+            exif: exif.clone(),
             ..SaveOptions::default()
         }
     }

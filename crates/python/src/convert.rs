@@ -102,23 +102,23 @@ fn buffer<P: image::Pixel>(
 pub fn to_photo(obj: &Bound<'_, PyAny>, what: &str) -> PyResult<Input> {
     let (w, h, c, flat) = shape_of(obj, what)?;
     let c = if flat { 1 } else { c };
+    // An integer array in the buffer of its channel count.
+    macro_rules! integer_image {
+        ($a:expr, $t:ty, $l:ident, $la:ident, $rgb:ident, $rgba:ident) => {{
+            let v = samples($a)?;
+            match c {
+                1 => DynamicImage::$l(buffer::<Luma<$t>>(w, h, v)),
+                2 => DynamicImage::$la(buffer::<LumaA<$t>>(w, h, v)),
+                3 => DynamicImage::$rgb(buffer::<Rgb<$t>>(w, h, v)),
+                _ => DynamicImage::$rgba(buffer::<Rgba<$t>>(w, h, v)),
+            }
+        }};
+    }
     let (image, dtype) = if let Ok(a) = obj.cast::<PyArrayDyn<u8>>() {
-        let v = samples(a)?;
-        let img = match c {
-            1 => DynamicImage::ImageLuma8(buffer::<Luma<u8>>(w, h, v)),
-            2 => DynamicImage::ImageLumaA8(buffer::<LumaA<u8>>(w, h, v)),
-            3 => DynamicImage::ImageRgb8(buffer::<Rgb<u8>>(w, h, v)),
-            _ => DynamicImage::ImageRgba8(buffer::<Rgba<u8>>(w, h, v)),
-        };
+        let img = integer_image!(a, u8, ImageLuma8, ImageLumaA8, ImageRgb8, ImageRgba8);
         (img, Dtype::U8)
     } else if let Ok(a) = obj.cast::<PyArrayDyn<u16>>() {
-        let v = samples(a)?;
-        let img = match c {
-            1 => DynamicImage::ImageLuma16(buffer::<Luma<u16>>(w, h, v)),
-            2 => DynamicImage::ImageLumaA16(buffer::<LumaA<u16>>(w, h, v)),
-            3 => DynamicImage::ImageRgb16(buffer::<Rgb<u16>>(w, h, v)),
-            _ => DynamicImage::ImageRgba16(buffer::<Rgba<u16>>(w, h, v)),
-        };
+        let img = integer_image!(a, u16, ImageLuma16, ImageLumaA16, ImageRgb16, ImageRgba16);
         (img, Dtype::U16)
     } else if let Ok(a) = obj.cast::<PyArrayDyn<f32>>() {
         let v = samples(a)?;

@@ -57,27 +57,36 @@ impl Face {
 
 /// The radiance environment map estimated for one face (eq. 16), with the summary ``relight
 /// estimate`` prints for it.
-#[pyclass(frozen, get_all, module = "relight", name = "FaceEstimate")]
+#[pyclass(frozen, module = "relight", name = "FaceEstimate")]
 pub struct FaceEstimate {
     /// The face's number in the photo (0 = the largest).
+    #[pyo3(get)]
     index: usize,
     /// How many faces the photo has.
+    #[pyo3(get)]
     faces_found: usize,
     /// ``(x, y, width, height)`` in pixels.
+    #[pyo3(get)]
     bbox: (f32, f32, f32, f32),
     /// Detection score.
+    #[pyo3(get)]
     score: f32,
-    /// The 9×3 coefficients (float32), albedo and the Lambert kernel folded in.
-    sh: Py<PyArray2<f32>>,
+    /// The estimated map, albedo and the Lambert kernel folded in (as an array: the `sh` getter).
+    sh: ShRgb,
     /// Skin pixels the fit used.
+    #[pyo3(get)]
     pixels: usize,
     /// RMS residual of the fit, linear intensity.
+    #[pyo3(get)]
     residual: f32,
     /// Unit vector toward the dominant light (camera frame).
+    #[pyo3(get)]
     light_direction: (f32, f32, f32),
     /// The back assumption used (§6).
+    #[pyo3(get)]
     back: String,
     /// Share of the skin pixels the robust fit set aside as outliers.
+    #[pyo3(get)]
     outlier_share: f32,
 }
 
@@ -86,10 +95,14 @@ impl FaceEstimate {
     /// The estimate as a :class:`Lighting` (to relight another photo with, e.g. by
     /// :meth:`Relighter.relight`).
     #[getter]
-    fn lighting(&self, py: Python<'_>) -> PyResult<Lighting> {
-        Ok(Lighting {
-            sh: lighting::sh_from_array(self.sh.bind(py).as_any())?,
-        })
+    fn lighting(&self) -> Lighting {
+        Lighting { sh: self.sh }
+    }
+
+    /// The 9×3 coefficients (float32), a new array each time.
+    #[getter(sh)]
+    fn sh_array<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f32>> {
+        sh_array(py, &self.sh)
     }
 
     /// The face's entry of ``relight estimate``'s JSON, as a dict (``sh`` as nested lists).
@@ -99,7 +112,10 @@ impl FaceEstimate {
         let b = self.bbox;
         d.set_item("bbox", PyList::new(py, [b.0, b.1, b.2, b.3])?)?;
         d.set_item("score", self.score)?;
-        d.set_item("sh", self.sh.bind(py).call_method0("tolist")?)?;
+        d.set_item(
+            "sh",
+            self.sh.0.iter().map(|r| r.to_vec()).collect::<Vec<_>>(),
+        )?;
         d.set_item("pixels", self.pixels)?;
         d.set_item("residual", self.residual)?;
         let l = self.light_direction;
@@ -271,7 +287,7 @@ fn intensity(obj: &Bound<'_, PyAny>) -> PyResult<Intensity> {
     let v: f32 = obj
         .extract()
         .map_err(|_| input_error("intensity: expected \"auto\" or a number ≥ 0"))?;
-    format!("{v}").parse().map_err(input_error)
+    Intensity::value(v).map_err(input_error)
 }
 
 fn bbox(b: [f32; 4]) -> (f32, f32, f32, f32) {
@@ -386,7 +402,7 @@ impl Relighter {
                 faces_found: report.faces_found,
                 bbox: bbox(f.bbox),
                 score: f.score,
-                sh: sh_array(py, &ShRgb(f.sh)).unbind(),
+                sh: ShRgb(f.sh),
                 pixels: f.pixels,
                 residual: f.residual,
                 light_direction: (
@@ -526,7 +542,7 @@ impl Relighter {
         };
         let call = Call::new(image, gamma, "the image")?;
         let light = if let Ok(e) = reference.cast::<FaceEstimate>() {
-            lighting::sh_from_array(e.get().sh.bind(py).as_any())?
+            e.get().sh
         } else if let Ok(l) = reference.cast::<Lighting>() {
             l.get().sh
         } else {

@@ -11,6 +11,8 @@ import pytest
 import relight
 
 REPO = pathlib.Path(__file__).resolve().parents[3]
+# The extensions `relight batch` picks up in folders (crates/cli/src/cmd/batch.rs).
+PHOTO_EXTENSIONS = {".jpg", ".jpeg", ".png", ".webp", ".tif", ".tiff", ".pnm", ".pgm", ".ppm", ".pbm", ".gif"}
 
 
 def shared_dir():

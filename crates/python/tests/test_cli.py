@@ -9,10 +9,9 @@ import numpy as np
 import pytest
 
 import relight
-from conftest import REPO, need_shared, run_cli
+from conftest import PHOTO_EXTENSIONS, REPO, need_shared, run_cli
 
 LIGHT = REPO / "docs/examples/rembrandt.json"
-PHOTO_EXTS = {".jpg", ".jpeg", ".png", ".ppm", ".pgm", ".tif", ".tiff", ".webp"}
 
 
 def photos():
@@ -21,7 +20,7 @@ def photos():
     import conftest
 
     d = conftest.shared_dir() / "data/faces"
-    found = sorted(p for p in d.glob("*") if p.suffix.lower() in PHOTO_EXTS) if d.is_dir() else []
+    found = sorted(p for p in d.glob("*") if p.suffix.lower() in PHOTO_EXTENSIONS) if d.is_dir() else []
     return found or [None]
 
 

@@ -24,15 +24,12 @@ except ImportError as e:  # the test extras install them: pip install './crates/
         raise
     pytest.skip(f"needs ray[data]: {e}", allow_module_level=True)
 
-from conftest import need_shared  # noqa: E402
+from conftest import PHOTO_EXTENSIONS, need_shared  # noqa: E402
 
 REPO = Path(__file__).resolve().parents[3]
 EXAMPLE = REPO / "examples" / "python" / "ray_batch.py"
 LIGHT = REPO / "docs" / "examples" / "rembrandt.json"
 KEYS = ["input", "outputs", "faces", "coefficients", "repair_share", "time_ms", "skipped", "error"]
-PHOTO_EXTENSIONS = {
-    ".jpg", ".jpeg", ".png", ".webp", ".tif", ".tiff", ".pnm", ".pgm", ".ppm", ".pbm", ".gif",
-}
 # Ray starts in a few seconds; the debug CLI is the slow part.
 TIMEOUT = 300
 

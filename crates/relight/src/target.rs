@@ -143,9 +143,22 @@ impl FromStr for Intensity {
         if s.eq_ignore_ascii_case("auto") {
             return Ok(Intensity::Auto);
         }
-        match s.parse::<f32>() {
-            Ok(v) if v.is_finite() && v >= 0.0 => Ok(Intensity::Value(v)),
-            _ => Err(format!("`{s}`: expected `auto` or a non-negative number")),
+        s.parse::<f32>()
+            .ok()
+            .and_then(|v| Intensity::value(v).ok())
+            .ok_or_else(|| format!("`{s}`: expected `auto` or a non-negative number"))
+    }
+}
+
+impl Intensity {
+    /// [`Intensity::Value`], refusing a factor that is not finite or is negative.
+    pub fn value(v: f32) -> std::result::Result<Intensity, String> {
+        if v.is_finite() && v >= 0.0 {
+            Ok(Intensity::Value(v))
+        } else {
+            Err(format!(
+                "intensity {v}: expected `auto` or a non-negative number"
+            ))
         }
     }
 }
