@@ -28,11 +28,13 @@ fn the_whole_head_takes_the_transferred_light() {
         eprintln!("{s}");
     }
     let (tf, th) = (get("transfer", "face"), get("transfer", "head"));
-    // Measured (640², session 7): face region 19.98 whole / 26.94 face / 17.85 rest; head
-    // region 25.40 / 27.29 / 24.44; identity 17.71 / 17.66 / 17.76.
+    // Measured (640², session 9): face region 19.98 whole / 26.94 face / 17.85 rest; head
+    // region 26.38 / 27.30 / 25.76; identity 17.71 / 17.66 / 17.76. The issue's goals: whole
+    // head ≥ 26, rest ≥ 24.
     assert!(
-        th.relit.rest > 24.0,
-        "transfer, head region: rest of the head {:.2} dB",
+        th.relit.rest >= 24.0 && th.relit.whole >= 26.0,
+        "transfer, head region: whole head {:.2} dB, rest of the head {:.2} dB",
+        th.relit.whole,
         th.relit.rest
     );
     assert!(
@@ -48,9 +50,12 @@ fn the_whole_head_takes_the_transferred_light() {
         tf.relit.face
     );
     let (rf, rh) = (get("rotation", "face"), get("rotation", "head"));
-    // Rotation is where the whole head does not yet gain (docs/notes/head.md): measured face
-    // region 23.42 / 25.57 / 22.94, head region 22.79 / 25.35 / 21.68, identity 21.10 / 20.98 /
-    // 22.78. Both still beat the identity over the whole head and on the face.
+    // Rotation (docs/notes/head.md), measured session 9: face region 23.42 / 25.57 / 22.94,
+    // head region 24.17 / 25.47 / 23.21, identity 21.10 / 20.98 / 22.78 (the issue's goals of
+    // 26 / 24 are not met for rotation). Both beat the identity over the whole head and on the
+    // face; the head region beats the face region over the whole head and leaves the rest of the
+    // head better than the input (before the normals were limited to the fitted cone it was
+    // 1.1 dB worse).
     for s in [rf, rh] {
         assert!(
             s.relit.whole > s.identity.whole + 1.0 && s.relit.face > s.identity.face + 3.5,
@@ -62,6 +67,15 @@ fn the_whole_head_takes_the_transferred_light() {
             s.identity.face
         );
     }
+    assert!(
+        rh.relit.whole > rf.relit.whole + 0.5 && rh.relit.rest > rh.identity.rest,
+        "rotation: the head region's whole head {:.2} dB vs the face region's {:.2}, rest {:.2} \
+         vs identity {:.2}",
+        rh.relit.whole,
+        rf.relit.whole,
+        rh.relit.rest,
+        rh.identity.rest
+    );
     assert!(
         rh.relit.face > rf.relit.face - 0.5,
         "rotation: the face with the head region {:.2} dB vs {:.2}",

@@ -37,7 +37,7 @@ pub struct InputArgs {
     /// What is relit around each face: face (the face mesh's mask), head (also forehead, hair,
     /// ears and neck, up to the person matte's edge) or person (everything under the matte).
     /// The light is always estimated from the face's skin.
-    #[arg(long, value_parser = region_parser(), default_value = "face", value_name = "REGION")]
+    #[arg(long, value_parser = region_parser(), default_value = "head", value_name = "REGION")]
     pub region: RelightRegion,
 }
 
@@ -74,6 +74,11 @@ pub struct OutputArgs {
     /// light: this quantile of the face's implied albedo (default 0.99); `off` = eq. 13 as is.
     #[arg(long, default_value = "0.99", value_name = "Q|off")]
     pub albedo_bound: AlbedoBound,
+    /// The skin's specular highlights: relight (separated from the diffuse colour and re-lit by
+    /// the light they mirror, so they dim where the new light no longer makes them) or scale
+    /// (multiplied by the diffuse ratio like the rest of the skin, the paper's eq. 13 as is).
+    #[arg(long, value_enum, default_value_t = HighlightsArg::Relight, value_name = "MODE")]
+    pub highlights: HighlightsArg,
 }
 
 /// `--albedo-bound`: a quantile in (0, 1], or `off`.
@@ -109,6 +114,15 @@ pub fn back_parser() -> impl clap::builder::TypedValueParser<Value = BackMode> {
         BackMode::ALL.map(|b| PossibleValue::new(b.name()).help(b.describe())),
     )
     .map(|s| BackMode::from_name(&s).expect("one of the possible values"))
+}
+
+/// `--highlights`.
+#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+pub enum HighlightsArg {
+    /// Separate the highlights and re-render them for the new light.
+    Relight,
+    /// Scale them by the diffuse ratio (eq. 13 as is).
+    Scale,
 }
 
 /// `--repair`.
@@ -191,6 +205,7 @@ impl OutputArgs {
         RelightOptions {
             repair: self.repair.into(),
             albedo_bound: self.albedo_bound.0,
+            highlights: self.highlights == HighlightsArg::Relight,
             ..RelightOptions::default()
         }
     }

@@ -278,15 +278,17 @@ fn face_box(dir: &Path) -> (f64, f64, f64, f64) {
     (b[0] - m, b[1] - m, b[0] + b[2] + m, b[1] + b[3] + m)
 }
 
-/// Relights astronaut with `args` into `out` and checks that pixels changed inside the face and
-/// nowhere else (outside the face's bounding box, enlarged by the mask's feather).
+/// Relights astronaut with `args` and `--region face` into `out` and checks that pixels changed
+/// inside the face and nowhere else (outside the face's bounding box, enlarged by the mask's
+/// feather). The whole head's region (the default) is checked by
+/// `region_head_relights_beyond_the_face_and_not_the_background`.
 fn check_relit_only_inside_face(args: &[&str], out: &str) {
     let t = with_astronaut();
     let (x0, y0, x1, y1) = face_box(t.path());
     // The command comes first, then the photo, then its flags.
     let mut full = vec![args[0], "astronaut.png"];
     full.extend_from_slice(&args[1..]);
-    full.extend_from_slice(&["-o", out]);
+    full.extend_from_slice(&["--region", "face", "-o", out]);
     let o = relight(t.path(), &full);
     assert_eq!(o.status.code(), Some(0), "{full:?}: {}", stderr(&o));
     let a = image::open(t.path().join("astronaut.png"))
@@ -471,7 +473,9 @@ fn save_outliers_writes_the_repair_mask_inside_the_face() {
 
 /// The pipeline applies the §5.1 repair: on a photo whose blue channel is crushed on one side
 /// (the paper's Fig. 2 case) and is brightened there, `--repair on` changes the relit photo at outlier pixels and
-/// nowhere else, and `--repair auto` decides to repair it too.
+/// nowhere else, and `--repair auto` decides to repair it too. With the face's region: in the
+/// whole head's the normals at the face's far edge are limited to the fitted cone, the ratio
+/// there is milder and fewer pixels are too dark for it (docs/notes/head.md).
 #[test]
 fn repair_changes_the_relit_photo_at_its_outliers_only() {
     let t = tempfile::tempdir().unwrap();
@@ -489,6 +493,8 @@ fn repair_changes_the_relit_photo_at_its_outliers_only() {
             "crushed.png",
             "--yaw",
             "50",
+            "--region",
+            "face",
             "--repair",
             repair,
             "-o",

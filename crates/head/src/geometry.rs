@@ -253,6 +253,10 @@ fn person_boxes(
 
 /// Matte values at or below this are background.
 const ALPHA_MIN: f32 = 1.0 / 255.0;
+/// Matte value from which the face mesh's mask is kept whole (below it, it fades with the matte).
+const MATTE_CONFIDENT: f32 = 0.5;
+/// Mean matte over the mesh's cells below which the matte is taken to have missed the face.
+const MATTE_ON_FACE: f32 = 0.5;
 
 struct Ctx<'a> {
     w: usize,
@@ -412,6 +416,15 @@ impl Ctx<'_> {
                 }
             }
         }
+        // Does the matte cover the face? (The mean matte over the cells the mesh covers.)
+        let (mut on_face, mut face_cells) = (0.0f32, 0usize);
+        for c in 0..nc {
+            if mcount[c] as f32 >= 0.9 * count[c].max(1) as f32 {
+                on_face += alpha[c] / count[c].max(1) as f32;
+                face_cells += 1;
+            }
+        }
+        let matte_covers_face = face_cells == 0 || on_face >= MATTE_ON_FACE * face_cells as f32;
         let mut active = vec![false; nc];
         let mut mesh = vec![false; nc];
         for c in 0..nc {
@@ -631,7 +644,16 @@ impl Ctx<'_> {
                                 }
                                 dv = k * md + (1.0 - k) * dv;
                             }
-                            wv = wv.max(k);
+                            // The edge to the background follows the matte: the mesh's mask
+                            // (a fitted outline, often a few pixels past the cheek) keeps the
+                            // face whole where the matte is confident and fades with the
+                            // matte where it is not, so it never draws its own edge on the
+                            // background. A matte that misses the face is not trusted.
+                            wv = if matte_covers_face {
+                                wv.max(k * (wv / MATTE_CONFIDENT).min(1.0))
+                            } else {
+                                wv.max(k)
+                            };
                         }
                     }
                     nrow[x] = nv;

@@ -20,6 +20,7 @@
 //! 4. upsamples ā and b̄ bilinearly to the photo and evaluates q with the full-resolution photo
 //!    as I, clamped to [0, 1].
 
+pub mod composite;
 pub mod guided;
 
 use image::RgbImage;

@@ -404,3 +404,63 @@ fn head_extent_stops_below_the_chin() {
     let i = at(head, 200, 60).unwrap();
     assert!(head.weight[i] > 0.99);
 }
+
+#[test]
+fn the_edge_to_the_background_follows_the_matte_not_the_mesh() {
+    // The mesh's mask sticks out past the person's outline (the fitted mesh is wider than the
+    // cheek): outside the matte nothing is relit, and the mesh adds no edge of its own there.
+    let e = Ell {
+        cx: 200.0,
+        cy: 200.0,
+        a: 150.0,
+        b: 150.0,
+        c: 150.0,
+    };
+    let outline = Ell { a: 60.0, ..e };
+    let (face, maps) = fake_face(&e, [200.0, 200.0], [75.0, 90.0]);
+    let mut matte = vec![0.0f32; W * H];
+    outline.matte(&mut matte);
+    let heads = head_geometry(
+        W as u32,
+        H as u32,
+        &matte,
+        &[(&face, &maps)],
+        &GeometryOptions::default(),
+    );
+    let m = &heads[0];
+    let (mut beyond, mut kept) = (0, 0);
+    for y in 0..H {
+        for x in 0..W {
+            let Some(i) = at(m, x, y) else { continue };
+            let a = matte[y * W + x];
+            let k = mesh_at(&maps, x, y).map(|(_, k)| k);
+            let w = m.weight[i];
+            if a == 0.0 {
+                assert_eq!(w, 0.0, "({x}, {y}): weight {w} outside the matte");
+                if k.is_some_and(|k| k > 0.5) {
+                    beyond += 1;
+                }
+            } else {
+                assert!(
+                    w <= a.max(2.0 * a).min(1.0) + 1e-6,
+                    "({x}, {y}): weight {w}, matte {a}"
+                );
+            }
+            if let Some(k) = k {
+                if a >= 0.5 {
+                    assert!(
+                        w >= k - 1e-6,
+                        "({x}, {y}): weight {w} under the face mask {k}"
+                    );
+                    kept += 1;
+                }
+            }
+        }
+    }
+    eprintln!("{beyond} px of the mesh's mask past the matte, {kept} px kept");
+    assert!(
+        beyond > 100,
+        "the mesh's mask must stick out past the matte ({beyond} px)"
+    );
+    assert!(kept > 10_000, "{kept}");
+}

@@ -419,7 +419,7 @@ impl Relighter {
     /// Turns each face's estimated environment (eq. 8, §6) as ``relight rotate`` does: yaw about
     /// the camera's vertical axis (positive: a frontal light moves toward the image's right),
     /// pitch about its horizontal axis, roll about the viewing axis, in degrees.
-    #[pyo3(signature = (image, yaw = 0.0, pitch = 0.0, roll = 0.0, *, face = None, region = "face",
+    #[pyo3(signature = (image, yaw = 0.0, pitch = 0.0, roll = 0.0, *, face = None, region = "head",
         back = None, repair = "auto", albedo_bound = Some(0.99), gamma = None, landmarks = None, report = false))]
     #[allow(clippy::too_many_arguments)]
     fn rotate(
@@ -458,7 +458,7 @@ impl Relighter {
     /// ``.exr`` path, a dict or a 9×3 array) as ``relight apply`` does: tinted by the face's skin
     /// colour; ``intensity="auto"`` keeps the face's mean brightness, a number scales the
     /// lighting as given.
-    #[pyo3(signature = (image, lighting, *, intensity = None, face = None, region = "face",
+    #[pyo3(signature = (image, lighting, *, intensity = None, face = None, region = "head",
         back = None, repair = "auto", albedo_bound = Some(0.99), gamma = None, landmarks = None, report = false))]
     #[allow(clippy::too_many_arguments)]
     fn apply(
@@ -503,7 +503,7 @@ impl Relighter {
     /// :class:`Lighting` in radiance-map units. ``keep_colour`` / ``keep_brightness`` keep the face's own mean skin
     /// colour / brightness (the paper's albedo caveat). ``back`` defaults to ``"none"``.
     #[pyo3(signature = (image, reference, *, keep_colour = false, keep_brightness = false,
-        ref_face = 0, ref_landmarks = None, face = None, region = "face", back = None,
+        ref_face = 0, ref_landmarks = None, face = None, region = "head", back = None,
         repair = "auto", albedo_bound = Some(0.99), gamma = None, landmarks = None, report = false))]
     #[allow(clippy::too_many_arguments)]
     fn transfer(
@@ -568,7 +568,7 @@ impl Relighter {
     /// dict, from the direction the light comes from, intensity 1 adding the face's mean
     /// brightness where it faces the light.
     #[pyo3(signature = (image, *, lights = Vec::new(), ambient = None, warmth = None, rotate = None,
-        face = None, region = "face", back = None, repair = "auto", albedo_bound = Some(0.99),
+        face = None, region = "head", back = None, repair = "auto", albedo_bound = Some(0.99),
         gamma = None, landmarks = None, report = false))]
     #[allow(clippy::too_many_arguments)]
     fn edit(
@@ -617,7 +617,7 @@ impl Relighter {
     /// Relights each face to exactly ``sh`` (eq. 13 with E′ = ``sh``): a :class:`Lighting` or
     /// 9×3 array in radiance-map units (albedo included, as :meth:`estimate` gives them), one
     /// for every face, or a list of them, one per face relit.
-    #[pyo3(signature = (image, sh, *, face = None, region = "face", back = None, repair = "auto",
+    #[pyo3(signature = (image, sh, *, face = None, region = "head", back = None, repair = "auto",
         albedo_bound = Some(0.99), gamma = None, landmarks = None, report = false))]
     #[allow(clippy::too_many_arguments)]
     fn relight(
@@ -678,7 +678,7 @@ impl Relighter {
     /// the batch's variants) and the variant number. ``environments``: ``.hdr``/``.exr`` or
     /// lighting files that half of the variants use.
     #[pyo3(signature = (image, n, seed = 0, *, name = "image", environments = Vec::new(),
-        face = None, region = "face", back = None, repair = "auto", albedo_bound = Some(0.99),
+        face = None, region = "head", back = None, repair = "auto", albedo_bound = Some(0.99),
         gamma = None, landmarks = None, report = false))]
     #[allow(clippy::too_many_arguments)]
     fn augment(
@@ -764,7 +764,7 @@ impl Relighter {
         let call = Call::new(image, None, "the image")?;
         let (photo, transfer) = (call.input.photo, call.transfer);
         let turn = Rotation::new(yaw, 0.0, 0.0).map_err(to_py)?;
-        let common = Common::new(None, "face", None, BackMode::Dark, "auto", Some(0.99), None)?;
+        let common = Common::new(None, "head", None, BackMode::Dark, "auto", Some(0.99), None)?;
         py.detach(|| -> relight::Result<Vec<f64>> {
             (0..repeats)
                 .map(|_| {

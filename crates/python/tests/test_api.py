@@ -69,10 +69,11 @@ def test_rotate_by_zero_is_nearly_the_photo(relighter, astronaut):
     assert np.abs(out.astype(int) - astronaut.astype(int)).max() <= 1
 
 
-def test_region_head_relights_more(relighter, astronaut):
-    face = np.any(relighter.rotate(astronaut, yaw=50) != astronaut, axis=2).sum()
-    head = np.any(relighter.rotate(astronaut, yaw=50, region="head") != astronaut, axis=2).sum()
-    assert head > 1.3 * face
+def test_region_head_is_the_default_and_relights_more(relighter, astronaut):
+    face = np.any(relighter.rotate(astronaut, yaw=50, region="face") != astronaut, axis=2).sum()
+    head = relighter.rotate(astronaut, yaw=50, region="head")
+    assert np.any(head != astronaut, axis=2).sum() > 1.3 * face
+    assert np.array_equal(relighter.rotate(astronaut, yaw=50), head)
 
 
 def test_apply_with_every_kind_of_lighting(relighter, astronaut, tmp_path):

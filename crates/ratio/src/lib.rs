@@ -14,6 +14,8 @@
 //! * [`relight_window`] relights a window of a photo in place;
 //! * [`ratio_image`] gives the per-pixel ratio of a window (the LDR repair of §5.1 consumes it),
 //!   and [`apply_ratio`] applies such a ratio image;
+//! * [`relight_highlights`] re-renders the photo's specular highlights for the new light instead
+//!   of scaling them by the diffuse ratio (the dichromatic split of a skin pixel);
 //! * [`bound_ratio`] bounds a ratio image where the map is wrong about a pixel (an implied
 //!   albedo `I / E(n)` no skin has, [`max_albedo`]), so a brightening light cannot make it glow.
 //!
@@ -37,9 +39,11 @@
 #![allow(clippy::needless_range_loop)]
 
 mod bound;
+mod highlights;
 mod ratio;
 
 pub use bound::{bound_ratio, max_albedo, MAX_ALBEDO_QUANTILE};
+pub use highlights::{relight_highlights, HighlightReport, MAX_SPECULAR_RATIO, SPREAD};
 pub use ratio::{
     apply_ratio, guard_floor, ratio_image, relight_window, Ratio, RatioError, RatioOptions, Rect,
 };

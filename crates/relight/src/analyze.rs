@@ -8,6 +8,7 @@ use std::sync::OnceLock;
 
 use relight_envmap::{BackMode, Estimate, EstimateOptions};
 use relight_face::{Face, FaceFinder, FaceMaps, ModelLoading, Region, Window};
+use relight_head::matte::composite::foreground_weight;
 use relight_head::matte::{MatteError, Matting};
 use relight_head::{head_geometry, Extent, GeometryOptions, HeadMaps};
 
@@ -75,11 +76,11 @@ impl LandmarkInput {
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
 pub enum RelightRegion {
     /// The face mesh's soft mask only.
-    #[default]
     Face,
-    /// The whole head: face, forehead, hair, ears and neck, with normals from `relight-head`
-    /// (the mesh where it is, a surface inflated from the person matte elsewhere); the edge to
-    /// the background follows the matte.
+    /// The whole head (the default): face, forehead, hair, ears and neck, with normals from
+    /// `relight-head` (the mesh where it is, a surface inflated from the person matte
+    /// elsewhere); the edge to the background follows the matte.
+    #[default]
     Head,
     /// Everything under the person matte nearest this face: the head, shoulders and clothes.
     Person,
@@ -140,7 +141,7 @@ impl Default for AnalyzeOptions {
             landmarks: None,
             face: FaceSelect::All,
             back: BackMode::Auto,
-            region: RelightRegion::Face,
+            region: RelightRegion::Head,
         }
     }
 }
@@ -169,7 +170,11 @@ pub struct FaceAnalysis {
     pub estimate: Estimate,
     /// The maps the ratio image relights over when the region is larger than the face
     /// ([`RelightRegion::Head`] or [`RelightRegion::Person`]): the head's window, normals and
-    /// matte weight, with the face's region labels pasted in. `None`: the face's own maps.
+    /// matte weight, with the face's region labels pasted in; the normals are those the ratio
+    /// is evaluated at, limited to the cone the light was fitted on (see `region_maps`); the
+    /// blend weight is the person's share of each pixel
+    /// ([`relight_head::matte::composite::foreground_weight`]).
+    /// `None`: the face's own maps.
     pub region_maps: Option<FaceMaps>,
 }
 
@@ -387,7 +392,12 @@ impl Relighter {
             if head.window.width == 0 || head.window.height == 0 {
                 continue;
             }
-            f.region_maps = Some(region_maps(&f.maps, head));
+            let mut maps = region_maps(&f.maps, head);
+            let pixels = window_pixels(&photo.linear, &maps);
+            let (ww, wh) = (maps.window.width as usize, maps.window.height as usize);
+            let radius = (ww.max(wh) / 64).max(4);
+            foreground_weight(&pixels, &mut maps.mask, ww, wh, radius);
+            f.region_maps = Some(maps);
         }
         Ok(())
     }
@@ -396,16 +406,62 @@ impl Relighter {
 /// The face's maps grown to its head: the head's window, normals, depth and matte weight as the
 /// blend mask, and the face's region labels (skin, eyes, ...) where the face is, so that the
 /// ratio's bound and the §5.1 repair still act on the face's skin only.
+///
+/// The normals are limited to the cone of the face's skin normals ([`fitted_cone`]): eq. 16
+/// fits the map on those normals only, and past them (the head's silhouette, where the
+/// inflated normals turn edge-on, the jaw's and the neck's far side) both maps of the ratio
+/// E′(n)/E(n) are extrapolations, small and unrelated per channel, whose quotient made dark and
+/// coloured rims. There the ratio is the one at the cone's edge in the same azimuth. Measured
+/// on the head scan (`relight bench head`, docs/notes/head.md): the rest of the head 24.44 →
+/// 25.79 dB on transfer and 21.68 → 23.10 on rotation.
 fn region_maps(face: &FaceMaps, head: HeadMaps) -> FaceMaps {
     let hw = head.window;
     // Region::Outside is 0, the default of u8.
     let region = paste_into(&face.region, face.window, hw);
+    let mut normals = head.normals;
+    if let Some(z0) = fitted_cone(face) {
+        limit_to_cone(&mut normals, z0);
+    }
     FaceMaps {
         window: hw,
-        normals: head.normals,
+        normals,
         depth: head.depth,
         mask: head.weight,
         region,
+    }
+}
+
+/// Share of the face's skin whose normals may lie outside the cone that [`fitted_cone`] returns.
+const CONE_QUANTILE: f32 = 0.05;
+
+/// The cone of normals the face's light was fitted on: the [`CONE_QUANTILE`] quantile of `n_z`
+/// over the face's skin (mask ≥ 0.5). `None` when the face has no skin pixels.
+fn fitted_cone(face: &FaceMaps) -> Option<f32> {
+    let mut z: Vec<f32> = face
+        .normals
+        .iter()
+        .zip(face.region.iter().zip(face.mask.iter()))
+        .filter(|(n, (r, m))| **r == Region::Skin as u8 && **m >= 0.5 && n[2].is_finite())
+        .map(|(n, _)| n[2])
+        .collect();
+    if z.is_empty() {
+        return None;
+    }
+    let k = ((z.len() as f32 * CONE_QUANTILE) as usize).min(z.len() - 1);
+    let (_, q, _) = z.select_nth_unstable_by(k, |a, b| a.total_cmp(b));
+    Some(*q)
+}
+
+/// Tilts every normal outside the cone `n_z ≥ z0` onto the cone's edge, keeping its azimuth.
+fn limit_to_cone(normals: &mut [[f32; 3]], z0: f32) {
+    let r0 = (1.0 - z0 * z0).max(0.0).sqrt();
+    for n in normals.iter_mut() {
+        if n[2] < z0 {
+            let h = (n[0] * n[0] + n[1] * n[1]).sqrt();
+            if h > 1e-6 {
+                *n = [n[0] / h * r0, n[1] / h * r0, z0];
+            }
+        }
     }
 }
 

@@ -50,6 +50,10 @@ pub struct RelightOptions {
     /// brightest plausible one ([`FaceAnalysis::max_albedo`]; default
     /// [`relight_ratio::MAX_ALBEDO_QUANTILE`], 0.99). `None`: eq. 13 unbounded.
     pub albedo_bound: Option<f32>,
+    /// Re-render the skin's specular highlights for the new light
+    /// ([`relight_ratio::relight_highlights`]) instead of scaling them by the diffuse ratio
+    /// (default true).
+    pub highlights: bool,
 }
 
 impl Default for RelightOptions {
@@ -61,6 +65,7 @@ impl Default for RelightOptions {
             synthesis: Default::default(),
             ratio: Default::default(),
             albedo_bound: Some(relight_ratio::MAX_ALBEDO_QUANTILE),
+            highlights: true,
         }
     }
 }
@@ -175,6 +180,23 @@ fn relight_face(
     let mut ratio =
         relight_ratio::ratio_image((w, h), &maps.normals, old, &job.target, &opts.ratio)?;
     let original = crate::analyze::window_pixels(image, maps);
+    // Highlights first: the bound below then caps a re-rendered highlight like any pixel.
+    if opts.highlights {
+        let skin: Vec<bool> = maps
+            .region
+            .iter()
+            .map(|&r| r == crate::Region::Skin as u8)
+            .collect();
+        relight_ratio::relight_highlights(
+            &mut ratio,
+            &original,
+            &maps.normals,
+            &skin,
+            old,
+            &job.target,
+            opts.ratio.guard,
+        )?;
+    }
     if let Some(q) = opts.albedo_bound {
         // ρ_max from the face's own skin, whatever the region relit.
         let face_pixels = if a.region_maps.is_some() {

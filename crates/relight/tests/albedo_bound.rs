@@ -54,15 +54,17 @@ fn transfer_never_brightens_a_pixel_past_the_brightest_plausible_skin() {
     let rho = fa
         .max_albedo(&a.linear, relight::RatioOptions::default().guard, q)
         .expect("trusted skin");
-    let w = fa.maps.window;
+    // The maps relit (the whole head's by default; its normals are the ones the bound uses).
+    let m = fa.relit_maps();
+    let w = m.window;
     let (mut over_raw, mut over_bounded, mut changed) = (0usize, 0usize, 0usize);
-    for i in 0..fa.maps.normals.len() {
+    for i in 0..m.normals.len() {
         // The bound applies to skin (teeth and the whites of the eyes keep eq. 13).
-        if fa.maps.mask[i] <= 0.0 || fa.maps.region[i] != Region::Skin as u8 {
+        if m.mask[i] <= 0.0 || m.region[i] != Region::Skin as u8 {
             continue;
         }
         let (x, y) = (w.x0 + i as u32 % w.width, w.y0 + i as u32 / w.width);
-        let (orig, e2) = (a.linear.get(x, y), new.eval(fa.maps.normals[i]));
+        let (orig, e2) = (a.linear.get(x, y), new.eval(m.normals[i]));
         let (pb, pr) = (bounded.get(x, y), raw.get(x, y));
         let mut over = (false, false);
         for ch in 0..3 {

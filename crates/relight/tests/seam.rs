@@ -137,9 +137,6 @@ fn relit(photo: &LoadedPhoto, a: &FaceAnalysis, yaw: f32) -> relight::LinearImag
 }
 
 #[test]
-#[ignore = "fails today (issue 13 open): with --region head 6 of 8 cases pass; the ratio still \
-            jumps at the jaw on astronaut.png yaw +55 (0.80 across vs 0.72 inside) and obama2.jpg \
-            yaw -55 (0.70 vs 0.29); docs/notes/head.md. Run with --ignored"]
 fn no_seam_at_the_face_mask_when_the_head_is_relit() {
     let relighter = Relighter::new();
     let mut seen = 0;

@@ -21,7 +21,7 @@ use relight::{
 };
 use serde::Serialize;
 
-use crate::common::{back_parser, region_parser, AlbedoBound, RepairArg};
+use crate::common::{back_parser, region_parser, AlbedoBound, HighlightsArg, RepairArg};
 
 /// Flags of `relight batch`.
 #[derive(clap::Args)]
@@ -95,7 +95,7 @@ pub struct Args {
     #[arg(long, value_parser = back_parser(), value_name = "MODE")]
     pub back: Option<BackMode>,
     /// What is relit around each face, as for the relighting commands: face, head or person.
-    #[arg(long, value_parser = region_parser(), default_value = "face", value_name = "REGION")]
+    #[arg(long, value_parser = region_parser(), default_value = "head", value_name = "REGION")]
     pub region: relight::RelightRegion,
     /// The §5.1 repair.
     #[arg(long, value_enum, default_value_t = RepairArg::Auto, value_name = "MODE")]
@@ -103,6 +103,9 @@ pub struct Args {
     /// The bound on implausible brightening, as for the relighting commands.
     #[arg(long, default_value = "0.99", value_name = "Q|off")]
     pub albedo_bound: AlbedoBound,
+    /// The skin's specular highlights, as for the relighting commands.
+    #[arg(long, value_enum, default_value_t = HighlightsArg::Relight, value_name = "MODE")]
+    pub highlights: HighlightsArg,
     /// No progress bar.
     #[arg(long, short = 'q')]
     pub quiet: bool,
@@ -452,6 +455,7 @@ pub fn execute(args: &Args, relighter: &Relighter, cancel: &AtomicBool) -> anyho
     let relight_opts = RelightOptions {
         repair: args.repair.into(),
         albedo_bound: args.albedo_bound.0,
+        highlights: args.highlights == HighlightsArg::Relight,
         ..RelightOptions::default()
     };
     let names = |v: &[PathBuf]| v.iter().map(|o| o.display().to_string()).collect();

@@ -39,12 +39,13 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         }
     }
     let relighter = Relighter::for_few_photos();
-    let (photo, faces) = common::load_and_analyze(
-        &relighter,
-        &args.photo,
-        &args.input,
-        relight::BackMode::Dark,
-    )?;
+    // An estimate relights nothing: the head's matte and geometry are not needed.
+    let input = InputArgs {
+        region: relight::RelightRegion::Face,
+        ..args.input.clone()
+    };
+    let (photo, faces) =
+        common::load_and_analyze(&relighter, &args.photo, &input, relight::BackMode::Dark)?;
     let report = relight::report::estimate_json(&photo, &faces);
     let text = serde_json::to_string_pretty(&report).context("serializing the estimate")? + "\n";
     if let Some(sphere) = &args.sphere {

@@ -98,6 +98,9 @@ fn analyze_faces(
 ) -> Result<Vec<FaceAnalysis>, StudioError> {
     let opts = relight::AnalyzeOptions {
         back: o.back,
+        // The preview's maps are the face's: the studio relights the face's region until it
+        // sends the head's maps too.
+        region: relight::RelightRegion::Face,
         ..relight::AnalyzeOptions::default()
     };
     r.analyze(photo, &opts).map_err(map_err)
@@ -160,6 +163,8 @@ impl Engine for LibraryEngine {
         };
         let opts = RelightOptions {
             repair,
+            // The preview's shader scales highlights by the diffuse ratio: so does the export.
+            highlights: false,
             ..RelightOptions::default()
         };
         let relit = relight::relight_faces(&k.photo, &[job], &opts).map_err(map_err)?;

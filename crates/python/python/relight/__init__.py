@@ -20,7 +20,7 @@ Images are H×W (grey), H×W×2 (grey + alpha), H×W×3 (RGB) or H×W×4 (RGBA) 
 came in. Only the faces change: every pixel outside them is returned as it was.
 
 Every method takes the CLI's options as keywords: ``face=`` (one face, 0 = the largest; default
-all), ``region=`` (``"face"``, ``"head"`` or ``"person"``), ``back=`` (``"dark"``, ``"auto"``,
+all), ``region=`` (``"head"``, the default, ``"face"`` or ``"person"``), ``back=`` (``"dark"``, ``"auto"``,
 ``"symmetric"``, ``"none"``: the paper's §6 assumption about the light behind the face),
 ``repair=`` (``"auto"``, ``"on"``, ``"off"``: the §5.1 repair), ``albedo_bound=`` (a quantile, or
 None for off), ``gamma=`` and ``landmarks=`` (a landmark file instead of the detector). With

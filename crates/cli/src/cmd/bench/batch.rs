@@ -13,7 +13,7 @@ use relight::{Relighter, RepairMode};
 use relight_bench::batch::{self, Corpus, Rates, Report, Round, Stages, WorkDir};
 
 use crate::cmd::batch as batch_cmd;
-use crate::common::{AlbedoBound, RepairArg};
+use crate::common::{AlbedoBound, HighlightsArg, RepairArg};
 
 /// Flags of `relight bench batch`.
 #[derive(clap::Args)]
@@ -163,9 +163,10 @@ fn batch_pass(
         shard: None,
         jobs: Some(jobs),
         back: Some(relight::BackMode::Dark),
-        region: relight::RelightRegion::Face,
+        region: relight::RelightRegion::default(),
         repair: args.repair,
         albedo_bound: AlbedoBound(Some(relight::MAX_ALBEDO_QUANTILE)),
+        highlights: HighlightsArg::Relight,
         quiet: true,
     };
     let summary = batch_cmd::execute(&bargs, relighter, &AtomicBool::new(false))?;

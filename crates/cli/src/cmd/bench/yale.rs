@@ -33,7 +33,7 @@ pub struct YaleArgs {
     #[arg(long, default_value = "0.99", value_name = "Q|off")]
     pub albedo_bound: AlbedoBound,
     /// What is relit, as for the relighting commands (the head's maps from the frontal photo).
-    #[arg(long, value_parser = region_parser(), default_value = "face", value_name = "REGION")]
+    #[arg(long, value_parser = region_parser(), default_value = "head", value_name = "REGION")]
     pub region: RelightRegion,
 }
 

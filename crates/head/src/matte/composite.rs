@@ -1,0 +1,122 @@
+//! Relighting a pixel the matte says is only partly the person: the compositing equation
+//! `I = α F + (1 − α) B` (the matte's `α`, the person's colour `F`, the background's `B`).
+//!
+//! The ratio image (eq. 8, 13) relights the person, not the background behind a hair strand or
+//! an ear's rim, so such a pixel should become `I′ = α F r + (1 − α) B = I + α F (r − 1)`, not
+//! `I + α I (r − 1)`, which relights the background's share too: dark hair against a bright
+//! sky then grows a bright halo under a light that brightens the hair's top. With the person's
+//! brightness `F` taken from the pixels nearby that are certainly the person (α ≥
+//! [`CONFIDENT`]), the blend weight `α` becomes `α · F / I` (luminance, so one weight serves the
+//! three channels, and a preview can use it as it uses `α`), at most 1 and at most `α`'s own
+//! bound `I ≥ α F`. Where nothing nearby is certainly the person the weight stays `α`.
+
+/// Matte value from which a pixel is taken to be the person alone (`F = I`).
+pub const CONFIDENT: f32 = 0.95;
+
+/// Rec. 709 luminance weights.
+const LUMA: [f32; 3] = [0.2126, 0.7152, 0.0722];
+
+/// Turns the matte weights `weight` of a `w × h` window with linear pixels `pixels` into the
+/// weights of the person's share of each pixel (module doc), looking for the person's
+/// brightness within `radius` pixels.
+///
+/// # Panics
+/// When the buffers are not `w × h` long.
+pub fn foreground_weight(
+    pixels: &[[f32; 3]],
+    weight: &mut [f32],
+    w: usize,
+    h: usize,
+    radius: usize,
+) {
+    assert_eq!(pixels.len(), w * h, "pixels");
+    assert_eq!(weight.len(), w * h, "weight");
+    if w == 0 || h == 0 {
+        return;
+    }
+    let lum = |p: &[f32; 3]| LUMA[0] * p[0] + LUMA[1] * p[1] + LUMA[2] * p[2];
+    // Integral images of the confident pixels' luminance and count.
+    let (iw, ih) = (w + 1, h + 1);
+    let mut sum = vec![0.0f64; iw * ih];
+    let mut cnt = vec![0u32; iw * ih];
+    for y in 0..h {
+        let (mut rs, mut rc) = (0.0f64, 0u32);
+        for x in 0..w {
+            let i = y * w + x;
+            if weight[i] >= CONFIDENT {
+                rs += f64::from(lum(&pixels[i]).max(0.0));
+                rc += 1;
+            }
+            let o = (y + 1) * iw + x + 1;
+            sum[o] = sum[o - iw] + rs;
+            cnt[o] = cnt[o - iw] + rc;
+        }
+    }
+    for y in 0..h {
+        let (y0, y1) = (y.saturating_sub(radius), (y + radius + 1).min(h));
+        for x in 0..w {
+            let i = y * w + x;
+            let a = weight[i];
+            if a <= 0.0 || a >= CONFIDENT {
+                continue;
+            }
+            let (x0, x1) = (x.saturating_sub(radius), (x + radius + 1).min(w));
+            let at = |yy: usize, xx: usize| yy * iw + xx;
+            let n = cnt[at(y1, x1)] + cnt[at(y0, x0)] - cnt[at(y0, x1)] - cnt[at(y1, x0)];
+            if n == 0 {
+                continue;
+            }
+            let s = sum[at(y1, x1)] + sum[at(y0, x0)] - sum[at(y0, x1)] - sum[at(y1, x0)];
+            let f = (s / f64::from(n)) as f32;
+            let l = lum(&pixels[i]);
+            if !(l > 1e-6 && f.is_finite()) {
+                continue;
+            }
+            // α F / I, with F ≤ I / α (the compositing equation with B ≥ 0).
+            weight[i] = (a * f / l).min(1.0);
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn dark_hair_on_a_bright_sky_relights_only_the_hair() {
+        // Left half the person (dark, α = 1), right half the sky (bright, α = 0), one column of
+        // mixed pixels between (α = 0.5, I = 0.5 · 0.05 + 0.5 · 0.8).
+        let (w, h) = (9, 3);
+        let mut px = vec![[0.0f32; 3]; w * h];
+        let mut wt = vec![0.0f32; w * h];
+        for y in 0..h {
+            for x in 0..w {
+                let i = y * w + x;
+                let (v, a) = match x {
+                    0..=3 => (0.05, 1.0),
+                    4 => (0.425, 0.5),
+                    _ => (0.8, 0.0),
+                };
+                px[i] = [v; 3];
+                wt[i] = a;
+            }
+        }
+        foreground_weight(&px, &mut wt, w, h, 2);
+        // The person's share of the mixed pixel: α F / I = 0.5 · 0.05 / 0.425.
+        let want = 0.5 * 0.05 / 0.425;
+        for y in 0..h {
+            assert!((wt[y * w + 4] - want).abs() < 1e-5, "{}", wt[y * w + 4]);
+            assert_eq!(wt[y * w], 1.0);
+            assert_eq!(wt[y * w + 8], 0.0);
+        }
+    }
+
+    #[test]
+    fn nothing_certain_nearby_keeps_the_matte() {
+        let (w, h) = (5, 1);
+        let px = vec![[0.3f32; 3]; w * h];
+        let mut wt = vec![0.4f32; w * h];
+        foreground_weight(&px, &mut wt, w, h, 1);
+        assert!(wt.iter().all(|&v| v == 0.4));
+    }
+}
