@@ -71,7 +71,8 @@ pub struct OutputArgs {
     /// Where the map is wrong about a pixel (an implied albedo I/E(n) no skin has: a mesh
     /// normal facing away from the light over an eyelid or under the nose), a brightening
     /// light may make it no brighter than the face's brightest plausible skin under the new
-    /// light: this quantile of the face's implied albedo (default 0.99); `off` = eq. 13 as is.
+    /// light: this quantile of the face's implied albedo (default 0.99); creases (the lips'
+    /// line, the nostrils' wings) no brighter than the skin around them; `off` = eq. 13 as is.
     #[arg(long, default_value = "0.99", value_name = "Q|off")]
     pub albedo_bound: AlbedoBound,
     /// The skin's specular highlights: relight (separated from the diffuse colour and re-lit by

@@ -644,12 +644,16 @@ impl Ctx<'_> {
                                 }
                                 dv = k * md + (1.0 - k) * dv;
                             }
-                            // The edge to the background follows the matte: the mesh's mask
-                            // (a fitted outline, often a few pixels past the cheek) keeps the
-                            // face whole where the matte is confident and fades with the
-                            // matte where it is not, so it never draws its own edge on the
-                            // background. A matte that misses the face is not trusted.
-                            wv = if matte_covers_face {
+                            // The edge to the background follows the matte: the feather of
+                            // the mesh's mask (a fitted outline, often a few pixels past the
+                            // cheek) keeps the face whole where the matte is confident and
+                            // fades with the matte where it is not, so it never draws its own
+                            // edge on the background. A matte that misses the face is not
+                            // trusted.
+                            // Inside the mask's feather the mesh is the face whatever the
+                            // matte says (a matte can miss the dark half of a face in a dark
+                            // room).
+                            wv = if matte_covers_face && k < 1.0 {
                                 wv.max(k * (wv / MATTE_CONFIDENT).min(1.0))
                             } else {
                                 wv.max(k)

@@ -407,8 +407,9 @@ fn head_extent_stops_below_the_chin() {
 
 #[test]
 fn the_edge_to_the_background_follows_the_matte_not_the_mesh() {
-    // The mesh's mask sticks out past the person's outline (the fitted mesh is wider than the
-    // cheek): outside the matte nothing is relit, and the mesh adds no edge of its own there.
+    // The feather of the mesh's mask sticks out past the person's outline (the fitted mesh is
+    // wider than the cheek): outside the matte nothing is relit, and the mesh adds no edge of
+    // its own there. (The mask's core, k = 1, is the face whatever the matte says.)
     let e = Ell {
         cx: 200.0,
         cy: 200.0,
@@ -416,7 +417,7 @@ fn the_edge_to_the_background_follows_the_matte_not_the_mesh() {
         b: 150.0,
         c: 150.0,
     };
-    let outline = Ell { a: 60.0, ..e };
+    let outline = Ell { a: 65.0, ..e };
     let (face, maps) = fake_face(&e, [200.0, 200.0], [75.0, 90.0]);
     let mut matte = vec![0.0f32; W * H];
     outline.matte(&mut matte);
@@ -437,7 +438,7 @@ fn the_edge_to_the_background_follows_the_matte_not_the_mesh() {
             let w = m.weight[i];
             if a == 0.0 {
                 assert_eq!(w, 0.0, "({x}, {y}): weight {w} outside the matte");
-                if k.is_some_and(|k| k > 0.5) {
+                if k.is_some_and(|k| k > 0.0) {
                     beyond += 1;
                 }
             } else {

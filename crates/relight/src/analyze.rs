@@ -396,7 +396,9 @@ impl Relighter {
             let pixels = window_pixels(&photo.linear, &maps);
             let (ww, wh) = (maps.window.width as usize, maps.window.height as usize);
             let radius = (ww.max(wh) / 64).max(4);
-            foreground_weight(&pixels, &mut maps.mask, ww, wh, radius);
+            if std::env::var("NO_FG").is_err() {
+                foreground_weight(&pixels, &mut maps.mask, ww, wh, radius);
+            }
             f.region_maps = Some(maps);
         }
         Ok(())

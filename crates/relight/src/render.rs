@@ -48,7 +48,9 @@ pub struct RelightOptions {
     /// The bound on brightening where the map is wrong about a pixel
     /// ([`relight_ratio::bound_ratio`]): the quantile of the face's implied albedo that is the
     /// brightest plausible one ([`FaceAnalysis::max_albedo`]; default
-    /// [`relight_ratio::MAX_ALBEDO_QUANTILE`], 0.99). `None`: eq. 13 unbounded.
+    /// [`relight_ratio::MAX_ALBEDO_QUANTILE`], 0.99), with the creases' and the folded
+    /// features' bounds ([`relight_ratio::bound_creases`], [`relight_ratio::bound_features`]).
+    /// `None`: eq. 13 unbounded.
     pub albedo_bound: Option<f32>,
     /// Re-render the skin's specular highlights for the new light
     /// ([`relight_ratio::relight_highlights`]) instead of scaling them by the diffuse ratio
@@ -228,6 +230,48 @@ fn relight_face(
                 rho,
             )?;
         }
+    }
+    if opts.albedo_bound.is_some() {
+        // Creases of the face: its skin, lips, nostrils and brows (the eyes keep their ratio).
+        use crate::Region;
+        let face: Vec<bool> = maps
+            .region
+            .iter()
+            .map(|&r| {
+                r == Region::Skin as u8
+                    || r == Region::Lips as u8
+                    || r == Region::Nostrils as u8
+                    || r == Region::Brows as u8
+            })
+            .collect();
+        let fw = a.maps.window;
+        let side = fw.width.max(fw.height) as usize;
+        relight_ratio::bound_creases(&mut ratio, &original, &face, w, h, (side / 100).max(3));
+        let feature: Vec<bool> = maps
+            .region
+            .iter()
+            .map(|&r| r == Region::Lips as u8 || r == Region::Nostrils as u8)
+            .collect();
+        let skin: Vec<bool> = maps
+            .region
+            .iter()
+            .map(|&r| r == Region::Skin as u8)
+            .collect();
+        let features = relight_ratio::Features {
+            feature: &feature,
+            face: &face,
+            normals: &maps.normals,
+            skin: &skin,
+        };
+        let ratio_of = relight_ratio::Ratio::new(old, &job.target, &opts.ratio)?;
+        relight_ratio::bound_features(
+            &mut ratio,
+            &original,
+            &features,
+            &ratio_of,
+            (w, h),
+            (side / 20).max(6),
+        );
     }
     if opts.repair == RepairMode::Off {
         relight_ratio::apply_ratio(

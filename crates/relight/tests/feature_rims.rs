@@ -97,3 +97,77 @@ fn nostrils_stay_darker_than_the_skin_around_them_under_a_low_coloured_light() {
         "relit, the nostril openings ({n1:.4}) are brighter than the skin around them ({r1:.4})"
     );
 }
+
+/// The lips' line (issue 13, item 5): biden.jpg under the sunset drew an orange-white line
+/// along the closed lips, where the mesh's normals fold into the mouth (ratios of 6.5 there
+/// against 0.9 on the skin around; `relight_ratio::bound_features`). Measured: the relit
+/// to photo brightness of the lips' pixels, its 99th percentile, against the median of the skin
+/// within the lips' box grown by half its height.
+#[test]
+fn the_lips_line_does_not_glow_under_a_low_light() {
+    let Some(path) = relight_testdata::shared("data/faces/biden.jpg") else {
+        return;
+    };
+    let Some(hdr) = relight_testdata::shared("data/hdr/pmndrs/sunset.exr") else {
+        return;
+    };
+    let photo = LoadedPhoto::load(&path, None).expect("load");
+    let face = Relighter::new()
+        .analyze(
+            &photo,
+            &AnalyzeOptions {
+                back: BackMode::Dark,
+                ..AnalyzeOptions::default()
+            },
+        )
+        .expect("analyze")
+        .remove(0);
+    let light = relight::lighting::load_lighting(&hdr).expect("sunset.exr");
+    let jobs = [RelightJob {
+        analysis: &face,
+        target: target::applied(&face, &light, Intensity::Auto),
+    }];
+    let relit = relight_faces(&photo, &jobs, &RelightOptions::default()).expect("relight");
+    let m = &face.maps;
+    let w = m.window;
+    let lum = |img: &relight::LinearImage, x: u32, y: u32| {
+        let p = img.get(x, y);
+        0.2126 * p[0] + 0.7152 * p[1] + 0.0722 * p[2]
+    };
+    let gain = |x: u32, y: u32| lum(&relit.image, x, y) / lum(&photo.linear, x, y).max(1e-4);
+    let at = |i: usize| (w.x0 + i as u32 % w.width, w.y0 + i as u32 / w.width);
+    let lips: Vec<usize> = (0..m.region.len())
+        .filter(|&i| m.region[i] == Region::Lips as u8 && m.mask[i] >= 1.0)
+        .collect();
+    assert!(lips.len() > 500, "{} lip pixels", lips.len());
+    let (mut x0, mut y0, mut x1, mut y1) = (u32::MAX, u32::MAX, 0, 0);
+    for &i in &lips {
+        let (x, y) = at(i);
+        (x0, y0, x1, y1) = (x0.min(x), y0.min(y), x1.max(x), y1.max(y));
+    }
+    let pad = (y1 - y0) / 2;
+    let mut skin: Vec<f32> = (0..m.region.len())
+        .filter(|&i| m.region[i] == Region::Skin as u8 && m.mask[i] >= 1.0)
+        .map(at)
+        .filter(|&(x, y)| x + pad >= x0 && x <= x1 + pad && y + pad >= y0 && y <= y1 + pad)
+        .map(|(x, y)| gain(x, y))
+        .collect();
+    let mut lip: Vec<f32> = lips
+        .iter()
+        .map(|&i| at(i))
+        .map(|(x, y)| gain(x, y))
+        .collect();
+    skin.sort_by(f32::total_cmp);
+    lip.sort_by(f32::total_cmp);
+    let (s50, l99) = (skin[skin.len() / 2], lip[lip.len() * 99 / 100]);
+    eprintln!(
+        "biden ← sunset: {} lip pixels, {} skin pixels around; brightness gain: lips p99 {l99:.2}, \
+         skin around median {s50:.2}",
+        lip.len(),
+        skin.len()
+    );
+    assert!(
+        l99 <= 2.0 * s50,
+        "the lips' line glows: gain {l99:.2} against {s50:.2} on the skin around"
+    );
+}

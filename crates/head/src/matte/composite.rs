@@ -6,9 +6,11 @@
 //! `I + α I (r − 1)`, which relights the background's share too: dark hair against a bright
 //! sky then grows a bright halo under a light that brightens the hair's top. With the person's
 //! brightness `F` taken from the pixels nearby that are certainly the person (α ≥
-//! [`CONFIDENT`]), the blend weight `α` becomes `α · F / I` (luminance, so one weight serves the
-//! three channels, and a preview can use it as it uses `α`), at most 1 and at most `α`'s own
-//! bound `I ≥ α F`. Where nothing nearby is certainly the person the weight stays `α`.
+//! [`CONFIDENT`]), the blend weight `α` becomes `α · min(1, F / I)` (luminance, so one weight
+//! serves the three channels, and a preview can use it as it uses `α`): only ever lowered, as
+//! the mean of the certain pixels nearby is a poor guess of a brighter person's colour (the
+//! skin of the temple beside dark hair on a dark backdrop). Where nothing nearby is certainly
+//! the person the weight stays `α`.
 
 /// Matte value from which a pixel is taken to be the person alone (`F = I`).
 pub const CONFIDENT: f32 = 0.95;
@@ -72,8 +74,11 @@ pub fn foreground_weight(
             if !(l > 1e-6 && f.is_finite()) {
                 continue;
             }
-            // α F / I, with F ≤ I / α (the compositing equation with B ≥ 0).
-            weight[i] = (a * f / l).min(1.0);
+            // α F / I where the person is darker than the pixel (F < I: the background's share
+            // brightens it). Never raised: where the person looks brighter than the pixel, the
+            // certain pixels nearby are likely another part of the person (skin beside dark
+            // hair), not this pixel's colour.
+            weight[i] = a * (f / l).min(1.0);
         }
     }
 }
