@@ -48,10 +48,13 @@ pub struct RelightOptions {
     /// The bound on brightening where the map is wrong about a pixel
     /// ([`relight_ratio::bound_ratio`]): the quantile of the face's implied albedo that is the
     /// brightest plausible one ([`FaceAnalysis::max_albedo`]; default
-    /// [`relight_ratio::MAX_ALBEDO_QUANTILE`], 0.99), with the creases' and the folded
-    /// features' bounds ([`relight_ratio::bound_creases`], [`relight_ratio::bound_features`]).
-    /// `None`: eq. 13 unbounded.
+    /// [`relight_ratio::MAX_ALBEDO_QUANTILE`], 0.99). `None`: eq. 13 unbounded (and no
+    /// [`RelightOptions::folds`] bound either).
     pub albedo_bound: Option<f32>,
+    /// Bound the ratio at the face's creases and folds (the lips' line, the nostrils' wings),
+    /// [`relight_ratio::bound_creases`] and [`relight_ratio::bound_features`] (default true; only
+    /// with an albedo bound).
+    pub folds: bool,
     /// Re-render the skin's specular highlights for the new light
     /// ([`relight_ratio::relight_highlights`]) instead of scaling them by the diffuse ratio
     /// (default true).
@@ -68,6 +71,7 @@ impl Default for RelightOptions {
             ratio: Default::default(),
             albedo_bound: Some(relight_ratio::MAX_ALBEDO_QUANTILE),
             highlights: true,
+            folds: true,
         }
     }
 }
@@ -231,7 +235,7 @@ fn relight_face(
             )?;
         }
     }
-    if opts.albedo_bound.is_some() {
+    if opts.albedo_bound.is_some() && opts.folds {
         // Creases of the face: its skin, lips, nostrils and brows (the eyes keep their ratio).
         use crate::Region;
         let face: Vec<bool> = maps

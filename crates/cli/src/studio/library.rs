@@ -163,8 +163,10 @@ impl Engine for LibraryEngine {
         };
         let opts = RelightOptions {
             repair,
-            // The preview's shader scales highlights by the diffuse ratio: so does the export.
+            // The preview's shader scales highlights by the diffuse ratio and has no bound at
+            // the face's folds: so does the export.
             highlights: false,
+            folds: false,
             ..RelightOptions::default()
         };
         let relit = relight::relight_faces(&k.photo, &[job], &opts).map_err(map_err)?;
