@@ -143,7 +143,8 @@ pub fn relight_highlights(
                 continue;
             }
             let sp = spec.min(p[ch]);
-            let rs = (lnr[ch].max(0.0) / lr[ch].max(floor[ch])).min(MAX_SPECULAR_RATIO);
+            // Both guarded alike: the same lighting gives 1 exactly.
+            let rs = (lnr[ch].max(floor[ch]) / lr[ch].max(floor[ch])).min(MAX_SPECULAR_RATIO);
             let eff = ((p[ch] - sp) * ratio[i][ch] + sp * rs) / p[ch];
             if eff.is_finite() {
                 ratio[i][ch] = eff;
@@ -173,5 +174,48 @@ mod tests {
         let s = whiteness([0.3, 0.2, 0.15], c).unwrap();
         assert!(s.abs() < 1e-5, "{s}");
         assert!(whiteness([0.5; 3], [0.3; 3]).is_none());
+    }
+
+    #[test]
+    fn the_same_lighting_changes_nothing() {
+        // A map that rings below the guard at some mirror directions: skin pixels, a few with
+        // a white highlight; the ratio of a map to itself stays 1.
+        let mut sh = ShRgb::ZERO;
+        sh.0[0] = [0.6, 0.4, 0.3];
+        sh.0[2] = [0.5, 0.33, 0.25];
+        sh.0[6] = [0.4, 0.27, 0.2];
+        let n = 64;
+        let normals: Vec<[f32; 3]> = (0..n)
+            .map(|i| {
+                let a = i as f32 / n as f32 * 1.2 - 0.6;
+                [a.sin(), 0.0, a.cos()]
+            })
+            .collect();
+        let original: Vec<[f32; 3]> = normals
+            .iter()
+            .enumerate()
+            .map(|(i, &nv)| {
+                let e = sh.eval(nv);
+                let s = if i % 8 == 0 { 0.3 } else { 0.0 };
+                [e[0] + s, e[1] + s, e[2] + s]
+            })
+            .collect();
+        let mut ratio = vec![[1.0f32; 3]; n];
+        let rep = relight_highlights(
+            &mut ratio,
+            &original,
+            &normals,
+            &vec![true; n],
+            &sh,
+            &sh,
+            0.02,
+        )
+        .unwrap();
+        assert!(rep.pixels > 0, "{rep:?}");
+        for r in &ratio {
+            for v in r {
+                assert!((v - 1.0).abs() < 1e-5, "{r:?}");
+            }
+        }
     }
 }
