@@ -6,9 +6,10 @@
 //! ```text
 //! cargo run --release -p relight --example head_sheets [SHARED_DIR [OUT_DIR [HEIGHT]]]
 //! ```
-//! SHARED_DIR defaults to `../shared` (or `$RELIGHT_SHARED`), OUT_DIR to `docs/img/head`,
-//! HEIGHT (each panel's height in the sheet, the photo scaled to it; 0 = full size) to 720.
-//! Writes `<photo>.jpg` per photo; docs/notes/head.md says what was seen in them.
+//! SHARED_DIR defaults to `../shared` (or `$RELIGHT_SHARED`), OUT_DIR to `relight-head-sheets` in
+//! the system's temporary folder (the committed sheets: `-- ../shared docs/img/head`), HEIGHT
+//! (each panel's height in the sheet, the photo scaled to it; 0 = full size) to 720. Writes
+//! `<photo>.jpg` per photo; docs/notes/head.md says what was seen in them.
 
 use std::error::Error;
 use std::path::{Path, PathBuf};
@@ -42,7 +43,7 @@ fn run() -> Res<()> {
     let out = args
         .next()
         .map(PathBuf::from)
-        .unwrap_or_else(|| PathBuf::from("docs/img/head"));
+        .unwrap_or_else(|| std::env::temp_dir().join("relight-head-sheets"));
     let height: u32 = args.next().map(|h| h.parse()).transpose()?.unwrap_or(720);
     std::fs::create_dir_all(&out)?;
     let relighter = Relighter::new();
