@@ -59,17 +59,14 @@ fn nostril_and_ring(
     (sn / nn.max(1) as f64, sr / nr.max(1) as f64, nn, nr)
 }
 
-#[test]
-fn nostrils_stay_darker_than_the_skin_around_them_under_a_low_coloured_light() {
-    let Some(path) = relight_testdata::shared("data/faces/obama2.jpg") else {
-        return;
-    };
-    let Some(hdr) = relight_testdata::shared("data/hdr/pmndrs/sunset.exr") else {
-        return;
-    };
+/// `relight apply PHOTO sunset.exr` through the library (back dark, the command's default): the
+/// photo, its largest face and the relit image; `None` without the reference data.
+fn under_sunset(name: &str) -> Option<(LoadedPhoto, relight::FaceAnalysis, relight::LinearImage)> {
+    let path = relight_testdata::shared(&format!("data/faces/{name}"))?;
+    let hdr = relight_testdata::shared("data/hdr/pmndrs/sunset.exr")?;
     let photo = LoadedPhoto::load(&path, None).expect("load");
     let opts = AnalyzeOptions {
-        back: BackMode::Dark, // `relight apply`'s default
+        back: BackMode::Dark,
         ..AnalyzeOptions::default()
     };
     let face = Relighter::new()
@@ -82,8 +79,16 @@ fn nostrils_stay_darker_than_the_skin_around_them_under_a_low_coloured_light() {
         target: target::applied(&face, &light, Intensity::Auto),
     }];
     let relit = relight_faces(&photo, &jobs, &RelightOptions::default()).expect("relight");
+    Some((photo, face, relit.image))
+}
+
+#[test]
+fn nostrils_stay_darker_than_the_skin_around_them_under_a_low_coloured_light() {
+    let Some((photo, face, relit)) = under_sunset("obama2.jpg") else {
+        return;
+    };
     let (n0, r0, nn, nr) = nostril_and_ring(&photo.linear, &face.maps, 3);
-    let (n1, r1, _, _) = nostril_and_ring(&relit.image, &face.maps, 3);
+    let (n1, r1, _, _) = nostril_and_ring(&relit, &face.maps, 3);
     eprintln!(
         "obama2 ← sunset: {nn} nostril pixels, {nr} ring pixels; nostril / ring brightness \
          {:.3} in the photo, {:.3} relit ({n0:.4} / {r0:.4} → {n1:.4} / {r1:.4})",
@@ -105,36 +110,16 @@ fn nostrils_stay_darker_than_the_skin_around_them_under_a_low_coloured_light() {
 /// within the lips' box grown by half its height.
 #[test]
 fn the_lips_line_does_not_glow_under_a_low_light() {
-    let Some(path) = relight_testdata::shared("data/faces/biden.jpg") else {
+    let Some((photo, face, relit)) = under_sunset("biden.jpg") else {
         return;
     };
-    let Some(hdr) = relight_testdata::shared("data/hdr/pmndrs/sunset.exr") else {
-        return;
-    };
-    let photo = LoadedPhoto::load(&path, None).expect("load");
-    let face = Relighter::new()
-        .analyze(
-            &photo,
-            &AnalyzeOptions {
-                back: BackMode::Dark,
-                ..AnalyzeOptions::default()
-            },
-        )
-        .expect("analyze")
-        .remove(0);
-    let light = relight::lighting::load_lighting(&hdr).expect("sunset.exr");
-    let jobs = [RelightJob {
-        analysis: &face,
-        target: target::applied(&face, &light, Intensity::Auto),
-    }];
-    let relit = relight_faces(&photo, &jobs, &RelightOptions::default()).expect("relight");
     let m = &face.maps;
     let w = m.window;
     let lum = |img: &relight::LinearImage, x: u32, y: u32| {
         let p = img.get(x, y);
         0.2126 * p[0] + 0.7152 * p[1] + 0.0722 * p[2]
     };
-    let gain = |x: u32, y: u32| lum(&relit.image, x, y) / lum(&photo.linear, x, y).max(1e-4);
+    let gain = |x: u32, y: u32| lum(&relit, x, y) / lum(&photo.linear, x, y).max(1e-4);
     let at = |i: usize| (w.x0 + i as u32 % w.width, w.y0 + i as u32 / w.width);
     let lips: Vec<usize> = (0..m.region.len())
         .filter(|&i| m.region[i] == Region::Lips as u8 && m.mask[i] >= 1.0)
