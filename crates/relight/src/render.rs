@@ -236,46 +236,7 @@ fn relight_face(
         }
     }
     if opts.albedo_bound.is_some() && opts.folds {
-        // Creases of the face: its skin, lips, nostrils and brows (the eyes keep their ratio).
-        use crate::Region;
-        let face: Vec<bool> = maps
-            .region
-            .iter()
-            .map(|&r| {
-                r == Region::Skin as u8
-                    || r == Region::Lips as u8
-                    || r == Region::Nostrils as u8
-                    || r == Region::Brows as u8
-            })
-            .collect();
-        let fw = a.maps.window;
-        let side = fw.width.max(fw.height) as usize;
-        relight_ratio::bound_creases(&mut ratio, &original, &face, w, h, (side / 100).max(3));
-        let feature: Vec<bool> = maps
-            .region
-            .iter()
-            .map(|&r| r == Region::Lips as u8 || r == Region::Nostrils as u8)
-            .collect();
-        let skin: Vec<bool> = maps
-            .region
-            .iter()
-            .map(|&r| r == Region::Skin as u8)
-            .collect();
-        let features = relight_ratio::Features {
-            feature: &feature,
-            face: &face,
-            normals: &maps.normals,
-            skin: &skin,
-        };
-        let ratio_of = relight_ratio::Ratio::new(old, &job.target, &opts.ratio)?;
-        relight_ratio::bound_features(
-            &mut ratio,
-            &original,
-            &features,
-            &ratio_of,
-            (w, h),
-            (side / 20).max(6),
-        );
+        bound_folds(&mut ratio, &original, a, maps, old, &job.target, opts)?;
     }
     if opts.repair == RepairMode::Off {
         relight_ratio::apply_ratio(
@@ -369,6 +330,65 @@ fn relight_face(
         outliers: outcome.outliers,
         window: win,
     })
+}
+
+/// The bounds at the face's creases and folds ([`RelightOptions::folds`]), over the face's own
+/// window inside the region's (the labels they read exist only there; at 12 MP the head's window
+/// is several times the face's).
+fn bound_folds(
+    ratio: &mut [[f32; 3]],
+    original: &[[f32; 3]],
+    a: &FaceAnalysis,
+    maps: &crate::FaceMaps,
+    old: &ShRgb,
+    new: &ShRgb,
+    opts: &RelightOptions,
+) -> Result<()> {
+    use crate::Region;
+    let (rw, fw) = (maps.window, a.maps.window);
+    // The face's window within the region's (it lies inside: the region's window contains it).
+    let x0 = fw.x0.saturating_sub(rw.x0).min(rw.width) as usize;
+    let y0 = fw.y0.saturating_sub(rw.y0).min(rw.height) as usize;
+    let w = (fw.width as usize).min(rw.width as usize - x0);
+    let h = (fw.height as usize).min(rw.height as usize - y0);
+    let stride = rw.width as usize;
+    let idx = |i: usize| (y0 + i / w) * stride + x0 + i % w;
+    let n = w * h;
+    let mut sub: Vec<[f32; 3]> = (0..n).map(|i| ratio[idx(i)]).collect();
+    let orig: Vec<[f32; 3]> = (0..n).map(|i| original[idx(i)]).collect();
+    let normals: Vec<[f32; 3]> = (0..n).map(|i| maps.normals[idx(i)]).collect();
+    let region: Vec<u8> = (0..n).map(|i| maps.region[idx(i)]).collect();
+    let is = |set: &[Region]| -> Vec<bool> {
+        region
+            .iter()
+            .map(|&r| set.iter().any(|&s| r == s as u8))
+            .collect()
+    };
+    // Creases of the face: its skin, lips, nostrils and brows (the eyes keep their ratio).
+    let face = is(&[Region::Skin, Region::Lips, Region::Nostrils, Region::Brows]);
+    let side = fw.width.max(fw.height) as usize;
+    relight_ratio::bound_creases(&mut sub, &orig, &face, w, h, (side / 100).max(3));
+    let feature = is(&[Region::Lips, Region::Nostrils]);
+    let skin = is(&[Region::Skin]);
+    let features = relight_ratio::Features {
+        feature: &feature,
+        face: &face,
+        normals: &normals,
+        skin: &skin,
+    };
+    let ratio_of = relight_ratio::Ratio::new(old, new, &opts.ratio)?;
+    relight_ratio::bound_features(
+        &mut sub,
+        &orig,
+        &features,
+        &ratio_of,
+        (w, h),
+        (side / 20).max(6),
+    );
+    for (i, r) in sub.into_iter().enumerate() {
+        ratio[idx(i)] = r;
+    }
+    Ok(())
 }
 
 /// Whether the albedo bound ([`relight_ratio::bound_ratio`]) applies to a pixel of region `r`:
