@@ -29,7 +29,7 @@ fn the_whole_head_takes_the_transferred_light() {
     }
     let (tf, th) = (get("transfer", "face"), get("transfer", "head"));
     // Measured (640², session 9): face region 19.98 whole / 26.94 face / 17.85 rest; head
-    // region 26.38 / 27.30 / 25.76; identity 17.71 / 17.66 / 17.76. The issue's goals: whole
+    // region 26.35 / 27.27 / 25.75; identity 17.71 / 17.66 / 17.76. The issue's goals: whole
     // head ≥ 26, rest ≥ 24.
     assert!(
         th.relit.rest >= 24.0 && th.relit.whole >= 26.0,
@@ -51,7 +51,7 @@ fn the_whole_head_takes_the_transferred_light() {
     );
     let (rf, rh) = (get("rotation", "face"), get("rotation", "head"));
     // Rotation (docs/notes/head.md), measured session 9: face region 23.42 / 25.57 / 22.94,
-    // head region 24.17 / 25.47 / 23.21, identity 21.10 / 20.98 / 22.78 (the goals of
+    // head region 24.18 / 25.45 / 23.25, identity 21.10 / 20.98 / 22.78 (the goals of
     // 26 / 24 are not met for rotation). Both beat the identity over the whole head and on the
     // face; the head region beats the face region over the whole head and leaves the rest of the
     // head better than the input (before the normals were limited to the fitted cone it was
