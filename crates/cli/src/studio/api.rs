@@ -12,6 +12,9 @@
 //! | `POST /api/photo/{id}/face/{n}/reference?keep=none` | another face photo → `{sh}` (eq. 13) |
 //! | `POST /api/photo/{id}/face/{n}/hdr?yaw=0&intensity=auto` | .hdr / .exr → `{sh}` |
 //! | `POST /api/photo/{id}/face/{n}/export` | `{sh, repair}` → the relit photo at full resolution (eq. 8 / 13, `relight apply`'s code) |
+//! | `POST /api/photo/{id}/export` | `{faces: [{face, sh}], repair}` → the photo with every listed face relit (as `relight apply --face all` relights each face) |
+//! | `POST /api/photo/{id}/region?region=head` | the maps of another region (`--region face\|head\|person`) → as `GET /api/photo/{id}` |
+//! | `GET /api/photo/{id}/view?x=&y=&w=&h=&factor=` | a part of the photo at reduction `factor` (1: full resolution, for 100 %), 8-bit sRGB RGBA, then each face's window (4 × u32), normals + mask and skin over it (f32) |
 //! | `POST /api/photo/{id}/face/{n}/lighting` | `{sh}` → the lighting file (`relight apply PHOTO FILE --intensity 1` gives the same photo) |
 //! | `POST /api/photo/{id}/face/{n}/light` | a lighting file → `{sh}`, as `relight apply PHOTO FILE --intensity 1` lights the face |
 //!
@@ -32,7 +35,7 @@ use serde::Deserialize;
 use serde_json::{json, Value};
 
 use relight::brush::{self, Stroke};
-use relight::{BackMode, RepairMode, ShRgb, SH_COUNT};
+use relight::{BackMode, RelightRegion, RepairMode, ShRgb, SH_COUNT};
 
 use super::engine::{AnalyzeOptions, KeepLook, StudioError};
 use super::preview::{self, FacePreview};
@@ -55,6 +58,9 @@ pub fn routes() -> Router<App> {
         .route("/api/photo", post(upload_photo))
         .route("/api/photo/{id}", get(photo_info))
         .route("/api/photo/{id}/resize", post(resize))
+        .route("/api/photo/{id}/region", post(region))
+        .route("/api/photo/{id}/view", get(view))
+        .route("/api/photo/{id}/export", post(export_faces))
         .route("/api/photo/{id}/preview", get(preview_rgba))
         .route("/api/photo/{id}/face/{n}/maps", get(face_maps))
         .route("/api/photo/{id}/face/{n}/brush", post(brush_solve))
@@ -94,7 +100,19 @@ fn options(app: &App, q: &HashMap<String, String>) -> ApiResult<AnalyzeOptions> 
         max_pixels: app.limits.max_pixels,
         max_side: app.limits.max_side,
         back,
+        region: region_of(q)?,
     })
+}
+
+/// `region`: face, head or person (`relight apply --region`); the library's default when not
+/// given.
+fn region_of(q: &HashMap<String, String>) -> ApiResult<RelightRegion> {
+    match q.get("region") {
+        None => Ok(relight::AnalyzeOptions::default().region),
+        Some(s) => RelightRegion::from_name(s).ok_or_else(|| {
+            StudioError::BadInput(format!("region must be face, head or person, not {s:?}"))
+        }),
+    }
 }
 
 /// Runs CPU work off the async threads; a panic inside becomes a 500, not a dead server.
@@ -119,6 +137,7 @@ pub async fn analyze_and_store(app: &App, bytes: Vec<u8>, name: &str) -> ApiResu
         max_pixels: app.limits.max_pixels,
         max_side: app.limits.max_side,
         back: BackMode::Dark,
+        region: relight::AnalyzeOptions::default().region,
     };
     store_analysis(app, bytes.into(), opts, app.limits.preview_side, name).await
 }
@@ -188,9 +207,16 @@ fn photo_json(id: &str, e: &Entry) -> Value {
             })
         })
         .collect();
+    let regions: Vec<Value> = RelightRegion::ALL
+        .iter()
+        .map(|r| json!({ "name": r.name(), "describe": r.describe() }))
+        .collect();
     json!({
         "id": id,
         "name": e.name,
+        "region": a.region.name(),
+        "default_region": relight::AnalyzeOptions::default().region.name(),
+        "regions": regions,
         "width": a.width,
         "height": a.height,
         "preview": { "width": e.preview.width, "height": e.preview.height, "factor": e.preview.factor },
@@ -261,6 +287,118 @@ async fn resize(
         ));
     }
     Ok(Json(photo_json(&id, &*entry(&app, &id)?)))
+}
+
+/// The open photo with the maps of another region around each face (the analysis reused: no
+/// new estimate; a head or person region adds one person matte).
+async fn region(
+    State(app): State<App>,
+    Path(id): Path<String>,
+    Query(q): Query<HashMap<String, String>>,
+) -> ApiResult<Json<Value>> {
+    let region = region_of(&q)?;
+    let e = entry(&app, &id)?;
+    if e.analysis.region != region {
+        let analysis = e.analysis.clone();
+        let name = e.name.clone();
+        let k = e.preview.factor;
+        let engine = app.engine.clone();
+        let next = blocking(move || {
+            let analysis = Arc::new(engine.with_region(&analysis, region)?);
+            let (w, h) = preview::size_at(&analysis, k);
+            let preview = preview::build_rect(&analysis, k, [0, 0, w, h]);
+            Ok(Entry {
+                analysis,
+                preview,
+                name,
+            })
+        })
+        .await?;
+        if !app.store.replace(&id, next) {
+            return Err(StudioError::NotFound(
+                "this photo is no longer open: open it again".into(),
+            ));
+        }
+    }
+    Ok(Json(photo_json(&id, &*entry(&app, &id)?)))
+}
+
+/// The largest view, in pixels a side and in all (a 4K screen at 100 % is 8.3 megapixels).
+const MAX_VIEW_SIDE: u32 = 4096;
+const MAX_VIEW_PIXELS: u64 = 4096 * 4096;
+
+fn whole(q: &HashMap<String, String>, key: &str, min: u32, max: u32) -> ApiResult<u32> {
+    let s = q
+        .get(key)
+        .ok_or_else(|| StudioError::BadInput(format!("{key} is missing")))?;
+    let v: u32 = s
+        .parse()
+        .map_err(|_| StudioError::BadInput(format!("{key} must be a whole number, not {s:?}")))?;
+    if v < min || v > max {
+        return Err(StudioError::BadInput(format!(
+            "{key} must be between {min} and {max}, not {v}"
+        )));
+    }
+    Ok(v)
+}
+
+/// A part of the photo for the view at 100 % (or any zoom past the preview's resolution):
+/// `x, y, w, h` in full-resolution pixels, `factor` the reduction (1 = the photo's own pixels,
+/// at most the preview's). The same pixels and maps the whole preview would have at that
+/// factor, cut out, so the shader draws them exactly as the export relights them.
+async fn view(
+    State(app): State<App>,
+    Path(id): Path<String>,
+    Query(q): Query<HashMap<String, String>>,
+) -> ApiResult<Response> {
+    let e = entry(&app, &id)?;
+    let a = e.analysis.clone();
+    let k = whole(&q, "factor", 1, e.preview.factor.max(1))?;
+    let x = whole(&q, "x", 0, a.width.saturating_sub(1))?;
+    let y = whole(&q, "y", 0, a.height.saturating_sub(1))?;
+    let w = whole(&q, "w", 1, a.width)?;
+    let h = whole(&q, "h", 1, a.height)?;
+    let rect = [
+        x / k,
+        y / k,
+        (x + w).min(a.width).div_ceil(k),
+        (y + h).min(a.height).div_ceil(k),
+    ];
+    let (vw, vh) = (rect[2] - rect[0], rect[3] - rect[1]);
+    if vw > MAX_VIEW_SIDE || vh > MAX_VIEW_SIDE || u64::from(vw) * u64::from(vh) > MAX_VIEW_PIXELS {
+        return Err(StudioError::TooLarge(format!(
+            "a view is at most {MAX_VIEW_SIDE} pixels a side and {MAX_VIEW_PIXELS} in all, not {vw}×{vh}"
+        )));
+    }
+    let v = blocking(move || Ok(preview::build_rect(&a, k, rect))).await?;
+    let mut out = v.rgba;
+    for f in &v.faces {
+        for w in f.window {
+            out.extend_from_slice(&w.to_le_bytes());
+        }
+        for t in &f.texels {
+            for c in t {
+                out.extend_from_slice(&c.to_le_bytes());
+            }
+        }
+        for s in &f.skin {
+            out.extend_from_slice(&s.to_le_bytes());
+        }
+    }
+    let mut res = binary(out, v.width, v.height);
+    let hd = res.headers_mut();
+    for (k, val) in [
+        ("x-x0", v.origin[0]),
+        ("x-y0", v.origin[1]),
+        ("x-factor", v.factor),
+        ("x-faces", v.faces.len() as u32),
+    ] {
+        hd.insert(
+            header::HeaderName::from_static(k),
+            header::HeaderValue::from(val),
+        );
+    }
+    Ok(res)
 }
 
 fn binary(bytes: Vec<u8>, w: u32, h: u32) -> Response {
@@ -381,7 +519,11 @@ async fn reference(
             ))
         }
     };
-    let opts = options(&app, &q)?;
+    // The other photo's light only: its face alone is analysed.
+    let opts = AnalyzeOptions {
+        region: RelightRegion::Face,
+        ..options(&app, &q)?
+    };
     let bytes = body(b, app.limits.max_upload_bytes)?;
     let e = entry(&app, &id)?;
     face_of(&e, n)?;
@@ -488,30 +630,32 @@ async fn load_light(
     Ok(Json(json!({ "sh": sh_json(&sh) })))
 }
 
-async fn export(
-    State(app): State<App>,
-    Path((id, n)): Path<(String, usize)>,
-    b: Result<Bytes, BytesRejection>,
-) -> ApiResult<Response> {
-    let v = json_body(b, app.limits.max_upload_bytes)?;
-    let sh = parse_sh(v.get("sh").unwrap_or(&Value::Null))?;
+fn repair_of(v: &Value) -> ApiResult<RepairMode> {
     // The §5.1 repair, as `relight apply --repair`; the live preview is the ratio alone, so
     // `off` is what it matches pixel for pixel.
-    let repair = match v.get("repair").and_then(Value::as_str).unwrap_or("auto") {
-        "auto" => RepairMode::Auto,
-        "on" => RepairMode::On,
-        "off" => RepairMode::Off,
-        _ => {
-            return Err(StudioError::BadInput(
-                "repair must be auto, on or off".into(),
-            ))
-        }
-    };
-    let e = entry(&app, &id)?;
-    face_of(&e, n)?;
+    match v.get("repair").and_then(Value::as_str).unwrap_or("auto") {
+        "auto" => Ok(RepairMode::Auto),
+        "on" => Ok(RepairMode::On),
+        "off" => Ok(RepairMode::Off),
+        _ => Err(StudioError::BadInput(
+            "repair must be auto, on or off".into(),
+        )),
+    }
+}
+
+async fn export_jobs(
+    app: &App,
+    id: &str,
+    jobs: Vec<(usize, ShRgb)>,
+    repair: RepairMode,
+) -> ApiResult<Response> {
+    let e = entry(app, id)?;
+    for &(n, _) in &jobs {
+        face_of(&e, n)?;
+    }
     let engine = app.engine.clone();
     let name = e.name.clone();
-    let out = blocking(move || engine.export(&e.analysis, n, &sh, repair)).await?;
+    let out = blocking(move || engine.export(&e.analysis, &jobs, repair)).await?;
     let disposition = format!("attachment; filename=\"{name}-relit.{}\"", out.ext);
     Ok((
         [
@@ -521,4 +665,44 @@ async fn export(
         out.bytes,
     )
         .into_response())
+}
+
+async fn export(
+    State(app): State<App>,
+    Path((id, n)): Path<(String, usize)>,
+    b: Result<Bytes, BytesRejection>,
+) -> ApiResult<Response> {
+    let v = json_body(b, app.limits.max_upload_bytes)?;
+    let sh = parse_sh(v.get("sh").unwrap_or(&Value::Null))?;
+    let repair = repair_of(&v)?;
+    export_jobs(&app, &id, vec![(n, sh)], repair).await
+}
+
+/// Every edited face relit at once, in the order of their numbers (as `relight apply` relights
+/// the faces it finds, each on the photo the one before left); the faces not listed unchanged.
+async fn export_faces(
+    State(app): State<App>,
+    Path(id): Path<String>,
+    b: Result<Bytes, BytesRejection>,
+) -> ApiResult<Response> {
+    let v = json_body(b, app.limits.max_upload_bytes)?;
+    let repair = repair_of(&v)?;
+    let list = v
+        .get("faces")
+        .and_then(Value::as_array)
+        .ok_or_else(|| StudioError::BadInput("faces must be a list of {face, sh}".into()))?;
+    let mut jobs: Vec<(usize, ShRgb)> = Vec::with_capacity(list.len());
+    for item in list {
+        let n = item
+            .get("face")
+            .and_then(Value::as_u64)
+            .ok_or_else(|| StudioError::BadInput("each face needs its number, face".into()))?
+            as usize;
+        if jobs.iter().any(|&(m, _)| m == n) {
+            return Err(StudioError::BadInput(format!("face {n} is listed twice")));
+        }
+        jobs.push((n, parse_sh(item.get("sh").unwrap_or(&Value::Null))?));
+    }
+    jobs.sort_by_key(|&(n, _)| n);
+    export_jobs(&app, &id, jobs, repair).await
 }

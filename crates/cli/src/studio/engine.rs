@@ -10,7 +10,7 @@ use std::any::Any;
 use std::sync::Arc;
 
 use axum::http::StatusCode;
-use relight::{BackMode, FaceMaps, RepairMode, ShRgb};
+use relight::{BackMode, FaceMaps, RelightRegion, RepairMode, ShRgb};
 
 /// Options of one analysis.
 #[derive(Clone, Copy, Debug)]
@@ -21,6 +21,8 @@ pub struct AnalyzeOptions {
     pub max_side: u32,
     /// The back-hemisphere assumption of §6.
     pub back: BackMode,
+    /// Which pixels around each face are relit (`relight apply --region`).
+    pub region: RelightRegion,
 }
 
 /// One face of an analysed photo.
@@ -28,8 +30,12 @@ pub struct AnalyzeOptions {
 pub struct FaceResult {
     /// [x, y, w, h] in full-resolution pixels.
     pub bbox: [f32; 4],
-    /// Normals (camera frame), soft mask and regions over a window of the full-resolution photo.
+    /// Normals (camera frame), soft mask and regions over a window of the full-resolution photo:
+    /// the maps the export relights over (the face's, or its head's under a larger region).
     pub maps: FaceMaps,
+    /// Whether `maps` reach beyond the face (a head or person region): the ratio's albedo bound
+    /// then also covers the pixels outside the face ([`relight::albedo_bounded`]).
+    pub beyond_face: bool,
     /// The estimated radiance environment map (eq. 16).
     pub sh: ShRgb,
     /// Pixels used by the estimate.
@@ -75,6 +81,8 @@ pub struct Analysis {
     pub linear: Arc<dyn Pixels>,
     /// Every face found, largest first.
     pub faces: Vec<FaceResult>,
+    /// The region the maps cover.
+    pub region: RelightRegion,
     /// What the engine needs again for the export (the decoded photo with its format and
     /// metadata); opaque to the server.
     pub keep: Arc<dyn Any + Send + Sync>,
@@ -148,15 +156,21 @@ pub enum KeepLook {
 pub trait Engine: Send + Sync + 'static {
     /// Decodes and analyses a photo: every face, its maps and its estimated coefficients.
     fn analyze(&self, bytes: &[u8], opts: &AnalyzeOptions) -> Result<Analysis, StudioError>;
-    /// Relights face `face` of `analysis` at full resolution toward `sh` (the other faces
-    /// unchanged) and encodes the result like the input photo.
+    /// Relights the faces `jobs` names (face index, target map; in this order, the other faces
+    /// unchanged) of `analysis` at full resolution and encodes the result like the input photo.
     fn export(
         &self,
         analysis: &Analysis,
-        face: usize,
-        sh: &ShRgb,
+        jobs: &[(usize, ShRgb)],
         repair: RepairMode,
     ) -> Result<Exported, StudioError>;
+    /// The same analysis with the maps of another region (the estimates are the face's, so
+    /// they do not change; only the pixels relit around each face do).
+    fn with_region(
+        &self,
+        analysis: &Analysis,
+        region: RelightRegion,
+    ) -> Result<Analysis, StudioError>;
     /// The target map of `face` for an HDR environment (.hdr / .exr bytes) turned by `yaw_deg`:
     /// as `relight apply` makes it (tinted by the skin; `intensity` `None` = keep the face's mean
     /// brightness, else a factor).

@@ -8,7 +8,7 @@ use std::sync::Arc;
 
 use relight::{
     target, FaceAnalysis, Intensity, Keep, Limits, LoadedPhoto, RelightJob, RelightOptions,
-    Relighter, RepairMode, ShRgb,
+    RelightRegion, Relighter, RepairMode, ShRgb,
 };
 
 use super::engine::{
@@ -31,7 +31,7 @@ impl LibraryEngine {
 
 /// What the export needs again: the decoded photo and the library's face analyses.
 struct Kept {
-    photo: LoadedPhoto,
+    photo: Arc<LoadedPhoto>,
     faces: Vec<FaceAnalysis>,
 }
 
@@ -98,6 +98,7 @@ fn analyze_faces(
 ) -> Result<Vec<FaceAnalysis>, StudioError> {
     let opts = relight::AnalyzeOptions {
         back: o.back,
+        region: o.region,
         ..relight::AnalyzeOptions::default()
     };
     r.analyze(photo, &opts).map_err(map_err)
@@ -109,60 +110,87 @@ fn face(k: &Kept, n: usize) -> Result<&FaceAnalysis, StudioError> {
         .ok_or_else(|| StudioError::NotFound(format!("the photo has no face {n}")))
 }
 
+/// The studio's analysis of the library's faces (the maps are the region's, `relit_maps`).
+fn analysis_of(
+    photo: Arc<LoadedPhoto>,
+    faces: Vec<FaceAnalysis>,
+    region: RelightRegion,
+) -> Analysis {
+    let results = faces
+        .iter()
+        .map(|f| {
+            let (tint, level) = tint_and_level(f);
+            FaceResult {
+                bbox: f.face.bbox,
+                maps: f.relit_maps().clone(),
+                beyond_face: f.region_maps.is_some(),
+                sh: f.estimate.sh,
+                pixels: f.estimate.pixels,
+                residual: f.estimate.residual,
+                back: f.estimate.back.name().to_string(),
+                light_direction: f.estimate.light_direction,
+                tint,
+                level,
+                max_albedo: f.max_albedo(
+                    &photo.linear,
+                    relight::RatioOptions::default().guard,
+                    relight::MAX_ALBEDO_QUANTILE,
+                ),
+            }
+        })
+        .collect();
+    let (width, height) = (photo.linear.width, photo.linear.height);
+    let keep = Arc::new(Kept { photo, faces });
+    Analysis {
+        width,
+        height,
+        linear: keep.clone(),
+        faces: results,
+        region,
+        keep,
+    }
+}
+
 impl Engine for LibraryEngine {
     fn analyze(&self, bytes: &[u8], o: &AnalyzeOptions) -> Result<Analysis, StudioError> {
         let photo = decode(bytes, o)?;
         let faces = analyze_faces(&self.relighter, &photo, o)?;
-        let results = faces
-            .iter()
-            .map(|f| {
-                let (tint, level) = tint_and_level(f);
-                FaceResult {
-                    bbox: f.face.bbox,
-                    maps: f.maps.clone(),
-                    sh: f.estimate.sh,
-                    pixels: f.estimate.pixels,
-                    residual: f.estimate.residual,
-                    back: f.estimate.back.name().to_string(),
-                    light_direction: f.estimate.light_direction,
-                    tint,
-                    level,
-                    max_albedo: f.max_albedo(
-                        &photo.linear,
-                        relight::RatioOptions::default().guard,
-                        relight::MAX_ALBEDO_QUANTILE,
-                    ),
-                }
-            })
-            .collect();
-        let (width, height) = (photo.linear.width, photo.linear.height);
-        let keep = Arc::new(Kept { photo, faces });
-        Ok(Analysis {
-            width,
-            height,
-            linear: keep.clone(),
-            faces: results,
-            keep,
-        })
+        Ok(analysis_of(Arc::new(photo), faces, o.region))
+    }
+
+    fn with_region(&self, a: &Analysis, region: RelightRegion) -> Result<Analysis, StudioError> {
+        let k = kept(a)?;
+        let mut faces = k.faces.clone();
+        for f in &mut faces {
+            f.region_maps = None;
+        }
+        self.relighter
+            .add_region_maps(&k.photo, region, &mut faces)
+            .map_err(map_err)?;
+        Ok(analysis_of(k.photo.clone(), faces, region))
     }
 
     fn export(
         &self,
         a: &Analysis,
-        n: usize,
-        sh: &ShRgb,
+        jobs: &[(usize, ShRgb)],
         repair: RepairMode,
     ) -> Result<Exported, StudioError> {
         let k = kept(a)?;
-        let job = RelightJob {
-            analysis: face(k, n)?,
-            target: *sh,
-        };
+        let jobs = jobs
+            .iter()
+            .map(|&(n, target)| {
+                Ok(RelightJob {
+                    analysis: face(k, n)?,
+                    target,
+                })
+            })
+            .collect::<Result<Vec<_>, StudioError>>()?;
         let opts = RelightOptions {
             repair,
             ..RelightOptions::default()
         };
-        let relit = relight::relight_faces(&k.photo, &[job], &opts).map_err(map_err)?;
+        let relit = relight::relight_faces(&k.photo, &jobs, &opts).map_err(map_err)?;
         let e = k
             .photo
             .encode_to_vec(&relit)

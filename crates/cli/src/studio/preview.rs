@@ -23,7 +23,7 @@ pub struct FacePreview {
     pub skin: Vec<f32>,
 }
 
-/// The preview of a photo.
+/// The preview of a photo, or of a part of it (a view at 100 %: [`build_rect`]).
 pub struct Preview {
     /// Preview width.
     pub width: u32,
@@ -31,9 +31,12 @@ pub struct Preview {
     pub height: u32,
     /// Full-resolution pixels per preview pixel, along each axis.
     pub factor: u32,
+    /// Where the preview's first pixel is, in preview pixels of the whole photo at this factor
+    /// (0, 0 for the whole photo).
+    pub origin: [u32; 2],
     /// 8-bit sRGB RGBA (alpha 255), row-major, top row first.
     pub rgba: Vec<u8>,
-    /// One per face of the analysis, same order.
+    /// One per face of the analysis, same order; windows relative to `origin`.
     pub faces: Vec<FacePreview>,
 }
 
@@ -43,58 +46,80 @@ pub fn factor_for(width: u32, height: u32, side: u32) -> u32 {
     longest.div_ceil(side.max(1)).max(1)
 }
 
+/// The size of the whole photo at reduction `k`.
+pub fn size_at(a: &Analysis, k: u32) -> (u32, u32) {
+    (a.width.div_ceil(k), a.height.div_ceil(k))
+}
+
 /// Builds the preview of `a` with the longest side at most `side`.
 pub fn build(a: &Analysis, side: u32) -> Preview {
     let k = factor_for(a.width, a.height, side);
+    let (pw, ph) = size_at(a, k);
+    build_rect(a, k, [0, 0, pw, ph])
+}
+
+/// The preview of `a` at reduction `k` over `rect` = [x0, y0, x1, y1] in pixels of the whole
+/// photo at that reduction (clamped to it): the same pixels and maps as [`build`]'s at the
+/// same factor, cut out. At `k = 1` the photo's own pixels, for a view at 100 %.
+pub fn build_rect(a: &Analysis, k: u32, rect: [u32; 4]) -> Preview {
+    let k = k.max(1);
+    let (fw, fh) = size_at(a, k);
+    let [x0, y0] = [rect[0].min(fw), rect[1].min(fh)];
+    let [x1, y1] = [rect[2].clamp(x0, fw), rect[3].clamp(y0, fh)];
     let (w, h) = (a.width as usize, a.height as usize);
-    let pw = (a.width.div_ceil(k)) as usize;
-    let ph = (a.height.div_ceil(k)) as usize;
+    let pw = (x1 - x0) as usize;
+    let ph = (y1 - y0) as usize;
     let ku = k as usize;
     let linear = a.linear.pixels();
     let encode = relight::Encoder8::new(relight::Transfer::Srgb);
     let mut rgba = vec![0u8; pw * ph * 4];
     // Rows in parallel: a 12-megapixel photo is 150 MB of f32 to average.
-    rgba.par_chunks_mut(pw * 4)
-        .enumerate()
-        .for_each(|(py, row)| {
-            let ys = py * ku..((py + 1) * ku).min(h);
-            for (px, o) in row.chunks_exact_mut(4).enumerate() {
-                let mut sum = [0.0f32; 3];
-                let xs = px * ku..((px + 1) * ku).min(w);
-                for y in ys.clone() {
-                    for p in &linear[y * w + xs.start..y * w + xs.end] {
-                        sum[0] += p[0];
-                        sum[1] += p[1];
-                        sum[2] += p[2];
+    if pw > 0 {
+        rgba.par_chunks_mut(pw * 4)
+            .enumerate()
+            .for_each(|(ry, row)| {
+                let py = ry + y0 as usize;
+                let ys = py * ku..((py + 1) * ku).min(h);
+                for (rx, o) in row.chunks_exact_mut(4).enumerate() {
+                    let px = rx + x0 as usize;
+                    let mut sum = [0.0f32; 3];
+                    let xs = px * ku..((px + 1) * ku).min(w);
+                    for y in ys.clone() {
+                        for p in &linear[y * w + xs.start..y * w + xs.end] {
+                            sum[0] += p[0];
+                            sum[1] += p[1];
+                            sum[2] += p[2];
+                        }
                     }
+                    let n = (ys.len() * xs.len()).max(1) as f32;
+                    for c in 0..3 {
+                        o[c] = encode.encode(sum[c] / n);
+                    }
+                    o[3] = 255;
                 }
-                let n = (ys.len() * xs.len()).max(1) as f32;
-                for c in 0..3 {
-                    o[c] = encode.encode(sum[c] / n);
-                }
-                o[3] = 255;
-            }
-        });
+            });
+    }
     let faces = a
         .faces
         .iter()
-        .map(|f| face_preview(&f.maps, k, pw as u32, ph as u32))
+        .map(|f| face_preview(&f.maps, f.beyond_face, k, [x0, y0, x1, y1]))
         .collect();
     Preview {
         width: pw as u32,
         height: ph as u32,
         factor: k,
+        origin: [x0, y0],
         rgba,
         faces,
     }
 }
 
-fn face_preview(m: &relight::FaceMaps, k: u32, pw: u32, ph: u32) -> FacePreview {
+fn face_preview(m: &relight::FaceMaps, beyond_face: bool, k: u32, rect: [u32; 4]) -> FacePreview {
     let win = m.window;
-    let x0 = win.x0 / k;
-    let y0 = win.y0 / k;
-    let x1 = (win.x0 + win.width).div_ceil(k).min(pw);
-    let y1 = (win.y0 + win.height).div_ceil(k).min(ph);
+    let x0 = (win.x0 / k).max(rect[0]);
+    let y0 = (win.y0 / k).max(rect[1]);
+    let x1 = (win.x0 + win.width).div_ceil(k).min(rect[2]);
+    let y1 = (win.y0 + win.height).div_ceil(k).min(rect[3]);
     let (ww, wh) = (x1.saturating_sub(x0), y1.saturating_sub(y0));
     let mut texels = vec![[0.0f32; 4]; (ww * wh) as usize];
     let mut skin = vec![0.0f32; (ww * wh) as usize];
@@ -119,7 +144,7 @@ fn face_preview(m: &relight::FaceMaps, k: u32, pw: u32, ph: u32) -> FacePreview 
                     nsum[1] += nn[1];
                     nsum[2] += nn[2];
                     msum += m.mask[i];
-                    ssum += f32::from(u8::from(relight::albedo_bounded(m.region[i], false)));
+                    ssum += f32::from(u8::from(relight::albedo_bounded(m.region[i], beyond_face)));
                 }
             }
             skin[((py - y0) * ww + (px - x0)) as usize] = ssum / area;
@@ -134,7 +159,12 @@ fn face_preview(m: &relight::FaceMaps, k: u32, pw: u32, ph: u32) -> FacePreview 
         }
     }
     FacePreview {
-        window: [x0, y0, ww, wh],
+        window: [
+            if ww > 0 { x0 - rect[0] } else { 0 },
+            if wh > 0 { y0 - rect[1] } else { 0 },
+            ww,
+            wh,
+        ],
         texels,
         skin,
     }

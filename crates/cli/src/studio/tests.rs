@@ -77,6 +77,7 @@ impl Engine for StandIn {
             faces: vec![FaceResult {
                 bbox: [window.x0 as f32, window.y0 as f32, side as f32, side as f32],
                 maps,
+                beyond_face: o.region != relight::RelightRegion::Face,
                 sh,
                 pixels: 1,
                 residual: 0.0,
@@ -86,21 +87,51 @@ impl Engine for StandIn {
                 level: 0.5,
                 max_albedo: None,
             }],
+            region: o.region,
             keep: Arc::new(()),
         })
     }
     fn export(
         &self,
         a: &Analysis,
-        _face: usize,
-        sh: &ShRgb,
+        jobs: &[(usize, ShRgb)],
         repair: RepairMode,
     ) -> Result<Exported, StudioError> {
+        let faces: Vec<String> = jobs
+            .iter()
+            .map(|(n, sh)| format!("{n}:{}", sh.0[0][0]))
+            .collect();
+        let first = jobs.first().map_or(0.0, |j| j.1 .0[0][0]);
         Ok(Exported {
-            bytes: format!("RELIT {} {} {} {:?}", a.width, a.height, sh.0[0][0], repair)
-                .into_bytes(),
+            bytes: format!(
+                "RELIT {} {} {} [{}] {:?}",
+                a.width,
+                a.height,
+                first,
+                faces.join(","),
+                repair
+            )
+            .into_bytes(),
             mime: "image/png",
             ext: "png",
+        })
+    }
+    fn with_region(
+        &self,
+        a: &Analysis,
+        region: relight::RelightRegion,
+    ) -> Result<Analysis, StudioError> {
+        let mut faces = a.faces.clone();
+        for f in &mut faces {
+            f.beyond_face = region != relight::RelightRegion::Face;
+        }
+        Ok(Analysis {
+            width: a.width,
+            height: a.height,
+            linear: a.linear.clone(),
+            faces,
+            region,
+            keep: a.keep.clone(),
         })
     }
     fn hdr_target(
@@ -699,4 +730,214 @@ async fn exports_are_named_after_the_photo_and_lighting_files_load_back() {
         .body(Body::from("not json"))
         .unwrap();
     assert_eq!(send(&app, r).await.0, StatusCode::BAD_REQUEST);
+}
+
+#[tokio::test]
+async fn every_edited_face_is_exported_at_once() {
+    let app = app();
+    let (_, v) = upload(&app, "FAKE 64 64").await;
+    let id = v["id"].as_str().unwrap().to_string();
+    let sh = v["faces"][0]["sh"].clone();
+    let post = |body: Value| {
+        authed("POST", &format!("/api/photo/{id}/export"))
+            .body(Body::from(body.to_string()))
+            .unwrap()
+    };
+    let (s, b) = send(
+        &app,
+        post(serde_json::json!({ "faces": [{ "face": 0, "sh": sh }], "repair": "off" })),
+    )
+    .await;
+    assert_eq!(s, StatusCode::OK, "{}", String::from_utf8_lossy(&b));
+    assert!(
+        String::from_utf8_lossy(&b).contains("[0:1.7724538] Off"),
+        "{}",
+        String::from_utf8_lossy(&b)
+    );
+    // No face edited: the photo as it is (an empty list).
+    let (s, b) = send(&app, post(serde_json::json!({ "faces": [] }))).await;
+    assert_eq!(s, StatusCode::OK);
+    assert!(String::from_utf8_lossy(&b).contains("[] Auto"));
+    for (body, status) in [
+        (
+            serde_json::json!({ "faces": [{ "face": 0, "sh": sh }, { "face": 0, "sh": sh }] }),
+            StatusCode::BAD_REQUEST,
+        ),
+        (
+            serde_json::json!({ "faces": [{ "face": 3, "sh": sh }] }),
+            StatusCode::NOT_FOUND,
+        ),
+        (
+            serde_json::json!({ "faces": [{ "sh": sh }] }),
+            StatusCode::BAD_REQUEST,
+        ),
+        (
+            serde_json::json!({ "faces": [{ "face": 0, "sh": [[1]] }] }),
+            StatusCode::BAD_REQUEST,
+        ),
+        (serde_json::json!({ "sh": sh }), StatusCode::BAD_REQUEST),
+        (
+            serde_json::json!({ "faces": [], "repair": "maybe" }),
+            StatusCode::BAD_REQUEST,
+        ),
+    ] {
+        let (s, b) = send(&app, post(body.clone())).await;
+        assert_eq!(s, status, "{body}: {}", String::from_utf8_lossy(&b));
+        let e: Value = serde_json::from_slice(&b).unwrap();
+        assert!(
+            e["error"].as_str().is_some_and(|m| !m.contains('\n')),
+            "{e}"
+        );
+    }
+}
+
+fn header_u32(h: &axum::http::HeaderMap, k: &str) -> u32 {
+    h[k].to_str().unwrap().parse().unwrap()
+}
+
+#[tokio::test]
+async fn a_view_is_the_preview_cut_out_and_full_resolution_at_factor_1() {
+    let app = app_with(Limits {
+        max_upload_bytes: 4096,
+        max_pixels: 1_000_000,
+        preview_side: 256,
+        ..Limits::default()
+    });
+    let (_, v) = upload(&app, "FAKE 1000 600").await;
+    let id = v["id"].as_str().unwrap().to_string();
+    assert_eq!(v["preview"]["factor"], 4);
+    let view = |q: String| {
+        let app = app.clone();
+        let id = id.clone();
+        async move {
+            let res = app
+                .router()
+                .oneshot(
+                    authed("GET", &format!("/api/photo/{id}/view?{q}"))
+                        .body(Body::empty())
+                        .unwrap(),
+                )
+                .await
+                .unwrap();
+            let (status, h) = (res.status(), res.headers().clone());
+            let b = axum::body::to_bytes(res.into_body(), usize::MAX)
+                .await
+                .unwrap()
+                .to_vec();
+            (status, h, b)
+        }
+    };
+    // The whole photo at the preview's factor: the preview's bytes, then face 0's maps.
+    let (s, h, b) = view("x=0&y=0&w=1000&h=600&factor=4".into()).await;
+    assert_eq!(s, StatusCode::OK);
+    let (_, rgba) = get(&app, &format!("/api/photo/{id}/preview")).await;
+    let (_, maps) = get(&app, &format!("/api/photo/{id}/face/0/maps")).await;
+    assert_eq!(
+        (header_u32(&h, "x-width"), header_u32(&h, "x-height")),
+        (250, 150)
+    );
+    assert_eq!(&b[..rgba.len()], &rgba[..]);
+    assert_eq!(&b[rgba.len() + 16..], &maps[..]);
+    // A part at full resolution: 1 pixel per photo pixel, the face's window cut to it.
+    let (s, h, b) = view("x=450&y=250&w=200&h=100&factor=1".into()).await;
+    assert_eq!(s, StatusCode::OK);
+    assert_eq!(
+        (header_u32(&h, "x-width"), header_u32(&h, "x-height")),
+        (200, 100)
+    );
+    assert_eq!(
+        (
+            header_u32(&h, "x-x0"),
+            header_u32(&h, "x-y0"),
+            header_u32(&h, "x-factor")
+        ),
+        (450, 250, 1)
+    );
+    let n = 200 * 100 * 4;
+    let win: Vec<u32> = (0..4)
+        .map(|i| u32::from_le_bytes(b[n + 4 * i..n + 4 * i + 4].try_into().unwrap()))
+        .collect();
+    // The face's window is 300 × 300 at 350, 150: all of the view.
+    assert_eq!(win, [0, 0, 200, 100]);
+    assert_eq!(b.len(), n + 16 + 200 * 100 * 20);
+    // Limits: factor past the preview's, numbers, sizes, an unknown photo.
+    for (q, status) in [
+        ("x=0&y=0&w=10&h=10&factor=5", StatusCode::BAD_REQUEST),
+        ("x=0&y=0&w=10&h=10&factor=0", StatusCode::BAD_REQUEST),
+        ("x=-1&y=0&w=10&h=10&factor=1", StatusCode::BAD_REQUEST),
+        ("x=0&y=0&w=ten&h=10&factor=1", StatusCode::BAD_REQUEST),
+        ("x=0&y=0&w=10&factor=1", StatusCode::BAD_REQUEST),
+        ("x=0&y=0&w=1001&h=10&factor=1", StatusCode::BAD_REQUEST),
+        ("x=1000&y=0&w=1&h=10&factor=1", StatusCode::BAD_REQUEST),
+    ] {
+        let (s, _, b) = view(q.into()).await;
+        assert_eq!(s, status, "{q}: {}", String::from_utf8_lossy(&b));
+    }
+    let (s, _) = get(&app, "/api/photo/00ff/view?x=0&y=0&w=1&h=1&factor=1").await;
+    assert_eq!(s, StatusCode::NOT_FOUND);
+}
+
+#[tokio::test]
+async fn a_view_larger_than_a_4k_screen_is_refused() {
+    let app = app_with(Limits {
+        max_upload_bytes: 4096,
+        max_pixels: 50_000_000,
+        preview_side: 2048,
+        ..Limits::default()
+    });
+    let (_, v) = upload(&app, "FAKE 5000 100").await;
+    let id = v["id"].as_str().unwrap();
+    let (s, b) = get(
+        &app,
+        &format!("/api/photo/{id}/view?x=0&y=0&w=5000&h=100&factor=1"),
+    )
+    .await;
+    assert_eq!(
+        s,
+        StatusCode::PAYLOAD_TOO_LARGE,
+        "{}",
+        String::from_utf8_lossy(&b)
+    );
+    let (s, _) = get(
+        &app,
+        &format!("/api/photo/{id}/view?x=0&y=0&w=4000&h=100&factor=1"),
+    )
+    .await;
+    assert_eq!(s, StatusCode::OK);
+}
+
+#[tokio::test]
+async fn the_region_is_the_librarys_default_until_asked_and_bad_names_are_refused() {
+    let app = app();
+    let (_, v) = upload(&app, "FAKE 64 64").await;
+    let id = v["id"].as_str().unwrap().to_string();
+    let default = relight::AnalyzeOptions::default().region.name();
+    assert_eq!(v["region"], default);
+    assert_eq!(v["default_region"], default);
+    assert_eq!(v["regions"].as_array().unwrap().len(), 3);
+    let post = |q: &str| {
+        authed("POST", &format!("/api/photo/{id}/region?{q}"))
+            .body(Body::empty())
+            .unwrap()
+    };
+    let (s, b) = send(&app, post("region=head")).await;
+    assert_eq!(s, StatusCode::OK, "{}", String::from_utf8_lossy(&b));
+    let h: Value = serde_json::from_slice(&b).unwrap();
+    assert_eq!(
+        (h["region"].as_str(), h["id"].as_str()),
+        (Some("head"), Some(id.as_str()))
+    );
+    let (s, b) = send(&app, post("region=nose")).await;
+    assert_eq!(s, StatusCode::BAD_REQUEST);
+    assert!(String::from_utf8_lossy(&b).contains("face, head or person"));
+    // An upload can ask for one too.
+    let r = authed("POST", "/api/photo?region=person")
+        .body(Body::from("FAKE 64 64"))
+        .unwrap();
+    let (s, b) = send(&app, r).await;
+    assert_eq!(s, StatusCode::OK);
+    assert_eq!(
+        serde_json::from_slice::<Value>(&b).unwrap()["region"],
+        "person"
+    );
 }
