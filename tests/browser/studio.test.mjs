@@ -331,7 +331,7 @@ async function issue17(page, { server, info, bbox, halves, exportedLighting, exp
   await page.fill('#strength', '1');
   const pre = await readPreview(page);
   const blackBefore = await sphereBlack(page);
-  const ov = await page.locator('#overlay').boundingBox();
+  const ov = await page.locator('#preview').boundingBox();
   const toScreen = (x, y) => [ov.x + (x / info.preview.width) * ov.width, ov.y + (y / info.preview.height) * ov.height];
   const brushes = await page.evaluate(() => window.studio.brushes);
   for (const [fx, fy0, fy1] of [[0.25, 0.45, 0.7], [0.3, 0.5, 0.68]]) {
@@ -491,13 +491,15 @@ async function issue17(page, { server, info, bbox, halves, exportedLighting, exp
     check('a photo of two shows a box on each face to click', false, `${two.faces.length} face(s) found in the pair`);
   } else {
     const k = two.preview.factor;
-    const ov2 = await page.locator('#overlay').boundingBox();
+    const ov2 = await page.locator('#preview').boundingBox();
     const boxPx = (f) => f.bbox.map((v) => v / k);
     const at = (x, y) => [ov2.x + (x / two.preview.width) * ov2.width, ov2.y + (y / two.preview.height) * ov2.height];
     // The boxes are drawn: the overlay has yellow on the selected box's top edge.
     const [b0x, b0y, b0w] = boxPx(two.faces[0]);
     const edge = await page.evaluate(([x, y, w]) => {
       const o = document.getElementById('overlay');
+      const [ox, oy, s] = window.studio.toOverlay([x, y]);
+      x = ox; y = oy; w *= s;
       const d = o.getContext('2d').getImageData(Math.round(x), Math.round(y) - 1, Math.round(w), 3).data;
       let n = 0; for (let i = 0; i < d.length; i += 4) if (d[i] > 200 && d[i + 1] > 150 && d[i + 2] < 120 && d[i + 3] > 100) n++;
       return n;
@@ -521,6 +523,435 @@ async function issue17(page, { server, info, bbox, halves, exportedLighting, exp
       `${two.faces.length} faces, ${edge} yellow pixels on box 1’s edge, face ${await page.inputValue('#face')} selected, other face changed ${ch0.toFixed(2)}, clicked face's sides ${ch1.toFixed(1)}`);
   }
 }
+
+// Yellow ring pixels of the light markers on the overlay within `r` preview pixels of (x, y).
+async function ringPixels(page, [x, y], r) {
+  return page.evaluate(([x, y, r]) => {
+    const o = document.getElementById('overlay');
+    // The overlay is the view's, at screen resolution: preview pixels mapped onto it.
+    const [ox, oy, s] = window.studio.toOverlay([x, y]);
+    x = ox; y = oy; r *= s;
+    const x0 = Math.max(0, Math.round(x - r)), y0 = Math.max(0, Math.round(y - r));
+    const w = Math.min(o.width - x0, Math.round(2 * r)), h = Math.min(o.height - y0, Math.round(2 * r));
+    const d = o.getContext('2d').getImageData(x0, y0, w, h).data;
+    let n = 0;
+    for (let i = 0; i < d.length; i += 4) if (d[i] > 200 && d[i + 1] > 150 && d[i + 2] < 120 && d[i + 3] > 150) n++;
+    return n;
+  }, [x, y, r]);
+}
+
+// Issue 17, item 1: a click on the face puts a light there, its ring can be dragged; the same
+// state as the ball (undo, export, reload); event → pixels timed like the ball's drag.
+async function lightOnPhoto(page, { info, bbox, halves }) {
+  const [bx, by, bw, bh] = bbox;
+  const st = () => page.evaluate(() => JSON.parse(JSON.stringify(window.studio.state)));
+  await choosePreset(page, 'estimate');
+  await sleep(100);
+  await page.locator('#overlay').scrollIntoViewIfNeeded();
+  const ov = await page.locator('#preview').boundingBox();
+  const toScreen = (x, y) => [ov.x + (x / info.preview.width) * ov.width, ov.y + (y / info.preview.height) * ov.height];
+  const plain = await readPreview(page);
+  const h0 = halves(plain);
+  // Down on the image-left cheek, a short drag further left, up.
+  const a = [bx + 0.3 * bw, by + 0.5 * bh], a1 = [bx + 0.22 * bw, by + 0.5 * bh];
+  await page.mouse.move(...toScreen(...a));
+  await page.mouse.down();
+  await page.mouse.move(...toScreen(...a1), { steps: 5 });
+  await page.mouse.up();
+  await sleep(150);
+  const s1 = await st();
+  const look1 = await readPreview(page);
+  const h1 = halves(look1);
+  const ringAt1 = await ringPixels(page, a1, 14);
+  check('a click and drag on the face puts a light there: that side brightens, a ring marks it under the pointer',
+    s1.lights.length === 1 && s1.lights[0].dir[0] < -0.2 && (h1.left - h0.left) > 5 && (h1.left - h0.left) > (h1.right - h0.right) + 3 && ringAt1 > 20,
+    `${s1.lights.length} light(s), direction [${s1.lights[0] ? s1.lights[0].dir.map((v) => v.toFixed(2)) : '-'}], left +${(h1.left - h0.left).toFixed(1)} right +${(h1.right - h0.right).toFixed(1)}, ${ringAt1} ring pixels at the pointer`);
+
+  // The ring dragged to the other cheek, timed event → pixels.
+  const b = [bx + 0.78 * bw, by + 0.5 * bh];
+  // The shader's own cost just before and just after the drag (the machine's load drifts).
+  const benchBefore = await page.evaluate(() => window.studio.benchmark(10));
+  await page.evaluate(() => { window.studio.measure = true; window.studio.timings.eventToFrame = []; window.studio.timings.parts = []; });
+  await page.mouse.move(...toScreen(...a1));
+  await page.mouse.down();
+  for (let k = 1; k <= 16; k++) {
+    await page.mouse.move(...toScreen(a1[0] + ((b[0] - a1[0]) * k) / 16, a1[1]));
+    await sleep(50);
+  }
+  await page.mouse.up();
+  await sleep(150);
+  const r = await page.evaluate(() => {
+    window.studio.measure = false;
+    const e = window.studio.timings.eventToFrame.slice().sort((x, y) => x - y);
+    const med = (k) => window.studio.timings.parts.map((p) => p[k]).sort((x, y) => x - y)[window.studio.timings.parts.length >> 1];
+    return { n: e.length, median: e[e.length >> 1], max: e[e.length - 1], parts: [0, 1, 2].map(med), shader: window.studio.benchmark(10) };
+  });
+  r.shader = (r.shader + benchBefore) / 2;
+  const s2 = await st();
+  const look2 = await readPreview(page);
+  const h2 = halves(look2);
+  const ringAt2 = await ringPixels(page, b, 14), ringLeft = await ringPixels(page, a1, 6);
+  check('dragging the ring to the other cheek moves the same light there (the lit side follows, the ring too)',
+    s2.lights.length === 1 && s2.lights[0].dir[0] > 0.2 && h2.right > h1.right + 5 && h2.left < h1.left - 5 && ringAt2 > 20 && ringLeft === 0,
+    `${s2.lights.length} light(s), direction [${s2.lights[0].dir.map((v) => v.toFixed(2))}], left ${h1.left.toFixed(1)} → ${h2.left.toFixed(1)}, right ${h1.right.toFixed(1)} → ${h2.right.toFixed(1)}; ring pixels at the new place ${ringAt2}, at the old ${ringLeft}`);
+  const frame = 1000 / 60;
+  check('a drag on the photo redraws within one frame (16.7 ms) of the shader’s own cost (median event → pixels)',
+    r.n >= 8 && r.median <= r.shader + frame,
+    `${r.n} events drawn: event → pixels median ${r.median.toFixed(1)} ms (max ${r.max.toFixed(1)}; medians: event → frame start ${r.parts[0].toFixed(1)}, page ${r.parts[1].toFixed(1)}, GPU ${r.parts[2].toFixed(1)}); the shader alone ${r.shader.toFixed(1)} ms a frame, the mean of just before and after (SwiftShader)`);
+  studioLog.photoDrag = r;
+
+  // The same light as the ball's: its ring on the ball moved too, and the export is the preview.
+  const sh = await page.evaluate(() => window.studio.finalSh());
+  const exp = await exportRgba(page, info.id, [{ face: 0, sh }]);
+  const d = maxDiff(look2, exp);
+  check('after a drag on the photo the export equals the preview within 2/255', d.max <= 2, `max diff ${d.max}, ${d.over} values over 2 (${d.where})`);
+  studioLog.photoDragExport = d.max;
+
+  // Undo: the drag of the ring, then the light placed; redo both.
+  await page.click('#undo');
+  await sleep(120);
+  const u1 = maxDiff(await readPreview(page), look1);
+  await page.click('#undo');
+  await sleep(120);
+  const u2 = maxDiff(await readPreview(page), plain);
+  const n2 = (await st()).lights.length;
+  await page.click('#redo');
+  await page.click('#redo');
+  await sleep(120);
+  const r2 = maxDiff(await readPreview(page), look2);
+  check('undo takes back the ring’s drag, then the light placed on the photo; redo puts both back',
+    u1.max <= 1 && u2.max <= 1 && n2 === 0 && r2.max <= 1, `after undo: ${u1.max}, after a second undo: ${u2.max} (${n2} lights), after redo ×2: ${r2.max}`);
+
+  // A reload: the light and its ring are back where they were.
+  await page.reload();
+  await page.waitForFunction(() => window.studio && window.studio.ready && window.studio.photo, null, { timeout: 60000 });
+  await sleep(200);
+  const rl = maxDiff(await readPreview(page), look2);
+  const ringBack = await ringPixels(page, b, 14);
+  check('…and after a reload the light and its ring are where they were dragged', rl.max === 0 && ringBack > 20, `preview diff ${rl.max}, ${ringBack} ring pixels`);
+}
+
+// Two astronauts side by side at full size (1024 × 512): a photo of two faces.
+async function pairPng(page) {
+  return page.evaluate(async (b64) => {
+    const bin = Uint8Array.from(atob(b64), (c) => c.charCodeAt(0));
+    const bmp = await createImageBitmap(new Blob([bin]), { colorSpaceConversion: 'none', premultiplyAlpha: 'none' });
+    const c = new OffscreenCanvas(bmp.width * 2, bmp.height);
+    const ctx = c.getContext('2d');
+    ctx.drawImage(bmp, 0, 0);
+    ctx.drawImage(bmp, bmp.width, 0);
+    const u = new Uint8Array(await (await c.convertToBlob({ type: 'image/png' })).arrayBuffer());
+    let s = ''; for (const b of u) s += String.fromCharCode(b);
+    return btoa(s);
+  }, readFileSync(astronaut).toString('base64'));
+}
+
+async function openBuffer(page, name, b64) {
+  const n = await page.evaluate(() => window.studio.loads);
+  await page.setInputFiles('#open', { name, mimeType: 'image/png', buffer: Buffer.from(b64, 'base64') });
+  await waitLoads(page, n + 1);
+  await sleep(150);
+  return page.evaluate(() => window.studio.photo);
+}
+
+// Issue 17, items 2–4: every face of a group photo edited and exported together; the region
+// (face / whole head / person); zoom, pan and the view at 100 %.
+async function groupPhoto(page, { downloadsDir }) {
+  const pair = await pairPng(page);
+  // A window wide enough for the pair at full resolution (factor 1): preview = export exactly.
+  await page.setViewportSize({ width: 1400, height: 900 });
+  await sleep(200);
+  const two = await openBuffer(page, 'pair.png', pair);
+  if (two.faces.length < 2 || two.preview.factor !== 1) {
+    check('a photo of two faces opens at full resolution', false, `${two.faces.length} face(s), factor ${two.preview.factor}`);
+    return;
+  }
+  const original = await readPreview(page);
+  const box = (i) => two.faces[i].bbox;
+  const inner = (i) => { const [x, y, w, h] = box(i); return [x + 0.2 * w, y + 0.3 * h, 0.6 * w, 0.4 * h]; };
+  const side = (img, i) => halves2(img, inner(i));
+  const regionDiff = (a, b, i) => {
+    const [x, y, w, h] = box(i);
+    let max = 0;
+    for (let yy = Math.round(y); yy < Math.round(y + h); yy++) {
+      for (let xx = Math.round(x); xx < Math.round(x + w); xx++) {
+        const o = (yy * a.width + xx) * 4;
+        for (let c = 0; c < 3; c++) max = Math.max(max, Math.abs(a.data[o + c] - b.data[o + c]));
+      }
+    }
+    return max;
+  };
+  const ov = await page.locator('#preview').boundingBox();
+  const prect = async () => page.evaluate(() => { const r = document.getElementById('preview').getBoundingClientRect(); return { x: r.left, y: r.top, w: r.width, h: r.height }; });
+  let pr = await prect();
+  const at = (x, y) => [pr.x + (x / two.preview.width) * pr.w, pr.y + (y / two.preview.height) * pr.h];
+  void ov;
+
+  // Face 1: split light from the image left (a preset). Face 2: clicked, then a light put on its
+  // right cheek with a click on the photo.
+  await choosePreset(page, 'light:split');
+  await sleep(150);
+  const lookA = await readPreview(page);
+  const [x1, y1, w1, h1] = box(1);
+  await page.mouse.click(...at(x1 + w1 / 2, y1 + 0.1 * h1));
+  await page.waitForFunction(() => window.studio.face === 1, null, { timeout: 10000 }).catch(() => {});
+  const selected = await page.evaluate(() => window.studio.face);
+  await page.mouse.click(...at(x1 + 0.8 * w1, y1 + 0.5 * h1));
+  await sleep(200);
+  const lookB = await readPreview(page);
+  const edited = await page.evaluate(() => window.studio.edited());
+  const blueOnBox0 = await page.evaluate(([x, y, w]) => {
+    const o = document.getElementById('overlay');
+    const [ox, oy, s] = window.studio.toOverlay([x, y]);
+    const d = o.getContext('2d').getImageData(Math.round(ox), Math.round(oy) - 2, Math.round(w * s), 5).data;
+    let n = 0; for (let i = 0; i < d.length; i += 4) if (d[i] < 140 && d[i + 1] > 160 && d[i + 2] > 200 && d[i + 3] > 150) n++;
+    return n;
+  }, box(0));
+  check('each face keeps its own lighting: face 1 stays relit while face 2 is edited, both shown at once',
+    selected === 1 && edited.join() === 'true,true' && side(lookA, 0) > side(original, 0) + 10 && regionDiff(lookB, lookA, 0) <= 1
+      && side(lookB, 1) < side(original, 1) - 5,
+    `face ${selected + 1} selected, edited [${edited}], face 1 left−right ${side(original, 0).toFixed(1)} → ${side(lookB, 0).toFixed(1)} (changed by face 2’s edit: ${regionDiff(lookB, lookA, 0)}), face 2 ${side(original, 1).toFixed(1)} → ${side(lookB, 1).toFixed(1)}`);
+  check('the face boxes show which faces are edited (face 1’s box is drawn solid blue while face 2 is selected)',
+    blueOnBox0 > 0.5 * box(0)[2], `${blueOnBox0} blue pixels along face 1’s box`);
+
+  // Export through the button: both faces relit; equal to the preview within 2/255.
+  const downloads = [];
+  const onDl = (d) => downloads.push(d);
+  page.on('download', onDl);
+  await page.click('#export');
+  await page.waitForFunction(() => /exported/.test(document.getElementById('status').textContent) || document.getElementById('status').classList.contains('error'), null, { timeout: 60000 });
+  await sleep(500);
+  page.off('download', onDl);
+  const files = {};
+  for (const d of downloads) { const p = join(downloadsDir, d.suggestedFilename()); await d.saveAs(p); files[d.suggestedFilename()] = p; }
+  const exp = files['pair-relit.png'] ? await decodeInPage(page, readFileSync(files['pair-relit.png'])) : { width: 0, height: 0, data: [] };
+  const de = maxDiff(lookB, exp);
+  check('Export relights every edited face: the downloaded photo equals the preview of both within 2/255 (and a lighting file per face)',
+    de.max <= 2 && exp.width === 1024 && files['pair-face1-lighting.json'] && files['pair-face2-lighting.json'] && regionDiff(exp, original, 0) > 20 && regionDiff(exp, original, 1) > 20,
+    `files ${Object.keys(files).join(', ')}; max diff ${de.max}, ${de.over} values over 2 (${de.where})`);
+  studioLog.groupExport = de.max;
+
+  // One history for the photo: undo takes back face 2’s light, then face 1’s preset (showing face 1).
+  await page.keyboard.press('Control+z');
+  await sleep(150);
+  const u1 = maxDiff(await readPreview(page), lookA);
+  await page.keyboard.press('Control+z');
+  await sleep(150);
+  const u2 = maxDiff(await readPreview(page), original);
+  const faceAfterUndo = await page.evaluate(() => window.studio.face);
+  await page.keyboard.press('Control+Shift+z');
+  await page.keyboard.press('Control+Shift+z');
+  await sleep(150);
+  const r2 = maxDiff(await readPreview(page), lookB);
+  check('undo takes back the last face’s change first, then the other face’s (and shows that face); redo puts both back',
+    u1.max <= 1 && u2.max <= 1 && faceAfterUndo === 0 && r2.max <= 1,
+    `after undo ${u1.max}, after a second undo ${u2.max} (face ${faceAfterUndo + 1} shown), after redo ×2 ${r2.max}`);
+
+  // Apply to all faces: face 2's light (from the right) on face 1 too; one undo step.
+  await page.evaluate(() => window.studio.face === 1 || document.getElementById('face').value === '1');
+  if ((await page.evaluate(() => window.studio.face)) !== 1) await page.selectOption('#face', '1');
+  await page.click('#applyall');
+  await sleep(200);
+  const lookC = await readPreview(page);
+  const states = await page.evaluate(() => {
+    const e = JSON.parse(localStorage.getItem('relight.edit.' + window.studio.photo.id));
+    return e.edits.map((s) => (s ? s.lights.map((l) => l.dir.map((v) => v.toFixed(4)).join()).join(';') : ''));
+  });
+  check('“Apply to all faces” gives face 1 the light of face 2 (from the right now, like face 2)',
+    states[0] === states[1] && states[0] !== '' && side(lookC, 0) < side(original, 0) - 5 && regionDiff(lookC, lookB, 1) <= 1,
+    `lights ${states.join(' | ')}; face 1 left−right ${side(lookB, 0).toFixed(1)} → ${side(lookC, 0).toFixed(1)}`);
+  await page.click('#undo');
+  await sleep(150);
+  const ua = maxDiff(await readPreview(page), lookB);
+  check('…as one undo step', ua.max <= 1, `after undo vs before: ${ua.max}`);
+  await page.click('#redo');
+  await sleep(150);
+
+  // A reload: both faces' edits are back.
+  await page.reload();
+  await page.waitForFunction(() => window.studio && window.studio.ready && window.studio.photo, null, { timeout: 60000 });
+  await sleep(300);
+  const rl = maxDiff(await readPreview(page), lookC);
+  check('a reload brings back every face’s edit', rl.max === 0 && (await page.evaluate(() => window.studio.edited().join())) === 'true,true', `preview diff ${rl.max}`);
+
+  // ---- the region: face / whole head / person ----
+  const reg = await page.evaluate(() => ({ shown: document.getElementById('region').value, photo: window.studio.photo.region, def: window.studio.photo.default_region, options: [...document.getElementById('region').options].map((o) => o.text), title: document.getElementById('region').closest('label').title }));
+  check('“Relight: the face / the whole head / the person” starts at the server’s default region, in plain words with a tooltip',
+    reg.shown === reg.def && reg.photo === reg.def && reg.options.join() === 'the face,the whole head,the person' && reg.title.length > 40,
+    `shown ${reg.shown}, photo ${reg.photo}, default ${reg.def}, options ${reg.options.join(' / ')}`);
+  // The hair above the forehead: outside the face's mask, inside the head's.
+  const hair = (i) => { const [x, y, w, h] = box(i); return [x + 0.3 * w, Math.max(0, y - 0.12 * h), 0.4 * w, 0.1 * h]; };
+  const hairFace = Math.abs(regionMean(lookC, hair(0)) - regionMean(original, hair(0)));
+  const nr = await page.evaluate(() => window.studio.regions);
+  await page.selectOption('#region', 'head');
+  await page.waitForFunction((n) => window.studio.regions > n || document.getElementById('status').classList.contains('error'), nr, { timeout: 120000 });
+  await sleep(300);
+  const lookH = await readPreview(page);
+  const hairHead = Math.abs(regionMean(lookH, hair(0)) - regionMean(original, hair(0)));
+  const list = await page.evaluate(() => window.studio.exportList());
+  const expH = await exportRgba(page, two.id, list);
+  const dh = maxDiff(lookH, expH);
+  const keptEdits = await page.evaluate(() => window.studio.edited().join());
+  check('the whole head: the light reaches the hair above the forehead, edits kept, and the export equals the preview within 2/255',
+    hairFace < 1 && hairHead > 3 && dh.max <= 2 && keptEdits === 'true,true',
+    `hair changed by ${hairFace.toFixed(1)} with the face region, ${hairHead.toFixed(1)} with the head; export vs preview ${dh.max}, ${dh.over} over 2 (${dh.where}) ${expH.error || ''} ${await page.textContent('#status')}`);
+  studioLog.headExport = dh.max;
+  await page.selectOption('#region', 'face');
+  await page.waitForFunction((n) => window.studio.regions > n + 1 || document.getElementById('status').classList.contains('error'), nr, { timeout: 120000 });
+  await sleep(200);
+  const backToFace = maxDiff(await readPreview(page), lookC);
+  check('…and back to the face only: the same look as before', backToFace.max === 0, `diff ${backToFace.max}`);
+
+  // ---- zoom, pan, 100 % ----
+  // The pair in a window narrower than it: the preview has half its pixels (factor 2).
+  await page.setViewportSize({ width: 1280, height: 860 });
+  await sleep(200);
+  const half = await openBuffer(page, 'pair.png', pair);
+  await choosePreset(page, 'light:rembrandt');
+  await sleep(150);
+  const zoomText = () => page.textContent('#zoomlevel');
+  const fitText = await zoomText();
+  await page.evaluate(() => document.activeElement && document.activeElement.blur());
+  const details = await page.evaluate(() => window.studio.details);
+  await page.keyboard.press('1');
+  await page.waitForFunction((n) => window.studio.details > n, details, { timeout: 30000 }).catch(() => {});
+  await sleep(300);
+  const v100 = await page.evaluate(() => window.studio.view);
+  const text100 = await zoomText();
+  // Screen pixels against the export at full resolution: one photo pixel per screen pixel.
+  const expZ = await exportRgba(page, half.id, await page.evaluate(() => window.studio.exportList()));
+  pr = await prect();
+  const vb = await page.locator('#view').boundingBox();
+  // Around face 1 (relit), on the screen: photo pixel (x, y) is at the preview's corner + (x, y).
+  const [fbx, fby, fbw, fbh] = half.faces[0].bbox;
+  const clip = { x: Math.round(pr.x + fbx + fbw / 2 - 100), y: Math.round(pr.y + fby + fbh / 2 - 80), width: 200, height: 160 };
+  const shot = await decodeInPage(page, await page.screenshot({ clip }));
+  // Where the overlay draws (the face boxes, the light's ring) the screen shows the overlay:
+  // those pixels are left out, every other one is compared.
+  const drawn = await page.evaluate((c) => {
+    const o = document.getElementById('overlay'), r = o.getBoundingClientRect();
+    const d = o.getContext('2d').getImageData(0, 0, o.width, o.height).data;
+    const out = [];
+    for (let y = 0; y < c.height; y++) {
+      for (let x = 0; x < c.width; x++) {
+        const ox = Math.floor(c.x + x - r.left), oy = Math.floor(c.y + y - r.top);
+        out.push(ox >= 0 && oy >= 0 && ox < o.width && oy < o.height && d[(oy * o.width + ox) * 4 + 3] > 0 ? 1 : 0);
+      }
+    }
+    return out;
+  }, clip);
+  const covered = drawn.reduce((a, b) => a + b, 0);
+  let zmax = 0, zover = 0, zat = '';
+  for (let y = 0; y < shot.height; y++) {
+    for (let x = 0; x < shot.width; x++) {
+      if (drawn[y * shot.width + x]) continue;
+      const ix = Math.round(clip.x + x - pr.x), iy = Math.round(clip.y + y - pr.y);
+      if (ix < 0 || iy < 0 || ix >= expZ.width || iy >= expZ.height) { zmax = Infinity; continue; }
+      for (let c = 0; c < 3; c++) {
+        const d = Math.abs(shot.data[(y * shot.width + x) * 4 + c] - expZ.data[(iy * expZ.width + ix) * 4 + c]);
+        if (d > zmax) { zmax = d; zat = `screen ${x}, ${y} = photo ${ix}, ${iy}`; }
+        if (d > 2) zover++;
+      }
+    }
+  }
+  const det = await page.evaluate(() => { const d = window.studio.readDetail(); return d && { width: d.width, height: d.height, x0: d.x0, y0: d.y0, k: d.k, data: Array.from(d.data) }; });
+  let dmax = Infinity;
+  if (det) {
+    dmax = 0;
+    for (let y = 0; y < det.height; y++) {
+      for (let x = 0; x < det.width; x++) {
+        for (let c = 0; c < 3; c++) dmax = Math.max(dmax, Math.abs(det.data[(y * det.width + x) * 4 + c] - expZ.data[((det.y0 + y) * expZ.width + det.x0 + x) * 4 + c]));
+      }
+    }
+  }
+  check('key 1 shows 100 %: the screen shows the photo’s own pixels, relit as the export, within 2/255 (preview 2× smaller than the photo)',
+    half.preview.factor === 2 && covered < 0.2 * drawn.length && Math.abs(v100.percent - 100) < 0.01 && /^100 %/.test(text100) && /fit/.test(fitText) && zmax <= 2 && det && det.k === 1 && dmax <= 2,
+    `factor ${half.preview.factor}; zoom “${fitText}” → “${text100}”; 200×160 screen pixels (${covered} under the boxes and ring left out) vs the export: max ${zmax} (${zover} over 2, ${zat}); the full-resolution part ${det ? `${det.width}×${det.height} at ${det.x0}, ${det.y0}` : 'missing'}: max ${dmax}`);
+  studioLog.zoom100 = { screen: zmax, detail: dmax };
+
+  // The wheel zooms about the pointer: the photo's point under it stays there.
+  const cx = vb.x + vb.width * 0.4, cy = vb.y + (vb.height - 34) / 2;
+  await page.mouse.move(cx, cy);
+  const under = async () => page.evaluate(([x, y]) => {
+    const r = document.getElementById('preview').getBoundingClientRect(), p = window.studio.photo.preview;
+    return [((x - r.left) / r.width) * p.width, ((y - r.top) / r.height) * p.height];
+  }, [cx, cy]);
+  const u0 = await under();
+  await page.mouse.wheel(0, -300);
+  await sleep(200);
+  const vW = await page.evaluate(() => window.studio.view);
+  const uW = await under();
+  check('the mouse wheel zooms in about the pointer (the photo’s point under it stays put)',
+    vW.percent > 120 && Math.hypot(uW[0] - u0[0], uW[1] - u0[1]) < 0.75, `zoom ${v100.percent.toFixed(0)} → ${vW.percent.toFixed(0)} % (“${await zoomText()}”); point under the pointer ${u0.map((v) => v.toFixed(1))} → ${uW.map((v) => v.toFixed(1))}`);
+
+  // Space + drag pans (no light placed); the hand tool pans too.
+  const lights0 = (await page.evaluate(() => window.studio.state.lights.length));
+  await page.evaluate(() => document.activeElement && document.activeElement.blur());
+  await page.keyboard.down(' ');
+  await page.mouse.move(cx, cy);
+  await page.mouse.down();
+  await page.mouse.move(cx + 60, cy + 40, { steps: 5 });
+  await page.mouse.up();
+  await page.keyboard.up(' ');
+  await sleep(100);
+  const vP = await page.evaluate(() => window.studio.view);
+  await page.click('#hand');
+  await page.mouse.move(cx, cy);
+  await page.mouse.down();
+  await page.mouse.move(cx - 30, cy - 20, { steps: 5 });
+  await page.mouse.up();
+  await page.click('#hand');
+  await sleep(100);
+  const vH = await page.evaluate(() => window.studio.view);
+  const lights1 = (await page.evaluate(() => window.studio.state.lights.length));
+  check('space + drag and the hand tool move around the zoomed photo, and place no light',
+    Math.abs(vP.x - vW.x - 60) < 1.5 && Math.abs(vP.y - vW.y - 40) < 1.5 && Math.abs(vH.x - vP.x + 30) < 1.5 && Math.abs(vH.y - vP.y + 20) < 1.5 && lights1 === lights0,
+    `view ${vW.x.toFixed(0)},${vW.y.toFixed(0)} → space-drag ${vP.x.toFixed(0)},${vP.y.toFixed(0)} → hand ${vH.x.toFixed(0)},${vH.y.toFixed(0)}; lights ${lights0} → ${lights1}`);
+
+  // − zooms out a step, 0 fits, the buttons too.
+  await page.keyboard.press('-');
+  await sleep(100);
+  const vM = await page.evaluate(() => window.studio.view);
+  await page.keyboard.press('0');
+  await sleep(200);
+  const vF = await page.evaluate(() => window.studio.view);
+  const fitShown = await zoomText();
+  await page.click('#zoomin');
+  await sleep(100);
+  const vI = await page.evaluate(() => window.studio.view);
+  await page.click('#zoomfit');
+  await sleep(100);
+  const vF2 = await page.evaluate(() => window.studio.view);
+  await page.click('#zoom100');
+  await sleep(100);
+  const v1002 = await page.evaluate(() => window.studio.view);
+  check('− zooms out, 0 fits the photo again, + and the buttons (Fit, 100 %) zoom',
+    vM.percent < vW.percent && vF.fit && /fit/.test(fitShown) && vI.percent > vF.percent && vF2.fit && Math.abs(v1002.percent - 100) < 0.01,
+    `${vW.percent.toFixed(0)} % → − ${vM.percent.toFixed(0)} % → 0 “${fitShown}” → + ${vI.percent.toFixed(0)} % → Fit ${vF2.percent.toFixed(0)} % → 100 % ${v1002.percent.toFixed(0)} %`);
+  await page.keyboard.press('0');
+  // A view request past the limits gets one clear error.
+  const bad = await page.evaluate(async (id) => {
+    const token = document.querySelector('meta[name="relight-token"]').content;
+    const r = await fetch(`/api/photo/${id}/view?x=0&y=0&w=99999999&h=10&factor=1`, { headers: { 'x-relight-token': token } });
+    return { status: r.status, body: await r.text() };
+  }, half.id);
+  check('a view larger than the photo is refused with one clear line', bad.status === 400 && /w must be between/.test(bad.body), `${bad.status} ${bad.body}`);
+}
+
+// The export of `faces` ([{face, sh}]) decoded in the page, repair off.
+async function exportRgba(page, id, faces, extra = {}) {
+  const png = await page.evaluate(async ({ id, faces, extra }) => {
+    const token = document.querySelector('meta[name="relight-token"]').content;
+    const res = await fetch(`/api/photo/${id}/export`, { method: 'POST', headers: { 'x-relight-token': token, 'content-type': 'application/json' }, body: JSON.stringify({ faces, repair: 'off', ...extra }) });
+    if (!res.ok) return { error: `${res.status} ${await res.text()}` };
+    const buf = new Uint8Array(await res.arrayBuffer());
+    let s = ''; for (const b of buf) s += String.fromCharCode(b);
+    return { png: btoa(s) };
+  }, { id, faces, extra });
+  if (png.error) return { width: 0, height: 0, data: [], error: png.error };
+  return decodeInPage(page, Buffer.from(png.png, 'base64'));
+}
+const studioLog = {};
 
 // The left-minus-right brightness of a rectangle (how one-sided its light is).
 function halves2(img, [x, y, w, h]) {
@@ -635,6 +1066,8 @@ async function main() {
 
     // ---- Speed: a drag on the sphere redraws within one frame of the shader's cost ----
     {
+      // The shader's own cost just before and just after the drag (the machine's load drifts).
+      const benchBefore = await page.evaluate(() => window.studio.benchmark(10));
       await page.evaluate(() => { window.studio.measure = true; window.studio.timings.eventToFrame = []; });
       await page.mouse.move(sphere.x + sphere.width - 2, cy);
       await page.mouse.down();
@@ -649,11 +1082,15 @@ async function main() {
         const e = window.studio.timings.eventToFrame.slice().sort((a, b) => a - b);
         return { n: e.length, median: e[e.length >> 1], max: e[e.length - 1], shader: window.studio.benchmark(10) };
       });
+      r.shader = (r.shader + benchBefore) / 2;
       const frame = 1000 / 60;
       check('a drag on the sphere redraws within one frame (16.7 ms) of the shader’s own cost (median event → pixels)',
         r.n >= 8 && r.median <= r.shader + frame,
-        `${r.n} events drawn: event → pixels median ${r.median.toFixed(1)} ms (max ${r.max.toFixed(1)}); the shader alone ${r.shader.toFixed(1)} ms a frame (SwiftShader, software GL)`);
+        `${r.n} events drawn: event → pixels median ${r.median.toFixed(1)} ms (max ${r.max.toFixed(1)}); the shader alone ${r.shader.toFixed(1)} ms a frame, the mean of just before and after (SwiftShader, software GL)`);
     }
+
+    // ---- a light placed and dragged on the photo itself ----
+    await lightOnPhoto(page, { info, bbox, halves });
 
     // ---- the preview matches the export and `relight apply` within 2/255 ----
     await choosePreset(page, 'light:rembrandt');
@@ -692,7 +1129,7 @@ async function main() {
     const region = [bx + 0.22 * bw, by + 0.45 * bh, 0.16 * bw, 0.2 * bh];
     const other = [bx + 0.62 * bw, by + 0.45 * bh, 0.16 * bw, 0.2 * bh];
     const pre = await readPreview(page);
-    const ov = await page.locator('#overlay').boundingBox();
+    const ov = await page.locator('#preview').boundingBox();
     const toScreen = (x, y) => [ov.x + (x / info.preview.width) * ov.width, ov.y + (y / info.preview.height) * ov.height];
     let [sx, sy] = toScreen(region[0] + region[2] / 2, region[1]);
     await page.mouse.move(sx, sy);
@@ -732,6 +1169,7 @@ async function main() {
 
     // ---- issue 17: the second pass ----
     await issue17(page, { server, info, bbox, halves, exportedLighting: files['astronaut-lighting.json'], exportedLook: post, context, unauthorized });
+    await groupPhoto(page, { downloadsDir: work });
     await manyUploads(context);
 
     // ---- the shader's cost (SwiftShader) ----
@@ -748,9 +1186,11 @@ async function main() {
       console.log(`speed: shader ${ms2.toFixed(1)} ms per frame at ${t.p.preview.width}×${t.p.preview.height}`);
     }
     if (process.env.STUDIO_SCREENSHOT) {
-      await choosePreset(page, 'light:loop');
-      await page.check('#split');
-      await page.click('#addlight');
+      // The pair (two faces) open: a Rembrandt light on both faces, the light's ring on the face.
+      await page.evaluate(() => document.activeElement && document.activeElement.blur());
+      await page.keyboard.press('0');
+      await choosePreset(page, 'light:rembrandt');
+      await page.click('#applyall');
       // Show the lit sphere at the top of the panel (adding a light scrolls the panel down).
       await page.evaluate(() => document.querySelector('#panel').scrollTo(0, 0));
       await page.waitForTimeout(300);

@@ -52,21 +52,28 @@ const fresh = (base) => ({ base: SH.clone(base), yaw: 0, pitch: 0, lights: [], a
   const undo = [], redo = [];
   let photo = null;        // the server's answer for the open photo
   let faceIdx = 0;
-  let faceTexels = null;   // Float32Array of [nx, ny, nz, mask] over the face window
+  // Every face keeps its own edit: edits[i] is face i's state (`state` is edits[faceIdx]); a
+  // face whose edit is its own estimate untouched is not relit, in the preview as in the export.
+  let edits = [];
+  let freshJson = [];      // JSON of each face's untouched state
+  let faceMaps = [];       // per face {texels: [nx, ny, nz, mask] over its window, skin}
+  let faceTexels = null;   // faceMaps[faceIdx].texels
+  let mapsGen = 0;         // counts the maps loaded (the light rings are found again on new maps)
   let file = null;         // the open photo's File, to re-estimate with another back mode
   let preview = null;      // Preview (gl.js)
   let selectedLight = -1;
   let showOriginal = false;
   let activeSlider = null; // the slider being dragged: the only control syncControls leaves alone
   let hdrFile = null;      // the last HDR uploaded (File), to turn it again without a new upload
+  const shaders = {};      // the shaders' sources (for the detail's second canvas)
 
   // The edited map, in the order and units of `relight edit` (relight::target::edited):
   // rotation, warmth (mired), ambient, lights; ambient and light intensities are in units of the
   // face's mean brightness and carry its skin tint, so a white light stays white on any skin.
-  function finalSh(s = state) {
+  function finalSh(s = state, i = faceIdx) {
     let sh = SH.rotate(s.base, SH.envRotation(s.yaw, s.pitch));
     if (s.warmth) sh = SH.scaleRgb(sh, SH.warmthFactors(s.warmth));
-    const f = photo ? photo.faces[faceIdx] : { tint: [1, 1, 1], level: 1 };
+    const f = photo && photo.faces[i] ? photo.faces[i] : { tint: [1, 1, 1], level: 1 };
     if (s.ambient) sh = SH.add(sh, SH.scaleRgb(SH.ambient(s.ambient * f.level), f.tint));
     for (const l of s.lights) {
       const unit = SH.light(l.dir, [1, 1, 1], 1, l.softness || 0);
@@ -76,28 +83,48 @@ const fresh = (base) => ({ base: SH.clone(base), yaw: 0, pitch: 0, lights: [], a
     }
     return sh;
   }
-  function estimate() { return photo ? photo.faces[faceIdx].sh : SH.zero(); }
+  function estimate(i = faceIdx) { return photo && photo.faces[i] ? photo.faces[i].sh : SH.zero(); }
+  const editOf = (i) => (i === faceIdx ? state : edits[i]);
+  // Edited: changed from the face's own estimate (the "photo" preset chosen is not a change).
+  const isEdited = (i) => !!editOf(i) && JSON.stringify({ ...editOf(i), preset: null }) !== freshJson[i];
 
-  // Every committed change goes through here: it can be undone.
+  // Every committed change goes through here: it can be undone. One history for the photo; each
+  // step names the face(s) it changed (their states before), and undoing it shows that face.
   function commit(next) {
-    undo.push(JSON.stringify(state));
-    if (undo.length > 200) undo.shift();
-    redo.length = 0;
+    pushUndo({ face: faceIdx, states: { [faceIdx]: JSON.stringify(state) } });
     state = next;
+    edits[faceIdx] = state;
     save();
     refresh();
   }
+  function pushUndo(step) {
+    undo.push(step);
+    if (undo.length > 200) undo.shift();
+    redo.length = 0;
+  }
+  // Puts `step`'s states back and returns the step that takes them away again.
+  function restoreStep(step) {
+    const back = { face: step.face, states: {} };
+    for (const [k, json] of Object.entries(step.states)) {
+      const i = Number(k);
+      if (!photo || i >= photo.faces.length) continue;
+      back.states[i] = JSON.stringify(editOf(i) || fresh(estimate(i)));
+      edits[i] = JSON.parse(json);
+    }
+    if (photo && step.face !== faceIdx && step.face < photo.faces.length) { showFace(step.face); drawPresetThumbs(); }
+    state = edits[faceIdx] || fresh(estimate());
+    edits[faceIdx] = state;
+    return back;
+  }
   function undoStep() {
     if (!undo.length) return;
-    redo.push(JSON.stringify(state));
-    state = JSON.parse(undo.pop());
+    redo.push(restoreStep(undo.pop()));
     save();
     refresh();
   }
   function redoStep() {
     if (!redo.length) return;
-    undo.push(JSON.stringify(state));
-    state = JSON.parse(redo.pop());
+    undo.push(restoreStep(redo.pop()));
     save();
     refresh();
   }
@@ -112,7 +139,7 @@ const fresh = (base) => ({ base: SH.clone(base), yaw: 0, pitch: 0, lights: [], a
     if (!photo) return;
     try {
       localStorage.setItem(EDIT_PREFIX + photo.id, JSON.stringify({
-        t: Date.now(), face: faceIdx, state, undo: undo.slice(-50), redo: redo.slice(-50),
+        t: Date.now(), face: faceIdx, state, edits: edits.map((e, i) => (isEdited(i) ? e : null)), undo: undo.slice(-50), redo: redo.slice(-50),
       }));
       // Forget the oldest edits beyond KEEP_EDITS photos.
       const keys = Object.keys(localStorage).filter((k) => k.startsWith(EDIT_PREFIX));
@@ -138,10 +165,13 @@ const fresh = (base) => ({ base: SH.clone(base), yaw: 0, pitch: 0, lights: [], a
     requestAnimationFrame(() => { frameQueued = false; drawNow(); });
   }
   function drawNow() {
+    const t0 = performance.now();
     const sh = finalSh();
     if (preview && photo) {
       const split = showOriginal ? preview.width + 1 : ($('split').checked ? Number($('splitpos').value) * preview.width : 0);
-      preview.draw(estimate(), sh, split);
+      const list = faceList();
+      preview.draw(list, split);
+      drawDetail(list, split);
       drawOverlay();
     }
     drawSphere(sh);
@@ -151,13 +181,25 @@ const fresh = (base) => ({ base: SH.clone(base), yaw: 0, pitch: 0, lights: [], a
     // GPU waited for only while a test measures: a readback stalls the pipeline).
     if (pendingEvent !== null) {
       if (studio.measure && preview) {
+        const t1 = performance.now();
         preview.finish();
-        studio.timings.eventToFrame.push(performance.now() - pendingEvent);
+        const t2 = performance.now();
+        studio.timings.eventToFrame.push(t2 - pendingEvent);
+        // Where the time went: event → this frame's start, the page's work, the GPU's.
+        studio.timings.parts.push([t0 - pendingEvent, t1 - t0, t2 - t1]);
       }
       pendingEvent = null;
     }
   }
   let pendingEvent = null; // timeStamp of the first pointer event not yet drawn
+  // What the shader draws: every face's estimate and edited lighting, and whether it is edited.
+  function faceList() {
+    return photo.faces.map((f, i) => ({ old: f.sh, now: isEdited(i) ? finalSh(editOf(i), i) : f.sh, on: isEdited(i) }));
+  }
+  // The faces the export relights: the edited ones.
+  function exportList() {
+    return photo.faces.map((_, i) => i).filter(isEdited).map((i) => ({ face: i, sh: finalSh(editOf(i), i) }));
+  }
 
   // The lit sphere: E'(n) on a unit sphere seen from the camera (or from behind).
   const sphereCanvas = $('sphere');
@@ -225,30 +267,50 @@ const fresh = (base) => ({ base: SH.clone(base), yaw: 0, pitch: 0, lights: [], a
     });
     return best;
   }
+  // The overlay covers the view (screen resolution, sharp at any zoom); it draws in preview
+  // pixels through the preview's place on the screen.
+  // From the view's numbers, not the page's layout (no layout forced in a frame).
+  function overlayTransform() {
+    const d = overlay.width / Math.max(view.ow, 1e-9);
+    return { s: view.scale * d, x: (view.x - view.ox) * d, y: (view.y - view.oy) * d };
+  }
+  let overlayKey = '';
   function drawOverlay() {
+    // Drawn again only when what it shows changed (a turn of the light on the ball leaves it).
+    const key = photo ? JSON.stringify([photo.id, mapsGen, overlay.width, overlay.height, view.scale, view.x, view.y,
+      faceIdx, photo.faces.map((_, i) => isEdited(i)), showOriginal, $('split').checked && $('splitpos').value,
+      state.lights.map((l) => l.dir), selectedLight, stroke && stroke.points.length]) : '';
+    if (key === overlayKey && !stroke) return;
+    overlayKey = key;
+    octx.setTransform(1, 0, 0, 1, 0, 0);
     octx.clearRect(0, 0, overlay.width, overlay.height);
+    if (!photo) return;
+    const t = overlayTransform();
+    octx.setTransform(t.s, 0, 0, t.s, t.x, t.y);
     if (photo && photo.faces.length > 1 && !showOriginal) {
       // Line widths in screen pixels, whatever the preview's scale on screen.
-      const r = overlay.getBoundingClientRect();
-      const px = r.width > 0 ? overlay.width / r.width : 1;
+      const px = overlayScale();
+      // The face edited: yellow; the other edited faces: solid blue; the untouched: dashed white.
       faceBoxes().forEach(([bx, by, bw, bh], i) => {
-        const sel = i === faceIdx;
-        octx.setLineDash(sel ? [] : [4 * px, 3 * px]);
-        octx.lineWidth = (sel ? 2 : 1) * px;
-        octx.strokeStyle = sel ? 'rgba(255,210,74,0.95)' : 'rgba(255,255,255,0.7)';
+        const sel = i === faceIdx, ed = isEdited(i);
+        const colour = sel ? 'rgba(255,210,74,0.95)' : ed ? 'rgba(94,200,255,0.95)' : 'rgba(255,255,255,0.7)';
+        octx.setLineDash(sel || ed ? [] : [4 * px, 3 * px]);
+        octx.lineWidth = (sel ? 2 : ed ? 1.5 : 1) * px;
+        octx.strokeStyle = colour;
         octx.strokeRect(bx, by, bw, bh);
         octx.setLineDash([]);
-        octx.fillStyle = sel ? 'rgba(255,210,74,0.95)' : 'rgba(255,255,255,0.8)';
+        octx.fillStyle = colour;
         octx.font = `${Math.round(12 * px)}px system-ui, sans-serif`;
-        octx.fillText(String(i + 1), bx + 3 * px, by + 13 * px);
+        octx.fillText(`${i + 1}${ed ? ' · edited' : ''}`, bx + 3 * px, by + 13 * px);
       });
     }
     if ($('split').checked && !showOriginal) {
-      const x = Number($('splitpos').value) * overlay.width;
+      const x = Number($('splitpos').value) * photo.preview.width;
       octx.strokeStyle = 'rgba(255,255,255,0.8)';
-      octx.lineWidth = Math.max(1, overlay.width / 600);
-      octx.beginPath(); octx.moveTo(x, 0); octx.lineTo(x, overlay.height); octx.stroke();
+      octx.lineWidth = 1.5 * overlayScale();
+      octx.beginPath(); octx.moveTo(x, 0); octx.lineTo(x, photo.preview.height); octx.stroke();
     }
+    drawLightMarkers();
     if (stroke && stroke.points.length) {
       octx.strokeStyle = 'rgba(255,210,74,0.6)';
       octx.lineWidth = 2 * stroke.radius;
@@ -275,6 +337,13 @@ const fresh = (base) => ({ base: SH.clone(base), yaw: 0, pitch: 0, lights: [], a
     $('redo').disabled = !redo.length;
     markPreset();
     $('export').disabled = !photo;
+    $('applyall').disabled = !photo || photo.faces.length < 2;
+    if (photo) {
+      for (const o of $('face').options) {
+        const t = o.dataset.label + (isEdited(Number(o.value)) ? ' · edited' : '');
+        if (o.text !== t) o.text = t;
+      }
+    }
     renderLights();
     renderCoeffs(sh);
   }
@@ -499,12 +568,13 @@ const fresh = (base) => ({ base: SH.clone(base), yaw: 0, pitch: 0, lights: [], a
 
   // ---------- presets ----------
   // Mean of E over the face (the keep-brightness rule of `relight apply --intensity auto`).
-  function faceMean(sh) {
-    if (!faceTexels) return 1;
+  function faceMean(sh, face = faceIdx) {
+    const t = faceMaps[face] ? faceMaps[face].texels : null;
+    if (!t) return 1;
     let s = 0, n = 0;
-    for (let i = 0; i < faceTexels.length; i += 4) {
-      if (faceTexels[i + 3] < 0.5) continue;
-      const e = SH.evalSh(sh, [faceTexels[i], faceTexels[i + 1], faceTexels[i + 2]]);
+    for (let i = 0; i < t.length; i += 4) {
+      if (t[i + 3] < 0.5) continue;
+      const e = SH.evalSh(sh, [t[i], t[i + 1], t[i + 2]]);
       s += e[0] + e[1] + e[2]; n++;
     }
     return n ? s / n : 1;
@@ -569,19 +639,54 @@ const fresh = (base) => ({ base: SH.clone(base), yaw: 0, pitch: 0, lights: [], a
   drawPresetThumbs();
   // An HDR preset turned by `yaw` degrees (as `relight apply ENV --yaw`), as `relight apply ENV
   // --intensity auto` makes it: tinted by the skin, then the face's mean kept.
-  function hdrPresetBase(name, yaw) {
-    const f = photo ? photo.faces[faceIdx] : { tint: [1, 1, 1] };
-    return hdrTurnedBase(SH.scaleRgb(HDR_PRESETS[name], f.tint), yaw);
+  function hdrPresetBase(name, yaw, face = faceIdx) {
+    const f = photo ? photo.faces[face] : { tint: [1, 1, 1] };
+    return hdrTurnedBase(SH.scaleRgb(HDR_PRESETS[name], f.tint), yaw, face);
   }
   // An HDR environment's coefficients at yaw 0 (tinted by the skin) turned by `yaw` degrees and
   // scaled to keep the face's mean (`--intensity auto`). The turn is exact on the 9 coefficients,
   // so an uploaded HDR turns without being uploaded again, also after a reload (they are kept
   // in the state).
-  function hdrTurnedBase(sh0, yaw) {
-    const target = faceMean(estimate());
+  function hdrTurnedBase(sh0, yaw, face = faceIdx) {
+    const target = faceMean(estimate(face), face);
     const sh = SH.rotate(sh0, SH.rotY(yaw));
-    return SH.scaleRgb(sh, Array(3).fill(target / faceMean(sh)));
+    return SH.scaleRgb(sh, Array(3).fill(target / faceMean(sh, face)));
   }
+
+  // "Apply to all faces": the lighting of the face edited, given to every face in its own units
+  // (the lights, fill and warmth are in each face's brightness and skin tint already; the base
+  // map is carried over by the ratio of the faces' tint × brightness; an HDR is projected again
+  // for each face). One undo step.
+  function lightingFor(src, from, to) {
+    const a = photo.faces[from], b = photo.faces[to];
+    const next = JSON.parse(JSON.stringify(src));
+    const k = [0, 1, 2].map((c) => (b.tint[c] * b.level) / Math.max(a.tint[c] * a.level, 1e-9));
+    next.base = SH.scaleRgb(src.base, k);
+    if (src.hdr && src.hdr.kind === 'preset') next.base = hdrPresetBase(src.hdr.name, src.hdr.yaw, to);
+    else if (src.hdr && src.hdr.sh0) {
+      next.hdr.sh0 = SH.scaleRgb(src.hdr.sh0, [0, 1, 2].map((c) => b.tint[c] / Math.max(a.tint[c], 1e-9)));
+      next.base = hdrTurnedBase(next.hdr.sh0, src.hdr.yaw, to);
+    }
+    if (src.preset) {
+      const untouched = JSON.stringify({ ...src, preset: null }) === src.preset.json;
+      next.preset = { value: src.preset.value, json: untouched ? JSON.stringify({ ...next, preset: null }) : '' };
+    }
+    return next;
+  }
+  function applyToAll() {
+    if (!photo || photo.faces.length < 2) return;
+    const step = { face: faceIdx, states: {} };
+    photo.faces.forEach((_, j) => {
+      if (j === faceIdx) return;
+      step.states[j] = JSON.stringify(edits[j] || fresh(estimate(j)));
+      edits[j] = lightingFor(state, faceIdx, j);
+    });
+    pushUndo(step);
+    save();
+    refresh();
+    status(`the lighting of face ${faceIdx + 1} is on all ${photo.faces.length} faces`);
+  }
+  $('applyall').addEventListener('click', applyToAll);
   function applyPreset(value) {
     if (!value) return;
     const target = faceMean(estimate());
@@ -616,7 +721,9 @@ const fresh = (base) => ({ base: SH.clone(base), yaw: 0, pitch: 0, lights: [], a
     status(`analysing ${f.name}…`, 'busy');
     try {
       const back = $('back').value;
-      const res = await api(`/api/photo?back=${encodeURIComponent(back)}&side=${sideForWindow()}&name=${encodeURIComponent(f.name)}`, { method: 'POST', body: f });
+      // The region chosen for the last photo, if one was; else the server's (the library's) default.
+      const region = $('region').value ? `&region=${encodeURIComponent($('region').value)}` : '';
+      const res = await api(`/api/photo?back=${encodeURIComponent(back)}&side=${sideForWindow()}&name=${encodeURIComponent(f.name)}${region}`, { method: 'POST', body: f });
       const info = await res.json();
       file = f;
       await showPhoto(info, t0);
@@ -628,35 +735,52 @@ const fresh = (base) => ({ base: SH.clone(base), yaw: 0, pitch: 0, lights: [], a
   async function loadPreview(info) {
     const res = await api(`/api/photo/${info.id}/preview`);
     const rgba = new Uint8Array(await res.arrayBuffer());
+    // A new photo, or a preview of another size: fit it in the window again.
+    if (!photo || photo.id !== info.id || photo.preview.width !== info.preview.width) view.fit = true;
     photo = info;
     preview.setPhoto(info.preview.width, info.preview.height, rgba);
-    overlay.width = info.preview.width;
-    overlay.height = info.preview.height;
+    detail.ready = false;
     fitPreview();
   }
 
   // `restore`: put back the edit saved for this photo (a reload), if there is one.
-  async function showPhoto(info, t0, restore = false) {
+  async function showPhoto(info, t0, restore = false, keepEdits = null) {
+    if (!keepEdits) view.fit = true;
     await loadPreview(info);
     try { localStorage.setItem(LAST_KEY, info.id); } catch (_) { /* no storage: no restore */ }
+    showRegions(info);
     const sel = $('face');
     sel.textContent = '';
     info.faces.forEach((fc, i) => {
       const b = fc.bbox.map(Math.round);
       const o = new Option(`${i + 1} of ${info.faces.length}`, i);
+      o.dataset.label = o.text;
       o.title = `${b[2]}×${b[3]} pixels at ${b[0]}, ${b[1]}`;
       sel.add(o);
     });
     const kept = restore ? saved(info.id) : null;
     const face = kept && kept.face < info.faces.length ? kept.face : 0;
     sel.value = face;
-    await selectFace(face, true);
-    if (kept) {
-      state = kept.state;
-      undo.length = 0; undo.push(...(kept.undo || []));
-      redo.length = 0; redo.push(...(kept.redo || []));
-      drawNow();
+    edits = info.faces.map((f) => fresh(f.sh));
+    freshJson = edits.map((e) => JSON.stringify(e));
+    undo.length = 0; redo.length = 0;
+    await loadFaceMaps();
+    if (keepEdits) {
+      // The same photo with another region: the edits, their history and the face stay.
+      edits = keepEdits.edits; undo.push(...keepEdits.undo); redo.push(...keepEdits.redo);
     }
+    showFace(keepEdits ? Math.min(keepEdits.face, info.faces.length - 1) : face);
+    if (kept) {
+      // An edit saved before every face kept its own: the one face's state and plain history.
+      const old = (h) => (typeof h === 'string' ? { face, states: { [face]: h } } : h);
+      if (Array.isArray(kept.edits) && kept.edits.length === info.faces.length) kept.edits.forEach((e, i) => { if (e && Array.isArray(e.base)) edits[i] = e; });
+      edits[face] = kept.state;
+      state = kept.state;
+      undo.push(...(kept.undo || []).map(old));
+      redo.push(...(kept.redo || []).map(old));
+    }
+    drawPresetThumbs();
+    drawNow();
     preview.finish();
     studio.timings.firstPreviewMs = performance.now() - t0;
     $('hint').textContent = `${info.width}×${info.height}, preview ${info.preview.width}×${info.preview.height}`;
@@ -665,46 +789,262 @@ const fresh = (base) => ({ base: SH.clone(base), yaw: 0, pitch: 0, lights: [], a
     studio.loads++;
   }
 
-  async function loadFaceMaps(i) {
-    const res = await api(`/api/photo/${photo.id}/face/${i}/maps`);
-    // [nx, ny, nz, mask] per texel, then the skin plane (one float per texel).
-    const all = new Float32Array(await res.arrayBuffer());
-    const [, , fw, fh] = photo.faces[i].window;
-    faceTexels = all.subarray(0, 4 * fw * fh);
-    preview.setFace(photo.faces[i].window, faceTexels, all.subarray(4 * fw * fh), photo.faces[i].max_albedo);
+  // Every face's maps: [nx, ny, nz, mask] per texel, then the skin plane (one float per texel).
+  async function loadFaceMaps() {
+    const id = photo.id;
+    const all = await Promise.all(photo.faces.map(async (f, i) => {
+      const res = await api(`/api/photo/${id}/face/${i}/maps`);
+      const a = new Float32Array(await res.arrayBuffer());
+      const [, , fw, fh] = f.window;
+      return { texels: a.subarray(0, 4 * fw * fh), skin: a.subarray(4 * fw * fh) };
+    }));
+    if (!photo || photo.id !== id) return;
+    mapsGen++;
+    faceMaps = all;
+    faceTexels = faceMaps[faceIdx] ? faceMaps[faceIdx].texels : null;
+    preview.setFaces(photo.faces.map((f, i) => ({ window: f.window, texels: all[i].texels, skin: all[i].skin, maxAlbedo: f.max_albedo })));
   }
 
-  async function selectFace(i, resetLighting) {
+  // Shows face `i` for editing (its own edit kept; no history step).
+  function showFace(i) {
+    if (i !== faceIdx) selectedLight = -1;
     faceIdx = i;
     $('face').value = i;
-    await loadFaceMaps(i);
+    faceTexels = faceMaps[i] ? faceMaps[i].texels : null;
+    state = edits[i] || fresh(estimate(i));
+    edits[i] = state;
+  }
+  async function selectFace(i) {
+    showFace(i);
     drawPresetThumbs();
-    if (resetLighting) {
-      undo.length = 0; redo.length = 0;
-      state = fresh(photo.faces[i].sh);
-    } else {
-      commit(fresh(photo.faces[i].sh));
-    }
     drawNow();
   }
-  $('face').addEventListener('change', () => selectFace(Number($('face').value), false).catch((e) => fail('cannot select the face', e)));
+  // "Relight: the face / the whole head / the person": the regions and the default are the
+  // server's (the library's), the region is the photo's (its maps), the edits are kept.
+  const REGION_WORDS = { face: 'the face', head: 'the whole head', person: 'the person' };
+  function showRegions(info) {
+    const sel = $('region');
+    if (!info.regions) return;
+    if (sel.options.length !== info.regions.length) {
+      sel.textContent = '';
+      for (const r of info.regions) {
+        const o = new Option(REGION_WORDS[r.name] || r.name, r.name);
+        o.title = r.describe + (r.name === info.default_region ? ' (the default)' : '');
+        sel.add(o);
+      }
+    }
+    sel.value = info.region;
+    sel.disabled = false;
+  }
+  $('region').addEventListener('change', async () => {
+    if (!photo) return;
+    const region = $('region').value, t0 = performance.now();
+    status(`finding ${REGION_WORDS[region] || region}…`, 'busy');
+    try {
+      const info = await (await api(`/api/photo/${photo.id}/region?region=${encodeURIComponent(region)}`, { method: 'POST' })).json();
+      const keep = { edits: edits.map((e, i) => editOf(i) || e), undo: undo.slice(), redo: redo.slice(), face: faceIdx };
+      await showPhoto(info, t0, false, keep);
+      save();
+      status(`relighting ${REGION_WORDS[info.region] || info.region}`);
+      studio.regions++;
+    } catch (e) { fail('cannot change what is relit', e); showRegions(photo); }
+  });
+  $('face').addEventListener('change', () => selectFace(Number($('face').value)).catch((e) => fail('cannot select the face', e)));
   $('back').addEventListener('change', () => { if (file) openPhoto(file); });
 
-  // The preview fills the space it has (keeping the photo's shape, up to 100 %: one photo pixel
-  // per device pixel), on every window resize; when the window grew past the preview's
-  // resolution, a sharper preview is fetched (the analysis is not redone, the edit is kept).
-  function fitPreview() {
+  // ---------- zoom and pan ----------
+  // The preview is shown at `view.scale` CSS pixels per preview pixel, its top left corner at
+  // (view.x, view.y) in the view; "fit" fills the view (up to 100 %). 100 % is one photo pixel
+  // per device pixel: when the preview has fewer pixels than that, the part of the photo in
+  // sight is fetched at the resolution it needs (`/view`, up to full resolution) and drawn by
+  // the same shader on a second canvas over the preview (`detail`).
+  const view = { fit: true, scale: 1, x: 0, y: 0, ox: 0, oy: 0, ow: 1 };
+  const ZOOMS = [10, 25, 33.33, 50, 66.67, 100, 150, 200, 300, 400, 800, 1600];
+  const dpr = () => devicePixelRatio || 1;
+  const BAR = 34; // the zoom bar and hint under the photo, CSS pixels
+  function viewBox() {
+    const v = $('view');
+    return { w: Math.max(v.clientWidth, 32), h: Math.max(v.clientHeight - BAR, 32) };
+  }
+  const percentOf = (scale) => (photo ? (scale * dpr() * 100) / photo.preview.factor : 100);
+  const scaleOf = (percent) => (photo ? ((percent / 100) * photo.preview.factor) / dpr() : 1);
+  function fitScale() {
+    const b = viewBox();
+    return Math.min((b.w - 16) / photo.preview.width, (b.h - 16) / photo.preview.height, scaleOf(100));
+  }
+  function applyView() {
     if (!photo) return;
-    const view = $('view'), hint = $('hint');
-    const aw = Math.max(view.clientWidth - 16, 32);
-    const ah = Math.max(view.clientHeight - 16 - hint.offsetHeight - 16, 32);
-    const pw = photo.preview.width, ph = photo.preview.height;
-    const full = photo.preview.factor / (devicePixelRatio || 1);
-    const k = Math.min(aw / pw, ah / ph, full);
-    const c = $('preview');
-    c.style.width = `${Math.max(1, Math.floor(pw * k))}px`;
-    c.style.height = `${Math.max(1, Math.floor(ph * k))}px`;
+    const b = viewBox(), pw = photo.preview.width, ph = photo.preview.height;
+    if (view.fit) view.scale = fitScale();
+    const W = pw * view.scale, H = ph * view.scale;
+    // Smaller than the view: centred; larger: no empty band at its sides.
+    view.x = W <= b.w ? (b.w - W) / 2 : clamp(view.x, b.w - W, 0);
+    view.y = H <= b.h ? (b.h - H) / 2 : clamp(view.y, b.h - H, 0);
+    // On whole device pixels of the page (the view itself may start between two), so that
+    // 100 % maps each photo pixel onto one screen pixel.
+    const vr = $('view').getBoundingClientRect();
+    view.x = Math.round((vr.left + view.x) * dpr()) / dpr() - vr.left;
+    view.y = Math.round((vr.top + view.y) * dpr()) / dpr() - vr.top;
+    const c = $('preview'), st = $('stage');
+    c.style.width = `${W}px`;
+    c.style.height = `${H}px`;
+    // Placed by left / top, not a transform: a translated layer was resampled (up to 84/255 off
+    // at 100 %, measured by the browser test).
+    st.style.left = `${view.x}px`;
+    st.style.top = `${view.y}px`;
+    st.classList.toggle('pixels', percentOf(view.scale) > 100.5);
+    // The overlay covers the part of the photo in sight, at screen resolution (a canvas the size
+    // of the whole view would cost the compositor a frame's time on a software renderer).
+    const vh = $('view').clientHeight;
+    const ox0 = Math.max(0, view.x), oy0 = Math.max(0, view.y);
+    const ox1 = Math.min(b.w, view.x + W), oy1 = Math.min(vh, view.y + H);
+    Object.assign(view, { ox: ox0, oy: oy0, ow: Math.max(1, ox1 - ox0) });
+    const o = overlay;
+    Object.assign(o.style, { left: `${ox0}px`, top: `${oy0}px`, width: `${Math.max(1, ox1 - ox0)}px`, height: `${Math.max(1, oy1 - oy0)}px` });
+    const ow = Math.max(1, Math.round((ox1 - ox0) * dpr())), oh = Math.max(1, Math.round((oy1 - oy0) * dpr()));
+    if (o.width !== ow || o.height !== oh) { o.width = ow; o.height = oh; }
+    const pct = percentOf(view.scale);
+    $('zoomlevel').textContent = `${pct >= 10 ? Math.round(pct) : pct.toFixed(1)} %${view.fit ? ' (fit)' : ''}`;
+    positionDetail();
+    wantDetail();
     drawOverlay();
+  }
+  // Zoom to `percent` keeping the photo's point under (cx, cy) (view CSS pixels; default: the
+  // view's centre) where it is.
+  function zoomTo(percent, cx, cy) {
+    if (!photo) return;
+    const b = viewBox();
+    if (cx === undefined) { cx = b.w / 2; cy = b.h / 2; }
+    const lo = Math.min(percentOf(fitScale()), 100), p = clamp(percent, lo, 1600);
+    const s2 = scaleOf(p);
+    const ix = (cx - view.x) / view.scale, iy = (cy - view.y) / view.scale;
+    view.fit = false;
+    view.scale = s2;
+    view.x = cx - ix * s2;
+    view.y = cy - iy * s2;
+    applyView();
+    studio.zooms++;
+  }
+  function zoomStep(dir, cx, cy) {
+    const p = percentOf(view.scale);
+    const next = dir > 0 ? ZOOMS.find((z) => z > p * 1.01) : [...ZOOMS].reverse().find((z) => z < p / 1.01);
+    if (next === undefined) return zoomTo(dir > 0 ? 1600 : 0, cx, cy);
+    zoomTo(next, cx, cy);
+  }
+  function zoomFit() { view.fit = true; applyView(); studio.zooms++; }
+  const fitPreview = applyView;
+  $('zoomin').addEventListener('click', () => zoomStep(1));
+  $('zoomout').addEventListener('click', () => zoomStep(-1));
+  $('zoomfit').addEventListener('click', zoomFit);
+  $('zoom100').addEventListener('click', () => zoomTo(100));
+  $('view').addEventListener('wheel', (ev) => {
+    if (!photo) return;
+    ev.preventDefault();
+    const r = $('view').getBoundingClientRect();
+    // A notch of a mouse wheel (100) is about 1.25 ×; a touchpad's small steps zoom smoothly.
+    const k = Math.exp(-clamp(ev.deltaY, -300, 300) * 0.00223);
+    zoomTo(percentOf(view.scale) * k, ev.clientX - r.left, ev.clientY - r.top);
+  }, { passive: false });
+  $('hand').addEventListener('click', () => {
+    const on = $('hand').getAttribute('aria-pressed') !== 'true';
+    $('hand').setAttribute('aria-pressed', String(on));
+    $('view').classList.toggle('panning', on || spaceDown);
+  });
+  // Panning: drag with the hand tool, with the space bar held, or with the middle button.
+  let pan = null;
+  overlay.addEventListener('pointerdown', (ev) => {
+    if (!photo || !(panning() || ev.button === 1)) return;
+    ev.preventDefault();
+    pan = { x: ev.clientX, y: ev.clientY, vx: view.x, vy: view.y };
+    overlay.setPointerCapture(ev.pointerId);
+  });
+  overlay.addEventListener('pointermove', (ev) => {
+    if (!pan) return;
+    view.fit = false;
+    view.x = pan.vx + ev.clientX - pan.x;
+    view.y = pan.vy + ev.clientY - pan.y;
+    applyView();
+  });
+  const endPan = () => { if (pan) { pan = null; studio.pans++; } };
+  overlay.addEventListener('pointerup', endPan);
+  overlay.addEventListener('pointercancel', endPan);
+
+  // The detail: the part of the photo in sight at the resolution the zoom needs.
+  const detail = { preview: null, ready: false, gen: 0, timer: null, key: '' };
+  function detailNeed() {
+    if (!photo || photo.preview.factor <= 1) return null;
+    // Only when the preview is shown visibly larger than its own pixels.
+    if (view.scale * dpr() <= 1.1) return null;
+    const p = percentOf(view.scale);
+    const k = Math.max(1, Math.floor(100 / p + 1e-6));
+    if (k >= photo.preview.factor) return null;
+    const f = photo.preview.factor, b = viewBox();
+    // What is in sight, in photo pixels, with a quarter more on every side for small pans.
+    const x0 = (-view.x / view.scale) * f, y0 = (-view.y / view.scale) * f;
+    const w = (b.w / view.scale) * f, h = (($('view').clientHeight) / view.scale) * f;
+    const mx = w / 4, my = h / 4;
+    let ax = Math.max(0, Math.floor(x0 - mx)), ay = Math.max(0, Math.floor(y0 - my));
+    let bx = Math.min(photo.width, Math.ceil(x0 + w + mx)), by = Math.min(photo.height, Math.ceil(y0 + h + my));
+    // The server's limit: 4096 pixels a side at this factor.
+    const lim = 4000 * k;
+    if (bx - ax > lim) { const c = (ax + bx) / 2; ax = Math.max(0, Math.floor(c - lim / 2)); bx = Math.min(photo.width, ax + lim); }
+    if (by - ay > lim) { const c = (ay + by) / 2; ay = Math.max(0, Math.floor(c - lim / 2)); by = Math.min(photo.height, ay + lim); }
+    if (bx <= ax || by <= ay) return null;
+    return { k, x: ax, y: ay, w: bx - ax, h: by - ay, sight: [x0, y0, x0 + w, y0 + h] };
+  }
+  function wantDetail() {
+    const need = detailNeed();
+    if (!need) { detail.ready = false; positionDetail(); return; }
+    // The detail in hand still covers what is in sight at this resolution: keep it.
+    if (detail.ready && detail.k === need.k && detail.id === photo.id) {
+      const f = detail.k, [sx0, sy0, sx1, sy1] = need.sight;
+      const dx0 = detail.x0 * f, dy0 = detail.y0 * f, dx1 = (detail.x0 + detail.w) * f, dy1 = (detail.y0 + detail.h) * f;
+      if (sx0 >= dx0 - 1 && sy0 >= dy0 - 1 && (Math.min(sx1, photo.width) <= dx1 + 1) && (Math.min(sy1, photo.height) <= dy1 + 1)) return;
+    }
+    clearTimeout(detail.timer);
+    detail.timer = setTimeout(() => fetchDetail(need), 120);
+  }
+  async function fetchDetail(need) {
+    const gen = ++detail.gen, id = photo.id;
+    try {
+      const res = await api(`/api/photo/${id}/view?x=${need.x}&y=${need.y}&w=${need.w}&h=${need.h}&factor=${need.k}`);
+      const buf = await res.arrayBuffer();
+      if (gen !== detail.gen || !photo || photo.id !== id) return;
+      const h = (k) => Number(res.headers.get(k));
+      const w = h('x-width'), ht = h('x-height'), n = h('x-faces');
+      const rgba = new Uint8Array(buf, 0, w * ht * 4);
+      let o = w * ht * 4;
+      const faces = [];
+      for (let i = 0; i < n; i++) {
+        const win = Array.from(new Uint32Array(buf.slice(o, o + 16)));
+        o += 16;
+        const c = win[2] * win[3];
+        const texels = new Float32Array(buf, o, 4 * c); o += 16 * c;
+        const skin = new Float32Array(buf, o, c); o += 4 * c;
+        faces.push({ window: win, texels, skin, maxAlbedo: photo.faces[i].max_albedo });
+      }
+      if (!detail.preview) detail.preview = new Preview($('detail'), shaders.vs, shaders.fs);
+      detail.preview.setPhoto(w, ht, rgba);
+      detail.preview.setFaces(faces);
+      Object.assign(detail, { ready: true, id, k: h('x-factor'), x0: h('x-x0'), y0: h('x-y0'), w, h: ht });
+      positionDetail();
+      drawNow();
+      studio.details++;
+    } catch (e) { fail('cannot show this part of the photo at full size', e); }
+  }
+  function positionDetail() {
+    const c = $('detail');
+    if (!detail.ready || !photo || detail.id !== photo.id || !detailNeed()) { c.style.display = 'none'; return; }
+    const k = (detail.k / photo.preview.factor) * view.scale; // CSS pixels per detail pixel
+    c.style.display = 'block';
+    c.style.left = `${detail.x0 * k}px`;
+    c.style.top = `${detail.y0 * k}px`;
+    c.style.width = `${detail.w * k}px`;
+    c.style.height = `${detail.h * k}px`;
+  }
+  function drawDetail(list, split) {
+    if (!detail.ready || !photo || detail.id !== photo.id || $('detail').style.display === 'none') return;
+    detail.preview.draw(list, (split * photo.preview.factor) / detail.k - detail.x0);
   }
   let resizeTimer = null;
   async function sharpen() {
@@ -715,7 +1055,7 @@ const fresh = (base) => ({ base: SH.clone(base), yaw: 0, pitch: 0, lights: [], a
       const info = await (await api(`/api/photo/${photo.id}/resize?side=${want}`, { method: 'POST' })).json();
       if (!photo || info.id !== photo.id) return;
       await loadPreview(info);
-      await loadFaceMaps(faceIdx);
+      await loadFaceMaps();
       studio.photo = info;
       studio.resizes++;
       $('hint').textContent = `${info.width}×${info.height}, preview ${info.preview.width}×${info.preview.height}`;
@@ -808,6 +1148,160 @@ const fresh = (base) => ({ base: SH.clone(base), yaw: 0, pitch: 0, lights: [], a
     else openPhoto(f);
   });
 
+  // Panning (space held, or the hand tool): see the zoom section; no light is placed then.
+  let spaceDown = false;
+  const panning = () => spaceDown || ($('hand') && $('hand').getAttribute('aria-pressed') === 'true');
+
+  // ---------- lights placed on the photo ----------
+  // A click on the face edited puts the selected light (or a new one) where the face's surface
+  // faces it: the light's direction is the face's normal under the pointer (the maps the shader
+  // reads), so the brightest spot lands where one clicked. Off the face's skin the direction comes
+  // from the point's place in the face's box (its centre faces the camera, the box's edge is 90°
+  // to the side, twice as far out is 150°: behind the head). A ring marks each light where its
+  // direction meets the face and can be dragged again; it is the same light the ball moves.
+  const MARKER_RADIUS = 8; // screen pixels
+  function faceBoxOf(i) {
+    const k = photo.preview.factor;
+    return photo.faces[i].bbox.map((v) => v / k);
+  }
+  function dirAt([x, y]) {
+    const [wx, wy, ww, wh] = photo.faces[faceIdx].window;
+    const tx = Math.floor(x) - wx, ty = Math.floor(y) - wy;
+    if (faceTexels && tx >= 0 && ty >= 0 && tx < ww && ty < wh) {
+      const o = 4 * (ty * ww + tx);
+      if (faceTexels[o + 3] >= 0.5) return SH.normalize([faceTexels[o], faceTexels[o + 1], faceTexels[o + 2]]);
+    }
+    const [bx, by, bw, bh] = faceBoxOf(faceIdx);
+    const u = (x - (bx + bw / 2)) / (bw / 2), v = -(y - (by + bh / 2)) / (bh / 2);
+    const r = Math.hypot(u, v);
+    if (r <= 1) return SH.normalize([u, v, Math.sqrt(Math.max(0, 1 - r * r))]);
+    const t = ((90 + 60 * Math.min(r - 1, 1)) * Math.PI) / 180;
+    return [(u / r) * Math.sin(t), (v / r) * Math.sin(t), Math.cos(t)];
+  }
+  // Where a light's ring goes: the face's point whose normal is nearest its direction (within
+  // 10°), else the inverse of dirAt's box rule. `behind`: the light is behind the head.
+  const markerCache = new Map(); // the search over the face's texels, once per direction
+  function markerAt(dir) {
+    const key = `${faceIdx} ${photo.id} ${mapsGen} ${dir.join()}`;
+    let at = markerCache.get(key);
+    if (!at) {
+      if (markerCache.size > 64) markerCache.clear();
+      at = findMarker(dir);
+      markerCache.set(key, at);
+    }
+    return at;
+  }
+  function findMarker(dir) {
+    const d = SH.normalize(dir);
+    const [wx, wy, ww, wh] = photo.faces[faceIdx].window;
+    let best = -2, bi = -1;
+    if (faceTexels) {
+      const step = ww * wh > 40000 ? 2 : 1;
+      for (let ty = 0; ty < wh; ty += step) {
+        for (let tx = 0; tx < ww; tx += step) {
+          const o = 4 * (ty * ww + tx);
+          if (faceTexels[o + 3] < 0.5) continue;
+          const dot = faceTexels[o] * d[0] + faceTexels[o + 1] * d[1] + faceTexels[o + 2] * d[2];
+          if (dot > best) { best = dot; bi = ty * ww + tx; }
+        }
+      }
+    }
+    if (bi >= 0 && best >= Math.cos((10 * Math.PI) / 180)) return { x: wx + (bi % ww) + 0.5, y: wy + Math.floor(bi / ww) + 0.5, behind: false };
+    const [bx, by, bw, bh] = faceBoxOf(faceIdx);
+    const s = Math.hypot(d[0], d[1]);
+    let r = s;
+    if (d[2] < 0) r = 1 + Math.min(((Math.acos(Math.max(-1, d[2])) * 180) / Math.PI - 90) / 60, 1);
+    const ux = s > 1e-9 ? d[0] / s : 0, uy = s > 1e-9 ? d[1] / s : 0;
+    return { x: bx + bw / 2 + ux * r * (bw / 2), y: by + bh / 2 - uy * r * (bh / 2), behind: d[2] < 0 };
+  }
+  // Preview pixels per screen pixel of the overlay.
+  function overlayScale() { return 1 / Math.max(view.scale, 1e-9); }
+  function drawLightMarkers() {
+    if (!photo || showOriginal || !photo.faces[faceIdx]) return;
+    const px = overlayScale();
+    state.lights.forEach((l, i) => {
+      const m = markerAt(l.dir);
+      const sel = i === selectedLight;
+      octx.setLineDash(m.behind ? [3 * px, 3 * px] : []);
+      // A dark ring under a yellow one: seen on light and dark skin alike.
+      for (const [w, c] of [[(sel ? 5 : 4) * px, 'rgba(0,0,0,0.55)'], [(sel ? 3 : 2) * px, m.behind ? 'rgba(255,210,74,0.6)' : 'rgb(255,210,74)']]) {
+        octx.beginPath();
+        octx.arc(m.x, m.y, MARKER_RADIUS * px, 0, 2 * Math.PI);
+        octx.lineWidth = w;
+        octx.strokeStyle = c;
+        octx.stroke();
+      }
+      octx.setLineDash([]);
+    });
+  }
+  function markerHit(p) {
+    const px = overlayScale();
+    let hit = -1, dist = Infinity;
+    state.lights.forEach((l, i) => {
+      const m = markerAt(l.dir);
+      const d = Math.hypot(m.x - p[0], m.y - p[1]);
+      if (d <= (MARKER_RADIUS + 6) * px && d < dist) { hit = i; dist = d; }
+    });
+    return hit;
+  }
+  let lightDrag = null;
+  function onFace(p) {
+    if (!photo || !photo.faces[faceIdx]) return false;
+    const [bx, by, bw, bh] = faceBoxOf(faceIdx);
+    const [cx, cy] = [bx + bw / 2, by + bh / 2];
+    // The box and a margin around it (lights just off the face, or behind the head).
+    return Math.abs(p[0] - cx) <= bw && Math.abs(p[1] - cy) <= bh;
+  }
+  function placingOk(ev) {
+    return photo && !$('brush').checked && !panning(ev) && ev.button === 0;
+  }
+  overlay.addEventListener('pointerdown', (ev) => {
+    if (!placingOk(ev) || pan) return;
+    const p = toPreviewPx(ev);
+    let hit = markerHit(p);
+    if (hit < 0) {
+      // A click on another face's box edits that face (the click handler); a click on the face
+      // being edited places a light.
+      const other = faceAt(p);
+      if (photo.faces.length > 1 && other >= 0 && other !== faceIdx) return;
+      if (!onFace(p)) return;
+    }
+    const before = JSON.stringify(state);
+    if (hit < 0) {
+      if (selectedLight >= 0 && selectedLight < state.lights.length) hit = selectedLight;
+      else {
+        state.lights.push({ dir: dirAt(p), color: [1, 1, 1], intensity: 0.5, softness: 0 });
+        hit = state.lights.length - 1;
+      }
+    }
+    selectedLight = hit;
+    state.lights[hit].dir = dirAt(p);
+    lightDrag = { light: hit, before, moved: false };
+    overlay.setPointerCapture(ev.pointerId);
+    if (pendingEvent === null) pendingEvent = ev.timeStamp;
+    refresh();
+  });
+  overlay.addEventListener('pointermove', (ev) => {
+    if (!lightDrag) return;
+    if (pendingEvent === null) pendingEvent = ev.timeStamp;
+    lightDrag.moved = true;
+    state.lights[lightDrag.light].dir = dirAt(toPreviewPx(ev));
+    refresh();
+  });
+  const endLightDrag = () => {
+    if (!lightDrag) return;
+    const now = copy();
+    state = JSON.parse(lightDrag.before);
+    lightDrag = null;
+    suppressClick = true;
+    setTimeout(() => { suppressClick = false; }, 0);
+    commit(now);
+    studio.photoDrags++;
+  };
+  let suppressClick = false;
+  overlay.addEventListener('pointerup', endLightDrag);
+  overlay.addEventListener('pointercancel', endLightDrag);
+
   // ---------- brush ----------
   function brushFactor() {
     const s = Number($('strength').value);
@@ -825,25 +1319,28 @@ const fresh = (base) => ({ base: SH.clone(base), yaw: 0, pitch: 0, lights: [], a
     }
   }
   function toPreviewPx(ev) {
-    const r = overlay.getBoundingClientRect();
-    return [((ev.clientX - r.left) / r.width) * overlay.width, ((ev.clientY - r.top) / r.height) * overlay.height];
+    const r = $('preview').getBoundingClientRect();
+    return [((ev.clientX - r.left) / r.width) * photo.preview.width, ((ev.clientY - r.top) / r.height) * photo.preview.height];
   }
   $('brush').addEventListener('change', () => overlay.classList.toggle('brush', $('brush').checked));
   // A click on a face's box edits that face (when not painting).
   overlay.addEventListener('click', (ev) => {
-    if ($('brush').checked || !photo || photo.faces.length < 2) return;
+    if (suppressClick || $('brush').checked || !photo || photo.faces.length < 2) return;
     const i = faceAt(toPreviewPx(ev));
-    if (i >= 0 && i !== faceIdx) selectFace(i, false).catch((e) => fail('cannot select the face', e));
+    if (i >= 0 && i !== faceIdx) selectFace(i).catch((e) => fail('cannot select the face', e));
   });
   overlay.addEventListener('pointermove', (ev) => {
-    if (stroke || $('brush').checked || !photo || photo.faces.length < 2) { overlay.classList.remove('pick'); return; }
-    overlay.classList.toggle('pick', faceAt(toPreviewPx(ev)) >= 0);
+    const p = photo ? toPreviewPx(ev) : null;
+    const brushing = stroke || $('brush').checked || !photo;
+    overlay.classList.toggle('grab', !brushing && !lightDrag && markerHit(p) >= 0);
+    overlay.classList.toggle('place', !brushing && !lightDrag && onFace(p) && !(photo.faces.length > 1 && faceAt(p) >= 0 && faceAt(p) !== faceIdx));
+    if (brushing || photo.faces.length < 2) { overlay.classList.remove('pick'); return; }
+    overlay.classList.toggle('pick', faceAt(p) >= 0 && faceAt(p) !== faceIdx);
   });
   overlay.addEventListener('pointerdown', (ev) => {
-    if (!$('brush').checked || !photo) return;
-    const r = overlay.getBoundingClientRect();
+    if (!$('brush').checked || !photo || panning() || ev.button !== 0) return;
     // The radius slider is in screen pixels; the server wants preview pixels.
-    const radius = (Number($('radius').value) * overlay.width) / r.width;
+    const radius = Number($('radius').value) * overlayScale();
     stroke = { points: [toPreviewPx(ev)], radius, factor: brushFactor() };
     overlay.setPointerCapture(ev.pointerId);
     drawOverlay();
@@ -893,7 +1390,21 @@ const fresh = (base) => ({ base: SH.clone(base), yaw: 0, pitch: 0, lights: [], a
     if ((e.ctrlKey || e.metaKey) && e.key.toLowerCase() === 'z') { e.preventDefault(); e.shiftKey ? redoStep() : undoStep(); }
     else if ((e.ctrlKey || e.metaKey) && e.key.toLowerCase() === 'y') { e.preventDefault(); redoStep(); }
     else if (e.key === 'b' || e.key === 'B') { showOriginal = !showOriginal; refresh(); }
+    else if (e.ctrlKey || e.metaKey || e.altKey || (e.target.tagName === 'INPUT' && e.target.type === 'range')) { /* the slider's own keys */ }
+    else if (e.key === '+' || e.key === '=') { e.preventDefault(); zoomStep(1); }
+    else if (e.key === '-' || e.key === '_') { e.preventDefault(); zoomStep(-1); }
+    else if (e.key === '0') { e.preventDefault(); zoomFit(); }
+    else if (e.key === '1') { e.preventDefault(); zoomTo(100); }
+    else if (e.key === ' ' && !e.repeat && !['BUTTON', 'SELECT', 'INPUT', 'SUMMARY'].includes(e.target.tagName)) {
+      e.preventDefault();
+      spaceDown = true;
+      $('view').classList.add('panning');
+    }
   });
+  document.addEventListener('keyup', (e) => {
+    if (e.key === ' ') { spaceDown = false; $('view').classList.toggle('panning', panning()); }
+  });
+  addEventListener('blur', () => { spaceDown = false; $('view').classList.toggle('panning', panning()); });
   $('undo').addEventListener('click', undoStep);
   $('redo').addEventListener('click', redoStep);
 
@@ -909,40 +1420,63 @@ const fresh = (base) => ({ base: SH.clone(base), yaw: 0, pitch: 0, lights: [], a
   }
   async function exportNow() {
     if (!photo) return;
-    status(`relighting ${photo.width}×${photo.height}…`, 'busy');
+    const faces = exportList();
+    status(`relighting ${photo.width}×${photo.height} (${faces.length} face${faces.length === 1 ? '' : 's'})…`, 'busy');
     try {
-      const sh = finalSh();
-      const res = await api(`/api/photo/${photo.id}/face/${faceIdx}/export`, {
-        method: 'POST', headers: { 'content-type': 'application/json' }, body: JSON.stringify({ sh, repair: $('repair').value }),
+      const res = await api(`/api/photo/${photo.id}/export`, {
+        method: 'POST', headers: { 'content-type': 'application/json' }, body: JSON.stringify({ faces, repair: $('repair').value }),
       });
       const fileName = (r, fallback) => ((r.headers.get('content-disposition') || '').match(/filename="([^"]+)"/) || [null, fallback])[1];
       const name = fileName(res, 'relit.png');
       download(await res.blob(), name);
-      // The lighting file: `relight apply PHOTO lighting.json --intensity 1` makes the same photo.
-      const lf = await api(`/api/photo/${photo.id}/face/${faceIdx}/lighting`, {
-        method: 'POST', headers: { 'content-type': 'application/json' }, body: JSON.stringify({ sh }),
-      });
-      const lname = fileName(lf, 'lighting.json');
-      download(await lf.blob(), lname);
-      status(`exported ${name} and ${lname}`);
+      // The lighting files: `relight apply PHOTO lighting.json --intensity 1 --face N` makes the
+      // same face. One per edited face (the face shown when none is edited).
+      const lit = faces.length ? faces : [{ face: faceIdx, sh: finalSh() }];
+      const names = [];
+      for (const { face, sh } of lit) {
+        const lf = await api(`/api/photo/${photo.id}/face/${face}/lighting`, {
+          method: 'POST', headers: { 'content-type': 'application/json' }, body: JSON.stringify({ sh }),
+        });
+        let lname = fileName(lf, 'lighting.json');
+        if (lit.length > 1) lname = lname.replace(/-lighting\.json$/, `-face${face + 1}-lighting.json`);
+        download(await lf.blob(), lname);
+        names.push(lname);
+      }
+      status(`exported ${name} and ${names.join(', ')}`);
     } catch (e) { fail('cannot export', e); }
   }
   $('export').addEventListener('click', exportNow);
 
   // ---------- for tests and measurements ----------
   const studio = {
-    frames: 0, loads: 0, brushes: 0, resizes: 0, hdrs: 0, timings: { eventToFrame: [] }, measure: false, lastError: null, photo: null,
+    frames: 0, loads: 0, brushes: 0, photoDrags: 0, zooms: 0, pans: 0, details: 0, regions: 0, resizes: 0, hdrs: 0, timings: { eventToFrame: [], parts: [] }, measure: false, lastError: null, photo: null,
     get state() { return state; },
     finalSh: () => finalSh(),
     estimate: () => estimate(),
+    exportList: () => exportList(),
+    edited: () => (photo ? photo.faces.map((_, i) => isEdited(i)) : []),
+    get face() { return faceIdx; },
     read: () => { drawNow(); return preview.read(); },
+    // The detail shown at 100 % (or any zoom past the preview): its pixels and where they are.
+    readDetail: () => {
+      if (!detail.ready || $('detail').style.display === 'none') return null;
+      drawNow();
+      return { ...detail.preview.read(), x0: detail.x0, y0: detail.y0, k: detail.k };
+    },
+    get view() { return { ...view, percent: percentOf(view.scale) }; },
+    // Preview pixels to the overlay canvas's pixels (tests read the boxes and rings there).
+    toOverlay: ([x, y]) => { const t = overlayTransform(); return [t.x + x * t.s, t.y + y * t.s, t.s]; },
     setState: (s) => commit(s),
     // Draws `n` frames with changing yaw and returns ms per frame (GPU included).
     benchmark: (n) => {
       const t0 = performance.now();
+      const list = faceList();
       for (let i = 0; i < n; i++) {
-        preview.draw(estimate(), SH.rotate(state.base, SH.envRotation(i * 3, 0)), 0);
+        list[faceIdx] = { old: estimate(), now: SH.rotate(state.base, SH.envRotation(i * 3, 0)), on: true };
+        preview.draw(list, 0);
+        drawDetail(list, 0);
         preview.finish();
+        if (detail.ready) detail.preview.finish();
       }
       return (performance.now() - t0) / n;
     },
@@ -953,6 +1487,7 @@ const fresh = (base) => ({ base: SH.clone(base), yaw: 0, pitch: 0, lights: [], a
   (async () => {
     try {
       const [vs, fs] = await Promise.all([getText(`/assets/relight.vert?token=${TOKEN}`), getText(`/assets/relight.frag?token=${TOKEN}`)]);
+      shaders.vs = vs; shaders.fs = fs;
       preview = new Preview($('preview'), vs, fs);
       drawSphere(finalSh());
       syncControls(finalSh());

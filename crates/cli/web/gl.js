@@ -1,6 +1,7 @@
 // relight studio: the real-time preview. A WebGL2 fragment shader (relight.frag) computes the
-// paper's ratio image I' = I * E'(n) / E(n) (eq. 8 / 13) per pixel from the photo texture, the
-// face's normal + mask texture and two sets of 9 x RGB coefficients.
+// paper's ratio image I' = I * E'(n) / E(n) (eq. 8 / 13) per pixel from the photo texture, every
+// face's normal + mask texture (one layer each) and two sets of 9 x RGB coefficients per face,
+// the edited faces one after the other, as `relight apply` relights the faces it finds.
 'use strict';
 
 // crates/relit's guard: per channel, E is clamped below by 2% of the old map's mean over the
@@ -19,15 +20,16 @@ class Preview {
     this.gl = gl;
     this.canvas = canvas;
     this.prog = this.program(vertSrc, fragSrc);
-    this.vao = gl.createVertexArray();
     this.u = {};
-    for (const n of ['uPhoto', 'uMaps', 'uWindow', 'uHeight', 'uOld', 'uNew', 'uSplit', 'uFloor', 'uMaxAlbedo', 'uSkin']) {
+    for (const n of ['uPhoto', 'uMaps', 'uSkin', 'uFaceData', 'uFaces', 'uHeight', 'uSplit']) {
       this.u[n] = gl.getUniformLocation(this.prog, n);
     }
+    this.vao = gl.createVertexArray();
     this.photoTex = null;
     this.mapsTex = null;
     this.skinTex = null;
-    this.window = [0, 0, 0, 0];
+    this.dataTex = null;
+    this.faces = [];
     this.width = 0;
     this.height = 0;
   }
@@ -49,20 +51,34 @@ class Preview {
     return p;
   }
 
-  texture(internal, format, type, w, h, data) {
+  params(target) {
     const gl = this.gl;
-    const t = gl.createTexture();
-    gl.bindTexture(gl.TEXTURE_2D, t);
     // Texels are read with texelFetch only: no filtering, no mipmaps.
-    gl.texParameteri(gl.TEXTURE_2D, gl.TEXTURE_MIN_FILTER, gl.NEAREST);
-    gl.texParameteri(gl.TEXTURE_2D, gl.TEXTURE_MAG_FILTER, gl.NEAREST);
-    gl.texParameteri(gl.TEXTURE_2D, gl.TEXTURE_WRAP_S, gl.CLAMP_TO_EDGE);
-    gl.texParameteri(gl.TEXTURE_2D, gl.TEXTURE_WRAP_T, gl.CLAMP_TO_EDGE);
+    gl.texParameteri(target, gl.TEXTURE_MIN_FILTER, gl.NEAREST);
+    gl.texParameteri(target, gl.TEXTURE_MAG_FILTER, gl.NEAREST);
+    gl.texParameteri(target, gl.TEXTURE_WRAP_S, gl.CLAMP_TO_EDGE);
+    gl.texParameteri(target, gl.TEXTURE_WRAP_T, gl.CLAMP_TO_EDGE);
     gl.pixelStorei(gl.UNPACK_ALIGNMENT, 1);
     gl.pixelStorei(gl.UNPACK_FLIP_Y_WEBGL, false);
     gl.pixelStorei(gl.UNPACK_PREMULTIPLY_ALPHA_WEBGL, false);
     gl.pixelStorei(gl.UNPACK_COLORSPACE_CONVERSION_WEBGL, gl.NONE);
+  }
+
+  texture(internal, format, type, w, h, data) {
+    const gl = this.gl;
+    const t = gl.createTexture();
+    gl.bindTexture(gl.TEXTURE_2D, t);
+    this.params(gl.TEXTURE_2D);
     gl.texImage2D(gl.TEXTURE_2D, 0, internal, w, h, 0, format, type, data);
+    return t;
+  }
+
+  layers(internal, format, w, h, n, data) {
+    const gl = this.gl;
+    const t = gl.createTexture();
+    gl.bindTexture(gl.TEXTURE_2D_ARRAY, t);
+    this.params(gl.TEXTURE_2D_ARRAY);
+    gl.texImage3D(gl.TEXTURE_2D_ARRAY, 0, internal, w, h, n, 0, format, gl.FLOAT, data);
     return t;
   }
 
@@ -76,44 +92,69 @@ class Preview {
     this.photoTex = this.texture(gl.RGBA8, gl.RGBA, gl.UNSIGNED_BYTE, w, h, rgba);
   }
 
-  // `skin`: the share of skin per texel and `maxAlbedo` the face's bound on implausible
-  // brightening there (crates/relit's bound_ratio), null when it has none.
-  setFace(window, texels, skin, maxAlbedo) {
+  // Every face: `window` [x0, y0, w, h] in this preview's pixels, `texels` [nx, ny, nz, mask] and
+  // `skin` (the share of pixels the ratio's bound applies to) over it, `maxAlbedo` the face's
+  // bound on implausible brightening (crates/relit's bound_ratio), null when it has none. One
+  // texture layer per face, as large as the largest window.
+  setFaces(faces) {
     const gl = this.gl;
     if (this.mapsTex) gl.deleteTexture(this.mapsTex);
     if (this.skinTex) gl.deleteTexture(this.skinTex);
-    this.window = window;
-    this.maxAlbedo = maxAlbedo == null ? 1e30 : maxAlbedo;
-    const [, , w, h] = window;
-    this.mapsTex = this.texture(gl.RGBA32F, gl.RGBA, gl.FLOAT, Math.max(w, 1), Math.max(h, 1),
-      w * h > 0 ? texels : new Float32Array(4));
-    this.skinTex = this.texture(gl.R32F, gl.RED, gl.FLOAT, Math.max(w, 1), Math.max(h, 1),
-      w * h > 0 && skin.length === w * h ? skin : new Float32Array(Math.max(w * h, 1)));
+    this.faces = faces.map((f) => ({ window: f.window, maxAlbedo: f.maxAlbedo == null ? 1e30 : f.maxAlbedo }));
+    const n = Math.max(faces.length, 1);
+    const lw = Math.max(1, ...faces.map((f) => f.window[2]));
+    const lh = Math.max(1, ...faces.map((f) => f.window[3]));
+    const maps = new Float32Array(lw * lh * 4 * n), skin = new Float32Array(lw * lh * n);
+    faces.forEach((f, i) => {
+      const [, , w, h] = f.window;
+      if (!(w * h > 0) || f.texels.length < 4 * w * h) return;
+      for (let y = 0; y < h; y++) {
+        maps.set(f.texels.subarray(4 * y * w, 4 * (y + 1) * w), 4 * (i * lw * lh + y * lw));
+        if (f.skin.length === w * h) skin.set(f.skin.subarray(y * w, (y + 1) * w), i * lw * lh + y * lw);
+      }
+    });
+    this.mapsTex = this.layers(gl.RGBA32F, gl.RGBA, lw, lh, n, maps);
+    this.skinTex = this.layers(gl.R32F, gl.RED, lw, lh, n, skin);
   }
 
-  // Draws the preview: `old` the photo's estimate, `now` the edited lighting; columns left of
-  // `split` (preview pixels) show the original photo.
-  draw(old, now, split) {
+  // Draws the preview: `faces[i]` = {old: the photo's estimate, now: the edited lighting, on:
+  // whether the face is edited (the others are left as they are, as in the export)}; columns
+  // left of `split` (preview pixels) show the original photo.
+  draw(faces, split) {
     const gl = this.gl;
     if (!this.photoTex || !this.mapsTex) return;
+    const n = Math.min(faces.length, this.faces.length);
+    // Per face, one row of 21 texels: E (9), E' (9), the guard floor and bound, the window, on.
+    // (A uniform array was slower on SwiftShader: 84 against 55 ms a frame at 512².)
+    const data = new Float32Array(21 * 4 * Math.max(n, 1));
+    for (let i = 0; i < n; i++) {
+      const f = faces[i], o = 21 * 4 * i;
+      for (let k = 0; k < 9; k++) {
+        data.set(f.old[k], o + 4 * k);
+        data.set(f.now[k], o + 4 * (9 + k));
+      }
+      data.set(relitFloor(f.old), o + 4 * 18);
+      data[o + 4 * 18 + 3] = this.faces[i].maxAlbedo;
+      data.set(this.faces[i].window, o + 4 * 19);
+      data[o + 4 * 20] = f.on ? 1 : 0;
+    }
+    const { prog, u } = this;
     gl.viewport(0, 0, this.width, this.height);
-    gl.useProgram(this.prog);
-    gl.activeTexture(gl.TEXTURE0);
-    gl.bindTexture(gl.TEXTURE_2D, this.photoTex);
-    gl.uniform1i(this.u.uPhoto, 0);
-    gl.activeTexture(gl.TEXTURE1);
-    gl.bindTexture(gl.TEXTURE_2D, this.mapsTex);
-    gl.uniform1i(this.u.uMaps, 1);
-    gl.activeTexture(gl.TEXTURE2);
-    gl.bindTexture(gl.TEXTURE_2D, this.skinTex);
-    gl.uniform1i(this.u.uSkin, 2);
-    gl.uniform4i(this.u.uWindow, ...this.window);
-    gl.uniform1i(this.u.uHeight, this.height);
-    gl.uniform3fv(this.u.uOld, new Float32Array(old.flat()));
-    gl.uniform3fv(this.u.uNew, new Float32Array(now.flat()));
-    gl.uniform1f(this.u.uSplit, split);
-    gl.uniform3fv(this.u.uFloor, new Float32Array(relitFloor(old)));
-    gl.uniform1f(this.u.uMaxAlbedo, this.maxAlbedo);
+    gl.useProgram(prog);
+    const bind = (unit, target, tex, name) => {
+      gl.activeTexture(gl.TEXTURE0 + unit);
+      gl.bindTexture(target, tex);
+      gl.uniform1i(u[name], unit);
+    };
+    bind(0, gl.TEXTURE_2D, this.photoTex, 'uPhoto');
+    bind(1, gl.TEXTURE_2D_ARRAY, this.mapsTex, 'uMaps');
+    bind(2, gl.TEXTURE_2D_ARRAY, this.skinTex, 'uSkin');
+    if (this.dataTex) gl.deleteTexture(this.dataTex);
+    this.dataTex = this.texture(gl.RGBA32F, gl.RGBA, gl.FLOAT, 21, Math.max(n, 1), data);
+    bind(3, gl.TEXTURE_2D, this.dataTex, 'uFaceData');
+    gl.uniform1i(u.uFaces, n);
+    gl.uniform1i(u.uHeight, this.height);
+    gl.uniform1f(u.uSplit, split);
     gl.bindVertexArray(this.vao);
     gl.drawArrays(gl.TRIANGLES, 0, 3);
   }
@@ -135,3 +176,4 @@ class Preview {
     this.gl.readPixels(0, 0, 1, 1, this.gl.RGBA, this.gl.UNSIGNED_BYTE, px);
   }
 }
+

@@ -9,16 +9,17 @@
 precision highp float;
 precision highp int;
 
-uniform highp sampler2D uPhoto;   // RGBA8, top row first, sRGB-encoded
-uniform highp sampler2D uMaps;    // RGBA32F over the face window: normal xyz, mask
-uniform highp sampler2D uSkin;    // R32F over the face window: share of skin (where the bound applies)
-uniform ivec4 uWindow;            // face window in preview pixels: x0, y0, w, h
-uniform int uHeight;              // preview height
-uniform vec3 uOld[9];             // E: the photo's estimate
-uniform vec3 uNew[9];             // E': the edited lighting
-uniform float uSplit;             // columns left of this show the original (before/after)
-uniform vec3 uFloor;              // E is clamped below by this (the guard of crates/relit)
-uniform float uMaxAlbedo;         // the bound on implausible brightening (crates/relit's bound_ratio)
+uniform highp sampler2D uPhoto;        // RGBA8, top row first, sRGB-encoded
+uniform highp sampler2DArray uMaps;    // RGBA32F, one layer per face over its window: normal xyz, mask
+uniform highp sampler2DArray uSkin;    // R32F, one layer per face: share of skin (where the bound applies)
+// Per face (row f of a float texture: a uniform array was slower on SwiftShader): texels 0-8 E (the photo's estimate), 9-17 E' (the edited lighting), 18 the
+// guard floor on E (rgb, crates/relit) and the albedo bound (a, bound_ratio), 19 the window in
+// preview pixels (x0, y0, w, h), 20 whether the face is edited.
+uniform highp sampler2D uFaceData;
+#define DATA(i, f) texelFetch(uFaceData, ivec2((i), (f)), 0)
+uniform int uFaces;
+uniform int uHeight;                   // preview height
+uniform float uSplit;                  // columns left of this show the original (before/after)
 
 out vec4 outColor;
 
@@ -28,7 +29,10 @@ const float C2 = 1.0925484;
 const float C20 = 0.31539157;
 const float C22 = 0.5462742;
 
-vec3 evalSh(vec3 c[9], vec3 n) {
+// E(n) from the 9 coefficients at texels base..base+8 of face f's row.
+vec3 evalSh(int f, int base, vec3 n) {
+  vec3 c[9];
+  for (int i = 0; i < 9; i++) c[i] = DATA(base + i, f).rgb;
   return c[0] * C00
        + c[1] * (C1 * n.y) + c[2] * (C1 * n.z) + c[3] * (C1 * n.x)
        + c[4] * (C2 * n.x * n.y) + c[5] * (C2 * n.y * n.z)
@@ -53,21 +57,31 @@ void main() {
   ivec2 p = ivec2(int(gl_FragCoord.x), uHeight - 1 - int(gl_FragCoord.y));
   vec3 src = texelFetch(uPhoto, p, 0).rgb;
   vec3 outc = src;
-  ivec2 q = p - uWindow.xy;
-  if (gl_FragCoord.x >= uSplit && q.x >= 0 && q.y >= 0 && q.x < uWindow.z && q.y < uWindow.w) {
-    vec4 m = texelFetch(uMaps, q, 0);
-    if (m.a > 0.0) {
+  if (gl_FragCoord.x >= uSplit) {
+    // The edited faces one after the other on the running pixel, in linear light, as
+    // `relight apply` relights each face on the photo the one before left.
+    vec3 I = vec3(0.0);
+    bool touched = false;
+    for (int f = 0; f < uFaces; f++) {
+      ivec4 win = ivec4(DATA(19, f));
+      ivec2 q = p - win.xy;
+      if (q.x < 0 || q.y < 0 || q.x >= win.z || q.y >= win.w) continue;
+      if (DATA(20, f).r < 0.5) continue;
+      vec4 m = texelFetch(uMaps, ivec3(q, f), 0);
+      if (m.a <= 0.0) continue;
+      if (!touched) { I = toLinear(src); touched = true; }
       // As crates/relit: r = max(E', 0) / max(E, floor), bounded where it would brighten a pixel
       // past max(I, rho_max E') (bound_ratio); I' = I + m (I r - I), m <= 1.
-      vec3 I = toLinear(src);
-      vec3 E = max(evalSh(uOld, m.xyz), uFloor);
-      vec3 E2 = max(evalSh(uNew, m.xyz), vec3(0.0));
+      vec4 fl = DATA(18, f);
+      vec3 E = max(evalSh(f, 0, m.xyz), fl.rgb);
+      vec3 E2 = max(evalSh(f, 9, m.xyz), vec3(0.0));
       float w = min(m.a, 1.0);
       vec3 lit = I * (E2 / E);
-      float s = texelFetch(uSkin, q, 0).r;
-      lit = mix(lit, min(lit, max(I, uMaxAlbedo * E2)), s);
-      outc = toSrgb(I + w * (lit - I));
+      float s = texelFetch(uSkin, ivec3(q, f), 0).r;
+      lit = mix(lit, min(lit, max(I, fl.a * E2)), s);
+      I = I + w * (lit - I);
     }
+    if (touched) outc = toSrgb(I);
   }
   outColor = vec4(outc, 1.0);
 }
