@@ -1068,7 +1068,7 @@ async function main() {
     {
       // The shader's own cost just before and just after the drag (the machine's load drifts).
       const benchBefore = await page.evaluate(() => window.studio.benchmark(10));
-      await page.evaluate(() => { window.studio.measure = true; window.studio.timings.eventToFrame = []; });
+      await page.evaluate(() => { window.studio.measure = true; window.studio.timings.eventToFrame = []; window.studio.timings.parts = []; });
       await page.mouse.move(sphere.x + sphere.width - 2, cy);
       await page.mouse.down();
       for (let k = 1; k <= 16; k++) {
@@ -1080,13 +1080,14 @@ async function main() {
       const r = await page.evaluate(() => {
         window.studio.measure = false;
         const e = window.studio.timings.eventToFrame.slice().sort((a, b) => a - b);
-        return { n: e.length, median: e[e.length >> 1], max: e[e.length - 1], shader: window.studio.benchmark(10) };
+        const med = (k) => window.studio.timings.parts.map((p) => p[k]).sort((x, y) => x - y)[window.studio.timings.parts.length >> 1];
+        return { n: e.length, median: e[e.length >> 1], max: e[e.length - 1], parts: [0, 1, 2].map(med), shader: window.studio.benchmark(10) };
       });
       r.shader = (r.shader + benchBefore) / 2;
       const frame = 1000 / 60;
       check('a drag on the sphere redraws within one frame (16.7 ms) of the shader’s own cost (median event → pixels)',
         r.n >= 8 && r.median <= r.shader + frame,
-        `${r.n} events drawn: event → pixels median ${r.median.toFixed(1)} ms (max ${r.max.toFixed(1)}); the shader alone ${r.shader.toFixed(1)} ms a frame, the mean of just before and after (SwiftShader, software GL)`);
+        `${r.n} events drawn: event → pixels median ${r.median.toFixed(1)} ms (max ${r.max.toFixed(1)}; medians: event → frame start ${r.parts[0].toFixed(1)}, page ${r.parts[1].toFixed(1)}, GPU ${r.parts[2].toFixed(1)}); the shader alone ${r.shader.toFixed(1)} ms a frame, the mean of just before and after (SwiftShader, software GL)`);
     }
 
     // ---- a light placed and dragged on the photo itself ----
@@ -1173,28 +1174,30 @@ async function main() {
     await manyUploads(context);
 
     // ---- the shader's cost (SwiftShader) ----
-    const ms = await page.evaluate(() => window.studio.benchmark(20));
-    const mp = (info.preview.width * info.preview.height) / 1e6;
-    console.log(`speed: shader ${ms.toFixed(1)} ms per frame at ${info.preview.width}×${info.preview.height} = ${(ms / mp).toFixed(1)} ms per megapixel (SwiftShader); first preview ${firstMs.toFixed(0)} ms`);
+    // (The photo open now: the pair at half size, the full-resolution part drawn over it.)
+    const cur = await page.evaluate(() => ({ ms: window.studio.benchmark(20), p: window.studio.photo.preview, detail: !!window.studio.readDetail() }));
+    const mp = (cur.p.width * cur.p.height) / 1e6;
+    console.log(`speed: shader ${cur.ms.toFixed(1)} ms per frame at ${cur.p.width}×${cur.p.height}${cur.detail ? ' and the full-resolution part over it' : ''} = ${(cur.ms / mp).toFixed(1)} ms per preview megapixel (SwiftShader); astronaut first preview ${firstMs.toFixed(0)} ms`);
 
-    if (process.env.STUDIO_SPEED_PHOTO) {
-      await page.setInputFiles('#open', process.env.STUDIO_SPEED_PHOTO);
-      await waitLoads(page, 2);
-      const t = await page.evaluate(() => ({ ms: window.studio.timings.firstPreviewMs, p: window.studio.photo }));
-      console.log(`speed: ${t.p.width}×${t.p.height} upload to first preview ${t.ms.toFixed(0)} ms (preview ${t.p.preview.width}×${t.p.preview.height})`);
-      const ms2 = await page.evaluate(() => window.studio.benchmark(5));
-      console.log(`speed: shader ${ms2.toFixed(1)} ms per frame at ${t.p.preview.width}×${t.p.preview.height}`);
-    }
     if (process.env.STUDIO_SCREENSHOT) {
       // The pair (two faces) open: a Rembrandt light on both faces, the light's ring on the face.
       await page.evaluate(() => document.activeElement && document.activeElement.blur());
       await page.keyboard.press('0');
       await choosePreset(page, 'light:rembrandt');
       await page.click('#applyall');
-      // Show the lit sphere at the top of the panel (adding a light scrolls the panel down).
+      // Show the lit sphere at the top of the panel (the clicks above scrolled it).
       await page.evaluate(() => document.querySelector('#panel').scrollTo(0, 0));
       await page.waitForTimeout(300);
       await page.screenshot({ path: process.env.STUDIO_SCREENSHOT });
+    }
+    if (process.env.STUDIO_SPEED_PHOTO) {
+      const n = await page.evaluate(() => window.studio.loads);
+      await page.setInputFiles('#open', process.env.STUDIO_SPEED_PHOTO);
+      await waitLoads(page, n + 1);
+      const t = await page.evaluate(() => ({ ms: window.studio.timings.firstPreviewMs, p: window.studio.photo }));
+      console.log(`speed: ${t.p.width}×${t.p.height} upload to first preview ${t.ms.toFixed(0)} ms (preview ${t.p.preview.width}×${t.p.preview.height})`);
+      const ms2 = await page.evaluate(() => window.studio.benchmark(5));
+      console.log(`speed: shader ${ms2.toFixed(1)} ms per frame at ${t.p.preview.width}×${t.p.preview.height}`);
     }
     check('no uncaught errors in the page', consoleErrors.length === 0, consoleErrors.join('; '));
   } finally {

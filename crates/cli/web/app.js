@@ -267,9 +267,9 @@ const fresh = (base) => ({ base: SH.clone(base), yaw: 0, pitch: 0, lights: [], a
     });
     return best;
   }
-  // The overlay covers the view (screen resolution, sharp at any zoom); it draws in preview
-  // pixels through the preview's place on the screen.
-  // From the view's numbers, not the page's layout (no layout forced in a frame).
+  // The overlay covers the part of the photo in sight (screen resolution, sharp at any zoom); it
+  // draws in preview pixels through the preview's place on the screen, found from the view's
+  // numbers, not the page's layout (no layout forced in a frame).
   function overlayTransform() {
     const d = overlay.width / Math.max(view.ow, 1e-9);
     return { s: view.scale * d, x: (view.x - view.ox) * d, y: (view.y - view.oy) * d };

@@ -21,7 +21,7 @@ class Preview {
     this.canvas = canvas;
     this.prog = this.program(vertSrc, fragSrc);
     this.u = {};
-    for (const n of ['uPhoto', 'uMaps', 'uSkin', 'uFaceData', 'uFaces', 'uHeight', 'uSplit']) {
+    for (const n of ['uPhoto', 'uMaps', 'uSkin', 'uFaceData', 'uFaces', 'uBounds', 'uHeight', 'uSplit']) {
       this.u[n] = gl.getUniformLocation(this.prog, n);
     }
     this.vao = gl.createVertexArray();
@@ -127,8 +127,15 @@ class Preview {
     // Per face, one row of 21 texels: E (9), E' (9), the guard floor and bound, the window, on.
     // (A uniform array was slower on SwiftShader: 84 against 55 ms a frame at 512².)
     const data = new Float32Array(21 * 4 * Math.max(n, 1));
+    // The box around every edited face's window: the pixels outside it skip the faces' loop.
+    const bounds = [1e9, 1e9, -1, -1];
     for (let i = 0; i < n; i++) {
       const f = faces[i], o = 21 * 4 * i;
+      if (f.on) {
+        const [x, y, w, h] = this.faces[i].window;
+        bounds[0] = Math.min(bounds[0], x); bounds[1] = Math.min(bounds[1], y);
+        bounds[2] = Math.max(bounds[2], x + w); bounds[3] = Math.max(bounds[3], y + h);
+      }
       for (let k = 0; k < 9; k++) {
         data.set(f.old[k], o + 4 * k);
         data.set(f.now[k], o + 4 * (9 + k));
@@ -153,6 +160,7 @@ class Preview {
     this.dataTex = this.texture(gl.RGBA32F, gl.RGBA, gl.FLOAT, 21, Math.max(n, 1), data);
     bind(3, gl.TEXTURE_2D, this.dataTex, 'uFaceData');
     gl.uniform1i(u.uFaces, n);
+    gl.uniform4i(u.uBounds, ...(bounds[2] < 0 ? [0, 0, 0, 0] : bounds));
     gl.uniform1i(u.uHeight, this.height);
     gl.uniform1f(u.uSplit, split);
     gl.bindVertexArray(this.vao);

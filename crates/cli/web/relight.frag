@@ -18,6 +18,7 @@ uniform highp sampler2DArray uSkin;    // R32F, one layer per face: share of ski
 uniform highp sampler2D uFaceData;
 #define DATA(i, f) texelFetch(uFaceData, ivec2((i), (f)), 0)
 uniform int uFaces;
+uniform ivec4 uBounds;                 // x0, y0, x1, y1 around every edited face's window
 uniform int uHeight;                   // preview height
 uniform float uSplit;                  // columns left of this show the original (before/after)
 
@@ -57,7 +58,7 @@ void main() {
   ivec2 p = ivec2(int(gl_FragCoord.x), uHeight - 1 - int(gl_FragCoord.y));
   vec3 src = texelFetch(uPhoto, p, 0).rgb;
   vec3 outc = src;
-  if (gl_FragCoord.x >= uSplit) {
+  if (gl_FragCoord.x >= uSplit && p.x >= uBounds.x && p.y >= uBounds.y && p.x < uBounds.z && p.y < uBounds.w) {
     // The edited faces one after the other on the running pixel, in linear light, as
     // `relight apply` relights each face on the photo the one before left.
     vec3 I = vec3(0.0);
