@@ -781,8 +781,17 @@ async function groupPhoto(page, { downloadsDir }) {
     `shown ${reg.shown}, photo ${reg.photo}, default ${reg.def}, options ${reg.options.join(' / ')}`);
   // The hair above the forehead: outside the face's mask, inside the head's.
   const hair = (i) => { const [x, y, w, h] = box(i); return [x + 0.3 * w, Math.max(0, y - 0.12 * h), 0.4 * w, 0.1 * h]; };
-  const hairFace = Math.abs(regionMean(lookC, hair(0)) - regionMean(original, hair(0)));
-  const nr = await page.evaluate(() => window.studio.regions);
+  // From the face's region (the default may be another): its look, then the head's.
+  let nr = await page.evaluate(() => window.studio.regions);
+  let lookF = lookC;
+  if (reg.shown !== 'face') {
+    await page.selectOption('#region', 'face');
+    await page.waitForFunction((n) => window.studio.regions > n || document.getElementById('status').classList.contains('error'), nr, { timeout: 120000 });
+    await sleep(300);
+    lookF = await readPreview(page);
+    nr = await page.evaluate(() => window.studio.regions);
+  }
+  const hairFace = Math.abs(regionMean(lookF, hair(0)) - regionMean(original, hair(0)));
   await page.selectOption('#region', 'head');
   await page.waitForFunction((n) => window.studio.regions > n || document.getElementById('status').classList.contains('error'), nr, { timeout: 120000 });
   await sleep(300);
@@ -799,7 +808,7 @@ async function groupPhoto(page, { downloadsDir }) {
   await page.selectOption('#region', 'face');
   await page.waitForFunction((n) => window.studio.regions > n + 1 || document.getElementById('status').classList.contains('error'), nr, { timeout: 120000 });
   await sleep(200);
-  const backToFace = maxDiff(await readPreview(page), lookC);
+  const backToFace = maxDiff(await readPreview(page), lookF);
   check('…and back to the face only: the same look as before', backToFace.max === 0, `diff ${backToFace.max}`);
 
   // ---- zoom, pan, 100 % ----
@@ -1114,7 +1123,9 @@ async function main() {
     const lightPath = join(work, 'lighting.json');
     writeFileSync(lightPath, exported.lighting);
     const cliOut = join(work, 'cli.png');
-    execFileSync(bin, ['apply', astronaut, lightPath, '--intensity', '1', '--repair', 'off', '--face', '0', '-o', cliOut], { stdio: 'pipe', env: { ...process.env, RUST_BACKTRACE: '0' } });
+    // The shader has neither the highlights' re-rendering nor the bound at the face's folds yet
+    // (the studio's export turns both off): the command is told the same.
+    execFileSync(bin, ['apply', astronaut, lightPath, '--intensity', '1', '--repair', 'off', '--face', '0', '--highlights', 'scale', '--folds', 'off', '-o', cliOut], { stdio: 'pipe', env: { ...process.env, RUST_BACKTRACE: '0' } });
     const cliImg = await decodeInPage(page, readFileSync(cliOut));
     const d2 = maxDiff(shown, cliImg);
     check('shader preview = `relight apply` with the exported lighting file within 2/255', d2.max <= 2, `max diff ${d2.max}, ${d2.over} values over 2 (${d2.where})`);

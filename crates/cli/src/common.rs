@@ -80,6 +80,11 @@ pub struct OutputArgs {
     /// (multiplied by the diffuse ratio like the rest of the skin, the paper's eq. 13 as is).
     #[arg(long, value_enum, default_value_t = HighlightsArg::Relight, value_name = "MODE")]
     pub highlights: HighlightsArg,
+    /// The face's creases and folds (the lips' line, the nostrils' wings, where the mesh's
+    /// normals fold and the ratio spikes): bound (no brighter than the smooth surface around
+    /// them) or off (eq. 13 as is there; also off with --albedo-bound off).
+    #[arg(long, value_enum, default_value_t = FoldsArg::Bound, value_name = "MODE")]
+    pub folds: FoldsArg,
 }
 
 /// `--albedo-bound`: a quantile in (0, 1], or `off`.
@@ -124,6 +129,15 @@ pub enum HighlightsArg {
     Relight,
     /// Scale them by the diffuse ratio (eq. 13 as is).
     Scale,
+}
+
+/// `--folds`.
+#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+pub enum FoldsArg {
+    /// Bound the ratio at the face's creases and folds.
+    Bound,
+    /// Leave it as eq. 13 gives it.
+    Off,
 }
 
 /// `--repair`.
@@ -207,6 +221,7 @@ impl OutputArgs {
             repair: self.repair.into(),
             albedo_bound: self.albedo_bound.0,
             highlights: self.highlights == HighlightsArg::Relight,
+            folds: self.folds == FoldsArg::Bound,
             ..RelightOptions::default()
         }
     }

@@ -21,7 +21,7 @@ use relight::{
 };
 use serde::Serialize;
 
-use crate::common::{back_parser, region_parser, AlbedoBound, HighlightsArg, RepairArg};
+use crate::common::{back_parser, region_parser, AlbedoBound, FoldsArg, HighlightsArg, RepairArg};
 
 /// Flags of `relight batch`.
 #[derive(clap::Args)]
@@ -106,6 +106,9 @@ pub struct Args {
     /// The skin's specular highlights, as for the relighting commands.
     #[arg(long, value_enum, default_value_t = HighlightsArg::Relight, value_name = "MODE")]
     pub highlights: HighlightsArg,
+    /// The face's creases and folds, as for the relighting commands.
+    #[arg(long, value_enum, default_value_t = FoldsArg::Bound, value_name = "MODE")]
+    pub folds: FoldsArg,
     /// No progress bar.
     #[arg(long, short = 'q')]
     pub quiet: bool,
@@ -456,6 +459,7 @@ pub fn execute(args: &Args, relighter: &Relighter, cancel: &AtomicBool) -> anyho
         repair: args.repair.into(),
         albedo_bound: args.albedo_bound.0,
         highlights: args.highlights == HighlightsArg::Relight,
+        folds: args.folds == FoldsArg::Bound,
         ..RelightOptions::default()
     };
     let names = |v: &[PathBuf]| v.iter().map(|o| o.display().to_string()).collect();

@@ -13,7 +13,7 @@ use relight::{Relighter, RepairMode};
 use relight_bench::batch::{self, Corpus, Rates, Report, Round, Stages, WorkDir};
 
 use crate::cmd::batch as batch_cmd;
-use crate::common::{AlbedoBound, HighlightsArg, RepairArg};
+use crate::common::{AlbedoBound, FoldsArg, HighlightsArg, RepairArg};
 
 /// Flags of `relight bench batch`.
 #[derive(clap::Args)]
@@ -167,6 +167,7 @@ fn batch_pass(
         repair: args.repair,
         albedo_bound: AlbedoBound(Some(relight::MAX_ALBEDO_QUANTILE)),
         highlights: HighlightsArg::Relight,
+        folds: FoldsArg::Bound,
         quiet: true,
     };
     let summary = batch_cmd::execute(&bargs, relighter, &AtomicBool::new(false))?;
