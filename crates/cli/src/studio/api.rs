@@ -281,12 +281,18 @@ async fn resize(
         })
     })
     .await?;
-    if !app.store.replace(&id, next) {
+    replace_entry(&app, &id, next)
+}
+
+/// Puts `next` in the store in place of the open photo `id` and answers with the photo's JSON;
+/// not found when the photo was closed (evicted) meanwhile.
+fn replace_entry(app: &App, id: &str, next: Entry) -> ApiResult<Json<Value>> {
+    if !app.store.replace(id, next) {
         return Err(StudioError::NotFound(
             "this photo is no longer open: open it again".into(),
         ));
     }
-    Ok(Json(photo_json(&id, &*entry(&app, &id)?)))
+    Ok(Json(photo_json(id, &*entry(app, id)?)))
 }
 
 /// The open photo with the maps of another region around each face (the analysis reused: no
@@ -314,11 +320,7 @@ async fn region(
             })
         })
         .await?;
-        if !app.store.replace(&id, next) {
-            return Err(StudioError::NotFound(
-                "this photo is no longer open: open it again".into(),
-            ));
-        }
+        return replace_entry(&app, &id, next);
     }
     Ok(Json(photo_json(&id, &*entry(&app, &id)?)))
 }
