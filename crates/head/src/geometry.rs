@@ -217,6 +217,66 @@ pub fn head_geometry(
         .collect()
 }
 
+/// Where [`head_geometry`] reads the matte: per face, the bounding box of the box its head is
+/// looked for in and the mesh's window; `None` when it reads all of it ([`Extent::Person`]). The matte is needed only
+/// there ([`crate::matte::Matting::matte_within`]).
+pub fn matte_windows(
+    width: u32,
+    height: u32,
+    faces: &[(&Face, &FaceMaps)],
+    opts: &GeometryOptions,
+) -> Option<Vec<Window>> {
+    if opts.extent == Extent::Person {
+        return None;
+    }
+    let (w, h) = (width as usize, height as usize);
+    let mut wins = Vec::with_capacity(faces.len());
+    for (face, maps) in faces {
+        // The head's window is the bounding box of a part of this box and the mesh's window.
+        let mw = maps.window;
+        let mut b = [
+            mw.x0 as usize,
+            mw.y0 as usize,
+            (mw.x0 + mw.width) as usize,
+            (mw.y0 + mw.height) as usize,
+        ];
+        if let Some(fr) = frame(face) {
+            let s = search_box(&fr, w, h);
+            b = if mw.width == 0 || mw.height == 0 {
+                s
+            } else {
+                [
+                    b[0].min(s[0]),
+                    b[1].min(s[1]),
+                    b[2].max(s[2]),
+                    b[3].max(s[3]),
+                ]
+            };
+        }
+        let (x1, y1) = (b[2].min(w), b[3].min(h));
+        if x1 > b[0] && y1 > b[1] {
+            wins.push(Window {
+                x0: b[0] as u32,
+                y0: b[1] as u32,
+                width: (x1 - b[0]) as u32,
+                height: (y1 - b[1]) as u32,
+            });
+        }
+    }
+    Some(wins)
+}
+
+/// The box [x0, y0, x1, y1) a head is looked for in: 2.4 face heights around its centre,
+/// inside the photo.
+fn search_box(f: &Frame, w: usize, h: usize) -> [usize; 4] {
+    let half = 1.2 * f.len;
+    let x0 = ((f.centre[0] - half).floor().max(0.0) as usize).min(w);
+    let y0 = ((f.centre[1] - half).floor().max(0.0) as usize).min(h);
+    let x1 = ((f.centre[0] + half).ceil().max(0.0) as usize).min(w);
+    let y1 = ((f.centre[1] + half).ceil().max(0.0) as usize).min(h);
+    [x0, y0, x1, y1]
+}
+
 /// Per face, the bounding box [x0, y0, x1, y1) of the matte pixels nearest it.
 fn person_boxes(
     w: usize,
@@ -301,14 +361,10 @@ impl Ctx<'_> {
     }
 
     /// The head's window: the matte pixels of this head inside a box of 2.4 face heights around
-    /// the head centre, above the neck's cut, with the mesh's window.
+    /// the head centre ([`search_box`]), above the neck's cut, with the mesh's window.
     fn head_window(&self) -> Option<Window> {
         let f = &self.fr;
-        let half = 1.2 * f.len;
-        let x0 = (f.centre[0] - half).floor().max(0.0) as usize;
-        let y0 = (f.centre[1] - half).floor().max(0.0) as usize;
-        let x1 = ((f.centre[0] + half).ceil().max(0.0) as usize).min(self.w);
-        let y1 = ((f.centre[1] + half).ceil().max(0.0) as usize).min(self.h);
+        let [x0, y0, x1, y1] = search_box(f, self.w, self.h);
         let many = self.many();
         let mut b: Option<[usize; 4]> = None;
         if !self.matte.is_empty() {

@@ -12,4 +12,4 @@
 
 pub mod geometry;
 pub mod matte;
-pub use geometry::{head_geometry, Extent, GeometryOptions, HeadMaps, Surface};
+pub use geometry::{head_geometry, matte_windows, Extent, GeometryOptions, HeadMaps, Surface};

@@ -26,7 +26,9 @@ pub mod guided;
 use image::RgbImage;
 use tract_onnx::prelude::*;
 
-use guided::{apply_full, coefficients, downsample_area, resize_bilinear, Coefficients};
+use guided::{apply_full_spans, coefficients, downsample_area, resize_bilinear, Coefficients};
+use relight_face::Window;
+use std::sync::OnceLock;
 
 static GENERAL_ONNX: &[u8] = include_bytes!("../../../models/mediapipe/selfie_segmentation.onnx");
 static LANDSCAPE_ONNX: &[u8] =
@@ -174,11 +176,12 @@ fn load(model: MatteModel, bytes: &[u8]) -> Result<Plan, MatteError> {
         .map_err(err)
 }
 
-/// The two selfie segmentation models, loaded and optimized once; `Send + Sync`, so one
-/// `Matting` can serve several threads.
+/// The two selfie segmentation models, each loaded and optimized once, on the first photo that
+/// needs it (a portrait never pays for the landscape model); `Send + Sync`, so one `Matting` can
+/// serve several threads.
 pub struct Matting {
-    general: Plan,
-    landscape: Plan,
+    general: OnceLock<Result<Plan, MatteError>>,
+    landscape: OnceLock<Result<Plan, MatteError>>,
     params: MatteParams,
 }
 
@@ -191,23 +194,36 @@ impl std::fmt::Debug for Matting {
 }
 
 impl Matting {
-    /// Loads both embedded models with the default parameters.
+    /// The matte with the default parameters; each model is loaded when first needed
+    /// ([`Matting::load`] loads them now).
     pub fn new() -> Result<Self, MatteError> {
         Matting::with_params(MatteParams::default())
     }
 
-    /// Loads both embedded models with the given parameters.
+    /// The matte with the given parameters (checked here); models loaded when first needed.
     pub fn with_params(params: MatteParams) -> Result<Self, MatteError> {
         check_params(&params)?;
-        let (g, l) = rayon::join(
-            || load(MatteModel::General, GENERAL_ONNX),
-            || load(MatteModel::Landscape, LANDSCAPE_ONNX),
-        );
         Ok(Matting {
-            general: g?,
-            landscape: l?,
+            general: OnceLock::new(),
+            landscape: OnceLock::new(),
             params,
         })
+    }
+
+    /// Loads (parses and optimizes) `model` now, if not yet loaded: for a server that wants its
+    /// first request to find it ready.
+    pub fn load(&self, model: MatteModel) -> Result<(), MatteError> {
+        self.plan(model).map(|_| ())
+    }
+
+    fn plan(&self, model: MatteModel) -> Result<&Plan, MatteError> {
+        let (cell, bytes) = match model {
+            MatteModel::General => (&self.general, GENERAL_ONNX),
+            MatteModel::Landscape => (&self.landscape, LANDSCAPE_ONNX),
+        };
+        cell.get_or_init(|| load(model, bytes))
+            .as_ref()
+            .map_err(Clone::clone)
     }
 
     /// The parameters in use.
@@ -237,10 +253,7 @@ impl Matting {
                 got: input.len(),
             });
         }
-        let plan = match model {
-            MatteModel::General => &self.general,
-            MatteModel::Landscape => &self.landscape,
-        };
+        let plan = self.plan(model)?;
         let err = |e: TractError| MatteError::model(name, e);
         let t = Tensor::from_shape(&[1, h, w, 3], input).map_err(err)?;
         let out = plan.run(tvec!(t.into())).map_err(err)?;
@@ -270,6 +283,20 @@ impl Matting {
 
     /// The soft matte of the person at the photo's full resolution (module docs, steps 1–4).
     pub fn matte(&self, img: &RgbImage) -> Result<Matte, MatteError> {
+        self.matte_within(img, None)
+    }
+
+    /// [`Matting::matte`] evaluated at full resolution only inside `within` (windows of the
+    /// photo; `None` is the whole photo), 0 elsewhere: the model and the guided filter's
+    /// coefficients still see the whole photo, so inside the windows every value is bit for bit
+    /// the whole matte's. A whole-head relight reads the matte only around each head
+    /// (`relight_head::geometry::matte_windows`), and the last, full-resolution step is most of
+    /// a large photo's matting time.
+    pub fn matte_within(
+        &self,
+        img: &RgbImage,
+        within: Option<&[Window]>,
+    ) -> Result<Matte, MatteError> {
         check_image(img)?;
         let (w, h) = (img.width() as usize, img.height() as usize);
         let model = self.model_for(img.width(), img.height());
@@ -281,13 +308,35 @@ impl Matting {
         let p = resize_bilinear(&prob, mw, mh, ww, wh);
         let r = ((self.params.radius * ww.max(wh) as f32).round() as usize).max(1);
         let c: Coefficients = coefficients(&guide, &p, ww, wh, r, self.params.eps);
+        let alpha = match within {
+            None => apply_full_spans(&c, img, |_| Some((0, w))),
+            Some(wins) => apply_full_spans(&c, img, |y| row_span(wins, y)),
+        };
         Ok(Matte {
             width: img.width(),
             height: img.height(),
-            alpha: apply_full(&c, img),
+            alpha,
             model,
         })
     }
+}
+
+/// The pixels of row `y` that any of `wins` covers, as one span from the leftmost to the
+/// rightmost (windows that share a row are usually one head's, side by side).
+fn row_span(wins: &[Window], y: usize) -> Option<(usize, usize)> {
+    let mut span: Option<(usize, usize)> = None;
+    for win in wins {
+        let (y0, x0) = (win.y0 as usize, win.x0 as usize);
+        if win.width == 0 || y < y0 || y >= y0 + win.height as usize {
+            continue;
+        }
+        let (a, b) = (x0, x0 + win.width as usize);
+        span = Some(match span {
+            Some((s0, s1)) => (s0.min(a), s1.max(b)),
+            None => (a, b),
+        });
+    }
+    span
 }
 
 fn check_params(p: &MatteParams) -> Result<(), MatteError> {

@@ -263,3 +263,70 @@ fn write_overlays_when_asked() {
             .unwrap();
     }
 }
+
+/// A whole-head relight evaluates the matte at full resolution only where the heads' geometry
+/// reads it (`matte_windows`): there it must be the whole matte bit for bit, and the head
+/// geometry built from it identical to the one built from the whole matte. A photo with several
+/// faces (32bit.png) and one with one (astronaut.png).
+#[test]
+fn the_matte_within_the_heads_windows_gives_the_same_heads() {
+    use relight_face::raster::{rasterize, RasterOptions};
+    use relight_head::{head_geometry, matte_windows, GeometryOptions};
+    let ast = open(&relight_testdata::repo("data/astronaut.png"));
+    // Two heads: the astronaut twice, side by side.
+    let mut two = RgbImage::new(2 * ast.width(), ast.height());
+    image::imageops::replace(&mut two, &ast, 0, 0);
+    image::imageops::replace(&mut two, &ast, i64::from(ast.width()), 0);
+    let mut photos = vec![
+        ("astronaut.png".to_string(), ast),
+        ("two astronauts".into(), two),
+    ];
+    for name in ["32bit.png", "biden.jpg"] {
+        if let Some(p) = relight_testdata::face_photo(name) {
+            photos.push((name.to_string(), open(&p)));
+        }
+    }
+    let finder = relight_face::FaceFinder::new().unwrap();
+    for (name, img) in photos {
+        let (w, h) = img.dimensions();
+        let faces = finder.find_faces(&img).unwrap();
+        assert!(!faces.is_empty(), "{name}: no face");
+        let maps: Vec<_> = faces
+            .iter()
+            .map(|f| rasterize(f, w, h, &RasterOptions::default()))
+            .collect();
+        let pairs: Vec<_> = faces.iter().zip(&maps).collect();
+        let opts = GeometryOptions::default();
+        let wins = matte_windows(w, h, &pairs, &opts).expect("head extent: windows");
+        assert_eq!(wins.len(), faces.len());
+        let whole = matting().matte(&img).unwrap();
+        let within = matting().matte_within(&img, Some(&wins)).unwrap();
+        let inside = |x: u32, y: u32| {
+            wins.iter()
+                .any(|v| x >= v.x0 && x < v.x0 + v.width && y >= v.y0 && y < v.y0 + v.height)
+        };
+        let mut covered = 0usize;
+        for y in 0..h {
+            for x in 0..w {
+                let (a, b) = (whole.at(x, y), within.at(x, y));
+                if inside(x, y) {
+                    covered += 1;
+                    assert_eq!(a.to_bits(), b.to_bits(), "{name}: ({x}, {y})");
+                }
+            }
+        }
+        assert!(covered > 0);
+        let a = head_geometry(w, h, &whole.alpha, &pairs, &opts);
+        let b = head_geometry(w, h, &within.alpha, &pairs, &opts);
+        for (i, (a, b)) in a.iter().zip(&b).enumerate() {
+            assert_eq!(a.window, b.window, "{name} head {i}");
+            assert!(a.normals == b.normals && a.weight == b.weight && a.depth == b.depth);
+            assert!(a.weight.iter().any(|&v| v > 0.5), "head {i} is empty");
+        }
+        eprintln!(
+            "{name}: {} faces, matte evaluated on {:.0} % of the photo",
+            faces.len(),
+            100.0 * covered as f64 / (w as f64 * h as f64)
+        );
+    }
+}

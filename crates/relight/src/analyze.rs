@@ -10,7 +10,7 @@ use relight_envmap::{BackMode, Estimate, EstimateOptions};
 use relight_face::{Face, FaceFinder, FaceMaps, ModelLoading, Region, Window};
 use relight_head::matte::composite::foreground_weight;
 use relight_head::matte::{MatteError, Matting};
-use relight_head::{head_geometry, Extent, GeometryOptions, HeadMaps};
+use relight_head::{head_geometry, matte_windows, Extent, GeometryOptions, HeadMaps};
 
 use crate::{Error, LinearImage, LoadedPhoto, Result};
 
@@ -376,7 +376,6 @@ impl Relighter {
         if region == RelightRegion::Face {
             return Ok(());
         }
-        let matte = self.matting()?.matte(&photo.photo.rgb8())?;
         let (w, h) = (photo.photo.width(), photo.photo.height());
         let pairs: Vec<(&Face, &FaceMaps)> = faces.iter().map(|f| (&f.face, &f.maps)).collect();
         let opts = GeometryOptions {
@@ -387,6 +386,11 @@ impl Relighter {
             },
             ..GeometryOptions::default()
         };
+        // The matte at full resolution only where the heads' geometry reads it.
+        let within = matte_windows(w, h, &pairs, &opts);
+        let matte = self
+            .matting()?
+            .matte_within(&photo.photo.rgb8(), within.as_deref())?;
         let heads = head_geometry(w, h, &matte.alpha, &pairs, &opts);
         for (f, head) in faces.iter_mut().zip(heads) {
             if head.window.width == 0 || head.window.height == 0 {
@@ -396,9 +400,7 @@ impl Relighter {
             let pixels = window_pixels(&photo.linear, &maps);
             let (ww, wh) = (maps.window.width as usize, maps.window.height as usize);
             let radius = (ww.max(wh) / 64).max(4);
-            if std::env::var("NO_FG").is_err() {
-                foreground_weight(&pixels, &mut maps.mask, ww, wh, radius);
-            }
+            foreground_weight(&pixels, &mut maps.mask, ww, wh, radius);
             f.region_maps = Some(maps);
         }
         Ok(())

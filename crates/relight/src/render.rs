@@ -264,33 +264,30 @@ fn relight_face(
         .zip(&ratio)
         .map(|(p, r)| [p[0] * r[0], p[1] * r[1], p[2] * r[2]])
         .collect();
-    let shading: Vec<[f32; 3]> = maps.normals.iter().map(|&n| old.eval(n)).collect();
+    // The §5.1 repair acts on the face's skin only, and a head's maps carry the face's labels
+    // in the face's window only: over a head it runs on that part of the window, as it does
+    // when the face alone is relit (the same window, so the same pyramid), not on the whole
+    // head's, which costs 5× as much at 12 MP.
+    let sub = if a.region_maps.is_some() {
+        Sub::face_in(win, a.maps.window)
+    } else {
+        Sub::whole(w, h)
+    };
+    let normals = sub.take(&maps.normals);
+    let shading: Vec<[f32; 3]> = normals.iter().map(|&n| old.eval(n)).collect();
     // The new map at each pixel: the repair synthesizes albedo × E′ where the ratio has no
     // information (E′/E with E near zero would give black or noise there).
-    let new_shading: Vec<[f32; 3]> = maps
-        .normals
+    let new_shading: Vec<[f32; 3]> = normals
         .iter()
         .map(|&n| job.target.eval(n).map(|v| v.max(0.0)))
         .collect();
-    // The estimate's robust weights lined up with the region's window (0 off the face).
-    let weights = match &a.region_maps {
-        Some(r) => std::borrow::Cow::Owned(crate::analyze::paste_into(
-            &a.estimate.weights,
-            a.maps.window,
-            r.window,
-        )),
-        None => std::borrow::Cow::Borrowed(&a.estimate.weights),
-    };
+    // The estimate's robust weights lined up with the repair's window (0 off the face).
+    let weights = crate::analyze::paste_into(&a.estimate.weights, a.maps.window, sub.window(win));
     let outcome = {
+        let (original, relit_in, ratio) = (sub.take(&original), sub.take(&relit), sub.take(&ratio));
+        let (mask, region) = (sub.take(&maps.mask), sub.take(&maps.region));
         let input = relight_repair::RepairInput::new(
-            w,
-            h,
-            &original,
-            &relit,
-            &ratio,
-            &shading,
-            &maps.mask,
-            &maps.region,
+            sub.w, sub.h, &original, &relit_in, &ratio, &shading, &mask, &region,
         )
         .with_robust_weights(&weights)
         .with_new_shading(&new_shading)
@@ -303,7 +300,9 @@ fn relight_face(
             &opts.auto_rule,
         )?
     };
-    outcome.repaired.apply(&mut relit);
+    for p in &outcome.repaired.pixels {
+        relit[sub.idx(p.index)] = p.value;
+    }
     // Blend through the soft mask: I + m (I′ − I); m ≤ 0 leaves the pixel bit for bit.
     for row in 0..h {
         let y = win.y0 as usize + row;
@@ -321,13 +320,23 @@ fn relight_face(
         }
     }
     let r = outcome.report;
+    // The outliers in the relit window, as the report promises.
+    let outliers = outcome.outliers.map(|mut m| {
+        if !sub.whole {
+            let from = sub.window(win);
+            m.channels = crate::analyze::paste_into(&m.channels, from, win);
+            m.causes = crate::analyze::paste_into(&m.causes, from, win);
+            (m.width, m.height) = (w, h);
+        }
+        m
+    });
     Ok(RelitFace {
         index: a.index,
         outlier_share: r.outlier_share,
         repaired: r.applied,
         repaired_pixels: r.repaired_pixels,
         repair: r,
-        outliers: outcome.outliers,
+        outliers,
         window: win,
     })
 }
@@ -346,18 +355,12 @@ fn bound_folds(
 ) -> Result<()> {
     use crate::Region;
     let (rw, fw) = (maps.window, a.maps.window);
-    // The face's window within the region's (it lies inside: the region's window contains it).
-    let x0 = fw.x0.saturating_sub(rw.x0).min(rw.width) as usize;
-    let y0 = fw.y0.saturating_sub(rw.y0).min(rw.height) as usize;
-    let w = (fw.width as usize).min(rw.width as usize - x0);
-    let h = (fw.height as usize).min(rw.height as usize - y0);
-    let stride = rw.width as usize;
-    let idx = |i: usize| (y0 + i / w) * stride + x0 + i % w;
-    let n = w * h;
-    let mut sub: Vec<[f32; 3]> = (0..n).map(|i| ratio[idx(i)]).collect();
-    let orig: Vec<[f32; 3]> = (0..n).map(|i| original[idx(i)]).collect();
-    let normals: Vec<[f32; 3]> = (0..n).map(|i| maps.normals[idx(i)]).collect();
-    let region: Vec<u8> = (0..n).map(|i| maps.region[idx(i)]).collect();
+    let sub = Sub::face_in(rw, fw);
+    let (w, h) = (sub.w, sub.h);
+    let mut part = sub.take(ratio).into_owned();
+    let orig = sub.take(original);
+    let normals = sub.take(&maps.normals);
+    let region = sub.take(&maps.region);
     let is = |set: &[Region]| -> Vec<bool> {
         region
             .iter()
@@ -367,7 +370,7 @@ fn bound_folds(
     // Creases of the face: its skin, lips, nostrils and brows (the eyes keep their ratio).
     let face = is(&[Region::Skin, Region::Lips, Region::Nostrils, Region::Brows]);
     let side = fw.width.max(fw.height) as usize;
-    relight_ratio::bound_creases(&mut sub, &orig, &face, w, h, (side / 100).max(3));
+    relight_ratio::bound_creases(&mut part, &orig, &face, w, h, (side / 100).max(3));
     let feature = is(&[Region::Lips, Region::Nostrils]);
     let skin = is(&[Region::Skin]);
     let features = relight_ratio::Features {
@@ -378,17 +381,96 @@ fn bound_folds(
     };
     let ratio_of = relight_ratio::Ratio::new(old, new, &opts.ratio)?;
     relight_ratio::bound_features(
-        &mut sub,
+        &mut part,
         &orig,
         &features,
         &ratio_of,
         (w, h),
         (side / 20).max(6),
     );
-    for (i, r) in sub.into_iter().enumerate() {
-        ratio[idx(i)] = r;
-    }
+    sub.put(&part, ratio);
     Ok(())
+}
+
+/// A rectangle of a region's window (row-major): the face's part of a head's maps.
+#[derive(Clone, Copy, Debug)]
+struct Sub {
+    x0: usize,
+    y0: usize,
+    w: usize,
+    h: usize,
+    /// The region window's width.
+    stride: usize,
+    /// Whether it is the whole window (then [`Sub::take`] borrows).
+    whole: bool,
+}
+
+impl Sub {
+    /// All of a `w × h` window.
+    fn whole(w: usize, h: usize) -> Sub {
+        Sub {
+            x0: 0,
+            y0: 0,
+            w,
+            h,
+            stride: w,
+            whole: true,
+        }
+    }
+
+    /// The face's window `fw` within the region's `rw` (which contains it).
+    fn face_in(rw: Window, fw: Window) -> Sub {
+        let x0 = fw.x0.saturating_sub(rw.x0).min(rw.width) as usize;
+        let y0 = fw.y0.saturating_sub(rw.y0).min(rw.height) as usize;
+        let w = (fw.width as usize).min(rw.width as usize - x0);
+        let h = (fw.height as usize).min(rw.height as usize - y0);
+        let stride = rw.width as usize;
+        Sub {
+            x0,
+            y0,
+            w,
+            h,
+            stride,
+            whole: x0 == 0 && y0 == 0 && w == stride && h == rw.height as usize,
+        }
+    }
+
+    /// Index in the region's window of index `i` of this rectangle.
+    #[inline]
+    fn idx(&self, i: usize) -> usize {
+        (self.y0 + i / self.w) * self.stride + self.x0 + i % self.w
+    }
+
+    /// This rectangle of a map of the region's window.
+    fn take<'a, T: Copy>(&self, v: &'a [T]) -> std::borrow::Cow<'a, [T]> {
+        if self.whole {
+            return std::borrow::Cow::Borrowed(v);
+        }
+        let mut out = Vec::with_capacity(self.w * self.h);
+        for y in self.y0..self.y0 + self.h {
+            let row = y * self.stride + self.x0;
+            out.extend_from_slice(&v[row..row + self.w]);
+        }
+        std::borrow::Cow::Owned(out)
+    }
+
+    /// Writes `part` (this rectangle's values) back into `v`.
+    fn put<T: Copy>(&self, part: &[T], v: &mut [T]) {
+        for (r, y) in (self.y0..self.y0 + self.h).enumerate() {
+            let row = y * self.stride + self.x0;
+            v[row..row + self.w].copy_from_slice(&part[r * self.w..(r + 1) * self.w]);
+        }
+    }
+
+    /// This rectangle in the photo, for a region window `rw`.
+    fn window(&self, rw: Window) -> Window {
+        Window {
+            x0: rw.x0 + self.x0 as u32,
+            y0: rw.y0 + self.y0 as u32,
+            width: self.w as u32,
+            height: self.h as u32,
+        }
+    }
 }
 
 /// Whether the albedo bound ([`relight_ratio::bound_ratio`]) applies to a pixel of region `r`:

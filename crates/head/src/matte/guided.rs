@@ -209,16 +209,35 @@ pub fn resize_bilinear(src: &[f32], sw: usize, sh: usize, dw: usize, dh: usize) 
 /// The last, full-resolution step: q = ā·I + b̄ with ā, b̄ upsampled bilinearly from the working
 /// resolution to the photo's, clamped to [0, 1]. Rows run in parallel (rayon).
 pub fn apply_full(c: &Coefficients, photo: &RgbImage) -> Vec<f32> {
+    let w = photo.width() as usize;
+    apply_full_spans(c, photo, |_| Some((0, w)))
+}
+
+/// [`apply_full`] only inside the row spans `span(y) = Some((x0, x1))` (pixels x0..x1 of row y);
+/// every other pixel is 0. Inside a span each value is bit for bit [`apply_full`]'s.
+pub fn apply_full_spans(
+    c: &Coefficients,
+    photo: &RgbImage,
+    span: impl Fn(usize) -> Option<(usize, usize)> + Sync,
+) -> Vec<f32> {
     let (w, h) = (photo.width() as usize, photo.height() as usize);
     let tx = bilinear_taps(c.width, w);
     let ty = bilinear_taps(c.height, h);
     let cw = c.width;
+    // Zeroed by the allocator: the pages of rows outside every span are never touched.
     let mut out = vec![0.0f32; w * h];
     let raw = photo.as_raw();
     const K: f32 = 1.0 / 255.0;
     out.par_chunks_mut(w.max(1)).enumerate().for_each_init(
         || vec![0.0f32; 4 * cw],
         |rows, (y, orow)| {
+            let Some((sx0, sx1)) = span(y) else {
+                return;
+            };
+            let (sx0, sx1) = (sx0.min(w), sx1.min(w));
+            if sx0 >= sx1 {
+                return;
+            }
             let (y0, y1, wy) = ty[y];
             // vertical interpolation of the four coefficient planes, interleaved [ar ag ab b]
             let planes = [&c.a[0], &c.a[1], &c.a[2], &c.b];
@@ -229,7 +248,7 @@ pub fn apply_full(c: &Coefficients, photo: &RgbImage) -> Vec<f32> {
                 }
             }
             let prow = &raw[3 * y * w..3 * (y + 1) * w];
-            for (x, o) in orow.iter_mut().enumerate() {
+            for x in sx0..sx1 {
                 let (x0, x1, wx) = tx[x];
                 let c0 = &rows[4 * x0..4 * x0 + 4];
                 let c1 = &rows[4 * x1..4 * x1 + 4];
@@ -239,7 +258,7 @@ pub fn apply_full(c: &Coefficients, photo: &RgbImage) -> Vec<f32> {
                 let ab = c0[2] + wx * (c1[2] - c0[2]);
                 let b = c0[3] + wx * (c1[3] - c0[3]);
                 let q = (ar * px[0] as f32 + ag * px[1] as f32 + ab * px[2] as f32) * K + b;
-                *o = q.clamp(0.0, 1.0);
+                orow[x] = q.clamp(0.0, 1.0);
             }
         },
     );
