@@ -94,12 +94,12 @@ pub struct HeadMaps {
     /// Where in the photo these maps lie.
     pub window: Window,
     /// Unit normals in the camera frame (x right, y up, z toward the viewer), at every pixel of
-    /// the window (meaningful where `weight` > 0).
+    /// the window (meaningful where `weight` > 0; [0, 0, 1] on the background, weight 0).
     pub normals: Vec<[f32; 3]>,
     /// How much of the pixel belongs to this head, in [0, 1]: the matte at the silhouette, 1
     /// inside, falling below the neck (for [`Extent::Head`]); never below the face mask.
     pub weight: Vec<f32>,
-    /// Depth in pixels (smaller is closer, the mesh's scale and offset).
+    /// Depth in pixels (smaller is closer, the mesh's scale and offset; 0 on the background).
     pub depth: Vec<f32>,
 }
 
@@ -368,18 +368,21 @@ impl Ctx<'_> {
         let many = self.many();
         let mut b: Option<[usize; 4]> = None;
         if !self.matte.is_empty() {
+            let of_head = |x: usize, y: usize| {
+                self.alpha(x, y, many) > 0.0
+                    && neck_factor(f, self.opts, x as f32 + 0.5, y as f32 + 0.5) > 0.0
+            };
             for y in y0..y1 {
-                for x in x0..x1 {
-                    if self.alpha(x, y, many) > 0.0
-                        && neck_factor(f, self.opts, x as f32 + 0.5, y as f32 + 0.5) > 0.0
-                    {
-                        let b = b.get_or_insert([x, y, x + 1, y + 1]);
-                        b[0] = b[0].min(x);
-                        b[1] = b[1].min(y);
-                        b[2] = b[2].max(x + 1);
-                        b[3] = b[3].max(y + 1);
-                    }
-                }
+                // Only the row's first and last pixel of the head can widen the box.
+                let Some(l) = (x0..x1).find(|&x| of_head(x, y)) else {
+                    continue;
+                };
+                let r = (l..x1).rev().find(|&x| of_head(x, y)).unwrap_or(l);
+                let b = b.get_or_insert([l, y, r + 1, y + 1]);
+                b[0] = b[0].min(l);
+                b[1] = b[1].min(y);
+                b[2] = b[2].max(r + 1);
+                b[3] = b[3].max(y + 1);
             }
         }
         self.union_mesh(b)
@@ -457,12 +460,34 @@ impl Ctx<'_> {
         let mut mdepth = vec![0.0f32; nc];
         for y in 0..wh {
             let cy = y / cs;
-            for x in 0..ww {
-                let c = cy * gw + x / cs;
-                count[c] += 1;
-                alpha[c] += self.alpha(ox + x, oy + y, many);
-                if mesh_ok {
-                    if let Some((n, d, _)) = self.mesh_at(ox + x, oy + y) {
+            let py = oy + y;
+            let (crow, arow) = (
+                &mut count[cy * gw..(cy + 1) * gw],
+                &mut alpha[cy * gw..(cy + 1) * gw],
+            );
+            for (x, (cnt, a)) in (0..ww)
+                .step_by(cs)
+                .zip(crow.iter_mut().zip(arow.iter_mut()))
+            {
+                let x1 = (x + cs).min(ww);
+                *cnt += (x1 - x) as u32;
+                if !self.matte.is_empty() {
+                    *a += (ox + x..ox + x1)
+                        .map(|px| self.alpha(px, py, many))
+                        .sum::<f32>();
+                }
+            }
+        }
+        if mesh_ok {
+            // The mesh's cells: only its window's pixels can be on it.
+            let mw = self.maps.window;
+            let (mx0, my0) = (mw.x0 as usize, mw.y0 as usize);
+            let (mx1, my1) = (mx0 + mw.width as usize, my0 + mw.height as usize);
+            for py in my0.max(oy)..my1.min(oy + wh) {
+                let cy = (py - oy) / cs;
+                for px in mx0.max(ox)..mx1.min(ox + ww) {
+                    if let Some((n, d, _)) = self.mesh_at(px, py) {
+                        let c = cy * gw + (px - ox) / cs;
                         mcount[c] += 1;
                         for k in 0..3 {
                             mnormal[c][k] += n[k];
@@ -660,39 +685,37 @@ impl Ctx<'_> {
             .zip(weight.par_chunks_mut(ww))
             .zip(depth.par_chunks_mut(ww))
             .enumerate()
-            .for_each(|(y, ((nrow, wrow), drow))| {
-                let (y0, y1, fy) = lerp_index(y, cs, gh);
-                let py = oy + y;
-                let neck_row = opts.extent == Extent::Head;
-                for x in 0..ww {
-                    let (x0, x1, fx) = xw[x];
-                    let px = ox + x;
-                    let q = interp(&nodes, gw, x0, x1, y0, y1, fx, fy);
-                    let gp = q.g.max(0.0);
-                    let r = gp.sqrt();
-                    let t = 2.0 * r;
-                    let mut nv = [-(t * q.ax + s * q.gx), t * q.ay + s * q.gy, t];
-                    let len2 = nv[0] * nv[0] + nv[1] * nv[1] + nv[2] * nv[2];
-                    if len2 > 1e-20 {
-                        let inv = len2.sqrt().recip();
-                        nv = nv.map(|v| v * inv);
-                    } else {
-                        // Far outside: point away from the head's centre, in the image plane.
-                        let (dx, dy) = (px as f32 + 0.5 - ccx, -(py as f32 + 0.5 - ccy));
-                        let l = (dx * dx + dy * dy).sqrt().max(1e-6);
-                        nv = [dx / l, dy / l, 0.0];
+            .for_each_init(
+                || vec![Node::default(); gw],
+                |row, (y, ((nrow, wrow), drow))| {
+                    // Bilinear: between the two rows of nodes first, then along the row.
+                    let (y0, y1, fy) = lerp_index(y, cs, gh);
+                    for (gx, r) in row.iter_mut().enumerate() {
+                        *r = lerp(&nodes[y0 * gw + gx], &nodes[y1 * gw + gx], fy);
                     }
-                    let mut dv = -(l + s * r + q.d);
-                    let mut wv = self.alpha(px, py, many);
-                    if neck_row && wv > 0.0 {
-                        wv *= neck_factor(&self.fr, opts, px as f32 + 0.5, py as f32 + 0.5);
-                    }
-                    if mesh_ok {
-                        if let Some((m, md, k)) = self.mesh_at(px, py) {
-                            if k >= 1.0 {
-                                nv = m;
-                                dv = md;
-                            } else if k > 0.0 {
+                    let py = oy + y;
+                    let neck_row = opts.extent == Extent::Head;
+                    for x in 0..ww {
+                        let px = ox + x;
+                        let mut wv = self.alpha(px, py, many);
+                        if neck_row && wv > 0.0 {
+                            wv *= neck_factor(&self.fr, opts, px as f32 + 0.5, py as f32 + 0.5);
+                        }
+                        let mesh = if mesh_ok { self.mesh_at(px, py) } else { None };
+                        // The mesh's core is the mesh's; the background is nobody's (weight 0:
+                        // the normals' default, no surface evaluated).
+                        let (nv, dv) = match mesh {
+                            Some((m, md, k)) if k >= 1.0 => (m, md),
+                            None if wv <= 0.0 => ([0.0, 0.0, 1.0], 0.0),
+                            _ => {
+                                let (x0, x1, fx) = xw[x];
+                                let q = lerp(&row[x0], &row[x1], fx);
+                                surface(&q, l, s, [px as f32 + 0.5 - ccx, py as f32 + 0.5 - ccy])
+                            }
+                        };
+                        let (mut nv, mut dv) = (nv, dv);
+                        if let Some((m, md, k)) = mesh {
+                            if k > 0.0 && k < 1.0 {
                                 let b = [0, 1, 2].map(|i| k * m[i] + (1.0 - k) * nv[i]);
                                 let bl = (b[0] * b[0] + b[1] * b[1] + b[2] * b[2]).sqrt();
                                 if bl > 1e-6 {
@@ -715,12 +738,12 @@ impl Ctx<'_> {
                                 wv.max(k)
                             };
                         }
+                        nrow[x] = nv;
+                        wrow[x] = wv.clamp(0.0, 1.0);
+                        drow[x] = dv;
                     }
-                    nrow[x] = nv;
-                    wrow[x] = wv.clamp(0.0, 1.0);
-                    drow[x] = dv;
-                }
-            });
+                },
+            );
         HeadMaps {
             window: win,
             normals,
@@ -847,37 +870,36 @@ fn lerp_index(p: usize, cs: usize, n: usize) -> (usize, usize, f32) {
     (i0, i1, u - i0 as f32)
 }
 
-#[allow(clippy::too_many_arguments)]
+/// The inflated surface's unit normal and depth from the interpolated fields `q` (h = l + s√g
+/// plus the extended residuals); `off` is the pixel's offset from the head's centre, for the
+/// normal far outside (in the image plane, away from the centre).
 #[inline]
-fn interp(
-    nodes: &[Node],
-    gw: usize,
-    x0: usize,
-    x1: usize,
-    y0: usize,
-    y1: usize,
-    fx: f32,
-    fy: f32,
-) -> Node {
-    let (a, b, c, d) = (
-        nodes[y0 * gw + x0],
-        nodes[y0 * gw + x1],
-        nodes[y1 * gw + x0],
-        nodes[y1 * gw + x1],
-    );
-    let (w00, w01, w10, w11) = (
-        (1.0 - fx) * (1.0 - fy),
-        fx * (1.0 - fy),
-        (1.0 - fx) * fy,
-        fx * fy,
-    );
-    let m = |f: fn(&Node) -> f32| w00 * f(&a) + w01 * f(&b) + w10 * f(&c) + w11 * f(&d);
+fn surface(q: &Node, l: f32, s: f32, off: [f32; 2]) -> ([f32; 3], f32) {
+    let r = q.g.max(0.0).sqrt();
+    let t = 2.0 * r;
+    let mut nv = [-(t * q.ax + s * q.gx), t * q.ay + s * q.gy, t];
+    let len2 = nv[0] * nv[0] + nv[1] * nv[1] + nv[2] * nv[2];
+    if len2 > 1e-20 {
+        let inv = len2.sqrt().recip();
+        nv = nv.map(|v| v * inv);
+    } else {
+        let (dx, dy) = (off[0], -off[1]);
+        let d = (dx * dx + dy * dy).sqrt().max(1e-6);
+        nv = [dx / d, dy / d, 0.0];
+    }
+    (nv, -(l + s * r + q.d))
+}
+
+/// a + t (b − a), field by field.
+#[inline]
+fn lerp(a: &Node, b: &Node, t: f32) -> Node {
+    let m = |u: f32, v: f32| u + t * (v - u);
     Node {
-        g: m(|n| n.g),
-        gx: m(|n| n.gx),
-        gy: m(|n| n.gy),
-        ax: m(|n| n.ax),
-        ay: m(|n| n.ay),
-        d: m(|n| n.d),
+        g: m(a.g, b.g),
+        gx: m(a.gx, b.gx),
+        gy: m(a.gy, b.gy),
+        ax: m(a.ax, b.ax),
+        ay: m(a.ay, b.ay),
+        d: m(a.d, b.d),
     }
 }
