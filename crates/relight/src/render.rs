@@ -259,11 +259,6 @@ fn relight_face(
             window: win,
         });
     }
-    let mut relit: Vec<[f32; 3]> = original
-        .iter()
-        .zip(&ratio)
-        .map(|(p, r)| [p[0] * r[0], p[1] * r[1], p[2] * r[2]])
-        .collect();
     // The §5.1 repair acts on the face's skin only, and a head's maps carry the face's labels
     // in the face's window only: over a head it runs on that part of the window, as it does
     // when the face alone is relit (the same window, so the same pyramid), not on the whole
@@ -283,11 +278,24 @@ fn relight_face(
         .collect();
     // The estimate's robust weights lined up with the repair's window (0 off the face).
     let weights = crate::analyze::paste_into(&a.estimate.weights, a.maps.window, sub.window(win));
+    // I′ = I · ratio over the repair's window (the rest of a head's is made as it is blended).
+    let (sub_original, sub_ratio) = (sub.take(&original), sub.take(&ratio));
+    let mut relit: Vec<[f32; 3]> = sub_original
+        .iter()
+        .zip(sub_ratio.iter())
+        .map(|(p, r)| [p[0] * r[0], p[1] * r[1], p[2] * r[2]])
+        .collect();
     let outcome = {
-        let (original, relit_in, ratio) = (sub.take(&original), sub.take(&relit), sub.take(&ratio));
         let (mask, region) = (sub.take(&maps.mask), sub.take(&maps.region));
         let input = relight_repair::RepairInput::new(
-            sub.w, sub.h, &original, &relit_in, &ratio, &shading, &mask, &region,
+            sub.w,
+            sub.h,
+            &sub_original,
+            &relit,
+            &sub_ratio,
+            &shading,
+            &mask,
+            &region,
         )
         .with_robust_weights(&weights)
         .with_new_shading(&new_shading)
@@ -300,22 +308,31 @@ fn relight_face(
             &opts.auto_rule,
         )?
     };
-    for p in &outcome.repaired.pixels {
-        relit[sub.idx(p.index)] = p.value;
-    }
+    drop((sub_original, sub_ratio));
+    outcome.repaired.apply(&mut relit);
     // Blend through the soft mask: I + m (I′ − I); m ≤ 0 leaves the pixel bit for bit.
     for row in 0..h {
         let y = win.y0 as usize + row;
         for col in 0..w {
             let i = row * w + col;
             let m = maps.mask[i];
-            if m <= 0.0 || !relit[i].iter().all(|v| v.is_finite()) {
+            if m <= 0.0 {
+                continue;
+            }
+            let v = match sub.local(col, row) {
+                Some(k) => relit[k],
+                None => {
+                    let (p, r) = (original[i], ratio[i]);
+                    [p[0] * r[0], p[1] * r[1], p[2] * r[2]]
+                }
+            };
+            if !v.iter().all(|v| v.is_finite()) {
                 continue;
             }
             let m = m.min(1.0);
             let px = &mut image.data[y * stride + win.x0 as usize + col];
             for ch in 0..3 {
-                px[ch] += m * (relit[i][ch] - px[ch]);
+                px[ch] += m * (v[ch] - px[ch]);
             }
         }
     }
@@ -435,10 +452,11 @@ impl Sub {
         }
     }
 
-    /// Index in the region's window of index `i` of this rectangle.
+    /// Index in this rectangle of pixel (x, y) of the region's window, if it lies inside.
     #[inline]
-    fn idx(&self, i: usize) -> usize {
-        (self.y0 + i / self.w) * self.stride + self.x0 + i % self.w
+    fn local(&self, x: usize, y: usize) -> Option<usize> {
+        let (lx, ly) = (x.wrapping_sub(self.x0), y.wrapping_sub(self.y0));
+        (lx < self.w && ly < self.h).then(|| ly * self.w + lx)
     }
 
     /// This rectangle of a map of the region's window.
