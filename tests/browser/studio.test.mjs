@@ -606,6 +606,31 @@ async function lightOnPhoto(page, { info, bbox, halves }) {
   const d = maxDiff(look2, exp);
   check('after a drag on the photo the export equals the preview within 2/255', d.max <= 2, `max diff ${d.max}, ${d.over} values over 2 (${d.where})`);
   studioLog.photoDragExport = d.max;
+  // The photo's highlights: the shader re-renders them for the new light as the export does
+  // (crates/ratio's relight_highlights). Over the face's highlight pixels the preview is the
+  // export, and differs from an export that scales them by the diffuse ratio.
+  const hl = await page.evaluate(async (id) => {
+    const token = document.querySelector('meta[name="relight-token"]').content;
+    const res = await fetch(`/api/photo/${id}/face/0/maps`, { headers: { 'x-relight-token': token } });
+    const a = new Float32Array(await res.arrayBuffer());
+    const w = Number(res.headers.get('x-width')), h = Number(res.headers.get('x-height'));
+    const c = w * h, at = [];
+    for (let i = 0; i < c; i++) if (a[5 * c + i] > 0 && a[4 * i + 3] >= 1) at.push(i);
+    return { w, at };
+  }, info.id);
+  const win = info.faces[0].window;
+  const expScaled = await exportRgba(page, info.id, [{ face: 0, sh }], { highlights: 'scale' });
+  let onHl = 0, offHl = 0;
+  for (const i of hl.at) {
+    const p = 4 * ((win[1] + Math.floor(i / hl.w)) * look2.width + win[0] + (i % hl.w));
+    for (let ch = 0; ch < 3; ch++) {
+      onHl = Math.max(onHl, Math.abs(look2.data[p + ch] - exp.data[p + ch]));
+      offHl = Math.max(offHl, Math.abs(look2.data[p + ch] - expScaled.data[p + ch]));
+    }
+  }
+  check('the photo’s highlights are re-rendered by the preview as by the export (and not scaled like the diffuse light)',
+    hl.at.length >= 20 && onHl <= 2 && offHl > 2,
+    `${hl.at.length} highlight pixels inside the face: preview vs export max ${onHl}, vs an export with --highlights scale max ${offHl}`);
 
   // Undo: the drag of the ring, then the light placed; redo both.
   await page.click('#undo');
@@ -1123,9 +1148,9 @@ async function main() {
     const lightPath = join(work, 'lighting.json');
     writeFileSync(lightPath, exported.lighting);
     const cliOut = join(work, 'cli.png');
-    // The shader has neither the highlights' re-rendering nor the bound at the face's folds yet
-    // (the studio's export turns both off): the command is told the same.
-    execFileSync(bin, ['apply', astronaut, lightPath, '--intensity', '1', '--repair', 'off', '--face', '0', '--highlights', 'scale', '--folds', 'off', '-o', cliOut], { stdio: 'pipe', env: { ...process.env, RUST_BACKTRACE: '0' } });
+    // The shader re-renders the highlights as the command does, but has no bound at the face's
+    // folds yet (the studio's export turns it off): the command is told the same.
+    execFileSync(bin, ['apply', astronaut, lightPath, '--intensity', '1', '--repair', 'off', '--face', '0', '--folds', 'off', '-o', cliOut], { stdio: 'pipe', env: { ...process.env, RUST_BACKTRACE: '0' } });
     const cliImg = await decodeInPage(page, readFileSync(cliOut));
     const d2 = maxDiff(shown, cliImg);
     check('shader preview = `relight apply` with the exported lighting file within 2/255', d2.max <= 2, `max diff ${d2.max}, ${d2.over} values over 2 (${d2.where})`);

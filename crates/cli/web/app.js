@@ -789,20 +789,22 @@ const fresh = (base) => ({ base: SH.clone(base), yaw: 0, pitch: 0, lights: [], a
     studio.loads++;
   }
 
-  // Every face's maps: [nx, ny, nz, mask] per texel, then the skin plane (one float per texel).
+  // Every face's maps: [nx, ny, nz, mask] per texel, then the skin and the highlight planes (one
+  // float per texel each).
   async function loadFaceMaps() {
     const id = photo.id;
     const all = await Promise.all(photo.faces.map(async (f, i) => {
       const res = await api(`/api/photo/${id}/face/${i}/maps`);
       const a = new Float32Array(await res.arrayBuffer());
       const [, , fw, fh] = f.window;
-      return { texels: a.subarray(0, 4 * fw * fh), skin: a.subarray(4 * fw * fh) };
+      const c = fw * fh;
+      return { texels: a.subarray(0, 4 * c), skin: a.subarray(4 * c, 5 * c), highlights: a.subarray(5 * c, 6 * c) };
     }));
     if (!photo || photo.id !== id) return;
     mapsGen++;
     faceMaps = all;
     faceTexels = faceMaps[faceIdx] ? faceMaps[faceIdx].texels : null;
-    preview.setFaces(photo.faces.map((f, i) => ({ window: f.window, texels: all[i].texels, skin: all[i].skin, maxAlbedo: f.max_albedo })));
+    preview.setFaces(photo.faces.map((f, i) => ({ window: f.window, texels: all[i].texels, skin: all[i].skin, highlights: all[i].highlights, maxAlbedo: f.max_albedo })));
   }
 
   // Shows face `i` for editing (its own edit kept; no history step).
@@ -1021,7 +1023,8 @@ const fresh = (base) => ({ base: SH.clone(base), yaw: 0, pitch: 0, lights: [], a
         const c = win[2] * win[3];
         const texels = new Float32Array(buf, o, 4 * c); o += 16 * c;
         const skin = new Float32Array(buf, o, c); o += 4 * c;
-        faces.push({ window: win, texels, skin, maxAlbedo: photo.faces[i].max_albedo });
+        const highlights = new Float32Array(buf, o, c); o += 4 * c;
+        faces.push({ window: win, texels, skin, highlights, maxAlbedo: photo.faces[i].max_albedo });
       }
       if (!detail.preview) detail.preview = new Preview($('detail'), shaders.vs, shaders.fs);
       detail.preview.setPhoto(w, ht, rgba);

@@ -10,6 +10,14 @@ const RELIT_GUARD = 0.02;
 function relitFloor(old) {
   return [0, 1, 2].map((c) => Math.max(RELIT_GUARD * (0.2820948 * old[0][c] + 0.5 * 0.4886025 * old[2][c]), 1e-6));
 }
+// crates/ratio's highlights: a highlight is relit by L'(r) / L(r) at the mirror direction r, with
+// L = E / A_l per band (A_0 = pi, A_1 = 2 pi / 3, A_2 = pi / 4), both guarded by relitFloor(L),
+// at most MAX_SPECULAR_RATIO.
+const MAX_SPECULAR_RATIO = 4;
+const A_HAT = [Math.PI, 2 * Math.PI / 3, 2 * Math.PI / 3, 2 * Math.PI / 3, Math.PI / 4, Math.PI / 4, Math.PI / 4, Math.PI / 4, Math.PI / 4];
+function lightingOf(e) {
+  return e.map((row, k) => row.map((v) => v / A_HAT[k]));
+}
 
 class Preview {
   constructor(canvas, vertSrc, fragSrc) {
@@ -92,8 +100,9 @@ class Preview {
     this.photoTex = this.texture(gl.RGBA8, gl.RGBA, gl.UNSIGNED_BYTE, w, h, rgba);
   }
 
-  // Every face: `window` [x0, y0, w, h] in this preview's pixels, `texels` [nx, ny, nz, mask] and
-  // `skin` (the share of pixels the ratio's bound applies to) over it, `maxAlbedo` the face's
+  // Every face: `window` [x0, y0, w, h] in this preview's pixels, `texels` [nx, ny, nz, mask],
+  // `skin` (the share of pixels the ratio's bound applies to) and `highlights` (the photo's
+  // specular highlight, linear, re-rendered for the new light) over it, `maxAlbedo` the face's
   // bound on implausible brightening (crates/relit's bound_ratio), null when it has none. One
   // texture layer per face, as large as the largest window.
   setFaces(faces) {
@@ -104,17 +113,23 @@ class Preview {
     const n = Math.max(faces.length, 1);
     const lw = Math.max(1, ...faces.map((f) => f.window[2]));
     const lh = Math.max(1, ...faces.map((f) => f.window[3]));
-    const maps = new Float32Array(lw * lh * 4 * n), skin = new Float32Array(lw * lh * n);
+    // skin: two floats a texel, [share of skin, highlight].
+    const maps = new Float32Array(lw * lh * 4 * n), skin = new Float32Array(lw * lh * 2 * n);
     faces.forEach((f, i) => {
       const [, , w, h] = f.window;
       if (!(w * h > 0) || f.texels.length < 4 * w * h) return;
+      const hl = f.highlights && f.highlights.length === w * h ? f.highlights : null;
       for (let y = 0; y < h; y++) {
         maps.set(f.texels.subarray(4 * y * w, 4 * (y + 1) * w), 4 * (i * lw * lh + y * lw));
-        if (f.skin.length === w * h) skin.set(f.skin.subarray(y * w, (y + 1) * w), i * lw * lh + y * lw);
+        const o = 2 * (i * lw * lh + y * lw);
+        for (let x = 0; x < w; x++) {
+          if (f.skin.length === w * h) skin[o + 2 * x] = f.skin[y * w + x];
+          if (hl) skin[o + 2 * x + 1] = hl[y * w + x];
+        }
       }
     });
     this.mapsTex = this.layers(gl.RGBA32F, gl.RGBA, lw, lh, n, maps);
-    this.skinTex = this.layers(gl.R32F, gl.RED, lw, lh, n, skin);
+    this.skinTex = this.layers(gl.RG32F, gl.RG, lw, lh, n, skin);
   }
 
   // Draws the preview: `faces[i]` = {old: the photo's estimate, now: the edited lighting, on:
@@ -124,13 +139,14 @@ class Preview {
     const gl = this.gl;
     if (!this.photoTex || !this.mapsTex) return;
     const n = Math.min(faces.length, this.faces.length);
-    // Per face, one row of 21 texels: E (9), E' (9), the guard floor and bound, the window, on.
+    // Per face, one row of 22 texels: E (9), E' (9), the guard floor and bound, the window, on,
+    // the highlights' guard floor and limit.
     // (A uniform array was slower on SwiftShader: 84 against 55 ms a frame at 512².)
-    const data = new Float32Array(21 * 4 * Math.max(n, 1));
+    const data = new Float32Array(22 * 4 * Math.max(n, 1));
     // The box around every edited face's window: the pixels outside it skip the faces' loop.
     const bounds = [1e9, 1e9, -1, -1];
     for (let i = 0; i < n; i++) {
-      const f = faces[i], o = 21 * 4 * i;
+      const f = faces[i], o = 22 * 4 * i;
       if (f.on) {
         const [x, y, w, h] = this.faces[i].window;
         bounds[0] = Math.min(bounds[0], x); bounds[1] = Math.min(bounds[1], y);
@@ -144,6 +160,8 @@ class Preview {
       data[o + 4 * 18 + 3] = this.faces[i].maxAlbedo;
       data.set(this.faces[i].window, o + 4 * 19);
       data[o + 4 * 20] = f.on ? 1 : 0;
+      data.set(relitFloor(lightingOf(f.old)), o + 4 * 21);
+      data[o + 4 * 21 + 3] = MAX_SPECULAR_RATIO;
     }
     const { prog, u } = this;
     gl.viewport(0, 0, this.width, this.height);
@@ -157,7 +175,7 @@ class Preview {
     bind(1, gl.TEXTURE_2D_ARRAY, this.mapsTex, 'uMaps');
     bind(2, gl.TEXTURE_2D_ARRAY, this.skinTex, 'uSkin');
     if (this.dataTex) gl.deleteTexture(this.dataTex);
-    this.dataTex = this.texture(gl.RGBA32F, gl.RGBA, gl.FLOAT, 21, Math.max(n, 1), data);
+    this.dataTex = this.texture(gl.RGBA32F, gl.RGBA, gl.FLOAT, 22, Math.max(n, 1), data);
     bind(3, gl.TEXTURE_2D, this.dataTex, 'uFaceData');
     gl.uniform1i(u.uFaces, n);
     gl.uniform4i(u.uBounds, ...(bounds[2] < 0 ? [0, 0, 0, 0] : bounds));

@@ -11,10 +11,11 @@ precision highp int;
 
 uniform highp sampler2D uPhoto;        // RGBA8, top row first, sRGB-encoded
 uniform highp sampler2DArray uMaps;    // RGBA32F, one layer per face over its window: normal xyz, mask
-uniform highp sampler2DArray uSkin;    // R32F, one layer per face: share of skin (where the bound applies)
+uniform highp sampler2DArray uSkin;    // RG32F, one layer per face: share of skin (where the bound applies), the photo's highlight
 // Per face (row f of a float texture: a uniform array was slower on SwiftShader): texels 0-8 E (the photo's estimate), 9-17 E' (the edited lighting), 18 the
 // guard floor on E (rgb, crates/relit) and the albedo bound (a, bound_ratio), 19 the window in
-// preview pixels (x0, y0, w, h), 20 whether the face is edited.
+// preview pixels (x0, y0, w, h), 20 whether the face is edited, 21 the highlights' guard floor on
+// L = E / A_l (rgb) and the limit of their ratio (a).
 uniform highp sampler2D uFaceData;
 #define DATA(i, f) texelFetch(uFaceData, ivec2((i), (f)), 0)
 uniform int uFaces;
@@ -39,6 +40,19 @@ vec3 evalSh(int f, int base, vec3 n) {
        + c[4] * (C2 * n.x * n.y) + c[5] * (C2 * n.y * n.z)
        + c[6] * (C20 * (3.0 * n.z * n.z - 1.0))
        + c[7] * (C2 * n.x * n.z) + c[8] * (C22 * (n.x * n.x - n.y * n.y));
+}
+
+// The lighting L = E / A_l (eq. 15 inverted) of the map at texels base..base+8, at direction d.
+vec3 evalLight(int f, int base, vec3 d) {
+  const float PI = 3.14159265;
+  vec3 c[9];
+  for (int i = 0; i < 9; i++) c[i] = DATA(base + i, f).rgb;
+  vec3 b0 = c[0] * C00;
+  vec3 b1 = c[1] * (C1 * d.y) + c[2] * (C1 * d.z) + c[3] * (C1 * d.x);
+  vec3 b2 = c[4] * (C2 * d.x * d.y) + c[5] * (C2 * d.y * d.z)
+          + c[6] * (C20 * (3.0 * d.z * d.z - 1.0))
+          + c[7] * (C2 * d.x * d.z) + c[8] * (C22 * (d.x * d.x - d.y * d.y));
+  return b0 / PI + b1 / (2.0 * PI / 3.0) + b2 / (PI / 4.0);
 }
 
 vec3 toLinear(vec3 c) {
@@ -77,8 +91,20 @@ void main() {
       vec3 E = max(evalSh(f, 0, m.xyz), fl.rgb);
       vec3 E2 = max(evalSh(f, 9, m.xyz), vec3(0.0));
       float w = min(m.a, 1.0);
-      vec3 lit = I * (E2 / E);
-      float s = texelFetch(uSkin, ivec3(q, f), 0).r;
+      vec3 ratio = E2 / E;
+      vec3 lit = I * ratio;
+      vec2 sk = texelFetch(uSkin, ivec3(q, f), 0).rg;
+      if (sk.g > 0.0) {
+        // As crates/ratio's relight_highlights: per channel sp = min(highlight, I) is relit by
+        // L'(r) / L(r) at the mirror direction r of the view about n, the rest by the ratio.
+        vec3 n = m.xyz;
+        vec3 r = vec3(2.0 * n.z * n.x, 2.0 * n.z * n.y, 2.0 * n.z * n.z - 1.0);
+        vec4 lf = DATA(21, f);
+        vec3 rs = min(max(evalLight(f, 9, r), lf.rgb) / max(evalLight(f, 0, r), lf.rgb), vec3(lf.a));
+        vec3 sp = max(min(vec3(sk.g), I), vec3(0.0));
+        lit = (I - sp) * ratio + sp * rs;
+      }
+      float s = sk.r;
       lit = mix(lit, min(lit, max(I, fl.a * E2)), s);
       I = I + w * (lit - I);
     }

@@ -1,6 +1,6 @@
 //! The keyword arguments every relighting method shares, read as the CLI reads its flags
-//! (`face=`, `region=`, `back=`, `repair=`, `albedo_bound=`, `gamma=`, `landmarks=`), and the
-//! radiometric transfer of an array (the paper's §6 linearization: integer samples are sRGB
+//! (`face=`, `region=`, `back=`, `repair=`, `albedo_bound=`, `highlights=`, `folds=`, `gamma=`,
+//! `landmarks=`), and the radiometric transfer of an array (the paper's §6 linearization: integer samples are sRGB
 //! unless `gamma=` says otherwise, float32 samples are linear). Plumbing, no equation.
 
 use std::path::PathBuf;
@@ -73,6 +73,7 @@ impl Common {
         default_back: BackMode,
         repair: &str,
         albedo_bound: Option<f32>,
+        (highlights, folds): (&str, &str),
         landmark_file: Option<PathBuf>,
     ) -> PyResult<Common> {
         let region = RelightRegion::from_name(region).ok_or_else(|| {
@@ -94,6 +95,24 @@ impl Common {
                 )));
             }
         }
+        let highlights = match highlights {
+            "relight" => true,
+            "scale" => false,
+            _ => {
+                return Err(crate::input_error(format!(
+                    "highlights={highlights:?}: expected \"relight\" or \"scale\""
+                )))
+            }
+        };
+        let folds = match folds {
+            "bound" => true,
+            "off" => false,
+            _ => {
+                return Err(crate::input_error(format!(
+                    "folds={folds:?}: expected \"bound\" or \"off\""
+                )))
+            }
+        };
         Ok(Common {
             analyze: AnalyzeOptions {
                 landmarks: landmarks(landmark_file)?,
@@ -107,6 +126,8 @@ impl Common {
             relight: RelightOptions {
                 repair,
                 albedo_bound,
+                highlights,
+                folds,
                 ..RelightOptions::default()
             },
         })

@@ -386,7 +386,16 @@ impl Relighter {
         gamma: Option<&Bound<'_, PyAny>>,
         landmarks: Option<PathBuf>,
     ) -> PyResult<Vec<FaceEstimate>> {
-        let common = Common::new(face, "face", back, BackMode::Dark, "auto", None, landmarks)?;
+        let common = Common::new(
+            face,
+            "face",
+            back,
+            BackMode::Dark,
+            "auto",
+            None,
+            ("relight", "bound"),
+            landmarks,
+        )?;
         let (photo, _) = Call::new(image, gamma, "the image")?.loaded();
         let report = py
             .detach(|| -> relight::Result<_> {
@@ -420,7 +429,7 @@ impl Relighter {
     /// the camera's vertical axis (positive: a frontal light moves toward the image's right),
     /// pitch about its horizontal axis, roll about the viewing axis, in degrees.
     #[pyo3(signature = (image, yaw = 0.0, pitch = 0.0, roll = 0.0, *, face = None, region = "head",
-        back = None, repair = "auto", albedo_bound = Some(0.99), gamma = None, landmarks = None, report = false))]
+        back = None, repair = "auto", albedo_bound = Some(0.99), highlights = "relight", folds = "bound", gamma = None, landmarks = None, report = false))]
     #[allow(clippy::too_many_arguments)]
     fn rotate(
         &self,
@@ -434,6 +443,8 @@ impl Relighter {
         back: Option<&str>,
         repair: &str,
         albedo_bound: Option<f32>,
+        highlights: &str,
+        folds: &str,
         gamma: Option<&Bound<'_, PyAny>>,
         landmarks: Option<PathBuf>,
         report: bool,
@@ -446,6 +457,7 @@ impl Relighter {
             BackMode::Dark,
             repair,
             albedo_bound,
+            (highlights, folds),
             landmarks,
         )?;
         let call = Call::new(image, gamma, "the image")?;
@@ -459,7 +471,7 @@ impl Relighter {
     /// colour; ``intensity="auto"`` keeps the face's mean brightness, a number scales the
     /// lighting as given.
     #[pyo3(signature = (image, lighting, *, intensity = None, face = None, region = "head",
-        back = None, repair = "auto", albedo_bound = Some(0.99), gamma = None, landmarks = None, report = false))]
+        back = None, repair = "auto", albedo_bound = Some(0.99), highlights = "relight", folds = "bound", gamma = None, landmarks = None, report = false))]
     #[allow(clippy::too_many_arguments)]
     fn apply(
         &self,
@@ -472,6 +484,8 @@ impl Relighter {
         back: Option<&str>,
         repair: &str,
         albedo_bound: Option<f32>,
+        highlights: &str,
+        folds: &str,
         gamma: Option<&Bound<'_, PyAny>>,
         landmarks: Option<PathBuf>,
         report: bool,
@@ -488,6 +502,7 @@ impl Relighter {
             BackMode::Dark,
             repair,
             albedo_bound,
+            (highlights, folds),
             landmarks,
         )?;
         let call = Call::new(image, gamma, "the image")?;
@@ -504,7 +519,7 @@ impl Relighter {
     /// colour / brightness (the paper's albedo caveat). ``back`` defaults to ``"none"``.
     #[pyo3(signature = (image, reference, *, keep_colour = false, keep_brightness = false,
         ref_face = 0, ref_landmarks = None, face = None, region = "head", back = None,
-        repair = "auto", albedo_bound = Some(0.99), gamma = None, landmarks = None, report = false))]
+        repair = "auto", albedo_bound = Some(0.99), highlights = "relight", folds = "bound", gamma = None, landmarks = None, report = false))]
     #[allow(clippy::too_many_arguments)]
     fn transfer(
         &self,
@@ -520,6 +535,8 @@ impl Relighter {
         back: Option<&str>,
         repair: &str,
         albedo_bound: Option<f32>,
+        highlights: &str,
+        folds: &str,
         gamma: Option<&Bound<'_, PyAny>>,
         landmarks: Option<PathBuf>,
         report: bool,
@@ -531,6 +548,7 @@ impl Relighter {
             BackMode::None,
             repair,
             albedo_bound,
+            (highlights, folds),
             landmarks,
         )?;
         let ref_opts = AnalyzeOptions {
@@ -568,7 +586,7 @@ impl Relighter {
     /// dict, from the direction the light comes from, intensity 1 adding the face's mean
     /// brightness where it faces the light.
     #[pyo3(signature = (image, *, lights = Vec::new(), ambient = None, warmth = None, rotate = None,
-        face = None, region = "head", back = None, repair = "auto", albedo_bound = Some(0.99),
+        face = None, region = "head", back = None, repair = "auto", albedo_bound = Some(0.99), highlights = "relight", folds = "bound",
         gamma = None, landmarks = None, report = false))]
     #[allow(clippy::too_many_arguments)]
     fn edit(
@@ -584,6 +602,8 @@ impl Relighter {
         back: Option<&str>,
         repair: &str,
         albedo_bound: Option<f32>,
+        highlights: &str,
+        folds: &str,
         gamma: Option<&Bound<'_, PyAny>>,
         landmarks: Option<PathBuf>,
         report: bool,
@@ -606,6 +626,7 @@ impl Relighter {
             BackMode::Dark,
             repair,
             albedo_bound,
+            (highlights, folds),
             landmarks,
         )?;
         let call = Call::new(image, gamma, "the image")?;
@@ -618,7 +639,7 @@ impl Relighter {
     /// 9×3 array in radiance-map units (albedo included, as :meth:`estimate` gives them), one
     /// for every face, or a list of them, one per face relit.
     #[pyo3(signature = (image, sh, *, face = None, region = "head", back = None, repair = "auto",
-        albedo_bound = Some(0.99), gamma = None, landmarks = None, report = false))]
+        albedo_bound = Some(0.99), highlights = "relight", folds = "bound", gamma = None, landmarks = None, report = false))]
     #[allow(clippy::too_many_arguments)]
     fn relight(
         &self,
@@ -630,6 +651,8 @@ impl Relighter {
         back: Option<&str>,
         repair: &str,
         albedo_bound: Option<f32>,
+        highlights: &str,
+        folds: &str,
         gamma: Option<&Bound<'_, PyAny>>,
         landmarks: Option<PathBuf>,
         report: bool,
@@ -656,6 +679,7 @@ impl Relighter {
             BackMode::Dark,
             repair,
             albedo_bound,
+            (highlights, folds),
             landmarks,
         )?;
         let call = Call::new(image, gamma, "the image")?;
@@ -678,7 +702,7 @@ impl Relighter {
     /// the batch's variants) and the variant number. ``environments``: ``.hdr``/``.exr`` or
     /// lighting files that half of the variants use.
     #[pyo3(signature = (image, n, seed = 0, *, name = "image", environments = Vec::new(),
-        face = None, region = "head", back = None, repair = "auto", albedo_bound = Some(0.99),
+        face = None, region = "head", back = None, repair = "auto", albedo_bound = Some(0.99), highlights = "relight", folds = "bound",
         gamma = None, landmarks = None, report = false))]
     #[allow(clippy::too_many_arguments)]
     fn augment(
@@ -694,6 +718,8 @@ impl Relighter {
         back: Option<&str>,
         repair: &str,
         albedo_bound: Option<f32>,
+        highlights: &str,
+        folds: &str,
         gamma: Option<&Bound<'_, PyAny>>,
         landmarks: Option<PathBuf>,
         report: bool,
@@ -708,6 +734,7 @@ impl Relighter {
             BackMode::Dark,
             repair,
             albedo_bound,
+            (highlights, folds),
             landmarks,
         )?;
         let augment = relight::augment::Augment { seed, environments };
@@ -764,7 +791,16 @@ impl Relighter {
         let call = Call::new(image, None, "the image")?;
         let (photo, transfer) = (call.input.photo, call.transfer);
         let turn = Rotation::new(yaw, 0.0, 0.0).map_err(to_py)?;
-        let common = Common::new(None, "head", None, BackMode::Dark, "auto", Some(0.99), None)?;
+        let common = Common::new(
+            None,
+            "head",
+            None,
+            BackMode::Dark,
+            "auto",
+            Some(0.99),
+            ("relight", "bound"),
+            None,
+        )?;
         py.detach(|| -> relight::Result<Vec<f64>> {
             (0..repeats)
                 .map(|_| {

@@ -122,6 +122,22 @@ def test_one_face_of_a_group_and_repair_options_equal_the_cli(relight_bin, relig
     )
 
 
+def test_highlights_and_folds_options_equal_the_cli(relight_bin, relighter, tmp_path):
+    """`highlights="scale"` and `folds="off"` as `--highlights scale --folds off`; and the
+    defaults change the photo (so the options are not ignored)."""
+    photo = need_shared("data/faces/obama2.jpg")
+    equal_or_both_fail(
+        relight_bin, tmp_path, photo,
+        lambda ph, out: ["apply", ph, need_shared("data/hdr/pmndrs/sunset.exr"), "--highlights", "scale",
+                         "--folds", "off", "-o", out],
+        lambda img: relighter.apply(img, need_shared("data/hdr/pmndrs/sunset.exr"), highlights="scale", folds="off"),
+    )
+    img = relight.read(photo)
+    plain = relighter.apply(img, need_shared("data/hdr/pmndrs/sunset.exr"))
+    off = relighter.apply(img, need_shared("data/hdr/pmndrs/sunset.exr"), highlights="scale", folds="off")
+    assert (plain != off).any()
+
+
 def test_landmark_files_equal_the_cli(relight_bin, relighter, tmp_path):
     """Geometry from a landmark file (`relight geometry`'s) instead of the detector."""
     photo = need_shared("data/faces/takeo.ppm")

@@ -66,29 +66,22 @@ fn whiteness(i: [f32; 3], c: [f32; 3]) -> Option<f32> {
     s.is_finite().then_some(s)
 }
 
-/// Re-renders the highlights of the skin pixels (`skin[i]`) of a window for the new map: the
-/// ratio image `ratio` (the diffuse `E′(n)/E(n)`, possibly bounded) becomes the ratio of
-/// diffuse-plus-highlight. `original` are the window's linear pixels, `normals` its unit
-/// normals, `old` and `new` the maps of the ratio, `guard` the ratio's guard
-/// ([`crate::RatioOptions::guard`]).
+/// The highlight of every skin pixel (`skin[i]`) of a window: its whiteness under the
+/// dichromatic model above what ordinary skin shows (the skin's median plus [`SPREAD`] robust
+/// deviations), the part [`relight_highlights`] re-renders; 0 where there is none (not skin, the
+/// mirror direction behind the face, too few skin pixels to tell). Also the threshold. Depends on
+/// the photo and its map `old` only, not on the new light (the studio computes it once).
 ///
 /// # Errors
 /// [`RatioError::LengthMismatch`] when the buffers differ in length.
-pub fn relight_highlights(
-    ratio: &mut [[f32; 3]],
+pub fn highlight_amounts(
     original: &[[f32; 3]],
     normals: &[[f32; 3]],
     skin: &[bool],
     old: &ShRgb,
-    new: &ShRgb,
-    guard: f32,
-) -> Result<HighlightReport, RatioError> {
-    let n = ratio.len();
-    for (what, got) in [
-        ("original", original.len()),
-        ("normals", normals.len()),
-        ("skin", skin.len()),
-    ] {
+) -> Result<(Vec<f32>, f32), RatioError> {
+    let n = original.len();
+    for (what, got) in [("normals", normals.len()), ("skin", skin.len())] {
         if got != n {
             return Err(RatioError::LengthMismatch {
                 what,
@@ -111,7 +104,7 @@ pub fn relight_highlights(
         .collect();
     let mut all: Vec<f32> = s.iter().flatten().copied().collect();
     if all.len() < 16 {
-        return Ok(HighlightReport::default());
+        return Ok((vec![0.0; n], 0.0));
     }
     let med = median(&mut all);
     for v in all.iter_mut() {
@@ -119,23 +112,65 @@ pub fn relight_highlights(
     }
     let sigma = median(&mut all) * MAD_TO_SIGMA;
     let threshold = med + SPREAD * sigma;
+    let amounts = s
+        .iter()
+        .map(|si| si.map_or(0.0, |si| (si - threshold).max(0.0)))
+        .collect();
+    Ok((amounts, threshold))
+}
+
+/// The ratio of a highlight under the new light: `L′(r)/L(r)` at the mirror direction `r` of the
+/// view about the normal `nv`, with `L = E/Â` (eq. 15 inverted) of each map, both guarded by
+/// `floor` ([`crate::ratio::guard_floor`] of the old lighting) alike, at most
+/// [`MAX_SPECULAR_RATIO`].
+pub fn specular_ratio(lo: &ShRgb, ln: &ShRgb, floor: [f32; 3], nv: [f32; 3]) -> [f32; 3] {
+    // Mirror of the view direction (0, 0, 1) about n.
+    let r = [
+        2.0 * nv[2] * nv[0],
+        2.0 * nv[2] * nv[1],
+        2.0 * nv[2] * nv[2] - 1.0,
+    ];
+    let (lr, lnr) = (lo.eval(r), ln.eval(r));
+    // Both guarded alike: the same lighting gives 1 exactly.
+    std::array::from_fn(|ch| {
+        (lnr[ch].max(floor[ch]) / lr[ch].max(floor[ch])).min(MAX_SPECULAR_RATIO)
+    })
+}
+
+/// Re-renders the highlights of the skin pixels (`skin[i]`) of a window for the new map: the
+/// ratio image `ratio` (the diffuse `E′(n)/E(n)`, possibly bounded) becomes the ratio of
+/// diffuse-plus-highlight. `original` are the window's linear pixels, `normals` its unit
+/// normals, `old` and `new` the maps of the ratio, `guard` the ratio's guard
+/// ([`crate::RatioOptions::guard`]). The highlight of a pixel is [`highlight_amounts`]'; per
+/// channel `sp = min(highlight, I)` takes [`specular_ratio`], the rest the diffuse ratio.
+///
+/// # Errors
+/// [`RatioError::LengthMismatch`] when the buffers differ in length.
+pub fn relight_highlights(
+    ratio: &mut [[f32; 3]],
+    original: &[[f32; 3]],
+    normals: &[[f32; 3]],
+    skin: &[bool],
+    old: &ShRgb,
+    new: &ShRgb,
+    guard: f32,
+) -> Result<HighlightReport, RatioError> {
+    if original.len() != ratio.len() {
+        return Err(RatioError::LengthMismatch {
+            what: "original",
+            got: original.len(),
+            expected: ratio.len(),
+        });
+    }
+    let (amounts, threshold) = highlight_amounts(original, normals, skin, old)?;
     let (lo, ln) = (lighting_from_irradiance(old), lighting_from_irradiance(new));
     let floor = guard_floor(&lo, guard);
     let mut pixels = 0;
-    for i in 0..n {
-        let Some(si) = s[i] else { continue };
-        let spec = si - threshold;
+    for (i, &spec) in amounts.iter().enumerate() {
         if spec <= 0.0 {
             continue;
         }
-        let nv = normals[i];
-        // Mirror of the view direction (0, 0, 1) about n.
-        let r = [
-            2.0 * nv[2] * nv[0],
-            2.0 * nv[2] * nv[1],
-            2.0 * nv[2] * nv[2] - 1.0,
-        ];
-        let (lr, lnr) = (lo.eval(r), ln.eval(r));
+        let rs = specular_ratio(&lo, &ln, floor, normals[i]);
         let p = original[i];
         let mut changed = false;
         for ch in 0..3 {
@@ -143,9 +178,7 @@ pub fn relight_highlights(
                 continue;
             }
             let sp = spec.min(p[ch]);
-            // Both guarded alike: the same lighting gives 1 exactly.
-            let rs = (lnr[ch].max(floor[ch]) / lr[ch].max(floor[ch])).min(MAX_SPECULAR_RATIO);
-            let eff = ((p[ch] - sp) * ratio[i][ch] + sp * rs) / p[ch];
+            let eff = ((p[ch] - sp) * ratio[i][ch] + sp * rs[ch]) / p[ch];
             if eff.is_finite() {
                 ratio[i][ch] = eff;
                 changed = true;

@@ -47,7 +47,10 @@ mod ratio;
 
 pub use bound::{bound_ratio, max_albedo, MAX_ALBEDO_QUANTILE};
 pub use cavity::{bound_creases, bound_features, Features, BRIGHTER, DARKER, SPIKE};
-pub use highlights::{relight_highlights, HighlightReport, MAX_SPECULAR_RATIO, SPREAD};
+pub use highlights::{
+    highlight_amounts, relight_highlights, specular_ratio, HighlightReport, MAX_SPECULAR_RATIO,
+    SPREAD,
+};
 pub use ratio::{
     apply_ratio, guard_floor, ratio_image, relight_window, Ratio, RatioError, RatioOptions, Rect,
 };

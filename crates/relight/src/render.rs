@@ -188,11 +188,7 @@ fn relight_face(
     let original = crate::analyze::window_pixels(image, maps);
     // Highlights first: the bound below then caps a re-rendered highlight like any pixel.
     if opts.highlights {
-        let skin: Vec<bool> = maps
-            .region
-            .iter()
-            .map(|&r| r == crate::Region::Skin as u8)
-            .collect();
+        let skin = highlight_skin(maps);
         relight_ratio::relight_highlights(
             &mut ratio,
             &original,
@@ -489,6 +485,44 @@ impl Sub {
             height: self.h as u32,
         }
     }
+}
+
+/// The pixels whose highlights [`RelightOptions::highlights`] re-renders: the face's skin.
+fn highlight_skin(maps: &crate::FaceMaps) -> Vec<bool> {
+    maps.region
+        .iter()
+        .map(|&r| r == crate::Region::Skin as u8)
+        .collect()
+}
+
+/// The photo's specular highlight at every pixel of the window `a` is relit over
+/// ([`FaceAnalysis::relit_maps`]): the whiteness above ordinary skin that
+/// [`RelightOptions::highlights`] re-renders with the light of its mirror direction
+/// ([`relight_ratio::highlight_amounts`]), linear, 0 where there is none; with the photo's own
+/// pixels, as the first face relit sees them. For a preview that relights per pixel as
+/// [`relight_faces`] does (the studio's shader): there a channel's highlight is
+/// `sp = min(amount, I)`, relit by [`relight_ratio::specular_ratio`], the rest by the diffuse
+/// ratio.
+///
+/// # Errors
+/// [`Error::Invalid`] when `linear` is not the photo the analysis was made on.
+pub fn highlight_amounts(linear: &LinearImage, a: &FaceAnalysis) -> Result<Vec<f32>> {
+    let maps = a.relit_maps();
+    let win = maps.window;
+    if win.x0 + win.width > linear.width || win.y0 + win.height > linear.height {
+        return Err(Error::Invalid(format!(
+            "highlights: the face's window reaches past the {}×{} photo",
+            linear.width, linear.height
+        )));
+    }
+    let original = crate::analyze::window_pixels(linear, maps);
+    let (amounts, _) = relight_ratio::highlight_amounts(
+        &original,
+        &maps.normals,
+        &highlight_skin(maps),
+        &a.estimate.sh,
+    )?;
+    Ok(amounts)
 }
 
 /// Whether the albedo bound ([`relight_ratio::bound_ratio`]) applies to a pixel of region `r`:

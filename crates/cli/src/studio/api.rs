@@ -7,14 +7,14 @@
 //! | `GET /api/photo/{id}` | an open photo (as above; a page reloaded finds its photo again) |
 //! | `POST /api/photo/{id}/resize?side=N` | the preview rebuilt at another size (the window grew) → as above |
 //! | `GET /api/photo/{id}/preview` | the photo at preview size, 8-bit sRGB RGBA |
-//! | `GET /api/photo/{id}/face/{n}/maps` | normals and mask over the face's preview window, f32 RGBA |
+//! | `GET /api/photo/{id}/face/{n}/maps` | normals and mask over the face's preview window, f32 RGBA, then the skin and highlight planes (f32) |
 //! | `POST /api/photo/{id}/face/{n}/brush` | `{sh, strokes}` → `{sh}` (regularized least squares) |
 //! | `POST /api/photo/{id}/face/{n}/reference?keep=none` | another face photo → `{sh}` (eq. 13) |
 //! | `POST /api/photo/{id}/face/{n}/hdr?yaw=0&intensity=auto` | .hdr / .exr → `{sh}` |
-//! | `POST /api/photo/{id}/face/{n}/export` | `{sh, repair}` → the relit photo at full resolution (eq. 8 / 13, `relight apply`'s code) |
-//! | `POST /api/photo/{id}/export` | `{faces: [{face, sh}], repair}` → the photo with every listed face relit (as `relight apply --face all` relights each face) |
+//! | `POST /api/photo/{id}/face/{n}/export` | `{sh, repair, highlights}` → the relit photo at full resolution (eq. 8 / 13, `relight apply`'s code) |
+//! | `POST /api/photo/{id}/export` | `{faces: [{face, sh}], repair, highlights}` → the photo with every listed face relit (as `relight apply --face all` relights each face) |
 //! | `POST /api/photo/{id}/region?region=head` | the maps of another region (`--region face\|head\|person`) → as `GET /api/photo/{id}` |
-//! | `GET /api/photo/{id}/view?x=&y=&w=&h=&factor=` | a part of the photo at reduction `factor` (1: full resolution, for 100 %), 8-bit sRGB RGBA, then each face's window (4 × u32), normals + mask and skin over it (f32) |
+//! | `GET /api/photo/{id}/view?x=&y=&w=&h=&factor=` | a part of the photo at reduction `factor` (1: full resolution, for 100 %), 8-bit sRGB RGBA, then each face's window (4 × u32), normals + mask, skin and highlights over it (f32) |
 //! | `POST /api/photo/{id}/face/{n}/lighting` | `{sh}` → the lighting file (`relight apply PHOTO FILE --intensity 1` gives the same photo) |
 //! | `POST /api/photo/{id}/face/{n}/light` | a lighting file → `{sh}`, as `relight apply PHOTO FILE --intensity 1` lights the face |
 //!
@@ -37,7 +37,7 @@ use serde_json::{json, Value};
 use relight::brush::{self, Stroke};
 use relight::{BackMode, RelightRegion, RepairMode, ShRgb, SH_COUNT};
 
-use super::engine::{AnalyzeOptions, KeepLook, StudioError};
+use super::engine::{AnalyzeOptions, ExportOptions, KeepLook, StudioError};
 use super::preview::{self, FacePreview};
 use super::store::{safe_stem, Entry};
 use super::App;
@@ -383,7 +383,7 @@ async fn view(
                 out.extend_from_slice(&c.to_le_bytes());
             }
         }
-        for s in &f.skin {
+        for s in f.skin.iter().chain(&f.highlights) {
             out.extend_from_slice(&s.to_le_bytes());
         }
     }
@@ -430,14 +430,14 @@ async fn face_maps(
 ) -> ApiResult<Response> {
     let e = entry(&app, &id)?;
     let f = face_of(&e, n)?;
-    // The texels (4 floats each), then the skin plane (1 float each).
-    let mut out = Vec::with_capacity(f.texels.len() * 20);
+    // The texels (4 floats each), then the skin and the highlight planes (1 float each).
+    let mut out = Vec::with_capacity(f.texels.len() * 24);
     for t in &f.texels {
         for v in t {
             out.extend_from_slice(&v.to_le_bytes());
         }
     }
-    for v in &f.skin {
+    for v in f.skin.iter().chain(&f.highlights) {
         out.extend_from_slice(&v.to_le_bytes());
     }
     Ok(binary(out, f.window[2], f.window[3]))
@@ -632,24 +632,41 @@ async fn load_light(
     Ok(Json(json!({ "sh": sh_json(&sh) })))
 }
 
-fn repair_of(v: &Value) -> ApiResult<RepairMode> {
+fn export_options_of(v: &Value) -> ApiResult<ExportOptions> {
     // The §5.1 repair, as `relight apply --repair`; the live preview is the ratio alone, so
     // `off` is what it matches pixel for pixel.
-    match v.get("repair").and_then(Value::as_str).unwrap_or("auto") {
-        "auto" => Ok(RepairMode::Auto),
-        "on" => Ok(RepairMode::On),
-        "off" => Ok(RepairMode::Off),
-        _ => Err(StudioError::BadInput(
-            "repair must be auto, on or off".into(),
-        )),
-    }
+    let repair = match v.get("repair").and_then(Value::as_str).unwrap_or("auto") {
+        "auto" => RepairMode::Auto,
+        "on" => RepairMode::On,
+        "off" => RepairMode::Off,
+        _ => {
+            return Err(StudioError::BadInput(
+                "repair must be auto, on or off".into(),
+            ))
+        }
+    };
+    // As `relight apply --highlights`; the preview re-renders them (`relight`).
+    let highlights = match v
+        .get("highlights")
+        .and_then(Value::as_str)
+        .unwrap_or("relight")
+    {
+        "relight" => true,
+        "scale" => false,
+        _ => {
+            return Err(StudioError::BadInput(
+                "highlights must be relight or scale".into(),
+            ))
+        }
+    };
+    Ok(ExportOptions { repair, highlights })
 }
 
 async fn export_jobs(
     app: &App,
     id: &str,
     jobs: Vec<(usize, ShRgb)>,
-    repair: RepairMode,
+    opts: ExportOptions,
 ) -> ApiResult<Response> {
     let e = entry(app, id)?;
     for &(n, _) in &jobs {
@@ -657,7 +674,7 @@ async fn export_jobs(
     }
     let engine = app.engine.clone();
     let name = e.name.clone();
-    let out = blocking(move || engine.export(&e.analysis, &jobs, repair)).await?;
+    let out = blocking(move || engine.export(&e.analysis, &jobs, opts)).await?;
     let disposition = format!("attachment; filename=\"{name}-relit.{}\"", out.ext);
     Ok((
         [
@@ -676,8 +693,8 @@ async fn export(
 ) -> ApiResult<Response> {
     let v = json_body(b, app.limits.max_upload_bytes)?;
     let sh = parse_sh(v.get("sh").unwrap_or(&Value::Null))?;
-    let repair = repair_of(&v)?;
-    export_jobs(&app, &id, vec![(n, sh)], repair).await
+    let opts = export_options_of(&v)?;
+    export_jobs(&app, &id, vec![(n, sh)], opts).await
 }
 
 /// Every edited face relit at once, in the order of their numbers (as `relight apply` relights
@@ -688,7 +705,7 @@ async fn export_faces(
     b: Result<Bytes, BytesRejection>,
 ) -> ApiResult<Response> {
     let v = json_body(b, app.limits.max_upload_bytes)?;
-    let repair = repair_of(&v)?;
+    let opts = export_options_of(&v)?;
     let list = v
         .get("faces")
         .and_then(Value::as_array)
@@ -706,5 +723,5 @@ async fn export_faces(
         jobs.push((n, parse_sh(item.get("sh").unwrap_or(&Value::Null))?));
     }
     jobs.sort_by_key(|&(n, _)| n);
-    export_jobs(&app, &id, jobs, repair).await
+    export_jobs(&app, &id, jobs, opts).await
 }

@@ -53,6 +53,10 @@ pub struct FaceResult {
     /// The face's mean brightness under its own map (mean over skin and channels): the unit of
     /// the editor's lights and ambient, as in `relight edit`.
     pub level: f32,
+    /// The photo's specular highlight at each pixel of `maps`' window (linear, 0 where there is
+    /// none: [`relight::highlight_amounts`]), which the preview re-renders for the new light as
+    /// the export does (`RelightOptions::highlights`).
+    pub highlights: Vec<f32>,
     /// The brightest plausible albedo of the ratio's bound (`relight::RatioOptions`,
     /// `FaceAnalysis::max_albedo`), which the preview applies like the export; `None` = unbounded.
     pub max_albedo: Option<f32>,
@@ -151,6 +155,16 @@ pub enum KeepLook {
     Colour,
 }
 
+/// What an export may choose, as `relight apply` does.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct ExportOptions {
+    /// The §5.1 repair (`--repair`).
+    pub repair: RepairMode,
+    /// Whether the photo's highlights are re-rendered for the new light (`--highlights
+    /// relight`, the preview's way) or scaled by the diffuse ratio (`scale`).
+    pub highlights: bool,
+}
+
 /// The library, as the studio uses it. Implementations must be safe to call from many
 /// threads at once (requests run concurrently on the blocking pool).
 pub trait Engine: Send + Sync + 'static {
@@ -162,7 +176,7 @@ pub trait Engine: Send + Sync + 'static {
         &self,
         analysis: &Analysis,
         jobs: &[(usize, ShRgb)],
-        repair: RepairMode,
+        opts: ExportOptions,
     ) -> Result<Exported, StudioError>;
     /// The same analysis with the maps of another region (the estimates are the face's, so
     /// they do not change; only the pixels relit around each face do).

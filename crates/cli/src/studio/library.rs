@@ -8,11 +8,12 @@ use std::sync::Arc;
 
 use relight::{
     target, FaceAnalysis, Intensity, Keep, Limits, LoadedPhoto, RelightJob, RelightOptions,
-    RelightRegion, Relighter, RepairMode, ShRgb,
+    RelightRegion, Relighter, ShRgb,
 };
 
 use super::engine::{
-    Analysis, AnalyzeOptions, Engine, Exported, FaceResult, KeepLook, Pixels, StudioError,
+    Analysis, AnalyzeOptions, Engine, ExportOptions, Exported, FaceResult, KeepLook, Pixels,
+    StudioError,
 };
 
 /// The relight library behind the studio. One [`Relighter`] (the face models, loaded on the
@@ -123,6 +124,9 @@ fn analysis_of(
             FaceResult {
                 bbox: f.face.bbox,
                 maps: f.relit_maps().clone(),
+                // Nothing to re-render when it cannot be computed (the export's own check
+                // then fails the same way).
+                highlights: relight::highlight_amounts(&photo.linear, f).unwrap_or_default(),
                 beyond_face: f.region_maps.is_some(),
                 sh: f.estimate.sh,
                 pixels: f.estimate.pixels,
@@ -174,7 +178,7 @@ impl Engine for LibraryEngine {
         &self,
         a: &Analysis,
         jobs: &[(usize, ShRgb)],
-        repair: RepairMode,
+        o: ExportOptions,
     ) -> Result<Exported, StudioError> {
         let k = kept(a)?;
         let jobs = jobs
@@ -187,10 +191,10 @@ impl Engine for LibraryEngine {
             })
             .collect::<Result<Vec<_>, StudioError>>()?;
         let opts = RelightOptions {
-            repair,
-            // The preview's shader scales highlights by the diffuse ratio and has no bound at
-            // the face's folds: so does the export.
-            highlights: false,
+            repair: o.repair,
+            // The preview's shader re-renders the highlights as the export does, but has no
+            // bound at the face's folds (it works on one pixel at a time): neither has the export.
+            highlights: o.highlights,
             folds: false,
             ..RelightOptions::default()
         };

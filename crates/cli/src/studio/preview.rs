@@ -21,6 +21,9 @@ pub struct FacePreview {
     /// brows: [`relight::albedo_bounded`], as in the export): 0 or 1 at factor 1, the
     /// box-filtered share otherwise.
     pub skin: Vec<f32>,
+    /// `width × height` specular highlights (linear, [`relight::highlight_amounts`]): the
+    /// photo's at factor 1, their box-filtered mean otherwise.
+    pub highlights: Vec<f32>,
 }
 
 /// The preview of a photo, or of a part of it (a view at 100 %: [`build_rect`]).
@@ -102,7 +105,7 @@ pub fn build_rect(a: &Analysis, k: u32, rect: [u32; 4]) -> Preview {
     let faces = a
         .faces
         .iter()
-        .map(|f| face_preview(&f.maps, f.beyond_face, k, [x0, y0, x1, y1]))
+        .map(|f| face_preview(&f.maps, &f.highlights, f.beyond_face, k, [x0, y0, x1, y1]))
         .collect();
     Preview {
         width: pw as u32,
@@ -114,7 +117,13 @@ pub fn build_rect(a: &Analysis, k: u32, rect: [u32; 4]) -> Preview {
     }
 }
 
-fn face_preview(m: &relight::FaceMaps, beyond_face: bool, k: u32, rect: [u32; 4]) -> FacePreview {
+fn face_preview(
+    m: &relight::FaceMaps,
+    highlights: &[f32],
+    beyond_face: bool,
+    k: u32,
+    rect: [u32; 4],
+) -> FacePreview {
     let win = m.window;
     let x0 = (win.x0 / k).max(rect[0]);
     let y0 = (win.y0 / k).max(rect[1]);
@@ -123,12 +132,14 @@ fn face_preview(m: &relight::FaceMaps, beyond_face: bool, k: u32, rect: [u32; 4]
     let (ww, wh) = (x1.saturating_sub(x0), y1.saturating_sub(y0));
     let mut texels = vec![[0.0f32; 4]; (ww * wh) as usize];
     let mut skin = vec![0.0f32; (ww * wh) as usize];
+    let mut spec = vec![0.0f32; (ww * wh) as usize];
     let area = (k * k) as f32;
     for py in y0..y1 {
         for px in x0..x1 {
             let mut nsum = [0.0f32; 3];
             let mut msum = 0.0f32;
             let mut ssum = 0.0f32;
+            let mut hsum = 0.0f32;
             for y in py * k..(py + 1) * k {
                 for x in px * k..(px + 1) * k {
                     if x < win.x0
@@ -145,9 +156,11 @@ fn face_preview(m: &relight::FaceMaps, beyond_face: bool, k: u32, rect: [u32; 4]
                     nsum[2] += nn[2];
                     msum += m.mask[i];
                     ssum += f32::from(u8::from(relight::albedo_bounded(m.region[i], beyond_face)));
+                    hsum += highlights.get(i).copied().unwrap_or(0.0);
                 }
             }
             skin[((py - y0) * ww + (px - x0)) as usize] = ssum / area;
+            spec[((py - y0) * ww + (px - x0)) as usize] = hsum / area;
             let len = (nsum[0] * nsum[0] + nsum[1] * nsum[1] + nsum[2] * nsum[2]).sqrt();
             let t = &mut texels[((py - y0) * ww + (px - x0)) as usize];
             if k == 1 {
@@ -167,6 +180,7 @@ fn face_preview(m: &relight::FaceMaps, beyond_face: bool, k: u32, rect: [u32; 4]
         ],
         texels,
         skin,
+        highlights: spec,
     }
 }
 

@@ -13,10 +13,8 @@ use relight::{FaceMaps, ShRgb, Window};
 use serde_json::Value;
 use tower::ServiceExt;
 
-use relight::RepairMode;
-
 use super::engine::{
-    Analysis, AnalyzeOptions, Engine, Exported, FaceResult, KeepLook, StudioError,
+    Analysis, AnalyzeOptions, Engine, ExportOptions, Exported, FaceResult, KeepLook, StudioError,
 };
 use super::security::{host_allowed, Token};
 use super::{App, Limits};
@@ -86,6 +84,7 @@ impl Engine for StandIn {
                 tint: [1.2, 1.0, 0.8],
                 level: 0.5,
                 max_albedo: None,
+                highlights: vec![0.0; (window.width * window.height) as usize],
             }],
             region: o.region,
             keep: Arc::new(()),
@@ -95,7 +94,7 @@ impl Engine for StandIn {
         &self,
         a: &Analysis,
         jobs: &[(usize, ShRgb)],
-        repair: RepairMode,
+        opts: ExportOptions,
     ) -> Result<Exported, StudioError> {
         let faces: Vec<String> = jobs
             .iter()
@@ -109,7 +108,7 @@ impl Engine for StandIn {
                 a.height,
                 first,
                 faces.join(","),
-                repair
+                opts.repair
             )
             .into_bytes(),
             mime: "image/png",
@@ -371,7 +370,7 @@ async fn upload_serves_faces_and_textures() {
     assert_eq!(&rgba[..4], &[137, 137, 137, 255]);
     let (s, maps) = get(&app, &format!("/api/photo/{id}/face/0/maps")).await;
     assert_eq!(s, StatusCode::OK);
-    assert_eq!(maps.len(), 15 * 15 * 20);
+    assert_eq!(maps.len(), 15 * 15 * 24);
     let (s, _) = get(&app, &format!("/api/photo/{id}/face/1/maps")).await;
     assert_eq!(s, StatusCode::NOT_FOUND);
 }
@@ -649,7 +648,7 @@ async fn a_preview_can_be_rebuilt_larger_without_a_new_analysis() {
     let (_, rgba) = get(&app, &format!("/api/photo/{id}/preview")).await;
     assert_eq!(rgba.len(), 1000 * 600 * 4);
     let (_, maps) = get(&app, &format!("/api/photo/{id}/face/0/maps")).await;
-    assert_eq!(maps.len(), 300 * 300 * 20);
+    assert_eq!(maps.len(), 300 * 300 * 24);
     let r = authed("POST", "/api/photo/0123/resize?side=1000")
         .body(Body::empty())
         .unwrap();
@@ -859,7 +858,7 @@ async fn a_view_is_the_preview_cut_out_and_full_resolution_at_factor_1() {
         .collect();
     // The face's window is 300 × 300 at 350, 150: all of the view.
     assert_eq!(win, [0, 0, 200, 100]);
-    assert_eq!(b.len(), n + 16 + 200 * 100 * 20);
+    assert_eq!(b.len(), n + 16 + 200 * 100 * 24);
     // Limits: factor past the preview's, numbers, sizes, an unknown photo.
     for (q, status) in [
         ("x=0&y=0&w=10&h=10&factor=5", StatusCode::BAD_REQUEST),
