@@ -276,6 +276,14 @@ impl Relighter {
         self.finder().map(|_| ())
     }
 
+    /// Loads the person matte's portrait model now if it is not loaded yet (a whole-head
+    /// relight needs it; a server warms up with it so that its first photo does not wait).
+    pub fn load_matte(&self) -> Result<()> {
+        Ok(self
+            .matting()?
+            .load(relight_head::matte::MatteModel::General)?)
+    }
+
     fn finder(&self) -> Result<&FaceFinder> {
         match self.finder.get_or_init(|| FaceFinder::load(self.loading)) {
             Ok(f) => Ok(f),

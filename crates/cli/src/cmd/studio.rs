@@ -84,8 +84,13 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             .map_err(|e| anyhow::anyhow!("cannot draw a random token: {e}"))?;
         let engine: std::sync::Arc<dyn server::engine::Engine> =
             std::sync::Arc::new(server::library::LibraryEngine::new());
+        // The models load while the server starts and the page opens.
+        let warm = engine.clone();
+        let warming = tokio::task::spawn_blocking(move || warm.warm_up());
         let app = server::App::new(engine, token.clone(), local, limits);
         if let Some(bytes) = initial {
+            // The photo's analysis needs the models anyway: let it find them loaded.
+            let _ = warming.await;
             let name = args
                 .photo
                 .as_ref()

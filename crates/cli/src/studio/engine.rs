@@ -178,6 +178,9 @@ pub trait Engine: Send + Sync + 'static {
         jobs: &[(usize, ShRgb)],
         opts: ExportOptions,
     ) -> Result<Exported, StudioError>;
+    /// Loads what the first photo would otherwise wait for (the models), on a thread of its own
+    /// at the server's start; errors are left for that photo to report.
+    fn warm_up(&self) {}
     /// The same analysis with the maps of another region (the estimates are the face's, so
     /// they do not change; only the pixels relit around each face do).
     fn with_region(

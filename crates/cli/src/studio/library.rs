@@ -156,6 +156,13 @@ fn analysis_of(
 }
 
 impl Engine for LibraryEngine {
+    fn warm_up(&self) {
+        // The face models, then the matte's (the default region is the whole head).
+        if self.relighter.load_models().is_ok() {
+            let _ = self.relighter.load_matte();
+        }
+    }
+
     fn analyze(&self, bytes: &[u8], o: &AnalyzeOptions) -> Result<Analysis, StudioError> {
         let photo = decode(bytes, o)?;
         let faces = analyze_faces(&self.relighter, &photo, o)?;
