@@ -992,6 +992,63 @@ function halves2(img, [x, y, w, h]) {
   return regionMean(img, [x, y, w / 2, h]) - regionMean(img, [x + w / 2, y, w / 2, h]);
 }
 
+// ---- Issue 13: the face's folds bounded in the preview as in the export ----
+// A light from below (the environment turned 120° about the horizontal axis) makes the ratio
+// spike at the face's creases (under the nose, the lips' line); crates/ratio's bound_folds keeps
+// them no brighter than the smooth surface around. Over the pixels the folds' guides cover, the
+// preview is the export, and differs from an export without the bound (`folds: "off"`).
+async function foldsFromBelow(context) {
+  const srv = await startServer([astronaut]);
+  const page = await context.newPage();
+  try {
+    await page.goto(srv.url);
+    await page.waitForFunction(() => window.studio && window.studio.ready && window.studio.loads >= 1, null, { timeout: 120000 });
+    const info = await page.evaluate(() => window.studio.photo);
+    await page.evaluate(() => {
+      const s = JSON.parse(JSON.stringify(window.studio.state));
+      Object.assign(s, { yaw: 0, pitch: 120, lights: [], ambient: 0, warmth: 0 });
+      window.studio.setState(s);
+    });
+    await sleep(100);
+    const look = await readPreview(page);
+    const sh = await page.evaluate(() => window.studio.finalSh());
+    const exp = await exportRgba(page, info.id, [{ face: 0, sh }]);
+    const off = await exportRgba(page, info.id, [{ face: 0, sh }], { folds: 'off' });
+    const guided = await page.evaluate(async (id) => {
+      const token = document.querySelector('meta[name="relight-token"]').content;
+      const res = await fetch(`/api/photo/${id}/face/0/maps`, { headers: { 'x-relight-token': token } });
+      const a = new Float32Array(await res.arrayBuffer());
+      const w = Number(res.headers.get('x-width')), h = Number(res.headers.get('x-height'));
+      const c = w * h, at = [];
+      for (let i = 0; i < c; i++) {
+        const crease = a[6 * c + 4 * i] !== 0 || a[6 * c + 4 * i + 1] !== 0 || a[6 * c + 4 * i + 2] !== 0;
+        if ((crease || a[10 * c + 4 * i + 3] > 0) && a[4 * i + 3] >= 1) at.push(i);
+      }
+      return { w, at };
+    }, info.id);
+    const win = info.faces[0].window;
+    let on = 0, unbounded = 0, lowered = 0;
+    for (const i of guided.at) {
+      const p = 4 * ((win[1] + Math.floor(i / guided.w)) * look.width + win[0] + (i % guided.w));
+      let changed = false;
+      for (let ch = 0; ch < 3; ch++) {
+        on = Math.max(on, Math.abs(look.data[p + ch] - exp.data[p + ch]));
+        const d = Math.abs(look.data[p + ch] - off.data[p + ch]);
+        unbounded = Math.max(unbounded, d);
+        if (d > 2) changed = true;
+      }
+      if (changed) lowered++;
+    }
+    const all = maxDiff(look, exp);
+    check('under a light from below the preview bounds the face’s folds as the export does',
+      guided.at.length > 1000 && on <= 2 && all.max <= 2 && unbounded > 2 && lowered >= 10,
+      `${guided.at.length} pixels with a fold guide: preview vs export max ${on} (whole photo ${all.max}); vs an export with --folds off max ${unbounded}, ${lowered} pixels over 2`);
+  } finally {
+    await page.close();
+    await stopServer(srv);
+  }
+}
+
 // ---- Broken: after 8 uploads a reload showed an empty editor ----
 // A server started with a photo; nine more uploads (one more than it keeps); then a reload shows
 // the last photo, and with the page's memory cleared, the photo given on the command line.
@@ -1148,9 +1205,8 @@ async function main() {
     const lightPath = join(work, 'lighting.json');
     writeFileSync(lightPath, exported.lighting);
     const cliOut = join(work, 'cli.png');
-    // The shader re-renders the highlights as the command does, but has no bound at the face's
-    // folds yet (the studio's export turns it off): the command is told the same.
-    execFileSync(bin, ['apply', astronaut, lightPath, '--intensity', '1', '--repair', 'off', '--face', '0', '--folds', 'off', '-o', cliOut], { stdio: 'pipe', env: { ...process.env, RUST_BACKTRACE: '0' } });
+    // The shader re-renders the highlights and bounds the folds as the command does by default.
+    execFileSync(bin, ['apply', astronaut, lightPath, '--intensity', '1', '--repair', 'off', '--face', '0', '-o', cliOut], { stdio: 'pipe', env: { ...process.env, RUST_BACKTRACE: '0' } });
     const cliImg = await decodeInPage(page, readFileSync(cliOut));
     const d2 = maxDiff(shown, cliImg);
     check('shader preview = `relight apply` with the exported lighting file within 2/255', d2.max <= 2, `max diff ${d2.max}, ${d2.over} values over 2 (${d2.where})`);
@@ -1208,6 +1264,7 @@ async function main() {
     await issue17(page, { server, info, bbox, halves, exportedLighting: files['astronaut-lighting.json'], exportedLook: post, context, unauthorized });
     await groupPhoto(page, { downloadsDir: work });
     await manyUploads(context);
+    await foldsFromBelow(context);
 
     // ---- the shader's cost (SwiftShader) ----
     // (The photo open now: the pair at half size, the full-resolution part drawn over it.)

@@ -789,8 +789,8 @@ const fresh = (base) => ({ base: SH.clone(base), yaw: 0, pitch: 0, lights: [], a
     studio.loads++;
   }
 
-  // Every face's maps: [nx, ny, nz, mask] per texel, then the skin and the highlight planes (one
-  // float per texel each).
+  // Every face's maps: [nx, ny, nz, mask] per texel, the skin and the highlight planes (one float
+  // per texel each), then the folds' crease and feature guides (four floats per texel each).
   async function loadFaceMaps() {
     const id = photo.id;
     const all = await Promise.all(photo.faces.map(async (f, i) => {
@@ -798,13 +798,16 @@ const fresh = (base) => ({ base: SH.clone(base), yaw: 0, pitch: 0, lights: [], a
       const a = new Float32Array(await res.arrayBuffer());
       const [, , fw, fh] = f.window;
       const c = fw * fh;
-      return { texels: a.subarray(0, 4 * c), skin: a.subarray(4 * c, 5 * c), highlights: a.subarray(5 * c, 6 * c) };
+      return {
+        texels: a.subarray(0, 4 * c), skin: a.subarray(4 * c, 5 * c), highlights: a.subarray(5 * c, 6 * c),
+        crease: a.subarray(6 * c, 10 * c), feature: a.subarray(10 * c, 14 * c),
+      };
     }));
     if (!photo || photo.id !== id) return;
     mapsGen++;
     faceMaps = all;
     faceTexels = faceMaps[faceIdx] ? faceMaps[faceIdx].texels : null;
-    preview.setFaces(photo.faces.map((f, i) => ({ window: f.window, texels: all[i].texels, skin: all[i].skin, highlights: all[i].highlights, maxAlbedo: f.max_albedo })));
+    preview.setFaces(photo.faces.map((f, i) => ({ window: f.window, texels: all[i].texels, skin: all[i].skin, highlights: all[i].highlights, crease: all[i].crease, feature: all[i].feature, maxAlbedo: f.max_albedo })));
   }
 
   // Shows face `i` for editing (its own edit kept; no history step).
@@ -1024,7 +1027,9 @@ const fresh = (base) => ({ base: SH.clone(base), yaw: 0, pitch: 0, lights: [], a
         const texels = new Float32Array(buf, o, 4 * c); o += 16 * c;
         const skin = new Float32Array(buf, o, c); o += 4 * c;
         const highlights = new Float32Array(buf, o, c); o += 4 * c;
-        faces.push({ window: win, texels, skin, highlights, maxAlbedo: photo.faces[i].max_albedo });
+        const crease = new Float32Array(buf, o, 4 * c); o += 16 * c;
+        const feature = new Float32Array(buf, o, 4 * c); o += 16 * c;
+        faces.push({ window: win, texels, skin, highlights, crease, feature, maxAlbedo: photo.faces[i].max_albedo });
       }
       if (!detail.preview) detail.preview = new Preview($('detail'), shaders.vs, shaders.fs);
       detail.preview.setPhoto(w, ht, rgba);

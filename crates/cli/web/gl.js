@@ -29,13 +29,14 @@ class Preview {
     this.canvas = canvas;
     this.prog = this.program(vertSrc, fragSrc);
     this.u = {};
-    for (const n of ['uPhoto', 'uMaps', 'uSkin', 'uFaceData', 'uFaces', 'uBounds', 'uHeight', 'uSplit']) {
+    for (const n of ['uPhoto', 'uMaps', 'uSkin', 'uFolds', 'uFaceData', 'uFaces', 'uBounds', 'uHeight', 'uSplit']) {
       this.u[n] = gl.getUniformLocation(this.prog, n);
     }
     this.vao = gl.createVertexArray();
     this.photoTex = null;
     this.mapsTex = null;
     this.skinTex = null;
+    this.foldsTex = null;
     this.dataTex = null;
     this.faces = [];
     this.width = 0;
@@ -102,25 +103,33 @@ class Preview {
 
   // Every face: `window` [x0, y0, w, h] in this preview's pixels, `texels` [nx, ny, nz, mask],
   // `skin` (the share of pixels the ratio's bound applies to) and `highlights` (the photo's
-  // specular highlight, linear, re-rendered for the new light) over it, `maxAlbedo` the face's
+  // specular highlight, linear, re-rendered for the new light), `crease` and `feature` (the
+  // folds' guides, 4 floats a texel: crates/ratio's FoldGuide) over it, `maxAlbedo` the face's
   // bound on implausible brightening (crates/relit's bound_ratio), null when it has none. One
   // texture layer per face, as large as the largest window.
   setFaces(faces) {
     const gl = this.gl;
     if (this.mapsTex) gl.deleteTexture(this.mapsTex);
     if (this.skinTex) gl.deleteTexture(this.skinTex);
+    if (this.foldsTex) gl.deleteTexture(this.foldsTex);
     this.faces = faces.map((f) => ({ window: f.window, maxAlbedo: f.maxAlbedo == null ? 1e30 : f.maxAlbedo }));
     const n = Math.max(faces.length, 1);
     const lw = Math.max(1, ...faces.map((f) => f.window[2]));
     const lh = Math.max(1, ...faces.map((f) => f.window[3]));
     // skin: two floats a texel, [share of skin, highlight].
     const maps = new Float32Array(lw * lh * 4 * n), skin = new Float32Array(lw * lh * 2 * n);
+    // folds: two layers a face, the crease guide then the feature guide.
+    const folds = new Float32Array(lw * lh * 4 * 2 * n);
     faces.forEach((f, i) => {
       const [, , w, h] = f.window;
       if (!(w * h > 0) || f.texels.length < 4 * w * h) return;
       const hl = f.highlights && f.highlights.length === w * h ? f.highlights : null;
+      const cr = f.crease && f.crease.length === 4 * w * h ? f.crease : null;
+      const fe = f.feature && f.feature.length === 4 * w * h ? f.feature : null;
       for (let y = 0; y < h; y++) {
         maps.set(f.texels.subarray(4 * y * w, 4 * (y + 1) * w), 4 * (i * lw * lh + y * lw));
+        if (cr) folds.set(cr.subarray(4 * y * w, 4 * (y + 1) * w), 4 * (2 * i * lw * lh + y * lw));
+        if (fe) folds.set(fe.subarray(4 * y * w, 4 * (y + 1) * w), 4 * ((2 * i + 1) * lw * lh + y * lw));
         const o = 2 * (i * lw * lh + y * lw);
         for (let x = 0; x < w; x++) {
           if (f.skin.length === w * h) skin[o + 2 * x] = f.skin[y * w + x];
@@ -130,6 +139,7 @@ class Preview {
     });
     this.mapsTex = this.layers(gl.RGBA32F, gl.RGBA, lw, lh, n, maps);
     this.skinTex = this.layers(gl.RG32F, gl.RG, lw, lh, n, skin);
+    this.foldsTex = this.layers(gl.RGBA32F, gl.RGBA, lw, lh, 2 * n, folds);
   }
 
   // Draws the preview: `faces[i]` = {old: the photo's estimate, now: the edited lighting, on:
@@ -174,6 +184,7 @@ class Preview {
     bind(0, gl.TEXTURE_2D, this.photoTex, 'uPhoto');
     bind(1, gl.TEXTURE_2D_ARRAY, this.mapsTex, 'uMaps');
     bind(2, gl.TEXTURE_2D_ARRAY, this.skinTex, 'uSkin');
+    bind(4, gl.TEXTURE_2D_ARRAY, this.foldsTex, 'uFolds');
     if (this.dataTex) gl.deleteTexture(this.dataTex);
     this.dataTex = this.texture(gl.RGBA32F, gl.RGBA, gl.FLOAT, 22, Math.max(n, 1), data);
     bind(3, gl.TEXTURE_2D, this.dataTex, 'uFaceData');

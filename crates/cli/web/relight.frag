@@ -11,6 +11,9 @@ precision highp int;
 
 uniform highp sampler2D uPhoto;        // RGBA8, top row first, sRGB-encoded
 uniform highp sampler2DArray uMaps;    // RGBA32F, one layer per face over its window: normal xyz, mask
+// RGBA32F, two layers per face (2f, 2f + 1): the folds' crease guide (the smooth surface's normal,
+// how much of a crease) and feature guide (normal, share): crates/ratio's FoldGuide.
+uniform highp sampler2DArray uFolds;
 uniform highp sampler2DArray uSkin;    // RG32F, one layer per face: share of skin (where the bound applies), the photo's highlight
 // Per face (row f of a float texture: a uniform array was slower on SwiftShader): texels 0-8 E (the photo's estimate), 9-17 E' (the edited lighting), 18 the
 // guard floor on E (rgb, crates/relit) and the albedo bound (a, bound_ratio), 19 the window in
@@ -54,6 +57,15 @@ vec3 evalLight(int f, int base, vec3 d) {
           + c[7] * (C2 * d.x * d.z) + c[8] * (C22 * (d.x * d.x - d.y * d.y));
   return b0 / PI + b1 / (2.0 * PI / 3.0) + b2 / (PI / 4.0);
 }
+
+// crates/ratio's ratio at a normal: max(E', 0) / max(E, floor), as the preview's own ratio.
+vec3 ratioAt(int f, vec3 n, vec3 floorE) {
+  return max(evalSh(f, 9, n), vec3(0.0)) / max(evalSh(f, 0, n), floorE);
+}
+
+float luma(vec3 c) { return dot(c, vec3(0.2126, 0.7152, 0.0722)); }
+
+const float SPIKE = 1.5;               // crates/ratio's cavity::SPIKE
 
 vec3 toLinear(vec3 c) {
   vec3 lo = c / 12.92;
@@ -106,6 +118,24 @@ void main() {
       }
       float s = sk.r;
       lit = mix(lit, min(lit, max(I, fl.a * E2)), s);
+      // As crates/ratio's bound_folds, on the ratio so far (lit / I): a crease no brighter than
+      // the smooth surface around it, a fold's feature than SPIKE x it (its share t).
+      vec4 cg = texelFetch(uFolds, ivec3(q, 2 * f), 0);
+      vec4 fg = texelFetch(uFolds, ivec3(q, 2 * f + 1), 0);
+      if (cg.xyz != vec3(0.0) || fg.w > 0.0) {
+        vec3 re = mix(ratio, lit / max(I, vec3(1e-30)), vec3(greaterThan(I, vec3(0.0))));
+        if (cg.xyz != vec3(0.0)) {
+          float rl = luma(re);
+          float cap = max(luma(ratioAt(f, cg.xyz, fl.rgb)), 0.0) * (SPIKE - (SPIKE - 1.0) * cg.w);
+          if (rl > cap * (1.0 + 1e-4) && rl > 0.0) re *= cap / rl;
+        }
+        if (fg.w > 0.0) {
+          float rl = luma(re);
+          float cap = SPIKE * max(luma(ratioAt(f, fg.xyz, fl.rgb)), 0.0);
+          if (rl > 0.0 && rl > cap) re *= 1.0 - fg.w * (1.0 - cap / rl);
+        }
+        lit = I * re;
+      }
       I = I + w * (lit - I);
     }
     if (touched) outc = toSrgb(I);

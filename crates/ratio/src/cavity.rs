@@ -1,5 +1,5 @@
 //! Creases and cavities keep their place in the light: a bound on the ratio image (eq. 13) for
-//! pixels darker than the skin around them.
+//! pixels darker than the skin around them, and for the face's folded features.
 //!
 //! The face mesh is smooth where the face folds: at the closed lips' line, the nostrils' wings,
 //! the eyelids' creases its normals turn sharply (down under the upper lip, sideways into the
@@ -9,14 +9,22 @@
 //! bright, often coloured, line (biden.jpg's lips and nostrils under Poly Haven's sunset: an
 //! orange-white line). A crease is lit no more than the surface around it: a pixel darker than
 //! its neighbourhood in the photo (luminance below [`DARKER`] × the neighbourhood's mean) takes
-//! a ratio whose luminance is at most the mean ratio of the surface around it (the
-//! neighbourhood's pixels that are not creases themselves), its colour kept (the three
-//! channels scaled alike). The fold's other side, the lower lip's top edge under the crease, is
-//! not dark but its normals face up into the mouth: no pixel's ratio may exceed [`SPIKE`] × the
-//! mean ratio around it (over a few pixels, a smooth surface's irradiance ratio changes little;
-//! measured on biden.jpg under sunset.exr: 6.5 at the lower lip's edge against 0.9 around). The
-//! bound only ever lowers a ratio, and only where it spikes above its surroundings: on smooth
-//! skin the mean ratio around a pixel is its own.
+//! a ratio whose luminance is at most the ratio of the smooth surface around it — the ratio at
+//! the normal averaged over the neighbourhood's pixels that are not creases themselves — its
+//! colour kept (the three channels scaled alike). The fold's other side, the lower lip's top
+//! edge under the crease, is not dark but its normals face up into the mouth: no face pixel's
+//! ratio may exceed [`SPIKE`] × that of the surface around it (over a few pixels, a smooth
+//! surface's irradiance ratio changes little; measured on biden.jpg under sunset.exr: 6.5 at the
+//! lower lip's edge against 0.9 around). The lips' whole inner band has the fold's normals, too
+//! wide for a crease: a feature pixel's ratio is at most [`SPIKE`] × the ratio at the normal
+//! averaged over a wider neighbourhood of the face (the fold's turn smoothed out, the face's
+//! broad shape kept), teeth left alone. The bound only ever lowers a ratio, and only where it
+//! spikes above its surroundings: on smooth skin the averaged normal is the pixel's own.
+//!
+//! Everything but the new light's ratio is computed once ([`fold_guide`]: per pixel, the
+//! smooth surface's normal and how much of a crease or a feature the pixel is), and the bound
+//! then works one pixel at a time ([`bound_folds`]), so the studio's shader applies it as the
+//! CLI does.
 
 /// A pixel counts as a crease when its luminance is below this share of its neighbourhood's.
 pub const DARKER: f32 = 0.9;
@@ -26,8 +34,6 @@ pub const FULLY_DARK: f32 = 0.7;
 pub const SPIKE: f32 = 1.5;
 /// A feature pixel brighter than this many times the skin around (a tooth) is left alone.
 pub const BRIGHTER: f32 = 2.0;
-/// Rounds of the bound: each lowers the spikes, and with them the mean the next compares with.
-const ROUNDS: usize = 4;
 
 /// Rec. 709 luminance weights.
 const LUMA: [f32; 3] = [0.2126, 0.7152, 0.0722];
@@ -36,164 +42,181 @@ fn lum(p: &[f32; 3]) -> f32 {
     LUMA[0] * p[0] + LUMA[1] * p[1] + LUMA[2] * p[2]
 }
 
-/// Bounds the ratio of the creases among the pixels `keep` marks (the face's own: skin, lips,
-/// nostrils, brows) of a `w × h` window: `original` its linear pixels, `ratio` the ratio image,
-/// the neighbourhood a square of `radius` pixels around each pixel over the `keep` pixels.
-/// Returns how many ratios were lowered.
+/// The pixels of a `w × h` window the fold bounds look at.
+pub struct FoldPixels<'a> {
+    /// The window's linear pixels.
+    pub original: &'a [[f32; 3]],
+    /// Its unit normals.
+    pub normals: &'a [[f32; 3]],
+    /// The face's own pixels (skin, lips, nostrils, brows): the creases are looked for among
+    /// them, and their normals make the smooth surface.
+    pub face: &'a [bool],
+    /// The folded features (the lips, the nostrils).
+    pub feature: &'a [bool],
+    /// The skin (its luminance tells a tooth from a fold).
+    pub skin: &'a [bool],
+}
+
+/// What the fold bounds need of a window that does not depend on the new light, per pixel
+/// ([`fold_guide`]): computed once for a photo, applied for any light by [`bound_folds`] (the
+/// CLI does both at once; the studio's shader applies it per pixel).
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct FoldGuide {
+    /// Per pixel: the unit normal of the smooth surface around a crease (the face's non-crease
+    /// pixels' normals averaged within the crease radius; zero where the pixel is not bounded)
+    /// and how much of a crease the pixel is (0 at [`DARKER`] × the luminance around, 1 from
+    /// [`FULLY_DARK`] × it).
+    pub crease: Vec<[f32; 4]>,
+    /// Per feature pixel: the unit normal of the smooth surface (the face's normals averaged
+    /// within the feature radius; zero elsewhere) and how much the bound applies (1, down to 0
+    /// for a pixel brighter than the skin around: a tooth).
+    pub feature: Vec<[f32; 4]>,
+}
+
+/// The [`FoldGuide`] of a `w × h` window: creases looked for within `crease_radius` pixels,
+/// the features' smooth surface averaged within `feature_radius`.
 ///
 /// # Panics
 /// When the buffers are not `w × h` long.
-pub fn bound_creases(
-    ratio: &mut [[f32; 3]],
-    original: &[[f32; 3]],
-    keep: &[bool],
-    w: usize,
-    h: usize,
-    radius: usize,
-) -> usize {
+pub fn fold_guide(
+    p: &FoldPixels<'_>,
+    (w, h): (usize, usize),
+    crease_radius: usize,
+    feature_radius: usize,
+) -> FoldGuide {
     let n = w * h;
-    assert!(ratio.len() == n && original.len() == n && keep.len() == n);
-    if n == 0 {
-        return 0;
-    }
-    // Pass 1: which kept pixels are creases (darker than the mean of the kept pixels around).
-    let valid: Vec<bool> = (0..n)
-        .map(|i| keep[i] && original[i].iter().chain(&ratio[i]).all(|v| v.is_finite()))
-        .collect();
-    let lums: Vec<f32> = original.iter().map(|p| lum(p).max(0.0)).collect();
-    let (s_i, c_i) = integral(w, h, |i| valid[i].then_some(lums[i]));
-    // How much of a crease each pixel is: 0 at DARKER × the mean around, 1 from FULLY_DARK ×
-    // it (a soft step, so the noise of the photo does not turn the bound on and off from one
-    // pixel to the next).
+    assert!(
+        p.original.len() == n
+            && p.normals.len() == n
+            && p.face.len() == n
+            && p.feature.len() == n
+            && p.skin.len() == n
+    );
+    let finite = |i: usize| {
+        p.original[i].iter().all(|v| v.is_finite()) && p.normals[i].iter().all(|v| v.is_finite())
+    };
+    let valid: Vec<bool> = (0..n).map(|i| p.face[i] && finite(i)).collect();
+    let lums: Vec<f32> = p.original.iter().map(|v| lum(v).max(0.0)).collect();
+    // Which face pixels are creases: darker than the mean of the face's pixels around (a soft
+    // step, so the photo's noise does not turn the bound on and off from pixel to pixel).
+    let (s_l, c_l) = integral(w, h, |i| valid[i].then_some(lums[i]));
     let depth: Vec<f32> = (0..n)
         .map(|i| {
-            let (x, y) = (i % w, i / w);
             if !valid[i] {
                 return 0.0;
             }
-            box_mean(&s_i, &c_i, w, h, x, y, radius).map_or(0.0, |m| {
+            box_mean(&s_l, &c_l, w, h, i % w, i / w, crease_radius).map_or(0.0, |m| {
                 ((DARKER * m - lums[i]) / ((DARKER - FULLY_DARK) * m).max(1e-12)).clamp(0.0, 1.0)
             })
         })
         .collect();
-    let crease: Vec<bool> = depth.iter().map(|&d| d > 0.0).collect();
-    // Pass 2: the mean ratio of the surface around, creases left out (a crease is a line a few
-    // pixels wide: its own ratios would raise the mean), and a spike's own ratio lowered
-    // before the next round's mean (a spike is a few pixels wide too).
-    let mut lowered = vec![false; n];
-    for _ in 0..ROUNDS {
-        let rl: Vec<f32> = ratio.iter().map(|r| lum(r).max(0.0)).collect();
-        let (s_r, c_r) = integral(w, h, |i| (valid[i] && !crease[i]).then_some(rl[i]));
-        let mut changed = false;
-        for i in 0..n {
-            if !valid[i] {
-                continue;
-            }
-            let (x, y) = (i % w, i / w);
-            let Some(around) = box_mean(&s_r, &c_r, w, h, x, y, radius) else {
-                continue;
-            };
-            // SPIKE × the mean for any pixel, down to the mean itself for a full crease.
-            let cap = around * (SPIKE - (SPIKE - 1.0) * depth[i]);
-            if rl[i] > cap * (1.0 + 1e-4) && rl[i] > 0.0 {
-                let k = cap / rl[i];
-                for v in ratio[i].iter_mut() {
-                    *v *= k;
+    // The smooth surface around: normals averaged, over the non-crease face pixels for the
+    // creases (a crease is a line a few pixels wide, its folded normals left out), over all
+    // the face's pixels for the features (a fold's normals turned up and down average out).
+    let mean_normal = |take: &dyn Fn(usize) -> bool, radius: usize| -> Vec<[f32; 3]> {
+        let comp = |k: usize| integral(w, h, |i| take(i).then_some(p.normals[i][k]));
+        let ((nx, cn), (ny, _), (nz, _)) = (comp(0), comp(1), comp(2));
+        (0..n)
+            .map(|i| {
+                let (x, y) = (i % w, i / w);
+                match (
+                    box_mean(&nx, &cn, w, h, x, y, radius),
+                    box_mean(&ny, &cn, w, h, x, y, radius),
+                    box_mean(&nz, &cn, w, h, x, y, radius),
+                ) {
+                    (Some(a), Some(b), Some(c)) => {
+                        let l = (a * a + b * b + c * c).sqrt();
+                        if l > 1e-3 {
+                            [a / l, b / l, c / l]
+                        } else {
+                            [0.0; 3]
+                        }
+                    }
+                    _ => [0.0; 3],
                 }
-                lowered[i] = true;
-                changed = true;
+            })
+            .collect()
+    };
+    let around = mean_normal(&|i| valid[i] && depth[i] <= 0.0, crease_radius);
+    let crease = (0..n)
+        .map(|i| {
+            let a = if valid[i] { around[i] } else { [0.0; 3] };
+            [a[0], a[1], a[2], depth[i]]
+        })
+        .collect();
+    let smooth = mean_normal(&|i| valid[i], feature_radius);
+    let (s_s, c_s) = integral(w, h, |i| (p.skin[i] && finite(i)).then_some(lums[i]));
+    let il: Vec<f32> = p.original.iter().map(lum).collect();
+    let feature = (0..n)
+        .map(|i| {
+            if !(p.feature[i] && finite(i)) {
+                return [0.0; 4];
             }
-        }
-        if !changed {
-            break;
-        }
-    }
-    lowered.iter().filter(|&&l| l).count()
+            let Some(skin_lum) = box_mean(&s_s, &c_s, w, h, i % w, i / w, feature_radius) else {
+                return [0.0; 4];
+            };
+            let t = ((BRIGHTER * skin_lum - il[i])
+                / ((BRIGHTER - BRIGHTER / 1.5) * skin_lum).max(1e-12))
+            .clamp(0.0, 1.0);
+            let m = smooth[i];
+            if m == [0.0; 3] {
+                return [0.0; 4];
+            }
+            [m[0], m[1], m[2], t]
+        })
+        .collect();
+    FoldGuide { crease, feature }
 }
 
-/// The face's folded features (the lips, the nostrils) and what bounds their ratio.
-pub struct Features<'a> {
-    /// The feature pixels of the window.
-    pub feature: &'a [bool],
-    /// The face's pixels (skin and features) whose normals make the smooth surface.
-    pub face: &'a [bool],
-    /// The window's unit normals.
-    pub normals: &'a [[f32; 3]],
-    /// The skin pixels (their luminance tells a tooth from a fold).
-    pub skin: &'a [bool],
-}
-
-/// Bounds the ratio of the face's folded features by the ratio of the smooth surface there: at
-/// most [`SPIKE`] × `ratio_of` at the normal averaged over the face's pixels within `radius`
-/// (the fold's turn smoothed out, the face's broad shape kept), the colour kept. The lips'
-/// whole inner band has the fold's normals (turned up and down into the mouth), too wide for
-/// [`bound_creases`]' neighbourhood to see it as a spike. Feature pixels far brighter than the
-/// skin around (from [`BRIGHTER`] / 1.5 to [`BRIGHTER`] × its luminance in `original`, a soft
-/// step: teeth) are left alone. Returns how many ratios were lowered.
+/// Bounds the ratio at the face's creases and folds for the light `ratio_of` is the ratio to,
+/// one pixel at a time from its [`FoldGuide`] entry: a crease pixel's ratio is at most the
+/// ratio of the smooth surface around it (at the guide's normal), × [`SPIKE`] for a pixel that
+/// is no crease, down to × 1 for a full one; then a feature pixel's is at most [`SPIKE`] × the
+/// ratio of the smooth surface there, by its share `t` (a tooth keeps its own). Colours are
+/// kept (the three channels scaled alike); a ratio is only ever lowered. Returns how many
+/// ratios were lowered (creases, features).
 ///
 /// # Panics
-/// When the buffers are not `w × h` long.
-pub fn bound_features(
+/// When `ratio` and the guide differ in length.
+pub fn bound_folds(
     ratio: &mut [[f32; 3]],
-    original: &[[f32; 3]],
-    f: &Features<'_>,
+    guide: &FoldGuide,
     ratio_of: &crate::Ratio,
-    (w, h): (usize, usize),
-    radius: usize,
-) -> usize {
-    let n = w * h;
-    assert!(
-        ratio.len() == n
-            && original.len() == n
-            && f.feature.len() == n
-            && f.face.len() == n
-            && f.normals.len() == n
-            && f.skin.len() == n
-    );
-    let il: Vec<f32> = original.iter().map(lum).collect();
-    let finite = |i: usize| il[i].is_finite() && f.normals[i].iter().all(|v| v.is_finite());
-    let (si, ci) = integral(w, h, |i| (f.skin[i] && finite(i)).then_some(il[i].max(0.0)));
-    let comp = |k: usize| {
-        integral(w, h, |i| {
-            (f.face[i] && finite(i)).then_some(f.normals[i][k])
-        })
-    };
-    let (nx, cn) = comp(0);
-    let (ny, _) = comp(1);
-    let (nz, _) = comp(2);
-    let mut lowered = 0;
-    for i in 0..n {
-        if !f.feature[i] {
+) -> (usize, usize) {
+    assert!(ratio.len() == guide.crease.len() && ratio.len() == guide.feature.len());
+    let (mut creases, mut features) = (0, 0);
+    for (i, r) in ratio.iter_mut().enumerate() {
+        if !r.iter().all(|v| v.is_finite()) {
             continue;
         }
-        let rl = lum(&ratio[i]);
-        let (x, y) = (i % w, i / w);
-        let (Some(skin_lum), Some(mx), Some(my), Some(mz)) = (
-            box_mean(&si, &ci, w, h, x, y, radius),
-            box_mean(&nx, &cn, w, h, x, y, radius),
-            box_mean(&ny, &cn, w, h, x, y, radius),
-            box_mean(&nz, &cn, w, h, x, y, radius),
-        ) else {
-            continue;
-        };
-        let len = (mx * mx + my * my + mz * mz).sqrt();
-        if !(rl > 0.0 && len > 1e-3) {
-            continue;
-        }
-        let smooth = lum(&ratio_of.at([mx / len, my / len, mz / len]));
-        let t = ((BRIGHTER * skin_lum - il[i])
-            / ((BRIGHTER - BRIGHTER / 1.5) * skin_lum).max(1e-12))
-        .clamp(0.0, 1.0);
-        let cap = SPIKE * smooth.max(0.0);
-        if t > 0.0 && rl > cap {
-            let k = 1.0 - t * (1.0 - cap / rl);
-            for v in ratio[i].iter_mut() {
-                *v *= k;
+        let c = guide.crease[i];
+        if c[0] != 0.0 || c[1] != 0.0 || c[2] != 0.0 {
+            let rl = lum(r);
+            let around = lum(&ratio_of.at([c[0], c[1], c[2]])).max(0.0);
+            // SPIKE × the surface's ratio for any face pixel, down to it for a full crease.
+            let cap = around * (SPIKE - (SPIKE - 1.0) * c[3]);
+            if rl > cap * (1.0 + 1e-4) && rl > 0.0 {
+                let k = cap / rl;
+                for v in r.iter_mut() {
+                    *v *= k;
+                }
+                creases += 1;
             }
-            lowered += 1;
+        }
+        let f = guide.feature[i];
+        if f[3] > 0.0 {
+            let rl = lum(r);
+            let cap = SPIKE * lum(&ratio_of.at([f[0], f[1], f[2]])).max(0.0);
+            if rl > 0.0 && rl > cap {
+                let k = 1.0 - f[3] * (1.0 - cap / rl);
+                for v in r.iter_mut() {
+                    *v *= k;
+                }
+                features += 1;
+            }
         }
     }
-    lowered
+    (creases, features)
 }
 
 /// Integral images (sum, count) of `value(i)` over a `w × h` window, `None` left out.
@@ -242,71 +265,113 @@ fn box_mean(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use relight_sh::ShRgb;
 
-    #[test]
-    fn a_dark_crease_takes_no_more_than_the_ratio_around_it() {
-        // Skin at 0.4 with ratio 1.5, one crease pixel at 0.1 with ratio 8 (its fold's normal).
-        let (w, h) = (5, 5);
-        let mut px = vec![[0.4f32; 3]; w * h];
-        let mut r = vec![[1.5f32; 3]; w * h];
-        px[12] = [0.1; 3];
-        r[12] = [8.0, 6.0, 4.0];
-        let keep = vec![true; w * h];
-        assert_eq!(bound_creases(&mut r, &px, &keep, w, h, 2), 1);
-        let want = 1.5;
-        assert!((lum(&r[12]) - want).abs() < 1e-4, "{:?}", r[12]);
-        // The colour of its ratio is kept.
-        assert!((r[12][0] / r[12][2] - 2.0).abs() < 1e-5);
-        assert!(r.iter().enumerate().all(|(i, v)| i == 12 || *v == [1.5; 3]));
-    }
-
-    #[test]
-    fn a_fold_takes_no_more_than_half_again_the_smooth_surface() {
-        use relight_sh::ShRgb;
-        // A flat face toward the camera with a band of lips whose normals fold down (0, −0.8,
-        // 0.6); the light from below makes the fold's ratio large.
-        let (w, h) = (9, 9);
+    /// A flat face toward the camera; light from below (the ratio grows as a normal turns down).
+    fn below() -> crate::Ratio {
         let mut old = ShRgb::ZERO;
         old.0[0] = [1.0; 3];
         let mut new = old;
         new.0[1] = [-0.8; 3]; // (1, −1): light toward −y
-        let ratio_of = crate::Ratio::new(&old, &new, &crate::RatioOptions::default()).unwrap();
+        crate::Ratio::new(&old, &new, &crate::RatioOptions::default()).unwrap()
+    }
+
+    #[test]
+    fn a_dark_crease_takes_no_more_than_the_ratio_around_it() {
+        // Skin at 0.4 facing the camera, one crease pixel at 0.1 whose normal folds down.
+        let (w, h) = (5, 5);
+        let ratio_of = below();
+        let mut normals = vec![[0.0f32, 0.0, 1.0]; w * h];
+        normals[12] = [0.0, -0.8, 0.6];
+        let mut px = vec![[0.4f32; 3]; w * h];
+        px[12] = [0.1; 3];
+        let all = vec![true; w * h];
+        let none = vec![false; w * h];
+        let p = FoldPixels {
+            original: &px,
+            normals: &normals,
+            face: &all,
+            feature: &none,
+            skin: &all,
+        };
+        let guide = fold_guide(&p, (w, h), 2, 2);
+        let mut r: Vec<[f32; 3]> = normals.iter().map(|&n| ratio_of.at(n)).collect();
+        let skin = r[0];
+        assert!(lum(&r[12]) > 1.5 * lum(&skin), "the fold's ratio is large");
+        assert_eq!(bound_folds(&mut r, &guide, &ratio_of), (1, 0));
+        assert!(
+            (lum(&r[12]) - lum(&skin)).abs() < 1e-4,
+            "{:?} vs {skin:?}",
+            r[12]
+        );
+        assert!(r.iter().enumerate().all(|(i, v)| i == 12 || *v == skin));
+    }
+
+    #[test]
+    fn a_fold_takes_no_more_than_half_again_the_smooth_surface() {
+        // A band of lips whose normals fold down (0, −0.8, 0.6).
+        let (w, h) = (9, 9);
+        let ratio_of = below();
         let mut normals = vec![[0.0f32, 0.0, 1.0]; w * h];
         let mut lips = vec![false; w * h];
         for x in 2..7 {
             lips[4 * w + x] = true;
             normals[4 * w + x] = [0.0, -0.8, 0.6];
         }
-        let mut r: Vec<[f32; 3]> = normals.iter().map(|&n| ratio_of.at(n)).collect();
         let px = vec![[0.3f32; 3]; w * h];
         let skin: Vec<bool> = lips.iter().map(|l| !l).collect();
         let face = vec![true; w * h];
-        let f = Features {
-            feature: &lips,
-            face: &face,
+        let p = FoldPixels {
+            original: &px,
             normals: &normals,
+            face: &face,
+            feature: &lips,
             skin: &skin,
         };
+        let guide = fold_guide(&p, (w, h), 1, 3);
+        let mut r: Vec<[f32; 3]> = normals.iter().map(|&n| ratio_of.at(n)).collect();
         let before = r[4 * w + 4];
-        assert_eq!(bound_features(&mut r, &px, &f, &ratio_of, (w, h), 3), 5);
+        let (_, features) = bound_folds(&mut r, &guide, &ratio_of);
+        assert_eq!(features, 5);
         assert!(lum(&r[4 * w + 4]) < lum(&before));
         // A tooth (far brighter than the skin) keeps its ratio.
-        let mut r2: Vec<[f32; 3]> = normals.iter().map(|&n| ratio_of.at(n)).collect();
         let mut px2 = px.clone();
         px2[4 * w + 4] = [0.9; 3];
-        bound_features(&mut r2, &px2, &f, &ratio_of, (w, h), 3);
+        let p2 = FoldPixels {
+            original: &px2,
+            ..p
+        };
+        let guide2 = fold_guide(&p2, (w, h), 1, 3);
+        let mut r2: Vec<[f32; 3]> = normals.iter().map(|&n| ratio_of.at(n)).collect();
+        bound_folds(&mut r2, &guide2, &ratio_of);
         assert_eq!(r2[4 * w + 4], before);
     }
 
     #[test]
-    fn smooth_skin_and_bright_pixels_are_left_alone() {
-        let (w, h) = (6, 1);
-        let px: Vec<[f32; 3]> = (0..w).map(|x| [0.2 + 0.1 * x as f32; 3]).collect();
-        let mut r: Vec<[f32; 3]> = (0..w).map(|x| [1.0 + 0.2 * x as f32; 3]).collect();
+    fn smooth_skin_is_left_alone() {
+        // A curved strip of skin under a side light, darker to one side: nothing spikes.
+        let (w, h) = (16, 1);
+        let ratio_of = below();
+        let normals: Vec<[f32; 3]> = (0..w)
+            .map(|x| {
+                let a = (x as f32 / w as f32 - 0.5) * 1.2;
+                [0.0, a.sin(), a.cos()]
+            })
+            .collect();
+        let px: Vec<[f32; 3]> = (0..w).map(|x| [0.2 + 0.02 * x as f32; 3]).collect();
+        let all = vec![true; w];
+        let none = vec![false; w];
+        let p = FoldPixels {
+            original: &px,
+            normals: &normals,
+            face: &all,
+            feature: &none,
+            skin: &all,
+        };
+        let guide = fold_guide(&p, (w, h), 2, 2);
+        let mut r: Vec<[f32; 3]> = normals.iter().map(|&n| ratio_of.at(n)).collect();
         let before = r.clone();
-        let keep = vec![true; w];
-        // The darkest pixel is darker than its neighbourhood, but its ratio is below the mean.
-        bound_creases(&mut r, &px, &keep, w, h, 1);
+        bound_folds(&mut r, &guide, &ratio_of);
         assert_eq!(r, before);
     }
 }

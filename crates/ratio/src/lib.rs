@@ -16,8 +16,9 @@
 //!   and [`apply_ratio`] applies such a ratio image;
 //! * [`relight_highlights`] re-renders the photo's specular highlights for the new light instead
 //!   of scaling them by the diffuse ratio (the dichromatic split of a skin pixel);
-//! * [`bound_creases`] keeps creases and cavities (the lips' line, the nostrils' wings) no
-//!   brighter than the skin around them, where the mesh's folded normals make the ratio spike;
+//! * [`bound_folds`] keeps creases and cavities (the lips' line, the nostrils' wings) no
+//!   brighter than the skin around them, where the mesh's folded normals make the ratio spike
+//!   (one pixel at a time from a [`fold_guide`] computed once per photo);
 //! * [`bound_ratio`] bounds a ratio image where the map is wrong about a pixel (an implied
 //!   albedo `I / E(n)` no skin has, [`max_albedo`]), so a brightening light cannot make it glow.
 //!
@@ -46,7 +47,7 @@ mod highlights;
 mod ratio;
 
 pub use bound::{bound_ratio, max_albedo, MAX_ALBEDO_QUANTILE};
-pub use cavity::{bound_creases, bound_features, Features, BRIGHTER, DARKER, SPIKE};
+pub use cavity::{bound_folds, fold_guide, FoldGuide, FoldPixels, BRIGHTER, DARKER, SPIKE};
 pub use highlights::{
     highlight_amounts, relight_highlights, specular_ratio, HighlightReport, MAX_SPECULAR_RATIO,
     SPREAD,

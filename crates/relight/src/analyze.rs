@@ -522,7 +522,11 @@ pub fn estimate_face(
 
 /// The photo's linear pixels over the maps' window, row-major.
 pub(crate) fn window_pixels(linear: &relight_photo::LinearImage, maps: &FaceMaps) -> Vec<[f32; 3]> {
-    let win = maps.window;
+    rect_pixels(linear, maps.window)
+}
+
+/// The pixels of `win` (inside the photo), row-major.
+pub(crate) fn rect_pixels(linear: &relight_photo::LinearImage, win: Window) -> Vec<[f32; 3]> {
     let mut rgb = Vec::with_capacity(win.width as usize * win.height as usize);
     for row in 0..win.height {
         let start = (win.y0 + row) as usize * linear.width as usize + win.x0 as usize;

@@ -111,7 +111,7 @@ pub use error::{error_line, one_line, Error, Result};
 pub use geometry_files::{geometry_files, GeometryFiles};
 pub use io::{check_output, save_image, save_like, save_png, save_text, Encoded, LoadedPhoto};
 pub use render::{
-    albedo_bounded, highlight_amounts, relight_faces, relight_faces_into, RelightJob,
+    albedo_bounded, fold_guide, highlight_amounts, relight_faces, relight_faces_into, RelightJob,
     RelightOptions, Relit, RelitFace,
 };
 pub use sphere::sphere_sheet;
@@ -120,6 +120,6 @@ pub use target::{AddLight, Edit, Intensity, Keep, Rotation};
 pub use relight_envmap::{BackMode, Estimate, EstimateError, EstimateOptions};
 pub use relight_face::{Face, FaceError, FaceMaps, Region, Window};
 pub use relight_photo::{AnimWriter, Encoder8, Limits, LinearImage, Photo, PhotoError, Transfer};
-pub use relight_ratio::{RatioOptions, MAX_ALBEDO_QUANTILE, MAX_SPECULAR_RATIO};
+pub use relight_ratio::{FoldGuide, RatioOptions, MAX_ALBEDO_QUANTILE, MAX_SPECULAR_RATIO, SPIKE};
 pub use relight_repair::RepairMode;
 pub use relight_sh::{ShRgb, SH_COUNT};

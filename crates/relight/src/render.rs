@@ -357,6 +357,7 @@ fn relight_face(
 /// The bounds at the face's creases and folds ([`RelightOptions::folds`]), over the face's own
 /// window inside the region's (the labels they read exist only there; at 12 MP the head's window
 /// is several times the face's).
+#[allow(clippy::too_many_arguments)]
 fn bound_folds(
     ratio: &mut [[f32; 3]],
     original: &[[f32; 3]],
@@ -366,12 +367,26 @@ fn bound_folds(
     new: &ShRgb,
     opts: &RelightOptions,
 ) -> Result<()> {
+    let sub = Sub::face_in(maps.window, a.maps.window);
+    let mut part = sub.take(ratio).into_owned();
+    let guide = fold_guide_of(&sub.take(original), a, maps);
+    let ratio_of = relight_ratio::Ratio::new(old, new, &opts.ratio)?;
+    relight_ratio::bound_folds(&mut part, &guide, &ratio_of);
+    sub.put(&part, ratio);
+    Ok(())
+}
+
+/// The [`relight_ratio::FoldGuide`] of the face's window inside the region's maps `maps`
+/// (`original`: that window's pixels): creases among the face's skin, lips, nostrils and brows
+/// (the eyes keep their ratio), the lips and the nostrils its folded features.
+fn fold_guide_of(
+    original: &[[f32; 3]],
+    a: &FaceAnalysis,
+    maps: &crate::FaceMaps,
+) -> relight_ratio::FoldGuide {
     use crate::Region;
     let (rw, fw) = (maps.window, a.maps.window);
     let sub = Sub::face_in(rw, fw);
-    let (w, h) = (sub.w, sub.h);
-    let mut part = sub.take(ratio).into_owned();
-    let orig = sub.take(original);
     let normals = sub.take(&maps.normals);
     let region = sub.take(&maps.region);
     let is = |set: &[Region]| -> Vec<bool> {
@@ -380,29 +395,43 @@ fn bound_folds(
             .map(|&r| set.iter().any(|&s| r == s as u8))
             .collect()
     };
-    // Creases of the face: its skin, lips, nostrils and brows (the eyes keep their ratio).
     let face = is(&[Region::Skin, Region::Lips, Region::Nostrils, Region::Brows]);
-    let side = fw.width.max(fw.height) as usize;
-    relight_ratio::bound_creases(&mut part, &orig, &face, w, h, (side / 100).max(3));
     let feature = is(&[Region::Lips, Region::Nostrils]);
     let skin = is(&[Region::Skin]);
-    let features = relight_ratio::Features {
-        feature: &feature,
-        face: &face,
-        normals: &normals,
-        skin: &skin,
-    };
-    let ratio_of = relight_ratio::Ratio::new(old, new, &opts.ratio)?;
-    relight_ratio::bound_features(
-        &mut part,
-        &orig,
-        &features,
-        &ratio_of,
-        (w, h),
+    let side = fw.width.max(fw.height) as usize;
+    relight_ratio::fold_guide(
+        &relight_ratio::FoldPixels {
+            original,
+            normals: &normals,
+            face: &face,
+            feature: &feature,
+            skin: &skin,
+        },
+        (sub.w, sub.h),
+        (side / 100).max(3),
         (side / 20).max(6),
-    );
-    sub.put(&part, ratio);
-    Ok(())
+    )
+}
+
+/// The fold bounds' guide of a face ([`relight_ratio::FoldGuide`], per pixel of the face's own
+/// window `a.maps.window` inside the window it is relit over, with the photo's own pixels): what [`RelightOptions::folds`] needs
+/// beyond the new light, for a preview that bounds per pixel as [`relight_faces`] does (the
+/// studio's shader: [`relight_ratio::bound_folds`] per pixel).
+///
+/// # Errors
+/// [`Error::Invalid`] when `linear` is not the photo the analysis was made on.
+pub fn fold_guide(linear: &LinearImage, a: &FaceAnalysis) -> Result<relight_ratio::FoldGuide> {
+    let maps = a.relit_maps();
+    let rw = maps.window;
+    if rw.x0 + rw.width > linear.width || rw.y0 + rw.height > linear.height {
+        return Err(Error::Invalid(format!(
+            "folds: the face's window reaches past the {}×{} photo",
+            linear.width, linear.height
+        )));
+    }
+    let sub = Sub::face_in(rw, a.maps.window);
+    let original = crate::analyze::rect_pixels(linear, sub.window(rw));
+    Ok(fold_guide_of(&original, a, maps))
 }
 
 /// A rectangle of a region's window (row-major): the face's part of a head's maps.

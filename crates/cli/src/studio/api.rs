@@ -7,14 +7,14 @@
 //! | `GET /api/photo/{id}` | an open photo (as above; a page reloaded finds its photo again) |
 //! | `POST /api/photo/{id}/resize?side=N` | the preview rebuilt at another size (the window grew) → as above |
 //! | `GET /api/photo/{id}/preview` | the photo at preview size, 8-bit sRGB RGBA |
-//! | `GET /api/photo/{id}/face/{n}/maps` | normals and mask over the face's preview window, f32 RGBA, then the skin and highlight planes (f32) |
+//! | `GET /api/photo/{id}/face/{n}/maps` | normals and mask over the face's preview window, f32 RGBA, then the skin and highlight planes, then the folds' crease and feature guides (f32 RGBA each) |
 //! | `POST /api/photo/{id}/face/{n}/brush` | `{sh, strokes}` → `{sh}` (regularized least squares) |
 //! | `POST /api/photo/{id}/face/{n}/reference?keep=none` | another face photo → `{sh}` (eq. 13) |
 //! | `POST /api/photo/{id}/face/{n}/hdr?yaw=0&intensity=auto` | .hdr / .exr → `{sh}` |
-//! | `POST /api/photo/{id}/face/{n}/export` | `{sh, repair, highlights}` → the relit photo at full resolution (eq. 8 / 13, `relight apply`'s code) |
-//! | `POST /api/photo/{id}/export` | `{faces: [{face, sh}], repair, highlights}` → the photo with every listed face relit (as `relight apply --face all` relights each face) |
+//! | `POST /api/photo/{id}/face/{n}/export` | `{sh, repair, highlights, folds}` → the relit photo at full resolution (eq. 8 / 13, `relight apply`'s code) |
+//! | `POST /api/photo/{id}/export` | `{faces: [{face, sh}], repair, highlights, folds}` → the photo with every listed face relit (as `relight apply --face all` relights each face) |
 //! | `POST /api/photo/{id}/region?region=head` | the maps of another region (`--region face\|head\|person`) → as `GET /api/photo/{id}` |
-//! | `GET /api/photo/{id}/view?x=&y=&w=&h=&factor=` | a part of the photo at reduction `factor` (1: full resolution, for 100 %), 8-bit sRGB RGBA, then each face's window (4 × u32), normals + mask, skin and highlights over it (f32) |
+//! | `GET /api/photo/{id}/view?x=&y=&w=&h=&factor=` | a part of the photo at reduction `factor` (1: full resolution, for 100 %), 8-bit sRGB RGBA, then each face's window (4 × u32), normals + mask, skin, highlights, the folds' crease and feature guides over it (f32) |
 //! | `POST /api/photo/{id}/face/{n}/lighting` | `{sh}` → the lighting file (`relight apply PHOTO FILE --intensity 1` gives the same photo) |
 //! | `POST /api/photo/{id}/face/{n}/light` | a lighting file → `{sh}`, as `relight apply PHOTO FILE --intensity 1` lights the face |
 //!
@@ -386,6 +386,11 @@ async fn view(
         for s in f.skin.iter().chain(&f.highlights) {
             out.extend_from_slice(&s.to_le_bytes());
         }
+        for t in f.crease.iter().chain(&f.feature) {
+            for c in t {
+                out.extend_from_slice(&c.to_le_bytes());
+            }
+        }
     }
     let mut res = binary(out, v.width, v.height);
     let hd = res.headers_mut();
@@ -430,8 +435,9 @@ async fn face_maps(
 ) -> ApiResult<Response> {
     let e = entry(&app, &id)?;
     let f = face_of(&e, n)?;
-    // The texels (4 floats each), then the skin and the highlight planes (1 float each).
-    let mut out = Vec::with_capacity(f.texels.len() * 24);
+    // The texels (4 floats each), the skin and the highlight planes (1 float each), the folds'
+    // crease and feature guides (4 floats each).
+    let mut out = Vec::with_capacity(f.texels.len() * 56);
     for t in &f.texels {
         for v in t {
             out.extend_from_slice(&v.to_le_bytes());
@@ -439,6 +445,11 @@ async fn face_maps(
     }
     for v in f.skin.iter().chain(&f.highlights) {
         out.extend_from_slice(&v.to_le_bytes());
+    }
+    for t in f.crease.iter().chain(&f.feature) {
+        for v in t {
+            out.extend_from_slice(&v.to_le_bytes());
+        }
     }
     Ok(binary(out, f.window[2], f.window[3]))
 }
@@ -632,10 +643,20 @@ async fn load_light(
     Ok(Json(json!({ "sh": sh_json(&sh) })))
 }
 
+/// The string at `key` of a request, `default` when it is absent; anything but a string is
+/// refused.
+fn choice<'a>(v: &'a Value, key: &str, default: &'a str) -> ApiResult<&'a str> {
+    match v.get(key) {
+        None | Some(Value::Null) => Ok(default),
+        Some(Value::String(s)) => Ok(s),
+        Some(_) => Err(StudioError::BadInput(format!("{key} must be a string"))),
+    }
+}
+
 fn export_options_of(v: &Value) -> ApiResult<ExportOptions> {
     // The §5.1 repair, as `relight apply --repair`; the live preview is the ratio alone, so
     // `off` is what it matches pixel for pixel.
-    let repair = match v.get("repair").and_then(Value::as_str).unwrap_or("auto") {
+    let repair = match choice(v, "repair", "auto")? {
         "auto" => RepairMode::Auto,
         "on" => RepairMode::On,
         "off" => RepairMode::Off,
@@ -645,12 +666,9 @@ fn export_options_of(v: &Value) -> ApiResult<ExportOptions> {
             ))
         }
     };
-    // As `relight apply --highlights`; the preview re-renders them (`relight`).
-    let highlights = match v
-        .get("highlights")
-        .and_then(Value::as_str)
-        .unwrap_or("relight")
-    {
+    // As `relight apply --highlights` and `--folds`; the preview re-renders the highlights
+    // (`relight`) and bounds the folds (`bound`).
+    let highlights = match choice(v, "highlights", "relight")? {
         "relight" => true,
         "scale" => false,
         _ => {
@@ -659,7 +677,16 @@ fn export_options_of(v: &Value) -> ApiResult<ExportOptions> {
             ))
         }
     };
-    Ok(ExportOptions { repair, highlights })
+    let folds = match choice(v, "folds", "bound")? {
+        "bound" => true,
+        "off" => false,
+        _ => return Err(StudioError::BadInput("folds must be bound or off".into())),
+    };
+    Ok(ExportOptions {
+        repair,
+        highlights,
+        folds,
+    })
 }
 
 async fn export_jobs(

@@ -57,6 +57,13 @@ pub struct FaceResult {
     /// none: [`relight::highlight_amounts`]), which the preview re-renders for the new light as
     /// the export does (`RelightOptions::highlights`).
     pub highlights: Vec<f32>,
+    /// What the bound at the face's folds needs beyond the new light
+    /// ([`relight::fold_guide`]), over the face's own window `fold_window` (full-resolution
+    /// pixels; inside `maps`' window), which the preview applies per pixel as the export does
+    /// (`RelightOptions::folds`). Empty: no bound.
+    pub folds: relight::FoldGuide,
+    /// Where `folds` lies.
+    pub fold_window: relight::Window,
     /// The brightest plausible albedo of the ratio's bound (`relight::RatioOptions`,
     /// `FaceAnalysis::max_albedo`), which the preview applies like the export; `None` = unbounded.
     pub max_albedo: Option<f32>,
@@ -163,6 +170,9 @@ pub struct ExportOptions {
     /// Whether the photo's highlights are re-rendered for the new light (`--highlights
     /// relight`, the preview's way) or scaled by the diffuse ratio (`scale`).
     pub highlights: bool,
+    /// Whether the ratio is bounded at the face's folds (`--folds bound`, the preview's way) or
+    /// not (`off`).
+    pub folds: bool,
 }
 
 /// The library, as the studio uses it. Implementations must be safe to call from many

@@ -127,6 +127,8 @@ fn analysis_of(
                 // Nothing to re-render when it cannot be computed (the export's own check
                 // then fails the same way).
                 highlights: relight::highlight_amounts(&photo.linear, f).unwrap_or_default(),
+                folds: relight::fold_guide(&photo.linear, f).unwrap_or_default(),
+                fold_window: f.maps.window,
                 beyond_face: f.region_maps.is_some(),
                 sh: f.estimate.sh,
                 pixels: f.estimate.pixels,
@@ -199,10 +201,10 @@ impl Engine for LibraryEngine {
             .collect::<Result<Vec<_>, StudioError>>()?;
         let opts = RelightOptions {
             repair: o.repair,
-            // The preview's shader re-renders the highlights as the export does, but has no
-            // bound at the face's folds (it works on one pixel at a time): neither has the export.
+            // The preview's shader re-renders the highlights and bounds the face's folds as the
+            // export does (`relight apply`'s defaults).
             highlights: o.highlights,
-            folds: false,
+            folds: o.folds,
             ..RelightOptions::default()
         };
         let relit = relight::relight_faces(&k.photo, &jobs, &opts).map_err(map_err)?;

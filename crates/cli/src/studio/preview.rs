@@ -24,6 +24,13 @@ pub struct FacePreview {
     /// `width × height` specular highlights (linear, [`relight::highlight_amounts`]): the
     /// photo's at factor 1, their box-filtered mean otherwise.
     pub highlights: Vec<f32>,
+    /// `width × height` texels of the fold bound's crease guide ([`relight::FoldGuide`]: the
+    /// smooth surface's normal, how much of a crease) and as many of its feature guide (normal,
+    /// share), zero where there is none: the photo's at factor 1; the normals averaged and
+    /// renormalized, the shares averaged otherwise.
+    pub crease: Vec<[f32; 4]>,
+    /// See [`FacePreview::crease`].
+    pub feature: Vec<[f32; 4]>,
 }
 
 /// The preview of a photo, or of a part of it (a view at 100 %: [`build_rect`]).
@@ -105,7 +112,16 @@ pub fn build_rect(a: &Analysis, k: u32, rect: [u32; 4]) -> Preview {
     let faces = a
         .faces
         .iter()
-        .map(|f| face_preview(&f.maps, &f.highlights, f.beyond_face, k, [x0, y0, x1, y1]))
+        .map(|f| {
+            let mut p = face_preview(&f.maps, &f.highlights, f.beyond_face, k, [x0, y0, x1, y1]);
+            let wi = p.window;
+            let at = [wi[0] + x0, wi[1] + y0, wi[2], wi[3]];
+            (p.crease, p.feature) = (
+                fold_preview(&f.folds.crease, f.fold_window, k, at),
+                fold_preview(&f.folds.feature, f.fold_window, k, at),
+            );
+            p
+        })
         .collect();
     Preview {
         width: pw as u32,
@@ -181,7 +197,48 @@ fn face_preview(
         texels,
         skin,
         highlights: spec,
+        crease: Vec::new(),
+        feature: Vec::new(),
     }
+}
+
+/// A fold guide over `fw` (full-resolution pixels) at reduction `k`, over the preview window
+/// `at` = [x0, y0, w, h] (preview pixels of the whole photo): per preview pixel the normals of
+/// the full-resolution pixels under it summed and renormalized, the shares averaged over its
+/// area; zero where none has a normal. Empty guide: zeros.
+fn fold_preview(guide: &[[f32; 4]], fw: relight::Window, k: u32, at: [u32; 4]) -> Vec<[f32; 4]> {
+    let [ax, ay, aw, ah] = at;
+    let mut out = vec![[0.0f32; 4]; (aw * ah) as usize];
+    if guide.len() != fw.width as usize * fw.height as usize {
+        return out;
+    }
+    let area = (k * k) as f32;
+    for py in 0..ah {
+        for px in 0..aw {
+            let (mut n, mut share) = ([0.0f32; 3], 0.0f32);
+            for y in (ay + py) * k..(ay + py + 1) * k {
+                for x in (ax + px) * k..(ax + px + 1) * k {
+                    if x < fw.x0 || y < fw.y0 || x >= fw.x0 + fw.width || y >= fw.y0 + fw.height {
+                        continue;
+                    }
+                    let g = guide[((y - fw.y0) * fw.width + (x - fw.x0)) as usize];
+                    n = [n[0] + g[0], n[1] + g[1], n[2] + g[2]];
+                    share += g[3];
+                }
+            }
+            let len = (n[0] * n[0] + n[1] * n[1] + n[2] * n[2]).sqrt();
+            if len > 1e-6 {
+                let o = &mut out[(py * aw + px) as usize];
+                *o = if k == 1 {
+                    // Factor 1: the guide itself, so preview and export agree exactly.
+                    [n[0], n[1], n[2], share]
+                } else {
+                    [n[0] / len, n[1] / len, n[2] / len, share / area]
+                };
+            }
+        }
+    }
+    out
 }
 
 #[cfg(test)]

@@ -85,6 +85,8 @@ impl Engine for StandIn {
                 level: 0.5,
                 max_albedo: None,
                 highlights: vec![0.0; (window.width * window.height) as usize],
+                folds: Default::default(),
+                fold_window: window,
             }],
             region: o.region,
             keep: Arc::new(()),
@@ -103,12 +105,14 @@ impl Engine for StandIn {
         let first = jobs.first().map_or(0.0, |j| j.1 .0[0][0]);
         Ok(Exported {
             bytes: format!(
-                "RELIT {} {} {} [{}] {:?}",
+                "RELIT {} {} {} [{}] {:?} highlights {} folds {}",
                 a.width,
                 a.height,
                 first,
                 faces.join(","),
-                opts.repair
+                opts.repair,
+                opts.highlights,
+                opts.folds
             )
             .into_bytes(),
             mime: "image/png",
@@ -370,7 +374,7 @@ async fn upload_serves_faces_and_textures() {
     assert_eq!(&rgba[..4], &[137, 137, 137, 255]);
     let (s, maps) = get(&app, &format!("/api/photo/{id}/face/0/maps")).await;
     assert_eq!(s, StatusCode::OK);
-    assert_eq!(maps.len(), 15 * 15 * 24);
+    assert_eq!(maps.len(), 15 * 15 * 56);
     let (s, _) = get(&app, &format!("/api/photo/{id}/face/1/maps")).await;
     assert_eq!(s, StatusCode::NOT_FOUND);
 }
@@ -451,8 +455,8 @@ async fn brush_export_and_hdr_round_trip() {
     assert_eq!(s, StatusCode::OK);
     assert!(b.starts_with(b"RELIT 64 64"));
     assert!(
-        b.ends_with(b"Auto"),
-        "repair defaults to auto like relight apply"
+        b.ends_with(b"Auto highlights true folds true"),
+        "repair, highlights and folds default as in relight apply"
     );
     let r = authed("POST", &format!("/api/photo/{id}/face/0/export"))
         .body(Body::from(
@@ -460,7 +464,7 @@ async fn brush_export_and_hdr_round_trip() {
         ))
         .unwrap();
     let (_, b) = send(&app, r).await;
-    assert!(b.ends_with(b"Off"));
+    assert!(b.ends_with(b"Off highlights true folds true"));
 
     // The lighting file holds the map divided by the skin tint: `relight apply --intensity 1`
     // multiplies it back.
@@ -648,7 +652,7 @@ async fn a_preview_can_be_rebuilt_larger_without_a_new_analysis() {
     let (_, rgba) = get(&app, &format!("/api/photo/{id}/preview")).await;
     assert_eq!(rgba.len(), 1000 * 600 * 4);
     let (_, maps) = get(&app, &format!("/api/photo/{id}/face/0/maps")).await;
-    assert_eq!(maps.len(), 300 * 300 * 24);
+    assert_eq!(maps.len(), 300 * 300 * 56);
     let r = authed("POST", "/api/photo/0123/resize?side=1000")
         .body(Body::empty())
         .unwrap();
@@ -756,7 +760,15 @@ async fn every_edited_face_is_exported_at_once() {
     // No face edited: the photo as it is (an empty list).
     let (s, b) = send(&app, post(serde_json::json!({ "faces": [] }))).await;
     assert_eq!(s, StatusCode::OK);
-    assert!(String::from_utf8_lossy(&b).contains("[] Auto"));
+    assert!(String::from_utf8_lossy(&b).contains("[] Auto highlights true folds true"));
+    // The highlights and folds as `relight apply --highlights scale --folds off`.
+    let (s, b) = send(
+        &app,
+        post(serde_json::json!({ "faces": [], "highlights": "scale", "folds": "off" })),
+    )
+    .await;
+    assert_eq!(s, StatusCode::OK);
+    assert!(String::from_utf8_lossy(&b).contains("[] Auto highlights false folds false"));
     for (body, status) in [
         (
             serde_json::json!({ "faces": [{ "face": 0, "sh": sh }, { "face": 0, "sh": sh }] }),
@@ -777,6 +789,14 @@ async fn every_edited_face_is_exported_at_once() {
         (serde_json::json!({ "sh": sh }), StatusCode::BAD_REQUEST),
         (
             serde_json::json!({ "faces": [], "repair": "maybe" }),
+            StatusCode::BAD_REQUEST,
+        ),
+        (
+            serde_json::json!({ "faces": [], "highlights": "remove" }),
+            StatusCode::BAD_REQUEST,
+        ),
+        (
+            serde_json::json!({ "faces": [], "folds": 1 }),
             StatusCode::BAD_REQUEST,
         ),
     ] {
@@ -858,7 +878,7 @@ async fn a_view_is_the_preview_cut_out_and_full_resolution_at_factor_1() {
         .collect();
     // The face's window is 300 × 300 at 350, 150: all of the view.
     assert_eq!(win, [0, 0, 200, 100]);
-    assert_eq!(b.len(), n + 16 + 200 * 100 * 24);
+    assert_eq!(b.len(), n + 16 + 200 * 100 * 56);
     // Limits: factor past the preview's, numbers, sizes, an unknown photo.
     for (q, status) in [
         ("x=0&y=0&w=10&h=10&factor=5", StatusCode::BAD_REQUEST),
