@@ -26,6 +26,10 @@
 //! then works one pixel at a time ([`bound_folds`]), so the studio's shader applies it as the
 //! CLI does.
 
+use relight_sh::ShRgb;
+
+use crate::{RatioError, RatioOptions};
+
 /// A pixel counts as a crease when its luminance is below this share of its neighbourhood's.
 pub const DARKER: f32 = 0.9;
 /// From this share of its neighbourhood's luminance down, a pixel is a crease in full.
@@ -168,22 +172,40 @@ pub fn fold_guide(
     FoldGuide { crease, feature }
 }
 
-/// Bounds the ratio at the face's creases and folds for the light `ratio_of` is the ratio to,
-/// one pixel at a time from its [`FoldGuide`] entry: a crease pixel's ratio is at most the
-/// ratio of the smooth surface around it (at the guide's normal), × [`SPIKE`] for a pixel that
-/// is no crease, down to × 1 for a full one; then a feature pixel's is at most [`SPIKE`] × the
-/// ratio of the smooth surface there, by its share `t` (a tooth keeps its own). Colours are
-/// kept (the three channels scaled alike); a ratio is only ever lowered. Returns how many
-/// ratios were lowered (creases, features).
+/// Bounds the ratio at the face's creases and folds for the new map `new` (the ratio of
+/// [`crate::ratio_image`] from `old`, with `opts`), one pixel at a time from its [`FoldGuide`]
+/// entry: a crease pixel's ratio is at most the ratio of the smooth surface around it (at the
+/// guide's normal), × [`SPIKE`] for a pixel that is no crease, down to × 1 for a full one; then
+/// a feature pixel's is at most [`SPIKE`] × the ratio of the smooth surface there, by its share
+/// `t` (a tooth keeps its own). Colours are kept (the three channels scaled alike); a ratio is
+/// only ever lowered. Returns how many ratios were lowered (creases, features).
 ///
-/// # Panics
-/// When `ratio` and the guide differ in length.
+/// # Errors
+/// As [`crate::ratio_image`]; [`RatioError::LengthMismatch`] when `ratio` and the guide differ
+/// in length.
 pub fn bound_folds(
     ratio: &mut [[f32; 3]],
     guide: &FoldGuide,
-    ratio_of: &crate::Ratio,
-) -> (usize, usize) {
-    assert!(ratio.len() == guide.crease.len() && ratio.len() == guide.feature.len());
+    (old, new, opts): (&ShRgb, &ShRgb, &RatioOptions),
+) -> Result<(usize, usize), RatioError> {
+    let n = ratio.len();
+    for (what, got) in [
+        ("crease guide", guide.crease.len()),
+        ("feature guide", guide.feature.len()),
+    ] {
+        if got != n {
+            return Err(RatioError::LengthMismatch {
+                what,
+                got,
+                expected: n,
+            });
+        }
+    }
+    // The smooth surfaces' ratios, all at once (the SIMD kernel of the ratio image).
+    let normals =
+        |g: &[[f32; 4]]| -> Vec<[f32; 3]> { g.iter().map(|v| [v[0], v[1], v[2]]).collect() };
+    let around = crate::ratio_image((n, 1), &normals(&guide.crease), old, new, opts)?;
+    let smooth = crate::ratio_image((n, 1), &normals(&guide.feature), old, new, opts)?;
     let (mut creases, mut features) = (0, 0);
     for (i, r) in ratio.iter_mut().enumerate() {
         if !r.iter().all(|v| v.is_finite()) {
@@ -192,9 +214,8 @@ pub fn bound_folds(
         let c = guide.crease[i];
         if c[0] != 0.0 || c[1] != 0.0 || c[2] != 0.0 {
             let rl = lum(r);
-            let around = lum(&ratio_of.at([c[0], c[1], c[2]])).max(0.0);
             // SPIKE × the surface's ratio for any face pixel, down to it for a full crease.
-            let cap = around * (SPIKE - (SPIKE - 1.0) * c[3]);
+            let cap = lum(&around[i]).max(0.0) * (SPIKE - (SPIKE - 1.0) * c[3]);
             if rl > cap * (1.0 + 1e-4) && rl > 0.0 {
                 let k = cap / rl;
                 for v in r.iter_mut() {
@@ -206,7 +227,7 @@ pub fn bound_folds(
         let f = guide.feature[i];
         if f[3] > 0.0 {
             let rl = lum(r);
-            let cap = SPIKE * lum(&ratio_of.at([f[0], f[1], f[2]])).max(0.0);
+            let cap = SPIKE * lum(&smooth[i]).max(0.0);
             if rl > 0.0 && rl > cap {
                 let k = 1.0 - f[3] * (1.0 - cap / rl);
                 for v in r.iter_mut() {
@@ -216,7 +237,7 @@ pub fn bound_folds(
             }
         }
     }
-    (creases, features)
+    Ok((creases, features))
 }
 
 /// Integral images (sum, count) of `value(i)` over a `w × h` window, `None` left out.
@@ -265,22 +286,23 @@ fn box_mean(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use relight_sh::ShRgb;
-
-    /// A flat face toward the camera; light from below (the ratio grows as a normal turns down).
-    fn below() -> crate::Ratio {
+    /// A flat face toward the camera; light from below (the ratio grows as a normal turns down):
+    /// the maps and the ratio of one to the other.
+    fn below() -> (ShRgb, ShRgb, crate::Ratio) {
         let mut old = ShRgb::ZERO;
         old.0[0] = [1.0; 3];
         let mut new = old;
         new.0[1] = [-0.8; 3]; // (1, −1): light toward −y
-        crate::Ratio::new(&old, &new, &crate::RatioOptions::default()).unwrap()
+        let r = crate::Ratio::new(&old, &new, &RatioOptions::default()).unwrap();
+        (old, new, r)
     }
 
     #[test]
     fn a_dark_crease_takes_no_more_than_the_ratio_around_it() {
         // Skin at 0.4 facing the camera, one crease pixel at 0.1 whose normal folds down.
         let (w, h) = (5, 5);
-        let ratio_of = below();
+        let (old, new, ratio_of) = below();
+        let maps = (&old, &new, &RatioOptions::default());
         let mut normals = vec![[0.0f32, 0.0, 1.0]; w * h];
         normals[12] = [0.0, -0.8, 0.6];
         let mut px = vec![[0.4f32; 3]; w * h];
@@ -298,7 +320,7 @@ mod tests {
         let mut r: Vec<[f32; 3]> = normals.iter().map(|&n| ratio_of.at(n)).collect();
         let skin = r[0];
         assert!(lum(&r[12]) > 1.5 * lum(&skin), "the fold's ratio is large");
-        assert_eq!(bound_folds(&mut r, &guide, &ratio_of), (1, 0));
+        assert_eq!(bound_folds(&mut r, &guide, maps).unwrap(), (1, 0));
         assert!(
             (lum(&r[12]) - lum(&skin)).abs() < 1e-4,
             "{:?} vs {skin:?}",
@@ -311,7 +333,8 @@ mod tests {
     fn a_fold_takes_no_more_than_half_again_the_smooth_surface() {
         // A band of lips whose normals fold down (0, −0.8, 0.6).
         let (w, h) = (9, 9);
-        let ratio_of = below();
+        let (old, new, ratio_of) = below();
+        let maps = (&old, &new, &RatioOptions::default());
         let mut normals = vec![[0.0f32, 0.0, 1.0]; w * h];
         let mut lips = vec![false; w * h];
         for x in 2..7 {
@@ -331,7 +354,7 @@ mod tests {
         let guide = fold_guide(&p, (w, h), 1, 3);
         let mut r: Vec<[f32; 3]> = normals.iter().map(|&n| ratio_of.at(n)).collect();
         let before = r[4 * w + 4];
-        let (_, features) = bound_folds(&mut r, &guide, &ratio_of);
+        let (_, features) = bound_folds(&mut r, &guide, maps).unwrap();
         assert_eq!(features, 5);
         assert!(lum(&r[4 * w + 4]) < lum(&before));
         // A tooth (far brighter than the skin) keeps its ratio.
@@ -343,7 +366,7 @@ mod tests {
         };
         let guide2 = fold_guide(&p2, (w, h), 1, 3);
         let mut r2: Vec<[f32; 3]> = normals.iter().map(|&n| ratio_of.at(n)).collect();
-        bound_folds(&mut r2, &guide2, &ratio_of);
+        bound_folds(&mut r2, &guide2, maps).unwrap();
         assert_eq!(r2[4 * w + 4], before);
     }
 
@@ -351,7 +374,8 @@ mod tests {
     fn smooth_skin_is_left_alone() {
         // A curved strip of skin under a side light, darker to one side: nothing spikes.
         let (w, h) = (16, 1);
-        let ratio_of = below();
+        let (old, new, ratio_of) = below();
+        let maps = (&old, &new, &RatioOptions::default());
         let normals: Vec<[f32; 3]> = (0..w)
             .map(|x| {
                 let a = (x as f32 / w as f32 - 0.5) * 1.2;
@@ -371,7 +395,7 @@ mod tests {
         let guide = fold_guide(&p, (w, h), 2, 2);
         let mut r: Vec<[f32; 3]> = normals.iter().map(|&n| ratio_of.at(n)).collect();
         let before = r.clone();
-        bound_folds(&mut r, &guide, &ratio_of);
+        bound_folds(&mut r, &guide, maps).unwrap();
         assert_eq!(r, before);
     }
 }

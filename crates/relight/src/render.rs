@@ -370,8 +370,7 @@ fn bound_folds(
     let sub = Sub::face_in(maps.window, a.maps.window);
     let mut part = sub.take(ratio).into_owned();
     let guide = fold_guide_of(&sub.take(original), a, maps);
-    let ratio_of = relight_ratio::Ratio::new(old, new, &opts.ratio)?;
-    relight_ratio::bound_folds(&mut part, &guide, &ratio_of);
+    relight_ratio::bound_folds(&mut part, &guide, (old, new, &opts.ratio))?;
     sub.put(&part, ratio);
     Ok(())
 }
