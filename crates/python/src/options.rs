@@ -63,6 +63,19 @@ pub fn landmarks(path: Option<PathBuf>) -> PyResult<Option<LandmarkInput>> {
         .transpose()
 }
 
+/// A keyword of two values, as the CLI's flag of the same name: `true` for `on`.
+fn two_way(name: &str, value: &str, on: &str, off: &str) -> PyResult<bool> {
+    if value == on {
+        Ok(true)
+    } else if value == off {
+        Ok(false)
+    } else {
+        Err(crate::input_error(format!(
+            "{name}={value:?}: expected {on:?} or {off:?}"
+        )))
+    }
+}
+
 impl Common {
     /// Reads the shared keyword arguments; `default_back` is the command's default `back=`.
     #[allow(clippy::too_many_arguments)]
@@ -95,24 +108,8 @@ impl Common {
                 )));
             }
         }
-        let highlights = match highlights {
-            "relight" => true,
-            "scale" => false,
-            _ => {
-                return Err(crate::input_error(format!(
-                    "highlights={highlights:?}: expected \"relight\" or \"scale\""
-                )))
-            }
-        };
-        let folds = match folds {
-            "bound" => true,
-            "off" => false,
-            _ => {
-                return Err(crate::input_error(format!(
-                    "folds={folds:?}: expected \"bound\" or \"off\""
-                )))
-            }
-        };
+        let highlights = two_way("highlights", highlights, "relight", "scale")?;
+        let folds = two_way("folds", folds, "bound", "off")?;
         Ok(Common {
             analyze: AnalyzeOptions {
                 landmarks: landmarks(landmark_file)?,

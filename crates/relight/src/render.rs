@@ -422,12 +422,7 @@ fn fold_guide_of(
 pub fn fold_guide(linear: &LinearImage, a: &FaceAnalysis) -> Result<relight_ratio::FoldGuide> {
     let maps = a.relit_maps();
     let rw = maps.window;
-    if rw.x0 + rw.width > linear.width || rw.y0 + rw.height > linear.height {
-        return Err(Error::Invalid(format!(
-            "folds: the face's window reaches past the {}×{} photo",
-            linear.width, linear.height
-        )));
-    }
+    inside(linear, rw, "folds")?;
     let sub = Sub::face_in(rw, a.maps.window);
     let original = crate::analyze::rect_pixels(linear, sub.window(rw));
     Ok(fold_guide_of(&original, a, maps))
@@ -536,13 +531,7 @@ fn highlight_skin(maps: &crate::FaceMaps) -> Vec<bool> {
 /// [`Error::Invalid`] when `linear` is not the photo the analysis was made on.
 pub fn highlight_amounts(linear: &LinearImage, a: &FaceAnalysis) -> Result<Vec<f32>> {
     let maps = a.relit_maps();
-    let win = maps.window;
-    if win.x0 + win.width > linear.width || win.y0 + win.height > linear.height {
-        return Err(Error::Invalid(format!(
-            "highlights: the face's window reaches past the {}×{} photo",
-            linear.width, linear.height
-        )));
-    }
+    inside(linear, maps.window, "highlights")?;
     let original = crate::analyze::window_pixels(linear, maps);
     let (amounts, _) = relight_ratio::highlight_amounts(
         &original,
@@ -551,6 +540,17 @@ pub fn highlight_amounts(linear: &LinearImage, a: &FaceAnalysis) -> Result<Vec<f
         &a.estimate.sh,
     )?;
     Ok(amounts)
+}
+
+/// `Err` when the face's window `win` is not inside the photo `linear` (an analysis of another).
+fn inside(linear: &LinearImage, win: Window, what: &str) -> Result<()> {
+    if win.x0 + win.width > linear.width || win.y0 + win.height > linear.height {
+        return Err(Error::Invalid(format!(
+            "{what}: the face's window reaches past the {}×{} photo",
+            linear.width, linear.height
+        )));
+    }
+    Ok(())
 }
 
 /// Whether the albedo bound ([`relight_ratio::bound_ratio`]) applies to a pixel of region `r`:
