@@ -1273,7 +1273,13 @@ async function main() {
     console.log(`speed: shader ${cur.ms.toFixed(1)} ms per frame at ${cur.p.width}×${cur.p.height}${cur.detail ? ' and the full-resolution part over it' : ''} = ${(cur.ms / mp).toFixed(1)} ms per preview megapixel (SwiftShader); astronaut first preview ${firstMs.toFixed(0)} ms`);
 
     if (process.env.STUDIO_SCREENSHOT) {
-      // The pair (two faces) open: a Rembrandt light on both faces, the light's ring on the face.
+      // The pair (two faces) open, the whole head relit: a Rembrandt light on both faces, the
+      // light's ring on the face.
+      const nr = await page.evaluate(() => window.studio.regions);
+      if (await page.$eval('#region', (e) => e.value) !== 'head') {
+        await page.selectOption('#region', 'head');
+        await page.waitForFunction((n) => window.studio.regions > n, nr, { timeout: 120000 });
+      }
       await page.evaluate(() => document.activeElement && document.activeElement.blur());
       await page.keyboard.press('0');
       await choosePreset(page, 'light:rembrandt');

@@ -34,33 +34,38 @@ const float C2 = 1.0925484;
 const float C20 = 0.31539157;
 const float C22 = 0.5462742;
 
-// E(n) from the 9 coefficients at texels base..base+8 of face f's row.
-vec3 evalSh(int f, int base, vec3 n) {
-  vec3 c[9];
+// A map's 9 coefficients (texels base..base+8 of face f's row), fetched once per face and pixel.
+void coefficients(int f, int base, out vec3 c[9]) {
   for (int i = 0; i < 9; i++) c[i] = DATA(base + i, f).rgb;
-  return c[0] * C00
-       + c[1] * (C1 * n.y) + c[2] * (C1 * n.z) + c[3] * (C1 * n.x)
-       + c[4] * (C2 * n.x * n.y) + c[5] * (C2 * n.y * n.z)
-       + c[6] * (C20 * (3.0 * n.z * n.z - 1.0))
-       + c[7] * (C2 * n.x * n.z) + c[8] * (C22 * (n.x * n.x - n.y * n.y));
 }
 
-// The lighting L = E / A_l (eq. 15 inverted) of the map at texels base..base+8, at direction d.
-vec3 evalLight(int f, int base, vec3 d) {
+// The three bands of a map at n (l = 0, 1, 2), in the project's order and constants.
+void bands(vec3 c[9], vec3 n, out vec3 b0, out vec3 b1, out vec3 b2) {
+  b0 = c[0] * C00;
+  b1 = c[1] * (C1 * n.y) + c[2] * (C1 * n.z) + c[3] * (C1 * n.x);
+  b2 = c[4] * (C2 * n.x * n.y) + c[5] * (C2 * n.y * n.z)
+     + c[6] * (C20 * (3.0 * n.z * n.z - 1.0))
+     + c[7] * (C2 * n.x * n.z) + c[8] * (C22 * (n.x * n.x - n.y * n.y));
+}
+
+// E(n).
+vec3 evalSh(vec3 c[9], vec3 n) {
+  vec3 b0, b1, b2;
+  bands(c, n, b0, b1, b2);
+  return b0 + b1 + b2;
+}
+
+// The lighting L = E / A_l (eq. 15 inverted) of a map at direction d.
+vec3 evalLight(vec3 c[9], vec3 d) {
   const float PI = 3.14159265;
-  vec3 c[9];
-  for (int i = 0; i < 9; i++) c[i] = DATA(base + i, f).rgb;
-  vec3 b0 = c[0] * C00;
-  vec3 b1 = c[1] * (C1 * d.y) + c[2] * (C1 * d.z) + c[3] * (C1 * d.x);
-  vec3 b2 = c[4] * (C2 * d.x * d.y) + c[5] * (C2 * d.y * d.z)
-          + c[6] * (C20 * (3.0 * d.z * d.z - 1.0))
-          + c[7] * (C2 * d.x * d.z) + c[8] * (C22 * (d.x * d.x - d.y * d.y));
+  vec3 b0, b1, b2;
+  bands(c, d, b0, b1, b2);
   return b0 / PI + b1 / (2.0 * PI / 3.0) + b2 / (PI / 4.0);
 }
 
 // crates/ratio's ratio at a normal: max(E', 0) / max(E, floor), as the preview's own ratio.
-vec3 ratioAt(int f, vec3 n, vec3 floorE) {
-  return max(evalSh(f, 9, n), vec3(0.0)) / max(evalSh(f, 0, n), floorE);
+vec3 ratioAt(vec3 co[9], vec3 cn[9], vec3 n, vec3 floorE) {
+  return max(evalSh(cn, n), vec3(0.0)) / max(evalSh(co, n), floorE);
 }
 
 float luma(vec3 c) { return dot(c, vec3(0.2126, 0.7152, 0.0722)); }
@@ -100,8 +105,11 @@ void main() {
       // As crates/relit: r = max(E', 0) / max(E, floor), bounded where it would brighten a pixel
       // past max(I, rho_max E') (bound_ratio); I' = I + m (I r - I), m <= 1.
       vec4 fl = DATA(18, f);
-      vec3 E = max(evalSh(f, 0, m.xyz), fl.rgb);
-      vec3 E2 = max(evalSh(f, 9, m.xyz), vec3(0.0));
+      vec3 co[9], cn[9];
+      coefficients(f, 0, co);
+      coefficients(f, 9, cn);
+      vec3 E = max(evalSh(co, m.xyz), fl.rgb);
+      vec3 E2 = max(evalSh(cn, m.xyz), vec3(0.0));
       float w = min(m.a, 1.0);
       vec3 ratio = E2 / E;
       vec3 lit = I * ratio;
@@ -112,7 +120,7 @@ void main() {
         vec3 n = m.xyz;
         vec3 r = vec3(2.0 * n.z * n.x, 2.0 * n.z * n.y, 2.0 * n.z * n.z - 1.0);
         vec4 lf = DATA(21, f);
-        vec3 rs = min(max(evalLight(f, 9, r), lf.rgb) / max(evalLight(f, 0, r), lf.rgb), vec3(lf.a));
+        vec3 rs = min(max(evalLight(cn, r), lf.rgb) / max(evalLight(co, r), lf.rgb), vec3(lf.a));
         vec3 sp = max(min(vec3(sk.g), I), vec3(0.0));
         lit = (I - sp) * ratio + sp * rs;
       }
@@ -126,12 +134,12 @@ void main() {
         vec3 re = mix(ratio, lit / max(I, vec3(1e-30)), vec3(greaterThan(I, vec3(0.0))));
         if (cg.xyz != vec3(0.0)) {
           float rl = luma(re);
-          float cap = max(luma(ratioAt(f, cg.xyz, fl.rgb)), 0.0) * (SPIKE - (SPIKE - 1.0) * cg.w);
+          float cap = max(luma(ratioAt(co, cn, cg.xyz, fl.rgb)), 0.0) * (SPIKE - (SPIKE - 1.0) * cg.w);
           if (rl > cap * (1.0 + 1e-4) && rl > 0.0) re *= cap / rl;
         }
         if (fg.w > 0.0) {
           float rl = luma(re);
-          float cap = SPIKE * max(luma(ratioAt(f, fg.xyz, fl.rgb)), 0.0);
+          float cap = SPIKE * max(luma(ratioAt(co, cn, fg.xyz, fl.rgb)), 0.0);
           if (rl > 0.0 && rl > cap) re *= 1.0 - fg.w * (1.0 - cap / rl);
         }
         lit = I * re;

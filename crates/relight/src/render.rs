@@ -188,16 +188,19 @@ fn relight_face(
     let original = crate::analyze::window_pixels(image, maps);
     // Highlights first: the bound below then caps a re-rendered highlight like any pixel.
     if opts.highlights {
-        let skin = highlight_skin(maps);
+        // The skin they are found on is the face's, in the face's own window.
+        let sub = Sub::face_in(win, a.maps.window);
+        let mut part = sub.take(&ratio).into_owned();
         relight_ratio::relight_highlights(
-            &mut ratio,
-            &original,
-            &maps.normals,
-            &skin,
+            &mut part,
+            &sub.take(&original),
+            &sub.take(&maps.normals),
+            &sub.take(&highlight_skin(maps)),
             old,
             &job.target,
             opts.ratio.guard,
         )?;
+        sub.put(&part, &mut ratio);
     }
     if let Some(q) = opts.albedo_bound {
         // ρ_max from the face's own skin, whatever the region relit.
@@ -518,8 +521,9 @@ fn highlight_skin(maps: &crate::FaceMaps) -> Vec<bool> {
         .collect()
 }
 
-/// The photo's specular highlight at every pixel of the window `a` is relit over
-/// ([`FaceAnalysis::relit_maps`]): the whiteness above ordinary skin that
+/// The photo's specular highlight at every pixel of the face's own window (`a.maps.window`,
+/// inside the window `a` is relit over, [`FaceAnalysis::relit_maps`]; the skin it is found on
+/// lies there): the whiteness above ordinary skin that
 /// [`RelightOptions::highlights`] re-renders with the light of its mirror direction
 /// ([`relight_ratio::highlight_amounts`]), linear, 0 where there is none; with the photo's own
 /// pixels, as the first face relit sees them. For a preview that relights per pixel as
@@ -531,12 +535,14 @@ fn highlight_skin(maps: &crate::FaceMaps) -> Vec<bool> {
 /// [`Error::Invalid`] when `linear` is not the photo the analysis was made on.
 pub fn highlight_amounts(linear: &LinearImage, a: &FaceAnalysis) -> Result<Vec<f32>> {
     let maps = a.relit_maps();
-    inside(linear, maps.window, "highlights")?;
-    let original = crate::analyze::window_pixels(linear, maps);
+    let rw = maps.window;
+    inside(linear, rw, "highlights")?;
+    let sub = Sub::face_in(rw, a.maps.window);
+    let original = crate::analyze::rect_pixels(linear, sub.window(rw));
     let (amounts, _) = relight_ratio::highlight_amounts(
         &original,
-        &maps.normals,
-        &highlight_skin(maps),
+        &sub.take(&maps.normals),
+        &sub.take(&highlight_skin(maps)),
         &a.estimate.sh,
     )?;
     Ok(amounts)

@@ -53,17 +53,17 @@ pub struct FaceResult {
     /// The face's mean brightness under its own map (mean over skin and channels): the unit of
     /// the editor's lights and ambient, as in `relight edit`.
     pub level: f32,
-    /// The photo's specular highlight at each pixel of `maps`' window (linear, 0 where there is
-    /// none: [`relight::highlight_amounts`]), which the preview re-renders for the new light as
-    /// the export does (`RelightOptions::highlights`).
+    /// The photo's specular highlight at each pixel of the face's own window `face_window`
+    /// (linear, 0 where there is none: [`relight::highlight_amounts`]), which the preview
+    /// re-renders for the new light as the export does (`RelightOptions::highlights`).
     pub highlights: Vec<f32>,
     /// What the bound at the face's folds needs beyond the new light
-    /// ([`relight::fold_guide`]), over the face's own window `fold_window` (full-resolution
-    /// pixels; inside `maps`' window), which the preview applies per pixel as the export does
-    /// (`RelightOptions::folds`). Empty: no bound.
+    /// ([`relight::fold_guide`]), over `face_window`, which the preview applies per pixel as
+    /// the export does (`RelightOptions::folds`). Empty: no bound.
     pub folds: relight::FoldGuide,
-    /// Where `folds` lies.
-    pub fold_window: relight::Window,
+    /// The face's own window (full-resolution pixels, inside `maps`' window), where
+    /// `highlights` and `folds` lie.
+    pub face_window: relight::Window,
     /// The brightest plausible albedo of the ratio's bound (`relight::RatioOptions`,
     /// `FaceAnalysis::max_albedo`), which the preview applies like the export; `None` = unbounded.
     pub max_albedo: Option<f32>,

@@ -128,7 +128,7 @@ fn analysis_of(
                 // then fails the same way).
                 highlights: relight::highlight_amounts(&photo.linear, f).unwrap_or_default(),
                 folds: relight::fold_guide(&photo.linear, f).unwrap_or_default(),
-                fold_window: f.maps.window,
+                face_window: f.maps.window,
                 beyond_face: f.region_maps.is_some(),
                 sh: f.estimate.sh,
                 pixels: f.estimate.pixels,

@@ -113,12 +113,14 @@ pub fn build_rect(a: &Analysis, k: u32, rect: [u32; 4]) -> Preview {
         .faces
         .iter()
         .map(|f| {
-            let mut p = face_preview(&f.maps, &f.highlights, f.beyond_face, k, [x0, y0, x1, y1]);
+            let mut p = face_preview(&f.maps, f.beyond_face, k, [x0, y0, x1, y1]);
             let wi = p.window;
             let at = [wi[0] + x0, wi[1] + y0, wi[2], wi[3]];
+            let fw = f.face_window;
+            p.highlights = mean_preview(&f.highlights, fw, k, at);
             (p.crease, p.feature) = (
-                fold_preview(&f.folds.crease, f.fold_window, k, at),
-                fold_preview(&f.folds.feature, f.fold_window, k, at),
+                fold_preview(&f.folds.crease, fw, k, at),
+                fold_preview(&f.folds.feature, fw, k, at),
             );
             p
         })
@@ -133,13 +135,7 @@ pub fn build_rect(a: &Analysis, k: u32, rect: [u32; 4]) -> Preview {
     }
 }
 
-fn face_preview(
-    m: &relight::FaceMaps,
-    highlights: &[f32],
-    beyond_face: bool,
-    k: u32,
-    rect: [u32; 4],
-) -> FacePreview {
+fn face_preview(m: &relight::FaceMaps, beyond_face: bool, k: u32, rect: [u32; 4]) -> FacePreview {
     let win = m.window;
     let x0 = (win.x0 / k).max(rect[0]);
     let y0 = (win.y0 / k).max(rect[1]);
@@ -148,14 +144,12 @@ fn face_preview(
     let (ww, wh) = (x1.saturating_sub(x0), y1.saturating_sub(y0));
     let mut texels = vec![[0.0f32; 4]; (ww * wh) as usize];
     let mut skin = vec![0.0f32; (ww * wh) as usize];
-    let mut spec = vec![0.0f32; (ww * wh) as usize];
     let area = (k * k) as f32;
     for py in y0..y1 {
         for px in x0..x1 {
             let mut nsum = [0.0f32; 3];
             let mut msum = 0.0f32;
             let mut ssum = 0.0f32;
-            let mut hsum = 0.0f32;
             for y in py * k..(py + 1) * k {
                 for x in px * k..(px + 1) * k {
                     if x < win.x0
@@ -172,11 +166,9 @@ fn face_preview(
                     nsum[2] += nn[2];
                     msum += m.mask[i];
                     ssum += f32::from(u8::from(relight::albedo_bounded(m.region[i], beyond_face)));
-                    hsum += highlights.get(i).copied().unwrap_or(0.0);
                 }
             }
             skin[((py - y0) * ww + (px - x0)) as usize] = ssum / area;
-            spec[((py - y0) * ww + (px - x0)) as usize] = hsum / area;
             let len = (nsum[0] * nsum[0] + nsum[1] * nsum[1] + nsum[2] * nsum[2]).sqrt();
             let t = &mut texels[((py - y0) * ww + (px - x0)) as usize];
             if k == 1 {
@@ -196,10 +188,36 @@ fn face_preview(
         ],
         texels,
         skin,
-        highlights: spec,
+        highlights: Vec::new(),
         crease: Vec::new(),
         feature: Vec::new(),
     }
+}
+
+/// Values over `fw` (full-resolution pixels) at reduction `k`, over the preview window `at` =
+/// [x0, y0, w, h] (preview pixels of the whole photo): per preview pixel the mean over its area
+/// (0 outside `fw`; the value itself at factor 1). Values of another length: zeros.
+fn mean_preview(values: &[f32], fw: relight::Window, k: u32, at: [u32; 4]) -> Vec<f32> {
+    let [ax, ay, aw, ah] = at;
+    let mut out = vec![0.0f32; (aw * ah) as usize];
+    if values.len() != fw.width as usize * fw.height as usize {
+        return out;
+    }
+    let area = (k * k) as f32;
+    for py in 0..ah {
+        for px in 0..aw {
+            let mut sum = 0.0f32;
+            for y in (ay + py) * k..(ay + py + 1) * k {
+                for x in (ax + px) * k..(ax + px + 1) * k {
+                    if x >= fw.x0 && y >= fw.y0 && x < fw.x0 + fw.width && y < fw.y0 + fw.height {
+                        sum += values[((y - fw.y0) * fw.width + (x - fw.x0)) as usize];
+                    }
+                }
+            }
+            out[(py * aw + px) as usize] = sum / area;
+        }
+    }
+    out
 }
 
 /// A fold guide over `fw` (full-resolution pixels) at reduction `k`, over the preview window

@@ -86,7 +86,7 @@ impl Engine for StandIn {
                 max_albedo: None,
                 highlights: vec![0.0; (window.width * window.height) as usize],
                 folds: Default::default(),
-                fold_window: window,
+                face_window: window,
             }],
             region: o.region,
             keep: Arc::new(()),
