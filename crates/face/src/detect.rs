@@ -10,11 +10,11 @@
 //! (a tight crop) is too big for either, so when nothing is found the photo is padded with its own
 //! replicated edge and searched again.
 
-use image::RgbImage;
-use tract_onnx::prelude::*;
-
+use crate::engine::LazyPlan;
+pub use crate::engine::ModelLoading;
 use crate::error::FaceError;
 use crate::sample::{sample_square, Border, Square};
+use image::RgbImage;
 
 static SHORT_RANGE_ONNX: &[u8] =
     include_bytes!("../../../models/mediapipe/face_detection_short_range.onnx");
@@ -23,71 +23,6 @@ static FULL_RANGE_ONNX: &[u8] =
 
 /// IoU above which two detections are the same face (MediaPipe's `min_suppression_threshold`).
 pub const NMS_IOU: f32 = 0.3;
-
-/// A runnable tract model (optimized once, run many times).
-pub(crate) type Plan = Arc<TypedRunnableModel>;
-
-/// How thoroughly tract prepares the models when they load.
-///
-/// Measured on the three embedded models (release, 2-core AMD EPYC, docs/notes/face-detect.md,
-/// session 4): tract's decluttering passes are most of the loading time (short range 55 → 23 ms,
-/// full range 140 → 73 ms, mesh 87 → 34 ms without them) and change no output (every output
-/// tensor bit for bit the same), but the detectors run about 13–15 % slower without them.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
-pub enum ModelLoading {
-    /// Decluttering and code generation (tract's `into_optimized`): the fastest inference, for
-    /// programs that analyze many photos (batch, the studio).
-    #[default]
-    Optimized,
-    /// Code generation only: half the loading time, for a command that analyzes one or two
-    /// photos, where loading is most of the wall time.
-    Quick,
-}
-
-/// Loads an embedded ONNX model with a fixed NHWC input shape and prepares it for tract.
-pub(crate) fn load_plan(
-    name: &'static str,
-    bytes: &[u8],
-    shape: [usize; 4],
-    loading: ModelLoading,
-) -> Result<Plan, FaceError> {
-    let err = |e: TractError| FaceError::model(name, e);
-    let mut typed = tract_onnx::onnx()
-        .model_for_read(&mut std::io::Cursor::new(bytes))
-        .map_err(err)?
-        .with_input_fact(0, f32::fact(shape).into())
-        .map_err(err)?
-        .into_typed()
-        .map_err(err)?;
-    match loading {
-        ModelLoading::Optimized => typed.declutter().map_err(err)?,
-        ModelLoading::Quick => {}
-    }
-    typed.optimize().map_err(err)?;
-    typed.into_runnable().map_err(err)
-}
-
-/// A model output: its shape and its values, flattened.
-pub(crate) type Output = (Vec<usize>, Vec<f32>);
-
-/// Runs a plan on one NHWC f32 tensor and returns every output as a flat vector with its shape.
-pub(crate) fn run_plan(
-    name: &'static str,
-    plan: &Plan,
-    shape: [usize; 4],
-    data: Vec<f32>,
-) -> Result<Vec<Output>, FaceError> {
-    let err = |e: TractError| FaceError::model(name, e);
-    let input = Tensor::from_shape(&shape, &data).map_err(err)?;
-    let outputs = plan.run(tvec!(input.into())).map_err(err)?;
-    outputs
-        .iter()
-        .map(|t| {
-            let view = t.to_plain_array_view::<f32>().map_err(err)?;
-            Ok((t.shape().to_vec(), view.iter().copied().collect()))
-        })
-        .collect()
-}
 
 /// One detected face, in image pixels of the photo given to [`Detector::detect`].
 #[derive(Clone, Debug, PartialEq)]
@@ -259,10 +194,11 @@ fn to_image(d: &Detection, square: &Square) -> Detection {
     }
 }
 
-/// Both BlazeFace detectors, loaded once.
+/// Both BlazeFace detectors. The short-range model loads with the detector, the full-range one
+/// (the slower to load and to run) on the first photo that needs it.
 pub struct Detector {
-    short: (Variant, Plan),
-    full: (Variant, Plan),
+    short: (Variant, LazyPlan),
+    full: (Variant, LazyPlan),
 }
 
 impl std::fmt::Debug for Detector {
@@ -283,24 +219,46 @@ pub enum Range {
 }
 
 impl Detector {
-    /// Loads and optimizes both embedded detectors ([`ModelLoading::Optimized`]).
+    /// Loads and optimizes the short-range detector ([`ModelLoading::Optimized`]); the
+    /// full-range one loads on first use.
     pub fn new() -> Result<Self, FaceError> {
         Detector::load(ModelLoading::Optimized)
     }
 
-    /// Loads both embedded detectors, prepared as `loading` says.
+    /// Loads the short-range detector now and prepares the full-range one to load on first use,
+    /// both as `loading` says.
     pub fn load(loading: ModelLoading) -> Result<Self, FaceError> {
+        let d = Detector::lazy(loading);
+        d.short.1.load()?;
+        Ok(d)
+    }
+
+    /// Both detectors, each loaded on its first use (nothing is parsed here).
+    pub fn lazy(loading: ModelLoading) -> Self {
         let short = Variant::short_range();
         let full = Variant::full_range();
-        let (sp, fp) = rayon::join(
-            || load_plan(short.name, SHORT_RANGE_ONNX, [1, 128, 128, 3], loading),
-            || load_plan(full.name, FULL_RANGE_ONNX, [1, 192, 192, 3], loading),
-        );
-        let (sp, fp) = (sp?, fp?);
-        Ok(Detector {
+        let sp = LazyPlan::new(short.name, SHORT_RANGE_ONNX, [1, 128, 128, 3], loading);
+        let fp = LazyPlan::new(full.name, FULL_RANGE_ONNX, [1, 192, 192, 3], loading);
+        Detector {
             short: (short, sp),
             full: (full, fp),
-        })
+        }
+    }
+
+    /// Loads the short-range detector now (if not yet): to fail early, or to time loading.
+    pub fn load_short_range(&self) -> Result<(), FaceError> {
+        self.short.1.load().map(|_| ())
+    }
+
+    /// Loads the full-range detector now (if not yet).
+    pub fn load_full_range(&self) -> Result<(), FaceError> {
+        self.full.1.load().map(|_| ())
+    }
+
+    /// Whether the full-range detector has been loaded (a photo needed it, or
+    /// [`Detector::load_full_range`]).
+    pub fn full_range_loaded(&self) -> bool {
+        self.full.1.is_loaded()
     }
 
     /// Runs one detector on one square of the photo; detections in image pixels.
@@ -312,7 +270,7 @@ impl Detector {
         range: Range,
     ) -> Result<Vec<Detection>, FaceError> {
         let mut all = Vec::new();
-        let variants: Vec<&(Variant, Plan)> = match range {
+        let variants: Vec<&(Variant, LazyPlan)> = match range {
             Range::Short => vec![&self.short],
             Range::Full => vec![&self.full],
             Range::Both => vec![&self.short, &self.full],
@@ -320,7 +278,8 @@ impl Detector {
         for (v, plan) in variants.into_iter().map(|p| (&p.0, &p.1)) {
             let n = v.size;
             let input = sample_square(img, square, n, border, 1.0 / 127.5, -1.0);
-            let outs = run_plan(v.name, plan, [1, n, n, 3], input)?;
+            debug_assert_eq!(plan.name(), v.name);
+            let outs = plan.run(input)?;
             let count = v.anchors.len();
             let find = |last: usize| {
                 outs.iter()
@@ -337,11 +296,16 @@ impl Detector {
     /// Finds the faces of the photo as it is, largest first: the photo letterboxed into a
     /// square (padding −1, MediaPipe's `BORDER_ZERO`), both detectors, merged by [`merge`].
     pub fn detect_letterboxed(&self, img: &RgbImage) -> Result<Vec<Detection>, FaceError> {
-        let base = base_square(img)?;
-        let letterbox = Border::Constant(0.0);
-        let short = self.detect_in(img, &base, letterbox, Range::Short)?;
-        let full = self.detect_in(img, &base, letterbox, Range::Full)?;
+        let short = self.detect_whole(img, Range::Short)?;
+        let full = self.detect_whole(img, Range::Full)?;
         Ok(merge(short, full))
+    }
+
+    /// One detector (or both, unmerged) on the whole photo letterboxed into a square (padding
+    /// −1, MediaPipe's `BORDER_ZERO`); detections in image pixels, in no particular order.
+    pub fn detect_whole(&self, img: &RgbImage, range: Range) -> Result<Vec<Detection>, FaceError> {
+        let base = base_square(img)?;
+        self.detect_in(img, &base, Border::Constant(0.0), range)
     }
 
     /// Finds the faces of a tight crop: the photo padded with its own replicated edge to `pad`

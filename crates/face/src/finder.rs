@@ -8,7 +8,7 @@
 
 use image::RgbImage;
 
-use crate::detect::{iou, merge, weighted_nms, Detection, Detector, ModelLoading, NMS_IOU};
+use crate::detect::{iou, merge, weighted_nms, Detection, Detector, ModelLoading, Range, NMS_IOU};
 use crate::detect::{TIGHT_CROP_PADDING, TILE_GRIDS};
 use crate::error::FaceError;
 use crate::mesh::{landmark_bbox, roi_from_detection, roi_from_landmarks, MeshModel, MeshResult};
@@ -57,13 +57,30 @@ impl FaceFinder {
 
     /// Every face in the photo with its mesh, largest first. An empty vector means no face.
     ///
-    /// Detection on the letterboxed photo, mesh on each detection's ROI, one refinement pass on
-    /// the ROI the mesh gives; when that yields no face (nothing detected, or only detections
-    /// the mesh rejects), the same on the photo padded with its replicated edge
-    /// ([`TIGHT_CROP_PADDING`]), for tight crops. `Face::bbox` is the axis-aligned box of the
-    /// 468 landmarks, `Face::score` the mesh's face-presence probability after refinement.
+    /// Only the passes a photo needs run (docs/notes/face-detect.md, session 10):
+    /// 1. the short-range detector on the letterboxed photo, the mesh on each detection's ROI,
+    ///    and a second (refinement) mesh pass on the ROI the mesh gives only where that ROI
+    ///    moved materially ([`roi_moved`]);
+    /// 2. the full-range detector on the letterboxed photo only where it can add faces
+    ///    ([`needs_full_range`]: nothing found, more than one face, or a face small in the
+    ///    photo), merged as [`merge`] says;
+    /// 3. when that yields no face, or a face that spills out of the photo, the same on the
+    ///    photo padded with its replicated edge ([`TIGHT_CROP_PADDING`]), for tight crops;
+    /// 4. both detectors on overlapping tiles ([`TILE_GRIDS`]) when nothing is found yet, or in a
+    ///    group photo (two faces or more) for the small faces beside the large ones.
+    ///
+    /// `Face::bbox` is the axis-aligned box of the 468 landmarks, `Face::score` the mesh's
+    /// face-presence probability on the pass kept.
     pub fn find_faces(&self, img: &RgbImage) -> Result<Vec<Face>, FaceError> {
-        let mut faces = self.mesh_all(img, self.detector.detect_letterboxed(img)?)?;
+        let mut meshed = Meshed::default();
+        let short = self.detector.detect_whole(img, Range::Short)?;
+        let mut faces = self.mesh_all(img, merge(short.clone(), Vec::new()), &mut meshed)?;
+        if needs_full_range(&faces, img) {
+            let full = self.detector.detect_whole(img, Range::Full)?;
+            if !full.is_empty() {
+                faces = self.mesh_all(img, merge(short, full), &mut meshed)?;
+            }
+        }
         // A tight crop: nothing found, only detections the mesh rejects, or a mesh that spills
         // far out of the photo (on crops that the face fills, the detector sees no context and
         // its box comes out too large, which blows the mesh up). Pad with the replicated edge
@@ -73,41 +90,52 @@ impl FaceFinder {
             if !faces.is_empty() && now >= TIGHT_CROP_INSIDE {
                 break;
             }
-            let padded = self.mesh_all(img, self.detector.detect_padded(img, pad)?)?;
+            let dets = self.detector.detect_padded(img, pad)?;
+            let padded = self.mesh_all(img, dets, &mut meshed)?;
             if !padded.is_empty() && (faces.is_empty() || largest_inside_share(&padded, img) > now)
             {
                 faces = padded;
             }
         }
-        // Still nothing: the faces may be too small for the whole-photo inputs (a person
-        // standing in a room); look again in overlapping tiles.
-        if faces.is_empty() {
+        // Still nothing, or a group: the faces may be too small for the whole-photo inputs (a
+        // person standing in a room, people behind the front row); look again in overlapping
+        // tiles. Tile detections over a face already found are not meshed again.
+        if faces.is_empty() || faces.len() >= GROUP {
             let mut dets = Vec::new();
             for &grid in TILE_GRIDS {
                 dets.extend(self.detector.detect_tiled(img, grid)?);
             }
-            faces = self.mesh_all(img, merge(weighted_nms(dets, NMS_IOU), Vec::new()))?;
+            let dets = merge(weighted_nms(dets, NMS_IOU), Vec::new());
+            if faces.is_empty() {
+                faces = self.mesh_all(img, dets, &mut meshed)?;
+            } else {
+                let new: Vec<Detection> = dets
+                    .into_iter()
+                    .filter(|d| faces.iter().all(|f| iou(&f.bbox, &d.bbox) <= NMS_IOU))
+                    .collect();
+                let mut more = self.mesh_all(img, new, &mut meshed)?;
+                more.retain(|m| faces.iter().all(|f| iou(&f.bbox, &m.bbox) <= SAME_FACE_IOU));
+                faces.extend(more);
+                faces = drop_faces_inside_faces(faces);
+            }
         }
         faces.sort_by(|a, b| (b.bbox[2] * b.bbox[3]).total_cmp(&(a.bbox[2] * a.bbox[3])));
         Ok(faces)
     }
 
-    /// Mesh + refinement for each detection; drops those the mesh rejects and duplicates.
-    fn mesh_all(&self, img: &RgbImage, dets: Vec<Detection>) -> Result<Vec<Face>, FaceError> {
+    /// Mesh (+ refinement where needed) for each detection; drops those the mesh rejects and
+    /// duplicates. Detections meshed before in the same search are taken from `meshed`.
+    fn mesh_all(
+        &self,
+        img: &RgbImage,
+        dets: Vec<Detection>,
+        meshed: &mut Meshed,
+    ) -> Result<Vec<Face>, FaceError> {
         let mut faces: Vec<Face> = Vec::new();
         for det in dets {
-            let first = self.mesh.run(img, &roi_from_detection(&det))?;
-            if first.presence < PRESENCE_THRESHOLD {
+            let Some(face) = meshed.get_or_try(&det, |d| self.mesh_detection(img, d))? else {
                 continue;
-            }
-            let refined = self.mesh.run(img, &roi_from_landmarks(&first.landmarks))?;
-            // Refinement can only lose a face at the edge of the photo; then keep the first pass.
-            let best = if refined.presence >= PRESENCE_THRESHOLD {
-                refined
-            } else {
-                first
             };
-            let face = to_face(best);
             if faces
                 .iter()
                 .all(|f| iou(&f.bbox, &face.bbox) <= SAME_FACE_IOU)
@@ -116,6 +144,29 @@ impl FaceFinder {
             }
         }
         Ok(drop_faces_inside_faces(faces))
+    }
+
+    /// The mesh of one detection: the pass on the detector's ROI, and a refinement pass on the
+    /// ROI that mesh gives when it moved materially ([`roi_moved`]). `None` when the mesh sees
+    /// no face.
+    fn mesh_detection(&self, img: &RgbImage, det: &Detection) -> Result<Option<Face>, FaceError> {
+        let roi = roi_from_detection(det);
+        let first = self.mesh.run(img, &roi)?;
+        if first.presence < PRESENCE_THRESHOLD {
+            return Ok(None);
+        }
+        let next = roi_from_landmarks(&first.landmarks);
+        if !roi_moved(&roi, &next) {
+            return Ok(Some(to_face(first)));
+        }
+        let refined = self.mesh.run(img, &next)?;
+        // Refinement can only lose a face at the edge of the photo; then keep the first pass.
+        let best = if refined.presence >= PRESENCE_THRESHOLD {
+            refined
+        } else {
+            first
+        };
+        Ok(Some(to_face(best)))
     }
 
     /// Re-fits the mesh on the ROI that `prev` gives (refinement, or tracking from one video
@@ -139,6 +190,69 @@ impl FaceFinder {
         }
         Ok(to_face(r))
     }
+}
+
+/// The meshes of the detections one search has meshed already (a detection comes back in a
+/// later pass's merge: the short-range faces when the full-range detector runs too).
+#[derive(Default)]
+struct Meshed(Vec<(Detection, Option<Face>)>);
+
+impl Meshed {
+    fn get_or_try(
+        &mut self,
+        det: &Detection,
+        mesh: impl FnOnce(&Detection) -> Result<Option<Face>, FaceError>,
+    ) -> Result<Option<Face>, FaceError> {
+        if let Some((_, f)) = self.0.iter().find(|(d, _)| d == det) {
+            return Ok(f.clone());
+        }
+        let f = mesh(det)?;
+        self.0.push((det.clone(), f.clone()));
+        Ok(f)
+    }
+}
+
+/// From this many faces on, a photo is a group photo: the tiles look for smaller faces beside
+/// the ones found.
+const GROUP: usize = 2;
+
+/// A face found on the whole photo whose longer side is below this share of the photo's longer
+/// side makes the photo a scene, where the full-range detector (made for faces up to 5 m away)
+/// may find people the short-range one cannot see. Measured (session 10): the short-range faces
+/// of the shared portraits are 0.14–0.53 of the photo (landmark boxes 0.19–0.79), and the
+/// full-range detector found a face beside none of them.
+const SCENE_FACE: f32 = 0.2;
+
+/// Whether the full-range detector can add faces to those the short-range one gave: nothing
+/// found, a group photo (more people may be farther away), or a face small in the photo.
+fn needs_full_range(faces: &[Face], img: &RgbImage) -> bool {
+    let longer = img.width().max(img.height()) as f32;
+    faces.is_empty()
+        || faces.len() >= GROUP
+        || faces
+            .iter()
+            .all(|f| f.bbox[2].max(f.bbox[3]) < SCENE_FACE * longer)
+}
+
+/// Above this shift of its centre (a share of the first ROI's side), change of its side (ratio's
+/// logarithm) or turn (radians), the ROI the first mesh gives is a different crop and the mesh
+/// is run again on it. Measured (session 10): the frontal Yale B crops, where the refinement is
+/// worth 0.4 dB (session 4), move by 0.024–0.057 and change side by 0.06–0.18; the portraits
+/// whose detector ROI is already right (astronaut, obama, biden, kodim04, kodim15) move by at
+/// most 0.047, change side by at most 0.036 and turn by at most 0.09.
+const ROI_MOVE: (f32, f32, f32) = (0.05, 0.05, 0.1);
+
+/// Whether the ROI `next` (from the first pass's landmarks) differs materially from `first`
+/// (the detector's): see [`ROI_MOVE`].
+fn roi_moved(first: &Square, next: &Square) -> bool {
+    use std::f32::consts::PI;
+    let shift = (next.cx - first.cx).hypot(next.cy - first.cy) / first.side;
+    let size = (next.side / first.side).ln().abs();
+    let mut turn = (next.rotation - first.rotation).abs() % (2.0 * PI);
+    if turn > PI {
+        turn = 2.0 * PI - turn;
+    }
+    !(shift <= ROI_MOVE.0 && size <= ROI_MOVE.1 && turn <= ROI_MOVE.2)
 }
 
 fn to_face(r: MeshResult) -> Face {

@@ -26,6 +26,8 @@ pub use sample::Square;
 #[cfg(feature = "models")]
 pub mod detect;
 #[cfg(feature = "models")]
+mod engine;
+#[cfg(feature = "models")]
 pub mod finder;
 #[cfg(feature = "models")]
 pub mod mesh;

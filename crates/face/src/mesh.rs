@@ -15,7 +15,8 @@
 
 use image::RgbImage;
 
-use crate::detect::{load_plan, run_plan, Detection, ModelLoading, Plan};
+use crate::detect::Detection;
+use crate::engine::{load_plan, run_plan, ModelLoading, Plan};
 use crate::error::FaceError;
 use crate::sample::{sample_square, Border, Square};
 
