@@ -15,6 +15,10 @@ use clap::{Parser, Subcommand};
 struct Cli {
     #[command(subcommand)]
     command: Command,
+    /// The engine that runs the face models: tract (built in) or onnxruntime (a build with the
+    /// `ort` feature, the library from $RELIGHT_ORT_DYLIB).
+    #[arg(long, global = true, default_value = "tract", value_name = "ENGINE")]
+    backend: relight_face::Backend,
 }
 
 #[derive(Subcommand)]
@@ -45,6 +49,7 @@ enum Command {
 
 fn main() {
     let cli = Cli::parse();
+    relight_face::set_default_backend(cli.backend);
     let result = match cli.command {
         Command::Light(a) => cmd::light::run(a),
         Command::Sphere(a) => cmd::sphere::run(a),

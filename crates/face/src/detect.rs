@@ -10,8 +10,8 @@
 //! (a tight crop) is too big for either, so when nothing is found the photo is padded with its own
 //! replicated edge and searched again.
 
-use crate::engine::LazyPlan;
-pub use crate::engine::ModelLoading;
+use crate::engine::{default_backend, LazyPlan};
+pub use crate::engine::{Backend, ModelLoading};
 use crate::error::FaceError;
 use crate::sample::{sample_square, Border, Square};
 use image::RgbImage;
@@ -233,12 +233,19 @@ impl Detector {
         Ok(d)
     }
 
-    /// Both detectors, each loaded on its first use (nothing is parsed here).
+    /// Both detectors, each loaded on its first use (nothing is parsed here), on the engine
+    /// [`default_backend`] gives.
     pub fn lazy(loading: ModelLoading) -> Self {
+        Detector::lazy_with(loading, default_backend())
+    }
+
+    /// Both detectors, each loaded on its first use, on `backend`.
+    pub fn lazy_with(loading: ModelLoading, backend: Backend) -> Self {
         let short = Variant::short_range();
         let full = Variant::full_range();
-        let sp = LazyPlan::new(short.name, SHORT_RANGE_ONNX, [1, 128, 128, 3], loading);
-        let fp = LazyPlan::new(full.name, FULL_RANGE_ONNX, [1, 192, 192, 3], loading);
+        let (s, f) = (short.name, full.name);
+        let sp = LazyPlan::new(s, SHORT_RANGE_ONNX, [1, 128, 128, 3], loading, backend);
+        let fp = LazyPlan::new(f, FULL_RANGE_ONNX, [1, 192, 192, 3], loading, backend);
         Detector {
             short: (short, sp),
             full: (full, fp),

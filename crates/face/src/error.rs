@@ -26,6 +26,9 @@ pub enum FaceError {
     /// A face given to refine/track is not a 468-point face inside the image.
     #[error("face to refine is unusable: {0}")]
     BadFace(String),
+    /// The inference engine asked for is not available (not built in, or its library not found).
+    #[error("{0}")]
+    Backend(String),
     /// The mesh model says the region holds no face (presence score below 0.5).
     #[error("no face in the region of interest (presence score {0:.3})")]
     NoFaceInRoi(f32),

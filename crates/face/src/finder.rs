@@ -10,6 +10,7 @@ use image::RgbImage;
 
 use crate::detect::{iou, merge, weighted_nms, Detection, Detector, ModelLoading, Range, NMS_IOU};
 use crate::detect::{TIGHT_CROP_PADDING, TILE_GRIDS};
+use crate::engine::{default_backend, Backend};
 use crate::error::FaceError;
 use crate::mesh::{landmark_bbox, roi_from_detection, roi_from_landmarks, MeshModel, MeshResult};
 use crate::mesh::{LANDMARKS, PRESENCE_THRESHOLD};
@@ -38,9 +39,21 @@ impl FaceFinder {
     /// [`FaceFinder::new`] with the models prepared as `loading` says
     /// ([`ModelLoading::Quick`] for a command that analyzes one or two photos).
     pub fn load(loading: ModelLoading) -> Result<Self, FaceError> {
-        let (detector, mesh) = rayon::join(|| Detector::load(loading), || MeshModel::load(loading));
+        FaceFinder::load_with(loading, default_backend())
+    }
+
+    /// [`FaceFinder::load`] on a given engine (else the process's [`default_backend`]). The
+    /// short-range detector and the mesh load now, on two threads; the full-range detector on
+    /// the first photo that needs it.
+    pub fn load_with(loading: ModelLoading, backend: Backend) -> Result<Self, FaceError> {
+        let detector = Detector::lazy_with(loading, backend);
+        let (short, mesh) = rayon::join(
+            || detector.load_short_range(),
+            || MeshModel::load_with(loading, backend),
+        );
+        short?;
         Ok(FaceFinder {
-            detector: detector?,
+            detector,
             mesh: mesh?,
         })
     }

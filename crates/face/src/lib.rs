@@ -35,6 +35,8 @@ pub mod mesh;
 #[cfg(feature = "models")]
 pub use detect::{Detection, ModelLoading};
 #[cfg(feature = "models")]
+pub use engine::{default_backend, set_default_backend, Backend};
+#[cfg(feature = "models")]
 pub use finder::FaceFinder;
 
 pub use types::{Face, FaceMaps, Region, Window};

@@ -16,7 +16,7 @@
 use image::RgbImage;
 
 use crate::detect::Detection;
-use crate::engine::{load_plan, run_plan, ModelLoading, Plan};
+use crate::engine::{default_backend, load_plan, run_plan, Backend, ModelLoading, Plan};
 use crate::error::FaceError;
 use crate::sample::{sample_square, Border, Square};
 
@@ -112,10 +112,17 @@ impl MeshModel {
         MeshModel::load(ModelLoading::Optimized)
     }
 
-    /// Loads the embedded face-mesh model, prepared as `loading` says.
+    /// Loads the embedded face-mesh model, prepared as `loading` says, on the engine
+    /// [`default_backend`] gives.
     pub fn load(loading: ModelLoading) -> Result<Self, FaceError> {
+        MeshModel::load_with(loading, default_backend())
+    }
+
+    /// Loads the embedded face-mesh model on `backend`.
+    pub fn load_with(loading: ModelLoading, backend: Backend) -> Result<Self, FaceError> {
+        let shape = [1, INPUT, INPUT, 3];
         Ok(MeshModel {
-            plan: load_plan(NAME, FACE_LANDMARK_ONNX, [1, INPUT, INPUT, 3], loading)?,
+            plan: load_plan(NAME, FACE_LANDMARK_ONNX, shape, loading, backend)?,
         })
     }
 
