@@ -73,9 +73,9 @@ impl FaceFinder {
     /// Only the passes a photo needs run (docs/notes/face-detect.md, session 10):
     /// 1. the short-range detector on the letterboxed photo, the mesh on each detection's ROI,
     ///    and a second (refinement) mesh pass on the ROI the mesh gives only where that ROI
-    ///    moved materially ([`roi_moved`]);
+    ///    moved materially (`roi_moved`);
     /// 2. the full-range detector on the letterboxed photo only where it can add faces
-    ///    ([`needs_full_range`]: nothing found, more than one face, or a face small in the
+    ///    (`needs_full_range`: nothing found, more than one face, or a face small in the
     ///    photo), merged as [`merge`] says;
     /// 3. when that yields no face, or a face that spills out of the photo, the same on the
     ///    photo padded with its replicated edge ([`TIGHT_CROP_PADDING`]), for tight crops;
