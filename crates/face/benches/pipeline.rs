@@ -15,6 +15,7 @@
 //! same run, and prints their ratio (the machine is shared: compare ratios, not times).
 //!
 //!     cargo bench -p relight-face --bench pipeline
+//!     RELIGHT_ORT_DYLIB=…/libonnxruntime.so cargo bench -p relight-face --features ort --bench pipeline
 
 use std::hint::black_box;
 use std::time::Duration;
@@ -226,6 +227,29 @@ fn bench_one_megapixel(c: &mut Criterion) {
         decode_t * 1e3,
         now / decode_t
     );
+    // The ONNX Runtime engine (feature `ort`, library from $RELIGHT_ORT_DYLIB) against tract,
+    // alternating in the same run.
+    #[cfg(feature = "ort")]
+    if std::env::var_os("RELIGHT_ORT_DYLIB").is_some() {
+        let ort =
+            FaceFinder::load_with(ModelLoading::Optimized, relight_face::Backend::OnnxRuntime)
+                .unwrap();
+        let (tract_t, ort_t) = alternate(
+            40,
+            || {
+                black_box(finder.find_faces(&img).unwrap());
+            },
+            || {
+                black_box(ort.find_faces(&img).unwrap());
+            },
+        );
+        eprintln!(
+            "1 MP obama.jpg, one thread: find_faces tract {:.1} ms, onnxruntime {:.1} ms (ratio {:.2})",
+            tract_t * 1e3,
+            ort_t * 1e3,
+            ort_t / tract_t
+        );
+    }
     let (full, quick) = alternate(
         5,
         || {
