@@ -26,12 +26,16 @@ pub use sample::Square;
 #[cfg(feature = "models")]
 pub mod detect;
 #[cfg(feature = "models")]
+mod engine;
+#[cfg(feature = "models")]
 pub mod finder;
 #[cfg(feature = "models")]
 pub mod mesh;
 
 #[cfg(feature = "models")]
 pub use detect::{Detection, ModelLoading};
+#[cfg(feature = "models")]
+pub use engine::{default_backend, set_default_backend, Backend};
 #[cfg(feature = "models")]
 pub use finder::FaceFinder;
 
