@@ -47,7 +47,9 @@ mod highlights;
 mod ratio;
 
 pub use bound::{bound_ratio, max_albedo, MAX_ALBEDO_QUANTILE};
-pub use cavity::{bound_folds, fold_guide, FoldGuide, FoldPixels, BRIGHTER, DARKER, SPIKE};
+pub use cavity::{
+    bound_folds, fold_guide, FoldGuide, FoldPixels, BRIGHTER, DARKER, FULLY_DARK, SPIKE,
+};
 pub use highlights::{
     highlight_amounts, relight_highlights, specular_ratio, HighlightReport, MAX_SPECULAR_RATIO,
     SPREAD,

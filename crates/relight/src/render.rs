@@ -52,7 +52,7 @@ pub struct RelightOptions {
     /// [`RelightOptions::folds`] bound either).
     pub albedo_bound: Option<f32>,
     /// Bound the ratio at the face's creases and folds (the lips' line, the nostrils' wings),
-    /// [`relight_ratio::bound_creases`] and [`relight_ratio::bound_features`] (default true; only
+    /// [`relight_ratio::bound_folds`] from a [`relight_ratio::fold_guide`] (default true; only
     /// with an albedo bound).
     pub folds: bool,
     /// Re-render the skin's specular highlights for the new light

@@ -105,7 +105,7 @@ fn nostrils_stay_darker_than_the_skin_around_them_under_a_low_coloured_light() {
 
 /// The lips' line (issue 13, item 5): biden.jpg under the sunset drew an orange-white line
 /// along the closed lips, where the mesh's normals fold into the mouth (ratios of 6.5 there
-/// against 0.9 on the skin around; `relight_ratio::bound_features`). Measured: the relit
+/// against 0.9 on the skin around; `relight_ratio::bound_folds`). Measured: the relit
 /// to photo brightness of the lips' pixels, its 99th percentile, against the median of the skin
 /// within the lips' box grown by half its height.
 #[test]
