@@ -789,25 +789,30 @@ const fresh = (base) => ({ base: SH.clone(base), yaw: 0, pitch: 0, lights: [], a
     studio.loads++;
   }
 
-  // Every face's maps: [nx, ny, nz, mask] per texel, the skin and the highlight planes (one float
-  // per texel each), then the folds' crease and feature guides (four floats per texel each).
+  // A face's planes over `c` texels from `o` bytes into `buf` (as the server's face_planes
+  // writes them): [nx, ny, nz, mask] per texel, the skin and the highlight planes (one float per
+  // texel each), then the folds' crease and feature guides (four floats per texel each).
+  function facePlanes(buf, o, c) {
+    const f = new Float32Array(buf, o, 14 * c);
+    return {
+      texels: f.subarray(0, 4 * c), skin: f.subarray(4 * c, 5 * c), highlights: f.subarray(5 * c, 6 * c),
+      crease: f.subarray(6 * c, 10 * c), feature: f.subarray(10 * c, 14 * c),
+    };
+  }
+
+  // Every face's maps (facePlanes).
   async function loadFaceMaps() {
     const id = photo.id;
     const all = await Promise.all(photo.faces.map(async (f, i) => {
       const res = await api(`/api/photo/${id}/face/${i}/maps`);
-      const a = new Float32Array(await res.arrayBuffer());
       const [, , fw, fh] = f.window;
-      const c = fw * fh;
-      return {
-        texels: a.subarray(0, 4 * c), skin: a.subarray(4 * c, 5 * c), highlights: a.subarray(5 * c, 6 * c),
-        crease: a.subarray(6 * c, 10 * c), feature: a.subarray(10 * c, 14 * c),
-      };
+      return facePlanes(await res.arrayBuffer(), 0, fw * fh);
     }));
     if (!photo || photo.id !== id) return;
     mapsGen++;
     faceMaps = all;
     faceTexels = faceMaps[faceIdx] ? faceMaps[faceIdx].texels : null;
-    preview.setFaces(photo.faces.map((f, i) => ({ window: f.window, texels: all[i].texels, skin: all[i].skin, highlights: all[i].highlights, crease: all[i].crease, feature: all[i].feature, maxAlbedo: f.max_albedo })));
+    preview.setFaces(photo.faces.map((f, i) => ({ window: f.window, ...all[i], maxAlbedo: f.max_albedo })));
   }
 
   // Shows face `i` for editing (its own edit kept; no history step).
@@ -1024,12 +1029,8 @@ const fresh = (base) => ({ base: SH.clone(base), yaw: 0, pitch: 0, lights: [], a
         const win = Array.from(new Uint32Array(buf.slice(o, o + 16)));
         o += 16;
         const c = win[2] * win[3];
-        const texels = new Float32Array(buf, o, 4 * c); o += 16 * c;
-        const skin = new Float32Array(buf, o, c); o += 4 * c;
-        const highlights = new Float32Array(buf, o, c); o += 4 * c;
-        const crease = new Float32Array(buf, o, 4 * c); o += 16 * c;
-        const feature = new Float32Array(buf, o, 4 * c); o += 16 * c;
-        faces.push({ window: win, texels, skin, highlights, crease, feature, maxAlbedo: photo.faces[i].max_albedo });
+        faces.push({ window: win, ...facePlanes(buf, o, c), maxAlbedo: photo.faces[i].max_albedo });
+        o += 56 * c;
       }
       if (!detail.preview) detail.preview = new Preview($('detail'), shaders.vs, shaders.fs);
       detail.preview.setPhoto(w, ht, rgba);

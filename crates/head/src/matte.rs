@@ -26,7 +26,9 @@ pub mod guided;
 use image::RgbImage;
 use tract_onnx::prelude::*;
 
-use guided::{apply_full_spans, coefficients, downsample_area, resize_bilinear, Coefficients};
+use guided::{
+    apply_full, apply_full_spans, coefficients, downsample_area, resize_bilinear, Coefficients,
+};
 use relight_face::Window;
 use std::sync::OnceLock;
 
@@ -309,7 +311,7 @@ impl Matting {
         let r = ((self.params.radius * ww.max(wh) as f32).round() as usize).max(1);
         let c: Coefficients = coefficients(&guide, &p, ww, wh, r, self.params.eps);
         let alpha = match within {
-            None => apply_full_spans(&c, img, |_| Some((0, w))),
+            None => apply_full(&c, img),
             Some(wins) => apply_full_spans(&c, img, |y| row_span(wins, y)),
         };
         Ok(Matte {

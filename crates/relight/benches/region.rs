@@ -55,13 +55,11 @@ fn rotate_once(relighter: &Relighter, jpeg: &[u8], region: RelightRegion) -> Vec
     let faces = relighter.analyze(&p, &opts).unwrap();
     assert!(!faces.is_empty(), "no face in the benchmark's photo");
     let rotation = Rotation::new(30.0, 0.0, 0.0).unwrap();
-    let jobs: Vec<RelightJob<'_>> = faces
+    let targets: Vec<_> = faces
         .iter()
-        .map(|f| RelightJob {
-            analysis: f,
-            target: target::rotated(&f.estimate, rotation),
-        })
+        .map(|f| target::rotated(&f.estimate, rotation))
         .collect();
+    let jobs = RelightJob::pairs(&faces, &targets);
     let linear = std::mem::replace(&mut p.linear, LinearImage::new(0, 0));
     let relit = relight::relight_faces_into(&p, linear, &jobs, &RelightOptions::default()).unwrap();
     let out = p.encode(&relit).unwrap();

@@ -187,20 +187,21 @@ fn relight_face(
         relight_ratio::ratio_image((w, h), &maps.normals, old, &job.target, &opts.ratio)?;
     let original = crate::analyze::window_pixels(image, maps);
     // Highlights first: the bound below then caps a re-rendered highlight like any pixel.
+    // The face's own window inside the region's: the highlights, the fold bounds and the repair
+    // act on the face's labels, which exist only there (the whole window for the face region).
+    let face = Sub::face_in(win, a.maps.window);
     if opts.highlights {
-        // The skin they are found on is the face's, in the face's own window.
-        let sub = Sub::face_in(win, a.maps.window);
-        let mut part = sub.take(&ratio).into_owned();
-        relight_ratio::relight_highlights(
-            &mut part,
-            &sub.take(&original),
-            &sub.take(&maps.normals),
-            &sub.take(&highlight_skin(maps)),
-            old,
-            &job.target,
-            opts.ratio.guard,
-        )?;
-        sub.put(&part, &mut ratio);
+        face.edit(&mut ratio, |part| {
+            relight_ratio::relight_highlights(
+                part,
+                &face.take(&original),
+                &face.take(&maps.normals),
+                &face.take(&highlight_skin(maps)),
+                old,
+                &job.target,
+                opts.ratio.guard,
+            )
+        })?;
     }
     if let Some(q) = opts.albedo_bound {
         // ρ_max from the face's own skin, whatever the region relit.
@@ -235,7 +236,10 @@ fn relight_face(
         }
     }
     if opts.albedo_bound.is_some() && opts.folds {
-        bound_folds(&mut ratio, &original, a, maps, old, &job.target, opts)?;
+        let guide = fold_guide_of(&face, &face.take(&original), maps);
+        face.edit(&mut ratio, |part| {
+            relight_ratio::bound_folds(part, &guide, (old, &job.target, &opts.ratio))
+        })?;
     }
     if opts.repair == RepairMode::Off {
         relight_ratio::apply_ratio(
@@ -258,15 +262,10 @@ fn relight_face(
             window: win,
         });
     }
-    // The §5.1 repair acts on the face's skin only, and a head's maps carry the face's labels
-    // in the face's window only: over a head it runs on that part of the window, as it does
-    // when the face alone is relit (the same window, so the same pyramid), not on the whole
-    // head's, which costs 5× as much at 12 MP.
-    let sub = if a.region_maps.is_some() {
-        Sub::face_in(win, a.maps.window)
-    } else {
-        Sub::whole(w, h)
-    };
+    // The §5.1 repair acts on the face's skin only: over a head it runs on the face's part of
+    // the window, as it does when the face alone is relit (the same window, so the same
+    // pyramid), not on the whole head's, which costs 5× as much at 12 MP.
+    let sub = face;
     let normals = sub.take(&maps.normals);
     let shading: Vec<[f32; 3]> = normals.iter().map(|&n| old.eval(n)).collect();
     // The new map at each pixel: the repair synthesizes albedo × E′ where the ratio has no
@@ -357,59 +356,38 @@ fn relight_face(
     })
 }
 
-/// The bounds at the face's creases and folds ([`RelightOptions::folds`]), over the face's own
-/// window inside the region's (the labels they read exist only there; at 12 MP the head's window
-/// is several times the face's).
-#[allow(clippy::too_many_arguments)]
-fn bound_folds(
-    ratio: &mut [[f32; 3]],
-    original: &[[f32; 3]],
-    a: &FaceAnalysis,
-    maps: &crate::FaceMaps,
-    old: &ShRgb,
-    new: &ShRgb,
-    opts: &RelightOptions,
-) -> Result<()> {
-    let sub = Sub::face_in(maps.window, a.maps.window);
-    let mut part = sub.take(ratio).into_owned();
-    let guide = fold_guide_of(&sub.take(original), a, maps);
-    relight_ratio::bound_folds(&mut part, &guide, (old, new, &opts.ratio))?;
-    sub.put(&part, ratio);
-    Ok(())
-}
-
-/// The [`relight_ratio::FoldGuide`] of the face's window inside the region's maps `maps`
+/// The [`relight_ratio::FoldGuide`] of the face's window `face` inside the region's maps `maps`
 /// (`original`: that window's pixels): creases among the face's skin, lips, nostrils and brows
-/// (the eyes keep their ratio), the lips and the nostrils its folded features.
+/// (the eyes keep their ratio), the lips and the nostrils its folded features. Over the face's own
+/// window (the labels the bounds read exist only there; at 12 MP the head's window is several
+/// times the face's).
 fn fold_guide_of(
+    face: &Sub,
     original: &[[f32; 3]],
-    a: &FaceAnalysis,
     maps: &crate::FaceMaps,
 ) -> relight_ratio::FoldGuide {
     use crate::Region;
-    let (rw, fw) = (maps.window, a.maps.window);
-    let sub = Sub::face_in(rw, fw);
-    let normals = sub.take(&maps.normals);
-    let region = sub.take(&maps.region);
+    let normals = face.take(&maps.normals);
+    let region = face.take(&maps.region);
     let is = |set: &[Region]| -> Vec<bool> {
         region
             .iter()
             .map(|&r| set.iter().any(|&s| r == s as u8))
             .collect()
     };
-    let face = is(&[Region::Skin, Region::Lips, Region::Nostrils, Region::Brows]);
+    let own = is(&[Region::Skin, Region::Lips, Region::Nostrils, Region::Brows]);
     let feature = is(&[Region::Lips, Region::Nostrils]);
     let skin = is(&[Region::Skin]);
-    let side = fw.width.max(fw.height) as usize;
+    let side = face.w.max(face.h);
     relight_ratio::fold_guide(
         &relight_ratio::FoldPixels {
             original,
             normals: &normals,
-            face: &face,
+            face: &own,
             feature: &feature,
             skin: &skin,
         },
-        (sub.w, sub.h),
+        (face.w, face.h),
         (side / 100).max(3),
         (side / 20).max(6),
     )
@@ -426,9 +404,9 @@ pub fn fold_guide(linear: &LinearImage, a: &FaceAnalysis) -> Result<relight_rati
     let maps = a.relit_maps();
     let rw = maps.window;
     inside(linear, rw, "folds")?;
-    let sub = Sub::face_in(rw, a.maps.window);
-    let original = crate::analyze::rect_pixels(linear, sub.window(rw));
-    Ok(fold_guide_of(&original, a, maps))
+    let face = Sub::face_in(rw, a.maps.window);
+    let original = crate::analyze::rect_pixels(linear, face.window(rw));
+    Ok(fold_guide_of(&face, &original, maps))
 }
 
 /// A rectangle of a region's window (row-major): the face's part of a head's maps.
@@ -445,18 +423,6 @@ struct Sub {
 }
 
 impl Sub {
-    /// All of a `w × h` window.
-    fn whole(w: usize, h: usize) -> Sub {
-        Sub {
-            x0: 0,
-            y0: 0,
-            w,
-            h,
-            stride: w,
-            whole: true,
-        }
-    }
-
     /// The face's window `fw` within the region's `rw` (which contains it).
     fn face_in(rw: Window, fw: Window) -> Sub {
         let x0 = fw.x0.saturating_sub(rw.x0).min(rw.width) as usize;
@@ -492,6 +458,18 @@ impl Sub {
             out.extend_from_slice(&v[row..row + self.w]);
         }
         std::borrow::Cow::Owned(out)
+    }
+
+    /// Runs `f` on this rectangle of `v`: in place when it is the whole window, else on a copy
+    /// written back.
+    fn edit<T: Copy, R>(&self, v: &mut [T], f: impl FnOnce(&mut [T]) -> R) -> R {
+        if self.whole {
+            return f(v);
+        }
+        let mut part = self.take(v).into_owned();
+        let r = f(&mut part);
+        self.put(&part, v);
+        r
     }
 
     /// Writes `part` (this rectangle's values) back into `v`.

@@ -378,19 +378,7 @@ async fn view(
         for w in f.window {
             out.extend_from_slice(&w.to_le_bytes());
         }
-        for t in &f.texels {
-            for c in t {
-                out.extend_from_slice(&c.to_le_bytes());
-            }
-        }
-        for s in f.skin.iter().chain(&f.highlights) {
-            out.extend_from_slice(&s.to_le_bytes());
-        }
-        for t in f.crease.iter().chain(&f.feature) {
-            for c in t {
-                out.extend_from_slice(&c.to_le_bytes());
-            }
-        }
+        face_planes(f, &mut out);
     }
     let mut res = binary(out, v.width, v.height);
     let hd = res.headers_mut();
@@ -435,23 +423,27 @@ async fn face_maps(
 ) -> ApiResult<Response> {
     let e = entry(&app, &id)?;
     let f = face_of(&e, n)?;
-    // The texels (4 floats each), the skin and the highlight planes (1 float each), the folds'
-    // crease and feature guides (4 floats each).
     let mut out = Vec::with_capacity(f.texels.len() * 56);
-    for t in &f.texels {
-        for v in t {
-            out.extend_from_slice(&v.to_le_bytes());
-        }
-    }
-    for v in f.skin.iter().chain(&f.highlights) {
-        out.extend_from_slice(&v.to_le_bytes());
-    }
-    for t in f.crease.iter().chain(&f.feature) {
-        for v in t {
-            out.extend_from_slice(&v.to_le_bytes());
-        }
-    }
+    face_planes(f, &mut out);
     Ok(binary(out, f.window[2], f.window[3]))
+}
+
+/// A face's preview planes as `/maps` and `/view` send them, little-endian f32: the texels
+/// (4 floats each), the skin and the highlight planes (1 float each), the folds' crease and
+/// feature guides (4 floats each).
+fn face_planes(f: &FacePreview, out: &mut Vec<u8>) {
+    let floats = |out: &mut Vec<u8>, v: &[f32]| {
+        for x in v {
+            out.extend_from_slice(&x.to_le_bytes());
+        }
+    };
+    f.texels.iter().for_each(|t| floats(out, t));
+    floats(out, &f.skin);
+    floats(out, &f.highlights);
+    f.crease
+        .iter()
+        .chain(&f.feature)
+        .for_each(|t| floats(out, t));
 }
 
 /// Coefficients from JSON: 9 rows of 3 finite numbers.
