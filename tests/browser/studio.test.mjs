@@ -1293,8 +1293,8 @@ async function main() {
       const n = await page.evaluate(() => window.studio.loads);
       await page.setInputFiles('#open', process.env.STUDIO_SPEED_PHOTO);
       await waitLoads(page, n + 1);
-      const t = await page.evaluate(() => ({ ms: window.studio.timings.firstPreviewMs, p: window.studio.photo }));
-      console.log(`speed: ${t.p.width}×${t.p.height} upload to first preview ${t.ms.toFixed(0)} ms (preview ${t.p.preview.width}×${t.p.preview.height})`);
+      const t = await page.evaluate(() => ({ ms: window.studio.timings.firstPreviewMs, all: window.studio.timings.completeMs, p: window.studio.photo }));
+      console.log(`speed: ${t.p.width}×${t.p.height} upload to first preview ${t.ms.toFixed(0)} ms, to ${t.p.region} with highlights and folds ${t.all.toFixed(0)} ms (preview ${t.p.preview.width}×${t.p.preview.height})`);
       const ms2 = await page.evaluate(() => window.studio.benchmark(5));
       console.log(`speed: shader ${ms2.toFixed(1)} ms per frame at ${t.p.preview.width}×${t.p.preview.height}`);
     }

@@ -234,10 +234,11 @@ pub fn load_and_analyze(
     input: &InputArgs,
     default_back: BackMode,
 ) -> anyhow::Result<(LoadedPhoto, Vec<FaceAnalysis>)> {
-    let photo = LoadedPhoto::load(path, input.transfer()?)?;
+    let transfer = input.transfer()?;
+    let photo = relight::load(path, &relight::Limits::default())?;
     let opts = input.analyze_options(default_back)?;
-    let faces = relighter.analyze(&photo, &opts)?;
-    Ok((photo, faces))
+    // The faces found while the photo is converted to linear light.
+    Ok(relighter.load_and_analyze(photo, transfer, &opts)?)
 }
 
 /// Tells the user which faces a command worked on when there were several.

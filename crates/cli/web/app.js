@@ -716,20 +716,52 @@ const fresh = (base) => ({ base: SH.clone(base), yaw: 0, pitch: 0, lights: [], a
   // window less the panel and the toolbar) in device pixels. Export stays full size.
   const sideForWindow = () => Math.ceil(Math.max(innerWidth - 300, innerHeight - 90, 256) * (devicePixelRatio || 1));
 
+  // A photo opens in two steps: a quick analysis (the faces, their estimates and the face's own
+  // maps: the first preview, which the light can already be dragged on), then the region asked
+  // for with the highlight and fold planes (`completion`), which replaces the maps and keeps
+  // the edits. Until then the preview relights the face alone, as `--highlights scale --folds off`.
+  let completion = null;
   async function openPhoto(f) {
     const t0 = performance.now();
     status(`analysing ${f.name}…`, 'busy');
     try {
       const back = $('back').value;
       // The region chosen for the last photo, if one was; else the server's (the library's) default.
-      const region = $('region').value ? `&region=${encodeURIComponent($('region').value)}` : '';
-      const res = await api(`/api/photo?back=${encodeURIComponent(back)}&side=${sideForWindow()}&name=${encodeURIComponent(f.name)}${region}`, { method: 'POST', body: f });
+      wantedRegion = $('region').value || null;
+      const res = await api(`/api/photo?back=${encodeURIComponent(back)}&side=${sideForWindow()}&name=${encodeURIComponent(f.name)}&quick=1`, { method: 'POST', body: f });
       const info = await res.json();
       file = f;
       await showPhoto(info, t0);
     } catch (e) {
       fail(`cannot open ${f.name}`, e);
     }
+  }
+  let wantedRegion = null;
+  const keptEdits = () => ({ edits: edits.map((e, i) => editOf(i) || e), undo: undo.slice(), redo: redo.slice(), face: faceIdx });
+  // The second step for a photo shown from a quick analysis: the region's maps and the planes.
+  function complete(info, t0) {
+    const region = wantedRegion || info.default_region;
+    const words = REGION_WORDS[region] || region;
+    $('region').value = region;
+    $('region').disabled = true;
+    $('export').disabled = true;
+    const first = $('status').textContent;
+    status(`${first}; finding ${words}…`, 'busy');
+    completion = (async () => {
+      try {
+        const next = await (await api(`/api/photo/${info.id}/region?region=${encodeURIComponent(region)}`, { method: 'POST' })).json();
+        // Another photo was opened meanwhile: this one is not shown any more.
+        if (!photo || photo.id !== info.id) return;
+        await showPhoto(next, t0, false, keptEdits());
+        status(`${first}; relighting ${words} (${Math.round(performance.now() - t0)} ms)`);
+      } catch (e) {
+        fail(`cannot find ${words}`, e);
+        showRegions(photo);
+      } finally {
+        $('export').disabled = false;
+        completion = null;
+      }
+    })();
   }
 
   async function loadPreview(info) {
@@ -746,6 +778,9 @@ const fresh = (base) => ({ base: SH.clone(base), yaw: 0, pitch: 0, lights: [], a
   // `restore`: put back the edit saved for this photo (a reload), if there is one.
   async function showPhoto(info, t0, restore = false, keepEdits = null) {
     if (!keepEdits) view.fit = true;
+    // The maps come while the preview is shown.
+    const maps = fetchFaceMaps(info);
+    maps.catch(() => {});
     await loadPreview(info);
     try { localStorage.setItem(LAST_KEY, info.id); } catch (_) { /* no storage: no restore */ }
     showRegions(info);
@@ -764,7 +799,7 @@ const fresh = (base) => ({ base: SH.clone(base), yaw: 0, pitch: 0, lights: [], a
     edits = info.faces.map((f) => fresh(f.sh));
     freshJson = edits.map((e) => JSON.stringify(e));
     undo.length = 0; redo.length = 0;
-    await loadFaceMaps();
+    await loadFaceMaps(maps);
     if (keepEdits) {
       // The same photo with another region: the edits, their history and the face stay.
       edits = keepEdits.edits; undo.push(...keepEdits.undo); redo.push(...keepEdits.redo);
@@ -782,10 +817,21 @@ const fresh = (base) => ({ base: SH.clone(base), yaw: 0, pitch: 0, lights: [], a
     drawPresetThumbs();
     drawNow();
     preview.finish();
-    studio.timings.firstPreviewMs = performance.now() - t0;
+    const ms = performance.now() - t0;
     $('hint').textContent = `${info.width}×${info.height}, preview ${info.preview.width}×${info.preview.height}`;
-    status(kept ? `${info.name || 'photo'}: your edit is back` : `${info.faces.length} face${info.faces.length > 1 ? 's' : ''} found; first preview in ${Math.round(studio.timings.firstPreviewMs)} ms`);
     studio.photo = info;
+    if (info.complete === false) {
+      // The first preview of a new photo (a quick analysis): the rest comes after.
+      studio.timings.firstPreviewMs = ms;
+      status(kept ? `${info.name || 'photo'}: your edit is back` : `${info.faces.length} face${info.faces.length > 1 ? 's' : ''} found; first preview in ${Math.round(ms)} ms`);
+      complete(info, t0);
+      return;
+    }
+    if (!keepEdits) {
+      studio.timings.firstPreviewMs = ms;
+      status(kept ? `${info.name || 'photo'}: your edit is back` : `${info.faces.length} face${info.faces.length > 1 ? 's' : ''} found; first preview in ${Math.round(ms)} ms`);
+    }
+    studio.timings.completeMs = ms;
     studio.loads++;
   }
 
@@ -800,14 +846,16 @@ const fresh = (base) => ({ base: SH.clone(base), yaw: 0, pitch: 0, lights: [], a
     };
   }
 
-  // Every face's maps (facePlanes).
-  async function loadFaceMaps() {
+  // Every face's maps of the photo `info` (facePlanes), fetched.
+  const fetchFaceMaps = (info) => Promise.all(info.faces.map(async (f, i) => {
+    const res = await api(`/api/photo/${info.id}/face/${i}/maps`);
+    const [, , fw, fh] = f.window;
+    return facePlanes(await res.arrayBuffer(), 0, fw * fh);
+  }));
+  // Every face's maps, given to the shader (`pending`: their fetch, already under way).
+  async function loadFaceMaps(pending = null) {
     const id = photo.id;
-    const all = await Promise.all(photo.faces.map(async (f, i) => {
-      const res = await api(`/api/photo/${id}/face/${i}/maps`);
-      const [, , fw, fh] = f.window;
-      return facePlanes(await res.arrayBuffer(), 0, fw * fh);
-    }));
+    const all = await (pending || fetchFaceMaps(photo));
     if (!photo || photo.id !== id) return;
     mapsGen++;
     faceMaps = all;
@@ -849,11 +897,11 @@ const fresh = (base) => ({ base: SH.clone(base), yaw: 0, pitch: 0, lights: [], a
   $('region').addEventListener('change', async () => {
     if (!photo) return;
     const region = $('region').value, t0 = performance.now();
+    wantedRegion = region;
     status(`finding ${REGION_WORDS[region] || region}…`, 'busy');
     try {
       const info = await (await api(`/api/photo/${photo.id}/region?region=${encodeURIComponent(region)}`, { method: 'POST' })).json();
-      const keep = { edits: edits.map((e, i) => editOf(i) || e), undo: undo.slice(), redo: redo.slice(), face: faceIdx };
-      await showPhoto(info, t0, false, keep);
+      await showPhoto(info, t0, false, keptEdits());
       save();
       status(`relighting ${REGION_WORDS[info.region] || info.region}`);
       studio.regions++;
@@ -1429,6 +1477,8 @@ const fresh = (base) => ({ base: SH.clone(base), yaw: 0, pitch: 0, lights: [], a
   }
   async function exportNow() {
     if (!photo) return;
+    // A photo still being completed is exported with the maps the preview will have.
+    if (completion) await completion;
     const faces = exportList();
     status(`relighting ${photo.width}×${photo.height} (${faces.length} face${faces.length === 1 ? '' : 's'})…`, 'busy');
     try {

@@ -300,7 +300,14 @@ impl Photo {
         let (w, h) = (self.width(), self.height());
         linear.width = w;
         linear.height = h;
-        linear.data.resize(w as usize * h as usize, [0.0; 3]);
+        let n = w as usize * h as usize;
+        if linear.data.capacity() < n {
+            // A fresh zeroed allocation (the OS's zero pages, no serial fill): every sample is
+            // written below, by the threads that convert it, which also take its page faults.
+            linear.data = vec![[0.0; 3]; n];
+        } else {
+            linear.data.resize(n, [0.0; 3]);
+        }
         let out = &mut linear.data[..];
         let layout = self.layout();
         let grey = layout.grey;

@@ -26,6 +26,7 @@
 //! then works one pixel at a time ([`bound_folds`]), so the studio's shader applies it as the
 //! CLI does.
 
+use rayon::prelude::*;
 use relight_sh::ShRgb;
 
 use crate::{RatioError, RatioOptions};
@@ -99,34 +100,27 @@ pub fn fold_guide(
     let finite = |i: usize| {
         p.original[i].iter().all(|v| v.is_finite()) && p.normals[i].iter().all(|v| v.is_finite())
     };
-    let valid: Vec<bool> = (0..n).map(|i| p.face[i] && finite(i)).collect();
-    let lums: Vec<f32> = p.original.iter().map(|v| lum(v).max(0.0)).collect();
-    // Which face pixels are creases: darker than the mean of the face's pixels around (a soft
-    // step, so the photo's noise does not turn the bound on and off from pixel to pixel).
-    let (s_l, c_l) = integral(w, h, |i| valid[i].then_some(lums[i]));
-    let depth: Vec<f32> = (0..n)
-        .map(|i| {
-            if !valid[i] {
-                return 0.0;
-            }
-            box_mean(&s_l, &c_l, w, h, i % w, i / w, crease_radius).map_or(0.0, |m| {
-                ((DARKER * m - lums[i]) / ((DARKER - FULLY_DARK) * m).max(1e-12)).clamp(0.0, 1.0)
-            })
-        })
+    // Every pass is per pixel or one integral image, so the two halves below (the creases; the
+    // features) run side by side and each pass over the pixels in parallel (a 12-megapixel
+    // photo's face is a few million pixels).
+    let valid: Vec<bool> = (0..n)
+        .into_par_iter()
+        .map(|i| p.face[i] && finite(i))
         .collect();
+    let lums: Vec<f32> = p.original.par_iter().map(|v| lum(v).max(0.0)).collect();
     // The smooth surface around: normals averaged, over the non-crease face pixels for the
     // creases (a crease is a line a few pixels wide, its folded normals left out), over all
     // the face's pixels for the features (a fold's normals turned up and down average out).
-    let mean_normal = |take: &dyn Fn(usize) -> bool, radius: usize| -> Vec<[f32; 3]> {
-        let comp = |k: usize| integral(w, h, |i| take(i).then_some(p.normals[i][k]));
-        let ((nx, cn), (ny, _), (nz, _)) = (comp(0), comp(1), comp(2));
+    let mean_normal = |take: &(dyn Fn(usize) -> bool + Sync), radius: usize| -> Vec<[f32; 3]> {
+        let (sums, cn) = integral3(w, h, |i| take(i).then(|| p.normals[i]));
         (0..n)
+            .into_par_iter()
             .map(|i| {
                 let (x, y) = (i % w, i / w);
                 match (
-                    box_mean(&nx, &cn, w, h, x, y, radius),
-                    box_mean(&ny, &cn, w, h, x, y, radius),
-                    box_mean(&nz, &cn, w, h, x, y, radius),
+                    box_mean(&sums[0], &cn, w, h, x, y, radius),
+                    box_mean(&sums[1], &cn, w, h, x, y, radius),
+                    box_mean(&sums[2], &cn, w, h, x, y, radius),
                 ) {
                     (Some(a), Some(b), Some(c)) => {
                         let l = (a * a + b * b + c * c).sqrt();
@@ -141,34 +135,57 @@ pub fn fold_guide(
             })
             .collect()
     };
-    let around = mean_normal(&|i| valid[i] && depth[i] <= 0.0, crease_radius);
-    let crease = (0..n)
-        .map(|i| {
-            let a = if valid[i] { around[i] } else { [0.0; 3] };
-            [a[0], a[1], a[2], depth[i]]
-        })
-        .collect();
-    let smooth = mean_normal(&|i| valid[i], feature_radius);
-    let (s_s, c_s) = integral(w, h, |i| (p.skin[i] && finite(i)).then_some(lums[i]));
-    let il: Vec<f32> = p.original.iter().map(lum).collect();
-    let feature = (0..n)
-        .map(|i| {
-            if !(p.feature[i] && finite(i)) {
-                return [0.0; 4];
-            }
-            let Some(skin_lum) = box_mean(&s_s, &c_s, w, h, i % w, i / w, feature_radius) else {
-                return [0.0; 4];
-            };
-            let t = ((BRIGHTER * skin_lum - il[i])
-                / ((BRIGHTER - BRIGHTER / 1.5) * skin_lum).max(1e-12))
-            .clamp(0.0, 1.0);
-            let m = smooth[i];
-            if m == [0.0; 3] {
-                return [0.0; 4];
-            }
-            [m[0], m[1], m[2], t]
-        })
-        .collect();
+    let creases = || {
+        // Which face pixels are creases: darker than the mean of the face's pixels around (a
+        // soft step, so the photo's noise does not turn the bound on and off from pixel to
+        // pixel).
+        let (s_l, c_l) = integral(w, h, |i| valid[i].then_some(lums[i]));
+        let depth: Vec<f32> = (0..n)
+            .into_par_iter()
+            .map(|i| {
+                if !valid[i] {
+                    return 0.0;
+                }
+                box_mean(&s_l, &c_l, w, h, i % w, i / w, crease_radius).map_or(0.0, |m| {
+                    ((DARKER * m - lums[i]) / ((DARKER - FULLY_DARK) * m).max(1e-12))
+                        .clamp(0.0, 1.0)
+                })
+            })
+            .collect();
+        let around = mean_normal(&|i| valid[i] && depth[i] <= 0.0, crease_radius);
+        (0..n)
+            .into_par_iter()
+            .map(|i| {
+                let a = if valid[i] { around[i] } else { [0.0; 3] };
+                [a[0], a[1], a[2], depth[i]]
+            })
+            .collect::<Vec<[f32; 4]>>()
+    };
+    let features = || {
+        let smooth = mean_normal(&|i| valid[i], feature_radius);
+        let (s_s, c_s) = integral(w, h, |i| (p.skin[i] && finite(i)).then_some(lums[i]));
+        (0..n)
+            .into_par_iter()
+            .map(|i| {
+                if !(p.feature[i] && finite(i)) {
+                    return [0.0; 4];
+                }
+                let Some(skin_lum) = box_mean(&s_s, &c_s, w, h, i % w, i / w, feature_radius)
+                else {
+                    return [0.0; 4];
+                };
+                let t = ((BRIGHTER * skin_lum - lum(&p.original[i]))
+                    / ((BRIGHTER - BRIGHTER / 1.5) * skin_lum).max(1e-12))
+                .clamp(0.0, 1.0);
+                let m = smooth[i];
+                if m == [0.0; 3] {
+                    return [0.0; 4];
+                }
+                [m[0], m[1], m[2], t]
+            })
+            .collect::<Vec<[f32; 4]>>()
+    };
+    let (crease, feature) = rayon::join(creases, features);
     FoldGuide { crease, feature }
 }
 
@@ -254,6 +271,34 @@ fn integral(w: usize, h: usize, value: impl Fn(usize) -> Option<f32>) -> (Vec<f6
             }
             let o = (y + 1) * iw + x + 1;
             sum[o] = sum[o - iw] + rs;
+            cnt[o] = cnt[o - iw] + rc;
+        }
+    }
+    (sum, cnt)
+}
+
+/// [`integral`] of three values at once (one pass; the same sums as three calls).
+fn integral3(
+    w: usize,
+    h: usize,
+    value: impl Fn(usize) -> Option<[f32; 3]>,
+) -> ([Vec<f64>; 3], Vec<u32>) {
+    let iw = w + 1;
+    let mut sum = [0, 1, 2].map(|_| vec![0.0f64; iw * (h + 1)]);
+    let mut cnt = vec![0u32; iw * (h + 1)];
+    for y in 0..h {
+        let (mut rs, mut rc) = ([0.0f64; 3], 0u32);
+        for x in 0..w {
+            if let Some(v) = value(y * w + x) {
+                for k in 0..3 {
+                    rs[k] += f64::from(v[k]);
+                }
+                rc += 1;
+            }
+            let o = (y + 1) * iw + x + 1;
+            for k in 0..3 {
+                sum[k][o] = sum[k][o - iw] + rs[k];
+            }
             cnt[o] = cnt[o - iw] + rc;
         }
     }

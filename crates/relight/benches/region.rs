@@ -47,12 +47,12 @@ fn jpeg_12mp() -> (String, Vec<u8>) {
 
 /// `relight rotate --yaw 30 --region <region>`, in memory.
 fn rotate_once(relighter: &Relighter, jpeg: &[u8], region: RelightRegion) -> Vec<u8> {
-    let mut p = LoadedPhoto::decode(jpeg, &Limits::default(), None).unwrap();
+    let photo = relight::decode(jpeg, &Limits::default()).unwrap();
     let opts = AnalyzeOptions {
         region,
         ..AnalyzeOptions::default()
     };
-    let faces = relighter.analyze(&p, &opts).unwrap();
+    let (mut p, faces) = relighter.load_and_analyze(photo, None, &opts).unwrap();
     assert!(!faces.is_empty(), "no face in the benchmark's photo");
     let rotation = Rotation::new(30.0, 0.0, 0.0).unwrap();
     let targets: Vec<_> = faces

@@ -12,7 +12,7 @@ use relight_head::matte::composite::foreground_weight;
 use relight_head::matte::{MatteError, Matting};
 use relight_head::{head_geometry, matte_windows, Extent, GeometryOptions, HeadMaps};
 
-use crate::{Error, LinearImage, LoadedPhoto, Result};
+use crate::{Error, LinearImage, LoadedPhoto, Photo, Result, Transfer};
 
 /// Loads the face models once and analyzes photos. Cheap to create: the models are loaded on the
 /// first photo that needs detection (a landmark file needs none). Shareable across threads.
@@ -304,11 +304,40 @@ impl Relighter {
         photo: &LoadedPhoto,
         landmarks: Option<&LandmarkInput>,
     ) -> Result<Vec<Face>> {
-        let (w, h) = (photo.photo.width(), photo.photo.height());
+        self.faces_in(&photo.photo, landmarks)
+    }
+
+    /// [`Relighter::faces`] of the decoded photo (the detector reads its 8-bit values, not the
+    /// linear ones).
+    fn faces_in(&self, photo: &Photo, landmarks: Option<&LandmarkInput>) -> Result<Vec<Face>> {
+        let (w, h) = (photo.width(), photo.height());
         match landmarks {
             Some(l) => crate::io::faces_from_landmarks(l, w, h),
-            None => Ok(self.finder()?.find_faces(&photo.photo.to_rgb8())?),
+            None => Ok(self.finder()?.find_faces(&photo.rgb8())?),
         }
+    }
+
+    /// [`LoadedPhoto::from_photo`] and [`Relighter::analyze`] in less time: the faces are found
+    /// (from the 8-bit photo) while the photo is converted to linear light, which a large
+    /// photo's analysis otherwise waits for.
+    pub fn load_and_analyze(
+        &self,
+        photo: Photo,
+        transfer: Option<Transfer>,
+        opts: &AnalyzeOptions,
+    ) -> Result<(LoadedPhoto, Vec<FaceAnalysis>)> {
+        let transfer = transfer.unwrap_or_else(|| Transfer::default_for(&photo));
+        let (linear, found) = rayon::join(
+            || photo.to_linear(transfer),
+            || self.faces_in(&photo, opts.landmarks.as_ref()),
+        );
+        let loaded = LoadedPhoto {
+            photo,
+            transfer,
+            linear,
+        };
+        let faces = self.analyze_found(&loaded, found?, opts)?;
+        Ok((loaded, faces))
     }
 
     /// How many faces the photo has, and the selected ones with their rasterized maps, in the
@@ -320,7 +349,16 @@ impl Relighter {
         landmarks: Option<&LandmarkInput>,
         select: FaceSelect,
     ) -> Result<(usize, Vec<(usize, Geometry)>)> {
-        let faces = self.faces(photo, landmarks)?;
+        self.geometry_of(photo, self.faces(photo, landmarks)?, select)
+    }
+
+    /// [`Relighter::geometry`] of faces already found.
+    fn geometry_of(
+        &self,
+        photo: &LoadedPhoto,
+        faces: Vec<Face>,
+        select: FaceSelect,
+    ) -> Result<(usize, Vec<(usize, Geometry)>)> {
         if faces.is_empty() {
             return Err(Error::NoFace(photo.name()));
         }
@@ -351,7 +389,17 @@ impl Relighter {
 
     /// Finds (or reads) the selected faces and estimates each one's radiance environment map.
     pub fn analyze(&self, photo: &LoadedPhoto, opts: &AnalyzeOptions) -> Result<Vec<FaceAnalysis>> {
-        let (found, geo) = self.geometry(photo, opts.landmarks.as_ref(), opts.face)?;
+        self.analyze_found(photo, self.faces(photo, opts.landmarks.as_ref())?, opts)
+    }
+
+    /// [`Relighter::analyze`] of faces already found.
+    fn analyze_found(
+        &self,
+        photo: &LoadedPhoto,
+        faces: Vec<Face>,
+        opts: &AnalyzeOptions,
+    ) -> Result<Vec<FaceAnalysis>> {
+        let (found, geo) = self.geometry_of(photo, faces, opts.face)?;
         let eopts = EstimateOptions {
             back: opts.back,
             ..EstimateOptions::default()
@@ -359,7 +407,7 @@ impl Relighter {
         let mut faces: Vec<FaceAnalysis> = geo
             .into_iter()
             .map(|(index, g)| {
-                let mut a = estimate_face(photo, &g, &eopts)?;
+                let mut a = estimate_geometry(photo, g, &eopts)?;
                 a.index = index;
                 a.faces_found = found;
                 Ok(a)
@@ -507,14 +555,24 @@ pub fn estimate_face(
     geometry: &Geometry,
     opts: &EstimateOptions,
 ) -> Result<FaceAnalysis> {
-    let maps = &geometry.maps;
-    let (rgb, normals, prior) = face_samples(&photo.linear, maps);
-    let estimate = relight_envmap::estimate(&rgb, &normals, &prior, opts)?;
+    estimate_geometry(photo, geometry.clone(), opts)
+}
+
+/// [`estimate_face`] keeping `geometry`'s maps (a 12-megapixel photo's face has tens of
+/// megabytes of them: not copied).
+fn estimate_geometry(
+    photo: &LoadedPhoto,
+    geometry: Geometry,
+    opts: &EstimateOptions,
+) -> Result<FaceAnalysis> {
+    let maps = geometry.maps;
+    let (rgb, prior) = face_samples(&photo.linear, &maps);
+    let estimate = relight_envmap::estimate(&rgb, &maps.normals, &prior, opts)?;
     Ok(FaceAnalysis {
         index: 0,
         faces_found: 1,
-        face: geometry.face.clone(),
-        maps: maps.clone(),
+        face: geometry.face,
+        maps,
         estimate,
         region_maps: None,
     })
@@ -535,12 +593,12 @@ pub(crate) fn rect_pixels(linear: &relight_photo::LinearImage, win: Window) -> V
     rgb
 }
 
-/// The window's pixels, normals and prior weights (mask on skin, 0 elsewhere), one per window
-/// pixel so the estimate's per-pixel weights line up with the maps.
+/// The window's pixels and prior weights (mask on skin, 0 elsewhere), one per window pixel so
+/// the estimate's per-pixel weights line up with the maps (and their normals).
 pub(crate) fn face_samples(
     linear: &relight_photo::LinearImage,
     maps: &FaceMaps,
-) -> (Vec<[f32; 3]>, Vec<[f32; 3]>, Vec<f32>) {
+) -> (Vec<[f32; 3]>, Vec<f32>) {
     let rgb = window_pixels(linear, maps);
     let n = rgb.len();
     let mut prior = Vec::with_capacity(n);
@@ -552,5 +610,5 @@ pub(crate) fn face_samples(
             0.0
         });
     }
-    (rgb, maps.normals.clone(), prior)
+    (rgb, prior)
 }

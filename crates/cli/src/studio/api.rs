@@ -96,11 +96,21 @@ fn options(app: &App, q: &HashMap<String, String>) -> ApiResult<AnalyzeOptions> 
             ))
         })?,
     };
+    let quick = match q.get("quick").map(String::as_str) {
+        None | Some("0") => false,
+        Some("1") => true,
+        Some(s) => {
+            return Err(StudioError::BadInput(format!(
+                "quick must be 0 or 1, not {s:?}"
+            )))
+        }
+    };
     Ok(AnalyzeOptions {
         max_pixels: app.limits.max_pixels,
         max_side: app.limits.max_side,
         back,
         region: region_of(q)?,
+        quick,
     })
 }
 
@@ -138,6 +148,7 @@ pub async fn analyze_and_store(app: &App, bytes: Vec<u8>, name: &str) -> ApiResu
         max_side: app.limits.max_side,
         back: BackMode::Dark,
         region: relight::AnalyzeOptions::default().region,
+        quick: false,
     };
     store_analysis(app, bytes.into(), opts, app.limits.preview_side, name).await
 }
@@ -215,6 +226,7 @@ fn photo_json(id: &str, e: &Entry) -> Value {
         "id": id,
         "name": e.name,
         "region": a.region.name(),
+        "complete": a.complete,
         "default_region": relight::AnalyzeOptions::default().region.name(),
         "regions": regions,
         "width": a.width,
@@ -304,7 +316,7 @@ async fn region(
 ) -> ApiResult<Json<Value>> {
     let region = region_of(&q)?;
     let e = entry(&app, &id)?;
-    if e.analysis.region != region {
+    if e.analysis.region != region || !e.analysis.complete {
         let analysis = e.analysis.clone();
         let name = e.name.clone();
         let k = e.preview.factor;

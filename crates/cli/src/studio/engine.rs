@@ -23,6 +23,11 @@ pub struct AnalyzeOptions {
     pub back: BackMode,
     /// Which pixels around each face are relit (`relight apply --region`).
     pub region: RelightRegion,
+    /// A first look: the faces, their estimates and the face's own maps only, whatever
+    /// `region` says, without the highlight and fold planes ([`Analysis::complete`] false);
+    /// [`Engine::with_region`] completes it. A large photo's preview then comes in a fraction
+    /// of the time (the person matte, the heads' geometry and the planes come after).
+    pub quick: bool,
 }
 
 /// One face of an analysed photo.
@@ -30,10 +35,7 @@ pub struct AnalyzeOptions {
 pub struct FaceResult {
     /// [x, y, w, h] in full-resolution pixels.
     pub bbox: [f32; 4],
-    /// Normals (camera frame), soft mask and regions over a window of the full-resolution photo:
-    /// the maps the export relights over (the face's, or its head's under a larger region).
-    pub maps: FaceMaps,
-    /// Whether `maps` reach beyond the face (a head or person region): the ratio's albedo bound
+    /// Whether its maps ([`Analysis::maps`]) reach beyond the face (a head or person region): the ratio's albedo bound
     /// then also covers the pixels outside the face ([`relight::albedo_bounded`]).
     pub beyond_face: bool,
     /// The estimated radiance environment map (eq. 16).
@@ -69,6 +71,20 @@ pub struct FaceResult {
     pub max_albedo: Option<f32>,
 }
 
+/// Each face's normals (camera frame), soft mask and regions over a window of the
+/// full-resolution photo, held by whoever owns them: the maps the export relights over (the
+/// face's, or its head's under a larger region).
+pub trait FaceMapsOf: Send + Sync {
+    /// The maps of face `face` (an index of [`Analysis::faces`]).
+    fn face_maps(&self, face: usize) -> &FaceMaps;
+}
+
+impl FaceMapsOf for Vec<FaceMaps> {
+    fn face_maps(&self, face: usize) -> &FaceMaps {
+        &self[face]
+    }
+}
+
 /// Linear RGB pixels, row-major, held by whoever owns them.
 pub trait Pixels: Send + Sync {
     /// The pixels.
@@ -92,8 +108,14 @@ pub struct Analysis {
     pub linear: Arc<dyn Pixels>,
     /// Every face found, largest first.
     pub faces: Vec<FaceResult>,
+    /// Their maps, shared with what the engine keeps (tens of megabytes a face at 12 MP: not
+    /// copied).
+    pub maps: Arc<dyn FaceMapsOf>,
     /// The region the maps cover.
     pub region: RelightRegion,
+    /// Whether the faces have their highlight and fold planes (a quick analysis has not, and
+    /// its preview relights as `--highlights scale --folds off` would until it is completed).
+    pub complete: bool,
     /// What the engine needs again for the export (the decoded photo with its format and
     /// metadata); opaque to the server.
     pub keep: Arc<dyn Any + Send + Sync>,
@@ -192,7 +214,7 @@ pub trait Engine: Send + Sync + 'static {
     /// at the server's start; errors are left for that photo to report.
     fn warm_up(&self) {}
     /// The same analysis with the maps of another region (the estimates are the face's, so
-    /// they do not change; only the pixels relit around each face do).
+    /// they do not change; only the pixels relit around each face do), complete.
     fn with_region(
         &self,
         analysis: &Analysis,

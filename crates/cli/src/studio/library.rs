@@ -6,14 +6,16 @@
 
 use std::sync::Arc;
 
+use rayon::prelude::*;
+
 use relight::{
     target, FaceAnalysis, Intensity, Keep, Limits, LoadedPhoto, RelightJob, RelightOptions,
     RelightRegion, Relighter, ShRgb,
 };
 
 use super::engine::{
-    Analysis, AnalyzeOptions, Engine, ExportOptions, Exported, FaceResult, KeepLook, Pixels,
-    StudioError,
+    Analysis, AnalyzeOptions, Engine, ExportOptions, Exported, FaceMapsOf, FaceResult, KeepLook,
+    Pixels, StudioError,
 };
 
 /// The relight library behind the studio. One [`Relighter`] (the face models, loaded on the
@@ -39,6 +41,12 @@ struct Kept {
 impl Pixels for Kept {
     fn pixels(&self) -> &[[f32; 3]] {
         &self.photo.linear.data
+    }
+}
+
+impl FaceMapsOf for Kept {
+    fn face_maps(&self, face: usize) -> &relight::FaceMaps {
+        self.faces[face].relit_maps()
     }
 }
 
@@ -88,21 +96,27 @@ fn tint_and_level(f: &FaceAnalysis) -> ([f32; 3], f32) {
     }
 }
 
-fn decode(bytes: &[u8], o: &AnalyzeOptions) -> Result<LoadedPhoto, StudioError> {
-    LoadedPhoto::decode(bytes, &limits(o), None).map_err(map_err)
+/// Decodes and analyses an upload (the faces found while it is converted to linear light).
+fn analyze_bytes(
+    r: &Relighter,
+    bytes: &[u8],
+    o: &AnalyzeOptions,
+) -> Result<(LoadedPhoto, Vec<FaceAnalysis>), StudioError> {
+    let photo = relight::decode(bytes, &limits(o)).map_err(|e| map_err(e.into()))?;
+    r.load_and_analyze(photo, None, &relight_options(o))
+        .map_err(map_err)
 }
 
-fn analyze_faces(
-    r: &Relighter,
-    photo: &LoadedPhoto,
-    o: &AnalyzeOptions,
-) -> Result<Vec<FaceAnalysis>, StudioError> {
-    let opts = relight::AnalyzeOptions {
+fn relight_options(o: &AnalyzeOptions) -> relight::AnalyzeOptions {
+    relight::AnalyzeOptions {
         back: o.back,
-        region: o.region,
+        region: if o.quick {
+            RelightRegion::Face
+        } else {
+            o.region
+        },
         ..relight::AnalyzeOptions::default()
-    };
-    r.analyze(photo, &opts).map_err(map_err)
+    }
 }
 
 fn face(k: &Kept, n: usize) -> Result<&FaceAnalysis, StudioError> {
@@ -111,23 +125,32 @@ fn face(k: &Kept, n: usize) -> Result<&FaceAnalysis, StudioError> {
         .ok_or_else(|| StudioError::NotFound(format!("the photo has no face {n}")))
 }
 
-/// The studio's analysis of the library's faces (the maps are the region's, `relit_maps`).
+/// The studio's analysis of the library's faces (the maps are the region's, `relit_maps`);
+/// with the highlight and fold planes when `complete`.
 fn analysis_of(
     photo: Arc<LoadedPhoto>,
     faces: Vec<FaceAnalysis>,
     region: RelightRegion,
+    complete: bool,
 ) -> Analysis {
     let results = faces
-        .iter()
+        .par_iter()
         .map(|f| {
+            // Nothing to re-render when they cannot be computed (the export's own check then
+            // fails the same way).
+            let (highlights, folds) = if complete {
+                rayon::join(
+                    || relight::highlight_amounts(&photo.linear, f).unwrap_or_default(),
+                    || relight::fold_guide(&photo.linear, f).unwrap_or_default(),
+                )
+            } else {
+                Default::default()
+            };
             let (tint, level) = tint_and_level(f);
             FaceResult {
                 bbox: f.face.bbox,
-                maps: f.relit_maps().clone(),
-                // Nothing to re-render when it cannot be computed (the export's own check
-                // then fails the same way).
-                highlights: relight::highlight_amounts(&photo.linear, f).unwrap_or_default(),
-                folds: relight::fold_guide(&photo.linear, f).unwrap_or_default(),
+                highlights,
+                folds,
                 face_window: f.maps.window,
                 beyond_face: f.region_maps.is_some(),
                 sh: f.estimate.sh,
@@ -151,8 +174,10 @@ fn analysis_of(
         width,
         height,
         linear: keep.clone(),
+        maps: keep.clone(),
         faces: results,
         region,
+        complete,
         keep,
     }
 }
@@ -166,9 +191,13 @@ impl Engine for LibraryEngine {
     }
 
     fn analyze(&self, bytes: &[u8], o: &AnalyzeOptions) -> Result<Analysis, StudioError> {
-        let photo = decode(bytes, o)?;
-        let faces = analyze_faces(&self.relighter, &photo, o)?;
-        Ok(analysis_of(Arc::new(photo), faces, o.region))
+        let (photo, faces) = analyze_bytes(&self.relighter, bytes, o)?;
+        let (region, complete) = if o.quick {
+            (RelightRegion::Face, false)
+        } else {
+            (o.region, true)
+        };
+        Ok(analysis_of(Arc::new(photo), faces, region, complete))
     }
 
     fn with_region(&self, a: &Analysis, region: RelightRegion) -> Result<Analysis, StudioError> {
@@ -180,7 +209,7 @@ impl Engine for LibraryEngine {
         self.relighter
             .add_region_maps(&k.photo, region, &mut faces)
             .map_err(map_err)?;
-        Ok(analysis_of(k.photo.clone(), faces, region))
+        Ok(analysis_of(k.photo.clone(), faces, region, true))
     }
 
     fn export(
@@ -251,8 +280,7 @@ impl Engine for LibraryEngine {
         keep: KeepLook,
     ) -> Result<ShRgb, StudioError> {
         let k = kept(a)?;
-        let photo = decode(bytes, o)?;
-        let faces = analyze_faces(&self.relighter, &photo, o)?;
+        let (_, faces) = analyze_bytes(&self.relighter, bytes, o)?;
         let first = faces.first().ok_or(StudioError::NoFace)?;
         let keep = match keep {
             KeepLook::Nothing => Keep::default(),

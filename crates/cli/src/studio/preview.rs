@@ -112,8 +112,10 @@ pub fn build_rect(a: &Analysis, k: u32, rect: [u32; 4]) -> Preview {
     let faces = a
         .faces
         .iter()
-        .map(|f| {
-            let mut p = face_preview(&f.maps, f.beyond_face, k, [x0, y0, x1, y1]);
+        .enumerate()
+        .map(|(i, f)| {
+            let maps = a.maps.face_maps(i);
+            let mut p = face_preview(maps, f.beyond_face, k, [x0, y0, x1, y1]);
             let wi = p.window;
             let at = [wi[0] + x0, wi[1] + y0, wi[2], wi[3]];
             let fw = f.face_window;

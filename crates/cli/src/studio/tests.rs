@@ -68,14 +68,19 @@ impl Engine for StandIn {
             }
         }
         let sh = ShRgb::uniform([0.5; 3]);
+        // A quick analysis is the face's, without planes (as the library's).
+        let region = if o.quick {
+            relight::RelightRegion::Face
+        } else {
+            o.region
+        };
         Ok(Analysis {
             width: w,
             height: h,
             linear: Arc::new(vec![[0.25f32; 3]; (w * h) as usize]),
             faces: vec![FaceResult {
                 bbox: [window.x0 as f32, window.y0 as f32, side as f32, side as f32],
-                maps,
-                beyond_face: o.region != relight::RelightRegion::Face,
+                beyond_face: region != relight::RelightRegion::Face,
                 sh,
                 pixels: 1,
                 residual: 0.0,
@@ -84,11 +89,17 @@ impl Engine for StandIn {
                 tint: [1.2, 1.0, 0.8],
                 level: 0.5,
                 max_albedo: None,
-                highlights: vec![0.0; (window.width * window.height) as usize],
+                highlights: if o.quick {
+                    Vec::new()
+                } else {
+                    vec![0.0; (window.width * window.height) as usize]
+                },
                 folds: Default::default(),
                 face_window: window,
             }],
-            region: o.region,
+            maps: Arc::new(vec![maps]),
+            region,
+            complete: !o.quick,
             keep: Arc::new(()),
         })
     }
@@ -127,13 +138,17 @@ impl Engine for StandIn {
         let mut faces = a.faces.clone();
         for f in &mut faces {
             f.beyond_face = region != relight::RelightRegion::Face;
+            let win = f.face_window;
+            f.highlights = vec![0.0; (win.width * win.height) as usize];
         }
         Ok(Analysis {
             width: a.width,
             height: a.height,
             linear: a.linear.clone(),
+            maps: a.maps.clone(),
             faces,
             region,
+            complete: true,
             keep: a.keep.clone(),
         })
     }
@@ -959,4 +974,60 @@ async fn the_region_is_the_librarys_default_until_asked_and_bad_names_are_refuse
         serde_json::from_slice::<Value>(&b).unwrap()["region"],
         "person"
     );
+}
+
+#[tokio::test]
+async fn a_quick_upload_is_the_face_without_planes_until_completed() {
+    let app = app();
+    let r = authed("POST", "/api/photo?quick=1&region=head")
+        .body(Body::from("FAKE 64 64"))
+        .unwrap();
+    let (s, b) = send(&app, r).await;
+    assert_eq!(s, StatusCode::OK, "{}", String::from_utf8_lossy(&b));
+    let v: Value = serde_json::from_slice(&b).unwrap();
+    assert_eq!(
+        (v["region"].as_str(), v["complete"].as_bool()),
+        (Some("face"), Some(false))
+    );
+    let id = v["id"].as_str().unwrap().to_string();
+    // Its planes are there, zero (no highlight to re-render, no fold bound).
+    let (s, maps) = get(&app, &format!("/api/photo/{id}/face/0/maps")).await;
+    assert_eq!(s, StatusCode::OK);
+    let window = v["faces"][0]["window"].as_array().unwrap();
+    let texels = (window[2].as_u64().unwrap() * window[3].as_u64().unwrap()) as usize;
+    assert_eq!(maps.len(), texels * 14 * 4);
+    // Completing it with the face region too gives the planes; the same id, same estimate.
+    let post = |q: &str| {
+        authed("POST", &format!("/api/photo/{id}/region?{q}"))
+            .body(Body::empty())
+            .unwrap()
+    };
+    let (s, b) = send(&app, post("region=face")).await;
+    assert_eq!(s, StatusCode::OK, "{}", String::from_utf8_lossy(&b));
+    let c: Value = serde_json::from_slice(&b).unwrap();
+    assert_eq!(
+        (
+            c["region"].as_str(),
+            c["complete"].as_bool(),
+            c["id"].as_str()
+        ),
+        (Some("face"), Some(true), Some(id.as_str()))
+    );
+    assert_eq!(c["faces"][0]["sh"], v["faces"][0]["sh"]);
+    let (s, b) = send(&app, post("region=head")).await;
+    assert_eq!(s, StatusCode::OK);
+    let h: Value = serde_json::from_slice(&b).unwrap();
+    assert_eq!(
+        (h["region"].as_str(), h["complete"].as_bool()),
+        (Some("head"), Some(true))
+    );
+    // A full upload is complete at once; a bad value is refused.
+    let (_, f) = upload(&app, "FAKE 64 64").await;
+    assert_eq!(f["complete"].as_bool(), Some(true));
+    let r = authed("POST", "/api/photo?quick=yes")
+        .body(Body::from("FAKE 64 64"))
+        .unwrap();
+    let (s, b) = send(&app, r).await;
+    assert_eq!(s, StatusCode::BAD_REQUEST);
+    assert!(String::from_utf8_lossy(&b).contains("quick must be 0 or 1"));
 }
