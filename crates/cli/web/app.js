@@ -820,16 +820,14 @@ const fresh = (base) => ({ base: SH.clone(base), yaw: 0, pitch: 0, lights: [], a
     const ms = performance.now() - t0;
     $('hint').textContent = `${info.width}×${info.height}, preview ${info.preview.width}×${info.preview.height}`;
     studio.photo = info;
-    if (info.complete === false) {
-      // The first preview of a new photo (a quick analysis): the rest comes after.
+    if (!keepEdits || info.complete === false) {
+      // The first preview of a new photo; after a quick analysis the rest comes after.
       studio.timings.firstPreviewMs = ms;
       status(kept ? `${info.name || 'photo'}: your edit is back` : `${info.faces.length} face${info.faces.length > 1 ? 's' : ''} found; first preview in ${Math.round(ms)} ms`);
+    }
+    if (info.complete === false) {
       complete(info, t0);
       return;
-    }
-    if (!keepEdits) {
-      studio.timings.firstPreviewMs = ms;
-      status(kept ? `${info.name || 'photo'}: your edit is back` : `${info.faces.length} face${info.faces.length > 1 ? 's' : ''} found; first preview in ${Math.round(ms)} ms`);
     }
     studio.timings.completeMs = ms;
     studio.loads++;

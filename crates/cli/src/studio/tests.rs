@@ -940,6 +940,13 @@ async fn a_view_larger_than_a_4k_screen_is_refused() {
     assert_eq!(s, StatusCode::OK);
 }
 
+/// `POST /api/photo/{id}/region?{q}`.
+fn region_request(id: &str, q: &str) -> Request<Body> {
+    authed("POST", &format!("/api/photo/{id}/region?{q}"))
+        .body(Body::empty())
+        .unwrap()
+}
+
 #[tokio::test]
 async fn the_region_is_the_librarys_default_until_asked_and_bad_names_are_refused() {
     let app = app();
@@ -949,11 +956,7 @@ async fn the_region_is_the_librarys_default_until_asked_and_bad_names_are_refuse
     assert_eq!(v["region"], default);
     assert_eq!(v["default_region"], default);
     assert_eq!(v["regions"].as_array().unwrap().len(), 3);
-    let post = |q: &str| {
-        authed("POST", &format!("/api/photo/{id}/region?{q}"))
-            .body(Body::empty())
-            .unwrap()
-    };
+    let post = |q: &str| region_request(&id, q);
     let (s, b) = send(&app, post("region=head")).await;
     assert_eq!(s, StatusCode::OK, "{}", String::from_utf8_lossy(&b));
     let h: Value = serde_json::from_slice(&b).unwrap();
@@ -997,11 +1000,7 @@ async fn a_quick_upload_is_the_face_without_planes_until_completed() {
     let texels = (window[2].as_u64().unwrap() * window[3].as_u64().unwrap()) as usize;
     assert_eq!(maps.len(), texels * 14 * 4);
     // Completing it with the face region too gives the planes; the same id, same estimate.
-    let post = |q: &str| {
-        authed("POST", &format!("/api/photo/{id}/region?{q}"))
-            .body(Body::empty())
-            .unwrap()
-    };
+    let post = |q: &str| region_request(&id, q);
     let (s, b) = send(&app, post("region=face")).await;
     assert_eq!(s, StatusCode::OK, "{}", String::from_utf8_lossy(&b));
     let c: Value = serde_json::from_slice(&b).unwrap();
