@@ -524,6 +524,41 @@ async function issue17(page, { server, info, bbox, halves, exportedLighting, exp
   }
 }
 
+// Issue 17: a drag redraws within one frame (16.7 ms) of the shader's own cost, event → pixels.
+// The pointer moves from `from` to `to` in `n` steps; each waits for its frame to be drawn and
+// the pipeline to settle before the next (a software-GL frame outlasts a mouse's event interval,
+// and events queued behind frames would time the queue, not the page), and each is paired with
+// one frame of the shader alone drawn just after it (`studio.frameCost`: the load of a shared
+// machine drifts within seconds). The medians of both are compared.
+async function timedDrag(page, from, to, n = 16) {
+  const settle = () => page.evaluate(() => new Promise((r) => requestAnimationFrame(() => setTimeout(r, 10))));
+  await page.evaluate(() => { window.studio.measure = true; window.studio.timings.eventToFrame = []; window.studio.timings.parts = []; });
+  const alone = [];
+  await page.mouse.move(...from);
+  await page.mouse.down();
+  for (let k = 1; k <= n; k++) {
+    const f0 = await page.evaluate(() => window.studio.frames);
+    await page.mouse.move(from[0] + ((to[0] - from[0]) * k) / n, from[1] + ((to[1] - from[1]) * k) / n);
+    await page.waitForFunction((f) => window.studio.frames > f, f0, { timeout: 10000 }).catch(() => {});
+    await settle();
+    alone.push(await page.evaluate(() => window.studio.frameCost()));
+    await settle();
+  }
+  await page.mouse.up();
+  await sleep(150);
+  const r = await page.evaluate(() => {
+    window.studio.measure = false;
+    const e = window.studio.timings.eventToFrame.slice().sort((x, y) => x - y);
+    const med = (k) => window.studio.timings.parts.map((p) => p[k]).sort((x, y) => x - y)[window.studio.timings.parts.length >> 1];
+    return { n: e.length, median: e[e.length >> 1], max: e[e.length - 1], parts: [0, 1, 2].map(med) };
+  });
+  alone.sort((x, y) => x - y);
+  r.shader = alone[alone.length >> 1];
+  r.ok = r.n >= 8 && r.median <= r.shader + 1000 / 60;
+  r.detail = `${r.n} events drawn: event → pixels median ${r.median.toFixed(1)} ms (max ${r.max.toFixed(1)}; medians: event → frame start ${r.parts[0].toFixed(1)}, page ${r.parts[1].toFixed(1)}, GPU ${r.parts[2].toFixed(1)}); the shader alone ${r.shader.toFixed(1)} ms a frame (median of ${alone.length}, one after each drag frame; SwiftShader, software GL)`;
+  return r;
+}
+
 // Yellow ring pixels of the light markers on the overlay within `r` preview pixels of (x, y).
 async function ringPixels(page, [x, y], r) {
   return page.evaluate(([x, y, r]) => {
@@ -569,24 +604,7 @@ async function lightOnPhoto(page, { info, bbox, halves }) {
 
   // The ring dragged to the other cheek, timed event → pixels.
   const b = [bx + 0.78 * bw, by + 0.5 * bh];
-  // The shader's own cost just before and just after the drag (the machine's load drifts).
-  const benchBefore = await page.evaluate(() => window.studio.benchmark(10));
-  await page.evaluate(() => { window.studio.measure = true; window.studio.timings.eventToFrame = []; window.studio.timings.parts = []; });
-  await page.mouse.move(...toScreen(...a1));
-  await page.mouse.down();
-  for (let k = 1; k <= 16; k++) {
-    await page.mouse.move(...toScreen(a1[0] + ((b[0] - a1[0]) * k) / 16, a1[1]));
-    await sleep(50);
-  }
-  await page.mouse.up();
-  await sleep(150);
-  const r = await page.evaluate(() => {
-    window.studio.measure = false;
-    const e = window.studio.timings.eventToFrame.slice().sort((x, y) => x - y);
-    const med = (k) => window.studio.timings.parts.map((p) => p[k]).sort((x, y) => x - y)[window.studio.timings.parts.length >> 1];
-    return { n: e.length, median: e[e.length >> 1], max: e[e.length - 1], parts: [0, 1, 2].map(med), shader: window.studio.benchmark(10) };
-  });
-  r.shader = (r.shader + benchBefore) / 2;
+  const r = await timedDrag(page, toScreen(...a1), toScreen(b[0], a1[1]));
   const s2 = await st();
   const look2 = await readPreview(page);
   const h2 = halves(look2);
@@ -594,10 +612,8 @@ async function lightOnPhoto(page, { info, bbox, halves }) {
   check('dragging the ring to the other cheek moves the same light there (the lit side follows, the ring too)',
     s2.lights.length === 1 && s2.lights[0].dir[0] > 0.2 && h2.right > h1.right + 5 && h2.left < h1.left - 5 && ringAt2 > 20 && ringLeft === 0,
     `${s2.lights.length} light(s), direction [${s2.lights[0].dir.map((v) => v.toFixed(2))}], left ${h1.left.toFixed(1)} → ${h2.left.toFixed(1)}, right ${h1.right.toFixed(1)} → ${h2.right.toFixed(1)}; ring pixels at the new place ${ringAt2}, at the old ${ringLeft}`);
-  const frame = 1000 / 60;
   check('a drag on the photo redraws within one frame (16.7 ms) of the shader’s own cost (median event → pixels)',
-    r.n >= 8 && r.median <= r.shader + frame,
-    `${r.n} events drawn: event → pixels median ${r.median.toFixed(1)} ms (max ${r.max.toFixed(1)}; medians: event → frame start ${r.parts[0].toFixed(1)}, page ${r.parts[1].toFixed(1)}, GPU ${r.parts[2].toFixed(1)}); the shader alone ${r.shader.toFixed(1)} ms a frame, the mean of just before and after (SwiftShader)`);
+    r.ok, r.detail);
   studioLog.photoDrag = r;
 
   // The same light as the ball's: its ring on the ball moved too, and the export is the preview.
@@ -1157,28 +1173,10 @@ async function main() {
 
     // ---- Speed: a drag on the sphere redraws within one frame of the shader's cost ----
     {
-      // The shader's own cost just before and just after the drag (the machine's load drifts).
-      const benchBefore = await page.evaluate(() => window.studio.benchmark(10));
-      await page.evaluate(() => { window.studio.measure = true; window.studio.timings.eventToFrame = []; window.studio.timings.parts = []; });
-      await page.mouse.move(sphere.x + sphere.width - 2, cy);
-      await page.mouse.down();
-      for (let k = 1; k <= 16; k++) {
-        await page.mouse.move(sphere.x + sphere.width - 2 - (k * (sphere.width - 4)) / 16, cy);
-        await sleep(50);
-      }
-      await page.mouse.up();
-      await sleep(100);
-      const r = await page.evaluate(() => {
-        window.studio.measure = false;
-        const e = window.studio.timings.eventToFrame.slice().sort((a, b) => a - b);
-        const med = (k) => window.studio.timings.parts.map((p) => p[k]).sort((x, y) => x - y)[window.studio.timings.parts.length >> 1];
-        return { n: e.length, median: e[e.length >> 1], max: e[e.length - 1], parts: [0, 1, 2].map(med), shader: window.studio.benchmark(10) };
-      });
-      r.shader = (r.shader + benchBefore) / 2;
-      const frame = 1000 / 60;
+      const r = await timedDrag(page, [sphere.x + sphere.width - 2, cy], [sphere.x + 2, cy]);
       check('a drag on the sphere redraws within one frame (16.7 ms) of the shader’s own cost (median event → pixels)',
-        r.n >= 8 && r.median <= r.shader + frame,
-        `${r.n} events drawn: event → pixels median ${r.median.toFixed(1)} ms (max ${r.max.toFixed(1)}; medians: event → frame start ${r.parts[0].toFixed(1)}, page ${r.parts[1].toFixed(1)}, GPU ${r.parts[2].toFixed(1)}); the shader alone ${r.shader.toFixed(1)} ms a frame, the mean of just before and after (SwiftShader, software GL)`);
+        r.ok, r.detail);
+      studioLog.sphereDrag = r;
     }
 
     // ---- a light placed and dragged on the photo itself ----

@@ -205,7 +205,6 @@ const fresh = (base) => ({ base: SH.clone(base), yaw: 0, pitch: 0, lights: [], a
   const sphereCanvas = $('sphere');
   const sctx = sphereCanvas.getContext('2d');
   const sphereImg = sctx.createImageData(sphereCanvas.width, sphereCanvas.height);
-  const srgb = (v) => 255 * SH.linearToSrgb(v);
   function sphereDir(u, v) {
     // (u, v) in [-1, 1], v up; the visible hemisphere faces the viewer of the sphere.
     const r2 = u * u + v * v;
@@ -213,18 +212,58 @@ const fresh = (base) => ({ base: SH.clone(base), yaw: 0, pitch: 0, lights: [], a
     const z = Math.sqrt(1 - r2);
     return $('viewback').checked ? [-u, v, -z] : [u, v, z];
   }
+  // A ball's pixels do not change with the light, only E' does: each pixel's 9 basis values
+  // (0 outside the disc) are computed once per size and side, and a frame is 27 multiply-adds
+  // a pixel (a drag redraws the ball every frame).
+  const sphereBases = new Map();
+  function sphereBasis(W, H, back) {
+    const key = `${W}x${H}${back ? 'b' : 'f'}`;
+    let b = sphereBases.get(key);
+    if (!b) {
+      b = new Float64Array(W * H * 9);
+      for (let y = 0; y < H; y++) {
+        for (let x = 0; x < W; x++) {
+          const u = ((x + 0.5) / W) * 2 - 1, v = 1 - ((y + 0.5) / H) * 2, r2 = u * u + v * v;
+          if (r2 > 1) continue;
+          const z = Math.sqrt(1 - r2);
+          b.set(SH.basis(back ? [-u, v, -z] : [u, v, z]), (y * W + x) * 9);
+        }
+      }
+      sphereBases.set(key, b);
+    }
+    return b;
+  }
+  // Linear light to 8-bit sRGB without a power a pixel: SRGB_STEPS[k] is the linear value where
+  // 255·linearToSrgb(v) reaches k − ½ (the rounding ImageData makes); a table over 4096 bins of
+  // [0, 1] gives the value at each bin's start, and a step or two up finds v's.
+  const SRGB_STEPS = Float64Array.from({ length: 257 }, (_, k) => (k === 0 ? -Infinity : k === 256 ? Infinity : SH.srgbToLinear((k - 0.5) / 255)));
+  const SRGB_BINS = 4096;
+  const SRGB_BIN = Uint8Array.from({ length: SRGB_BINS }, (_, i) => {
+    let k = 0;
+    while (i / SRGB_BINS >= SRGB_STEPS[k + 1]) k++;
+    return k;
+  });
+  function srgb8(v) {
+    if (!(v > 0)) return 0;
+    if (v >= 1) return 255;
+    let k = SRGB_BIN[(v * SRGB_BINS) | 0];
+    while (v >= SRGB_STEPS[k + 1]) k++;
+    return k;
+  }
   // E'(n) × `gain` over the disc of `img` (ImageData), seen from the front or (`back`) behind.
   function paintSphere(img, sh, back, gain = 1) {
-    const W = img.width, H = img.height, d = img.data;
-    for (let y = 0; y < H; y++) {
-      for (let x = 0; x < W; x++) {
-        const o = (y * W + x) * 4;
-        const u = ((x + 0.5) / W) * 2 - 1, v = 1 - ((y + 0.5) / H) * 2, r2 = u * u + v * v;
-        if (r2 > 1) { d[o] = d[o + 1] = d[o + 2] = 0; d[o + 3] = 255; continue; }
-        const z = Math.sqrt(1 - r2);
-        const e = SH.evalSh(sh, back ? [-u, v, -z] : [u, v, z]);
-        d[o] = srgb(gain * e[0]); d[o + 1] = srgb(gain * e[1]); d[o + 2] = srgb(gain * e[2]); d[o + 3] = 255;
-      }
+    const W = img.width, H = img.height, d = img.data, b = sphereBasis(W, H, back);
+    const [r0, r1, r2, r3, r4, r5, r6, r7, r8] = sh.map((c) => gain * c[0]);
+    const [g0, g1, g2, g3, g4, g5, g6, g7, g8] = sh.map((c) => gain * c[1]);
+    const [b0, b1, b2, b3, b4, b5, b6, b7, b8] = sh.map((c) => gain * c[2]);
+    for (let o = 0, q = 0; o < d.length; o += 4, q += 9) {
+      const y0 = b[q];
+      if (y0 === 0) { d[o] = d[o + 1] = d[o + 2] = 0; d[o + 3] = 255; continue; }
+      const y1 = b[q + 1], y2 = b[q + 2], y3 = b[q + 3], y4 = b[q + 4], y5 = b[q + 5], y6 = b[q + 6], y7 = b[q + 7], y8 = b[q + 8];
+      d[o] = srgb8(r0 * y0 + r1 * y1 + r2 * y2 + r3 * y3 + r4 * y4 + r5 * y5 + r6 * y6 + r7 * y7 + r8 * y8);
+      d[o + 1] = srgb8(g0 * y0 + g1 * y1 + g2 * y2 + g3 * y3 + g4 * y4 + g5 * y5 + g6 * y6 + g7 * y7 + g8 * y8);
+      d[o + 2] = srgb8(b0 * y0 + b1 * y1 + b2 * y2 + b3 * y3 + b4 * y4 + b5 * y5 + b6 * y6 + b7 * y7 + b8 * y8);
+      d[o + 3] = 255;
     }
   }
   function drawSphere(sh) {
@@ -324,13 +363,16 @@ const fresh = (base) => ({ base: SH.clone(base), yaw: 0, pitch: 0, lights: [], a
   }
 
   // ---------- controls ----------
+  // A label's text set only when it changes: a drag syncs every control each frame, and a text
+  // set again (even to the same words) is laid out and painted again.
+  function setText(el, t) { if (el.textContent !== t) el.textContent = t; }
   function syncControls(sh) {
-    $('rotation').textContent = `turned ${Math.round(state.yaw)}° sideways, ${Math.round(state.pitch)}° up/down`;
+    setText($('rotation'), `turned ${Math.round(state.yaw)}° sideways, ${Math.round(state.pitch)}° up/down`);
     // Every control shows the state, undo included; only the slider being dragged is left alone.
     for (const b of bound) {
       const v = b.get(state);
       if (b.el !== activeSlider) b.el.value = v;
-      b.out.textContent = b.fmt(v);
+      setText(b.out, b.fmt(v));
     }
     if (state.hdr && document.activeElement !== $('hdryaw')) $('hdryaw').value = state.hdr.yaw;
     $('undo').disabled = !undo.length;
@@ -422,7 +464,7 @@ const fresh = (base) => ({ base: SH.clone(base), yaw: 0, pitch: 0, lights: [], a
       for (const c of row.controls) {
         const v = c.get(l);
         if (c.el !== activeSlider) c.el.value = v;
-        c.out.textContent = c.fmt(v);
+        setText(c.out, c.fmt(v));
       }
     });
   }
@@ -632,7 +674,7 @@ const fresh = (base) => ({ base: SH.clone(base), yaw: 0, pitch: 0, lights: [], a
     const edited = p ? JSON.stringify({ ...state, preset: null }) !== p.json : false;
     for (const b of presetBox.children) {
       const on = !!p && b.dataset.preset === p.value;
-      b.setAttribute('aria-pressed', String(on));
+      if (b.getAttribute('aria-pressed') !== String(on)) b.setAttribute('aria-pressed', String(on));
       b.classList.toggle('edited', on && edited);
     }
   }
@@ -1537,7 +1579,25 @@ const fresh = (base) => ({ base: SH.clone(base), yaw: 0, pitch: 0, lights: [], a
       }
       return (performance.now() - t0) / n;
     },
+    // One frame of the shader alone as a drag draws it (in an animation frame, the GPU waited
+    // for), under a light turned a little each time: ms. The browser test draws one after each
+    // frame of a drag, so the machine's drifting load is in both.
+    frameCost: () => new Promise((done) => requestAnimationFrame(() => {
+      const t0 = performance.now();
+      const list = faceList();
+      list[faceIdx] = { old: estimate(), now: SH.rotate(state.base, SH.envRotation(3 * ++costTurn, 0)), on: true };
+      preview.draw(list, 0);
+      drawDetail(list, 0);
+      preview.finish();
+      if (detail.ready) detail.preview.finish();
+      const ms = performance.now() - t0;
+      // The photo's own light again, finished too (no work left to the drag's next frame).
+      drawNow();
+      preview.finish();
+      done(ms);
+    })),
   };
+  let costTurn = 0;
   window.studio = studio;
 
   // ---------- start ----------
