@@ -21,8 +21,8 @@ use std::path::Path;
 use anyhow::Context as _;
 use relight::{
     estimate_face, relight_faces, target, AnalyzeOptions, BackMode, EstimateOptions, FaceAnalysis,
-    FaceMaps, Geometry, Keep, Limits, LinearImage, LoadedPhoto, RelightJob, RelightOptions,
-    RelightRegion, Relighter, Rotation, Transfer,
+    FaceMaps, Geometry, Keep, Limits, LinearImage, LoadedPhoto, NormalsMode, RelightJob,
+    RelightOptions, RelightRegion, Relighter, Rotation, Transfer,
 };
 use relight_testdata::headscan::{self, Head};
 use serde::Serialize;
@@ -185,6 +185,11 @@ pub struct HeadRun {
     pub rotation_back: &'static str,
     /// Whether the scan's true normals stood in for the pipeline's ([`HeadOptions::scan_normals`]).
     pub scan_normals: bool,
+    /// The face's normals ([`HeadOptions::normals`]).
+    pub normals: &'static str,
+    /// The face's normals against the scan's over the face's skin (mask ≥ 0.5, every rendered
+    /// photo's analysis pooled): median and 90th percentile, degrees.
+    pub normal_error_deg: [f64; 2],
     /// Every comparison.
     pub cases: Vec<Case>,
     /// Medians per task and region, then per rotation step.
@@ -202,6 +207,8 @@ pub struct HeadOptions {
     /// estimate, the head geometry's for the ratio), so that what is left is the method's own
     /// error and the difference to a normal run the geometry's share.
     pub scan_normals: bool,
+    /// The face's normals: the mesh's or refined from the rendered photo's shading.
+    pub normals: NormalsMode,
     /// The back assumption (§6) of the rotation task; `relight rotate`'s default is dark.
     /// (Transfer uses `relight transfer`'s, none.)
     pub rotation_back: BackMode,
@@ -216,6 +223,7 @@ impl Default for HeadOptions {
             size: 640,
             relight: RelightOptions::default(),
             scan_normals: false,
+            normals: NormalsMode::Mesh,
             rotation_back: BackMode::Dark,
             save: None,
         }
@@ -237,6 +245,7 @@ pub fn run(relighter: &Relighter, scan: &Path, opts: &HeadOptions) -> anyhow::Re
             &AnalyzeOptions {
                 back,
                 region: RelightRegion::Head,
+                normals: opts.normals,
                 ..AnalyzeOptions::default()
             },
         )?;
@@ -276,6 +285,7 @@ pub fn run(relighter: &Relighter, scan: &Path, opts: &HeadOptions) -> anyhow::Re
         .collect::<anyhow::Result<_>>()
         .context("estimating the rendered head")?;
     let sets = Sets::new(&head, &for_transfer[0]);
+    let normal_error_deg = normal_error(&head, &for_transfer);
 
     let mut cases = Vec::new();
     for (i, (from, photo_i)) in LIGHTS.iter().zip(&photos).enumerate() {
@@ -332,6 +342,8 @@ pub fn run(relighter: &Relighter, scan: &Path, opts: &HeadOptions) -> anyhow::Re
         pixels: [sets.whole.len(), sets.face.len(), sets.rest.len()],
         lights: LIGHTS.to_vec(),
         scan_normals: opts.scan_normals,
+        normals: opts.normals.name(),
+        normal_error_deg,
         rotation_back: opts.rotation_back.name(),
         cases,
         summaries,
@@ -352,6 +364,37 @@ fn save(opts: &HeadOptions, name: &str, images: [&LinearImage; 3]) -> anyhow::Re
     relight::save_png(sheet, &path, &[], true)
         .with_context(|| format!("writing {}", path.display()))?;
     Ok(())
+}
+
+/// The median and 90th percentile of the angle between the analyses' face normals and the
+/// scan's, over the face's skin (mask ≥ 0.5) where the scan covers the pixel.
+fn normal_error(head: &Head, analyses: &[FaceAnalysis]) -> [f64; 2] {
+    let n = head.n;
+    let mut deg = Vec::new();
+    for a in analyses {
+        let m = &a.maps;
+        let w = m.window;
+        for (i, nrm) in m.normals.iter().enumerate() {
+            let (x, y) = (
+                w.x0 as usize + i % w.width as usize,
+                w.y0 as usize + i / w.width as usize,
+            );
+            if m.mask[i] < 0.5 || m.region[i] != relight::Region::Skin as u8 {
+                continue;
+            }
+            if x < n && y < n && head.covered[y * n + x] {
+                let t = head.normals[y * n + x];
+                let c = (nrm[0] * t[0] + nrm[1] * t[1] + nrm[2] * t[2]).clamp(-1.0, 1.0);
+                deg.push(f64::from(c.acos().to_degrees()));
+            }
+        }
+    }
+    if deg.is_empty() {
+        return [f64::NAN; 2];
+    }
+    deg.sort_by(f64::total_cmp);
+    let q = |p: f64| deg[((deg.len() - 1) as f64 * p).round() as usize];
+    [q(0.5), q(0.9)]
 }
 
 /// The analysis `a` with the scan's normals wherever the scan covers a pixel of its maps (the

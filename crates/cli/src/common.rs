@@ -6,8 +6,8 @@ use std::path::{Path, PathBuf};
 
 use anyhow::Context as _;
 use relight::{
-    AnalyzeOptions, BackMode, FaceAnalysis, FaceSelect, LandmarkInput, LoadedPhoto, RelightJob,
-    RelightOptions, RelightRegion, Relighter, RepairMode, ShRgb, Transfer,
+    AnalyzeOptions, BackMode, FaceAnalysis, FaceSelect, LandmarkInput, LoadedPhoto, NormalsMode,
+    RelightJob, RelightOptions, RelightRegion, Relighter, RepairMode, ShRgb, Transfer,
 };
 
 /// How the face's geometry is found, and how pixels become linear.
@@ -39,6 +39,11 @@ pub struct InputArgs {
     /// The light is always estimated from the face's skin.
     #[arg(long, value_parser = region_parser(), default_value = "head", value_name = "REGION")]
     pub region: RelightRegion,
+    /// The face's normals: mesh (the face mesh's, smooth) or refined (the mesh's refined from
+    /// the photo's own shading under the first estimate of its light, then the light
+    /// estimated again).
+    #[arg(long, value_parser = normals_parser(), default_value = "mesh", value_name = "MODE")]
+    pub normals: NormalsMode,
 }
 
 /// Where the relit photo goes.
@@ -85,6 +90,12 @@ pub struct OutputArgs {
     /// them) or off (eq. 13 as is there; also off with --albedo-bound off).
     #[arg(long, value_enum, default_value_t = FoldsArg::Bound, value_name = "MODE")]
     pub folds: FoldsArg,
+    /// The face's own shadows: on (where the face's depth hides part of a pixel's sky — beside
+    /// the nose, under the brows and the chin — both lights are integrated over what the pixel
+    /// sees, so a side light darkens the skin the nose hides from it) or off (eq. 8/13 with
+    /// the smooth irradiance E(n)).
+    #[arg(long, value_enum, default_value_t = ShadowsArg::Off, value_name = "MODE")]
+    pub shadows: ShadowsArg,
 }
 
 /// `--albedo-bound`: a quantile in (0, 1], or `off`.
@@ -113,6 +124,15 @@ pub fn region_parser() -> impl clap::builder::TypedValueParser<Value = RelightRe
     .map(|s| RelightRegion::from_name(&s).expect("one of the possible values"))
 }
 
+/// `--normals`: the names of [`NormalsMode`], each with its one-line description.
+pub fn normals_parser() -> impl clap::builder::TypedValueParser<Value = NormalsMode> {
+    use clap::builder::{PossibleValue, PossibleValuesParser, TypedValueParser as _};
+    PossibleValuesParser::new(
+        NormalsMode::ALL.map(|m| PossibleValue::new(m.name()).help(m.describe())),
+    )
+    .map(|s| NormalsMode::from_name(&s).expect("one of the possible values"))
+}
+
 /// `--back`: the names of [`BackMode`] (`BackMode::ALL`), each with its one-line description.
 pub fn back_parser() -> impl clap::builder::TypedValueParser<Value = BackMode> {
     use clap::builder::{PossibleValue, PossibleValuesParser, TypedValueParser as _};
@@ -137,6 +157,15 @@ pub enum FoldsArg {
     /// Bound the ratio at the face's creases and folds.
     Bound,
     /// Leave it as eq. 13 gives it.
+    Off,
+}
+
+/// `--shadows`.
+#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ShadowsArg {
+    /// The face's own shadows in the ratio.
+    On,
+    /// The smooth irradiance E(n) of eq. 8/13.
     Off,
 }
 
@@ -193,6 +222,7 @@ impl InputArgs {
             },
             back: self.back_or(default_back),
             region: self.region,
+            normals: self.normals,
         })
     }
 }
@@ -222,6 +252,7 @@ impl OutputArgs {
             albedo_bound: self.albedo_bound.0,
             highlights: self.highlights == HighlightsArg::Relight,
             folds: self.folds == FoldsArg::Bound,
+            shadows: self.shadows == ShadowsArg::On,
             ..RelightOptions::default()
         }
     }

@@ -1,14 +1,14 @@
 //! The keyword arguments every relighting method shares, read as the CLI reads its flags
-//! (`face=`, `region=`, `back=`, `repair=`, `albedo_bound=`, `highlights=`, `folds=`, `gamma=`,
-//! `landmarks=`), and the radiometric transfer of an array (the paper's §6 linearization: integer samples are sRGB
+//! (`face=`, `region=`, `back=`, `repair=`, `albedo_bound=`, `highlights=`, `folds=`, `normals=`,
+//! `shadows=`, `gamma=`, `landmarks=`), and the radiometric transfer of an array (the paper's §6 linearization: integer samples are sRGB
 //! unless `gamma=` says otherwise, float32 samples are linear). Plumbing, no equation.
 
 use std::path::PathBuf;
 
 use pyo3::prelude::*;
 use relight::{
-    AnalyzeOptions, BackMode, FaceSelect, LandmarkInput, RelightOptions, RelightRegion, RepairMode,
-    Transfer,
+    AnalyzeOptions, BackMode, FaceSelect, LandmarkInput, NormalsMode, RelightOptions,
+    RelightRegion, RepairMode, Transfer,
 };
 
 use crate::convert::{Dtype, Kind};
@@ -86,7 +86,7 @@ impl Common {
         default_back: BackMode,
         repair: &str,
         albedo_bound: Option<f32>,
-        (highlights, folds): (&str, &str),
+        (highlights, folds, normals, shadows): (&str, &str, &str, &str),
         landmark_file: Option<PathBuf>,
     ) -> PyResult<Common> {
         let region = RelightRegion::from_name(region).ok_or_else(|| {
@@ -110,6 +110,12 @@ impl Common {
         }
         let highlights = two_way("highlights", highlights, "relight", "scale")?;
         let folds = two_way("folds", folds, "bound", "off")?;
+        let normals = if two_way("normals", normals, "refined", "mesh")? {
+            NormalsMode::Refined
+        } else {
+            NormalsMode::Mesh
+        };
+        let shadows = two_way("shadows", shadows, "on", "off")?;
         Ok(Common {
             analyze: AnalyzeOptions {
                 landmarks: landmarks(landmark_file)?,
@@ -119,12 +125,14 @@ impl Common {
                 },
                 back: back(back_name, default_back)?,
                 region,
+                normals,
             },
             relight: RelightOptions {
                 repair,
                 albedo_bound,
                 highlights,
                 folds,
+                shadows,
                 ..RelightOptions::default()
             },
         })

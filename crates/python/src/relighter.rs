@@ -376,13 +376,15 @@ impl Relighter {
 
     /// The radiance environment map of each face (eq. 16) with ``relight estimate``'s summary.
     /// ``back`` (default ``"dark"``) is the §6 assumption about the light behind the face.
-    #[pyo3(signature = (image, *, face = None, back = None, gamma = None, landmarks = None))]
+    #[pyo3(signature = (image, *, face = None, back = None, normals = "mesh", gamma = None, landmarks = None))]
+    #[allow(clippy::too_many_arguments)]
     fn estimate(
         &self,
         py: Python<'_>,
         image: &Bound<'_, PyAny>,
         face: Option<usize>,
         back: Option<&str>,
+        normals: &str,
         gamma: Option<&Bound<'_, PyAny>>,
         landmarks: Option<PathBuf>,
     ) -> PyResult<Vec<FaceEstimate>> {
@@ -393,7 +395,7 @@ impl Relighter {
             BackMode::Dark,
             "auto",
             None,
-            ("relight", "bound"),
+            ("relight", "bound", normals, "off"),
             landmarks,
         )?;
         let (photo, _) = Call::new(image, gamma, "the image")?.loaded();
@@ -429,7 +431,7 @@ impl Relighter {
     /// the camera's vertical axis (positive: a frontal light moves toward the image's right),
     /// pitch about its horizontal axis, roll about the viewing axis, in degrees.
     #[pyo3(signature = (image, yaw = 0.0, pitch = 0.0, roll = 0.0, *, face = None, region = "head",
-        back = None, repair = "auto", albedo_bound = Some(0.99), highlights = "relight", folds = "bound", gamma = None, landmarks = None, report = false))]
+        back = None, repair = "auto", albedo_bound = Some(0.99), highlights = "relight", folds = "bound", normals = "mesh", shadows = "off", gamma = None, landmarks = None, report = false))]
     #[allow(clippy::too_many_arguments)]
     fn rotate(
         &self,
@@ -445,6 +447,8 @@ impl Relighter {
         albedo_bound: Option<f32>,
         highlights: &str,
         folds: &str,
+        normals: &str,
+        shadows: &str,
         gamma: Option<&Bound<'_, PyAny>>,
         landmarks: Option<PathBuf>,
         report: bool,
@@ -457,7 +461,7 @@ impl Relighter {
             BackMode::Dark,
             repair,
             albedo_bound,
-            (highlights, folds),
+            (highlights, folds, normals, shadows),
             landmarks,
         )?;
         let call = Call::new(image, gamma, "the image")?;
@@ -471,7 +475,7 @@ impl Relighter {
     /// colour; ``intensity="auto"`` keeps the face's mean brightness, a number scales the
     /// lighting as given.
     #[pyo3(signature = (image, lighting, *, intensity = None, face = None, region = "head",
-        back = None, repair = "auto", albedo_bound = Some(0.99), highlights = "relight", folds = "bound", gamma = None, landmarks = None, report = false))]
+        back = None, repair = "auto", albedo_bound = Some(0.99), highlights = "relight", folds = "bound", normals = "mesh", shadows = "off", gamma = None, landmarks = None, report = false))]
     #[allow(clippy::too_many_arguments)]
     fn apply(
         &self,
@@ -486,6 +490,8 @@ impl Relighter {
         albedo_bound: Option<f32>,
         highlights: &str,
         folds: &str,
+        normals: &str,
+        shadows: &str,
         gamma: Option<&Bound<'_, PyAny>>,
         landmarks: Option<PathBuf>,
         report: bool,
@@ -502,7 +508,7 @@ impl Relighter {
             BackMode::Dark,
             repair,
             albedo_bound,
-            (highlights, folds),
+            (highlights, folds, normals, shadows),
             landmarks,
         )?;
         let call = Call::new(image, gamma, "the image")?;
@@ -519,7 +525,7 @@ impl Relighter {
     /// colour / brightness (the paper's albedo caveat). ``back`` defaults to ``"none"``.
     #[pyo3(signature = (image, reference, *, keep_colour = false, keep_brightness = false,
         ref_face = 0, ref_landmarks = None, face = None, region = "head", back = None,
-        repair = "auto", albedo_bound = Some(0.99), highlights = "relight", folds = "bound", gamma = None, landmarks = None, report = false))]
+        repair = "auto", albedo_bound = Some(0.99), highlights = "relight", folds = "bound", normals = "mesh", shadows = "off", gamma = None, landmarks = None, report = false))]
     #[allow(clippy::too_many_arguments)]
     fn transfer(
         &self,
@@ -537,6 +543,8 @@ impl Relighter {
         albedo_bound: Option<f32>,
         highlights: &str,
         folds: &str,
+        normals: &str,
+        shadows: &str,
         gamma: Option<&Bound<'_, PyAny>>,
         landmarks: Option<PathBuf>,
         report: bool,
@@ -548,7 +556,7 @@ impl Relighter {
             BackMode::None,
             repair,
             albedo_bound,
-            (highlights, folds),
+            (highlights, folds, normals, shadows),
             landmarks,
         )?;
         let ref_opts = AnalyzeOptions {
@@ -557,6 +565,7 @@ impl Relighter {
             back: common.analyze.back,
             // The reference only gives its light: its face's estimate is all that is used.
             region: RelightRegion::Face,
+            normals: common.analyze.normals,
         };
         let call = Call::new(image, gamma, "the image")?;
         let light = if let Ok(e) = reference.cast::<FaceEstimate>() {
@@ -586,7 +595,7 @@ impl Relighter {
     /// dict, from the direction the light comes from, intensity 1 adding the face's mean
     /// brightness where it faces the light.
     #[pyo3(signature = (image, *, lights = Vec::new(), ambient = None, warmth = None, rotate = None,
-        face = None, region = "head", back = None, repair = "auto", albedo_bound = Some(0.99), highlights = "relight", folds = "bound",
+        face = None, region = "head", back = None, repair = "auto", albedo_bound = Some(0.99), highlights = "relight", folds = "bound", normals = "mesh", shadows = "off",
         gamma = None, landmarks = None, report = false))]
     #[allow(clippy::too_many_arguments)]
     fn edit(
@@ -604,6 +613,8 @@ impl Relighter {
         albedo_bound: Option<f32>,
         highlights: &str,
         folds: &str,
+        normals: &str,
+        shadows: &str,
         gamma: Option<&Bound<'_, PyAny>>,
         landmarks: Option<PathBuf>,
         report: bool,
@@ -626,7 +637,7 @@ impl Relighter {
             BackMode::Dark,
             repair,
             albedo_bound,
-            (highlights, folds),
+            (highlights, folds, normals, shadows),
             landmarks,
         )?;
         let call = Call::new(image, gamma, "the image")?;
@@ -639,7 +650,7 @@ impl Relighter {
     /// 9×3 array in radiance-map units (albedo included, as :meth:`estimate` gives them), one
     /// for every face, or a list of them, one per face relit.
     #[pyo3(signature = (image, sh, *, face = None, region = "head", back = None, repair = "auto",
-        albedo_bound = Some(0.99), highlights = "relight", folds = "bound", gamma = None, landmarks = None, report = false))]
+        albedo_bound = Some(0.99), highlights = "relight", folds = "bound", normals = "mesh", shadows = "off", gamma = None, landmarks = None, report = false))]
     #[allow(clippy::too_many_arguments)]
     fn relight(
         &self,
@@ -653,6 +664,8 @@ impl Relighter {
         albedo_bound: Option<f32>,
         highlights: &str,
         folds: &str,
+        normals: &str,
+        shadows: &str,
         gamma: Option<&Bound<'_, PyAny>>,
         landmarks: Option<PathBuf>,
         report: bool,
@@ -679,7 +692,7 @@ impl Relighter {
             BackMode::Dark,
             repair,
             albedo_bound,
-            (highlights, folds),
+            (highlights, folds, normals, shadows),
             landmarks,
         )?;
         let call = Call::new(image, gamma, "the image")?;
@@ -702,7 +715,7 @@ impl Relighter {
     /// the batch's variants) and the variant number. ``environments``: ``.hdr``/``.exr`` or
     /// lighting files that half of the variants use.
     #[pyo3(signature = (image, n, seed = 0, *, name = "image", environments = Vec::new(),
-        face = None, region = "head", back = None, repair = "auto", albedo_bound = Some(0.99), highlights = "relight", folds = "bound",
+        face = None, region = "head", back = None, repair = "auto", albedo_bound = Some(0.99), highlights = "relight", folds = "bound", normals = "mesh", shadows = "off",
         gamma = None, landmarks = None, report = false))]
     #[allow(clippy::too_many_arguments)]
     fn augment(
@@ -720,6 +733,8 @@ impl Relighter {
         albedo_bound: Option<f32>,
         highlights: &str,
         folds: &str,
+        normals: &str,
+        shadows: &str,
         gamma: Option<&Bound<'_, PyAny>>,
         landmarks: Option<PathBuf>,
         report: bool,
@@ -734,7 +749,7 @@ impl Relighter {
             BackMode::Dark,
             repair,
             albedo_bound,
-            (highlights, folds),
+            (highlights, folds, normals, shadows),
             landmarks,
         )?;
         let augment = relight::augment::Augment { seed, environments };
@@ -798,7 +813,7 @@ impl Relighter {
             BackMode::Dark,
             "auto",
             Some(0.99),
-            ("relight", "bound"),
+            ("relight", "bound", "mesh", "off"),
             None,
         )?;
         py.detach(|| -> relight::Result<Vec<f64>> {

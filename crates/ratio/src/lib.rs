@@ -19,6 +19,8 @@
 //! * [`bound_folds`] keeps creases and cavities (the lips' line, the nostrils' wings) no
 //!   brighter than the skin around them, where the mesh's folded normals make the ratio spike
 //!   (one pixel at a time from a [`fold_guide`] computed once per photo);
+//! * [`shadow_ratio`] puts the face's own shadows in a ratio image (order-2 transfer vectors
+//!   of the head's depth);
 //! * [`bound_ratio`] bounds a ratio image where the map is wrong about a pixel (an implied
 //!   albedo `I / E(n)` no skin has, [`max_albedo`]), so a brightening light cannot make it glow.
 //!
@@ -45,6 +47,7 @@ mod bound;
 mod cavity;
 mod highlights;
 mod ratio;
+mod shadow;
 
 pub use bound::{bound_ratio, max_albedo, MAX_ALBEDO_QUANTILE};
 pub use cavity::{
@@ -57,3 +60,4 @@ pub use highlights::{
 pub use ratio::{
     apply_ratio, guard_floor, ratio_image, relight_window, Ratio, RatioError, RatioOptions, Rect,
 };
+pub use shadow::shadow_ratio;

@@ -133,6 +133,8 @@ pub struct AnalyzeOptions {
     pub back: BackMode,
     /// Which pixels around each face are relit.
     pub region: RelightRegion,
+    /// The face's normals: the mesh's, or refined from the photo's shading.
+    pub normals: NormalsMode,
 }
 
 impl Default for AnalyzeOptions {
@@ -142,7 +144,46 @@ impl Default for AnalyzeOptions {
             face: FaceSelect::All,
             back: BackMode::Auto,
             region: RelightRegion::Head,
+            normals: NormalsMode::Mesh,
         }
+    }
+}
+
+/// Where a face's normals come from.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum NormalsMode {
+    /// The face mesh's, smooth (every person the same face).
+    Mesh,
+    /// The mesh's, refined from the photo's own shading under the first estimate
+    /// (`relight_shape::refine`), then the light estimated again with them (eq. 16).
+    Refined,
+}
+
+impl NormalsMode {
+    /// Every mode, in the order the CLI lists them.
+    pub const ALL: [NormalsMode; 2] = [NormalsMode::Mesh, NormalsMode::Refined];
+
+    /// The name on the command line.
+    pub fn name(self) -> &'static str {
+        match self {
+            NormalsMode::Mesh => "mesh",
+            NormalsMode::Refined => "refined",
+        }
+    }
+
+    /// One line for `--help`.
+    pub fn describe(self) -> &'static str {
+        match self {
+            NormalsMode::Mesh => "the face mesh's normals, smooth",
+            NormalsMode::Refined => {
+                "the mesh's normals refined from the photo's own shading (shape from shading)"
+            }
+        }
+    }
+
+    /// The mode of a name.
+    pub fn from_name(s: &str) -> Option<NormalsMode> {
+        NormalsMode::ALL.into_iter().find(|m| m.name() == s)
     }
 }
 
@@ -407,7 +448,7 @@ impl Relighter {
         let mut faces: Vec<FaceAnalysis> = geo
             .into_iter()
             .map(|(index, g)| {
-                let mut a = estimate_geometry(photo, g, &eopts)?;
+                let mut a = estimate_geometry(photo, g, &eopts, opts.normals)?;
                 a.index = index;
                 a.faces_found = found;
                 Ok(a)
@@ -555,7 +596,18 @@ pub fn estimate_face(
     geometry: &Geometry,
     opts: &EstimateOptions,
 ) -> Result<FaceAnalysis> {
-    estimate_geometry(photo, geometry.clone(), opts)
+    estimate_geometry(photo, geometry.clone(), opts, NormalsMode::Mesh)
+}
+
+/// [`estimate_face`] with the face's normals refined from the photo's shading first
+/// ([`NormalsMode::Refined`]).
+pub fn estimate_face_with(
+    photo: &LoadedPhoto,
+    geometry: &Geometry,
+    opts: &EstimateOptions,
+    normals: NormalsMode,
+) -> Result<FaceAnalysis> {
+    estimate_geometry(photo, geometry.clone(), opts, normals)
 }
 
 /// [`estimate_face`] keeping `geometry`'s maps (a 12-megapixel photo's face has tens of
@@ -564,10 +616,29 @@ fn estimate_geometry(
     photo: &LoadedPhoto,
     geometry: Geometry,
     opts: &EstimateOptions,
+    normals: NormalsMode,
 ) -> Result<FaceAnalysis> {
-    let maps = geometry.maps;
+    let mut maps = geometry.maps;
     let (rgb, prior) = face_samples(&photo.linear, &maps);
-    let estimate = relight_envmap::estimate(&rgb, &maps.normals, &prior, opts)?;
+    let mut estimate = relight_envmap::estimate(&rgb, &maps.normals, &prior, opts)?;
+    if normals == NormalsMode::Refined {
+        // The first estimate's weights (the skin prior × the robust fit's: highlights, cast
+        // shadows and beard at 0) are the shading's weights; then eq. 16 again.
+        let shading = relight_shape::Shading {
+            rgb: &rgb,
+            normals: &maps.normals,
+            weights: &estimate.weights,
+            size: (maps.window.width as usize, maps.window.height as usize),
+        };
+        let refined = relight_shape::refine_normals(
+            &shading,
+            &estimate.sh,
+            &relight_shape::RefineOptions::default(),
+        )
+        .map_err(|e| Error::Invalid(e.to_string()))?;
+        maps.normals = refined.normals;
+        estimate = relight_envmap::estimate(&rgb, &maps.normals, &prior, opts)?;
+    }
     Ok(FaceAnalysis {
         index: 0,
         faces_found: 1,

@@ -104,8 +104,8 @@ pub mod sphere;
 pub mod target;
 
 pub use analyze::{
-    estimate_face, AnalyzeOptions, FaceAnalysis, FaceSelect, Geometry, LandmarkInput,
-    RelightRegion, Relighter,
+    estimate_face, estimate_face_with, AnalyzeOptions, FaceAnalysis, FaceSelect, Geometry,
+    LandmarkInput, NormalsMode, RelightRegion, Relighter,
 };
 pub use error::{error_line, one_line, Error, Result};
 pub use geometry_files::{geometry_files, GeometryFiles};

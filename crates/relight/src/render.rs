@@ -59,6 +59,10 @@ pub struct RelightOptions {
     /// ([`relight_ratio::relight_highlights`]) instead of scaling them by the diffuse ratio
     /// (default true).
     pub highlights: bool,
+    /// The face's own shadows in the ratio ([`relight_ratio::shadow_ratio`]): where the
+    /// relit region's depth hides part of a pixel's sky ([`relight_shape::shadow`]), both maps'
+    /// irradiances are integrated over what it sees (default false).
+    pub shadows: bool,
 }
 
 impl Default for RelightOptions {
@@ -72,6 +76,7 @@ impl Default for RelightOptions {
             albedo_bound: Some(relight_ratio::MAX_ALBEDO_QUANTILE),
             highlights: true,
             folds: true,
+            shadows: false,
         }
     }
 }
@@ -185,6 +190,24 @@ fn relight_face(
     let old = &a.estimate.sh;
     let mut ratio =
         relight_ratio::ratio_image((w, h), &maps.normals, old, &job.target, &opts.ratio)?;
+    if opts.shadows {
+        let hidden = relight_shape::occlusion(
+            &maps.depth,
+            &maps.normals,
+            (w, h),
+            &relight_shape::ShadowOptions::default(),
+        )
+        .map_err(|e| Error::Invalid(e.to_string()))?;
+        if !hidden.is_empty() {
+            relight_ratio::shadow_ratio(
+                &mut ratio,
+                &maps.normals,
+                (w, h),
+                |x, y| hidden.at(x, y),
+                (old, &job.target, &opts.ratio),
+            )?;
+        }
+    }
     let original = crate::analyze::window_pixels(image, maps);
     // Highlights first: the bound below then caps a re-rendered highlight like any pixel.
     // The face's own window inside the region's: the highlights, the fold bounds and the repair

@@ -13,8 +13,9 @@ use std::path::Path;
 
 use anyhow::Context as _;
 use relight::{
-    estimate_face, BackMode, EstimateOptions, FaceAnalysis, FaceSelect, Geometry, LinearImage,
-    LoadedPhoto, RelightJob, RelightOptions, RelightRegion, Relighter, Rotation, ShRgb, Transfer,
+    estimate_face, estimate_face_with, BackMode, EstimateOptions, FaceAnalysis, FaceSelect,
+    Geometry, LinearImage, LoadedPhoto, NormalsMode, RelightJob, RelightOptions, RelightRegion,
+    Relighter, Rotation, ShRgb, Transfer,
 };
 use serde::Serialize;
 
@@ -125,10 +126,10 @@ pub fn bench_subject(
     id: &str,
     shots: &[Shot],
     ropts: &RelightOptions,
-    region: RelightRegion,
+    (region, normals): (RelightRegion, NormalsMode),
     warn: &mut dyn FnMut(&str),
 ) -> anyhow::Result<SubjectResult> {
-    let subject = Subject::load(relighter, data, id, shots, ropts, region, warn)?;
+    let subject = Subject::load(relighter, data, id, shots, ropts, (region, normals), warn)?;
     Ok(SubjectResult {
         t1: subject.transfer_cases()?,
         t2: subject.rotation_cases()?,
@@ -168,7 +169,7 @@ impl<'a> Subject<'a> {
         id: &'a str,
         shots: &[Shot],
         ropts: &'a RelightOptions,
-        region: RelightRegion,
+        (region, normals): (RelightRegion, NormalsMode),
         warn: &mut dyn FnMut(&str),
     ) -> anyhow::Result<Subject<'a>> {
         let frontal_shot = shots
@@ -181,10 +182,36 @@ impl<'a> Subject<'a> {
             .iter()
             .position(|p| p.shot.is_frontal())
             .with_context(|| format!("{} is nearly black", frontal_shot.file))?;
-        let region_maps = region_maps(relighter, &photos[frontal].photo, &geometry, region)?;
-        let mut estimates = estimate_all(&photos, &geometry, warn);
-        for a in estimates.values_mut() {
-            a.region_maps.clone_from(&region_maps);
+        // Each photo's geometry: the frontal photo's mesh, its normals refined from that
+        // photo's own shading with `--normals refined` (under the default back's first estimate;
+        // every back is then estimated on them), and the region's maps from it.
+        let mut own = Vec::with_capacity(photos.len());
+        for p in &photos {
+            own.push(match normals {
+                NormalsMode::Mesh => None,
+                NormalsMode::Refined => {
+                    let a = estimate_face_with(
+                        &p.photo,
+                        &geometry,
+                        &EstimateOptions::default(),
+                        NormalsMode::Refined,
+                    )?;
+                    Some(Geometry {
+                        face: a.face,
+                        maps: a.maps,
+                    })
+                }
+            });
+        }
+        let shared_maps = region_maps(relighter, &photos[frontal].photo, &geometry, region)?;
+        let mut estimates = estimate_all(&photos, &geometry, &own, warn);
+        for ((i, _), a) in estimates.iter_mut() {
+            match &own[*i] {
+                None => a.region_maps.clone_from(&shared_maps),
+                Some(g) => {
+                    a.region_maps = region_maps(relighter, &photos[frontal].photo, g, region)?
+                }
+            }
         }
         let truth = photos
             .iter()
@@ -390,16 +417,18 @@ fn load_usable(
 fn estimate_all(
     photos: &[Loaded],
     geometry: &Geometry,
+    own: &[Option<Geometry>],
     warn: &mut dyn FnMut(&str),
 ) -> BTreeMap<(usize, &'static str), FaceAnalysis> {
     let mut est = BTreeMap::new();
     for (i, p) in photos.iter().enumerate() {
+        let g = own[i].as_ref().unwrap_or(geometry);
         for back in BACKS {
             let opts = EstimateOptions {
                 back,
                 ..EstimateOptions::default()
             };
-            match estimate_face(&p.photo, geometry, &opts) {
+            match estimate_face(&p.photo, g, &opts) {
                 Ok(a) => {
                     est.insert((i, back.name()), a);
                 }

@@ -5,7 +5,7 @@
 use std::collections::BTreeMap;
 use std::path::Path;
 
-use relight::{BackMode, RelightOptions, RelightRegion, Relighter};
+use relight::{BackMode, NormalsMode, RelightOptions, RelightRegion, Relighter};
 use serde::Serialize;
 
 use super::protocol::{bench_subject, Case, DirectionCase, SubjectResult, BACKS};
@@ -65,6 +65,8 @@ pub struct Run {
     pub subjects: Vec<String>,
     /// What was relit (`face`, `head`, `person`).
     pub region: String,
+    /// The face's normals (`mesh` or `refined`).
+    pub normals: String,
     /// `"ID: error"` for each subject that could not be benchmarked.
     pub failed_subjects: Vec<String>,
     /// The photos left out as nearly black, by subject.
@@ -87,16 +89,17 @@ impl Run {
         data: &Path,
         subjects: &BTreeMap<String, Vec<Shot>>,
         ropts: &RelightOptions,
-        region: RelightRegion,
+        (region, normals): (RelightRegion, NormalsMode),
         warn: &mut dyn FnMut(&str),
     ) -> Run {
         let mut run = Run {
             subjects: subjects.keys().cloned().collect(),
             region: region.name().to_string(),
+            normals: normals.name().to_string(),
             ..Run::default()
         };
         for (id, shots) in subjects {
-            match bench_subject(relighter, data, id, shots, ropts, region, warn) {
+            match bench_subject(relighter, data, id, shots, ropts, (region, normals), warn) {
                 Ok(r) => run.add(id, r),
                 Err(e) => {
                     warn(&format!("subject {id}: {e:#}"));

@@ -21,7 +21,10 @@ use relight::{
 };
 use serde::Serialize;
 
-use crate::common::{back_parser, region_parser, AlbedoBound, FoldsArg, HighlightsArg, RepairArg};
+use crate::common::{
+    back_parser, normals_parser, region_parser, AlbedoBound, FoldsArg, HighlightsArg, RepairArg,
+    ShadowsArg,
+};
 
 /// Flags of `relight batch`.
 #[derive(clap::Args)]
@@ -109,6 +112,12 @@ pub struct Args {
     /// The face's creases and folds, as for the relighting commands.
     #[arg(long, value_enum, default_value_t = FoldsArg::Bound, value_name = "MODE")]
     pub folds: FoldsArg,
+    /// The face's normals, as for the relighting commands.
+    #[arg(long, value_parser = normals_parser(), default_value = "mesh", value_name = "MODE")]
+    pub normals: relight::NormalsMode,
+    /// The face's own shadows, as for the relighting commands.
+    #[arg(long, value_enum, default_value_t = ShadowsArg::Off, value_name = "MODE")]
+    pub shadows: ShadowsArg,
     /// No progress bar.
     #[arg(long, short = 'q')]
     pub quiet: bool,
@@ -453,6 +462,7 @@ pub fn execute(args: &Args, relighter: &Relighter, cancel: &AtomicBool) -> anyho
     let analyze = AnalyzeOptions {
         back: args.back.unwrap_or(mode.default_back()),
         region: args.region,
+        normals: args.normals,
         ..AnalyzeOptions::default()
     };
     let relight_opts = RelightOptions {
@@ -460,6 +470,7 @@ pub fn execute(args: &Args, relighter: &Relighter, cancel: &AtomicBool) -> anyho
         albedo_bound: args.albedo_bound.0,
         highlights: args.highlights == HighlightsArg::Relight,
         folds: args.folds == FoldsArg::Bound,
+        shadows: args.shadows == ShadowsArg::On,
         ..RelightOptions::default()
     };
     let names = |v: &[PathBuf]| v.iter().map(|o| o.display().to_string()).collect();
@@ -614,6 +625,7 @@ fn resolve_mode(args: &Args, relighter: &Relighter) -> anyhow::Result<Mode> {
             &photo,
             &AnalyzeOptions {
                 back: args.back.unwrap_or(BackMode::None),
+                normals: args.normals,
                 ..Default::default()
             },
         )?;

@@ -13,7 +13,7 @@ use relight::{Relighter, RepairMode};
 use relight_bench::batch::{self, Corpus, Rates, Report, Round, Stages, WorkDir};
 
 use crate::cmd::batch as batch_cmd;
-use crate::common::{AlbedoBound, FoldsArg, HighlightsArg, RepairArg};
+use crate::common::{AlbedoBound, FoldsArg, HighlightsArg, RepairArg, ShadowsArg};
 
 /// Flags of `relight bench batch`.
 #[derive(clap::Args)]
@@ -168,6 +168,8 @@ fn batch_pass(
         albedo_bound: AlbedoBound(Some(relight::MAX_ALBEDO_QUANTILE)),
         highlights: HighlightsArg::Relight,
         folds: FoldsArg::Bound,
+        normals: relight::NormalsMode::Mesh,
+        shadows: ShadowsArg::Off,
         quiet: true,
     };
     let summary = batch_cmd::execute(&bargs, relighter, &AtomicBool::new(false))?;

@@ -7,10 +7,10 @@
 use std::path::PathBuf;
 use std::time::Instant;
 
-use relight::{BackMode, RelightOptions, Relighter, RepairMode};
+use relight::{BackMode, NormalsMode, RelightOptions, Relighter, RepairMode};
 use relight_bench::head::{self, HeadOptions, HeadRun, Summary};
 
-use crate::common::{back_parser, AlbedoBound, RepairArg};
+use crate::common::{back_parser, normals_parser, AlbedoBound, RepairArg, ShadowsArg};
 
 /// Flags of `relight bench head`.
 #[derive(clap::Args)]
@@ -35,6 +35,12 @@ pub struct HeadArgs {
     /// head geometry's); the difference to a normal run is the geometry's share of the error.
     #[arg(long)]
     pub scan_normals: bool,
+    /// The face's normals, as for the relighting commands (`--normals`).
+    #[arg(long, value_parser = normals_parser(), default_value = "mesh", value_name = "MODE")]
+    pub normals: NormalsMode,
+    /// The face's own shadows in the ratio, as for the relighting commands.
+    #[arg(long, value_enum, default_value_t = ShadowsArg::Off, value_name = "MODE")]
+    pub shadows: ShadowsArg,
     /// The back assumption of the rotation task, as `relight rotate --back`.
     #[arg(long, value_parser = back_parser(), default_value = "dark", value_name = "MODE")]
     pub back: BackMode,
@@ -62,9 +68,11 @@ pub fn run(args: HeadArgs) -> anyhow::Result<()> {
         relight: RelightOptions {
             repair: RepairMode::from(args.repair),
             albedo_bound: args.albedo_bound.0,
+            shadows: args.shadows == ShadowsArg::On,
             ..RelightOptions::default()
         },
         scan_normals: args.scan_normals,
+        normals: args.normals,
         rotation_back: args.back,
         save: args.save.clone(),
     };
@@ -92,6 +100,10 @@ fn print_table(run: &HeadRun, elapsed: f64) {
         run.pixels[0],
         run.pixels[1],
         run.pixels[2]
+    );
+    println!(
+        "the face's normals ({}) against the scan's over the face's skin: median {:.1}°, 90th percentile {:.1}°",
+        run.normals, run.normal_error_deg[0], run.normal_error_deg[1]
     );
     println!("medians, PSNR dB on linear values (peak 1); identity: the input photo unchanged");
     println!("{}", Summary::HEADER);

@@ -6,10 +6,10 @@
 use std::path::PathBuf;
 use std::time::Instant;
 
-use relight::{BackMode, RelightOptions, RelightRegion, Relighter, RepairMode};
+use relight::{BackMode, NormalsMode, RelightOptions, RelightRegion, Relighter, RepairMode};
 use relight_bench::yale::{self, Report, Run, Summaries, Summary, BACKS};
 
-use crate::common::{region_parser, AlbedoBound, RepairArg};
+use crate::common::{normals_parser, region_parser, AlbedoBound, RepairArg, ShadowsArg};
 
 /// Flags of `relight bench yale`.
 #[derive(clap::Args)]
@@ -35,6 +35,12 @@ pub struct YaleArgs {
     /// What is relit, as for the relighting commands (the head's maps from the frontal photo).
     #[arg(long, value_parser = region_parser(), default_value = "head", value_name = "REGION")]
     pub region: RelightRegion,
+    /// The face's normals, as for the relighting commands (refined: each photo's own).
+    #[arg(long, value_parser = normals_parser(), default_value = "mesh", value_name = "MODE")]
+    pub normals: NormalsMode,
+    /// The face's own shadows in the ratio, as for the relighting commands.
+    #[arg(long, value_enum, default_value_t = ShadowsArg::Off, value_name = "MODE")]
+    pub shadows: ShadowsArg,
 }
 
 /// Runs `relight bench yale`.
@@ -48,6 +54,7 @@ pub fn run(args: YaleArgs) -> anyhow::Result<()> {
     let ropts = RelightOptions {
         repair: RepairMode::from(args.repair),
         albedo_bound: args.albedo_bound.0,
+        shadows: args.shadows == ShadowsArg::On,
         ..RelightOptions::default()
     };
     let mut warn = |m: &str| eprintln!("relight: bench yale: {m}");
@@ -56,7 +63,7 @@ pub fn run(args: YaleArgs) -> anyhow::Result<()> {
         &args.data,
         &subjects,
         &ropts,
-        args.region,
+        (args.region, args.normals),
         &mut warn,
     );
     let elapsed = start.elapsed().as_secs_f64();
@@ -78,11 +85,13 @@ pub fn run(args: YaleArgs) -> anyhow::Result<()> {
 /// The medians of every task, one row each, and the T3 and nearly-black lines.
 fn print_table(args: &YaleArgs, run: &Run, sums: &Summaries, elapsed: f64) {
     println!(
-        "Extended Yale B (cropped), {} subject(s), {} photos used, linear decoding, repair {:?}, region {}, {:.1} s",
+        "Extended Yale B (cropped), {} subject(s), {} photos used, linear decoding, repair {:?}, region {}, normals {}, shadows {:?}, {:.1} s",
         run.subjects_benchmarked(),
         run.photos_used,
         args.repair,
         args.region.name(),
+        args.normals.name(),
+        args.shadows,
         elapsed
     );
     println!(
