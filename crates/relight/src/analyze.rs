@@ -150,9 +150,10 @@ impl Default for AnalyzeOptions {
 }
 
 /// Where a face's normals come from.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
 pub enum NormalsMode {
     /// The face mesh's, smooth (every person the same face).
+    #[default]
     Mesh,
     /// The mesh's, refined from the photo's own shading under the first estimate
     /// (`relight_shape::refine`), then the light estimated again with them (eq. 16).

@@ -41,6 +41,10 @@ pub struct Args {
     /// Largest photo accepted, in megapixels (checked before decoding allocates).
     #[arg(long, default_value_t = 64, value_name = "MP")]
     pub max_megapixels: u32,
+    /// The faces' normals in every photo opened, as for the relighting commands (the preview
+    /// and the export alike).
+    #[arg(long, value_parser = crate::common::normals_parser(), default_value = "mesh", value_name = "MODE")]
+    pub normals: relight::NormalsMode,
 }
 
 /// Runs `relight studio`.
@@ -83,7 +87,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         let token = server::security::Token::random()
             .map_err(|e| anyhow::anyhow!("cannot draw a random token: {e}"))?;
         let engine: std::sync::Arc<dyn server::engine::Engine> =
-            std::sync::Arc::new(server::library::LibraryEngine::new());
+            std::sync::Arc::new(server::library::LibraryEngine::with_normals(args.normals));
         // The models load while the server starts and the page opens.
         let warm = engine.clone();
         let warming = tokio::task::spawn_blocking(move || warm.warm_up());

@@ -9,8 +9,8 @@ use std::sync::Arc;
 use rayon::prelude::*;
 
 use relight::{
-    target, FaceAnalysis, Intensity, Keep, Limits, LoadedPhoto, RelightJob, RelightOptions,
-    RelightRegion, Relighter, ShRgb,
+    target, FaceAnalysis, Intensity, Keep, Limits, LoadedPhoto, NormalsMode, RelightJob,
+    RelightOptions, RelightRegion, Relighter, ShRgb,
 };
 
 use super::engine::{
@@ -23,12 +23,18 @@ use super::engine::{
 #[derive(Default)]
 pub struct LibraryEngine {
     relighter: Relighter,
+    /// The faces' normals in every analysis (`relight studio --normals`).
+    normals: NormalsMode,
 }
 
 impl LibraryEngine {
-    /// A new engine (models are loaded on first use).
-    pub fn new() -> LibraryEngine {
-        LibraryEngine::default()
+    /// An engine (models are loaded on first use) whose analyses take the faces' normals from `normals` (the preview's maps
+    /// and the export alike, so the preview still equals the export).
+    pub fn with_normals(normals: NormalsMode) -> LibraryEngine {
+        LibraryEngine {
+            normals,
+            ..LibraryEngine::default()
+        }
     }
 }
 
@@ -101,14 +107,16 @@ fn analyze_bytes(
     r: &Relighter,
     bytes: &[u8],
     o: &AnalyzeOptions,
+    normals: NormalsMode,
 ) -> Result<(LoadedPhoto, Vec<FaceAnalysis>), StudioError> {
     let photo = relight::decode(bytes, &limits(o)).map_err(|e| map_err(e.into()))?;
-    r.load_and_analyze(photo, None, &relight_options(o))
+    r.load_and_analyze(photo, None, &relight_options(o, normals))
         .map_err(map_err)
 }
 
-fn relight_options(o: &AnalyzeOptions) -> relight::AnalyzeOptions {
+fn relight_options(o: &AnalyzeOptions, normals: NormalsMode) -> relight::AnalyzeOptions {
     relight::AnalyzeOptions {
+        normals,
         back: o.back,
         region: if o.quick {
             RelightRegion::Face
@@ -191,7 +199,7 @@ impl Engine for LibraryEngine {
     }
 
     fn analyze(&self, bytes: &[u8], o: &AnalyzeOptions) -> Result<Analysis, StudioError> {
-        let (photo, faces) = analyze_bytes(&self.relighter, bytes, o)?;
+        let (photo, faces) = analyze_bytes(&self.relighter, bytes, o, self.normals)?;
         let (region, complete) = if o.quick {
             (RelightRegion::Face, false)
         } else {
@@ -280,7 +288,7 @@ impl Engine for LibraryEngine {
         keep: KeepLook,
     ) -> Result<ShRgb, StudioError> {
         let k = kept(a)?;
-        let (_, faces) = analyze_bytes(&self.relighter, bytes, o)?;
+        let (_, faces) = analyze_bytes(&self.relighter, bytes, o, self.normals)?;
         let first = faces.first().ok_or(StudioError::NoFace)?;
         let keep = match keep {
             KeepLook::Nothing => Keep::default(),
