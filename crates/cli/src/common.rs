@@ -90,12 +90,6 @@ pub struct OutputArgs {
     /// them) or off (eq. 13 as is there; also off with --albedo-bound off).
     #[arg(long, value_enum, default_value_t = FoldsArg::Bound, value_name = "MODE")]
     pub folds: FoldsArg,
-    /// The face's own shadows: on (where the face's depth hides part of a pixel's sky — beside
-    /// the nose, under the brows and the chin — both lights are integrated over what the pixel
-    /// sees, so a side light darkens the skin the nose hides from it) or off (eq. 8/13 with
-    /// the smooth irradiance E(n)).
-    #[arg(long, value_enum, default_value_t = ShadowsArg::Off, value_name = "MODE")]
-    pub shadows: ShadowsArg,
 }
 
 /// `--albedo-bound`: a quantile in (0, 1], or `off`.
@@ -160,7 +154,8 @@ pub enum FoldsArg {
     Off,
 }
 
-/// `--shadows`.
+/// `relight bench yale|head --shadows` (an experiment: not yet on the relighting commands,
+/// docs/notes/shape.md).
 #[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
 pub enum ShadowsArg {
     /// The face's own shadows in the ratio.
@@ -252,7 +247,6 @@ impl OutputArgs {
             albedo_bound: self.albedo_bound.0,
             highlights: self.highlights == HighlightsArg::Relight,
             folds: self.folds == FoldsArg::Bound,
-            shadows: self.shadows == ShadowsArg::On,
             ..RelightOptions::default()
         }
     }

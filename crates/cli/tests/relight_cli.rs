@@ -234,10 +234,10 @@ fn usage_errors_exit_2() {
     assert!(files_in(t.path()).is_empty());
 }
 
-/// `--normals refined` and `--shadows on` (issue 15) relight the face differently from the
-/// defaults, and a wrong value is a usage error naming the choices.
+/// `--normals refined` (issue 15) relights the face differently from the default, and a wrong
+/// value is a usage error naming it.
 #[test]
-fn refined_normals_and_shadows_change_the_relit_face() {
+fn refined_normals_change_the_relit_face() {
     let t = with_astronaut();
     let run = |extra: &[&str], out: &str| {
         let mut args = vec!["rotate", "astronaut.png", "--yaw", "45", "-o", out];
@@ -247,29 +247,29 @@ fn refined_normals_and_shadows_change_the_relit_face() {
         image::open(t.path().join(out)).unwrap().to_rgb8()
     };
     let plain = run(&[], "plain.png");
-    for (extra, out) in [
-        (&["--normals", "refined"][..], "refined.png"),
-        (&["--shadows", "on"][..], "shadows.png"),
-    ] {
-        let img = run(extra, out);
-        let differ = plain
-            .pixels()
-            .zip(img.pixels())
-            .filter(|(a, b)| a != b)
-            .count();
-        assert!(
-            differ > 200,
-            "{extra:?}: {differ} pixels differ from the default"
-        );
-    }
-    for bad in [["--normals", "smooth"], ["--shadows", "maybe"]] {
-        let mut args = vec!["rotate", "astronaut.png", "--yaw", "45", "-o", "bad.png"];
-        args.extend_from_slice(&bad);
-        let o = relight(t.path(), &args);
-        assert_eq!(o.status.code(), Some(2), "{bad:?}: {}", stderr(&o));
-        assert!(stderr(&o).contains(bad[1]), "{}", stderr(&o));
-        assert!(!t.path().join("bad.png").exists());
-    }
+    let img = run(&["--normals", "refined"], "refined.png");
+    let differ = plain
+        .pixels()
+        .zip(img.pixels())
+        .filter(|(a, b)| a != b)
+        .count();
+    assert!(differ > 200, "{differ} pixels differ from the default");
+    let o = relight(
+        t.path(),
+        &[
+            "rotate",
+            "astronaut.png",
+            "--yaw",
+            "45",
+            "--normals",
+            "smooth",
+            "-o",
+            "bad.png",
+        ],
+    );
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("smooth"), "{}", stderr(&o));
+    assert!(!t.path().join("bad.png").exists());
 }
 
 #[test]

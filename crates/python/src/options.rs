@@ -1,6 +1,6 @@
 //! The keyword arguments every relighting method shares, read as the CLI reads its flags
 //! (`face=`, `region=`, `back=`, `repair=`, `albedo_bound=`, `highlights=`, `folds=`, `normals=`,
-//! `shadows=`, `gamma=`, `landmarks=`), and the radiometric transfer of an array (the paper's §6 linearization: integer samples are sRGB
+//! `gamma=`, `landmarks=`), and the radiometric transfer of an array (the paper's §6 linearization: integer samples are sRGB
 //! unless `gamma=` says otherwise, float32 samples are linear). Plumbing, no equation.
 
 use std::path::PathBuf;
@@ -86,7 +86,7 @@ impl Common {
         default_back: BackMode,
         repair: &str,
         albedo_bound: Option<f32>,
-        (highlights, folds, normals, shadows): (&str, &str, &str, &str),
+        (highlights, folds, normals): (&str, &str, &str),
         landmark_file: Option<PathBuf>,
     ) -> PyResult<Common> {
         let region = RelightRegion::from_name(region).ok_or_else(|| {
@@ -115,7 +115,6 @@ impl Common {
         } else {
             NormalsMode::Mesh
         };
-        let shadows = two_way("shadows", shadows, "on", "off")?;
         Ok(Common {
             analyze: AnalyzeOptions {
                 landmarks: landmarks(landmark_file)?,
@@ -132,7 +131,6 @@ impl Common {
                 albedo_bound,
                 highlights,
                 folds,
-                shadows,
                 ..RelightOptions::default()
             },
         })

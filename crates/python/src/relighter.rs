@@ -395,7 +395,7 @@ impl Relighter {
             BackMode::Dark,
             "auto",
             None,
-            ("relight", "bound", normals, "off"),
+            ("relight", "bound", normals),
             landmarks,
         )?;
         let (photo, _) = Call::new(image, gamma, "the image")?.loaded();
@@ -431,7 +431,7 @@ impl Relighter {
     /// the camera's vertical axis (positive: a frontal light moves toward the image's right),
     /// pitch about its horizontal axis, roll about the viewing axis, in degrees.
     #[pyo3(signature = (image, yaw = 0.0, pitch = 0.0, roll = 0.0, *, face = None, region = "head",
-        back = None, repair = "auto", albedo_bound = Some(0.99), highlights = "relight", folds = "bound", normals = "mesh", shadows = "off", gamma = None, landmarks = None, report = false))]
+        back = None, repair = "auto", albedo_bound = Some(0.99), highlights = "relight", folds = "bound", normals = "mesh", gamma = None, landmarks = None, report = false))]
     #[allow(clippy::too_many_arguments)]
     fn rotate(
         &self,
@@ -448,7 +448,6 @@ impl Relighter {
         highlights: &str,
         folds: &str,
         normals: &str,
-        shadows: &str,
         gamma: Option<&Bound<'_, PyAny>>,
         landmarks: Option<PathBuf>,
         report: bool,
@@ -461,7 +460,7 @@ impl Relighter {
             BackMode::Dark,
             repair,
             albedo_bound,
-            (highlights, folds, normals, shadows),
+            (highlights, folds, normals),
             landmarks,
         )?;
         let call = Call::new(image, gamma, "the image")?;
@@ -475,7 +474,7 @@ impl Relighter {
     /// colour; ``intensity="auto"`` keeps the face's mean brightness, a number scales the
     /// lighting as given.
     #[pyo3(signature = (image, lighting, *, intensity = None, face = None, region = "head",
-        back = None, repair = "auto", albedo_bound = Some(0.99), highlights = "relight", folds = "bound", normals = "mesh", shadows = "off", gamma = None, landmarks = None, report = false))]
+        back = None, repair = "auto", albedo_bound = Some(0.99), highlights = "relight", folds = "bound", normals = "mesh", gamma = None, landmarks = None, report = false))]
     #[allow(clippy::too_many_arguments)]
     fn apply(
         &self,
@@ -491,7 +490,6 @@ impl Relighter {
         highlights: &str,
         folds: &str,
         normals: &str,
-        shadows: &str,
         gamma: Option<&Bound<'_, PyAny>>,
         landmarks: Option<PathBuf>,
         report: bool,
@@ -508,7 +506,7 @@ impl Relighter {
             BackMode::Dark,
             repair,
             albedo_bound,
-            (highlights, folds, normals, shadows),
+            (highlights, folds, normals),
             landmarks,
         )?;
         let call = Call::new(image, gamma, "the image")?;
@@ -525,7 +523,7 @@ impl Relighter {
     /// colour / brightness (the paper's albedo caveat). ``back`` defaults to ``"none"``.
     #[pyo3(signature = (image, reference, *, keep_colour = false, keep_brightness = false,
         ref_face = 0, ref_landmarks = None, face = None, region = "head", back = None,
-        repair = "auto", albedo_bound = Some(0.99), highlights = "relight", folds = "bound", normals = "mesh", shadows = "off", gamma = None, landmarks = None, report = false))]
+        repair = "auto", albedo_bound = Some(0.99), highlights = "relight", folds = "bound", normals = "mesh", gamma = None, landmarks = None, report = false))]
     #[allow(clippy::too_many_arguments)]
     fn transfer(
         &self,
@@ -544,7 +542,6 @@ impl Relighter {
         highlights: &str,
         folds: &str,
         normals: &str,
-        shadows: &str,
         gamma: Option<&Bound<'_, PyAny>>,
         landmarks: Option<PathBuf>,
         report: bool,
@@ -556,7 +553,7 @@ impl Relighter {
             BackMode::None,
             repair,
             albedo_bound,
-            (highlights, folds, normals, shadows),
+            (highlights, folds, normals),
             landmarks,
         )?;
         let ref_opts = AnalyzeOptions {
@@ -595,7 +592,7 @@ impl Relighter {
     /// dict, from the direction the light comes from, intensity 1 adding the face's mean
     /// brightness where it faces the light.
     #[pyo3(signature = (image, *, lights = Vec::new(), ambient = None, warmth = None, rotate = None,
-        face = None, region = "head", back = None, repair = "auto", albedo_bound = Some(0.99), highlights = "relight", folds = "bound", normals = "mesh", shadows = "off",
+        face = None, region = "head", back = None, repair = "auto", albedo_bound = Some(0.99), highlights = "relight", folds = "bound", normals = "mesh",
         gamma = None, landmarks = None, report = false))]
     #[allow(clippy::too_many_arguments)]
     fn edit(
@@ -614,7 +611,6 @@ impl Relighter {
         highlights: &str,
         folds: &str,
         normals: &str,
-        shadows: &str,
         gamma: Option<&Bound<'_, PyAny>>,
         landmarks: Option<PathBuf>,
         report: bool,
@@ -637,7 +633,7 @@ impl Relighter {
             BackMode::Dark,
             repair,
             albedo_bound,
-            (highlights, folds, normals, shadows),
+            (highlights, folds, normals),
             landmarks,
         )?;
         let call = Call::new(image, gamma, "the image")?;
@@ -650,7 +646,7 @@ impl Relighter {
     /// 9×3 array in radiance-map units (albedo included, as :meth:`estimate` gives them), one
     /// for every face, or a list of them, one per face relit.
     #[pyo3(signature = (image, sh, *, face = None, region = "head", back = None, repair = "auto",
-        albedo_bound = Some(0.99), highlights = "relight", folds = "bound", normals = "mesh", shadows = "off", gamma = None, landmarks = None, report = false))]
+        albedo_bound = Some(0.99), highlights = "relight", folds = "bound", normals = "mesh", gamma = None, landmarks = None, report = false))]
     #[allow(clippy::too_many_arguments)]
     fn relight(
         &self,
@@ -665,7 +661,6 @@ impl Relighter {
         highlights: &str,
         folds: &str,
         normals: &str,
-        shadows: &str,
         gamma: Option<&Bound<'_, PyAny>>,
         landmarks: Option<PathBuf>,
         report: bool,
@@ -692,7 +687,7 @@ impl Relighter {
             BackMode::Dark,
             repair,
             albedo_bound,
-            (highlights, folds, normals, shadows),
+            (highlights, folds, normals),
             landmarks,
         )?;
         let call = Call::new(image, gamma, "the image")?;
@@ -715,7 +710,7 @@ impl Relighter {
     /// the batch's variants) and the variant number. ``environments``: ``.hdr``/``.exr`` or
     /// lighting files that half of the variants use.
     #[pyo3(signature = (image, n, seed = 0, *, name = "image", environments = Vec::new(),
-        face = None, region = "head", back = None, repair = "auto", albedo_bound = Some(0.99), highlights = "relight", folds = "bound", normals = "mesh", shadows = "off",
+        face = None, region = "head", back = None, repair = "auto", albedo_bound = Some(0.99), highlights = "relight", folds = "bound", normals = "mesh",
         gamma = None, landmarks = None, report = false))]
     #[allow(clippy::too_many_arguments)]
     fn augment(
@@ -734,7 +729,6 @@ impl Relighter {
         highlights: &str,
         folds: &str,
         normals: &str,
-        shadows: &str,
         gamma: Option<&Bound<'_, PyAny>>,
         landmarks: Option<PathBuf>,
         report: bool,
@@ -749,7 +743,7 @@ impl Relighter {
             BackMode::Dark,
             repair,
             albedo_bound,
-            (highlights, folds, normals, shadows),
+            (highlights, folds, normals),
             landmarks,
         )?;
         let augment = relight::augment::Augment { seed, environments };
@@ -813,7 +807,7 @@ impl Relighter {
             BackMode::Dark,
             "auto",
             Some(0.99),
-            ("relight", "bound", "mesh", "off"),
+            ("relight", "bound", "mesh"),
             None,
         )?;
         py.detach(|| -> relight::Result<Vec<f64>> {

@@ -138,18 +138,17 @@ def test_highlights_and_folds_options_equal_the_cli(relight_bin, relighter, tmp_
     assert (plain != off).any()
 
 
-def test_normals_and_shadows_options_equal_the_cli(relight_bin, relighter, tmp_path, astronaut):
-    """`normals="refined"` and `shadows="on"` as `--normals refined --shadows on` (issue 15);
-    and they change the photo (so the options are not ignored)."""
+def test_normals_option_equals_the_cli(relight_bin, relighter, tmp_path, astronaut):
+    """`normals="refined"` as `--normals refined` (issue 15); and it changes the photo and the
+    estimate (so the option is not ignored)."""
     photo = REPO / "data/astronaut.png"
     equal_or_both_fail(
         relight_bin, tmp_path, photo,
-        lambda ph, out: ["rotate", ph, "--yaw", "45", "--normals", "refined", "--shadows", "on", "-o", out],
-        lambda img: relighter.rotate(img, yaw=45, normals="refined", shadows="on"),
+        lambda ph, out: ["rotate", ph, "--yaw", "45", "--normals", "refined", "-o", out],
+        lambda img: relighter.rotate(img, yaw=45, normals="refined"),
     )
     plain = relighter.rotate(astronaut, yaw=45)
     assert (plain != relighter.rotate(astronaut, yaw=45, normals="refined")).any()
-    assert (plain != relighter.rotate(astronaut, yaw=45, shadows="on")).any()
     assert not np.array_equal(relighter.estimate(astronaut, normals="refined")[0].sh, relighter.estimate(astronaut)[0].sh)
 
 

@@ -23,7 +23,6 @@ use serde::Serialize;
 
 use crate::common::{
     back_parser, normals_parser, region_parser, AlbedoBound, FoldsArg, HighlightsArg, RepairArg,
-    ShadowsArg,
 };
 
 /// Flags of `relight batch`.
@@ -115,9 +114,6 @@ pub struct Args {
     /// The face's normals, as for the relighting commands.
     #[arg(long, value_parser = normals_parser(), default_value = "mesh", value_name = "MODE")]
     pub normals: relight::NormalsMode,
-    /// The face's own shadows, as for the relighting commands.
-    #[arg(long, value_enum, default_value_t = ShadowsArg::Off, value_name = "MODE")]
-    pub shadows: ShadowsArg,
     /// No progress bar.
     #[arg(long, short = 'q')]
     pub quiet: bool,
@@ -470,7 +466,6 @@ pub fn execute(args: &Args, relighter: &Relighter, cancel: &AtomicBool) -> anyho
         albedo_bound: args.albedo_bound.0,
         highlights: args.highlights == HighlightsArg::Relight,
         folds: args.folds == FoldsArg::Bound,
-        shadows: args.shadows == ShadowsArg::On,
         ..RelightOptions::default()
     };
     let names = |v: &[PathBuf]| v.iter().map(|o| o.display().to_string()).collect();

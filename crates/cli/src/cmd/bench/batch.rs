@@ -13,7 +13,7 @@ use relight::{Relighter, RepairMode};
 use relight_bench::batch::{self, Corpus, Rates, Report, Round, Stages, WorkDir};
 
 use crate::cmd::batch as batch_cmd;
-use crate::common::{AlbedoBound, FoldsArg, HighlightsArg, RepairArg, ShadowsArg};
+use crate::common::{AlbedoBound, FoldsArg, HighlightsArg, RepairArg};
 
 /// Flags of `relight bench batch`.
 #[derive(clap::Args)]
@@ -169,7 +169,6 @@ fn batch_pass(
         highlights: HighlightsArg::Relight,
         folds: FoldsArg::Bound,
         normals: relight::NormalsMode::Mesh,
-        shadows: ShadowsArg::Off,
         quiet: true,
     };
     let summary = batch_cmd::execute(&bargs, relighter, &AtomicBool::new(false))?;

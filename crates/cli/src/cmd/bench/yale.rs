@@ -38,7 +38,8 @@ pub struct YaleArgs {
     /// The face's normals, as for the relighting commands (refined: each photo's own).
     #[arg(long, value_parser = normals_parser(), default_value = "mesh", value_name = "MODE")]
     pub normals: NormalsMode,
-    /// The face's own shadows in the ratio, as for the relighting commands.
+    /// An experiment: the face's own shadows in the ratio (`RelightOptions::shadows`; not yet
+    /// on the relighting commands, docs/notes/shape.md).
     #[arg(long, value_enum, default_value_t = ShadowsArg::Off, value_name = "MODE")]
     pub shadows: ShadowsArg,
 }
