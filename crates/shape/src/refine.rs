@@ -713,6 +713,16 @@ mod tests {
             .to_degrees()
     }
 
+    /// The most any normal moves under the default refinement, degrees.
+    fn largest_move(s: &Shading<'_>, sh: &ShRgb) -> f32 {
+        let r = refine_normals(s, sh, &RefineOptions::default()).unwrap();
+        s.normals
+            .iter()
+            .zip(&r.normals)
+            .map(|(&a, &b)| angle(a, b))
+            .fold(0.0f32, f32::max)
+    }
+
     /// A bump the mesh does not have (a cheekbone, the nose's bridge: a Gaussian 6 pixels high,
     /// σ 7 pixels, on a plane), rendered under a known light: the refined normals come closer
     /// to the true ones than the mesh's flat ones.
@@ -797,10 +807,7 @@ mod tests {
             weights: &weights,
             size: (w, h),
         };
-        let r = refine_normals(&s, &sh, &RefineOptions::default()).unwrap();
-        let worst = (0..w * h)
-            .map(|i| angle(n[i], r.normals[i]))
-            .fold(0.0f32, f32::max);
+        let worst = largest_move(&s, &sh);
         assert!(worst < 0.5, "moved {worst:.3}°");
     }
 
@@ -826,10 +833,7 @@ mod tests {
             weights: &weights,
             size: (w, h),
         };
-        let r = refine_normals(&s, &sh, &RefineOptions::default()).unwrap();
-        let worst = (0..w * h)
-            .map(|i| angle(n[i], r.normals[i]))
-            .fold(0.0f32, f32::max);
+        let worst = largest_move(&s, &sh);
         assert!(worst < 1.0, "moved {worst:.3}°");
     }
 
