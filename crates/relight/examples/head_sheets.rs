@@ -4,19 +4,21 @@
 //! commands run it (the default region, the whole head), in one row of whole photos.
 //!
 //! ```text
-//! cargo run --release -p relight --example head_sheets [SHARED_DIR [OUT_DIR [HEIGHT]]]
+//! cargo run --release -p relight --example head_sheets [SHARED_DIR [OUT_DIR [HEIGHT [NORMALS]]]]
 //! ```
 //! SHARED_DIR defaults to `../shared` (or `$RELIGHT_SHARED`), OUT_DIR to `relight-head-sheets` in
 //! the system's temporary folder (the committed sheets: `-- ../shared docs/img/head`), HEIGHT
-//! (each panel's height in the sheet, the photo scaled to it; 0 = full size) to 720. Writes
-//! `<photo>.jpg` per photo; docs/notes/head.md says what was seen in them.
+//! (each panel's height in the sheet, the photo scaled to it; 0 = full size) to 720, NORMALS
+//! (`--normals`: mesh or refined) to mesh (the refined sheets: `-- ../shared docs/img/shape 720
+//! refined`). Writes `<photo>.jpg` per photo; docs/notes/head.md and docs/notes/shape.md say what
+//! was seen in them.
 
 use std::error::Error;
 use std::path::{Path, PathBuf};
 
 use relight::{
-    relight_faces, target, AnalyzeOptions, BackMode, Intensity, LoadedPhoto, RelightJob,
-    RelightOptions, Relighter, Rotation,
+    relight_faces, target, AnalyzeOptions, BackMode, Intensity, LoadedPhoto, NormalsMode,
+    RelightJob, RelightOptions, Relighter, Rotation,
 };
 
 type Res<T> = Result<T, Box<dyn Error>>;
@@ -45,6 +47,10 @@ fn run() -> Res<()> {
         .map(PathBuf::from)
         .unwrap_or_else(|| std::env::temp_dir().join("relight-head-sheets"));
     let height: u32 = args.next().map(|h| h.parse()).transpose()?.unwrap_or(720);
+    let normals = match args.next() {
+        None => NormalsMode::Mesh,
+        Some(n) => NormalsMode::from_name(&n).ok_or(format!("normals {n:?}: mesh or refined"))?,
+    };
     std::fs::create_dir_all(&out)?;
     let relighter = Relighter::new();
     let hdrs = HDRS
@@ -57,6 +63,7 @@ fn run() -> Res<()> {
             &photo,
             &AnalyzeOptions {
                 back: BackMode::Dark,
+                normals,
                 ..AnalyzeOptions::default()
             },
         )?;
