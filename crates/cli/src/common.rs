@@ -109,31 +109,40 @@ impl std::str::FromStr for AlbedoBound {
     }
 }
 
-/// `--region`: the names of [`RelightRegion`], each with its one-line description.
+/// A flag's value: one of `all` by its name, each listed in `--help` with its one-line
+/// description (the library's mode enums: `ALL`, `name`, `describe`).
+fn named<T: Copy + Send + Sync + 'static, const N: usize>(
+    all: [T; N],
+    name: fn(T) -> &'static str,
+    describe: fn(T) -> &'static str,
+) -> impl clap::builder::TypedValueParser<Value = T> {
+    use clap::builder::{PossibleValue, PossibleValuesParser, TypedValueParser as _};
+    PossibleValuesParser::new(all.map(|v| PossibleValue::new(name(v)).help(describe(v)))).map(
+        move |s| {
+            all.into_iter()
+                .find(|&v| name(v) == s)
+                .expect("one of the possible values")
+        },
+    )
+}
+
+/// `--region`: the names of [`RelightRegion`].
 pub fn region_parser() -> impl clap::builder::TypedValueParser<Value = RelightRegion> {
-    use clap::builder::{PossibleValue, PossibleValuesParser, TypedValueParser as _};
-    PossibleValuesParser::new(
-        RelightRegion::ALL.map(|r| PossibleValue::new(r.name()).help(r.describe())),
+    named(
+        RelightRegion::ALL,
+        RelightRegion::name,
+        RelightRegion::describe,
     )
-    .map(|s| RelightRegion::from_name(&s).expect("one of the possible values"))
 }
 
-/// `--normals`: the names of [`NormalsMode`], each with its one-line description.
+/// `--normals`: the names of [`NormalsMode`].
 pub fn normals_parser() -> impl clap::builder::TypedValueParser<Value = NormalsMode> {
-    use clap::builder::{PossibleValue, PossibleValuesParser, TypedValueParser as _};
-    PossibleValuesParser::new(
-        NormalsMode::ALL.map(|m| PossibleValue::new(m.name()).help(m.describe())),
-    )
-    .map(|s| NormalsMode::from_name(&s).expect("one of the possible values"))
+    named(NormalsMode::ALL, NormalsMode::name, NormalsMode::describe)
 }
 
-/// `--back`: the names of [`BackMode`] (`BackMode::ALL`), each with its one-line description.
+/// `--back`: the names of [`BackMode`] (`BackMode::ALL`).
 pub fn back_parser() -> impl clap::builder::TypedValueParser<Value = BackMode> {
-    use clap::builder::{PossibleValue, PossibleValuesParser, TypedValueParser as _};
-    PossibleValuesParser::new(
-        BackMode::ALL.map(|b| PossibleValue::new(b.name()).help(b.describe())),
-    )
-    .map(|s| BackMode::from_name(&s).expect("one of the possible values"))
+    named(BackMode::ALL, BackMode::name, BackMode::describe)
 }
 
 /// `--highlights`.

@@ -631,13 +631,12 @@ fn estimate_geometry(
             weights: &estimate.weights,
             size: (maps.window.width as usize, maps.window.height as usize),
         };
-        let refined = relight_shape::refine_normals(
+        maps.normals = relight_shape::refine_normals(
             &shading,
             &estimate.sh,
             &relight_shape::RefineOptions::default(),
         )
         .map_err(|e| Error::Invalid(e.to_string()))?;
-        maps.normals = refined.normals;
         estimate = relight_envmap::estimate(&rgb, &maps.normals, &prior, opts)?;
     }
     Ok(FaceAnalysis {

@@ -18,5 +18,5 @@
 pub mod refine;
 pub mod shadow;
 
-pub use refine::{refine_normals, RefineError, RefineOptions, Refined, Shading};
+pub use refine::{refine_normals, RefineError, RefineOptions, Shading};
 pub use shadow::{occlusion, Occlusion, ShadowError, ShadowOptions};

@@ -101,19 +101,6 @@ pub struct Shading<'a> {
     pub size: (usize, usize),
 }
 
-/// The refined normals and what the refinement did.
-#[derive(Clone, Debug)]
-pub struct Refined {
-    /// Unit normals over the window (the mesh's where it has no surface or no slope to move).
-    pub normals: Vec<[f32; 3]>,
-    /// The height correction on the grid (pixels toward the viewer), row-major.
-    pub height: Vec<f32>,
-    /// The grid's columns and rows, and the cell's side in pixels.
-    pub grid: (usize, usize, usize),
-    /// Cells with a data term.
-    pub cells_with_data: usize,
-}
-
 /// A cell's data: mean colour, mean normal, summed weight.
 #[derive(Clone, Copy, Default)]
 struct Cell {
@@ -259,20 +246,9 @@ struct System {
 }
 
 impl System {
-    /// Forward differences at cell `c` (0 past the grid's edge or off the surface).
+    /// Forward differences at cell `c` ([`grad_fwd`]).
     fn grad(&self, u: &[f32], c: usize) -> [f32; 2] {
-        let (x, y) = (c % self.cols, c / self.cols);
-        let dx = if x + 1 < self.cols && self.surface[c + 1] {
-            u[c + 1] - u[c]
-        } else {
-            0.0
-        };
-        let dy = if y + 1 < self.rows && self.surface[c + self.cols] {
-            u[c + self.cols] - u[c]
-        } else {
-            0.0
-        };
-        [dx, dy]
+        grad_fwd(u, &self.surface, self.cols, self.rows, c)
     }
 
     /// The 5-point Laplacian over the surface's cells into `out` (0 off the surface).
@@ -477,8 +453,8 @@ fn moved(n: [f32; 3], dgx: f32, dgy: f32, min_cos: f32) -> [f32; 3] {
     std::array::from_fn(|k| min_cos * n[k] + sin * t[k] / tl)
 }
 
-/// Refines the mesh's normals over a window from its shading under `sh` (the face's estimated
-/// radiance environment map, eq. 16).
+/// The mesh's normals over a window refined from its shading under `sh` (the face's estimated
+/// radiance environment map, eq. 16), unit length, `w · h` of them.
 ///
 /// # Errors
 /// [`RefineError`] for buffers of the wrong size or options out of range.
@@ -486,7 +462,7 @@ pub fn refine_normals(
     s: &Shading<'_>,
     sh: &ShRgb,
     opts: &RefineOptions,
-) -> Result<Refined, RefineError> {
+) -> Result<Vec<[f32; 3]>, RefineError> {
     let (w, h) = s.size;
     let expected = w * h;
     for (what, got) in [
@@ -533,7 +509,6 @@ pub fn refine_normals(
     // Heights are in pixels; a forward difference over a cell is Δu / stride of slope.
     let per_cell = 1.0 / stride as f32;
     let mut u = vec![0.0f32; cols * rows];
-    let mut cells_with_data = 0;
     for _ in 0..opts.passes {
         // The cells' normals under the current correction.
         let normals: Vec<[f32; 3]> = (0..cols * rows)
@@ -579,12 +554,10 @@ pub fn refine_normals(
         let albedo = weighted_blur(&implied, &usable, cols, rows, radius);
         let mut a = vec![[[0.0f32; 2]; 3]; cols * rows];
         let mut r = vec![[0.0f32; 3]; cols * rows];
-        cells_with_data = 0;
         for c in 0..cols * rows {
             if usable[c] <= 0.0 || albedo[c].iter().any(|&v| v <= 0.0) {
                 continue;
             }
-            cells_with_data += 1;
             let n = normals[c];
             let (e, de) = shaded[c];
             let gl = (1.0 + (n[0] / n[2]).powi(2) + (n[1] / n[2]).powi(2)).sqrt();
@@ -632,12 +605,7 @@ pub fn refine_normals(
             })
         })
         .collect();
-    Ok(Refined {
-        normals: out,
-        height: u,
-        grid: (cols, rows, stride),
-        cells_with_data,
-    })
+    Ok(out)
 }
 
 /// Forward differences of `u` at cell `c` (0 past the edge or off the surface).
@@ -718,7 +686,7 @@ mod tests {
         let r = refine_normals(s, sh, &RefineOptions::default()).unwrap();
         s.normals
             .iter()
-            .zip(&r.normals)
+            .zip(&r)
             .map(|(&a, &b)| angle(a, b))
             .fold(0.0f32, f32::max)
     }
@@ -776,7 +744,7 @@ mod tests {
         let after = median(
             (0..w * h)
                 .filter(|&i| bump(i))
-                .map(|i| angle(r.normals[i], truth[i]))
+                .map(|i| angle(r[i], truth[i]))
                 .collect(),
         );
         assert!(

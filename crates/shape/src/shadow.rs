@@ -70,8 +70,6 @@ pub enum ShadowError {
 /// The hidden part `O_i` of every pixel's transfer vector over a window, kept on a coarse grid.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Occlusion {
-    width: usize,
-    height: usize,
     stride: usize,
     cols: usize,
     rows: usize,
@@ -95,11 +93,6 @@ impl Occlusion {
             let bottom = d[i] + tx * (e[i] - d[i]);
             top + ty * (bottom - top)
         })
-    }
-
-    /// The window's size in pixels.
-    pub fn size(&self) -> (usize, usize) {
-        (self.width, self.height)
     }
 
     /// Whether no cell hides any direction (the transfer is then the smooth model's everywhere).
@@ -299,8 +292,6 @@ pub fn occlusion(
             }
         });
     Ok(Occlusion {
-        width: w,
-        height: h,
         stride,
         cols,
         rows,
