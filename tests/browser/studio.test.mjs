@@ -1179,6 +1179,46 @@ async function main() {
       studioLog.sphereDrag = r;
     }
 
+    // ---- the lit ball is E′ on the sphere: every pixel as the plain formula paints it ----
+    {
+      const r = await page.evaluate(() => {
+        window.studio.read(); // draws a frame: the ball shows the current light
+        const c = document.getElementById('sphere');
+        const d = c.getContext('2d').getImageData(0, 0, c.width, c.height).data;
+        const sh = window.studio.finalSh();
+        const back = document.getElementById('viewback').checked;
+        // The light handles' rings, left out (a ring is 6 px around its light's point).
+        const rings = window.studio.state.lights.map((l) => {
+          const n = SH.normalize(l.dir);
+          return [(((back ? -n[0] : n[0]) + 1) / 2) * c.width, ((1 - n[1]) / 2) * c.width];
+        });
+        const want = new Uint8ClampedArray(3);
+        let max = 0, n = 0, where = '';
+        for (let y = 0; y < c.height; y++) {
+          for (let x = 0; x < c.width; x++) {
+            if (rings.some(([rx, ry]) => Math.hypot(x + 0.5 - rx, y + 0.5 - ry) < 10)) continue;
+            const u = ((x + 0.5) / c.width) * 2 - 1, v = 1 - ((y + 0.5) / c.height) * 2, r2 = u * u + v * v;
+            if (r2 > 1) {
+              want.fill(0);
+            } else {
+              const z = Math.sqrt(1 - r2);
+              const e = SH.evalSh(sh, back ? [-u, v, -z] : [u, v, z]);
+              for (let k = 0; k < 3; k++) want[k] = 255 * SH.linearToSrgb(e[k]);
+            }
+            const o = (y * c.width + x) * 4;
+            for (let k = 0; k < 3; k++) {
+              const diff = Math.abs(d[o + k] - want[k]);
+              if (diff > max) { max = diff; where = `x ${x}, y ${y}: ${d[o + k]} vs ${want[k]}`; }
+            }
+            n++;
+          }
+        }
+        return { max, n, where, lights: rings.length };
+      });
+      check('the lit ball shows E′ on the sphere: every pixel as evaluating the map and encoding it to sRGB gives',
+        r.n > 20000 && r.max === 0, `${r.n} pixels (${r.lights} light ring(s) left out): max diff ${r.max} (${r.where || '-'})`);
+    }
+
     // ---- a light placed and dragged on the photo itself ----
     await lightOnPhoto(page, { info, bbox, halves });
 
