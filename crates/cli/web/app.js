@@ -856,10 +856,12 @@ const fresh = (base) => ({ base: SH.clone(base), yaw: 0, pitch: 0, lights: [], a
       undo.push(...(kept.undo || []).map(old));
       redo.push(...(kept.redo || []).map(old));
     }
-    drawPresetThumbs();
+    // After a quick analysis the presets' thumbnails come after the first frame.
+    if (info.complete !== false) drawPresetThumbs();
     drawNow();
     preview.finish();
     const ms = performance.now() - t0;
+    if (info.complete === false) requestAnimationFrame(() => drawPresetThumbs());
     $('hint').textContent = `${info.width}×${info.height}, preview ${info.preview.width}×${info.preview.height}`;
     studio.photo = info;
     if (!keepEdits || info.complete === false) {

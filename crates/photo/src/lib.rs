@@ -77,5 +77,6 @@ pub use image::metadata::Orientation;
 pub use image::{DynamicImage, ImageFormat};
 pub use limits::Limits;
 pub use transfer::{
-    encode_linear, srgb_decode, srgb_encode, Encoder8, LinearImage, Transfer, PARALLEL_PIXELS,
+    encode_linear, srgb_decode, srgb_encode, Encoder8, LinearImage, ToLinear, Transfer,
+    PARALLEL_PIXELS,
 };

@@ -204,23 +204,21 @@ fn map_chunks<I: Sync, O: Send>(
 }
 
 /// Decodes interleaved samples with `ch` channels (colour first, alpha last, ignored) through `lut`.
-fn linear_from_samples<T: Copy + Into<usize> + Sync>(
+fn samples_to_linear<T: Copy + Into<usize>>(
     samples: &[T],
     ch: usize,
     grey: bool,
     lut: &[f32],
     out: &mut [[f32; 3]],
 ) {
-    map_chunks(samples, ch, out, 1, |s, o| {
-        for (px, dst) in s.chunks_exact(ch).zip(o.iter_mut()) {
-            *dst = if grey {
-                let v = lut[px[0].into()];
-                [v, v, v]
-            } else {
-                [lut[px[0].into()], lut[px[1].into()], lut[px[2].into()]]
-            };
-        }
-    });
+    for (px, dst) in samples.chunks_exact(ch).zip(out.iter_mut()) {
+        *dst = if grey {
+            let v = lut[px[0].into()];
+            [v, v, v]
+        } else {
+            [lut[px[0].into()], lut[px[1].into()], lut[px[2].into()]]
+        };
+    }
 }
 
 /// Linear → 8-bit code, exactly `round(from_linear(l) · 255)` (clamped), without a `powf`.
@@ -285,6 +283,98 @@ fn encode16(t: Transfer, l: f32) -> u16 {
     (v * 65535.0).round() as u16
 }
 
+/// The photo's stored samples → linear light, any span of pixels at a time: for those pixels
+/// what [`Photo::to_linear`] computes, bit for bit (it is the same code), without converting
+/// the rest of the photo. Made for one photo's sample layout and one transfer; its table is
+/// built once.
+pub struct ToLinear {
+    transfer: Transfer,
+    layout: Layout,
+    ch: usize,
+    /// The 8- or 16-bit table; empty for float samples.
+    lut: std::borrow::Cow<'static, [f32]>,
+}
+
+impl ToLinear {
+    /// The converter of `photo`'s samples through `transfer`.
+    pub fn new(photo: &Photo, transfer: Transfer) -> ToLinear {
+        let layout = photo.layout();
+        let lut = match layout.depth {
+            BitDepth::U8 => std::borrow::Cow::Owned(transfer.lut8().to_vec()),
+            BitDepth::U16 => transfer.lut16(),
+            BitDepth::F32 => std::borrow::Cow::Borrowed(&[][..]),
+        };
+        ToLinear {
+            transfer,
+            layout,
+            ch: usize::from(photo.image.color().channel_count()),
+            lut,
+        }
+    }
+
+    /// Pixels `start .. start + out.len()` of `photo` (row-major; a span may cross rows) into
+    /// `out`, on the calling thread.
+    ///
+    /// # Panics
+    /// When `photo` is not laid out as the photo the converter was made for, or the span
+    /// reaches past its last pixel.
+    pub fn convert(&self, photo: &Photo, start: usize, out: &mut [[f32; 3]]) {
+        assert!(
+            photo.layout() == self.layout,
+            "ToLinear used on a photo of another layout"
+        );
+        let (ch, grey) = (self.ch, self.layout.grey);
+        let span = start * ch..(start + out.len()) * ch;
+        match self.layout.depth {
+            BitDepth::U8 => {
+                let samples = &photo.image.as_bytes()[span];
+                let lut: &[f32; 256] = self.lut[..].try_into().expect("the 8-bit table");
+                if ch == 3 && !grey {
+                    // The common case (an RGB photo), the table indexed by the byte itself: no
+                    // bounds checks.
+                    for (px, dst) in samples.chunks_exact(3).zip(out.iter_mut()) {
+                        *dst = [
+                            lut[usize::from(px[0])],
+                            lut[usize::from(px[1])],
+                            lut[usize::from(px[2])],
+                        ];
+                    }
+                } else {
+                    samples_to_linear(samples, ch, grey, lut, out);
+                }
+            }
+            BitDepth::U16 => {
+                let samples: &[u16] = match &photo.image {
+                    DynamicImage::ImageLuma16(b) => b.as_raw(),
+                    DynamicImage::ImageLumaA16(b) => b.as_raw(),
+                    DynamicImage::ImageRgb16(b) => b.as_raw(),
+                    DynamicImage::ImageRgba16(b) => b.as_raw(),
+                    _ => unreachable!("layout says 16-bit"),
+                };
+                samples_to_linear(&samples[span], ch, grey, &self.lut, out);
+            }
+            BitDepth::F32 => {
+                let samples: &[f32] = match &photo.image {
+                    DynamicImage::ImageRgb32F(b) => b.as_raw(),
+                    DynamicImage::ImageRgba32F(b) => b.as_raw(),
+                    _ => unreachable!("layout says float"),
+                };
+                for (px, dst) in samples[span].chunks_exact(ch).zip(out.iter_mut()) {
+                    *dst = std::array::from_fn(|c| {
+                        let v = self.transfer.to_linear(px[c]);
+                        // Non-finite samples (NaN/inf in an EXR) would poison every sum downstream.
+                        if v.is_finite() {
+                            v
+                        } else {
+                            0.0
+                        }
+                    });
+                }
+            }
+        }
+    }
+}
+
 impl Photo {
     /// The photo as linear RGB through `transfer` (see [`Transfer::default_for`]).
     pub fn to_linear(&self, transfer: Transfer) -> LinearImage {
@@ -308,47 +398,45 @@ impl Photo {
         } else {
             linear.data.resize(n, [0.0; 3]);
         }
+        let conv = ToLinear::new(self, transfer);
         let out = &mut linear.data[..];
-        let layout = self.layout();
-        let grey = layout.grey;
-        let ch = usize::from(self.image.color().channel_count());
-        match layout.depth {
-            BitDepth::U8 => {
-                let lut = transfer.lut8();
-                linear_from_samples(self.image.as_bytes(), ch, grey, &lut, out);
-            }
-            BitDepth::U16 => {
-                let lut = transfer.lut16();
-                let samples: &[u16] = match &self.image {
-                    DynamicImage::ImageLuma16(b) => b.as_raw(),
-                    DynamicImage::ImageLumaA16(b) => b.as_raw(),
-                    DynamicImage::ImageRgb16(b) => b.as_raw(),
-                    DynamicImage::ImageRgba16(b) => b.as_raw(),
-                    _ => unreachable!("layout says 16-bit"),
-                };
-                linear_from_samples(samples, ch, grey, &lut, out);
-            }
-            BitDepth::F32 => {
-                let samples: &[f32] = match &self.image {
-                    DynamicImage::ImageRgb32F(b) => b.as_raw(),
-                    DynamicImage::ImageRgba32F(b) => b.as_raw(),
-                    _ => unreachable!("layout says float"),
-                };
-                map_chunks(samples, ch, out, 1, |s, o| {
-                    for (px, dst) in s.chunks_exact(ch).zip(o.iter_mut()) {
-                        *dst = std::array::from_fn(|c| {
-                            let v = transfer.to_linear(px[c]);
-                            // Non-finite samples (NaN/inf in an EXR) would poison every sum downstream.
-                            if v.is_finite() {
-                                v
-                            } else {
-                                0.0
-                            }
-                        });
-                    }
-                });
-            }
+        if n > PARALLEL_PIXELS {
+            out.par_chunks_mut(CHUNK)
+                .enumerate()
+                .for_each(|(i, o)| conv.convert(self, i * CHUNK, o));
+        } else {
+            conv.convert(self, 0, out);
         }
+    }
+
+    /// The photo as linear RGB over the rectangles `rects` only (`[x, y, width, height]`, clipped
+    /// to the photo): those pixels are [`Photo::to_linear`]'s, bit for bit, every other pixel is 0.
+    /// For a first look at a large photo that reads a few windows of it (a face's estimate):
+    /// the rest of the buffer is the OS's zero pages, never written, so it costs neither the
+    /// conversion nor its page faults.
+    pub fn to_linear_within(&self, transfer: Transfer, rects: &[[u32; 4]]) -> LinearImage {
+        let (w, h) = (self.width(), self.height());
+        let mut linear = LinearImage {
+            width: w,
+            height: h,
+            data: vec![[0.0; 3]; w as usize * h as usize],
+        };
+        let conv = ToLinear::new(self, transfer);
+        for &[x, y, rw, rh] in rects {
+            let (x0, y0) = (x.min(w) as usize, y.min(h) as usize);
+            let x1 = (x0 + rw as usize).min(w as usize);
+            let y1 = (y0 + rh as usize).min(h as usize);
+            if x1 == x0 || y1 == y0 {
+                continue;
+            }
+            let rows = &mut linear.data[y0 * w as usize..y1 * w as usize];
+            rows.par_chunks_mut(w as usize)
+                .enumerate()
+                .for_each(|(r, row)| {
+                    conv.convert(self, (y0 + r) * w as usize + x0, &mut row[x0..x1]);
+                });
+        }
+        linear
     }
 
     /// The alpha channel as 0..1 values, row-major, if the photo has one.
@@ -667,5 +755,63 @@ mod tests {
         }
         assert_eq!(Encoder8::new(Transfer::Srgb).encode(f32::NAN), 0);
         assert_eq!(Encoder8::new(Transfer::Srgb).encode(f32::INFINITY), 255);
+    }
+
+    fn photos() -> Vec<Photo> {
+        let (w, h) = (300u32, 257u32);
+        let v = |x: u32, y: u32, c: u32| (x * 7 + y * 13 + c * 71) % 256;
+        let rgb8 =
+            image::RgbImage::from_fn(w, h, |x, y| image::Rgb([0, 1, 2].map(|c| v(x, y, c) as u8)));
+        let grey16 = image::ImageBuffer::<LumaA<u16>, Vec<u16>>::from_fn(w, h, |x, y| {
+            LumaA([(v(x, y, 0) * 257 + x) as u16, 9])
+        });
+        let float = Rgb32FImage::from_fn(w, h, |x, y| {
+            Rgb([0, 1, 2].map(|c| v(x, y, c) as f32 / 200.0))
+        });
+        [
+            DynamicImage::ImageRgb8(rgb8),
+            DynamicImage::ImageLumaA16(grey16),
+            DynamicImage::ImageRgb32F(float),
+        ]
+        .into_iter()
+        .map(|i| Photo::from_image(i, "test", &crate::Limits::default()).unwrap())
+        .collect()
+    }
+
+    /// Converted over windows, a photo has the whole conversion's pixels there and 0 elsewhere;
+    /// any span converted alone is the same pixels.
+    #[test]
+    fn windows_and_spans_are_the_whole_conversion() {
+        for photo in photos() {
+            for t in [Transfer::Srgb, Transfer::Gamma(1.8), Transfer::Linear] {
+                let whole = photo.to_linear(t);
+                let rects = [[10, 20, 50, 40], [280, 250, 100, 100], [40, 30, 5, 100]];
+                let within = photo.to_linear_within(t, &rects);
+                assert_eq!((within.width, within.height), (whole.width, whole.height));
+                let inside = |x: u32, y: u32| {
+                    rects
+                        .iter()
+                        .any(|&[rx, ry, rw, rh]| x >= rx && x < rx + rw && y >= ry && y < ry + rh)
+                };
+                let mut seen = 0;
+                for y in 0..whole.height {
+                    for x in 0..whole.width {
+                        let i = (y * whole.width + x) as usize;
+                        if inside(x, y) {
+                            assert_eq!(within.data[i], whole.data[i], "{x},{y} {t:?}");
+                            seen += 1;
+                        } else {
+                            assert_eq!(within.data[i], [0.0; 3], "{x},{y} {t:?}");
+                        }
+                    }
+                }
+                assert!(seen > 2000);
+                let conv = ToLinear::new(&photo, t);
+                let mut span = vec![[0.0; 3]; 777];
+                conv.convert(&photo, 1234, &mut span);
+                assert_eq!(&span[..], &whole.data[1234..1234 + 777]);
+                assert!(whole.data.iter().any(|p| p[0] > 0.1));
+            }
+        }
     }
 }

@@ -12,7 +12,7 @@ use relight_head::matte::composite::foreground_weight;
 use relight_head::matte::{MatteError, Matting};
 use relight_head::{head_geometry, matte_windows, Extent, GeometryOptions, HeadMaps};
 
-use crate::{Error, LinearImage, LoadedPhoto, Photo, Result, Transfer};
+use crate::{Error, LinearImage, LoadedPhoto, PartialPhoto, Photo, Result, Transfer};
 
 /// Loads the face models once and analyzes photos. Cheap to create: the models are loaded on the
 /// first photo that needs detection (a landmark file needs none). Shareable across threads.
@@ -382,6 +382,38 @@ impl Relighter {
         Ok((loaded, faces))
     }
 
+    /// A first look at a photo, for showing a large one at once: its faces found and each
+    /// estimated (eq. 16) as [`Relighter::load_and_analyze`] does — the same faces, maps and
+    /// estimates, bit for bit — with the photo converted to linear light only over the faces'
+    /// windows, which is all the estimate reads. The maps are the face's own whatever
+    /// `opts.region` says; [`PartialPhoto::to_loaded`] and [`Relighter::add_region_maps`] give
+    /// the rest when it is needed.
+    pub fn first_look(
+        &self,
+        photo: Photo,
+        transfer: Option<Transfer>,
+        opts: &AnalyzeOptions,
+    ) -> Result<(PartialPhoto, Vec<FaceAnalysis>)> {
+        let transfer = transfer.unwrap_or_else(|| Transfer::default_for(&photo));
+        let found = self.faces_in(&photo, opts.landmarks.as_ref())?;
+        let (count, geo) = geometry_of(&photo, found, opts.face)?;
+        let windows: Vec<[u32; 4]> = geo
+            .iter()
+            .map(|(_, g)| {
+                let w = g.maps.window;
+                [w.x0, w.y0, w.width, w.height]
+            })
+            .collect();
+        let linear = photo.to_linear_within(transfer, &windows);
+        let loaded = LoadedPhoto {
+            photo,
+            transfer,
+            linear,
+        };
+        let faces = estimate_all(&loaded, count, geo, opts)?;
+        Ok((PartialPhoto::from_windowed(loaded), faces))
+    }
+
     /// How many faces the photo has, and the selected ones with their rasterized maps, in the
     /// photo's numbering.
     /// `Err(NoFace)` when there is none, `Err(NoSuchFace)` when `select` asks for a missing one.
@@ -391,42 +423,7 @@ impl Relighter {
         landmarks: Option<&LandmarkInput>,
         select: FaceSelect,
     ) -> Result<(usize, Vec<(usize, Geometry)>)> {
-        self.geometry_of(photo, self.faces(photo, landmarks)?, select)
-    }
-
-    /// [`Relighter::geometry`] of faces already found.
-    fn geometry_of(
-        &self,
-        photo: &LoadedPhoto,
-        faces: Vec<Face>,
-        select: FaceSelect,
-    ) -> Result<(usize, Vec<(usize, Geometry)>)> {
-        if faces.is_empty() {
-            return Err(Error::NoFace(photo.name()));
-        }
-        let count = faces.len();
-        let chosen: Vec<(usize, Face)> = match select {
-            FaceSelect::All => faces.into_iter().enumerate().collect(),
-            FaceSelect::Index(i) if i < count => {
-                vec![(i, faces.into_iter().nth(i).expect("checked"))]
-            }
-            FaceSelect::Index(index) => {
-                return Err(Error::NoSuchFace {
-                    name: photo.name(),
-                    index,
-                    count,
-                })
-            }
-        };
-        let (w, h) = (photo.photo.width(), photo.photo.height());
-        let geo = chosen
-            .into_iter()
-            .map(|(i, face)| {
-                let maps = crate::io::rasterize(&face, w, h);
-                (i, Geometry { face, maps })
-            })
-            .collect();
-        Ok((count, geo))
+        geometry_of(&photo.photo, self.faces(photo, landmarks)?, select)
     }
 
     /// Finds (or reads) the selected faces and estimates each one's radiance environment map.
@@ -441,20 +438,8 @@ impl Relighter {
         faces: Vec<Face>,
         opts: &AnalyzeOptions,
     ) -> Result<Vec<FaceAnalysis>> {
-        let (found, geo) = self.geometry_of(photo, faces, opts.face)?;
-        let eopts = EstimateOptions {
-            back: opts.back,
-            ..EstimateOptions::default()
-        };
-        let mut faces: Vec<FaceAnalysis> = geo
-            .into_iter()
-            .map(|(index, g)| {
-                let mut a = estimate_geometry(photo, g, &eopts, opts.normals)?;
-                a.index = index;
-                a.faces_found = found;
-                Ok(a)
-            })
-            .collect::<Result<_>>()?;
+        let (found, geo) = geometry_of(&photo.photo, faces, opts.face)?;
+        let mut faces = estimate_all(photo, found, geo, opts)?;
         if opts.region != RelightRegion::Face {
             self.add_region_maps(photo, opts.region, &mut faces)?;
         }
@@ -609,6 +594,63 @@ pub fn estimate_face_with(
     normals: NormalsMode,
 ) -> Result<FaceAnalysis> {
     estimate_geometry(photo, geometry.clone(), opts, normals)
+}
+
+/// How many faces the photo has, and the selected ones of `faces` with their rasterized maps,
+/// in the photo's numbering ([`Relighter::geometry`]).
+fn geometry_of(
+    photo: &Photo,
+    faces: Vec<Face>,
+    select: FaceSelect,
+) -> Result<(usize, Vec<(usize, Geometry)>)> {
+    if faces.is_empty() {
+        return Err(Error::NoFace(photo.name()));
+    }
+    let count = faces.len();
+    let chosen: Vec<(usize, Face)> = match select {
+        FaceSelect::All => faces.into_iter().enumerate().collect(),
+        FaceSelect::Index(i) if i < count => {
+            vec![(i, faces.into_iter().nth(i).expect("checked"))]
+        }
+        FaceSelect::Index(index) => {
+            return Err(Error::NoSuchFace {
+                name: photo.name(),
+                index,
+                count,
+            })
+        }
+    };
+    let (w, h) = (photo.width(), photo.height());
+    let geo = chosen
+        .into_iter()
+        .map(|(i, face)| {
+            let maps = crate::io::rasterize(&face, w, h);
+            (i, Geometry { face, maps })
+        })
+        .collect();
+    Ok((count, geo))
+}
+
+/// Eq. 16 for each face of `geo` (of `found` in the photo), with `opts`' back assumption and
+/// normals.
+fn estimate_all(
+    photo: &LoadedPhoto,
+    found: usize,
+    geo: Vec<(usize, Geometry)>,
+    opts: &AnalyzeOptions,
+) -> Result<Vec<FaceAnalysis>> {
+    let eopts = EstimateOptions {
+        back: opts.back,
+        ..EstimateOptions::default()
+    };
+    geo.into_iter()
+        .map(|(index, g)| {
+            let mut a = estimate_geometry(photo, g, &eopts, opts.normals)?;
+            a.index = index;
+            a.faces_found = found;
+            Ok(a)
+        })
+        .collect()
 }
 
 /// [`estimate_face`] keeping `geometry`'s maps (a 12-megapixel photo's face has tens of

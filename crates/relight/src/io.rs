@@ -7,7 +7,7 @@ use std::io::Write as _;
 use std::path::Path;
 
 use relight_face::{Face, FaceMaps};
-use relight_photo::{BitDepth, Limits, LinearImage, Photo, SaveOptions, Transfer};
+use relight_photo::{BitDepth, Limits, LinearImage, Photo, SaveOptions, ToLinear, Transfer};
 
 use crate::{Error, LandmarkInput, Relit, Result};
 
@@ -72,6 +72,62 @@ impl LoadedPhoto {
         Ok(self
             .photo
             .image_from_linear_in(&relit.image, self.transfer, &rects)?)
+    }
+}
+
+/// A decoded photo converted to linear light over its faces' windows only: what a first look at
+/// a large photo needs ([`crate::Relighter::first_look`]: the faces and their estimates), without
+/// waiting for the conversion of every pixel (150 MB of floats at 12 MP).
+/// [`PartialPhoto::to_loaded`] converts it whole; [`PartialPhoto::linear_span`] converts any
+/// pixels on demand (a preview), with the values [`LoadedPhoto::linear`] has.
+pub struct PartialPhoto {
+    photo: Photo,
+    transfer: Transfer,
+    /// `LoadedPhoto::linear`'s pixels inside the faces' windows, 0 elsewhere.
+    linear: LinearImage,
+    conv: ToLinear,
+}
+
+impl PartialPhoto {
+    /// `loaded`, whose linear pixels are valid inside the faces' windows only.
+    pub(crate) fn from_windowed(loaded: LoadedPhoto) -> PartialPhoto {
+        PartialPhoto {
+            conv: ToLinear::new(&loaded.photo, loaded.transfer),
+            photo: loaded.photo,
+            transfer: loaded.transfer,
+            linear: loaded.linear,
+        }
+    }
+
+    /// The photo as decoded.
+    pub fn photo(&self) -> &Photo {
+        &self.photo
+    }
+
+    /// How its values are turned into linear intensity.
+    pub fn transfer(&self) -> Transfer {
+        self.transfer
+    }
+
+    /// The linear pixels converted so far: [`LoadedPhoto::linear`]'s inside the windows of the
+    /// faces analysed with it (`FaceAnalysis::maps.window`), 0 everywhere else.
+    pub fn linear_within(&self) -> &LinearImage {
+        &self.linear
+    }
+
+    /// Pixels `start .. start + out.len()` (row-major) in linear light, converted from the
+    /// photo now: [`LoadedPhoto::linear`]'s values, bit for bit.
+    ///
+    /// # Panics
+    /// When the span reaches past the photo's last pixel.
+    pub fn linear_span(&self, start: usize, out: &mut [[f32; 3]]) {
+        self.conv.convert(&self.photo, start, out);
+    }
+
+    /// The photo converted whole (a copy of the decoded photo), as [`LoadedPhoto::from_photo`]
+    /// gives it.
+    pub fn to_loaded(&self) -> LoadedPhoto {
+        LoadedPhoto::from_photo(self.photo.clone(), Some(self.transfer))
     }
 }
 

@@ -109,7 +109,9 @@ pub use analyze::{
 };
 pub use error::{error_line, one_line, Error, Result};
 pub use geometry_files::{geometry_files, GeometryFiles};
-pub use io::{check_output, save_image, save_like, save_png, save_text, Encoded, LoadedPhoto};
+pub use io::{
+    check_output, save_image, save_like, save_png, save_text, Encoded, LoadedPhoto, PartialPhoto,
+};
 pub use render::{
     albedo_bounded, fold_guide, highlight_amounts, relight_faces, relight_faces_into, RelightJob,
     RelightOptions, Relit, RelitFace,

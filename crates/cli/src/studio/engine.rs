@@ -85,15 +85,22 @@ impl FaceMapsOf for Vec<FaceMaps> {
     }
 }
 
-/// Linear RGB pixels, row-major, held by whoever owns them.
+/// Linear RGB pixels, row-major, held by whoever owns them: converted already, or converted
+/// from the photo when asked (a quick analysis's photo, [`AnalyzeOptions::quick`]).
 pub trait Pixels: Send + Sync {
-    /// The pixels.
-    fn pixels(&self) -> &[[f32; 3]];
+    /// Pixels `start .. start + len`: borrowed when they are held converted, else converted
+    /// into `scratch`.
+    fn span<'a>(
+        &'a self,
+        start: usize,
+        len: usize,
+        scratch: &'a mut Vec<[f32; 3]>,
+    ) -> &'a [[f32; 3]];
 }
 
 impl Pixels for Vec<[f32; 3]> {
-    fn pixels(&self) -> &[[f32; 3]] {
-        self
+    fn span<'a>(&'a self, start: usize, len: usize, _: &'a mut Vec<[f32; 3]>) -> &'a [[f32; 3]] {
+        &self[start..start + len]
     }
 }
 

@@ -4,13 +4,13 @@
 //! HDR targets and copied light are `relight::target::applied` / `transferred`, as in
 //! `relight apply` and `relight transfer`.
 
-use std::sync::Arc;
+use std::sync::{Arc, OnceLock};
 
 use rayon::prelude::*;
 
 use relight::{
-    target, FaceAnalysis, Intensity, Keep, Limits, LoadedPhoto, NormalsMode, RelightJob,
-    RelightOptions, RelightRegion, Relighter, ShRgb,
+    target, FaceAnalysis, Intensity, Keep, Limits, LoadedPhoto, NormalsMode, PartialPhoto,
+    RelightJob, RelightOptions, RelightRegion, Relighter, ShRgb,
 };
 
 use super::engine::{
@@ -40,13 +40,63 @@ impl LibraryEngine {
 
 /// What the export needs again: the decoded photo and the library's face analyses.
 struct Kept {
-    photo: Arc<LoadedPhoto>,
+    /// The photo converted whole to linear light: at once for a complete analysis; for a quick
+    /// one when first needed (the region's maps, an export), from `partial`.
+    loaded: OnceLock<Arc<LoadedPhoto>>,
+    /// A quick analysis's photo, converted over the faces' windows only
+    /// ([`Relighter::first_look`]).
+    partial: Option<PartialPhoto>,
     faces: Vec<FaceAnalysis>,
 }
 
+impl Kept {
+    fn complete(photo: Arc<LoadedPhoto>, faces: Vec<FaceAnalysis>) -> Kept {
+        Kept {
+            loaded: OnceLock::from(photo),
+            partial: None,
+            faces,
+        }
+    }
+
+    /// The photo converted whole (for a quick analysis: converted now, once).
+    fn photo(&self) -> &Arc<LoadedPhoto> {
+        self.loaded.get_or_init(|| {
+            let partial = self.partial.as_ref();
+            Arc::new(
+                partial
+                    .expect("a kept photo is loaded or partial")
+                    .to_loaded(),
+            )
+        })
+    }
+
+    /// The linear pixels the faces' own windows need: the whole photo's, or a quick
+    /// analysis's over those windows.
+    fn face_linear(&self) -> &relight::LinearImage {
+        match (self.loaded.get(), &self.partial) {
+            (Some(l), _) => &l.linear,
+            (None, Some(p)) => p.linear_within(),
+            (None, None) => unreachable!("a kept photo is loaded or partial"),
+        }
+    }
+}
+
 impl Pixels for Kept {
-    fn pixels(&self) -> &[[f32; 3]] {
-        &self.photo.linear.data
+    fn span<'a>(
+        &'a self,
+        start: usize,
+        len: usize,
+        scratch: &'a mut Vec<[f32; 3]>,
+    ) -> &'a [[f32; 3]] {
+        match (self.loaded.get(), &self.partial) {
+            (Some(l), _) => &l.linear.data[start..start + len],
+            (None, Some(p)) => {
+                scratch.resize(len, [0.0; 3]);
+                p.linear_span(start, scratch);
+                scratch
+            }
+            (None, None) => unreachable!("a kept photo is loaded or partial"),
+        }
     }
 }
 
@@ -114,6 +164,19 @@ fn analyze_bytes(
         .map_err(map_err)
 }
 
+/// Decodes an upload and takes a first look at it: the faces and their estimates, the photo
+/// converted to linear light over the faces' windows only ([`Relighter::first_look`]).
+fn first_look_at(
+    r: &Relighter,
+    bytes: &[u8],
+    o: &AnalyzeOptions,
+    normals: NormalsMode,
+) -> Result<(PartialPhoto, Vec<FaceAnalysis>), StudioError> {
+    let photo = relight::decode(bytes, &limits(o)).map_err(|e| map_err(e.into()))?;
+    r.first_look(photo, None, &relight_options(o, normals))
+        .map_err(map_err)
+}
+
 fn relight_options(o: &AnalyzeOptions, normals: NormalsMode) -> relight::AnalyzeOptions {
     relight::AnalyzeOptions {
         normals,
@@ -135,26 +198,29 @@ fn face(k: &Kept, n: usize) -> Result<&FaceAnalysis, StudioError> {
 
 /// The studio's analysis of the library's faces (the maps are the region's, `relit_maps`);
 /// with the highlight and fold planes when `complete`.
-fn analysis_of(
-    photo: Arc<LoadedPhoto>,
-    faces: Vec<FaceAnalysis>,
-    region: RelightRegion,
-    complete: bool,
-) -> Analysis {
-    let results = faces
+fn analysis_of(keep: Kept, region: RelightRegion, complete: bool) -> Analysis {
+    let linear = keep.face_linear();
+    let results = keep
+        .faces
         .par_iter()
         .map(|f| {
             // Nothing to re-render when they cannot be computed (the export's own check then
             // fails the same way).
             let (highlights, folds) = if complete {
                 rayon::join(
-                    || relight::highlight_amounts(&photo.linear, f).unwrap_or_default(),
-                    || relight::fold_guide(&photo.linear, f).unwrap_or_default(),
+                    || relight::highlight_amounts(linear, f).unwrap_or_default(),
+                    || relight::fold_guide(linear, f).unwrap_or_default(),
                 )
             } else {
                 Default::default()
             };
-            let (tint, level) = tint_and_level(f);
+            let ((tint, level), max_albedo) = rayon::join(
+                || tint_and_level(f),
+                || {
+                    let guard = relight::RatioOptions::default().guard;
+                    f.max_albedo(linear, guard, relight::MAX_ALBEDO_QUANTILE)
+                },
+            );
             FaceResult {
                 bbox: f.face.bbox,
                 highlights,
@@ -168,16 +234,12 @@ fn analysis_of(
                 light_direction: f.estimate.light_direction,
                 tint,
                 level,
-                max_albedo: f.max_albedo(
-                    &photo.linear,
-                    relight::RatioOptions::default().guard,
-                    relight::MAX_ALBEDO_QUANTILE,
-                ),
+                max_albedo,
             }
         })
         .collect();
-    let (width, height) = (photo.linear.width, photo.linear.height);
-    let keep = Arc::new(Kept { photo, faces });
+    let (width, height) = (linear.width, linear.height);
+    let keep = Arc::new(keep);
     Analysis {
         width,
         height,
@@ -199,13 +261,21 @@ impl Engine for LibraryEngine {
     }
 
     fn analyze(&self, bytes: &[u8], o: &AnalyzeOptions) -> Result<Analysis, StudioError> {
+        if o.quick {
+            let (partial, faces) = first_look_at(&self.relighter, bytes, o, self.normals)?;
+            let keep = Kept {
+                loaded: OnceLock::new(),
+                partial: Some(partial),
+                faces,
+            };
+            return Ok(analysis_of(keep, RelightRegion::Face, false));
+        }
         let (photo, faces) = analyze_bytes(&self.relighter, bytes, o, self.normals)?;
-        let (region, complete) = if o.quick {
-            (RelightRegion::Face, false)
-        } else {
-            (o.region, true)
-        };
-        Ok(analysis_of(Arc::new(photo), faces, region, complete))
+        Ok(analysis_of(
+            Kept::complete(Arc::new(photo), faces),
+            o.region,
+            true,
+        ))
     }
 
     fn with_region(&self, a: &Analysis, region: RelightRegion) -> Result<Analysis, StudioError> {
@@ -214,10 +284,11 @@ impl Engine for LibraryEngine {
         for f in &mut faces {
             f.region_maps = None;
         }
+        let photo = k.photo().clone();
         self.relighter
-            .add_region_maps(&k.photo, region, &mut faces)
+            .add_region_maps(&photo, region, &mut faces)
             .map_err(map_err)?;
-        Ok(analysis_of(k.photo.clone(), faces, region, true))
+        Ok(analysis_of(Kept::complete(photo, faces), region, true))
     }
 
     fn export(
@@ -244,9 +315,9 @@ impl Engine for LibraryEngine {
             folds: o.folds,
             ..RelightOptions::default()
         };
-        let relit = relight::relight_faces(&k.photo, &jobs, &opts).map_err(map_err)?;
-        let e = k
-            .photo
+        let photo = k.photo();
+        let relit = relight::relight_faces(photo, &jobs, &opts).map_err(map_err)?;
+        let e = photo
             .encode_to_vec(&relit)
             .map_err(|e| StudioError::Internal(e.to_string()))?;
         Ok(Exported {
@@ -288,7 +359,8 @@ impl Engine for LibraryEngine {
         keep: KeepLook,
     ) -> Result<ShRgb, StudioError> {
         let k = kept(a)?;
-        let (_, faces) = analyze_bytes(&self.relighter, bytes, o, self.normals)?;
+        // Only the reference's estimate is needed: a first look (the same estimate).
+        let (_, faces) = first_look_at(&self.relighter, bytes, o, self.normals)?;
         let first = faces.first().ok_or(StudioError::NoFace)?;
         let keep = match keep {
             KeepLook::Nothing => Keep::default(),
@@ -302,5 +374,93 @@ impl Engine for LibraryEngine {
             },
         };
         Ok(target::transferred(face(k, n)?, &first.estimate.sh, keep))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::super::preview;
+    use super::*;
+
+    fn options(quick: bool, region: RelightRegion) -> AnalyzeOptions {
+        AnalyzeOptions {
+            max_pixels: 50_000_000,
+            max_side: 20_000,
+            back: relight::BackMode::Dark,
+            region,
+            quick,
+        }
+    }
+
+    /// A quick analysis (the photo converted over the faces' windows only) shows the same
+    /// preview, estimates and bounds as a complete one of the face; completed, it has the whole
+    /// head's maps of a complete analysis of the head; its export is the complete one's. On the
+    /// committed astronaut.png and, where ../shared is, obama2.jpg (a JPEG, EXIF-oriented).
+    #[test]
+    fn a_quick_analysis_shows_and_exports_what_a_complete_one_does() {
+        let mut photos = vec![relight_testdata::repo("data/astronaut.png")];
+        photos.extend(relight_testdata::shared("data/faces/obama2.jpg"));
+        let engine = LibraryEngine::default();
+        for path in photos {
+            let bytes = std::fs::read(&path).unwrap();
+            let name = path.display();
+            let quick = engine
+                .analyze(&bytes, &options(true, RelightRegion::Head))
+                .unwrap();
+            let face = engine
+                .analyze(&bytes, &options(false, RelightRegion::Face))
+                .unwrap();
+            assert!(!quick.complete && face.complete);
+            assert_eq!(quick.region, RelightRegion::Face);
+            for (a, b) in quick.faces.iter().zip(&face.faces) {
+                assert_eq!(a.sh, b.sh, "{name}");
+                assert_eq!(a.max_albedo, b.max_albedo, "{name}");
+                assert_eq!((a.tint, a.level), (b.tint, b.level), "{name}");
+            }
+            for side in [256, 980] {
+                let (p, q) = (preview::build(&quick, side), preview::build(&face, side));
+                assert!(p.rgba == q.rgba, "{name}: previews at {side} differ");
+            }
+            // A view at 100 % over the face and beyond it.
+            let rect = [20, 30, 400, 300];
+            let (p, q) = (
+                preview::build_rect(&quick, 1, rect),
+                preview::build_rect(&face, 1, rect),
+            );
+            assert!(
+                p.rgba == q.rgba && !p.rgba.is_empty(),
+                "{name}: views differ"
+            );
+            let head = engine
+                .analyze(&bytes, &options(false, RelightRegion::Head))
+                .unwrap();
+            let completed = engine.with_region(&quick, RelightRegion::Head).unwrap();
+            assert!(completed.complete && completed.region == RelightRegion::Head);
+            for i in 0..head.faces.len() {
+                let (a, b) = (completed.maps.face_maps(i), head.maps.face_maps(i));
+                assert!(
+                    a.window == b.window && a.normals == b.normals && a.mask == b.mask,
+                    "{name}: head maps differ"
+                );
+                assert_eq!(completed.faces[i].highlights, head.faces[i].highlights);
+            }
+            // An export straight from the quick analysis converts the photo then.
+            // A light from the image's right (the (1,1) coefficient raised).
+            let mut target = face.faces[0].sh;
+            for c in 0..3 {
+                target.0[3][c] += 0.5 * target.0[0][c];
+            }
+            let jobs = [(0, target)];
+            let o = ExportOptions {
+                repair: relight::RepairMode::Off,
+                highlights: true,
+                folds: true,
+            };
+            let (e, f) = (
+                engine.export(&quick, &jobs, o).unwrap(),
+                engine.export(&face, &jobs, o).unwrap(),
+            );
+            assert!(e.bytes == f.bytes, "{name}: exports differ");
+        }
     }
 }

@@ -80,34 +80,41 @@ pub fn build_rect(a: &Analysis, k: u32, rect: [u32; 4]) -> Preview {
     let pw = (x1 - x0) as usize;
     let ph = (y1 - y0) as usize;
     let ku = k as usize;
-    let linear = a.linear.pixels();
     let encode = relight::Encoder8::new(relight::Transfer::Srgb);
     let mut rgba = vec![0u8; pw * ph * 4];
-    // Rows in parallel: a 12-megapixel photo is 150 MB of f32 to average.
+    // Rows in parallel: a 12-megapixel photo is 150 MB of f32 to average. Each pixel's sum runs
+    // over its block's rows, then its columns.
     if pw > 0 {
-        rgba.par_chunks_mut(pw * 4)
-            .enumerate()
-            .for_each(|(ry, row)| {
+        // The columns the row's blocks cover.
+        let (cx0, cx1) = (x0 as usize * ku, (x1 as usize * ku).min(w));
+        rgba.par_chunks_mut(pw * 4).enumerate().for_each_init(
+            || (Vec::new(), vec![[0.0f32; 3]; pw]),
+            |(scratch, sums), (ry, row)| {
                 let py = ry + y0 as usize;
                 let ys = py * ku..((py + 1) * ku).min(h);
-                for (rx, o) in row.chunks_exact_mut(4).enumerate() {
-                    let px = rx + x0 as usize;
-                    let mut sum = [0.0f32; 3];
-                    let xs = px * ku..((px + 1) * ku).min(w);
-                    for y in ys.clone() {
-                        for p in &linear[y * w + xs.start..y * w + xs.end] {
+                sums.fill([0.0; 3]);
+                for y in ys.clone() {
+                    let line = a.linear.span(y * w + cx0, cx1 - cx0, scratch);
+                    for (rx, sum) in sums.iter_mut().enumerate() {
+                        let xs = (rx * ku).min(cx1 - cx0)..((rx + 1) * ku).min(cx1 - cx0);
+                        for p in &line[xs] {
                             sum[0] += p[0];
                             sum[1] += p[1];
                             sum[2] += p[2];
                         }
                     }
-                    let n = (ys.len() * xs.len()).max(1) as f32;
+                }
+                for (rx, (o, sum)) in row.chunks_exact_mut(4).zip(sums.iter()).enumerate() {
+                    let px = rx + x0 as usize;
+                    let cols = ((px + 1) * ku).min(w) - px * ku;
+                    let n = (ys.len() * cols).max(1) as f32;
                     for c in 0..3 {
                         o[c] = encode.encode(sum[c] / n);
                     }
                     o[3] = 255;
                 }
-            });
+            },
+        );
     }
     let faces = a
         .faces
