@@ -1328,11 +1328,24 @@ async function main() {
       await page.screenshot({ path: process.env.STUDIO_SCREENSHOT });
     }
     if (process.env.STUDIO_SPEED_PHOTO) {
-      const n = await page.evaluate(() => window.studio.loads);
-      await page.setInputFiles('#open', process.env.STUDIO_SPEED_PHOTO);
-      await waitLoads(page, n + 1);
-      const t = await page.evaluate(() => ({ ms: window.studio.timings.firstPreviewMs, all: window.studio.timings.completeMs, p: window.studio.photo }));
-      console.log(`speed: ${t.p.width}×${t.p.height} upload to first preview ${t.ms.toFixed(0)} ms, to ${t.p.region} with highlights and folds ${t.all.toFixed(0)} ms (preview ${t.p.preview.width}×${t.p.preview.height})`);
+      // STUDIO_SPEED_RUNS uploads of the photo one after the other (1 when not given), each
+      // timed from the file chosen to the first relightable frame, and to the complete region.
+      const runs = Math.max(1, Number(process.env.STUDIO_SPEED_RUNS || 1));
+      const firsts = [];
+      let t = null;
+      for (let i = 0; i < runs; i++) {
+        const n = await page.evaluate(() => window.studio.loads);
+        await page.setInputFiles('#open', process.env.STUDIO_SPEED_PHOTO);
+        await waitLoads(page, n + 1);
+        t = await page.evaluate(() => ({ ms: window.studio.timings.firstPreviewMs, all: window.studio.timings.completeMs, p: window.studio.photo }));
+        firsts.push(t.ms);
+        console.log(`speed: ${t.p.width}×${t.p.height} upload to first preview ${t.ms.toFixed(0)} ms, to ${t.p.region} with highlights and folds ${t.all.toFixed(0)} ms (preview ${t.p.preview.width}×${t.p.preview.height})`);
+        await page.waitForTimeout(1000);
+      }
+      if (runs > 1) {
+        firsts.sort((a, b) => a - b);
+        console.log(`speed: first previews over ${runs} uploads ${firsts.map((x) => x.toFixed(0)).join(' ')} ms: median ${firsts[runs >> 1].toFixed(0)}, ${firsts.filter((x) => x <= 500).length} of ${runs} within 500 ms`);
+      }
       const ms2 = await page.evaluate(() => window.studio.benchmark(5));
       console.log(`speed: shader ${ms2.toFixed(1)} ms per frame at ${t.p.preview.width}×${t.p.preview.height}`);
     }

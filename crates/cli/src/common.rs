@@ -269,7 +269,9 @@ pub fn load_and_analyze(
     default_back: BackMode,
 ) -> anyhow::Result<(LoadedPhoto, Vec<FaceAnalysis>)> {
     let transfer = input.transfer()?;
-    let photo = relight::load(path, &relight::Limits::default())?;
+    let photo = relight::profile::stage("decode", || {
+        relight::load(path, &relight::Limits::default())
+    })?;
     let opts = input.analyze_options(default_back)?;
     // The faces found while the photo is converted to linear light.
     Ok(relighter.load_and_analyze(photo, transfer, &opts)?)

@@ -19,6 +19,10 @@ struct Cli {
     /// `ort` feature, the library from $RELIGHT_ORT_DYLIB).
     #[arg(long, global = true, default_value = "tract", value_name = "ENGINE")]
     backend: relight_face::Backend,
+    /// Print where the time went when the command is done: each stage's wall time (decode,
+    /// face models, conversion, estimate, matte, ratio, bounds, repair, encode, …), to stderr.
+    #[arg(long, global = true)]
+    timings: bool,
 }
 
 #[derive(Subcommand)]
@@ -50,6 +54,7 @@ enum Command {
 fn main() {
     let cli = Cli::parse();
     relight_face::set_default_backend(cli.backend);
+    let profile = cli.timings.then(relight::profile::Profile::start);
     let result = match cli.command {
         Command::Light(a) => cmd::light::run(a),
         Command::Sphere(a) => cmd::sphere::run(a),
@@ -63,5 +68,8 @@ fn main() {
         Command::Bench(a) => cmd::bench::run(a),
         Command::Studio(a) => cmd::studio::run(a),
     };
+    if let (Some(p), Ok(())) = (profile, &result) {
+        eprint!("relight: {}", p.finish());
+    }
     std::process::exit(exit::report(result));
 }

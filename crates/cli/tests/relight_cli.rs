@@ -234,6 +234,45 @@ fn usage_errors_exit_2() {
     assert!(files_in(t.path()).is_empty());
 }
 
+/// `relight --timings` (issue 14) prints where the time went, the stages of the route the command
+/// ran (with the whole head's matte and geometry, the ratio and its bounds), without changing
+/// the output; without it nothing is printed.
+#[test]
+fn profile_prints_the_stages_of_the_route_run() {
+    let t = with_astronaut();
+    let run = |extra: &[&str], out: &str| {
+        let mut args = extra.to_vec();
+        args.extend_from_slice(&["rotate", "astronaut.png", "--yaw", "45", "-o", out]);
+        let o = relight(t.path(), &args);
+        assert_ok(&o);
+        (stderr(&o), std::fs::read(t.path().join(out)).unwrap())
+    };
+    let (quiet, plain) = run(&[], "plain.png");
+    let (said, profiled) = run(&["--timings"], "profiled.png");
+    assert!(!quiet.contains("where the time went"), "{quiet}");
+    assert!(plain == profiled, "--timings changed the output");
+    for stage in [
+        "where the time went",
+        "decode",
+        "face models (load)",
+        "faces (detect + mesh)",
+        "to linear",
+        "raster",
+        "estimate (eq. 16)",
+        "person matte",
+        "head geometry",
+        "ratio (eq. 8 / 13)",
+        "highlights",
+        "albedo bound",
+        "fold bound",
+        "from linear",
+        "encode + write",
+        "total",
+    ] {
+        assert!(said.contains(stage), "no {stage:?} in:\n{said}");
+    }
+}
+
 /// `--normals refined` (issue 15) relights the face differently from the default, and a wrong
 /// value is a usage error naming it.
 #[test]

@@ -507,6 +507,25 @@ impl Photo {
             if w == 0 || h == 0 {
                 continue;
             }
+            if let DynamicImage::ImageRgb8(buf) = &mut out {
+                // The common case (an RGB photo): each row of the window encoded in place, the
+                // bytes `encode_linear` gives, without the window's copies.
+                let enc = Encoder8::new(transfer);
+                let stride = linear.width as usize;
+                let (x, y, w) = (x as usize, y as usize, w as usize);
+                let rows = &mut buf.as_mut()[y * stride * 3..(y + h as usize) * stride * 3];
+                rows.par_chunks_mut(stride * 3)
+                    .enumerate()
+                    .for_each(|(r, row)| {
+                        let src = &linear.data[(y + r) * stride + x..(y + r) * stride + x + w];
+                        for (p, d) in src.iter().zip(row[x * 3..(x + w) * 3].chunks_exact_mut(3)) {
+                            d[0] = enc.encode(p[0]);
+                            d[1] = enc.encode(p[1]);
+                            d[2] = enc.encode(p[2]);
+                        }
+                    });
+                continue;
+            }
             let mut sub = LinearImage::new(w, h);
             let stride = linear.width as usize;
             for (r, row) in sub.data.chunks_exact_mut(w as usize).enumerate() {

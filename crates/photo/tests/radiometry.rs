@@ -238,8 +238,12 @@ fn encoding_only_the_windows_equals_the_full_conversion_inside_them() {
     let rgb16 = ImageBuffer::from_fn(w, h, |x, y| {
         Rgb([(x * 1700) as u16, (y * 2100) as u16, ((x + y) * 900) as u16])
     });
+    let rgb8 = ImageBuffer::from_fn(w, h, |x, y| {
+        Rgb([(x * 5 + 3) as u8, (y * 8) as u8, (x * y + 40) as u8])
+    });
     let rects = [[3u32, 4, 10, 8], [20, 15, 30, 30], [8, 6, 5, 5]]; // the second runs off the edge
     for (img, t) in [
+        (DynamicImage::ImageRgb8(rgb8), Transfer::Srgb),
         (DynamicImage::ImageRgba8(rgba), Transfer::Srgb),
         (DynamicImage::ImageLumaA8(grey_alpha), Transfer::Gamma(2.2)),
         (DynamicImage::ImageRgb16(rgb16), Transfer::Linear),

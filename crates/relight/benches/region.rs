@@ -8,16 +8,18 @@
 //! The photo is `../shared/data/faces/obama.jpg` scaled 3.5× (3185×3979) where the reference
 //! data is there, else the committed astronaut.png scaled 7× (3584×3584). Before criterion runs,
 //! a plain loop times the three routes interleaved (so a busy machine slows them alike) and
-//! prints the medians and the ratios:
+//! prints the medians and the ratios, then the stage profile of one whole-head relight and of
+//! the baseline (`relight::profile`, what `relight --timings rotate` prints; issue 14):
 //!
 //!     cargo bench -p relight --bench region
 
 use std::time::Instant;
 
 use criterion::{criterion_group, criterion_main, Criterion};
+use relight::profile::{stage, Profile};
 use relight::{
-    target, AnalyzeOptions, LinearImage, LoadedPhoto, RelightJob, RelightOptions, RelightRegion,
-    Relighter, Rotation,
+    target, AnalyzeOptions, LinearImage, RelightJob, RelightOptions, RelightRegion, Relighter,
+    Rotation,
 };
 use relight_photo::{encode_to_vec, ImageFormat, Limits, SaveOptions};
 
@@ -47,7 +49,7 @@ fn jpeg_12mp() -> (String, Vec<u8>) {
 
 /// `relight rotate --yaw 30 --region <region>`, in memory.
 fn rotate_once(relighter: &Relighter, jpeg: &[u8], region: RelightRegion) -> Vec<u8> {
-    let photo = relight::decode(jpeg, &Limits::default()).unwrap();
+    let photo = stage("decode", || relight::decode(jpeg, &Limits::default())).unwrap();
     let opts = AnalyzeOptions {
         region,
         ..AnalyzeOptions::default()
@@ -62,17 +64,18 @@ fn rotate_once(relighter: &Relighter, jpeg: &[u8], region: RelightRegion) -> Vec
     let jobs = RelightJob::pairs(&faces, &targets);
     let linear = std::mem::replace(&mut p.linear, LinearImage::new(0, 0));
     let relit = relight::relight_faces_into(&p, linear, &jobs, &RelightOptions::default()).unwrap();
-    let out = p.encode(&relit).unwrap();
-    encode_to_vec(&out, ImageFormat::Jpeg, &SaveOptions::like(&p.photo)).unwrap()
+    let out = stage("from linear", || p.encode(&relit)).unwrap();
+    stage("encode", || {
+        encode_to_vec(&out, ImageFormat::Jpeg, &SaveOptions::like(&p.photo))
+    })
+    .unwrap()
 }
 
 fn decode_encode(jpeg: &[u8]) -> Vec<u8> {
-    let p = LoadedPhoto::decode(jpeg, &Limits::default(), None).unwrap();
-    encode_to_vec(
-        &p.photo.image,
-        ImageFormat::Jpeg,
-        &SaveOptions::like(&p.photo),
-    )
+    let p = stage("decode", || relight::decode(jpeg, &Limits::default())).unwrap();
+    stage("encode", || {
+        encode_to_vec(&p.image, ImageFormat::Jpeg, &SaveOptions::like(&p))
+    })
     .unwrap()
 }
 
@@ -113,6 +116,12 @@ fn bench(c: &mut Criterion) {
         hd / b,
         std::thread::available_parallelism().map_or(1, usize::from)
     );
+    let profile = Profile::start();
+    rotate_once(&relighter, &jpeg, RelightRegion::Head);
+    eprint!("whole head, {}", profile.finish());
+    let profile = Profile::start();
+    decode_encode(&jpeg);
+    eprint!("decode + encode, {}", profile.finish());
     let mut g = c.benchmark_group("rotate_12mp");
     g.sample_size(10);
     g.bench_function("baseline_decode_encode", |bch| {

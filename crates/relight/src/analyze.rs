@@ -12,7 +12,7 @@ use relight_head::matte::composite::foreground_weight;
 use relight_head::matte::{MatteError, Matting};
 use relight_head::{head_geometry, matte_windows, Extent, GeometryOptions, HeadMaps};
 
-use crate::{Error, LinearImage, LoadedPhoto, PartialPhoto, Photo, Result, Transfer};
+use crate::{profile, Error, LinearImage, LoadedPhoto, PartialPhoto, Photo, Result, Transfer};
 
 /// Loads the face models once and analyzes photos. Cheap to create: the models are loaded on the
 /// first photo that needs detection (a landmark file needs none). Shareable across threads.
@@ -327,7 +327,8 @@ impl Relighter {
     }
 
     fn finder(&self) -> Result<&FaceFinder> {
-        match self.finder.get_or_init(|| FaceFinder::load(self.loading)) {
+        let load = || profile::stage("face models (load)", || FaceFinder::load(self.loading));
+        match self.finder.get_or_init(load) {
             Ok(f) => Ok(f),
             Err(e) => Err(e.clone().into()),
         }
@@ -355,7 +356,12 @@ impl Relighter {
         let (w, h) = (photo.width(), photo.height());
         match landmarks {
             Some(l) => crate::io::faces_from_landmarks(l, w, h),
-            None => Ok(self.finder()?.find_faces(&photo.rgb8())?),
+            None => {
+                let finder = self.finder()?;
+                profile::stage("faces (detect + mesh)", || {
+                    Ok(finder.find_faces(&photo.rgb8())?)
+                })
+            }
         }
     }
 
@@ -370,7 +376,7 @@ impl Relighter {
     ) -> Result<(LoadedPhoto, Vec<FaceAnalysis>)> {
         let transfer = transfer.unwrap_or_else(|| Transfer::default_for(&photo));
         let (linear, found) = rayon::join(
-            || photo.to_linear(transfer),
+            || profile::stage("to linear", || photo.to_linear(transfer)),
             || self.faces_in(&photo, opts.landmarks.as_ref()),
         );
         let loaded = LoadedPhoto {
@@ -404,7 +410,9 @@ impl Relighter {
                 [w.x0, w.y0, w.width, w.height]
             })
             .collect();
-        let linear = photo.to_linear_within(transfer, &windows);
+        let linear = profile::stage("to linear (the faces' windows)", || {
+            photo.to_linear_within(transfer, &windows)
+        });
         let loaded = LoadedPhoto {
             photo,
             transfer,
@@ -471,10 +479,13 @@ impl Relighter {
         };
         // The matte at full resolution only where the heads' geometry reads it.
         let within = matte_windows(w, h, &pairs, &opts);
-        let matte = self
-            .matting()?
-            .matte_within(&photo.photo.rgb8(), within.as_deref())?;
-        let heads = head_geometry(w, h, &matte.alpha, &pairs, &opts);
+        let matting = self.matting()?;
+        let matte = profile::stage("person matte", || {
+            matting.matte_within(&photo.photo.rgb8(), within.as_deref())
+        })?;
+        let heads = profile::stage("head geometry", || {
+            head_geometry(w, h, &matte.alpha, &pairs, &opts)
+        });
         for (f, head) in faces.iter_mut().zip(heads) {
             if head.window.width == 0 || head.window.height == 0 {
                 continue;
@@ -483,7 +494,9 @@ impl Relighter {
             let pixels = window_pixels(&photo.linear, &maps);
             let (ww, wh) = (maps.window.width as usize, maps.window.height as usize);
             let radius = (ww.max(wh) / 64).max(4);
-            foreground_weight(&pixels, &mut maps.mask, ww, wh, radius);
+            profile::stage("foreground weight", || {
+                foreground_weight(&pixels, &mut maps.mask, ww, wh, radius)
+            });
             f.region_maps = Some(maps);
         }
         Ok(())
@@ -624,7 +637,7 @@ fn geometry_of(
     let geo = chosen
         .into_iter()
         .map(|(i, face)| {
-            let maps = crate::io::rasterize(&face, w, h);
+            let maps = profile::stage("raster", || crate::io::rasterize(&face, w, h));
             (i, Geometry { face, maps })
         })
         .collect();
@@ -663,7 +676,12 @@ fn estimate_geometry(
 ) -> Result<FaceAnalysis> {
     let mut maps = geometry.maps;
     let (rgb, prior) = face_samples(&photo.linear, &maps);
-    let mut estimate = relight_envmap::estimate(&rgb, &maps.normals, &prior, opts)?;
+    let fit = |normals: &[[f32; 3]]| {
+        profile::stage("estimate (eq. 16)", || {
+            relight_envmap::estimate(&rgb, normals, &prior, opts)
+        })
+    };
+    let mut estimate = fit(&maps.normals)?;
     if normals == NormalsMode::Refined {
         // The first estimate's weights (the skin prior × the robust fit's: highlights, cast
         // shadows and beard at 0) are the shading's weights; then eq. 16 again.
@@ -673,13 +691,15 @@ fn estimate_geometry(
             weights: &estimate.weights,
             size: (maps.window.width as usize, maps.window.height as usize),
         };
-        maps.normals = relight_shape::refine_normals(
-            &shading,
-            &estimate.sh,
-            &relight_shape::RefineOptions::default(),
-        )
-        .map_err(|e| Error::Invalid(e.to_string()))?;
-        estimate = relight_envmap::estimate(&rgb, &maps.normals, &prior, opts)?;
+        let refined = profile::stage("refine normals", || {
+            relight_shape::refine_normals(
+                &shading,
+                &estimate.sh,
+                &relight_shape::RefineOptions::default(),
+            )
+        });
+        maps.normals = refined.map_err(|e| Error::Invalid(e.to_string()))?;
+        estimate = fit(&maps.normals)?;
     }
     Ok(FaceAnalysis {
         index: 0,

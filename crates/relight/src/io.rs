@@ -219,12 +219,12 @@ pub fn check_output(out: &Path, inputs: &[&Path], force: bool) -> Result<()> {
 /// extension, else the input's (`-` = stdout in the input's format). Atomic, never over the
 /// input, over an existing file only with `force`.
 pub fn save_like(photo: &LoadedPhoto, relit: &Relit, out: &Path, force: bool) -> Result<()> {
-    let img = photo.encode(relit)?;
+    let img = crate::profile::stage("from linear", || photo.encode(relit))?;
     let opts = SaveOptions {
         force,
         ..SaveOptions::like(&photo.photo)
     };
-    relight_photo::save(&img, out, &opts)?;
+    crate::profile::stage("encode + write", || relight_photo::save(&img, out, &opts))?;
     Ok(())
 }
 

@@ -98,6 +98,7 @@ mod error;
 mod geometry_files;
 mod io;
 pub mod lighting;
+pub mod profile;
 mod render;
 pub mod report;
 pub mod sphere;

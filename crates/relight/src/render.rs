@@ -6,7 +6,7 @@
 use relight_repair::RepairMode;
 use relight_sh::ShRgb;
 
-use crate::{Error, FaceAnalysis, LinearImage, LoadedPhoto, Result, Window};
+use crate::{profile, Error, FaceAnalysis, LinearImage, LoadedPhoto, Result, Window};
 
 /// One face and the map it is relit toward.
 #[derive(Clone, Copy, Debug)]
@@ -188,8 +188,9 @@ fn relight_face(
     let (w, h) = (win.width as usize, win.height as usize);
     let stride = image.width as usize;
     let old = &a.estimate.sh;
-    let mut ratio =
-        relight_ratio::ratio_image((w, h), &maps.normals, old, &job.target, &opts.ratio)?;
+    let mut ratio = profile::stage("ratio (eq. 8 / 13)", || {
+        relight_ratio::ratio_image((w, h), &maps.normals, old, &job.target, &opts.ratio)
+    })?;
     if opts.shadows {
         let hidden = relight_shape::occlusion(
             &maps.depth,
@@ -214,19 +215,22 @@ fn relight_face(
     // act on the face's labels, which exist only there (the whole window for the face region).
     let face = Sub::face_in(win, a.maps.window);
     if opts.highlights {
-        face.edit(&mut ratio, |part| {
-            relight_ratio::relight_highlights(
-                part,
-                &face.take(&original),
-                &face.take(&maps.normals),
-                &face.take(&highlight_skin(maps)),
-                old,
-                &job.target,
-                opts.ratio.guard,
-            )
+        profile::stage("highlights", || {
+            face.edit(&mut ratio, |part| {
+                relight_ratio::relight_highlights(
+                    part,
+                    &face.take(&original),
+                    &face.take(&maps.normals),
+                    &face.take(&highlight_skin(maps)),
+                    old,
+                    &job.target,
+                    opts.ratio.guard,
+                )
+            })
         })?;
     }
     if let Some(q) = opts.albedo_bound {
+        let _bound = profile::Timer::new("albedo bound");
         // ρ_max from the face's own skin, whatever the region relit.
         let face_pixels = if a.region_maps.is_some() {
             std::borrow::Cow::Owned(crate::analyze::window_pixels(image, &a.maps))
@@ -259,12 +263,15 @@ fn relight_face(
         }
     }
     if opts.albedo_bound.is_some() && opts.folds {
-        let guide = fold_guide_of(&face, &face.take(&original), maps);
-        face.edit(&mut ratio, |part| {
-            relight_ratio::bound_folds(part, &guide, (old, &job.target, &opts.ratio))
+        profile::stage("fold bound", || {
+            let guide = fold_guide_of(&face, &face.take(&original), maps);
+            face.edit(&mut ratio, |part| {
+                relight_ratio::bound_folds(part, &guide, (old, &job.target, &opts.ratio))
+            })
         })?;
     }
     if opts.repair == RepairMode::Off {
+        let _blend = profile::Timer::new("blend");
         relight_ratio::apply_ratio(
             &mut image.data,
             stride,
@@ -288,6 +295,7 @@ fn relight_face(
     // The §5.1 repair acts on the face's skin only: over a head it runs on the face's part of
     // the window, as it does when the face alone is relit (the same window, so the same
     // pyramid), not on the whole head's, which costs 5× as much at 12 MP.
+    let repair = profile::Timer::new("repair (§5.1)");
     let sub = face;
     let normals = sub.take(&maps.normals);
     let shading: Vec<[f32; 3]> = normals.iter().map(|&n| old.eval(n)).collect();
@@ -331,6 +339,8 @@ fn relight_face(
     };
     drop((sub_original, sub_ratio));
     outcome.repaired.apply(&mut relit);
+    drop(repair);
+    let blend = profile::Timer::new("blend");
     // Blend through the soft mask: I + m (I′ − I); m ≤ 0 leaves the pixel bit for bit.
     for row in 0..h {
         let y = win.y0 as usize + row;
@@ -357,6 +367,7 @@ fn relight_face(
             }
         }
     }
+    drop(blend);
     let r = outcome.report;
     // The outliers in the relit window, as the report promises.
     let outliers = outcome.outliers.map(|mut m| {
