@@ -516,8 +516,28 @@ fn bench_batch_reports_rates_and_stages() {
     let stages = v["stages_ms_per_photo_one_thread"]["stages"]
         .as_array()
         .unwrap();
-    assert_eq!(stages.len(), 12, "{v}");
+    // The stages the library recorded while the batch ran (`relight::profile`).
+    let names: Vec<&str> = stages
+        .iter()
+        .map(|s| s["stage"].as_str().unwrap())
+        .collect();
+    for stage in [
+        "decode",
+        "to linear",
+        "faces (detect + mesh)",
+        "estimate (eq. 16)",
+        "person matte",
+        "head geometry",
+        "ratio (eq. 8 / 13)",
+        "encode + write",
+    ] {
+        assert!(names.contains(&stage), "no {stage:?} in {names:?}");
+    }
     assert!(stages.iter().all(|s| s["wall_ms"].as_f64().unwrap() >= 0.0));
+    let total = v["stages_ms_per_photo_one_thread"]["total_ms"]
+        .as_f64()
+        .unwrap();
+    assert!(total > 0.0, "{v}");
     // The work folder in the temporary folder is removed.
     assert_eq!(
         std::fs::read_dir(&tmp).unwrap().count(),

@@ -26,7 +26,8 @@ impl LoadedPhoto {
     /// Loads a file with the default [`Limits`]; `transfer` `None` = sRGB for 8-bit photos,
     /// linear for 16-bit and float ones.
     pub fn load(path: &Path, transfer: Option<Transfer>) -> Result<LoadedPhoto> {
-        let photo = relight_photo::load(path, &Limits::default())?;
+        let photo =
+            crate::profile::stage("decode", || relight_photo::load(path, &Limits::default()))?;
         Ok(LoadedPhoto::from_photo(photo, transfer))
     }
 
@@ -43,7 +44,7 @@ impl LoadedPhoto {
     /// Converts an already decoded photo.
     pub fn from_photo(photo: Photo, transfer: Option<Transfer>) -> LoadedPhoto {
         let transfer = transfer.unwrap_or_else(|| Transfer::default_for(&photo));
-        let linear = photo.to_linear(transfer);
+        let linear = crate::profile::stage("to linear", || photo.to_linear(transfer));
         LoadedPhoto {
             photo,
             transfer,

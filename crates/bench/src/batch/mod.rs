@@ -1,8 +1,8 @@
 //! The batch benchmark: the throughput of the batch (each photo analyzed (eq. 16), relit by a
 //! turn of its estimated environment (eq. 8), repaired where needed (§5.1) and written) on
 //! ~1-megapixel JPEGs, against decoding and re-encoding the same photos in the same run with
-//! the same loader, encoder, atomic save and threads; and, in [`profile`], the time of each
-//! stage on one thread.
+//! the same loader, encoder, atomic save and threads; and, in [`profile`], where a photo's time
+//! goes in the batch on one thread.
 //!
 //! The batch itself is the command-line tool's (`relight batch`), so [`round`] takes it as a
 //! closure; everything else is here: the test photos ([`Corpus`]), the timed passes
@@ -17,7 +17,7 @@ use anyhow::Context as _;
 use relight::Limits;
 use serde::Serialize;
 
-pub use profile::{stage_profile, Stage, Stages, STAGES};
+pub use profile::{Stage, Stages};
 
 /// The photos of `../shared/data/faces` the batch bench is made from: those with a face the
 /// detector finds (einstein.jpg has none; takeo.ppm is 150×225 and would be mostly upscaling).

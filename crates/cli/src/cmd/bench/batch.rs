@@ -1,7 +1,7 @@
 //! `relight bench batch [--photos N] [--json FILE]`: the throughput of `relight batch` on
 //! ~1-megapixel JPEGs (each photo analyzed (eq. 16), turned (eq. 8), repaired (§5.1)) against
-//! decoding and re-encoding the same photos in the same run, and the time of each stage on one
-//! thread. The protocol is `relight_bench::batch`; the batch pass is this tool's own
+//! decoding and re-encoding the same photos in the same run, and where a photo's time goes in
+//! the batch on one thread (`relight::profile`, what `relight --timings` prints). The protocol is `relight_bench::batch`; the batch pass is this tool's own
 //! `relight batch`; this module parses the flags and prints.
 
 use std::path::{Path, PathBuf};
@@ -9,7 +9,7 @@ use std::sync::atomic::AtomicBool;
 use std::time::Instant;
 
 use anyhow::Context as _;
-use relight::{Relighter, RepairMode};
+use relight::Relighter;
 use relight_bench::batch::{self, Corpus, Rates, Report, Round, Stages, WorkDir};
 
 use crate::cmd::batch as batch_cmd;
@@ -44,7 +44,7 @@ pub struct BatchBenchArgs {
     /// The §5.1 repair, as `relight batch --repair`.
     #[arg(long, value_enum, default_value_t = RepairArg::Auto, value_name = "MODE")]
     pub repair: RepairArg,
-    /// Photos in the one-thread stage profile (0: no profile).
+    /// Photos in the stage profile, a pass of the batch on one thread (0: no profile).
     #[arg(long, value_name = "N", default_value_t = 16)]
     pub profile: usize,
     /// Work folder (must not exist; kept). Default: a fresh folder in the system's temporary
@@ -101,15 +101,7 @@ pub fn run(args: BatchBenchArgs) -> anyhow::Result<()> {
         rounds.push(round);
     }
     let stages = if args.profile > 0 {
-        let n = args.profile.min(corpus.files.len());
-        let out = work.path().join("profile");
-        let repair = RepairMode::from(args.repair);
-        Some(batch::stage_profile(
-            &corpus.files[..n],
-            &out,
-            args.yaw,
-            repair,
-        )?)
+        Some(stage_profile(&args, &relighter, &corpus, work.path())?)
     } else {
         None
     };
@@ -134,6 +126,32 @@ pub fn run(args: BatchBenchArgs) -> anyhow::Result<()> {
         relight::save_text(&text, j, &[], args.force)?;
     }
     Ok(())
+}
+
+/// Where a photo's time goes: the batch pass over the first `--profile` photos on one thread,
+/// with the library's stages recorded (`relight::profile`).
+fn stage_profile(
+    args: &BatchBenchArgs,
+    relighter: &Relighter,
+    corpus: &Corpus,
+    work: &Path,
+) -> anyhow::Result<Stages> {
+    let n = args.profile.min(corpus.files.len());
+    let input = work.join("profile-in");
+    std::fs::create_dir(&input)?;
+    for f in &corpus.files[..n] {
+        let name = f.file_name().context("a test photo without a name")?;
+        std::fs::copy(f, input.join(name)).with_context(|| format!("copying {}", f.display()))?;
+    }
+    let (out, report) = (work.join("profile-out"), work.join("profile.jsonl"));
+    let cpu0 = batch::profile::process_cpu_s();
+    let profile = relight::profile::Profile::start();
+    batch_pass(args, 1, relighter, &input, &out, &report, n)?;
+    let taken = profile.finish();
+    let cpu = batch::profile::process_cpu_s()
+        .zip(cpu0)
+        .map(|(a, b)| a - b);
+    Ok(Stages::of(&taken, n, cpu))
 }
 
 /// The batch pass of a round: `relight batch IN --yaw DEG -o OUT --jobs N -q`, which must
@@ -244,34 +262,24 @@ fn print_summary(
 
 fn print_stages(s: &Stages) {
     println!(
-        "stage profile, one thread, mean per photo over {} photos ({} faces):",
-        s.photos, s.faces
+        "stage profile, the batch on one thread, mean per photo over {} photos (wall ms):",
+        s.photos
     );
-    let wall: f64 = s.stages.iter().map(|x| x.wall_ms).sum();
-    let cpu = s
-        .stages
-        .iter()
-        .map(|x| x.cpu_ms)
-        .sum::<Option<f64>>()
-        .unwrap_or(f64::NAN);
-    println!(
-        "  {:<24} {:>9} {:>9} {:>6}",
-        "stage", "wall ms", "CPU ms", "CPU %"
-    );
+    let width = s.stages.iter().map(|x| x.stage.chars().count()).max();
+    let width = width.unwrap_or(0).max("total".len());
     for x in &s.stages {
-        let c = x.cpu_ms.unwrap_or(f64::NAN);
         println!(
-            "  {:<24} {:>9.2} {:>9.2} {:>5.1}%",
-            x.stage,
-            x.wall_ms,
-            c,
-            100.0 * c / cpu
+            "  {:<width$}  {:>8.2}  ({} runs)",
+            x.stage, x.wall_ms, x.runs
         );
     }
-    println!(
-        "  {:<24} {wall:>9.2} {:>9.2}  (one core, by CPU time: {:.1} photos/s)",
-        "total",
-        cpu,
-        1e3 / cpu
-    );
+    match s.cpu_ms {
+        Some(c) => println!(
+            "  {:<width$}  {:>8.2}  (CPU {c:.1} ms a photo: {:.1} photos/s on one core)",
+            "total",
+            s.total_ms,
+            1e3 / c
+        ),
+        None => println!("  {:<width$}  {:>8.2}", "total", s.total_ms),
+    }
 }
