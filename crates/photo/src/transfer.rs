@@ -312,6 +312,55 @@ impl ToLinear {
         }
     }
 
+    /// Adds the linear values of pixels `start .. start + len` of `photo` to `sums`, run by run:
+    /// pixels `start + i·k ..` (k of them, the last run cut at `start + len`) to `sums[i]`, one
+    /// after the other, channel by channel — the sums [`ToLinear::convert`] and adding would
+    /// give, bit for bit, without writing the linear values anywhere (a preview's box filter).
+    ///
+    /// # Panics
+    /// As [`ToLinear::convert`]; when `sums` has fewer than `len.div_ceil(k)` entries.
+    pub fn add_runs(
+        &self,
+        photo: &Photo,
+        start: usize,
+        len: usize,
+        k: usize,
+        sums: &mut [[f32; 3]],
+    ) {
+        let k = k.max(1);
+        let runs = len.div_ceil(k);
+        assert!(
+            sums.len() >= runs,
+            "add_runs: {runs} runs, {} sums",
+            sums.len()
+        );
+        if self.layout.depth == BitDepth::U8 && self.ch == 3 && !self.layout.grey {
+            assert!(
+                photo.layout() == self.layout,
+                "ToLinear used on a photo of another layout"
+            );
+            let lut: &[f32; 256] = self.lut[..].try_into().expect("the 8-bit table");
+            let bytes = &photo.image.as_bytes()[start * 3..(start + len) * 3];
+            for (run, sum) in bytes.chunks(3 * k).zip(sums.iter_mut()) {
+                for px in run.chunks_exact(3) {
+                    sum[0] += lut[usize::from(px[0])];
+                    sum[1] += lut[usize::from(px[1])];
+                    sum[2] += lut[usize::from(px[2])];
+                }
+            }
+            return;
+        }
+        let mut line = vec![[0.0f32; 3]; len];
+        self.convert(photo, start, &mut line);
+        for (run, sum) in line.chunks(k).zip(sums.iter_mut()) {
+            for p in run {
+                sum[0] += p[0];
+                sum[1] += p[1];
+                sum[2] += p[2];
+            }
+        }
+    }
+
     /// Pixels `start .. start + out.len()` of `photo` (row-major; a span may cross rows) into
     /// `out`, on the calling thread.
     ///
@@ -829,6 +878,18 @@ mod tests {
                 let mut span = vec![[0.0; 3]; 777];
                 conv.convert(&photo, 1234, &mut span);
                 assert_eq!(&span[..], &whole.data[1234..1234 + 777]);
+                // Runs of 7 (the last one short), added to sums that hold something already.
+                let mut runs = vec![[0.5f32, 0.25, 1.0]; 777usize.div_ceil(7)];
+                let mut want = runs.clone();
+                conv.add_runs(&photo, 1234, 777, 7, &mut runs);
+                for (run, sum) in whole.data[1234..1234 + 777].chunks(7).zip(want.iter_mut()) {
+                    for p in run {
+                        for c in 0..3 {
+                            sum[c] += p[c];
+                        }
+                    }
+                }
+                assert!(runs == want, "{t:?}: runs differ");
                 assert!(whole.data.iter().any(|p| p[0] > 0.1));
             }
         }

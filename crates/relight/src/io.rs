@@ -125,6 +125,13 @@ impl PartialPhoto {
         self.conv.convert(&self.photo, start, out);
     }
 
+    /// Adds the linear values of pixels `start .. start + len`, `k` at a time, to `sums`
+    /// (`relight_photo::ToLinear::add_runs`: a box filter of the photo in linear light without
+    /// converting it).
+    pub fn add_linear_runs(&self, start: usize, len: usize, k: usize, sums: &mut [[f32; 3]]) {
+        self.conv.add_runs(&self.photo, start, len, k, sums);
+    }
+
     /// The photo converted whole (a copy of the decoded photo), as [`LoadedPhoto::from_photo`]
     /// gives it.
     pub fn to_loaded(&self) -> LoadedPhoto {

@@ -96,6 +96,30 @@ pub trait Pixels: Send + Sync {
         len: usize,
         scratch: &'a mut Vec<[f32; 3]>,
     ) -> &'a [[f32; 3]];
+
+    /// Adds pixels `start .. start + len`, `k` at a time (the last run cut short), to `sums`,
+    /// in order: what adding up [`Pixels::span`] gives, bit for bit (a preview's box filter).
+    fn add_runs(
+        &self,
+        start: usize,
+        len: usize,
+        k: usize,
+        sums: &mut [[f32; 3]],
+        scratch: &mut Vec<[f32; 3]>,
+    ) {
+        add_runs_of(self.span(start, len, scratch), k, sums);
+    }
+}
+
+/// Adds `line`, `k` pixels at a time, to `sums` ([`Pixels::add_runs`]).
+pub fn add_runs_of(line: &[[f32; 3]], k: usize, sums: &mut [[f32; 3]]) {
+    for (run, sum) in line.chunks(k.max(1)).zip(sums.iter_mut()) {
+        for p in run {
+            sum[0] += p[0];
+            sum[1] += p[1];
+            sum[2] += p[2];
+        }
+    }
 }
 
 impl Pixels for Vec<[f32; 3]> {

@@ -98,6 +98,20 @@ impl Pixels for Kept {
             (None, None) => unreachable!("a kept photo is loaded or partial"),
         }
     }
+
+    fn add_runs(
+        &self,
+        start: usize,
+        len: usize,
+        k: usize,
+        sums: &mut [[f32; 3]],
+        scratch: &mut Vec<[f32; 3]>,
+    ) {
+        match (self.loaded.get(), &self.partial) {
+            (None, Some(p)) => p.add_linear_runs(start, len, k, sums),
+            _ => super::engine::add_runs_of(self.span(start, len, scratch), k, sums),
+        }
+    }
 }
 
 impl FaceMapsOf for Kept {

@@ -94,15 +94,7 @@ pub fn build_rect(a: &Analysis, k: u32, rect: [u32; 4]) -> Preview {
                 let ys = py * ku..((py + 1) * ku).min(h);
                 sums.fill([0.0; 3]);
                 for y in ys.clone() {
-                    let line = a.linear.span(y * w + cx0, cx1 - cx0, scratch);
-                    for (rx, sum) in sums.iter_mut().enumerate() {
-                        let xs = (rx * ku).min(cx1 - cx0)..((rx + 1) * ku).min(cx1 - cx0);
-                        for p in &line[xs] {
-                            sum[0] += p[0];
-                            sum[1] += p[1];
-                            sum[2] += p[2];
-                        }
-                    }
+                    a.linear.add_runs(y * w + cx0, cx1 - cx0, ku, sums, scratch);
                 }
                 for (rx, (o, sum)) in row.chunks_exact_mut(4).zip(sums.iter()).enumerate() {
                     let px = rx + x0 as usize;
