@@ -409,15 +409,35 @@ mod tests {
     /// A quick analysis (the photo converted over the faces' windows only) shows the same
     /// preview, estimates and bounds as a complete one of the face; completed, it has the whole
     /// head's maps of a complete analysis of the head; its export is the complete one's. On the
-    /// committed astronaut.png and, where ../shared is, obama2.jpg (a JPEG, EXIF-oriented).
+    /// committed astronaut.png, as grey and as 16-bit PNGs too, and, where ../shared is,
+    /// obama2.jpg (a JPEG, EXIF-oriented).
     #[test]
     fn a_quick_analysis_shows_and_exports_what_a_complete_one_does() {
-        let mut photos = vec![relight_testdata::repo("data/astronaut.png")];
-        photos.extend(relight_testdata::shared("data/faces/obama2.jpg"));
+        let astronaut = relight_testdata::repo("data/astronaut.png");
+        let mut photos = vec![(
+            astronaut.display().to_string(),
+            std::fs::read(&astronaut).unwrap(),
+        )];
+        if let Some(p) = relight_testdata::shared("data/faces/obama2.jpg") {
+            photos.push((p.display().to_string(), std::fs::read(&p).unwrap()));
+        }
+        // The other layouts the span converter handles: grey, and 16 bits a sample.
+        let img = image::open(&astronaut).unwrap();
+        for (label, other) in [
+            ("grey", image::DynamicImage::ImageLuma8(img.to_luma8())),
+            ("16-bit", image::DynamicImage::ImageRgb16(img.to_rgb16())),
+        ] {
+            let mut bytes = Vec::new();
+            other
+                .write_to(
+                    &mut std::io::Cursor::new(&mut bytes),
+                    image::ImageFormat::Png,
+                )
+                .unwrap();
+            photos.push((format!("astronaut, {label}"), bytes));
+        }
         let engine = LibraryEngine::default();
-        for path in photos {
-            let bytes = std::fs::read(&path).unwrap();
-            let name = path.display();
+        for (name, bytes) in photos {
             let quick = engine
                 .analyze(&bytes, &options(true, RelightRegion::Head))
                 .unwrap();
