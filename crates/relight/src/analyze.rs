@@ -375,8 +375,24 @@ impl Relighter {
         opts: &AnalyzeOptions,
     ) -> Result<(LoadedPhoto, Vec<FaceAnalysis>)> {
         let transfer = transfer.unwrap_or_else(|| Transfer::default_for(&photo));
-        let (linear, found) = rayon::join(
-            || profile::stage("to linear", || photo.to_linear(transfer)),
+        // Beyond the face the person matte's model is needed too: loaded meanwhile (its
+        // optimization, ≈ 130 ms, is otherwise waited for after the estimate). A failure to load
+        // is reported where the matte is made.
+        let matte_model = (opts.region != RelightRegion::Face).then(|| {
+            let (w, h) = (photo.width(), photo.height());
+            move |m: &Matting| m.load(m.model_for(w, h))
+        });
+        let ((linear, ()), found) = rayon::join(
+            || {
+                rayon::join(
+                    || profile::stage("to linear", || photo.to_linear(transfer)),
+                    || {
+                        if let (Some(load), Ok(m)) = (matte_model, self.matting()) {
+                            let _ = profile::stage("person matte (model load)", || load(m));
+                        }
+                    },
+                )
+            },
             || self.faces_in(&photo, opts.landmarks.as_ref()),
         );
         let loaded = LoadedPhoto {
