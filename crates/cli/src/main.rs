@@ -19,7 +19,7 @@ struct Cli {
     /// `ort` feature, the library from $RELIGHT_ORT_DYLIB).
     #[arg(long, global = true, default_value = "tract", value_name = "ENGINE")]
     backend: relight_face::Backend,
-    /// Print where the time went when the command is done: each stage's wall time (decode,
+    /// Print where the time went when the command has succeeded: each stage's wall time (decode,
     /// face models, conversion, estimate, matte, ratio, bounds, repair, encode, …), to stderr.
     #[arg(long, global = true)]
     timings: bool,
@@ -54,7 +54,7 @@ enum Command {
 fn main() {
     let cli = Cli::parse();
     relight_face::set_default_backend(cli.backend);
-    let profile = cli.timings.then(relight::profile::Profile::start);
+    let profile = cli.timings.then(relight::profile::Profile::start).flatten();
     let result = match cli.command {
         Command::Light(a) => cmd::light::run(a),
         Command::Sphere(a) => cmd::sphere::run(a),

@@ -77,6 +77,6 @@ pub use image::metadata::Orientation;
 pub use image::{DynamicImage, ImageFormat};
 pub use limits::Limits;
 pub use transfer::{
-    encode_linear, srgb_decode, srgb_encode, Encoder8, LinearImage, ToLinear, Transfer,
+    encode_linear, srgb_decode, srgb_encode, sum_runs, Encoder8, LinearImage, ToLinear, Transfer,
     PARALLEL_PIXELS,
 };

@@ -17,7 +17,8 @@
 //! encoding to 8 bits counts the curve's 255 decision thresholds below the value, starting from a
 //! table indexed by the float's bits (exact: the same code as rounding the encoded value, without
 //! a `powf` per sample). Both run rows in
-//! parallel with rayon for images above [`PARALLEL_PIXELS`].
+//! parallel with rayon for images above [`PARALLEL_PIXELS`] (the windows of
+//! [`Photo::to_linear_within`] and of an RGB photo's [`Photo::image_from_linear_in`] always).
 
 use image::{DynamicImage, ImageBuffer, LumaA, Rgb, Rgb32FImage, RgbImage, Rgba};
 use rayon::prelude::*;
@@ -283,6 +284,18 @@ fn encode16(t: Transfer, l: f32) -> u16 {
     (v * 65535.0).round() as u16
 }
 
+/// Adds `line`, `k` pixels at a time (the last run cut short), to `sums`: run `i` to `sums[i]`,
+/// pixel after pixel, channel by channel (a box filter's sums, in a fixed order).
+pub fn sum_runs(line: &[[f32; 3]], k: usize, sums: &mut [[f32; 3]]) {
+    for (run, sum) in line.chunks(k.max(1)).zip(sums.iter_mut()) {
+        for p in run {
+            sum[0] += p[0];
+            sum[1] += p[1];
+            sum[2] += p[2];
+        }
+    }
+}
+
 /// The photo's stored samples → linear light, any span of pixels at a time: for those pixels
 /// what [`Photo::to_linear`] computes, bit for bit (it is the same code), without converting
 /// the rest of the photo. Made for one photo's sample layout and one transfer; its table is
@@ -317,15 +330,16 @@ impl ToLinear {
     /// after the other, channel by channel — the sums [`ToLinear::convert`] and adding would
     /// give, bit for bit, without writing the linear values anywhere (a preview's box filter).
     ///
+    /// `scratch` holds the converted span where the samples are not 8-bit RGB.
+    ///
     /// # Panics
     /// As [`ToLinear::convert`]; when `sums` has fewer than `len.div_ceil(k)` entries.
     pub fn add_runs(
         &self,
         photo: &Photo,
-        start: usize,
-        len: usize,
-        k: usize,
+        (start, len, k): (usize, usize, usize),
         sums: &mut [[f32; 3]],
+        scratch: &mut Vec<[f32; 3]>,
     ) {
         let k = k.max(1);
         let runs = len.div_ceil(k);
@@ -350,15 +364,9 @@ impl ToLinear {
             }
             return;
         }
-        let mut line = vec![[0.0f32; 3]; len];
-        self.convert(photo, start, &mut line);
-        for (run, sum) in line.chunks(k).zip(sums.iter_mut()) {
-            for p in run {
-                sum[0] += p[0];
-                sum[1] += p[1];
-                sum[2] += p[2];
-            }
-        }
+        scratch.resize(len, [0.0; 3]);
+        self.convert(photo, start, &mut scratch[..len]);
+        sum_runs(&scratch[..len], k, sums);
     }
 
     /// Pixels `start .. start + out.len()` of `photo` (row-major; a span may cross rows) into
@@ -546,9 +554,12 @@ impl Photo {
         rects: &[[u32; 4]],
     ) -> Result<DynamicImage, PhotoError> {
         let full = || self.image_from_linear(linear, transfer);
-        if (linear.width, linear.height) != (self.width(), self.height()) {
+        if (linear.width, linear.height) != (self.width(), self.height())
+            || linear.data.len() != linear.width as usize * linear.height as usize
+        {
             return full(); // the size error
         }
+        let enc = Encoder8::new(transfer);
         let mut out = self.image.clone();
         for &[x, y, w, h] in rects {
             let (x, y) = (x.min(self.width()), y.min(self.height()));
@@ -559,7 +570,6 @@ impl Photo {
             if let DynamicImage::ImageRgb8(buf) = &mut out {
                 // The common case (an RGB photo): each row of the window encoded in place, the
                 // bytes `encode_linear` gives, without the window's copies.
-                let enc = Encoder8::new(transfer);
                 let stride = linear.width as usize;
                 let (x, y, w) = (x as usize, y as usize, w as usize);
                 let rows = &mut buf.as_mut()[y * stride * 3..(y + h as usize) * stride * 3];
@@ -881,7 +891,7 @@ mod tests {
                 // Runs of 7 (the last one short), added to sums that hold something already.
                 let mut runs = vec![[0.5f32, 0.25, 1.0]; 777usize.div_ceil(7)];
                 let mut want = runs.clone();
-                conv.add_runs(&photo, 1234, 777, 7, &mut runs);
+                conv.add_runs(&photo, (1234, 777, 7), &mut runs, &mut Vec::new());
                 for (run, sum) in whole.data[1234..1234 + 777].chunks(7).zip(want.iter_mut()) {
                     for p in run {
                         for c in 0..3 {

@@ -116,12 +116,14 @@ fn bench(c: &mut Criterion) {
         hd / b,
         std::thread::available_parallelism().map_or(1, usize::from)
     );
-    let profile = Profile::start();
-    rotate_once(&relighter, &jpeg, RelightRegion::Head);
-    eprint!("whole head, {}", profile.finish());
-    let profile = Profile::start();
-    decode_encode(&jpeg);
-    eprint!("decode + encode, {}", profile.finish());
+    if let Some(profile) = Profile::start() {
+        rotate_once(&relighter, &jpeg, RelightRegion::Head);
+        eprint!("whole head, {}", profile.finish());
+    }
+    if let Some(profile) = Profile::start() {
+        decode_encode(&jpeg);
+        eprint!("decode + encode, {}", profile.finish());
+    }
     let mut g = c.benchmark_group("rotate_12mp");
     g.sample_size(10);
     g.bench_function("baseline_decode_encode", |bch| {

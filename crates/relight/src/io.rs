@@ -128,8 +128,15 @@ impl PartialPhoto {
     /// Adds the linear values of pixels `start .. start + len`, `k` at a time, to `sums`
     /// (`relight_photo::ToLinear::add_runs`: a box filter of the photo in linear light without
     /// converting it).
-    pub fn add_linear_runs(&self, start: usize, len: usize, k: usize, sums: &mut [[f32; 3]]) {
-        self.conv.add_runs(&self.photo, start, len, k, sums);
+    /// `scratch` holds a converted span where the photo is not 8-bit RGB.
+    pub fn add_linear_runs(
+        &self,
+        (start, len, k): (usize, usize, usize),
+        sums: &mut [[f32; 3]],
+        scratch: &mut Vec<[f32; 3]>,
+    ) {
+        self.conv
+            .add_runs(&self.photo, (start, len, k), sums, scratch);
     }
 
     /// The photo converted whole (a copy of the decoded photo), as [`LoadedPhoto::from_photo`]

@@ -123,7 +123,7 @@ pub use target::{AddLight, Edit, Intensity, Keep, Rotation};
 pub use relight_envmap::{BackMode, Estimate, EstimateError, EstimateOptions};
 pub use relight_face::{Face, FaceError, FaceMaps, Region, Window};
 pub use relight_photo::{
-    decode, load, AnimWriter, Encoder8, Limits, LinearImage, Photo, PhotoError, Transfer,
+    decode, load, sum_runs, AnimWriter, Encoder8, Limits, LinearImage, Photo, PhotoError, Transfer,
 };
 pub use relight_ratio::{FoldGuide, RatioOptions, MAX_ALBEDO_QUANTILE, MAX_SPECULAR_RATIO, SPIKE};
 pub use relight_repair::RepairMode;

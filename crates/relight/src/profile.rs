@@ -5,12 +5,14 @@
 //! profile is of the route a command runs, not of a copy of it.
 //!
 //! ```no_run
-//! let profile = relight::profile::Profile::start();
-//! // … load, analyse, relight, save …
-//! eprint!("{}", profile.finish());
+//! if let Some(profile) = relight::profile::Profile::start() {
+//!     // … load, analyse, relight, save …
+//!     eprint!("{}", profile.finish());
+//! }
 //! ```
 //!
-//! One profile at a time per process (the stages go to one global list); stages that run on
+//! One profile at a time per process (the stages go to one global list: [`Profile::start`] is
+//! `None` while another is being taken); stages that run on
 //! other threads at the same time (the conversion to linear light beside the face models, the
 //! faces of a batch) are recorded too, so their times overlap and need not add up to the total.
 //! When no profile is being taken a stage costs one relaxed atomic load.
@@ -64,13 +66,17 @@ pub struct Profile {
 }
 
 impl Profile {
-    /// Starts recording every stage (forgetting any recorded before).
-    pub fn start() -> Profile {
-        STAGES.lock().unwrap_or_else(|e| e.into_inner()).clear();
-        TAKING.store(true, Ordering::Relaxed);
-        Profile {
-            started: Instant::now(),
+    /// Starts recording every stage; `None` when a profile is being taken already (its stages
+    /// are left alone).
+    pub fn start() -> Option<Profile> {
+        let mut stages = STAGES.lock().unwrap_or_else(|e| e.into_inner());
+        if TAKING.swap(true, Ordering::Relaxed) {
+            return None;
         }
+        stages.clear();
+        Some(Profile {
+            started: Instant::now(),
+        })
     }
 
     /// Stops recording; the stages, each name once in the order it first ran.
@@ -141,12 +147,17 @@ mod tests {
     use super::*;
 
     /// Stages are recorded only while a profile is taken, summed by name in the order they first
-    /// ran, and printed one a line with the total.
+    /// ran, and printed one a line with the total. (The profile is the process's: no other unit
+    /// test of this crate runs a staged function; the integration tests are other processes.)
     #[test]
     fn stages_are_recorded_while_a_profile_is_taken() {
         let sleep = || std::thread::sleep(Duration::from_millis(5));
         stage("before", sleep);
-        let p = Profile::start();
+        let p = Profile::start().expect("no other profile");
+        assert!(
+            Profile::start().is_none(),
+            "a second profile at the same time"
+        );
         stage("first", sleep);
         let v = stage("second", || 7);
         stage("first", sleep);

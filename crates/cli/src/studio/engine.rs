@@ -107,18 +107,7 @@ pub trait Pixels: Send + Sync {
         sums: &mut [[f32; 3]],
         scratch: &mut Vec<[f32; 3]>,
     ) {
-        add_runs_of(self.span(start, len, scratch), k, sums);
-    }
-}
-
-/// Adds `line`, `k` pixels at a time, to `sums` ([`Pixels::add_runs`]).
-pub fn add_runs_of(line: &[[f32; 3]], k: usize, sums: &mut [[f32; 3]]) {
-    for (run, sum) in line.chunks(k.max(1)).zip(sums.iter_mut()) {
-        for p in run {
-            sum[0] += p[0];
-            sum[1] += p[1];
-            sum[2] += p[2];
-        }
+        relight::sum_runs(self.span(start, len, scratch), k, sums);
     }
 }
 

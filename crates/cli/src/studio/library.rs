@@ -58,7 +58,10 @@ impl Kept {
         }
     }
 
-    /// The photo converted whole (for a quick analysis: converted now, once).
+    /// The photo converted whole (for a quick analysis: converted now, once). Called from the
+    /// server's blocking threads, never from inside a rayon task (the conversion runs on the
+    /// pool while the `OnceLock` is held: a task stolen meanwhile that asked again would wait
+    /// on itself).
     fn photo(&self) -> &Arc<LoadedPhoto> {
         self.loaded.get_or_init(|| {
             let partial = self.partial.as_ref();
@@ -108,8 +111,8 @@ impl Pixels for Kept {
         scratch: &mut Vec<[f32; 3]>,
     ) {
         match (self.loaded.get(), &self.partial) {
-            (None, Some(p)) => p.add_linear_runs(start, len, k, sums),
-            _ => super::engine::add_runs_of(self.span(start, len, scratch), k, sums),
+            (None, Some(p)) => p.add_linear_runs((start, len, k), sums, scratch),
+            _ => relight::sum_runs(self.span(start, len, scratch), k, sums),
         }
     }
 }
@@ -445,6 +448,7 @@ mod tests {
                 .analyze(&bytes, &options(false, RelightRegion::Face))
                 .unwrap();
             assert!(!quick.complete && face.complete);
+            assert_eq!(quick.faces.len(), face.faces.len(), "{name}");
             assert_eq!(quick.region, RelightRegion::Face);
             for (a, b) in quick.faces.iter().zip(&face.faces) {
                 assert_eq!(a.sh, b.sh, "{name}");

@@ -101,7 +101,7 @@ pub fn run(args: BatchBenchArgs) -> anyhow::Result<()> {
         rounds.push(round);
     }
     let stages = if args.profile > 0 {
-        Some(stage_profile(&args, &relighter, &corpus, work.path())?)
+        stage_profile(&args, &relighter, &corpus, work.path())?
     } else {
         None
     };
@@ -129,13 +129,14 @@ pub fn run(args: BatchBenchArgs) -> anyhow::Result<()> {
 }
 
 /// Where a photo's time goes: the batch pass over the first `--profile` photos on one thread,
-/// with the library's stages recorded (`relight::profile`).
+/// with the library's stages recorded (`relight::profile`). `None` (and a line saying so) under
+/// `relight --timings`, which is taking the process's one profile.
 fn stage_profile(
     args: &BatchBenchArgs,
     relighter: &Relighter,
     corpus: &Corpus,
     work: &Path,
-) -> anyhow::Result<Stages> {
+) -> anyhow::Result<Option<Stages>> {
     let n = args.profile.min(corpus.files.len());
     let input = work.join("profile-in");
     std::fs::create_dir(&input)?;
@@ -144,14 +145,18 @@ fn stage_profile(
         std::fs::copy(f, input.join(name)).with_context(|| format!("copying {}", f.display()))?;
     }
     let (out, report) = (work.join("profile-out"), work.join("profile.jsonl"));
+    let Some(profile) = relight::profile::Profile::start() else {
+        println!("stage profile: not taken (relight --timings is taking the profile)");
+        return Ok(None);
+    };
     let cpu0 = batch::profile::process_cpu_s();
-    let profile = relight::profile::Profile::start();
-    batch_pass(args, 1, relighter, &input, &out, &report, n)?;
+    let pass = batch_pass(args, 1, relighter, &input, &out, &report, n);
     let taken = profile.finish();
+    pass?;
     let cpu = batch::profile::process_cpu_s()
         .zip(cpu0)
         .map(|(a, b)| a - b);
-    Ok(Stages::of(&taken, n, cpu))
+    Ok(Some(Stages::of(&taken, n, cpu)))
 }
 
 /// The batch pass of a round: `relight batch IN --yaw DEG -o OUT --jobs N -q`, which must
