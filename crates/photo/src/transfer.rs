@@ -559,15 +559,16 @@ impl Photo {
         {
             return full(); // the size error
         }
-        let enc = Encoder8::new(transfer);
         let mut out = self.image.clone();
+        // The 8-bit table (64 KiB) only for the RGB photo's in-place path below.
+        let enc = matches!(out, DynamicImage::ImageRgb8(_)).then(|| Encoder8::new(transfer));
         for &[x, y, w, h] in rects {
             let (x, y) = (x.min(self.width()), y.min(self.height()));
             let (w, h) = (w.min(self.width() - x), h.min(self.height() - y));
             if w == 0 || h == 0 {
                 continue;
             }
-            if let DynamicImage::ImageRgb8(buf) = &mut out {
+            if let (DynamicImage::ImageRgb8(buf), Some(enc)) = (&mut out, &enc) {
                 // The common case (an RGB photo): each row of the window encoded in place, the
                 // bytes `encode_linear` gives, without the window's copies.
                 let stride = linear.width as usize;

@@ -40,46 +40,45 @@ impl LibraryEngine {
 
 /// What the export needs again: the decoded photo and the library's face analyses.
 struct Kept {
-    /// The photo converted whole to linear light: at once for a complete analysis; for a quick
-    /// one when first needed (the region's maps, an export), from `partial`.
-    loaded: OnceLock<Arc<LoadedPhoto>>,
-    /// A quick analysis's photo, converted over the faces' windows only
-    /// ([`Relighter::first_look`]).
-    partial: Option<PartialPhoto>,
+    photo: KeptPhoto,
     faces: Vec<FaceAnalysis>,
 }
 
-impl Kept {
-    fn complete(photo: Arc<LoadedPhoto>, faces: Vec<FaceAnalysis>) -> Kept {
-        Kept {
-            loaded: OnceLock::from(photo),
-            partial: None,
-            faces,
-        }
-    }
+/// The photo of a kept analysis.
+enum KeptPhoto {
+    /// Converted whole to linear light (a complete analysis).
+    Whole(Arc<LoadedPhoto>),
+    /// A quick analysis's: converted over the faces' windows only ([`Relighter::first_look`]);
+    /// converted whole when first needed (the region's maps, an export), once.
+    Partial(Box<PartialPhoto>, OnceLock<Arc<LoadedPhoto>>),
+}
 
+impl Kept {
     /// The photo converted whole (for a quick analysis: converted now, once). Called from the
     /// server's blocking threads, never from inside a rayon task (the conversion runs on the
     /// pool while the `OnceLock` is held: a task stolen meanwhile that asked again would wait
     /// on itself).
     fn photo(&self) -> &Arc<LoadedPhoto> {
-        self.loaded.get_or_init(|| {
-            let partial = self.partial.as_ref();
-            Arc::new(
-                partial
-                    .expect("a kept photo is loaded or partial")
-                    .to_loaded(),
-            )
-        })
+        match &self.photo {
+            KeptPhoto::Whole(p) => p,
+            KeptPhoto::Partial(p, whole) => whole.get_or_init(|| Arc::new(p.to_loaded())),
+        }
+    }
+
+    /// A quick analysis's photo while it is not converted whole.
+    fn partial(&self) -> Option<&PartialPhoto> {
+        match &self.photo {
+            KeptPhoto::Partial(p, whole) if whole.get().is_none() => Some(p),
+            _ => None,
+        }
     }
 
     /// The linear pixels the faces' own windows need: the whole photo's, or a quick
     /// analysis's over those windows.
     fn face_linear(&self) -> &relight::LinearImage {
-        match (self.loaded.get(), &self.partial) {
-            (Some(l), _) => &l.linear,
-            (None, Some(p)) => p.linear_within(),
-            (None, None) => unreachable!("a kept photo is loaded or partial"),
+        match &self.photo {
+            KeptPhoto::Whole(p) => &p.linear,
+            KeptPhoto::Partial(p, _) => p.linear_within(),
         }
     }
 }
@@ -91,14 +90,13 @@ impl Pixels for Kept {
         len: usize,
         scratch: &'a mut Vec<[f32; 3]>,
     ) -> &'a [[f32; 3]] {
-        match (self.loaded.get(), &self.partial) {
-            (Some(l), _) => &l.linear.data[start..start + len],
-            (None, Some(p)) => {
+        match self.partial() {
+            Some(p) => {
                 scratch.resize(len, [0.0; 3]);
                 p.linear_span(start, scratch);
                 scratch
             }
-            (None, None) => unreachable!("a kept photo is loaded or partial"),
+            None => &self.photo().linear.data[start..start + len],
         }
     }
 
@@ -110,9 +108,9 @@ impl Pixels for Kept {
         sums: &mut [[f32; 3]],
         scratch: &mut Vec<[f32; 3]>,
     ) {
-        match (self.loaded.get(), &self.partial) {
-            (None, Some(p)) => p.add_linear_runs((start, len, k), sums, scratch),
-            _ => relight::sum_runs(self.span(start, len, scratch), k, sums),
+        match self.partial() {
+            Some(p) => p.add_linear_runs((start, len, k), sums, scratch),
+            None => relight::sum_runs(self.span(start, len, scratch), k, sums),
         }
     }
 }
@@ -176,8 +174,7 @@ fn analyze_bytes(
     o: &AnalyzeOptions,
     normals: NormalsMode,
 ) -> Result<(LoadedPhoto, Vec<FaceAnalysis>), StudioError> {
-    let photo = relight::decode(bytes, &limits(o)).map_err(|e| map_err(e.into()))?;
-    r.load_and_analyze(photo, None, &relight_options(o, normals))
+    r.load_and_analyze(decoded(bytes, o)?, None, &relight_options(o, normals))
         .map_err(map_err)
 }
 
@@ -189,9 +186,13 @@ fn first_look_at(
     o: &AnalyzeOptions,
     normals: NormalsMode,
 ) -> Result<(PartialPhoto, Vec<FaceAnalysis>), StudioError> {
-    let photo = relight::decode(bytes, &limits(o)).map_err(|e| map_err(e.into()))?;
-    r.first_look(photo, None, &relight_options(o, normals))
+    r.first_look(decoded(bytes, o)?, None, &relight_options(o, normals))
         .map_err(map_err)
+}
+
+/// An upload decoded within the analysis's limits.
+fn decoded(bytes: &[u8], o: &AnalyzeOptions) -> Result<relight::Photo, StudioError> {
+    relight::decode(bytes, &limits(o)).map_err(|e| map_err(e.into()))
 }
 
 fn relight_options(o: &AnalyzeOptions, normals: NormalsMode) -> relight::AnalyzeOptions {
@@ -281,15 +282,17 @@ impl Engine for LibraryEngine {
         if o.quick {
             let (partial, faces) = first_look_at(&self.relighter, bytes, o, self.normals)?;
             let keep = Kept {
-                loaded: OnceLock::new(),
-                partial: Some(partial),
+                photo: KeptPhoto::Partial(Box::new(partial), OnceLock::new()),
                 faces,
             };
             return Ok(analysis_of(keep, RelightRegion::Face, false));
         }
         let (photo, faces) = analyze_bytes(&self.relighter, bytes, o, self.normals)?;
         Ok(analysis_of(
-            Kept::complete(Arc::new(photo), faces),
+            Kept {
+                photo: KeptPhoto::Whole(Arc::new(photo)),
+                faces,
+            },
             o.region,
             true,
         ))
@@ -305,7 +308,11 @@ impl Engine for LibraryEngine {
         self.relighter
             .add_region_maps(&photo, region, &mut faces)
             .map_err(map_err)?;
-        Ok(analysis_of(Kept::complete(photo, faces), region, true))
+        let keep = Kept {
+            photo: KeptPhoto::Whole(photo),
+            faces,
+        };
+        Ok(analysis_of(keep, region, true))
     }
 
     fn export(
