@@ -2,7 +2,7 @@
 // (WebGL2 on SwiftShader) against the real binary and the real library.
 //
 //   node studio.test.mjs [BINARY]            (default ../../target/debug/relight)
-//   env: STUDIO_SCREENSHOT=path, STUDIO_SPEED_PHOTO=path
+//   env: STUDIO_SCREENSHOT=path, STUDIO_SPEED_PHOTO=path (and STUDIO_SPEED_RUNS=n: uploads in a fresh server and browser)
 //
 // Each check can fail: it measures pixels, not that code ran.
 import { spawn, execFileSync } from 'node:child_process';
@@ -771,6 +771,12 @@ async function groupPhoto(page, { downloadsDir }) {
     de.max <= 2 && exp.width === 1024 && files['pair-face1-lighting.json'] && files['pair-face2-lighting.json'] && regionDiff(exp, original, 0) > 20 && regionDiff(exp, original, 1) > 20,
     `files ${Object.keys(files).join(', ')}; max diff ${de.max}, ${de.over} values over 2 (${de.where})`);
   studioLog.groupExport = de.max;
+  // The frame drawn as the photo copied and the ratio's shader over the edited faces' box only
+  // is the ratio's shader over the whole canvas, pixel for pixel (both faces edited; also with
+  // the before/after split through face 2).
+  const routes = await page.evaluate(() => [0, 0.6 * window.studio.photo.preview.width].map((s) => window.studio.compareRoutes(s)));
+  check('the preview drawn over the edited faces only equals the ratio shader over the whole photo (max diff 0, with and without the split)',
+    routes.every((r) => r.max === 0 && r.edited === 2), routes.map((r) => `${r.edited} edited, max diff ${r.max} in ${r.over} values`).join('; '));
 
   // One history for the photo: undo takes back face 2’s light, then face 1’s preset (showing face 1).
   await page.keyboard.press('Control+z');
@@ -1102,6 +1108,47 @@ async function manyUploads(context) {
   }
 }
 
+// The 12 MP first preview as a person meets it: a fresh server and a fresh browser, the photo
+// opened `runs` times one after the other (the first is the session's first), each timed from
+// the file chosen to the first relightable frame, and to the complete region.
+async function speedUploads(photo, runs) {
+  const srv = await startServer();
+  const ctx = await chromium.launchPersistentContext(join(work, 'speed-profile'), {
+    executablePath: '/usr/bin/chromium',
+    headless: true,
+    viewport: { width: 1280, height: 860 },
+    args: ['--headless', '--no-sandbox', '--use-angle=swiftshader', '--enable-unsafe-swiftshader',
+      '--disable-background-networking', '--disable-component-update', '--disable-sync', '--no-first-run'],
+  });
+  try {
+    const page = ctx.pages()[0] || await ctx.newPage();
+    await page.goto(srv.url);
+    await page.waitForFunction(() => window.studio && window.studio.ready, null, { timeout: 60000 });
+    // The server loads its models as it starts; a person takes a moment to pick a photo.
+    await sleep(2000);
+    const firsts = [];
+    let t = null;
+    for (let i = 0; i < runs; i++) {
+      const n = await page.evaluate(() => window.studio.loads);
+      await page.setInputFiles('#open', photo);
+      await waitLoads(page, n + 1);
+      t = await page.evaluate(() => ({ ms: window.studio.timings.firstPreviewMs, all: window.studio.timings.completeMs, p: window.studio.photo }));
+      firsts.push(t.ms);
+      console.log(`speed: ${t.p.width}×${t.p.height} upload ${i + 1}${i ? '' : ' (the session’s first)'} to first preview ${t.ms.toFixed(0)} ms, to ${t.p.region} with highlights and folds ${t.all.toFixed(0)} ms (preview ${t.p.preview.width}×${t.p.preview.height})`);
+      await sleep(1000);
+    }
+    if (runs > 1) {
+      const sorted = firsts.slice().sort((a, b) => a - b);
+      console.log(`speed: first previews over ${runs} uploads ${sorted.map((x) => x.toFixed(0)).join(' ')} ms: median ${sorted[runs >> 1].toFixed(0)}, ${sorted.filter((x) => x <= 500).length} of ${runs} within 500 ms`);
+    }
+    const ms = await page.evaluate(() => window.studio.benchmark(5));
+    console.log(`speed: shader ${ms.toFixed(1)} ms per frame at ${t.p.preview.width}×${t.p.preview.height}`);
+  } finally {
+    await ctx.close();
+    await stopServer(srv);
+  }
+}
+
 async function main() {
   const server = await startServer();
   console.log(`server: ${server.url.replace(/token=\w+/, 'token=…')}`);
@@ -1327,28 +1374,7 @@ async function main() {
       await page.waitForTimeout(300);
       await page.screenshot({ path: process.env.STUDIO_SCREENSHOT });
     }
-    if (process.env.STUDIO_SPEED_PHOTO) {
-      // STUDIO_SPEED_RUNS uploads of the photo one after the other (1 when not given), each
-      // timed from the file chosen to the first relightable frame, and to the complete region.
-      const runs = Math.max(1, Number(process.env.STUDIO_SPEED_RUNS || 1));
-      const firsts = [];
-      let t = null;
-      for (let i = 0; i < runs; i++) {
-        const n = await page.evaluate(() => window.studio.loads);
-        await page.setInputFiles('#open', process.env.STUDIO_SPEED_PHOTO);
-        await waitLoads(page, n + 1);
-        t = await page.evaluate(() => ({ ms: window.studio.timings.firstPreviewMs, all: window.studio.timings.completeMs, p: window.studio.photo }));
-        firsts.push(t.ms);
-        console.log(`speed: ${t.p.width}×${t.p.height} upload to first preview ${t.ms.toFixed(0)} ms, to ${t.p.region} with highlights and folds ${t.all.toFixed(0)} ms (preview ${t.p.preview.width}×${t.p.preview.height})`);
-        await page.waitForTimeout(1000);
-      }
-      if (runs > 1) {
-        firsts.sort((a, b) => a - b);
-        console.log(`speed: first previews over ${runs} uploads ${firsts.map((x) => x.toFixed(0)).join(' ')} ms: median ${firsts[runs >> 1].toFixed(0)}, ${firsts.filter((x) => x <= 500).length} of ${runs} within 500 ms`);
-      }
-      const ms2 = await page.evaluate(() => window.studio.benchmark(5));
-      console.log(`speed: shader ${ms2.toFixed(1)} ms per frame at ${t.p.preview.width}×${t.p.preview.height}`);
-    }
+    if (process.env.STUDIO_SPEED_PHOTO) await speedUploads(process.env.STUDIO_SPEED_PHOTO, Math.max(1, Number(process.env.STUDIO_SPEED_RUNS || 1)));
     check('no uncaught errors in the page', consoleErrors.length === 0, consoleErrors.join('; '));
   } finally {
     await context.close();

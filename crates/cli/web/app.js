@@ -1558,6 +1558,22 @@ const fresh = (base) => ({ base: SH.clone(base), yaw: 0, pitch: 0, lights: [], a
     edited: () => (photo ? photo.faces.map((_, i) => isEdited(i)) : []),
     get face() { return faceIdx; },
     read: () => { drawNow(); return preview.read(); },
+    // The frame as drawn (the photo copied, the ratio's shader over the edited faces' box)
+    // against the ratio's shader over the whole canvas, with the split at `split`: where and by
+    // how much they differ.
+    compareRoutes: (split = 0) => {
+      const list = faceList();
+      preview.draw(list, split);
+      const a = preview.read().data;
+      preview.whole = true;
+      preview.draw(list, split);
+      const b = preview.read().data;
+      preview.whole = false;
+      drawNow();
+      let max = 0, over = 0;
+      for (let i = 0; i < a.length; i++) { const d = Math.abs(a[i] - b[i]); if (d > 0) over++; if (d > max) max = d; }
+      return { max, over, edited: list.filter((f) => f.on).length, changed: a.length };
+    },
     // The detail shown at 100 % (or any zoom past the preview): its pixels and where they are.
     readDetail: () => {
       if (!detail.ready || $('detail').style.display === 'none') return null;
@@ -1619,6 +1635,8 @@ const fresh = (base) => ({ base: SH.clone(base), yaw: 0, pitch: 0, lights: [], a
       }
       if (!info) info = await (await api('/api/initial')).json();
       if (info) await showPhoto(info, performance.now(), true);
+      // No photo yet: the shaders compiled now rather than in the first photo's first preview.
+      else preview.warmUp();
       studio.ready = true;
     } catch (e) { fail('cannot start the editor', e); }
   })();

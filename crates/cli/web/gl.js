@@ -19,6 +19,19 @@ function lightingOf(e) {
   return e.map((row, k) => row.map((v) => v / A_HAT[k]));
 }
 
+// The pixels no edited face covers are the photo's own: a plain copy draws them (on SwiftShader
+// the ratio's shader costs 8-10x as much per pixel even where it only copies), and the ratio's
+// shader runs only over the box around the edited faces' windows (a scissor). Both write the
+// same texel for an untouched pixel, so the frame is the same as the ratio's shader alone.
+const COPY_FRAG = `#version 300 es
+precision highp float;
+uniform highp sampler2D uPhoto;
+uniform int uHeight;
+out vec4 outColor;
+void main() {
+  outColor = vec4(texelFetch(uPhoto, ivec2(int(gl_FragCoord.x), uHeight - 1 - int(gl_FragCoord.y)), 0).rgb, 1.0);
+}`;
+
 class Preview {
   constructor(canvas, vertSrc, fragSrc) {
     const gl = canvas.getContext('webgl2', {
@@ -32,6 +45,8 @@ class Preview {
     for (const n of ['uPhoto', 'uMaps', 'uSkin', 'uFolds', 'uFaceData', 'uFaces', 'uBounds', 'uHeight', 'uSplit']) {
       this.u[n] = gl.getUniformLocation(this.prog, n);
     }
+    this.copy = this.program(vertSrc, COPY_FRAG);
+    this.cu = { uPhoto: gl.getUniformLocation(this.copy, 'uPhoto'), uHeight: gl.getUniformLocation(this.copy, 'uHeight') };
     this.vao = gl.createVertexArray();
     this.photoTex = null;
     this.mapsTex = null;
@@ -41,6 +56,8 @@ class Preview {
     this.faces = [];
     this.width = 0;
     this.height = 0;
+    // Tests: the ratio's shader over the whole canvas instead (the frame must be the same).
+    this.whole = false;
   }
 
   program(vs, fs) {
@@ -175,6 +192,21 @@ class Preview {
     }
     const { prog, u } = this;
     gl.viewport(0, 0, this.width, this.height);
+    gl.bindVertexArray(this.vao);
+    // The box within the canvas and right of the split (column x shows the original while
+    // x + 0.5 < split, as the shader's own test).
+    const x0 = Math.max(0, bounds[0], Math.ceil(split - 0.5)), x1 = Math.min(this.width, bounds[2]);
+    const y0 = Math.max(0, bounds[1]), y1 = Math.min(this.height, bounds[3]);
+    if (!this.whole) {
+      gl.activeTexture(gl.TEXTURE0);
+      gl.bindTexture(gl.TEXTURE_2D, this.photoTex);
+      gl.useProgram(this.copy);
+      gl.uniform1i(this.cu.uPhoto, 0);
+      gl.uniform1i(this.cu.uHeight, this.height);
+      gl.drawArrays(gl.TRIANGLES, 0, 3);
+      // Nothing edited in sight: done.
+      if (bounds[2] < 0 || x1 <= x0 || y1 <= y0) return;
+    }
     gl.useProgram(prog);
     const bind = (unit, target, tex, name) => {
       gl.activeTexture(gl.TEXTURE0 + unit);
@@ -192,8 +224,32 @@ class Preview {
     gl.uniform4i(u.uBounds, ...(bounds[2] < 0 ? [0, 0, 0, 0] : bounds));
     gl.uniform1i(u.uHeight, this.height);
     gl.uniform1f(u.uSplit, split);
-    gl.bindVertexArray(this.vao);
+    if (!this.whole) {
+      gl.enable(gl.SCISSOR_TEST);
+      gl.scissor(x0, this.height - y1, x1 - x0, y1 - y0);
+    }
     gl.drawArrays(gl.TRIANGLES, 0, 3);
+    gl.disable(gl.SCISSOR_TEST);
+  }
+
+  // Draws both programs once on a 1×1 photo with one edited face and waits for it: SwiftShader
+  // compiles a program at its first draw, which would otherwise fall on the first photo's first
+  // preview and the first edit. Leaves the preview as it was before (no photo).
+  warmUp() {
+    const gl = this.gl, { width, height } = this.canvas;
+    this.setPhoto(1, 1, new Uint8Array([128, 128, 128, 255]));
+    const guide = new Float32Array([0, 0, 1, 0.5]);
+    this.setFaces([{ window: [0, 0, 1, 1], texels: new Float32Array([0, 0, 1, 1]), skin: new Float32Array([1]),
+      highlights: new Float32Array([0.1]), crease: guide, feature: guide, maxAlbedo: 1 }]);
+    const sh = [[1, 1, 1], [0, 0, 0], [0.5, 0.5, 0.5], [0, 0, 0], [0, 0, 0], [0, 0, 0], [0, 0, 0], [0, 0, 0], [0, 0, 0]];
+    this.draw([{ old: sh, now: sh.map((c) => c.map((v) => 0.8 * v)), on: true }], 0);
+    this.finish();
+    for (const t of [this.photoTex, this.mapsTex, this.skinTex, this.foldsTex, this.dataTex]) gl.deleteTexture(t);
+    this.photoTex = this.mapsTex = this.skinTex = this.foldsTex = this.dataTex = null;
+    this.faces = [];
+    this.width = this.height = 0;
+    this.canvas.width = width;
+    this.canvas.height = height;
   }
 
   // The preview's pixels, RGBA, top row first (for tests and the export check).
