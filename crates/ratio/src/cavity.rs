@@ -110,30 +110,26 @@ pub fn fold_guide(
     let lums: Vec<f32> = p.original.par_iter().map(|v| lum(v).max(0.0)).collect();
     // The smooth surface around: normals averaged, over the non-crease face pixels for the
     // creases (a crease is a line a few pixels wide, its folded normals left out), over all
-    // the face's pixels for the features (a fold's normals turned up and down average out).
-    let mean_normal = |take: &(dyn Fn(usize) -> bool + Sync), radius: usize| -> Vec<[f32; 3]> {
-        let (sums, cn) = integral3(w, h, |i| take(i).then(|| p.normals[i]));
-        (0..n)
-            .into_par_iter()
-            .map(|i| {
-                let (x, y) = (i % w, i / w);
-                match (
-                    box_mean(&sums[0], &cn, w, h, x, y, radius),
-                    box_mean(&sums[1], &cn, w, h, x, y, radius),
-                    box_mean(&sums[2], &cn, w, h, x, y, radius),
-                ) {
-                    (Some(a), Some(b), Some(c)) => {
-                        let l = (a * a + b * b + c * c).sqrt();
-                        if l > 1e-3 {
-                            [a / l, b / l, c / l]
-                        } else {
-                            [0.0; 3]
-                        }
-                    }
-                    _ => [0.0; 3],
+    // the face's pixels for the features (a fold's normals turned up and down average out);
+    // each only at the pixels whose guide keeps it (every valid face pixel for the creases,
+    // the features' own pixels for the features).
+    let mean_normal = |sums: &[Vec<f64>; 3], cn: &[u32], i: usize, radius: usize| -> [f32; 3] {
+        let (x, y) = (i % w, i / w);
+        match (
+            box_mean(&sums[0], cn, w, h, x, y, radius),
+            box_mean(&sums[1], cn, w, h, x, y, radius),
+            box_mean(&sums[2], cn, w, h, x, y, radius),
+        ) {
+            (Some(a), Some(b), Some(c)) => {
+                let l = (a * a + b * b + c * c).sqrt();
+                if l > 1e-3 {
+                    [a / l, b / l, c / l]
+                } else {
+                    [0.0; 3]
                 }
-            })
-            .collect()
+            }
+            _ => [0.0; 3],
+        }
     };
     let creases = || {
         // Which face pixels are creases: darker than the mean of the face's pixels around (a
@@ -152,17 +148,22 @@ pub fn fold_guide(
                 })
             })
             .collect();
-        let around = mean_normal(&|i| valid[i] && depth[i] <= 0.0, crease_radius);
+        let (sums, cn) = integral3(w, h, |i| {
+            (valid[i] && depth[i] <= 0.0).then(|| p.normals[i])
+        });
         (0..n)
             .into_par_iter()
             .map(|i| {
-                let a = if valid[i] { around[i] } else { [0.0; 3] };
+                if !valid[i] {
+                    return [0.0, 0.0, 0.0, depth[i]];
+                }
+                let a = mean_normal(&sums, &cn, i, crease_radius);
                 [a[0], a[1], a[2], depth[i]]
             })
             .collect::<Vec<[f32; 4]>>()
     };
     let features = || {
-        let smooth = mean_normal(&|i| valid[i], feature_radius);
+        let (sums, cn) = integral3(w, h, |i| valid[i].then(|| p.normals[i]));
         let (s_s, c_s) = integral(w, h, |i| (p.skin[i] && finite(i)).then_some(lums[i]));
         (0..n)
             .into_par_iter()
@@ -177,7 +178,7 @@ pub fn fold_guide(
                 let t = ((BRIGHTER * skin_lum - lum(&p.original[i]))
                     / ((BRIGHTER - BRIGHTER / 1.5) * skin_lum).max(1e-12))
                 .clamp(0.0, 1.0);
-                let m = smooth[i];
+                let m = mean_normal(&sums, &cn, i, feature_radius);
                 if m == [0.0; 3] {
                     return [0.0; 4];
                 }
@@ -218,21 +219,43 @@ pub fn bound_folds(
             });
         }
     }
-    // The smooth surfaces' ratios, all at once (the SIMD kernel of the ratio image).
-    let normals =
-        |g: &[[f32; 4]]| -> Vec<[f32; 3]> { g.iter().map(|v| [v[0], v[1], v[2]]).collect() };
-    let around = crate::ratio_image((n, 1), &normals(&guide.crease), old, new, opts)?;
-    let smooth = crate::ratio_image((n, 1), &normals(&guide.feature), old, new, opts)?;
+    // The smooth surfaces' ratios at the pixels the guide bounds, all at once (the SIMD kernel
+    // of the ratio image; a pixel's ratio does not depend on its place in the run).
+    let gather =
+        |keep: &dyn Fn(&[f32; 4]) -> bool, g: &[[f32; 4]]| -> (Vec<usize>, Vec<[f32; 3]>) {
+            g.iter()
+                .enumerate()
+                .filter(|(_, v)| keep(v))
+                .map(|(i, v)| (i, [v[0], v[1], v[2]]))
+                .unzip()
+        };
+    let (at_c, n_c) = gather(
+        &|c| c[0] != 0.0 || c[1] != 0.0 || c[2] != 0.0,
+        &guide.crease,
+    );
+    let (at_f, n_f) = gather(&|f| f[3] > 0.0, &guide.feature);
+    let around = crate::ratio_image((n_c.len(), 1), &n_c, old, new, opts)?;
+    let smooth = crate::ratio_image((n_f.len(), 1), &n_f, old, new, opts)?;
+    // Where each pixel's entry is in `around` / `smooth` (indices ascend, so one cursor each).
+    let (mut kc, mut kf) = (0, 0);
     let (mut creases, mut features) = (0, 0);
     for (i, r) in ratio.iter_mut().enumerate() {
+        let crease_at = (at_c.get(kc) == Some(&i)).then(|| {
+            kc += 1;
+            around[kc - 1]
+        });
+        let feature_at = (at_f.get(kf) == Some(&i)).then(|| {
+            kf += 1;
+            smooth[kf - 1]
+        });
         if !r.iter().all(|v| v.is_finite()) {
             continue;
         }
         let c = guide.crease[i];
-        if c[0] != 0.0 || c[1] != 0.0 || c[2] != 0.0 {
+        if let Some(around) = crease_at {
             let rl = lum(r);
             // SPIKE × the surface's ratio for any face pixel, down to it for a full crease.
-            let cap = lum(&around[i]).max(0.0) * (SPIKE - (SPIKE - 1.0) * c[3]);
+            let cap = lum(&around).max(0.0) * (SPIKE - (SPIKE - 1.0) * c[3]);
             if rl > cap * (1.0 + 1e-4) && rl > 0.0 {
                 let k = cap / rl;
                 for v in r.iter_mut() {
@@ -242,9 +265,9 @@ pub fn bound_folds(
             }
         }
         let f = guide.feature[i];
-        if f[3] > 0.0 {
+        if let Some(smooth) = feature_at {
             let rl = lum(r);
-            let cap = SPIKE * lum(&smooth[i]).max(0.0);
+            let cap = SPIKE * lum(&smooth).max(0.0);
             if rl > 0.0 && rl > cap {
                 let k = 1.0 - f[3] * (1.0 - cap / rl);
                 for v in r.iter_mut() {
