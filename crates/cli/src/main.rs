@@ -8,12 +8,6 @@ mod exit;
 
 use clap::{Parser, Subcommand};
 
-/// mimalloc keeps freed memory for the next buffer: a 12-megapixel relight otherwise takes
-/// ~218k page faults on fresh buffers (glibc returns every block over 32 MB to the system), about
-/// a tenth of its time (docs/notes/face-detect.md, "Session 14").
-#[global_allocator]
-static ALLOCATOR: mimalloc::MiMalloc = mimalloc::MiMalloc;
-
 /// Relight the faces in photographs with radiance environment maps
 /// (Wen, Liu & Huang, "Face Relighting with Radiance Environment Maps", MSR-TR-2002-111).
 #[derive(Parser)]
