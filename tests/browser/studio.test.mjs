@@ -672,6 +672,25 @@ async function lightOnPhoto(page, { info, bbox, halves }) {
   check('…and after a reload the light and its ring are where they were dragged', rl.max === 0 && ringBack > 20, `preview diff ${rl.max}, ${ringBack} ring pixels`);
 }
 
+// A preset's light is marked where a person looks for it: on the face. With the whole head's
+// maps in, the nearest normal to Rembrandt's key light (up and to the side) lies on the collar or
+// the helmet ring as often as on the face; the ring goes inside the face's box.
+async function presetRingOnFace(page) {
+  const nr = await page.evaluate(() => window.studio.regions);
+  if (await page.$eval('#region', (e) => e.value) !== 'head') {
+    await page.selectOption('#region', 'head');
+    await page.waitForFunction((n) => window.studio.regions > n, nr, { timeout: 120000 });
+  }
+  await choosePreset(page, 'light:rembrandt');
+  await sleep(150);
+  const m = await page.evaluate(() => window.studio.lightMarkers());
+  const [bx, by, bw, bh] = m.box;
+  const inside = m.rings.filter((r) => !r.behind && r.x >= bx && r.x <= bx + bw && r.y >= by && r.y <= by + bh).length;
+  check('a preset’s light is marked on the face (Rembrandt, the whole head relit: its ring inside the face’s box)',
+    m.rings.length >= 1 && inside === m.rings.length,
+    `${m.rings.length} ring(s) at ${m.rings.map((r) => `${r.x.toFixed(0)},${r.y.toFixed(0)}`).join(' ')}; face box ${m.box.map((v) => v.toFixed(0)).join(',')}`);
+}
+
 // Two astronauts side by side at full size (1024 × 512): a photo of two faces.
 async function pairPng(page) {
   return page.evaluate(async (b64) => {
@@ -1350,6 +1369,7 @@ async function main() {
     await groupPhoto(page, { downloadsDir: work });
     await manyUploads(context);
     await foldsFromBelow(context);
+    await presetRingOnFace(page);
 
     // ---- the shader's cost (SwiftShader) ----
     // (The photo open now: the pair at half size, the full-resolution part drawn over it.)

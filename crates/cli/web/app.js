@@ -1277,10 +1277,23 @@ const fresh = (base) => ({ base: SH.clone(base), yaw: 0, pitch: 0, lights: [], a
     const t = ((90 + 60 * Math.min(r - 1, 1)) * Math.PI) / 180;
     return [(u / r) * Math.sin(t), (v / r) * Math.sin(t), Math.cos(t)];
   }
-  // Where a light's ring goes: the face's point whose normal is nearest its direction (within
-  // 10°), else the inverse of dirAt's box rule. `behind`: the light is behind the head.
+  // Where a light's ring goes: where it was put on the photo, for a light placed or dragged
+  // there; else the face's point whose normal is nearest its direction (within 10°), looked for
+  // inside the face's box first (the whole head's surface faces every way, and a ring on the
+  // collar or the hair is not where a person looks for the light on the face), then over the
+  // rest of its maps; else the inverse of dirAt's box rule. `behind`: the light is behind the head.
   const markerCache = new Map(); // the search over the face's texels, once per direction
+  const placedAt = new Map(); // face, photo and direction → the point it was put at
+  const placedKey = (dir) => `${faceIdx} ${photo.id} ${dir.join()}`;
+  function placeLight(i, p) {
+    const dir = dirAt(p);
+    state.lights[i].dir = dir;
+    if (placedAt.size > 256) placedAt.clear();
+    placedAt.set(placedKey(dir), { x: p[0], y: p[1], behind: dir[2] < 0 });
+  }
   function markerAt(dir) {
+    const placed = placedAt.get(placedKey(dir));
+    if (placed) return placed;
     const key = `${faceIdx} ${photo.id} ${mapsGen} ${dir.join()}`;
     let at = markerCache.get(key);
     if (!at) {
@@ -1293,20 +1306,26 @@ const fresh = (base) => ({ base: SH.clone(base), yaw: 0, pitch: 0, lights: [], a
   function findMarker(dir) {
     const d = SH.normalize(dir);
     const [wx, wy, ww, wh] = photo.faces[faceIdx].window;
-    let best = -2, bi = -1;
-    if (faceTexels) {
+    const [bx, by, bw, bh] = faceBoxOf(faceIdx);
+    // The nearest normal over texels [x0, x1) × [y0, y1) of the window, if within 10°.
+    const nearest = (x0, y0, x1, y1) => {
+      let best = -2, bi = -1;
       const step = ww * wh > 40000 ? 2 : 1;
-      for (let ty = 0; ty < wh; ty += step) {
-        for (let tx = 0; tx < ww; tx += step) {
+      for (let ty = Math.max(0, y0); ty < Math.min(wh, y1); ty += step) {
+        for (let tx = Math.max(0, x0); tx < Math.min(ww, x1); tx += step) {
           const o = 4 * (ty * ww + tx);
           if (faceTexels[o + 3] < 0.5) continue;
           const dot = faceTexels[o] * d[0] + faceTexels[o + 1] * d[1] + faceTexels[o + 2] * d[2];
           if (dot > best) { best = dot; bi = ty * ww + tx; }
         }
       }
+      return bi >= 0 && best >= Math.cos((10 * Math.PI) / 180) ? { x: wx + (bi % ww) + 0.5, y: wy + Math.floor(bi / ww) + 0.5, behind: false } : null;
+    };
+    if (faceTexels) {
+      const inBox = nearest(Math.floor(bx - wx), Math.floor(by - wy), Math.ceil(bx + bw - wx), Math.ceil(by + bh - wy));
+      const found = inBox || nearest(0, 0, ww, wh);
+      if (found) return found;
     }
-    if (bi >= 0 && best >= Math.cos((10 * Math.PI) / 180)) return { x: wx + (bi % ww) + 0.5, y: wy + Math.floor(bi / ww) + 0.5, behind: false };
-    const [bx, by, bw, bh] = faceBoxOf(faceIdx);
     const s = Math.hypot(d[0], d[1]);
     let r = s;
     if (d[2] < 0) r = 1 + Math.min(((Math.acos(Math.max(-1, d[2])) * 180) / Math.PI - 90) / 60, 1);
@@ -1374,7 +1393,7 @@ const fresh = (base) => ({ base: SH.clone(base), yaw: 0, pitch: 0, lights: [], a
       }
     }
     selectedLight = hit;
-    state.lights[hit].dir = dirAt(p);
+    placeLight(hit, p);
     lightDrag = { light: hit, before, moved: false };
     overlay.setPointerCapture(ev.pointerId);
     if (pendingEvent === null) pendingEvent = ev.timeStamp;
@@ -1384,7 +1403,7 @@ const fresh = (base) => ({ base: SH.clone(base), yaw: 0, pitch: 0, lights: [], a
     if (!lightDrag) return;
     if (pendingEvent === null) pendingEvent = ev.timeStamp;
     lightDrag.moved = true;
-    state.lights[lightDrag.light].dir = dirAt(toPreviewPx(ev));
+    placeLight(lightDrag.light, toPreviewPx(ev));
     refresh();
   });
   const endLightDrag = () => {
@@ -1553,6 +1572,8 @@ const fresh = (base) => ({ base: SH.clone(base), yaw: 0, pitch: 0, lights: [], a
     frames: 0, loads: 0, brushes: 0, photoDrags: 0, zooms: 0, pans: 0, details: 0, regions: 0, resizes: 0, hdrs: 0, timings: { eventToFrame: [], parts: [] }, measure: false, lastError: null, photo: null,
     get state() { return state; },
     finalSh: () => finalSh(),
+    // Where each light's ring is drawn (preview pixels) and the face's box.
+    lightMarkers: () => ({ box: faceBoxOf(faceIdx), rings: state.lights.map((l) => markerAt(l.dir)) }),
     estimate: () => estimate(),
     exportList: () => exportList(),
     edited: () => (photo ? photo.faces.map((_, i) => isEdited(i)) : []),
