@@ -1388,7 +1388,8 @@ const fresh = (base) => ({ base: SH.clone(base), yaw: 0, pitch: 0, lights: [], a
     if (hit < 0) {
       if (selectedLight >= 0 && selectedLight < state.lights.length) hit = selectedLight;
       else {
-        state.lights.push({ dir: dirAt(p), color: [1, 1, 1], intensity: 0.5, softness: 0 });
+        // Its direction: placeLight's, below.
+        state.lights.push({ dir: [0, 0, 1], color: [1, 1, 1], intensity: 0.5, softness: 0 });
         hit = state.lights.length - 1;
       }
     }
@@ -1593,7 +1594,7 @@ const fresh = (base) => ({ base: SH.clone(base), yaw: 0, pitch: 0, lights: [], a
       drawNow();
       let max = 0, over = 0;
       for (let i = 0; i < a.length; i++) { const d = Math.abs(a[i] - b[i]); if (d > 0) over++; if (d > max) max = d; }
-      return { max, over, edited: list.filter((f) => f.on).length, changed: a.length };
+      return { max, over, edited: list.filter((f) => f.on).length };
     },
     // The detail shown at 100 % (or any zoom past the preview): its pixels and where they are.
     readDetail: () => {
