@@ -432,7 +432,7 @@ def parse_args(argv):
                       help="skip photos whose outputs all exist")
     over.add_argument("--force", action="store_true", help="overwrite existing outputs")
     p.add_argument("--shard", type=parse_shard, metavar="I/N")
-    p.add_argument("--back", choices=["dark", "auto", "symmetric", "none"],
+    p.add_argument("--back", choices=["dark", "auto", "symmetric", "none", "light"],
                    help="the light behind the face (default none with --from, dark otherwise)")
     p.add_argument("--region", default="face", choices=["face", "head", "person"])
     p.add_argument("--repair", default="auto", choices=["auto", "on", "off"])

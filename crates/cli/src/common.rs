@@ -28,10 +28,12 @@ pub struct InputArgs {
     #[arg(long)]
     pub linear: bool,
     /// What the environment does behind the face (§6): auto (the paper's rule: dark when the
-    /// light is mostly frontal, symmetric when mostly from the sides), symmetric, dark, none.
+    /// light is mostly frontal, symmetric when mostly from the sides), symmetric, dark, none,
+    /// light (the back one distant light with ambient gives, fitted to the face).
     /// Default: dark, except for transfer: none, as both maps are evaluated only at the face's
     /// own normals there. Each default is the one that measured best on Extended Yale B
-    /// (`relight bench yale`); the numbers are in docs/notes/estimation.md.
+    /// (`relight bench yale`); light measures best on the head scan (`relight bench head`),
+    /// whose renders have ambient light. The numbers are in docs/notes/estimation.md.
     #[arg(long, value_parser = back_parser(), value_name = "MODE")]
     pub back: Option<BackMode>,
     /// What is relit around each face: face (the face mesh's mask), head (also forehead, hair,

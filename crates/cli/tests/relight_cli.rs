@@ -311,6 +311,47 @@ fn refined_normals_change_the_relit_face() {
     assert!(!t.path().join("bad.png").exists());
 }
 
+/// `E(n)` of a JSON map's 9×3 coefficients (`relight estimate`'s `sh`), channel `c`.
+fn eval_json_sh(sh: &[serde_json::Value], n: [f32; 3], c: usize) -> f32 {
+    let mut m = relight::ShRgb::ZERO;
+    for (i, v) in m.0.iter_mut().enumerate() {
+        v[c] = sh[i][c].as_f64().unwrap() as f32;
+    }
+    m.eval(n)[c]
+}
+
+#[test]
+fn the_light_back_lights_what_is_behind_the_face_as_the_photo_s_ambient_does() {
+    let t = with_astronaut();
+    let mut maps = Vec::new();
+    for back in ["dark", "light"] {
+        let o = relight(t.path(), &["estimate", "astronaut.png", "--back", back]);
+        assert_ok(&o);
+        let v: serde_json::Value = serde_json::from_slice(&o.stdout).expect("stdout is JSON");
+        let f = &v["faces"][0];
+        assert_eq!(f["back"].as_str(), Some(back));
+        maps.push(f["sh"].as_array().unwrap().clone());
+    }
+    let (dark, light) = (&maps[0], &maps[1]);
+    // Straight behind the face: dark is ≈ 0; light keeps the photo's ambient (red-brown room
+    // light on the astronaut: most in red), below what the face's front receives.
+    let behind = [0.0, 0.0, -1.0];
+    let front = [0.0, 0.0, 1.0];
+    let (d, l, f) = (
+        eval_json_sh(dark, behind, 0),
+        eval_json_sh(light, behind, 0),
+        eval_json_sh(light, front, 0),
+    );
+    eprintln!("red E(-z): dark {d:.3}, light {l:.3}; light E(+z) {f:.3}");
+    assert!(d.abs() < 0.03, "dark behind {d}");
+    assert!(l > 0.1 && l < 0.5 * f, "light behind {l}, front {f}");
+    // In front the two agree: the photo decides there.
+    for c in 0..3 {
+        let (a, b) = (eval_json_sh(dark, front, c), eval_json_sh(light, front, c));
+        assert!((a - b).abs() < 0.05 * a, "channel {c}: {a} vs {b}");
+    }
+}
+
 #[test]
 fn estimate_json_has_the_documented_fields() {
     let t = with_astronaut();

@@ -9,7 +9,17 @@
 //! * **Dark**, no light from behind: the fitted map is replaced by the map that keeps the fit
 //!   where the face's normals are (the data's own normal equations) while being driven to ≈ 0 behind
 //!   the face and ≥ 0 everywhere, a penalized least squares on a sphere sampling ([`sphere_samples`]).
+//! * **Light** (not in the paper): the back that one distant light with ambient would give. The
+//!   clamped-cosine fit of the `clamped` module gives the dominant light's direction `d` and, per
+//!   channel, `α, β ≥ 0` of `α + β · max(0, n · d)` over the face's pixels (those in attached
+//!   shadow included: they say how much ambient there is); the map is then driven toward that
+//!   model's order-2 expansion ([`light_model`]) behind the face, as the dark assumption drives it
+//!   toward 0. Straight behind
+//!   a light from the front this is the ambient level; a side light keeps lighting the back on
+//!   its side, as it does in a room.
 
+use relight_sh::basis::C00;
+use relight_sh::lambert::a_hat;
 use relight_sh::{basis, ShRgb, SH_COUNT};
 
 use crate::normal_eq::cholesky_solve;
@@ -54,6 +64,19 @@ pub(crate) fn constrain_dark(
     nu: f64,
     ridge: f64,
 ) -> [[f64; 3]; SH_COUNT] {
+    constrain_back(sh, gram, None, mu, nu, ridge)
+}
+
+/// [`constrain_dark`] with the back driven toward `target`'s values instead of 0 (`None`: 0):
+/// minimizes `(c′ − c)ᵀ G (c′ − c) + μ Σ_back w_k (E′(n_k) − T(n_k))² + ν Σ_neg E′(n_k)²`.
+pub(crate) fn constrain_back(
+    sh: &[[f64; 3]; SH_COUNT],
+    gram: &[[f64; SH_COUNT]; SH_COUNT],
+    target: Option<&[[f64; 3]; SH_COUNT]>,
+    mu: f64,
+    nu: f64,
+    ridge: f64,
+) -> [[f64; 3]; SH_COUNT] {
     let dirs = sphere_samples(SAMPLES);
     let bases: Vec<[f64; SH_COUNT]> = dirs.iter().map(|&d| basis(d).map(f64::from)).collect();
     let k = SAMPLES as f64;
@@ -64,16 +87,24 @@ pub(crate) fn constrain_dark(
     }
     // Back penalty, normalized like a mean over the sphere so that μ = 1 weighs the back about
     // as much as the data.
-    for (d, b) in dirs.iter().zip(bases.iter()) {
-        if d[2] < 0.0 {
-            let w = mu * f64::from(-d[2]) * 2.0 / k;
-            add_outer(&mut base, b, w);
-        }
-    }
     let mut rhs = [[0.0f64; 3]; SH_COUNT];
     for i in 0..SH_COUNT {
         for c in 0..3 {
             rhs[i][c] = (0..SH_COUNT).map(|j| gram[i][j] * sh[j][c]).sum();
+        }
+    }
+    for (d, b) in dirs.iter().zip(bases.iter()) {
+        if d[2] < 0.0 {
+            let w = mu * f64::from(-d[2]) * 2.0 / k;
+            add_outer(&mut base, b, w);
+            if let Some(t) = target {
+                for c in 0..3 {
+                    let e: f64 = (0..SH_COUNT).map(|j| b[j] * t[j][c]).sum();
+                    for i in 0..SH_COUNT {
+                        rhs[i][c] += w * b[i] * e;
+                    }
+                }
+            }
         }
     }
     let mut out = *sh;
@@ -153,4 +184,24 @@ pub fn dark_back(sh: &ShRgb, strength: f32) -> ShRgb {
         1e-6,
     );
     ShRgb(out.map(|v| v.map(|x| x as f32)))
+}
+
+/// The map (order-2 expansion, eq. 14–16) of one distant light from `d` with ambient,
+/// `α + β · max(0, n · d)` per channel: `α / Y₀₀` on the constant term, `β Â_l Y_lm(d)` on every term.
+pub(crate) fn light_model(
+    d: [f32; 3],
+    ambient: [f32; 3],
+    strength: [f32; 3],
+) -> [[f64; 3]; SH_COUNT] {
+    let y = basis(d);
+    let mut out = [[0.0f64; 3]; SH_COUNT];
+    for i in 0..SH_COUNT {
+        for c in 0..3 {
+            out[i][c] = f64::from(strength[c]) * f64::from(a_hat(i) * y[i]);
+        }
+    }
+    for c in 0..3 {
+        out[0][c] += f64::from(ambient[c]) / f64::from(C00);
+    }
+    out
 }

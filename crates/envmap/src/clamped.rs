@@ -224,11 +224,24 @@ impl pulp::WithSimd for GaussNewton<'_> {
     }
 }
 
-/// Unit direction (camera frame) of the distant light that best explains the face's luminance
-/// as `a + max(0, n · b)` on the gathered subsample; `None` when the pixels do not determine one
-/// (too few, or all dark).
-pub(crate) fn clamped_direction(g: &Gathered, o: &ClampedOptions) -> Option<[f32; 3]> {
-    let mut s = sample(g);
+/// The one distant light with ambient that best explains the face: see [`clamped_direction`].
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(crate) struct ClampedFit {
+    /// Unit direction toward the light (camera frame).
+    pub direction: [f32; 3],
+    /// Per channel, the ambient `α` and the light's strength `β` of `α + β · max(0, n · d)`, both
+    /// ≥ 0, fitted with `d` = `direction` and the luminance fit's robust weights (dark pixels
+    /// included: in attached shadow they say how much ambient there is).
+    pub ambient: [f32; 3],
+    /// See [`ClampedFit::ambient`].
+    pub strength: [f32; 3],
+}
+
+/// The distant light that best explains the face's luminance as `a + max(0, n · b)` on the
+/// gathered subsample, and then each channel's ambient and strength along its direction; `None`
+/// when the pixels do not determine one (too few, or all dark).
+pub(crate) fn clamped_direction(gathered: &Gathered, o: &ClampedOptions) -> Option<ClampedFit> {
+    let mut s = sample(gathered);
     let len = s.y.len();
     if len < 16 {
         return None;
@@ -300,7 +313,56 @@ pub(crate) fn clamped_direction(g: &Gathered, o: &ClampedOptions) -> Option<[f32
     if !(l > 1e-12 && l.is_finite()) {
         return None;
     }
-    Some([(b[0] / l) as f32, (b[1] / l) as f32, (b[2] / l) as f32])
+    let direction = [(b[0] / l) as f32, (b[1] / l) as f32, (b[2] / l) as f32];
+    let (ambient, strength) = channels(gathered, &w[..len], direction);
+    Some(ClampedFit {
+        direction,
+        ambient,
+        strength,
+    })
+}
+
+/// Per channel, `α, β ≥ 0` of `α + β · max(0, n · d)` by weighted least squares over the
+/// gathered pixels with weights `w`; both 0 when the pixels cannot tell them apart.
+fn channels(g: &Gathered, w: &[f32], d: [f32; 3]) -> ([f32; 3], [f32; 3]) {
+    let (mut s00, mut s01, mut s11) = (0.0f64, 0.0f64, 0.0f64);
+    let mut r0 = [0.0f64; 3];
+    let mut r1 = [0.0f64; 3];
+    for ((n, c), &w) in g.n.iter().zip(&g.rgb).zip(w) {
+        let w = f64::from(w);
+        let s = f64::from((n[0] * d[0] + n[1] * d[1] + n[2] * d[2]).max(0.0));
+        s00 += w;
+        s01 += w * s;
+        s11 += w * s * s;
+        for k in 0..3 {
+            r0[k] += w * f64::from(c[k]);
+            r1[k] += w * s * f64::from(c[k]);
+        }
+    }
+    // No ridge here: with the direction given, the ambient and the light's strength are told
+    // apart by the attached shadow and the cosine's fall-off (a ridge measured 13.9 % instead of
+    // 8.6 % error behind the face on the synthetic side light of the envmap tests).
+    let m00 = s00;
+    let det = m00 * s11 - s01 * s01;
+    let mut ambient = [0.0f32; 3];
+    let mut strength = [0.0f32; 3];
+    if !(det > 1e-9 * m00 * s11 && det.is_finite()) {
+        return (ambient, strength);
+    }
+    for k in 0..3 {
+        let mut a = (r0[k] * s11 - r1[k] * s01) / det;
+        let mut b = (r1[k] * m00 - r0[k] * s01) / det;
+        if a < 0.0 {
+            a = 0.0;
+            b = (r1[k] / s11).max(0.0);
+        } else if b < 0.0 {
+            b = 0.0;
+            a = (r0[k] / m00).max(0.0);
+        }
+        ambient[k] = a as f32;
+        strength[k] = b as f32;
+    }
+    (ambient, strength)
 }
 
 #[cfg(test)]
@@ -316,6 +378,7 @@ mod tests {
 
     fn fit(rgb: &[[f32; 3]], normals: &[[f32; 3]], prior: &[f32]) -> Option<[f32; 3]> {
         clamped_direction(&gather(rgb, normals, prior, 1, (0.01, 0.98)), &opts())
+            .map(|f| f.direction)
     }
 
     /// Normals of a hemisphere cap (n_z ≥ 0.3), as a face's cover the front.

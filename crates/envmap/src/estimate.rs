@@ -27,7 +27,7 @@
 use rayon::prelude::*;
 use relight_sh::{ShRgb, SH_COUNT};
 
-use crate::back::{constrain_dark, DARK_NEGATIVE_WEIGHT, Z_EVEN};
+use crate::back::{constrain_back, light_model, DARK_NEGATIVE_WEIGHT, Z_EVEN};
 use crate::clamped::{clamped_direction, gather, ClampedOptions, Gathered};
 use crate::direction::{direction_from_l1, dominant_direction};
 use crate::error::EstimateError;
@@ -58,15 +58,20 @@ pub enum BackMode {
     Dark,
     /// The plain 9-term fit; the back is whatever the fit extrapolates.
     None,
+    /// The back one distant light with ambient would give: the 9-term fit, then driven behind the
+    /// face toward the map of `α + β · max(0, n · d)` fitted to it along the dominant light
+    /// direction `d` (see the `back` module), and ≥ 0.
+    Light,
 }
 
 impl BackMode {
     /// Every assumption, in the order the command line lists them.
-    pub const ALL: [BackMode; 4] = [
+    pub const ALL: [BackMode; 5] = [
         BackMode::Auto,
         BackMode::Symmetric,
         BackMode::Dark,
         BackMode::None,
+        BackMode::Light,
     ];
 
     /// One line saying what the assumption is, for a command line's help.
@@ -78,16 +83,21 @@ impl BackMode {
             BackMode::Symmetric => "E(x, y, −z) = E(x, y, z)",
             BackMode::Dark => "No light from behind the face",
             BackMode::None => "The plain 9-term fit; the back is whatever it extrapolates",
+            BackMode::Light => {
+                "The back one distant light with ambient gives, fitted along the face's light direction"
+            }
         }
     }
 
-    /// The lower-case name used on the command line and in JSON ("auto", "symmetric", "dark", "none").
+    /// The lower-case name used on the command line and in JSON ("auto", "symmetric", "dark",
+    /// "none", "light").
     pub fn name(self) -> &'static str {
         match self {
             BackMode::Auto => "auto",
             BackMode::Symmetric => "symmetric",
             BackMode::Dark => "dark",
             BackMode::None => "none",
+            BackMode::Light => "light",
         }
     }
 
@@ -98,6 +108,7 @@ impl BackMode {
             "symmetric" => Some(BackMode::Symmetric),
             "dark" => Some(BackMode::Dark),
             "none" => Some(BackMode::None),
+            "light" => Some(BackMode::Light),
             _ => None,
         }
     }
@@ -632,16 +643,25 @@ pub fn estimate(
     }
     let (c, applied, four) = solve_mode(&ne, opts.back, opts)?;
     let residual = ne.mean_sq_residual(&c).sqrt() as f32;
-    let c = if applied == BackMode::Dark {
+    let light_direction = clamped
+        .map(|f| f.direction)
+        .unwrap_or_else(|| direction_from_l1([four[1], four[2], four[3]]));
+    let c = if matches!(applied, BackMode::Dark | BackMode::Light) {
         let mut gram = ne.ata;
         for row in gram.iter_mut() {
             for v in row.iter_mut() {
                 *v /= ne.wsum;
             }
         }
-        constrain_dark(
+        // No clamped fit (too few or all-dark pixels): the light model has nothing to go on and
+        // the back is made dark.
+        let target = clamped
+            .filter(|_| applied == BackMode::Light)
+            .map(|f| light_model(f.direction, f.ambient, f.strength));
+        constrain_back(
             &c,
             &gram,
+            target.as_ref(),
             f64::from(opts.dark_strength),
             DARK_NEGATIVE_WEIGHT,
             f64::from(opts.regularization),
@@ -659,7 +679,7 @@ pub fn estimate(
         pixels: ne.count,
         weights: out_w,
         back: applied,
-        light_direction: clamped.unwrap_or_else(|| direction_from_l1([four[1], four[2], four[3]])),
+        light_direction,
         map_direction: dominant_direction(&sh),
         scale: model.map(|m| m.sigma).unwrap_or(0.0),
     })

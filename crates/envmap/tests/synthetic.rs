@@ -378,3 +378,82 @@ fn light_direction_of_a_point_light() {
     eprintln!("median angular error: 4-term {m4:.1}°, 9-term l=1 band {m9:.1}°");
     assert!(m4 < 10.0, "4-term median {m4}");
 }
+
+/// RMS of `a − b` over the sphere's directions with z < −0.2 (behind the face), per channel
+/// relative to `scale`.
+fn back_error(a: &ShRgb, b: &ShRgb, scale: f32) -> f32 {
+    let (mut se, mut k) = (0.0f64, 0usize);
+    for i in 0..4000 {
+        let z = 1.0 - (2.0 * i as f32 + 1.0) / 4000.0;
+        if z > -0.2 {
+            continue;
+        }
+        let r = (1.0 - z * z).sqrt();
+        let phi = 2.399_963 * i as f32;
+        let n = [r * phi.cos(), r * phi.sin(), z];
+        let (ea, eb) = (a.eval(n), b.eval(n));
+        for ch in 0..3 {
+            se += f64::from(ea[ch] - eb[ch]).powi(2);
+            k += 1;
+        }
+    }
+    ((se / k as f64).sqrt() as f32) / scale
+}
+
+#[test]
+fn light_back_continues_a_side_light_with_ambient_behind_the_face() {
+    let face = face(200, 0.25);
+    // One distant light from the image's right and a little above, with ambient, rendered with
+    // the exact clamped cosine (attached shadow on the far cheek), not a band-limited map.
+    let d = unit([0.87, 0.17, 0.47]);
+    let (amb, key) = ([0.14f32, 0.13, 0.15], [0.62f32, 0.6, 0.55]);
+    let img: Vec<[f32; 3]> = face
+        .normals
+        .iter()
+        .zip(&face.albedo)
+        .map(|(n, a)| {
+            let c = (n[0] * d[0] + n[1] * d[1] + n[2] * d[2]).max(0.0);
+            [0, 1, 2].map(|k| a[k] * (amb[k] + key[k] * c))
+        })
+        .collect();
+    // The truth's map: the order-2 expansion of the same light (eq. 14–16).
+    let irr = ambient(amb.map(|v| v / std::f32::consts::PI)).add(&directional(d, key));
+    let truth = radiance(&irr, BASE_ALBEDO);
+    let scale = truth.eval([0.0, 0.0, 1.0])[1];
+    let mut errors = Vec::new();
+    for back in [BackMode::Light, BackMode::Dark, BackMode::Symmetric] {
+        let est = estimate(&img, &face.normals, &skin(&face), &opts(back)).unwrap();
+        assert_eq!(est.back, back);
+        let err = back_error(&est.sh, &truth, scale);
+        eprintln!(
+            "{}: RMS error behind the face {:.1}% of E(+z)",
+            back.name(),
+            err * 100.0
+        );
+        errors.push(err);
+        if back == BackMode::Light {
+            // In front, on the face's own normals, the map still follows the photo.
+            let mut worst = 0.0f32;
+            for (n, w) in face.normals.iter().zip(&est.weights) {
+                if *w > 0.0 {
+                    let (e, t) = (est.sh.eval(*n), truth.eval(*n));
+                    for ch in 0..3 {
+                        worst = worst.max((e[ch] - t[ch]).abs() / scale);
+                    }
+                }
+            }
+            eprintln!(
+                "light: largest error on the face's normals {:.1}% of E(+z)",
+                worst * 100.0
+            );
+            // (The order-2 map itself is up to ≈ 6 % off the exact clamped cosine.)
+            assert!(worst < 0.1, "front error {worst}");
+        }
+    }
+    let (light, dark, symmetric) = (errors[0], errors[1], errors[2]);
+    assert!(light < 0.12, "light back error {light}");
+    assert!(
+        light < 0.25 * dark.min(symmetric),
+        "light {light}, dark {dark}, symmetric {symmetric}"
+    );
+}

@@ -41,7 +41,7 @@ pub struct FaceReport {
     pub residual: f32,
     /// Unit direction the light mostly comes from (camera frame).
     pub light_direction: [f32; 3],
-    /// The §6 assumption applied: "symmetric", "dark" or "none".
+    /// The §6 assumption applied: "symmetric", "dark", "none" or "light".
     pub back: String,
     /// Share of the face's skin pixels the robust fit left out or nearly out (weight < 0.05):
     /// highlights, cast shadows, beard, glasses, or pixels too dark or saturated. (A relighting

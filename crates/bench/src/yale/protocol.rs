@@ -24,11 +24,12 @@ use crate::metrics::{self, Metrics};
 
 /// The back assumptions (§6) every T1 and T2 case runs under; the first is the default of
 /// every command.
-pub const BACKS: [BackMode; 4] = [
+pub const BACKS: [BackMode; 5] = [
     BackMode::Auto,
     BackMode::Dark,
     BackMode::Symmetric,
     BackMode::None,
+    BackMode::Light,
 ];
 
 /// One comparison's numbers, as written to the JSON report.

@@ -91,8 +91,10 @@ fn options(app: &App, q: &HashMap<String, String>) -> ApiResult<AnalyzeOptions> 
     let back = match q.get("back") {
         None => BackMode::Dark,
         Some(s) => BackMode::from_name(s).ok_or_else(|| {
+            let names: Vec<&str> = BackMode::ALL.iter().map(|m| m.name()).collect();
             StudioError::BadInput(format!(
-                "back must be auto, symmetric, dark or none, not {s:?}"
+                "back must be one of {}, not {s:?}",
+                names.join(", ")
             ))
         })?,
     };

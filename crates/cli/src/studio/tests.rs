@@ -84,7 +84,8 @@ impl Engine for StandIn {
                 sh,
                 pixels: 1,
                 residual: 0.0,
-                back: "symmetric".into(),
+                // The assumption asked for, as the library reports the one it applied.
+                back: o.back.name().into(),
                 light_direction: [0.0, 0.0, 1.0],
                 tint: [1.2, 1.0, 0.8],
                 level: 0.5,
@@ -392,6 +393,28 @@ async fn upload_serves_faces_and_textures() {
     assert_eq!(maps.len(), 15 * 15 * 56);
     let (s, _) = get(&app, &format!("/api/photo/{id}/face/1/maps")).await;
     assert_eq!(s, StatusCode::NOT_FOUND);
+}
+
+#[tokio::test]
+async fn every_back_assumption_is_accepted_by_name_and_others_refused_in_one_line() {
+    let app = app();
+    for back in relight::BackMode::ALL {
+        let r = authed("POST", &format!("/api/photo?back={}", back.name()))
+            .body(Body::from("FAKE 40 30"))
+            .unwrap();
+        let (s, b) = send(&app, r).await;
+        let v: Value = serde_json::from_slice(&b).unwrap();
+        assert_eq!(s, StatusCode::OK, "{v}");
+        assert_eq!(v["faces"][0]["back"].as_str(), Some(back.name()));
+    }
+    let r = authed("POST", "/api/photo?back=bright")
+        .body(Body::from("FAKE 40 30"))
+        .unwrap();
+    let (s, b) = send(&app, r).await;
+    assert_eq!(s, StatusCode::BAD_REQUEST);
+    let v: Value = serde_json::from_slice(&b).unwrap();
+    let msg = v["error"].as_str().unwrap();
+    assert!(msg.contains("light") && msg.contains("bright") && !msg.contains('\n'), "{msg}");
 }
 
 #[tokio::test]

@@ -21,7 +21,8 @@ came in. Only the faces change: every pixel outside them is returned as it was.
 
 Every method takes the CLI's options as keywords: ``face=`` (one face, 0 = the largest; default
 all), ``region=`` (``"head"``, the default, ``"face"`` or ``"person"``), ``back=`` (``"dark"``, ``"auto"``,
-``"symmetric"``, ``"none"``: the paper's §6 assumption about the light behind the face),
+``"symmetric"``, ``"none"``: the paper's §6 assumption about the light behind the face; ``"light"``: the
+back one distant light with ambient gives),
 ``repair=`` (``"auto"``, ``"on"``, ``"off"``: the §5.1 repair), ``albedo_bound=`` (a quantile, or
 None for off), ``gamma=`` and ``landmarks=`` (a landmark file instead of the detector). With
 ``report=True`` a relighting method returns ``(image, report)``: a dict with ``faces`` (how many
