@@ -414,7 +414,10 @@ async fn every_back_assumption_is_accepted_by_name_and_others_refused_in_one_lin
     assert_eq!(s, StatusCode::BAD_REQUEST);
     let v: Value = serde_json::from_slice(&b).unwrap();
     let msg = v["error"].as_str().unwrap();
-    assert!(msg.contains("light") && msg.contains("bright") && !msg.contains('\n'), "{msg}");
+    assert!(
+        msg.contains("light") && msg.contains("bright") && !msg.contains('\n'),
+        "{msg}"
+    );
 }
 
 #[tokio::test]
