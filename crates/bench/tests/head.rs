@@ -52,7 +52,7 @@ fn the_whole_head_takes_the_transferred_light() {
     let (rf, rh) = (get("rotation", "face"), get("rotation", "head"));
     // Rotation (docs/notes/head.md), measured session 9: face region 23.42 / 25.57 / 22.94,
     // head region 24.18 / 25.45 / 23.25, identity 21.10 / 20.98 / 22.78 (the goals of
-    // 26 / 24 are not met for rotation). Both beat the identity over the whole head and on the
+    // 26 / 24 are met with back light only: the next test). Both beat the identity over the whole head and on the
     // face; the head region beats the face region over the whole head and leaves the rest of the
     // head better than the input (before the normals were limited to the fitted cone it was
     // 1.1 dB worse).
@@ -81,5 +81,46 @@ fn the_whole_head_takes_the_transferred_light() {
         "rotation: the face with the head region {:.2} dB vs {:.2}",
         rh.relit.face,
         rf.relit.face
+    );
+}
+
+/// Rotation with the light's own back (`--back light`, docs/notes/estimation.md): behind the face
+/// the map follows the photo's dominant light and ambient, as the renders' light does. Measured
+/// (release, session 15): head region 26.53 whole / 27.40 face / 25.84 rest against back dark's
+/// 24.18 / 25.45 / 23.25. The goals (whole head ≥ 26, rest ≥ 24), with the face no worse
+/// than with dark.
+#[test]
+fn rotation_with_the_light_s_own_back_meets_the_whole_head_goals() {
+    let Some(scan) = relight_testdata::shared(SCAN) else {
+        return;
+    };
+    let relighter = Relighter::new();
+    let rotation_head = |back| {
+        let opts = HeadOptions {
+            rotation_back: back,
+            ..HeadOptions::default()
+        };
+        let r = run(&relighter, &scan, &opts).expect("bench head");
+        r.summaries
+            .into_iter()
+            .find(|s| s.task == "rotation" && s.region == "head")
+            .expect("summary")
+    };
+    let (light, dark) = (
+        rotation_head(relight::BackMode::Light),
+        rotation_head(relight::BackMode::Dark),
+    );
+    eprintln!("{}\n{light}\n{dark}", Summary::HEADER);
+    assert!(
+        light.relit.whole >= 26.0 && light.relit.rest >= 24.0,
+        "rotation, back light: whole head {:.2} dB, rest of the head {:.2} dB",
+        light.relit.whole,
+        light.relit.rest
+    );
+    assert!(
+        light.relit.face >= dark.relit.face,
+        "rotation: the face {:.2} dB with back light against {:.2} with dark",
+        light.relit.face,
+        dark.relit.face
     );
 }
