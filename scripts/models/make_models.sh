@@ -13,7 +13,9 @@
 # MediaPipe's custom op Convolution2DTransposeBias and use HARD_SWISH, which tf2onnx at opset 13
 # leaves unconverted: convert_selfie.py converts them with tf2onnx and rewrites those nodes to
 # builtin ONNX ops (see its docstring and docs/notes/matte.md); check_selfie.py compares the result
-# with MediaPipe's Python SelfieSegmentation (a separate venv with mediapipe, not run here).
+# with MediaPipe's Python SelfieSegmentation (a separate venv with mediapipe, not run here). The two
+# selfie models are then also written as tract NNEF archives (the embedded form) by
+# crates/head/examples/export_nnef.rs; crates/head/tests/matte.rs checks them against the ONNX.
 #
 # usage: scripts/models/make_models.sh [OUT_DIR]      (default: models/mediapipe of this repo)
 #        SKIP_ONNX=1 scripts/models/make_models.sh    (everything but the tensorflow step)
@@ -78,6 +80,9 @@ if [ "${SKIP_ONNX:-0}" != 1 ]; then
     for m in selfie_segmentation selfie_segmentation_landscape; do
         venv/bin/python "$here/convert_selfie.py" "$m.tflite" "$out/$m.onnx"
     done
+    # The person matte's models are embedded as tract NNEF of the decluttered graph (loads in
+    # half the time): written from the ONNX files just made, by the project's own exporter.
+    (cd "$repo" && cargo run --release -p relight-head --example export_nnef -- "$out")
 fi
 cp wheel/x/mediapipe-0.10.21.dist-info/LICENSE "$out/LICENSE"
 echo "models written to $out" >&2

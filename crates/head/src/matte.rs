@@ -4,7 +4,9 @@
 //! equation of the paper itself (see `docs/notes/matte.md`).
 //!
 //! Two models (converted by `scripts/models/convert_selfie.py`, checked against MediaPipe's
-//! Python `SelfieSegmentation` to 7e-5 at model resolution):
+//! Python `SelfieSegmentation` to 7e-5 at model resolution; embedded as tract's NNEF of the
+//! decluttered ONNX graph, [`decluttered_nnef`], which loads in half the time and computes the
+//! same probabilities within 2e-5):
 //! - [`MatteModel::General`]: input 256×256, RGB in [0, 1], NHWC;
 //! - [`MatteModel::Landscape`]: input 256 wide × 144 high, the same otherwise.
 //!
@@ -32,9 +34,13 @@ use guided::{
 use relight_face::Window;
 use std::sync::OnceLock;
 
-static GENERAL_ONNX: &[u8] = include_bytes!("../../../models/mediapipe/selfie_segmentation.onnx");
-static LANDSCAPE_ONNX: &[u8] =
-    include_bytes!("../../../models/mediapipe/selfie_segmentation_landscape.onnx");
+/// The two models as NNEF archives written by [`decluttered_nnef`] from the committed ONNX files
+/// (`cargo run --release -p relight-head --example export_nnef -- models/mediapipe`; a test checks
+/// they are what it writes today).
+static GENERAL_NNEF: &[u8] =
+    include_bytes!("../../../models/mediapipe/selfie_segmentation.nnef.tar");
+static LANDSCAPE_NNEF: &[u8] =
+    include_bytes!("../../../models/mediapipe/selfie_segmentation_landscape.nnef.tar");
 
 /// What can go wrong while loading the matte models or matting a photo.
 #[derive(Clone, Debug, PartialEq, thiserror::Error)]
@@ -161,14 +167,61 @@ impl Matte {
     }
 }
 
-type Plan = Arc<TypedRunnableModel>;
+/// A runnable tract plan of a matte model.
+pub type Plan = Arc<TypedRunnableModel>;
 
-fn load(model: MatteModel, bytes: &[u8]) -> Result<Plan, MatteError> {
-    let name = model.name();
-    let err = |e: TractError| MatteError::model(name, e);
+/// The NNEF reader and writer with tract's operators and the ONNX ones tract adds.
+fn nnef() -> tract_nnef::framework::Nnef {
+    use tract_onnx::WithOnnx as _;
+    tract_nnef::nnef().with_onnx()
+}
+
+/// The ONNX model `onnx` of `model` with its input's shape fixed, typed and decluttered by tract,
+/// written as an NNEF archive (a tar of `graph.nnef` and the tensors; the names tract gives the
+/// nodes it adds vary from run to run, so two runs' archives differ in bytes, not in what they
+/// compute). Loading that archive and generating code ([`Matting::load`]) skips the declutter
+/// passes that are two thirds of tract's whole `into_optimized` on the ONNX model (measured:
+/// 134–149 ms → 67–73 ms, and 14.3 against 14.9 ms a run); the probabilities agree with that
+/// plan's within 2e-5 (its kernels sum in another order; `tests/matte.rs`).
+///
+/// # Errors
+/// [`MatteError::Model`] when tract cannot read, type, declutter or write the model.
+pub fn decluttered_nnef(model: MatteModel, onnx: &[u8]) -> Result<Vec<u8>, MatteError> {
+    let err = |e: TractError| MatteError::model(model.name(), e);
+    let (w, h) = model.size();
+    let decluttered = tract_onnx::onnx()
+        .model_for_read(&mut std::io::Cursor::new(onnx))
+        .map_err(err)?
+        .with_input_fact(0, f32::fact([1, h, w, 3]).into())
+        .map_err(err)?
+        .into_typed()
+        .map_err(err)?
+        .into_decluttered()
+        .map_err(err)?;
+    nnef()
+        .write_to_tar_with_config(&decluttered, Vec::new(), false, true)
+        .map_err(err)
+}
+
+/// The runnable plan of an archive of [`decluttered_nnef`]: read, then code generation only
+/// (the graph is decluttered already).
+fn load(model: MatteModel, nnef_tar: &[u8]) -> Result<Plan, MatteError> {
+    let err = |e: TractError| MatteError::model(model.name(), e);
+    let mut typed = nnef()
+        .model_for_read(&mut std::io::Cursor::new(nnef_tar))
+        .map_err(err)?;
+    typed.optimize().map_err(err)?;
+    typed.into_runnable().map_err(err)
+}
+
+/// The plan of tract's whole optimization of the ONNX model (parse, type, declutter, generate
+/// code): what [`Matting`] ran before the NNEF archives, kept to check them against.
+#[doc(hidden)]
+pub fn plan_from_onnx(model: MatteModel, onnx: &[u8]) -> Result<Plan, MatteError> {
+    let err = |e: TractError| MatteError::model(model.name(), e);
     let (w, h) = model.size();
     tract_onnx::onnx()
-        .model_for_read(&mut std::io::Cursor::new(bytes))
+        .model_for_read(&mut std::io::Cursor::new(onnx))
         .map_err(err)?
         .with_input_fact(0, f32::fact([1, h, w, 3]).into())
         .map_err(err)?
@@ -220,8 +273,8 @@ impl Matting {
 
     fn plan(&self, model: MatteModel) -> Result<&Plan, MatteError> {
         let (cell, bytes) = match model {
-            MatteModel::General => (&self.general, GENERAL_ONNX),
-            MatteModel::Landscape => (&self.landscape, LANDSCAPE_ONNX),
+            MatteModel::General => (&self.general, GENERAL_NNEF),
+            MatteModel::Landscape => (&self.landscape, LANDSCAPE_NNEF),
         };
         cell.get_or_init(|| load(model, bytes))
             .as_ref()

@@ -330,3 +330,72 @@ fn the_matte_within_the_heads_windows_gives_the_same_heads() {
         );
     }
 }
+
+/// The embedded NNEF archives (`relight_head::matte::decluttered_nnef` of the committed ONNX
+/// models) compute what tract's whole optimization of the ONNX files computes: on a photo and
+/// on a synthetic ramp, for both models, within 1e-4 (measured: the ramp bit for bit, the photo
+/// within 1.7e-5 in 6440 of 65,536 probabilities — the two plans' kernels sum in different
+/// orders). Fails when an archive is stale after an ONNX update.
+#[test]
+fn the_embedded_nnef_models_compute_what_the_onnx_models_do() {
+    use relight_head::matte::plan_from_onnx;
+    use tract_onnx::prelude::*;
+    let ast = open(&relight_testdata::repo("data/astronaut.png"));
+    for model in [MatteModel::General, MatteModel::Landscape] {
+        let (w, h) = model.size();
+        let onnx = std::fs::read(relight_testdata::repo(&format!(
+            "models/mediapipe/{}.onnx",
+            model.name()
+        )))
+        .unwrap();
+        let plan = plan_from_onnx(model, &onnx).expect("the ONNX model loads");
+        let photo = image::imageops::resize(
+            &ast,
+            w as u32,
+            h as u32,
+            image::imageops::FilterType::Triangle,
+        );
+        let inputs: [Vec<f32>; 2] = [
+            photo
+                .as_raw()
+                .iter()
+                .map(|&v| f32::from(v) / 255.0)
+                .collect(),
+            (0..w * h * 3)
+                .map(|i| ((i * 7 + i / 3 * 13) % 97) as f32 / 96.0)
+                .collect(),
+        ];
+        for input in inputs {
+            let from_nnef = matting().run_model(model, &input).unwrap();
+            let t = Tensor::from_shape(&[1, h, w, 3], &input).unwrap();
+            let out = plan.run(tvec!(t.into())).unwrap();
+            let from_onnx: Vec<f32> = out[0]
+                .to_plain_array_view::<f32>()
+                .unwrap()
+                .iter()
+                .copied()
+                .collect();
+            assert_eq!(from_onnx.len(), from_nnef.len());
+            let differ = from_onnx
+                .iter()
+                .zip(&from_nnef)
+                .filter(|(a, b)| a.to_bits() != b.to_bits())
+                .count();
+            let worst = from_onnx
+                .iter()
+                .zip(&from_nnef)
+                .map(|(a, b)| (a - b).abs())
+                .fold(0.0f32, f32::max);
+            eprintln!(
+                "{}: {differ} of {} differ, max {worst:e}",
+                model.name(),
+                from_onnx.len()
+            );
+            assert!(
+                worst <= 1e-4,
+                "{}: {differ} probabilities differ, by up to {worst:e}",
+                model.name()
+            );
+        }
+    }
+}
