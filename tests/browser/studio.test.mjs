@@ -1090,6 +1090,44 @@ async function foldsFromBelow(context) {
   }
 }
 
+// The "light behind the head" menu on the photo given on the command line: it did nothing there
+// (the page could re-send only a photo it had opened itself); now the server estimates the open
+// photo again. "The light's own" (back light) lights what is behind the head as the photo's
+// ambient does; the preview of a turned light is then the export's.
+async function backMenu(context) {
+  const srv = await startServer([astronaut]);
+  const page = await context.newPage();
+  try {
+    await page.goto(srv.url);
+    await page.waitForFunction(() => window.studio && window.studio.ready && window.studio.loads >= 1, null, { timeout: 120000 });
+    const before = await page.evaluate(() => window.studio.photo.faces[0]);
+    const n = await page.evaluate(() => window.studio.loads);
+    await page.selectOption('#back', 'light');
+    await waitLoads(page, n + 1);
+    await sleep(150);
+    const info = await page.evaluate(() => window.studio.photo);
+    const after = info.faces[0];
+    const behind = await page.evaluate(([a, b]) => [SH.evalSh(a, [0, 0, -1])[0], SH.evalSh(b, [0, 0, -1])[0]], [before.sh, after.sh]);
+    await page.evaluate(() => {
+      const s = JSON.parse(JSON.stringify(window.studio.state));
+      Object.assign(s, { yaw: 60 });
+      window.studio.setState(s);
+    });
+    await sleep(100);
+    const look = await readPreview(page);
+    const sh = await page.evaluate(() => window.studio.finalSh());
+    const exp = await exportRgba(page, info.id, [{ face: 0, sh }]);
+    const d = maxDiff(look, exp);
+    const err = await page.evaluate(() => window.studio.lastError);
+    check('the light-behind menu reads the light again for the photo given on the command line (the light’s own: light behind the head; a turn’s preview is its export)',
+      before.back === 'dark' && after.back === 'light' && behind[1] > behind[0] + 0.05 && !exp.error && d.max <= 2 && !err,
+      `back ${before.back} → ${after.back}; red E(−z) ${behind[0].toFixed(3)} → ${behind[1].toFixed(3)}; turned 60°: preview vs export max ${d.max} (${d.over} over 2)${exp.error ? `; export: ${exp.error}` : ''}${err ? `; error: ${err}` : ''}`);
+  } finally {
+    await page.close();
+    await stopServer(srv);
+  }
+}
+
 // ---- Broken: after 8 uploads a reload showed an empty editor ----
 // A server started with a photo; nine more uploads (one more than it keeps); then a reload shows
 // the last photo, and with the page's memory cleared, the photo given on the command line.
@@ -1369,6 +1407,7 @@ async function main() {
     await groupPhoto(page, { downloadsDir: work });
     await manyUploads(context);
     await foldsFromBelow(context);
+    await backMenu(context);
     await presetRingOnFace(page);
 
     // ---- the shader's cost (SwiftShader) ----

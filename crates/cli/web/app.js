@@ -59,7 +59,6 @@ const fresh = (base) => ({ base: SH.clone(base), yaw: 0, pitch: 0, lights: [], a
   let faceMaps = [];       // per face {texels: [nx, ny, nz, mask] over its window, skin}
   let faceTexels = null;   // faceMaps[faceIdx].texels
   let mapsGen = 0;         // counts the maps loaded (the light rings are found again on new maps)
-  let file = null;         // the open photo's File, to re-estimate with another back mode
   let preview = null;      // Preview (gl.js)
   let selectedLight = -1;
   let showOriginal = false;
@@ -772,10 +771,22 @@ const fresh = (base) => ({ base: SH.clone(base), yaw: 0, pitch: 0, lights: [], a
       wantedRegion = $('region').value || null;
       const res = await api(`/api/photo?back=${encodeURIComponent(back)}&side=${sideForWindow()}&name=${encodeURIComponent(f.name)}&quick=1`, { method: 'POST', body: f });
       const info = await res.json();
-      file = f;
       await showPhoto(info, t0);
     } catch (e) {
       fail(`cannot open ${f.name}`, e);
+    }
+  }
+  async function reestimate(back) {
+    const t0 = performance.now();
+    const id = photo.id;
+    status(`reading the light again (${$('back').selectedOptions[0].text.toLowerCase()} behind the head)…`, 'busy');
+    try {
+      const info = await (await api(`/api/photo/${id}/back?back=${encodeURIComponent(back)}`, { method: 'POST' })).json();
+      // Another photo was opened meanwhile: this answer is not for it.
+      if (!photo || photo.id !== id) return;
+      await showPhoto(info, t0);
+    } catch (e) {
+      fail('cannot read the light again', e);
     }
   }
   let wantedRegion = null;
@@ -950,7 +961,9 @@ const fresh = (base) => ({ base: SH.clone(base), yaw: 0, pitch: 0, lights: [], a
     } catch (e) { fail('cannot change what is relit', e); showRegions(photo); }
   });
   $('face').addEventListener('change', () => selectFace(Number($('face').value)).catch((e) => fail('cannot select the face', e)));
-  $('back').addEventListener('change', () => { if (file) openPhoto(file); });
+  // The light behind the head: the open photo's faces estimated again (the photo is not sent
+  // again, so this works for the photo given on the command line and after a reload too).
+  $('back').addEventListener('change', () => { if (photo) reestimate($('back').value); });
 
   // ---------- zoom and pan ----------
   // The preview is shown at `view.scale` CSS pixels per preview pixel, its top left corner at

@@ -14,6 +14,7 @@
 //! | `POST /api/photo/{id}/face/{n}/export` | `{sh, repair, highlights, folds}` → the relit photo at full resolution (eq. 8 / 13, `relight apply`'s code) |
 //! | `POST /api/photo/{id}/export` | `{faces: [{face, sh}], repair, highlights, folds}` → the photo with every listed face relit (as `relight apply --face all` relights each face) |
 //! | `POST /api/photo/{id}/region?region=head` | the maps of another region (`--region face\|head\|person`) → as `GET /api/photo/{id}` |
+//! | `POST /api/photo/{id}/back?back=light` | the faces estimated again under another back assumption (§6) → as `GET /api/photo/{id}` |
 //! | `GET /api/photo/{id}/view?x=&y=&w=&h=&factor=` | a part of the photo at reduction `factor` (1: full resolution, for 100 %), 8-bit sRGB RGBA, then each face's window (4 × u32), normals + mask, skin, highlights, the folds' crease and feature guides over it (f32) |
 //! | `POST /api/photo/{id}/face/{n}/lighting` | `{sh}` → the lighting file (`relight apply PHOTO FILE --intensity 1` gives the same photo) |
 //! | `POST /api/photo/{id}/face/{n}/light` | a lighting file → `{sh}`, as `relight apply PHOTO FILE --intensity 1` lights the face |
@@ -59,6 +60,7 @@ pub fn routes() -> Router<App> {
         .route("/api/photo/{id}", get(photo_info))
         .route("/api/photo/{id}/resize", post(resize))
         .route("/api/photo/{id}/region", post(region))
+        .route("/api/photo/{id}/back", post(back))
         .route("/api/photo/{id}/view", get(view))
         .route("/api/photo/{id}/export", post(export_faces))
         .route("/api/photo/{id}/preview", get(preview_rgba))
@@ -85,19 +87,24 @@ fn body(b: Result<Bytes, BytesRejection>, limit: usize) -> ApiResult<Bytes> {
     }
 }
 
-fn options(app: &App, q: &HashMap<String, String>) -> ApiResult<AnalyzeOptions> {
-    // Dark when not given, like `relight apply`: a lighting file exported from the studio then
-    // reproduces the preview through `relight apply` (which uses dark by default).
-    let back = match q.get("back") {
-        None => BackMode::Dark,
+/// `back`: a back assumption by name. Dark when not given, like `relight apply`: a lighting
+/// file exported from the studio then reproduces the preview through `relight apply` (which
+/// uses dark by default).
+fn back_of(q: &HashMap<String, String>) -> ApiResult<BackMode> {
+    match q.get("back") {
+        None => Ok(BackMode::Dark),
         Some(s) => BackMode::from_name(s).ok_or_else(|| {
             let names: Vec<&str> = BackMode::ALL.iter().map(|m| m.name()).collect();
             StudioError::BadInput(format!(
                 "back must be one of {}, not {s:?}",
                 names.join(", ")
             ))
-        })?,
-    };
+        }),
+    }
+}
+
+fn options(app: &App, q: &HashMap<String, String>) -> ApiResult<AnalyzeOptions> {
+    let back = back_of(q)?;
     let quick = match q.get("quick").map(String::as_str) {
         None | Some("0") => false,
         Some("1") => true,
@@ -337,6 +344,34 @@ async fn region(
         return replace_entry(&app, &id, next);
     }
     Ok(Json(photo_json(&id, &*entry(&app, &id)?)))
+}
+
+/// The open photo's faces estimated again under another back assumption (§6): the page's
+/// "light behind the head" menu, for a photo given on the command line or found again after a
+/// reload as for an upload (the photo is not sent again).
+async fn back(
+    State(app): State<App>,
+    Path(id): Path<String>,
+    Query(q): Query<HashMap<String, String>>,
+) -> ApiResult<Json<Value>> {
+    let back = back_of(&q)?;
+    let e = entry(&app, &id)?;
+    let analysis = e.analysis.clone();
+    let name = e.name.clone();
+    let k = e.preview.factor;
+    let engine = app.engine.clone();
+    let next = blocking(move || {
+        let analysis = Arc::new(engine.with_back(&analysis, back)?);
+        let (w, h) = preview::size_at(&analysis, k);
+        let preview = preview::build_rect(&analysis, k, [0, 0, w, h]);
+        Ok(Entry {
+            analysis,
+            preview,
+            name,
+        })
+    })
+    .await?;
+    replace_entry(&app, &id, next)
 }
 
 /// The largest view, in pixels a side and in all (a 4K screen at 100 % is 8.3 megapixels).

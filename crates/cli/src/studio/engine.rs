@@ -240,6 +240,9 @@ pub trait Engine: Send + Sync + 'static {
         analysis: &Analysis,
         region: RelightRegion,
     ) -> Result<Analysis, StudioError>;
+    /// The same photo's faces estimated again under another back assumption (§6), with the maps
+    /// of the analysis's region, complete: what an upload of the photo with `back` gives.
+    fn with_back(&self, analysis: &Analysis, back: BackMode) -> Result<Analysis, StudioError>;
     /// The target map of `face` for an HDR environment (.hdr / .exr bytes) turned by `yaw_deg`:
     /// as `relight apply` makes it (tinted by the skin; `intensity` `None` = keep the face's mean
     /// brightness, else a factor).

@@ -9,8 +9,8 @@ use std::sync::{Arc, OnceLock};
 use rayon::prelude::*;
 
 use relight::{
-    target, FaceAnalysis, Intensity, Keep, Limits, LoadedPhoto, NormalsMode, PartialPhoto,
-    RelightJob, RelightOptions, RelightRegion, Relighter, ShRgb,
+    target, BackMode, FaceAnalysis, Intensity, Keep, Limits, LoadedPhoto, NormalsMode,
+    PartialPhoto, RelightJob, RelightOptions, RelightRegion, Relighter, ShRgb,
 };
 
 use super::engine::{
@@ -315,6 +315,23 @@ impl Engine for LibraryEngine {
         Ok(analysis_of(keep, region, true))
     }
 
+    fn with_back(&self, a: &Analysis, back: BackMode) -> Result<Analysis, StudioError> {
+        let k = kept(a)?;
+        let photo = k.photo().clone();
+        let opts = relight::AnalyzeOptions {
+            normals: self.normals,
+            back,
+            region: a.region,
+            ..relight::AnalyzeOptions::default()
+        };
+        let faces = self.relighter.analyze(&photo, &opts).map_err(map_err)?;
+        let keep = Kept {
+            photo: KeptPhoto::Whole(photo),
+            faces,
+        };
+        Ok(analysis_of(keep, a.region, true))
+    }
+
     fn export(
         &self,
         a: &Analysis,
@@ -506,6 +523,53 @@ mod tests {
                 engine.export(&face, &jobs, o).unwrap(),
             );
             assert!(e.bytes == f.bytes, "{name}: exports differ");
+        }
+    }
+
+    /// The back menu on an open photo: its faces estimated again under another assumption give
+    /// what an upload with that assumption gives (the estimates, the highlights and the export),
+    /// from a quick analysis as from a complete one. astronaut.png.
+    #[test]
+    fn another_back_on_an_open_photo_is_an_upload_with_it() {
+        let engine = LibraryEngine::default();
+        let bytes = std::fs::read(relight_testdata::repo("data/astronaut.png")).unwrap();
+        let region = RelightRegion::Head;
+        let want = engine
+            .analyze(
+                &bytes,
+                &AnalyzeOptions {
+                    back: BackMode::Light,
+                    ..options(false, region)
+                },
+            )
+            .unwrap();
+        for quick in [true, false] {
+            let mut first = engine.analyze(&bytes, &options(quick, region)).unwrap();
+            if quick {
+                first = engine.with_region(&first, region).unwrap();
+            }
+            assert_eq!(first.faces[0].back, "dark");
+            let got = engine.with_back(&first, BackMode::Light).unwrap();
+            assert!(got.complete && got.region == region);
+            assert_eq!(got.faces.len(), want.faces.len());
+            for (g, w) in got.faces.iter().zip(&want.faces) {
+                assert_eq!(g.back, "light");
+                assert_eq!(g.sh, w.sh, "quick {quick}");
+                assert_ne!(g.sh, first.faces[0].sh);
+                assert_eq!(g.highlights, w.highlights);
+                assert_eq!(g.max_albedo, w.max_albedo);
+            }
+            let jobs = [(0, want.faces[0].sh)];
+            let o = ExportOptions {
+                repair: relight::RepairMode::Auto,
+                highlights: true,
+                folds: true,
+            };
+            let (a, b) = (
+                engine.export(&got, &jobs, o).unwrap(),
+                engine.export(&want, &jobs, o).unwrap(),
+            );
+            assert!(a.bytes == b.bytes, "quick {quick}: exports differ");
         }
     }
 }

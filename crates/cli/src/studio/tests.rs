@@ -153,6 +153,30 @@ impl Engine for StandIn {
             keep: a.keep.clone(),
         })
     }
+    fn with_back(&self, a: &Analysis, back: relight::BackMode) -> Result<Analysis, StudioError> {
+        let mut faces = a.faces.clone();
+        for f in &mut faces {
+            f.back = back.name().into();
+            // Another estimate: a map that says which assumption made it.
+            f.sh = ShRgb::uniform(
+                [0.5 + 0.1
+                    * relight::BackMode::ALL
+                        .iter()
+                        .position(|b| *b == back)
+                        .unwrap() as f32; 3],
+            );
+        }
+        Ok(Analysis {
+            width: a.width,
+            height: a.height,
+            linear: a.linear.clone(),
+            maps: a.maps.clone(),
+            faces,
+            region: a.region,
+            complete: true,
+            keep: a.keep.clone(),
+        })
+    }
     fn hdr_target(
         &self,
         _a: &Analysis,
@@ -396,7 +420,7 @@ async fn upload_serves_faces_and_textures() {
 }
 
 #[tokio::test]
-async fn every_back_assumption_is_accepted_by_name_and_others_refused_in_one_line() {
+async fn every_back_assumption_is_accepted_by_name_for_uploads_and_open_photos() {
     let app = app();
     for back in relight::BackMode::ALL {
         let r = authed("POST", &format!("/api/photo?back={}", back.name()))
@@ -407,6 +431,38 @@ async fn every_back_assumption_is_accepted_by_name_and_others_refused_in_one_lin
         assert_eq!(s, StatusCode::OK, "{v}");
         assert_eq!(v["faces"][0]["back"].as_str(), Some(back.name()));
     }
+    // An open photo estimated again under another assumption, without sending it again.
+    let (s, v) = upload(&app, "FAKE 40 30").await;
+    assert_eq!(s, StatusCode::OK);
+    let id = v["id"].as_str().unwrap().to_string();
+    assert_eq!(v["faces"][0]["back"].as_str(), Some("dark"));
+    let r = authed("POST", &format!("/api/photo/{id}/back?back=light"))
+        .body(Body::empty())
+        .unwrap();
+    let (s, b) = send(&app, r).await;
+    let w: Value = serde_json::from_slice(&b).unwrap();
+    assert_eq!(s, StatusCode::OK, "{w}");
+    assert_eq!(w["id"].as_str(), Some(id.as_str()));
+    assert_eq!(w["faces"][0]["back"].as_str(), Some("light"));
+    assert_ne!(w["faces"][0]["sh"], v["faces"][0]["sh"]);
+    let (s, w) = {
+        let (s, b) = get(&app, &format!("/api/photo/{id}")).await;
+        (s, serde_json::from_slice::<Value>(&b).unwrap())
+    };
+    assert_eq!(s, StatusCode::OK);
+    assert_eq!(
+        w["faces"][0]["back"].as_str(),
+        Some("light"),
+        "the store keeps it"
+    );
+    let r = authed("POST", "/api/photo/0123/back?back=light")
+        .body(Body::empty())
+        .unwrap();
+    assert_eq!(send(&app, r).await.0, StatusCode::NOT_FOUND);
+    let r = authed("POST", &format!("/api/photo/{id}/back?back=bright"))
+        .body(Body::empty())
+        .unwrap();
+    assert_eq!(send(&app, r).await.0, StatusCode::BAD_REQUEST);
     let r = authed("POST", "/api/photo?back=bright")
         .body(Body::from("FAKE 40 30"))
         .unwrap();
