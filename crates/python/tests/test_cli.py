@@ -122,6 +122,16 @@ def test_one_face_of_a_group_and_repair_options_equal_the_cli(relight_bin, relig
     )
 
 
+def test_the_light_back_equals_the_cli(relight_bin, relighter, tmp_path):
+    """`back="light"` as `--back light` (a turn of the light, where the back shows)."""
+    photo = REPO / "data/astronaut.png"
+    equal_or_both_fail(
+        relight_bin, tmp_path, photo,
+        lambda ph, out: ["rotate", ph, "--yaw", "55", "--back", "light", "-o", out],
+        lambda img: relighter.rotate(img, yaw=55, back="light"),
+    )
+
+
 def test_highlights_and_folds_options_equal_the_cli(relight_bin, relighter, tmp_path):
     """`highlights="scale"` and `folds="off"` as `--highlights scale --folds off`; and the
     defaults change the photo (so the options are not ignored)."""
