@@ -507,11 +507,20 @@ impl Relighter {
                 continue;
             }
             let mut maps = region_maps(&f.maps, head);
-            let pixels = window_pixels(&photo.linear, &maps);
             let (ww, wh) = (maps.window.width as usize, maps.window.height as usize);
             let radius = (ww.max(wh) / 64).max(4);
+            // The head's window read in place in the photo (no copy of it).
+            let stride = photo.linear.width as usize;
+            let start = maps.window.y0 as usize * stride + maps.window.x0 as usize;
             profile::stage("foreground weight", || {
-                foreground_weight(&pixels, &mut maps.mask, ww, wh, radius)
+                foreground_weight(
+                    &photo.linear.data[start..],
+                    stride,
+                    &mut maps.mask,
+                    ww,
+                    wh,
+                    radius,
+                )
             });
             f.region_maps = Some(maps);
         }

@@ -15,72 +15,96 @@
 /// Matte value from which a pixel is taken to be the person alone (`F = I`).
 pub const CONFIDENT: f32 = 0.95;
 
+use rayon::prelude::*;
+
 /// Rec. 709 luminance weights.
 const LUMA: [f32; 3] = [0.2126, 0.7152, 0.0722];
 
-/// Turns the matte weights `weight` of a `w × h` window with linear pixels `pixels` into the
-/// weights of the person's share of each pixel (module doc), looking for the person's
-/// brightness within `radius` pixels.
+/// Turns the matte weights `weight` of a `w × h` window into the weights of the person's share
+/// of each pixel (module doc), looking for the person's brightness within `radius` pixels. The
+/// window's linear pixels are read in place: pixel (x, y) of the window is
+/// `pixels[y * stride + x]` (`pixels` starts at the window's first pixel of a photo `stride`
+/// pixels wide; `stride = w` for a window of its own).
+///
+/// The luminance of the confident pixels and their count are summed into integral images, row
+/// by row (rows in parallel), then down the columns; the weights are then set row by row in
+/// parallel. Every sum is formed in the same order as a serial pass would, so the result does
+/// not depend on the threads.
 ///
 /// # Panics
-/// When the buffers are not `w × h` long.
+/// When `weight` is not `w × h` long, `stride < w`, or `pixels` is too short for the window.
 pub fn foreground_weight(
     pixels: &[[f32; 3]],
+    stride: usize,
     weight: &mut [f32],
     w: usize,
     h: usize,
     radius: usize,
 ) {
-    assert_eq!(pixels.len(), w * h, "pixels");
     assert_eq!(weight.len(), w * h, "weight");
     if w == 0 || h == 0 {
         return;
     }
+    assert!(stride >= w, "stride {stride} < width {w}");
+    assert!(pixels.len() >= (h - 1) * stride + w, "pixels");
     let lum = |p: &[f32; 3]| LUMA[0] * p[0] + LUMA[1] * p[1] + LUMA[2] * p[2];
-    // Integral images of the confident pixels' luminance and count.
-    let (iw, ih) = (w + 1, h + 1);
-    let mut sum = vec![0.0f64; iw * ih];
-    let mut cnt = vec![0u32; iw * ih];
-    for y in 0..h {
-        let (mut rs, mut rc) = (0.0f64, 0u32);
-        for x in 0..w {
-            let i = y * w + x;
-            if weight[i] >= CONFIDENT {
-                rs += f64::from(lum(&pixels[i]).max(0.0));
-                rc += 1;
+    let row = |y: usize| &pixels[y * stride..y * stride + w];
+    // Integral images of the confident pixels' luminance and count: each row's running sums...
+    let iw = w + 1;
+    let mut sum = vec![0.0f64; iw * (h + 1)];
+    let mut cnt = vec![0u32; iw * (h + 1)];
+    sum[iw..]
+        .par_chunks_mut(iw)
+        .zip(cnt[iw..].par_chunks_mut(iw))
+        .zip(weight.par_chunks(w))
+        .enumerate()
+        .for_each(|(y, ((srow, crow), wrow))| {
+            let (mut rs, mut rc) = (0.0f64, 0u32);
+            for (x, (p, &a)) in row(y).iter().zip(wrow).enumerate() {
+                if a >= CONFIDENT {
+                    rs += f64::from(lum(p).max(0.0));
+                    rc += 1;
+                }
+                srow[x + 1] = rs;
+                crow[x + 1] = rc;
             }
-            let o = (y + 1) * iw + x + 1;
-            sum[o] = sum[o - iw] + rs;
-            cnt[o] = cnt[o - iw] + rc;
+        });
+    // ... then down the columns: `I(y + 1, x) = I(y, x) + row sum`, as the serial pass adds.
+    for y in 1..=h {
+        let (above, here) = sum.split_at_mut(y * iw);
+        for (v, a) in here[..iw].iter_mut().zip(&above[(y - 1) * iw..]) {
+            *v += *a;
+        }
+        let (above, here) = cnt.split_at_mut(y * iw);
+        for (v, a) in here[..iw].iter_mut().zip(&above[(y - 1) * iw..]) {
+            *v += *a;
         }
     }
-    for y in 0..h {
+    let at = |yy: usize, xx: usize| yy * iw + xx;
+    weight.par_chunks_mut(w).enumerate().for_each(|(y, wrow)| {
         let (y0, y1) = (y.saturating_sub(radius), (y + radius + 1).min(h));
-        for x in 0..w {
-            let i = y * w + x;
-            let a = weight[i];
-            if a <= 0.0 || a >= CONFIDENT {
+        for (x, (a, p)) in wrow.iter_mut().zip(row(y)).enumerate() {
+            if *a <= 0.0 || *a >= CONFIDENT {
                 continue;
             }
             let (x0, x1) = (x.saturating_sub(radius), (x + radius + 1).min(w));
-            let at = |yy: usize, xx: usize| yy * iw + xx;
             let n = cnt[at(y1, x1)] + cnt[at(y0, x0)] - cnt[at(y0, x1)] - cnt[at(y1, x0)];
             if n == 0 {
                 continue;
             }
             let s = sum[at(y1, x1)] + sum[at(y0, x0)] - sum[at(y0, x1)] - sum[at(y1, x0)];
             let f = (s / f64::from(n)) as f32;
-            let l = lum(&pixels[i]);
+            let l = lum(p);
             if !(l > 1e-6 && f.is_finite()) {
                 continue;
             }
-            // α F / I where the person is darker than the pixel (F < I: the background's share
-            // brightens it). Never raised: where the person looks brighter than the pixel, the
-            // certain pixels nearby are likely another part of the person (skin beside dark
-            // hair), not this pixel's colour.
-            weight[i] = a * (f / l).min(1.0);
+            // α F / I where the person is darker than the pixel (F < I: the background's
+            // share brightens it). Never raised: where the person looks brighter than the
+            // pixel, the certain pixels nearby are likely another part of the person (skin
+            // beside dark hair), not this pixel's colour.
+            *a *= (f / l).min(1.0);
         }
-    }
+    });
 }
 
 #[cfg(test)]
@@ -106,7 +130,7 @@ mod tests {
                 wt[i] = a;
             }
         }
-        foreground_weight(&px, &mut wt, w, h, 2);
+        foreground_weight(&px, w, &mut wt, w, h, 2);
         // The person's share of the mixed pixel: α F / I = 0.5 · 0.05 / 0.425.
         let want = 0.5 * 0.05 / 0.425;
         for y in 0..h {
@@ -121,7 +145,32 @@ mod tests {
         let (w, h) = (5, 1);
         let px = vec![[0.3f32; 3]; w * h];
         let mut wt = vec![0.4f32; w * h];
-        foreground_weight(&px, &mut wt, w, h, 1);
+        foreground_weight(&px, w, &mut wt, w, h, 1);
         assert!(wt.iter().all(|&v| v == 0.4));
+    }
+
+    #[test]
+    fn a_window_read_in_place_is_the_window_copied() {
+        // A 23 × 17 photo with a mixed band, its 11 × 9 window at (5, 4).
+        let (pw, ph) = (23usize, 17usize);
+        let photo: Vec<[f32; 3]> = (0..pw * ph)
+            .map(|i| {
+                let (x, y) = (i % pw, i / pw);
+                [0.03 * x as f32, 0.05 * y as f32, 0.02 * (x + y) as f32]
+            })
+            .collect();
+        let (x0, y0, w, h) = (5usize, 4usize, 11usize, 9usize);
+        let weights: Vec<f32> = (0..w * h)
+            .map(|i| [1.0, 0.97, 0.6, 0.3, 0.0][(i % w + i / w) % 5])
+            .collect();
+        let copy: Vec<[f32; 3]> = (0..h)
+            .flat_map(|y| photo[(y0 + y) * pw + x0..(y0 + y) * pw + x0 + w].to_vec())
+            .collect();
+        let mut a = weights.clone();
+        foreground_weight(&copy, w, &mut a, w, h, 2);
+        let mut b = weights.clone();
+        foreground_weight(&photo[y0 * pw + x0..], pw, &mut b, w, h, 2);
+        assert_eq!(a, b);
+        assert_ne!(a, weights, "some weights are lowered");
     }
 }
