@@ -188,16 +188,7 @@ fn nnef() -> tract_nnef::framework::Nnef {
 /// [`MatteError::Model`] when tract cannot read, type, declutter or write the model.
 pub fn decluttered_nnef(model: MatteModel, onnx: &[u8]) -> Result<Vec<u8>, MatteError> {
     let err = |e: TractError| MatteError::model(model.name(), e);
-    let (w, h) = model.size();
-    let decluttered = tract_onnx::onnx()
-        .model_for_read(&mut std::io::Cursor::new(onnx))
-        .map_err(err)?
-        .with_input_fact(0, f32::fact([1, h, w, 3]).into())
-        .map_err(err)?
-        .into_typed()
-        .map_err(err)?
-        .into_decluttered()
-        .map_err(err)?;
+    let decluttered = typed_onnx(model, onnx)?.into_decluttered().map_err(err)?;
     nnef()
         .write_to_tar_with_config(&decluttered, Vec::new(), false, true)
         .map_err(err)
@@ -219,15 +210,23 @@ fn load(model: MatteModel, nnef_tar: &[u8]) -> Result<Plan, MatteError> {
 #[doc(hidden)]
 pub fn plan_from_onnx(model: MatteModel, onnx: &[u8]) -> Result<Plan, MatteError> {
     let err = |e: TractError| MatteError::model(model.name(), e);
+    typed_onnx(model, onnx)?
+        .into_optimized()
+        .map_err(err)?
+        .into_runnable()
+        .map_err(err)
+}
+
+/// The ONNX model `onnx` of `model` read by tract with its input's shape fixed, typed.
+fn typed_onnx(model: MatteModel, onnx: &[u8]) -> Result<TypedModel, MatteError> {
+    let err = |e: TractError| MatteError::model(model.name(), e);
     let (w, h) = model.size();
     tract_onnx::onnx()
         .model_for_read(&mut std::io::Cursor::new(onnx))
         .map_err(err)?
         .with_input_fact(0, f32::fact([1, h, w, 3]).into())
         .map_err(err)?
-        .into_optimized()
-        .map_err(err)?
-        .into_runnable()
+        .into_typed()
         .map_err(err)
 }
 

@@ -38,7 +38,7 @@ use serde_json::{json, Value};
 use relight::brush::{self, Stroke};
 use relight::{BackMode, RelightRegion, RepairMode, ShRgb, SH_COUNT};
 
-use super::engine::{AnalyzeOptions, ExportOptions, KeepLook, StudioError};
+use super::engine::{Analysis, AnalyzeOptions, Engine, ExportOptions, KeepLook, StudioError};
 use super::preview::{self, FacePreview};
 use super::store::{safe_stem, Entry};
 use super::App;
@@ -326,24 +326,38 @@ async fn region(
     let region = region_of(&q)?;
     let e = entry(&app, &id)?;
     if e.analysis.region != region || !e.analysis.complete {
-        let analysis = e.analysis.clone();
-        let name = e.name.clone();
-        let k = e.preview.factor;
-        let engine = app.engine.clone();
-        let next = blocking(move || {
-            let analysis = Arc::new(engine.with_region(&analysis, region)?);
-            let (w, h) = preview::size_at(&analysis, k);
-            let preview = preview::build_rect(&analysis, k, [0, 0, w, h]);
-            Ok(Entry {
-                analysis,
-                preview,
-                name,
-            })
+        return reanalyzed(&app, &id, &e, move |engine, a| {
+            engine.with_region(a, region)
         })
-        .await?;
-        return replace_entry(&app, &id, next);
+        .await;
     }
     Ok(Json(photo_json(&id, &*entry(&app, &id)?)))
+}
+
+/// The open photo `id` (its entry `e`) with the analysis `redo` makes of its analysis, the
+/// preview rebuilt at the same reduction; answered as `GET /api/photo/{id}`.
+async fn reanalyzed(
+    app: &App,
+    id: &str,
+    e: &Entry,
+    redo: impl FnOnce(&dyn Engine, &Analysis) -> Result<Analysis, StudioError> + Send + 'static,
+) -> ApiResult<Json<Value>> {
+    let analysis = e.analysis.clone();
+    let name = e.name.clone();
+    let k = e.preview.factor;
+    let engine = app.engine.clone();
+    let next = blocking(move || {
+        let analysis = Arc::new(redo(&*engine, &analysis)?);
+        let (w, h) = preview::size_at(&analysis, k);
+        let preview = preview::build_rect(&analysis, k, [0, 0, w, h]);
+        Ok(Entry {
+            analysis,
+            preview,
+            name,
+        })
+    })
+    .await?;
+    replace_entry(app, id, next)
 }
 
 /// The open photo's faces estimated again under another back assumption (§6): the page's
@@ -356,22 +370,7 @@ async fn back(
 ) -> ApiResult<Json<Value>> {
     let back = back_of(&q)?;
     let e = entry(&app, &id)?;
-    let analysis = e.analysis.clone();
-    let name = e.name.clone();
-    let k = e.preview.factor;
-    let engine = app.engine.clone();
-    let next = blocking(move || {
-        let analysis = Arc::new(engine.with_back(&analysis, back)?);
-        let (w, h) = preview::size_at(&analysis, k);
-        let preview = preview::build_rect(&analysis, k, [0, 0, w, h]);
-        Ok(Entry {
-            analysis,
-            preview,
-            name,
-        })
-    })
-    .await?;
-    replace_entry(&app, &id, next)
+    reanalyzed(&app, &id, &e, move |engine, a| engine.with_back(a, back)).await
 }
 
 /// The largest view, in pixels a side and in all (a 4K screen at 100 % is 8.3 megapixels).

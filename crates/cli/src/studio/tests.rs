@@ -142,40 +142,20 @@ impl Engine for StandIn {
             let win = f.face_window;
             f.highlights = vec![0.0; (win.width * win.height) as usize];
         }
-        Ok(Analysis {
-            width: a.width,
-            height: a.height,
-            linear: a.linear.clone(),
-            maps: a.maps.clone(),
-            faces,
-            region,
-            complete: true,
-            keep: a.keep.clone(),
-        })
+        Ok(completed(a, faces, region))
     }
     fn with_back(&self, a: &Analysis, back: relight::BackMode) -> Result<Analysis, StudioError> {
+        let k = relight::BackMode::ALL
+            .iter()
+            .position(|b| *b == back)
+            .unwrap();
         let mut faces = a.faces.clone();
         for f in &mut faces {
             f.back = back.name().into();
             // Another estimate: a map that says which assumption made it.
-            f.sh = ShRgb::uniform(
-                [0.5 + 0.1
-                    * relight::BackMode::ALL
-                        .iter()
-                        .position(|b| *b == back)
-                        .unwrap() as f32; 3],
-            );
+            f.sh = ShRgb::uniform([0.5 + 0.1 * k as f32; 3]);
         }
-        Ok(Analysis {
-            width: a.width,
-            height: a.height,
-            linear: a.linear.clone(),
-            maps: a.maps.clone(),
-            faces,
-            region: a.region,
-            complete: true,
-            keep: a.keep.clone(),
-        })
+        Ok(completed(a, faces, a.region))
     }
     fn hdr_target(
         &self,
@@ -202,6 +182,20 @@ impl Engine for StandIn {
         _keep: KeepLook,
     ) -> Result<ShRgb, StudioError> {
         Ok(self.analyze(bytes, o)?.faces[0].sh)
+    }
+}
+
+/// The stand-in's analysis `a` with other `faces` over `region`, complete.
+fn completed(a: &Analysis, faces: Vec<FaceResult>, region: relight::RelightRegion) -> Analysis {
+    Analysis {
+        width: a.width,
+        height: a.height,
+        linear: a.linear.clone(),
+        maps: a.maps.clone(),
+        faces,
+        region,
+        complete: true,
+        keep: a.keep.clone(),
     }
 }
 
@@ -422,12 +416,20 @@ async fn upload_serves_faces_and_textures() {
 #[tokio::test]
 async fn every_back_assumption_is_accepted_by_name_for_uploads_and_open_photos() {
     let app = app();
+    // An authorized POST of `body` to `uri`: the status and the answer as JSON.
+    let post = |uri: String, body: &'static str| {
+        let app = app.clone();
+        async move {
+            let r = authed("POST", &uri).body(Body::from(body)).unwrap();
+            let (s, b) = send(&app, r).await;
+            (
+                s,
+                serde_json::from_slice::<Value>(&b).unwrap_or(Value::Null),
+            )
+        }
+    };
     for back in relight::BackMode::ALL {
-        let r = authed("POST", &format!("/api/photo?back={}", back.name()))
-            .body(Body::from("FAKE 40 30"))
-            .unwrap();
-        let (s, b) = send(&app, r).await;
-        let v: Value = serde_json::from_slice(&b).unwrap();
+        let (s, v) = post(format!("/api/photo?back={}", back.name()), "FAKE 40 30").await;
         assert_eq!(s, StatusCode::OK, "{v}");
         assert_eq!(v["faces"][0]["back"].as_str(), Some(back.name()));
     }
@@ -436,39 +438,25 @@ async fn every_back_assumption_is_accepted_by_name_for_uploads_and_open_photos()
     assert_eq!(s, StatusCode::OK);
     let id = v["id"].as_str().unwrap().to_string();
     assert_eq!(v["faces"][0]["back"].as_str(), Some("dark"));
-    let r = authed("POST", &format!("/api/photo/{id}/back?back=light"))
-        .body(Body::empty())
-        .unwrap();
-    let (s, b) = send(&app, r).await;
-    let w: Value = serde_json::from_slice(&b).unwrap();
+    let (s, w) = post(format!("/api/photo/{id}/back?back=light"), "").await;
     assert_eq!(s, StatusCode::OK, "{w}");
     assert_eq!(w["id"].as_str(), Some(id.as_str()));
     assert_eq!(w["faces"][0]["back"].as_str(), Some("light"));
     assert_ne!(w["faces"][0]["sh"], v["faces"][0]["sh"]);
-    let (s, w) = {
-        let (s, b) = get(&app, &format!("/api/photo/{id}")).await;
-        (s, serde_json::from_slice::<Value>(&b).unwrap())
-    };
+    let (s, b) = get(&app, &format!("/api/photo/{id}")).await;
     assert_eq!(s, StatusCode::OK);
+    let kept: Value = serde_json::from_slice(&b).unwrap();
     assert_eq!(
-        w["faces"][0]["back"].as_str(),
+        kept["faces"][0]["back"].as_str(),
         Some("light"),
         "the store keeps it"
     );
-    let r = authed("POST", "/api/photo/0123/back?back=light")
-        .body(Body::empty())
-        .unwrap();
-    assert_eq!(send(&app, r).await.0, StatusCode::NOT_FOUND);
-    let r = authed("POST", &format!("/api/photo/{id}/back?back=bright"))
-        .body(Body::empty())
-        .unwrap();
-    assert_eq!(send(&app, r).await.0, StatusCode::BAD_REQUEST);
-    let r = authed("POST", "/api/photo?back=bright")
-        .body(Body::from("FAKE 40 30"))
-        .unwrap();
-    let (s, b) = send(&app, r).await;
+    let (s, _) = post("/api/photo/0123/back?back=light".into(), "").await;
+    assert_eq!(s, StatusCode::NOT_FOUND);
+    let (s, _) = post(format!("/api/photo/{id}/back?back=bright"), "").await;
     assert_eq!(s, StatusCode::BAD_REQUEST);
-    let v: Value = serde_json::from_slice(&b).unwrap();
+    let (s, v) = post("/api/photo?back=bright".into(), "FAKE 40 30").await;
+    assert_eq!(s, StatusCode::BAD_REQUEST);
     let msg = v["error"].as_str().unwrap();
     assert!(
         msg.contains("light") && msg.contains("bright") && !msg.contains('\n'),
