@@ -1101,6 +1101,12 @@ async function backMenu(context) {
     await page.goto(srv.url);
     await page.waitForFunction(() => window.studio && window.studio.ready && window.studio.loads >= 1, null, { timeout: 120000 });
     const before = await page.evaluate(() => window.studio.photo.faces[0]);
+    // An edit first (the light turned 60°, more ambient): it stays, on the new estimate.
+    await page.evaluate(() => {
+      const s = JSON.parse(JSON.stringify(window.studio.state));
+      Object.assign(s, { yaw: 60, ambient: 0.2 });
+      window.studio.setState(s);
+    });
     const n = await page.evaluate(() => window.studio.loads);
     await page.selectOption('#back', 'light');
     await waitLoads(page, n + 1);
@@ -1108,20 +1114,16 @@ async function backMenu(context) {
     const info = await page.evaluate(() => window.studio.photo);
     const after = info.faces[0];
     const behind = await page.evaluate(([a, b]) => [SH.evalSh(a, [0, 0, -1])[0], SH.evalSh(b, [0, 0, -1])[0]], [before.sh, after.sh]);
-    await page.evaluate(() => {
-      const s = JSON.parse(JSON.stringify(window.studio.state));
-      Object.assign(s, { yaw: 60 });
-      window.studio.setState(s);
-    });
-    await sleep(100);
+    const st = await page.evaluate(() => window.studio.state);
+    const keptEdit = st.yaw === 60 && st.ambient === 0.2 && JSON.stringify(st.base) === JSON.stringify(after.sh);
     const look = await readPreview(page);
     const sh = await page.evaluate(() => window.studio.finalSh());
     const exp = await exportRgba(page, info.id, [{ face: 0, sh }]);
     const d = maxDiff(look, exp);
     const err = await page.evaluate(() => window.studio.lastError);
-    check('the light-behind menu reads the light again for the photo given on the command line (the light’s own: light behind the head; a turn’s preview is its export)',
-      before.back === 'dark' && after.back === 'light' && behind[1] > behind[0] + 0.05 && !exp.error && d.max <= 2 && !err,
-      `back ${before.back} → ${after.back}; red E(−z) ${behind[0].toFixed(3)} → ${behind[1].toFixed(3)}; turned 60°: preview vs export max ${d.max} (${d.over} over 2)${exp.error ? `; export: ${exp.error}` : ''}${err ? `; error: ${err}` : ''}`);
+    check('the light-behind menu reads the light again for the photo given on the command line (the light’s own: light behind the head), the edit kept on the new estimate, its preview the export',
+      before.back === 'dark' && after.back === 'light' && behind[1] > behind[0] + 0.05 && keptEdit && !exp.error && d.max <= 2 && !err,
+      `back ${before.back} → ${after.back}; red E(−z) ${behind[0].toFixed(3)} → ${behind[1].toFixed(3)}; the edit (turn ${st.yaw}°, ambient ${st.ambient}) kept on the new estimate: ${keptEdit}; preview vs export max ${d.max} (${d.over} over 2)${exp.error ? `; export: ${exp.error}` : ''}${err ? `; error: ${err}` : ''}`);
   } finally {
     await page.close();
     await stopServer(srv);

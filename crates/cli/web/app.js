@@ -776,6 +776,10 @@ const fresh = (base) => ({ base: SH.clone(base), yaw: 0, pitch: 0, lights: [], a
       fail(`cannot open ${f.name}`, e);
     }
   }
+  // The faces' edits stay: an edit made on the face's own estimate moves to the new estimate
+  // (its turn, lights, ambient and warmth kept); one whose light came from elsewhere (an HDR,
+  // another photo, a lighting file) keeps it. The history starts again (its steps hold the old
+  // estimates).
   async function reestimate(back) {
     const t0 = performance.now();
     const id = photo.id;
@@ -784,7 +788,17 @@ const fresh = (base) => ({ base: SH.clone(base), yaw: 0, pitch: 0, lights: [], a
       const info = await (await api(`/api/photo/${id}/back?back=${encodeURIComponent(back)}`, { method: 'POST' })).json();
       // Another photo was opened meanwhile: this answer is not for it.
       if (!photo || photo.id !== id) return;
-      await showPhoto(info, t0);
+      const old = photo.faces.map((f) => JSON.stringify(f.sh));
+      const kept = info.faces.length === old.length ? edits.map((e, i) => {
+        const ed = JSON.parse(JSON.stringify(editOf(i) || e));
+        if (JSON.stringify(ed.base) === old[i]) ed.base = SH.clone(info.faces[i].sh);
+        return ed;
+      }) : null;
+      await showPhoto(info, t0, false, kept ? { edits: kept, undo: [], redo: [], face: faceIdx } : null);
+      if (kept) {
+        save();
+        status(`the light read again with ${$('back').selectedOptions[0].text.toLowerCase()} behind the head; your edits are kept (${Math.round(performance.now() - t0)} ms)`);
+      }
     } catch (e) {
       fail('cannot read the light again', e);
     }
