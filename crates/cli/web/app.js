@@ -783,7 +783,8 @@ const fresh = (base) => ({ base: SH.clone(base), yaw: 0, pitch: 0, lights: [], a
   async function reestimate(back) {
     const t0 = performance.now();
     const id = photo.id;
-    status(`reading the light again (${$('back').selectedOptions[0].text.toLowerCase()} behind the head)…`, 'busy');
+    const words = `${$('back').selectedOptions[0].text.toLowerCase()} behind the head`;
+    status(`reading the light again (${words})…`, 'busy');
     try {
       const info = await (await api(`/api/photo/${id}/back?back=${encodeURIComponent(back)}`, { method: 'POST' })).json();
       // Another photo was opened meanwhile: this answer is not for it.
@@ -797,7 +798,7 @@ const fresh = (base) => ({ base: SH.clone(base), yaw: 0, pitch: 0, lights: [], a
       await showPhoto(info, t0, false, kept ? { edits: kept, undo: [], redo: [], face: faceIdx } : null);
       if (kept) {
         save();
-        status(`the light read again with ${$('back').selectedOptions[0].text.toLowerCase()} behind the head; your edits are kept (${Math.round(performance.now() - t0)} ms)`);
+        status(`the light read again with ${words}; your edits are kept (${Math.round(performance.now() - t0)} ms)`);
       }
     } catch (e) {
       fail('cannot read the light again', e);

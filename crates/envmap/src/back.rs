@@ -14,9 +14,8 @@
 //!   channel, `α, β ≥ 0` of `α + β · max(0, n · d)` over the face's pixels (those in attached
 //!   shadow included: they say how much ambient there is); the map is then driven toward that
 //!   model's order-2 expansion ([`light_model`]) behind the face, as the dark assumption drives it
-//!   toward 0. Straight behind
-//!   a light from the front this is the ambient level; a side light keeps lighting the back on
-//!   its side, as it does in a room.
+//!   toward 0. Straight behind a light from the front this is the ambient level; a side light
+//!   keeps lighting the back on its side, as it does in a room.
 
 use relight_sh::basis::C00;
 use relight_sh::lambert::a_hat;

@@ -36,7 +36,7 @@ use std::sync::OnceLock;
 
 /// The two models as NNEF archives written by [`decluttered_nnef`] from the committed ONNX files
 /// (`cargo run --release -p relight-head --example export_nnef -- models/mediapipe`; a test checks
-/// they are what it writes today).
+/// that they compute what the ONNX files do, `tests/matte.rs`).
 static GENERAL_NNEF: &[u8] =
     include_bytes!("../../../models/mediapipe/selfie_segmentation.nnef.tar");
 static LANDSCAPE_NNEF: &[u8] =

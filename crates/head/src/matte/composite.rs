@@ -12,10 +12,10 @@
 //! skin of the temple beside dark hair on a dark backdrop). Where nothing nearby is certainly
 //! the person the weight stays `α`.
 
+use rayon::prelude::*;
+
 /// Matte value from which a pixel is taken to be the person alone (`F = I`).
 pub const CONFIDENT: f32 = 0.95;
-
-use rayon::prelude::*;
 
 /// Rec. 709 luminance weights.
 const LUMA: [f32; 3] = [0.2126, 0.7152, 0.0722];
