@@ -905,12 +905,14 @@ const fresh = (base) => ({ base: SH.clone(base), yaw: 0, pitch: 0, lights: [], a
 
   // A face's planes over `c` texels from `o` bytes into `buf` (as the server's face_planes
   // writes them): [nx, ny, nz, mask] per texel, the skin and the highlight planes (one float per
-  // texel each), then the folds' crease and feature guides (four floats per texel each).
+  // texel each), then the folds' crease and feature guides and the albedo bound's local mean
+  // (four floats per texel each).
+  const PLANE_FLOATS = 18;
   function facePlanes(buf, o, c) {
-    const f = new Float32Array(buf, o, 14 * c);
+    const f = new Float32Array(buf, o, PLANE_FLOATS * c);
     return {
       texels: f.subarray(0, 4 * c), skin: f.subarray(4 * c, 5 * c), highlights: f.subarray(5 * c, 6 * c),
-      crease: f.subarray(6 * c, 10 * c), feature: f.subarray(10 * c, 14 * c),
+      crease: f.subarray(6 * c, 10 * c), feature: f.subarray(10 * c, 14 * c), local: f.subarray(14 * c, 18 * c),
     };
   }
 
@@ -1148,7 +1150,7 @@ const fresh = (base) => ({ base: SH.clone(base), yaw: 0, pitch: 0, lights: [], a
         o += 16;
         const c = win[2] * win[3];
         faces.push({ window: win, ...facePlanes(buf, o, c), maxAlbedo: photo.faces[i].max_albedo });
-        o += 56 * c;
+        o += 4 * PLANE_FLOATS * c;
       }
       if (!detail.preview) detail.preview = new Preview($('detail'), shaders.vs, shaders.fs);
       detail.preview.setPhoto(w, ht, rgba);

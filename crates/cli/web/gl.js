@@ -121,9 +121,10 @@ class Preview {
   // Every face: `window` [x0, y0, w, h] in this preview's pixels, `texels` [nx, ny, nz, mask],
   // `skin` (the share of pixels the ratio's bound applies to) and `highlights` (the photo's
   // specular highlight, linear, re-rendered for the new light), `crease` and `feature` (the
-  // folds' guides, 4 floats a texel: crates/ratio's FoldGuide) over it, `maxAlbedo` the face's
-  // bound on implausible brightening (crates/relit's bound_ratio), null when it has none. One
-  // texture layer per face, as large as the largest window.
+  // folds' guides, 4 floats a texel: crates/ratio's FoldGuide) and `local` (the albedo bound's
+  // reference, r, g, b and 1 where there is one: crates/ratio's LocalMean::reference) over it,
+  // `maxAlbedo` the face's bound on implausible brightening (crates/relit's bound_ratio), null
+  // when it has none. One texture layer per face, as large as the largest window.
   setFaces(faces) {
     const gl = this.gl;
     if (this.mapsTex) gl.deleteTexture(this.mapsTex);
@@ -135,18 +136,20 @@ class Preview {
     const lh = Math.max(1, ...faces.map((f) => f.window[3]));
     // skin: two floats a texel, [share of skin, highlight].
     const maps = new Float32Array(lw * lh * 4 * n), skin = new Float32Array(lw * lh * 2 * n);
-    // folds: two layers a face, the crease guide then the feature guide.
-    const folds = new Float32Array(lw * lh * 4 * 2 * n);
+    // folds: three layers a face, the crease guide, the feature guide, the bound's local mean.
+    const folds = new Float32Array(lw * lh * 4 * 3 * n);
     faces.forEach((f, i) => {
       const [, , w, h] = f.window;
       if (!(w * h > 0) || f.texels.length < 4 * w * h) return;
       const hl = f.highlights && f.highlights.length === w * h ? f.highlights : null;
       const cr = f.crease && f.crease.length === 4 * w * h ? f.crease : null;
       const fe = f.feature && f.feature.length === 4 * w * h ? f.feature : null;
+      const lo = f.local && f.local.length === 4 * w * h ? f.local : null;
       for (let y = 0; y < h; y++) {
         maps.set(f.texels.subarray(4 * y * w, 4 * (y + 1) * w), 4 * (i * lw * lh + y * lw));
-        if (cr) folds.set(cr.subarray(4 * y * w, 4 * (y + 1) * w), 4 * (2 * i * lw * lh + y * lw));
-        if (fe) folds.set(fe.subarray(4 * y * w, 4 * (y + 1) * w), 4 * ((2 * i + 1) * lw * lh + y * lw));
+        if (cr) folds.set(cr.subarray(4 * y * w, 4 * (y + 1) * w), 4 * (3 * i * lw * lh + y * lw));
+        if (fe) folds.set(fe.subarray(4 * y * w, 4 * (y + 1) * w), 4 * ((3 * i + 1) * lw * lh + y * lw));
+        if (lo) folds.set(lo.subarray(4 * y * w, 4 * (y + 1) * w), 4 * ((3 * i + 2) * lw * lh + y * lw));
         const o = 2 * (i * lw * lh + y * lw);
         for (let x = 0; x < w; x++) {
           if (f.skin.length === w * h) skin[o + 2 * x] = f.skin[y * w + x];
@@ -156,7 +159,7 @@ class Preview {
     });
     this.mapsTex = this.layers(gl.RGBA32F, gl.RGBA, lw, lh, n, maps);
     this.skinTex = this.layers(gl.RG32F, gl.RG, lw, lh, n, skin);
-    this.foldsTex = this.layers(gl.RGBA32F, gl.RGBA, lw, lh, 2 * n, folds);
+    this.foldsTex = this.layers(gl.RGBA32F, gl.RGBA, lw, lh, 3 * n, folds);
   }
 
   // Draws the preview: `faces[i]` = {old: the photo's estimate, now: the edited lighting, on:
@@ -240,7 +243,8 @@ class Preview {
     this.setPhoto(1, 1, new Uint8Array([128, 128, 128, 255]));
     const guide = new Float32Array([0, 0, 1, 0.5]);
     this.setFaces([{ window: [0, 0, 1, 1], texels: new Float32Array([0, 0, 1, 1]), skin: new Float32Array([1]),
-      highlights: new Float32Array([0.1]), crease: guide, feature: guide, maxAlbedo: 1 }]);
+      highlights: new Float32Array([0.1]), crease: guide, feature: guide, local: new Float32Array([0.5, 0.5, 0.5, 1]),
+      maxAlbedo: 1 }]);
     const sh = [[1, 1, 1], [0, 0, 0], [0.5, 0.5, 0.5], [0, 0, 0], [0, 0, 0], [0, 0, 0], [0, 0, 0], [0, 0, 0], [0, 0, 0]];
     this.draw([{ old: sh, now: sh.map((c) => c.map((v) => 0.8 * v)), on: true }], 0);
     this.finish();

@@ -11,8 +11,10 @@ precision highp int;
 
 uniform highp sampler2D uPhoto;        // RGBA8, top row first, sRGB-encoded
 uniform highp sampler2DArray uMaps;    // RGBA32F, one layer per face over its window: normal xyz, mask
-// RGBA32F, two layers per face (2f, 2f + 1): the folds' crease guide (the smooth surface's normal,
-// how much of a crease) and feature guide (normal, share): crates/ratio's FoldGuide.
+// RGBA32F, three layers per face (3f, 3f + 1, 3f + 2): the folds' crease guide (the smooth
+// surface's normal, how much of a crease) and feature guide (normal, share), crates/ratio's
+// FoldGuide; what the albedo bound judges a pixel by (rgb, and a = 1 where there is one), its
+// LocalMean::reference: the brighter of the pixel and the local mean of its kind.
 uniform highp sampler2DArray uFolds;
 uniform highp sampler2DArray uSkin;    // RG32F, one layer per face: share of skin (where the bound applies), the photo's highlight
 // Per face (row f of a float texture: a uniform array was slower on SwiftShader): texels 0-8 E (the photo's estimate), 9-17 E' (the edited lighting), 18 the
@@ -124,12 +126,18 @@ void main() {
         vec3 sp = max(min(vec3(sk.g), I), vec3(0.0));
         lit = (I - sp) * ratio + sp * rs;
       }
+      // The bound judges the pixel by the brighter of itself and the local mean of its kind
+      // (crates/ratio's LocalMean::reference):
+      // r <= max(1, rho_max E' / mean), the pixel itself where there is none.
       float s = sk.r;
-      lit = mix(lit, min(lit, max(I, fl.a * E2)), s);
+      vec4 lo = texelFetch(uFolds, ivec3(q, 3 * f + 2), 0);
+      vec3 mean = lo.a > 0.0 ? lo.rgb : I;
+      vec3 capped = I * max(vec3(1.0), fl.a * E2 / max(mean, vec3(1e-30)));
+      lit = mix(lit, min(lit, mix(capped, lit, vec3(lessThanEqual(mean, vec3(0.0))))), s);
       // As crates/ratio's bound_folds, on the ratio so far (lit / I): a crease no brighter than
       // the smooth surface around it, a fold's feature than SPIKE x it (its share t).
-      vec4 cg = texelFetch(uFolds, ivec3(q, 2 * f), 0);
-      vec4 fg = texelFetch(uFolds, ivec3(q, 2 * f + 1), 0);
+      vec4 cg = texelFetch(uFolds, ivec3(q, 3 * f), 0);
+      vec4 fg = texelFetch(uFolds, ivec3(q, 3 * f + 1), 0);
       if (cg.xyz != vec3(0.0) || fg.w > 0.0) {
         vec3 re = mix(ratio, lit / max(I, vec3(1e-30)), vec3(greaterThan(I, vec3(0.0))));
         if (cg.xyz != vec3(0.0)) {

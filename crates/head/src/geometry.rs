@@ -30,8 +30,10 @@
 
 mod solve;
 
+use crate::matte::composite::Mixing;
 use rayon::prelude::*;
 use relight_face::{Face, FaceMaps, Window};
+use relight_sh::grid::taps as lerp_index;
 use solve::{solve, Grid};
 
 /// Which pixels a head's maps weigh.
@@ -174,7 +176,8 @@ fn neck_factor(f: &Frame, opts: &GeometryOptions, x: f32, y: f32) -> f32 {
 /// photo's full resolution (`width × height`, soft alpha in [0, 1]); an empty matte (or one of
 /// the wrong size) gives heads that are the face masks only, with normals still unit
 /// everywhere. Overlapping heads are split by the nearest face (distances in face heights). A
-/// face without usable landmarks or box gives empty maps.
+/// face without usable landmarks or box gives empty maps. The weight outside the face mask is
+/// the matte; [`head_geometry_in_photo`] makes it the person's share of each pixel's light.
 pub fn head_geometry(
     width: u32,
     height: u32,
@@ -182,8 +185,28 @@ pub fn head_geometry(
     faces: &[(&Face, &FaceMaps)],
     opts: &GeometryOptions,
 ) -> Vec<HeadMaps> {
+    head_geometry_in_photo(width, height, matte, &[], faces, opts)
+}
+
+/// [`head_geometry`] with the photo's linear pixels (`width × height`, row-major; empty or of the
+/// wrong size: none), from which a pixel the matte says is partly the person weighs the
+/// person's share of its light ([`crate::matte::composite`]), not the matte, so that the ratio
+/// relights the person and not the background behind a hair strand or an ear's rim.
+pub fn head_geometry_in_photo(
+    width: u32,
+    height: u32,
+    matte: &[f32],
+    linear: &[[f32; 3]],
+    faces: &[(&Face, &FaceMaps)],
+    opts: &GeometryOptions,
+) -> Vec<HeadMaps> {
     let (w, h) = (width as usize, height as usize);
     let matte = if matte.len() == w * h { matte } else { &[] };
+    let linear = if linear.len() == w * h && !matte.is_empty() {
+        linear
+    } else {
+        &[]
+    };
     let frames: Vec<Option<Frame>> = faces.iter().map(|(f, _)| frame(f)).collect();
     let person_boxes = if opts.extent == Extent::Person && !matte.is_empty() {
         person_boxes(w, h, matte, &frames)
@@ -199,6 +222,7 @@ pub fn head_geometry(
                 w,
                 h,
                 matte,
+                linear,
                 frames: &frames,
                 me: i,
                 fr,
@@ -322,6 +346,8 @@ struct Ctx<'a> {
     w: usize,
     h: usize,
     matte: &'a [f32],
+    /// The photo's linear pixels, or empty.
+    linear: &'a [[f32; 3]],
     frames: &'a [Option<Frame>],
     me: usize,
     fr: Frame,
@@ -680,6 +706,18 @@ impl Ctx<'_> {
         let mut depth = vec![0.0f32; n];
         let (ccx, ccy) = (self.fr.centre[0], self.fr.centre[1]);
         let xw: Vec<(usize, usize, f32)> = (0..ww).map(|x| lerp_index(x, cs, gw)).collect();
+        // The person's share of a mixed pixel, from the certain pixels within 1/64 of the window.
+        let start = oy * self.w + ox;
+        let mixing = (!self.linear.is_empty()).then(|| {
+            Mixing::new(
+                &self.linear[start..],
+                &self.matte[start..],
+                self.w,
+                ww,
+                wh,
+                (ww.max(wh) / 64).max(4),
+            )
+        });
         normals
             .par_chunks_mut(ww)
             .zip(weight.par_chunks_mut(ww))
@@ -698,6 +736,11 @@ impl Ctx<'_> {
                     for x in 0..ww {
                         let px = ox + x;
                         let mut wv = self.alpha(px, py, many);
+                        if let Some(m) = &mixing {
+                            if wv > 0.0 && wv < 1.0 {
+                                wv = m.share(x, y, wv, &self.linear[py * self.w + px]);
+                            }
+                        }
                         if neck_row && wv > 0.0 {
                             wv *= neck_factor(&self.fr, opts, px as f32 + 0.5, py as f32 + 0.5);
                         }
@@ -859,15 +902,6 @@ fn fit(mesh: &[bool], mdepth: &[f32], g: &[f32]) -> (f32, f32) {
     }
     let l = (sh - s * sq) / n;
     (l as f32, s as f32)
-}
-
-/// Bilinear index along one axis: pixel `p` of cells of side `cs`, `n` nodes at cell centres.
-#[inline]
-fn lerp_index(p: usize, cs: usize, n: usize) -> (usize, usize, f32) {
-    let u = ((p as f32 + 0.5) / cs as f32 - 0.5).clamp(0.0, (n - 1) as f32);
-    let i0 = (u as usize).min(n - 1);
-    let i1 = (i0 + 1).min(n - 1);
-    (i0, i1, u - i0 as f32)
 }
 
 /// The inflated surface's unit normal and depth from the interpolated fields `q` (h = l + s√g

@@ -12,4 +12,7 @@
 
 pub mod geometry;
 pub mod matte;
-pub use geometry::{head_geometry, matte_windows, Extent, GeometryOptions, HeadMaps, Surface};
+pub use geometry::{
+    head_geometry, head_geometry_in_photo, matte_windows, Extent, GeometryOptions, HeadMaps,
+    Surface,
+};

@@ -2,11 +2,15 @@
 //! the whole frame (every pixel inside the mask: the worst case), against copying the same image
 //! bytes (`copy_from_slice`, a memcpy) measured in the same run: the fused kernel ([`relight_window`]),
 //! and the route the library's `relight::relight_faces` takes (a ratio image, the bound on implausible
-//! brightening over skin, then the ratio applied through the mask).
+//! brightening over skin — each pixel judged by itself, and by the local mean of its kind as the
+//! library now bounds — then the ratio applied through the mask).
 #![allow(clippy::needless_range_loop)] // index loops mirror the math
 
 use criterion::{black_box, criterion_group, criterion_main, Criterion};
-use relight_ratio::{apply_ratio, bound_ratio, ratio_image, relight_window, RatioOptions};
+use relight_ratio::{
+    apply_ratio, bound_ratio, bound_ratio_local, ratio_image, relight_window, LocalMean,
+    RatioOptions,
+};
 use relight_sh::ShRgb;
 
 const W: usize = 4000;
@@ -76,6 +80,20 @@ fn bench(c: &mut Criterion) {
             restored(iters, &mut img, &|img| {
                 let mut r = ratio_image((W, H), black_box(&normals), &old, &new, &opts).unwrap();
                 bound_ratio(&mut r, &src, &normals, &skin, &new, 1.5).unwrap();
+                apply_ratio(img, W, (0, 0, W, H), &r, &mask).unwrap();
+            })
+        })
+    });
+    // The same with the bound judging each pixel by the local mean of its kind (all skin here,
+    // cells of 1/50 of the frame), as the library now bounds: the means' grid, then the bound
+    // row by row.
+    let class = vec![1u8; W * H];
+    g.bench_function("ratio_local_bound_apply_full_frame", |b| {
+        b.iter_custom(|iters| {
+            restored(iters, &mut img, &|img| {
+                let mut r = ratio_image((W, H), black_box(&normals), &old, &new, &opts).unwrap();
+                let local = LocalMean::new(&src, &class, W, H, W / 50);
+                bound_ratio_local(&mut r, &src, &class, &local, &normals, &new, 1.5).unwrap();
                 apply_ratio(img, W, (0, 0, W, H), &r, &mask).unwrap();
             })
         })

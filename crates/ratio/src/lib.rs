@@ -49,7 +49,7 @@ mod highlights;
 mod ratio;
 mod shadow;
 
-pub use bound::{bound_ratio, max_albedo, MAX_ALBEDO_QUANTILE};
+pub use bound::{bound_ratio, bound_ratio_local, max_albedo, LocalMean, MAX_ALBEDO_QUANTILE};
 pub use cavity::{
     bound_folds, fold_guide, FoldGuide, FoldPixels, BRIGHTER, DARKER, FULLY_DARK, SPIKE,
 };

@@ -29,7 +29,7 @@
 //!
 //! Each sheet is, left to right, cropped to the face window and enlarged 2× (nearest):
 //! input | relit, repair off | relit, repair on (`relight` as it is) | relit, repair on given
-//! the new shading E′(n) (`RepairInput::with_new_shading`, which `relight` does not pass yet) |
+//! the new shading E′(n) (`RepairInput::with_new_shading`, on the ratio before the library's bounds) |
 //! outliers (blue = too dark for its ratio, red = saturated, green = not Lambertian, grey =
 //! dilation) | reference. The example prints the repair's report and PSNR (sRGB-encoded) and
 //! mean CIEDE2000 of the three results against the reference over the pixels a repair changed,
@@ -45,7 +45,7 @@ use relight::{
     LoadedPhoto, Region, RelightJob, RelightOptions, Relighter, RepairMode, ShRgb, Transfer,
 };
 use relight_repair::metrics::{mean_delta_e2000, psnr_srgb};
-use relight_repair::{detect_outliers, srgb_decode, srgb_encode, Quantization, RepairInput};
+use relight_repair::{srgb_decode, srgb_encode, Quantization, RepairInput};
 
 type Res<T> = Result<T, Box<dyn Error>>;
 
@@ -289,8 +289,8 @@ fn sheet(case: &Case<'_>, eopts: &EstimateOptions, out: &Path) -> Res<()> {
     let on = run(RepairMode::On)?;
     let report = &on.faces[0].repair;
 
-    // The outlier mask for the fourth panel, from the same inputs `relight` gives the repair
-    // (window crop, eq. 13 ratio, old shading, robust weights, the photo's quantization).
+    // The inputs of the repair with E′ below: the window's crop, the eq. 13 ratio (not bounded:
+    // the library's bounds are its own), old shading, robust weights, the photo's quantization.
     let win = g.maps.window;
     let (w, h) = (win.width as usize, win.height as usize);
     let original = crop(&case.input.linear, g);
@@ -321,20 +321,28 @@ fn sheet(case: &Case<'_>, eopts: &EstimateOptions, out: &Path) -> Res<()> {
     .with_robust_weights(&analysis.estimate.weights)
     .with_quantization(case.quantization);
     let ro = RelightOptions::default();
-    let mask = detect_outliers(&input, &ro.outliers)?;
-    // If this disagreed with what `relight` found, the panel would show another mask.
-    if mask.outliers != report.outliers {
+    // The outlier mask for the fourth panel: the one `relight` found (on its bounded ratio).
+    let mask = on.faces[0]
+        .outliers
+        .clone()
+        .ok_or_else(|| format!("{}: relight returned no outlier mask", case.name))?;
+    if mask.outliers != report.outliers || mask.causes.len() != w * h {
         return Err(format!(
-            "{}: outlier mask here has {} pixels, relight's repair found {}",
-            case.name, mask.outliers, report.outliers
+            "{}: relight's outlier mask ({} pixels, {} entries) is not its report's ({}) over \
+             the {w}×{h} window",
+            case.name,
+            mask.outliers,
+            mask.causes.len(),
+            report.outliers
         )
         .into());
     }
 
-    // The same repair given the new shading E′(n) itself (`RepairInput::with_new_shading`),
-    // which `relight` does not pass yet: it then uses `ratio · E(n)`, which is 0 where the old
-    // map leaves the face unlit, so those repaired pixels turn black. Blended through the mask
-    // as `relight` blends: I + m (I′ − I).
+    // The same repair given the new shading E′(n) itself (`RepairInput::with_new_shading`, as
+    // `relight` gives it, here on the plain eq. 13 ratio, not the library's bounded one; without
+    // it the repair uses `ratio · E(n)`, which is 0 where the old map leaves the face unlit, so
+    // those repaired pixels turn black). Blended through the mask as `relight` blends:
+    // I + m (I′ − I).
     let new_shading: Vec<[f32; 3]> = g
         .maps
         .normals

@@ -8,9 +8,8 @@ use std::sync::OnceLock;
 
 use relight_envmap::{BackMode, Estimate, EstimateOptions};
 use relight_face::{Face, FaceFinder, FaceMaps, ModelLoading, Region, Window};
-use relight_head::matte::composite::foreground_weight;
 use relight_head::matte::{MatteError, Matting};
-use relight_head::{head_geometry, matte_windows, Extent, GeometryOptions, HeadMaps};
+use relight_head::{head_geometry_in_photo, matte_windows, Extent, GeometryOptions, HeadMaps};
 
 use crate::{profile, Error, LinearImage, LoadedPhoto, PartialPhoto, Photo, Result, Transfer};
 
@@ -214,8 +213,8 @@ pub struct FaceAnalysis {
     /// ([`RelightRegion::Head`] or [`RelightRegion::Person`]): the head's window, normals and
     /// matte weight, with the face's region labels pasted in; the normals are those the ratio
     /// is evaluated at, limited to the cone the light was fitted on (see `region_maps`); the
-    /// blend weight is the person's share of each pixel
-    /// ([`relight_head::matte::composite::foreground_weight`]).
+    /// blend weight is the person's share of each pixel's light
+    /// ([`relight_head::matte::composite`]).
     /// `None`: the face's own maps.
     pub region_maps: Option<FaceMaps>,
 }
@@ -500,28 +499,13 @@ impl Relighter {
             matting.matte_within(&photo.photo.rgb8(), within.as_deref())
         })?;
         let heads = profile::stage("head geometry", || {
-            head_geometry(w, h, &matte.alpha, &pairs, &opts)
+            head_geometry_in_photo(w, h, &matte.alpha, &photo.linear.data, &pairs, &opts)
         });
         for (f, head) in faces.iter_mut().zip(heads) {
             if head.window.width == 0 || head.window.height == 0 {
                 continue;
             }
-            let mut maps = region_maps(&f.maps, head);
-            let (ww, wh) = (maps.window.width as usize, maps.window.height as usize);
-            let radius = (ww.max(wh) / 64).max(4);
-            // The head's window read in place in the photo (no copy of it).
-            let stride = photo.linear.width as usize;
-            let start = maps.window.y0 as usize * stride + maps.window.x0 as usize;
-            profile::stage("foreground weight", || {
-                foreground_weight(
-                    &photo.linear.data[start..],
-                    stride,
-                    &mut maps.mask,
-                    ww,
-                    wh,
-                    radius,
-                )
-            });
+            let maps = region_maps(&f.maps, head);
             f.region_maps = Some(maps);
         }
         Ok(())

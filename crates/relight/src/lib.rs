@@ -114,8 +114,8 @@ pub use io::{
     check_output, save_image, save_like, save_png, save_text, Encoded, LoadedPhoto, PartialPhoto,
 };
 pub use render::{
-    albedo_bounded, fold_guide, highlight_amounts, relight_faces, relight_faces_into, RelightJob,
-    RelightOptions, Relit, RelitFace,
+    albedo_bounded, albedo_reference, fold_guide, highlight_amounts, relight_faces,
+    relight_faces_into, RelightJob, RelightOptions, Relit, RelitFace,
 };
 pub use sphere::sphere_sheet;
 pub use target::{AddLight, Edit, Intensity, Keep, Rotation};

@@ -246,17 +246,14 @@ fn relight_face(
             // bounded skin around them (an orange rim; docs/notes/head.md, item 5). The inflated normals of a head region turn edge-on at
             // the silhouette, where E is small and the ratio large. Teeth and the whites of the
             // eyes (in the lips' and eyes' labels) are brighter than skin: not bounded.
-            let beyond_face = a.region_maps.is_some();
-            let skin: Vec<bool> = maps
-                .region
-                .iter()
-                .map(|&r| albedo_bounded(r, beyond_face))
-                .collect();
-            relight_ratio::bound_ratio(
+            let classes = bound_classes(a);
+            let local = relight_ratio::LocalMean::new(&original, &classes, w, h, albedo_cell(a));
+            relight_ratio::bound_ratio_local(
                 &mut ratio,
                 &original,
+                &classes,
+                &local,
                 &maps.normals,
-                &skin,
                 &job.target,
                 rho,
             )?;
@@ -441,6 +438,52 @@ pub fn fold_guide(linear: &LinearImage, a: &FaceAnalysis) -> Result<relight_rati
     let face = Sub::face_in(rw, a.maps.window);
     let original = crate::analyze::rect_pixels(linear, face.window(rw));
     Ok(fold_guide_of(&face, &original, maps))
+}
+
+/// The classes of the relit window's pixels for the albedo bound's local mean
+/// ([`relight_ratio::LocalMean`]): 0 where the bound does not apply ([`albedo_bounded`]), else
+/// the pixel's region label + 1 (skin, nostrils, brows and what lies beyond the face pooled
+/// apart).
+fn bound_classes(a: &FaceAnalysis) -> Vec<u8> {
+    let beyond_face = a.region_maps.is_some();
+    a.relit_maps()
+        .region
+        .iter()
+        .map(|&r| {
+            if albedo_bounded(r, beyond_face) {
+                r.saturating_add(1)
+            } else {
+                0
+            }
+        })
+        .collect()
+}
+
+/// The cell of the albedo bound's local mean ([`relight_ratio::LocalMean`]): 1/50 of the
+/// face's own window (its longer side), at least 2 pixels: wider than a pore or a highlight's
+/// streak, narrower than an eyelid whose normal is wrong.
+fn albedo_cell(a: &FaceAnalysis) -> usize {
+    let fw = a.maps.window;
+    (fw.width.max(fw.height) as usize / 50).max(2)
+}
+
+/// What the albedo bound judges each pixel of the relit window by, `Ī`
+/// ([`relight_ratio::LocalMean::reference`] of the photo's pixels, over
+/// [`FaceAnalysis::relit_maps`]' window, row-major), for a preview that bounds per pixel as
+/// [`relight_faces`] does (the studio's shader).
+///
+/// # Errors
+/// [`Error::Invalid`] when `linear` is not the photo the analysis was made on.
+pub fn albedo_reference(linear: &LinearImage, a: &FaceAnalysis) -> Result<Vec<[f32; 3]>> {
+    let maps = a.relit_maps();
+    inside(linear, maps.window, "albedo bound")?;
+    let (w, h) = (maps.window.width as usize, maps.window.height as usize);
+    let original = crate::analyze::window_pixels(linear, maps);
+    let classes = bound_classes(a);
+    Ok(
+        relight_ratio::LocalMean::new(&original, &classes, w, h, albedo_cell(a))
+            .reference(&original, &classes),
+    )
 }
 
 /// A rectangle of a region's window (row-major): the face's part of a head's maps.

@@ -85,6 +85,7 @@
 
 pub mod basis;
 pub mod eval;
+pub mod grid;
 pub mod json;
 pub mod lambert;
 pub mod lights;

@@ -7,7 +7,7 @@
 //! | `GET /api/photo/{id}` | an open photo (as above; a page reloaded finds its photo again) |
 //! | `POST /api/photo/{id}/resize?side=N` | the preview rebuilt at another size (the window grew) → as above |
 //! | `GET /api/photo/{id}/preview` | the photo at preview size, 8-bit sRGB RGBA |
-//! | `GET /api/photo/{id}/face/{n}/maps` | normals and mask over the face's preview window, f32 RGBA, then the skin and highlight planes, then the folds' crease and feature guides (f32 RGBA each) |
+//! | `GET /api/photo/{id}/face/{n}/maps` | normals and mask over the face's preview window, f32 RGBA, then the skin and highlight planes, then the folds' crease and feature guides and the albedo bound's local mean (f32 RGBA each) |
 //! | `POST /api/photo/{id}/face/{n}/brush` | `{sh, strokes}` → `{sh}` (regularized least squares) |
 //! | `POST /api/photo/{id}/face/{n}/reference?keep=none` | another face photo → `{sh}` (eq. 13) |
 //! | `POST /api/photo/{id}/face/{n}/hdr?yaw=0&intensity=auto` | .hdr / .exr → `{sh}` |
@@ -15,7 +15,7 @@
 //! | `POST /api/photo/{id}/export` | `{faces: [{face, sh}], repair, highlights, folds}` → the photo with every listed face relit (as `relight apply --face all` relights each face) |
 //! | `POST /api/photo/{id}/region?region=head` | the maps of another region (`--region face\|head\|person`) → as `GET /api/photo/{id}` |
 //! | `POST /api/photo/{id}/back?back=light` | the faces estimated again under another back assumption (§6) → as `GET /api/photo/{id}` |
-//! | `GET /api/photo/{id}/view?x=&y=&w=&h=&factor=` | a part of the photo at reduction `factor` (1: full resolution, for 100 %), 8-bit sRGB RGBA, then each face's window (4 × u32), normals + mask, skin, highlights, the folds' crease and feature guides over it (f32) |
+//! | `GET /api/photo/{id}/view?x=&y=&w=&h=&factor=` | a part of the photo at reduction `factor` (1: full resolution, for 100 %), 8-bit sRGB RGBA, then each face's window (4 × u32), normals + mask, skin, highlights, the folds' crease and feature guides and the albedo bound's local mean over it (f32) |
 //! | `POST /api/photo/{id}/face/{n}/lighting` | `{sh}` → the lighting file (`relight apply PHOTO FILE --intensity 1` gives the same photo) |
 //! | `POST /api/photo/{id}/face/{n}/light` | a lighting file → `{sh}`, as `relight apply PHOTO FILE --intensity 1` lights the face |
 //!
@@ -471,14 +471,14 @@ async fn face_maps(
 ) -> ApiResult<Response> {
     let e = entry(&app, &id)?;
     let f = face_of(&e, n)?;
-    let mut out = Vec::with_capacity(f.texels.len() * 56);
+    let mut out = Vec::with_capacity(f.texels.len() * 72);
     face_planes(f, &mut out);
     Ok(binary(out, f.window[2], f.window[3]))
 }
 
 /// A face's preview planes as `/maps` and `/view` send them, little-endian f32: the texels
 /// (4 floats each), the skin and the highlight planes (1 float each), the folds' crease and
-/// feature guides (4 floats each).
+/// feature guides and the albedo bound's local mean (4 floats each).
 fn face_planes(f: &FacePreview, out: &mut Vec<u8>) {
     let floats = |out: &mut Vec<u8>, v: &[f32]| {
         for x in v {
@@ -491,6 +491,7 @@ fn face_planes(f: &FacePreview, out: &mut Vec<u8>) {
     f.crease
         .iter()
         .chain(&f.feature)
+        .chain(&f.local)
         .for_each(|t| floats(out, t));
 }
 

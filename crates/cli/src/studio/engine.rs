@@ -63,6 +63,10 @@ pub struct FaceResult {
     /// ([`relight::fold_guide`]), over `face_window`, which the preview applies per pixel as
     /// the export does (`RelightOptions::folds`). Empty: no bound.
     pub folds: relight::FoldGuide,
+    /// The local mean `Ī` the albedo bound judges each pixel by ([`relight::albedo_reference`]),
+    /// over the maps' window (the region relit), which the preview bounds by as the export
+    /// does. Empty: each pixel by itself (a quick analysis, until it is completed).
+    pub local: Vec<[f32; 3]>,
     /// The face's own window (full-resolution pixels, inside `maps`' window), where
     /// `highlights` and `folds` lie.
     pub face_window: relight::Window,

@@ -224,10 +224,15 @@ fn analysis_of(keep: Kept, region: RelightRegion, complete: bool) -> Analysis {
         .map(|f| {
             // Nothing to re-render when they cannot be computed (the export's own check then
             // fails the same way).
-            let (highlights, folds) = if complete {
+            let ((highlights, folds), local) = if complete {
                 rayon::join(
-                    || relight::highlight_amounts(linear, f).unwrap_or_default(),
-                    || relight::fold_guide(linear, f).unwrap_or_default(),
+                    || {
+                        rayon::join(
+                            || relight::highlight_amounts(linear, f).unwrap_or_default(),
+                            || relight::fold_guide(linear, f).unwrap_or_default(),
+                        )
+                    },
+                    || relight::albedo_reference(linear, f).unwrap_or_default(),
                 )
             } else {
                 Default::default()
@@ -243,6 +248,7 @@ fn analysis_of(keep: Kept, region: RelightRegion, complete: bool) -> Analysis {
                 bbox: f.face.bbox,
                 highlights,
                 folds,
+                local,
                 face_window: f.maps.window,
                 beyond_face: f.region_maps.is_some(),
                 sh: f.estimate.sh,

@@ -31,6 +31,10 @@ pub struct FacePreview {
     pub crease: Vec<[f32; 4]>,
     /// See [`FacePreview::crease`].
     pub feature: Vec<[f32; 4]>,
+    /// `width × height` texels of the albedo bound's local mean `Ī` ([`relight::albedo_reference`]:
+    /// r, g, b, and 1 where there is one, 0 where each pixel is bounded by itself): the photo's
+    /// at factor 1, the mean over each preview pixel's area otherwise.
+    pub local: Vec<[f32; 4]>,
 }
 
 /// The preview of a photo, or of a part of it (a view at 100 %: [`build_rect`]).
@@ -123,6 +127,7 @@ pub fn build_rect(a: &Analysis, k: u32, rect: [u32; 4]) -> Preview {
                 fold_preview(&f.folds.crease, fw, k, at),
                 fold_preview(&f.folds.feature, fw, k, at),
             );
+            p.local = local_preview(&f.local, maps.window, k, at);
             p
         })
         .collect();
@@ -192,33 +197,71 @@ fn face_preview(m: &relight::FaceMaps, beyond_face: bool, k: u32, rect: [u32; 4]
         highlights: Vec::new(),
         crease: Vec::new(),
         feature: Vec::new(),
+        local: Vec::new(),
     }
+}
+
+/// The albedo bound's reference over `mw` (the maps' window, full-resolution pixels) at
+/// reduction `k`, over the preview window `at` = [x0, y0, w, h] (preview pixels of the whole
+/// photo): per preview pixel the mean over the full-resolution pixels of its area inside `mw`
+/// (the value itself at factor 1), with 1 in the fourth channel; zeros where it covers none, and
+/// everywhere for values of another length (the preview then bounds each pixel by itself).
+fn local_preview(values: &[[f32; 3]], mw: relight::Window, k: u32, at: [u32; 4]) -> Vec<[f32; 4]> {
+    area_sums(values, mw, k, at)
+        .into_iter()
+        .map(|(sum, n)| match n {
+            0 => [0.0; 4],
+            1 => [sum[0], sum[1], sum[2], 1.0],
+            _ => {
+                let d = n as f32;
+                [sum[0] / d, sum[1] / d, sum[2] / d, 1.0]
+            }
+        })
+        .collect()
+}
+
+/// Per preview pixel of the window `at` = [x0, y0, w, h] (preview pixels of the whole photo at
+/// reduction `k`): the sum of `values` (over `fw`, full-resolution pixels) under it, added in
+/// row order, and how many there were. Values of another length: nothing under any.
+fn area_sums<const N: usize>(
+    values: &[[f32; N]],
+    fw: relight::Window,
+    k: u32,
+    at: [u32; 4],
+) -> Vec<([f32; N], u32)> {
+    let [ax, ay, aw, ah] = at;
+    let mut out = vec![([0.0f32; N], 0u32); (aw * ah) as usize];
+    if values.len() != fw.width as usize * fw.height as usize {
+        return out;
+    }
+    for py in 0..ah {
+        for px in 0..aw {
+            let (sum, n) = &mut out[(py * aw + px) as usize];
+            for y in (ay + py) * k..(ay + py + 1) * k {
+                for x in (ax + px) * k..(ax + px + 1) * k {
+                    if x >= fw.x0 && y >= fw.y0 && x < fw.x0 + fw.width && y < fw.y0 + fw.height {
+                        let v = values[((y - fw.y0) * fw.width + (x - fw.x0)) as usize];
+                        for c in 0..N {
+                            sum[c] += v[c];
+                        }
+                        *n += 1;
+                    }
+                }
+            }
+        }
+    }
+    out
 }
 
 /// Values over `fw` (full-resolution pixels) at reduction `k`, over the preview window `at` =
 /// [x0, y0, w, h] (preview pixels of the whole photo): per preview pixel the mean over its area
 /// (0 outside `fw`; the value itself at factor 1). Values of another length: zeros.
 fn mean_preview(values: &[f32], fw: relight::Window, k: u32, at: [u32; 4]) -> Vec<f32> {
-    let [ax, ay, aw, ah] = at;
-    let mut out = vec![0.0f32; (aw * ah) as usize];
-    if values.len() != fw.width as usize * fw.height as usize {
-        return out;
-    }
     let area = (k * k) as f32;
-    for py in 0..ah {
-        for px in 0..aw {
-            let mut sum = 0.0f32;
-            for y in (ay + py) * k..(ay + py + 1) * k {
-                for x in (ax + px) * k..(ax + px + 1) * k {
-                    if x >= fw.x0 && y >= fw.y0 && x < fw.x0 + fw.width && y < fw.y0 + fw.height {
-                        sum += values[((y - fw.y0) * fw.width + (x - fw.x0)) as usize];
-                    }
-                }
-            }
-            out[(py * aw + px) as usize] = sum / area;
-        }
-    }
-    out
+    area_sums(values.as_chunks::<1>().0, fw, k, at)
+        .into_iter()
+        .map(|(sum, _)| sum[0] / area)
+        .collect()
 }
 
 /// A fold guide over `fw` (full-resolution pixels) at reduction `k`, over the preview window
@@ -226,38 +269,21 @@ fn mean_preview(values: &[f32], fw: relight::Window, k: u32, at: [u32; 4]) -> Ve
 /// the full-resolution pixels under it summed and renormalized, the shares averaged over its
 /// area; zero where none has a normal. Empty guide: zeros.
 fn fold_preview(guide: &[[f32; 4]], fw: relight::Window, k: u32, at: [u32; 4]) -> Vec<[f32; 4]> {
-    let [ax, ay, aw, ah] = at;
-    let mut out = vec![[0.0f32; 4]; (aw * ah) as usize];
-    if guide.len() != fw.width as usize * fw.height as usize {
-        return out;
-    }
     let area = (k * k) as f32;
-    for py in 0..ah {
-        for px in 0..aw {
-            let (mut n, mut share) = ([0.0f32; 3], 0.0f32);
-            for y in (ay + py) * k..(ay + py + 1) * k {
-                for x in (ax + px) * k..(ax + px + 1) * k {
-                    if x < fw.x0 || y < fw.y0 || x >= fw.x0 + fw.width || y >= fw.y0 + fw.height {
-                        continue;
-                    }
-                    let g = guide[((y - fw.y0) * fw.width + (x - fw.x0)) as usize];
-                    n = [n[0] + g[0], n[1] + g[1], n[2] + g[2]];
-                    share += g[3];
-                }
+    area_sums(guide, fw, k, at)
+        .into_iter()
+        .map(|(g, _)| {
+            let len = (g[0] * g[0] + g[1] * g[1] + g[2] * g[2]).sqrt();
+            if len <= 1e-6 {
+                [0.0; 4]
+            } else if k == 1 {
+                // Factor 1: the guide itself, so preview and export agree exactly.
+                g
+            } else {
+                [g[0] / len, g[1] / len, g[2] / len, g[3] / area]
             }
-            let len = (n[0] * n[0] + n[1] * n[1] + n[2] * n[2]).sqrt();
-            if len > 1e-6 {
-                let o = &mut out[(py * aw + px) as usize];
-                *o = if k == 1 {
-                    // Factor 1: the guide itself, so preview and export agree exactly.
-                    [n[0], n[1], n[2], share]
-                } else {
-                    [n[0] / len, n[1] / len, n[2] / len, share / area]
-                };
-            }
-        }
-    }
-    out
+        })
+        .collect()
 }
 
 #[cfg(test)]

@@ -96,6 +96,7 @@ impl Engine for StandIn {
                     vec![0.0; (window.width * window.height) as usize]
                 },
                 folds: Default::default(),
+                local: Vec::new(),
                 face_window: window,
             }],
             maps: Arc::new(vec![maps]),
@@ -408,7 +409,7 @@ async fn upload_serves_faces_and_textures() {
     assert_eq!(&rgba[..4], &[137, 137, 137, 255]);
     let (s, maps) = get(&app, &format!("/api/photo/{id}/face/0/maps")).await;
     assert_eq!(s, StatusCode::OK);
-    assert_eq!(maps.len(), 15 * 15 * 56);
+    assert_eq!(maps.len(), 15 * 15 * 72);
     let (s, _) = get(&app, &format!("/api/photo/{id}/face/1/maps")).await;
     assert_eq!(s, StatusCode::NOT_FOUND);
 }
@@ -737,7 +738,7 @@ async fn a_preview_can_be_rebuilt_larger_without_a_new_analysis() {
     let (_, rgba) = get(&app, &format!("/api/photo/{id}/preview")).await;
     assert_eq!(rgba.len(), 1000 * 600 * 4);
     let (_, maps) = get(&app, &format!("/api/photo/{id}/face/0/maps")).await;
-    assert_eq!(maps.len(), 300 * 300 * 56);
+    assert_eq!(maps.len(), 300 * 300 * 72);
     let r = authed("POST", "/api/photo/0123/resize?side=1000")
         .body(Body::empty())
         .unwrap();
@@ -963,7 +964,7 @@ async fn a_view_is_the_preview_cut_out_and_full_resolution_at_factor_1() {
         .collect();
     // The face's window is 300 × 300 at 350, 150: all of the view.
     assert_eq!(win, [0, 0, 200, 100]);
-    assert_eq!(b.len(), n + 16 + 200 * 100 * 56);
+    assert_eq!(b.len(), n + 16 + 200 * 100 * 72);
     // Limits: factor past the preview's, numbers, sizes, an unknown photo.
     for (q, status) in [
         ("x=0&y=0&w=10&h=10&factor=5", StatusCode::BAD_REQUEST),
@@ -1063,12 +1064,12 @@ async fn a_quick_upload_is_the_face_without_planes_until_completed() {
         (Some("face"), Some(false))
     );
     let id = v["id"].as_str().unwrap().to_string();
-    // Its planes are there, zero (no highlight to re-render, no fold bound).
+    // Its planes are there, zero (no highlight to re-render, no fold bound, no local mean).
     let (s, maps) = get(&app, &format!("/api/photo/{id}/face/0/maps")).await;
     assert_eq!(s, StatusCode::OK);
     let window = v["faces"][0]["window"].as_array().unwrap();
     let texels = (window[2].as_u64().unwrap() * window[3].as_u64().unwrap()) as usize;
-    assert_eq!(maps.len(), texels * 14 * 4);
+    assert_eq!(maps.len(), texels * 18 * 4);
     // Completing it with the face region too gives the planes; the same id, same estimate.
     let post = |q: &str| region_request(&id, q);
     let (s, b) = send(&app, post("region=face")).await;

@@ -4,149 +4,272 @@
 //! The ratio image (eq. 8, 13) relights the person, not the background behind a hair strand or
 //! an ear's rim, so such a pixel should become `I′ = α F r + (1 − α) B = I + α F (r − 1)`, not
 //! `I + α I (r − 1)`, which relights the background's share too: dark hair against a bright
-//! sky then grows a bright halo under a light that brightens the hair's top. With the person's
-//! brightness `F` taken from the pixels nearby that are certainly the person (α ≥
-//! [`CONFIDENT`]), the blend weight `α` becomes `α · min(1, F / I)` (luminance, so one weight
-//! serves the three channels, and a preview can use it as it uses `α`): only ever lowered, as
-//! the mean of the certain pixels nearby is a poor guess of a brighter person's colour (the
-//! skin of the temple beside dark hair on a dark backdrop). Where nothing nearby is certainly
-//! the person the weight stays `α`.
+//! sky then grows a bright halo under a light that brightens the hair's top. The blend weight is
+//! therefore the person's share of the pixel's light, `s = α F / I` (luminance, so one weight
+//! serves the three channels, and a preview can use it as it uses `α`). Two estimates of it:
+//!
+//! - from the background, `s_B = 1 − (1 − α) B / I`, with `B` the brightness of the pixels nearby
+//!   that are certainly background (α ≤ [`BACKGROUND`]): exact when `B` and α are, and 1 at
+//!   α = 1. An error δα of the matte moves it by δα·B/I: stable where the background is darker
+//!   than the pixel (an ear's lit rim before a shaded wall), not where it is much brighter (a
+//!   dark strand on a bright sky, where the matte's 0.95 against 0.99 would mean a share of 0.5
+//!   against 0.9);
+//! - from the person, `s_F = α F / I`, with `F` the brightness of the certainly-person pixels
+//!   nearby (α ≥ [`CONFIDENT`]): moved by δα·F/I, stable on dark hair before a bright sky, but
+//!   biased wherever the pixels nearby are another part of the person (the ear's lit skin beside
+//!   dark hair). So it only ever lowers (`F/I ≤ 1`), and fades to α itself as the matte grows
+//!   sure ([`SURE`] to 1), so that it is 1 at α = 1.
+//!
+//! `s = t s_B + (1 − t) s_F` with `t = min(1, I/B)²`, faded out as α → 0 (from
+//! [`BACKGROUND_SURE`] down; at α = 0 an error of `B` is all of `s_B`'s, where `s_F` is 0): the
+//! background's estimate where it is stable, the person's where it is not; where `F` and `B`
+//! are both right the two agree. A first version used `s_F` alone below α = 0.95 and α above:
+//! the weight jumped at that contour of the matte and followed the square windows of the mean, a
+//! staircase of patches on an ear whose matte is uncertain (obama.jpg at yaw +55), which `s_F`
+//! also dimmed to a third of its matte. The means are normalized convolutions on a grid of cells
+//! half the radius wide, blurred by [`BLURS`] 3 × 3 means and interpolated bilinearly: smooth at
+//! every pixel. Where nothing nearby is certain, an estimate is α itself.
 
 use rayon::prelude::*;
+use relight_sh::grid::{blur3, taps};
 
 /// Matte value from which a pixel is taken to be the person alone (`F = I`).
 pub const CONFIDENT: f32 = 0.95;
+/// Matte value up to which a pixel is taken to be the background alone (`B = I`).
+pub const BACKGROUND: f32 = 0.05;
+/// Share of the pixels near a point that must be certain for its estimate to count fully (less,
+/// and the estimate fades toward α).
+const CERTAIN_SHARE: f32 = 0.25;
+/// Matte value up to which the background's estimate fades out toward α = 0 (a smooth step):
+/// at α → 0 its error δB / I is all of it (a background pixel brighter than the background's
+/// mean nearby would take a share of the light), where the person's is 0.
+pub const BACKGROUND_SURE: f32 = 0.5;
+/// Linear brightness added to every brightness of a ratio (about 18/255 in sRGB): a pixel of the
+/// darkest 8-bit levels is no evidence of its mixture.
+const DARK: f32 = 0.005;
+/// Matte value from which the person's estimate fades toward α (linearly, reaching it at 1).
+pub const SURE: f32 = 0.5;
+
+/// How many 3 × 3 means smooth the cells.
+pub const BLURS: usize = 4;
 
 /// Rec. 709 luminance weights.
 const LUMA: [f32; 3] = [0.2126, 0.7152, 0.0722];
 
-/// Turns the matte weights `weight` of a `w × h` window into the weights of the person's share
-/// of each pixel (module doc), looking for the person's brightness within `radius` pixels. The
-/// window's linear pixels are read in place: pixel (x, y) of the window is
-/// `pixels[y * stride + x]` (`pixels` starts at the window's first pixel of a photo `stride`
-/// pixels wide; `stride = w` for a window of its own).
-///
-/// The luminance of the confident pixels and their count are summed into integral images, row
-/// by row (rows in parallel), then down the columns; the weights are then set row by row in
-/// parallel. Every sum is formed in the same order as a serial pass would, so the result does
-/// not depend on the threads.
-///
-/// # Panics
-/// When `weight` is not `w × h` long, `stride < w`, or `pixels` is too short for the window.
-pub fn foreground_weight(
-    pixels: &[[f32; 3]],
-    stride: usize,
-    weight: &mut [f32],
-    w: usize,
-    h: usize,
-    radius: usize,
-) {
-    assert_eq!(weight.len(), w * h, "weight");
-    if w == 0 || h == 0 {
-        return;
-    }
-    assert!(stride >= w, "stride {stride} < width {w}");
-    assert!(pixels.len() >= (h - 1) * stride + w, "pixels");
-    let lum = |p: &[f32; 3]| LUMA[0] * p[0] + LUMA[1] * p[1] + LUMA[2] * p[2];
-    let row = |y: usize| &pixels[y * stride..y * stride + w];
-    // Integral images of the confident pixels' luminance and count: each row's running sums...
-    let iw = w + 1;
-    let mut sum = vec![0.0f64; iw * (h + 1)];
-    let mut cnt = vec![0u32; iw * (h + 1)];
-    sum[iw..]
-        .par_chunks_mut(iw)
-        .zip(cnt[iw..].par_chunks_mut(iw))
-        .zip(weight.par_chunks(w))
-        .enumerate()
-        .for_each(|(y, ((srow, crow), wrow))| {
-            let (mut rs, mut rc) = (0.0f64, 0u32);
-            for (x, (p, &a)) in row(y).iter().zip(wrow).enumerate() {
-                if a >= CONFIDENT {
-                    rs += f64::from(lum(p).max(0.0));
-                    rc += 1;
+#[inline]
+fn lum(p: &[f32; 3]) -> f32 {
+    LUMA[0] * p[0] + LUMA[1] * p[1] + LUMA[2] * p[2]
+}
+
+/// The brightness of the certain person and the certain background around every pixel of a
+/// window ([`Mixing::new`]), and the person's share of a pixel from it ([`Mixing::share`]).
+#[derive(Clone, Debug)]
+pub struct Mixing {
+    /// Grid width in cells.
+    gw: usize,
+    /// Per column and per row of the window: its bilinear taps between the cells' centres.
+    xs: Vec<(usize, usize, f32)>,
+    ys: Vec<(usize, usize, f32)>,
+    /// Per node: [person luminance sum, person share, background luminance sum, background
+    /// share], each a mean over the cells around (sums are per pixel of the cell).
+    nodes: Vec<[f32; 4]>,
+}
+
+impl Mixing {
+    /// The means around every pixel of a `w × h` window within about `radius` pixels. The
+    /// window's linear pixels and matte are read in place: pixel (x, y) of the window is
+    /// `pixels[y * stride + x]` and `matte[y * stride + x]` (both start at the window's first
+    /// pixel of a photo `stride` pixels wide).
+    ///
+    /// # Panics
+    /// When `stride < w`, or `pixels` or `matte` is too short for the window.
+    pub fn new(
+        pixels: &[[f32; 3]],
+        matte: &[f32],
+        stride: usize,
+        w: usize,
+        h: usize,
+        radius: usize,
+    ) -> Mixing {
+        let cs = (radius / 2).max(1);
+        let (gw, gh) = (w.div_ceil(cs).max(1), h.div_ceil(cs).max(1));
+        if w == 0 || h == 0 {
+            return Mixing {
+                gw,
+                nodes: vec![[0.0; 4]; gw * gh],
+                xs: Vec::new(),
+                ys: Vec::new(),
+            };
+        }
+        assert!(stride >= w, "stride {stride} < width {w}");
+        let need = (h - 1) * stride + w;
+        assert!(pixels.len() >= need && matte.len() >= need, "pixels");
+        // Per cell: sums over its pixels, divided by its pixel count.
+        let mut cells = vec![[0.0f32; 4]; gw * gh];
+        cells.par_chunks_mut(gw).enumerate().for_each(|(cy, crow)| {
+            let (y0, y1) = (cy * cs, ((cy + 1) * cs).min(h));
+            let mut acc = vec![[0.0f64; 4]; gw];
+            for y in y0..y1 {
+                let (prow, mrow) = (
+                    &pixels[y * stride..y * stride + w],
+                    &matte[y * stride..y * stride + w],
+                );
+                for (x, (p, &a)) in prow.iter().zip(mrow).enumerate() {
+                    let c = &mut acc[x / cs];
+                    if a >= CONFIDENT {
+                        c[0] += f64::from(lum(p).max(0.0));
+                        c[1] += 1.0;
+                    } else if a <= BACKGROUND {
+                        c[2] += f64::from(lum(p).max(0.0));
+                        c[3] += 1.0;
+                    }
                 }
-                srow[x + 1] = rs;
-                crow[x + 1] = rc;
+            }
+            for (cx, (c, a)) in crow.iter_mut().zip(&acc).enumerate() {
+                let n = ((y1 - y0) * (((cx + 1) * cs).min(w) - cx * cs)) as f64;
+                *c = a.map(|v| (v / n) as f32);
             }
         });
-    // ... then down the columns: `I(y + 1, x) = I(y, x) + row sum`, as the serial pass adds.
-    for y in 1..=h {
-        let (above, here) = sum.split_at_mut(y * iw);
-        for (v, a) in here[..iw].iter_mut().zip(&above[(y - 1) * iw..]) {
-            *v += *a;
+        // Four times a 3 × 3 mean: nearly a Gaussian of about a third of the radius, reaching out
+        // to twice the radius, smooth once interpolated (a certain region's estimate fades in
+        // over several cells, not at the edge of a window).
+        for _ in 0..BLURS {
+            cells = blur3(&cells, gw, gh);
         }
-        let (above, here) = cnt.split_at_mut(y * iw);
-        for (v, a) in here[..iw].iter_mut().zip(&above[(y - 1) * iw..]) {
-            *v += *a;
+        Mixing {
+            gw,
+            nodes: cells,
+            xs: (0..w).map(|x| taps(x, cs, gw)).collect(),
+            ys: (0..h).map(|y| taps(y, cs, gh)).collect(),
         }
     }
-    let at = |yy: usize, xx: usize| yy * iw + xx;
-    weight.par_chunks_mut(w).enumerate().for_each(|(y, wrow)| {
-        let (y0, y1) = (y.saturating_sub(radius), (y + radius + 1).min(h));
-        for (x, (a, p)) in wrow.iter_mut().zip(row(y)).enumerate() {
-            if *a <= 0.0 || *a >= CONFIDENT {
-                continue;
-            }
-            let (x0, x1) = (x.saturating_sub(radius), (x + radius + 1).min(w));
-            let n = cnt[at(y1, x1)] + cnt[at(y0, x0)] - cnt[at(y0, x1)] - cnt[at(y1, x0)];
-            if n == 0 {
-                continue;
-            }
-            let s = sum[at(y1, x1)] + sum[at(y0, x0)] - sum[at(y0, x1)] - sum[at(y1, x0)];
-            let f = (s / f64::from(n)) as f32;
-            let l = lum(p);
-            if !(l > 1e-6 && f.is_finite()) {
-                continue;
-            }
-            // α F / I where the person is darker than the pixel (F < I: the background's
-            // share brightens it). Never raised: where the person looks brighter than the
-            // pixel, the certain pixels nearby are likely another part of the person (skin
-            // beside dark hair), not this pixel's colour.
-            *a *= (f / l).min(1.0);
+
+    /// The person's share of the light of window pixel (x, y), whose matte is `alpha` and linear
+    /// colour `pixel` (module doc), in [0, 1].
+    #[inline]
+    pub fn share(&self, x: usize, y: usize, alpha: f32, pixel: &[f32; 3]) -> f32 {
+        if alpha <= 0.0 || alpha >= 1.0 || alpha.is_nan() {
+            return alpha.clamp(0.0, 1.0);
         }
-    });
+        // Ratios of brightness are taken with a floor: near black they are 8-bit quantization.
+        let l = lum(pixel).max(0.0) + DARK;
+        if !l.is_finite() {
+            return alpha;
+        }
+        let (Some(&(x0, x1, fx)), Some(&(y0, y1, fy))) = (self.xs.get(x), self.ys.get(y)) else {
+            return alpha;
+        };
+        let at = |gx: usize, gy: usize| &self.nodes[gy * self.gw + gx];
+        let (a, b, c, d) = (at(x0, y0), at(x1, y0), at(x0, y1), at(x1, y1));
+        let q: [f32; 4] = std::array::from_fn(|k| {
+            let top = a[k] + fx * (b[k] - a[k]);
+            let bottom = c[k] + fx * (d[k] - c[k]);
+            top + fy * (bottom - top)
+        });
+        // Each estimate fades to α where few certain pixels are near.
+        let est = |sum: f32, share: f32, f: &dyn Fn(f32) -> f32| {
+            if share <= 0.0 {
+                return alpha;
+            }
+            let t = (share / CERTAIN_SHARE).min(1.0);
+            t * f(sum / share + DARK) + (1.0 - t) * alpha
+        };
+        if q[1] <= 0.0 && q[3] <= 0.0 {
+            return alpha;
+        }
+        let sure = ((alpha - SURE) / (1.0 - SURE)).clamp(0.0, 1.0);
+        let s_f = est(q[0], q[1], &|f| {
+            alpha * ((f / l).min(1.0) + sure * (1.0 - (f / l).min(1.0)))
+        });
+        // The background's estimate and how stable it is (t = 0 without one).
+        let (s_b, t) = if q[3] > 0.0 {
+            let b = q[2] / q[3] + DARK;
+            let a = (alpha / BACKGROUND_SURE).min(1.0);
+            let t = (q[3] / CERTAIN_SHARE).min(1.0)
+                * (l / b).min(1.0).powi(2)
+                * (a * a * (3.0 - 2.0 * a));
+            (1.0 - (1.0 - alpha) * b / l, t)
+        } else {
+            (alpha, 0.0)
+        };
+        (t * s_b + (1.0 - t) * s_f).clamp(0.0, 1.0)
+    }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
 
+    /// The shares of a `w × h` window of one photo (stride `w`).
+    fn shares(px: &[[f32; 3]], matte: &[f32], w: usize, h: usize, radius: usize) -> Vec<f32> {
+        let m = Mixing::new(px, matte, w, w, h, radius);
+        (0..w * h)
+            .map(|i| m.share(i % w, i / w, matte[i], &px[i]))
+            .collect()
+    }
+
+    /// Columns of (luminance, matte) repeated over `h` rows.
+    fn columns(cols: &[(f32, f32)], h: usize) -> (Vec<[f32; 3]>, Vec<f32>) {
+        let px = (0..h).flat_map(|_| cols.iter().map(|c| [c.0; 3])).collect();
+        let mt = (0..h).flat_map(|_| cols.iter().map(|c| c.1)).collect();
+        (px, mt)
+    }
+
     #[test]
     fn dark_hair_on_a_bright_sky_relights_only_the_hair() {
-        // Left half the person (dark, α = 1), right half the sky (bright, α = 0), one column of
-        // mixed pixels between (α = 0.5, I = 0.5 · 0.05 + 0.5 · 0.8).
-        let (w, h) = (9, 3);
-        let mut px = vec![[0.0f32; 3]; w * h];
-        let mut wt = vec![0.0f32; w * h];
-        for y in 0..h {
-            for x in 0..w {
-                let i = y * w + x;
-                let (v, a) = match x {
-                    0..=3 => (0.05, 1.0),
-                    4 => (0.425, 0.5),
-                    _ => (0.8, 0.0),
-                };
-                px[i] = [v; 3];
-                wt[i] = a;
-            }
+        // Left the person (dark, α = 1), right the sky (bright, α = 0), one column of mixed
+        // pixels between (α = 0.5, I = 0.5 · 0.05 + 0.5 · 0.8).
+        let mut cols = vec![(0.05, 1.0); 4];
+        cols.push((0.425, 0.5));
+        cols.extend([(0.8, 0.0); 4]);
+        let (px, mt) = columns(&cols, 3);
+        let s = shares(&px, &mt, 9, 3, 2);
+        // The person's share of the mixed pixel: α F / I = 0.5 · 0.05 / 0.425 (both estimates,
+        // with the dark floor on every brightness).
+        let want = 0.5 * (0.05 + DARK) / (0.425 + DARK);
+        for y in 0..3 {
+            assert!((s[y * 9 + 4] - want).abs() < 1e-5, "{}", s[y * 9 + 4]);
+            assert_eq!(s[y * 9], 1.0);
+            assert_eq!(s[y * 9 + 8], 0.0);
         }
-        foreground_weight(&px, w, &mut wt, w, h, 2);
-        // The person's share of the mixed pixel: α F / I = 0.5 · 0.05 / 0.425.
-        let want = 0.5 * 0.05 / 0.425;
-        for y in 0..h {
-            assert!((wt[y * w + 4] - want).abs() < 1e-5, "{}", wt[y * w + 4]);
-            assert_eq!(wt[y * w], 1.0);
-            assert_eq!(wt[y * w + 8], 0.0);
+    }
+
+    #[test]
+    fn a_bright_rim_before_a_darker_background_stays_the_person_s() {
+        // Dark hair (α = 1), then an ear's lit rim the matte is unsure of (α = 0.6, brighter than
+        // both), then a darker grey background: the background says the rim's light is 80 % the
+        // person's, and is trusted (darker than the rim); the hair beside it is no guess of the
+        // rim's colour (the person's estimate alone gave 0.6 · 0.05 / 0.4 = 0.075).
+        let mut cols = vec![(0.05, 1.0); 4];
+        cols.push((0.4, 0.6));
+        cols.extend([(0.2, 0.0); 4]);
+        let (px, mt) = columns(&cols, 3);
+        let s = shares(&px, &mt, 9, 3, 2);
+        let want = 1.0 - 0.4 * (0.2 + DARK) / (0.4 + DARK);
+        assert!((s[4] - want).abs() < 1e-5, "{}", s[4]);
+    }
+
+    #[test]
+    fn the_share_is_continuous_in_the_matte() {
+        // A ramp of the matte through the confident value over pixels brighter than the person
+        // nearby: steps of 0.005 in α change the share by a few hundredths at most (the first
+        // version jumped from 0.31 to 0.95 where α crossed 0.95).
+        let (w, h) = (41usize, 5usize);
+        let mut cols = vec![(0.1, 1.0); 10];
+        cols.extend((0..21).map(|i| (0.3, 0.9 + 0.1 * i as f32 / 20.0 - 1e-4)));
+        cols.extend([(0.2, 0.0); 10]);
+        let (px, mt) = columns(&cols, h);
+        let s = shares(&px, &mt, w, h, 8);
+        let row = &s[2 * w + 10..2 * w + 31];
+        for p in row.windows(2) {
+            assert!((p[1] - p[0]).abs() < 0.05, "{row:?}");
         }
     }
 
     #[test]
     fn nothing_certain_nearby_keeps_the_matte() {
-        let (w, h) = (5, 1);
-        let px = vec![[0.3f32; 3]; w * h];
-        let mut wt = vec![0.4f32; w * h];
-        foreground_weight(&px, w, &mut wt, w, h, 1);
-        assert!(wt.iter().all(|&v| v == 0.4));
+        let (px, mt) = columns(&[(0.3, 0.4); 5], 1);
+        assert!(shares(&px, &mt, 5, 1, 1).iter().all(|&v| v == 0.4));
     }
 
     #[test]
@@ -159,18 +282,25 @@ mod tests {
                 [0.03 * x as f32, 0.05 * y as f32, 0.02 * (x + y) as f32]
             })
             .collect();
-        let (x0, y0, w, h) = (5usize, 4usize, 11usize, 9usize);
-        let weights: Vec<f32> = (0..w * h)
-            .map(|i| [1.0, 0.97, 0.6, 0.3, 0.0][(i % w + i / w) % 5])
+        let matte: Vec<f32> = (0..pw * ph)
+            .map(|i| [1.0, 0.97, 0.6, 0.3, 0.0][(i % pw + i / pw) % 5])
             .collect();
+        let (x0, y0, w, h) = (5usize, 4usize, 11usize, 9usize);
+        let cut = |v: &[f32]| -> Vec<f32> {
+            (0..h)
+                .flat_map(|y| v[(y0 + y) * pw + x0..(y0 + y) * pw + x0 + w].to_vec())
+                .collect()
+        };
         let copy: Vec<[f32; 3]> = (0..h)
             .flat_map(|y| photo[(y0 + y) * pw + x0..(y0 + y) * pw + x0 + w].to_vec())
             .collect();
-        let mut a = weights.clone();
-        foreground_weight(&copy, w, &mut a, w, h, 2);
-        let mut b = weights.clone();
-        foreground_weight(&photo[y0 * pw + x0..], pw, &mut b, w, h, 2);
+        let mcopy = cut(&matte);
+        let a = shares(&copy, &mcopy, w, h, 2);
+        let m = Mixing::new(&photo[y0 * pw + x0..], &matte[y0 * pw + x0..], pw, w, h, 2);
+        let b: Vec<f32> = (0..w * h)
+            .map(|i| m.share(i % w, i / w, mcopy[i], &copy[i]))
+            .collect();
         assert_eq!(a, b);
-        assert_ne!(a, weights, "some weights are lowered");
+        assert_ne!(a, mcopy, "some shares differ from the matte");
     }
 }

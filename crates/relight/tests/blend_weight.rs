@@ -1,0 +1,98 @@
+//! The blend weight of a whole-head relight (issue 13, items 1 and 3) follows the person matte:
+//! the ratio image (eq. 8, 13) is applied with the person's share of each pixel's light
+//! (`relight_head::matte::composite`), which may differ from the matte where a pixel is mixed
+//! and depends on the pixel's brightness, but never jumps where neither the matte nor the photo
+//! does. A first version did, along the matte's 0.95
+//! contour and the square windows of its mean: a staircase of patches on obama.jpg's ear at yaw
+//! +55, relit and unrelit side by side.
+//!
+//! The committable photos: `astronaut.png` (committed) always; `obama.jpg`, `obama2.jpg` and
+//! `biden.jpg` from the reference data when it is there (skipped without it, an error under
+//! RELIGHT_REQUIRE_SHARED).
+
+use relight::{AnalyzeOptions, LoadedPhoto, Relighter};
+use relight_head::matte::Matting;
+
+/// A jump of the weight between neighbours...
+const JUMP: f32 = 0.25;
+/// ... where the matte changes by less than this...
+const STILL: f32 = 0.05;
+/// ... and the photo's luminance by less than this share.
+const STILL_PHOTO: f32 = 0.1;
+
+#[test]
+fn the_blend_weight_jumps_only_where_the_matte_does() {
+    let relighter = Relighter::new();
+    let matting = Matting::new().expect("matte models");
+    for name in ["astronaut.png", "obama.jpg", "obama2.jpg", "biden.jpg"] {
+        let Some(path) = relight_testdata::face_photo(name) else {
+            continue;
+        };
+        let photo = LoadedPhoto::load(&path, None).expect("photo");
+        let faces = relighter
+            .analyze(&photo, &AnalyzeOptions::default())
+            .expect("analysis");
+        let matte = matting.matte(&photo.photo.rgb8()).expect("matte");
+        let pw = photo.photo.width() as usize;
+        for a in &faces {
+            let head = a.region_maps.as_ref().expect("head maps");
+            let win = head.window;
+            let (ww, wh) = (win.width as usize, win.height as usize);
+            // Pixels outside the face mask's core, where the weight is the matte's business.
+            let face = &a.maps;
+            let in_core = |x: usize, y: usize| {
+                let (fx, fy) = (
+                    x as i64 - face.window.x0 as i64,
+                    y as i64 - face.window.y0 as i64,
+                );
+                fx >= 0
+                    && fy >= 0
+                    && (fx as u32) < face.window.width
+                    && (fy as u32) < face.window.height
+                    && face.mask[fy as usize * face.window.width as usize + fx as usize] > 0.0
+            };
+            let (mut pairs, mut jumps, mut largest) = (0usize, 0usize, 0.0f32);
+            for y in 0..wh {
+                for x in 0..ww {
+                    let (px, py) = (win.x0 as usize + x, win.y0 as usize + y);
+                    for (dx, dy) in [(1usize, 0usize), (0, 1)] {
+                        if x + dx >= ww || y + dy >= wh {
+                            continue;
+                        }
+                        let (qx, qy) = (px + dx, py + dy);
+                        if in_core(px, py) || in_core(qx, qy) {
+                            continue;
+                        }
+                        let (wp, wq) = (head.mask[y * ww + x], head.mask[(y + dy) * ww + x + dx]);
+                        if wp <= 0.0 && wq <= 0.0 {
+                            continue;
+                        }
+                        pairs += 1;
+                        let (ap, aq) = (matte.alpha[py * pw + px], matte.alpha[qy * pw + qx]);
+                        let lum = |i: usize| {
+                            let p = photo.linear.data[i];
+                            0.2126 * p[0] + 0.7152 * p[1] + 0.0722 * p[2]
+                        };
+                        let (lp, lq) = (lum(py * pw + px), lum(qy * pw + qx));
+                        let photo_still = (lp - lq).abs() < STILL_PHOTO * lp.max(lq);
+                        let still = (ap - aq).abs() < STILL && photo_still;
+                        if still {
+                            largest = largest.max((wp - wq).abs());
+                        }
+                        if (wp - wq).abs() > JUMP && still {
+                            jumps += 1;
+                        }
+                    }
+                }
+            }
+            eprintln!(
+                "{name} face {}: {jumps} jumps of the weight over {JUMP} where the matte moves \
+                 under {STILL} and the photo under {STILL_PHOTO} of its brightness, of {pairs} \
+                 neighbour pairs of the head (the largest change there {largest:.3})",
+                a.index
+            );
+            assert!(pairs > 1000, "{name}: {pairs} pairs");
+            assert_eq!(jumps, 0, "{name} face {}: {jumps} jumps", a.index);
+        }
+    }
+}
