@@ -33,7 +33,7 @@ mod solve;
 use crate::matte::composite::Mixing;
 use rayon::prelude::*;
 use relight_face::{Face, FaceMaps, Window};
-use relight_sh::grid::taps as lerp_index;
+use relight_sh::grid::{blur3, taps as lerp_index};
 use solve::{solve, Grid};
 
 /// Which pixels a head's maps weigh.
@@ -74,6 +74,11 @@ pub struct GeometryOptions {
     pub neck_fade: f32,
     /// SOR sweeps on the finest grid (twice as many on each coarser one).
     pub sweeps: usize,
+    /// Take the matte up toward the person at the ears beside a 468-point face, where the
+    /// matte's model is unsure of them (about 0.5–0.7 on the shared photos' ears) and an ear would
+    /// be relit by half: by the matte's smooth local mean, only beside the face at the ear's
+    /// height, never on the background (docs/notes/head.md, "Session 17").
+    pub ears: bool,
 }
 
 impl Default for GeometryOptions {
@@ -85,6 +90,7 @@ impl Default for GeometryOptions {
             neck: 0.25,
             neck_fade: 0.2,
             sweeps: 12,
+            ears: true,
         }
     }
 }
@@ -116,11 +122,192 @@ struct Frame {
     chin: [f32; 2],
     /// Face height: forehead top to chin.
     len: f32,
+    /// Where each ear is, beside the face oval's widest points (468-point faces only).
+    ears: [Option<Ear>; 2],
+}
+
+/// Where an ear is: an ellipse beside the face oval, centred at `c`, with semi-axes `ru` along
+/// `u` (away from the face) and `rv` along `v` (toward the top of the head), image pixels.
+///
+/// The person matte's model is unsure of ears (about 0.5–0.7 on the shared photos' ears, the
+/// model's own probability: docs/notes/matte.md), so an ear whose skin is the person in full was
+/// relit only by half, and its rim by less. Inside this zone the matte is taken up toward 1 by
+/// how much the model sees there on average ([`EarMeans`]: the smooth local mean of the matte,
+/// through a smooth step from [`EAR_UNSURE`] to [`EAR_SURE`]), and by the pixel's own matte
+/// from [`EAR_FLOOR`] to [`EAR_EDGE`] (the background beside the ear stays where it is), the
+/// zone fading out over its outer [`EAR_FADE`] share: what the model finds at all beside the
+/// face at the ear's height is the ear. The blend weight takes the lift after the person's
+/// share of the light ([`crate::matte::composite`]), whose slope in the matte would steepen it;
+/// the head's silhouette and normals take the lifted matte. The local mean, not the pixel's matte, decides how much: the full-resolution matte
+/// carries the photo's JPEG blocks at the ear (its guided filter follows the photo's colour), and
+/// a steep step of the pixel's own value drew them as square patches.
+#[derive(Clone, Copy, Debug)]
+struct Ear {
+    c: [f32; 2],
+    u: [f32; 2],
+    v: [f32; 2],
+    ru: f32,
+    rv: f32,
 }
 
 /// MediaPipe landmark ids: forehead top and chin.
 const FOREHEAD: usize = 10;
 const CHIN: usize = 152;
+/// MediaPipe landmark ids: the face oval's widest points, just in front of each ear.
+const EAR_SIDES: [usize; 2] = [234, 454];
+/// The ear zone, in face heights: its centre's offset from the oval's side point away from the
+/// face and up, and its semi-axes across and along the head (measured on obama.jpg's and
+/// obama2.jpg's ears, about 0.14 × 0.34 face heights, 0.06–0.1 out from the side point, their
+/// centres within 0.04 of its height; the zone a little larger).
+const EAR_OUT: f32 = 0.08;
+const EAR_UP: f32 = 0.02;
+const EAR_HALF_WIDTH: f32 = 0.14;
+const EAR_HALF_HEIGHT: f32 = 0.26;
+/// The zone's outer share over which the lift fades out.
+const EAR_FADE: f32 = 0.3;
+/// Local mean matte from which the ear zone is lifted toward the person (see [`Ear`]).
+const EAR_UNSURE: f32 = 0.05;
+/// Local mean matte from which the ear zone is the person in full.
+const EAR_SURE: f32 = 0.3;
+/// A pixel's own matte from which its lift grows with it (linearly, in full at [`EAR_EDGE`]):
+/// the background beside the ear, its matte a little above 0, stays where it is.
+const EAR_FLOOR: f32 = 0.02;
+/// See [`EAR_FLOOR`].
+const EAR_EDGE: f32 = 0.4;
+/// A matte from which a pixel is not lifted: it is nearly the person already.
+const EAR_FULL: f32 = 0.995;
+/// The local mean's cells, in face heights.
+const EAR_CELL: f32 = 1.0 / 32.0;
+/// The fewest pixels a side of those cells has.
+const EAR_CELL_MIN: usize = 3;
+/// How many 3 × 3 means smooth them.
+const EAR_BLURS: usize = 3;
+
+/// The smooth local mean of the matte over an ear's zone ([`Ear`]): cells of [`EAR_CELL`]
+/// face heights, [`EAR_BLURS`] 3 × 3 means, read bilinearly (per node: the mean, the cell's
+/// pixel count; the other two of [`blur3`]'s four values unused).
+struct EarMeans {
+    zone: Ear,
+    /// The zone's bounding box, x0..x1 × y0..y1 (photo pixels).
+    x0: usize,
+    y0: usize,
+    x1: usize,
+    y1: usize,
+    cs: usize,
+    gw: usize,
+    gh: usize,
+    nodes: Vec<[f32; 4]>,
+}
+
+impl EarMeans {
+    /// Over the zone's bounding box in a `w × h` matte; `None` when the box is empty.
+    fn new(zone: Ear, len: f32, matte: &[f32], w: usize, h: usize) -> Option<EarMeans> {
+        let ex = ((zone.ru * zone.u[0]).powi(2) + (zone.rv * zone.v[0]).powi(2)).sqrt();
+        let ey = ((zone.ru * zone.u[1]).powi(2) + (zone.rv * zone.v[1]).powi(2)).sqrt();
+        let clip = |v: f32, n: usize| (v.max(0.0) as usize).min(n);
+        let (x0, x1) = (clip(zone.c[0] - ex, w), clip(zone.c[0] + ex + 1.0, w));
+        let (y0, y1) = (clip(zone.c[1] - ey, h), clip(zone.c[1] + ey + 1.0, h));
+        if x0 >= x1 || y0 >= y1 || matte.len() != w * h {
+            return None;
+        }
+        let cs = ((EAR_CELL * len).round() as usize).max(EAR_CELL_MIN);
+        let (gw, gh) = ((x1 - x0).div_ceil(cs), (y1 - y0).div_ceil(cs));
+        let mut cells = vec![[0.0f32; 4]; gw * gh];
+        for y in y0..y1 {
+            for (x, &a) in (x0..x1).zip(&matte[y * w + x0..y * w + x1]) {
+                let c = &mut cells[((y - y0) / cs) * gw + (x - x0) / cs];
+                c[0] += a;
+                c[1] += 1.0;
+            }
+        }
+        for c in &mut cells {
+            c[0] /= c[1].max(1.0);
+        }
+        for _ in 0..EAR_BLURS {
+            cells = blur3(&cells, gw, gh);
+        }
+        Some(EarMeans {
+            zone,
+            x0,
+            y0,
+            x1,
+            y1,
+            cs,
+            gw,
+            gh,
+            nodes: cells,
+        })
+    }
+
+    /// How much of the way to 1 the matte `a` at pixel (x, y) (centre (fx, fy)) is taken up
+    /// as the ear's ([`Ear`]), in [0, 1].
+    fn lift(&self, x: usize, y: usize, fx: f32, fy: f32, a: f32) -> f32 {
+        if x < self.x0 || x >= self.x1 || y < self.y0 || y >= self.y1 {
+            return 0.0;
+        }
+        let z = self.zone.within(fx, fy);
+        if z <= 0.0 {
+            return 0.0;
+        }
+        let (gx0, gx1, tx) = lerp_index(x - self.x0, self.cs, self.gw);
+        let (gy0, gy1, ty) = lerp_index(y - self.y0, self.cs, self.gh);
+        let at = |gx: usize, gy: usize| self.nodes[gy * self.gw + gx][0];
+        let top = at(gx0, gy0) + tx * (at(gx1, gy0) - at(gx0, gy0));
+        let bottom = at(gx0, gy1) + tx * (at(gx1, gy1) - at(gx0, gy1));
+        let mean = top + ty * (bottom - top);
+        z * smoothstep(EAR_UNSURE, EAR_SURE, mean)
+            * ((a - EAR_FLOOR) / (EAR_EDGE - EAR_FLOOR)).clamp(0.0, 1.0)
+    }
+}
+
+impl Ear {
+    /// How much (x, y) is in the zone: 1 inside, 0 outside, a smooth step over the rim.
+    fn within(&self, x: f32, y: f32) -> f32 {
+        let d = [x - self.c[0], y - self.c[1]];
+        let a = (d[0] * self.u[0] + d[1] * self.u[1]) / self.ru;
+        let b = (d[0] * self.v[0] + d[1] * self.v[1]) / self.rv;
+        let r2 = a * a + b * b;
+        if r2 >= 1.0 {
+            0.0
+        } else if r2 <= (1.0 - EAR_FADE) * (1.0 - EAR_FADE) {
+            1.0
+        } else {
+            1.0 - smoothstep(1.0 - EAR_FADE, 1.0, r2.sqrt())
+        }
+    }
+}
+
+/// The ears' zones of a 468-point face with frame axes `up` (unit, image coordinates), face
+/// height `len` and centre line through `mid`.
+fn ears(face: &Face, mid: [f32; 2], up: [f32; 2], len: f32) -> [Option<Ear>; 2] {
+    if face.landmarks.len() != 468 {
+        return [None, None];
+    }
+    EAR_SIDES.map(|id| {
+        let p = face.landmarks[id];
+        if !(p[0].is_finite() && p[1].is_finite()) {
+            return None;
+        }
+        // Away from the face: across the up axis, toward the side point's side.
+        let side = [-up[1], up[0]];
+        let off = (p[0] - mid[0]) * side[0] + (p[1] - mid[1]) * side[1];
+        let u = if off >= 0.0 {
+            side
+        } else {
+            [-side[0], -side[1]]
+        };
+        Some(Ear {
+            c: [
+                p[0] + len * (EAR_OUT * u[0] + EAR_UP * up[0]),
+                p[1] + len * (EAR_OUT * u[1] + EAR_UP * up[1]),
+            ],
+            u,
+            v: up,
+            ru: EAR_HALF_WIDTH * len,
+            rv: EAR_HALF_HEIGHT * len,
+        })
+    })
+}
 
 fn frame(face: &Face) -> Option<Frame> {
     let (top, chin) = if face.landmarks.len() == 468 {
@@ -142,6 +329,7 @@ fn frame(face: &Face) -> Option<Frame> {
         up,
         chin,
         len,
+        ears: ears(face, mid, up, len),
     })
 }
 
@@ -228,6 +416,10 @@ pub fn head_geometry_in_photo(
                 fr,
                 maps: faces[i].1,
                 opts,
+                ears: fr.ears.map(|e| {
+                    e.filter(|_| opts.ears)
+                        .and_then(|e| EarMeans::new(e, fr.len, matte, w, h))
+                }),
             };
             let win = match opts.extent {
                 Extent::Head => ctx.head_window(),
@@ -353,6 +545,8 @@ struct Ctx<'a> {
     fr: Frame,
     maps: &'a FaceMaps,
     opts: &'a GeometryOptions,
+    /// The matte's local mean over each ear's zone ([`Ear`]).
+    ears: [Option<EarMeans>; 2],
 }
 
 /// Coarse-grid fields per node.
@@ -371,8 +565,31 @@ impl Ctx<'_> {
         self.frames.iter().flatten().count() > 1
     }
 
-    /// The matte at (x, y) as this face's: 0 where another face is nearer.
+    /// The matte at (x, y) as this face's: 0 where another face is nearer, taken up at the ears
+    /// ([`Ear`]).
     fn alpha(&self, x: usize, y: usize, many: bool) -> f32 {
+        let a = self.matte_of(x, y, many);
+        a + (1.0 - a) * self.ear_lift(x, y, a)
+    }
+
+    /// How much of the way to 1 an ear's matte `a` at (x, y) is taken ([`Ear`]), in [0, 1]: 0
+    /// away from the ears.
+    fn ear_lift(&self, x: usize, y: usize, a: f32) -> f32 {
+        // Nearly certain pixels are left as they are (a lift of at most 1 − EAR_FULL).
+        if a <= EAR_FLOOR || a >= EAR_FULL {
+            return 0.0;
+        }
+        let (fx, fy) = (x as f32 + 0.5, y as f32 + 0.5);
+        self.ears
+            .iter()
+            .flatten()
+            .map(|e| e.lift(x, y, fx, fy, a))
+            .fold(0.0, f32::max)
+    }
+
+    /// The matte at (x, y) as this face's, before [`Ctx::alpha`] takes up the ears: 0 where
+    /// another face is nearer.
+    fn matte_of(&self, x: usize, y: usize, many: bool) -> f32 {
         if self.matte.is_empty() {
             return 0.0;
         }
@@ -735,12 +952,16 @@ impl Ctx<'_> {
                     let neck_row = opts.extent == Extent::Head;
                     for x in 0..ww {
                         let px = ox + x;
-                        let mut wv = self.alpha(px, py, many);
+                        // The person's share of the pixel's light from the matte, then an ear's
+                        // lift: taken after the share, whose slope in the matte would steepen it.
+                        let a = self.matte_of(px, py, many);
+                        let mut wv = a;
                         if let Some(m) = &mixing {
                             if wv > 0.0 && wv < 1.0 {
                                 wv = m.share(x, y, wv, &self.linear[py * self.w + px]);
                             }
                         }
+                        wv += (1.0 - wv) * self.ear_lift(px, py, a);
                         if neck_row && wv > 0.0 {
                             wv *= neck_factor(&self.fr, opts, px as f32 + 0.5, py as f32 + 0.5);
                         }

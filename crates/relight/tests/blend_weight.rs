@@ -96,3 +96,87 @@ fn the_blend_weight_jumps_only_where_the_matte_does() {
         }
     }
 }
+
+/// The ears of two shared photos (boxes inside each ear's outline, x0, x1, y0, y1 in photo
+/// pixels, drawn on the photos by hand): the matte says about 0.75 there (less toward the rim
+/// and the top), so the ear was relit by three quarters.
+const EARS: [(&str, [usize; 4]); 2] = [
+    ("obama.jpg", [352, 368, 212, 275]),
+    ("obama2.jpg", [495, 525, 400, 470]),
+];
+
+#[test]
+fn an_ear_the_matte_is_unsure_of_is_relit_as_the_head() {
+    use relight_head::{head_geometry_in_photo, GeometryOptions};
+    let relighter = Relighter::new();
+    let matting = Matting::new().expect("matte models");
+    for (name, [x0, x1, y0, y1]) in EARS {
+        let Some(path) = relight_testdata::face_photo(name) else {
+            continue;
+        };
+        let photo = LoadedPhoto::load(&path, None).expect("photo");
+        let faces = relighter
+            .analyze(&photo, &AnalyzeOptions::default())
+            .expect("analysis");
+        let matte = matting.matte(&photo.photo.rgb8()).expect("matte");
+        let (pw, ph) = (photo.photo.width(), photo.photo.height());
+        let pairs: Vec<_> = faces.iter().map(|a| (&a.face, &a.maps)).collect();
+        let weights = |ears: bool| {
+            let opts = GeometryOptions {
+                ears,
+                ..GeometryOptions::default()
+            };
+            let heads =
+                head_geometry_in_photo(pw, ph, &matte.alpha, &photo.linear.data, &pairs, &opts);
+            let head = heads.into_iter().next().expect("a head");
+            let win = head.window;
+            let at = |x: usize, y: usize| {
+                let (wx, wy) = (x - win.x0 as usize, y - win.y0 as usize);
+                head.weight[wy * win.width as usize + wx]
+            };
+            let mut ear = 0.0;
+            for y in y0..y1 {
+                for x in x0..x1 {
+                    ear += at(x, y);
+                }
+            }
+            ear /= ((x1 - x0) * (y1 - y0)) as f32;
+            // The background beside the ear: every pixel of the head's window within a
+            // quarter face height of the ear's box that the matte gives to the background.
+            let r = (x1 - x0).max(y1 - y0);
+            let (mut bg, mut n) = (0.0f32, 0usize);
+            for y in y0.saturating_sub(r)..(y1 + r).min(ph as usize) {
+                for x in x0.saturating_sub(r)..(x1 + r).min(pw as usize) {
+                    let inside = x >= win.x0 as usize
+                        && y >= win.y0 as usize
+                        && x < (win.x0 + win.width) as usize
+                        && y < (win.y0 + win.height) as usize;
+                    if inside && matte.alpha[y * pw as usize + x] < 0.01 {
+                        bg = bg.max(at(x, y));
+                        n += 1;
+                    }
+                }
+            }
+            (ear, bg, n)
+        };
+        let (with, bg_with, n) = weights(true);
+        let (without, bg_without, _) = weights(false);
+        let matte_mean = (y0..y1)
+            .flat_map(|y| (x0..x1).map(move |x| (x, y)))
+            .map(|(x, y)| matte.alpha[y * pw as usize + x])
+            .sum::<f32>()
+            / ((x1 - x0) * (y1 - y0)) as f32;
+        eprintln!(
+            "{name}: the ear's mean matte {matte_mean:.3}, its mean blend weight {without:.3} \
+             without the ear's lift, {with:.3} with it; the most weight on the background beside \
+             it ({n} pixels) {bg_without:.4} / {bg_with:.4}"
+        );
+        assert!(n > 100, "{name}: {n} background pixels");
+        assert!(with >= 0.9, "{name}: the ear's weight {with}");
+        assert!(with > without + 0.1, "{name}: {with} against {without}");
+        assert!(
+            bg_with <= bg_without + 0.005,
+            "{name}: the background beside the ear {bg_with} against {bg_without}"
+        );
+    }
+}
