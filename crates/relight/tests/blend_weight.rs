@@ -10,8 +10,8 @@
 //! `biden.jpg` from the reference data when it is there (skipped without it, an error under
 //! RELIGHT_REQUIRE_SHARED).
 
-use relight::{AnalyzeOptions, LoadedPhoto, Relighter};
-use relight_head::matte::Matting;
+use relight::{AnalyzeOptions, FaceAnalysis, LoadedPhoto, Relighter};
+use relight_head::matte::{Matte, Matting};
 
 /// A jump of the weight between neighbours...
 const JUMP: f32 = 0.25;
@@ -20,19 +20,27 @@ const STILL: f32 = 0.05;
 /// ... and the photo's luminance by less than this share.
 const STILL_PHOTO: f32 = 0.1;
 
+/// A shared photo (`None` without the reference data), analyzed as the commands do (the whole
+/// head), with its person matte.
+fn analyzed(name: &str) -> Option<(LoadedPhoto, Vec<FaceAnalysis>, Matte)> {
+    let path = relight_testdata::face_photo(name)?;
+    let photo = LoadedPhoto::load(&path, None).expect("photo");
+    let faces = Relighter::new()
+        .analyze(&photo, &AnalyzeOptions::default())
+        .expect("analysis");
+    let matte = Matting::new()
+        .expect("matte models")
+        .matte(&photo.photo.rgb8())
+        .expect("matte");
+    Some((photo, faces, matte))
+}
+
 #[test]
 fn the_blend_weight_jumps_only_where_the_matte_does() {
-    let relighter = Relighter::new();
-    let matting = Matting::new().expect("matte models");
     for name in ["astronaut.png", "obama.jpg", "obama2.jpg", "biden.jpg"] {
-        let Some(path) = relight_testdata::face_photo(name) else {
+        let Some((photo, faces, matte)) = analyzed(name) else {
             continue;
         };
-        let photo = LoadedPhoto::load(&path, None).expect("photo");
-        let faces = relighter
-            .analyze(&photo, &AnalyzeOptions::default())
-            .expect("analysis");
-        let matte = matting.matte(&photo.photo.rgb8()).expect("matte");
         let pw = photo.photo.width() as usize;
         for a in &faces {
             let head = a.region_maps.as_ref().expect("head maps");
@@ -108,17 +116,10 @@ const EARS: [(&str, [usize; 4]); 2] = [
 #[test]
 fn an_ear_the_matte_is_unsure_of_is_relit_as_the_head() {
     use relight_head::{head_geometry_in_photo, GeometryOptions};
-    let relighter = Relighter::new();
-    let matting = Matting::new().expect("matte models");
     for (name, [x0, x1, y0, y1]) in EARS {
-        let Some(path) = relight_testdata::face_photo(name) else {
+        let Some((photo, faces, matte)) = analyzed(name) else {
             continue;
         };
-        let photo = LoadedPhoto::load(&path, None).expect("photo");
-        let faces = relighter
-            .analyze(&photo, &AnalyzeOptions::default())
-            .expect("analysis");
-        let matte = matting.matte(&photo.photo.rgb8()).expect("matte");
         let (pw, ph) = (photo.photo.width(), photo.photo.height());
         let pairs: Vec<_> = faces.iter().map(|a| (&a.face, &a.maps)).collect();
         let weights = |ears: bool| {
