@@ -74,10 +74,11 @@ pub struct GeometryOptions {
     pub neck_fade: f32,
     /// SOR sweeps on the finest grid (twice as many on each coarser one).
     pub sweeps: usize,
-    /// Take the matte up toward the person at the ears beside a 468-point face, where the
-    /// matte's model is unsure of them (about 0.5–0.7 on the shared photos' ears) and an ear would
-    /// be relit by half: by the matte's smooth local mean, only beside the face at the ear's
-    /// height, never on the background (docs/notes/head.md, "Session 17").
+    /// Take the blend weight up toward the person at the ears beside a 468-point face, where the
+    /// matte's model is unsure of them (about 0.75 inside the shared photos' ears, 0.4–0.5 at
+    /// an ear's top) and an ear would be relit by three quarters: by the matte's smooth local
+    /// mean, only beside the face at the ear's height and off the face mesh, never on the
+    /// background; the normals are the same either way (docs/notes/head.md, "Session 17").
     pub ears: bool,
 }
 
@@ -129,16 +130,19 @@ struct Frame {
 /// Where an ear is: an ellipse beside the face oval, centred at `c`, with semi-axes `ru` along
 /// `u` (away from the face) and `rv` along `v` (toward the top of the head), image pixels.
 ///
-/// The person matte's model is unsure of ears (about 0.5–0.7 on the shared photos' ears, the
-/// model's own probability: docs/notes/matte.md), so an ear whose skin is the person in full was
-/// relit only by half, and its rim by less. Inside this zone the matte is taken up toward 1 by
+/// The person matte's model is unsure of ears (about 0.75 inside the shared photos' ears, 0.4–0.5
+/// at an ear's top, the model's own probability: docs/notes/matte.md), so an ear whose skin is
+/// the person in full was relit by three quarters, its top by half. Inside this zone the matte is taken up toward 1 by
 /// how much the model sees there on average ([`EarMeans`]: the smooth local mean of the matte,
 /// through a smooth step from [`EAR_UNSURE`] to [`EAR_SURE`]), and by the pixel's own matte
 /// from [`EAR_FLOOR`] to [`EAR_EDGE`] (the background beside the ear stays where it is), the
 /// zone fading out over its outer [`EAR_FADE`] share: what the model finds at all beside the
-/// face at the ear's height is the ear. The blend weight takes the lift after the person's
+/// face at the ear's height is the ear. Only the blend weight off the face mesh takes the lift
+/// (on the mesh the face's mask decides), after the person's
 /// share of the light ([`crate::matte::composite`]), whose slope in the matte would steepen it;
-/// the head's silhouette and normals take the lifted matte. The local mean, not the pixel's matte, decides how much: the full-resolution matte
+/// the head's silhouette and normals are the matte's as it is (an ear lifted into the
+/// inflation's silhouette turned the cheek's edge beside it: the face's relit texture there
+/// varied more from pixel to pixel, `tests/albedo_bound.rs` in the relight crate). The local mean, not the pixel's matte, decides how much: the full-resolution matte
 /// carries the photo's JPEG blocks at the ear (its guided filter follows the photo's colour), and
 /// a steep step of the pixel's own value drew them as square patches.
 #[derive(Clone, Copy, Debug)]
@@ -565,13 +569,6 @@ impl Ctx<'_> {
         self.frames.iter().flatten().count() > 1
     }
 
-    /// The matte at (x, y) as this face's: 0 where another face is nearer, taken up at the ears
-    /// ([`Ear`]).
-    fn alpha(&self, x: usize, y: usize, many: bool) -> f32 {
-        let a = self.matte_of(x, y, many);
-        a + (1.0 - a) * self.ear_lift(x, y, a)
-    }
-
     /// How much of the way to 1 an ear's matte `a` at (x, y) is taken ([`Ear`]), in [0, 1]: 0
     /// away from the ears.
     fn ear_lift(&self, x: usize, y: usize, a: f32) -> f32 {
@@ -587,9 +584,8 @@ impl Ctx<'_> {
             .fold(0.0, f32::max)
     }
 
-    /// The matte at (x, y) as this face's, before [`Ctx::alpha`] takes up the ears: 0 where
-    /// another face is nearer.
-    fn matte_of(&self, x: usize, y: usize, many: bool) -> f32 {
+    /// The matte at (x, y) as this face's: 0 where another face is nearer.
+    fn alpha(&self, x: usize, y: usize, many: bool) -> f32 {
         if self.matte.is_empty() {
             return 0.0;
         }
@@ -954,18 +950,21 @@ impl Ctx<'_> {
                         let px = ox + x;
                         // The person's share of the pixel's light from the matte, then an ear's
                         // lift: taken after the share, whose slope in the matte would steepen it.
-                        let a = self.matte_of(px, py, many);
+                        let a = self.alpha(px, py, many);
                         let mut wv = a;
                         if let Some(m) = &mixing {
                             if wv > 0.0 && wv < 1.0 {
                                 wv = m.share(x, y, wv, &self.linear[py * self.w + px]);
                             }
                         }
-                        wv += (1.0 - wv) * self.ear_lift(px, py, a);
+                        let mesh = if mesh_ok { self.mesh_at(px, py) } else { None };
+                        // Off the face mesh only: the mask is the face's own business.
+                        if mesh.is_none() {
+                            wv += (1.0 - wv) * self.ear_lift(px, py, a);
+                        }
                         if neck_row && wv > 0.0 {
                             wv *= neck_factor(&self.fr, opts, px as f32 + 0.5, py as f32 + 0.5);
                         }
-                        let mesh = if mesh_ok { self.mesh_at(px, py) } else { None };
                         // The mesh's core is the mesh's; the background is nobody's (weight 0:
                         // the normals' default, no surface evaluated).
                         let (nv, dv) = match mesh {
