@@ -505,7 +505,7 @@ impl Relighter {
             if head.window.width == 0 || head.window.height == 0 {
                 continue;
             }
-            let maps = region_maps(&f.maps, head);
+            let maps = region_maps(&f.maps, head, &f.estimate.sh);
             f.region_maps = Some(maps);
         }
         Ok(())
@@ -522,8 +522,10 @@ impl Relighter {
 /// E′(n)/E(n) are extrapolations, small and unrelated per channel, whose quotient made dark and
 /// coloured rims. There the ratio is the one at the cone's edge in the same azimuth. Measured
 /// on the head scan (`relight bench head`, docs/notes/head.md): the rest of the head 24.44 →
-/// 25.79 dB on transfer and 21.68 → 23.10 on rotation.
-fn region_maps(face: &FaceMaps, head: HeadMaps) -> FaceMaps {
+/// 25.79 dB on transfer and 21.68 → 23.10 on rotation. Within the cone, a normal at which the
+/// photo's own map `old` says nothing is tilted toward the viewer until it does
+/// ([`limit_to_informed`]).
+fn region_maps(face: &FaceMaps, head: HeadMaps, old: &relight_sh::ShRgb) -> FaceMaps {
     let hw = head.window;
     // Region::Outside is 0, the default of u8.
     let region = paste_into(&face.region, face.window, hw);
@@ -531,6 +533,9 @@ fn region_maps(face: &FaceMaps, head: HeadMaps) -> FaceMaps {
     if let Some(z0) = fitted_cone(face) {
         limit_to_cone(&mut normals, z0);
     }
+    profile::stage("informed normals", || {
+        limit_to_informed(&mut normals, &head.weight, old)
+    });
     FaceMaps {
         window: hw,
         normals,
@@ -572,6 +577,53 @@ fn limit_to_cone(normals: &mut [[f32; 3]], z0: f32) {
             }
         }
     }
+}
+
+/// Share of the old map's mean over the front hemisphere that its irradiance must reach, in every
+/// channel, at a normal the ratio is evaluated at ([`limit_to_informed`]).
+const INFORMED: f32 = 0.1;
+
+/// Tilts every normal (of a pixel with weight) at which the photo's own map `old` is below
+/// [`INFORMED`] × its front-hemisphere mean in some channel toward the viewer (+z), just far
+/// enough that it is not. Within the fitted cone, in the azimuths no light came from (an
+/// earlobe's or a jaw's underside under a top light), an order-2 map goes through zero and below:
+/// there E(n) says nothing, and the ratio E′(n)/E(n) was 0 (black) or the new map over the guard's
+/// floor, per channel (a dark earlobe with a green rim, obama2.jpg at yaw −55).
+fn limit_to_informed(normals: &mut [[f32; 3]], weight: &[f32], old: &relight_sh::ShRgb) {
+    use rayon::prelude::*;
+    let mean = relight_ratio::guard_floor(old, 1.0);
+    let informed = |n: [f32; 3]| {
+        let e = old.eval(n);
+        (0..3).all(|c| e[c] >= INFORMED * mean[c])
+    };
+    if !informed([0.0, 0.0, 1.0]) {
+        return;
+    }
+    let toward = |n: [f32; 3], t: f32| {
+        let v = [(1.0 - t) * n[0], (1.0 - t) * n[1], (1.0 - t) * n[2] + t];
+        let l = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
+        v.map(|c| c / l)
+    };
+    normals
+        .par_iter_mut()
+        .zip(weight.par_iter())
+        .filter(|(n, w)| **w > 0.0 && n.iter().all(|v| v.is_finite()))
+        .for_each(|(n, _)| {
+            if informed(*n) {
+                return;
+            }
+            // Bisection on the share of the way to +z: `hi` informed, `lo` not.
+            let (mut lo, mut hi) = (0.0f32, 1.0f32);
+            for _ in 0..12 {
+                let mid = 0.5 * (lo + hi);
+                if informed(toward(*n, mid)) {
+                    hi = mid;
+                } else {
+                    lo = mid;
+                }
+            }
+            *n = toward(*n, hi);
+        });
 }
 
 /// `values` over `from`'s window placed into `to`'s window (`T::default()` elsewhere): per-pixel
