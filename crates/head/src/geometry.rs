@@ -123,8 +123,6 @@ struct Frame {
     chin: [f32; 2],
     /// Face height: forehead top to chin.
     len: f32,
-    /// Where each ear is, beside the face oval's widest points (468-point faces only).
-    ears: [Option<Ear>; 2],
 }
 
 /// Where an ear is: an ellipse beside the face oval, centred at `c`, with semi-axes `ru` along
@@ -281,9 +279,9 @@ impl Ear {
     }
 }
 
-/// The ears' zones of a 468-point face with frame axes `up` (unit, image coordinates), face
-/// height `len` and centre line through `mid`.
-fn ears(face: &Face, mid: [f32; 2], up: [f32; 2], len: f32) -> [Option<Ear>; 2] {
+/// The ears' zones of a 468-point face in its frame `fr` (its centre on the face's centre line).
+fn ears(face: &Face, fr: &Frame) -> [Option<Ear>; 2] {
+    let (mid, up, len) = (fr.centre, fr.up, fr.len);
     if face.landmarks.len() != 468 {
         return [None, None];
     }
@@ -333,7 +331,6 @@ fn frame(face: &Face) -> Option<Frame> {
         up,
         chin,
         len,
-        ears: ears(face, mid, up, len),
     })
 }
 
@@ -420,10 +417,12 @@ pub fn head_geometry_in_photo(
                 fr,
                 maps: faces[i].1,
                 opts,
-                ears: fr.ears.map(|e| {
-                    e.filter(|_| opts.ears)
-                        .and_then(|e| EarMeans::new(e, fr.len, matte, w, h))
-                }),
+                ears: if opts.ears {
+                    ears(faces[i].0, &fr)
+                        .map(|e| e.and_then(|e| EarMeans::new(e, fr.len, matte, w, h)))
+                } else {
+                    [None, None]
+                },
             };
             let win = match opts.extent {
                 Extent::Head => ctx.head_window(),

@@ -58,6 +58,7 @@ pub use highlights::{
     SPREAD,
 };
 pub use ratio::{
-    apply_ratio, guard_floor, ratio_image, relight_window, Ratio, RatioError, RatioOptions, Rect,
+    apply_ratio, front_mean, guard_floor, ratio_image, relight_window, Ratio, RatioError,
+    RatioOptions, Rect,
 };
 pub use shadow::shadow_ratio;

@@ -70,12 +70,14 @@ impl Default for RatioOptions {
 
 /// The guard of [`RatioOptions::guard`] per channel: `E` is replaced by `max(E, floor)`.
 pub fn guard_floor(old: &ShRgb, guard: f32) -> [f32; 3] {
-    // Mean over the front hemisphere: Y00 → C00, Y10 = C1·z → C1/2, Y20 averages to 0 there
-    // (mean z² = 1/3), and every other term is odd in x or y.
-    std::array::from_fn(|ch| {
-        let mean = C00 * old.0[0][ch] + 0.5 * C1 * old.0[2][ch];
-        (guard * mean).max(1e-6)
-    })
+    front_mean(old).map(|mean| (guard * mean).max(1e-6))
+}
+
+/// A map's mean over the front hemisphere (z > 0, the directions a face shows), per channel.
+pub fn front_mean(sh: &ShRgb) -> [f32; 3] {
+    // Y00 → C00, Y10 = C1·z → C1/2, Y20 averages to 0 there (mean z² = 1/3), and every other
+    // term is odd in x or y.
+    std::array::from_fn(|ch| C00 * sh.0[0][ch] + 0.5 * C1 * sh.0[2][ch])
 }
 
 /// A map as coefficients of `1, x, y, z, xy, yz, xz, z², x² − y²` per channel.

@@ -591,10 +591,12 @@ const INFORMED: f32 = 0.1;
 /// floor, per channel (a dark earlobe with a green rim, obama2.jpg at yaw −55).
 fn limit_to_informed(normals: &mut [[f32; 3]], weight: &[f32], old: &relight_sh::ShRgb) {
     use rayon::prelude::*;
-    let mean = relight_ratio::guard_floor(old, 1.0);
+    // The threshold as the guard's floor is taken (never below 1e-6), per channel.
+    let least = relight_ratio::guard_floor(old, INFORMED);
+    let poly = relight_sh::eval::Polynomial::new(old);
     let informed = |n: [f32; 3]| {
-        let e = old.eval(n);
-        (0..3).all(|c| e[c] >= INFORMED * mean[c])
+        let e = poly.eval(n);
+        (0..3).all(|c| e[c] >= least[c])
     };
     if !informed([0.0, 0.0, 1.0]) {
         return;

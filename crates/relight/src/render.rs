@@ -46,7 +46,7 @@ pub struct RelightOptions {
     /// The ratio's guard and limits.
     pub ratio: relight_ratio::RatioOptions,
     /// The bound on brightening where the map is wrong about a pixel
-    /// ([`relight_ratio::bound_ratio`]): the quantile of the face's implied albedo that is the
+    /// ([`relight_ratio::bound_ratio_local`]): the quantile of the face's implied albedo that is the
     /// brightest plausible one ([`FaceAnalysis::max_albedo`]; default
     /// [`relight_ratio::MAX_ALBEDO_QUANTILE`], 0.99). `None`: eq. 13 unbounded (and no
     /// [`RelightOptions::folds`] bound either).

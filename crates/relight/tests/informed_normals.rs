@@ -37,7 +37,7 @@ fn the_head_is_relit_only_at_normals_the_photo_s_light_informs() {
             let maps = a.relit_maps();
             let old = &a.estimate.sh;
             // The front hemisphere's mean of the map (the guard's reference).
-            let mean = relight_ratio::guard_floor(old, 1.0);
+            let mean = relight_ratio::front_mean(old);
             let mut worst = f32::INFINITY;
             for (n, w) in maps.normals.iter().zip(&maps.mask) {
                 if *w > 0.0 {
