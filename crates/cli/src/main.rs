@@ -2,11 +2,15 @@
 //! crates and reports. Errors are one line on stderr and a non-zero exit:
 //! 1 for errors, 2 for usage errors (clap), 3 when no face was found.
 
+mod alloc;
 mod cmd;
 mod common;
 mod exit;
 
 use clap::{Parser, Subcommand};
+
+#[global_allocator]
+static ALLOCATOR: alloc::HugePages = alloc::HugePages;
 
 /// Relight the faces in photographs with radiance environment maps
 /// (Wen, Liu & Huang, "Face Relighting with Radiance Environment Maps", MSR-TR-2002-111).
