@@ -10,7 +10,9 @@
 //! `I′ = I · (1 + m · (E′/E − 1))`, so the face's edge is invisible and pixels with `m = 0`
 //! are left bit-for-bit unchanged.
 //!
-//! * [`Ratio`] evaluates `E′(n)/E(n)` with the guard against tiny `E` ([`RatioOptions`]);
+//! * [`Ratio`] evaluates `E′(n)/E(n)` with the guard against tiny `E` and, where the photo's
+//!   light is weak and its colour there the per-channel fit's noise, both maps' colours
+//!   steadied ([`RatioOptions`]);
 //! * [`relight_window`] relights a window of a photo in place;
 //! * [`ratio_image`] gives the per-pixel ratio of a window (the LDR repair of §5.1 consumes it),
 //!   and [`apply_ratio`] applies such a ratio image;
@@ -59,6 +61,6 @@ pub use highlights::{
 };
 pub use ratio::{
     apply_ratio, front_mean, guard_floor, ratio_image, relight_window, Ratio, RatioError,
-    RatioOptions, Rect,
+    RatioOptions, Rect, ODD_GREEN, WEAK_LIGHT,
 };
 pub use shadow::shadow_ratio;

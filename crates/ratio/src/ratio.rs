@@ -57,13 +57,40 @@ pub struct RatioOptions {
     /// Upper limit of the ratio (default infinity: no limit). Where the guard is active a ratio can
     /// be large; the LDR repair (§5.1) is the place that deals with those pixels.
     pub max_ratio: f32,
+    /// Steady colour where the photo's light is weak (default on). Each channel of `E` is
+    /// fitted apart from the others (eq. 16 per channel); where the photo's light is weak those
+    /// small numbers are the fit's noise as much as light, and `E′/E` per channel turned their
+    /// colour into yellow-green rims along biden.jpg's nose and lips under a sunset: there the
+    /// map's green, relative to the map's colour, fell below both its red and its blue, which no
+    /// mixture of daylight, lamps and skin gives (their spectra rise or fall smoothly, so green
+    /// stays between red and blue; a warm key beside a neutral ambient does too, and is left as it
+    /// is). At a normal where the old map's guarded value is weak ([`WEAK_LIGHT`]), its green out
+    /// of that range ([`ODD_GREEN`]) and the new map lit (at least [`WEAK_LIGHT`]`[1]` of its front
+    /// mean: where it is dark too, one channel above 0 would be spread over the others), both maps
+    /// are taken toward their own colours over the whole sphere, the sum of their channels kept.
+    /// Both maps are treated alike, so the same lighting still gives exactly 1.
+    pub steady_colour: bool,
 }
+
+/// By what factor the old map's green at a normal (relative to the map's colour) must lie outside
+/// the range of its red and blue for [`RatioOptions::steady_colour`] to begin (`ODD_GREEN[0]`)
+/// and to be whole (`ODD_GREEN[1]`). On biden.jpg under the nose: 1.6 (a green 0.095 of its front
+/// mean beside a red of 0.151 and a blue of 0.216).
+pub const ODD_GREEN: [f32; 2] = [1.0, 1.22];
+
+/// How weak the old map's light is at a normal, as the sum of its guarded channels over the sum
+/// of its front means, for [`RatioOptions::steady_colour`]: it acts from `WEAK_LIGHT[0]` (below,
+/// the map is at the guard's floor, whose colour is the guard's, not the fit's), fully from
+/// `WEAK_LIGHT[1]` (where the head's relit normals are tilted to in any case: `relight::analyze`'s
+/// informed normals, 0.1 of the front mean) up to where it fades out at `WEAK_LIGHT[2]`.
+pub const WEAK_LIGHT: [f32; 3] = [0.03, 0.1, 0.3];
 
 impl Default for RatioOptions {
     fn default() -> Self {
         RatioOptions {
             guard: 0.02,
             max_ratio: f32::INFINITY,
+            steady_colour: true,
         }
     }
 }
@@ -105,6 +132,128 @@ pub struct Ratio {
     new: [[f32; 3]; SH_COUNT],
     floor: [f32; 3],
     max_ratio: f32,
+    steady: Option<Steady>,
+}
+
+/// A map's colour: its mean over the whole sphere per channel (the constant term, positive for
+/// any light), over their sum ([`RatioOptions::steady_colour`]). The whole sphere's, not the
+/// front's: a map rotated behind the face can be all but black in front, its colour there noise.
+#[derive(Clone, Copy, Debug)]
+struct Colour([f32; 3]);
+
+impl Colour {
+    /// `None` when the map has no light at all.
+    fn new(sh: &ShRgb) -> Option<Colour> {
+        let dc = sh.0[0].map(|v| v.max(0.0));
+        let sum: f32 = dc.iter().sum();
+        (sum > 1e-6).then(|| Colour(dc.map(|v| v / sum)))
+    }
+
+    /// By what factor `e`'s green, relative to this colour, lies outside the range of its red
+    /// and blue (relative alike): 1 when it lies between them. `e` is guarded (positive).
+    #[inline(always)]
+    fn odd_green(&self, e: [f32; 3]) -> f32 {
+        let [r, g, b] = std::array::from_fn(|ch| e[ch] / self.0[ch].max(1e-6));
+        let (lo, hi) = if r < b { (r, b) } else { (b, r) };
+        let (under, over) = (lo / g.max(1e-12), g / hi.max(1e-12));
+        let f = if under > over { under } else { over };
+        if f > 1.0 {
+            f
+        } else {
+            1.0
+        }
+    }
+
+    /// `e` taken `t` of the way to this colour, the sum of its channels kept.
+    #[inline(always)]
+    fn toward(&self, e: [f32; 3], t: f32) -> [f32; 3] {
+        let s = e[0] + e[1] + e[2];
+        std::array::from_fn(|ch| e[ch] + t * (s * self.0[ch] - e[ch]))
+    }
+}
+
+/// `1 − smoothstep(e[0], e[1], v)` as straight-line arithmetic with selects (the kernel's loop
+/// over lanes vectorizes).
+#[inline(always)]
+fn below(e: [f32; 2], v: f32) -> f32 {
+    let u = (v - e[0]) * (1.0 / (e[1] - e[0]));
+    let u = if u > 0.0 { u } else { 0.0 };
+    let u = if u < 1.0 { u } else { 1.0 };
+    1.0 - u * u * (3.0 - 2.0 * u)
+}
+
+/// What [`RatioOptions::steady_colour`] needs of the two maps.
+#[derive(Clone, Copy, Debug)]
+struct Steady {
+    /// One over the sum of the old map's front means (how weak its light is at a normal).
+    old_level: f32,
+    old: Colour,
+    /// `None` for a new map without light: left as it is.
+    new: Option<Colour>,
+    /// One over the sum of the new map's front means (0 without light in front).
+    new_level: f32,
+}
+
+impl Steady {
+    /// `None` when the old map has no light in front.
+    fn new(old: &ShRgb, new: &ShRgb) -> Option<Steady> {
+        let front: f32 = front_mean(old).iter().map(|v| v.max(0.0)).sum();
+        (front > 1e-6).then_some(())?;
+        Some(Steady {
+            old_level: 1.0 / front,
+            old: Colour::new(old)?,
+            new: Colour::new(new),
+            new_level: {
+                let f: f32 = front_mean(new).iter().map(|v| v.max(0.0)).sum();
+                if f > 1e-6 {
+                    1.0 / f
+                } else {
+                    0.0
+                }
+            },
+        })
+    }
+
+    /// Whether any lane of the old map's guarded values is weak enough to be steadied: most
+    /// blocks of a face are not, and skip the rest.
+    #[inline(always)]
+    fn any_weak<const L: usize>(&self, e: &[[f32; L]; 3]) -> bool {
+        let mut any = false;
+        for l in 0..L {
+            let level = (e[0][l] + e[1][l] + e[2][l]) * self.old_level;
+            any |= (level > WEAK_LIGHT[0]) & (level < WEAK_LIGHT[2]);
+        }
+        any
+    }
+
+    /// The two maps' guarded values at a normal (the old at least `floor`, the new at least 0),
+    /// their colours steadied where the old one is weak and its green out of line; the old is at
+    /// least `floor` again after.
+    #[inline(always)]
+    fn apply(&self, e: [f32; 3], e2: [f32; 3], floor: &[f32; 3]) -> ([f32; 3], [f32; 3]) {
+        let level = (e[0] + e[1] + e[2]) * self.old_level;
+        // Weak, but not at the guard's floor, whose colour is the guard's and not the fit's.
+        let weak = below([WEAK_LIGHT[1], WEAK_LIGHT[2]], level)
+            * (1.0 - below([WEAK_LIGHT[0], WEAK_LIGHT[1]], level));
+        let odd = 1.0 - below(ODD_GREEN, self.old.odd_green(e));
+        // Where the new map has no light either, its colour is not light (one channel above 0
+        // would be spread over the others).
+        let lit = 1.0
+            - below(
+                [WEAK_LIGHT[0], WEAK_LIGHT[1]],
+                (e2[0] + e2[1] + e2[2]) * self.new_level,
+            );
+        let t = weak * odd * lit;
+        let e2 = match &self.new {
+            Some(c) => c.toward(e2, t),
+            None => e2,
+        };
+        let e = self.old.toward(e, t);
+        (
+            std::array::from_fn(|ch| if e[ch] > floor[ch] { e[ch] } else { floor[ch] }),
+            e2,
+        )
+    }
 }
 
 impl Ratio {
@@ -132,7 +281,22 @@ impl Ratio {
             new: monomials(new),
             floor: guard_floor(old, opts.guard),
             max_ratio: opts.max_ratio,
+            steady: if opts.steady_colour {
+                Steady::new(old, new)
+            } else {
+                None
+            },
         })
+    }
+
+    /// Two maps' guarded values at one normal, `max(E(n), floor)` and `E′(n)` (at least
+    /// 0), with their colours steadied as this ratio steadies them
+    /// ([`RatioOptions::steady_colour`]); as given when it does not.
+    pub(crate) fn steadied(&self, e: [f32; 3], e2: [f32; 3]) -> ([f32; 3], [f32; 3]) {
+        match &self.steady {
+            Some(st) => st.apply(e, e2, &self.floor),
+            None => (e, e2),
+        }
     }
 
     /// The ratio at one unit normal; 1 for a non-finite normal.
@@ -179,9 +343,11 @@ impl Ratio {
             m[7][l] = a[l] * a[l] - b[l] * b[l];
         }
         let mut out = [[1.0f32; L]; 3];
+        let (mut eo, mut en) = ([[0.0f32; L]; 3], [[0.0f32; L]; 3]);
         for ch in 0..3 {
-            let mut e = [self.old[0][ch]; L];
-            let mut e2 = [self.new[0][ch]; L];
+            let (e, e2) = (&mut eo[ch], &mut en[ch]);
+            *e = [self.old[0][ch]; L];
+            *e2 = [self.new[0][ch]; L];
             for i in 1..SH_COUNT {
                 let (ko, kn) = (self.old[i][ch], self.new[i][ch]);
                 for l in 0..L {
@@ -189,14 +355,34 @@ impl Ratio {
                     e2[l] = madd::<FMA>(kn, m[i - 1][l], e2[l]);
                 }
             }
+        }
+        // The guards first: the new map at least 0, the old at least its floor.
+        for ch in 0..3 {
             let floor = self.floor[ch];
             for l in 0..L {
                 // Compare-and-select instead of f32::max/min: the same values (every second
                 // operand is a number, and a NaN first operand gives that number in both forms),
                 // but one packed max/min each instead of a NaN-handling sequence.
-                let num = if e2[l] > 0.0 { e2[l] } else { 0.0 };
-                let den = if e[l] > floor { e[l] } else { floor };
-                let r = num / den;
+                en[ch][l] = if en[ch][l] > 0.0 { en[ch][l] } else { 0.0 };
+                eo[ch][l] = if eo[ch][l] > floor { eo[ch][l] } else { floor };
+            }
+        }
+        if let Some(st) = self.steady.as_ref().filter(|st| st.any_weak(&eo)) {
+            for l in 0..L {
+                let (a, b) = st.apply(
+                    [eo[0][l], eo[1][l], eo[2][l]],
+                    [en[0][l], en[1][l], en[2][l]],
+                    &self.floor,
+                );
+                for ch in 0..3 {
+                    (eo[ch][l], en[ch][l]) = (a[ch], b[ch]);
+                }
+            }
+        }
+        for ch in 0..3 {
+            let (den, num) = (&eo[ch], &en[ch]);
+            for l in 0..L {
+                let r = num[l] / den[l];
                 let r = if r < self.max_ratio {
                     r
                 } else {

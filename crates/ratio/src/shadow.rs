@@ -8,7 +8,7 @@
 use rayon::prelude::*;
 use relight_sh::{basis, ShRgb, SH_COUNT};
 
-use crate::{guard_floor, RatioError, RatioOptions};
+use crate::{guard_floor, Ratio, RatioError, RatioOptions};
 
 /// `Σ_i c_i (Y_i(n) − O_i)` per channel.
 fn shadowed(sh: &ShRgb, n: [f32; 3], o: &[f32; SH_COUNT]) -> [f32; 3] {
@@ -47,6 +47,7 @@ pub fn shadow_ratio(
         }
     }
     let floor = guard_floor(old, opts.guard);
+    let steady = Ratio::new(old, new, opts)?;
     ratio
         .par_chunks_mut(w.max(1))
         .zip(normals.par_chunks(w.max(1)))
@@ -61,9 +62,12 @@ pub fn shadow_ratio(
                     continue;
                 }
                 let (e, e2) = (shadowed(old, n, &o), shadowed(new, n, &o));
+                let (e, e2) = steady.steadied(
+                    std::array::from_fn(|ch| e[ch].max(floor[ch])),
+                    std::array::from_fn(|ch| e2[ch].max(floor[ch])),
+                );
                 for ch in 0..3 {
-                    let v = e2[ch].max(floor[ch]) / e[ch].max(floor[ch]);
-                    r[ch] = v.min(opts.max_ratio);
+                    r[ch] = (e2[ch] / e[ch]).min(opts.max_ratio);
                 }
             }
         });
@@ -73,7 +77,6 @@ pub fn shadow_ratio(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::Ratio;
 
     fn sh(l1x: f32) -> ShRgb {
         let mut s = ShRgb::ZERO;

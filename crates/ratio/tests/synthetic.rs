@@ -266,3 +266,72 @@ fn bad_inputs_are_errors_and_change_nothing() {
     assert_eq!(img, vec![[0.5f32; 3]; 100]);
     assert!(ratio_image((4, 5), &n, &a, &b, &o).is_err());
 }
+
+/// A map lit from above: `a + b·y` per channel, white in front; below, where it is weak, its
+/// green falls by `green_dip` relative to red and blue (`green_dip` = 0: a grey light).
+fn lit_from_above(green_dip: f32) -> ShRgb {
+    let mut s = ShRgb::ZERO;
+    // E(n) = C00·c00 + C1·c(1,−1)·y: 0.55 in front, 0.075 at y = −0.95.
+    for ch in 0..3 {
+        s.0[0][ch] = 0.55 / relight_sh::basis::C00;
+        s.0[1][ch] = 0.5 / relight_sh::basis::C1;
+    }
+    // Green gets more of its light from above: relative to red and blue it is lower below.
+    s.0[1][1] += green_dip / relight_sh::basis::C1;
+    s
+}
+
+/// `relight_ratio::RatioOptions::steady_colour`: where the photo's light is weak and its green
+/// out of line with red and blue (the per-channel fit's noise), the ratio's colour follows the
+/// maps' colours; the same lighting still gives exactly 1; a grey light or the option off is
+/// eq. 13 as is.
+#[test]
+fn steady_colour_keeps_a_weak_light_s_odd_green_out_of_the_ratio() {
+    let below = [0.0, -0.95, (1.0f32 - 0.95 * 0.95).sqrt()]; // weak: about 0.11 of the front
+    let front = [0.0, 0.0, 1.0];
+    let odd = lit_from_above(0.04);
+    let mut target = ShRgb::ZERO;
+    target.0[0] = [1.0 / relight_sh::basis::C00; 3]; // a grey, even light
+    let on = Ratio::new(&odd, &target, &RatioOptions::default()).unwrap();
+    let off = Ratio::new(
+        &odd,
+        &target,
+        &RatioOptions {
+            steady_colour: false,
+            ..RatioOptions::default()
+        },
+    )
+    .unwrap();
+    let (r_on, r_off) = (on.at(below), off.at(below));
+    let spread = |r: [f32; 3]| {
+        r.iter().cloned().fold(0.0, f32::max) / r.iter().cloned().fold(f32::INFINITY, f32::min)
+    };
+    eprintln!(
+        "below: ratio {r_off:?} as is, {r_on:?} steadied; in front {:?} / {:?}",
+        off.at(front),
+        on.at(front)
+    );
+    // As is, green's ratio stands out (its E is the lowest there); steadied, the three agree.
+    assert!(spread(r_off) > 1.3, "{r_off:?}");
+    assert!(spread(r_on) < 1.05, "{r_on:?}");
+    // In front, where the light is strong, nothing changes.
+    assert_eq!(on.at(front), off.at(front));
+    // The same lighting gives exactly 1, steadied or not.
+    let same = Ratio::new(&odd, &odd, &RatioOptions::default()).unwrap();
+    assert_eq!(same.at(below), [1.0; 3]);
+    // A grey light has no odd green: the option changes nothing.
+    let grey = lit_from_above(0.0);
+    let (g_on, g_off) = (
+        Ratio::new(&grey, &target, &RatioOptions::default()).unwrap(),
+        Ratio::new(
+            &grey,
+            &target,
+            &RatioOptions {
+                steady_colour: false,
+                ..RatioOptions::default()
+            },
+        )
+        .unwrap(),
+    );
+    assert_eq!(g_on.at(below), g_off.at(below));
+}

@@ -156,3 +156,101 @@ fn the_lips_line_does_not_glow_under_a_low_light() {
         "the lips' line glows: gain {l99:.2} against {s50:.2} on the skin around"
     );
 }
+
+/// How many pixels of the face (mesh mask ≥ ½, no channel darker than 0.01 in the photo) take a
+/// colour of their own relit: the chroma of the pixel's relit-to-photo ratio (its log, less the
+/// mean over the channels) departs in some channel by more than a factor `FACTOR` from its mean
+/// over the face's pixels within `REACH` pixels. A light's colour changes smoothly over a face;
+/// a coloured outline along a feature is thin.
+fn own_colour_pixels(
+    photo: &relight::LinearImage,
+    relit: &relight::LinearImage,
+    maps: &relight::FaceMaps,
+) -> usize {
+    const FACTOR: f32 = 1.3;
+    const REACH: usize = 5;
+    let w = maps.window;
+    let (ww, wh) = (w.width as usize, w.height as usize);
+    let mut chroma = vec![[0.0f64; 3]; ww * wh];
+    let mut valid = vec![false; ww * wh];
+    for i in 0..ww * wh {
+        let (x, y) = (w.x0 + (i % ww) as u32, w.y0 + (i / ww) as u32);
+        let (p, r) = (photo.get(x, y), relit.get(x, y));
+        if maps.mask[i] < 0.5 || p.iter().any(|&v| v < 0.01) {
+            continue;
+        }
+        let l: [f64; 3] = std::array::from_fn(|c| f64::from((r[c] / p[c]).max(1e-4)).ln());
+        let m = (l[0] + l[1] + l[2]) / 3.0;
+        chroma[i] = l.map(|v| v - m);
+        valid[i] = true;
+    }
+    // Integral images of the valid pixels' chroma and of their count.
+    let mut sum = vec![[0.0f64; 4]; (ww + 1) * (wh + 1)];
+    for y in 0..wh {
+        for x in 0..ww {
+            let i = y * ww + x;
+            let v = if valid[i] {
+                [chroma[i][0], chroma[i][1], chroma[i][2], 1.0]
+            } else {
+                [0.0; 4]
+            };
+            let (a, b, c) = (
+                sum[y * (ww + 1) + x + 1],
+                sum[(y + 1) * (ww + 1) + x],
+                sum[y * (ww + 1) + x],
+            );
+            sum[(y + 1) * (ww + 1) + x + 1] = std::array::from_fn(|k| v[k] + a[k] + b[k] - c[k]);
+        }
+    }
+    let limit = f64::from(FACTOR).ln();
+    let mut count = 0;
+    for y in 0..wh {
+        for x in 0..ww {
+            let i = y * ww + x;
+            if !valid[i] {
+                continue;
+            }
+            let (x0, y0) = (x.saturating_sub(REACH), y.saturating_sub(REACH));
+            let (x1, y1) = ((x + REACH + 1).min(ww), (y + REACH + 1).min(wh));
+            let at = |x: usize, y: usize| sum[y * (ww + 1) + x];
+            let (a, b, c, d) = (at(x1, y1), at(x0, y1), at(x1, y0), at(x0, y0));
+            let s: [f64; 4] = std::array::from_fn(|k| a[k] - b[k] - c[k] + d[k]);
+            let off = (0..3)
+                .map(|k| (chroma[i][k] - s[k] / s[3]).abs())
+                .fold(0.0, f64::max);
+            count += usize::from(off > limit);
+        }
+    }
+    count
+}
+
+/// Coloured outlines under a coloured light (issue 13, item 5): biden.jpg under the sunset drew
+/// yellow-green lines along the nose's underside and the lips' line. Where the photo's light is
+/// weak, its map's green (fitted apart from red and blue, eq. 16 per channel) fell below both, and
+/// `E′/E` per channel turned that noise into a tint; now both maps' colours are steadied there
+/// (`relight_ratio::RatioOptions::steady_colour`, measured here off and on). obama2.jpg had no
+/// such line: its count is a guard.
+#[test]
+fn no_pixel_of_the_face_takes_a_colour_of_its_own_under_a_coloured_light() {
+    for (name, most) in [("biden.jpg", 40), ("obama2.jpg", 40)] {
+        let Some((photo, face, relit)) = under_sunset(name) else {
+            return;
+        };
+        let on = own_colour_pixels(&photo.linear, &relit, &face.maps);
+        let hdr = relight_testdata::shared("data/hdr/pmndrs/sunset.exr").expect("sunset.exr");
+        let light = relight::lighting::load_lighting(&hdr).expect("sunset.exr");
+        let jobs = [RelightJob {
+            analysis: &face,
+            target: target::applied(&face, &light, Intensity::Auto),
+        }];
+        let mut opts = RelightOptions::default();
+        opts.ratio.steady_colour = false;
+        let off = relight_faces(&photo, &jobs, &opts).expect("relight").image;
+        let off = own_colour_pixels(&photo.linear, &off, &face.maps);
+        eprintln!(
+            "{name} ← sunset: face pixels with a colour of their own (chroma > 1.3× off its mean \
+             within 5 px): {on} (steady colour off: {off})"
+        );
+        assert!(on <= most, "{name}: {on} pixels with a colour of their own");
+    }
+}
