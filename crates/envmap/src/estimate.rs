@@ -624,10 +624,14 @@ pub fn estimate(
                 hi,
             })
         })
-        .reduce(
-            || (NormalEq::zero(), 0),
-            |(a, ca), (b, cb)| (a.add(&b), ca + cb),
-        );
+        // Summed in the input's order, not rayon's: a reduction follows the work's split,
+        // which follows the threads' timing, and float sums in another order differ in their
+        // last bits — enough for a photo's relight to change from run to run.
+        .collect::<Vec<_>>()
+        .into_iter()
+        .fold((NormalEq::zero(), 0), |(a, ca), (b, cb)| {
+            (a.add(&b), ca + cb)
+        });
     if usable_count < required {
         return Err(EstimateError::TooFewPixels {
             usable: usable_count,

@@ -457,3 +457,28 @@ fn light_back_continues_a_side_light_with_ambient_behind_the_face() {
         "light {light}, dark {dark}, symmetric {symmetric}"
     );
 }
+
+/// The estimate does not depend on how many threads run it: the final pass's sums are taken in
+/// the input's order, not in the order of rayon's reduction, which follows the work's split and so
+/// the threads' timing. (A guard of that property: on this input the reduction gave the same bits
+/// too, its f64 sums rounded to f32 coefficients; docs/notes/head.md, session 18, for the
+/// run-to-run change of `relight bench head` that prompted it.)
+#[test]
+fn the_estimate_is_the_same_to_the_bit_on_any_number_of_threads() {
+    let face = face(640, 0.25);
+    let img = render_sh(&face, &key_light());
+    let run = |threads: usize| {
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .expect("thread pool")
+            .install(|| estimate(&img, &face.normals, &skin(&face), &opts(BackMode::Dark)))
+            .expect("estimate")
+    };
+    let one = run(1);
+    for threads in [2, 3, 5, 8] {
+        let other = run(threads);
+        assert_eq!(other.sh, one.sh, "{threads} threads");
+        assert_eq!(other.weights, one.weights, "{threads} threads");
+    }
+}

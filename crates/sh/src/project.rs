@@ -136,17 +136,18 @@ pub fn project_latlong(
             }
             acc
         })
-        .reduce(
-            || [[0.0f64; 3]; SH_COUNT],
-            |mut a, b| {
-                for (x, y) in a.iter_mut().zip(b.iter()) {
-                    for ch in 0..3 {
-                        x[ch] += y[ch];
-                    }
+        // Summed in row order, not rayon's (whose split follows the threads' timing): the same
+        // map gives the same coefficients to the last bit on every run.
+        .collect::<Vec<_>>()
+        .into_iter()
+        .fold([[0.0f64; 3]; SH_COUNT], |mut a, b| {
+            for (x, y) in a.iter_mut().zip(b.iter()) {
+                for ch in 0..3 {
+                    x[ch] += y[ch];
                 }
-                a
-            },
-        );
+            }
+            a
+        });
     let mut l = ShRgb::ZERO;
     for (o, s) in l.0.iter_mut().zip(sums.iter()) {
         *o = [s[0] as f32, s[1] as f32, s[2] as f32];
