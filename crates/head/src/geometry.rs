@@ -34,6 +34,7 @@ use crate::matte::composite::Mixing;
 use rayon::prelude::*;
 use relight_face::{Face, FaceMaps, Window};
 use relight_sh::grid::{blur3, taps as lerp_index};
+use relight_sh::simd::smoothstep;
 use solve::{solve, Grid};
 
 /// Which pixels a head's maps weigh.
@@ -347,11 +348,6 @@ fn nearest(frames: &[Option<Frame>], x: f32, y: f32) -> usize {
         }
     }
     best.0
-}
-
-fn smoothstep(e0: f32, e1: f32, x: f32) -> f32 {
-    let t = ((x - e0) / (e1 - e0)).clamp(0.0, 1.0);
-    t * t * (3.0 - 2.0 * t)
 }
 
 /// The head's weight below the chin: 1 above `neck`, 0 below `neck + fade` (face heights).

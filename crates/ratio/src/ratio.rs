@@ -8,7 +8,7 @@
 
 use rayon::prelude::*;
 use relight_sh::basis::{C00, C1, C2, C20, C22};
-use relight_sh::simd::madd;
+use relight_sh::simd::{madd, smoothstep};
 use relight_sh::{ShRgb, SH_COUNT};
 use thiserror::Error;
 
@@ -172,14 +172,21 @@ impl Colour {
     }
 }
 
-/// `1 − smoothstep(e[0], e[1], v)` as straight-line arithmetic with selects (the kernel's loop
-/// over lanes vectorizes).
+/// `1 − smoothstep(e[0], e[1], v)`.
 #[inline(always)]
 fn below(e: [f32; 2], v: f32) -> f32 {
-    let u = (v - e[0]) * (1.0 / (e[1] - e[0]));
-    let u = if u > 0.0 { u } else { 0.0 };
-    let u = if u < 1.0 { u } else { 1.0 };
-    1.0 - u * u * (3.0 - 2.0 * u)
+    1.0 - smoothstep(e[0], e[1], v)
+}
+
+/// One over the sum of a map's front means (the brightness its light is measured against), 0
+/// when it has no light in front.
+fn inv_front_level(sh: &ShRgb) -> f32 {
+    let f: f32 = front_mean(sh).iter().map(|v| v.max(0.0)).sum();
+    if f > 1e-6 {
+        1.0 / f
+    } else {
+        0.0
+    }
 }
 
 /// What [`RatioOptions::steady_colour`] needs of the two maps.
@@ -197,20 +204,12 @@ struct Steady {
 impl Steady {
     /// `None` when the old map has no light in front.
     fn new(old: &ShRgb, new: &ShRgb) -> Option<Steady> {
-        let front: f32 = front_mean(old).iter().map(|v| v.max(0.0)).sum();
-        (front > 1e-6).then_some(())?;
-        Some(Steady {
-            old_level: 1.0 / front,
+        let old_level = inv_front_level(old);
+        (old_level > 0.0).then_some(Steady {
+            old_level,
             old: Colour::new(old)?,
             new: Colour::new(new),
-            new_level: {
-                let f: f32 = front_mean(new).iter().map(|v| v.max(0.0)).sum();
-                if f > 1e-6 {
-                    1.0 / f
-                } else {
-                    0.0
-                }
-            },
+            new_level: inv_front_level(new),
         })
     }
 
@@ -297,6 +296,11 @@ impl Ratio {
             Some(st) => st.apply(e, e2, &self.floor),
             None => (e, e2),
         }
+    }
+
+    /// The guard's floor per channel ([`guard_floor`]).
+    pub(crate) fn floor(&self) -> [f32; 3] {
+        self.floor
     }
 
     /// The ratio at one unit normal; 1 for a non-finite normal.

@@ -8,7 +8,7 @@
 use rayon::prelude::*;
 use relight_sh::{basis, ShRgb, SH_COUNT};
 
-use crate::{guard_floor, Ratio, RatioError, RatioOptions};
+use crate::{Ratio, RatioError, RatioOptions};
 
 /// `Σ_i c_i (Y_i(n) − O_i)` per channel.
 fn shadowed(sh: &ShRgb, n: [f32; 3], o: &[f32; SH_COUNT]) -> [f32; 3] {
@@ -46,8 +46,9 @@ pub fn shadow_ratio(
             });
         }
     }
-    let floor = guard_floor(old, opts.guard);
-    let steady = Ratio::new(old, new, opts)?;
+    // The kernel's guard and steady colour, on the shadowed irradiances.
+    let guarded = Ratio::new(old, new, opts)?;
+    let floor = guarded.floor();
     ratio
         .par_chunks_mut(w.max(1))
         .zip(normals.par_chunks(w.max(1)))
@@ -62,7 +63,7 @@ pub fn shadow_ratio(
                     continue;
                 }
                 let (e, e2) = (shadowed(old, n, &o), shadowed(new, n, &o));
-                let (e, e2) = steady.steadied(
+                let (e, e2) = guarded.steadied(
                     std::array::from_fn(|ch| e[ch].max(floor[ch])),
                     std::array::from_fn(|ch| e2[ch].max(floor[ch])),
                 );

@@ -62,6 +62,15 @@ fn nostril_and_ring(
 /// `relight apply PHOTO sunset.exr` through the library (back dark, the command's default): the
 /// photo, its largest face and the relit image; `None` without the reference data.
 fn under_sunset(name: &str) -> Option<(LoadedPhoto, relight::FaceAnalysis, relight::LinearImage)> {
+    let (photo, face, light) = analyzed_with_sunset(name)?;
+    let relit = sunset_relit(&photo, &face, &light, &RelightOptions::default());
+    Some((photo, face, relit))
+}
+
+/// The photo, its largest face's analysis and the sunset's lighting.
+fn analyzed_with_sunset(
+    name: &str,
+) -> Option<(LoadedPhoto, relight::FaceAnalysis, relight::ShRgb)> {
     let path = relight_testdata::shared(&format!("data/faces/{name}"))?;
     let hdr = relight_testdata::shared("data/hdr/pmndrs/sunset.exr")?;
     let photo = LoadedPhoto::load(&path, None).expect("load");
@@ -74,12 +83,21 @@ fn under_sunset(name: &str) -> Option<(LoadedPhoto, relight::FaceAnalysis, relig
         .expect("analyze")
         .remove(0);
     let light = relight::lighting::load_lighting(&hdr).expect("sunset.exr");
+    Some((photo, face, light))
+}
+
+/// The face relit by the sunset with `opts`.
+fn sunset_relit(
+    photo: &LoadedPhoto,
+    face: &relight::FaceAnalysis,
+    light: &relight::ShRgb,
+    opts: &RelightOptions,
+) -> relight::LinearImage {
     let jobs = [RelightJob {
-        analysis: &face,
-        target: target::applied(&face, &light, Intensity::Auto),
+        analysis: face,
+        target: target::applied(face, light, Intensity::Auto),
     }];
-    let relit = relight_faces(&photo, &jobs, &RelightOptions::default()).expect("relight");
-    Some((photo, face, relit.image))
+    relight_faces(photo, &jobs, opts).expect("relight").image
 }
 
 #[test]
@@ -233,19 +251,14 @@ fn own_colour_pixels(
 #[test]
 fn no_pixel_of_the_face_takes_a_colour_of_its_own_under_a_coloured_light() {
     for (name, most) in [("biden.jpg", 40), ("obama2.jpg", 40)] {
-        let Some((photo, face, relit)) = under_sunset(name) else {
+        let Some((photo, face, light)) = analyzed_with_sunset(name) else {
             return;
         };
+        let relit = sunset_relit(&photo, &face, &light, &RelightOptions::default());
         let on = own_colour_pixels(&photo.linear, &relit, &face.maps);
-        let hdr = relight_testdata::shared("data/hdr/pmndrs/sunset.exr").expect("sunset.exr");
-        let light = relight::lighting::load_lighting(&hdr).expect("sunset.exr");
-        let jobs = [RelightJob {
-            analysis: &face,
-            target: target::applied(&face, &light, Intensity::Auto),
-        }];
         let mut opts = RelightOptions::default();
         opts.ratio.steady_colour = false;
-        let off = relight_faces(&photo, &jobs, &opts).expect("relight").image;
+        let off = sunset_relit(&photo, &face, &light, &opts);
         let off = own_colour_pixels(&photo.linear, &off, &face.maps);
         eprintln!(
             "{name} ← sunset: face pixels with a colour of their own (chroma > 1.3× off its mean \

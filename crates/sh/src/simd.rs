@@ -1,4 +1,4 @@
-//! Two helpers of the runtime-dispatched SIMD kernels (`pulp::Arch::dispatch`) that evaluate
+//! Helpers of the runtime-dispatched SIMD kernels (`pulp::Arch::dispatch`) that evaluate
 //! spherical-harmonic polynomials across the workspace: the estimation's normal equations
 //! (eq. 16) and the ratio image (eq. 8, 13). No equation of the paper of their own.
 
@@ -13,6 +13,14 @@ pub fn madd<const FMA: bool>(a: f32, b: f32, c: f32) -> f32 {
     } else {
         a * b + c
     }
+}
+
+/// The smooth step from 0 at `e0` to 1 at `e1` (`3t² − 2t³` of the clamped `t`), without a
+/// branch: the ratio kernel's lanes vectorize through it; the head's geometry uses it per pixel.
+#[inline(always)]
+pub fn smoothstep(e0: f32, e1: f32, x: f32) -> f32 {
+    let t = ((x - e0) / (e1 - e0)).clamp(0.0, 1.0);
+    t * t * (3.0 - 2.0 * t)
 }
 
 /// Whether kernels running under the SIMD level `S` of `pulp::Arch::dispatch` use fused
