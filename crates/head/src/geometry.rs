@@ -827,9 +827,35 @@ impl Ctx<'_> {
             }
         }
         let far = 2.0 * deepest.min(-((cs * cs) as f32));
+        // Beyond that ring g goes on harmonically (Δg = 0) down to `far` on the window's border:
+        // smooth and sloped everywhere, so the edge-on normals of the matte's unsure pixels past
+        // the silhouette (a curtain the model half takes for the person) turn smoothly. A plateau
+        // at `far` had no slope there, and its pixels took the radial fallback of `surface` beside
+        // cells that had one: square blocks of another light in the relit photo.
+        let mut outer = vec![false; nc];
         for c in 0..nc {
             if !active[c] && next[c] == 0 {
                 g[c] = far;
+                let (x, y) = (c % gw, c / gw);
+                outer[c] = x > 0 && y > 0 && x + 1 < gw && y + 1 < gh;
+            }
+        }
+        if outer.iter().any(|&o| o) {
+            let keep: Vec<bool> = outer.iter().map(|o| !o).collect();
+            let mut gu: Vec<[f32; 1]> = g.iter().map(|&v| [v]).collect();
+            solve(
+                &Grid {
+                    w: gw,
+                    h: gh,
+                    fixed: &keep,
+                    theta: None,
+                },
+                &mut gu,
+                0.0,
+                opts.sweeps,
+            );
+            for (v, u) in g.iter_mut().zip(&gu) {
+                *v = u[0];
             }
         }
 
@@ -913,6 +939,9 @@ impl Ctx<'_> {
         let mut weight = vec![0.0f32; n];
         let mut depth = vec![0.0f32; n];
         let (ccx, ccy) = (self.fr.centre[0], self.fr.centre[1]);
+        // Past the silhouette the normals turn from its outward normal to the radial direction
+        // over two cells (`surface`).
+        let reach = 2.0 * cs as f32;
         let xw: Vec<(usize, usize, f32)> = (0..ww).map(|x| lerp_index(x, cs, gw)).collect();
         // The person's share of a mixed pixel, from the certain pixels within 1/64 of the window.
         let start = oy * self.w + ox;
@@ -968,7 +997,13 @@ impl Ctx<'_> {
                             _ => {
                                 let (x0, x1, fx) = xw[x];
                                 let q = lerp(&row[x0], &row[x1], fx);
-                                surface(&q, l, s, [px as f32 + 0.5 - ccx, py as f32 + 0.5 - ccy])
+                                surface(
+                                    &q,
+                                    l,
+                                    s,
+                                    [px as f32 + 0.5 - ccx, py as f32 + 0.5 - ccy],
+                                    reach,
+                                )
                             }
                         };
                         let (mut nv, mut dv) = (nv, dv);
@@ -1120,21 +1155,47 @@ fn fit(mesh: &[bool], mdepth: &[f32], g: &[f32]) -> (f32, f32) {
 }
 
 /// The inflated surface's unit normal and depth from the interpolated fields `q` (h = l + s√g
-/// plus the extended residuals); `off` is the pixel's offset from the head's centre, for the
-/// normal far outside (in the image plane, away from the centre).
+/// plus the extended residuals); `off` is the pixel's offset from the head's centre.
+///
+/// Past the silhouette (g ≤ 0) the normal lies in the image plane. Its direction there goes from
+/// the silhouette's outward normal (−∇g) at the silhouette to the direction away from the head's
+/// centre at `reach` pixels past it (the distance estimated as −g / |∇g|), so that it turns
+/// smoothly however the slope of g turns (around a saddle of g between the head and a shoulder
+/// it turns all the way round within a few pixels: a pinwheel of light in the relit photo).
 #[inline]
-fn surface(q: &Node, l: f32, s: f32, off: [f32; 2]) -> ([f32; 3], f32) {
+fn surface(q: &Node, l: f32, s: f32, off: [f32; 2], reach: f32) -> ([f32; 3], f32) {
     let r = q.g.max(0.0).sqrt();
     let t = 2.0 * r;
     let mut nv = [-(t * q.ax + s * q.gx), t * q.ay + s * q.gy, t];
+    let radial = || {
+        let (dx, dy) = (off[0], -off[1]);
+        let d = (dx * dx + dy * dy).sqrt().max(1e-6);
+        [dx / d, dy / d]
+    };
+    if q.g <= 0.0 {
+        let gl = (q.gx * q.gx + q.gy * q.gy).sqrt();
+        let past = if gl > 1e-12 { -q.g / gl } else { f32::INFINITY };
+        let w = smoothstep(0.0, reach.max(1e-3), past);
+        let rd = radial();
+        let sl = (nv[0] * nv[0] + nv[1] * nv[1]).sqrt();
+        let sd = if sl > 1e-20 {
+            [nv[0] / sl, nv[1] / sl]
+        } else {
+            rd
+        };
+        nv = [
+            (1.0 - w) * sd[0] + w * rd[0],
+            (1.0 - w) * sd[1] + w * rd[1],
+            0.0,
+        ];
+    }
     let len2 = nv[0] * nv[0] + nv[1] * nv[1] + nv[2] * nv[2];
     if len2 > 1e-20 {
         let inv = len2.sqrt().recip();
         nv = nv.map(|v| v * inv);
     } else {
-        let (dx, dy) = (off[0], -off[1]);
-        let d = (dx * dx + dy * dy).sqrt().max(1e-6);
-        nv = [dx / d, dy / d, 0.0];
+        let rd = radial();
+        nv = [rd[0], rd[1], 0.0];
     }
     (nv, -(l + s * r + q.d))
 }

@@ -465,3 +465,73 @@ fn the_edge_to_the_background_follows_the_matte_not_the_mesh() {
     );
     assert!(kept > 10_000, "{kept}");
 }
+
+#[test]
+fn past_the_silhouette_the_normals_turn_smoothly_over_an_unsure_matte() {
+    // kodim04.png: the model takes a pink curtain beside the head for a third of a person, so
+    // pixels well past the silhouette (matte < ½) have weight and are relit. Their normals lie
+    // in the image plane; they must turn smoothly from pixel to pixel (square blocks of another
+    // light were seen there under a side light: cells with a slope of g beside a plateau).
+    let e = Ell {
+        cx: 170.0,
+        cy: 200.0,
+        a: 90.0,
+        b: 120.0,
+        c: 90.0,
+    };
+    let (face, maps) = fake_face(&e, [170.0, 210.0], [60.0, 80.0]);
+    let mut matte = vec![0.0f32; W * H];
+    e.matte(&mut matte);
+    // The curtain: a third sure (never ½: no part of it is the person's own region), from the
+    // head's right to the photo's right edge, uneven so the coarse grid's cells differ.
+    for y in 120..360 {
+        for x in 200..W {
+            let i = y * W + x;
+            let wave = 0.08 * ((x as f32 * 0.21).sin() + (y as f32 * 0.17).cos());
+            matte[i] = matte[i].max(0.3 + wave);
+        }
+    }
+    let heads = head_geometry(
+        W as u32,
+        H as u32,
+        &matte,
+        &[(&face, &maps)],
+        &GeometryOptions::default(),
+    );
+    let m = &heads[0];
+    let (mut pairs, mut worst, mut jumps) = (0usize, 0.0f32, 0usize);
+    for y in 0..H - 1 {
+        for x in 0..W - 1 {
+            let Some(i) = at(m, x, y) else { continue };
+            let n = m.normals[i];
+            if m.weight[i] <= 0.0 || n[2] != 0.0 {
+                continue;
+            }
+            for (dx, dy) in [(1, 0), (0, 1)] {
+                let Some(j) = at(m, x + dx, y + dy) else {
+                    continue;
+                };
+                let nj = m.normals[j];
+                if m.weight[j] <= 0.0 || nj[2] != 0.0 {
+                    continue;
+                }
+                let d = angle(n, nj);
+                pairs += 1;
+                worst = worst.max(d);
+                jumps += usize::from(d > 10.0);
+            }
+        }
+    }
+    eprintln!(
+        "{pairs} pairs of neighbours past the silhouette: largest turn {worst:.1}°, {jumps} over 10°"
+    );
+    // Measured: before (a plateau of g past the first ring of cells, the radial fallback on it)
+    // the largest turn was 59° and 1.1 % of the pairs turned by more than 10°; now 19° and
+    // 0.07 % (right beside the silhouette, where the first ring's extended values set the slope).
+    assert!(pairs > 5_000, "too few in-plane normals to judge ({pairs})");
+    assert!(worst < 25.0, "a turn of {worst:.1}° between neighbours");
+    assert!(
+        jumps * 1000 <= 2 * pairs,
+        "{jumps} of {pairs} neighbours past the silhouette turn by more than 10°"
+    );
+}
