@@ -229,7 +229,7 @@ pub fn apply_full_spans(
     let raw = photo.as_raw();
     const K: f32 = 1.0 / 255.0;
     out.par_chunks_mut(w.max(1)).enumerate().for_each_init(
-        || vec![0.0f32; 4 * cw],
+        || [(); 4].map(|_| vec![0.0f32; cw]),
         |rows, (y, orow)| {
             let Some((sx0, sx1)) = span(y) else {
                 return;
@@ -239,26 +239,32 @@ pub fn apply_full_spans(
                 return;
             }
             let (y0, y1, wy) = ty[y];
-            // vertical interpolation of the four coefficient planes, interleaved [ar ag ab b]
+            // Vertical interpolation of the four coefficient planes (ā for R, G, B, then b̄),
+            // each into its own row, over the columns the span's taps read (taps are monotonic).
+            let (c0, c1) = (tx[sx0].0, tx[sx1 - 1].1 + 1);
             let planes = [&c.a[0], &c.a[1], &c.a[2], &c.b];
-            for (k, p) in planes.iter().enumerate() {
-                let (r0, r1) = (&p[y0 * cw..(y0 + 1) * cw], &p[y1 * cw..(y1 + 1) * cw]);
-                for (x, (&a, &b)) in r0.iter().zip(r1).enumerate() {
-                    rows[4 * x + k] = a + wy * (b - a);
+            for (row, p) in rows.iter_mut().zip(planes) {
+                let (r0, r1) = (
+                    &p[y0 * cw + c0..y0 * cw + c1],
+                    &p[y1 * cw + c0..y1 * cw + c1],
+                );
+                for ((o, &a), &b) in row[c0..c1].iter_mut().zip(r0).zip(r1) {
+                    *o = a + wy * (b - a);
                 }
             }
-            let prow = &raw[3 * y * w..3 * (y + 1) * w];
-            for x in sx0..sx1 {
-                let (x0, x1, wx) = tx[x];
-                let c0 = &rows[4 * x0..4 * x0 + 4];
-                let c1 = &rows[4 * x1..4 * x1 + 4];
-                let px = &prow[3 * x..3 * x + 3];
-                let ar = c0[0] + wx * (c1[0] - c0[0]);
-                let ag = c0[1] + wx * (c1[1] - c0[1]);
-                let ab = c0[2] + wx * (c1[2] - c0[2]);
-                let b = c0[3] + wx * (c1[3] - c0[3]);
+            let [ra, ga, ba, bb] = &*rows;
+            let prow = &raw[3 * sx0 + 3 * y * w..3 * sx1 + 3 * y * w];
+            for ((o, &(x0, x1, wx)), px) in orow[sx0..sx1]
+                .iter_mut()
+                .zip(&tx[sx0..sx1])
+                .zip(prow.chunks_exact(3))
+            {
+                let ar = ra[x0] + wx * (ra[x1] - ra[x0]);
+                let ag = ga[x0] + wx * (ga[x1] - ga[x0]);
+                let ab = ba[x0] + wx * (ba[x1] - ba[x0]);
+                let b = bb[x0] + wx * (bb[x1] - bb[x0]);
                 let q = (ar * px[0] as f32 + ag * px[1] as f32 + ab * px[2] as f32) * K + b;
-                orow[x] = q.clamp(0.0, 1.0);
+                *o = q.clamp(0.0, 1.0);
             }
         },
     );
@@ -276,33 +282,41 @@ pub fn downsample_area(photo: &RgbImage, f: usize) -> ([Vec<f32>; 3], usize, usi
         vec![0.0f32; dw * dh],
     ];
     let raw = photo.as_raw();
-    let mut acc = vec![0u32; 3 * dw];
-    for by in 0..dh {
-        acc.iter_mut().for_each(|a| *a = 0);
-        let (ys, ye) = (by * f, ((by + 1) * f).min(h));
-        for y in ys..ye {
-            let row = &raw[3 * y * w..3 * (y + 1) * w];
-            // one block of f pixels (3f bytes) at a time, no division per pixel
-            for (block, a) in row.chunks(3 * f).zip(acc.chunks_exact_mut(3)) {
-                let (mut r, mut g, mut b) = (0u32, 0u32, 0u32);
-                for px in block.chunks_exact(3) {
-                    r += px[0] as u32;
-                    g += px[1] as u32;
-                    b += px[2] as u32;
+    let [pr, pg, pb] = &mut planes;
+    // Rows of blocks in parallel (integer sums: the same values in any order).
+    pr.par_chunks_mut(dw.max(1))
+        .zip(pg.par_chunks_mut(dw.max(1)))
+        .zip(pb.par_chunks_mut(dw.max(1)))
+        .enumerate()
+        .for_each_init(
+            || vec![0u32; 3 * dw],
+            |acc, (by, ((or, og), ob))| {
+                acc.iter_mut().for_each(|a| *a = 0);
+                let (ys, ye) = (by * f, ((by + 1) * f).min(h));
+                for y in ys..ye {
+                    let row = &raw[3 * y * w..3 * (y + 1) * w];
+                    // one block of f pixels (3f bytes) at a time, no division per pixel
+                    for (block, a) in row.chunks(3 * f).zip(acc.chunks_exact_mut(3)) {
+                        let (mut r, mut g, mut b) = (0u32, 0u32, 0u32);
+                        for px in block.chunks_exact(3) {
+                            r += px[0] as u32;
+                            g += px[1] as u32;
+                            b += px[2] as u32;
+                        }
+                        a[0] += r;
+                        a[1] += g;
+                        a[2] += b;
+                    }
                 }
-                a[0] += r;
-                a[1] += g;
-                a[2] += b;
-            }
-        }
-        for bx in 0..dw {
-            let n = ((((bx + 1) * f).min(w) - bx * f) * (ye - ys)) as f32;
-            let k = 1.0 / (255.0 * n);
-            for (c, plane) in planes.iter_mut().enumerate() {
-                plane[by * dw + bx] = acc[3 * bx + c] as f32 * k;
-            }
-        }
-    }
+                for bx in 0..dw {
+                    let n = ((((bx + 1) * f).min(w) - bx * f) * (ye - ys)) as f32;
+                    let k = 1.0 / (255.0 * n);
+                    or[bx] = acc[3 * bx] as f32 * k;
+                    og[bx] = acc[3 * bx + 1] as f32 * k;
+                    ob[bx] = acc[3 * bx + 2] as f32 * k;
+                }
+            },
+        );
     (planes, dw, dh)
 }
 
@@ -327,6 +341,63 @@ mod tests {
                     }
                     assert!((fast[y * w + x] - s / n).abs() < 1e-4, "r {r} at {x},{y}");
                 }
+            }
+        }
+    }
+
+    #[test]
+    fn full_resolution_step_is_the_bilinear_coefficients_times_the_photo_bit_for_bit() {
+        // Coefficients of 9 × 7 stretched over a 40 × 31 photo, every row or only a span.
+        let mut seed = 12345u32;
+        let mut next = || {
+            seed = seed.wrapping_mul(1664525).wrapping_add(1013904223);
+            (seed >> 8) as f32 / (1 << 24) as f32
+        };
+        let (cw, ch, w, h) = (9, 7, 40, 31);
+        let mut plane = || {
+            (0..cw * ch)
+                .map(|_| next() * 2.0 - 0.5)
+                .collect::<Vec<f32>>()
+        };
+        let c = Coefficients {
+            width: cw,
+            height: ch,
+            a: [plane(), plane(), plane()],
+            b: plane(),
+        };
+        let mut photo = RgbImage::new(w as u32, h as u32);
+        for p in photo.pixels_mut() {
+            *p = image::Rgb([0, 1, 2].map(|_| (next() * 255.0) as u8));
+        }
+        let (tx, ty) = (bilinear_taps(cw, w), bilinear_taps(ch, h));
+        let at = |plane: &[f32], x: usize, y: usize| {
+            let (x0, x1, wx) = tx[x];
+            let (y0, y1, wy) = ty[y];
+            let v =
+                |xx: usize| plane[y0 * cw + xx] + wy * (plane[y1 * cw + xx] - plane[y0 * cw + xx]);
+            v(x0) + wx * (v(x1) - v(x0))
+        };
+        let span = |y: usize| match y % 3 {
+            0 => None,
+            1 => Some((3 + y % 5, 17 + y)),
+            _ => Some((0, w)),
+        };
+        let out = apply_full_spans(&c, &photo, span);
+        for y in 0..h {
+            for x in 0..w {
+                let inside = span(y).is_some_and(|(a, b)| x >= a && x < b.min(w));
+                let want = if inside {
+                    let px = photo.get_pixel(x as u32, y as u32).0;
+                    let q = (at(&c.a[0], x, y) * px[0] as f32
+                        + at(&c.a[1], x, y) * px[1] as f32
+                        + at(&c.a[2], x, y) * px[2] as f32)
+                        * (1.0 / 255.0)
+                        + at(&c.b, x, y);
+                    q.clamp(0.0, 1.0)
+                } else {
+                    0.0
+                };
+                assert_eq!(out[y * w + x].to_bits(), want.to_bits(), "({x}, {y})");
             }
         }
     }
