@@ -594,38 +594,97 @@ fn limit_to_informed(normals: &mut [[f32; 3]], weight: &[f32], old: &relight_sh:
     // The threshold as the guard's floor is taken (never below 1e-6), per channel.
     let least = relight_ratio::guard_floor(old, INFORMED);
     let poly = relight_sh::eval::Polynomial::new(old);
-    let informed = |n: [f32; 3]| {
-        let e = poly.eval(n);
-        (0..3).all(|c| e[c] >= least[c])
-    };
-    if !informed([0.0, 0.0, 1.0]) {
+    if !informed_lanes(&poly, &least, &[[0.0], [0.0], [1.0]])[0] {
         return;
     }
-    let toward = |n: [f32; 3], t: f32| {
-        let v = [(1.0 - t) * n[0], (1.0 - t) * n[1], (1.0 - t) * n[2] + t];
-        let l = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
-        v.map(|c| c / l)
-    };
+    // Lanes of normals side by side (the compiler vectorizes the straight loops over them): the
+    // same operations per normal as one at a time, so the same values.
     normals
-        .par_iter_mut()
-        .zip(weight.par_iter())
-        .filter(|(n, w)| **w > 0.0 && n.iter().all(|v| v.is_finite()))
-        .for_each(|(n, _)| {
-            if informed(*n) {
-                return;
-            }
-            // Bisection on the share of the way to +z: `hi` informed, `lo` not.
-            let (mut lo, mut hi) = (0.0f32, 1.0f32);
-            for _ in 0..12 {
-                let mid = 0.5 * (lo + hi);
-                if informed(toward(*n, mid)) {
-                    hi = mid;
-                } else {
-                    lo = mid;
+        .par_chunks_mut(4096)
+        .zip(weight.par_chunks(4096))
+        .for_each(|(normals, weight)| {
+            for (ns, ws) in normals.chunks_mut(LANES).zip(weight.chunks(LANES)) {
+                let mut v = [[0.0f32; LANES]; 3];
+                let mut todo = [false; LANES];
+                for (l, (n, &w)) in ns.iter().zip(ws).enumerate() {
+                    todo[l] = w > 0.0 && n.iter().all(|c| c.is_finite());
+                    for k in 0..3 {
+                        v[k][l] = n[k];
+                    }
+                }
+                let ok = informed_lanes(&poly, &least, &v);
+                for l in 0..LANES {
+                    todo[l] &= !ok[l];
+                }
+                if !todo.iter().any(|&t| t) {
+                    continue;
+                }
+                // Bisection on the share of the way to +z: `hi` informed, `lo` not.
+                let (mut lo, mut hi) = ([0.0f32; LANES], [1.0f32; LANES]);
+                for _ in 0..12 {
+                    let mid: [f32; LANES] = std::array::from_fn(|l| 0.5 * (lo[l] + hi[l]));
+                    let ok = informed_lanes(&poly, &least, &toward_z(&v, &mid));
+                    for l in 0..LANES {
+                        if ok[l] {
+                            hi[l] = mid[l];
+                        } else {
+                            lo[l] = mid[l];
+                        }
+                    }
+                }
+                let t = toward_z(&v, &hi);
+                for (l, n) in ns.iter_mut().enumerate() {
+                    if todo[l] {
+                        *n = [t[0][l], t[1][l], t[2][l]];
+                    }
                 }
             }
-            *n = toward(*n, hi);
         });
+}
+
+/// Normals [`limit_to_informed`] handles side by side.
+const LANES: usize = 8;
+
+/// Whether the map `poly` reaches `least` in every channel at each lane's normal `n`
+/// (structure of arrays; lanes of a short last chunk hold zeros and are ignored by the caller).
+#[inline(always)]
+fn informed_lanes<const L: usize>(
+    poly: &relight_sh::eval::Polynomial,
+    least: &[f32; 3],
+    n: &[[f32; L]; 3],
+) -> [bool; L] {
+    let mut ok = [true; L];
+    for (k, &floor) in poly.0.iter().zip(least) {
+        for l in 0..L {
+            let (x, y, z) = (n[0][l], n[1][l], n[2][l]);
+            let mono = [1.0, x, y, z, x * y, y * z, x * z, x * x, y * y, z * z];
+            // Summed in `Polynomial::eval`'s order.
+            let mut e = 0.0f32;
+            for (m, c) in mono.iter().zip(k) {
+                e += m * c;
+            }
+            ok[l] &= e >= floor;
+        }
+    }
+    ok
+}
+
+/// Each lane's normal `n` taken the share `t` of the way to +z, renormalized.
+#[inline(always)]
+fn toward_z<const L: usize>(n: &[[f32; L]; 3], t: &[f32; L]) -> [[f32; L]; 3] {
+    let mut v = [[0.0f32; L]; 3];
+    for l in 0..L {
+        let a = [
+            (1.0 - t[l]) * n[0][l],
+            (1.0 - t[l]) * n[1][l],
+            (1.0 - t[l]) * n[2][l] + t[l],
+        ];
+        let len = (a[0] * a[0] + a[1] * a[1] + a[2] * a[2]).sqrt();
+        for k in 0..3 {
+            v[k][l] = a[k] / len;
+        }
+    }
+    v
 }
 
 /// `values` over `from`'s window placed into `to`'s window (`T::default()` elsewhere): per-pixel
@@ -807,4 +866,78 @@ pub(crate) fn face_samples(
         });
     }
     (rgb, prior)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// [`limit_to_informed`] one normal at a time, as it was written first.
+    fn one_at_a_time(normals: &mut [[f32; 3]], weight: &[f32], old: &relight_sh::ShRgb) {
+        let least = relight_ratio::guard_floor(old, INFORMED);
+        let poly = relight_sh::eval::Polynomial::new(old);
+        let informed = |n: [f32; 3]| {
+            let e = poly.eval(n);
+            (0..3).all(|c| e[c] >= least[c])
+        };
+        if !informed([0.0, 0.0, 1.0]) {
+            return;
+        }
+        let toward = |n: [f32; 3], t: f32| {
+            let v = [(1.0 - t) * n[0], (1.0 - t) * n[1], (1.0 - t) * n[2] + t];
+            let l = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
+            v.map(|c| c / l)
+        };
+        for (n, &w) in normals.iter_mut().zip(weight) {
+            if w <= 0.0 || !n.iter().all(|v| v.is_finite()) || informed(*n) {
+                continue;
+            }
+            let (mut lo, mut hi) = (0.0f32, 1.0f32);
+            for _ in 0..12 {
+                let mid = 0.5 * (lo + hi);
+                if informed(toward(*n, mid)) {
+                    hi = mid;
+                } else {
+                    lo = mid;
+                }
+            }
+            *n = toward(*n, hi);
+        }
+    }
+
+    #[test]
+    fn informed_normals_side_by_side_are_the_one_at_a_time_values_bit_for_bit() {
+        // A light from above: its map is weak or below 0 for normals that point down.
+        let mut old = relight_sh::ShRgb::ZERO;
+        old.0[0] = [1.0, 0.8, 0.6];
+        old.0[1] = [0.9, 0.7, 0.5];
+        old.0[2] = [0.4, 0.3, 0.2];
+        old.0[6] = [-0.2, -0.1, -0.1];
+        let mut seed = 7u32;
+        let mut next = || {
+            seed = seed.wrapping_mul(1664525).wrapping_add(1013904223);
+            (seed >> 8) as f32 / (1 << 24) as f32 * 2.0 - 1.0
+        };
+        // 1003 normals (not a multiple of the lanes), some without weight, one not finite.
+        let mut normals: Vec<[f32; 3]> = (0..1003)
+            .map(|_| {
+                let v = [next(), next(), next().abs()];
+                let l = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt().max(1e-3);
+                v.map(|c| c / l)
+            })
+            .collect();
+        normals[17] = [f32::NAN, 0.0, 1.0];
+        let weight: Vec<f32> = (0..normals.len())
+            .map(|i| if i % 7 == 3 { 0.0 } else { 1.0 })
+            .collect();
+        let mut want = normals.clone();
+        one_at_a_time(&mut want, &weight, &old);
+        let before = normals.clone();
+        limit_to_informed(&mut normals, &weight, &old);
+        let moved = before.iter().zip(&want).filter(|(a, b)| a != b).count();
+        assert!(moved > 50, "only {moved} normals were tilted: the test sees too little");
+        for (i, (a, b)) in normals.iter().zip(&want).enumerate() {
+            assert_eq!(a.map(f32::to_bits), b.map(f32::to_bits), "normal {i}");
+        }
+    }
 }
