@@ -935,7 +935,10 @@ mod tests {
         let before = normals.clone();
         limit_to_informed(&mut normals, &weight, &old);
         let moved = before.iter().zip(&want).filter(|(a, b)| a != b).count();
-        assert!(moved > 50, "only {moved} normals were tilted: the test sees too little");
+        assert!(
+            moved > 50,
+            "only {moved} normals were tilted: the test sees too little"
+        );
         for (i, (a, b)) in normals.iter().zip(&want).enumerate() {
             assert_eq!(a.map(f32::to_bits), b.map(f32::to_bits), "normal {i}");
         }
