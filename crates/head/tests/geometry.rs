@@ -133,6 +133,13 @@ fn person() -> GeometryOptions {
     }
 }
 
+/// The head of the one face `(face, maps)` in a `W × H` photo with `matte`.
+fn one_head(matte: &[f32], face: &Face, maps: &FaceMaps, opts: &GeometryOptions) -> HeadMaps {
+    let mut heads = head_geometry(W as u32, H as u32, matte, &[(face, maps)], opts);
+    assert_eq!(heads.len(), 1);
+    heads.remove(0)
+}
+
 struct Errors {
     median: f32,
     p90: f32,
@@ -147,9 +154,7 @@ fn run(e: Ell, pc: [f32; 2], pr: [f32; 2]) -> Errors {
     let mut matte = vec![0.0f32; W * H];
     e.matte(&mut matte);
     let (face, maps) = fake_face(&e, pc, pr);
-    let heads = head_geometry(W as u32, H as u32, &matte, &[(&face, &maps)], &person());
-    assert_eq!(heads.len(), 1);
-    let m = &heads[0];
+    let m = &one_head(&matte, &face, &maps, &person());
     let mut errs = Vec::new();
     let mut sil = Vec::new();
     for y in 0..H {
@@ -273,14 +278,7 @@ fn empty_matte_gives_the_face_mask() {
     };
     let (face, maps) = fake_face(&e, [200.0, 200.0], [75.0, 90.0]);
     for matte in [vec![0.0f32; W * H], Vec::new(), vec![0.5; 7]] {
-        let heads = head_geometry(
-            W as u32,
-            H as u32,
-            &matte,
-            &[(&face, &maps)],
-            &GeometryOptions::default(),
-        );
-        let m = &heads[0];
+        let m = &one_head(&matte, &face, &maps, &GeometryOptions::default());
         assert_eq!(m.window, maps.window, "the head is the face's window");
         for (i, (&n, &w)) in m.normals.iter().zip(&m.weight).enumerate() {
             let l = (n[0] * n[0] + n[1] * n[1] + n[2] * n[2]).sqrt();
@@ -382,14 +380,8 @@ fn head_extent_stops_below_the_chin() {
     let (face, maps) = fake_face(&e, [200.0, 160.0], [55.0, 70.0]);
     let chin = 230.0;
     let len = 140.0;
-    let head = &head_geometry(
-        W as u32,
-        H as u32,
-        &matte,
-        &[(&face, &maps)],
-        &GeometryOptions::default(),
-    )[0];
-    let person = &head_geometry(W as u32, H as u32, &matte, &[(&face, &maps)], &person())[0];
+    let head = &one_head(&matte, &face, &maps, &GeometryOptions::default());
+    let person = &one_head(&matte, &face, &maps, &person());
     let bottom = head.window.y0 + head.window.height;
     assert!(
         (bottom as f32) < chin + 0.5 * len,
@@ -421,14 +413,7 @@ fn the_edge_to_the_background_follows_the_matte_not_the_mesh() {
     let (face, maps) = fake_face(&e, [200.0, 200.0], [75.0, 90.0]);
     let mut matte = vec![0.0f32; W * H];
     outline.matte(&mut matte);
-    let heads = head_geometry(
-        W as u32,
-        H as u32,
-        &matte,
-        &[(&face, &maps)],
-        &GeometryOptions::default(),
-    );
-    let m = &heads[0];
+    let m = &one_head(&matte, &face, &maps, &GeometryOptions::default());
     let (mut beyond, mut kept) = (0, 0);
     for y in 0..H {
         for x in 0..W {
@@ -491,14 +476,7 @@ fn past_the_silhouette_the_normals_turn_smoothly_over_an_unsure_matte() {
             matte[i] = matte[i].max(0.3 + wave);
         }
     }
-    let heads = head_geometry(
-        W as u32,
-        H as u32,
-        &matte,
-        &[(&face, &maps)],
-        &GeometryOptions::default(),
-    );
-    let m = &heads[0];
+    let m = &one_head(&matte, &face, &maps, &GeometryOptions::default());
     let (mut pairs, mut worst, mut jumps) = (0usize, 0.0f32, 0usize);
     for y in 0..H - 1 {
         for x in 0..W - 1 {
