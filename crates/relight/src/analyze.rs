@@ -653,20 +653,8 @@ fn informed_lanes<const L: usize>(
     least: &[f32; 3],
     n: &[[f32; L]; 3],
 ) -> [bool; L] {
-    let mut ok = [true; L];
-    for (k, &floor) in poly.0.iter().zip(least) {
-        for l in 0..L {
-            let (x, y, z) = (n[0][l], n[1][l], n[2][l]);
-            let mono = [1.0, x, y, z, x * y, y * z, x * z, x * x, y * y, z * z];
-            // Summed in `Polynomial::eval`'s order.
-            let mut e = 0.0f32;
-            for (m, c) in mono.iter().zip(k) {
-                e += m * c;
-            }
-            ok[l] &= e >= floor;
-        }
-    }
-    ok
+    let e = poly.eval_lanes(n);
+    std::array::from_fn(|l| (e[0][l] >= least[0]) & (e[1][l] >= least[1]) & (e[2][l] >= least[2]))
 }
 
 /// Each lane's normal `n` taken the share `t` of the way to +z, renormalized.

@@ -55,6 +55,18 @@ impl Polynomial {
         }
         out
     }
+
+    /// The polynomial at `L` normals side by side, as structure of arrays (`n[0]` the x of every
+    /// lane, ...): `out[ch][l]`, the same values as [`Polynomial::eval`] lane by lane, in straight
+    /// loops the compiler vectorizes (for callers that work on a few normals at a time).
+    #[inline(always)]
+    pub fn eval_lanes<const L: usize>(&self, n: &[[f32; L]; 3]) -> [[f32; L]; 3] {
+        let mut out = [[0.0f32; L]; 3];
+        for (k, o) in self.0.iter().zip(out.iter_mut()) {
+            poly_lanes(k, &n[0], &n[1], &n[2], o);
+        }
+        out
+    }
 }
 
 /// Evaluates `sh` at every normal: `out[i] = sh.eval(normals[i])`, in parallel.
@@ -159,7 +171,7 @@ fn eval_serial_inline(p: &Polynomial, normals: &[[f32; 3]], out: &mut [[f32; 3]]
             z[i] = nb[3 * i + 2];
         }
         for (k, dst) in p.0.iter().zip(rgb.iter_mut()) {
-            poly_block(k, &x, &y, &z, dst);
+            poly_lanes(k, &x, &y, &z, dst);
         }
         for i in 0..BLOCK {
             ob[3 * i] = rgb[0][i];
@@ -208,16 +220,17 @@ pub fn eval_batch_soa(sh: &ShRgb, normals: [&[f32]; 3], out: [&mut [f32]; 3]) {
         });
 }
 
+/// One channel's polynomial `k` at `L` normals side by side (fixed trip count and no bounds
+/// checks in the body: the loop becomes packed SIMD).
 #[inline(always)]
-fn poly_block(
+fn poly_lanes<const L: usize>(
     k: &[f32; 10],
-    x: &[f32; BLOCK],
-    y: &[f32; BLOCK],
-    z: &[f32; BLOCK],
-    out: &mut [f32; BLOCK],
+    x: &[f32; L],
+    y: &[f32; L],
+    z: &[f32; L],
+    out: &mut [f32; L],
 ) {
-    // Fixed trip count and no bounds checks in the body: this loop becomes packed SIMD.
-    for i in 0..BLOCK {
+    for i in 0..L {
         let (x, y, z) = (x[i], y[i], z[i]);
         out[i] = k[0]
             + k[1] * x
@@ -274,6 +287,21 @@ mod tests {
                 [r * t.cos(), r * t.sin(), z]
             })
             .collect()
+    }
+
+    #[test]
+    fn lanes_are_the_one_at_a_time_values() {
+        let p = Polynomial::new(&sample_sh());
+        for chunk in normals(803).chunks_exact(8) {
+            let n: [[f32; 8]; 3] = std::array::from_fn(|k| std::array::from_fn(|l| chunk[l][k]));
+            let lanes = p.eval_lanes(&n);
+            for (l, nl) in chunk.iter().enumerate() {
+                let one = p.eval(*nl);
+                for ch in 0..3 {
+                    assert_eq!(lanes[ch][l], one[ch], "lane {l}, channel {ch}");
+                }
+            }
+        }
     }
 
     #[test]
