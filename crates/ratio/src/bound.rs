@@ -16,16 +16,20 @@
 //! `r ← min(r, max(1, ρ_max E′(n) / Ī))`,
 //!
 //! per channel, where `ρ_max` is a high quantile of `ρ̂` over the skin the estimation trusted
-//! ([`max_albedo`]; one number for the three channels) and `Ī` what the pixel is judged by: the
-//! brighter of the pixel itself and the mean of the bounded pixels of its kind around it
-//! ([`LocalMean`], a few pixels across; [`bound_ratio_local`]). A bounded pixel darker than the skin around
-//! it (a pore, a freckle, a crease) then keeps its texture `I / Ī`; one brighter is capped at
-//! `ρ_max E′(n)`. A first version judged each pixel by itself (`Ī = I`): every pixel of a bounded
-//! region then took the same value `ρ_max E′(n)`, dark texture lifted to it, flat patches where
-//! the texture was (obama2.jpg's ear and cheek at yaw +55, biden.jpg's eyelids under kodim04's
-//! light). Judging by the local mean alone kept the bright texture too (an ear's highlight) but
-//! let the bright pixels of a wrong-normal region past the plausible: on the rendered head scan
-//! (`relight bench head`) transfer of the whole head fell 26.37 → 25.86 dB. The caller says which pixels are bounded:
+//! ([`max_albedo`]; one number for the three channels) and `Ī` what the pixel is judged by,
+//! from the mean `M` of the bounded pixels of its kind around it ([`LocalMean`], a few pixels
+//! across; [`bound_ratio_local`]): `Ī = M` for a pixel darker than `M` (a pore, a freckle, a
+//! crease), which then keeps its texture `I / M`; `Ī = √(I M)` for one brighter (the skin's
+//! sheen, an ear's highlight), which keeps `√(I / M)`: its texture at half its contrast in log.
+//! A first version judged each pixel by itself (`Ī = I`): every pixel of a bounded region then
+//! took the same value `ρ_max E′(n)`, dark texture lifted to it, flat patches where the texture
+//! was (obama2.jpg's ear and cheek at yaw +55, biden.jpg's eyelids under kodim04's light). The
+//! next, `Ī = max(I, M)`, kept the dark texture but still capped every brighter pixel at
+//! `ρ_max E′(n)`: a brightened ear a flat orange plateau with darker blotches. Judging by the
+//! local mean alone (`Ī = M`) kept all the bright texture but let the bright pixels of a
+//! wrong-normal region past the plausible: on the rendered head scan (`relight bench head`)
+//! transfer of the whole head fell 26.37 → 25.86 dB (the geometric mean: 26.30 → 26.14). The
+//! caller says which pixels are bounded:
 //! those whose albedo is never above the skin's (the library bounds skin, the nostrils and the
 //! brows). The map folds in the skin's albedo, so for teeth and the whites of the eyes a large
 //! `ρ̂` is their own albedo, not a wrong normal (bounded, the teeth on the lit side of a rotated
@@ -203,6 +207,19 @@ fn bound_run(
     }
 }
 
+/// `Ī` of a pixel `i` whose class's mean around it is `mean`: the mean for a pixel darker than
+/// it (which keeps its texture `i / mean` under the cap), the geometric mean `√(i · mean)` for
+/// one brighter (which, capped, keeps `√(i / mean)` of its texture: bright texture at half its
+/// contrast in log), the pixel itself where the mean is no light.
+#[inline(always)]
+fn judged_by(i: f32, mean: f32) -> f32 {
+    if mean > 0.0 && i > mean {
+        (i * mean).sqrt()
+    } else {
+        i.max(mean)
+    }
+}
+
 /// Share of a pixel's neighbourhood that must be of its class for [`LocalMean`] to be their mean
 /// there (less, and it fades toward the pixel itself).
 const LOCAL_SHARE: f32 = 0.25;
@@ -308,9 +325,10 @@ impl LocalMean {
         self.cells.len() * self.gw
     }
 
-    /// `Ī` of the bound (module doc) over row `y` into `out`: for a pixel of class > 0 the
-    /// brighter, per channel, of the pixel and its class's mean around it (the pixel itself
-    /// where too few of its class are near); the pixel itself for class 0.
+    /// `Ī` of the bound (module doc) over row `y` into `out`: for a pixel of class > 0, per
+    /// channel, its class's mean `M` around it where the pixel is darker, `√(I M)` where it is
+    /// brighter (`M` fades to the pixel itself where too few of its class are near); the pixel
+    /// itself for class 0.
     fn reference_row(
         &self,
         y: usize,
@@ -344,15 +362,16 @@ impl LocalMean {
                 let inv = t / q[3];
                 for ch in 0..3 {
                     let mean = q[ch] * inv + (1.0 - t) * o[ch];
-                    o[ch] = o[ch].max(mean);
+                    o[ch] = judged_by(o[ch], mean);
                 }
             }
         }
     }
 
-    /// `Ī` of the bound (module doc) at every pixel, row-major: for a pixel of class > 0 the
-    /// brighter, per channel, of the pixel and its class's mean around it (the pixel itself
-    /// where too few of its class are near), the pixel itself for class 0. What
+    /// `Ī` of the bound (module doc) at every pixel, row-major: for a pixel of class > 0, per
+    /// channel, its class's mean `M` around it where the pixel is darker, `√(I M)` where it is
+    /// brighter (`M` fades to the pixel itself where too few of its class are near), the pixel
+    /// itself for class 0. What
     /// [`bound_ratio_local`] bounds by, for a caller that bounds per pixel elsewhere (the
     /// studio's shader).
     ///
@@ -441,8 +460,10 @@ mod tests {
         let reference = local.reference(&pixels, &class);
         bound_ratio(&mut r2, &reference, &n, &skin, &new, 1.5).unwrap();
         assert_eq!(r, r2);
-        // Mean 0.775: the skin is judged by itself (0.8, brighter), capped at ρ_max E′ = 3;
-        // a pore by the mean: r = 3 / 0.775, 1.55 against the skin's 3 (the photo's 0.5).
+        // Mean 0.775: the skin (0.8, brighter) is judged by √(0.8 · 0.775), capped at
+        // ρ_max E′ √(0.8 / 0.775) = 3.05; a pore by the mean: r = 3 / 0.775, 1.55 against the
+        // skin's 3.05 (the photo's 0.5).
+        let skin_lit = 3.0 * (0.8f32 / 0.775).sqrt();
         for y in 8..32 {
             for x in 8..32 {
                 let i = y * w + x;
@@ -453,7 +474,10 @@ mod tests {
                         "pore {lit} at ({x}, {y})"
                     );
                 } else {
-                    assert!((lit - 3.0).abs() < 1e-4, "skin {lit} at ({x}, {y})");
+                    assert!(
+                        (lit / skin_lit - 1.0).abs() < 2e-3,
+                        "skin {lit} at ({x}, {y})"
+                    );
                 }
             }
         }
@@ -463,6 +487,46 @@ mod tests {
         for (p, r) in pixels.iter().zip(&flat) {
             assert!((p[0] * r[0] - 3.0).abs() < 1e-4);
         }
+    }
+
+    #[test]
+    fn a_bounded_region_keeps_its_bright_texture_at_half_its_contrast() {
+        // As above, but the texture is bright: skin 0.8 with a sheen of 1.6 every fourth pixel
+        // each way (mean 0.85), all of it past ρ_max. Capped by itself, every sheen pixel was
+        // ρ_max E′, as bright as the skin's cap beside it (a flat plateau, 1.06× the skin); judged
+        // by √(I M) it keeps √(1.6 / 0.85) of the mean's cap: 1.46× the skin.
+        let (w, h) = (40usize, 40usize);
+        let new = map([2.0 / 0.282_094_8; 3]);
+        let n = vec![[0.0, 0.0, 1.0]; w * h];
+        let sheen = |i: usize| (i % w).is_multiple_of(4) && (i / w).is_multiple_of(4);
+        let pixels: Vec<[f32; 3]> = (0..w * h)
+            .map(|i| [if sheen(i) { 1.6 } else { 0.8 }; 3])
+            .collect();
+        let class = vec![1u8; w * h];
+        let local = LocalMean::new(&pixels, &class, w, h, 4);
+        let mut r = vec![[10.0f32; 3]; w * h];
+        bound_ratio_local(&mut r, &pixels, &class, &local, &n, &new, 1.5).unwrap();
+        let m = 0.85f32;
+        for y in 8..32 {
+            for x in 8..32 {
+                let i = y * w + x;
+                let lit = pixels[i][0] * r[i][0];
+                let want = if sheen(i) {
+                    3.0 * (1.6 / m).sqrt()
+                } else {
+                    3.0 * 0.8 / m
+                };
+                assert!(
+                    (lit / want - 1.0).abs() < 0.02,
+                    "{lit} at ({x}, {y}), {want}"
+                );
+            }
+        }
+        let (s, k) = (
+            pixels[16 * w + 16][0] * r[16 * w + 16][0],
+            pixels[16 * w + 17][0] * r[16 * w + 17][0],
+        );
+        assert!(s / k > 1.4, "sheen {s} against the skin's {k}");
     }
 
     #[test]

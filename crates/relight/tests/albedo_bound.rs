@@ -157,7 +157,7 @@ fn transfer_never_brightens_a_pixel_past_the_brightest_plausible_skin() {
     eprintln!(
         "biden ← kodim04: ρ_max {rho:.2}; skin pixels past the bound: {over_raw} unbounded, \
          {over_bounded} bounded; whose local mean is {GLOW} × that of max(I, ρ_max E′): \
-         {glow_raw} unbounded, {glow_bounded} bounded (the most, × {:.2} and × {:.2}); {changed} pixels \
+         {glow_raw} unbounded, {glow_bounded} bounded (the most, × {:.4} and × {:.4}); {changed} pixels \
          changed by the bound",
         worst.0,
         worst.1
@@ -171,7 +171,10 @@ fn transfer_never_brightens_a_pixel_past_the_brightest_plausible_skin() {
         "bounded pixels past max(I, ρ_max E′ I / Ī)"
     );
     // Measured: the unbounded transfer's local brightness reached 2.47× the plausible, the
-    // bounded 1.00×.
+    // bounded 1.00× while every pixel brighter than its kind's local mean was capped at ρ_max E′,
+    // 1.195× since such a pixel keeps half its texture's contrast (√(I / Ī), bound.rs): a
+    // region brighter than the skin around it (an eyelid under kodim04's light) stays a little
+    // brighter, textured, instead of a flat plateau.
     assert!(
         worst.0 > 1.5 && worst.1 < 1.2,
         "the most past the plausible: {:.2} unbounded, {:.2} bounded",
