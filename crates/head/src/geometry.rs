@@ -492,6 +492,28 @@ fn search_box(f: &Frame, w: usize, h: usize) -> [usize; 4] {
     [x0, y0, x1, y1]
 }
 
+/// Over how many face heights the head's weight falls to 0 toward an edge of its search box
+/// that lies inside the photo ([`box_taper`]).
+const BOX_FADE: f32 = 0.15;
+
+/// The head's weight along one axis of its search box `[lo, hi)` at pixel centre `v`: 0 at an
+/// edge of the box inside the photo (`0 < lo`, `hi < n`), rising to 1 over `fade` pixels
+/// (smooth); 1 at an edge that is the photo's. A matte that reaches past the box — a curtain
+/// the model half takes for the person, a wide hat's brim — then fades out before the box
+/// instead of ending in a straight line where the head's window ends (kodim04.png at yaw −55: a
+/// lilac rectangle on the curtain with a vertical left edge).
+fn box_taper(lo: usize, hi: usize, n: usize, fade: f32, v: f32) -> f32 {
+    let fade = fade.max(1.0);
+    let mut t = 1.0;
+    if lo > 0 {
+        t *= smoothstep(lo as f32, lo as f32 + fade, v);
+    }
+    if hi < n {
+        t *= 1.0 - smoothstep(hi as f32 - fade, hi as f32, v);
+    }
+    t
+}
+
 /// Per face, the bounding box [x0, y0, x1, y1) of the matte pixels nearest it.
 fn person_boxes(
     w: usize,
@@ -943,6 +965,12 @@ impl Ctx<'_> {
         // over two cells (`surface`).
         let reach = 2.0 * cs as f32;
         let xw: Vec<(usize, usize, f32)> = (0..ww).map(|x| lerp_index(x, cs, gw)).collect();
+        // The head fades out toward its search box's edges (the whole person has no box).
+        let sb = search_box(&self.fr, self.w, self.h);
+        let fade = BOX_FADE * self.fr.len;
+        let tx: Vec<f32> = (0..ww)
+            .map(|x| box_taper(sb[0], sb[2], self.w, fade, (ox + x) as f32 + 0.5))
+            .collect();
         // The person's share of a mixed pixel, from the certain pixels within 1/64 of the window.
         let start = oy * self.w + ox;
         let mixing = (!self.linear.is_empty()).then(|| {
@@ -970,6 +998,7 @@ impl Ctx<'_> {
                     }
                     let py = oy + y;
                     let neck_row = opts.extent == Extent::Head;
+                    let ty = box_taper(sb[1], sb[3], self.h, fade, py as f32 + 0.5);
                     for x in 0..ww {
                         let px = ox + x;
                         // The person's share of the pixel's light from the matte, then an ear's
@@ -987,7 +1016,9 @@ impl Ctx<'_> {
                             wv += (1.0 - wv) * self.ear_lift(px, py, a);
                         }
                         if neck_row && wv > 0.0 {
-                            wv *= neck_factor(&self.fr, opts, px as f32 + 0.5, py as f32 + 0.5);
+                            wv *= neck_factor(&self.fr, opts, px as f32 + 0.5, py as f32 + 0.5)
+                                * tx[x]
+                                * ty;
                         }
                         // The mesh's core is the mesh's; the background is nobody's (weight 0:
                         // the normals' default, no surface evaluated).

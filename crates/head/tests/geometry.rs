@@ -513,3 +513,53 @@ fn past_the_silhouette_the_normals_turn_smoothly_over_an_unsure_matte() {
         "{jumps} of {pairs} neighbours past the silhouette turn by more than 10°"
     );
 }
+
+#[test]
+fn a_matte_wider_than_the_head_fades_out_before_the_heads_box() {
+    // A head under a brim as wide as the photo: the matte runs past the box the head is looked
+    // for in (2.4 face heights around its centre, x 80..320 here), so the head's window ends
+    // there, across the brim. The weight must reach 0 there smoothly, not end in a straight
+    // line at the window's edge (it was 1 up to the edge).
+    let e = Ell {
+        cx: 200.0,
+        cy: 190.0,
+        a: 60.0,
+        b: 75.0,
+        c: 60.0,
+    };
+    let mut matte = vec![0.0f32; W * H];
+    e.matte(&mut matte);
+    for y in 170..200 {
+        for x in 0..W {
+            matte[y * W + x] = 1.0;
+        }
+    }
+    let (face, maps) = fake_face(&e, [200.0, 200.0], [40.0, 50.0]);
+    let head = &one_head(&matte, &face, &maps, &GeometryOptions::default());
+    let (x0, x1) = (
+        head.window.x0 as usize,
+        (head.window.x0 + head.window.width) as usize,
+    );
+    assert!(x0 > 60 && x1 < 340, "window {:?}", head.window);
+    for y in [175, 185, 195] {
+        let wt: Vec<f32> = (x0..x1)
+            .map(|x| head.weight[at(head, x, y).unwrap()])
+            .collect();
+        let jump = wt
+            .windows(2)
+            .map(|p| (p[1] - p[0]).abs())
+            .fold(0.0, f32::max);
+        assert!(
+            wt[0] < 0.05 && wt[wt.len() - 1] < 0.05,
+            "row {y}: weight {} at the window's left edge, {} at its right",
+            wt[0],
+            wt[wt.len() - 1]
+        );
+        assert!(jump < 0.15, "row {y}: the weight jumps by {jump}");
+        assert!(
+            wt[wt.len() / 2] > 0.99,
+            "row {y}: {} at the head",
+            wt[wt.len() / 2]
+        );
+    }
+}
