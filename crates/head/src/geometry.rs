@@ -492,6 +492,67 @@ fn search_box(f: &Frame, w: usize, h: usize) -> [usize; 4] {
     [x0, y0, x1, y1]
 }
 
+/// The side, in face heights, of the largest hole in the head's silhouette that is filled
+/// ([`fill_holes`]): its area as a square.
+const HOLE: f32 = 0.15;
+
+/// Makes active the inactive cells of a `gw × gh` grid that no path of inactive cells
+/// (4-connected) joins to the grid's border, in groups of at most `max_cells`: the small holes.
+fn fill_holes(active: &mut [bool], gw: usize, gh: usize, max_cells: usize) {
+    let n = active.len();
+    // 0: not yet seen; 1: joined to the border; 2: a hole already judged.
+    let mut seen = vec![0u8; n];
+    let neighbours = |c: usize| {
+        let (x, y) = (c % gw, c / gw);
+        [
+            (x > 0).then(|| c - 1),
+            (x + 1 < gw).then(|| c + 1),
+            (y > 0).then(|| c - gw),
+            (y + 1 < gh).then(|| c + gw),
+        ]
+    };
+    let mut stack: Vec<usize> = (0..n)
+        .filter(|&c| {
+            let (x, y) = (c % gw, c / gw);
+            !active[c] && (x == 0 || y == 0 || x + 1 == gw || y + 1 == gh)
+        })
+        .collect();
+    for &c in &stack {
+        seen[c] = 1;
+    }
+    while let Some(c) = stack.pop() {
+        for j in neighbours(c).into_iter().flatten() {
+            if !active[j] && seen[j] == 0 {
+                seen[j] = 1;
+                stack.push(j);
+            }
+        }
+    }
+    let mut group = Vec::new();
+    for start in 0..n {
+        if active[start] || seen[start] != 0 {
+            continue;
+        }
+        group.clear();
+        seen[start] = 2;
+        stack.push(start);
+        while let Some(c) = stack.pop() {
+            group.push(c);
+            for j in neighbours(c).into_iter().flatten() {
+                if !active[j] && seen[j] == 0 {
+                    seen[j] = 2;
+                    stack.push(j);
+                }
+            }
+        }
+        if group.len() <= max_cells {
+            for &c in &group {
+                active[c] = true;
+            }
+        }
+    }
+}
+
 /// Over how many face heights the head's weight falls to 0 toward an edge of its search box
 /// that lies inside the photo ([`box_taper`]).
 const BOX_FADE: f32 = 0.15;
@@ -776,6 +837,12 @@ impl Ctx<'_> {
                 mdepth[c] /= mcount[c] as f32;
             }
         }
+        // A hole of a few cells in the silhouette is the matte's noise, not the background seen
+        // through the person: inflated around, it was a pit whose slopes turned the normals
+        // full circle (kodim04.png at yaw −55: one cell of the curtain at 0.48 among cells at
+        // 0.5–0.65, a patch of it split into a light and a dark half).
+        let hole = HOLE * self.fr.len / cs as f32;
+        fill_holes(&mut active, gw, gh, (hole * hole).ceil() as usize);
 
         // Silhouette fractions θ for the finest level.
         let theta: Vec<[f32; 4]> = (0..nc)

@@ -563,3 +563,48 @@ fn a_matte_wider_than_the_head_fades_out_before_the_heads_box() {
         );
     }
 }
+
+#[test]
+fn a_small_hole_in_the_matte_is_not_a_pit() {
+    // kodim04.png: one coarse cell of a curtain the model takes for the person (0.5–0.65) fell
+    // to 0.48, below the silhouette's ½, and the inflation made it a pit: the normals around it
+    // turned full circle within a few pixels (a light and a dark half of one patch of the
+    // relit curtain). A hole of a few pixels in the matte is its noise: the surface goes over it.
+    let e = Ell {
+        cx: 170.0,
+        cy: 200.0,
+        a: 90.0,
+        b: 120.0,
+        c: 90.0,
+    };
+    let (face, maps) = fake_face(&e, [170.0, 210.0], [60.0, 80.0]);
+    let mut matte = vec![0.0f32; W * H];
+    e.matte(&mut matte);
+    // The curtain, joined to the head on its right, with a hole of 12 × 12 pixels at 0.3.
+    let hole = (300usize, 200usize);
+    for y in 100..320 {
+        for x in 240..W {
+            let i = y * W + x;
+            let inside = x.abs_diff(hole.0) < 6 && y.abs_diff(hole.1) < 6;
+            matte[i] = matte[i].max(if inside { 0.3 } else { 0.6 });
+        }
+    }
+    let m = &one_head(&matte, &face, &maps, &GeometryOptions::default());
+    let mut worst = 0.0f32;
+    for y in hole.1 - 20..hole.1 + 20 {
+        for x in hole.0 - 20..hole.0 + 20 {
+            let (Some(i), Some(j), Some(k)) = (at(m, x, y), at(m, x + 1, y), at(m, x, y + 1))
+            else {
+                continue;
+            };
+            worst = worst
+                .max(angle(m.normals[i], m.normals[j]))
+                .max(angle(m.normals[i], m.normals[k]));
+        }
+    }
+    eprintln!("around the hole: the largest turn between neighbours {worst:.1}°");
+    assert!(
+        worst < 10.0,
+        "the normals turn by {worst:.1}° around the hole"
+    );
+}
