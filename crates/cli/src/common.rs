@@ -178,9 +178,9 @@ pub enum ShadowsArg {
 /// `--repair`.
 #[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
 pub enum RepairArg {
-    /// On when pixels too dark, saturated or off in one channel cover at least 5 % of the skin.
+    /// On when pixels too dark, saturated or off in one channel cover at least 5 % of the skin; repairs those only (face paint and make-up keep their colour).
     Auto,
-    /// Always repair outliers.
+    /// Always repair every outlier (also pixels off the skin's model in all channels: shadows, creases, paint).
     On,
     /// Never repair.
     Off,

@@ -591,7 +591,8 @@ fn save_outliers_writes_the_repair_mask_inside_the_face() {
 
 /// The pipeline applies the §5.1 repair: on a photo whose blue channel is crushed on one side
 /// (the paper's Fig. 2 case) and is brightened there, `--repair on` changes the relit photo at outlier pixels and
-/// nowhere else, and `--repair auto` decides to repair it too. With the face's region: in the
+/// nowhere else, and `--repair auto` decides to repair it too, at the pixels the ratio cannot
+/// carry only (a part of on's outliers). With the face's region: in the
 /// whole head's the normals at the face's far edge are limited to the fitted cone, the ratio
 /// there is milder and fewer pixels are too dark for it (docs/notes/head.md).
 #[test]
@@ -625,8 +626,15 @@ fn repair_changes_the_relit_photo_at_its_outliers_only() {
     };
     let off = run("off", "off.png", &[]);
     let on = run("on", "on.png", &["--save-outliers", "outliers.png"]);
-    let auto = run("auto", "auto.png", &[]);
+    let auto = run(
+        "auto",
+        "auto.png",
+        &["--save-outliers", "auto-outliers.png"],
+    );
     let mask = image::open(t.path().join("outliers.png"))
+        .unwrap()
+        .to_luma8();
+    let auto_mask = image::open(t.path().join("auto-outliers.png"))
         .unwrap()
         .to_luma8();
     let (mut changed_at_outliers, mut changed_elsewhere) = (0usize, 0usize);
@@ -648,7 +656,32 @@ fn repair_changes_the_relit_photo_at_its_outliers_only() {
         changed_elsewhere, 0,
         "the repair changed non-outlier pixels"
     );
-    assert_eq!(auto, on, "auto repairs a crushed channel like on");
+    // Auto repairs the pixels the ratio cannot carry (the crushed blue) and only those: its
+    // mask is a part of on's (which also has pixels off the skin's model in all channels), and
+    // it changes the photo only there.
+    let (mut auto_changed, mut auto_elsewhere, mut not_in_on) = (0usize, 0usize, 0usize);
+    for (((p, q), m), a) in off
+        .pixels()
+        .zip(auto.pixels())
+        .zip(mask.pixels())
+        .zip(auto_mask.pixels())
+    {
+        not_in_on += usize::from(a[0] == 255 && m[0] != 255);
+        if p != q {
+            if a[0] == 255 {
+                auto_changed += 1;
+            } else {
+                auto_elsewhere += 1;
+            }
+        }
+    }
+    eprintln!("changed: on {changed_at_outliers}, auto {auto_changed}");
+    assert!(
+        auto_changed > 200,
+        "auto repaired only {auto_changed} pixels of the crushed channel"
+    );
+    assert_eq!(auto_elsewhere, 0, "auto changed pixels outside its mask");
+    assert_eq!(not_in_on, 0, "auto's mask has pixels on's has not");
 }
 
 /// `--region head` relights past the face mesh (forehead, hair, ears, neck) and leaves the

@@ -99,10 +99,11 @@ pub enum RepairError {
 /// Whether to repair: `--repair auto|on|off`.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
 pub enum RepairMode {
-    /// Repair when the outliers cover a meaningful part of the face ([`AutoRule`]).
+    /// Repair when the pixels the ratio cannot carry cover a meaningful part of the face
+    /// ([`AutoRule`]), and only those ([`OutlierMask::ldr_only`]).
     #[default]
     Auto,
-    /// Always repair the outliers found.
+    /// Always repair every outlier found (§5.1).
     On,
     /// Never repair (and do not even look for outliers).
     Off,
@@ -140,8 +141,10 @@ impl std::fmt::Display for RepairMode {
 /// as texture, and re-synthesizing them on a well-exposed photo did harm. Measured (session 3):
 /// with the old rule (all outliers ≥ 1 %) `relight rotate obama.jpg --yaw 30` repaired 22 % of
 /// the skin and the synthesis drew a dark outline under the nose and a red line along a
-/// nasolabial fold. Once the repair runs, it repairs every outlier ([`RepairMode::On`] always
-/// does).
+/// nasolabial fold. Once it runs, Auto re-synthesizes those pixels only
+/// ([`OutlierMask::ldr_only`]): repairing every outlier erased face paint and make-up, which
+/// are off the skin's model in all channels (kodim15.png's painted ring, kodim18.png's eye
+/// shadow, at yaw −55). [`RepairMode::On`] repairs every outlier, as §5.1 does.
 ///
 /// The share (5 %) was chosen from the photos under ../shared/data/faces rotated by 50°: their
 /// `ldr_pixels` shares are 0.2–4.0 % for the well-exposed ones (obama, obama2, obama3, biden,
@@ -241,7 +244,7 @@ pub fn run(
             report,
         });
     }
-    let mask = detect_outliers(input, detect)?;
+    let mut mask = detect_outliers(input, detect)?;
     report.outliers = mask.outliers;
     report.outlier_share = mask.share();
     report.counts = mask.counts;
@@ -251,6 +254,10 @@ pub fn run(
             min_target_mask: detect.min_target_mask,
             ..*synth
         };
+        // Auto re-synthesizes what it decided on, the pixels the ratio cannot carry.
+        if mode == RepairMode::Auto {
+            mask = mask.ldr_only(input, detect);
+        }
         repair(input, &mask, &synth)?
     } else {
         Repaired::default()

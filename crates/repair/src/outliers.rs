@@ -166,6 +166,9 @@ pub struct OutlierMask {
     /// The "too dark" test the mask was made with: `(max_relative_error, brightness_floor)`.
     /// The synthesis uses it to keep some trust in channels that were only a little too dark.
     pub dark_test: (f32, f32),
+    /// Per pixel, before the dilation, the channels of an outlier [`OutlierMask::ldr_only`]
+    /// keeps (by its own causes and colour), 0 elsewhere: what it dilates.
+    pub ldr_raw: Vec<u8>,
 }
 
 impl OutlierMask {
@@ -183,6 +186,7 @@ impl OutlierMask {
                 OutlierOptions::default().max_relative_error,
                 OutlierOptions::default().brightness_floor,
             ),
+            ldr_raw: vec![0; width * height],
         }
     }
 
@@ -205,11 +209,49 @@ impl OutlierMask {
         self.causes
             .iter()
             .zip(&self.channels)
-            .filter(|&(&c, &ch)| {
-                c & (CAUSE_DARK | CAUSE_SATURATED) != 0
-                    || (c & CAUSE_NON_LAMBERTIAN != 0 && ch != 0 && ch != 0b111)
-            })
+            .filter(|&(&c, &ch)| is_ldr(c, ch))
             .count()
+    }
+
+    /// What [`crate::RepairMode::Auto`] re-synthesizes: the outliers [`OutlierMask::ldr_pixels`]
+    /// counts, each by its own causes and channels before the dilation ([`OutlierMask::ldr_raw`]),
+    /// dilated again as the detection dilates (`opts.dilate`, within the pixels `input` allows).
+    /// The pixels off the Lambertian model in all three channels, which do not count toward
+    /// its decision, are not re-synthesized either: the ratio image carries them as texture, and
+    /// among them are materials that are not skin — face paint, make-up — which the ratio
+    /// relights as the albedo they are and a synthesis from the skin around erased (kodim15.png
+    /// at yaw −55: the painted ring round the eye gone; kodim18.png's eye shadow). `counts` stay
+    /// the detection's.
+    pub fn ldr_only(&self, input: &RepairInput<'_>, opts: &OutlierOptions) -> OutlierMask {
+        let (w, h) = (self.width, self.height);
+        let raw = &self.ldr_raw;
+        let mut out = OutlierMask {
+            channels: vec![0; w * h],
+            causes: vec![0; w * h],
+            outliers: 0,
+            counts: CauseCounts {
+                dilated: 0,
+                ..self.counts
+            },
+            ldr_raw: raw.clone(),
+            ..*self
+        };
+        let dil = dilate_bits(w, h, raw, opts.dilate);
+        for i in 0..w * h {
+            let d = dil[i];
+            if d == 0 || !input.is_target(i, opts.min_target_mask) {
+                continue;
+            }
+            out.channels[i] = d;
+            if raw[i] != 0 {
+                out.causes[i] = self.causes[i];
+            } else {
+                out.causes[i] = CAUSE_DILATED;
+                out.counts.dilated += 1;
+            }
+            out.outliers += 1;
+        }
+        out
     }
 
     /// True when no pixel is an outlier.
@@ -324,6 +366,14 @@ impl NoiseTable {
         let i = (v.clamp(0.0, 1.0).sqrt() * (LUT_SIZE - 1) as f32) as usize;
         self.lut[i.min(LUT_SIZE - 1)]
     }
+}
+
+/// Whether an outlier of causes `c` and channels `ch` is one whose colour the ratio cannot
+/// carry ([`OutlierMask::ldr_pixels`]).
+#[inline]
+fn is_ldr(c: u8, ch: u8) -> bool {
+    c & (CAUSE_DARK | CAUSE_SATURATED) != 0
+        || (c & CAUSE_NON_LAMBERTIAN != 0 && ch != 0 && ch != 0b111)
 }
 
 /// Shading below which the relative residual is not measured (nothing is lit there).
@@ -534,6 +584,9 @@ fn dilate_into_mask(
 ) {
     let dil = dilate_bits(input.width, input.height, raw_ch, opts.dilate);
     for i in 0..input.len() {
+        if raw_ch[i] != 0 && is_ldr(raw_cause[i], raw_ch[i]) {
+            mask.ldr_raw[i] = raw_ch[i];
+        }
         let d = dil[i];
         if d == 0 || !input.is_target(i, opts.min_target_mask) {
             continue;

@@ -206,6 +206,75 @@ fn same_seed_same_result_other_seed_other_result() {
 }
 
 #[test]
+fn auto_keeps_face_paint_that_on_re_synthesizes() {
+    // The colour-cast face (blue nearly zero on its right: auto repairs there), with a patch of
+    // yellow paint on its lit left cheek: off the skin's model in every channel, which the
+    // ratio relights as the albedo it is. Auto must leave the paint to the ratio; `--repair
+    // on`, §5.1's every outlier, re-synthesizes it from the skin around (which erased
+    // kodim15.png's painted ring before auto was limited to the pixels it decides on).
+    let mut scene = face(192, 192, false);
+    let (w, h) = (scene.w, scene.h);
+    let paint: Vec<usize> = (h / 2 - 10..h / 2 + 10)
+        .flat_map(|y| (w / 4 - 10..w / 4 + 10).map(move |x| y * w + x))
+        .filter(|&i| scene.region[i] == 1 && scene.mask[i] >= 1.0)
+        .collect();
+    assert!(paint.len() > 300, "{} paint pixels", paint.len());
+    // Its inside, farther from the skin around than the dilation reaches (the skin beside it
+    // has crushed blue pixels whose dilation may take the paint's edge with them).
+    let inside: Vec<usize> = paint
+        .iter()
+        .copied()
+        .filter(|&i| {
+            let (x, y) = (i % w, i / w);
+            (h / 2 - 7..h / 2 + 7).contains(&y) && (w / 4 - 7..w / 4 + 7).contains(&x)
+        })
+        .collect();
+    for &i in &paint {
+        scene.albedo[i] = [0.85, 0.75, 0.12];
+    }
+    let old = light([-0.9, 0.1, 0.25], [1.0, 0.75, 0.45], [0.08, 0.05, 0.001]);
+    let new = light([0.1, 0.3, 0.95], [0.8; 3], [0.25; 3]);
+    let ex = experiment(&scene, &old, &new, SKIN_ALBEDO);
+    let input = repair_input(&scene, &ex).with_new_shading(&ex.new_shading);
+    let go = |mode| {
+        let out = run(
+            &input,
+            mode,
+            &OutlierOptions::default(),
+            &RepairOptions::default(),
+            &AutoRule::default(),
+        )
+        .unwrap();
+        assert!(out.report.applied, "{mode:?}: {:?}", out.report);
+        let repaired: std::collections::HashSet<usize> =
+            out.repaired.pixels.iter().map(|p| p.index).collect();
+        let mask = out.outliers.unwrap();
+        let on_paint = inside.iter().filter(|i| repaired.contains(i)).count();
+        let marked = inside.iter().filter(|&&i| mask.is_outlier(i)).count();
+        (on_paint, marked, repaired.len())
+    };
+    let (auto_paint, auto_marked, auto_all) = go(RepairMode::Auto);
+    let (on_paint, on_marked, on_all) = go(RepairMode::On);
+    eprintln!(
+        "{} pixels inside the paint: auto repairs {auto_paint} of them ({auto_all} in all, {auto_marked} marked), on {on_paint} ({on_all} in all, {on_marked} marked)",
+        inside.len()
+    );
+    assert_eq!(auto_paint, 0, "auto re-synthesized the paint");
+    assert_eq!(
+        auto_marked, 0,
+        "auto's mask (--save-outliers) marks the paint"
+    );
+    assert!(
+        on_paint * 2 > paint.len(),
+        "on repaired {on_paint} of the paint"
+    );
+    assert!(
+        auto_all > 1000,
+        "auto still repairs the crushed blue ({auto_all})"
+    );
+}
+
+#[test]
 fn no_outliers_no_change() {
     // Neutral, well-exposed light relit to a similar light: nothing to repair.
     let scene = face(64, 64, false);
