@@ -451,12 +451,9 @@ fn the_edge_to_the_background_follows_the_matte_not_the_mesh() {
     assert!(kept > 10_000, "{kept}");
 }
 
-#[test]
-fn past_the_silhouette_the_normals_turn_smoothly_over_an_unsure_matte() {
-    // kodim04.png: the model takes a pink curtain beside the head for a third of a person, so
-    // pixels well past the silhouette (matte < ½) have weight and are relit. Their normals lie
-    // in the image plane; they must turn smoothly from pixel to pixel (square blocks of another
-    // light were seen there under a side light: cells with a slope of g beside a plateau).
+/// A head left of the photo's centre (the ellipsoid at (170, 200), its mesh patch and matte),
+/// with room on its right for what the matte takes for the person beside it.
+fn head_left_of_centre() -> (Face, FaceMaps, Vec<f32>) {
     let e = Ell {
         cx: 170.0,
         cy: 200.0,
@@ -467,6 +464,16 @@ fn past_the_silhouette_the_normals_turn_smoothly_over_an_unsure_matte() {
     let (face, maps) = fake_face(&e, [170.0, 210.0], [60.0, 80.0]);
     let mut matte = vec![0.0f32; W * H];
     e.matte(&mut matte);
+    (face, maps, matte)
+}
+
+#[test]
+fn past_the_silhouette_the_normals_turn_smoothly_over_an_unsure_matte() {
+    // kodim04.png: the model takes a pink curtain beside the head for a third of a person, so
+    // pixels well past the silhouette (matte < ½) have weight and are relit. Their normals lie
+    // in the image plane; they must turn smoothly from pixel to pixel (square blocks of another
+    // light were seen there under a side light: cells with a slope of g beside a plateau).
+    let (face, maps, mut matte) = head_left_of_centre();
     // The curtain: a third sure (never ½: no part of it is the person's own region), from the
     // head's right to the photo's right edge, uneven so the coarse grid's cells differ.
     for y in 120..360 {
@@ -570,16 +577,7 @@ fn a_small_hole_in_the_matte_is_not_a_pit() {
     // to 0.48, below the silhouette's ½, and the inflation made it a pit: the normals around it
     // turned full circle within a few pixels (a light and a dark half of one patch of the
     // relit curtain). A hole of a few pixels in the matte is its noise: the surface goes over it.
-    let e = Ell {
-        cx: 170.0,
-        cy: 200.0,
-        a: 90.0,
-        b: 120.0,
-        c: 90.0,
-    };
-    let (face, maps) = fake_face(&e, [170.0, 210.0], [60.0, 80.0]);
-    let mut matte = vec![0.0f32; W * H];
-    e.matte(&mut matte);
+    let (face, maps, mut matte) = head_left_of_centre();
     // The curtain, joined to the head on its right, with a hole of 12 × 12 pixels at 0.3.
     let hole = (300usize, 200usize);
     for y in 100..320 {
