@@ -499,53 +499,35 @@ const HOLE: f32 = 0.15;
 /// Makes active the inactive cells of a `gw × gh` grid that no path of inactive cells
 /// (4-connected) joins to the grid's border, in groups of at most `max_cells`: the small holes.
 fn fill_holes(active: &mut [bool], gw: usize, gh: usize, max_cells: usize) {
-    let n = active.len();
-    // 0: not yet seen; 1: joined to the border; 2: a hole already judged.
-    let mut seen = vec![0u8; n];
-    let neighbours = |c: usize| {
-        let (x, y) = (c % gw, c / gw);
-        [
-            (x > 0).then(|| c - 1),
-            (x + 1 < gw).then(|| c + 1),
-            (y > 0).then(|| c - gw),
-            (y + 1 < gh).then(|| c + gw),
-        ]
-    };
-    let mut stack: Vec<usize> = (0..n)
-        .filter(|&c| {
-            let (x, y) = (c % gw, c / gw);
-            !active[c] && (x == 0 || y == 0 || x + 1 == gw || y + 1 == gh)
-        })
-        .collect();
-    for &c in &stack {
-        seen[c] = 1;
-    }
-    while let Some(c) = stack.pop() {
-        for j in neighbours(c).into_iter().flatten() {
-            if !active[j] && seen[j] == 0 {
-                seen[j] = 1;
-                stack.push(j);
-            }
-        }
-    }
-    let mut group = Vec::new();
-    for start in 0..n {
-        if active[start] || seen[start] != 0 {
+    let mut seen = vec![false; active.len()];
+    let (mut stack, mut group) = (Vec::new(), Vec::new());
+    for start in 0..active.len() {
+        if active[start] || seen[start] {
             continue;
         }
+        // One group of inactive cells, and whether it reaches the border.
         group.clear();
-        seen[start] = 2;
+        let mut border = false;
+        seen[start] = true;
         stack.push(start);
         while let Some(c) = stack.pop() {
             group.push(c);
-            for j in neighbours(c).into_iter().flatten() {
-                if !active[j] && seen[j] == 0 {
-                    seen[j] = 2;
+            let (x, y) = (c % gw, c / gw);
+            border |= x == 0 || y == 0 || x + 1 == gw || y + 1 == gh;
+            let nb = [
+                (x > 0).then(|| c - 1),
+                (x + 1 < gw).then(|| c + 1),
+                (y > 0).then(|| c - gw),
+                (y + 1 < gh).then(|| c + gw),
+            ];
+            for j in nb.into_iter().flatten() {
+                if !active[j] && !seen[j] {
+                    seen[j] = true;
                     stack.push(j);
                 }
             }
         }
-        if group.len() <= max_cells {
+        if !border && group.len() <= max_cells {
             for &c in &group {
                 active[c] = true;
             }

@@ -167,7 +167,7 @@ pub struct OutlierMask {
     /// The synthesis uses it to keep some trust in channels that were only a little too dark.
     pub dark_test: (f32, f32),
     /// Per pixel, before the dilation, the channels of an outlier [`OutlierMask::ldr_only`]
-    /// keeps (by its own causes and colour), 0 elsewhere: what it dilates.
+    /// keeps (by its own causes and channels), 0 elsewhere: what it dilates.
     pub ldr_raw: Vec<u8>,
 }
 
@@ -222,9 +222,12 @@ impl OutlierMask {
     /// relights as the albedo they are and a synthesis from the skin around erased (kodim15.png
     /// at yaw −55: the painted ring round the eye gone; kodim18.png's eye shadow). `counts` stay
     /// the detection's.
-    pub fn ldr_only(&self, input: &RepairInput<'_>, opts: &OutlierOptions) -> OutlierMask {
+    pub fn ldr_only(mut self, input: &RepairInput<'_>, opts: &OutlierOptions) -> OutlierMask {
         let (w, h) = (self.width, self.height);
-        let raw = &self.ldr_raw;
+        let (raw, causes) = (
+            std::mem::take(&mut self.ldr_raw),
+            std::mem::take(&mut self.causes),
+        );
         let mut out = OutlierMask {
             channels: vec![0; w * h],
             causes: vec![0; w * h],
@@ -233,24 +236,11 @@ impl OutlierMask {
                 dilated: 0,
                 ..self.counts
             },
-            ldr_raw: raw.clone(),
-            ..*self
+            ldr_raw: vec![0; w * h],
+            ..self
         };
-        let dil = dilate_bits(w, h, raw, opts.dilate);
-        for i in 0..w * h {
-            let d = dil[i];
-            if d == 0 || !input.is_target(i, opts.min_target_mask) {
-                continue;
-            }
-            out.channels[i] = d;
-            if raw[i] != 0 {
-                out.causes[i] = self.causes[i];
-            } else {
-                out.causes[i] = CAUSE_DILATED;
-                out.counts.dilated += 1;
-            }
-            out.outliers += 1;
-        }
+        // A raw pixel kept its own causes in the mask.
+        dilate_into_mask(input, opts, &raw, &causes, &mut out);
         out
     }
 
