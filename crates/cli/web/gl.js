@@ -19,6 +19,42 @@ function lightingOf(e) {
   return e.map((row, k) => row.map((v) => v / A_HAT[k]));
 }
 
+// crates/ratio's steady colour (RatioOptions::steady_colour): a map's colour is its light's mean
+// over the sphere, 0 where the map goes below 0 (relight_sh::plausible::clamped_mean, over the
+// same 2048 Fibonacci directions), over the sum of its channels; its level is one over the sum
+// of its front means (0 without light in front).
+const STEADY_SAMPLES = 2048;
+const STEADY_BASIS = (() => {
+  const golden = Math.PI * (3 - Math.sqrt(5));
+  const out = [];
+  for (let i = 0; i < STEADY_SAMPLES; i++) {
+    const z = 1 - 2 * (i + 0.5) / STEADY_SAMPLES;
+    const r = Math.sqrt(Math.max(1 - z * z, 0));
+    const x = r * Math.cos(golden * i), y = r * Math.sin(golden * i);
+    out.push([0.2820948, 0.4886025 * y, 0.4886025 * z, 0.4886025 * x, 1.0925484 * x * y,
+      1.0925484 * y * z, 0.31539157 * (3 * z * z - 1), 1.0925484 * x * z, 0.5462742 * (x * x - y * y)]);
+  }
+  return out;
+})();
+// [r, g, b] of the colour, or null for a map without light.
+function steadyColour(sh) {
+  const sum = [0, 0, 0];
+  for (const b of STEADY_BASIS) {
+    for (let c = 0; c < 3; c++) {
+      let v = 0;
+      for (let k = 0; k < 9; k++) v += b[k] * sh[k][c];
+      sum[c] += Math.max(v, 0);
+    }
+  }
+  const mean = sum.map((v) => v / STEADY_SAMPLES), total = mean[0] + mean[1] + mean[2];
+  return total > 1e-6 ? mean.map((v) => v / total) : null;
+}
+function steadyLevel(sh) {
+  let f = 0;
+  for (let c = 0; c < 3; c++) f += Math.max(0.2820948 * sh[0][c] + 0.5 * 0.4886025 * sh[2][c], 0);
+  return f > 1e-6 ? 1 / f : 0;
+}
+
 // The pixels no edited face covers are the photo's own: a plain copy draws them (on SwiftShader
 // the ratio's shader costs 8-10x as much per pixel even where it only copies), and the ratio's
 // shader runs only over the box around the edited faces' windows (a scissor). Both write the
@@ -169,14 +205,15 @@ class Preview {
     const gl = this.gl;
     if (!this.photoTex || !this.mapsTex) return;
     const n = Math.min(faces.length, this.faces.length);
-    // Per face, one row of 22 texels: E (9), E' (9), the guard floor and bound, the window, on,
-    // the highlights' guard floor and limit.
+    // Per face, one row of 24 texels: E (9), E' (9), the guard floor and bound, the window, on,
+    // the highlights' guard floor and limit, the steady colour of E and of E' (rgb, the level
+    // in a; a colour of -1 where there is none).
     // (A uniform array was slower on SwiftShader: 84 against 55 ms a frame at 512².)
-    const data = new Float32Array(22 * 4 * Math.max(n, 1));
+    const data = new Float32Array(24 * 4 * Math.max(n, 1));
     // The box around every edited face's window: the pixels outside it skip the faces' loop.
     const bounds = [1e9, 1e9, -1, -1];
     for (let i = 0; i < n; i++) {
-      const f = faces[i], o = 22 * 4 * i;
+      const f = faces[i], o = 24 * 4 * i;
       if (f.on) {
         const [x, y, w, h] = this.faces[i].window;
         bounds[0] = Math.min(bounds[0], x); bounds[1] = Math.min(bounds[1], y);
@@ -192,6 +229,10 @@ class Preview {
       data[o + 4 * 20] = f.on ? 1 : 0;
       data.set(relitFloor(lightingOf(f.old)), o + 4 * 21);
       data[o + 4 * 21 + 3] = MAX_SPECULAR_RATIO;
+      [f.old, f.now].forEach((sh, k) => {
+        data.set(steadyColour(sh) || [-1, -1, -1], o + 4 * (22 + k));
+        data[o + 4 * (22 + k) + 3] = steadyLevel(sh);
+      });
     }
     const { prog, u } = this;
     gl.viewport(0, 0, this.width, this.height);
@@ -221,7 +262,7 @@ class Preview {
     bind(2, gl.TEXTURE_2D_ARRAY, this.skinTex, 'uSkin');
     bind(4, gl.TEXTURE_2D_ARRAY, this.foldsTex, 'uFolds');
     if (this.dataTex) gl.deleteTexture(this.dataTex);
-    this.dataTex = this.texture(gl.RGBA32F, gl.RGBA, gl.FLOAT, 22, Math.max(n, 1), data);
+    this.dataTex = this.texture(gl.RGBA32F, gl.RGBA, gl.FLOAT, 24, Math.max(n, 1), data);
     bind(3, gl.TEXTURE_2D, this.dataTex, 'uFaceData');
     gl.uniform1i(u.uFaces, n);
     gl.uniform4i(u.uBounds, ...(bounds[2] < 0 ? [0, 0, 0, 0] : bounds));

@@ -20,7 +20,8 @@ uniform highp sampler2DArray uSkin;    // RG32F, one layer per face: share of sk
 // Per face (row f of a float texture: a uniform array was slower on SwiftShader): texels 0-8 E (the photo's estimate), 9-17 E' (the edited lighting), 18 the
 // guard floor on E (rgb, crates/relit) and the albedo bound (a, bound_ratio), 19 the window in
 // preview pixels (x0, y0, w, h), 20 whether the face is edited, 21 the highlights' guard floor on
-// L = E / A_l (rgb) and the limit of their ratio (a).
+// L = E / A_l (rgb) and the limit of their ratio (a), 22 and 23 the steady colour of E and of E'
+// (rgb, -1 where the map has no light; one over the sum of its front means in a).
 uniform highp sampler2D uFaceData;
 #define DATA(i, f) texelFetch(uFaceData, ivec2((i), (f)), 0)
 uniform int uFaces;
@@ -65,9 +66,50 @@ vec3 evalLight(vec3 c[9], vec3 d) {
   return b0 / PI + b1 / (2.0 * PI / 3.0) + b2 / (PI / 4.0);
 }
 
-// crates/ratio's ratio at a normal: max(E', 0) / max(E, floor), as the preview's own ratio.
-vec3 ratioAt(vec3 co[9], vec3 cn[9], vec3 n, vec3 floorE) {
-  return max(evalSh(cn, n), vec3(0.0)) / max(evalSh(co, n), floorE);
+// crates/ratio's steady colour (RatioOptions::steady_colour), on the two maps' guarded values
+// at a normal: where the photo's light is weak and its green out of line, or the new light all
+// but dark and saturated, both toward their own colours; then no channel of either far below
+// the others (OUT_OF_LINE); E at least its floor again.
+const vec3 WEAK_LIGHT = vec3(0.03, 0.1, 0.3);
+const vec2 ODD_GREEN = vec2(1.0, 1.22);
+const float OUT_OF_LINE = 0.1;
+const vec2 SATURATED = vec2(0.25, 0.5);
+float below(float e0, float e1, float v) { return 1.0 - smoothstep(e0, e1, v); }
+float maxOf(vec3 v) { return max(max(v.r, v.g), v.b); }
+float minOf(vec3 v) { return min(min(v.r, v.g), v.b); }
+float sumOf(vec3 v) { return v.r + v.g + v.b; }
+float oddGreen(vec3 c, vec3 e) {
+  vec3 r = e / max(c, vec3(1e-6));
+  float under = min(r.r, r.b) / max(r.g, 1e-12), over = r.g / max(max(r.r, r.b), 1e-12);
+  return max(max(under, over), 1.0);
+}
+float spread(vec3 c, vec3 e) {
+  vec3 r = e / max(c, vec3(1e-6));
+  float hi = maxOf(r);
+  return hi > 1e-20 ? minOf(r) / hi : 1.0;
+}
+vec3 inLine(vec3 c, vec3 e) { return max(e, OUT_OF_LINE * maxOf(e / max(c, vec3(1e-6))) * c); }
+vec3 toward(vec3 c, vec3 e, float t) { return e + t * (sumOf(e) * c - e); }
+void steady(int f, inout vec3 E, inout vec3 E2, vec3 floorE) {
+  vec4 so = DATA(22, f), sn = DATA(23, f);
+  if (so.a <= 0.0 || so.r < 0.0) return;
+  bool hasNew = sn.r >= 0.0;
+  float level = sumOf(E) * so.a, level2 = sumOf(E2) * sn.a;
+  float weak = below(WEAK_LIGHT.y, WEAK_LIGHT.z, level) * (1.0 - below(WEAK_LIGHT.x, WEAK_LIGHT.y, level));
+  float odd = 1.0 - below(ODD_GREEN.x, ODD_GREEN.y, oddGreen(so.rgb, E));
+  float lit = 1.0 - below(WEAK_LIGHT.x, WEAK_LIGHT.y, level2);
+  float faint = (hasNew && sn.a > 0.0) ? below(WEAK_LIGHT.x, WEAK_LIGHT.y, level2) * below(SATURATED.x, SATURATED.y, spread(sn.rgb, E2)) : 0.0;
+  float t = max(weak * odd * lit, faint);
+  if (hasNew) E2 = inLine(sn.rgb, toward(sn.rgb, E2, t));
+  E = max(inLine(so.rgb, toward(so.rgb, E, t)), floorE);
+}
+
+// crates/ratio's ratio at a normal: max(E', 0) / max(E, floor), steadied, as the preview's own
+// ratio.
+vec3 ratioAt(int f, vec3 co[9], vec3 cn[9], vec3 n, vec3 floorE) {
+  vec3 E = max(evalSh(co, n), floorE), E2 = max(evalSh(cn, n), vec3(0.0));
+  steady(f, E, E2, floorE);
+  return E2 / E;
 }
 
 float luma(vec3 c) { return dot(c, vec3(0.2126, 0.7152, 0.0722)); }
@@ -113,7 +155,7 @@ void main() {
       vec3 E = max(evalSh(co, m.xyz), fl.rgb);
       vec3 E2 = max(evalSh(cn, m.xyz), vec3(0.0));
       float w = min(m.a, 1.0);
-      vec3 ratio = E2 / E;
+      vec3 ratio = ratioAt(f, co, cn, m.xyz, fl.rgb);
       vec3 lit = I * ratio;
       vec2 sk = texelFetch(uSkin, ivec3(q, f), 0).rg;
       if (sk.g > 0.0) {
@@ -142,12 +184,12 @@ void main() {
         vec3 re = mix(ratio, lit / max(I, vec3(1e-30)), vec3(greaterThan(I, vec3(0.0))));
         if (cg.xyz != vec3(0.0)) {
           float rl = luma(re);
-          float cap = max(luma(ratioAt(co, cn, cg.xyz, fl.rgb)), 0.0) * (SPIKE - (SPIKE - 1.0) * cg.w);
+          float cap = max(luma(ratioAt(f, co, cn, cg.xyz, fl.rgb)), 0.0) * (SPIKE - (SPIKE - 1.0) * cg.w);
           if (rl > cap * (1.0 + 1e-4) && rl > 0.0) re *= cap / rl;
         }
         if (fg.w > 0.0) {
           float rl = luma(re);
-          float cap = SPIKE * max(luma(ratioAt(co, cn, fg.xyz, fl.rgb)), 0.0);
+          float cap = SPIKE * max(luma(ratioAt(f, co, cn, fg.xyz, fl.rgb)), 0.0);
           if (rl > 0.0 && rl > cap) re *= 1.0 - fg.w * (1.0 - cap / rl);
         }
         lit = I * re;

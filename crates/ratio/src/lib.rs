@@ -61,6 +61,6 @@ pub use highlights::{
 };
 pub use ratio::{
     apply_ratio, front_mean, guard_floor, ratio_image, relight_window, Ratio, RatioError,
-    RatioOptions, Rect, ODD_GREEN, WEAK_LIGHT,
+    RatioOptions, Rect, ODD_GREEN, OUT_OF_LINE, SATURATED, WEAK_LIGHT,
 };
 pub use shadow::shadow_ratio;

@@ -68,7 +68,15 @@ pub struct RatioOptions {
     /// of that range ([`ODD_GREEN`]) and the new map lit (at least [`WEAK_LIGHT`]`[1]` of its front
     /// mean: where it is dark too, one channel above 0 would be spread over the others), both maps
     /// are taken toward their own colours over the whole sphere, the sum of their channels kept.
-    /// Both maps are treated alike, so the same lighting still gives exactly 1.
+    /// And in either map a channel, relative to the map's colour, is at least [`OUT_OF_LINE`] of
+    /// its largest: one far below the others (or at 0) is the fit going through zero where the
+    /// photo showed no skin facing that way, not a light's colour — obama2.jpg's earlobe at yaw
+    /// −55, whose normal turned to one the face never showed, had a new map of (0.055, 0.011,
+    /// −0.037) of its front means, and came out black-red (`#150000`). Where the new map is all
+    /// but dark (below [`WEAK_LIGHT`]`[1]` of its front mean) and saturated against its colour
+    /// ([`SATURATED`]), both maps are taken toward their colours too: the pixel keeps its own
+    /// colour as it darkens. Both maps are treated alike, so the same lighting still gives
+    /// exactly 1.
     pub steady_colour: bool,
 }
 
@@ -77,6 +85,18 @@ pub struct RatioOptions {
 /// and to be whole (`ODD_GREEN[1]`). On biden.jpg under the nose: 1.6 (a green 0.095 of its front
 /// mean beside a red of 0.151 and a blue of 0.216).
 pub const ODD_GREEN: [f32; 2] = [1.0, 1.22];
+
+/// The least a map's channel at a normal may be, relative to the map's colour, as a share of its
+/// largest channel ([`RatioOptions::steady_colour`]): below, it is lifted to this. The order-2
+/// maps of the 26 HDR environments in ../shared go below 0.1 where a map rings through zero in
+/// a channel (park, sunrise, Grace Cathedral: 0) and in three more (pedestrian overpass 0.07,
+/// lab 0.09, sunrise); a warm key beside a blue sky, each seen alone, is about 0.12.
+pub const OUT_OF_LINE: f32 = 0.1;
+
+/// How saturated, relative to its map's colour (the smallest channel over the largest), an all but
+/// dark new map's light must be for [`RatioOptions::steady_colour`] to take both maps toward their
+/// colours: wholly below `SATURATED[0]`, not at all above `SATURATED[1]`.
+pub const SATURATED: [f32; 2] = [0.25, 0.5];
 
 /// How weak the old map's light is at a normal, as the sum of its guarded channels over the sum
 /// of its front means, for [`RatioOptions::steady_colour`]: it acts from `WEAK_LIGHT[0]` (below,
@@ -135,16 +155,20 @@ pub struct Ratio {
     steady: Option<Steady>,
 }
 
-/// A map's colour: its mean over the whole sphere per channel (the constant term, positive for
-/// any light), over their sum ([`RatioOptions::steady_colour`]). The whole sphere's, not the
-/// front's: a map rotated behind the face can be all but black in front, its colour there noise.
+/// A map's colour: its mean light over the whole sphere per channel, over their sum
+/// ([`RatioOptions::steady_colour`]). The whole sphere's, not the front's: a map rotated behind
+/// the face can be all but black in front, its colour there noise. Where the map goes below 0 it
+/// counts as 0 ([`relight_sh::plausible::clamped_mean`]), not as its constant term does: a plain
+/// fit (back none, as `relight transfer` estimates the reference) can extrapolate so far below 0
+/// behind the face that its constant term is negative in green and blue (kodim04.png's map: a
+/// colour of (1, 0, 0), which lifted every pixel's green and blue to a tenth of its red).
 #[derive(Clone, Copy, Debug)]
 struct Colour([f32; 3]);
 
 impl Colour {
     /// `None` when the map has no light at all.
     fn new(sh: &ShRgb) -> Option<Colour> {
-        let dc = sh.0[0].map(|v| v.max(0.0));
+        let dc = relight_sh::plausible::clamped_mean(sh);
         let sum: f32 = dc.iter().sum();
         (sum > 1e-6).then(|| Colour(dc.map(|v| v / sum)))
     }
@@ -162,6 +186,39 @@ impl Colour {
         } else {
             1.0
         }
+    }
+
+    /// The smallest of `e`'s channels relative to this colour over the largest: 1 in this
+    /// colour's proportions, 0 with a channel at 0; 1 for `e` without light. `e` is guarded.
+    #[inline(always)]
+    fn spread(&self, e: [f32; 3]) -> f32 {
+        let r: [f32; 3] = std::array::from_fn(|ch| e[ch] / self.0[ch].max(1e-6));
+        let hi = if r[0] > r[1] { r[0] } else { r[1] };
+        let hi = if hi > r[2] { hi } else { r[2] };
+        let lo = if r[0] < r[1] { r[0] } else { r[1] };
+        let lo = if lo < r[2] { lo } else { r[2] };
+        if hi > 1e-20 {
+            lo / hi
+        } else {
+            1.0
+        }
+    }
+
+    /// `e` with every channel, relative to this colour, at least [`OUT_OF_LINE`] of the largest
+    /// (`e` is guarded: at least 0). Unchanged where they are in line.
+    #[inline(always)]
+    fn in_line(&self, e: [f32; 3]) -> [f32; 3] {
+        let r: [f32; 3] = std::array::from_fn(|ch| e[ch] / self.0[ch].max(1e-6));
+        let hi = if r[0] > r[1] { r[0] } else { r[1] };
+        let hi = if hi > r[2] { hi } else { r[2] };
+        std::array::from_fn(|ch| {
+            let lo = OUT_OF_LINE * hi * self.0[ch];
+            if e[ch] > lo {
+                e[ch]
+            } else {
+                lo
+            }
+        })
     }
 
     /// `e` taken `t` of the way to this colour, the sum of its channels kept.
@@ -213,14 +270,27 @@ impl Steady {
         })
     }
 
-    /// Whether any lane of the old map's guarded values is weak enough to be steadied: most
-    /// blocks of a face are not, and skip the rest.
+    /// Whether any lane may be steadied: the old map's guarded values weak, or either map's
+    /// channels out of line with its colour ([`Colour::in_line`] would lift one); most blocks of
+    /// a face are neither, and skip the rest.
     #[inline(always)]
-    fn any_weak<const L: usize>(&self, e: &[[f32; L]; 3]) -> bool {
+    fn any_weak<const L: usize>(&self, e: &[[f32; L]; 3], e2: &[[f32; L]; 3]) -> bool {
         let mut any = false;
+        let apart = |c: &Colour, e: &[[f32; L]; 3], l: usize| {
+            let r: [f32; 3] = std::array::from_fn(|ch| e[ch][l] / c.0[ch].max(1e-6));
+            let lo = r[0].min(r[1]).min(r[2]);
+            let hi = r[0].max(r[1]).max(r[2]);
+            lo < OUT_OF_LINE * hi
+        };
         for l in 0..L {
             let level = (e[0][l] + e[1][l] + e[2][l]) * self.old_level;
             any |= (level > WEAK_LIGHT[0]) & (level < WEAK_LIGHT[2]);
+            any |= (self.new_level > 0.0)
+                & ((e2[0][l] + e2[1][l] + e2[2][l]) * self.new_level < WEAK_LIGHT[1]);
+            any |= apart(&self.old, e, l);
+            if let Some(c) = &self.new {
+                any |= apart(c, e2, l);
+            }
         }
         any
     }
@@ -242,12 +312,28 @@ impl Steady {
                 [WEAK_LIGHT[0], WEAK_LIGHT[1]],
                 (e2[0] + e2[1] + e2[2]) * self.new_level,
             );
+        // Where the new map is all but dark (less than `WEAK_LIGHT[1]` of its front mean) and
+        // saturated against its colour ([`SATURATED`]), that colour is the fit's noise around 0,
+        // not light: both maps toward their colours, so that the pixel keeps its own colour as it
+        // darkens. (An all but dark light in another colour than the map's, a cool ambient beside
+        // a warm key, is left as it is: the head scan's rotation measures it.)
+        let faint = match &self.new {
+            Some(c) if self.new_level > 0.0 => {
+                below(
+                    [WEAK_LIGHT[0], WEAK_LIGHT[1]],
+                    (e2[0] + e2[1] + e2[2]) * self.new_level,
+                ) * below(SATURATED, c.spread(e2))
+            }
+            _ => 0.0,
+        };
         let t = weak * odd * lit;
+        let t = if t > faint { t } else { faint };
+        // Then no channel of either map far below the others: the fit through zero there.
         let e2 = match &self.new {
-            Some(c) => c.toward(e2, t),
+            Some(c) => c.in_line(c.toward(e2, t)),
             None => e2,
         };
-        let e = self.old.toward(e, t);
+        let e = self.old.in_line(self.old.toward(e, t));
         (
             std::array::from_fn(|ch| if e[ch] > floor[ch] { e[ch] } else { floor[ch] }),
             e2,
@@ -371,7 +457,7 @@ impl Ratio {
                 eo[ch][l] = if eo[ch][l] > floor { eo[ch][l] } else { floor };
             }
         }
-        if let Some(st) = self.steady.as_ref().filter(|st| st.any_weak(&eo)) {
+        if let Some(st) = self.steady.as_ref().filter(|st| st.any_weak(&eo, &en)) {
             for l in 0..L {
                 let (a, b) = st.apply(
                     [eo[0][l], eo[1][l], eo[2][l]],

@@ -335,3 +335,77 @@ fn steady_colour_keeps_a_weak_light_s_odd_green_out_of_the_ratio() {
     );
     assert_eq!(g_on.at(below), g_off.at(below));
 }
+
+/// `relight_ratio::RatioOptions::steady_colour`, the channels in line: where a map's fit goes
+/// through zero in one channel at a normal the photo never showed (obama2.jpg's ear lobe at yaw
+/// −55: blue below 0, red not), that channel is lifted to [`relight_ratio::OUT_OF_LINE`] of the
+/// largest (relative to the map's colour) instead of turning the pixel one colour; a map in
+/// line is left as it is, and the same lighting still gives exactly 1.
+#[test]
+fn steady_colour_keeps_a_channel_that_goes_through_zero_in_line_with_the_others() {
+    let c00 = relight_sh::basis::C00;
+    let c1 = relight_sh::basis::C1;
+    let mut old = ShRgb::ZERO;
+    old.0[0] = [1.0 / c00; 3]; // grey, even: E = 1 everywhere
+                               // The new light comes from the right, white but for blue, whose fit falls through zero on
+                               // the left: at n = (−0.8, 0, 0.6) red and green are 0.2, blue −0.12.
+    let mut new = ShRgb::ZERO;
+    new.0[0] = [0.6 / c00, 0.6 / c00, 0.36 / c00];
+    new.0[3] = [0.5 / c1, 0.5 / c1, 0.6 / c1];
+    let n = [-0.8, 0.0, 0.6];
+    let on = Ratio::new(&old, &new, &RatioOptions::default()).unwrap();
+    let off = Ratio::new(
+        &old,
+        &new,
+        &RatioOptions {
+            steady_colour: false,
+            ..RatioOptions::default()
+        },
+    )
+    .unwrap();
+    let (r_on, r_off) = (on.at(n), off.at(n));
+    eprintln!("through zero: ratio {r_off:?} as is, {r_on:?} steadied");
+    assert_eq!(r_off[2], 0.0, "{r_off:?}");
+    assert!(r_on[2] > 0.05 * r_on[0], "{r_on:?}");
+    // Where the channels are in line (the lit side), nothing changes.
+    let lit = [0.8, 0.0, 0.6];
+    assert_eq!(on.at(lit), off.at(lit));
+    let same = Ratio::new(&new, &new, &RatioOptions::default()).unwrap();
+    assert_eq!(same.at(n), [1.0; 3]);
+}
+
+/// A plain fit's constant term can be negative in a channel that is lit in front (a reference
+/// estimated with back none, as `relight transfer` does: kodim04.png's map had green and blue
+/// constants below 0). Its colour is the light's mean where the map is above 0, so in front,
+/// where its channels are in line, the ratio is eq. 13 as is (with the constant term as the
+/// colour, green and blue were lifted everywhere: obama2.jpg transferred to kodim04.png's light
+/// came out red).
+#[test]
+fn a_map_whose_constant_term_is_negative_keeps_its_colour_in_front() {
+    let c00 = relight_sh::basis::C00;
+    let c1 = relight_sh::basis::C1;
+    let mut old = ShRgb::ZERO;
+    old.0[0] = [1.0 / c00; 3];
+    let mut new = ShRgb::ZERO;
+    new.0[0] = [0.3 / c00, -0.05 / c00, -0.1 / c00];
+    new.0[2] = [0.5 / c1, 0.6 / c1, 0.65 / c1]; // lit from the front in every channel
+    let steadied = Ratio::new(&old, &new, &RatioOptions::default()).unwrap();
+    let plain = Ratio::new(
+        &old,
+        &new,
+        &RatioOptions {
+            steady_colour: false,
+            ..RatioOptions::default()
+        },
+    )
+    .unwrap();
+    for n in [[0.0, 0.0, 1.0], [0.3, 0.2, 0.93], [-0.4, -0.3, 0.866]] {
+        let (a, b) = (steadied.at(n), plain.at(n));
+        for ch in 0..3 {
+            assert!(
+                (a[ch] - b[ch]).abs() <= 1e-6 * b[ch].abs(),
+                "{n:?}: {a:?} vs {b:?}"
+            );
+        }
+    }
+}

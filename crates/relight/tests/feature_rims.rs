@@ -267,3 +267,53 @@ fn no_pixel_of_the_face_takes_a_colour_of_its_own_under_a_coloured_light() {
         assert!(on <= most, "{name}: {on} pixels with a colour of their own");
     }
 }
+
+/// The whole head turned from its light (issue 13, item 5): `relight rotate obama2.jpg --yaw -55`
+/// drew the ear lobe's underside black-red (`#150000` beside a brown `#1A0804`), and with `--back
+/// light` orange with no blue at all (`#854200`). The lobe's normal turns to one the face never
+/// showed, where the per-channel fit (eq. 16) goes through zero in blue and green; now a map's
+/// channel there is kept in line with the others (`relight_ratio::OUT_OF_LINE`), and where the
+/// new map is all but dark both maps take their colours. Counted over the head's maps
+/// (`FaceAnalysis::relit_maps`), as [`own_colour_pixels`] counts the face's: before, 6689
+/// (dark) and 3759 (light), as many as with the steady colour off; now 1236 and 732, the rest
+/// along the creases under the nose and the lips, where a dark ratio's colour is the photo's
+/// own beside neighbours that take the turned light's.
+#[test]
+fn no_pixel_of_the_head_takes_a_colour_of_its_own_when_the_light_turns_away() {
+    let Some(path) = relight_testdata::shared("data/faces/obama2.jpg") else {
+        return;
+    };
+    let photo = LoadedPhoto::load(&path, None).expect("load");
+    for (back, most) in [(BackMode::Dark, 1500), (BackMode::Light, 1000)] {
+        let opts = AnalyzeOptions {
+            back,
+            ..AnalyzeOptions::default()
+        };
+        let face = Relighter::new()
+            .analyze(&photo, &opts)
+            .expect("analyze")
+            .remove(0);
+        let rotation = relight::Rotation::new(-55.0, 0.0, 0.0).expect("finite");
+        let relit = |opts: &RelightOptions| {
+            let jobs = [RelightJob {
+                analysis: &face,
+                target: target::rotated(&face.estimate, rotation),
+            }];
+            relight_faces(&photo, &jobs, opts).expect("relight").image
+        };
+        let on = own_colour_pixels(
+            &photo.linear,
+            &relit(&RelightOptions::default()),
+            face.relit_maps(),
+        );
+        let mut off = RelightOptions::default();
+        off.ratio.steady_colour = false;
+        let off = own_colour_pixels(&photo.linear, &relit(&off), face.relit_maps());
+        eprintln!(
+            "obama2 at yaw −55, back {}: head pixels with a colour of their own: {on} (steady \
+             colour off: {off})",
+            back.name()
+        );
+        assert!(on <= most, "back {}: {on} pixels", back.name());
+    }
+}

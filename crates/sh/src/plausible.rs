@@ -55,6 +55,22 @@ fn table(cell: &'static OnceLock<Vec<[f32; SH_COUNT]>>, n: usize) -> &'static [[
 static CHECK_TABLE: OnceLock<Vec<[f32; SH_COUNT]>> = OnceLock::new();
 static PROJECT_TABLE: OnceLock<Vec<[f32; SH_COUNT]>> = OnceLock::new();
 
+/// The mean of the map's light over the sphere, per channel, where a map that goes below 0
+/// counts as 0 there (over [`PROJECT_SAMPLES`] normals): the light's own colour even for a fit
+/// that extrapolates through zero behind the face, whose constant term (the plain mean) can be
+/// negative in a channel.
+pub fn clamped_mean(sh: &ShRgb) -> [f32; 3] {
+    let b = table(&PROJECT_TABLE, PROJECT_SAMPLES);
+    let mut sum = [0.0f64; 3];
+    for bk in b {
+        for (ch, s) in sum.iter_mut().enumerate() {
+            let v: f32 = (0..SH_COUNT).map(|i| bk[i] * sh.0[i][ch]).sum();
+            *s += f64::from(v.max(0.0));
+        }
+    }
+    sum.map(|s| (s / b.len() as f64) as f32)
+}
+
 /// The minimum of the radiance map over [`CHECK_SAMPLES`] normals, per channel.
 pub fn check_nonnegative(sh: &ShRgb) -> IrradianceCheck {
     let b = table(&CHECK_TABLE, CHECK_SAMPLES);
@@ -220,6 +236,25 @@ fn least_squares(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn clamped_mean_is_the_constant_term_of_a_positive_map_and_counts_no_negative_light() {
+        let mut sh = ShRgb::ZERO;
+        sh.0[0] = [1.0, 2.0, 0.5];
+        sh.0[2] = [0.5, 0.5, 0.5]; // light from the front, positive everywhere in red and green
+        let m = clamped_mean(&sh);
+        let c00 = crate::basis::C00;
+        assert!(
+            (m[0] - c00).abs() < 1e-3 && (m[1] - 2.0 * c00).abs() < 1e-3,
+            "{m:?}"
+        );
+        // Blue goes below 0 behind: its clamped mean is above its constant term's.
+        assert!(m[2] > 0.5 * c00 + 1e-3, "{m:?}");
+        // A channel whose constant term is negative but which is lit in front has light.
+        sh.0[0][2] = -0.2;
+        sh.0[2][2] = 1.5;
+        assert!(clamped_mean(&sh)[2] > 0.05, "{:?}", clamped_mean(&sh));
+    }
 
     #[test]
     fn plausible_input_is_unchanged() {
