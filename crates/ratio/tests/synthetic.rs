@@ -267,6 +267,18 @@ fn bad_inputs_are_errors_and_change_nothing() {
     assert!(ratio_image((4, 5), &n, &a, &b, &o).is_err());
 }
 
+/// The ratio of `new` over `old` with the steady colour on (the default) and off.
+fn steadied_and_plain(old: &ShRgb, new: &ShRgb) -> (Ratio, Ratio) {
+    let plain = RatioOptions {
+        steady_colour: false,
+        ..RatioOptions::default()
+    };
+    (
+        Ratio::new(old, new, &RatioOptions::default()).unwrap(),
+        Ratio::new(old, new, &plain).unwrap(),
+    )
+}
+
 /// A map lit from above: `a + b·y` per channel, white in front; below, where it is weak, its
 /// green falls by `green_dip` relative to red and blue (`green_dip` = 0: a grey light).
 fn lit_from_above(green_dip: f32) -> ShRgb {
@@ -292,16 +304,7 @@ fn steady_colour_keeps_a_weak_light_s_odd_green_out_of_the_ratio() {
     let odd = lit_from_above(0.04);
     let mut target = ShRgb::ZERO;
     target.0[0] = [1.0 / relight_sh::basis::C00; 3]; // a grey, even light
-    let on = Ratio::new(&odd, &target, &RatioOptions::default()).unwrap();
-    let off = Ratio::new(
-        &odd,
-        &target,
-        &RatioOptions {
-            steady_colour: false,
-            ..RatioOptions::default()
-        },
-    )
-    .unwrap();
+    let (on, off) = steadied_and_plain(&odd, &target);
     let (r_on, r_off) = (on.at(below), off.at(below));
     let spread = |r: [f32; 3]| {
         r.iter().cloned().fold(0.0, f32::max) / r.iter().cloned().fold(f32::INFINITY, f32::min)
@@ -321,18 +324,7 @@ fn steady_colour_keeps_a_weak_light_s_odd_green_out_of_the_ratio() {
     assert_eq!(same.at(below), [1.0; 3]);
     // A grey light has no odd green: the option changes nothing.
     let grey = lit_from_above(0.0);
-    let (g_on, g_off) = (
-        Ratio::new(&grey, &target, &RatioOptions::default()).unwrap(),
-        Ratio::new(
-            &grey,
-            &target,
-            &RatioOptions {
-                steady_colour: false,
-                ..RatioOptions::default()
-            },
-        )
-        .unwrap(),
-    );
+    let (g_on, g_off) = steadied_and_plain(&grey, &target);
     assert_eq!(g_on.at(below), g_off.at(below));
 }
 
@@ -353,16 +345,7 @@ fn steady_colour_keeps_a_channel_that_goes_through_zero_in_line_with_the_others(
     new.0[0] = [0.6 / c00, 0.6 / c00, 0.36 / c00];
     new.0[3] = [0.5 / c1, 0.5 / c1, 0.6 / c1];
     let n = [-0.8, 0.0, 0.6];
-    let on = Ratio::new(&old, &new, &RatioOptions::default()).unwrap();
-    let off = Ratio::new(
-        &old,
-        &new,
-        &RatioOptions {
-            steady_colour: false,
-            ..RatioOptions::default()
-        },
-    )
-    .unwrap();
+    let (on, off) = steadied_and_plain(&old, &new);
     let (r_on, r_off) = (on.at(n), off.at(n));
     eprintln!("through zero: ratio {r_off:?} as is, {r_on:?} steadied");
     assert_eq!(r_off[2], 0.0, "{r_off:?}");
@@ -389,16 +372,7 @@ fn a_map_whose_constant_term_is_negative_keeps_its_colour_in_front() {
     let mut new = ShRgb::ZERO;
     new.0[0] = [0.3 / c00, -0.05 / c00, -0.1 / c00];
     new.0[2] = [0.5 / c1, 0.6 / c1, 0.65 / c1]; // lit from the front in every channel
-    let steadied = Ratio::new(&old, &new, &RatioOptions::default()).unwrap();
-    let plain = Ratio::new(
-        &old,
-        &new,
-        &RatioOptions {
-            steady_colour: false,
-            ..RatioOptions::default()
-        },
-    )
-    .unwrap();
+    let (steadied, plain) = steadied_and_plain(&old, &new);
     for n in [[0.0, 0.0, 1.0], [0.3, 0.2, 0.93], [-0.4, -0.3, 0.866]] {
         let (a, b) = (steadied.at(n), plain.at(n));
         for ch in 0..3 {
