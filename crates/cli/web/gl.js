@@ -7,8 +7,12 @@
 // crates/relit's guard: per channel, E is clamped below by 2% of the old map's mean over the
 // front hemisphere (C00 c0 + C1 c2 / 2), and never below 1e-6.
 const RELIT_GUARD = 0.02;
+// A map's mean over the front hemisphere (z > 0) per channel (crates/ratio's front_mean).
+function frontMean(sh) {
+  return [0, 1, 2].map((c) => 0.2820948 * sh[0][c] + 0.5 * 0.4886025 * sh[2][c]);
+}
 function relitFloor(old) {
-  return [0, 1, 2].map((c) => Math.max(RELIT_GUARD * (0.2820948 * old[0][c] + 0.5 * 0.4886025 * old[2][c]), 1e-6));
+  return frontMean(old).map((m) => Math.max(RELIT_GUARD * m, 1e-6));
 }
 // crates/ratio's highlights: a highlight is relit by L'(r) / L(r) at the mirror direction r, with
 // L = E / A_l per band (A_0 = pi, A_1 = 2 pi / 3, A_2 = pi / 4), both guarded by relitFloor(L),
@@ -24,34 +28,23 @@ function lightingOf(e) {
 // same 2048 Fibonacci directions), over the sum of its channels; its level is one over the sum
 // of its front means (0 without light in front).
 const STEADY_SAMPLES = 2048;
-const STEADY_BASIS = (() => {
-  const golden = Math.PI * (3 - Math.sqrt(5));
-  const out = [];
-  for (let i = 0; i < STEADY_SAMPLES; i++) {
-    const z = 1 - 2 * (i + 0.5) / STEADY_SAMPLES;
-    const r = Math.sqrt(Math.max(1 - z * z, 0));
-    const x = r * Math.cos(golden * i), y = r * Math.sin(golden * i);
-    out.push([0.2820948, 0.4886025 * y, 0.4886025 * z, 0.4886025 * x, 1.0925484 * x * y,
-      1.0925484 * y * z, 0.31539157 * (3 * z * z - 1), 1.0925484 * x * z, 0.5462742 * (x * x - y * y)]);
-  }
-  return out;
-})();
+let steadyDirections = null;
 // [r, g, b] of the colour, or null for a map without light.
 function steadyColour(sh) {
-  const sum = [0, 0, 0];
-  for (const b of STEADY_BASIS) {
-    for (let c = 0; c < 3; c++) {
-      let v = 0;
-      for (let k = 0; k < 9; k++) v += b[k] * sh[k][c];
-      sum[c] += Math.max(v, 0);
-    }
+  if (!steadyDirections) {
+    const golden = Math.PI * (3 - Math.sqrt(5));
+    steadyDirections = Array.from({ length: STEADY_SAMPLES }, (_, i) => {
+      const z = 1 - 2 * (i + 0.5) / STEADY_SAMPLES, r = Math.sqrt(Math.max(1 - z * z, 0));
+      return [r * Math.cos(golden * i), r * Math.sin(golden * i), z];
+    });
   }
-  const mean = sum.map((v) => v / STEADY_SAMPLES), total = mean[0] + mean[1] + mean[2];
-  return total > 1e-6 ? mean.map((v) => v / total) : null;
+  const sum = [0, 0, 0];
+  for (const d of steadyDirections) SH.evalSh(sh, d).forEach((v, c) => { sum[c] += Math.max(v, 0); });
+  const total = sum[0] + sum[1] + sum[2];
+  return total / STEADY_SAMPLES > 1e-6 ? sum.map((v) => v / total) : null;
 }
 function steadyLevel(sh) {
-  let f = 0;
-  for (let c = 0; c < 3; c++) f += Math.max(0.2820948 * sh[0][c] + 0.5 * 0.4886025 * sh[2][c], 0);
+  const f = frontMean(sh).reduce((a, v) => a + Math.max(v, 0), 0);
   return f > 1e-6 ? 1 / f : 0;
 }
 

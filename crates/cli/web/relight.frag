@@ -90,26 +90,25 @@ float spread(vec3 c, vec3 e) {
 }
 vec3 inLine(vec3 c, vec3 e) { return max(e, OUT_OF_LINE * maxOf(e / max(c, vec3(1e-6))) * c); }
 vec3 toward(vec3 c, vec3 e, float t) { return e + t * (sumOf(e) * c - e); }
-void steady(int f, inout vec3 E, inout vec3 E2, vec3 floorE) {
+// The ratio of the guarded E' (at least 0) over the guarded E (at least floorE), steadied.
+vec3 steadiedRatio(int f, vec3 E, vec3 E2, vec3 floorE) {
   vec4 so = DATA(22, f), sn = DATA(23, f);
-  if (so.a <= 0.0 || so.r < 0.0) return;
+  if (so.a <= 0.0 || so.r < 0.0) return E2 / E;
   bool hasNew = sn.r >= 0.0;
   float level = sumOf(E) * so.a, level2 = sumOf(E2) * sn.a;
   float weak = below(WEAK_LIGHT.y, WEAK_LIGHT.z, level) * (1.0 - below(WEAK_LIGHT.x, WEAK_LIGHT.y, level));
   float odd = 1.0 - below(ODD_GREEN.x, ODD_GREEN.y, oddGreen(so.rgb, E));
-  float lit = 1.0 - below(WEAK_LIGHT.x, WEAK_LIGHT.y, level2);
-  float faint = (hasNew && sn.a > 0.0) ? below(WEAK_LIGHT.x, WEAK_LIGHT.y, level2) * below(SATURATED.x, SATURATED.y, spread(sn.rgb, E2)) : 0.0;
-  float t = max(weak * odd * lit, faint);
+  float dark = below(WEAK_LIGHT.x, WEAK_LIGHT.y, level2);
+  float faint = (hasNew && sn.a > 0.0) ? dark * below(SATURATED.x, SATURATED.y, spread(sn.rgb, E2)) : 0.0;
+  float t = max(weak * odd * (1.0 - dark), faint);
   if (hasNew) E2 = inLine(sn.rgb, toward(sn.rgb, E2, t));
-  E = max(inLine(so.rgb, toward(so.rgb, E, t)), floorE);
+  return E2 / max(inLine(so.rgb, toward(so.rgb, E, t)), floorE);
 }
 
 // crates/ratio's ratio at a normal: max(E', 0) / max(E, floor), steadied, as the preview's own
 // ratio.
 vec3 ratioAt(int f, vec3 co[9], vec3 cn[9], vec3 n, vec3 floorE) {
-  vec3 E = max(evalSh(co, n), floorE), E2 = max(evalSh(cn, n), vec3(0.0));
-  steady(f, E, E2, floorE);
-  return E2 / E;
+  return steadiedRatio(f, max(evalSh(co, n), floorE), max(evalSh(cn, n), vec3(0.0)), floorE);
 }
 
 float luma(vec3 c) { return dot(c, vec3(0.2126, 0.7152, 0.0722)); }
@@ -155,7 +154,7 @@ void main() {
       vec3 E = max(evalSh(co, m.xyz), fl.rgb);
       vec3 E2 = max(evalSh(cn, m.xyz), vec3(0.0));
       float w = min(m.a, 1.0);
-      vec3 ratio = ratioAt(f, co, cn, m.xyz, fl.rgb);
+      vec3 ratio = steadiedRatio(f, E, E2, fl.rgb);
       vec3 lit = I * ratio;
       vec2 sk = texelFetch(uSkin, ivec3(q, f), 0).rg;
       if (sk.g > 0.0) {

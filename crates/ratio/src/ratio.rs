@@ -188,13 +188,19 @@ impl Colour {
         }
     }
 
+    /// `e`'s channels relative to this colour, and the largest of them.
+    #[inline(always)]
+    fn relative(&self, e: [f32; 3]) -> ([f32; 3], f32) {
+        let r: [f32; 3] = std::array::from_fn(|ch| e[ch] / self.0[ch].max(1e-6));
+        let hi = if r[0] > r[1] { r[0] } else { r[1] };
+        (r, if hi > r[2] { hi } else { r[2] })
+    }
+
     /// The smallest of `e`'s channels relative to this colour over the largest: 1 in this
     /// colour's proportions, 0 with a channel at 0; 1 for `e` without light. `e` is guarded.
     #[inline(always)]
     fn spread(&self, e: [f32; 3]) -> f32 {
-        let r: [f32; 3] = std::array::from_fn(|ch| e[ch] / self.0[ch].max(1e-6));
-        let hi = if r[0] > r[1] { r[0] } else { r[1] };
-        let hi = if hi > r[2] { hi } else { r[2] };
+        let (r, hi) = self.relative(e);
         let lo = if r[0] < r[1] { r[0] } else { r[1] };
         let lo = if lo < r[2] { lo } else { r[2] };
         if hi > 1e-20 {
@@ -204,21 +210,27 @@ impl Colour {
         }
     }
 
+    /// The least each channel of `e` may be: relative to this colour, [`OUT_OF_LINE`] of the
+    /// largest.
+    #[inline(always)]
+    fn line_floor(&self, e: [f32; 3]) -> [f32; 3] {
+        let (_, hi) = self.relative(e);
+        std::array::from_fn(|ch| OUT_OF_LINE * hi * self.0[ch])
+    }
+
+    /// Whether [`Colour::in_line`] changes `e`.
+    #[inline(always)]
+    fn out_of_line(&self, e: [f32; 3]) -> bool {
+        let lo = self.line_floor(e);
+        (e[0] < lo[0]) | (e[1] < lo[1]) | (e[2] < lo[2])
+    }
+
     /// `e` with every channel, relative to this colour, at least [`OUT_OF_LINE`] of the largest
     /// (`e` is guarded: at least 0). Unchanged where they are in line.
     #[inline(always)]
     fn in_line(&self, e: [f32; 3]) -> [f32; 3] {
-        let r: [f32; 3] = std::array::from_fn(|ch| e[ch] / self.0[ch].max(1e-6));
-        let hi = if r[0] > r[1] { r[0] } else { r[1] };
-        let hi = if hi > r[2] { hi } else { r[2] };
-        std::array::from_fn(|ch| {
-            let lo = OUT_OF_LINE * hi * self.0[ch];
-            if e[ch] > lo {
-                e[ch]
-            } else {
-                lo
-            }
-        })
+        let lo = self.line_floor(e);
+        std::array::from_fn(|ch| if e[ch] > lo[ch] { e[ch] } else { lo[ch] })
     }
 
     /// `e` taken `t` of the way to this colour, the sum of its channels kept.
@@ -270,26 +282,22 @@ impl Steady {
         })
     }
 
-    /// Whether any lane may be steadied: the old map's guarded values weak, or either map's
-    /// channels out of line with its colour ([`Colour::in_line`] would lift one); most blocks of
-    /// a face are neither, and skip the rest.
+    /// Whether any lane may be steadied: the old map's guarded values weak, the new one's all but
+    /// dark, or either map's channels out of line with its colour ([`Colour::out_of_line`], the
+    /// very test by which [`Colour::in_line`] changes them); most blocks of a face are none of
+    /// these, and skip the rest.
     #[inline(always)]
     fn any_weak<const L: usize>(&self, e: &[[f32; L]; 3], e2: &[[f32; L]; 3]) -> bool {
         let mut any = false;
-        let apart = |c: &Colour, e: &[[f32; L]; 3], l: usize| {
-            let r: [f32; 3] = std::array::from_fn(|ch| e[ch][l] / c.0[ch].max(1e-6));
-            let lo = r[0].min(r[1]).min(r[2]);
-            let hi = r[0].max(r[1]).max(r[2]);
-            lo < OUT_OF_LINE * hi
-        };
         for l in 0..L {
-            let level = (e[0][l] + e[1][l] + e[2][l]) * self.old_level;
+            let (el, e2l) = ([e[0][l], e[1][l], e[2][l]], [e2[0][l], e2[1][l], e2[2][l]]);
+            let level = (el[0] + el[1] + el[2]) * self.old_level;
             any |= (level > WEAK_LIGHT[0]) & (level < WEAK_LIGHT[2]);
             any |= (self.new_level > 0.0)
-                & ((e2[0][l] + e2[1][l] + e2[2][l]) * self.new_level < WEAK_LIGHT[1]);
-            any |= apart(&self.old, e, l);
+                & ((e2l[0] + e2l[1] + e2l[2]) * self.new_level < WEAK_LIGHT[1]);
+            any |= self.old.out_of_line(el);
             if let Some(c) = &self.new {
-                any |= apart(c, e2, l);
+                any |= c.out_of_line(e2l);
             }
         }
         any
@@ -307,23 +315,18 @@ impl Steady {
         let odd = 1.0 - below(ODD_GREEN, self.old.odd_green(e));
         // Where the new map has no light either, its colour is not light (one channel above 0
         // would be spread over the others).
-        let lit = 1.0
-            - below(
-                [WEAK_LIGHT[0], WEAK_LIGHT[1]],
-                (e2[0] + e2[1] + e2[2]) * self.new_level,
-            );
+        let dark = below(
+            [WEAK_LIGHT[0], WEAK_LIGHT[1]],
+            (e2[0] + e2[1] + e2[2]) * self.new_level,
+        );
+        let lit = 1.0 - dark;
         // Where the new map is all but dark (less than `WEAK_LIGHT[1]` of its front mean) and
         // saturated against its colour ([`SATURATED`]), that colour is the fit's noise around 0,
         // not light: both maps toward their colours, so that the pixel keeps its own colour as it
         // darkens. (An all but dark light in another colour than the map's, a cool ambient beside
         // a warm key, is left as it is: the head scan's rotation measures it.)
         let faint = match &self.new {
-            Some(c) if self.new_level > 0.0 => {
-                below(
-                    [WEAK_LIGHT[0], WEAK_LIGHT[1]],
-                    (e2[0] + e2[1] + e2[2]) * self.new_level,
-                ) * below(SATURATED, c.spread(e2))
-            }
+            Some(c) if self.new_level > 0.0 => dark * below(SATURATED, c.spread(e2)),
             _ => 0.0,
         };
         let t = weak * odd * lit;

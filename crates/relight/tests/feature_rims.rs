@@ -93,9 +93,24 @@ fn sunset_relit(
     light: &relight::ShRgb,
     opts: &RelightOptions,
 ) -> relight::LinearImage {
+    relit(
+        photo,
+        face,
+        target::applied(face, light, Intensity::Auto),
+        opts,
+    )
+}
+
+/// The face relit to the map `target` with `opts`.
+fn relit(
+    photo: &LoadedPhoto,
+    face: &relight::FaceAnalysis,
+    target: relight::ShRgb,
+    opts: &RelightOptions,
+) -> relight::LinearImage {
     let jobs = [RelightJob {
         analysis: face,
-        target: target::applied(face, light, Intensity::Auto),
+        target,
     }];
     relight_faces(photo, &jobs, opts).expect("relight").image
 }
@@ -275,7 +290,7 @@ fn no_pixel_of_the_face_takes_a_colour_of_its_own_under_a_coloured_light() {
 /// channel there is kept in line with the others (`relight_ratio::OUT_OF_LINE`), and where the
 /// new map is all but dark both maps take their colours. Counted over the head's maps
 /// (`FaceAnalysis::relit_maps`), as [`own_colour_pixels`] counts the face's: before, 6689
-/// (dark) and 3759 (light), as many as with the steady colour off; now 1236 and 732, the rest
+/// (dark) and 3759 (light), as many as with the steady colour off; now 1224 and 726, the rest
 /// along the creases under the nose and the lips, where a dark ratio's colour is the photo's
 /// own beside neighbours that take the turned light's.
 #[test]
@@ -294,21 +309,19 @@ fn no_pixel_of_the_head_takes_a_colour_of_its_own_when_the_light_turns_away() {
             .expect("analyze")
             .remove(0);
         let rotation = relight::Rotation::new(-55.0, 0.0, 0.0).expect("finite");
-        let relit = |opts: &RelightOptions| {
-            let jobs = [RelightJob {
-                analysis: &face,
-                target: target::rotated(&face.estimate, rotation),
-            }];
-            relight_faces(&photo, &jobs, opts).expect("relight").image
+        let turned = |opts: &RelightOptions| {
+            let image = relit(
+                &photo,
+                &face,
+                target::rotated(&face.estimate, rotation),
+                opts,
+            );
+            own_colour_pixels(&photo.linear, &image, face.relit_maps())
         };
-        let on = own_colour_pixels(
-            &photo.linear,
-            &relit(&RelightOptions::default()),
-            face.relit_maps(),
-        );
+        let on = turned(&RelightOptions::default());
         let mut off = RelightOptions::default();
         off.ratio.steady_colour = false;
-        let off = own_colour_pixels(&photo.linear, &relit(&off), face.relit_maps());
+        let off = turned(&off);
         eprintln!(
             "obama2 at yaw −55, back {}: head pixels with a colour of their own: {on} (steady \
              colour off: {off})",
