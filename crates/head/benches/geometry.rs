@@ -4,7 +4,9 @@
 //! 1-megapixel photo with one face. Budget (issue 13): about 7 ms of CPU.
 //!
 //! Baselines in the same run: the face rasterizer (`relight_face::raster::rasterize`) for the
-//! same face, and a copy of a normal buffer the size of the head's window. Before criterion
+//! same face, and a copy of a normal buffer the size of the head's window. The photo's pixels
+//! are given too (`head_geometry_in_photo`, as `relight` calls it), so that the mixed pixels of
+//! the matte's edge weigh the person's share of their light. Before criterion
 //! runs, a plain timing loop prints the medians and the ratios.
 //!
 //!     RAYON_NUM_THREADS=1 cargo bench -p relight-head --bench geometry
@@ -15,15 +17,16 @@ use criterion::{black_box, criterion_group, criterion_main, Criterion};
 use relight_face::manual::Pose;
 use relight_face::raster::{rasterize, RasterOptions};
 use relight_face::Face;
-use relight_head::geometry::{head_geometry, Extent, GeometryOptions};
+use relight_head::geometry::{head_geometry, head_geometry_in_photo, Extent, GeometryOptions};
 use std::time::Instant;
 
 const W: u32 = 1000;
 const H: u32 = 1000;
 
-/// A face about 330 px from forehead to chin, turned a little, and a matte of a head on
-/// shoulders around it.
-fn case() -> (Face, Vec<f32>) {
+/// A face about 330 px from forehead to chin, turned a little, a soft matte of a head on
+/// shoulders around it, and the photo's linear pixels: a darker person with a fine texture before a
+/// brighter background, mixed under the matte's soft edge.
+fn case() -> (Face, Vec<f32>, Vec<[f32; 3]>) {
     let landmarks = Pose::from_angles(0.3, -0.1, 0.05, 20.0, [500.0, 430.0]).landmarks();
     let face = Face {
         bbox: [0.0; 4],
@@ -43,12 +46,29 @@ fn case() -> (Face, Vec<f32>) {
             let body = ((px - hx) / (1.4 * len)).powi(2)
                 + ((py - (c[1] + 1.3 * len)) / (0.8 * len)).powi(2);
             let d = head.min(body);
-            // A soft edge about 2 px wide.
-            let a = ((1.0 - d.sqrt()) * 0.6 * len / 2.0 + 0.5).clamp(0.0, 1.0);
-            matte[y * W as usize + x] = if neck { 1.0 } else { a };
+            // A soft edge about 40 px wide, and inside it values a little under 1 at about
+            // every second pixel, as the person matte's model gives them: on the corpus's
+            // photos about half of a head's window is neither 0 nor 1.
+            let a = ((1.0 - d.sqrt()) * 0.6 * len / 40.0 + 0.5).clamp(0.0, 1.0);
+            let a = if neck { 1.0 } else { a };
+            let dip = if (x * 31 + y * 17) % 7 < 3 {
+                0.004
+            } else {
+                0.0
+            };
+            matte[y * W as usize + x] = if a > 0.0 { a - dip * a } else { 0.0 };
         }
     }
-    (face, matte)
+    let linear = matte
+        .iter()
+        .enumerate()
+        .map(|(i, &a)| {
+            let texture = 0.05 * (((i * 7919) % 13) as f32 / 13.0);
+            let person = [0.25 + texture, 0.18 + texture, 0.15 + texture];
+            person.map(|p| a * p + (1.0 - a) * 0.6)
+        })
+        .collect();
+    (face, matte, linear)
 }
 
 fn median_ms(mut f: impl FnMut(), n: usize) -> f64 {
@@ -64,7 +84,7 @@ fn median_ms(mut f: impl FnMut(), n: usize) -> f64 {
 }
 
 fn bench(c: &mut Criterion) {
-    let (face, matte) = case();
+    let (face, matte, linear) = case();
     let ropts = RasterOptions::default();
     let maps = rasterize(&face, W, H, &ropts);
     let opts = GeometryOptions::default();
@@ -75,9 +95,18 @@ fn bench(c: &mut Criterion) {
     let head = head_geometry(W, H, &matte, &[(&face, &maps)], &opts);
     let win = head[0].window;
     let buf = head[0].normals.clone();
+    let mixed = (win.y0..win.y0 + win.height)
+        .flat_map(|y| (win.x0..win.x0 + win.width).map(move |x| (y * W + x) as usize))
+        .filter(|&i| matte[i] > 0.0 && matte[i] < 1.0)
+        .count();
     eprintln!(
-        "1-MP photo: face window {}×{}, head window {}×{}, grid {}",
-        maps.window.width, maps.window.height, win.width, win.height, opts.grid
+        "1-MP photo: face window {}×{}, head window {}×{} ({:.0} % of it mixed), grid {}",
+        maps.window.width,
+        maps.window.height,
+        win.width,
+        win.height,
+        100.0 * mixed as f64 / (win.width * win.height) as f64,
+        opts.grid
     );
 
     let geo = median_ms(
@@ -86,6 +115,19 @@ fn bench(c: &mut Criterion) {
                 W,
                 H,
                 black_box(&matte),
+                &[(&face, &maps)],
+                &opts,
+            ));
+        },
+        41,
+    );
+    let photo = median_ms(
+        || {
+            black_box(head_geometry_in_photo(
+                W,
+                H,
+                black_box(&matte),
+                black_box(&linear),
                 &[(&face, &maps)],
                 &opts,
             ));
@@ -105,10 +147,12 @@ fn bench(c: &mut Criterion) {
         41,
     );
     eprintln!(
-        "medians: head geometry {geo:.2} ms, rasterize {ras:.2} ms ({:.2}×), copy of the \
-         normals {cpy:.3} ms ({:.1}×); threads {}",
+        "medians: head geometry {geo:.2} ms, with the photo's pixels {photo:.2} ms, rasterize \
+         {ras:.2} ms ({:.2}×, {:.2}×), copy of the normals {cpy:.3} ms ({:.1}×, {:.1}×); threads {}",
         geo / ras,
+        photo / ras,
         geo / cpy,
+        photo / cpy,
         rayon::current_num_threads()
     );
 
@@ -124,6 +168,18 @@ fn bench(c: &mut Criterion) {
                 W,
                 H,
                 black_box(&matte),
+                &[(&face, &maps)],
+                &opts,
+            ))
+        })
+    });
+    c.bench_function("head geometry with the photo's pixels, head (1 MP)", |b| {
+        b.iter(|| {
+            black_box(head_geometry_in_photo(
+                W,
+                H,
+                black_box(&matte),
+                black_box(&linear),
                 &[(&face, &maps)],
                 &opts,
             ))

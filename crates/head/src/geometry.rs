@@ -1004,21 +1004,28 @@ impl Ctx<'_> {
             })
             .collect();
 
-        // 5. Full resolution.
+        // 5. Full resolution, a row at a time in blocks of lanes ([`RowPass`]).
         let n = ww * wh;
         let mut normals = vec![[0.0f32, 0.0, 1.0]; n];
         let mut weight = vec![0.0f32; n];
         let mut depth = vec![0.0f32; n];
-        let (ccx, ccy) = (self.fr.centre[0], self.fr.centre[1]);
-        // Past the silhouette the normals turn from its outward normal to the radial direction
-        // over two cells (`surface`).
-        let reach = 2.0 * cs as f32;
-        let xw: Vec<(usize, usize, f32)> = (0..ww).map(|x| lerp_index(x, cs, gw)).collect();
-        // The head fades out toward its search box's edges (the whole person has no box).
+        // Per column (padded to whole blocks): the bilinear taps, the pixel centre, the neck's
+        // term and the taper toward the search box's sides. The head fades out toward its
+        // search box's edges (the whole person has no box).
+        let padded = ww.next_multiple_of(LANES);
         let sb = search_box(&self.fr, self.w, self.h);
         let fade = BOX_FADE * self.fr.len;
-        let tx: Vec<f32> = (0..ww)
-            .map(|x| box_taper(sb[0], sb[2], self.w, fade, (ox + x) as f32 + 0.5))
+        let f = &self.fr;
+        let cols: Vec<Column> = (0..padded)
+            .map(|x| {
+                let xf = (ox + x) as f32 + 0.5;
+                Column {
+                    taps: lerp_index(x.min(ww - 1), cs, gw),
+                    off: xf - f.centre[0],
+                    neck: (xf - f.chin[0]) * f.up[0],
+                    taper: box_taper(sb[0], sb[2], self.w, fade, xf),
+                }
+            })
             .collect();
         // The person's share of a mixed pixel, from the certain pixels within 1/64 of the window.
         let start = oy * self.w + ox;
@@ -1032,6 +1039,22 @@ impl Ctx<'_> {
                 (ww.max(wh) / 64).max(4),
             )
         });
+        let pass = FullRes {
+            ctx: self,
+            win,
+            cols: &cols,
+            mixing: mixing.as_ref(),
+            many,
+            mesh_ok,
+            matte_covers_face,
+            l,
+            s,
+            // Past the silhouette the normals turn from its outward normal to the radial
+            // direction over two cells (`surface`).
+            reach: 2.0 * cs as f32,
+            box_y: (sb[1], sb[3], fade),
+        };
+        let arch = pulp::Arch::new();
         normals
             .par_chunks_mut(ww)
             .zip(weight.par_chunks_mut(ww))
@@ -1045,76 +1068,14 @@ impl Ctx<'_> {
                     for (gx, r) in row.iter_mut().enumerate() {
                         *r = lerp(&nodes[y0 * gw + gx], &nodes[y1 * gw + gx], fy);
                     }
-                    let py = oy + y;
-                    let neck_row = opts.extent == Extent::Head;
-                    let ty = box_taper(sb[1], sb[3], self.h, fade, py as f32 + 0.5);
-                    for x in 0..ww {
-                        let px = ox + x;
-                        // The person's share of the pixel's light from the matte, then an ear's
-                        // lift: taken after the share, whose slope in the matte would steepen it.
-                        let a = self.alpha(px, py, many);
-                        let mut wv = a;
-                        if let Some(m) = &mixing {
-                            if wv > 0.0 && wv < 1.0 {
-                                wv = m.share(x, y, wv, &self.linear[py * self.w + px]);
-                            }
-                        }
-                        let mesh = if mesh_ok { self.mesh_at(px, py) } else { None };
-                        // Off the face mesh only: the mask is the face's own business.
-                        if mesh.is_none() {
-                            wv += (1.0 - wv) * self.ear_lift(px, py, a);
-                        }
-                        if neck_row && wv > 0.0 {
-                            wv *= neck_factor(&self.fr, opts, px as f32 + 0.5, py as f32 + 0.5)
-                                * tx[x]
-                                * ty;
-                        }
-                        // The mesh's core is the mesh's; the background is nobody's (weight 0:
-                        // the normals' default, no surface evaluated).
-                        let (nv, dv) = match mesh {
-                            Some((m, md, k)) if k >= 1.0 => (m, md),
-                            None if wv <= 0.0 => ([0.0, 0.0, 1.0], 0.0),
-                            _ => {
-                                let (x0, x1, fx) = xw[x];
-                                let q = lerp(&row[x0], &row[x1], fx);
-                                surface(
-                                    &q,
-                                    l,
-                                    s,
-                                    [px as f32 + 0.5 - ccx, py as f32 + 0.5 - ccy],
-                                    reach,
-                                )
-                            }
-                        };
-                        let (mut nv, mut dv) = (nv, dv);
-                        if let Some((m, md, k)) = mesh {
-                            if k > 0.0 && k < 1.0 {
-                                let b = [0, 1, 2].map(|i| k * m[i] + (1.0 - k) * nv[i]);
-                                let bl = (b[0] * b[0] + b[1] * b[1] + b[2] * b[2]).sqrt();
-                                if bl > 1e-6 {
-                                    nv = b.map(|v| v / bl);
-                                }
-                                dv = k * md + (1.0 - k) * dv;
-                            }
-                            // The edge to the background follows the matte: the feather of
-                            // the mesh's mask (a fitted outline, often a few pixels past the
-                            // cheek) keeps the face whole where the matte is confident and
-                            // fades with the matte where it is not, so it never draws its own
-                            // edge on the background. A matte that misses the face is not
-                            // trusted.
-                            // Inside the mask's feather the mesh is the face whatever the
-                            // matte says (a matte can miss the dark half of a face in a dark
-                            // room).
-                            wv = if matte_covers_face && k < 1.0 {
-                                wv.max(k * (wv / MATTE_CONFIDENT).min(1.0))
-                            } else {
-                                wv.max(k)
-                            };
-                        }
-                        nrow[x] = nv;
-                        wrow[x] = wv.clamp(0.0, 1.0);
-                        drow[x] = dv;
-                    }
+                    arch.dispatch(RowPass {
+                        p: &pass,
+                        y,
+                        nodes: row,
+                        normals: nrow,
+                        weight: wrow,
+                        depth: drow,
+                    });
                 },
             );
         HeadMaps {
@@ -1195,6 +1156,218 @@ impl Ctx<'_> {
     }
 }
 
+/// Pixels of a row that step 5 of [`Ctx::build`] evaluates together: plain arrays whose loops
+/// the compiler vectorizes inside `pulp::Arch::dispatch` ([`RowPass`]).
+const LANES: usize = 16;
+
+/// Per column of a head's window: what step 5 of [`Ctx::build`] reads there.
+struct Column {
+    /// The bilinear taps between the coarse grid's nodes.
+    taps: (usize, usize, f32),
+    /// The pixel centre's offset from the head's centre.
+    off: f32,
+    /// The column's term of [`neck_factor`]'s distance along the face's up axis.
+    neck: f32,
+    /// [`box_taper`] along x.
+    taper: f32,
+}
+
+/// What step 5 of [`Ctx::build`] needs besides the coarse nodes: one head's constants.
+struct FullRes<'a> {
+    ctx: &'a Ctx<'a>,
+    win: Window,
+    /// One per column of the window, padded to whole blocks of [`LANES`].
+    cols: &'a [Column],
+    mixing: Option<&'a Mixing>,
+    many: bool,
+    mesh_ok: bool,
+    matte_covers_face: bool,
+    /// The depth fit −depth ≈ l + s·√g.
+    l: f32,
+    s: f32,
+    reach: f32,
+    /// The search box's rows [y0, y1) and the taper's length ([`box_taper`]).
+    box_y: (usize, usize, f32),
+}
+
+/// One row of step 5 of [`Ctx::build`]: the head's weight, normal and depth at every pixel.
+/// Per block of [`LANES`] pixels, the lookups (matte, mesh, an ear's lift) are gathered one by
+/// one and the arithmetic (the person's share of mixed pixels, the neck's fade, the inflated
+/// surface, the blend with the mesh's feather) runs branch-free across the block, every branch
+/// computed and the right one selected, so that it gives the same bits as pixel by pixel.
+struct RowPass<'a> {
+    p: &'a FullRes<'a>,
+    /// The row in the window.
+    y: usize,
+    /// The coarse nodes interpolated to this row, one per grid column.
+    nodes: &'a [Node],
+    normals: &'a mut [[f32; 3]],
+    weight: &'a mut [f32],
+    depth: &'a mut [f32],
+}
+
+impl pulp::WithSimd for RowPass<'_> {
+    type Output = ();
+    #[inline(always)]
+    fn with_simd<S: pulp::Simd>(self, _simd: S) {
+        self.run();
+    }
+}
+
+impl RowPass<'_> {
+    #[inline(always)]
+    fn run(self) {
+        let p = self.p;
+        let c = p.ctx;
+        let (opts, f) = (c.opts, &c.fr);
+        let (ox, oy) = (p.win.x0 as usize, p.win.y0 as usize);
+        let ww = p.win.width as usize;
+        let (y, py) = (self.y, oy + self.y);
+        let yf = py as f32 + 0.5;
+        let neck_row = opts.extent == Extent::Head;
+        let (neck_y, neck_e1) = (
+            (yf - f.chin[1]) * f.up[1],
+            opts.neck + opts.neck_fade.max(1e-3),
+        );
+        let ty = box_taper(p.box_y.0, p.box_y.1, c.h, p.box_y.2, yf);
+        let off_y = yf - f.centre[1];
+        let ears = c.ears.iter().flatten().any(|e| (e.y0..e.y1).contains(&py));
+        // The mesh's columns on this row, if it has any.
+        let mw = c.maps.window;
+        let (mx0, my0) = (mw.x0 as usize, mw.y0 as usize);
+        let mesh_row = p.mesh_ok && py >= my0 && py < my0 + mw.height as usize;
+        let mesh_cols = mx0..mx0 + mw.width as usize;
+        for x0 in (0..ww).step_by(LANES) {
+            let n = LANES.min(ww - x0);
+            let px0 = ox + x0;
+            let cols = &p.cols[x0..x0 + LANES];
+            // Gathered one by one: the matte as this face's, the mesh's maps, an ear's lift.
+            let mut a = [0.0f32; LANES];
+            for (i, a) in a.iter_mut().enumerate().take(n) {
+                *a = c.alpha(px0 + i, py, p.many);
+            }
+            let mut has = [false; LANES];
+            let (mut mnx, mut mny, mut mnz) = ([0.0f32; LANES], [0.0f32; LANES], [0.0f32; LANES]);
+            let (mut md, mut mk) = ([0.0f32; LANES], [0.0f32; LANES]);
+            if mesh_row && px0 < mesh_cols.end && px0 + n > mesh_cols.start {
+                for i in 0..n {
+                    if let Some((m, d, k)) = c.mesh_at(px0 + i, py) {
+                        has[i] = true;
+                        [mnx[i], mny[i], mnz[i]] = m;
+                        md[i] = d;
+                        mk[i] = k;
+                    }
+                }
+            }
+            // The background is nobody's (weight 0: the normals' default, no surface evaluated).
+            if a.iter().all(|&v| v == 0.0) && !has.iter().any(|&h| h) {
+                self.normals[x0..x0 + n].fill([0.0, 0.0, 1.0]);
+                self.weight[x0..x0 + n].fill(0.0);
+                self.depth[x0..x0 + n].fill(0.0);
+                continue;
+            }
+            let mut ear = [0.0f32; LANES];
+            if ears {
+                for i in 0..n {
+                    // Off the face mesh only: the mask is the face's own business.
+                    if !has[i] {
+                        ear[i] = c.ear_lift(px0 + i, py, a[i]);
+                    }
+                }
+            }
+            // The person's share of the pixel's light from the matte (the matte elsewhere).
+            let mut share = [0.0f32; LANES];
+            let mixed = p.mixing.is_some() && a.iter().any(|&v| v > 0.0 && v < 1.0);
+            if let (Some(m), true) = (p.mixing, mixed) {
+                let row = &c.linear[py * c.w + px0..];
+                if n == LANES {
+                    m.shares(x0, y, &a, row, &mut share);
+                } else {
+                    for i in 0..n {
+                        share[i] = m.share(x0 + i, y, a[i], &row[i]);
+                    }
+                }
+            }
+            let mut wv = [0.0f32; LANES];
+            for i in 0..LANES {
+                // The share first, then an ear's lift: taken after the share, whose slope in
+                // the matte would steepen it.
+                let w = if mixed && a[i] > 0.0 && a[i] < 1.0 {
+                    share[i]
+                } else {
+                    a[i]
+                };
+                let w = if has[i] { w } else { w + (1.0 - w) * ear[i] };
+                let t = -(cols[i].neck + neck_y) / f.len;
+                let neck = 1.0 - smoothstep(opts.neck, neck_e1, t);
+                wv[i] = if neck_row && w > 0.0 {
+                    w * (neck * cols[i].taper * ty)
+                } else {
+                    w
+                };
+            }
+            // The inflated surface, unless the whole block is the mesh's core.
+            let (mut sx, mut sy, mut sz) = ([0.0f32; LANES], [0.0f32; LANES], [0.0f32; LANES]);
+            let mut sd = [0.0f32; LANES];
+            if (0..n).any(|i| !has[i] || mk[i] < 1.0) {
+                for i in 0..LANES {
+                    let (t0, t1, fx) = cols[i].taps;
+                    let q = lerp(&self.nodes[t0], &self.nodes[t1], fx);
+                    ([sx[i], sy[i], sz[i]], sd[i]) =
+                        surface(&q, p.l, p.s, [cols[i].off, off_y], p.reach);
+                }
+            }
+            let mut out_n = [[0.0f32; 3]; LANES];
+            let (mut out_w, mut out_d) = ([0.0f32; LANES], [0.0f32; LANES]);
+            for i in 0..LANES {
+                let w = wv[i];
+                // The mesh's core is the mesh's.
+                let k = mk[i];
+                let m = [mnx[i], mny[i], mnz[i]];
+                let (nv, dv) = if has[i] && k >= 1.0 {
+                    (m, md[i])
+                } else if !has[i] && w <= 0.0 {
+                    ([0.0, 0.0, 1.0], 0.0)
+                } else {
+                    ([sx[i], sy[i], sz[i]], sd[i])
+                };
+                // Over the mask's feather, the mesh blended with the surface.
+                let b = [0, 1, 2].map(|j| k * m[j] + (1.0 - k) * nv[j]);
+                let bl = (b[0] * b[0] + b[1] * b[1] + b[2] * b[2]).sqrt();
+                let feather = has[i] && k > 0.0 && k < 1.0;
+                let nv = if feather && bl > 1e-6 {
+                    b.map(|v| v / bl)
+                } else {
+                    nv
+                };
+                let dv = if feather {
+                    k * md[i] + (1.0 - k) * dv
+                } else {
+                    dv
+                };
+                // The edge to the background follows the matte: the feather of the mesh's
+                // mask (a fitted outline, often a few pixels past the cheek) keeps the face
+                // whole where the matte is confident and fades with the matte where it is not,
+                // so it never draws its own edge on the background. A matte that misses the
+                // face is not trusted. Inside the mask's feather the mesh is the face whatever
+                // the matte says (a matte can miss the dark half of a face in a dark room).
+                let on_mesh = if p.matte_covers_face && k < 1.0 {
+                    w.max(k * (w / MATTE_CONFIDENT).min(1.0))
+                } else {
+                    w.max(k)
+                };
+                let w = if has[i] { on_mesh } else { w };
+                out_n[i] = nv;
+                out_w[i] = w.clamp(0.0, 1.0);
+                out_d[i] = dv;
+            }
+            self.normals[x0..x0 + n].copy_from_slice(&out_n[..n]);
+            self.weight[x0..x0 + n].copy_from_slice(&out_w[..n]);
+            self.depth[x0..x0 + n].copy_from_slice(&out_d[..n]);
+        }
+    }
+}
+
 fn mw_len(w: &Window) -> usize {
     w.width as usize * w.height as usize
 }
@@ -1242,46 +1415,47 @@ fn fit(mesh: &[bool], mdepth: &[f32], g: &[f32]) -> (f32, f32) {
 /// centre at `reach` pixels past it (the distance estimated as −g / |∇g|), so that it turns
 /// smoothly however the slope of g turns (around a saddle of g between the head and a shoulder
 /// it turns all the way round within a few pixels: a pinwheel of light in the relit photo).
-#[inline]
+#[inline(always)]
 fn surface(q: &Node, l: f32, s: f32, off: [f32; 2], reach: f32) -> ([f32; 3], f32) {
+    // Every branch is computed and the right one selected: the full-resolution pass runs it
+    // across a block of pixels ([`RowPass`]).
     let r = q.g.max(0.0).sqrt();
     let t = 2.0 * r;
-    let mut nv = [-(t * q.ax + s * q.gx), t * q.ay + s * q.gy, t];
-    let radial = || {
+    let nv = [-(t * q.ax + s * q.gx), t * q.ay + s * q.gy, t];
+    let rd = {
         let (dx, dy) = (off[0], -off[1]);
         let d = (dx * dx + dy * dy).sqrt().max(1e-6);
         [dx / d, dy / d]
     };
-    if q.g <= 0.0 {
+    let past_silhouette = {
         let gl = (q.gx * q.gx + q.gy * q.gy).sqrt();
         let past = if gl > 1e-12 { -q.g / gl } else { f32::INFINITY };
         let w = smoothstep(0.0, reach.max(1e-3), past);
-        let rd = radial();
         let sl = (nv[0] * nv[0] + nv[1] * nv[1]).sqrt();
         let sd = if sl > 1e-20 {
             [nv[0] / sl, nv[1] / sl]
         } else {
             rd
         };
-        nv = [
+        [
             (1.0 - w) * sd[0] + w * rd[0],
             (1.0 - w) * sd[1] + w * rd[1],
             0.0,
-        ];
-    }
+        ]
+    };
+    let nv = if q.g <= 0.0 { past_silhouette } else { nv };
     let len2 = nv[0] * nv[0] + nv[1] * nv[1] + nv[2] * nv[2];
-    if len2 > 1e-20 {
-        let inv = len2.sqrt().recip();
-        nv = nv.map(|v| v * inv);
+    let inv = len2.sqrt().recip();
+    let nv = if len2 > 1e-20 {
+        nv.map(|v| v * inv)
     } else {
-        let rd = radial();
-        nv = [rd[0], rd[1], 0.0];
-    }
+        [rd[0], rd[1], 0.0]
+    };
     (nv, -(l + s * r + q.d))
 }
 
 /// a + t (b − a), field by field.
-#[inline]
+#[inline(always)]
 fn lerp(a: &Node, b: &Node, t: f32) -> Node {
     let m = |u: f32, v: f32| u + t * (v - u);
     Node {

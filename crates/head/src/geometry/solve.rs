@@ -91,55 +91,86 @@ pub(crate) fn solve<const K: usize>(g: &Grid, u: &mut [[f32; K]], f: f32, iters:
 
 fn sor<const K: usize>(g: &Grid, u: &mut [[f32; K]], f: f32, iters: usize) {
     let (w, h) = (g.w, g.h);
-    for _ in 0..iters {
-        for y in 0..h {
-            for x in 0..w {
-                let i = y * w + x;
-                if g.fixed[i] {
-                    continue;
-                }
-                let th = g.theta.map_or([1.0; 4], |t| t[i]);
-                // Neighbours: left, right, up, down; None outside the grid (Neumann).
-                let nb = [
-                    (x > 0).then(|| i - 1),
-                    (x + 1 < w).then(|| i + 1),
-                    (y > 0).then(|| i - w),
-                    (y + 1 < h).then(|| i + w),
-                ];
-                let (mut asum, mut acc) = (0.0f32, [0.0f32; K]);
-                for axis in 0..2 {
-                    let (l, r) = (nb[2 * axis], nb[2 * axis + 1]);
-                    let (tl, tr) = (th[2 * axis], th[2 * axis + 1]);
-                    match (l, r) {
-                        (Some(l), Some(r)) => {
-                            let (al, ar) = (2.0 / (tl * (tl + tr)), 2.0 / (tr * (tl + tr)));
-                            asum += al + ar;
-                            for k in 0..K {
-                                acc[k] += al * u[l][k] + ar * u[r][k];
-                            }
-                        }
-                        (Some(j), None) | (None, Some(j)) => {
-                            // One-sided: the missing side mirrors this cell.
-                            let t = if l.is_some() { tl } else { tr };
-                            let a = 1.0 / (t * t);
-                            asum += a;
-                            for k in 0..K {
-                                acc[k] += a * u[j][k];
-                            }
-                        }
-                        (None, None) => {}
+    // Per free cell, its neighbours and their weights, computed once for all sweeps: left,
+    // right, up, down, a missing neighbour (outside the grid: Neumann) as the cell itself with
+    // weight 0, and the weights' sum.
+    let mut cells: Vec<Stencil> = Vec::new();
+    for y in 0..h {
+        for x in 0..w {
+            let i = y * w + x;
+            if g.fixed[i] {
+                continue;
+            }
+            let th = g.theta.map_or([1.0; 4], |t| t[i]);
+            let nb = [
+                (x > 0).then(|| i - 1),
+                (x + 1 < w).then(|| i + 1),
+                (y > 0).then(|| i - w),
+                (y + 1 < h).then(|| i + w),
+            ];
+            let mut c = Stencil {
+                cell: i,
+                nb: [i; 4],
+                a: [0.0; 4],
+                asum: 0.0,
+            };
+            for axis in 0..2 {
+                let (l, r) = (nb[2 * axis], nb[2 * axis + 1]);
+                let (tl, tr) = (th[2 * axis], th[2 * axis + 1]);
+                match (l, r) {
+                    (Some(l), Some(r)) => {
+                        let (al, ar) = (2.0 / (tl * (tl + tr)), 2.0 / (tr * (tl + tr)));
+                        c.asum += al + ar;
+                        c.nb[2 * axis] = l;
+                        c.nb[2 * axis + 1] = r;
+                        c.a[2 * axis] = al;
+                        c.a[2 * axis + 1] = ar;
                     }
+                    (Some(j), None) | (None, Some(j)) => {
+                        // One-sided: the missing side mirrors this cell.
+                        let side = if l.is_some() { 2 * axis } else { 2 * axis + 1 };
+                        let t = th[side];
+                        let a = 1.0 / (t * t);
+                        c.asum += a;
+                        c.nb[side] = j;
+                        c.a[side] = a;
+                    }
+                    (None, None) => {}
                 }
-                if asum <= 0.0 {
-                    continue;
-                }
-                for k in 0..K {
-                    let target = (acc[k] - f) / asum;
-                    u[i][k] += OMEGA * (target - u[i][k]);
-                }
+            }
+            if c.asum > 0.0 {
+                cells.push(c);
             }
         }
     }
+    for _ in 0..iters {
+        for c in &cells {
+            let mut acc = [0.0f32; K];
+            for axis in 0..2 {
+                let (l, r) = (c.nb[2 * axis], c.nb[2 * axis + 1]);
+                let (al, ar) = (c.a[2 * axis], c.a[2 * axis + 1]);
+                for k in 0..K {
+                    acc[k] += al * u[l][k] + ar * u[r][k];
+                }
+            }
+            let v = &mut u[c.cell];
+            for k in 0..K {
+                let target = (acc[k] - f) / c.asum;
+                v[k] += OMEGA * (target - v[k]);
+            }
+        }
+    }
+}
+
+/// One free cell's five-point stencil ([`sor`]).
+struct Stencil {
+    cell: usize,
+    /// Left, right, up, down (the cell itself where the neighbour is missing).
+    nb: [usize; 4],
+    /// Their weights (0 where missing).
+    a: [f32; 4],
+    /// The weights' sum, added axis by axis.
+    asum: f32,
 }
 
 #[cfg(test)]

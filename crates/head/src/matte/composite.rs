@@ -151,48 +151,96 @@ impl Mixing {
         if alpha <= 0.0 || alpha >= 1.0 || alpha.is_nan() {
             return alpha.clamp(0.0, 1.0);
         }
-        // Ratios of brightness are taken with a floor: near black they are 8-bit quantization.
-        let l = lum(pixel).max(0.0) + DARK;
-        if !l.is_finite() {
-            return alpha;
-        }
-        let (Some(&(x0, x1, fx)), Some(&(y0, y1, fy))) = (self.xs.get(x), self.ys.get(y)) else {
+        let (Some(&xt), Some(&yt)) = (self.xs.get(x), self.ys.get(y)) else {
             return alpha;
         };
+        mix(alpha, lum(pixel), self.means(xt, yt))
+    }
+
+    /// [`Mixing::share`] of the `N` pixels of window row `y` from column `x0` on, `alpha[i]` and
+    /// `pixels[i]` (at least `N` of them) those of column `x0 + i`, for matte values strictly
+    /// between 0 and 1 (`out[i]` is anything elsewhere, for the caller to leave unused). The
+    /// shares are computed branch-free in blocks the compiler vectorizes: always inlined, so
+    /// that a caller inside `pulp::Arch::dispatch` gets the instruction set chosen there.
+    ///
+    /// # Panics
+    /// When the row or a column is outside the window, or `pixels` is shorter than `N`.
+    #[inline(always)]
+    pub fn shares<const N: usize>(
+        &self,
+        x0: usize,
+        y: usize,
+        alpha: &[f32; N],
+        pixels: &[[f32; 3]],
+        out: &mut [f32; N],
+    ) {
+        let yt = self.ys[y];
+        let xs = &self.xs[x0..x0 + N];
+        let mut l = [0.0f32; N];
+        let mut q = [[0.0f32; 4]; N];
+        for i in 0..N {
+            l[i] = lum(&pixels[i]);
+            q[i] = self.means(xs[i], yt);
+        }
+        for i in 0..N {
+            out[i] = mix(alpha[i], l[i], q[i]);
+        }
+    }
+
+    /// The four means around a pixel with bilinear taps `(x0, x1, fx)` and `(y0, y1, fy)`.
+    #[inline(always)]
+    fn means(
+        &self,
+        (x0, x1, fx): (usize, usize, f32),
+        (y0, y1, fy): (usize, usize, f32),
+    ) -> [f32; 4] {
         let at = |gx: usize, gy: usize| &self.nodes[gy * self.gw + gx];
         let (a, b, c, d) = (at(x0, y0), at(x1, y0), at(x0, y1), at(x1, y1));
-        let q: [f32; 4] = std::array::from_fn(|k| {
+        std::array::from_fn(|k| {
             let top = a[k] + fx * (b[k] - a[k]);
             let bottom = c[k] + fx * (d[k] - c[k]);
             top + fy * (bottom - top)
-        });
-        // Each estimate fades to α where few certain pixels are near.
-        let est = |sum: f32, share: f32, f: &dyn Fn(f32) -> f32| {
-            if share <= 0.0 {
-                return alpha;
-            }
-            let t = (share / CERTAIN_SHARE).min(1.0);
-            t * f(sum / share + DARK) + (1.0 - t) * alpha
-        };
-        if q[1] <= 0.0 && q[3] <= 0.0 {
-            return alpha;
+        })
+    }
+}
+
+/// The person's share of a mixed pixel (module doc) with matte `alpha` in (0, 1), luminance
+/// `lum` and the means `q` around it ([`Mixing`]'s nodes interpolated): every branch computed
+/// and selected, so that a loop over pixels vectorizes.
+#[inline(always)]
+fn mix(alpha: f32, lum: f32, q: [f32; 4]) -> f32 {
+    // Ratios of brightness are taken with a floor: near black they are 8-bit quantization.
+    let l = lum.max(0.0) + DARK;
+    // Each estimate fades to α where few certain pixels are near.
+    let sure = ((alpha - SURE) / (1.0 - SURE)).clamp(0.0, 1.0);
+    let s_f = {
+        let t = (q[1] / CERTAIN_SHARE).min(1.0);
+        let f = q[0] / q[1] + DARK;
+        let e =
+            t * (alpha * ((f / l).min(1.0) + sure * (1.0 - (f / l).min(1.0)))) + (1.0 - t) * alpha;
+        if q[1] <= 0.0 {
+            alpha
+        } else {
+            e
         }
-        let sure = ((alpha - SURE) / (1.0 - SURE)).clamp(0.0, 1.0);
-        let s_f = est(q[0], q[1], &|f| {
-            alpha * ((f / l).min(1.0) + sure * (1.0 - (f / l).min(1.0)))
-        });
-        // The background's estimate and how stable it is (t = 0 without one).
-        let (s_b, t) = if q[3] > 0.0 {
-            let b = q[2] / q[3] + DARK;
-            let a = (alpha / BACKGROUND_SURE).min(1.0);
-            let t = (q[3] / CERTAIN_SHARE).min(1.0)
-                * (l / b).min(1.0).powi(2)
-                * (a * a * (3.0 - 2.0 * a));
+    };
+    // The background's estimate and how stable it is (t = 0 without one).
+    let (s_b, t) = {
+        let b = q[2] / q[3] + DARK;
+        let a = (alpha / BACKGROUND_SURE).min(1.0);
+        let m = (l / b).min(1.0);
+        let t = (q[3] / CERTAIN_SHARE).min(1.0) * (m * m) * (a * a * (3.0 - 2.0 * a));
+        if q[3] > 0.0 {
             (1.0 - (1.0 - alpha) * b / l, t)
         } else {
             (alpha, 0.0)
-        };
-        (t * s_b + (1.0 - t) * s_f).clamp(0.0, 1.0)
+        }
+    };
+    let s = (t * s_b + (1.0 - t) * s_f).clamp(0.0, 1.0);
+    if !l.is_finite() || (q[1] <= 0.0 && q[3] <= 0.0) {
+        alpha
+    } else {
+        s
     }
 }
 
@@ -302,5 +350,44 @@ mod tests {
             .collect();
         assert_eq!(a, b);
         assert_ne!(a, mcopy, "some shares differ from the matte");
+    }
+
+    #[test]
+    fn a_row_of_shares_at_once_is_the_shares_one_by_one() {
+        // A 40 × 6 window of mixed pixels beside certain person and background, brightness and
+        // matte varying along the row; every run of 8 mixed pixels from every column.
+        let (w, h) = (40usize, 6usize);
+        let px: Vec<[f32; 3]> = (0..w * h)
+            .map(|i| {
+                let (x, y) = (i % w, i / w);
+                [
+                    0.02 * x as f32,
+                    0.5 - 0.01 * x as f32,
+                    0.1 + 0.03 * y as f32,
+                ]
+            })
+            .collect();
+        let mt: Vec<f32> = (0..w * h)
+            .map(|i| match i % w {
+                0..=5 => 1.0,
+                34.. => 0.0,
+                x => 0.02 + 0.96 * ((x * 7 + i / w * 3) % 29) as f32 / 28.0,
+            })
+            .collect();
+        let m = Mixing::new(&px, &mt, w, w, h, 4);
+        for y in 0..h {
+            for x0 in 6..w - 8 {
+                let i0 = y * w + x0;
+                let alpha: [f32; 8] = std::array::from_fn(|i| mt[i0 + i]);
+                let mut out = [0.0f32; 8];
+                m.shares(x0, y, &alpha, &px[i0..], &mut out);
+                for i in 0..8 {
+                    if alpha[i] > 0.0 && alpha[i] < 1.0 {
+                        let one = m.share(x0 + i, y, alpha[i], &px[i0 + i]);
+                        assert_eq!(out[i].to_bits(), one.to_bits(), "({}, {y})", x0 + i);
+                    }
+                }
+            }
+        }
     }
 }
