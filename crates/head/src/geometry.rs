@@ -782,17 +782,25 @@ impl Ctx<'_> {
             let mw = self.maps.window;
             let (mx0, my0) = (mw.x0 as usize, mw.y0 as usize);
             let (mx1, my1) = (mx0 + mw.width as usize, my0 + mw.height as usize);
+            let (px0, px1) = (mx0.max(ox), mx1.min(ox + ww));
             for py in my0.max(oy)..my1.min(oy + wh) {
                 let cy = (py - oy) / cs;
-                for px in mx0.max(ox)..mx1.min(ox + ww) {
-                    if let Some((n, d, _)) = self.mesh_at(px, py) {
-                        let c = cy * gw + (px - ox) / cs;
-                        mcount[c] += 1;
-                        for k in 0..3 {
-                            mnormal[c][k] += n[k];
+                // A cell's columns at a time (no division per pixel).
+                let mut px = px0;
+                while px < px1 {
+                    let cx = (px - ox) / cs;
+                    let end = (ox + (cx + 1) * cs).min(px1);
+                    let c = cy * gw + cx;
+                    for px in px..end {
+                        if let Some((n, d, _)) = self.mesh_at(px, py) {
+                            mcount[c] += 1;
+                            for k in 0..3 {
+                                mnormal[c][k] += n[k];
+                            }
+                            mdepth[c] += d;
                         }
-                        mdepth[c] += d;
                     }
+                    px = end;
                 }
             }
         }

@@ -114,14 +114,16 @@ impl Mixing {
                     &pixels[y * stride..y * stride + w],
                     &matte[y * stride..y * stride + w],
                 );
-                for (x, (p, &a)) in prow.iter().zip(mrow).enumerate() {
-                    let c = &mut acc[x / cs];
-                    if a >= CONFIDENT {
-                        c[0] += f64::from(lum(p).max(0.0));
-                        c[1] += 1.0;
-                    } else if a <= BACKGROUND {
-                        c[2] += f64::from(lum(p).max(0.0));
-                        c[3] += 1.0;
+                // A cell's pixels at a time (no division per pixel).
+                for ((c, ps), ms) in acc.iter_mut().zip(prow.chunks(cs)).zip(mrow.chunks(cs)) {
+                    for (p, &a) in ps.iter().zip(ms) {
+                        if a >= CONFIDENT {
+                            c[0] += f64::from(lum(p).max(0.0));
+                            c[1] += 1.0;
+                        } else if a <= BACKGROUND {
+                            c[2] += f64::from(lum(p).max(0.0));
+                            c[3] += 1.0;
+                        }
                     }
                 }
             }

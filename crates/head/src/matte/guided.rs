@@ -34,29 +34,22 @@ pub fn box_mean(src: &[f32], width: usize, height: usize, r: usize) -> Vec<f32> 
     if width == 0 || height == 0 {
         return out;
     }
-    // horizontal running sums (windows clipped), then a vertical pass over rows
+    // Horizontal running sums (windows clipped), then a vertical pass over rows.
+    let inv_w = window_inverses(width, r);
     let mut horiz = vec![0.0f32; width * height];
-    let inv_w: Vec<f32> = (0..width)
-        .map(|x| {
-            let lo = x.saturating_sub(r);
-            let hi = (x + r).min(width - 1);
-            1.0 / (hi - lo + 1) as f32
-        })
-        .collect();
-    for (row, hrow) in src.chunks_exact(width).zip(horiz.chunks_exact_mut(width)) {
-        let mut acc = 0.0f32;
-        for &v in &row[..r.min(width - 1) + 1] {
-            acc += v;
-        }
-        for x in 0..width {
-            hrow[x] = acc * inv_w[x];
-            if x + r + 1 < width {
-                acc += row[x + r + 1];
-            }
-            if x >= r {
-                acc -= row[x - r];
-            }
-        }
+    let block = RUNNING_ROWS * width;
+    let whole = height / RUNNING_ROWS * block;
+    for (rows, out) in src[..whole]
+        .chunks_exact(block)
+        .zip(horiz[..whole].chunks_exact_mut(block))
+    {
+        running_sums::<RUNNING_ROWS>(rows, out, width, r, &inv_w);
+    }
+    for (row, out) in src[whole..]
+        .chunks_exact(width)
+        .zip(horiz[whole..].chunks_exact_mut(width))
+    {
+        running_sums::<1>(row, out, width, r, &inv_w);
     }
     let mut acc = vec![0.0f32; width];
     for y in 0..r.min(height - 1) + 1 {
@@ -85,6 +78,54 @@ pub fn box_mean(src: &[f32], width: usize, height: usize, r: usize) -> Vec<f32> 
         }
     }
     out
+}
+
+/// Per column of a row `width` long, 1 / the number of values its window of radius `r` covers.
+fn window_inverses(width: usize, r: usize) -> Vec<f32> {
+    (0..width)
+        .map(|x| {
+            let lo = x.saturating_sub(r);
+            let hi = (x + r).min(width - 1);
+            1.0 / (hi - lo + 1) as f32
+        })
+        .collect()
+}
+
+/// Rows that [`box_mean`]'s horizontal pass runs together.
+const RUNNING_ROWS: usize = 8;
+
+/// The horizontal window means of `R` rows of `width` values (`rows`, row-major) into `out`:
+/// each row's running sum is added in the same order as alone, so it gives the same bits, and
+/// the rows' chains of additions overlap instead of waiting for each other.
+#[inline]
+fn running_sums<const R: usize>(
+    rows: &[f32],
+    out: &mut [f32],
+    width: usize,
+    r: usize,
+    inv_w: &[f32],
+) {
+    let mut acc = [0.0f32; R];
+    for (l, a) in acc.iter_mut().enumerate() {
+        for &v in &rows[l * width..l * width + r.min(width - 1) + 1] {
+            *a += v;
+        }
+    }
+    for x in 0..width {
+        for (l, a) in acc.iter().enumerate() {
+            out[l * width + x] = a * inv_w[x];
+        }
+        if x + r + 1 < width {
+            for (l, a) in acc.iter_mut().enumerate() {
+                *a += rows[l * width + x + r + 1];
+            }
+        }
+        if x >= r {
+            for (l, a) in acc.iter_mut().enumerate() {
+                *a -= rows[l * width + x - r];
+            }
+        }
+    }
 }
 
 /// The guided filter's linear coefficients, already averaged over the windows (ā: three planes,
@@ -326,9 +367,12 @@ mod tests {
 
     #[test]
     fn box_mean_matches_brute_force() {
-        let (w, h) = (7, 5);
-        let src: Vec<f32> = (0..w * h).map(|i| ((i * 37) % 11) as f32).collect();
-        for r in [0, 1, 2, 6, 9] {
+        // Fewer rows than run together, and two blocks of them with three rows left over.
+        for (w, h, r) in [0, 1, 2, 6, 9]
+            .into_iter()
+            .flat_map(|r| [(7, 5, r), (9, 2 * RUNNING_ROWS + 3, r)])
+        {
+            let src: Vec<f32> = (0..w * h).map(|i| ((i * 37) % 11) as f32).collect();
             let fast = box_mean(&src, w, h, r);
             for y in 0..h {
                 for x in 0..w {
@@ -342,6 +386,23 @@ mod tests {
                     assert!((fast[y * w + x] - s / n).abs() < 1e-4, "r {r} at {x},{y}");
                 }
             }
+        }
+    }
+
+    #[test]
+    fn rows_run_together_give_the_bits_of_rows_run_alone() {
+        let (w, r) = (23usize, 3usize);
+        let inv = window_inverses(w, r);
+        let rows: Vec<f32> = (0..RUNNING_ROWS * w)
+            .map(|i| ((i * 7919) % 101) as f32 / 7.0 + 1e-3)
+            .collect();
+        let mut together = vec![0.0f32; RUNNING_ROWS * w];
+        running_sums::<RUNNING_ROWS>(&rows, &mut together, w, r, &inv);
+        for l in 0..RUNNING_ROWS {
+            let mut alone = vec![0.0f32; w];
+            running_sums::<1>(&rows[l * w..(l + 1) * w], &mut alone, w, r, &inv);
+            let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+            assert_eq!(bits(&together[l * w..(l + 1) * w]), bits(&alone), "row {l}");
         }
     }
 
