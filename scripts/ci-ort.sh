@@ -23,3 +23,5 @@ export RELIGHT_ORT_DYLIB="$lib"
 echo "RELIGHT_ORT_DYLIB=$RELIGHT_ORT_DYLIB"
 cargo clippy -p relight-face --features ort --all-targets -- -D warnings
 cargo test -p relight-face --features ort --test ort_backend --test ort_missing -- --nocapture
+cargo clippy -p relight-head --features ort --all-targets -- -D warnings
+cargo test -p relight-head --features ort --test ort_matte -- --nocapture

@@ -132,7 +132,8 @@ fn load_tract(
 }
 
 /// A model output: its shape and its values, flattened.
-pub(crate) type Output = (Vec<usize>, Vec<f32>);
+pub type ModelOutput = (Vec<usize>, Vec<f32>);
+pub(crate) type Output = ModelOutput;
 
 /// Runs a plan on one NHWC f32 tensor and returns every output as a flat vector with its shape.
 pub(crate) fn run_plan(
@@ -229,6 +230,47 @@ impl LazyPlan {
 }
 
 /// ONNX Runtime through the `ort` crate, the library loaded at run time (`load-dynamic`).
+/// An embedded ONNX model with one fixed NHWC input, loaded on its first run by the engine it
+/// was made for: the face models' machinery ([`Backend`], tract's preparation, ONNX Runtime's
+/// library and sessions) for another stage's model (the person matte's, under ONNX Runtime).
+pub struct OnnxModel(LazyPlan);
+
+impl OnnxModel {
+    /// The model `bytes`, called `name` in its errors, whose one input has the NHWC `shape`.
+    pub fn new(
+        name: &'static str,
+        bytes: &'static [u8],
+        shape: [usize; 4],
+        backend: Backend,
+    ) -> Self {
+        OnnxModel(LazyPlan::new(
+            name,
+            bytes,
+            shape,
+            ModelLoading::Optimized,
+            backend,
+        ))
+    }
+
+    /// Loads the model now, if not yet loaded.
+    ///
+    /// # Errors
+    /// [`FaceError::Model`] when the engine cannot read or prepare it, [`FaceError::Backend`]
+    /// when ONNX Runtime is chosen and its library cannot be loaded (or this build has none).
+    pub fn load(&self) -> Result<(), FaceError> {
+        self.0.load().map(|_| ())
+    }
+
+    /// Runs the model on its input's values (row-major, as many as the shape has): each
+    /// output's shape and values.
+    ///
+    /// # Errors
+    /// As [`OnnxModel::load`], and [`FaceError::Model`] when the run fails.
+    pub fn run(&self, data: Vec<f32>) -> Result<Vec<ModelOutput>, FaceError> {
+        self.0.run(data)
+    }
+}
+
 #[cfg(feature = "ort")]
 mod onnxruntime {
     use std::sync::{Mutex, OnceLock};

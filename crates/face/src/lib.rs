@@ -35,7 +35,7 @@ pub mod mesh;
 #[cfg(feature = "models")]
 pub use detect::{Detection, ModelLoading};
 #[cfg(feature = "models")]
-pub use engine::{default_backend, set_default_backend, Backend};
+pub use engine::{default_backend, set_default_backend, Backend, ModelOutput, OnnxModel};
 #[cfg(feature = "models")]
 pub use finder::FaceFinder;
 

@@ -16,18 +16,6 @@ use relight_face::{Backend, FaceFinder, ModelLoading};
 /// crop pixels, 1.45e-4), presence below 1e-6.
 const TOLERANCE: f32 = 1e-4;
 
-fn ort_available() -> bool {
-    if std::env::var_os("RELIGHT_ORT_DYLIB").is_some() {
-        return true;
-    }
-    assert!(
-        !relight_testdata::shared_required(),
-        "RELIGHT_ORT_DYLIB is not set (CI runs this test with the onnxruntime wheel's library)"
-    );
-    eprintln!("skipped: set RELIGHT_ORT_DYLIB to libonnxruntime's path to run it");
-    false
-}
-
 fn photo(name: &str) -> Option<image::RgbImage> {
     let p = relight_testdata::face_photo(name)?;
     Some(
@@ -39,7 +27,7 @@ fn photo(name: &str) -> Option<image::RgbImage> {
 
 #[test]
 fn onnxruntime_gives_tracts_outputs() {
-    if !ort_available() {
+    if !relight_testdata::ort_library_given() {
         return;
     }
     let tract_det = Detector::lazy_with(ModelLoading::Optimized, Backend::Tract);

@@ -1,7 +1,7 @@
-//! The person matte: MediaPipe's selfie segmentation run with tract, upsampled to the photo's
-//! full resolution along the photo's own edges with a colour guided filter. This is the region the
-//! ratio image (paper eq. 8, 13) is applied over when the whole head or person is relit; no
-//! equation of the paper itself (see `docs/notes/matte.md`).
+//! The person matte: MediaPipe's selfie segmentation run with tract (or ONNX Runtime, feature
+//! `ort`), upsampled to the photo's full resolution along the photo's own edges with a colour
+//! guided filter. This is the region the ratio image (paper eq. 8, 13) is applied over when the
+//! whole head or person is relit; no equation of the paper itself (see `docs/notes/matte.md`).
 //!
 //! Two models (converted by `scripts/models/convert_selfie.py`, checked against MediaPipe's
 //! Python `SelfieSegmentation` to 7e-5 at model resolution; embedded as tract's NNEF of the
@@ -41,6 +41,12 @@ static GENERAL_NNEF: &[u8] =
     include_bytes!("../../../models/mediapipe/selfie_segmentation.nnef.tar");
 static LANDSCAPE_NNEF: &[u8] =
     include_bytes!("../../../models/mediapipe/selfie_segmentation_landscape.nnef.tar");
+/// The committed ONNX files themselves, for ONNX Runtime (feature `ort`).
+#[cfg(feature = "ort")]
+static GENERAL_ONNX: &[u8] = include_bytes!("../../../models/mediapipe/selfie_segmentation.onnx");
+#[cfg(feature = "ort")]
+static LANDSCAPE_ONNX: &[u8] =
+    include_bytes!("../../../models/mediapipe/selfie_segmentation_landscape.onnx");
 
 /// What can go wrong while loading the matte models or matting a photo.
 #[derive(Clone, Debug, PartialEq, thiserror::Error)]
@@ -230,13 +236,25 @@ fn typed_onnx(model: MatteModel, onnx: &[u8]) -> Result<TypedModel, MatteError> 
         .map_err(err)
 }
 
+/// A matte model ready to run.
+enum Engine {
+    /// tract's plan of the embedded NNEF archive.
+    Tract(Plan),
+    /// ONNX Runtime's session of the committed ONNX file.
+    #[cfg(feature = "ort")]
+    Ort(relight_face::OnnxModel),
+}
+
 /// The two selfie segmentation models, each loaded and optimized once, on the first photo that
 /// needs it (a portrait never pays for the landscape model); `Send + Sync`, so one `Matting` can
-/// serve several threads.
+/// serve several threads. They run with the engine the face models use
+/// ([`relight_face::default_backend`] when made, or the one given): ONNX Runtime with the
+/// feature `ort`, else tract.
 pub struct Matting {
-    general: OnceLock<Result<Plan, MatteError>>,
-    landscape: OnceLock<Result<Plan, MatteError>>,
+    general: OnceLock<Result<Engine, MatteError>>,
+    landscape: OnceLock<Result<Engine, MatteError>>,
     params: MatteParams,
+    backend: relight_face::Backend,
 }
 
 impl std::fmt::Debug for Matting {
@@ -256,11 +274,21 @@ impl Matting {
 
     /// The matte with the given parameters (checked here); models loaded when first needed.
     pub fn with_params(params: MatteParams) -> Result<Self, MatteError> {
+        Matting::with_backend(params, relight_face::default_backend())
+    }
+
+    /// [`Matting::with_params`] with the models run by `backend` (ONNX Runtime needs the feature
+    /// `ort`; without it, tract runs them).
+    pub fn with_backend(
+        params: MatteParams,
+        backend: relight_face::Backend,
+    ) -> Result<Self, MatteError> {
         check_params(&params)?;
         Ok(Matting {
             general: OnceLock::new(),
             landscape: OnceLock::new(),
             params,
+            backend,
         })
     }
 
@@ -270,19 +298,43 @@ impl Matting {
         self.plan(model).map(|_| ())
     }
 
-    fn plan(&self, model: MatteModel) -> Result<&Plan, MatteError> {
+    fn plan(&self, model: MatteModel) -> Result<&Engine, MatteError> {
         let (cell, bytes) = match model {
             MatteModel::General => (&self.general, GENERAL_NNEF),
             MatteModel::Landscape => (&self.landscape, LANDSCAPE_NNEF),
         };
-        cell.get_or_init(|| load(model, bytes))
-            .as_ref()
-            .map_err(Clone::clone)
+        cell.get_or_init(|| {
+            #[cfg(feature = "ort")]
+            if self.backend() == relight_face::Backend::OnnxRuntime {
+                let onnx = match model {
+                    MatteModel::General => GENERAL_ONNX,
+                    MatteModel::Landscape => LANDSCAPE_ONNX,
+                };
+                let (w, h) = model.size();
+                let m =
+                    relight_face::OnnxModel::new(model.name(), onnx, [1, h, w, 3], self.backend);
+                m.load().map_err(|e| MatteError::model(model.name(), e))?;
+                return Ok(Engine::Ort(m));
+            }
+            load(model, bytes).map(Engine::Tract)
+        })
+        .as_ref()
+        .map_err(Clone::clone)
     }
 
     /// The parameters in use.
     pub fn params(&self) -> &MatteParams {
         &self.params
+    }
+
+    /// The engine the models run with: the one asked for, but tract where this build has no
+    /// ONNX Runtime (feature `ort`).
+    pub fn backend(&self) -> relight_face::Backend {
+        if cfg!(feature = "ort") {
+            self.backend
+        } else {
+            relight_face::Backend::Tract
+        }
     }
 
     /// Which model a photo of this size gets: landscape when width / height ≥
@@ -307,12 +359,22 @@ impl Matting {
                 got: input.len(),
             });
         }
-        let plan = self.plan(model)?;
-        let err = |e: TractError| MatteError::model(name, e);
-        let t = Tensor::from_shape(&[1, h, w, 3], input).map_err(err)?;
-        let out = plan.run(tvec!(t.into())).map_err(err)?;
-        let view = out[0].to_plain_array_view::<f32>().map_err(err)?;
-        let v: Vec<f32> = view.iter().copied().collect();
+        let v: Vec<f32> = match self.plan(model)? {
+            Engine::Tract(plan) => {
+                let err = |e: TractError| MatteError::model(name, e);
+                let t = Tensor::from_shape(&[1, h, w, 3], input).map_err(err)?;
+                let out = plan.run(tvec!(t.into())).map_err(err)?;
+                let view = out[0].to_plain_array_view::<f32>().map_err(err)?;
+                view.iter().copied().collect()
+            }
+            #[cfg(feature = "ort")]
+            Engine::Ort(m) => {
+                let out = m
+                    .run(input.to_vec())
+                    .map_err(|e| MatteError::model(name, e))?;
+                out.into_iter().next().map(|(_, v)| v).unwrap_or_default()
+            }
+        };
         if v.len() != w * h {
             return Err(MatteError::model(
                 name,

@@ -399,3 +399,29 @@ fn the_embedded_nnef_models_compute_what_the_onnx_models_do() {
         }
     }
 }
+
+/// Without the feature `ort`, a matte asked to run with ONNX Runtime runs with tract (the face
+/// models are the ones that say the build has no ONNX Runtime): the same probabilities.
+#[cfg(not(feature = "ort"))]
+#[test]
+fn a_matte_asked_for_onnx_runtime_in_a_build_without_it_runs_with_tract() {
+    use relight_face::Backend;
+    use relight_head::matte::MatteParams;
+    let asked = Matting::with_backend(MatteParams::default(), Backend::OnnxRuntime).unwrap();
+    assert_eq!(asked.backend(), Backend::Tract);
+    let tract = Matting::with_backend(MatteParams::default(), Backend::Tract).unwrap();
+    let img = RgbImage::from_fn(320, 400, |x, y| {
+        let inside = (x as f32 - 160.0).powi(2) / 90.0f32.powi(2)
+            + (y as f32 - 180.0).powi(2) / 120.0f32.powi(2)
+            < 1.0;
+        if inside {
+            image::Rgb([190, 140, 120])
+        } else {
+            image::Rgb([40, 90, 160])
+        }
+    });
+    assert_eq!(
+        asked.model_mask(&img, MatteModel::General).unwrap(),
+        tract.model_mask(&img, MatteModel::General).unwrap()
+    );
+}

@@ -45,6 +45,22 @@ pub fn shared_required() -> bool {
     std::env::var("RELIGHT_REQUIRE_SHARED").is_ok_and(|v| !v.is_empty() && v != "0")
 }
 
+/// Whether the tests of the ONNX Runtime backend can run: `RELIGHT_ORT_DYLIB` (the path of
+/// `libonnxruntime.so`) is set. When it is not: with `RELIGHT_REQUIRE_SHARED` set (CI, whose
+/// scripts/ci-ort.sh installs the PyPI `onnxruntime` wheel for it) this panics; otherwise it
+/// prints one line on stderr saying the test is skipped and returns `false`.
+pub fn ort_library_given() -> bool {
+    if std::env::var_os("RELIGHT_ORT_DYLIB").is_some() {
+        return true;
+    }
+    assert!(
+        !shared_required(),
+        "RELIGHT_ORT_DYLIB is not set (CI runs this test with the onnxruntime wheel's library)"
+    );
+    eprintln!("skipped: set RELIGHT_ORT_DYLIB to libonnxruntime's path to run it");
+    false
+}
+
 /// A file or folder of the reference data, by its path inside `shared/` (e.g.
 /// `"data/yale-b"`). `Some(path)` when it is there. When it is not: with
 /// `RELIGHT_REQUIRE_SHARED` set this panics, naming the path; otherwise it prints one line on
