@@ -133,7 +133,6 @@ fn load_tract(
 
 /// A model output: its shape and its values, flattened.
 pub type ModelOutput = (Vec<usize>, Vec<f32>);
-pub(crate) type Output = ModelOutput;
 
 /// Runs a plan on one NHWC f32 tensor and returns every output as a flat vector with its shape.
 pub(crate) fn run_plan(
@@ -141,7 +140,7 @@ pub(crate) fn run_plan(
     plan: &Plan,
     shape: [usize; 4],
     data: Vec<f32>,
-) -> Result<Vec<Output>, FaceError> {
+) -> Result<Vec<ModelOutput>, FaceError> {
     match plan {
         Plan::Tract(plan) => run_tract(name, plan, shape, data),
         #[cfg(feature = "ort")]
@@ -154,7 +153,7 @@ fn run_tract(
     plan: &Arc<TypedRunnableModel>,
     shape: [usize; 4],
     data: Vec<f32>,
-) -> Result<Vec<Output>, FaceError> {
+) -> Result<Vec<ModelOutput>, FaceError> {
     let err = |e: TractError| FaceError::model(name, e);
     let input = Tensor::from_shape(&shape, &data).map_err(err)?;
     let outputs = plan.run(tvec!(input.into())).map_err(err)?;
@@ -224,12 +223,11 @@ impl LazyPlan {
     }
 
     /// Runs the model (loading it first if needed) on one NHWC tensor of its input shape.
-    pub(crate) fn run(&self, data: Vec<f32>) -> Result<Vec<Output>, FaceError> {
+    pub(crate) fn run(&self, data: Vec<f32>) -> Result<Vec<ModelOutput>, FaceError> {
         run_plan(self.name, self.load()?, self.shape, data)
     }
 }
 
-/// ONNX Runtime through the `ort` crate, the library loaded at run time (`load-dynamic`).
 /// An embedded ONNX model with one fixed NHWC input, loaded on its first run by the engine it
 /// was made for: the face models' machinery ([`Backend`], tract's preparation, ONNX Runtime's
 /// library and sessions) for another stage's model (the person matte's, under ONNX Runtime).
@@ -271,6 +269,7 @@ impl OnnxModel {
     }
 }
 
+/// ONNX Runtime through the `ort` crate, the library loaded at run time (`load-dynamic`).
 #[cfg(feature = "ort")]
 mod onnxruntime {
     use std::sync::{Mutex, OnceLock};
@@ -278,7 +277,7 @@ mod onnxruntime {
     use ort::session::Session;
     use ort::value::Tensor;
 
-    use super::Output;
+    use super::ModelOutput;
     use crate::error::FaceError;
 
     /// The environment variable naming the `libonnxruntime` shared library.
@@ -335,7 +334,7 @@ mod onnxruntime {
         session: &Mutex<Session>,
         shape: [usize; 4],
         data: Vec<f32>,
-    ) -> Result<Vec<Output>, FaceError> {
+    ) -> Result<Vec<ModelOutput>, FaceError> {
         let err = |e: &dyn std::fmt::Display| FaceError::model(name, e);
         let input = Tensor::from_array((shape, data)).map_err(|e| err(&e))?;
         let mut session = session

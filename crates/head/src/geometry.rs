@@ -352,7 +352,18 @@ fn nearest(frames: &[Option<Frame>], x: f32, y: f32) -> usize {
 
 /// The head's weight below the chin: 1 above `neck`, 0 below `neck + fade` (face heights).
 fn neck_factor(f: &Frame, opts: &GeometryOptions, x: f32, y: f32) -> f32 {
-    let t = -((x - f.chin[0]) * f.up[0] + (y - f.chin[1]) * f.up[1]) / f.len;
+    neck_fade(
+        f,
+        opts,
+        (x - f.chin[0]) * f.up[0] + (y - f.chin[1]) * f.up[1],
+    )
+}
+
+/// [`neck_factor`] from the pixel's offset from the chin along the face's up axis, in pixels
+/// (the full-resolution pass adds a column's and a row's term of it).
+#[inline(always)]
+fn neck_fade(f: &Frame, opts: &GeometryOptions, along_up: f32) -> f32 {
+    let t = -along_up / f.len;
     1.0 - smoothstep(opts.neck, opts.neck + opts.neck_fade.max(1e-3), t)
 }
 
@@ -1233,10 +1244,7 @@ impl RowPass<'_> {
         let (y, py) = (self.y, oy + self.y);
         let yf = py as f32 + 0.5;
         let neck_row = opts.extent == Extent::Head;
-        let (neck_y, neck_e1) = (
-            (yf - f.chin[1]) * f.up[1],
-            opts.neck + opts.neck_fade.max(1e-3),
-        );
+        let neck_y = (yf - f.chin[1]) * f.up[1];
         let ty = box_taper(p.box_y.0, p.box_y.1, c.h, p.box_y.2, yf);
         let off_y = yf - f.centre[1];
         let ears = c.ears.iter().flatten().any(|e| (e.y0..e.y1).contains(&py));
@@ -1306,8 +1314,7 @@ impl RowPass<'_> {
                     a[i]
                 };
                 let w = if has[i] { w } else { w + (1.0 - w) * ear[i] };
-                let t = -(cols[i].neck + neck_y) / f.len;
-                let neck = 1.0 - smoothstep(opts.neck, neck_e1, t);
+                let neck = neck_fade(f, opts, cols[i].neck + neck_y);
                 wv[i] = if neck_row && w > 0.0 {
                     w * (neck * cols[i].taper * ty)
                 } else {
