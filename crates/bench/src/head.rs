@@ -20,9 +20,10 @@ use std::path::Path;
 
 use anyhow::Context as _;
 use relight::{
-    estimate_face, relight_faces, target, AnalyzeOptions, BackMode, EstimateOptions, FaceAnalysis,
-    FaceMaps, Geometry, Keep, Limits, LinearImage, LoadedPhoto, NormalsMode, RelightJob,
-    RelightOptions, RelightRegion, Relighter, Rotation, Transfer,
+    estimate_face_with, relight_faces, target, AnalyzeOptions, BackMode, EstimateOptions,
+    FaceAnalysis, FaceMaps, FaceShape, Geometry, Keep, Limits, LinearImage, LoadedPhoto,
+    NormalsMode, RelightJob, RelightOptions, RelightRegion, Relighter, Rotation, ShadowsMode,
+    Transfer,
 };
 use relight_testdata::headscan::{self, Head};
 use serde::Serialize;
@@ -187,6 +188,8 @@ pub struct HeadRun {
     pub scan_normals: bool,
     /// The face's normals ([`HeadOptions::normals`]).
     pub normals: &'static str,
+    /// The face's own shadows ([`HeadOptions::shadows`]).
+    pub shadows: &'static str,
     /// The face's normals against the scan's over the face's skin (mask ≥ 0.5, every rendered
     /// photo's analysis pooled): median and 90th percentile, degrees.
     pub normal_error_deg: [f64; 2],
@@ -209,6 +212,9 @@ pub struct HeadOptions {
     pub scan_normals: bool,
     /// The face's normals: the mesh's or refined from the rendered photo's shading.
     pub normals: NormalsMode,
+    /// The face's own shadows (the render has none: this measures what modelling them costs
+    /// a photo without cast shadows).
+    pub shadows: ShadowsMode,
     /// The back assumption (§6) of the rotation task; `relight rotate`'s default is dark.
     /// (Transfer uses `relight transfer`'s, none.)
     pub rotation_back: BackMode,
@@ -224,6 +230,7 @@ impl Default for HeadOptions {
             relight: RelightOptions::default(),
             scan_normals: false,
             normals: NormalsMode::Mesh,
+            shadows: ShadowsMode::Off,
             rotation_back: BackMode::Dark,
             save: None,
         }
@@ -246,6 +253,7 @@ pub fn run(relighter: &Relighter, scan: &Path, opts: &HeadOptions) -> anyhow::Re
                 back,
                 region: RelightRegion::Head,
                 normals: opts.normals,
+                shadows: opts.shadows,
                 ..AnalyzeOptions::default()
             },
         )?;
@@ -256,7 +264,7 @@ pub fn run(relighter: &Relighter, scan: &Path, opts: &HeadOptions) -> anyhow::Re
         );
         let a = faces.remove(0);
         if opts.scan_normals {
-            return with_scan_normals(p, &a, &head, back);
+            return with_scan_normals(p, &a, &head, back, opts.shadows);
         }
         Ok(a)
     };
@@ -278,7 +286,12 @@ pub fn run(relighter: &Relighter, scan: &Path, opts: &HeadOptions) -> anyhow::Re
                 back: opts.rotation_back,
                 ..EstimateOptions::default()
             };
-            let mut b = estimate_face(p, &g, &eopts)?;
+            // The maps are the analysis's (refined already where asked): only the shadows.
+            let shape = FaceShape {
+                normals: NormalsMode::Mesh,
+                shadows: opts.shadows,
+            };
+            let mut b = estimate_face_with(p, &g, &eopts, shape)?;
             b.region_maps.clone_from(&a.region_maps);
             Ok(b)
         })
@@ -343,6 +356,7 @@ pub fn run(relighter: &Relighter, scan: &Path, opts: &HeadOptions) -> anyhow::Re
         lights: LIGHTS.to_vec(),
         scan_normals: opts.scan_normals,
         normals: opts.normals.name(),
+        shadows: opts.shadows.name(),
         normal_error_deg,
         rotation_back: opts.rotation_back.name(),
         cases,
@@ -404,6 +418,7 @@ fn with_scan_normals(
     a: &FaceAnalysis,
     head: &Head,
     back: BackMode,
+    shadows: ShadowsMode,
 ) -> anyhow::Result<FaceAnalysis> {
     let n = head.n;
     let put = |maps: &mut FaceMaps| {
@@ -427,7 +442,11 @@ fn with_scan_normals(
         back,
         ..EstimateOptions::default()
     };
-    let mut b = estimate_face(photo, &g, &eopts)?;
+    let shape = FaceShape {
+        normals: NormalsMode::Mesh,
+        shadows,
+    };
+    let mut b = estimate_face_with(photo, &g, &eopts, shape)?;
     b.index = a.index;
     b.faces_found = a.faces_found;
     b.region_maps = a.region_maps.clone().map(|mut m| {

@@ -7,7 +7,7 @@ use std::path::{Path, PathBuf};
 use anyhow::Context as _;
 use relight::{
     AnalyzeOptions, BackMode, FaceAnalysis, FaceSelect, LandmarkInput, LoadedPhoto, NormalsMode,
-    RelightJob, RelightOptions, RelightRegion, Relighter, RepairMode, ShRgb, Transfer,
+    RelightJob, RelightOptions, RelightRegion, Relighter, RepairMode, ShRgb, ShadowsMode, Transfer,
 };
 
 /// How the face's geometry is found, and how pixels become linear.
@@ -46,6 +46,11 @@ pub struct InputArgs {
     /// estimated again).
     #[arg(long, value_parser = normals_parser(), default_value = "mesh", value_name = "MODE")]
     pub normals: NormalsMode,
+    /// The face's own shadows: off (the smooth shading of its normals) or on (what the face's
+    /// depth hides of each pixel's light — the nose's, the brows', the chin's shadows — in the
+    /// estimate and in the relight).
+    #[arg(long, value_parser = shadows_parser(), default_value = "off", value_name = "MODE")]
+    pub shadows: ShadowsMode,
 }
 
 /// Where the relit photo goes.
@@ -142,6 +147,11 @@ pub fn normals_parser() -> impl clap::builder::TypedValueParser<Value = NormalsM
     named(NormalsMode::ALL, NormalsMode::name, NormalsMode::describe)
 }
 
+/// `--shadows`: the names of [`ShadowsMode`].
+pub fn shadows_parser() -> impl clap::builder::TypedValueParser<Value = ShadowsMode> {
+    named(ShadowsMode::ALL, ShadowsMode::name, ShadowsMode::describe)
+}
+
 /// `--back`: the names of [`BackMode`] (`BackMode::ALL`).
 pub fn back_parser() -> impl clap::builder::TypedValueParser<Value = BackMode> {
     named(BackMode::ALL, BackMode::name, BackMode::describe)
@@ -162,16 +172,6 @@ pub enum FoldsArg {
     /// Bound the ratio at the face's creases and folds.
     Bound,
     /// Leave it as eq. 13 gives it.
-    Off,
-}
-
-/// `relight bench yale|head --shadows` (an experiment: not yet on the relighting commands,
-/// docs/notes/shape.md).
-#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
-pub enum ShadowsArg {
-    /// The face's own shadows in the ratio.
-    On,
-    /// The smooth irradiance E(n) of eq. 8/13.
     Off,
 }
 
@@ -229,6 +229,7 @@ impl InputArgs {
             back: self.back_or(default_back),
             region: self.region,
             normals: self.normals,
+            shadows: self.shadows,
         })
     }
 }

@@ -273,10 +273,10 @@ fn profile_prints_the_stages_of_the_route_run() {
     }
 }
 
-/// `--normals refined` (issue 15) relights the face differently from the default, and a wrong
-/// value is a usage error naming it.
+/// `--normals refined` and `--shadows on` (issue 15) each relight the face differently from the
+/// default, and a wrong value is a usage error naming it.
 #[test]
-fn refined_normals_change_the_relit_face() {
+fn refined_normals_and_shadows_change_the_relit_face() {
     let t = with_astronaut();
     let run = |extra: &[&str], out: &str| {
         let mut args = vec!["rotate", "astronaut.png", "--yaw", "45", "-o", out];
@@ -286,29 +286,37 @@ fn refined_normals_change_the_relit_face() {
         image::open(t.path().join(out)).unwrap().to_rgb8()
     };
     let plain = run(&[], "plain.png");
-    let img = run(&["--normals", "refined"], "refined.png");
-    let differ = plain
-        .pixels()
-        .zip(img.pixels())
-        .filter(|(a, b)| a != b)
-        .count();
-    assert!(differ > 200, "{differ} pixels differ from the default");
-    let o = relight(
-        t.path(),
-        &[
-            "rotate",
-            "astronaut.png",
-            "--yaw",
-            "45",
-            "--normals",
-            "smooth",
-            "-o",
-            "bad.png",
-        ],
-    );
-    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
-    assert!(stderr(&o).contains("smooth"), "{}", stderr(&o));
-    assert!(!t.path().join("bad.png").exists());
+    for (flag, value, bad) in [
+        ("--normals", "refined", "smooth"),
+        ("--shadows", "on", "soft"),
+    ] {
+        let img = run(&[flag, value], &format!("{value}.png"));
+        let differ = plain
+            .pixels()
+            .zip(img.pixels())
+            .filter(|(a, b)| a != b)
+            .count();
+        assert!(
+            differ > 200,
+            "{flag} {value}: {differ} pixels differ from the default"
+        );
+        let o = relight(
+            t.path(),
+            &[
+                "rotate",
+                "astronaut.png",
+                "--yaw",
+                "45",
+                flag,
+                bad,
+                "-o",
+                "bad.png",
+            ],
+        );
+        assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+        assert!(stderr(&o).contains(bad), "{}", stderr(&o));
+        assert!(!t.path().join("bad.png").exists());
+    }
 }
 
 /// `E(n)` of a JSON map's 9×3 coefficients (`relight estimate`'s `sh`), channel `c`.

@@ -1,6 +1,6 @@
 //! The keyword arguments every relighting method shares, read as the CLI reads its flags
 //! (`face=`, `region=`, `back=`, `repair=`, `albedo_bound=`, `highlights=`, `folds=`, `normals=`,
-//! `gamma=`, `landmarks=`), and the radiometric transfer of an array (the paper's §6 linearization: integer samples are sRGB
+//! `shadows=`, `gamma=`, `landmarks=`), and the radiometric transfer of an array (the paper's §6 linearization: integer samples are sRGB
 //! unless `gamma=` says otherwise, float32 samples are linear). Plumbing, no equation.
 
 use std::path::PathBuf;
@@ -8,7 +8,7 @@ use std::path::PathBuf;
 use pyo3::prelude::*;
 use relight::{
     AnalyzeOptions, BackMode, FaceSelect, LandmarkInput, NormalsMode, RelightOptions,
-    RelightRegion, RepairMode, Transfer,
+    RelightRegion, RepairMode, ShadowsMode, Transfer,
 };
 
 use crate::convert::{Dtype, Kind};
@@ -86,7 +86,7 @@ impl Common {
         default_back: BackMode,
         repair: &str,
         albedo_bound: Option<f32>,
-        (highlights, folds, normals): (&str, &str, &str),
+        (highlights, folds, normals, shadows): (&str, &str, &str, &str),
         landmark_file: Option<PathBuf>,
     ) -> PyResult<Common> {
         let region = RelightRegion::from_name(region).ok_or_else(|| {
@@ -115,6 +115,11 @@ impl Common {
         } else {
             NormalsMode::Mesh
         };
+        let shadows = if two_way("shadows", shadows, "on", "off")? {
+            ShadowsMode::On
+        } else {
+            ShadowsMode::Off
+        };
         Ok(Common {
             analyze: AnalyzeOptions {
                 landmarks: landmarks(landmark_file)?,
@@ -125,6 +130,7 @@ impl Common {
                 back: back(back_name, default_back)?,
                 region,
                 normals,
+                shadows,
             },
             relight: RelightOptions {
                 repair,

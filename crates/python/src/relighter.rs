@@ -376,7 +376,7 @@ impl Relighter {
 
     /// The radiance environment map of each face (eq. 16) with ``relight estimate``'s summary.
     /// ``back`` (default ``"dark"``) is the §6 assumption about the light behind the face.
-    #[pyo3(signature = (image, *, face = None, back = None, normals = "mesh", gamma = None, landmarks = None))]
+    #[pyo3(signature = (image, *, face = None, back = None, normals = "mesh", shadows = "off", gamma = None, landmarks = None))]
     #[allow(clippy::too_many_arguments)]
     fn estimate(
         &self,
@@ -385,6 +385,7 @@ impl Relighter {
         face: Option<usize>,
         back: Option<&str>,
         normals: &str,
+        shadows: &str,
         gamma: Option<&Bound<'_, PyAny>>,
         landmarks: Option<PathBuf>,
     ) -> PyResult<Vec<FaceEstimate>> {
@@ -395,7 +396,7 @@ impl Relighter {
             BackMode::Dark,
             "auto",
             None,
-            ("relight", "bound", normals),
+            ("relight", "bound", normals, shadows),
             landmarks,
         )?;
         let (photo, _) = Call::new(image, gamma, "the image")?.loaded();
@@ -431,7 +432,7 @@ impl Relighter {
     /// the camera's vertical axis (positive: a frontal light moves toward the image's right),
     /// pitch about its horizontal axis, roll about the viewing axis, in degrees.
     #[pyo3(signature = (image, yaw = 0.0, pitch = 0.0, roll = 0.0, *, face = None, region = "head",
-        back = None, repair = "auto", albedo_bound = Some(0.99), highlights = "relight", folds = "bound", normals = "mesh", gamma = None, landmarks = None, report = false))]
+        back = None, repair = "auto", albedo_bound = Some(0.99), highlights = "relight", folds = "bound", normals = "mesh", shadows = "off", gamma = None, landmarks = None, report = false))]
     #[allow(clippy::too_many_arguments)]
     fn rotate(
         &self,
@@ -448,6 +449,7 @@ impl Relighter {
         highlights: &str,
         folds: &str,
         normals: &str,
+        shadows: &str,
         gamma: Option<&Bound<'_, PyAny>>,
         landmarks: Option<PathBuf>,
         report: bool,
@@ -460,7 +462,7 @@ impl Relighter {
             BackMode::Dark,
             repair,
             albedo_bound,
-            (highlights, folds, normals),
+            (highlights, folds, normals, shadows),
             landmarks,
         )?;
         let call = Call::new(image, gamma, "the image")?;
@@ -474,7 +476,7 @@ impl Relighter {
     /// colour; ``intensity="auto"`` keeps the face's mean brightness, a number scales the
     /// lighting as given.
     #[pyo3(signature = (image, lighting, *, intensity = None, face = None, region = "head",
-        back = None, repair = "auto", albedo_bound = Some(0.99), highlights = "relight", folds = "bound", normals = "mesh", gamma = None, landmarks = None, report = false))]
+        back = None, repair = "auto", albedo_bound = Some(0.99), highlights = "relight", folds = "bound", normals = "mesh", shadows = "off", gamma = None, landmarks = None, report = false))]
     #[allow(clippy::too_many_arguments)]
     fn apply(
         &self,
@@ -490,6 +492,7 @@ impl Relighter {
         highlights: &str,
         folds: &str,
         normals: &str,
+        shadows: &str,
         gamma: Option<&Bound<'_, PyAny>>,
         landmarks: Option<PathBuf>,
         report: bool,
@@ -506,7 +509,7 @@ impl Relighter {
             BackMode::Dark,
             repair,
             albedo_bound,
-            (highlights, folds, normals),
+            (highlights, folds, normals, shadows),
             landmarks,
         )?;
         let call = Call::new(image, gamma, "the image")?;
@@ -523,7 +526,7 @@ impl Relighter {
     /// colour / brightness (the paper's albedo caveat). ``back`` defaults to ``"none"``.
     #[pyo3(signature = (image, reference, *, keep_colour = false, keep_brightness = false,
         ref_face = 0, ref_landmarks = None, face = None, region = "head", back = None,
-        repair = "auto", albedo_bound = Some(0.99), highlights = "relight", folds = "bound", normals = "mesh", gamma = None, landmarks = None, report = false))]
+        repair = "auto", albedo_bound = Some(0.99), highlights = "relight", folds = "bound", normals = "mesh", shadows = "off", gamma = None, landmarks = None, report = false))]
     #[allow(clippy::too_many_arguments)]
     fn transfer(
         &self,
@@ -542,6 +545,7 @@ impl Relighter {
         highlights: &str,
         folds: &str,
         normals: &str,
+        shadows: &str,
         gamma: Option<&Bound<'_, PyAny>>,
         landmarks: Option<PathBuf>,
         report: bool,
@@ -553,7 +557,7 @@ impl Relighter {
             BackMode::None,
             repair,
             albedo_bound,
-            (highlights, folds, normals),
+            (highlights, folds, normals, shadows),
             landmarks,
         )?;
         let ref_opts = AnalyzeOptions {
@@ -563,6 +567,7 @@ impl Relighter {
             // The reference only gives its light: its face's estimate is all that is used.
             region: RelightRegion::Face,
             normals: common.analyze.normals,
+            shadows: common.analyze.shadows,
         };
         let call = Call::new(image, gamma, "the image")?;
         let light = if let Ok(e) = reference.cast::<FaceEstimate>() {
@@ -592,7 +597,7 @@ impl Relighter {
     /// dict, from the direction the light comes from, intensity 1 adding the face's mean
     /// brightness where it faces the light.
     #[pyo3(signature = (image, *, lights = Vec::new(), ambient = None, warmth = None, rotate = None,
-        face = None, region = "head", back = None, repair = "auto", albedo_bound = Some(0.99), highlights = "relight", folds = "bound", normals = "mesh",
+        face = None, region = "head", back = None, repair = "auto", albedo_bound = Some(0.99), highlights = "relight", folds = "bound", normals = "mesh", shadows = "off",
         gamma = None, landmarks = None, report = false))]
     #[allow(clippy::too_many_arguments)]
     fn edit(
@@ -611,6 +616,7 @@ impl Relighter {
         highlights: &str,
         folds: &str,
         normals: &str,
+        shadows: &str,
         gamma: Option<&Bound<'_, PyAny>>,
         landmarks: Option<PathBuf>,
         report: bool,
@@ -633,7 +639,7 @@ impl Relighter {
             BackMode::Dark,
             repair,
             albedo_bound,
-            (highlights, folds, normals),
+            (highlights, folds, normals, shadows),
             landmarks,
         )?;
         let call = Call::new(image, gamma, "the image")?;
@@ -646,7 +652,7 @@ impl Relighter {
     /// 9×3 array in radiance-map units (albedo included, as :meth:`estimate` gives them), one
     /// for every face, or a list of them, one per face relit.
     #[pyo3(signature = (image, sh, *, face = None, region = "head", back = None, repair = "auto",
-        albedo_bound = Some(0.99), highlights = "relight", folds = "bound", normals = "mesh", gamma = None, landmarks = None, report = false))]
+        albedo_bound = Some(0.99), highlights = "relight", folds = "bound", normals = "mesh", shadows = "off", gamma = None, landmarks = None, report = false))]
     #[allow(clippy::too_many_arguments)]
     fn relight(
         &self,
@@ -661,6 +667,7 @@ impl Relighter {
         highlights: &str,
         folds: &str,
         normals: &str,
+        shadows: &str,
         gamma: Option<&Bound<'_, PyAny>>,
         landmarks: Option<PathBuf>,
         report: bool,
@@ -687,7 +694,7 @@ impl Relighter {
             BackMode::Dark,
             repair,
             albedo_bound,
-            (highlights, folds, normals),
+            (highlights, folds, normals, shadows),
             landmarks,
         )?;
         let call = Call::new(image, gamma, "the image")?;
@@ -710,7 +717,7 @@ impl Relighter {
     /// the batch's variants) and the variant number. ``environments``: ``.hdr``/``.exr`` or
     /// lighting files that half of the variants use.
     #[pyo3(signature = (image, n, seed = 0, *, name = "image", environments = Vec::new(),
-        face = None, region = "head", back = None, repair = "auto", albedo_bound = Some(0.99), highlights = "relight", folds = "bound", normals = "mesh",
+        face = None, region = "head", back = None, repair = "auto", albedo_bound = Some(0.99), highlights = "relight", folds = "bound", normals = "mesh", shadows = "off",
         gamma = None, landmarks = None, report = false))]
     #[allow(clippy::too_many_arguments)]
     fn augment(
@@ -729,6 +736,7 @@ impl Relighter {
         highlights: &str,
         folds: &str,
         normals: &str,
+        shadows: &str,
         gamma: Option<&Bound<'_, PyAny>>,
         landmarks: Option<PathBuf>,
         report: bool,
@@ -743,7 +751,7 @@ impl Relighter {
             BackMode::Dark,
             repair,
             albedo_bound,
-            (highlights, folds, normals),
+            (highlights, folds, normals, shadows),
             landmarks,
         )?;
         let augment = relight::augment::Augment { seed, environments };
@@ -807,7 +815,7 @@ impl Relighter {
             BackMode::Dark,
             "auto",
             Some(0.99),
-            ("relight", "bound", "mesh"),
+            ("relight", "bound", "mesh", "off"),
             None,
         )?;
         py.detach(|| -> relight::Result<Vec<f64>> {

@@ -162,6 +162,20 @@ def test_normals_option_equals_the_cli(relight_bin, relighter, tmp_path, astrona
     assert not np.array_equal(relighter.estimate(astronaut, normals="refined")[0].sh, relighter.estimate(astronaut)[0].sh)
 
 
+def test_shadows_option_equals_the_cli(relight_bin, relighter, tmp_path, astronaut):
+    """`shadows="on"` as `--shadows on` (issue 15); and it changes the photo and the estimate
+    (so the option is not ignored)."""
+    photo = REPO / "data/astronaut.png"
+    equal_or_both_fail(
+        relight_bin, tmp_path, photo,
+        lambda ph, out: ["rotate", ph, "--yaw", "-55", "--shadows", "on", "-o", out],
+        lambda img: relighter.rotate(img, yaw=-55, shadows="on"),
+    )
+    plain = relighter.rotate(astronaut, yaw=-55)
+    assert (plain != relighter.rotate(astronaut, yaw=-55, shadows="on")).any()
+    assert not np.array_equal(relighter.estimate(astronaut, shadows="on")[0].sh, relighter.estimate(astronaut)[0].sh)
+
+
 def test_landmark_files_equal_the_cli(relight_bin, relighter, tmp_path):
     """Geometry from a landmark file (`relight geometry`'s) instead of the detector."""
     photo = need_shared("data/faces/takeo.ppm")

@@ -377,21 +377,6 @@ impl Ratio {
         })
     }
 
-    /// Two maps' guarded values at one normal, `max(E(n), floor)` and `E′(n)` (at least
-    /// 0), with their colours steadied as this ratio steadies them
-    /// ([`RatioOptions::steady_colour`]); as given when it does not.
-    pub(crate) fn steadied(&self, e: [f32; 3], e2: [f32; 3]) -> ([f32; 3], [f32; 3]) {
-        match &self.steady {
-            Some(st) => st.apply(e, e2, &self.floor),
-            None => (e, e2),
-        }
-    }
-
-    /// The guard's floor per channel ([`guard_floor`]).
-    pub(crate) fn floor(&self) -> [f32; 3] {
-        self.floor
-    }
-
     /// The ratio at one unit normal; 1 for a non-finite normal.
     #[inline]
     pub fn at(&self, n: [f32; 3]) -> [f32; 3] {

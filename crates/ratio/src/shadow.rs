@@ -1,32 +1,46 @@
 //! The ratio image with the face's own shadows (eq. 8 and 13 with order-2 transfer vectors,
-//! Sloan, Kautz & Snyder 2002): where the head's depth hides part of a pixel's sky, both maps'
-//! irradiances are `E(p) = Σ_i c_i (Y_i(n_p) − O_i(p))` instead of `E(n_p)`, `O` the hidden part
+//! Sloan, Kautz & Snyder 2002): where the head's depth hides part of a pixel's sky, a map's
+//! irradiance is `E(p) = Σ_i c_i (Y_i(n_p) − O_i(p))` instead of `E(n_p)`, `O` the hidden part
 //! of the pixel's transfer (`relight_shape::shadow`). A side light then darkens the skin the nose
 //! or the brow hides from it, and a light from the front brightens the skin a side light's
 //! shadow darkened in the photo. Pixels with `O = 0` keep the ratio they have.
+//!
+//! The shadow is applied as a grey visibility `v = E(p) / E(n)` (the channels summed, clamped to
+//! [`LEAST_VISIBLE`, 1]) of each map: `r′ = r · v_new / v_old`, `r` the smooth ratio with its
+//! guard and steady colour. A per-channel `E(p)` of an estimated map goes near zero in one
+//! channel where the others do not (the fit's colour is least certain in the directions the
+//! face barely shows), which painted green and orange fringes at the eyes and the lips; the
+//! light a face's own relief hides is, to first order, the same colour as the light it sees.
 
 use rayon::prelude::*;
 use relight_sh::{basis, ShRgb, SH_COUNT};
 
-use crate::{Ratio, RatioError, RatioOptions};
+use crate::{RatioError, RatioOptions};
 
-/// `Σ_i c_i (Y_i(n) − O_i)` per channel.
-fn shadowed(sh: &ShRgb, n: [f32; 3], o: &[f32; SH_COUNT]) -> [f32; 3] {
+/// The least visibility a pixel's light is taken to keep: deeper shadow than this (the grid's
+/// few pixels in a pit) is noise to the ratio, which would divide by it.
+pub const LEAST_VISIBLE: f32 = 0.25;
+
+/// The share of a map's irradiance at normal `n` that a pixel whose hidden transfer is `o` still
+/// receives: `Σ_ch E_ch(p) / Σ_ch E_ch(n)`, clamped to [[`LEAST_VISIBLE`], 1]; 1 where the map's
+/// `E(n)` is not positive (a back the ratio's guard takes care of) or nothing is hidden.
+pub fn visibility(sh: &ShRgb, n: [f32; 3], o: &[f32; SH_COUNT]) -> f32 {
     let y = basis(n);
-    let mut e = [0.0f32; 3];
+    let (mut full, mut hidden) = (0.0f32, 0.0f32);
     for i in 0..SH_COUNT {
-        let t = y[i] - o[i];
-        for (ch, v) in e.iter_mut().enumerate() {
-            *v += sh.0[i][ch] * t;
-        }
+        let c = sh.0[i][0] + sh.0[i][1] + sh.0[i][2];
+        full += c * y[i];
+        hidden += c * o[i];
     }
-    e
+    if full.is_nan() || full <= 0.0 || hidden == 0.0 {
+        return 1.0;
+    }
+    ((full - hidden) / full).clamp(LEAST_VISIBLE, 1.0)
 }
 
-/// Replaces the ratio of every pixel of a `w × h` window that `occluded(x, y)` says is partly
-/// hidden (any `O_i ≠ 0`) by the shadowed ratio `max(E′(p), f′) / max(E(p), f)`, with the
-/// guard floors of [`RatioOptions::guard`] (the old map's, for both, as [`crate::Ratio`]) and
-/// its [`RatioOptions::max_ratio`]. Non-finite normals keep their ratio.
+/// Multiplies the ratio of every pixel of a `w × h` window that `occluded(x, y)` says is partly
+/// hidden (any `O_i ≠ 0`) by `v_new / v_old` ([`visibility`] of each map), at most
+/// [`RatioOptions::max_ratio`]. Non-finite normals keep their ratio.
 ///
 /// # Errors
 /// [`RatioError`] for buffers of the wrong size.
@@ -46,9 +60,6 @@ pub fn shadow_ratio(
             });
         }
     }
-    // The kernel's guard and steady colour, on the shadowed irradiances.
-    let guarded = Ratio::new(old, new, opts)?;
-    let floor = guarded.floor();
     ratio
         .par_chunks_mut(w.max(1))
         .zip(normals.par_chunks(w.max(1)))
@@ -62,13 +73,9 @@ pub fn shadow_ratio(
                 if o.iter().all(|&v| v == 0.0) {
                     continue;
                 }
-                let (e, e2) = (shadowed(old, n, &o), shadowed(new, n, &o));
-                let (e, e2) = guarded.steadied(
-                    std::array::from_fn(|ch| e[ch].max(floor[ch])),
-                    std::array::from_fn(|ch| e2[ch].max(floor[ch])),
-                );
-                for ch in 0..3 {
-                    r[ch] = (e2[ch] / e[ch]).min(opts.max_ratio);
+                let k = visibility(new, n, &o) / visibility(old, n, &o);
+                for v in r.iter_mut() {
+                    *v = (*v * k).min(opts.max_ratio);
                 }
             }
         });
@@ -91,7 +98,7 @@ mod tests {
     fn unoccluded_pixels_keep_the_smooth_ratio() {
         let (old, new, opts) = (sh(0.0), sh(0.6), RatioOptions::default());
         let n = [[0.0, 0.0, 1.0]; 4];
-        let r0 = Ratio::new(&old, &new, &opts).unwrap().at(n[0]);
+        let r0 = crate::Ratio::new(&old, &new, &opts).unwrap().at(n[0]);
         let mut r = vec![r0; 4];
         shadow_ratio(
             &mut r,
@@ -110,7 +117,7 @@ mod tests {
     fn light_from_the_hidden_side_brightens_less() {
         let (old, new, opts) = (sh(0.0), sh(0.6), RatioOptions::default());
         let n = [0.0, 0.0, 1.0];
-        let smooth = Ratio::new(&old, &new, &opts).unwrap().at(n);
+        let smooth = crate::Ratio::new(&old, &new, &opts).unwrap().at(n);
         let mut o = [0.0; SH_COUNT];
         o[0] = 0.05;
         o[3] = 0.12;

@@ -2,15 +2,16 @@
 //! face: the estimate of eq. 16 on the mesh's normals (the mesh route), the same with the normals
 //! refined from the photo's shading first and the light estimated again
 //! (`relight_shape::refine_normals`), and the face's occlusion transfer for its shadows
-//! (`relight_shape::occlusion`). The photo is `../shared/data/faces/obama.jpg` (910×1137) where
+//! (`relight_shape::occlusion`), alone and with the two estimates more it costs
+//! (`ShadowsMode::On`). The photo is `../shared/data/faces/obama.jpg` (910×1137) where
 //! the reference data is there, else the committed astronaut.png (512²).
 //!
 //!     cargo bench -p relight --bench shape
 
 use criterion::{criterion_group, criterion_main, Criterion};
 use relight::{
-    estimate_face_with, AnalyzeOptions, EstimateOptions, FaceSelect, Geometry, NormalsMode,
-    RelightRegion, Relighter,
+    estimate_face_with, AnalyzeOptions, EstimateOptions, FaceSelect, FaceShape, Geometry,
+    NormalsMode, RelightRegion, Relighter, ShadowsMode,
 };
 
 fn bench(c: &mut Criterion) {
@@ -44,11 +45,20 @@ fn bench(c: &mut Criterion) {
     );
     let opts = EstimateOptions::default();
     let mut group = c.benchmark_group("shape");
+    let shape = |normals, shadows| FaceShape { normals, shadows };
+    let run = |s: FaceShape| estimate_face_with(&photo, &g, &opts, s).unwrap();
     group.bench_function("estimate, mesh normals (the mesh route)", |b| {
-        b.iter(|| estimate_face_with(&photo, &g, &opts, NormalsMode::Mesh).unwrap())
+        b.iter(|| run(shape(NormalsMode::Mesh, ShadowsMode::Off)))
     });
     group.bench_function("estimate, refined normals (refine + estimate again)", |b| {
-        b.iter(|| estimate_face_with(&photo, &g, &opts, NormalsMode::Refined).unwrap())
+        b.iter(|| run(shape(NormalsMode::Refined, ShadowsMode::Off)))
+    });
+    group.bench_function(
+        "estimate with shadows (occlusion + two estimates more)",
+        |b| b.iter(|| run(shape(NormalsMode::Mesh, ShadowsMode::On))),
+    );
+    group.bench_function("estimate, refined normals and shadows", |b| {
+        b.iter(|| run(shape(NormalsMode::Refined, ShadowsMode::On)))
     });
     let size = (win.width as usize, win.height as usize);
     group.bench_function("occlusion transfer (shadows)", |b| {

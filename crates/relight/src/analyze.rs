@@ -134,6 +134,9 @@ pub struct AnalyzeOptions {
     pub region: RelightRegion,
     /// The face's normals: the mesh's, or refined from the photo's shading.
     pub normals: NormalsMode,
+    /// The face's own shadows: off (the smooth irradiance `E(n)` of eq. 16 and 8), or on
+    /// (order-2 transfer vectors from the face's depth, in the estimate and in the ratio).
+    pub shadows: ShadowsMode,
 }
 
 impl Default for AnalyzeOptions {
@@ -144,8 +147,58 @@ impl Default for AnalyzeOptions {
             back: BackMode::Auto,
             region: RelightRegion::Head,
             normals: NormalsMode::Mesh,
+            shadows: ShadowsMode::Off,
         }
     }
+}
+
+/// Whether the face's own shadows are modelled.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
+pub enum ShadowsMode {
+    /// The smooth irradiance `E(n_p)` of eq. 16 and eq. 8/13: no pixel is hidden from any light.
+    #[default]
+    Off,
+    /// What the face's depth hides of each pixel's sky ([`relight_shape::occlusion`], order-2
+    /// transfer vectors): computed once per face, in the estimate (eq. 16) and in the ratio
+    /// (eq. 8/13), so the nose, the brows and the chin shade the skin under a side light.
+    On,
+}
+
+impl ShadowsMode {
+    /// Every mode, in the order the CLI lists them.
+    pub const ALL: [ShadowsMode; 2] = [ShadowsMode::Off, ShadowsMode::On];
+
+    /// The name on the command line.
+    pub fn name(self) -> &'static str {
+        match self {
+            ShadowsMode::Off => "off",
+            ShadowsMode::On => "on",
+        }
+    }
+
+    /// One line for `--help`.
+    pub fn describe(self) -> &'static str {
+        match self {
+            ShadowsMode::Off => "no cast shadows: the smooth irradiance of the face's normals",
+            ShadowsMode::On => {
+                "the face's own shadows (nose, brows, chin) from its depth, in the estimate and the relight"
+            }
+        }
+    }
+
+    /// The mode of a name.
+    pub fn from_name(s: &str) -> Option<ShadowsMode> {
+        ShadowsMode::ALL.into_iter().find(|m| m.name() == s)
+    }
+}
+
+/// Which of the face's own geometry an estimate uses ([`estimate_face_with`]).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
+pub struct FaceShape {
+    /// The mesh's normals or refined ones.
+    pub normals: NormalsMode,
+    /// The face's own shadows or none.
+    pub shadows: ShadowsMode,
 }
 
 /// Where a face's normals come from.
@@ -217,6 +270,10 @@ pub struct FaceAnalysis {
     /// ([`relight_head::matte::composite`]).
     /// `None`: the face's own maps.
     pub region_maps: Option<FaceMaps>,
+    /// What the face's depth hides of each pixel's sky, over the face's window
+    /// ([`ShadowsMode::On`]; `None` with shadows off). The estimate was made with it and the
+    /// ratio uses it.
+    pub occlusion: Option<relight_shape::Occlusion>,
 }
 
 impl FaceAnalysis {
@@ -705,18 +762,18 @@ pub fn estimate_face(
     geometry: &Geometry,
     opts: &EstimateOptions,
 ) -> Result<FaceAnalysis> {
-    estimate_geometry(photo, geometry.clone(), opts, NormalsMode::Mesh)
+    estimate_geometry(photo, geometry.clone(), opts, FaceShape::default())
 }
 
-/// [`estimate_face`] with the face's normals refined from the photo's shading first
-/// ([`NormalsMode::Refined`]).
+/// [`estimate_face`] with the face's own geometry: its normals refined from the photo's shading
+/// first ([`NormalsMode::Refined`]), its own shadows ([`ShadowsMode::On`]).
 pub fn estimate_face_with(
     photo: &LoadedPhoto,
     geometry: &Geometry,
     opts: &EstimateOptions,
-    normals: NormalsMode,
+    shape: FaceShape,
 ) -> Result<FaceAnalysis> {
-    estimate_geometry(photo, geometry.clone(), opts, normals)
+    estimate_geometry(photo, geometry.clone(), opts, shape)
 }
 
 /// How many faces the photo has, and the selected ones of `faces` with their rasterized maps,
@@ -768,7 +825,11 @@ fn estimate_all(
     };
     geo.into_iter()
         .map(|(index, g)| {
-            let mut a = estimate_geometry(photo, g, &eopts, opts.normals)?;
+            let shape = FaceShape {
+                normals: opts.normals,
+                shadows: opts.shadows,
+            };
+            let mut a = estimate_geometry(photo, g, &eopts, shape)?;
             a.index = index;
             a.faces_found = found;
             Ok(a)
@@ -782,24 +843,25 @@ fn estimate_geometry(
     photo: &LoadedPhoto,
     geometry: Geometry,
     opts: &EstimateOptions,
-    normals: NormalsMode,
+    shape: FaceShape,
 ) -> Result<FaceAnalysis> {
     let mut maps = geometry.maps;
+    let size = (maps.window.width as usize, maps.window.height as usize);
     let (rgb, prior) = face_samples(&photo.linear, &maps);
-    let fit = |normals: &[[f32; 3]]| {
+    let fit = |rgb: &[[f32; 3]], normals: &[[f32; 3]]| {
         profile::stage("estimate (eq. 16)", || {
-            relight_envmap::estimate(&rgb, normals, &prior, opts)
+            relight_envmap::estimate(rgb, normals, &prior, opts)
         })
     };
-    let mut estimate = fit(&maps.normals)?;
-    if normals == NormalsMode::Refined {
+    let mut estimate = fit(&rgb, &maps.normals)?;
+    if shape.normals == NormalsMode::Refined {
         // The first estimate's weights (the skin prior × the robust fit's: highlights, cast
         // shadows and beard at 0) are the shading's weights; then eq. 16 again.
         let shading = relight_shape::Shading {
             rgb: &rgb,
             normals: &maps.normals,
             weights: &estimate.weights,
-            size: (maps.window.width as usize, maps.window.height as usize),
+            size,
         };
         let refined = profile::stage("refine normals", || {
             relight_shape::refine_normals(
@@ -809,8 +871,33 @@ fn estimate_geometry(
             )
         });
         maps.normals = refined.map_err(|e| Error::Invalid(e.to_string()))?;
-        estimate = fit(&maps.normals)?;
+        estimate = fit(&rgb, &maps.normals)?;
     }
+    let occlusion = match shape.shadows {
+        ShadowsMode::Off => None,
+        ShadowsMode::On => {
+            let hidden = profile::stage("shadows (transfer)", || {
+                relight_shape::occlusion(
+                    &maps.depth,
+                    &maps.normals,
+                    size,
+                    &relight_shape::ShadowOptions::default(),
+                )
+            })
+            .map_err(|e| Error::Invalid(e.to_string()))?;
+            // Eq. 16 with the transfer `Y(n) − O(p)`: each pixel brought to what it would be
+            // with its whole sky in view under the last estimate, `I · E(n) / E(p)`, and the
+            // map fitted again (a fixed point: a face that is exactly `ρ Σ c_i T̂_i` gives back
+            // `c`; the estimator's robust, back-constrained fit is kept as it is).
+            if !hidden.is_empty() {
+                for _ in 0..SHADOW_ROUNDS {
+                    let lit = in_full_view(&rgb, &maps.normals, size, &hidden, &estimate.sh);
+                    estimate = fit(&lit, &maps.normals)?;
+                }
+            }
+            Some(hidden)
+        }
+    };
     Ok(FaceAnalysis {
         index: 0,
         faces_found: 1,
@@ -818,7 +905,36 @@ fn estimate_geometry(
         maps,
         estimate,
         region_maps: None,
+        occlusion,
     })
+}
+
+/// Rounds of the shadowed estimate's fixed point ([`ShadowsMode::On`]).
+const SHADOW_ROUNDS: usize = 2;
+
+/// Each pixel as it would be with its whole sky in view under `sh`: `I / v` with `v` the grey
+/// share of `E(n)` the pixel still receives ([`relight_ratio::visibility`], the same as the
+/// ratio's); pixels without occlusion as they are.
+fn in_full_view(
+    rgb: &[[f32; 3]],
+    normals: &[[f32; 3]],
+    (w, _h): (usize, usize),
+    hidden: &relight_shape::Occlusion,
+    sh: &relight_sh::ShRgb,
+) -> Vec<[f32; 3]> {
+    rgb.iter()
+        .zip(normals)
+        .enumerate()
+        .map(|(i, (&c, &n))| {
+            let len2 = n[0] * n[0] + n[1] * n[1] + n[2] * n[2];
+            if len2.is_nan() || len2 <= 0.25 {
+                return c;
+            }
+            let o = hidden.at(i % w.max(1), i / w.max(1));
+            let v = relight_ratio::visibility(sh, n, &o);
+            c.map(|ch| ch / v)
+        })
+        .collect()
 }
 
 /// The photo's linear pixels over the maps' window, row-major.
@@ -930,5 +1046,111 @@ mod tests {
         for (i, (a, b)) in normals.iter().zip(&want).enumerate() {
             assert_eq!(a.map(f32::to_bits), b.map(f32::to_bits), "normal {i}");
         }
+    }
+
+    /// A face that is exactly `ρ Σ c_i (Y_i(n) − O_i(p))` (a bump like a nose on a plane, a
+    /// grey light from the upper right): fitted on its pixels as they are, eq. 16 mistakes the
+    /// bump's shadow for the light; brought to full view and fitted again (what
+    /// [`ShadowsMode::On`] does), it comes closer to `ρ c`.
+    #[test]
+    fn the_shadowed_fit_comes_closer_to_the_light_the_smooth_fit_misreads() {
+        let n = 96usize;
+        let height = |x: f32, y: f32| {
+            let r2 = (x - 48.0).powi(2) + (y - 48.0).powi(2);
+            20.0 * (-r2 / (2.0 * 10.0 * 10.0)).exp()
+        };
+        let mut depth = Vec::with_capacity(n * n);
+        let mut normals = Vec::with_capacity(n * n);
+        for y in 0..n {
+            for x in 0..n {
+                let (fx, fy) = (x as f32, y as f32);
+                depth.push(100.0 - height(fx, fy));
+                // Height toward the viewer; rows run down, the camera's y up.
+                let hx = (height(fx + 0.5, fy) - height(fx - 0.5, fy)) as f64;
+                let hy = (height(fx, fy - 0.5) - height(fx, fy + 0.5)) as f64;
+                let l = (hx * hx + hy * hy + 1.0).sqrt();
+                normals.push([(-hx / l) as f32, (-hy / l) as f32, (1.0 / l) as f32]);
+            }
+        }
+        let hidden = relight_shape::occlusion(
+            &depth,
+            &normals,
+            (n, n),
+            &relight_shape::ShadowOptions::default(),
+        )
+        .unwrap();
+        assert!(
+            hidden.occluded_share() > 0.05,
+            "{}",
+            hidden.occluded_share()
+        );
+        let colour = [1.0f32, 0.85, 0.7];
+        let mut light = relight_sh::ShRgb::ZERO;
+        for (i, v) in [(0, 0.9f32), (1, 0.35), (2, 0.5), (3, 0.45)] {
+            light.0[i] = colour.map(|c| c * v);
+        }
+        let rho = 0.6f32;
+        let rgb: Vec<[f32; 3]> = (0..n * n)
+            .map(|i| {
+                let (y, o) = (relight_sh::basis(normals[i]), hidden.at(i % n, i / n));
+                std::array::from_fn(|ch| {
+                    let e: f32 = (0..9).map(|k| light.0[k][ch] * (y[k] - o[k])).sum();
+                    rho * e
+                })
+            })
+            .collect();
+        let prior = vec![1.0f32; n * n];
+        let opts = EstimateOptions {
+            back: BackMode::None,
+            ..EstimateOptions::default()
+        };
+        // What a relight sees of a map: its irradiance at the face's own normals (the plane's
+        // single normal leaves most coefficients to the fit's ridge), RMS against ρ E(n).
+        let error = |sh: &relight_sh::ShRgb| {
+            let mut sum = 0.0f64;
+            for nrm in &normals {
+                let y = relight_sh::basis(*nrm);
+                for ch in 0..3 {
+                    let d: f32 = (0..9)
+                        .map(|k| (sh.0[k][ch] - rho * light.0[k][ch]) * y[k])
+                        .sum();
+                    sum += f64::from(d * d);
+                }
+            }
+            (sum / (3 * normals.len()) as f64).sqrt() as f32
+        };
+        // The fit's own floor (its ridge, its thresholds): the same face with nothing hidden.
+        let unshadowed: Vec<[f32; 3]> = normals
+            .iter()
+            .map(|&nrm| {
+                let y = relight_sh::basis(nrm);
+                std::array::from_fn(|ch| rho * (0..9).map(|k| light.0[k][ch] * y[k]).sum::<f32>())
+            })
+            .collect();
+        let floor = error(
+            &relight_envmap::estimate(&unshadowed, &normals, &prior, &opts)
+                .unwrap()
+                .sh,
+        );
+        let mut est = relight_envmap::estimate(&rgb, &normals, &prior, &opts).unwrap();
+        let smooth = error(&est.sh);
+        for _ in 0..SHADOW_ROUNDS {
+            let lit = in_full_view(&rgb, &normals, (n, n), &hidden, &est.sh);
+            est = relight_envmap::estimate(&lit, &normals, &prior, &opts).unwrap();
+        }
+        let shadowed = error(&est.sh);
+        eprintln!(
+            "RMS error of E(n): smooth fit {smooth:.5}, shadowed {shadowed:.5}, floor {floor:.5}"
+        );
+        assert!(
+            smooth > 100.0 * floor,
+            "the bump's shadow should mislead the smooth fit: {smooth} against {floor}"
+        );
+        // Measured: 0.00264 → 0.00209 after the two rounds (0.00110 after ten: the fixed point
+        // is slow, and pixels whose hidden light is negative, kept at full view, stay off).
+        assert!(
+            shadowed < 0.85 * smooth,
+            "shadowed fit {shadowed} against the smooth fit's {smooth}"
+        );
     }
 }

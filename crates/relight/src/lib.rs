@@ -105,8 +105,8 @@ pub mod sphere;
 pub mod target;
 
 pub use analyze::{
-    estimate_face, estimate_face_with, AnalyzeOptions, FaceAnalysis, FaceSelect, Geometry,
-    LandmarkInput, NormalsMode, RelightRegion, Relighter,
+    estimate_face, estimate_face_with, AnalyzeOptions, FaceAnalysis, FaceSelect, FaceShape,
+    Geometry, LandmarkInput, NormalsMode, RelightRegion, Relighter, ShadowsMode,
 };
 pub use error::{error_line, one_line, Error, Result};
 pub use geometry_files::{geometry_files, GeometryFiles};

@@ -59,10 +59,6 @@ pub struct RelightOptions {
     /// ([`relight_ratio::relight_highlights`]) instead of scaling them by the diffuse ratio
     /// (default true).
     pub highlights: bool,
-    /// The face's own shadows in the ratio ([`relight_ratio::shadow_ratio`]): where the
-    /// relit region's depth hides part of a pixel's sky ([`relight_shape::shadow`]), both maps'
-    /// irradiances are integrated over what it sees (default false).
-    pub shadows: bool,
 }
 
 impl Default for RelightOptions {
@@ -76,7 +72,6 @@ impl Default for RelightOptions {
             albedo_bound: Some(relight_ratio::MAX_ALBEDO_QUANTILE),
             highlights: true,
             folds: true,
-            shadows: false,
         }
     }
 }
@@ -191,23 +186,27 @@ fn relight_face(
     let mut ratio = profile::stage("ratio (eq. 8 / 13)", || {
         relight_ratio::ratio_image((w, h), &maps.normals, old, &job.target, &opts.ratio)
     })?;
-    if opts.shadows {
-        let hidden = relight_shape::occlusion(
-            &maps.depth,
-            &maps.normals,
-            (w, h),
-            &relight_shape::ShadowOptions::default(),
-        )
-        .map_err(|e| Error::Invalid(e.to_string()))?;
-        if !hidden.is_empty() {
+    if let Some(hidden) = a.occlusion.as_ref().filter(|o| !o.is_empty()) {
+        // The face's occlusion over its own window, faded out with its mask so that the
+        // region's ratio outside the face mesh (and the transition to it) is untouched.
+        let face = Sub::face_in(win, a.maps.window);
+        let fw = a.maps.window.width as usize;
+        profile::stage("shadows (eq. 8 / 13)", || {
             relight_ratio::shadow_ratio(
                 &mut ratio,
                 &maps.normals,
                 (w, h),
-                |x, y| hidden.at(x, y),
+                |x, y| match face.local(x, y) {
+                    Some(i) => {
+                        let (lx, ly) = (i % face.w, i / face.w);
+                        let m = a.maps.mask[ly * fw + lx].clamp(0.0, 1.0);
+                        hidden.at(lx, ly).map(|v| v * m)
+                    }
+                    None => [0.0; relight_sh::SH_COUNT],
+                },
                 (old, &job.target, &opts.ratio),
-            )?;
-        }
+            )
+        })?;
     }
     let original = crate::analyze::window_pixels(image, maps);
     // Highlights first: the bound below then caps a re-rendered highlight like any pixel.

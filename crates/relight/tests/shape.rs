@@ -1,13 +1,14 @@
 //! The face's own geometry (issue 15): normals refined from the photo's shading explain its
 //! skin better than the mesh's (eq. 16's residual), without wild tilts; the face's own shadows
-//! change the relit photo only where its depth hides part of a pixel's sky.
+//! change the relit photo only where its depth hides part of a pixel's sky, darker where it
+//! hides more of the new light than of the photo's.
 //!
 //! On the committed astronaut.png, and on ../shared/data/faces/obama2.jpg and biden.jpg where
 //! the reference data is there (an error under RELIGHT_REQUIRE_SHARED without it).
 
 use relight::{
     relight_faces, target, AnalyzeOptions, BackMode, FaceAnalysis, LoadedPhoto, NormalsMode,
-    Region, RelightJob, RelightOptions, RelightRegion, Relighter, Rotation,
+    Region, RelightJob, RelightOptions, RelightRegion, Relighter, Rotation, ShadowsMode,
 };
 
 fn photos() -> Vec<std::path::PathBuf> {
@@ -76,42 +77,47 @@ fn refined_normals_explain_the_skin_better_than_the_mesh() {
 }
 
 #[test]
-fn shadows_change_the_relit_face_only_where_its_depth_hides_the_sky() {
+fn shadows_darken_the_skin_the_relief_hides_from_the_new_light_and_nothing_else() {
     let relighter = Relighter::new();
     let path = relight_testdata::repo("data/astronaut.png");
     let photo = LoadedPhoto::load(&path, None).expect("load");
-    let a = analyze(&relighter, &photo, NormalsMode::Mesh);
-    let jobs = [RelightJob {
-        analysis: &a,
-        target: target::rotated(&a.estimate, Rotation::new(55.0, 0.0, 0.0).unwrap()),
-    }];
-    let relit = |shadows| {
-        relight_faces(
+    let a = relighter
+        .analyze(
             &photo,
-            &jobs,
-            &RelightOptions {
-                shadows,
-                ..RelightOptions::default()
+            &AnalyzeOptions {
+                region: RelightRegion::Face,
+                back: BackMode::Dark,
+                shadows: ShadowsMode::On,
+                ..AnalyzeOptions::default()
             },
         )
-        .expect("relight")
-        .image
-    };
-    let (off, on) = (relit(false), relit(true));
-    let maps = a.relit_maps();
-    let win = maps.window;
-    let (w, h) = (win.width as usize, win.height as usize);
-    let hidden = relight_shape::occlusion(
-        &maps.depth,
-        &maps.normals,
-        (w, h),
-        &relight_shape::ShadowOptions::default(),
-    )
-    .unwrap();
+        .expect("analyze")
+        .remove(0);
+    let hidden = a.occlusion.clone().expect("shadows on keep the occlusion");
     let share = hidden.occluded_share();
     assert!(share > 0.01 && share < 0.9, "occluded share {share}");
+    // The same analysis without its occlusion: the smooth ratio of the same estimate.
+    let smooth = FaceAnalysis {
+        occlusion: None,
+        ..a.clone()
+    };
+    let new = target::rotated(&a.estimate, Rotation::new(55.0, 0.0, 0.0).unwrap());
+    let relit = |analysis: &FaceAnalysis| {
+        let jobs = [RelightJob {
+            analysis,
+            target: new,
+        }];
+        relight_faces(&photo, &jobs, &RelightOptions::default())
+            .expect("relight")
+            .image
+    };
+    let (off, on) = (relit(&smooth), relit(&a));
+    let maps = &a.maps;
+    let win = maps.window;
+    let (w, h) = (win.width as usize, win.height as usize);
     let stride = photo.photo.width() as usize;
-    let (mut changed, mut outside) = (0usize, 0usize);
+    let luma = |p: [f32; 3]| p[0] + p[1] + p[2];
+    let (mut changed, mut unexplained, mut wrong_way) = (0usize, 0usize, 0usize);
     for (i, (p, q)) in off.data.iter().zip(&on.data).enumerate() {
         if p == q {
             continue;
@@ -122,13 +128,34 @@ fn shadows_change_the_relit_face_only_where_its_depth_hides_the_sky() {
             && y >= win.y0 as usize
             && x < win.x0 as usize + w
             && y < win.y0 as usize + h;
-        if !inside || hidden.at(x - win.x0 as usize, y - win.y0 as usize) == [0.0; 9] {
-            outside += 1;
+        if !inside {
+            unexplained += 1;
+            continue;
+        }
+        let (lx, ly) = (x - win.x0 as usize, y - win.y0 as usize);
+        let o = hidden.at(lx, ly);
+        let n = maps.normals[ly * w + lx];
+        if o == [0.0; 9] || maps.mask[ly * w + lx] <= 0.0 {
+            unexplained += 1;
+            continue;
+        }
+        // Darker where the relief hides more of the new light than of the photo's, lighter
+        // where less (a change below a tenth of a percent is rounding through the bounds).
+        let k = relight_ratio::visibility(&new, n, &o)
+            / relight_ratio::visibility(&a.estimate.sh, n, &o);
+        let (before, after) = (luma(*p), luma(*q));
+        if (k < 0.999 && after > before * 1.001) || (k > 1.001 && after < before * 0.999) {
+            wrong_way += 1;
         }
     }
+    eprintln!("{changed} pixels changed, {wrong_way} the wrong way, {unexplained} unexplained");
     assert!(changed > 500, "{changed} pixels changed");
     assert_eq!(
-        outside, 0,
-        "{outside} of {changed} changed pixels see their whole sky"
+        unexplained, 0,
+        "{unexplained} changed pixels are not hidden from any light"
+    );
+    assert!(
+        wrong_way * 100 <= changed,
+        "{wrong_way} of {changed} changed pixels went against their visibility"
     );
 }

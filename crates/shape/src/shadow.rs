@@ -15,11 +15,12 @@
 //! under a side or top light, in the estimation (eq. 16) and in the ratio (eq. 8, 13) alike.
 //!
 //! How: the window is reduced to a grid of at most [`ShadowOptions::grid`] cells a side (the
-//! mean depth and normal of each cell's surface pixels); from each cell a ray is marched over
-//! the grid's depth (bilinear between cells) toward each of [`ShadowOptions::directions`]
-//! directions spread evenly over the sphere (a Fibonacci lattice, each `4π / N` of solid angle)
-//! that lie above the cell's tangent plane, for at most [`ShadowOptions::reach`] of the window's
-//! larger side; a direction is hidden when the surface passes in front of the ray. `O` is kept
+//! mean depth and normal of each cell's surface pixels); from each cell the horizon is found
+//! along each of [`ShadowOptions::azimuths`] azimuths across the image (the steepest the grid's
+//! depth, bilinear between cells, rises over the cell, for at most [`ShadowOptions::reach`] of
+//! the window's larger side); of [`ShadowOptions::directions`] directions spread evenly over
+//! the sphere (a Fibonacci lattice, each `4π / N` of solid angle), one above the cell's tangent
+//! plane is hidden when it lies below the horizon of its nearest azimuth. `O` is kept
 //! per cell and read back per pixel bilinearly ([`Occlusion::at`]): soft shadows are what an
 //! order-2 light can make, so the grid loses nothing a ratio of two such lights could show.
 //! No IO; the depth is the face's or the head's maps (camera frame: x right, y up, z toward the
@@ -37,6 +38,9 @@ pub struct ShadowOptions {
     pub reach: f32,
     /// The grid's larger side, in cells.
     pub grid: usize,
+    /// Azimuths across the image along which each cell's horizon is found (a direction is
+    /// hidden when it lies below the horizon of its nearest azimuth).
+    pub azimuths: usize,
 }
 
 impl Default for ShadowOptions {
@@ -44,7 +48,8 @@ impl Default for ShadowOptions {
         ShadowOptions {
             directions: 128,
             reach: 0.35,
-            grid: 96,
+            grid: 48,
+            azimuths: 32,
         }
     }
 }
@@ -234,6 +239,9 @@ pub fn occlusion(
             "grid must be between 4 and 1024 cells",
         ));
     }
+    if !(4..=360).contains(&opts.azimuths) {
+        return Err(ShadowError::Invalid("azimuths must be between 4 and 360"));
+    }
     if expected == 0 {
         return Err(ShadowError::Invalid("the window is empty"));
     }
@@ -254,12 +262,35 @@ pub fn occlusion(
     // A ray leaves the surface this far above it (pixels): the grid's mean depth is half a
     // cell off a sloped surface at worst.
     let bias = 0.5 * s + 0.5;
+    // Each direction's azimuth across the image (its nearest of the horizons') and its slope
+    // toward the viewer per pixel across; straight along z nothing of a depth map lies across it.
+    let az = opts.azimuths;
+    let turn = std::f32::consts::TAU;
+    let across: Vec<Option<(usize, f32)>> = dirs
+        .iter()
+        .map(|d| {
+            let flat = d[0].hypot(d[1]);
+            (flat >= 1e-4).then(|| {
+                let phi = d[1].atan2(d[0]).rem_euclid(turn);
+                ((phi / turn * az as f32).round() as usize % az, d[2] / flat)
+            })
+        })
+        .collect();
+    // One cell across the image per step along each horizon's azimuth: x right, rows down (y up
+    // in the camera).
+    let heading: Vec<(f32, f32)> = (0..az)
+        .map(|k| {
+            let phi = turn * k as f32 / az as f32;
+            (phi.cos(), -phi.sin())
+        })
+        .collect();
     let (cols, rows) = (grid.cols, grid.rows);
     let mut cells = vec![[0.0f32; SH_COUNT]; cols * rows];
     cells
         .par_chunks_mut(cols)
         .enumerate()
         .for_each(|(cy, row)| {
+            let mut horizon = vec![f32::NEG_INFINITY; az];
             for (cx, out) in row.iter_mut().enumerate() {
                 let c = cy * cols + cx;
                 if !grid.surface[c] {
@@ -267,23 +298,21 @@ pub fn occlusion(
                 }
                 let n = grid.normal[c];
                 let z0 = -grid.depth[c];
-                for (d, y) in dirs.iter().zip(&scaled) {
+                // The steepest the surface rises over the cell along each azimuth, per pixel.
+                for (h, &(dx, dy)) in horizon.iter_mut().zip(&heading) {
+                    *h = (1..=steps)
+                        .filter_map(|u| {
+                            let u = u as f32;
+                            grid.depth_at(cx as f32 + u * dx, cy as f32 + u * dy)
+                                .map(|depth| (-depth - z0 - bias) / (u * s))
+                        })
+                        .fold(f32::NEG_INFINITY, f32::max);
+                }
+                for ((d, y), a) in dirs.iter().zip(&scaled).zip(&across) {
                     let cos = n[0] * d[0] + n[1] * d[1] + n[2] * d[2];
-                    if cos <= 0.0 {
-                        continue;
-                    }
-                    let flat = d[0].hypot(d[1]);
-                    if flat < 1e-4 {
-                        continue; // straight along z: nothing of a depth map lies across it
-                    }
-                    // One cell across the image per step: x right, rows down (y up in the camera).
-                    let (dx, dy, dz) = (d[0] / flat, -d[1] / flat, s * d[2] / flat);
-                    let hidden = (1..=steps).any(|u| {
-                        let u = u as f32;
-                        grid.depth_at(cx as f32 + u * dx, cy as f32 + u * dy)
-                            .is_some_and(|depth| -depth > z0 + u * dz + bias)
-                    });
-                    if hidden {
+                    let Some((k, slope)) = *a else { continue };
+                    // Hidden: the surface passes in front of the ray somewhere along it.
+                    if cos > 0.0 && slope < horizon[k] {
                         for i in 0..SH_COUNT {
                             out[i] += cos * y[i];
                         }

@@ -14,8 +14,8 @@ use std::path::Path;
 use anyhow::Context as _;
 use relight::{
     estimate_face, estimate_face_with, BackMode, EstimateOptions, FaceAnalysis, FaceSelect,
-    Geometry, LinearImage, LoadedPhoto, NormalsMode, RelightJob, RelightOptions, RelightRegion,
-    Relighter, Rotation, ShRgb, Transfer,
+    FaceShape, Geometry, LinearImage, LoadedPhoto, NormalsMode, RelightJob, RelightOptions,
+    RelightRegion, Relighter, Rotation, ShRgb, ShadowsMode, Transfer,
 };
 use serde::Serialize;
 
@@ -127,10 +127,10 @@ pub fn bench_subject(
     id: &str,
     shots: &[Shot],
     ropts: &RelightOptions,
-    (region, normals): (RelightRegion, NormalsMode),
+    (region, shape): (RelightRegion, FaceShape),
     warn: &mut dyn FnMut(&str),
 ) -> anyhow::Result<SubjectResult> {
-    let subject = Subject::load(relighter, data, id, shots, ropts, (region, normals), warn)?;
+    let subject = Subject::load(relighter, data, id, shots, ropts, (region, shape), warn)?;
     Ok(SubjectResult {
         t1: subject.transfer_cases()?,
         t2: subject.rotation_cases()?,
@@ -170,7 +170,7 @@ impl<'a> Subject<'a> {
         id: &'a str,
         shots: &[Shot],
         ropts: &'a RelightOptions,
-        (region, normals): (RelightRegion, NormalsMode),
+        (region, shape): (RelightRegion, FaceShape),
         warn: &mut dyn FnMut(&str),
     ) -> anyhow::Result<Subject<'a>> {
         let frontal_shot = shots
@@ -188,14 +188,18 @@ impl<'a> Subject<'a> {
         // every back is then estimated on them), and the region's maps from it.
         let mut own = Vec::with_capacity(photos.len());
         for p in &photos {
-            own.push(match normals {
+            own.push(match shape.normals {
                 NormalsMode::Mesh => None,
                 NormalsMode::Refined => {
+                    let refined = FaceShape {
+                        normals: NormalsMode::Refined,
+                        shadows: ShadowsMode::Off,
+                    };
                     let a = estimate_face_with(
                         &p.photo,
                         &geometry,
                         &EstimateOptions::default(),
-                        NormalsMode::Refined,
+                        refined,
                     )?;
                     Some(Geometry {
                         face: a.face,
@@ -205,7 +209,7 @@ impl<'a> Subject<'a> {
             });
         }
         let shared_maps = region_maps(relighter, &photos[frontal].photo, &geometry, region)?;
-        let mut estimates = estimate_all(&photos, &geometry, &own, warn);
+        let mut estimates = estimate_all(&photos, &geometry, &own, shape.shadows, warn);
         for ((i, _), a) in estimates.iter_mut() {
             match &own[*i] {
                 None => a.region_maps.clone_from(&shared_maps),
@@ -419,8 +423,14 @@ fn estimate_all(
     photos: &[Loaded],
     geometry: &Geometry,
     own: &[Option<Geometry>],
+    shadows: ShadowsMode,
     warn: &mut dyn FnMut(&str),
 ) -> BTreeMap<(usize, &'static str), FaceAnalysis> {
+    // Each photo's own geometry is refined already where asked: only the shadows here.
+    let shape = FaceShape {
+        normals: NormalsMode::Mesh,
+        shadows,
+    };
     let mut est = BTreeMap::new();
     for (i, p) in photos.iter().enumerate() {
         let g = own[i].as_ref().unwrap_or(geometry);
@@ -429,7 +439,7 @@ fn estimate_all(
                 back,
                 ..EstimateOptions::default()
             };
-            match estimate_face(&p.photo, g, &opts) {
+            match estimate_face_with(&p.photo, g, &opts, shape) {
                 Ok(a) => {
                     est.insert((i, back.name()), a);
                 }

@@ -5,7 +5,7 @@
 use std::collections::BTreeMap;
 use std::path::Path;
 
-use relight::{BackMode, NormalsMode, RelightOptions, RelightRegion, Relighter};
+use relight::{BackMode, FaceShape, RelightOptions, RelightRegion, Relighter};
 use serde::Serialize;
 
 use super::protocol::{bench_subject, Case, DirectionCase, SubjectResult, BACKS};
@@ -67,6 +67,8 @@ pub struct Run {
     pub region: String,
     /// The face's normals (`mesh` or `refined`).
     pub normals: String,
+    /// The face's own shadows (`off` or `on`).
+    pub shadows: String,
     /// `"ID: error"` for each subject that could not be benchmarked.
     pub failed_subjects: Vec<String>,
     /// The photos left out as nearly black, by subject.
@@ -89,17 +91,18 @@ impl Run {
         data: &Path,
         subjects: &BTreeMap<String, Vec<Shot>>,
         ropts: &RelightOptions,
-        (region, normals): (RelightRegion, NormalsMode),
+        (region, shape): (RelightRegion, FaceShape),
         warn: &mut dyn FnMut(&str),
     ) -> Run {
         let mut run = Run {
             subjects: subjects.keys().cloned().collect(),
             region: region.name().to_string(),
-            normals: normals.name().to_string(),
+            normals: shape.normals.name().to_string(),
+            shadows: shape.shadows.name().to_string(),
             ..Run::default()
         };
         for (id, shots) in subjects {
-            match bench_subject(relighter, data, id, shots, ropts, (region, normals), warn) {
+            match bench_subject(relighter, data, id, shots, ropts, (region, shape), warn) {
                 Ok(r) => run.add(id, r),
                 Err(e) => {
                     warn(&format!("subject {id}: {e:#}"));

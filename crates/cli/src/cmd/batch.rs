@@ -22,7 +22,8 @@ use relight::{
 use serde::Serialize;
 
 use crate::common::{
-    back_parser, normals_parser, region_parser, AlbedoBound, FoldsArg, HighlightsArg, RepairArg,
+    back_parser, normals_parser, region_parser, shadows_parser, AlbedoBound, FoldsArg,
+    HighlightsArg, RepairArg,
 };
 
 /// Flags of `relight batch`.
@@ -114,6 +115,9 @@ pub struct Args {
     /// The face's normals, as for the relighting commands.
     #[arg(long, value_parser = normals_parser(), default_value = "mesh", value_name = "MODE")]
     pub normals: relight::NormalsMode,
+    /// The face's own shadows, as for the relighting commands.
+    #[arg(long, value_parser = shadows_parser(), default_value = "off", value_name = "MODE")]
+    pub shadows: relight::ShadowsMode,
     /// No progress bar.
     #[arg(long, short = 'q')]
     pub quiet: bool,
@@ -459,6 +463,7 @@ pub fn execute(args: &Args, relighter: &Relighter, cancel: &AtomicBool) -> anyho
         back: args.back.unwrap_or(mode.default_back()),
         region: args.region,
         normals: args.normals,
+        shadows: args.shadows,
         ..AnalyzeOptions::default()
     };
     let relight_opts = RelightOptions {
@@ -621,6 +626,7 @@ fn resolve_mode(args: &Args, relighter: &Relighter) -> anyhow::Result<Mode> {
             &AnalyzeOptions {
                 back: args.back.unwrap_or(BackMode::None),
                 normals: args.normals,
+                shadows: args.shadows,
                 ..Default::default()
             },
         )?;

@@ -59,6 +59,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         // The reference only gives its light: its face's estimate is all that is used.
         region: relight::RelightRegion::Face,
         normals: args.input.normals,
+        shadows: args.input.shadows,
     };
     // Two photos and the models: the models load while both photos decode, then the two
     // photos are analyzed side by side (loading is most of this command's wall time).

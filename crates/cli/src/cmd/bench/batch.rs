@@ -192,6 +192,7 @@ fn batch_pass(
         highlights: HighlightsArg::Relight,
         folds: FoldsArg::Bound,
         normals: relight::NormalsMode::Mesh,
+        shadows: relight::ShadowsMode::Off,
         quiet: true,
     };
     let summary = batch_cmd::execute(&bargs, relighter, &AtomicBool::new(false))?;

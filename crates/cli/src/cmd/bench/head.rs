@@ -7,10 +7,10 @@
 use std::path::PathBuf;
 use std::time::Instant;
 
-use relight::{BackMode, NormalsMode, RelightOptions, Relighter, RepairMode};
+use relight::{BackMode, NormalsMode, RelightOptions, Relighter, RepairMode, ShadowsMode};
 use relight_bench::head::{self, HeadOptions, HeadRun, Summary};
 
-use crate::common::{back_parser, normals_parser, AlbedoBound, RepairArg, ShadowsArg};
+use crate::common::{back_parser, normals_parser, shadows_parser, AlbedoBound, RepairArg};
 
 /// Flags of `relight bench head`.
 #[derive(clap::Args)]
@@ -38,10 +38,9 @@ pub struct HeadArgs {
     /// The face's normals, as for the relighting commands (`--normals`).
     #[arg(long, value_parser = normals_parser(), default_value = "mesh", value_name = "MODE")]
     pub normals: NormalsMode,
-    /// An experiment: the face's own shadows in the ratio (`RelightOptions::shadows`; not yet
-    /// on the relighting commands, docs/notes/shape.md).
-    #[arg(long, value_enum, default_value_t = ShadowsArg::Off, value_name = "MODE")]
-    pub shadows: ShadowsArg,
+    /// The face's own shadows, as for the relighting commands (`--shadows`).
+    #[arg(long, value_parser = shadows_parser(), default_value = "off", value_name = "MODE")]
+    pub shadows: ShadowsMode,
     /// The back assumption of the rotation task, as `relight rotate --back`.
     #[arg(long, value_parser = back_parser(), default_value = "dark", value_name = "MODE")]
     pub back: BackMode,
@@ -69,11 +68,11 @@ pub fn run(args: HeadArgs) -> anyhow::Result<()> {
         relight: RelightOptions {
             repair: RepairMode::from(args.repair),
             albedo_bound: args.albedo_bound.0,
-            shadows: args.shadows == ShadowsArg::On,
             ..RelightOptions::default()
         },
         scan_normals: args.scan_normals,
         normals: args.normals,
+        shadows: args.shadows,
         rotation_back: args.back,
         save: args.save.clone(),
     };
@@ -92,11 +91,12 @@ pub fn run(args: HeadArgs) -> anyhow::Result<()> {
 
 fn print_table(run: &HeadRun, elapsed: f64) {
     println!(
-        "head scan {}², {} lights, {} cases, {} normals, rotation back {}; pixels: whole head {}, face {}, rest of head {}; {elapsed:.1} s",
+        "head scan {}², {} lights, {} cases, {} normals, shadows {}, rotation back {}; pixels: whole head {}, face {}, rest of head {}; {elapsed:.1} s",
         run.size,
         run.lights.len(),
         run.cases.len(),
         if run.scan_normals { "the scan's" } else { "the pipeline's" },
+        run.shadows,
         run.rotation_back,
         run.pixels[0],
         run.pixels[1],

@@ -6,10 +6,13 @@
 use std::path::PathBuf;
 use std::time::Instant;
 
-use relight::{BackMode, NormalsMode, RelightOptions, RelightRegion, Relighter, RepairMode};
+use relight::{
+    BackMode, FaceShape, NormalsMode, RelightOptions, RelightRegion, Relighter, RepairMode,
+    ShadowsMode,
+};
 use relight_bench::yale::{self, Report, Run, Summaries, Summary, BACKS};
 
-use crate::common::{normals_parser, region_parser, AlbedoBound, RepairArg, ShadowsArg};
+use crate::common::{normals_parser, region_parser, shadows_parser, AlbedoBound, RepairArg};
 
 /// Flags of `relight bench yale`.
 #[derive(clap::Args)]
@@ -38,10 +41,9 @@ pub struct YaleArgs {
     /// The face's normals, as for the relighting commands (refined: each photo's own).
     #[arg(long, value_parser = normals_parser(), default_value = "mesh", value_name = "MODE")]
     pub normals: NormalsMode,
-    /// An experiment: the face's own shadows in the ratio (`RelightOptions::shadows`; not yet
-    /// on the relighting commands, docs/notes/shape.md).
-    #[arg(long, value_enum, default_value_t = ShadowsArg::Off, value_name = "MODE")]
-    pub shadows: ShadowsArg,
+    /// The face's own shadows, as for the relighting commands (`--shadows`).
+    #[arg(long, value_parser = shadows_parser(), default_value = "off", value_name = "MODE")]
+    pub shadows: ShadowsMode,
 }
 
 /// Runs `relight bench yale`.
@@ -55,7 +57,6 @@ pub fn run(args: YaleArgs) -> anyhow::Result<()> {
     let ropts = RelightOptions {
         repair: RepairMode::from(args.repair),
         albedo_bound: args.albedo_bound.0,
-        shadows: args.shadows == ShadowsArg::On,
         ..RelightOptions::default()
     };
     let mut warn = |m: &str| eprintln!("relight: bench yale: {m}");
@@ -64,7 +65,13 @@ pub fn run(args: YaleArgs) -> anyhow::Result<()> {
         &args.data,
         &subjects,
         &ropts,
-        (args.region, args.normals),
+        (
+            args.region,
+            FaceShape {
+                normals: args.normals,
+                shadows: args.shadows,
+            },
+        ),
         &mut warn,
     );
     let elapsed = start.elapsed().as_secs_f64();
@@ -86,13 +93,13 @@ pub fn run(args: YaleArgs) -> anyhow::Result<()> {
 /// The medians of every task, one row each, and the T3 and nearly-black lines.
 fn print_table(args: &YaleArgs, run: &Run, sums: &Summaries, elapsed: f64) {
     println!(
-        "Extended Yale B (cropped), {} subject(s), {} photos used, linear decoding, repair {:?}, region {}, normals {}, shadows {:?}, {:.1} s",
+        "Extended Yale B (cropped), {} subject(s), {} photos used, linear decoding, repair {:?}, region {}, normals {}, shadows {}, {:.1} s",
         run.subjects_benchmarked(),
         run.photos_used,
         args.repair,
         args.region.name(),
         args.normals.name(),
-        args.shadows,
+        args.shadows.name(),
         elapsed
     );
     println!(
