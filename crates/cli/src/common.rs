@@ -46,9 +46,10 @@ pub struct InputArgs {
     /// estimated again).
     #[arg(long, value_parser = normals_parser(), default_value = "mesh", value_name = "MODE")]
     pub normals: NormalsMode,
-    /// The face's own shadows: off (the smooth shading of its normals) or on (what the face's
-    /// depth hides of each pixel's light — the nose's, the brows', the chin's shadows — in the
-    /// estimate and in the relight).
+    /// The face's own shadows, from its depth, in the estimate and in the relight: off (the
+    /// smooth shading of its normals), soft (what the relief hides of the whole environment,
+    /// order-2 transfer vectors) or hard (the shadows the nose, brows and chin cast from the
+    /// light's main direction, with a soft edge).
     #[arg(long, value_parser = shadows_parser(), default_value = "off", value_name = "MODE")]
     pub shadows: ShadowsMode,
 }

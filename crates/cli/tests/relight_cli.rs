@@ -273,8 +273,8 @@ fn profile_prints_the_stages_of_the_route_run() {
     }
 }
 
-/// `--normals refined` and `--shadows on` (issue 15) each relight the face differently from the
-/// default, and a wrong value is a usage error naming it.
+/// `--normals refined`, `--shadows soft` and `--shadows hard` (issue 15) each relight the face
+/// differently from the default, and a wrong value is a usage error naming it.
 #[test]
 fn refined_normals_and_shadows_change_the_relit_face() {
     let t = with_astronaut();

@@ -50,10 +50,7 @@ pub struct Common {
 pub fn back(back: Option<&str>, default: BackMode) -> PyResult<BackMode> {
     match back {
         None => Ok(default),
-        Some(b) => BackMode::from_name(b).ok_or_else(|| {
-            let names: Vec<&str> = BackMode::ALL.iter().map(|m| m.name()).collect();
-            crate::input_error(format!("back={b:?}: expected one of {}", names.join(", ")))
-        }),
+        Some(b) => one_of("back", b, BackMode::ALL, BackMode::name),
     }
 }
 
@@ -61,6 +58,23 @@ pub fn back(back: Option<&str>, default: BackMode) -> PyResult<BackMode> {
 pub fn landmarks(path: Option<PathBuf>) -> PyResult<Option<LandmarkInput>> {
     path.map(|p| LandmarkInput::read(&p).map_err(to_py))
         .transpose()
+}
+
+/// The value of keyword `what` named `value` among `all` (the library's mode enums: `ALL`,
+/// `name`), or an input error listing them.
+fn one_of<T: Copy, const N: usize>(
+    what: &str,
+    value: &str,
+    all: [T; N],
+    name: fn(T) -> &'static str,
+) -> PyResult<T> {
+    all.into_iter().find(|&v| name(v) == value).ok_or_else(|| {
+        let names: Vec<&str> = all.iter().map(|&v| name(v)).collect();
+        crate::input_error(format!(
+            "{what}={value:?}: expected one of {}",
+            names.join(", ")
+        ))
+    })
 }
 
 /// A keyword of two values, as the CLI's flag of the same name: `true` for `on`.
@@ -89,13 +103,7 @@ impl Common {
         (highlights, folds, normals, shadows): (&str, &str, &str, &str),
         landmark_file: Option<PathBuf>,
     ) -> PyResult<Common> {
-        let region = RelightRegion::from_name(region).ok_or_else(|| {
-            let names: Vec<&str> = RelightRegion::ALL.iter().map(|r| r.name()).collect();
-            crate::input_error(format!(
-                "region={region:?}: expected one of {}",
-                names.join(", ")
-            ))
-        })?;
+        let region = one_of("region", region, RelightRegion::ALL, RelightRegion::name)?;
         let repair: RepairMode = repair.parse().map_err(|_| {
             crate::input_error(format!(
                 "repair={repair:?}: expected \"auto\", \"on\" or \"off\""
@@ -115,11 +123,7 @@ impl Common {
         } else {
             NormalsMode::Mesh
         };
-        let shadows = if two_way("shadows", shadows, "on", "off")? {
-            ShadowsMode::On
-        } else {
-            ShadowsMode::Off
-        };
+        let shadows = one_of("shadows", shadows, ShadowsMode::ALL, ShadowsMode::name)?;
         Ok(Common {
             analyze: AnalyzeOptions {
                 landmarks: landmarks(landmark_file)?,

@@ -162,18 +162,19 @@ def test_normals_option_equals_the_cli(relight_bin, relighter, tmp_path, astrona
     assert not np.array_equal(relighter.estimate(astronaut, normals="refined")[0].sh, relighter.estimate(astronaut)[0].sh)
 
 
-def test_shadows_option_equals_the_cli(relight_bin, relighter, tmp_path, astronaut):
-    """`shadows="on"` as `--shadows on` (issue 15); and it changes the photo and the estimate
-    (so the option is not ignored)."""
+@pytest.mark.parametrize("mode", ["soft", "hard"])
+def test_shadows_option_equals_the_cli(relight_bin, relighter, tmp_path, astronaut, mode):
+    """`shadows="soft"|"hard"` as `--shadows soft|hard` (issue 15); and each changes the photo and
+    the estimate (so the option is not ignored)."""
     photo = REPO / "data/astronaut.png"
     equal_or_both_fail(
         relight_bin, tmp_path, photo,
-        lambda ph, out: ["rotate", ph, "--yaw", "-55", "--shadows", "on", "-o", out],
-        lambda img: relighter.rotate(img, yaw=-55, shadows="on"),
+        lambda ph, out: ["rotate", ph, "--yaw", "-55", "--shadows", mode, "-o", out],
+        lambda img: relighter.rotate(img, yaw=-55, shadows=mode),
     )
     plain = relighter.rotate(astronaut, yaw=-55)
-    assert (plain != relighter.rotate(astronaut, yaw=-55, shadows="on")).any()
-    assert not np.array_equal(relighter.estimate(astronaut, shadows="on")[0].sh, relighter.estimate(astronaut)[0].sh)
+    assert (plain != relighter.rotate(astronaut, yaw=-55, shadows=mode)).any()
+    assert not np.array_equal(relighter.estimate(astronaut, shadows=mode)[0].sh, relighter.estimate(astronaut)[0].sh)
 
 
 def test_landmark_files_equal_the_cli(relight_bin, relighter, tmp_path):

@@ -63,7 +63,7 @@ def test_bad_images(relighter, image, message):
         (dict(highlights="remove"), 'highlights="remove": expected "relight" or "scale"'),
         (dict(folds="soft"), 'folds="soft": expected "bound" or "off"'),
         (dict(normals="smooth"), 'normals="smooth": expected "refined" or "mesh"'),
-        (dict(shadows="soft"), 'shadows="soft": expected "on" or "off"'),
+        (dict(shadows="on"), 'shadows="on": expected one of off, soft, hard'),
         (dict(gamma=0.0), "gamma 0 is not between 0.1 and 10"),
         (dict(gamma="rec709"), 'gamma="rec709"'),
         (dict(yaw=float("nan")), "rotation angles must be finite"),

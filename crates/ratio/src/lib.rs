@@ -63,4 +63,4 @@ pub use ratio::{
     apply_ratio, front_mean, guard_floor, ratio_image, relight_window, Ratio, RatioError,
     RatioOptions, Rect, ODD_GREEN, OUT_OF_LINE, SATURATED, WEAK_LIGHT,
 };
-pub use shadow::{shadow_ratio, visibility, LEAST_VISIBLE};
+pub use shadow::{lit_share, shadow_ratio, visibility, DominantLight, LEAST_VISIBLE};

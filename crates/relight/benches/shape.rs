@@ -3,7 +3,7 @@
 //! refined from the photo's shading first and the light estimated again
 //! (`relight_shape::refine_normals`), and the face's occlusion transfer for its shadows
 //! (`relight_shape::occlusion`), alone and with the two estimates more it costs
-//! (`ShadowsMode::On`). The photo is `../shared/data/faces/obama.jpg` (910×1137) where
+//! (`ShadowsMode::Soft`, `ShadowsMode::Hard`). The photo is `../shared/data/faces/obama.jpg` (910×1137) where
 //! the reference data is there, else the committed astronaut.png (512²).
 //!
 //!     cargo bench -p relight --bench shape
@@ -54,11 +54,15 @@ fn bench(c: &mut Criterion) {
         b.iter(|| run(shape(NormalsMode::Refined, ShadowsMode::Off)))
     });
     group.bench_function(
-        "estimate with shadows (occlusion + two estimates more)",
-        |b| b.iter(|| run(shape(NormalsMode::Mesh, ShadowsMode::On))),
+        "estimate with soft shadows (occlusion + two estimates more)",
+        |b| b.iter(|| run(shape(NormalsMode::Mesh, ShadowsMode::Soft))),
     );
-    group.bench_function("estimate, refined normals and shadows", |b| {
-        b.iter(|| run(shape(NormalsMode::Refined, ShadowsMode::On)))
+    group.bench_function(
+        "estimate with hard shadows (occlusion + two estimates more)",
+        |b| b.iter(|| run(shape(NormalsMode::Mesh, ShadowsMode::Hard))),
+    );
+    group.bench_function("estimate, refined normals and hard shadows", |b| {
+        b.iter(|| run(shape(NormalsMode::Refined, ShadowsMode::Hard)))
     });
     let size = (win.width as usize, win.height as usize);
     group.bench_function("occlusion transfer (shadows)", |b| {

@@ -152,27 +152,37 @@ impl Default for AnalyzeOptions {
     }
 }
 
-/// Whether the face's own shadows are modelled.
+/// Whether the face's own shadows are modelled, and how.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
 pub enum ShadowsMode {
     /// The smooth irradiance `E(n_p)` of eq. 16 and eq. 8/13: no pixel is hidden from any light.
     #[default]
     Off,
-    /// What the face's depth hides of each pixel's sky ([`relight_shape::occlusion`], order-2
-    /// transfer vectors): computed once per face, in the estimate (eq. 16) and in the ratio
-    /// (eq. 8/13), so the nose, the brows and the chin shade the skin under a side light.
-    On,
+    /// What the face's depth hides of each pixel's sky as order-2 transfer vectors
+    /// ([`relight_shape::occlusion`], Sloan et al. 2002): `E(p) = Σ c_i (Y_i(n) − O_i(p))` —
+    /// soft, as an order-2 light's lobe is broad.
+    Soft,
+    /// The map's dominant distant light ([`relight_ratio::DominantLight`]) hidden where it lies
+    /// below the face's horizon ([`relight_shape::Occlusion::light`], a penumbra of
+    /// [`PENUMBRA`]): `E(p) = E(n) − β max(n · d, 0) (1 − V(p, d))` — the nose's and the brows'
+    /// cast shadows under a side light.
+    Hard,
 }
+
+/// The dominant light's angular radius for [`ShadowsMode::Hard`], radians (about 6°): the
+/// shadow's edge is spread over twice this, about what the mesh's depth is sure of.
+pub const PENUMBRA: f32 = 0.1;
 
 impl ShadowsMode {
     /// Every mode, in the order the CLI lists them.
-    pub const ALL: [ShadowsMode; 2] = [ShadowsMode::Off, ShadowsMode::On];
+    pub const ALL: [ShadowsMode; 3] = [ShadowsMode::Off, ShadowsMode::Soft, ShadowsMode::Hard];
 
     /// The name on the command line.
     pub fn name(self) -> &'static str {
         match self {
             ShadowsMode::Off => "off",
-            ShadowsMode::On => "on",
+            ShadowsMode::Soft => "soft",
+            ShadowsMode::Hard => "hard",
         }
     }
 
@@ -180,8 +190,11 @@ impl ShadowsMode {
     pub fn describe(self) -> &'static str {
         match self {
             ShadowsMode::Off => "no cast shadows: the smooth irradiance of the face's normals",
-            ShadowsMode::On => {
-                "the face's own shadows (nose, brows, chin) from its depth, in the estimate and the relight"
+            ShadowsMode::Soft => {
+                "what the face's relief hides of the whole environment (order-2 transfer vectors), soft"
+            }
+            ShadowsMode::Hard => {
+                "the shadows the nose, brows and chin cast from the light's main direction, with a soft edge"
             }
         }
     }
@@ -189,6 +202,58 @@ impl ShadowsMode {
     /// The mode of a name.
     pub fn from_name(s: &str) -> Option<ShadowsMode> {
         ShadowsMode::ALL.into_iter().find(|m| m.name() == s)
+    }
+}
+
+/// A face's own relief as it shades the face ([`ShadowsMode::Soft`] or [`ShadowsMode::Hard`]):
+/// computed once per analysis from the face mesh's depth over the face's window, used by its
+/// estimate (eq. 16) and by every relight of it (eq. 8, 13).
+#[derive(Clone, Debug, PartialEq)]
+pub struct FaceShadows {
+    /// Soft or hard.
+    pub mode: ShadowsMode,
+    /// What the depth hides of each pixel's sky, and each cell's horizons.
+    pub occlusion: relight_shape::Occlusion,
+}
+
+impl FaceShadows {
+    /// The share of `sh`'s light each pixel of the face's window receives.
+    pub fn shares(&self, sh: &relight_sh::ShRgb) -> LightShares<'_> {
+        let hard = (self.mode == ShadowsMode::Hard)
+            .then(|| relight_ratio::DominantLight::of(sh))
+            .flatten()
+            .map(|l| (l, self.occlusion.light(l.direction, PENUMBRA)));
+        LightShares {
+            hidden: &self.occlusion,
+            sh: *sh,
+            hard,
+        }
+    }
+}
+
+/// The share of one map's light each pixel of a face's window receives under its own relief
+/// ([`FaceShadows::shares`]).
+pub struct LightShares<'a> {
+    hidden: &'a relight_shape::Occlusion,
+    sh: relight_sh::ShRgb,
+    hard: Option<(relight_ratio::DominantLight, relight_shape::LightVisibility)>,
+}
+
+impl LightShares<'_> {
+    /// At pixel `(x, y)` of the face's window with unit normal `n`, its relief counted `fade`
+    /// (the face's mask: 0 leaves the pixel in full view), 0..1: the order-2 transfer's
+    /// ([`relight_ratio::visibility`]) or the dominant light's ([`relight_ratio::lit_share`]).
+    pub fn at(&self, x: usize, y: usize, n: [f32; 3], fade: f32) -> f32 {
+        match &self.hard {
+            Some((light, vis)) => {
+                let seen = 1.0 - fade * (1.0 - vis.at(x, y));
+                relight_ratio::lit_share(&self.sh, light, n, seen)
+            }
+            None => {
+                let o = self.hidden.at(x, y).map(|v| v * fade);
+                relight_ratio::visibility(&self.sh, n, &o)
+            }
+        }
     }
 }
 
@@ -270,10 +335,10 @@ pub struct FaceAnalysis {
     /// ([`relight_head::matte::composite`]).
     /// `None`: the face's own maps.
     pub region_maps: Option<FaceMaps>,
-    /// What the face's depth hides of each pixel's sky, over the face's window
-    /// ([`ShadowsMode::On`]; `None` with shadows off). The estimate was made with it and the
+    /// The face's own relief as it shades the face ([`ShadowsMode::Soft`] or
+    /// [`ShadowsMode::Hard`]; `None` with shadows off). The estimate was made with it and the
     /// ratio uses it.
-    pub occlusion: Option<relight_shape::Occlusion>,
+    pub shadows: Option<FaceShadows>,
 }
 
 impl FaceAnalysis {
@@ -766,7 +831,7 @@ pub fn estimate_face(
 }
 
 /// [`estimate_face`] with the face's own geometry: its normals refined from the photo's shading
-/// first ([`NormalsMode::Refined`]), its own shadows ([`ShadowsMode::On`]).
+/// first ([`NormalsMode::Refined`]), its own shadows ([`ShadowsMode::Soft`], [`ShadowsMode::Hard`]).
 pub fn estimate_face_with(
     photo: &LoadedPhoto,
     geometry: &Geometry,
@@ -873,10 +938,10 @@ fn estimate_geometry(
         maps.normals = refined.map_err(|e| Error::Invalid(e.to_string()))?;
         estimate = fit(&rgb, &maps.normals)?;
     }
-    let occlusion = match shape.shadows {
+    let shadows = match shape.shadows {
         ShadowsMode::Off => None,
-        ShadowsMode::On => {
-            let hidden = profile::stage("shadows (transfer)", || {
+        mode => {
+            let occlusion = profile::stage("shadows (transfer)", || {
                 relight_shape::occlusion(
                     &maps.depth,
                     &maps.normals,
@@ -885,17 +950,16 @@ fn estimate_geometry(
                 )
             })
             .map_err(|e| Error::Invalid(e.to_string()))?;
-            // Eq. 16 with the transfer `Y(n) − O(p)`: each pixel brought to what it would be
-            // with its whole sky in view under the last estimate, `I · E(n) / E(p)`, and the
-            // map fitted again (a fixed point: a face that is exactly `ρ Σ c_i T̂_i` gives back
-            // `c`; the estimator's robust, back-constrained fit is kept as it is).
-            if !hidden.is_empty() {
-                for _ in 0..SHADOW_ROUNDS {
-                    let lit = in_full_view(&rgb, &maps.normals, size, &hidden, &estimate.sh);
-                    estimate = fit(&lit, &maps.normals)?;
-                }
+            let shadows = FaceShadows { mode, occlusion };
+            // Eq. 16 with the shadowed irradiance: each pixel brought to what it would be with
+            // its whole sky in view under the last estimate, `I / v`, and the map fitted again
+            // (a fixed point: a face that is exactly `ρ E(p)` is one; the estimator's robust,
+            // back-constrained fit is kept as it is).
+            for _ in 0..SHADOW_ROUNDS {
+                let lit = in_full_view(&rgb, &maps.normals, size, &shadows, &estimate.sh);
+                estimate = fit(&lit, &maps.normals)?;
             }
-            Some(hidden)
+            Some(shadows)
         }
     };
     Ok(FaceAnalysis {
@@ -905,23 +969,24 @@ fn estimate_geometry(
         maps,
         estimate,
         region_maps: None,
-        occlusion,
+        shadows,
     })
 }
 
-/// Rounds of the shadowed estimate's fixed point ([`ShadowsMode::On`]).
+/// Rounds of the shadowed estimate's fixed point ([`ShadowsMode::Soft`], [`ShadowsMode::Hard`]).
 const SHADOW_ROUNDS: usize = 2;
 
 /// Each pixel as it would be with its whole sky in view under `sh`: `I / v` with `v` the grey
-/// share of `E(n)` the pixel still receives ([`relight_ratio::visibility`], the same as the
-/// ratio's); pixels without occlusion as they are.
+/// share of `E(n)` the pixel still receives ([`FaceShadows::shares`], the same as the ratio's, at
+/// least [`relight_ratio::LEAST_VISIBLE`]); pixels without a surface as they are.
 fn in_full_view(
     rgb: &[[f32; 3]],
     normals: &[[f32; 3]],
     (w, _h): (usize, usize),
-    hidden: &relight_shape::Occlusion,
+    shadows: &FaceShadows,
     sh: &relight_sh::ShRgb,
 ) -> Vec<[f32; 3]> {
+    let shares = shadows.shares(sh);
     rgb.iter()
         .zip(normals)
         .enumerate()
@@ -930,9 +995,8 @@ fn in_full_view(
             if len2.is_nan() || len2 <= 0.25 {
                 return c;
             }
-            let o = hidden.at(i % w.max(1), i / w.max(1));
-            let v = relight_ratio::visibility(sh, n, &o);
-            c.map(|ch| ch / v)
+            let v = shares.at(i % w.max(1), i / w.max(1), n, 1.0);
+            c.map(|ch| ch / v.max(relight_ratio::LEAST_VISIBLE))
         })
         .collect()
 }
@@ -1051,7 +1115,7 @@ mod tests {
     /// A face that is exactly `ρ Σ c_i (Y_i(n) − O_i(p))` (a bump like a nose on a plane, a
     /// grey light from the upper right): fitted on its pixels as they are, eq. 16 mistakes the
     /// bump's shadow for the light; brought to full view and fitted again (what
-    /// [`ShadowsMode::On`] does), it comes closer to `ρ c`.
+    /// [`ShadowsMode::Soft`] does), it comes closer to `ρ c`.
     #[test]
     fn the_shadowed_fit_comes_closer_to_the_light_the_smooth_fit_misreads() {
         let n = 96usize;
@@ -1084,6 +1148,10 @@ mod tests {
             "{}",
             hidden.occluded_share()
         );
+        let shadows = FaceShadows {
+            mode: ShadowsMode::Soft,
+            occlusion: hidden.clone(),
+        };
         let colour = [1.0f32, 0.85, 0.7];
         let mut light = relight_sh::ShRgb::ZERO;
         for (i, v) in [(0, 0.9f32), (1, 0.35), (2, 0.5), (3, 0.45)] {
@@ -1135,7 +1203,7 @@ mod tests {
         let mut est = relight_envmap::estimate(&rgb, &normals, &prior, &opts).unwrap();
         let smooth = error(&est.sh);
         for _ in 0..SHADOW_ROUNDS {
-            let lit = in_full_view(&rgb, &normals, (n, n), &hidden, &est.sh);
+            let lit = in_full_view(&rgb, &normals, (n, n), &shadows, &est.sh);
             est = relight_envmap::estimate(&lit, &normals, &prior, &opts).unwrap();
         }
         let shadowed = error(&est.sh);

@@ -105,8 +105,9 @@ pub mod sphere;
 pub mod target;
 
 pub use analyze::{
-    estimate_face, estimate_face_with, AnalyzeOptions, FaceAnalysis, FaceSelect, FaceShape,
-    Geometry, LandmarkInput, NormalsMode, RelightRegion, Relighter, ShadowsMode,
+    estimate_face, estimate_face_with, AnalyzeOptions, FaceAnalysis, FaceSelect, FaceShadows,
+    FaceShape, Geometry, LandmarkInput, LightShares, NormalsMode, RelightRegion, Relighter,
+    ShadowsMode, PENUMBRA,
 };
 pub use error::{error_line, one_line, Error, Result};
 pub use geometry_files::{geometry_files, GeometryFiles};

@@ -186,25 +186,24 @@ fn relight_face(
     let mut ratio = profile::stage("ratio (eq. 8 / 13)", || {
         relight_ratio::ratio_image((w, h), &maps.normals, old, &job.target, &opts.ratio)
     })?;
-    if let Some(hidden) = a.occlusion.as_ref().filter(|o| !o.is_empty()) {
-        // The face's occlusion over its own window, faded out with its mask so that the
-        // region's ratio outside the face mesh (and the transition to it) is untouched.
+    if let Some(shadows) = &a.shadows {
+        // The face's relief over its own window, faded out with its mask so that the region's
+        // ratio outside the face mesh (and the transition to it) is untouched.
         let face = Sub::face_in(win, a.maps.window);
         let fw = a.maps.window.width as usize;
         profile::stage("shadows (eq. 8 / 13)", || {
+            let (before, after) = (shadows.shares(old), shadows.shares(&job.target));
             relight_ratio::shadow_ratio(
                 &mut ratio,
                 &maps.normals,
                 (w, h),
-                |x, y| match face.local(x, y) {
-                    Some(i) => {
-                        let (lx, ly) = (i % face.w, i / face.w);
-                        let m = a.maps.mask[ly * fw + lx].clamp(0.0, 1.0);
-                        hidden.at(lx, ly).map(|v| v * m)
-                    }
-                    None => [0.0; relight_sh::SH_COUNT],
+                |x, y, n| {
+                    let i = face.local(x, y)?;
+                    let (lx, ly) = (i % face.w, i / face.w);
+                    let m = a.maps.mask[ly * fw + lx].clamp(0.0, 1.0);
+                    (m > 0.0).then(|| (before.at(lx, ly, n, m), after.at(lx, ly, n, m)))
                 },
-                (old, &job.target, &opts.ratio),
+                &opts.ratio,
             )
         })?;
     }

@@ -81,81 +81,91 @@ fn shadows_darken_the_skin_the_relief_hides_from_the_new_light_and_nothing_else(
     let relighter = Relighter::new();
     let path = relight_testdata::repo("data/astronaut.png");
     let photo = LoadedPhoto::load(&path, None).expect("load");
-    let a = relighter
-        .analyze(
-            &photo,
-            &AnalyzeOptions {
-                region: RelightRegion::Face,
-                back: BackMode::Dark,
-                shadows: ShadowsMode::On,
-                ..AnalyzeOptions::default()
-            },
-        )
-        .expect("analyze")
-        .remove(0);
-    let hidden = a.occlusion.clone().expect("shadows on keep the occlusion");
-    let share = hidden.occluded_share();
-    assert!(share > 0.01 && share < 0.9, "occluded share {share}");
-    // The same analysis without its occlusion: the smooth ratio of the same estimate.
-    let smooth = FaceAnalysis {
-        occlusion: None,
-        ..a.clone()
-    };
-    let new = target::rotated(&a.estimate, Rotation::new(55.0, 0.0, 0.0).unwrap());
-    let relit = |analysis: &FaceAnalysis| {
-        let jobs = [RelightJob {
-            analysis,
-            target: new,
-        }];
-        relight_faces(&photo, &jobs, &RelightOptions::default())
-            .expect("relight")
-            .image
-    };
-    let (off, on) = (relit(&smooth), relit(&a));
-    let maps = &a.maps;
-    let win = maps.window;
-    let (w, h) = (win.width as usize, win.height as usize);
-    let stride = photo.photo.width() as usize;
-    let luma = |p: [f32; 3]| p[0] + p[1] + p[2];
-    let (mut changed, mut unexplained, mut wrong_way) = (0usize, 0usize, 0usize);
-    for (i, (p, q)) in off.data.iter().zip(&on.data).enumerate() {
-        if p == q {
-            continue;
+    for mode in [ShadowsMode::Soft, ShadowsMode::Hard] {
+        let a = relighter
+            .analyze(
+                &photo,
+                &AnalyzeOptions {
+                    region: RelightRegion::Face,
+                    back: BackMode::Dark,
+                    shadows: mode,
+                    ..AnalyzeOptions::default()
+                },
+            )
+            .expect("analyze")
+            .remove(0);
+        let shadows = a.shadows.clone().expect("shadows keep the face's relief");
+        assert_eq!(shadows.mode, mode);
+        let share = shadows.occlusion.occluded_share();
+        assert!(share > 0.01 && share < 0.9, "occluded share {share}");
+        // The same analysis without its relief: the smooth ratio of the same estimate.
+        let smooth = FaceAnalysis {
+            shadows: None,
+            ..a.clone()
+        };
+        let new = target::rotated(&a.estimate, Rotation::new(55.0, 0.0, 0.0).unwrap());
+        let relit = |analysis: &FaceAnalysis| {
+            let jobs = [RelightJob {
+                analysis,
+                target: new,
+            }];
+            relight_faces(&photo, &jobs, &RelightOptions::default())
+                .expect("relight")
+                .image
+        };
+        let (off, on) = (relit(&smooth), relit(&a));
+        let (before, after) = (shadows.shares(&a.estimate.sh), shadows.shares(&new));
+        let maps = &a.maps;
+        let win = maps.window;
+        let (w, h) = (win.width as usize, win.height as usize);
+        let stride = photo.photo.width() as usize;
+        let luma = |p: [f32; 3]| p[0] + p[1] + p[2];
+        let (mut changed, mut unexplained, mut wrong_way) = (0usize, 0usize, 0usize);
+        for (i, (p, q)) in off.data.iter().zip(&on.data).enumerate() {
+            if p == q {
+                continue;
+            }
+            changed += 1;
+            let (x, y) = (i % stride, i / stride);
+            let inside = x >= win.x0 as usize
+                && y >= win.y0 as usize
+                && x < win.x0 as usize + w
+                && y < win.y0 as usize + h;
+            if !inside {
+                unexplained += 1;
+                continue;
+            }
+            let (lx, ly) = (x - win.x0 as usize, y - win.y0 as usize);
+            let (n, m) = (maps.normals[ly * w + lx], maps.mask[ly * w + lx]);
+            let (v0, v1) = (before.at(lx, ly, n, m), after.at(lx, ly, n, m));
+            if m <= 0.0 || v0 == v1 {
+                unexplained += 1;
+                continue;
+            }
+            // Darker where the relief hides more of the new light than of the photo's, lighter
+            // where less (a change below a tenth of a percent is rounding through the bounds).
+            let k = v1 / v0.max(relight_ratio::LEAST_VISIBLE);
+            let (b, c) = (luma(*p), luma(*q));
+            if (k < 0.999 && c > b * 1.001) || (k > 1.001 && c < b * 0.999) {
+                wrong_way += 1;
+            }
         }
-        changed += 1;
-        let (x, y) = (i % stride, i / stride);
-        let inside = x >= win.x0 as usize
-            && y >= win.y0 as usize
-            && x < win.x0 as usize + w
-            && y < win.y0 as usize + h;
-        if !inside {
-            unexplained += 1;
-            continue;
-        }
-        let (lx, ly) = (x - win.x0 as usize, y - win.y0 as usize);
-        let o = hidden.at(lx, ly);
-        let n = maps.normals[ly * w + lx];
-        if o == [0.0; 9] || maps.mask[ly * w + lx] <= 0.0 {
-            unexplained += 1;
-            continue;
-        }
-        // Darker where the relief hides more of the new light than of the photo's, lighter
-        // where less (a change below a tenth of a percent is rounding through the bounds).
-        let k = relight_ratio::visibility(&new, n, &o)
-            / relight_ratio::visibility(&a.estimate.sh, n, &o);
-        let (before, after) = (luma(*p), luma(*q));
-        if (k < 0.999 && after > before * 1.001) || (k > 1.001 && after < before * 0.999) {
-            wrong_way += 1;
-        }
+        eprintln!(
+            "{}: {changed} pixels changed, {wrong_way} the wrong way, {unexplained} unexplained",
+            mode.name()
+        );
+        // A no-op guard (measured: soft 4392, hard 377 — the nose's shadow on a 512² photo).
+        assert!(changed > 200, "{}: {changed} pixels changed", mode.name());
+        assert_eq!(
+            unexplained,
+            0,
+            "{}: {unexplained} changed pixels are not hidden from either light",
+            mode.name()
+        );
+        assert!(
+            wrong_way * 100 <= changed,
+            "{}: {wrong_way} of {changed} changed pixels went against their visibility",
+            mode.name()
+        );
     }
-    eprintln!("{changed} pixels changed, {wrong_way} the wrong way, {unexplained} unexplained");
-    assert!(changed > 500, "{changed} pixels changed");
-    assert_eq!(
-        unexplained, 0,
-        "{unexplained} changed pixels are not hidden from any light"
-    );
-    assert!(
-        wrong_way * 100 <= changed,
-        "{wrong_way} of {changed} changed pixels went against their visibility"
-    );
 }

@@ -19,4 +19,4 @@ pub mod refine;
 pub mod shadow;
 
 pub use refine::{refine_normals, RefineError, RefineOptions, Shading};
-pub use shadow::{occlusion, Occlusion, ShadowError, ShadowOptions};
+pub use shadow::{occlusion, LightVisibility, Occlusion, ShadowError, ShadowOptions};

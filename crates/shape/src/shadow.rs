@@ -80,6 +80,49 @@ pub struct Occlusion {
     rows: usize,
     /// `O` per cell, row-major; zero where the cell sees its whole hemisphere or has no surface.
     cells: Vec<[f32; SH_COUNT]>,
+    /// Per cell, [`Occlusion::azimuths`] horizons: the steepest the surface rises over the cell
+    /// along each azimuth across the image, as a slope toward the viewer per pixel across
+    /// (`−∞` where nothing rises within reach, or the cell has no surface).
+    horizons: Vec<f32>,
+    azimuths: usize,
+}
+
+/// How much of one distant light reaches each cell of an [`Occlusion`]'s grid
+/// ([`Occlusion::light`]), read per pixel bilinearly ([`LightVisibility::at`]).
+#[derive(Clone, Debug, PartialEq)]
+pub struct LightVisibility {
+    stride: usize,
+    cols: usize,
+    rows: usize,
+    cells: Vec<f32>,
+}
+
+impl LightVisibility {
+    /// The share of the light reaching pixel `(x, y)` of the window, 0..1.
+    pub fn at(&self, x: usize, y: usize) -> f32 {
+        bilinear(self.stride, self.cols, self.rows, x, y, |c| self.cells[c])
+    }
+}
+
+/// `f` of the four cells around pixel `(x, y)`, bilinear between the cells' centres.
+fn bilinear(
+    stride: usize,
+    cols: usize,
+    rows: usize,
+    x: usize,
+    y: usize,
+    f: impl Fn(usize) -> f32,
+) -> f32 {
+    let s = stride as f32;
+    let fx = ((x as f32 + 0.5) / s - 0.5).clamp(0.0, (cols - 1) as f32);
+    let fy = ((y as f32 + 0.5) / s - 0.5).clamp(0.0, (rows - 1) as f32);
+    let (x0, y0) = (fx as usize, fy as usize);
+    let (x1, y1) = ((x0 + 1).min(cols - 1), (y0 + 1).min(rows - 1));
+    let (tx, ty) = (fx - x0 as f32, fy - y0 as f32);
+    let v = |cx: usize, cy: usize| f(cy * cols + cx);
+    let top = v(x0, y0) + tx * (v(x1, y0) - v(x0, y0));
+    let bottom = v(x0, y1) + tx * (v(x1, y1) - v(x0, y1));
+    top + ty * (bottom - top)
 }
 
 impl Occlusion {
@@ -98,6 +141,47 @@ impl Occlusion {
             let bottom = d[i] + tx * (e[i] - d[i]);
             top + ty * (bottom - top)
         })
+    }
+
+    /// How much of a distant light from unit direction `d` (camera frame) reaches each cell:
+    /// 1 where it lies above the cell's horizon along its azimuth (linear between the two
+    /// nearest azimuths) by more than `penumbra` radians (the light's angular radius), 0 below
+    /// it by as much, a smooth step between. Straight from the front (no azimuth) and on cells
+    /// without surface: 1.
+    pub fn light(&self, d: [f32; 3], penumbra: f32) -> LightVisibility {
+        let flat = d[0].hypot(d[1]);
+        let turn = std::f32::consts::TAU;
+        let az = self.azimuths;
+        let cells = if flat < 1e-4 {
+            vec![1.0; self.cells.len()]
+        } else {
+            let elevation = d[2].atan2(flat);
+            let k = d[1].atan2(d[0]).rem_euclid(turn) / turn * az as f32;
+            let (k0, t) = (k.floor() as usize % az, k - k.floor());
+            let k1 = (k0 + 1) % az;
+            let soft = penumbra.max(1e-3);
+            (0..self.cells.len())
+                .map(|c| {
+                    let h = &self.horizons[c * az..(c + 1) * az];
+                    let angle = |slope: f32| {
+                        if slope == f32::NEG_INFINITY {
+                            -std::f32::consts::FRAC_PI_2
+                        } else {
+                            slope.atan()
+                        }
+                    };
+                    let horizon = angle(h[k0]) + t * (angle(h[k1]) - angle(h[k0]));
+                    let u = ((elevation - horizon) / soft * 0.5 + 0.5).clamp(0.0, 1.0);
+                    u * u * (3.0 - 2.0 * u)
+                })
+                .collect()
+        };
+        LightVisibility {
+            stride: self.stride,
+            cols: self.cols,
+            rows: self.rows,
+            cells,
+        }
     }
 
     /// Whether no cell hides any direction (the transfer is then the smooth model's everywhere).
@@ -286,12 +370,14 @@ pub fn occlusion(
         .collect();
     let (cols, rows) = (grid.cols, grid.rows);
     let mut cells = vec![[0.0f32; SH_COUNT]; cols * rows];
+    let mut horizons = vec![f32::NEG_INFINITY; cols * rows * az];
     cells
         .par_chunks_mut(cols)
+        .zip(horizons.par_chunks_mut(cols * az))
         .enumerate()
-        .for_each(|(cy, row)| {
-            let mut horizon = vec![f32::NEG_INFINITY; az];
-            for (cx, out) in row.iter_mut().enumerate() {
+        .for_each(|(cy, (row, row_horizons))| {
+            for (cx, (out, horizon)) in row.iter_mut().zip(row_horizons.chunks_mut(az)).enumerate()
+            {
                 let c = cy * cols + cx;
                 if !grid.surface[c] {
                     continue;
@@ -325,6 +411,8 @@ pub fn occlusion(
         cols,
         rows,
         cells,
+        horizons,
+        azimuths: az,
     })
 }
 
@@ -377,6 +465,34 @@ mod tests {
         let s = std::f32::consts::FRAC_1_SQRT_2;
         let (left, right) = (e([-s, 0.0, s]), e([s, 0.0, s]));
         assert!(right < 0.8 * left, "left {left} right {right}");
+    }
+
+    /// The same wall casts a distant light's shadow: a light low on the right is hidden beside
+    /// it and seen far from it; a light from the left or the front is seen everywhere.
+    #[test]
+    fn a_wall_casts_the_shadow_of_a_light_from_its_side() {
+        let (w, h) = (96, 64);
+        let (mut d, n) = flat(w, h);
+        for y in 0..h {
+            for x in 60..w {
+                d[y * w + x] = 40.0;
+            }
+        }
+        let o = occlusion(&d, &n, (w, h), &ShadowOptions::default()).unwrap();
+        let (c, s) = (30f32.to_radians().cos(), 30f32.to_radians().sin());
+        let right = o.light([c, 0.0, s], 0.1);
+        let left = o.light([-c, 0.0, s], 0.1);
+        let front = o.light(UP, 0.1);
+        assert!(
+            right.at(54, 32) < 0.05,
+            "beside the wall {}",
+            right.at(54, 32)
+        );
+        assert!(right.at(4, 32) > 0.95, "far from it {}", right.at(4, 32));
+        for x in [4, 30, 54] {
+            assert!(left.at(x, 32) > 0.95, "x {x}: {}", left.at(x, 32));
+            assert_eq!(front.at(x, 32), 1.0);
+        }
     }
 
     /// The hidden part of a pixel's transfer is at most its whole transfer: a pit's floor that
