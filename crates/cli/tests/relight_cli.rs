@@ -279,7 +279,7 @@ fn profile_prints_the_stages_of_the_route_run() {
 fn refined_normals_and_shadows_change_the_relit_face() {
     let t = with_astronaut();
     let run = |extra: &[&str], out: &str| {
-        let mut args = vec!["rotate", "astronaut.png", "--yaw", "45", "-o", out];
+        let mut args = vec!["rotate", "astronaut.png", "--yaw", "-55", "-o", out];
         args.extend_from_slice(extra);
         let o = relight(t.path(), &args);
         assert_ok(&o);
@@ -288,7 +288,8 @@ fn refined_normals_and_shadows_change_the_relit_face() {
     let plain = run(&[], "plain.png");
     for (flag, value, bad) in [
         ("--normals", "refined", "smooth"),
-        ("--shadows", "on", "soft"),
+        ("--shadows", "soft", "on"),
+        ("--shadows", "hard", "on"),
     ] {
         let img = run(&[flag, value], &format!("{value}.png"));
         let differ = plain
@@ -296,6 +297,7 @@ fn refined_normals_and_shadows_change_the_relit_face() {
             .zip(img.pixels())
             .filter(|(a, b)| a != b)
             .count();
+        eprintln!("{flag} {value}: {differ} pixels differ from the default");
         assert!(
             differ > 200,
             "{flag} {value}: {differ} pixels differ from the default"

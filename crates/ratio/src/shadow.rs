@@ -1,13 +1,17 @@
-//! The ratio image with the face's own shadows (eq. 8 and 13 with order-2 transfer vectors,
-//! Sloan, Kautz & Snyder 2002): where the head's depth hides part of a pixel's sky, a map's
-//! irradiance is `E(p) = Σ_i c_i (Y_i(n_p) − O_i(p))` instead of `E(n_p)`, `O` the hidden part
-//! of the pixel's transfer (`relight_shape::shadow`). A side light then darkens the skin the nose
-//! or the brow hides from it, and a light from the front brightens the skin a side light's
-//! shadow darkened in the photo. Pixels with `O = 0` keep the ratio they have.
+//! The ratio image with the face's own shadows (eq. 8 and 13 with the face's relief): where its
+//! depth hides part of what lights a pixel, a map's irradiance there is `E(p)` instead of
+//! `E(n_p)`, and the ratio `E′(p) / E(p)`. Two models of what is hidden:
 //!
-//! The shadow is applied as a grey visibility `v = E(p) / E(n)` (the channels summed, clamped to
-//! [`LEAST_VISIBLE`, 1]) of each map: `r′ = r · v_new / v_old`, `r` the smooth ratio with its
-//! guard and steady colour. A per-channel `E(p)` of an estimated map goes near zero in one
+//! * order-2 transfer vectors (Sloan, Kautz & Snyder 2002): `E(p) = Σ_i c_i (Y_i(n_p) − O_i(p))`,
+//!   `O` the hidden part of the pixel's transfer (`relight_shape::shadow`) — [`visibility`];
+//! * the map's dominant distant light ([`DominantLight`], `α + β max(n · d, 0)` fitted over the
+//!   front hemisphere) hidden where it lies below the face's horizon: `E(p) = E(n) − β max(n · d,
+//!   0) (1 − V(p, d))` — [`lit_share`]. An order-2 light is a broad lobe, so the first can only
+//!   make a soft, weak shadow; the second casts the nose's and the brows' shadows.
+//!
+//! Either is applied as a grey share `v = Σ_ch E_ch(p) / Σ_ch E_ch(n)` of each map:
+//! `r′ = r · v_new / max(v_old, LEAST_VISIBLE)`, `r` the smooth ratio with its guard and steady
+//! colour ([`shadow_ratio`]). A per-channel `E(p)` of an estimated map goes near zero in one
 //! channel where the others do not (the fit's colour is least certain in the directions the
 //! face barely shows), which painted green and orange fringes at the eyes and the lips; the
 //! light a face's own relief hides is, to first order, the same colour as the light it sees.
@@ -17,8 +21,8 @@ use relight_sh::{basis, ShRgb, SH_COUNT};
 
 use crate::{RatioError, RatioOptions};
 
-/// The least visibility a pixel's light is taken to keep: deeper shadow than this (the grid's
-/// few pixels in a pit) is noise to the ratio, which would divide by it.
+/// The least share of the photo's light a pixel is taken to keep when the ratio divides by it (and
+/// when the estimate brings a pixel to full view): deeper shadow than this is noise to a division.
 pub const LEAST_VISIBLE: f32 = 0.25;
 
 /// The share of a map's irradiance at normal `n` that a pixel whose hidden transfer is `o` still

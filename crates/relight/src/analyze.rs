@@ -1214,7 +1214,7 @@ mod tests {
             smooth > 100.0 * floor,
             "the bump's shadow should mislead the smooth fit: {smooth} against {floor}"
         );
-        // Measured: 0.00264 → 0.00209 after the two rounds (0.00110 after ten: the fixed point
+        // Measured: 0.00264 → 0.00220 after the two rounds (0.00109 after ten: the fixed point
         // is slow, and pixels whose hidden light is negative, kept at full view, stay off).
         assert!(
             shadowed < 0.85 * smooth,

@@ -8,8 +8,8 @@
 //!   explained by `ρ · E(n)` (eq. 16) with a slowly varying albedo `ρ`, a height correction
 //!   solved by least squares on a grid with a Laplacian prior on the difference to the mesh;
 //! * [`shadow`]: what the face's depth hides of the sky at each pixel, as order-2 transfer
-//!   vectors (Sloan et al. 2002), so that a side light's nose and brow shadows are in the
-//!   ratio image (eq. 8, 13).
+//!   vectors (Sloan et al. 2002), and of one distant light (its horizons), so that a side
+//!   light's nose and brow shadows are in the estimate (eq. 16) and the ratio image (eq. 8, 13).
 //!
 //! This crate does no file, network or terminal IO.
 #![forbid(unsafe_code)]

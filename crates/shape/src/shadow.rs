@@ -23,6 +23,12 @@
 //! plane is hidden when it lies below the horizon of its nearest azimuth. `O` is kept
 //! per cell and read back per pixel bilinearly ([`Occlusion::at`]): soft shadows are what an
 //! order-2 light can make, so the grid loses nothing a ratio of two such lights could show.
+//!
+//! The same horizons give a distant light's cast shadow ([`Occlusion::light`]): the share of a
+//! light from direction `d` that reaches each cell — 1 above its horizon along `d`'s azimuth, 0
+//! below, a smooth step over a penumbra — for the dominant light of a map (the nose's shadow under
+//! a side light, which an order-2 transfer can only blur away).
+//!
 //! No IO; the depth is the face's or the head's maps (camera frame: x right, y up, z toward the
 //! viewer; depth in pixels, smaller is closer).
 
@@ -49,7 +55,7 @@ impl Default for ShadowOptions {
             directions: 128,
             reach: 0.35,
             grid: 48,
-            azimuths: 32,
+            azimuths: 16,
         }
     }
 }
