@@ -174,7 +174,10 @@ def test_shadows_option_equals_the_cli(relight_bin, relighter, tmp_path, astrona
     )
     plain = relighter.rotate(astronaut, yaw=-55)
     assert (plain != relighter.rotate(astronaut, yaw=-55, shadows=mode)).any()
-    assert not np.array_equal(relighter.estimate(astronaut, shadows=mode)[0].sh, relighter.estimate(astronaut)[0].sh)
+    # The astronaut's light comes from 17° off the front: its shadows (hard) fall nowhere on her
+    # face and leave her estimate as it is; obama2.jpg's light casts some.
+    img = astronaut if mode == "soft" else relight.read(need_shared("data/faces/obama2.jpg"))
+    assert not np.array_equal(relighter.estimate(img, shadows=mode)[0].sh, relighter.estimate(img)[0].sh)
 
 
 def test_landmark_files_equal_the_cli(relight_bin, relighter, tmp_path):

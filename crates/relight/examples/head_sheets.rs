@@ -4,21 +4,22 @@
 //! commands run it (the default region, the whole head), in one row of whole photos.
 //!
 //! ```text
-//! cargo run --release -p relight --example head_sheets [SHARED_DIR [OUT_DIR [HEIGHT [NORMALS]]]]
+//! cargo run --release -p relight --example head_sheets [SHARED_DIR [OUT_DIR [HEIGHT [NORMALS [SHADOWS]]]]]
 //! ```
 //! SHARED_DIR defaults to `../shared` (or `$RELIGHT_SHARED`), OUT_DIR to `relight-head-sheets` in
 //! the system's temporary folder (the committed sheets: `-- ../shared docs/img/head`), HEIGHT
 //! (each panel's height in the sheet, the photo scaled to it; 0 = full size) to 720, NORMALS
 //! (`--normals`: mesh or refined) to mesh (the refined sheets: `-- ../shared docs/img/shape 720
-//! refined`). Writes `<photo>.jpg` per photo; docs/notes/head.md and docs/notes/shape.md say what
-//! was seen in them.
+//! refined`), SHADOWS (`--shadows`: off, soft or hard) to off (the shadow sheets: `-- ../shared
+//! docs/img/shadows 720 mesh hard`). Writes `<photo>.jpg` per photo; docs/notes/head.md and
+//! docs/notes/shape.md say what was seen in them.
 
 use std::error::Error;
 use std::path::{Path, PathBuf};
 
 use relight::{
     relight_faces, target, AnalyzeOptions, BackMode, Intensity, LoadedPhoto, NormalsMode,
-    RelightJob, RelightOptions, Relighter, Rotation,
+    RelightJob, RelightOptions, Relighter, Rotation, ShadowsMode,
 };
 
 type Res<T> = Result<T, Box<dyn Error>>;
@@ -51,6 +52,10 @@ fn run() -> Res<()> {
         None => NormalsMode::Mesh,
         Some(n) => NormalsMode::from_name(&n).ok_or(format!("normals {n:?}: mesh or refined"))?,
     };
+    let shadows = match args.next() {
+        None => ShadowsMode::Off,
+        Some(s) => ShadowsMode::from_name(&s).ok_or(format!("shadows {s:?}: off, soft or hard"))?,
+    };
     std::fs::create_dir_all(&out)?;
     let relighter = Relighter::new();
     let hdrs = HDRS
@@ -64,6 +69,7 @@ fn run() -> Res<()> {
             &AnalyzeOptions {
                 back: BackMode::Dark,
                 normals,
+                shadows,
                 ..AnalyzeOptions::default()
             },
         )?;
