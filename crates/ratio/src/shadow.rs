@@ -57,22 +57,21 @@ pub struct DominantLight {
 /// Directions over the front hemisphere the dominant light is fitted on.
 const FRONT_SAMPLES: usize = 1024;
 
+/// The front half (`z > 0`, the first half of its points) of a Fibonacci lattice of twice
+/// [`FRONT_SAMPLES`] points over the sphere, made once.
+fn front() -> &'static [[f32; 3]] {
+    static FRONT: std::sync::OnceLock<Vec<[f32; 3]>> = std::sync::OnceLock::new();
+    FRONT.get_or_init(|| {
+        let mut all = relight_sh::plausible::fibonacci_sphere(2 * FRONT_SAMPLES);
+        all.truncate(FRONT_SAMPLES);
+        all
+    })
+}
+
 impl DominantLight {
     /// The dominant light of `sh`; `None` for a map without light in front.
     pub fn of(sh: &ShRgb) -> Option<DominantLight> {
-        // A Fibonacci half-lattice over the front hemisphere.
-        let golden = std::f32::consts::PI * (3.0 - 5f32.sqrt());
-        let front: Vec<[f32; 3]> = (0..FRONT_SAMPLES)
-            .map(|k| {
-                let z = 1.0 - (k as f32 + 0.5) / FRONT_SAMPLES as f32;
-                let r = (1.0 - z * z).max(0.0).sqrt();
-                [
-                    r * (golden * k as f32).cos(),
-                    r * (golden * k as f32).sin(),
-                    z,
-                ]
-            })
-            .collect();
+        let front = front();
         let values: Vec<[f32; 3]> = front.iter().map(|&w| sh.eval(w)).collect();
         // The direction: where the map is brightest in front (a plain fit's l = 1 band leans
         // toward whatever its back extrapolates).
@@ -111,11 +110,7 @@ impl DominantLight {
 /// its dominant light reaches it: `Σ_ch (E_ch(n) − β_ch max(n · d, 0) (1 − seen)) / Σ_ch E_ch(n)`,
 /// clamped to [0, 1]; 1 where `E(n)` is not positive.
 pub fn lit_share(sh: &ShRgb, light: &DominantLight, n: [f32; 3], seen: f32) -> f32 {
-    let y = basis(n);
-    let mut full = 0.0f32;
-    for i in 0..SH_COUNT {
-        full += (sh.0[i][0] + sh.0[i][1] + sh.0[i][2]) * y[i];
-    }
+    let full: f32 = sh.eval(n).iter().sum();
     if full.is_nan() || full <= 0.0 || seen >= 1.0 {
         return 1.0;
     }

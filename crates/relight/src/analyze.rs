@@ -134,8 +134,8 @@ pub struct AnalyzeOptions {
     pub region: RelightRegion,
     /// The face's normals: the mesh's, or refined from the photo's shading.
     pub normals: NormalsMode,
-    /// The face's own shadows: off (the smooth irradiance `E(n)` of eq. 16 and 8), or on
-    /// (order-2 transfer vectors from the face's depth, in the estimate and in the ratio).
+    /// The face's own shadows: off (the smooth irradiance `E(n)` of eq. 16 and 8), soft or hard
+    /// ([`ShadowsMode`]: from the face's depth, in the estimate and in the ratio).
     pub shadows: ShadowsMode,
 }
 

@@ -154,7 +154,7 @@ fn shadows_darken_the_skin_the_relief_hides_from_the_new_light_and_nothing_else(
             "{}: {changed} pixels changed, {wrong_way} the wrong way, {unexplained} unexplained",
             mode.name()
         );
-        // A no-op guard (measured: soft 4396, hard 349 — the nose's shadow on a 512² photo).
+        // A no-op guard (measured: soft 4404, hard 350 — the nose's shadow on a 512² photo).
         assert!(changed > 200, "{}: {changed} pixels changed", mode.name());
         assert_eq!(
             unexplained,

@@ -81,9 +81,7 @@ pub enum ShadowError {
 /// The hidden part `O_i` of every pixel's transfer vector over a window, kept on a coarse grid.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Occlusion {
-    stride: usize,
-    cols: usize,
-    rows: usize,
+    grid: Cells,
     /// `O` per cell, row-major; zero where the cell sees its whole hemisphere or has no surface.
     cells: Vec<[f32; SH_COUNT]>,
     /// Per cell, [`Occlusion::azimuths`] horizons: the steepest the surface rises over the cell
@@ -97,51 +95,57 @@ pub struct Occlusion {
 /// ([`Occlusion::light`]), read per pixel bilinearly ([`LightVisibility::at`]).
 #[derive(Clone, Debug, PartialEq)]
 pub struct LightVisibility {
-    stride: usize,
-    cols: usize,
-    rows: usize,
+    grid: Cells,
     cells: Vec<f32>,
 }
 
 impl LightVisibility {
     /// The share of the light reaching pixel `(x, y)` of the window, 0..1.
     pub fn at(&self, x: usize, y: usize) -> f32 {
-        bilinear(self.stride, self.cols, self.rows, x, y, |c| self.cells[c])
+        let ([a, b, d, e], tx, ty) = self.grid.corners(x, y);
+        let c = &self.cells;
+        let top = c[a] + tx * (c[b] - c[a]);
+        let bottom = c[d] + tx * (c[e] - c[d]);
+        top + ty * (bottom - top)
     }
 }
 
-/// `f` of the four cells around pixel `(x, y)`, bilinear between the cells' centres.
-fn bilinear(
+/// The coarse grid's layout over the window: `stride` pixels a cell, `cols × rows` cells.
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct Cells {
     stride: usize,
     cols: usize,
     rows: usize,
-    x: usize,
-    y: usize,
-    f: impl Fn(usize) -> f32,
-) -> f32 {
-    let s = stride as f32;
-    let fx = ((x as f32 + 0.5) / s - 0.5).clamp(0.0, (cols - 1) as f32);
-    let fy = ((y as f32 + 0.5) / s - 0.5).clamp(0.0, (rows - 1) as f32);
-    let (x0, y0) = (fx as usize, fy as usize);
-    let (x1, y1) = ((x0 + 1).min(cols - 1), (y0 + 1).min(rows - 1));
-    let (tx, ty) = (fx - x0 as f32, fy - y0 as f32);
-    let v = |cx: usize, cy: usize| f(cy * cols + cx);
-    let top = v(x0, y0) + tx * (v(x1, y0) - v(x0, y0));
-    let bottom = v(x0, y1) + tx * (v(x1, y1) - v(x0, y1));
-    top + ty * (bottom - top)
 }
 
-impl Occlusion {
-    /// `O(p)` at pixel `(x, y)` of the window, bilinear between the cells' centres.
-    pub fn at(&self, x: usize, y: usize) -> [f32; SH_COUNT] {
+impl Cells {
+    /// The four cells around pixel `(x, y)` (top left, top right, bottom left, bottom right,
+    /// row-major indices) and the pixel's place between their centres, for a bilinear read.
+    fn corners(&self, x: usize, y: usize) -> ([usize; 4], f32, f32) {
         let s = self.stride as f32;
         let fx = ((x as f32 + 0.5) / s - 0.5).clamp(0.0, (self.cols - 1) as f32);
         let fy = ((y as f32 + 0.5) / s - 0.5).clamp(0.0, (self.rows - 1) as f32);
         let (x0, y0) = (fx as usize, fy as usize);
         let (x1, y1) = ((x0 + 1).min(self.cols - 1), (y0 + 1).min(self.rows - 1));
-        let (tx, ty) = (fx - x0 as f32, fy - y0 as f32);
-        let c = |cx: usize, cy: usize| &self.cells[cy * self.cols + cx];
-        let (a, b, d, e) = (c(x0, y0), c(x1, y0), c(x0, y1), c(x1, y1));
+        let at = |cx: usize, cy: usize| cy * self.cols + cx;
+        (
+            [at(x0, y0), at(x1, y0), at(x0, y1), at(x1, y1)],
+            fx - x0 as f32,
+            fy - y0 as f32,
+        )
+    }
+}
+
+impl Occlusion {
+    /// `O(p)` at pixel `(x, y)` of the window, bilinear between the cells' centres.
+    pub fn at(&self, x: usize, y: usize) -> [f32; SH_COUNT] {
+        let ([a, b, d, e], tx, ty) = self.grid.corners(x, y);
+        let (a, b, d, e) = (
+            &self.cells[a],
+            &self.cells[b],
+            &self.cells[d],
+            &self.cells[e],
+        );
         std::array::from_fn(|i| {
             let top = a[i] + tx * (b[i] - a[i]);
             let bottom = d[i] + tx * (e[i] - d[i]);
@@ -183,9 +187,7 @@ impl Occlusion {
                 .collect()
         };
         LightVisibility {
-            stride: self.stride,
-            cols: self.cols,
-            rows: self.rows,
+            grid: self.grid,
             cells,
         }
     }
@@ -204,19 +206,6 @@ impl Occlusion {
             .count();
         n as f32 / self.cells.len().max(1) as f32
     }
-}
-
-/// Directions spread evenly over the sphere: a Fibonacci lattice of `n` points.
-fn lattice(n: usize) -> Vec<[f32; 3]> {
-    let golden = std::f32::consts::PI * (3.0 - 5f32.sqrt());
-    (0..n)
-        .map(|k| {
-            let z = 1.0 - (2 * k + 1) as f32 / n as f32;
-            let r = (1.0 - z * z).max(0.0).sqrt();
-            let phi = golden * k as f32;
-            [r * phi.cos(), r * phi.sin(), z]
-        })
-        .collect()
 }
 
 /// The coarse grid: each cell's mean depth and normal over its surface pixels.
@@ -339,7 +328,7 @@ pub fn occlusion(
     let grid = Grid::new(depth, normals, w, h, stride);
     let s = stride as f32;
     // Each direction's solid angle and its basis over Â_l.
-    let dirs = lattice(opts.directions);
+    let dirs = relight_sh::plausible::fibonacci_sphere(opts.directions);
     let weight = 4.0 * std::f32::consts::PI / opts.directions as f32;
     let scaled: Vec<[f32; SH_COUNT]> = dirs
         .iter()
@@ -413,9 +402,7 @@ pub fn occlusion(
             }
         });
     Ok(Occlusion {
-        stride,
-        cols,
-        rows,
+        grid: Cells { stride, cols, rows },
         cells,
         horizons,
         azimuths: az,
@@ -432,6 +419,19 @@ mod tests {
         (vec![100.0; w * h], vec![UP; w * h])
     }
 
+    /// A floor facing the camera, 96 × 64 pixels, with a wall 60 pixels closer to the camera
+    /// over its right part (x ≥ 60), and its occlusion.
+    fn wall() -> Occlusion {
+        let (w, h) = (96, 64);
+        let (mut d, n) = flat(w, h);
+        for y in 0..h {
+            for x in 60..w {
+                d[y * w + x] = 40.0;
+            }
+        }
+        occlusion(&d, &n, (w, h), &ShadowOptions::default()).unwrap()
+    }
+
     #[test]
     fn a_plane_facing_the_camera_hides_nothing() {
         let (d, n) = flat(64, 48);
@@ -445,14 +445,7 @@ mod tests {
     /// drops: O_3 > 0; far from the wall, nothing.
     #[test]
     fn a_wall_hides_the_light_from_its_side() {
-        let (w, h) = (96, 64);
-        let (mut d, n) = flat(w, h);
-        for y in 0..h {
-            for x in 60..w {
-                d[y * w + x] = 40.0; // 60 pixels closer to the camera
-            }
-        }
-        let o = occlusion(&d, &n, (w, h), &ShadowOptions::default()).unwrap();
+        let o = wall();
         let near = o.at(56, 32);
         let far = o.at(4, 32);
         assert!(near[3] > 0.05, "near the wall {near:?}");
@@ -477,14 +470,7 @@ mod tests {
     /// it and seen far from it; a light from the left or the front is seen everywhere.
     #[test]
     fn a_wall_casts_the_shadow_of_a_light_from_its_side() {
-        let (w, h) = (96, 64);
-        let (mut d, n) = flat(w, h);
-        for y in 0..h {
-            for x in 60..w {
-                d[y * w + x] = 40.0;
-            }
-        }
-        let o = occlusion(&d, &n, (w, h), &ShadowOptions::default()).unwrap();
+        let o = wall();
         let (c, s) = (30f32.to_radians().cos(), 30f32.to_radians().sin());
         let right = o.light([c, 0.0, s], 0.1);
         let left = o.light([-c, 0.0, s], 0.1);
