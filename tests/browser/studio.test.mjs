@@ -1130,6 +1130,53 @@ async function backMenu(context) {
   }
 }
 
+// ---- Issue 15: the face's own shadows in the studio ----
+// The shadows menu reads the light again with the face's relief (the edit kept); under a side
+// light the preview casts the face's shadows as the export does, for both models (the dominant
+// light's cast shadow and the order-2 transfer), and they change the face where the relief hides
+// the new light (pixels the menu's "off" preview shows brighter).
+async function shadowsMenu(context) {
+  const srv = await startServer([astronaut]);
+  const page = await context.newPage();
+  try {
+    await page.goto(srv.url);
+    await page.waitForFunction(() => window.studio && window.studio.ready && window.studio.loads >= 1, null, { timeout: 120000 });
+    await page.evaluate(() => {
+      const s = JSON.parse(JSON.stringify(window.studio.state));
+      Object.assign(s, { yaw: -55, pitch: 15 });
+      window.studio.setState(s);
+    });
+    await sleep(100);
+    const off = await readPreview(page);
+    const info0 = await page.evaluate(() => window.studio.photo);
+    for (const mode of ['hard', 'soft']) {
+      const n = await page.evaluate(() => window.studio.loads);
+      await page.selectOption('#shadows', mode);
+      await waitLoads(page, n + 1);
+      await sleep(150);
+      const info = await page.evaluate(() => window.studio.photo);
+      const st = await page.evaluate(() => window.studio.state);
+      const look = await readPreview(page);
+      const sh = await page.evaluate(() => window.studio.finalSh());
+      const exp = await exportRgba(page, info.id, [{ face: 0, sh }]);
+      const d = maxDiff(look, exp);
+      // Darker than with shadows off by more than 8 levels (the estimate moves a little too).
+      let darker = 0;
+      for (let i = 0; i < look.data.length; i += 4) {
+        const a = look.data[i] + look.data[i + 1] + look.data[i + 2], b = off.data[i] + off.data[i + 1] + off.data[i + 2];
+        if (b - a > 24) darker++;
+      }
+      const err = await page.evaluate(() => window.studio.lastError);
+      check(`the shadows menu (${mode}) reads the light again with the face's relief, the edit kept, and the preview casts the face's shadows as the export does`,
+        info.shadows === mode && info.faces[0].shadows === mode && info.id === info0.id && st.yaw === -55 && !exp.error && d.max <= 2 && darker >= (mode === 'hard' ? 100 : 300) && !err,
+        `shadows ${info.shadows} (face ${info.faces[0].shadows}), turn ${st.yaw}°; preview vs export max ${d.max} (${d.over} over 2, ${d.where}); ${darker} pixels darker than with shadows off${exp.error ? `; export: ${exp.error}` : ''}${err ? `; error: ${err}` : ''}`);
+    }
+  } finally {
+    await page.close();
+    await stopServer(srv);
+  }
+}
+
 // ---- Broken: after 8 uploads a reload showed an empty editor ----
 // A server started with a photo; nine more uploads (one more than it keeps); then a reload shows
 // the last photo, and with the page's memory cleared, the photo given on the command line.
@@ -1410,6 +1457,7 @@ async function main() {
     await manyUploads(context);
     await foldsFromBelow(context);
     await backMenu(context);
+    await shadowsMenu(context);
     await presetRingOnFace(page);
 
     // ---- the shader's cost (SwiftShader) ----

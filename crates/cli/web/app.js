@@ -766,10 +766,10 @@ const fresh = (base) => ({ base: SH.clone(base), yaw: 0, pitch: 0, lights: [], a
     const t0 = performance.now();
     status(`analysing ${f.name}…`, 'busy');
     try {
-      const back = $('back').value;
+      const back = $('back').value, shadows = $('shadows').value;
       // The region chosen for the last photo, if one was; else the server's (the library's) default.
       wantedRegion = $('region').value || null;
-      const res = await api(`/api/photo?back=${encodeURIComponent(back)}&side=${sideForWindow()}&name=${encodeURIComponent(f.name)}&quick=1`, { method: 'POST', body: f });
+      const res = await api(`/api/photo?back=${encodeURIComponent(back)}&shadows=${encodeURIComponent(shadows)}&side=${sideForWindow()}&name=${encodeURIComponent(f.name)}&quick=1`, { method: 'POST', body: f });
       const info = await res.json();
       await showPhoto(info, t0);
     } catch (e) {
@@ -780,13 +780,13 @@ const fresh = (base) => ({ base: SH.clone(base), yaw: 0, pitch: 0, lights: [], a
   // (its turn, lights, ambient and warmth kept); one whose light came from elsewhere (an HDR,
   // another photo, a lighting file) keeps it. The history starts again (its steps hold the old
   // estimates).
-  async function reestimate(back) {
+  async function reestimate(back, shadows) {
     const t0 = performance.now();
     const id = photo.id;
-    const words = `${$('back').selectedOptions[0].text.toLowerCase()} behind the head`;
+    const words = `${$('back').selectedOptions[0].text.toLowerCase()} behind the head, ${SHADOW_WORDS[shadows] || shadows}`;
     status(`reading the light again (${words})…`, 'busy');
     try {
-      const info = await (await api(`/api/photo/${id}/back?back=${encodeURIComponent(back)}`, { method: 'POST' })).json();
+      const info = await (await api(`/api/photo/${id}/back?back=${encodeURIComponent(back)}&shadows=${encodeURIComponent(shadows)}`, { method: 'POST' })).json();
       // Another photo was opened meanwhile: this answer is not for it.
       if (!photo || photo.id !== id) return;
       const old = photo.faces.map((f) => JSON.stringify(f.sh));
@@ -852,6 +852,9 @@ const fresh = (base) => ({ base: SH.clone(base), yaw: 0, pitch: 0, lights: [], a
     await loadPreview(info);
     try { localStorage.setItem(LAST_KEY, info.id); } catch (_) { /* no storage: no restore */ }
     showRegions(info);
+    // The shadows the server's analysis models (a photo given on the command line, or found
+    // again after a reload, says which).
+    if (info.shadows) $('shadows').value = info.shadows;
     const sel = $('face');
     sel.textContent = '';
     info.faces.forEach((fc, i) => {
@@ -905,22 +908,39 @@ const fresh = (base) => ({ base: SH.clone(base), yaw: 0, pitch: 0, lights: [], a
 
   // A face's planes over `c` texels from `o` bytes into `buf` (as the server's face_planes
   // writes them): [nx, ny, nz, mask] per texel, the skin and the highlight planes (one float per
-  // texel each), then the folds' crease and feature guides and the albedo bound's local mean
-  // (four floats per texel each).
-  const PLANE_FLOATS = 18;
+  // texel each), then the folds' crease and feature guides, the albedo bound's local mean and
+  // the shadows' plane (four floats per texel each).
+  const PLANE_FLOATS = 22;
   function facePlanes(buf, o, c) {
     const f = new Float32Array(buf, o, PLANE_FLOATS * c);
     return {
       texels: f.subarray(0, 4 * c), skin: f.subarray(4 * c, 5 * c), highlights: f.subarray(5 * c, 6 * c),
       crease: f.subarray(6 * c, 10 * c), feature: f.subarray(10 * c, 14 * c), local: f.subarray(14 * c, 18 * c),
+      shade: f.subarray(18 * c, 22 * c),
+    };
+  }
+  // A face's occlusion grid as the server's /shadows sends it (null for a face without shadows).
+  function shadowGrid(buf, mode) {
+    const f = new Float32Array(buf);
+    if (f.length < 5) return null;
+    const [cols, rows, azimuths, penumbra, leastVisible] = f;
+    const cells = cols * rows;
+    if (f.length !== 5 + cells * (9 + azimuths)) return null;
+    return {
+      mode, cols, rows, azimuths, penumbra, leastVisible,
+      occlusion: f.subarray(5, 5 + 9 * cells), horizons: f.subarray(5 + 9 * cells),
     };
   }
 
-  // Every face's maps of the photo `info` (facePlanes), fetched.
+  // Every face's maps of the photo `info` (facePlanes), fetched, with its occlusion grid
+  // (`grid`) where the faces have their own shadows.
   const fetchFaceMaps = (info) => Promise.all(info.faces.map(async (f, i) => {
-    const res = await api(`/api/photo/${info.id}/face/${i}/maps`);
+    const [res, grid] = await Promise.all([
+      api(`/api/photo/${info.id}/face/${i}/maps`),
+      f.shadows ? api(`/api/photo/${info.id}/face/${i}/shadows`).then(async (r) => shadowGrid(await r.arrayBuffer(), f.shadows)) : null,
+    ]);
     const [, , fw, fh] = f.window;
-    return facePlanes(await res.arrayBuffer(), 0, fw * fh);
+    return { ...facePlanes(await res.arrayBuffer(), 0, fw * fh), grid };
   }));
   // Every face's maps, given to the shader (`pending`: their fetch, already under way).
   async function loadFaceMaps(pending = null) {
@@ -950,6 +970,7 @@ const fresh = (base) => ({ base: SH.clone(base), yaw: 0, pitch: 0, lights: [], a
   // "Relight: the face / the whole head / the person": the regions and the default are the
   // server's (the library's), the region is the photo's (its maps), the edits are kept.
   const REGION_WORDS = { face: 'the face', head: 'the whole head', person: 'the person' };
+  const SHADOW_WORDS = { off: 'no cast shadows', soft: 'soft shadows', hard: 'shadows of the main light' };
   function showRegions(info) {
     const sel = $('region');
     if (!info.regions) return;
@@ -980,7 +1001,8 @@ const fresh = (base) => ({ base: SH.clone(base), yaw: 0, pitch: 0, lights: [], a
   $('face').addEventListener('change', () => selectFace(Number($('face').value)).catch((e) => fail('cannot select the face', e)));
   // The light behind the head: the open photo's faces estimated again (the photo is not sent
   // again, so this works for the photo given on the command line and after a reload too).
-  $('back').addEventListener('change', () => { if (photo) reestimate($('back').value); });
+  $('back').addEventListener('change', () => { if (photo) reestimate($('back').value, $('shadows').value); });
+  $('shadows').addEventListener('change', () => { if (photo) reestimate($('back').value, $('shadows').value); });
 
   // ---------- zoom and pan ----------
   // The preview is shown at `view.scale` CSS pixels per preview pixel, its top left corner at
@@ -1149,7 +1171,7 @@ const fresh = (base) => ({ base: SH.clone(base), yaw: 0, pitch: 0, lights: [], a
         const win = Array.from(new Uint32Array(buf.slice(o, o + 16)));
         o += 16;
         const c = win[2] * win[3];
-        faces.push({ window: win, ...facePlanes(buf, o, c), maxAlbedo: photo.faces[i].max_albedo });
+        faces.push({ window: win, ...facePlanes(buf, o, c), maxAlbedo: photo.faces[i].max_albedo, grid: faceMaps[i] ? faceMaps[i].grid : null });
         o += 4 * PLANE_FLOATS * c;
       }
       if (!detail.preview) detail.preview = new Preview($('detail'), shaders.vs, shaders.fs);
@@ -1202,7 +1224,7 @@ const fresh = (base) => ({ base: SH.clone(base), yaw: 0, pitch: 0, lights: [], a
     status(`estimating the light of ${f.name}…`, 'busy');
     try {
       const keep = $('keep').value;
-      const res = await api(`/api/photo/${photo.id}/face/${faceIdx}/reference?keep=${keep}&back=${$('back').value}`, { method: 'POST', body: f });
+      const res = await api(`/api/photo/${photo.id}/face/${faceIdx}/reference?keep=${keep}&back=${$('back').value}&shadows=${$('shadows').value}`, { method: 'POST', body: f });
       const { sh } = await res.json();
       selectedLight = -1;
       commit(fresh(sh));

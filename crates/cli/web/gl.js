@@ -48,6 +48,62 @@ function steadyLevel(sh) {
   return f > 1e-6 ? 1 / f : 0;
 }
 
+// The face's own shadows (crates/ratio's shadow module, relight::ShadowPlanes). The new map's
+// dominant light (DominantLight::of): the direction where the map is brightest over the front
+// half of a 2048-point Fibonacci lattice (channels summed), and per channel the least squares
+// fit of a + b max(w . d, 0) there; null for a map without light in front.
+const DOMINANT_SAMPLES = 1024;
+let dominantDirections = null;
+function dominantLight(sh) {
+  if (!dominantDirections) {
+    const n = 2 * DOMINANT_SAMPLES, golden = Math.PI * (3 - Math.sqrt(5));
+    dominantDirections = Array.from({ length: DOMINANT_SAMPLES }, (_, i) => {
+      const z = 1 - 2 * (i + 0.5) / n, r = Math.sqrt(Math.max(1 - z * z, 0));
+      return [Math.fround(r * Math.cos(golden * i)), Math.fround(r * Math.sin(golden * i)), Math.fround(z)];
+    });
+  }
+  const values = dominantDirections.map((w) => SH.evalSh(sh, w));
+  let best = 0, top = -Infinity;
+  values.forEach((e, i) => {
+    const g = e[0] + e[1] + e[2];
+    // The last of equal maxima, as Rust's Iterator::max_by.
+    if (g >= top) { top = g; best = i; }
+  });
+  if (!(top > -Infinity)) return null;
+  const d = dominantDirections[best];
+  let s1 = 0, sc = 0, scc = 0;
+  const se = [0, 0, 0], sce = [0, 0, 0];
+  dominantDirections.forEach((w, i) => {
+    const c = Math.max(w[0] * d[0] + w[1] * d[1] + w[2] * d[2], 0);
+    s1 += 1; sc += c; scc += c * c;
+    for (let ch = 0; ch < 3; ch++) { se[ch] += values[i][ch]; sce[ch] += c * values[i][ch]; }
+  });
+  const det = s1 * scc - sc * sc;
+  if (Math.abs(det) < 1e-12) return null;
+  const beta = [0, 1, 2].map((ch) => Math.max((s1 * sce[ch] - sc * se[ch]) / det, 0));
+  const sum = beta[0] + beta[1] + beta[2];
+  return sum > 0 ? { direction: d, strength: sum } : null;
+}
+// How much of a distant light from `d` reaches each cell of a face's occlusion grid
+// (relight_shape::Occlusion::light): 1 above the cell's horizon along d's azimuth (linear between
+// the two nearest azimuths) by more than the penumbra, 0 below it by as much, a smooth step
+// between; 1 everywhere for a light straight from the front.
+function lightShares(grid, d) {
+  const cells = grid.cols * grid.rows, out = new Float32Array(cells), az = grid.azimuths;
+  const flat = Math.hypot(d[0], d[1]);
+  if (flat < 1e-4) return out.fill(1);
+  const turn = 2 * Math.PI, elevation = Math.atan2(d[2], flat);
+  const phi = ((Math.atan2(d[1], d[0]) % turn) + turn) % turn;
+  const k = (phi / turn) * az, k0 = Math.floor(k) % az, t = k - Math.floor(k), k1 = (k0 + 1) % az;
+  const soft = Math.max(grid.penumbra, 1e-3);
+  for (let c = 0; c < cells; c++) {
+    const h0 = grid.horizons[c * az + k0], h1 = grid.horizons[c * az + k1];
+    const u = Math.min(Math.max(((elevation - (h0 + t * (h1 - h0))) / soft) * 0.5 + 0.5, 0), 1);
+    out[c] = u * u * (3 - 2 * u);
+  }
+  return out;
+}
+
 // The pixels no edited face covers are the photo's own: a plain copy draws them (on SwiftShader
 // the ratio's shader costs 8-10x as much per pixel even where it only copies), and the ratio's
 // shader runs only over the box around the edited faces' windows (a scissor). Both write the
@@ -71,7 +127,7 @@ class Preview {
     this.canvas = canvas;
     this.prog = this.program(vertSrc, fragSrc);
     this.u = {};
-    for (const n of ['uPhoto', 'uMaps', 'uSkin', 'uFolds', 'uFaceData', 'uFaces', 'uBounds', 'uHeight', 'uSplit']) {
+    for (const n of ['uPhoto', 'uMaps', 'uSkin', 'uFolds', 'uShade', 'uCells', 'uFaceData', 'uFaces', 'uBounds', 'uHeight', 'uSplit']) {
       this.u[n] = gl.getUniformLocation(this.prog, n);
     }
     this.copy = this.program(vertSrc, COPY_FRAG);
@@ -81,6 +137,9 @@ class Preview {
     this.mapsTex = null;
     this.skinTex = null;
     this.foldsTex = null;
+    this.shadeTex = null;
+    this.cellsTex = null;
+    this.cellsKey = null;
     this.dataTex = null;
     this.faces = [];
     this.width = 0;
@@ -153,13 +212,16 @@ class Preview {
   // folds' guides, 4 floats a texel: crates/ratio's FoldGuide) and `local` (the albedo bound's
   // reference, r, g, b and 1 where there is one: crates/ratio's LocalMean::reference) over it,
   // `maxAlbedo` the face's bound on implausible brightening (crates/relit's bound_ratio), null
-  // when it has none. One texture layer per face, as large as the largest window.
+  // when it has none; with the face's own shadows, `shade` (relight::ShadowPlanes::pixels: the
+  // fade, the photo's light's share, the place on the grid) and `grid` (the face's occlusion
+  // grid: cols, rows, azimuths, penumbra, leastVisible, occlusion (9 floats a cell), horizons,
+  // mode 'soft' or 'hard'). One texture layer per face, as large as the largest window.
   setFaces(faces) {
     const gl = this.gl;
-    if (this.mapsTex) gl.deleteTexture(this.mapsTex);
-    if (this.skinTex) gl.deleteTexture(this.skinTex);
-    if (this.foldsTex) gl.deleteTexture(this.foldsTex);
-    this.faces = faces.map((f) => ({ window: f.window, maxAlbedo: f.maxAlbedo == null ? 1e30 : f.maxAlbedo }));
+    for (const t of [this.mapsTex, this.skinTex, this.foldsTex, this.shadeTex, this.cellsTex]) if (t) gl.deleteTexture(t);
+    this.cellsTex = null;
+    this.cellsKey = null;
+    this.faces = faces.map((f) => ({ window: f.window, maxAlbedo: f.maxAlbedo == null ? 1e30 : f.maxAlbedo, grid: f.grid || null }));
     const n = Math.max(faces.length, 1);
     const lw = Math.max(1, ...faces.map((f) => f.window[2]));
     const lh = Math.max(1, ...faces.map((f) => f.window[3]));
@@ -167,6 +229,10 @@ class Preview {
     const maps = new Float32Array(lw * lh * 4 * n), skin = new Float32Array(lw * lh * 2 * n);
     // folds: three layers a face, the crease guide, the feature guide, the bound's local mean.
     const folds = new Float32Array(lw * lh * 4 * 3 * n);
+    // shade: one layer a face with shadows (a 1x1 layer when none has).
+    const shaded = faces.some((f) => f.grid && f.shade);
+    const [sw, sh] = shaded ? [lw, lh] : [1, 1];
+    const shade = new Float32Array(sw * sh * 4 * n);
     faces.forEach((f, i) => {
       const [, , w, h] = f.window;
       if (!(w * h > 0) || f.texels.length < 4 * w * h) return;
@@ -179,6 +245,7 @@ class Preview {
         if (cr) folds.set(cr.subarray(4 * y * w, 4 * (y + 1) * w), 4 * (3 * i * lw * lh + y * lw));
         if (fe) folds.set(fe.subarray(4 * y * w, 4 * (y + 1) * w), 4 * ((3 * i + 1) * lw * lh + y * lw));
         if (lo) folds.set(lo.subarray(4 * y * w, 4 * (y + 1) * w), 4 * ((3 * i + 2) * lw * lh + y * lw));
+        if (shaded && f.grid && f.shade && f.shade.length === 4 * w * h) shade.set(f.shade.subarray(4 * y * w, 4 * (y + 1) * w), 4 * (i * lw * lh + y * lw));
         const o = 2 * (i * lw * lh + y * lw);
         for (let x = 0; x < w; x++) {
           if (f.skin.length === w * h) skin[o + 2 * x] = f.skin[y * w + x];
@@ -189,6 +256,31 @@ class Preview {
     this.mapsTex = this.layers(gl.RGBA32F, gl.RGBA, lw, lh, n, maps);
     this.skinTex = this.layers(gl.RG32F, gl.RG, lw, lh, n, skin);
     this.foldsTex = this.layers(gl.RGBA32F, gl.RGBA, lw, lh, 3 * n, folds);
+    this.shadeTex = this.layers(gl.RGBA32F, gl.RGBA, sw, sh, n, shade);
+  }
+
+  // The occlusion grids of every face as one texture, a layer a face: a row of cells is
+  // 3 texels a cell of O (9 floats, then the light's share of the cell for the hard model),
+  // redone when a hard model's light moves (`key`).
+  setCells(shares, key) {
+    const gl = this.gl;
+    if (this.cellsTex && key === this.cellsKey) return;
+    if (this.cellsTex) gl.deleteTexture(this.cellsTex);
+    const n = Math.max(this.faces.length, 1);
+    const cw = Math.max(1, ...this.faces.map((f) => (f.grid ? f.grid.cols : 0)));
+    const ch = Math.max(1, ...this.faces.map((f) => (f.grid ? f.grid.rows : 0)));
+    const data = new Float32Array(3 * cw * ch * 4 * n);
+    this.faces.forEach((f, i) => {
+      const g = f.grid;
+      if (!g) return;
+      for (let c = 0; c < g.cols * g.rows; c++) {
+        const o = 4 * (i * 3 * cw * ch + Math.floor(c / g.cols) * 3 * cw + 3 * (c % g.cols));
+        data.set(g.occlusion.subarray(9 * c, 9 * c + 9), o);
+        data[o + 11] = shares[i] ? shares[i][c] : 1;
+      }
+    });
+    this.cellsTex = this.layers(gl.RGBA32F, gl.RGBA, 3 * cw, ch, n, data);
+    this.cellsKey = key;
   }
 
   // Draws the preview: `faces[i]` = {old: the photo's estimate, now: the edited lighting, on:
@@ -198,15 +290,20 @@ class Preview {
     const gl = this.gl;
     if (!this.photoTex || !this.mapsTex) return;
     const n = Math.min(faces.length, this.faces.length);
-    // Per face, one row of 24 texels: E (9), E' (9), the guard floor and bound, the window, on,
+    // Per face, one row of 26 texels: E (9), E' (9), the guard floor and bound, the window, on,
     // the highlights' guard floor and limit, the steady colour of E and of E' (rgb, the level
-    // in a; a colour of -1 where there is none).
+    // in a; a colour of -1 where there is none), the shadows' model for E' (0 none, 1 the
+    // order-2 transfer, 2 the dominant light), the grid's columns and rows and the least share,
+    // and the dominant light's direction and strength (channels summed).
     // (A uniform array was slower on SwiftShader: 84 against 55 ms a frame at 512².)
-    const data = new Float32Array(24 * 4 * Math.max(n, 1));
+    const ROW = 26;
+    const data = new Float32Array(ROW * 4 * Math.max(n, 1));
+    // The new light's share of each cell where a face casts the dominant light's shadow.
+    const shares = [], keys = [];
     // The box around every edited face's window: the pixels outside it skip the faces' loop.
     const bounds = [1e9, 1e9, -1, -1];
     for (let i = 0; i < n; i++) {
-      const f = faces[i], o = 24 * 4 * i;
+      const f = faces[i], o = ROW * 4 * i;
       if (f.on) {
         const [x, y, w, h] = this.faces[i].window;
         bounds[0] = Math.min(bounds[0], x); bounds[1] = Math.min(bounds[1], y);
@@ -226,6 +323,16 @@ class Preview {
         data.set(steadyColour(sh) || [-1, -1, -1], o + 4 * (22 + k));
         data[o + 4 * (22 + k) + 3] = steadyLevel(sh);
       });
+      const g = this.faces[i].grid;
+      if (g && f.on) {
+        const light = g.mode === 'hard' ? dominantLight(f.now) : null;
+        data.set([light ? 2 : 1, g.cols, g.rows, g.leastVisible], o + 4 * 24);
+        if (light) {
+          data.set([...light.direction, light.strength], o + 4 * 25);
+          shares[i] = lightShares(g, light.direction);
+          keys[i] = light.direction.join(',');
+        }
+      }
     }
     const { prog, u } = this;
     gl.viewport(0, 0, this.width, this.height);
@@ -254,8 +361,11 @@ class Preview {
     bind(1, gl.TEXTURE_2D_ARRAY, this.mapsTex, 'uMaps');
     bind(2, gl.TEXTURE_2D_ARRAY, this.skinTex, 'uSkin');
     bind(4, gl.TEXTURE_2D_ARRAY, this.foldsTex, 'uFolds');
+    this.setCells(shares, keys.join(';'));
+    bind(5, gl.TEXTURE_2D_ARRAY, this.shadeTex, 'uShade');
+    bind(6, gl.TEXTURE_2D_ARRAY, this.cellsTex, 'uCells');
     if (this.dataTex) gl.deleteTexture(this.dataTex);
-    this.dataTex = this.texture(gl.RGBA32F, gl.RGBA, gl.FLOAT, 24, Math.max(n, 1), data);
+    this.dataTex = this.texture(gl.RGBA32F, gl.RGBA, gl.FLOAT, ROW, Math.max(n, 1), data);
     bind(3, gl.TEXTURE_2D, this.dataTex, 'uFaceData');
     gl.uniform1i(u.uFaces, n);
     gl.uniform4i(u.uBounds, ...(bounds[2] < 0 ? [0, 0, 0, 0] : bounds));
@@ -282,8 +392,9 @@ class Preview {
     const sh = [[1, 1, 1], [0, 0, 0], [0.5, 0.5, 0.5], [0, 0, 0], [0, 0, 0], [0, 0, 0], [0, 0, 0], [0, 0, 0], [0, 0, 0]];
     this.draw([{ old: sh, now: sh.map((c) => c.map((v) => 0.8 * v)), on: true }], 0);
     this.finish();
-    for (const t of [this.photoTex, this.mapsTex, this.skinTex, this.foldsTex, this.dataTex]) gl.deleteTexture(t);
-    this.photoTex = this.mapsTex = this.skinTex = this.foldsTex = this.dataTex = null;
+    for (const t of [this.photoTex, this.mapsTex, this.skinTex, this.foldsTex, this.shadeTex, this.cellsTex, this.dataTex]) gl.deleteTexture(t);
+    this.photoTex = this.mapsTex = this.skinTex = this.foldsTex = this.shadeTex = this.cellsTex = this.dataTex = null;
+    this.cellsKey = null;
     this.faces = [];
     this.width = this.height = 0;
     this.canvas.width = width;

@@ -17,11 +17,22 @@ uniform highp sampler2DArray uMaps;    // RGBA32F, one layer per face over its w
 // LocalMean::reference: the brighter of the pixel and the local mean of its kind.
 uniform highp sampler2DArray uFolds;
 uniform highp sampler2DArray uSkin;    // RG32F, one layer per face: share of skin (where the bound applies), the photo's highlight
+// RGBA32F, one layer per face with its own shadows (relight::ShadowPlanes::pixels): the mask that
+// fades the relief (0: the smooth ratio), the share of the photo's light the pixel receives
+// (v_old), the pixel's place on the occlusion grid (cell coordinates, centres at integers).
+uniform highp sampler2DArray uShade;
+// RGBA32F, one layer per face: its occlusion grid, 3 texels a cell: the hidden transfer O
+// (relight_shape::Occlusion, 9 floats) and in the last float the new dominant light's share of
+// the cell (relight_shape::Occlusion::light).
+uniform highp sampler2DArray uCells;
 // Per face (row f of a float texture: a uniform array was slower on SwiftShader): texels 0-8 E (the photo's estimate), 9-17 E' (the edited lighting), 18 the
 // guard floor on E (rgb, crates/relit) and the albedo bound (a, bound_ratio), 19 the window in
 // preview pixels (x0, y0, w, h), 20 whether the face is edited, 21 the highlights' guard floor on
 // L = E / A_l (rgb) and the limit of their ratio (a), 22 and 23 the steady colour of E and of E'
-// (rgb, -1 where the map has no light; one over the sum of its front means in a).
+// (rgb, -1 where the map has no light; one over the sum of its front means in a); 24 the
+// shadows' model for E' (x: 0 none, 1 the order-2 transfer, 2 the dominant light; y, z: the
+// grid's columns and rows; w: the least share the ratio divides by), 25 the dominant light's
+// direction (xyz) and strength, channels summed (w).
 uniform highp sampler2D uFaceData;
 #define DATA(i, f) texelFetch(uFaceData, ivec2((i), (f)), 0)
 uniform int uFaces;
@@ -111,6 +122,52 @@ vec3 ratioAt(int f, vec3 co[9], vec3 cn[9], vec3 n, vec3 floorE) {
   return steadiedRatio(f, max(evalSh(co, n), floorE), max(evalSh(cn, n), vec3(0.0)), floorE);
 }
 
+// The four cells around a place on face f's grid and the place between their centres, as
+// relight_shape's Cells::corners.
+void cellCorners(int f, vec2 at, out ivec2 c0, out ivec2 c1, out vec2 t) {
+  vec4 g = DATA(24, f);
+  c0 = ivec2(floor(at));
+  c1 = min(c0 + 1, ivec2(int(g.y) - 1, int(g.z) - 1));
+  t = at - vec2(c0);
+}
+vec4 cellTexel(int f, ivec2 c, int k) { return texelFetch(uCells, ivec3(3 * c.x + k, c.y, f), 0); }
+// Texel k of the four corners, bilinear (top row first, as Occlusion::at).
+vec4 cellMix(int f, ivec2 c0, ivec2 c1, vec2 t, int k) {
+  vec4 a = cellTexel(f, c0, k), b = cellTexel(f, ivec2(c1.x, c0.y), k);
+  vec4 d = cellTexel(f, ivec2(c0.x, c1.y), k), e = cellTexel(f, c1, k);
+  vec4 top = a + t.x * (b - a), bottom = d + t.x * (e - d);
+  return top + t.y * (bottom - top);
+}
+// The share of E' a pixel with normal n receives under its face's relief faded by sd.x, as
+// crates/relight's LightShares::at: the dominant light's (crates/ratio's lit_share) or the
+// order-2 transfer's (visibility).
+float shadowShare(int f, vec4 sd, vec3 n, vec3 cn[9]) {
+  ivec2 c0, c1;
+  vec2 t;
+  cellCorners(f, sd.zw, c0, c1, t);
+  if (DATA(24, f).x > 1.5) {
+    vec4 l = DATA(25, f);
+    float seen = 1.0 - sd.x * (1.0 - cellMix(f, c0, c1, t, 2).a);
+    float full = sumOf(evalSh(cn, n));
+    if (!(full > 0.0) || seen >= 1.0) return 1.0;
+    float cosine = max(dot(n, l.xyz), 0.0);
+    return clamp((full - l.w * cosine * (1.0 - max(seen, 0.0))) / full, 0.0, 1.0);
+  }
+  vec4 o0 = cellMix(f, c0, c1, t, 0) * sd.x, o1 = cellMix(f, c0, c1, t, 1) * sd.x;
+  float o8 = cellMix(f, c0, c1, t, 2).r * sd.x;
+  float y[9] = float[9](C00, C1 * n.y, C1 * n.z, C1 * n.x, C2 * n.x * n.y, C2 * n.y * n.z,
+    C20 * (3.0 * n.z * n.z - 1.0), C2 * n.x * n.z, C22 * (n.x * n.x - n.y * n.y));
+  float o[9] = float[9](o0.x, o0.y, o0.z, o0.w, o1.x, o1.y, o1.z, o1.w, o8);
+  float full = 0.0, hidden = 0.0;
+  for (int i = 0; i < 9; i++) {
+    float c = sumOf(cn[i]);
+    full += c * y[i];
+    hidden += c * o[i];
+  }
+  if (!(full > 0.0) || hidden == 0.0) return 1.0;
+  return clamp((full - hidden) / full, 0.0, 1.0);
+}
+
 float luma(vec3 c) { return dot(c, vec3(0.2126, 0.7152, 0.0722)); }
 
 const float SPIKE = 1.5;               // crates/ratio's cavity::SPIKE
@@ -155,6 +212,11 @@ void main() {
       vec3 E2 = max(evalSh(cn, m.xyz), vec3(0.0));
       float w = min(m.a, 1.0);
       vec3 ratio = steadiedRatio(f, E, E2, fl.rgb);
+      if (DATA(24, f).x > 0.5) {
+        // As crates/ratio's shadow_ratio: r * v_new / max(v_old, least share).
+        vec4 sd = texelFetch(uShade, ivec3(q, f), 0);
+        if (sd.x > 0.0) ratio *= shadowShare(f, sd, m.xyz, cn) / max(sd.y, DATA(24, f).w);
+      }
       vec3 lit = I * ratio;
       vec2 sk = texelFetch(uSkin, ivec3(q, f), 0).rg;
       if (sk.g > 0.0) {

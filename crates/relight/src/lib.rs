@@ -116,7 +116,7 @@ pub use io::{
 };
 pub use render::{
     albedo_bounded, albedo_reference, fold_guide, highlight_amounts, relight_faces,
-    relight_faces_into, RelightJob, RelightOptions, Relit, RelitFace,
+    relight_faces_into, shadow_planes, RelightJob, RelightOptions, Relit, RelitFace, ShadowPlanes,
 };
 pub use sphere::sphere_sheet;
 pub use target::{AddLight, Edit, Intensity, Keep, Rotation};

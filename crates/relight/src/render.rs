@@ -187,10 +187,7 @@ fn relight_face(
         relight_ratio::ratio_image((w, h), &maps.normals, old, &job.target, &opts.ratio)
     })?;
     if let Some(shadows) = &a.shadows {
-        // The face's relief over its own window, faded out with its mask so that the region's
-        // ratio outside the face mesh (and the transition to it) is untouched.
-        let face = Sub::face_in(win, a.maps.window);
-        let fw = a.maps.window.width as usize;
+        let relief = relief_of(a);
         profile::stage("shadows (eq. 8 / 13)", || {
             let (before, after) = (shadows.shares(old), shadows.shares(&job.target));
             relight_ratio::shadow_ratio(
@@ -198,10 +195,8 @@ fn relight_face(
                 &maps.normals,
                 (w, h),
                 |x, y, n| {
-                    let i = face.local(x, y)?;
-                    let (lx, ly) = (i % face.w, i / face.w);
-                    let m = a.maps.mask[ly * fw + lx].clamp(0.0, 1.0);
-                    (m > 0.0).then(|| (before.at(lx, ly, n, m), after.at(lx, ly, n, m)))
+                    let (lx, ly, m) = relief(x, y)?;
+                    Some((before.at(lx, ly, n, m), after.at(lx, ly, n, m)))
                 },
                 &opts.ratio,
             )
@@ -482,6 +477,90 @@ pub fn albedo_reference(linear: &LinearImage, a: &FaceAnalysis) -> Result<Vec<[f
         relight_ratio::LocalMean::new(&original, &classes, w, h, albedo_cell(a))
             .reference(&original, &classes),
     )
+}
+
+/// Where a face's own relief shades the window it is relit over (`relit_maps`): for pixel
+/// `(x, y)` of that window, the pixel of the face's own window and the face's mask there, which
+/// fades the relief out so that the region's ratio outside the face mesh (and the transition to
+/// it) is untouched; `None` where the mask is 0 or the pixel is outside the face's window.
+fn relief_of(a: &FaceAnalysis) -> impl Fn(usize, usize) -> Option<(usize, usize, f32)> + Sync + '_ {
+    let face = Sub::face_in(a.relit_maps().window, a.maps.window);
+    let fw = a.maps.window.width as usize;
+    move |x, y| {
+        let i = face.local(x, y)?;
+        let (lx, ly) = (i % face.w, i / face.w);
+        let m = a.maps.mask[ly * fw + lx].clamp(0.0, 1.0);
+        (m > 0.0).then_some((lx, ly, m))
+    }
+}
+
+/// What a preview needs to cast a face's own shadows per pixel as [`relight_faces`] does
+/// ([`shadow_planes`]): the parts that do not depend on the new light, and the occlusion's cells
+/// to find the new light's share from.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ShadowPlanes {
+    /// Soft or hard ([`crate::FaceShadows::mode`]).
+    pub mode: crate::ShadowsMode,
+    /// Per pixel of the window the face is relit over (`FaceAnalysis::relit_maps`), row-major:
+    /// the face's mask that fades its relief (0 where the ratio keeps its smooth value), the
+    /// share of the photo's own map's light the pixel receives (`v_old` of
+    /// [`relight_ratio::shadow_ratio`], [`crate::LightShares::at`]) and the pixel's place on the
+    /// occlusion's grid ([`relight_shape::Occlusion::cell_place`]).
+    pub pixels: Vec<[f32; 4]>,
+    /// The grid's columns and rows.
+    pub cells: (usize, usize),
+    /// `O` of each cell, row-major ([`relight_shape::Occlusion::cell_values`]): the order-2
+    /// transfer's hidden part, for [`relight_ratio::visibility`].
+    pub occlusion: Vec<[f32; relight_sh::SH_COUNT]>,
+    /// Horizons a cell.
+    pub azimuths: usize,
+    /// Each cell's horizon angles ([`relight_shape::Occlusion::horizon_angles`]), for a hard
+    /// light's share ([`relight_shape::Occlusion::light`] with [`crate::PENUMBRA`]).
+    pub horizons: Vec<f32>,
+    /// The hard light's angular radius, radians ([`crate::PENUMBRA`]).
+    pub penumbra: f32,
+    /// The least share of the photo's light the ratio divides by
+    /// ([`relight_ratio::LEAST_VISIBLE`]).
+    pub least_visible: f32,
+}
+
+/// The planes of a face's own shadows ([`ShadowPlanes`]) for a preview that casts them as the
+/// export does (the studio's shader); `None` for an analysis without shadows.
+pub fn shadow_planes(a: &FaceAnalysis) -> Option<ShadowPlanes> {
+    use rayon::prelude::*;
+    let shadows = a.shadows.as_ref()?;
+    let maps = a.relit_maps();
+    let w = maps.window.width as usize;
+    let before = shadows.shares(&a.estimate.sh);
+    let relief = relief_of(a);
+    let occ = &shadows.occlusion;
+    let pixels = maps
+        .normals
+        .par_iter()
+        .enumerate()
+        .map(|(i, &n)| {
+            if !(n[0] + n[1] + n[2]).is_finite() {
+                return [0.0; 4];
+            }
+            match relief(i % w.max(1), i / w.max(1)) {
+                Some((lx, ly, m)) => {
+                    let (cx, cy) = occ.cell_place(lx, ly);
+                    [m, before.at(lx, ly, n, m), cx, cy]
+                }
+                None => [0.0; 4],
+            }
+        })
+        .collect();
+    Some(ShadowPlanes {
+        mode: shadows.mode,
+        pixels,
+        cells: occ.cell_count(),
+        occlusion: occ.cell_values().to_vec(),
+        azimuths: occ.azimuths(),
+        horizons: occ.horizon_angles(),
+        penumbra: crate::PENUMBRA,
+        least_visible: relight_ratio::LEAST_VISIBLE,
+    })
 }
 
 /// A rectangle of a region's window (row-major): the face's part of a head's maps.

@@ -119,12 +119,20 @@ struct Cells {
 }
 
 impl Cells {
+    /// Pixel `(x, y)`'s place on the grid: cell coordinates with the cells' centres at
+    /// integers, clamped to the outermost centres.
+    fn place(&self, x: usize, y: usize) -> (f32, f32) {
+        let s = self.stride as f32;
+        (
+            ((x as f32 + 0.5) / s - 0.5).clamp(0.0, (self.cols - 1) as f32),
+            ((y as f32 + 0.5) / s - 0.5).clamp(0.0, (self.rows - 1) as f32),
+        )
+    }
+
     /// The four cells around pixel `(x, y)` (top left, top right, bottom left, bottom right,
     /// row-major indices) and the pixel's place between their centres, for a bilinear read.
     fn corners(&self, x: usize, y: usize) -> ([usize; 4], f32, f32) {
-        let s = self.stride as f32;
-        let fx = ((x as f32 + 0.5) / s - 0.5).clamp(0.0, (self.cols - 1) as f32);
-        let fy = ((y as f32 + 0.5) / s - 0.5).clamp(0.0, (self.rows - 1) as f32);
+        let (fx, fy) = self.place(x, y);
         let (x0, y0) = (fx as usize, fy as usize);
         let (x1, y1) = ((x0 + 1).min(self.cols - 1), (y0 + 1).min(self.rows - 1));
         let at = |cx: usize, cy: usize| cy * self.cols + cx;
@@ -173,13 +181,6 @@ impl Occlusion {
             (0..self.cells.len())
                 .map(|c| {
                     let h = &self.horizons[c * az..(c + 1) * az];
-                    let angle = |slope: f32| {
-                        if slope == f32::NEG_INFINITY {
-                            -std::f32::consts::FRAC_PI_2
-                        } else {
-                            slope.atan()
-                        }
-                    };
                     let horizon = angle(h[k0]) + t * (angle(h[k1]) - angle(h[k0]));
                     let u = ((elevation - horizon) / soft * 0.5 + 0.5).clamp(0.0, 1.0);
                     u * u * (3.0 - 2.0 * u)
@@ -190,6 +191,38 @@ impl Occlusion {
             grid: self.grid,
             cells,
         }
+    }
+
+    /// The grid's size in cells, `(columns, rows)`: [`Occlusion::cell_values`] and
+    /// [`Occlusion::horizon_angles`] are row-major over it.
+    pub fn cell_count(&self) -> (usize, usize) {
+        (self.grid.cols, self.grid.rows)
+    }
+
+    /// Pixel `(x, y)` of the window on the grid: cell coordinates with the cells' centres at
+    /// integers, clamped to the outermost centres. [`Occlusion::at`] and [`LightVisibility::at`]
+    /// interpolate bilinearly between the cells at `floor` and `floor + 1` (the last one past
+    /// the grid's end) of each coordinate.
+    pub fn cell_place(&self, x: usize, y: usize) -> (f32, f32) {
+        self.grid.place(x, y)
+    }
+
+    /// `O` of each cell, row-major ([`Occlusion::cell_count`]).
+    pub fn cell_values(&self) -> &[[f32; SH_COUNT]] {
+        &self.cells
+    }
+
+    /// How many azimuths each cell has a horizon along (the first along +x, then turning
+    /// toward +y, evenly over the full turn).
+    pub fn azimuths(&self) -> usize {
+        self.azimuths
+    }
+
+    /// Each cell's horizon along each of its [`Occlusion::azimuths`] as an elevation in
+    /// radians above the image plane (−π/2 where nothing rises), cell by cell: what
+    /// [`Occlusion::light`] compares a light's elevation with.
+    pub fn horizon_angles(&self) -> Vec<f32> {
+        self.horizons.iter().map(|&h| angle(h)).collect()
     }
 
     /// Whether no cell hides any direction (the transfer is then the smooth model's everywhere).
@@ -205,6 +238,15 @@ impl Occlusion {
             .filter(|c| c.iter().any(|&v| v != 0.0))
             .count();
         n as f32 / self.cells.len().max(1) as f32
+    }
+}
+
+/// A horizon's slope as an elevation angle: −π/2 where nothing rises.
+fn angle(slope: f32) -> f32 {
+    if slope == f32::NEG_INFINITY {
+        -std::f32::consts::FRAC_PI_2
+    } else {
+        slope.atan()
     }
 }
 
@@ -485,6 +527,59 @@ mod tests {
             assert!(left.at(x, 32) > 0.95, "x {x}: {}", left.at(x, 32));
             assert_eq!(front.at(x, 32), 1.0);
         }
+    }
+
+    /// What a preview reads (each pixel's place on the grid, the cells' `O` and horizon
+    /// angles) gives back what [`Occlusion::at`] and [`Occlusion::light`] give at every pixel:
+    /// the studio's shader interpolates them itself.
+    #[test]
+    fn the_cells_and_places_read_back_the_occlusion_and_a_lights_share() {
+        let o = wall();
+        let (cols, rows) = o.cell_count();
+        let (values, angles, az) = (o.cell_values(), o.horizon_angles(), o.azimuths());
+        assert_eq!(
+            (values.len(), angles.len()),
+            (cols * rows, cols * rows * az)
+        );
+        let (c, s) = (30f32.to_radians().cos(), 30f32.to_radians().sin());
+        let d = [c * 0.8, -c * 0.6, s];
+        let light = o.light(d, 0.1);
+        // The light's share per cell from the angles, as the studio's script computes it.
+        let k =
+            d[1].atan2(d[0]).rem_euclid(std::f32::consts::TAU) / std::f32::consts::TAU * az as f32;
+        let (k0, t) = (k.floor() as usize % az, k - k.floor());
+        let elevation = d[2].atan2(d[0].hypot(d[1]));
+        let share: Vec<f32> = (0..cols * rows)
+            .map(|i| {
+                let h = &angles[i * az..(i + 1) * az];
+                let horizon = h[k0] + t * (h[(k0 + 1) % az] - h[k0]);
+                let u = ((elevation - horizon) / 0.1 * 0.5 + 0.5).clamp(0.0, 1.0);
+                u * u * (3.0 - 2.0 * u)
+            })
+            .collect();
+        let bilinear = |cx: f32, cy: f32, v: &dyn Fn(usize) -> f32| {
+            let (x0, y0) = (cx.floor() as usize, cy.floor() as usize);
+            let (x1, y1) = ((x0 + 1).min(cols - 1), (y0 + 1).min(rows - 1));
+            let (tx, ty) = (cx - x0 as f32, cy - y0 as f32);
+            let top = v(y0 * cols + x0) + tx * (v(y0 * cols + x1) - v(y0 * cols + x0));
+            let bottom = v(y1 * cols + x0) + tx * (v(y1 * cols + x1) - v(y1 * cols + x0));
+            top + ty * (bottom - top)
+        };
+        let mut shaded = 0;
+        for y in 0..64 {
+            for x in 0..96 {
+                let (cx, cy) = o.cell_place(x, y);
+                let want = o.at(x, y);
+                for (i, &w) in want.iter().enumerate() {
+                    let got = bilinear(cx, cy, &|c| values[c][i]);
+                    assert!((got - w).abs() <= 1e-6, "O_{i} at ({x}, {y}): {got} vs {w}");
+                }
+                let got = bilinear(cx, cy, &|c| share[c]);
+                assert!((got - light.at(x, y)).abs() <= 1e-5, "share at ({x}, {y})");
+                shaded += usize::from(light.at(x, y) < 0.5);
+            }
+        }
+        assert!(shaded > 100, "{shaded} pixels in the light's shadow");
     }
 
     /// The hidden part of a pixel's transfer is at most its whole transfer: a pit's floor that

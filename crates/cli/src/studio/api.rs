@@ -2,20 +2,21 @@
 //!
 //! | route | body → answer |
 //! | --- | --- |
-//! | `POST /api/photo?back=dark&side=N&name=F` | photo bytes → faces, their estimated coefficients (eq. 16) and the preview size |
+//! | `POST /api/photo?back=dark&shadows=off&side=N&name=F` | photo bytes → faces, their estimated coefficients (eq. 16) and the preview size |
 //! | `GET /api/initial` | the photo given on the command line (as above) or `null` |
 //! | `GET /api/photo/{id}` | an open photo (as above; a page reloaded finds its photo again) |
 //! | `POST /api/photo/{id}/resize?side=N` | the preview rebuilt at another size (the window grew) → as above |
 //! | `GET /api/photo/{id}/preview` | the photo at preview size, 8-bit sRGB RGBA |
-//! | `GET /api/photo/{id}/face/{n}/maps` | normals and mask over the face's preview window, f32 RGBA, then the skin and highlight planes, then the folds' crease and feature guides and the albedo bound's local mean (f32 RGBA each) |
+//! | `GET /api/photo/{id}/face/{n}/maps` | normals and mask over the face's preview window, f32 RGBA, then the skin and highlight planes, then the folds' crease and feature guides, the albedo bound's local mean and the shadows' plane (f32 RGBA each) |
+//! | `GET /api/photo/{id}/face/{n}/shadows` | the face's occlusion grid (f32: columns, rows, azimuths, penumbra, least share, then each cell's 9 hidden transfer coefficients, then each cell's horizon angles); empty with shadows off |
 //! | `POST /api/photo/{id}/face/{n}/brush` | `{sh, strokes}` → `{sh}` (regularized least squares) |
 //! | `POST /api/photo/{id}/face/{n}/reference?keep=none` | another face photo → `{sh}` (eq. 13) |
 //! | `POST /api/photo/{id}/face/{n}/hdr?yaw=0&intensity=auto` | .hdr / .exr → `{sh}` |
 //! | `POST /api/photo/{id}/face/{n}/export` | `{sh, repair, highlights, folds}` → the relit photo at full resolution (eq. 8 / 13, `relight apply`'s code) |
 //! | `POST /api/photo/{id}/export` | `{faces: [{face, sh}], repair, highlights, folds}` → the photo with every listed face relit (as `relight apply --face all` relights each face) |
 //! | `POST /api/photo/{id}/region?region=head` | the maps of another region (`--region face\|head\|person`) → as `GET /api/photo/{id}` |
-//! | `POST /api/photo/{id}/back?back=light` | the faces estimated again under another back assumption (§6) → as `GET /api/photo/{id}` |
-//! | `GET /api/photo/{id}/view?x=&y=&w=&h=&factor=` | a part of the photo at reduction `factor` (1: full resolution, for 100 %), 8-bit sRGB RGBA, then each face's window (4 × u32), normals + mask, skin, highlights, the folds' crease and feature guides and the albedo bound's local mean over it (f32) |
+//! | `POST /api/photo/{id}/back?back=light&shadows=hard` | the faces estimated again under another back assumption (§6), with or without their own shadows (`shadows` not given: as they were) → as `GET /api/photo/{id}` |
+//! | `GET /api/photo/{id}/view?x=&y=&w=&h=&factor=` | a part of the photo at reduction `factor` (1: full resolution, for 100 %), 8-bit sRGB RGBA, then each face's window (4 × u32), normals + mask, skin, highlights, the folds' crease and feature guides, the albedo bound's local mean and the shadows' plane over it (f32) |
 //! | `POST /api/photo/{id}/face/{n}/lighting` | `{sh}` → the lighting file (`relight apply PHOTO FILE --intensity 1` gives the same photo) |
 //! | `POST /api/photo/{id}/face/{n}/light` | a lighting file → `{sh}`, as `relight apply PHOTO FILE --intensity 1` lights the face |
 //!
@@ -36,7 +37,7 @@ use serde::Deserialize;
 use serde_json::{json, Value};
 
 use relight::brush::{self, Stroke};
-use relight::{BackMode, RelightRegion, RepairMode, ShRgb, SH_COUNT};
+use relight::{BackMode, RelightRegion, RepairMode, ShRgb, ShadowsMode, SH_COUNT};
 
 use super::engine::{Analysis, AnalyzeOptions, Engine, ExportOptions, KeepLook, StudioError};
 use super::preview::{self, FacePreview};
@@ -65,6 +66,7 @@ pub fn routes() -> Router<App> {
         .route("/api/photo/{id}/export", post(export_faces))
         .route("/api/photo/{id}/preview", get(preview_rgba))
         .route("/api/photo/{id}/face/{n}/maps", get(face_maps))
+        .route("/api/photo/{id}/face/{n}/shadows", get(face_shadows))
         .route("/api/photo/{id}/face/{n}/brush", post(brush_solve))
         .route("/api/photo/{id}/face/{n}/reference", post(reference))
         .route("/api/photo/{id}/face/{n}/hdr", post(hdr))
@@ -103,6 +105,21 @@ fn back_of(q: &HashMap<String, String>) -> ApiResult<BackMode> {
     }
 }
 
+/// `shadows`: off, soft or hard (`relight apply --shadows`); `None` when not given.
+fn shadows_of(q: &HashMap<String, String>) -> ApiResult<Option<ShadowsMode>> {
+    q.get("shadows")
+        .map(|s| {
+            ShadowsMode::from_name(s).ok_or_else(|| {
+                let names: Vec<&str> = ShadowsMode::ALL.iter().map(|m| m.name()).collect();
+                StudioError::BadInput(format!(
+                    "shadows must be one of {}, not {s:?}",
+                    names.join(", ")
+                ))
+            })
+        })
+        .transpose()
+}
+
 fn options(app: &App, q: &HashMap<String, String>) -> ApiResult<AnalyzeOptions> {
     let back = back_of(q)?;
     let quick = match q.get("quick").map(String::as_str) {
@@ -119,6 +136,7 @@ fn options(app: &App, q: &HashMap<String, String>) -> ApiResult<AnalyzeOptions> 
         max_side: app.limits.max_side,
         back,
         region: region_of(q)?,
+        shadows: shadows_of(q)?.unwrap_or_default(),
         quick,
     })
 }
@@ -157,6 +175,7 @@ pub async fn analyze_and_store(app: &App, bytes: Vec<u8>, name: &str) -> ApiResu
         max_side: app.limits.max_side,
         back: BackMode::Dark,
         region: relight::AnalyzeOptions::default().region,
+        shadows: ShadowsMode::Off,
         quick: false,
     };
     store_analysis(app, bytes.into(), opts, app.limits.preview_side, name).await
@@ -224,6 +243,7 @@ fn photo_json(id: &str, e: &Entry) -> Value {
                 "level": f.level,
                 "max_albedo": f.max_albedo,
                 "window": p.window,
+                "shadows": f.shadows.as_ref().map(|s| s.mode.name()),
             })
         })
         .collect();
@@ -235,6 +255,7 @@ fn photo_json(id: &str, e: &Entry) -> Value {
         "id": id,
         "name": e.name,
         "region": a.region.name(),
+        "shadows": a.shadows.name(),
         "complete": a.complete,
         "default_region": relight::AnalyzeOptions::default().region.name(),
         "regions": regions,
@@ -360,9 +381,10 @@ async fn reanalyzed(
     replace_entry(app, id, next)
 }
 
-/// The open photo's faces estimated again under another back assumption (§6): the page's
-/// "light behind the head" menu, for a photo given on the command line or found again after a
-/// reload as for an upload (the photo is not sent again).
+/// The open photo's faces estimated again under another back assumption (§6) and with or
+/// without their own shadows: the page's "light behind the head" and "shadows" menus, for a
+/// photo given on the command line or found again after a reload as for an upload (the photo is
+/// not sent again).
 async fn back(
     State(app): State<App>,
     Path(id): Path<String>,
@@ -370,7 +392,11 @@ async fn back(
 ) -> ApiResult<Json<Value>> {
     let back = back_of(&q)?;
     let e = entry(&app, &id)?;
-    reanalyzed(&app, &id, &e, move |engine, a| engine.with_back(a, back)).await
+    let shadows = shadows_of(&q)?.unwrap_or(e.analysis.shadows);
+    reanalyzed(&app, &id, &e, move |engine, a| {
+        engine.reestimate(a, back, shadows)
+    })
+    .await
 }
 
 /// The largest view, in pixels a side and in all (a 4K screen at 100 % is 8.3 megapixels).
@@ -471,14 +497,50 @@ async fn face_maps(
 ) -> ApiResult<Response> {
     let e = entry(&app, &id)?;
     let f = face_of(&e, n)?;
-    let mut out = Vec::with_capacity(f.texels.len() * 72);
+    let mut out = Vec::with_capacity(f.texels.len() * 88);
     face_planes(f, &mut out);
     Ok(binary(out, f.window[2], f.window[3]))
 }
 
+/// A face's occlusion grid for the preview's shadows ([`relight::ShadowPlanes`]), little-endian
+/// f32: its columns, rows and azimuths, the hard light's penumbra and the least share the ratio
+/// divides by, then each cell's hidden transfer `O` (9 floats), then each cell's horizon angles
+/// (one per azimuth); nothing for a face without shadows.
+async fn face_shadows(
+    State(app): State<App>,
+    Path((id, n)): Path<(String, usize)>,
+) -> ApiResult<Response> {
+    let e = entry(&app, &id)?;
+    face_of(&e, n)?;
+    let mut out = Vec::new();
+    if let Some(s) = &e.analysis.faces[n].shadows {
+        let (cols, rows) = s.cells;
+        let head = [
+            cols as f32,
+            rows as f32,
+            s.azimuths as f32,
+            s.penumbra,
+            s.least_visible,
+        ];
+        out.reserve(4 * (head.len() + s.occlusion.len() * SH_COUNT + s.horizons.len()));
+        for v in head
+            .iter()
+            .chain(s.occlusion.iter().flatten())
+            .chain(&s.horizons)
+        {
+            out.extend_from_slice(&v.to_le_bytes());
+        }
+    }
+    let (cols, rows) = e.analysis.faces[n]
+        .shadows
+        .as_ref()
+        .map_or((0, 0), |s| s.cells);
+    Ok(binary(out, cols as u32, rows as u32))
+}
+
 /// A face's preview planes as `/maps` and `/view` send them, little-endian f32: the texels
 /// (4 floats each), the skin and the highlight planes (1 float each), the folds' crease and
-/// feature guides and the albedo bound's local mean (4 floats each).
+/// feature guides, the albedo bound's local mean and the shadows' plane (4 floats each).
 fn face_planes(f: &FacePreview, out: &mut Vec<u8>) {
     let floats = |out: &mut Vec<u8>, v: &[f32]| {
         for x in v {
@@ -492,6 +554,7 @@ fn face_planes(f: &FacePreview, out: &mut Vec<u8>) {
         .iter()
         .chain(&f.feature)
         .chain(&f.local)
+        .chain(&f.shade)
         .for_each(|t| floats(out, t));
 }
 

@@ -10,7 +10,7 @@ use std::any::Any;
 use std::sync::Arc;
 
 use axum::http::StatusCode;
-use relight::{BackMode, FaceMaps, RelightRegion, RepairMode, ShRgb};
+use relight::{BackMode, FaceMaps, RelightRegion, RepairMode, ShRgb, ShadowsMode};
 
 /// Options of one analysis.
 #[derive(Clone, Copy, Debug)]
@@ -23,6 +23,8 @@ pub struct AnalyzeOptions {
     pub back: BackMode,
     /// Which pixels around each face are relit (`relight apply --region`).
     pub region: RelightRegion,
+    /// The faces' own shadows (`relight apply --shadows`): in the estimate and the ratio.
+    pub shadows: ShadowsMode,
     /// A first look: the faces, their estimates and the face's own maps only, whatever
     /// `region` says, without the highlight and fold planes ([`Analysis::complete`] false);
     /// [`Engine::with_region`] completes it. A large photo's preview then comes in a fraction
@@ -70,6 +72,9 @@ pub struct FaceResult {
     /// The face's own window (full-resolution pixels, inside `maps`' window), where
     /// `highlights` and `folds` lie.
     pub face_window: relight::Window,
+    /// What the preview casts the face's own shadows from ([`relight::shadow_planes`], over
+    /// the maps' window), as the export does; `None` with shadows off.
+    pub shadows: Option<relight::ShadowPlanes>,
     /// The brightest plausible albedo of the ratio's bound (`relight::RatioOptions`,
     /// `FaceAnalysis::max_albedo`), which the preview applies like the export; `None` = unbounded.
     pub max_albedo: Option<f32>,
@@ -137,6 +142,8 @@ pub struct Analysis {
     pub maps: Arc<dyn FaceMapsOf>,
     /// The region the maps cover.
     pub region: RelightRegion,
+    /// The faces' own shadows the estimates and the export model.
+    pub shadows: ShadowsMode,
     /// Whether the faces have their highlight and fold planes (a quick analysis has not, and
     /// its preview relights as `--highlights scale --folds off` would until it is completed).
     pub complete: bool,
@@ -244,9 +251,15 @@ pub trait Engine: Send + Sync + 'static {
         analysis: &Analysis,
         region: RelightRegion,
     ) -> Result<Analysis, StudioError>;
-    /// The same photo's faces estimated again under another back assumption (§6), with the maps
-    /// of the analysis's region, complete: what an upload of the photo with `back` gives.
-    fn with_back(&self, analysis: &Analysis, back: BackMode) -> Result<Analysis, StudioError>;
+    /// The same photo's faces estimated again under another back assumption (§6) and with or
+    /// without their own shadows, with the maps of the analysis's region, complete: what an
+    /// upload of the photo with `back` and `shadows` gives.
+    fn reestimate(
+        &self,
+        analysis: &Analysis,
+        back: BackMode,
+        shadows: ShadowsMode,
+    ) -> Result<Analysis, StudioError>;
     /// The target map of `face` for an HDR environment (.hdr / .exr bytes) turned by `yaw_deg`:
     /// as `relight apply` makes it (tinted by the skin; `intensity` `None` = keep the face's mean
     /// brightness, else a factor).

@@ -199,6 +199,7 @@ fn relight_options(o: &AnalyzeOptions, normals: NormalsMode) -> relight::Analyze
     relight::AnalyzeOptions {
         normals,
         back: o.back,
+        shadows: o.shadows,
         region: if o.quick {
             RelightRegion::Face
         } else {
@@ -216,7 +217,12 @@ fn face(k: &Kept, n: usize) -> Result<&FaceAnalysis, StudioError> {
 
 /// The studio's analysis of the library's faces (the maps are the region's, `relit_maps`);
 /// with the highlight and fold planes when `complete`.
-fn analysis_of(keep: Kept, region: RelightRegion, complete: bool) -> Analysis {
+fn analysis_of(
+    keep: Kept,
+    region: RelightRegion,
+    shadows: relight::ShadowsMode,
+    complete: bool,
+) -> Analysis {
     let linear = keep.face_linear();
     let results = keep
         .faces
@@ -237,12 +243,17 @@ fn analysis_of(keep: Kept, region: RelightRegion, complete: bool) -> Analysis {
             } else {
                 Default::default()
             };
-            let ((tint, level), max_albedo) = rayon::join(
-                || tint_and_level(f),
+            let (((tint, level), max_albedo), planes) = rayon::join(
                 || {
-                    let guard = relight::RatioOptions::default().guard;
-                    f.max_albedo(linear, guard, relight::MAX_ALBEDO_QUANTILE)
+                    rayon::join(
+                        || tint_and_level(f),
+                        || {
+                            let guard = relight::RatioOptions::default().guard;
+                            f.max_albedo(linear, guard, relight::MAX_ALBEDO_QUANTILE)
+                        },
+                    )
                 },
+                || relight::shadow_planes(f),
             );
             FaceResult {
                 bbox: f.face.bbox,
@@ -259,6 +270,7 @@ fn analysis_of(keep: Kept, region: RelightRegion, complete: bool) -> Analysis {
                 tint,
                 level,
                 max_albedo,
+                shadows: planes,
             }
         })
         .collect();
@@ -271,6 +283,7 @@ fn analysis_of(keep: Kept, region: RelightRegion, complete: bool) -> Analysis {
         maps: keep.clone(),
         faces: results,
         region,
+        shadows,
         complete,
         keep,
     }
@@ -291,7 +304,7 @@ impl Engine for LibraryEngine {
                 photo: KeptPhoto::Partial(Box::new(partial), OnceLock::new()),
                 faces,
             };
-            return Ok(analysis_of(keep, RelightRegion::Face, false));
+            return Ok(analysis_of(keep, RelightRegion::Face, o.shadows, false));
         }
         let (photo, faces) = analyze_bytes(&self.relighter, bytes, o, self.normals)?;
         Ok(analysis_of(
@@ -300,6 +313,7 @@ impl Engine for LibraryEngine {
                 faces,
             },
             o.region,
+            o.shadows,
             true,
         ))
     }
@@ -318,15 +332,21 @@ impl Engine for LibraryEngine {
             photo: KeptPhoto::Whole(photo),
             faces,
         };
-        Ok(analysis_of(keep, region, true))
+        Ok(analysis_of(keep, region, a.shadows, true))
     }
 
-    fn with_back(&self, a: &Analysis, back: BackMode) -> Result<Analysis, StudioError> {
+    fn reestimate(
+        &self,
+        a: &Analysis,
+        back: BackMode,
+        shadows: relight::ShadowsMode,
+    ) -> Result<Analysis, StudioError> {
         let k = kept(a)?;
         let photo = k.photo().clone();
         let opts = relight::AnalyzeOptions {
             normals: self.normals,
             back,
+            shadows,
             region: a.region,
             ..relight::AnalyzeOptions::default()
         };
@@ -335,7 +355,7 @@ impl Engine for LibraryEngine {
             photo: KeptPhoto::Whole(photo),
             faces,
         };
-        Ok(analysis_of(keep, a.region, true))
+        Ok(analysis_of(keep, a.region, shadows, true))
     }
 
     fn export(
@@ -435,6 +455,7 @@ mod tests {
             max_side: 20_000,
             back: relight::BackMode::Dark,
             region,
+            shadows: relight::ShadowsMode::Off,
             quick,
         }
     }
@@ -532,6 +553,62 @@ mod tests {
         }
     }
 
+    /// The shadows menu on an open photo: its faces estimated again with their own shadows give
+    /// what an upload with them gives (the estimates, the shadows' planes, the export), and the
+    /// planes are the library's for the face (`relight::shadow_planes`). astronaut.png.
+    #[test]
+    fn shadows_on_an_open_photo_are_an_upload_with_them() {
+        let engine = LibraryEngine::default();
+        let bytes = std::fs::read(relight_testdata::repo("data/astronaut.png")).unwrap();
+        let region = RelightRegion::Head;
+        let first = engine.analyze(&bytes, &options(false, region)).unwrap();
+        assert!(first.faces[0].shadows.is_none());
+        for shadows in [relight::ShadowsMode::Hard, relight::ShadowsMode::Soft] {
+            let want = engine
+                .analyze(
+                    &bytes,
+                    &AnalyzeOptions {
+                        shadows,
+                        ..options(false, region)
+                    },
+                )
+                .unwrap();
+            let got = engine.reestimate(&first, BackMode::Dark, shadows).unwrap();
+            assert_eq!(got.shadows, shadows);
+            let (g, w) = (&got.faces[0], &want.faces[0]);
+            assert_eq!(g.sh, w.sh, "{shadows:?}");
+            let planes = g.shadows.as_ref().expect("planes");
+            assert_eq!(Some(planes), w.shadows.as_ref());
+            assert_eq!(planes.mode, shadows);
+            // Over the head's window: the face's pixels with their share (her light, 17° off the
+            // front, casts next to no shadow on her face) and a place on the grid.
+            let maps = got.maps.face_maps(0);
+            assert_eq!(planes.pixels.len(), maps.normals.len());
+            let (cols, rows) = planes.cells;
+            let faded: Vec<_> = planes.pixels.iter().filter(|p| p[0] > 0.0).collect();
+            assert!(faded.len() > 1000 && faded.len() < planes.pixels.len());
+            assert!(faded.iter().all(|p| p[0] <= 1.0
+                && p[1] > 0.0
+                && p[1] <= 1.0
+                && (0.0..=(cols - 1) as f32).contains(&p[2])
+                && (0.0..=(rows - 1) as f32).contains(&p[3])));
+            let mut target = w.sh;
+            for c in 0..3 {
+                target.0[3][c] += 0.8 * target.0[0][c];
+            }
+            let o = ExportOptions {
+                repair: relight::RepairMode::Off,
+                highlights: true,
+                folds: true,
+            };
+            let (a, b) = (
+                engine.export(&got, &[(0, target)], o).unwrap(),
+                engine.export(&want, &[(0, target)], o).unwrap(),
+            );
+            assert!(a.bytes == b.bytes, "{shadows:?}: exports differ");
+        }
+    }
+
     /// The back menu on an open photo: its faces estimated again under another assumption give
     /// what an upload with that assumption gives (the estimates, the highlights and the export),
     /// from a quick analysis as from a complete one. astronaut.png.
@@ -555,7 +632,9 @@ mod tests {
                 first = engine.with_region(&first, region).unwrap();
             }
             assert_eq!(first.faces[0].back, "dark");
-            let got = engine.with_back(&first, BackMode::Light).unwrap();
+            let got = engine
+                .reestimate(&first, BackMode::Light, relight::ShadowsMode::Off)
+                .unwrap();
             assert!(got.complete && got.region == region);
             assert_eq!(got.faces.len(), want.faces.len());
             for (g, w) in got.faces.iter().zip(&want.faces) {

@@ -35,6 +35,12 @@ pub struct FacePreview {
     /// r, g, b, and 1 where there is one, 0 where each pixel is bounded by itself): the photo's
     /// at factor 1, the mean over each preview pixel's area otherwise.
     pub local: Vec<[f32; 4]>,
+    /// `width × height` texels of the face's own shadows ([`relight::ShadowPlanes::pixels`]:
+    /// the mask that fades the relief, the share of the photo's own light the pixel receives,
+    /// its place on the occlusion's grid), zero where the ratio keeps its smooth value: the
+    /// photo's at factor 1; otherwise the fade averaged over each preview pixel's area, the rest
+    /// over its pixels that have a relief.
+    pub shade: Vec<[f32; 4]>,
 }
 
 /// The preview of a photo, or of a part of it (a view at 100 %: [`build_rect`]).
@@ -128,6 +134,11 @@ pub fn build_rect(a: &Analysis, k: u32, rect: [u32; 4]) -> Preview {
                 fold_preview(&f.folds.feature, fw, k, at),
             );
             p.local = local_preview(&f.local, maps.window, k, at);
+            p.shade = f
+                .shadows
+                .as_ref()
+                .map(|s| shade_preview(&s.pixels, maps.window, k, at))
+                .unwrap_or_else(|| vec![[0.0; 4]; (at[2] * at[3]) as usize]);
             p
         })
         .collect();
@@ -198,6 +209,7 @@ fn face_preview(m: &relight::FaceMaps, beyond_face: bool, k: u32, rect: [u32; 4]
         crease: Vec::new(),
         feature: Vec::new(),
         local: Vec::new(),
+        shade: Vec::new(),
     }
 }
 
@@ -215,6 +227,39 @@ fn local_preview(values: &[[f32; 3]], mw: relight::Window, k: u32, at: [u32; 4])
             _ => {
                 let d = n as f32;
                 [sum[0] / d, sum[1] / d, sum[2] / d, 1.0]
+            }
+        })
+        .collect()
+}
+
+/// The shadows' plane ([`relight::ShadowPlanes::pixels`], over `mw`, the maps' window) at
+/// reduction `k` over the preview window `at` = [x0, y0, w, h] (preview pixels of the whole
+/// photo): per preview pixel the fade averaged over its area and the old light's share and the
+/// grid's place averaged over the pixels of its area that have a relief (fade > 0); the values
+/// themselves at factor 1.
+fn shade_preview(plane: &[[f32; 4]], mw: relight::Window, k: u32, at: [u32; 4]) -> Vec<[f32; 4]> {
+    if k == 1 {
+        return area_sums(plane, mw, k, at)
+            .into_iter()
+            .map(|(v, _)| v)
+            .collect();
+    }
+    // Each pixel's rest counted by whether it has a relief: [fade, v·s, cx·s, cy·s, s].
+    let marked: Vec<[f32; 5]> = plane
+        .iter()
+        .map(|&[m, v, cx, cy]| {
+            let s = f32::from(u8::from(m > 0.0));
+            [m, v * s, cx * s, cy * s, s]
+        })
+        .collect();
+    let area = (k * k) as f32;
+    area_sums(&marked, mw, k, at)
+        .into_iter()
+        .map(|(v, _)| {
+            if v[4] > 0.0 {
+                [v[0] / area, v[1] / v[4], v[2] / v[4], v[3] / v[4]]
+            } else {
+                [0.0; 4]
             }
         })
         .collect()

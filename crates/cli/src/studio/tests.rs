@@ -98,9 +98,11 @@ impl Engine for StandIn {
                 folds: Default::default(),
                 local: Vec::new(),
                 face_window: window,
+                shadows: None,
             }],
             maps: Arc::new(vec![maps]),
             region,
+            shadows: o.shadows,
             complete: !o.quick,
             keep: Arc::new(()),
         })
@@ -145,7 +147,12 @@ impl Engine for StandIn {
         }
         Ok(completed(a, faces, region))
     }
-    fn with_back(&self, a: &Analysis, back: relight::BackMode) -> Result<Analysis, StudioError> {
+    fn reestimate(
+        &self,
+        a: &Analysis,
+        back: relight::BackMode,
+        shadows: relight::ShadowsMode,
+    ) -> Result<Analysis, StudioError> {
         let k = relight::BackMode::ALL
             .iter()
             .position(|b| *b == back)
@@ -156,7 +163,10 @@ impl Engine for StandIn {
             // Another estimate: a map that says which assumption made it.
             f.sh = ShRgb::uniform([0.5 + 0.1 * k as f32; 3]);
         }
-        Ok(completed(a, faces, a.region))
+        Ok(Analysis {
+            shadows,
+            ..completed(a, faces, a.region)
+        })
     }
     fn hdr_target(
         &self,
@@ -195,6 +205,7 @@ fn completed(a: &Analysis, faces: Vec<FaceResult>, region: relight::RelightRegio
         maps: a.maps.clone(),
         faces,
         region,
+        shadows: a.shadows,
         complete: true,
         keep: a.keep.clone(),
     }
@@ -409,7 +420,7 @@ async fn upload_serves_faces_and_textures() {
     assert_eq!(&rgba[..4], &[137, 137, 137, 255]);
     let (s, maps) = get(&app, &format!("/api/photo/{id}/face/0/maps")).await;
     assert_eq!(s, StatusCode::OK);
-    assert_eq!(maps.len(), 15 * 15 * 72);
+    assert_eq!(maps.len(), 15 * 15 * 88);
     let (s, _) = get(&app, &format!("/api/photo/{id}/face/1/maps")).await;
     assert_eq!(s, StatusCode::NOT_FOUND);
 }
@@ -461,6 +472,33 @@ async fn every_back_assumption_is_accepted_by_name_for_uploads_and_open_photos()
     let msg = v["error"].as_str().unwrap();
     assert!(
         msg.contains("light") && msg.contains("bright") && !msg.contains('\n'),
+        "{msg}"
+    );
+    // The shadows menu: by name on an upload and on an open photo, kept when a later call
+    // changes only the back; a wrong name is one line.
+    for shadows in relight::ShadowsMode::ALL {
+        let (s, v) = post(
+            format!("/api/photo?shadows={}", shadows.name()),
+            "FAKE 40 30",
+        )
+        .await;
+        assert_eq!(s, StatusCode::OK, "{v}");
+        assert_eq!(v["shadows"].as_str(), Some(shadows.name()));
+    }
+    let (s, w) = post(format!("/api/photo/{id}/back?back=dark&shadows=hard"), "").await;
+    assert_eq!(s, StatusCode::OK, "{w}");
+    assert_eq!(w["shadows"].as_str(), Some("hard"));
+    let (s, w) = post(format!("/api/photo/{id}/back?back=light"), "").await;
+    assert_eq!(s, StatusCode::OK, "{w}");
+    assert_eq!(
+        (w["shadows"].as_str(), w["faces"][0]["back"].as_str()),
+        (Some("hard"), Some("light"))
+    );
+    let (s, v) = post(format!("/api/photo/{id}/back?back=dark&shadows=on"), "").await;
+    assert_eq!(s, StatusCode::BAD_REQUEST);
+    let msg = v["error"].as_str().unwrap();
+    assert!(
+        msg.contains("hard") && msg.contains("\"on\"") && !msg.contains('\n'),
         "{msg}"
     );
 }
@@ -738,7 +776,7 @@ async fn a_preview_can_be_rebuilt_larger_without_a_new_analysis() {
     let (_, rgba) = get(&app, &format!("/api/photo/{id}/preview")).await;
     assert_eq!(rgba.len(), 1000 * 600 * 4);
     let (_, maps) = get(&app, &format!("/api/photo/{id}/face/0/maps")).await;
-    assert_eq!(maps.len(), 300 * 300 * 72);
+    assert_eq!(maps.len(), 300 * 300 * 88);
     let r = authed("POST", "/api/photo/0123/resize?side=1000")
         .body(Body::empty())
         .unwrap();
@@ -964,7 +1002,7 @@ async fn a_view_is_the_preview_cut_out_and_full_resolution_at_factor_1() {
         .collect();
     // The face's window is 300 × 300 at 350, 150: all of the view.
     assert_eq!(win, [0, 0, 200, 100]);
-    assert_eq!(b.len(), n + 16 + 200 * 100 * 72);
+    assert_eq!(b.len(), n + 16 + 200 * 100 * 88);
     // Limits: factor past the preview's, numbers, sizes, an unknown photo.
     for (q, status) in [
         ("x=0&y=0&w=10&h=10&factor=5", StatusCode::BAD_REQUEST),
@@ -1069,7 +1107,7 @@ async fn a_quick_upload_is_the_face_without_planes_until_completed() {
     assert_eq!(s, StatusCode::OK);
     let window = v["faces"][0]["window"].as_array().unwrap();
     let texels = (window[2].as_u64().unwrap() * window[3].as_u64().unwrap()) as usize;
-    assert_eq!(maps.len(), texels * 18 * 4);
+    assert_eq!(maps.len(), texels * 22 * 4);
     // Completing it with the face region too gives the planes; the same id, same estimate.
     let post = |q: &str| region_request(&id, q);
     let (s, b) = send(&app, post("region=face")).await;
