@@ -30,6 +30,7 @@
   function status(msg, kind = '') {
     const s = $('status');
     s.textContent = msg;
+    s.title = msg;
     s.className = kind;
   }
   function fail(what, e) {
@@ -1360,9 +1361,11 @@ const fresh = (base) => ({ base: SH.clone(base), yaw: 0, pitch: 0, lights: [], a
     const [wx, wy, ww, wh] = photo.faces[faceIdx].window;
     const [bx, by, bw, bh] = faceBoxOf(faceIdx);
     // The nearest normal over texels [x0, x1) × [y0, y1) of the window, if within 10°.
-    const nearest = (x0, y0, x1, y1) => {
+    // `step`: every texel in the box (a light put on the photo has its normal at one texel,
+    // and the head's surface may face the same way a few texels off), every other one over a
+    // large window.
+    const nearest = (x0, y0, x1, y1, step) => {
       let best = -2, bi = -1;
-      const step = ww * wh > 40000 ? 2 : 1;
       for (let ty = Math.max(0, y0); ty < Math.min(wh, y1); ty += step) {
         for (let tx = Math.max(0, x0); tx < Math.min(ww, x1); tx += step) {
           const o = 4 * (ty * ww + tx);
@@ -1374,8 +1377,8 @@ const fresh = (base) => ({ base: SH.clone(base), yaw: 0, pitch: 0, lights: [], a
       return bi >= 0 && best >= Math.cos((10 * Math.PI) / 180) ? { x: wx + (bi % ww) + 0.5, y: wy + Math.floor(bi / ww) + 0.5, behind: false } : null;
     };
     if (faceTexels) {
-      const inBox = nearest(Math.floor(bx - wx), Math.floor(by - wy), Math.ceil(bx + bw - wx), Math.ceil(by + bh - wy));
-      const found = inBox || nearest(0, 0, ww, wh);
+      const inBox = nearest(Math.floor(bx - wx), Math.floor(by - wy), Math.ceil(bx + bw - wx), Math.ceil(by + bh - wy), 1);
+      const found = inBox || nearest(0, 0, ww, wh, ww * wh > 40000 ? 2 : 1);
       if (found) return found;
     }
     const s = Math.hypot(d[0], d[1]);

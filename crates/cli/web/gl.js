@@ -351,6 +351,10 @@ class Preview {
       // Nothing edited in sight: done.
       if (bounds[2] < 0 || x1 <= x0 || y1 <= y0) return;
     }
+    // The cells first: making their texture binds it on the active unit, which must not be
+    // one of the shader's (it took the folds' unit for the frame after every setFaces).
+    gl.activeTexture(gl.TEXTURE0);
+    this.setCells(shares, keys.join(';'));
     gl.useProgram(prog);
     const bind = (unit, target, tex, name) => {
       gl.activeTexture(gl.TEXTURE0 + unit);
@@ -361,7 +365,6 @@ class Preview {
     bind(1, gl.TEXTURE_2D_ARRAY, this.mapsTex, 'uMaps');
     bind(2, gl.TEXTURE_2D_ARRAY, this.skinTex, 'uSkin');
     bind(4, gl.TEXTURE_2D_ARRAY, this.foldsTex, 'uFolds');
-    this.setCells(shares, keys.join(';'));
     bind(5, gl.TEXTURE_2D_ARRAY, this.shadeTex, 'uShade');
     bind(6, gl.TEXTURE_2D_ARRAY, this.cellsTex, 'uCells');
     if (this.dataTex) gl.deleteTexture(this.dataTex);
