@@ -29,14 +29,21 @@ pub const LEAST_VISIBLE: f32 = 0.25;
 /// receives: `Σ_ch E_ch(p) / Σ_ch E_ch(n)`, clamped to [0, 1]; 1 where the map's `E(n)` is not
 /// positive (a back the ratio's guard takes care of) or nothing is hidden.
 pub fn visibility(sh: &ShRgb, n: [f32; 3], o: &[f32; SH_COUNT]) -> f32 {
-    let y = basis(n);
-    let (mut full, mut hidden) = (0.0f32, 0.0f32);
-    for i in 0..SH_COUNT {
-        let c = sh.0[i][0] + sh.0[i][1] + sh.0[i][2];
-        full += c * y[i];
-        hidden += c * o[i];
+    let grey = |i: usize| sh.0[i][0] + sh.0[i][1] + sh.0[i][2];
+    let mut hidden = 0.0f32;
+    for (i, &oi) in o.iter().enumerate() {
+        hidden += grey(i) * oi;
     }
-    if full.is_nan() || full <= 0.0 || hidden == 0.0 {
+    // Nothing hidden: in full view (the basis is not needed).
+    if hidden == 0.0 {
+        return 1.0;
+    }
+    let y = basis(n);
+    let mut full = 0.0f32;
+    for (i, &yi) in y.iter().enumerate() {
+        full += grey(i) * yi;
+    }
+    if full.is_nan() || full <= 0.0 {
         return 1.0;
     }
     ((full - hidden) / full).clamp(0.0, 1.0)
@@ -110,8 +117,12 @@ impl DominantLight {
 /// its dominant light reaches it: `Σ_ch (E_ch(n) − β_ch max(n · d, 0) (1 − seen)) / Σ_ch E_ch(n)`,
 /// clamped to [0, 1]; 1 where `E(n)` is not positive.
 pub fn lit_share(sh: &ShRgb, light: &DominantLight, n: [f32; 3], seen: f32) -> f32 {
+    // All of the light seen: in full view (the map is not needed).
+    if seen >= 1.0 {
+        return 1.0;
+    }
     let full: f32 = sh.eval(n).iter().sum();
-    if full.is_nan() || full <= 0.0 || seen >= 1.0 {
+    if full.is_nan() || full <= 0.0 {
         return 1.0;
     }
     let d = light.direction;

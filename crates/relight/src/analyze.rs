@@ -956,7 +956,7 @@ fn estimate_geometry(
             // (a fixed point: a face that is exactly `ρ E(p)` is one; the estimator's robust,
             // back-constrained fit is kept as it is).
             for _ in 0..SHADOW_ROUNDS {
-                let lit = in_full_view(&rgb, &maps.normals, size, &shadows, &estimate.sh);
+                let lit = in_full_view(&rgb, &maps.normals, &prior, size, &shadows, &estimate.sh);
                 estimate = fit(&lit, &maps.normals)?;
             }
             Some(shadows)
@@ -978,21 +978,26 @@ const SHADOW_ROUNDS: usize = 2;
 
 /// Each pixel as it would be with its whole sky in view under `sh`: `I / v` with `v` the grey
 /// share of `E(n)` the pixel still receives ([`FaceShadows::shares`], the same as the ratio's, at
-/// least [`relight_ratio::LEAST_VISIBLE`]); pixels without a surface as they are.
+/// least [`relight_ratio::LEAST_VISIBLE`]); pixels without a surface, and those the estimate
+/// does not read (`weights` not above 0: eq. 16 skips them), as they are.
 fn in_full_view(
     rgb: &[[f32; 3]],
     normals: &[[f32; 3]],
+    weights: &[f32],
     (w, _h): (usize, usize),
     shadows: &FaceShadows,
     sh: &relight_sh::ShRgb,
 ) -> Vec<[f32; 3]> {
+    use rayon::prelude::*;
     let shares = shadows.shares(sh);
-    rgb.iter()
+    rgb.par_iter()
         .zip(normals)
+        .zip(weights)
         .enumerate()
-        .map(|(i, (&c, &n))| {
+        .with_min_len(4096)
+        .map(|(i, ((&c, &n), &weight))| {
             let len2 = n[0] * n[0] + n[1] * n[1] + n[2] * n[2];
-            if len2.is_nan() || len2 <= 0.25 {
+            if weight.is_nan() || weight <= 0.0 || len2.is_nan() || len2 <= 0.25 {
                 return c;
             }
             let v = shares.at(i % w.max(1), i / w.max(1), n, 1.0);
@@ -1203,7 +1208,7 @@ mod tests {
         let mut est = relight_envmap::estimate(&rgb, &normals, &prior, &opts).unwrap();
         let smooth = error(&est.sh);
         for _ in 0..SHADOW_ROUNDS {
-            let lit = in_full_view(&rgb, &normals, (n, n), &shadows, &est.sh);
+            let lit = in_full_view(&rgb, &normals, &prior, (n, n), &shadows, &est.sh);
             est = relight_envmap::estimate(&lit, &normals, &prior, &opts).unwrap();
         }
         let shadowed = error(&est.sh);
