@@ -1324,6 +1324,21 @@ async function main() {
     check('dragging the sphere across turns the light to the right side', after.right > after.left + 10,
       `yaw ${yaw.toFixed(0)}°, left ${after.left.toFixed(1)} right ${after.right.toFixed(1)}`);
 
+    // ---- Broken: the first frame after new maps drew the folds from another texture ----
+    // (the cells' texture, made in the draw, was bound on the folds' unit for that frame.) The
+    // frame drawn right after the maps are given to the shader again is the frame after it.
+    {
+      const r = await page.evaluate(async () => {
+        await window.studio.reloadMaps();
+        const a = window.studio.read().data.slice(), b = window.studio.read().data;
+        let max = 0, over = 0;
+        for (let i = 0; i < a.length; i++) { const d = Math.abs(a[i] - b[i]); if (d > 0) over++; if (d > max) max = d; }
+        return { max, over, edited: window.studio.edited().join() };
+      });
+      check('the first frame after new maps is the frame after it (each texture on its own unit)', r.edited === 'true' && r.max === 0,
+        `face edited ${r.edited}; first vs second frame: max ${r.max}, ${r.over} values differ`);
+    }
+
     // ---- Speed: a drag on the sphere redraws within one frame of the shader's cost ----
     {
       const r = await timedDrag(page, [sphere.x + sphere.width - 2, cy], [sphere.x + 2, cy]);

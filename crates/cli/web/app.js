@@ -1635,6 +1635,8 @@ const fresh = (base) => ({ base: SH.clone(base), yaw: 0, pitch: 0, lights: [], a
     edited: () => (photo ? photo.faces.map((_, i) => isEdited(i)) : []),
     get face() { return faceIdx; },
     read: () => { drawNow(); return preview.read(); },
+    // Every face's maps fetched and given to the shader again (as a new region or a resize does).
+    reloadMaps: () => loadFaceMaps(),
     // The frame as drawn (the photo copied, the ratio's shader over the edited faces' box)
     // against the ratio's shader over the whole canvas, with the split at `split`: where and by
     // how much they differ.
