@@ -262,9 +262,12 @@ class Preview {
   // The occlusion grids of every face as one texture, a layer a face: a row of cells is
   // 3 texels a cell of O (9 floats, then the light's share of the cell for the hard model),
   // redone when a hard model's light moves (`key`).
-  setCells(shares, key) {
+  setCells(lights, key) {
     const gl = this.gl;
     if (this.cellsTex && key === this.cellsKey) return;
+    // The new light's share of each cell, only when that light moved (`lights[i]`: face i's
+    // dominant light's direction, where it casts its shadow).
+    const shares = this.faces.map((f, i) => (f.grid && lights[i] ? lightShares(f.grid, lights[i]) : null));
     if (this.cellsTex) gl.deleteTexture(this.cellsTex);
     const n = Math.max(this.faces.length, 1);
     const cw = Math.max(1, ...this.faces.map((f) => (f.grid ? f.grid.cols : 0)));
@@ -298,8 +301,8 @@ class Preview {
     // (A uniform array was slower on SwiftShader: 84 against 55 ms a frame at 512².)
     const ROW = 26;
     const data = new Float32Array(ROW * 4 * Math.max(n, 1));
-    // The new light's share of each cell where a face casts the dominant light's shadow.
-    const shares = [], keys = [];
+    // The dominant light's direction where a face casts its shadow (the cells' shares follow it).
+    const lights = [], keys = [];
     // The box around every edited face's window: the pixels outside it skip the faces' loop.
     const bounds = [1e9, 1e9, -1, -1];
     for (let i = 0; i < n; i++) {
@@ -329,7 +332,7 @@ class Preview {
         data.set([light ? 2 : 1, g.cols, g.rows, g.leastVisible], o + 4 * 24);
         if (light) {
           data.set([...light.direction, light.strength], o + 4 * 25);
-          shares[i] = lightShares(g, light.direction);
+          lights[i] = light.direction;
           keys[i] = light.direction.join(',');
         }
       }
@@ -354,7 +357,7 @@ class Preview {
     // The cells first: making their texture binds it on the active unit, which must not be
     // one of the shader's (it took the folds' unit for the frame after every setFaces).
     gl.activeTexture(gl.TEXTURE0);
-    this.setCells(shares, keys.join(';'));
+    this.setCells(lights, keys.join(';'));
     gl.useProgram(prog);
     const bind = (unit, target, tex, name) => {
       gl.activeTexture(gl.TEXTURE0 + unit);
